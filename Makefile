@@ -1,0 +1,65 @@
+# hssv_casadi: set-up, code generation, build, tests, the paper's scenarios.
+#   make reproduce   everything from a fresh clone: venv, install, codegen, build, main job
+#   make test        the test suite (does the set-up it needs)
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+GEN    := generated
+LIB    := $(GEN)/libhssv.so
+OUT    ?= results
+
+CC      ?= gcc
+# Strict warnings; -fno-semantic-interposition lets gcc inline CasADi's small helpers in a
+# -fPIC library; -ffp-contract=off keeps compiled == symbolic exact (no fused multiply-add).
+CFLAGS_COMMON := -O3 -march=native -fPIC -fno-semantic-interposition -ffp-contract=off \
+                 -Wall -Wextra -Werror -Wno-unused-parameter
+CFLAGS_GEN    := $(CFLAGS_COMMON) -ffinite-math-only
+CFLAGS_DRIVER := $(CFLAGS_COMMON)
+
+MODEL_SRC := $(shell find hssv_casadi -name '*.py' 2>/dev/null) codegen/generate.py
+
+.PHONY: all setup codegen build test reproduce figures bench clean distclean
+
+all: build
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+setup: $(VENV)/.installed
+
+$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c $(VENV)/.installed
+	$(PY) codegen/generate.py --out $(GEN)
+
+codegen: $(GEN)/manifest.json
+
+$(GEN)/hssv_gen.o: $(GEN)/manifest.json
+	$(CC) $(CFLAGS_GEN) -c $(GEN)/hssv_gen.c -o $@
+
+$(GEN)/sim_driver.o: codegen/sim_driver.c $(GEN)/manifest.json
+	$(CC) $(CFLAGS_DRIVER) -I$(GEN) -c codegen/sim_driver.c -o $@
+
+$(LIB): $(GEN)/hssv_gen.o $(GEN)/sim_driver.o
+	$(CC) -shared -o $@.tmp $^ -lm && mv $@.tmp $@
+
+build: $(LIB)
+
+test: build
+	$(PY) -m pytest -q tests
+
+reproduce: build
+	$(VENV)/bin/hssv reproduce --out $(OUT)
+
+figures: reproduce
+
+bench: build
+	$(PY) benchmarks/bench_step.py
+
+clean:
+	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB)
+
+distclean: clean
+	rm -f $(GEN)/hssv_gen.c $(GEN)/hssv_gen.h $(GEN)/hssv_config.h $(GEN)/manifest.json
+	rm -rf $(VENV)

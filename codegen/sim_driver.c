@@ -1,0 +1,78 @@
+/*
+ * The thin C loop around the generated RK4 step (hssv_step_pd): N steps in one call,
+ * N chosen at run time, the trajectory written into caller-owned arrays.
+ *
+ * Compiled WITHOUT -ffinite-math-only / -ffast-math so that the divergence check below
+ * (which must see NaN and Inf) is reliable; the generated code is a separate translation unit.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "hssv_gen.h"
+#include "hssv_config.h"
+
+#define HSSV_EXPORT __attribute__((visibility("default")))
+
+HSSV_EXPORT const char *hssv_build_id(void) { return HSSV_BUILD_ID; }
+HSSV_EXPORT int hssv_nx(void) { return HSSV_NX; }
+HSSV_EXPORT int hssv_ns(void) { return HSSV_NS; }
+HSSV_EXPORT int hssv_np(void) { return HSSV_NP; }
+
+enum { HSSV_OK = 0, HSSV_DIVERGED = 1, HSSV_EVAL_FAILED = 2 };
+
+static int out_of_bound(const double *x, const double *bound) {
+    for (int i = 0; i < HSSV_NX; ++i) {
+        /* written so that NaN compares false and counts as out of bound */
+        if (!(fabs(x[i]) <= bound[i])) return 1;
+    }
+    return 0;
+}
+
+/*
+ * Simulate n_steps RK4 steps of size dt from x0 at t0 with raw parameters p.
+ * Records rows k = 0, r, 2r, ..., n_steps (r = record_every, which divides n_steps):
+ *   x_out   [(n_steps/r + 1) * HSSV_NX]  states at t0 + k dt
+ *   sig_out [(n_steps/r + 1) * HSSV_NS]  signals at t0 + k dt
+ * Returns HSSV_OK, or HSSV_DIVERGED with *fail_step = k and x_fail = the state at step k
+ * (the first one that left |x_i| <= bound_i or was not finite).
+ */
+HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
+                         long record_every, const double *p, const double *bound,
+                         double *x_out, double *sig_out, long *fail_step, double *x_fail) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t;
+    long row = 0;
+
+    arg[0] = p;
+    res[0] = pd;
+    if (hssv_derive(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        return HSSV_DIVERGED;
+    }
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd;
+        res[0] = xn; res[1] = sig;
+        if (hssv_step_pd(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;  /* the last call only gave the final signals */
+        if (out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            return HSSV_DIVERGED;
+        }
+        memcpy(x, xn, sizeof x);
+    }
+    return HSSV_OK;
+}

@@ -1,0 +1,1 @@
+"""Analysis on matrices and results: linearisation, trim, placement, stability."""

@@ -1,0 +1,72 @@
+"""What identifies a generated library: the exported Functions and the manifest.
+
+Shared by ``codegen/generate.py`` (which writes the manifest) and
+:mod:`hssv_casadi.runtime` (which checks it before it loads the library).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import casadi as ca
+
+from . import layout
+from .functions import BuildOptions
+
+C_BASENAME = "hssv_gen"
+LIB_NAME = "libhssv.so"
+MANIFEST_VERSION = 1
+
+#: The Functions written to C, in this order.
+EXPORTED: tuple[str, ...] = (
+    "hssv_derive", "hssv_plant_rhs", "hssv_plant_jac", "hssv_planing", "hssv_cl_rhs",
+    "hssv_cl_jac", "hssv_step_pd", "hssv_step", "hssv_sim",
+)
+
+
+def sha256(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def graph_hash(fns: dict[str, ca.Function]) -> str:
+    """Hash of the serialised graphs of every exported Function (deterministic)."""
+    h = hashlib.sha256()
+    for name in EXPORTED:
+        h.update(name.encode())
+        h.update(fns[name].serialize().encode())
+    return h.hexdigest()
+
+
+def build_id(c_src: str, driver_src: str) -> str:
+    """The identity compiled into the library: hash of the generated C and the driver."""
+    return sha256(sha256(c_src) + sha256(driver_src))
+
+
+def describe(f: ca.Function) -> dict:
+    return {
+        "inputs": [{"name": f.name_in(i), "shape": list(f.size_in(i))} for i in range(f.n_in())],
+        "outputs": [{"name": f.name_out(i), "shape": list(f.size_out(i))}
+                    for i in range(f.n_out())],
+    }
+
+
+def make_manifest(fns: dict[str, ca.Function], options: BuildOptions, c_src: str,
+                  driver_src: str) -> dict:
+    return {
+        "manifest_version": MANIFEST_VERSION,
+        "casadi_version": ca.__version__,
+        "options": {"ladrc_order": options.ladrc_order, "sim_chunk": options.sim_chunk},
+        "graph_sha256": graph_hash(fns),
+        "c_sha256": sha256(c_src),
+        "driver_sha256": sha256(driver_src),
+        "build_id": build_id(c_src, driver_src),
+        "param_names": list(layout.param_names()),
+        "cl_states": list(layout.cl_states(options.ladrc_order)),
+        "signals": list(layout.SIGNALS),
+        "functions": {name: describe(fns[name]) for name in EXPORTED},
+    }
+
+
+def dump_manifest(manifest: dict) -> str:
+    return json.dumps(manifest, indent=1, sort_keys=True) + "\n"

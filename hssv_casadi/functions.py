@@ -1,0 +1,164 @@
+"""The one place that builds every named CasADi Function of the project.
+
+Names follow ``hssv_<role>``; each Function has ``name_in``/``name_out``; the C symbol is the
+Python lookup key. Physical parameters, K, limits and LADRC settings are the runtime input
+``p`` (order :func:`hssv_casadi.layout.param_names`), so changing them needs no recompile.
+Only the structural options of :class:`BuildOptions` change the generated C.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+
+from . import layout
+from .model import cavity, closed_loop, vehicle
+from .model.coefficients import derive, derived_size, unpack
+
+
+@dataclass(frozen=True, kw_only=True)
+class BuildOptions:
+    """Structural options: these, and only these, change the generated code."""
+
+    ladrc_order: int = 2
+    """Relative order p of the LADRC (the LESO has p + 1 states)."""
+    sim_chunk: int = 100
+    """Number of RK4 steps of the exported ``hssv_sim`` Function."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.ladrc_order, bool) or not isinstance(self.ladrc_order, int) \
+                or not 1 <= self.ladrc_order <= 6:
+            raise ValueError(f"BuildOptions.ladrc_order = {self.ladrc_order!r}: "
+                             "expected an integer from 1 to 6")
+        if isinstance(self.sim_chunk, bool) or not isinstance(self.sim_chunk, int) \
+                or self.sim_chunk < 1:
+            raise ValueError(f"BuildOptions.sim_chunk = {self.sim_chunk!r}: expected an integer >= 1")
+
+
+DEFAULT_OPTIONS = BuildOptions()
+
+
+def _sym_p() -> ca.SX:
+    return ca.SX.sym("p", layout.N_PARAMS)
+
+
+def rk4(f, x, t, dt):
+    """One classical RK4 step of x' = f(x, t, stage) (stage 0: t, 1: t + dt/2, 2: t + dt);
+    returns (x_next, the first stage's extras)."""
+    k1, extra = f(x, t, 0)
+    k2, _ = f(x + 0.5 * dt * k1, t + 0.5 * dt, 1)
+    k3, _ = f(x + 0.5 * dt * k2, t + 0.5 * dt, 1)
+    k4, _ = f(x + dt * k3, t + dt, 2)
+    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), extra
+
+
+@lru_cache(maxsize=8)
+def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
+    """All exported Functions, keyed by name (built in milliseconds, cached)."""
+    order = options.ladrc_order
+    nx, nu = len(layout.PLANT_STATES), len(layout.INPUTS)
+    ncl = len(layout.cl_states(order))
+    nv, ns = len(layout.CL_INPUTS), len(layout.SIGNALS)
+    npd = derived_size(order)
+    fns: dict[str, ca.Function] = {}
+
+    p = _sym_p()
+    pd_of_p = derive(p, order)
+    fns["hssv_derive"] = ca.Function("hssv_derive", [p], [pd_of_p], ["p"], ["pd"])
+
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", nu)
+    c = unpack(pd_of_p, order)
+    xdot = vehicle.plant_rhs(x, u, c)
+    fns["hssv_plant_rhs"] = ca.Function("hssv_plant_rhs", [x, u, p], [xdot],
+                                        ["x", "u", "p"], ["x_dot"])
+    fns["hssv_plant_jac"] = ca.Function("hssv_plant_jac", [x, u, p],
+                                        [ca.jacobian(xdot, x), ca.jacobian(xdot, u)],
+                                        ["x", "u", "p"], ["A", "B"])
+    w = ca.SX.sym("w")
+    fns["hssv_planing"] = ca.Function("hssv_planing", [w, p],
+                                      [cavity.planing_force(w, c.planing),
+                                       cavity.immersion(w, c.planing)],
+                                      ["w", "p"], ["Fp", "h"])
+
+    xcl = ca.SX.sym("x_cl", ncl)
+    v = ca.SX.sym("v", nv)
+    t = ca.SX.sym("t")
+    dt = ca.SX.sym("dt")
+    pd = ca.SX.sym("pd", npd)
+    cd = unpack(pd, order)
+
+    # The closed loop on pd, built once on pure symbols (its exact d(cmd)/dt needs them) and
+    # inlined into every RK4 stage; the public form takes p.
+    cl_pd = ca.Function("hssv_cl_pd", [xcl, v, t, pd],
+                        list(closed_loop.closed_loop(xcl, v, t, cd, order)),
+                        ["x_cl", "v", "t", "pd"], ["x_cl_dot", "signals"])
+    xdot_cl, sig = cl_pd(xcl, v, t, pd_of_p)
+    fns["hssv_cl_rhs"] = ca.Function("hssv_cl_rhs", [xcl, v, t, p], [xdot_cl, sig],
+                                     ["x_cl", "v", "t", "p"], ["x_cl_dot", "signals"])
+    fns["hssv_cl_jac"] = ca.Function("hssv_cl_jac", [xcl, v, t, p],
+                                     [ca.jacobian(xdot_cl, xcl), ca.jacobian(xdot_cl, v)],
+                                     ["x_cl", "v", "t", "p"], ["A_cl", "B_cl"])
+
+    # The step: the reference's sin/cos are computed once at t and rotated by omega dt/2 to
+    # the later stages (two sincos per step instead of ten sin/cos).
+    sn, cs = ca.SX.sym("sin_wt"), ca.SX.sym("cos_wt")
+    cl_phase = ca.Function("hssv_cl_phase", [xcl, t, sn, cs, pd],
+                           list(closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd, order,
+                                                        phase=(sn, cs))))
+    om = cd.exo["r_sin_omega"]
+    s0, c0 = ca.sin(om * t), ca.cos(om * t)
+    sh, ch = ca.sin(om * 0.5 * dt), ca.cos(om * 0.5 * dt)
+    s1, c1 = s0 * ch + c0 * sh, c0 * ch - s0 * sh
+    s2, c2 = s1 * ch + c1 * sh, c1 * ch - s1 * sh
+    stage_phase = {0: (s0, c0), 1: (s1, c1), 2: (s2, c2)}
+
+    def f_step(xx, tt, stage):
+        ph = stage_phase[stage]
+        return cl_phase(xx, tt, ph[0], ph[1], pd)
+
+    x_next, sig0 = rk4(f_step, xcl, t, dt)
+    step_pd = ca.Function("hssv_step_pd", [xcl, t, dt, pd], [x_next, sig0],
+                          ["x_cl", "t", "dt", "pd"], ["x_next", "signals"])
+    fns["hssv_step_pd"] = step_pd
+    xn_p, s_p = step_pd(xcl, t, dt, pd_of_p)
+    fns["hssv_step"] = ca.Function("hssv_step", [xcl, t, dt, p], [xn_p, s_p],
+                                   ["x_cl", "t", "dt", "p"], ["x_next", "signals"])
+
+    # N steps in one call: accumulate [x_cl; t] and feed dt and pd every step.
+    xt = ca.SX.sym("xt", ncl + 1)
+    xn, sg = step_pd(xt[:ncl], xt[ncl], dt, pd)
+    acc = ca.Function("hssv_sim_step", [xt, dt, pd], [ca.vertcat(xn, xt[ncl] + dt), sg],
+                      ["xt", "dt", "pd"], ["xt_next", "signals"])
+    n = options.sim_chunk
+    chained = acc.mapaccum("hssv_sim_acc", n)
+    x0m = ca.MX.sym("x0", ncl)
+    t0m = ca.MX.sym("t0")
+    dtm = ca.MX.sym("dt")
+    pm = ca.MX.sym("p", layout.N_PARAMS)
+    pdm = fns["hssv_derive"](pm)
+    xts, sigs = chained(ca.vertcat(x0m, t0m), ca.repmat(dtm, 1, n), ca.repmat(pdm, 1, n))
+    # Wrapped in an explicitly named Function: mapaccum may rename its result for some N.
+    fns["hssv_sim"] = ca.Function("hssv_sim", [x0m, t0m, dtm, pm], [xts[:ncl, :], sigs],
+                                  ["x0", "t0", "dt", "p"], ["X", "signals"])
+    return fns
+
+
+def plant_rhs(params) -> ca.Function:
+    """``hssv_plant_rhs`` with the numeric parameters of ``params`` embedded:
+    (x[4], u[2]) -> x'[4] in :data:`layout.PLANT_STATES` / :data:`layout.INPUTS` order.
+
+    Examples
+    --------
+    >>> import hssv_casadi as hc
+    >>> f = hc.plant_rhs(hc.Params())
+    >>> float(f([0.0, 0.0, 0.0, 0.0], [0.0, 0.0])[1])   # gravity only accelerates w
+    9.81
+    """
+    f = build()["hssv_plant_rhs"]
+    x = ca.SX.sym("x", len(layout.PLANT_STATES))
+    u = ca.SX.sym("u", len(layout.INPUTS))
+    return ca.Function("hssv_plant_rhs", [x, u], [f(x, u, params.to_vector())],
+                       ["x", "u"], ["x_dot"])

@@ -1,0 +1,1 @@
+"""Symbolic HSSV model: pure CasADi expressions, no I/O, no solver."""

@@ -1,0 +1,87 @@
+"""The closed loop: plant, servos, state feedback, LESO/LADRC, reference and disturbance.
+
+State ``x_cl = [z, w, q, theta, delta_c, delta_f, zhat_1 .. zhat_{p+1}]``
+(:func:`hssv_casadi.layout.cl_states`); exogenous input ``v = [d_w, r, r_dot]`` added to the
+internal disturbance pulse and reference (:data:`hssv_casadi.layout.CL_INPUTS`).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .. import layout
+from . import actuators, ladrc, vehicle
+from .coefficients import Coefficients
+
+
+def reference_derivatives(t: ca.SX, c: Coefficients, count: int, phase=None) -> list:
+    """[r, r', ..., r^(count-1)] of r(t) = step 1(t >= t_s) + A sin(omega t).
+
+    ``phase = (sin(omega t), cos(omega t))`` when the caller has them (the RK4 step rotates
+    them from stage to stage instead of calling sin and cos at every stage).
+    """
+    e = c.exo
+    amp, om = e["r_sin_amp"], e["r_sin_omega"]
+    sn, cs = phase if phase is not None else (ca.sin(om * t), ca.cos(om * t))
+    out = []
+    for k in range(count):
+        # d^k/dt^k sin(omega t) = omega^k sin(omega t + k pi/2): cycles through sin, cos, -sin, -cos
+        base = (sn, cs, -sn, -cs)[k % 4]
+        val = amp * om**k * base
+        if k == 0:
+            val = val + ca.if_else(t >= e["r_step_time"], e["r_step"], 0.0)
+        out.append(val)
+    return out
+
+
+def disturbance(t: ca.SX, c: Coefficients) -> ca.SX:
+    """The pulse on w' [m/s^2]: amplitude on [start, start + width)."""
+    e = c.exo
+    on = ca.logic_and(t >= e["d_start"], t < e["d_start"] + e["d_width"])
+    return ca.if_else(on, e["d_amp"], 0.0)
+
+
+def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, phase=None):
+    """(x_cl', signals) with signals in :data:`hssv_casadi.layout.SIGNALS` order.
+
+    ``phase``: optional symbols (sin(omega t), cos(omega t)) of the reference sinusoid; when
+    given, time derivatives through them are taken by the chain rule.
+    """
+    nx, nu = len(layout.PLANT_STATES), len(layout.INPUTS)
+    x = x_cl[:nx]
+    delta = x_cl[nx:nx + nu]
+    zhat = x_cl[nx + nu:]
+    if zhat.numel() != order + 1:
+        raise ValueError(f"x_cl has {x_cl.numel()} entries, expected {nx + nu + order + 1}")
+    xf = ca.vertcat(x, delta)
+
+    r = reference_derivatives(t, c, max(order, 2), phase)
+    r[0] = r[0] + v[1]
+    r[1] = r[1] + v[2]
+    d_w = disturbance(t, c) + v[0]
+
+    u_l = c.ladrc_on * ladrc.ladrc_law(zhat, r, c.K_o, order)
+    y = ca.dot(c.c_y, xf)
+    cmd = c.K @ xf + c.g_u * u_l
+    demand, rate = actuators.servo(delta, cmd, c)
+    lag = c.lag_on > 0.5
+    applied = ca.if_else(lag, delta, cmd)
+
+    x_dot = vehicle.plant_rhs(x, applied, c, d_w)
+    delta_dot = ca.if_else(lag, rate, ca.DM.zeros(nu, 1))
+    zhat_dot = ladrc.leso_rhs(zhat, y, u_l, c.b, c.L_o, order)
+    x_cl_dot = ca.vertcat(x_dot, delta_dot, zhat_dot)
+
+    # Without lag the applied angle is the command; its rate is d(cmd)/dt, exactly.
+    cmd_dot = ca.jtimes(cmd, x_cl, x_cl_dot) + ca.jacobian(cmd, t)
+    if phase is not None:
+        om = c.exo["r_sin_omega"]
+        cmd_dot += ca.jacobian(cmd, phase[0]) * om * phase[1] \
+            - ca.jacobian(cmd, phase[1]) * om * phase[0]
+    applied_rate = ca.if_else(lag, rate, cmd_dot)
+    rate_demand = ca.if_else(lag, demand, cmd_dot)
+    fp, h = vehicle.planing_signals(x, c)
+    signals = ca.vertcat(applied, applied_rate, rate_demand, cmd, fp, h, u_l, y, r[0], d_w)
+    if signals.numel() != len(layout.SIGNALS):
+        raise RuntimeError("internal: signals do not match layout.SIGNALS")
+    return x_cl_dot, signals

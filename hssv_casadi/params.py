@@ -1,0 +1,345 @@
+"""Parameters: frozen, keyword-only dataclasses with the defaults of MODEL.md.
+
+Everything is SI and radians. Every value is checked at construction and a bad one raises
+:class:`~hssv_casadi.errors.ParameterError` naming the field, the value and what is allowed,
+before any work starts. Use :func:`dataclasses.replace` for variants::
+
+    >>> import dataclasses, hssv_casadi as hc
+    >>> p = hc.Params(vehicle=hc.Vehicle(V=80.0))
+    >>> p2 = dataclasses.replace(p, actuators=hc.Actuators(mode="ideal"))
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import layout
+from .errors import ParameterError
+from .model import cavity
+
+CONVENTIONS = {"consistent": 1.0, "published": -1.0}
+ACTUATOR_MODES = ("limited", "ideal", "no_lag")
+
+
+def _finite(name: str, value: object) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "a real number") from None
+    if not math.isfinite(v):
+        raise ParameterError(name, value, "a finite real number")
+    return v
+
+
+def _positive(name: str, value: object) -> float:
+    v = _finite(name, value)
+    if v <= 0.0:
+        raise ParameterError(name, value, "a number > 0")
+    return v
+
+
+def _nonnegative(name: str, value: object) -> float:
+    v = _finite(name, value)
+    if v < 0.0:
+        raise ParameterError(name, value, "a number >= 0")
+    return v
+
+
+def _row(name: str, value: object, length: int) -> tuple[float, ...]:
+    a = np.asarray(value, dtype=float)
+    if a.shape != (length,):
+        raise ParameterError(name, value, f"a sequence of {length} numbers")
+    if not np.all(np.isfinite(a)):
+        raise ParameterError(name, value, "finite numbers")
+    return tuple(float(v) for v in a)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Vehicle:
+    """Physical parameters of the vehicle and the flow (MODEL.md section 2, Table 1)."""
+
+    g: float = 9.81
+    """Gravity [m/s^2], >= 0."""
+    m: float = 2.0
+    """Density ratio body/water [-], > 0."""
+    L: float = 1.8
+    """Length, cavitator to transom [m], > 0."""
+    n: float = 0.5
+    """Fin effectiveness [-], >= 0."""
+    Rn: float = 0.0191
+    """Cavitator radius [m], > 0."""
+    R: float = 0.0508
+    """Body radius [m], > 0."""
+    V: float = 75.0
+    """Forward speed [m/s], > 0."""
+    sigma: float = 0.03
+    """Cavitation number [-], > 0 and such that the cavity formulas are real."""
+    Cx0: float = 0.82
+    """Disk drag coefficient at sigma = 0 [-], > 0."""
+    rho: float = 1000.0
+    """Water density [kg/m^3], > 0."""
+    convention: str = "consistent"
+    """Sign convention of the rigid-body equations: "consistent" (s = +1, the physically
+    consistent default) or "published" (s = -1, as usually quoted; MODEL.md section 3)."""
+
+    def __post_init__(self) -> None:
+        _nonnegative("Vehicle.g", self.g)
+        _nonnegative("Vehicle.n", self.n)
+        for name in ("m", "L", "Rn", "R", "V", "sigma", "Cx0", "rho"):
+            _positive(f"Vehicle.{name}", getattr(self, name))
+        if self.convention not in CONVENTIONS:
+            raise ParameterError("Vehicle.convention", self.convention,
+                                 f"one of {tuple(CONVENTIONS)}")
+        if 1.92 / self.sigma - 3.0 <= 0.0:
+            raise ParameterError("Vehicle.sigma", self.sigma,
+                                 "sigma < 0.64 (a positive cavity half-length)")
+        k1 = cavity.cavity_k1(self.L, self.Rn, self.sigma)
+        if k1 <= 0.0:
+            raise ParameterError("Vehicle.sigma", self.sigma,
+                                 f"a cavity half-length shorter than the body: "
+                                 f"K1 = L/Lk - 1 = {k1:.6g} must be > 0 "
+                                 f"(L = {self.L}, Rn = {self.Rn})")
+        rad = cavity.cavity_k2_radicand(self.L, self.Rn, self.sigma)
+        if rad <= 0.0:
+            raise ParameterError("Vehicle.sigma", self.sigma,
+                                 f"a real cavity radius at the transom: the K2 radicand "
+                                 f"{rad:.6g} must be > 0")
+        rc = self.cavity_radius
+        if rc <= self.R:
+            raise ParameterError("Vehicle.R", self.R,
+                                 f"a body inside its cavity: R < Rc = {rc:.6g} m")
+
+    # Derived quantities (MODEL.md section 2) -------------------------------------------
+    @property
+    def s(self) -> float:
+        """The convention sign s (+1 consistent, -1 published)."""
+        return CONVENTIONS[self.convention]
+
+    @property
+    def mass(self) -> float:
+        """M = 7/9 m rho pi R^2 L [kg]."""
+        return 7.0 / 9.0 * self.m * self.rho * math.pi * self.R**2 * self.L
+
+    @property
+    def x_cg(self) -> float:
+        """Cavitator to centre of gravity, 17/28 L [m]."""
+        return 17.0 / 28.0 * self.L
+
+    @property
+    def inertia_nose(self) -> float:
+        """Pitch inertia about the cavitator [kg m^2]."""
+        return (self.m * self.rho * math.pi * self.R**2 * self.L
+                * (11.0 / 60.0 * self.R**2 + 133.0 / 405.0 * self.L**2))
+
+    @property
+    def inertia_cg(self) -> float:
+        """Pitch inertia about the centre of gravity [kg m^2]."""
+        return self.inertia_nose - self.mass * self.x_cg**2
+
+    @property
+    def C(self) -> float:
+        """C = 1/2 Cx0 (1 + sigma) (Rn/R)^2 [-]."""
+        return 0.5 * self.Cx0 * (1.0 + self.sigma) * (self.Rn / self.R) ** 2
+
+    @property
+    def C_cav(self) -> float:
+        """Cavitator effectiveness 1/2 rho V^2 pi Rn^2 Cx0 (1+sigma) [N/rad]."""
+        return 0.5 * self.rho * self.V**2 * math.pi * self.Rn**2 * self.Cx0 * (1.0 + self.sigma)
+
+    @property
+    def cavity_radius(self) -> float:
+        """Rc at the transom [m]."""
+        return float(cavity.cavity_radius(self.L, self.Rn, self.sigma))
+
+    @property
+    def cavity_radius_rate(self) -> float:
+        """Rc_dot [m/s]."""
+        return float(cavity.cavity_radius_rate(self.L, self.Rn, self.sigma, self.V))
+
+    @property
+    def planing_onset_w(self) -> float:
+        """|w| above which the transom touches the cavity wall [m/s]."""
+        gap = (self.cavity_radius - self.R) / self.R
+        return gap * self.R * self.V / self.L
+
+
+@dataclass(frozen=True, kw_only=True)
+class Actuators:
+    """Cavitator and fin servos: omega/(s + omega) with angle and rate limits (MODEL.md 5).
+
+    The paper gives no numeric limits; 20 deg and 600 deg/s are labelled defaults.
+    """
+
+    mode: str = "limited"
+    """"limited" (lag with angle and rate limits), "ideal" (lag, no limits) or "no_lag"
+    (the command is applied directly)."""
+    omega: float = 300.0
+    """Servo bandwidth [rad/s], > 0."""
+    delta_max: float = math.radians(20.0)
+    """Angle limit [rad], > 0 (used in "limited" mode; the reference for metrics always)."""
+    rate_max: float = math.radians(600.0)
+    """Rate limit [rad/s], > 0 (used in "limited" mode; the reference for metrics always)."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in ACTUATOR_MODES:
+            raise ParameterError("Actuators.mode", self.mode, f"one of {ACTUATOR_MODES}")
+        _positive("Actuators.omega", self.omega)
+        _positive("Actuators.delta_max", self.delta_max)
+        _positive("Actuators.rate_max", self.rate_max)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ladrc:
+    """Linear ADRC outer loop with its linear extended state observer (MODEL.md section 6).
+
+    The LESO observes ``Y = output_row . [x, delta]`` and the extra command
+    ``u = K_o (r_hat - z_hat)`` is added to the actuator commands as ``input_row * u``.
+    """
+
+    enabled: bool = False
+    """Whether u is added to the commands (the observer runs either way)."""
+    order: int = 2
+    """Relative order p (a structural option: the compiled library is built for one p)."""
+    b: float = 10.0
+    """High-frequency gain b of the assumed model y^(p) = b u + f [-], != 0."""
+    omega_c: float = 6.0
+    """Controller bandwidth [rad/s], > 0."""
+    omega_o: float = 8.0
+    """Observer bandwidth [rad/s], > 0."""
+    output_row: tuple[float, ...] = (0.0,) * len(layout.FEEDBACK_STATES)
+    """c_Y over [z, w, q, theta, delta_c, delta_f]: Y = c_Y . [x, delta]."""
+    input_row: tuple[float, ...] = (1.0, 0.0)
+    """g_u over [delta_c, delta_f]: the commands get g_u * u (paper: the cavitator only)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, (bool, np.bool_)):
+            raise ParameterError("Ladrc.enabled", self.enabled, "True or False")
+        if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) \
+                or self.order < 1:
+            raise ParameterError("Ladrc.order", self.order, "an integer >= 1")
+        b = _finite("Ladrc.b", self.b)
+        if b == 0.0:
+            raise ParameterError("Ladrc.b", self.b, "a number != 0")
+        _positive("Ladrc.omega_c", self.omega_c)
+        _positive("Ladrc.omega_o", self.omega_o)
+        object.__setattr__(self, "output_row",
+                           _row("Ladrc.output_row", self.output_row, len(layout.FEEDBACK_STATES)))
+        object.__setattr__(self, "input_row",
+                           _row("Ladrc.input_row", self.input_row, len(layout.INPUTS)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Reference:
+    """LADRC reference r(t) = step * 1(t >= step_time) + sin_amp sin(sin_omega t)."""
+
+    step: float = 0.0
+    """Step amplitude [units of Y]."""
+    step_time: float = 0.0
+    """Step time [s], >= 0."""
+    sin_amp: float = 0.0
+    """Sinusoid amplitude [units of Y]."""
+    sin_omega: float = 0.0
+    """Sinusoid angular frequency [rad/s], >= 0."""
+
+    def __post_init__(self) -> None:
+        _finite("Reference.step", self.step)
+        _nonnegative("Reference.step_time", self.step_time)
+        _finite("Reference.sin_amp", self.sin_amp)
+        _nonnegative("Reference.sin_omega", self.sin_omega)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Disturbance:
+    """A rectangular pulse added to w' (m/s^2) on [start, start + width)."""
+
+    amplitude: float = 0.0
+    """Pulse height [m/s^2]."""
+    start: float = 0.0
+    """Pulse start [s], >= 0."""
+    width: float = 0.0
+    """Pulse width [s], >= 0."""
+
+    def __post_init__(self) -> None:
+        _finite("Disturbance.amplitude", self.amplitude)
+        _nonnegative("Disturbance.start", self.start)
+        _nonnegative("Disturbance.width", self.width)
+
+
+def _gain_matrix(value: object) -> tuple[tuple[float, ...], ...]:
+    nu, nf = len(layout.INPUTS), len(layout.FEEDBACK_STATES)
+    nx = len(layout.PLANT_STATES)
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError("Params.K", value, f"a {nu}x{nx} or {nu}x{nf} real matrix") from None
+    if a.shape == (nu, nx):
+        a = np.hstack([a, np.zeros((nu, nf - nx))])
+    if a.shape != (nu, nf):
+        raise ParameterError("Params.K", f"array of shape {a.shape}",
+                             f"shape ({nu}, {nx}) over {layout.PLANT_STATES} or ({nu}, {nf}) "
+                             f"over {layout.FEEDBACK_STATES}")
+    if not np.all(np.isfinite(a)):
+        raise ParameterError("Params.K", value, "finite entries")
+    return tuple(tuple(float(v) for v in row) for row in a)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Params:
+    """Everything one closed-loop simulation needs, as runtime parameters of the compiled code.
+
+    The control law is ``delta_cmd = K [x; delta] + input_row * u_ladrc`` (paper Eq. 25, sign
+    as printed: plus).
+    """
+
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    """Vehicle and flow."""
+    actuators: Actuators = field(default_factory=Actuators)
+    """Servo model and limits."""
+    K: object = ((0.0,) * 6, (0.0,) * 6)
+    """State-feedback gain [rad per SI unit of state], 2x4 over [z, w, q, theta] or 2x6 with
+    the actuator angles; rows [delta_c, delta_f]. Default zero: open loop."""
+    ladrc: Ladrc = field(default_factory=Ladrc)
+    """LADRC/LESO outer loop (off by default)."""
+    reference: Reference = field(default_factory=Reference)
+    """LADRC reference."""
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    """Pulse disturbance on w'."""
+
+    def __post_init__(self) -> None:
+        for name, cls in (("vehicle", Vehicle), ("actuators", Actuators), ("ladrc", Ladrc),
+                          ("reference", Reference), ("disturbance", Disturbance)):
+            if not isinstance(getattr(self, name), cls):
+                raise ParameterError(f"Params.{name}", getattr(self, name),
+                                     f"a hssv_casadi.{cls.__name__}")
+        object.__setattr__(self, "K", _gain_matrix(self.K))
+        if self.actuators.mode == "no_lag":
+            if np.any(self.gain[:, 4:] != 0.0):
+                raise ParameterError("Params.K", "non-zero actuator-angle columns",
+                                     "zero delta_c, delta_f columns with Actuators(mode='no_lag')")
+            if any(v != 0.0 for v in self.ladrc.output_row[4:]):
+                raise ParameterError("Ladrc.output_row", self.ladrc.output_row,
+                                     "zero delta_c, delta_f entries with Actuators(mode='no_lag')")
+
+    @property
+    def gain(self) -> np.ndarray:
+        """K as a (2, 6) array over :data:`layout.FEEDBACK_STATES`."""
+        return np.array(self.K, dtype=float)
+
+    def to_vector(self) -> np.ndarray:
+        """The raw runtime parameter vector ``p`` in :func:`layout.param_names` order."""
+        v, a, l, r, d = self.vehicle, self.actuators, self.ladrc, self.reference, self.disturbance
+        vals: list[float] = [v.g, v.m, v.L, v.n, v.Rn, v.R, v.V, v.sigma, v.Cx0, v.rho, v.s]
+        vals += [a.omega, a.delta_max, a.rate_max,
+                 1.0 if a.mode == "limited" else 0.0, 0.0 if a.mode == "no_lag" else 1.0]
+        vals += list(self.gain.ravel())
+        vals += [1.0 if l.enabled else 0.0, l.b, l.omega_c, l.omega_o]
+        vals += list(l.output_row) + list(l.input_row)
+        vals += [r.step, r.step_time, r.sin_amp, r.sin_omega, d.amplitude, d.start, d.width]
+        out = np.array(vals, dtype=float)
+        if out.shape != (layout.N_PARAMS,):
+            raise RuntimeError(f"internal: Params.to_vector has {out.size} entries, "
+                               f"layout.param_names() has {layout.N_PARAMS}")
+        return out

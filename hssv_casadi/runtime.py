@@ -1,0 +1,158 @@
+"""Load the compiled library, check that it is this source's, and call its C loop.
+
+The library is refused, with the file and the ``make`` target that rebuilds it, when it is
+missing, when its manifest was written by another CasADi version or from another model graph,
+when the generated C was edited, or when the library was compiled from other sources.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from . import codegen_info, layout
+from .errors import LibraryError
+from .functions import BuildOptions, build
+
+REBUILD = "make build"
+_DEFAULT_DIR = Path(__file__).resolve().parent.parent / "generated"
+
+_HSSV_OK, _HSSV_DIVERGED = 0, 1
+
+
+def default_library_dir() -> Path:
+    """``$HSSV_GENERATED_DIR`` if set, else ``generated/`` of the source checkout."""
+    env = os.environ.get("HSSV_GENERATED_DIR")
+    return Path(env) if env else _DEFAULT_DIR
+
+
+def _dptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+@dataclass(frozen=True)
+class RawRun:
+    """What one call of the C loop gives back (arrays owned by Python)."""
+
+    x: np.ndarray          # (n_records, nx)
+    signals: np.ndarray    # (n_records, ns)
+    status: int
+    fail_step: int
+    x_fail: np.ndarray
+
+
+class CompiledModel:
+    """The compiled closed loop. Build one with :func:`load_compiled`."""
+
+    def __init__(self, directory: Path, manifest: dict, lib: ctypes.CDLL) -> None:
+        self.directory = directory
+        self.manifest = manifest
+        self.options = BuildOptions(**manifest["options"])
+        self._lib = lib
+        f = lib.hssv_run
+        f.restype = ctypes.c_int
+        pd = ctypes.POINTER(ctypes.c_double)
+        f.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                      pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        self.nx = int(lib.hssv_nx())
+        self.ns = int(lib.hssv_ns())
+
+    @property
+    def library_path(self) -> Path:
+        return self.directory / codegen_info.LIB_NAME
+
+    @property
+    def cl_states(self) -> tuple[str, ...]:
+        return tuple(self.manifest["cl_states"])
+
+    @cached_property
+    def functions(self) -> dict[str, ca.Function]:
+        """Every exported Function, loaded from the library with ``casadi.external``."""
+        path = str(self.library_path)
+        return {name: ca.external(name, path) for name in codegen_info.EXPORTED}
+
+    def run_raw(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float, n_steps: int,
+                record_every: int, bound: np.ndarray) -> RawRun:
+        """One call of ``hssv_run``: inputs already validated (see :mod:`hssv_casadi.simulate`)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        p = np.ascontiguousarray(p, dtype=float)
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        status = self._lib.hssv_run(_dptr(x0), float(t0), float(dt), int(n_steps),
+                                    int(record_every), _dptr(p), _dptr(bound), _dptr(xs),
+                                    _dptr(sig), ctypes.byref(fail), _dptr(x_fail))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
+    def simulate(self, params, **kwargs):
+        """Simulate the closed loop; see :func:`hssv_casadi.simulate.simulate`."""
+        from .simulate import simulate
+
+        return simulate(params, model=self, **kwargs)
+
+
+def _refuse(path: Path, why: str) -> LibraryError:
+    return LibraryError(f"{path}: {why}. Rebuild it with `{REBUILD}` (in the repository root).")
+
+
+def check_manifest(directory: Path) -> dict:
+    """Read and verify ``manifest.json`` against the sources on disk and the model in memory."""
+    mpath = directory / "manifest.json"
+    if not mpath.is_file():
+        raise _refuse(mpath, "no generated code (manifest missing)")
+    try:
+        manifest = json.loads(mpath.read_text())
+    except json.JSONDecodeError as exc:
+        raise _refuse(mpath, f"unreadable manifest ({exc})") from None
+    if manifest.get("manifest_version") != codegen_info.MANIFEST_VERSION:
+        raise _refuse(mpath, f"manifest version {manifest.get('manifest_version')!r}, expected "
+                             f"{codegen_info.MANIFEST_VERSION}")
+    if manifest.get("casadi_version") != ca.__version__:
+        raise _refuse(mpath, f"generated with CasADi {manifest.get('casadi_version')}, this "
+                             f"environment has {ca.__version__}")
+    options = BuildOptions(**manifest["options"])
+    if manifest.get("graph_sha256") != codegen_info.graph_hash(build(options)):
+        raise _refuse(mpath, "stale: the model's graph changed since the code was generated")
+    if list(manifest.get("param_names", [])) != list(layout.param_names()):
+        raise _refuse(mpath, "stale: the parameter order changed")
+    c_path = directory / (codegen_info.C_BASENAME + ".c")
+    if not c_path.is_file() or codegen_info.sha256(c_path.read_text()) != manifest["c_sha256"]:
+        raise _refuse(c_path, "the generated C does not match its manifest (missing or edited)")
+    return manifest
+
+
+def load_compiled(directory: str | os.PathLike | None = None) -> CompiledModel:
+    """Load and verify the compiled library in ``directory`` (default: ``generated/``).
+
+    Raises
+    ------
+    LibraryError
+        Missing, stale or foreign library, with the file and the command that rebuilds it.
+    """
+    directory = Path(directory) if directory is not None else default_library_dir()
+    manifest = check_manifest(directory)
+    lib_path = directory / codegen_info.LIB_NAME
+    if not lib_path.is_file():
+        raise _refuse(lib_path, "no compiled library")
+    try:
+        lib = ctypes.CDLL(str(lib_path.resolve()))
+        lib.hssv_build_id.restype = ctypes.c_char_p
+        built = lib.hssv_build_id().decode()
+    except (OSError, AttributeError) as exc:
+        raise _refuse(lib_path, f"not a hssv_casadi library ({exc})") from None
+    if built != manifest["build_id"]:
+        raise _refuse(lib_path, f"foreign or stale library: built from {built[:16]}, the "
+                                f"generated code is {manifest['build_id'][:16]}")
+    return CompiledModel(directory, manifest, lib)

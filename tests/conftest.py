@@ -1,0 +1,21 @@
+import numpy as np
+import pytest
+
+import hssv_casadi as hc
+
+
+@pytest.fixture(scope="session")
+def model():
+    return hc.load_compiled()
+
+
+@pytest.fixture(scope="session")
+def pp_gain():
+    from hssv_casadi.scenarios import pole_placement_gain
+
+    return pole_placement_gain()
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20221115)

@@ -1,0 +1,83 @@
+"""The console command and the atomic result files."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hssv_casadi import io
+from hssv_casadi.cli import main
+
+
+def test_linearize_json(capsys):
+    assert main(["linearize", "--json", "--speed", "75", "--convention", "published"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["states"] == ["z", "w", "q", "theta"]
+    assert out["inputs"] == ["delta_c", "delta_f"]
+    assert out["A"][1][1] == pytest.approx(-15.30385, abs=1e-5)
+    assert out["trim"]["delta_c_deg"] == pytest.approx(7.5322, abs=1e-4)
+
+
+def test_linearize_benchmark_order(capsys):
+    assert main(["linearize", "--json", "--order", "benchmark"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["states"] == ["z", "theta", "w", "q"]
+    assert out["A"][0][1] == -75.0
+
+
+def test_simulate_writes_everything(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["simulate", "--actuators", "ideal", "--t-final", "0.5", "--out", str(out),
+                 "--json"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["delta_f"]["peak_rate_deg_s"] > 600
+    for name in ("trajectory.npz", "trajectory.csv", "simulation.png", "summary.json"):
+        assert (out / name).stat().st_size > 0
+    assert not [p for p in os.listdir(out) if p.endswith(".tmp")]
+    data = np.load(out / "trajectory.npz")
+    assert data["states"].shape == (5001, 9)
+    assert list(data["state_names"][:4]) == ["z", "w", "q", "theta"]
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["t", "z", "w"] and "planing_force" in header
+    assert json.loads((out / "summary.json").read_text()) == summary
+
+
+def test_simulate_divergence_is_reported(tmp_path, capsys):
+    code = main(["simulate", "--t-final", "1.0", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 3 and "diverged at t =" in err
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["diverged_at_s"] == pytest.approx(0.2859, abs=2e-4)
+
+
+def test_bad_cli_value_is_a_clear_error(capsys):
+    assert main(["simulate", "--speed", "-5"]) == 2
+    assert "Vehicle.V = -5.0 is not allowed" in capsys.readouterr().err
+
+
+def test_module_entry_point():
+    r = subprocess.run([sys.executable, "-m", "hssv_casadi", "linearize", "--json"],
+                       capture_output=True, text=True, check=True)
+    assert json.loads(r.stdout)["states"][0] == "z"
+
+
+def test_atomic_write_leaves_old_file_on_failure(tmp_path):
+    path = tmp_path / "x.json"
+    io.atomic_write_json(path, {"a": 1})
+
+    class Boom:
+        pass
+
+    with pytest.raises(TypeError):
+        io.atomic_write_json(path, {"a": Boom()})
+    assert json.loads(path.read_text()) == {"a": 1}
+    assert os.listdir(tmp_path) == ["x.json"]
+
+
+def test_json_nan_is_null(tmp_path):
+    io.atomic_write_json(tmp_path / "n.json", {"v": float("nan"), "a": np.array([1.0, np.inf])})
+    assert json.loads((tmp_path / "n.json").read_text()) == {"v": None, "a": [1.0, None]}

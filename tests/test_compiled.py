@@ -1,0 +1,189 @@
+"""The compiled library agrees with the symbolic graph, and the C loop with the step."""
+
+import numpy as np
+import pytest
+
+import hssv_casadi as hc
+from hssv_casadi import codegen_info, layout
+from hssv_casadi.functions import build
+
+
+def random_params(rng) -> np.ndarray:
+    """A raw parameter vector near the defaults, with every option switched at random."""
+    K = rng.normal(size=(2, 6)) * [1, 1, 1, 10, 0.1, 0.1]
+    params = hc.Params(
+        vehicle=hc.Vehicle(V=rng.uniform(60, 90), sigma=rng.uniform(0.025, 0.035),
+                           convention=str(rng.choice(["consistent", "published"]))),
+        actuators=hc.Actuators(mode=str(rng.choice(["limited", "ideal"])),
+                               delta_max=rng.uniform(0.05, 0.4), rate_max=rng.uniform(1, 20)),
+        K=K,
+        ladrc=hc.Ladrc(enabled=bool(rng.integers(2)), b=rng.uniform(1, 20),
+                       omega_c=rng.uniform(1, 10), omega_o=rng.uniform(2, 20),
+                       output_row=rng.normal(size=6), input_row=rng.normal(size=2)),
+        reference=hc.Reference(step=rng.normal(), step_time=rng.uniform(0, 1),
+                               sin_amp=rng.normal(), sin_omega=rng.uniform(0, 10)),
+        disturbance=hc.Disturbance(amplitude=rng.normal(), start=rng.uniform(0, 1),
+                                   width=rng.uniform(0, 0.5)),
+    )
+    return params.to_vector()
+
+
+def random_input(f, i, rng, p):
+    name = f.name_in(i)
+    shape = f.size_in(i)
+    if name == "p":
+        return p
+    if name == "pd":
+        return np.array(build()["hssv_derive"](p)).ravel()
+    if name in ("dt",):
+        return 1e-3
+    if name in ("t", "t0"):
+        return rng.uniform(0, 2)
+    scale = {"w": 4.0}.get(name, 1.0)
+    return rng.normal(size=shape) * scale
+
+
+@pytest.mark.parametrize("name", codegen_info.EXPORTED)
+def test_compiled_equals_symbolic(model, rng, name):
+    sym = build(model.options)[name]
+    ext = model.functions[name]
+    assert ext.n_in() == sym.n_in() and ext.n_out() == sym.n_out()
+    worst = 0.0
+    for _ in range(20):
+        p = random_params(rng)
+        args = [random_input(sym, i, rng, p) for i in range(sym.n_in())]
+        a = sym(*args)
+        b = ext(*args)
+        a = a if isinstance(a, (list, tuple)) else [a]
+        b = b if isinstance(b, (list, tuple)) else [b]
+        for x, y in zip(a, b):
+            x, y = np.array(x), np.array(y)
+            assert np.all(np.isfinite(x))
+            scale = np.maximum(np.abs(x), 1.0)
+            worst = max(worst, float(np.max(np.abs(x - y) / scale)))
+    assert worst <= 1e-12, f"{name}: largest relative difference {worst:.3g}"
+
+
+def test_c_loop_equals_stepping_the_graph(model, rng, pp_gain):
+    params = hc.Params(K=pp_gain, ladrc=hc.Ladrc(enabled=True, output_row=[1, 0, 0, 0, 0, 0]),
+                       disturbance=hc.Disturbance(amplitude=5.0, start=0.002, width=0.003))
+    p = params.to_vector()
+    step = build(model.options)["hssv_step"]
+    x = np.zeros(model.nx)
+    x[:4] = [0.05, 2.5, 0.1, 0.01]   # starts in planing contact
+    dt, n = 1e-4, 60
+    raw = model.run_raw(x, p, t0=0.0, dt=dt, n_steps=n, record_every=1,
+                        bound=np.full(model.nx, 1e9))
+    assert raw.status == 0
+    for k in range(n):
+        xn, sig = step(x, k * dt, dt, p)
+        np.testing.assert_allclose(raw.x[k], x, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(raw.signals[k], np.array(sig).ravel(), rtol=1e-12, atol=1e-12)
+        x = np.array(xn).ravel()
+    np.testing.assert_allclose(raw.x[n], x, rtol=1e-12, atol=1e-15)
+
+
+def test_sim_chunk_equals_repeated_steps(model, rng):
+    fns = build(model.options)
+    p = random_params(rng)
+    x0 = rng.normal(size=model.nx) * 0.1
+    X, S = fns["hssv_sim"](x0, 0.1, 1e-4, p)
+    x = x0
+    for k in range(model.options.sim_chunk):
+        x, sig = fns["hssv_step"](x, 0.1 + k * 1e-4, 1e-4, p)
+        np.testing.assert_allclose(np.array(S)[:, k], np.array(sig).ravel(), rtol=1e-12,
+                                   atol=1e-14)
+    np.testing.assert_allclose(np.array(X)[:, -1], np.array(x).ravel(), rtol=1e-12, atol=1e-14)
+
+
+def test_jacobians_against_central_differences(rng, pp_gain):
+    fns = build()
+    for _ in range(10):
+        p = random_params(rng)
+        # away from the switches: w well inside planing contact, commands inside the limits
+        x = np.concatenate([[0.01, rng.uniform(2.2, 4.0), 0.1 * rng.normal(), 0.01],
+                            0.01 * rng.normal(size=2), 0.01 * rng.normal(size=3)])
+        v = rng.normal(size=3) * 0.1
+        t = 0.5
+        A, B = (np.array(m) for m in fns["hssv_cl_jac"](x, v, t, p))
+        xdot = fns["hssv_cl_rhs"]
+        for M, arg, vec in ((A, 0, x), (B, 1, v)):
+            for j in range(vec.size):
+                h = 1e-6 * max(1.0, abs(vec[j]))
+                e = np.zeros_like(vec)
+                e[j] = h
+                args_p = [x, v, t, p]
+                args_m = [x, v, t, p]
+                args_p[arg] = vec + e
+                args_m[arg] = vec - e
+                fd = (np.array(xdot(*args_p)[0]) - np.array(xdot(*args_m)[0])).ravel() / (2 * h)
+                scale = np.maximum(np.abs(M[:, j]), 1.0)
+                assert np.max(np.abs(fd - M[:, j]) / scale) < 1e-6
+        # the plant Jacobian too
+        xp, u = x[:4], rng.normal(size=2) * 0.05
+        Ap, Bp = (np.array(m) for m in fns["hssv_plant_jac"](xp, u, p))
+        f = fns["hssv_plant_rhs"]
+        for j in range(4):
+            e = np.zeros(4)
+            e[j] = 1e-6
+            fd = (np.array(f(xp + e, u, p)) - np.array(f(xp - e, u, p))).ravel() / 2e-6
+            assert np.max(np.abs(fd - Ap[:, j]) / np.maximum(np.abs(Ap[:, j]), 1)) < 1e-6
+        for j in range(2):
+            e = np.zeros(2)
+            e[j] = 1e-7
+            fd = (np.array(f(xp, u + e, p)) - np.array(f(xp, u - e, p))).ravel() / 2e-7
+            assert np.max(np.abs(fd - Bp[:, j]) / np.maximum(np.abs(Bp[:, j]), 1)) < 1e-6
+
+
+def test_manifest_describes_functions(model):
+    m = model.manifest
+    assert m["param_names"] == list(layout.param_names())
+    assert m["signals"] == list(layout.SIGNALS)
+    assert set(m["functions"]) == set(codegen_info.EXPORTED)
+    assert m["functions"]["hssv_plant_rhs"]["inputs"][0] == {"name": "x", "shape": [4, 1]}
+
+
+def test_independent_python_implementation_agrees(rng):
+    """The graph against a closed loop written separately in plain Python (MODEL.md)."""
+    from hssv_casadi.reference_python import PythonClosedLoop
+
+    rhs = build()["hssv_cl_rhs"]
+    for _ in range(30):
+        p = random_params(rng)
+        # rebuild the Params that random_params made, from the same draws
+        params = _params_from_vector(p)
+        ref = PythonClosedLoop(params)
+        x = np.concatenate([[0.01, rng.uniform(-4, 4), rng.normal(), 0.05 * rng.normal()],
+                            0.1 * rng.normal(size=2), rng.normal(size=3)])
+        t = rng.uniform(0, 2)
+        a = np.array(rhs(x, np.zeros(3), t, p)[0]).ravel()
+        b = np.array(ref.rhs(list(x), t))
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9)
+
+
+def _params_from_vector(p):
+    names = layout.param_names()
+    q = dict(zip(names, p))
+    conv = "consistent" if q["s"] > 0 else "published"
+    mode = "limited" if q["limits_on"] else ("ideal" if q["lag_on"] else "no_lag")
+    K = np.array([q[f"K[{i},{j}]"] for i in range(2) for j in range(6)]).reshape(2, 6)
+    return hc.Params(
+        vehicle=hc.Vehicle(**{k: q[k] for k in ("g", "m", "L", "n", "Rn", "R", "V", "sigma",
+                                                 "Cx0", "rho")}, convention=conv),
+        actuators=hc.Actuators(mode=mode, omega=q["omega_a"], delta_max=q["delta_max"],
+                               rate_max=q["rate_max"]),
+        K=K,
+        ladrc=hc.Ladrc(enabled=bool(q["ladrc_on"]), b=q["b"], omega_c=q["omega_c"],
+                       omega_o=q["omega_o"],
+                       output_row=[q[f"c_y[{s}]"] for s in layout.FEEDBACK_STATES],
+                       input_row=[q[f"g_u[{u}]"] for u in layout.INPUTS]),
+        reference=hc.Reference(step=q["r_step"], step_time=q["r_step_time"],
+                               sin_amp=q["r_sin_amp"], sin_omega=q["r_sin_omega"]),
+        disturbance=hc.Disturbance(amplitude=q["d_amp"], start=q["d_start"],
+                                   width=q["d_width"]),
+    )
+
+
+def test_params_vector_roundtrip(rng):
+    p = random_params(rng)
+    np.testing.assert_array_equal(_params_from_vector(p).to_vector(), p)

@@ -1,0 +1,189 @@
+"""Bad input is refused by name before any work; stale, missing or foreign libraries too."""
+
+import json
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+import hssv_casadi as hc
+from hssv_casadi import codegen_info
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(L=-1.0), r"Vehicle\.L = -1\.0 is not allowed: expected a number > 0"),
+    (dict(V=0.0), r"Vehicle\.V = 0\.0 .*> 0"),
+    (dict(rho=float("nan")), r"Vehicle\.rho = nan .*finite"),
+    (dict(R=0.0), r"Vehicle\.R = 0\.0"),
+    (dict(Rn=-0.01), r"Vehicle\.Rn"),
+    (dict(m="heavy"), r"Vehicle\.m = 'heavy' .*a real number"),
+    (dict(sigma=0.0), r"Vehicle\.sigma = 0\.0"),
+    (dict(sigma=0.7), r"Vehicle\.sigma = 0\.7 .*sigma < 0\.64"),
+    (dict(sigma=0.015), r"Vehicle\.sigma = 0\.015 .*K1 = L/Lk - 1 = .* must be > 0"),
+    (dict(sigma=0.2), r"Vehicle\.sigma = 0\.2 .*K2 radicand"),
+    (dict(sigma=0.05, L=1.8), r"Vehicle\.sigma = 0\.05 .*K2 radicand"),
+    (dict(R=0.1), r"Vehicle\.R = 0\.1 .*inside its cavity: R < Rc"),
+    (dict(convention="nose-down"), r"Vehicle\.convention = 'nose-down' .*consistent"),
+    (dict(g=-9.81), r"Vehicle\.g = -9\.81 .*>= 0"),
+])
+def test_bad_vehicle(kwargs, match):
+    with pytest.raises(hc.ParameterError, match=match):
+        hc.Vehicle(**kwargs)
+
+
+def test_parameter_error_is_a_value_error_with_fields():
+    with pytest.raises(ValueError) as info:
+        hc.Vehicle(V=-3.0)
+    assert info.value.name == "Vehicle.V" and info.value.value == -3.0
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(mode="fast"), r"Actuators\.mode = 'fast' .*limited"),
+    (dict(delta_max=-0.1), r"Actuators\.delta_max = -0\.1 .*> 0"),
+    (dict(rate_max=0.0), r"Actuators\.rate_max = 0\.0"),
+    (dict(omega=float("inf")), r"Actuators\.omega = inf"),
+])
+def test_bad_actuators(kwargs, match):
+    with pytest.raises(hc.ParameterError, match=match):
+        hc.Actuators(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(b=0.0), r"Ladrc\.b = 0\.0 .*!= 0"),
+    (dict(omega_o=-1.0), r"Ladrc\.omega_o"),
+    (dict(order=0), r"Ladrc\.order = 0 .*integer >= 1"),
+    (dict(output_row=[1, 2]), r"Ladrc\.output_row .*6 numbers"),
+    (dict(enabled="yes"), r"Ladrc\.enabled = 'yes'"),
+])
+def test_bad_ladrc(kwargs, match):
+    with pytest.raises(hc.ParameterError, match=match):
+        hc.Ladrc(**kwargs)
+
+
+@pytest.mark.parametrize("K, match", [
+    (np.zeros((2, 5)), r"Params\.K = 'array of shape \(2, 5\)' .*shape \(2, 4\)"),
+    (np.zeros(4), r"Params\.K .*shape"),
+    ([[0, 0, 0, np.inf]] * 2, r"Params\.K .*finite"),
+    ("K", r"Params\.K"),
+])
+def test_bad_gain(K, match):
+    with pytest.raises(hc.ParameterError, match=match):
+        hc.Params(K=K)
+
+
+def test_no_lag_refuses_actuator_feedback():
+    with pytest.raises(hc.ParameterError, match=r"Params\.K .*no_lag"):
+        hc.Params(K=np.ones((2, 6)), actuators=hc.Actuators(mode="no_lag"))
+
+
+def test_bad_exogenous():
+    with pytest.raises(hc.ParameterError, match=r"Disturbance\.width = -1"):
+        hc.Disturbance(width=-1)
+    with pytest.raises(hc.ParameterError, match=r"Reference\.sin_omega"):
+        hc.Reference(sin_omega=-2.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(dt=0.0), r"dt = 0\.0 .*> 0"),
+    (dict(dt=-1e-4), r"dt = -0\.0001"),
+    (dict(dt=3e-4, t_final=1.0), r"dt = 0\.0003 .*divides"),
+    (dict(t_final=0.0), r"t_final - t0 = 0\.0"),
+    (dict(t_final=float("nan")), r"t_final - t0 = nan"),
+    (dict(dt=1e-2), r"dt = 0\.01 .*fastest mode"),
+    (dict(record_every=3), r"record_every = 3 .*divides the 20000 steps"),
+    (dict(record_every=0), r"record_every = 0"),
+    (dict(x0=[1, 2, 3]), r"x0 = \[1, 2, 3\] .*4 plant states"),
+    (dict(bounds={"z": -1.0}), r"bounds\['z'\] = -1\.0"),
+    (dict(bounds={"depth": 1.0}), r"'depth' is not one of"),
+])
+def test_bad_simulation_options(model, kwargs, match):
+    with pytest.raises((hc.ParameterError, KeyError), match=match):
+        model.simulate(hc.Params(), **kwargs)
+
+
+def test_params_must_be_params(model):
+    with pytest.raises(hc.ParameterError, match=r"params = \{\} .*Params"):
+        model.simulate({})
+
+
+# --- the compiled library ---------------------------------------------------------------
+
+@pytest.fixture
+def libdir(tmp_path, model):
+    d = tmp_path / "gen"
+    shutil.copytree(model.directory, d)
+    return d
+
+
+def test_fresh_copy_loads(libdir):
+    m = hc.load_compiled(libdir)
+    assert m.library_path.parent == libdir
+
+
+def test_missing_manifest(libdir):
+    (libdir / "manifest.json").unlink()
+    with pytest.raises(hc.LibraryError, match=r"manifest\.json: no generated code.*`make build`"):
+        hc.load_compiled(libdir)
+
+
+def test_missing_library(libdir):
+    (libdir / codegen_info.LIB_NAME).unlink()
+    with pytest.raises(hc.LibraryError, match=r"libhssv\.so: no compiled library.*make build"):
+        hc.load_compiled(libdir)
+
+
+def test_edited_c_is_stale(libdir):
+    c = libdir / "hssv_gen.c"
+    c.write_text(c.read_text() + "\n/* edited */\n")
+    with pytest.raises(hc.LibraryError, match=r"hssv_gen\.c: the generated C does not match"):
+        hc.load_compiled(libdir)
+
+
+def _edit_manifest(libdir, **changes):
+    m = json.loads((libdir / "manifest.json").read_text())
+    m.update(changes)
+    (libdir / "manifest.json").write_text(json.dumps(m))
+
+
+def test_other_casadi_version(libdir):
+    _edit_manifest(libdir, casadi_version="3.6.0")
+    with pytest.raises(hc.LibraryError, match=r"generated with CasADi 3\.6\.0.*make build"):
+        hc.load_compiled(libdir)
+
+
+def test_changed_graph_is_stale(libdir):
+    _edit_manifest(libdir, graph_sha256="0" * 64)
+    with pytest.raises(hc.LibraryError, match=r"stale: the model's graph changed"):
+        hc.load_compiled(libdir)
+
+
+def test_foreign_library(libdir, tmp_path):
+    src = tmp_path / "foreign.c"
+    src.write_text('const char *hssv_build_id(void) { return "0123456789abcdef0000"; }\n')
+    subprocess.run(["gcc", "-shared", "-fPIC", "-o", str(libdir / codegen_info.LIB_NAME),
+                    str(src)], check=True)
+    with pytest.raises(hc.LibraryError, match=r"foreign or stale library: built from "
+                                              r"0123456789abcdef.*make build"):
+        hc.load_compiled(libdir)
+
+
+def test_not_our_library(libdir, tmp_path):
+    src = tmp_path / "other.c"
+    src.write_text("int something(void) { return 1; }\n")
+    subprocess.run(["gcc", "-shared", "-fPIC", "-o", str(libdir / codegen_info.LIB_NAME),
+                    str(src)], check=True)
+    with pytest.raises(hc.LibraryError, match=r"not a hssv_casadi library"):
+        hc.load_compiled(libdir)
+
+
+def test_ladrc_order_must_match_library(model):
+    with pytest.raises(hc.ParameterError, match=r"Ladrc\.order = 3 .*built for"):
+        model.simulate(hc.Params(ladrc=hc.Ladrc(order=3)))
+
+
+def test_degrees_never_leak_into_params():
+    a = hc.Actuators()
+    assert a.delta_max == pytest.approx(math.radians(20))
+    assert a.rate_max == pytest.approx(math.radians(600))
