@@ -123,6 +123,11 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+#: Modules that add a subcommand: each defines ``register(subparsers)``, which adds its parser
+#: and sets ``func`` (one module per subcommand family keeps this file small).
+COMMAND_MODULES: tuple[str, ...] = ()
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="hssv", description="HSSV models, controllers and the "
                                  "simulations of Bai & Song 2022, compiled with CasADi.")
@@ -158,6 +163,11 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="the paper's scenarios: figures, tables, report")
     r.add_argument("--out", default="results")
     r.set_defaults(func=cmd_reproduce)
+
+    import importlib
+
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
     return ap
 
 
