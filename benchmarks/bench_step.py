@@ -33,6 +33,40 @@ N_STEPS = 20_000
 DT = 1e-4
 
 
+CALIBRATION_C = r"""
+#include <stdio.h>
+#include <time.h>
+int main(void) {
+    struct timespec a, b; long x = 0, best = -1;
+    for (int rep = 0; rep < 5; ++rep) {
+        clock_gettime(CLOCK_MONOTONIC, &a);
+        for (long i = 0; i < 200000000L; ++i) __asm__ volatile("add $1, %0" : "+r"(x));
+        clock_gettime(CLOCK_MONOTONIC, &b);
+        long ns = (b.tv_sec - a.tv_sec) * 1000000000L + (b.tv_nsec - a.tv_nsec);
+        if (best < 0 || ns < best) best = ns;
+    }
+    printf("%.4f\n", 200000000.0 / best);  /* one dependent add per cycle: GHz */
+    return x == 0;
+}
+"""
+
+
+def clock_ghz() -> float | None:
+    """The core clock from a chain of dependent integer adds (one a cycle), or None."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src, exe = os.path.join(tmp, "clk.c"), os.path.join(tmp, "clk")
+        with open(src, "w") as fh:
+            fh.write(CALIBRATION_C)
+        try:
+            subprocess.run(["gcc", "-O1", src, "-o", exe], check=True, capture_output=True)
+            return float(subprocess.run([exe], capture_output=True, text=True).stdout)
+        except (OSError, subprocess.CalledProcessError, ValueError):
+            return None
+
+
 def timeit(fn, repeat: int) -> tuple[float, float]:
     """(best, median) seconds of ``repeat`` calls."""
     times = []
@@ -80,12 +114,26 @@ def main(argv=None) -> int:
         return solve_ivp(lambda t, x: py.rhs(x, t), (0.0, N_STEPS * DT), x0, method="RK45",
                          rtol=1e-6)
     best, med = timeit(ivp, max(3, args.repeat // 7))
-    rows["solve_ivp RK45 rtol 1e-6, same 2 s (per fixed step of 1e-4)"] = (best, med, N_STEPS)
+    rows["solve_ivp RK45 rtol 1e-6, pure-Python RHS (per 1e-4 of horizon)"] = (best, med, N_STEPS)
+
+    cl_rhs = build()["hssv_cl_rhs"]
+    zero_v = np.zeros(3)
+
+    def ivp_vm():
+        return solve_ivp(lambda t, x: np.array(cl_rhs(x, zero_v, t, p)[0]).ravel(),
+                         (0.0, N_STEPS * DT), x0, method="RK45", rtol=1e-6)
+    best, med = timeit(ivp_vm, 3)
+    rows["solve_ivp RK45 rtol 1e-6, CasADi VM RHS (per 1e-4 of horizon)"] = (best, med, N_STEPS)
 
     ref = rows["compiled C loop, 20,000 steps in one call"][0] / N_STEPS
     table = []
+    ghz = clock_ghz()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f}; Python {sys.version.split()[0]}")
+          f"load {os.getloadavg()[0]:.2f}; Python {sys.version.split()[0]}; clock "
+          f"{ghz if ghz else float('nan'):.2f} GHz (calibrated)")
+    if ghz:
+        print(f"compiled: {ref * 1e9 * ghz:.0f} cycles per step; at 3.6 GHz that is "
+              f"{ref * 1e9 * ghz / 3.6:.0f} ns")
     print(f"{'approach':62s} {'ns/step best':>13s} {'median':>9s} {'x compiled':>11s}")
     for name, (best, med, n) in rows.items():
         ns_best, ns_med = best / n * 1e9, med / n * 1e9

@@ -20,6 +20,18 @@ HSSV_EXPORT int hssv_np(void) { return HSSV_NP; }
 
 enum { HSSV_OK = 0, HSSV_DIVERGED = 1, HSSV_EVAL_FAILED = 2 };
 
+typedef int (*hssv_step_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
+                            casadi_real *w, int mem);
+
+/* The step specialised for the servo mode that p asks for (same results as hssv_step_pd). */
+static hssv_step_fn step_for(const double *p) {
+    int limits_on = p[HSSV_P_LIMITS_ON] > 0.5, lag_on = p[HSSV_P_LAG_ON] > 0.5;
+    if (limits_on && lag_on) return hssv_step_pd_limited;
+    if (lag_on) return hssv_step_pd_ideal;
+    if (!limits_on) return hssv_step_pd_no_lag;
+    return hssv_step_pd;  /* limits without lag: not a mode of Params, kept general */
+}
+
 static int out_of_bound(const double *x, const double *bound) {
     for (int i = 0; i < HSSV_NX; ++i) {
         /* written so that NaN compares false and counts as out of bound */
@@ -45,6 +57,7 @@ HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
     casadi_real w[HSSV_SZ_W];
     double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t;
     long row = 0;
+    hssv_step_fn step = step_for(p);
 
     arg[0] = p;
     res[0] = pd;
@@ -60,7 +73,7 @@ HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
         t = t0 + (double)k * dt;
         arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd;
         res[0] = xn; res[1] = sig;
-        if (hssv_step_pd(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
+        if (step(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
         if (k % record_every == 0) {
             memcpy(x_out + row * HSSV_NX, x, sizeof x);
             memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);

@@ -21,7 +21,8 @@ MANIFEST_VERSION = 1
 #: The Functions written to C, in this order.
 EXPORTED: tuple[str, ...] = (
     "hssv_derive", "hssv_plant_rhs", "hssv_plant_jac", "hssv_planing", "hssv_cl_rhs",
-    "hssv_cl_jac", "hssv_step_pd", "hssv_step", "hssv_sim",
+    "hssv_cl_jac", "hssv_step_pd", "hssv_step_pd_limited", "hssv_step_pd_ideal",
+    "hssv_step_pd_no_lag", "hssv_step", "hssv_sim",
 )
 
 

@@ -8,6 +8,7 @@ Only the structural options of :class:`BuildOptions` change the generated C.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -42,6 +43,47 @@ DEFAULT_OPTIONS = BuildOptions()
 
 def _sym_p() -> ca.SX:
     return ca.SX.sym("p", layout.N_PARAMS)
+
+
+#: Largest |omega dt/2| of the reference sinusoid for which the step's rotation is exact.
+MAX_HALF_PHASE_STEP = 0.01
+
+#: Servo modes with a specialised step: name -> (limits_on, lag_on), as in Params.to_vector.
+STEP_MODES: dict[str, tuple[float, float]] = {
+    "limited": (1.0, 1.0), "ideal": (0.0, 1.0), "no_lag": (0.0, 0.0),
+}
+
+
+def _rk4_step(name, xcl, t, dt, pd, cd, order, nv) -> ca.Function:
+    """One RK4 step (x_cl, t, dt, pd) -> (x_next, signals at t).
+
+    The reference's sin/cos are computed once at t and rotated by omega dt/2 to the later
+    stages (one sincos per step instead of ten sin/cos calls). The rotation's sin/cos of
+    a = omega dt/2 are Taylor polynomials, exact to rounding for |a| <= MAX_HALF_PHASE_STEP
+    (the simulator refuses larger steps).
+    """
+    sn, cs = ca.SX.sym("sin_wt"), ca.SX.sym("cos_wt")
+    cl_phase = ca.Function(name + "_rhs", [xcl, t, sn, cs, pd],
+                           list(closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd, order,
+                                                        phase=(sn, cs))))
+    om = cd.exo["r_sin_omega"]
+    s0, c0 = ca.sin(om * t), ca.cos(om * t)
+    a = om * 0.5 * dt
+    a2 = a * a
+    # truncation below a^8/8! = 6e-21 relative for |a| <= 0.01: exact in double precision
+    sh = a * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0)))
+    ch = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0)))
+    s1, c1 = s0 * ch + c0 * sh, c0 * ch - s0 * sh
+    s2, c2 = s1 * ch + c1 * sh, c1 * ch - s1 * sh
+    stage_phase = {0: (s0, c0), 1: (s1, c1), 2: (s2, c2)}
+
+    def f_step(xx, tt, stage):
+        ph = stage_phase[stage]
+        return cl_phase(xx, tt, ph[0], ph[1], pd)
+
+    x_next, sig0 = rk4(f_step, xcl, t, dt)
+    return ca.Function(name, [xcl, t, dt, pd], [x_next, sig0],
+                       ["x_cl", "t", "dt", "pd"], ["x_next", "signals"])
 
 
 def rk4(f, x, t, dt):
@@ -102,27 +144,14 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
                                      [ca.jacobian(xdot_cl, xcl), ca.jacobian(xdot_cl, v)],
                                      ["x_cl", "v", "t", "p"], ["A_cl", "B_cl"])
 
-    # The step: the reference's sin/cos are computed once at t and rotated by omega dt/2 to
-    # the later stages (two sincos per step instead of ten sin/cos).
-    sn, cs = ca.SX.sym("sin_wt"), ca.SX.sym("cos_wt")
-    cl_phase = ca.Function("hssv_cl_phase", [xcl, t, sn, cs, pd],
-                           list(closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd, order,
-                                                        phase=(sn, cs))))
-    om = cd.exo["r_sin_omega"]
-    s0, c0 = ca.sin(om * t), ca.cos(om * t)
-    sh, ch = ca.sin(om * 0.5 * dt), ca.cos(om * 0.5 * dt)
-    s1, c1 = s0 * ch + c0 * sh, c0 * ch - s0 * sh
-    s2, c2 = s1 * ch + c1 * sh, c1 * ch - s1 * sh
-    stage_phase = {0: (s0, c0), 1: (s1, c1), 2: (s2, c2)}
-
-    def f_step(xx, tt, stage):
-        ph = stage_phase[stage]
-        return cl_phase(xx, tt, ph[0], ph[1], pd)
-
-    x_next, sig0 = rk4(f_step, xcl, t, dt)
-    step_pd = ca.Function("hssv_step_pd", [xcl, t, dt, pd], [x_next, sig0],
-                          ["x_cl", "t", "dt", "pd"], ["x_next", "signals"])
+    step_pd = _rk4_step("hssv_step_pd", xcl, t, dt, pd, cd, order, nv)
     fns["hssv_step_pd"] = step_pd
+    # The same step with the servo mode fixed at code generation: the C loop picks the one
+    # that matches p (same signature, same results, fewer instructions).
+    for mode, (limits_on, lag_on) in STEP_MODES.items():
+        fixed = dataclasses.replace(cd, limits_on=limits_on, lag_on=lag_on)
+        name = f"hssv_step_pd_{mode}"
+        fns[name] = _rk4_step(name, xcl, t, dt, pd, fixed, order, nv)
     xn_p, s_p = step_pd(xcl, t, dt, pd_of_p)
     fns["hssv_step"] = ca.Function("hssv_step", [xcl, t, dt, p], [xn_p, s_p],
                                    ["x_cl", "t", "dt", "p"], ["x_next", "signals"])

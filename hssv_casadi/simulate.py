@@ -148,6 +148,12 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
     if fastest * dt > MAX_STIFFNESS:
         raise ParameterError("dt", dt, f"dt <= {MAX_STIFFNESS / fastest:.3g} s for the fastest "
                                        f"mode ({fastest:g} rad/s: servo or observer)")
+    from .functions import MAX_HALF_PHASE_STEP
+
+    if params.reference.sin_omega * dt / 2.0 > MAX_HALF_PHASE_STEP:
+        raise ParameterError("dt", dt, f"dt <= {2 * MAX_HALF_PHASE_STEP / params.reference.sin_omega:.3g}"
+                                       f" s for the reference sinusoid of "
+                                       f"{params.reference.sin_omega:g} rad/s")
     names = model.cl_states
     xinit = prepare_x0(x0, names)
     bound = np.array([DEFAULT_BOUNDS.get(n, LESO_BOUND) for n in names])

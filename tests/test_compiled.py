@@ -1,5 +1,7 @@
 """The compiled library agrees with the symbolic graph, and the C loop with the step."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -187,3 +189,40 @@ def _params_from_vector(p):
 def test_params_vector_roundtrip(rng):
     p = random_params(rng)
     np.testing.assert_array_equal(_params_from_vector(p).to_vector(), p)
+
+
+@pytest.mark.parametrize("mode", ["limited", "ideal", "no_lag"])
+def test_specialised_steps_equal_the_general_step(rng, mode):
+    """The C loop runs the step specialised for the servo mode: it must be the same map."""
+    fns = build()
+    for _ in range(20):
+        params = _params_from_vector(random_params(rng))
+        K = params.gain
+        if mode == "no_lag":
+            K[:, 4:] = 0.0
+            params = dataclasses.replace(params, K=K, ladrc=dataclasses.replace(
+                params.ladrc, output_row=(*params.ladrc.output_row[:4], 0.0, 0.0)))
+        params = dataclasses.replace(params, actuators=dataclasses.replace(params.actuators,
+                                                                           mode=mode))
+        p = params.to_vector()
+        pd = np.array(fns["hssv_derive"](p)).ravel()
+        x = rng.normal(size=9) * [0.1, 3, 1, 0.1, 0.2, 0.2, 1, 1, 1]
+        t = rng.uniform(0, 2)
+        a = fns["hssv_step_pd"](x, t, 1e-4, pd)
+        b = fns[f"hssv_step_pd_{mode}"](x, t, 1e-4, pd)
+        for u, w in zip(a, b):
+            np.testing.assert_array_equal(np.array(u), np.array(w))
+
+
+def test_reference_rotation_is_exact_to_rounding(model):
+    """The step rotates sin/cos(omega t) by omega dt/2 with Taylor polynomials: compare a run
+    against the closed loop evaluated with sin(omega t) at each stage (a direct RK4)."""
+    from hssv_casadi.reference_python import PythonClosedLoop
+
+    params = hc.Params(reference=hc.Reference(sin_amp=0.3, sin_omega=40.0),
+                       ladrc=hc.Ladrc(enabled=True, output_row=[1, 0, 0, 0, 0, 0]),
+                       actuators=hc.Actuators(mode="ideal"))
+    x0 = np.zeros(model.nx)
+    r = model.simulate(params, x0=x0, t_final=0.05, dt=1e-4)
+    ref = np.array(PythonClosedLoop(params).rk4(list(x0), 0.0, 1e-4, 500))
+    np.testing.assert_allclose(r.states, ref, rtol=1e-9, atol=1e-12)

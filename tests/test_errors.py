@@ -187,3 +187,10 @@ def test_degrees_never_leak_into_params():
     a = hc.Actuators()
     assert a.delta_max == pytest.approx(math.radians(20))
     assert a.rate_max == pytest.approx(math.radians(600))
+
+
+def test_reference_sinusoid_too_fast_for_the_step(model):
+    p = hc.Params(reference=hc.Reference(sin_amp=1.0, sin_omega=500.0))
+    with pytest.raises(hc.ParameterError, match=r"dt = 0\.0001 .*dt <= 4e-05 s for the "
+                                                r"reference sinusoid of 500 rad/s"):
+        model.simulate(p, dt=1e-4)

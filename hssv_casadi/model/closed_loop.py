@@ -64,22 +64,24 @@ def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, ph
     y = ca.dot(c.c_y, xf)
     cmd = c.K @ xf + c.g_u * u_l
     demand, rate = actuators.servo(delta, cmd, c)
-    lag = c.lag_on > 0.5
-    applied = ca.if_else(lag, delta, cmd)
+    applied = actuators.select(c.lag_on, delta, cmd)
 
     x_dot = vehicle.plant_rhs(x, applied, c, d_w)
-    delta_dot = ca.if_else(lag, rate, ca.DM.zeros(nu, 1))
+    delta_dot = actuators.select(c.lag_on, rate, ca.DM.zeros(nu, 1))
     zhat_dot = ladrc.leso_rhs(zhat, y, u_l, c.b, c.L_o, order)
     x_cl_dot = ca.vertcat(x_dot, delta_dot, zhat_dot)
 
     # Without lag the applied angle is the command; its rate is d(cmd)/dt, exactly.
-    cmd_dot = ca.jtimes(cmd, x_cl, x_cl_dot) + ca.jacobian(cmd, t)
-    if phase is not None:
-        om = c.exo["r_sin_omega"]
-        cmd_dot += ca.jacobian(cmd, phase[0]) * om * phase[1] \
-            - ca.jacobian(cmd, phase[1]) * om * phase[0]
-    applied_rate = ca.if_else(lag, rate, cmd_dot)
-    rate_demand = ca.if_else(lag, demand, cmd_dot)
+    if isinstance(c.lag_on, (int, float)) and c.lag_on > 0.5:
+        cmd_dot = ca.DM.zeros(nu, 1)   # not used: the mode is fixed to "with lag"
+    else:
+        cmd_dot = ca.jtimes(cmd, x_cl, x_cl_dot) + ca.jacobian(cmd, t)
+        if phase is not None:
+            om = c.exo["r_sin_omega"]
+            cmd_dot += ca.jacobian(cmd, phase[0]) * om * phase[1] \
+                - ca.jacobian(cmd, phase[1]) * om * phase[0]
+    applied_rate = actuators.select(c.lag_on, rate, cmd_dot)
+    rate_demand = actuators.select(c.lag_on, demand, cmd_dot)
     fp, h = vehicle.planing_signals(x, c)
     signals = ca.vertcat(applied, applied_rate, rate_demand, cmd, fp, h, u_l, y, r[0], d_w)
     if signals.numel() != len(layout.SIGNALS):
