@@ -141,11 +141,27 @@ def main(argv=None) -> int:
         table.append({"approach": name, "ns_per_step_best": ns_best,
                       "ns_per_step_median": ns_med, "slowdown_vs_compiled": ratio})
         print(f"{name:62s} {ns_best:13.1f} {ns_med:9.1f} {ratio:11.1f}")
+    # The targets on this machine, judged on the best of the repeats.
+    by = {row["approach"]: row for row in table}
+    checks = [
+        ("compiled <= 150 ns per step", ref * 1e9 <= 150.0),
+        (">= 100x faster than pure Python", by["RK4 in pure Python floats"]
+         ["slowdown_vs_compiled"] >= 100),
+        (">= 20x faster than solve_ivp (pure-Python RHS)",
+         by["solve_ivp RK45 rtol 1e-6, pure-Python RHS (per 1e-4 of horizon)"]
+         ["slowdown_vs_compiled"] >= 20),
+        (">= 20x faster than solve_ivp (CasADi VM RHS)",
+         by["solve_ivp RK45 rtol 1e-6, CasADi VM RHS (per 1e-4 of horizon)"]
+         ["slowdown_vs_compiled"] >= 20),
+    ]
+    for name, ok in checks:
+        print(f"target {name}: {'met' if ok else 'NOT met'}")
     if args.json:
         from hssv_casadi.io import atomic_write_json
 
-        atomic_write_json(args.json, table)
-    return 0
+        atomic_write_json(args.json, {"rows": table, "targets": dict(checks),
+                                      "clock_ghz": ghz})
+    return 0 if all(ok for _, ok in checks) else 1
 
 
 if __name__ == "__main__":

@@ -71,8 +71,9 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv) -> ca.Function:
     a = om * 0.5 * dt
     a2 = a * a
     # truncation below a^8/8! = 6e-21 relative for |a| <= 0.01: exact in double precision
-    sh = a * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0)))
-    ch = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0)))
+    # (multiplications by reciprocal constants: CasADi would emit a division for "/ 6.0")
+    sh = a * (1.0 - a2 * (1 / 6) * (1.0 - a2 * (1 / 20) * (1.0 - a2 * (1 / 42))))
+    ch = 1.0 - a2 * 0.5 * (1.0 - a2 * (1 / 12) * (1.0 - a2 * (1 / 30) * (1.0 - a2 * (1 / 56))))
     s1, c1 = s0 * ch + c0 * sh, c0 * ch - s0 * sh
     s2, c2 = s1 * ch + c1 * sh, c1 * ch - s1 * sh
     stage_phase = {0: (s0, c0), 1: (s1, c1), 2: (s2, c2)}
@@ -82,6 +83,9 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv) -> ca.Function:
         return cl_phase(xx, tt, ph[0], ph[1], pd)
 
     x_next, sig0 = rk4(f_step, xcl, t, dt)
+    # common subexpressions (e.g. the planing force of the first stage, used by the dynamics
+    # and by the signals) evaluated once
+    x_next, sig0 = ca.cse([x_next, sig0])
     return ca.Function(name, [xcl, t, dt, pd], [x_next, sig0],
                        ["x_cl", "t", "dt", "pd"], ["x_next", "signals"])
 
@@ -93,7 +97,7 @@ def rk4(f, x, t, dt):
     k2, _ = f(x + 0.5 * dt * k1, t + 0.5 * dt, 1)
     k3, _ = f(x + 0.5 * dt * k2, t + 0.5 * dt, 1)
     k4, _ = f(x + dt * k3, t + dt, 2)
-    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), extra
+    return x + dt * (1 / 6) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), extra
 
 
 @lru_cache(maxsize=8)
