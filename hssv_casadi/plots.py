@@ -112,3 +112,50 @@ def save(fig, path) -> None:
     """Save atomically and close."""
     atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
+
+
+def leso_figure(runs, title: str = "LESO: output vs observer states", reference: bool = False):
+    """Paper Figures 10-12: Y and dY/dt against z_hat_1 and z_hat_2 (and r, r' when
+    ``reference``). dY/dt is the finite difference of the recorded Y (np.gradient)."""
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for lab, r in _runs(runs):
+        y = r.signal("ladrc_y")
+        pre = f"{lab}: " if lab else ""
+        axes[0].plot(r.time, y, label=f"{pre}Y")
+        axes[0].plot(r.time, r.state("zhat1"), "--", label=f"{pre}z_hat_1")
+        axes[1].plot(r.time, np.gradient(y, r.time), label=f"{pre}dY/dt")
+        axes[1].plot(r.time, r.state("zhat2"), "--", label=f"{pre}z_hat_2")
+        axes[2].plot(r.time, r.state("zhat3"), label=f"{pre}z_hat_3 (total disturbance f)")
+        if reference:
+            ref = r.signal("reference")
+            axes[0].plot(r.time, ref, ":", label=f"{pre}r")
+            axes[1].plot(r.time, np.gradient(ref, r.time), ":", label=f"{pre}dr/dt")
+    axes[0].set_ylabel("Y [units of Y]")
+    axes[1].set_ylabel("dY/dt [units of Y / s]")
+    axes[2].set_ylabel("z_hat_3 [units of Y / s^2]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def design_comparison_figure(runs, title: str = "Designs compared"):
+    """Depth, fin angle and fin rate of several runs on shared axes (degrees, labelled)."""
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for lab, r in _runs(runs):
+        axes[0].plot(r.time, r.state("z"), label=lab or None)
+        axes[1].plot(r.time, r.signal("delta_f") * DEG, label=lab or None)
+        axes[2].plot(r.time, r.signal("delta_f_rate") * DEG, label=lab or None)
+    axes[0].set_ylabel("z [m]")
+    axes[1].set_ylabel("delta_f [deg]")
+    axes[2].set_ylabel("delta_f rate [deg/s]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 from . import plots, scenarios
 from .io import atomic_write_json, atomic_write_text
 
@@ -82,17 +84,355 @@ def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
     return "\n".join(text), summaries
 
 
+# --- sections ------------------------------------------------------------------------------
+def _runs(outcomes):
+    return [(o.scenario.name, o.result) for o in outcomes]
+
+
+def _yt_gain(vehicle=None):
+    """K from scipy's YT placement of the paper's poles (the independent numbers are for it)."""
+    from .analysis.linearize import plant_jacobians
+    from .analysis.placement import PAPER_POLES, place_scipy
+    from .params import Params, Vehicle
+
+    A, B = plant_jacobians(Params(vehicle=vehicle or Vehicle()))
+    K, _ = place_scipy(A, B, PAPER_POLES, method="YT")
+    return K, A, B
+
+
+def _deg_pair(s, key):
+    return f'{s["delta_c"][key]:.3g} / {s["delta_f"][key]:.4g}'
+
+
+def headline_section(model, out: Path) -> tuple[str, dict]:
+    """The headline: every design, ideal and limited actuators, r = 0 and the disturbance."""
+    from .analysis.ladrc_design import closed_loop_eigenvalues
+
+    scs = scenarios.design_comparison()
+    outcomes = [scenarios.run(s, model) for s in scs]
+    summaries = {}
+    lines = ["| design | actuators | disturbance | peak angle c / f [deg] | "
+             "peak rate c / f [deg/s] | final z error [cm] | settling [s] | "
+             "max Re(eig) linearised [1/s] | diverged at [s] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    eig_cache: dict = {}
+    for o in outcomes:
+        p = o.scenario.params
+        key = (p.K, p.ladrc)
+        if key not in eig_cache:
+            eig_cache[key] = float(closed_loop_eigenvalues(p).real.max())
+        s = dict(o.summary)
+        s["max_real_eigenvalue"] = eig_cache[key]
+        summaries[o.scenario.name] = s
+        design, rest = o.scenario.name.rsplit("_", 1)[0], o.scenario.name.rsplit("_", 1)[1]
+        dist = "pulse" if design.endswith("_dist") else "-"
+        design = design.removesuffix("_dist")
+        if o.result is None or "delta_c" not in s:
+            lines.append(f"| {design} | {rest} | {dist} | - | - | - | - | "
+                         f"{eig_cache[key]:.4g} | {_fmt(s.get('diverged_at_s'))} |")
+            continue
+        zf = s["final_depth_error_m"] * 100 if o.diverged is None else float("nan")
+        lines.append(
+            f"| {design} | {rest} | {dist} | {_deg_pair(s, 'peak_deg')} | "
+            f"{_deg_pair(s, 'peak_rate_deg_s')} | "
+            f"{_fmt(zf) if o.diverged is None else '-'} | "
+            f"{_fmt(s['settling_time_s']) if o.diverged is None else '-'} | "
+            f"{eig_cache[key]:.4g} | {_fmt(s.get('diverged_at_s'))} |")
+    pick = [o for o in outcomes if o.scenario.name in
+            ("pp_ideal", "ladrc-depth_ideal", "pp-slow_ideal", "lqr-rate_ideal")]
+    plots.save(plots.design_comparison_figure(_runs(pick), "Designs, r = 0, ideal actuators"),
+               out / "designs_ideal.png")
+    pick = [o for o in outcomes if o.scenario.name.endswith("_dist_limited")
+            and not o.scenario.name.startswith("ladrc-paper")]
+    plots.save(plots.design_comparison_figure(_runs(pick), "Designs, pulse disturbance, "
+                                                           "limited actuators"),
+               out / "designs_dist_limited.png")
+    d = scenarios.DISTURBANCE
+    text = [
+        "## Headline: pole placement vs pole placement + LADRC, and the alternatives",
+        "",
+        "Designs: **pp** = YT pole placement of the paper's poles (Figs. 2-4); "
+        "**ladrc-depth** = this project's default LADRC (inner rate-penalised LQR with a tiny "
+        "depth weight + LADRC on Y = z acting on the fin, docs/ladrc.md); **pp-slow** = pole "
+        "placement of slower poles; **lqr-rate** = LQR on [x; delta] with a rate penalty; "
+        "**ladrc-paper** = the paper's wiring (Y = 3 K_c x, u on the cavitator) with b = 10; "
+        "**ladrc-paper-model-b** = the same with the model-derived b. Limits: 20 deg, "
+        f"600 deg/s. Pulse: {d.amplitude:g} m/s^2 on w' during [{d.start:g}, "
+        f"{d.start + d.width:g}) s. Linearised eigenvalues: exact Jacobian of the whole loop "
+        "(plant, servos, LESO) at the origin.",
+        "",
+        *lines,
+        "",
+        "Full metrics:",
+        "",
+        metrics_table(list(summaries.items())),
+        "",
+        "![designs](designs_ideal.png)",
+        "![designs, disturbance](designs_dist_limited.png)",
+        "",
+    ]
+    return "\n".join(text), summaries
+
+
+def b_study_section(model, out: Path) -> tuple[str, dict]:
+    """The paper's wiring around the YT gain: eigenvalues for b = 10 and the model's b."""
+    import dataclasses
+
+    from .analysis import ladrc_design
+    from .params import Actuators, Params
+
+    K, A, B = _yt_gain()
+    base = Params(actuators=Actuators(mode="ideal"), K=K)
+    study = ladrc_design.b_study(base, A, B)
+    runs = {}
+    for name in ("pp_alone", "b_paper", "b_model"):
+        lad = ladrc_design.paper_ladrc(K, b=study[name]["b"] or 10.0,
+                                       enabled=name != "pp_alone")
+        sc = scenarios.Scenario(name=f"paper_wiring_{name}",
+                                params=dataclasses.replace(base, ladrc=lad))
+        runs[name] = scenarios.run(sc, model)
+    lines = ["| case | b | max Re(eig) [1/s] | leading eigenvalues [1/s] | peak angle c / f [deg] "
+             "| peak rate c / f [deg/s] | diverged at [s] |", "|---|---|---|---|---|---|---|"]
+    summary = {}
+    for name, st in study.items():
+        ev = st["eigenvalues"][:3]
+        o = runs[name]
+        s = o.summary
+        ok = o.diverged is None
+        lines.append(f"| {name} | {_fmt(st['b'])} | {st['max_real_part']:.6g} | "
+                     + ", ".join(f"{complex(e).real:.4g}{complex(e).imag:+.4g}j" for e in ev)
+                     + f" | {_deg_pair(s, 'peak_deg') if ok else '-'} | "
+                     f"{_deg_pair(s, 'peak_rate_deg_s') if ok else '-'} | "
+                     f"{_fmt(s.get('diverged_at_s'))} |")
+        summary[name] = {"b": st["b"], "max_real_part": st["max_real_part"],
+                         "eigenvalues_real": [complex(e).real for e in st["eigenvalues"]],
+                         "eigenvalues_imag": [complex(e).imag for e in st["eigenvalues"]],
+                         "run": s}
+    text = [
+        "## The paper's wiring and the gain b (MODEL.md section 6)",
+        "",
+        "K from scipy YT placement of the paper's poles, ideal 300/(s+300) servos, "
+        "Y = 3 K_c x, u added to the cavitator command, p = 2, omega_c = 6, omega_o = 8. "
+        "Model-derived b = 3 * 300 * K_c B_c (relative degree 2 through the servo lag).",
+        "",
+        *lines,
+        "",
+    ]
+    return "\n".join(text), summary
+
+
+def leso_section(model, out: Path) -> tuple[str, dict]:
+    """Figures 10-12: the default LADRC's LESO with r = 0, a step and a sinusoid."""
+    from . import controllers
+
+    c = controllers.ladrc()
+    specs = [("fig10", "r = 0", None), ("fig11", "step", scenarios.STEP_REFERENCE),
+             ("fig12", "sinusoid", scenarios.SIN_REFERENCE)]
+    summaries, text = {}, ["## Figures 10-12: the LESO of the default LADRC (Y = z [m])", ""]
+    for fig, label, ref in specs:
+        outs = [scenarios.run(scenarios.controller_scenario(c, mode, reference=ref,
+                                                            name=f"{fig}_{mode}"), model)
+                for mode in ("ideal", "limited")]
+        plots.save(plots.leso_figure(_runs(outs), f"{fig}: Y, dY/dt vs LESO states ({label})",
+                                     reference=ref is not None), out / f"{fig}_leso.png")
+        for o in outs:
+            s = dict(o.summary)
+            r = o.result
+            if r is not None:
+                y = r.signal("ladrc_y")
+                late = r.time >= 0.5
+                s["leso_max_abs_error_y_after_0.5s"] = float(np.max(np.abs(
+                    y[late] - r.state("zhat1")[late])))
+                s["tracking_max_abs_error_after_0.5s"] = float(np.max(np.abs(
+                    y[late] - r.signal("reference")[late])))
+            summaries[o.scenario.name] = s
+        text += [f"### {fig}: {label}", "", metrics_table([(o.scenario.name, summaries[
+            o.scenario.name]) for o in outs]), "",
+                 "| run | max abs(Y - z_hat_1), t >= 0.5 s [m] | max abs(Y - r), t >= 0.5 s [m] |",
+                 "|---|---|---|"]
+        text += [f"| {o.scenario.name} | "
+                 f"{_fmt(summaries[o.scenario.name].get('leso_max_abs_error_y_after_0.5s'))} | "
+                 f"{_fmt(summaries[o.scenario.name].get('tracking_max_abs_error_after_0.5s'))} |"
+                 for o in outs]
+        text += ["", f"![{fig}]({fig}_leso.png)", ""]
+    ref = scenarios.STEP_REFERENCE, scenarios.SIN_REFERENCE
+    text.append(f"Step: {ref[0].step:g} m at t = {ref[0].step_time:g} s; sinusoid: "
+                f"{ref[1].sin_amp:g} m at {ref[1].sin_omega:g} rad/s.")
+    return "\n".join(text) + "\n", summaries
+
+
+def ladrc_figures_section(model, out: Path) -> tuple[str, dict]:
+    """Figures 13-15 (r = 0) and 16-18 (pulse disturbance): default LADRC vs pole placement."""
+    from . import controllers
+
+    lad, pp = controllers.ladrc(), controllers.pole_placement()
+    summaries, text = {}, []
+    for figs, dist, label in (((13, 14, 15), None, "r = 0"),
+                              ((16, 17, 18), scenarios.DISTURBANCE, "pulse disturbance")):
+        outs = []
+        for c in (lad, pp):
+            for mode in ("ideal", "limited"):
+                outs.append(scenarios.run(scenarios.controller_scenario(
+                    c, mode, disturbance=dist, name=f"fig{figs[0]}_{c.name}_{mode}"), model))
+        runs = _runs(outs)
+        a, b_, c_ = (f"fig{n:02d}" for n in figs)
+        plots.save(plots.states_figure(runs, f"Fig. {figs[0]}: motion states, LADRC ({label})"),
+                   out / f"{a}_states.png")
+        plots.save(plots.actuators_figure(runs, f"Fig. {figs[1]}: actuators, LADRC ({label})"),
+                   out / f"{b_}_actuators.png")
+        plots.save(plots.planing_figure(runs, f"Fig. {figs[2]}: planing, LADRC ({label})"),
+                   out / f"{c_}_planing.png")
+        for o in outs:
+            summaries[o.scenario.name] = o.summary
+        text += [f"## Figures {figs[0]}-{figs[2]}: K + LADRC, {label}", "",
+                 metrics_table([(o.scenario.name, o.summary) for o in outs]), "",
+                 f"![states]({a}_states.png)", f"![actuators]({b_}_actuators.png)",
+                 f"![planing]({c_}_planing.png)", ""]
+    return "\n".join(text), summaries
+
+
+def claims_section(summary: dict) -> str:
+    """The paper's claims beside what this model gives (from the sections' summaries)."""
+    h = summary.get("headline", {})
+    bs = summary.get("b_study", {})
+
+    def peak(name, act, key):
+        s = h.get(name, {})
+        return s.get(act, {}).get(key) if s.get("diverged_at_s") is None and act in s else None
+
+    def run_text(name):
+        s = h.get(name, {})
+        if not s:
+            return "not run"
+        if s.get("diverged_at_s") is not None:
+            return f"diverges at {s['diverged_at_s']:.3f} s"
+        return (f"peaks {peak(name, 'delta_c', 'peak_deg'):.3g} deg / "
+                f"{peak(name, 'delta_c', 'peak_rate_deg_s'):.4g} deg/s (cavitator), "
+                f"{peak(name, 'delta_f', 'peak_deg'):.3g} deg / "
+                f"{peak(name, 'delta_f', 'peak_rate_deg_s'):.4g} deg/s (fin)")
+
+    def within(name):
+        s = h.get(name, {})
+        if not s or s.get("diverged_at_s") is not None:
+            return False
+        return all(s[a]["peak_deg"] < s["delta_max_deg"] and
+                   s[a]["peak_rate_deg_s"] < s["rate_max_deg_s"] for a in ("delta_c", "delta_f"))
+
+    leso = summary.get("leso", {})
+    leso_err = {k: v.get("leso_max_abs_error_y_after_0.5s") for k, v in leso.items()}
+    leso_txt = ", ".join(f"{k}: {_fmt(v)} m" for k, v in leso_err.items())
+    leso_ok = bool(leso_err) and all(v is not None and v < 1e-3 for v in leso_err.values())
+    fp = [h.get(n, {}).get("peak_planing_force_N", float("nan"))
+          for n in ("ladrc-depth_limited", "ladrc-depth_dist_limited")]
+    pp_fin = peak("pp_ideal", "delta_f", "peak_rate_deg_s") or float("nan")
+    b10 = bs.get("b_paper", {}).get("max_real_part", float("nan"))
+    bm = bs.get("b_model", {})
+    rows = [
+        ("Pole placement (Figs. 2-4) drives the actuators past what a real servo can do",
+         f"pp, ideal servos: {run_text('pp_ideal')}; with the limits: "
+         f"{run_text('pp_limited')}",
+         f"confirmed (fin rate {pp_fin / 600.0:.2f}x the 600 deg/s limit)" if pp_fin > 600
+         else "not reproduced"),
+        ("The LADRC with p = 2, b = 10, omega_c = 6, omega_o = 8 around K keeps the vehicle "
+         "stable without saturation (Figs. 13-18)",
+         f"with a K that places the poles: max Re(eig) = {b10:.4g} 1/s; "
+         f"{run_text('ladrc-paper_ideal')}",
+         "not reproduced: unstable" if b10 > 0 else "stable"),
+        ("(the same wiring with the model's b)",
+         f"b = {bm.get('b', float('nan')):.4g}, max Re(eig) = "
+         f"{bm.get('max_real_part', float('nan')):.3g} 1/s; "
+         f"{run_text('ladrc-paper-model-b_ideal')}; limited: "
+         f"{run_text('ladrc-paper-model-b_limited')}",
+         "no anti-saturation effect" if not within("ladrc-paper-model-b_limited")
+         else "within the limits"),
+        ("A LADRC/LESO outer loop can remove the saturation",
+         f"ladrc-depth, limited: {run_text('ladrc-depth_limited')}; with the pulse: "
+         f"{run_text('ladrc-depth_dist_limited')}",
+         "confirmed with a different arrangement (docs/ladrc.md)"
+         if within("ladrc-depth_limited") and within("ladrc-depth_dist_limited")
+         else "not achieved"),
+        ("The LESO tracks Y and Y' (Fig. 10) and r (Figs. 11-12)",
+         f"max abs(Y - z_hat_1) for t >= 0.5 s: {leso_txt}",
+         "confirmed for the default LADRC (< 1 mm)" if leso_ok else "not within 1 mm"),
+        ("No planing contact under LADRC (Fig. 15)",
+         f"ladrc-depth peak abs(Fp) = {fp[0]:.3g} N (r = 0), {fp[1]:.3g} N (pulse)",
+         "confirmed" if all(v == 0.0 for v in fp) else "planing occurs"),
+    ]
+    lines = ["## The paper's claims beside the measured results", "",
+             "| paper | measured here | verdict |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    return "\n".join(lines) + "\n"
+
+
+CHOICES = """## Choices made where the paper is silent
+
+- **Disturbance (Figs. 16-18)**: a rectangular pulse of {amp:g} m/s^2 (about 1 g) on w',
+  during [{start:g}, {end:g}) s. Alone it adds {dw:g} m/s to w, about 60 % of the planing
+  onset (1.64 m/s): large enough to need the actuators, small enough that the
+  pole-placement loop with ideal servos still stays inside the angle limit.
+- **Reference (Figs. 11-12)**: the default LADRC's output is the depth z [m]; the paper's
+  "unit step" is in the units of its own Y (3 K_c x), so here the step is {step:g} m at
+  t = {step_t:g} s and the sinusoid {sin_a:g} m at {sin_w:g} rad/s (a third of omega_c).
+- **b**: for the paper's wiring, b = 10 (paper) and b = 3 * 300 * K_c B_c (model); for the
+  default depth LADRC, b = -Re(G(j omega_c)) omega_c^2 with G the transfer from u to z of the
+  linearised inner loop (docs/ladrc.md).
+- **Gain**: the independent numbers (b study) use scipy's YT placement explicitly; the other
+  runs use `scenarios.pole_placement_gain` (YT until the robust design lands there).
+- **LESO initial state**: zero (as the paper); the observer converges from the 5 cm error.
+- **Limits**: 20 deg and 600 deg/s (MODEL.md section 5).
+"""
+
+
+def choices_section() -> str:
+    d, s1, s2 = scenarios.DISTURBANCE, scenarios.STEP_REFERENCE, scenarios.SIN_REFERENCE
+    return CHOICES.format(amp=d.amplitude, start=d.start, end=d.start + d.width,
+                          dw=d.amplitude * d.width, step=s1.step, step_t=s1.step_time,
+                          sin_a=s2.sin_amp, sin_w=s2.sin_omega)
+
+
+def _external_sections() -> list:
+    """Sections other modules supply (wired in by the lead); each is tried, missing ones are
+    skipped. design_section(out_dir) and roa_section(model, out_dir) -> (markdown, dict)."""
+    import importlib
+
+    found = []
+    for module, func, needs_model in (("hssv_casadi.design_report", "design_section", False),
+                                      ("hssv_casadi.roa_report", "roa_section", True)):
+        try:
+            f = getattr(importlib.import_module(module), func)
+        except (ImportError, AttributeError):
+            continue
+        found.append((func.removesuffix("_section"),
+                      f if needs_model else (lambda model, out, f=f: f(out))))
+    return found
+
+
+#: The sections, in report order after the headline, claims and choices: (key, function).
+SECTIONS = [
+    ("b_study", b_study_section),
+    ("pole_placement", lambda model, out: pole_placement_figures(model, out)),
+    ("leso", leso_section),
+    ("ladrc_figures", ladrc_figures_section),
+    # design_section(out_dir) (hssv_casadi/design_report.py) and
+    # roa_section(model, out_dir) (hssv_casadi/roa_report.py) are appended by
+    # _external_sections() when their modules exist.
+]
+
+
 def reproduce(out: str | Path, model=None) -> Path:
-    """Run every implemented scenario; write figures, ``summary.json`` and ``report.md``."""
+    """Run every section; write figures, ``summary.json`` and ``report.md``."""
     from .runtime import load_compiled
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = model or load_compiled()
-    sections, summary = [], {}
-    text, s = pole_placement_figures(model, out)
-    sections.append(text)
-    summary["pole_placement"] = s
+    summary = {}
+    head_md, summary["headline"] = headline_section(model, out)
+    bodies = []
+    for key, section in SECTIONS + _external_sections():
+        md, s = section(model, out)
+        bodies.append(md)
+        summary[key] = s
     report = "\n".join([
         "# hssv_casadi: the paper's simulations (Bai & Song 2022)",
         "",
@@ -102,7 +442,10 @@ def reproduce(out: str | Path, model=None) -> Path:
         "rate demand beyond the rate limit (with ideal actuators: how long the loop asks for "
         "more than the limits).",
         "",
-        *sections,
+        head_md,
+        claims_section(summary),
+        choices_section(),
+        *bodies,
     ])
     atomic_write_json(out / "summary.json", summary)
     atomic_write_text(out / "report.md", report + "\n")

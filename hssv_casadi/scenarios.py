@@ -14,7 +14,7 @@ import numpy as np
 from .analysis.linearize import plant_jacobians
 from .analysis.placement import PAPER_POLES, place_scipy
 from .errors import SimulationDiverged
-from .params import Actuators, Params, Vehicle
+from .params import Actuators, Disturbance, Params, Reference, Vehicle
 
 X0 = (0.05, 0.0, 0.0, 0.0)
 T_FINAL = 2.0
@@ -76,3 +76,42 @@ def pole_placement(mode: str = "limited", vehicle: Vehicle | None = None) -> Sce
 def with_actuators(s: Scenario, mode: str) -> Scenario:
     return dataclasses.replace(s, name=s.name.rsplit("_", 1)[0] + f"_{mode}",
                                params=dataclasses.replace(s.params, actuators=Actuators(mode=mode)))
+
+
+# --- LADRC scenarios (Figures 10-18) and the design comparison ----------------------------
+#: Figures 16-18: a pulse on w' of 10 m/s^2 (about 1 g) on [1.0 s, 1.1 s): by itself it would
+#: add 1 m/s to w, about 60 % of the planing onset (1.64 m/s). Chosen here (the paper is
+#: silent); docs/ladrc.md.
+DISTURBANCE = Disturbance(amplitude=10.0, start=1.0, width=0.1)
+#: Figure 11: the reference of the depth LADRC (Y = z [m]) steps by 0.05 m at t = 1 s (the
+#: paper's "unit step" is in units of its own Y; a 1 m depth step is not a small-signal test).
+STEP_REFERENCE = Reference(step=0.05, step_time=1.0)
+#: Figure 12: a sinusoidal depth reference, 0.02 m at 2 rad/s (a third of omega_c = 6 rad/s).
+SIN_REFERENCE = Reference(sin_amp=0.02, sin_omega=2.0)
+
+
+def controller_scenario(controller, mode: str = "limited", *, disturbance=None,
+                        reference=None, vehicle: Vehicle | None = None, name: str | None = None,
+                        description: str = "") -> Scenario:
+    """A scenario for a :class:`hssv_casadi.controllers.Controller`."""
+    params = Params(vehicle=vehicle or Vehicle(), actuators=Actuators(mode=mode),
+                    K=controller.K, ladrc=controller.ladrc,
+                    disturbance=disturbance or Disturbance(), reference=reference or Reference())
+    return Scenario(name=name or f"{controller.name}_{mode}", params=params,
+                    description=description or f"{controller.description}, {mode} actuators")
+
+
+def design_comparison(vehicle: Vehicle | None = None, disturbance=None) -> list[Scenario]:
+    """The headline runs: every design x (ideal, limited) x (r = 0, the pulse disturbance)."""
+    from . import controllers as C
+
+    designs = [C.pole_placement(vehicle), C.ladrc(vehicle), C.pole_placement_slow(vehicle),
+               C.lqr_rate(vehicle), C.ladrc(vehicle, preset="paper"),
+               C.ladrc(vehicle, preset="paper-model-b")]
+    out = []
+    for c in designs:
+        for dist_name, dist in (("", Disturbance()), ("_dist", disturbance or DISTURBANCE)):
+            for mode in ("ideal", "limited"):
+                out.append(controller_scenario(c, mode, disturbance=dist, vehicle=vehicle,
+                                               name=f"{c.name}{dist_name}_{mode}"))
+    return out

@@ -1,0 +1,142 @@
+"""Named controllers: state-feedback gains and LADRC settings, ready for :class:`Params`.
+
+Every builder takes the vehicle (the design model is linearised there) and returns a
+:class:`Controller` (K 2x4 or 2x6 plus a :class:`~hssv_casadi.params.Ladrc`). Gains can be
+passed in (``K=``) so a user's own design slots in the same way.
+
+Presets
+-------
+``pp``            pole placement of the paper's poles (``scenarios.pole_placement_gain``)
+``pp-slow``       pole placement of slower poles :data:`SLOW_POLES`
+``lqr-rate``      LQR on [x; delta] with a penalty on the actuator rate
+``paper-k``       the paper's printed K (Eq. 32): does not place its poles (MODEL.md 6)
+``ladrc``         pole placement is replaced by the depth LADRC design (the default LADRC,
+                  preset ``depth``); ``--ladrc-preset paper`` / ``paper-model-b`` give the
+                  paper's Figure 9 wiring around the pp gain with b = 10 / the model's b.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .analysis import ladrc_design
+from .analysis.linearize import plant_jacobians
+from .analysis.lqr import lqr_rate_penalty
+from .analysis.placement import PAPER_POLES
+from .errors import ParameterError
+from .params import Ladrc, Params, Vehicle
+
+#: The paper's printed gain (Eq. 32), rows [delta_c, delta_f], columns [z, w, q, theta].
+PAPER_K = np.array([[100.1615, -1.2001, -3.2425, -50.02],
+                    [-3.4707, 0.4148, 1.0375, 62.8821]])
+#: Slower poles for the "pole placement with slower poles" alternative [1/s].
+SLOW_POLES = (-5.0, -10.0, -20.0, -40.0)
+#: LQR alternative: state weight over [z, w, q, theta] and rate weight [per (rad/s)^2].
+LQR_Q = (100.0, 1.0, 1.0, 10.0)
+LQR_R_RATE = (0.01, 0.01)
+
+LADRC_PRESETS = ("depth", "paper", "paper-model-b")
+DEFAULT_LADRC_PRESET = "depth"
+CONTROLLERS = ("pp", "pp-slow", "lqr-rate", "paper-k", "ladrc", "open-loop")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A named control law: ``delta_cmd = K [x; delta] + input_row * u_ladrc``."""
+
+    name: str
+    K: np.ndarray
+    ladrc: Ladrc = field(default_factory=Ladrc)
+    description: str = ""
+
+    def params(self, base: Params | None = None) -> Params:
+        """``base`` (default ``Params()``) with this K and LADRC."""
+        return dataclasses.replace(base or Params(), K=self.K, ladrc=self.ladrc)
+
+
+def _jac(vehicle: Vehicle | None):
+    return plant_jacobians(Params(vehicle=vehicle or Vehicle()))
+
+
+def pole_placement(vehicle: Vehicle | None = None, poles=PAPER_POLES, K=None) -> Controller:
+    """Pole placement alone (the LESO runs on the paper's Y, u is not applied)."""
+    from .scenarios import pole_placement_gain
+
+    K = pole_placement_gain(vehicle, poles) if K is None else np.asarray(K, float)
+    return Controller("pp" if tuple(poles) == PAPER_POLES else "pp-slow", K,
+                      ladrc_design.paper_ladrc(K[:, :4], enabled=False),
+                      f"pole placement, poles {tuple(poles)}")
+
+
+def pole_placement_slow(vehicle: Vehicle | None = None) -> Controller:
+    return pole_placement(vehicle, SLOW_POLES)
+
+
+def lqr_rate(vehicle: Vehicle | None = None, Q=LQR_Q, R_rate=LQR_R_RATE) -> Controller:
+    """LQR with the servo states in the design model and a rate penalty (2x6 gain)."""
+    A, B = _jac(vehicle)
+    K = lqr_rate_penalty(A, B, Q, R_rate)
+    return Controller("lqr-rate", K, Ladrc(),
+                      f"LQR on [x; delta], Q = diag{tuple(Q)}, R_rate = diag{tuple(R_rate)}")
+
+
+def paper_k() -> Controller:
+    """The paper's printed K (Eq. 32). Never a default: it does not place the stated poles."""
+    return Controller("paper-k", PAPER_K.copy(), Ladrc(), "the paper's printed K (Eq. 32)")
+
+
+def ladrc(vehicle: Vehicle | None = None, preset: str = DEFAULT_LADRC_PRESET, *, b=None,
+          omega_c=None, omega_o=None, K=None) -> Controller:
+    """A LADRC controller. ``preset``: "depth" (default: the anti-saturation design),
+    "paper" (Figure 9 around the pp gain, b = 10, omega_c = 6, omega_o = 8) or
+    "paper-model-b" (the same with the model-derived b). ``b``, ``omega_c``, ``omega_o``
+    override the preset's values; ``K`` replaces the preset's state feedback."""
+    if preset not in LADRC_PRESETS:
+        raise ParameterError("ladrc preset", preset, f"one of {LADRC_PRESETS}")
+    for name, val in (("omega_c", omega_c), ("omega_o", omega_o)):
+        if val is not None and not float(val) > 0:
+            raise ParameterError(name, val, "a number > 0")
+    A, B = _jac(vehicle)
+    if preset == "depth":
+        wc = ladrc_design.DEPTH_OMEGA_C if omega_c is None else float(omega_c)
+        K_in, lad = ladrc_design.depth_design(A, B, omega_c=wc, omega_o=omega_o)
+        if b is not None:
+            lad = dataclasses.replace(lad, b=float(b))
+        if K is not None:
+            K_in = np.asarray(K, float)
+        return Controller("ladrc-depth", K_in, lad,
+                          f"inner rate-penalised LQR + LADRC on z via the fin "
+                          f"(b = {lad.b:.4g}, omega_c = {lad.omega_c:g}, "
+                          f"omega_o = {lad.omega_o:g})")
+    from .scenarios import pole_placement_gain
+
+    Kpp = pole_placement_gain(vehicle) if K is None else np.asarray(K, float)
+    b_val = b if b is not None else (ladrc_design.PAPER_B if preset == "paper"
+                                     else ladrc_design.paper_model_b(A, B, Kpp[:, :4]))
+    lad = ladrc_design.paper_ladrc(
+        Kpp[:, :4], b=float(b_val),
+        omega_c=ladrc_design.PAPER_OMEGA_C if omega_c is None else float(omega_c),
+        omega_o=ladrc_design.PAPER_OMEGA_O if omega_o is None else float(omega_o))
+    return Controller(f"ladrc-{preset}", Kpp, lad,
+                      f"paper's wiring (Y = 3 K_c x, u on the cavitator), b = {lad.b:.4g}, "
+                      f"omega_c = {lad.omega_c:g}, omega_o = {lad.omega_o:g}")
+
+
+def by_name(name: str, vehicle: Vehicle | None = None, **ladrc_options) -> Controller:
+    """The controller called ``name`` (one of :data:`CONTROLLERS`)."""
+    if name == "pp":
+        return pole_placement(vehicle)
+    if name == "pp-slow":
+        return pole_placement_slow(vehicle)
+    if name == "lqr-rate":
+        return lqr_rate(vehicle)
+    if name == "paper-k":
+        return paper_k()
+    if name == "ladrc":
+        return ladrc(vehicle, **ladrc_options)
+    if name == "open-loop":
+        return Controller("open-loop", np.zeros((2, 4)), Ladrc(), "no feedback")
+    raise ParameterError("controller", name, f"one of {CONTROLLERS}")
