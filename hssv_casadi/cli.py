@@ -13,7 +13,9 @@ import numpy as np
 from . import layout
 from .errors import LibraryError, ParameterError, SimulationDiverged
 from .io import _jsonable, atomic_write_csv, atomic_write_json, atomic_write_npz
-from .params import ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Vehicle
+from .controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
+from .params import (ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Reference,
+                     Vehicle)
 
 
 def _vehicle_args(ap: argparse.ArgumentParser) -> None:
@@ -26,40 +28,78 @@ def _vehicle(args) -> Vehicle:
     return Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
 
 
-def _gain(args, vehicle: Vehicle) -> np.ndarray:
+def _gain(args, vehicle: Vehicle):
+    """K from --gain-file / --gain, else None (the controller's own)."""
     if args.gain_file:
         data = json.loads(Path(args.gain_file).read_text())
         return np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
     if args.gain:
         return np.asarray(json.loads(args.gain), dtype=float)
-    if args.controller == "open-loop":
-        return np.zeros((2, 4))
-    from .scenarios import pole_placement_gain
+    return None
 
-    return pole_placement_gain(vehicle)
+
+def _simulate_scenario(args):
+    """(Scenario, controller label) from --scenario FILE or the command-line options."""
+    import dataclasses
+
+    from . import controllers
+    from .scenario_files import load_scenario
+    from .scenarios import Scenario
+
+    if args.scenario:
+        sc = load_scenario(args.scenario)
+        if args.actuators is not None:
+            sc = dataclasses.replace(sc, params=dataclasses.replace(
+                sc.params, actuators=Actuators(mode=args.actuators)))
+        return sc, sc.name
+    vehicle = _vehicle(args)
+    K = _gain(args, vehicle)
+    opts = {}
+    if args.controller == "ladrc":
+        opts = {"preset": args.ladrc_preset, "b": args.b, "omega_c": args.omega_c,
+                "omega_o": args.omega_o, "K": K}
+    elif any(v is not None for v in (args.b, args.omega_c, args.omega_o)) \
+            or args.ladrc_preset != controllers.DEFAULT_LADRC_PRESET:
+        raise ParameterError("--controller", args.controller,
+                             "ladrc when --b, --omega-c, --omega-o or --ladrc-preset is given")
+    ctrl = controllers.by_name(args.controller, vehicle, **opts)
+    gain = ctrl.K if K is None else K
+    x0 = args.x0 if args.x0 is not None else [args.z0, 0.0, 0.0, 0.0]
+    dist = Disturbance(amplitude=args.disturbance[0], start=args.disturbance[1],
+                       width=args.disturbance[2]) if args.disturbance else Disturbance()
+    ref = Reference(step=args.ref_step[0], step_time=args.ref_step[1]) if args.ref_step \
+        else Reference()
+    if args.ref_sin:
+        ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
+    params = Params(vehicle=vehicle, actuators=Actuators(mode=args.actuators or "limited"),
+                    K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref)
+    return Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
+                    dt=args.dt, description=ctrl.description), args.controller
 
 
 def cmd_simulate(args) -> int:
     from .plots import overview_figure, save
     from .runtime import load_compiled
 
-    vehicle = _vehicle(args)
-    x0 = args.x0 if args.x0 is not None else [args.z0, 0.0, 0.0, 0.0]
-    dist = Disturbance(amplitude=args.disturbance[0], start=args.disturbance[1],
-                       width=args.disturbance[2]) if args.disturbance else Disturbance()
-    params = Params(vehicle=vehicle, actuators=Actuators(mode=args.actuators),
-                    K=_gain(args, vehicle), disturbance=dist)
+    sc, label = _simulate_scenario(args)
+    params = sc.params
+    vehicle = params.vehicle
     model = load_compiled()
     diverged = None
     try:
-        res = model.simulate(params, x0=x0, t_final=args.t_final, dt=args.dt,
+        res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
                              record_every=args.record_every)
     except SimulationDiverged as exc:
         diverged, res = exc, exc.partial
     summary = dict(res.summary) if res is not None else {}
     summary["diverged_at_s"] = diverged.time_s if diverged else None
-    summary["controller"] = args.controller
+    summary["controller"] = label
+    summary["description"] = sc.description
     summary["K"] = params.gain.tolist()
+    lad = params.ladrc
+    summary["ladrc"] = {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
+                        "omega_c": lad.omega_c, "omega_o": lad.omega_o,
+                        "output_row": list(lad.output_row), "input_row": list(lad.input_row)}
     summary["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
     if args.out:
         out = Path(args.out)
@@ -71,12 +111,10 @@ def cmd_simulate(args) -> int:
                              signals=res.signals, state_names=np.array(res.state_names),
                              signal_names=np.array(layout.SIGNALS))
             atomic_write_csv(out / "trajectory.csv", header, cols)
-            save(overview_figure(res, f"HSSV, {args.controller}, {args.actuators} actuators"),
+            save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
                  out / "simulation.png")
         atomic_write_json(out / "summary.json", summary)
-    if args.json:
-        print(json.dumps(_jsonable(summary), indent=2))
-    elif not args.out:
+    if args.json or not args.out:
         print(json.dumps(_jsonable(summary), indent=2))
     if diverged:
         print(f"hssv: {diverged}", file=sys.stderr)
@@ -136,11 +174,27 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="simulate the closed loop; write trajectory, figure, "
                                         "summary")
     _vehicle_args(s)
-    s.add_argument("--controller", choices=("pp", "open-loop"), default="pp",
-                   help="pp: YT placement of the paper's poles (default)")
-    s.add_argument("--gain", help="K as JSON, 2x4 or 2x6 (overrides --controller)")
+    s.add_argument("--scenario", metavar="FILE",
+                   help="a scenario TOML file (scenarios/*.toml); other options except "
+                        "--actuators, --out, --json, --record-every are then ignored")
+    s.add_argument("--controller", choices=CONTROLLERS, default="pp",
+                   help="pp: YT placement of the paper's poles (default); pp-slow: slower "
+                        "poles; lqr-rate: LQR with a rate penalty; paper-k: the paper's "
+                        "printed K (Eq. 32); ladrc: LADRC (see --ladrc-preset)")
+    s.add_argument("--ladrc-preset", choices=LADRC_PRESETS, default=DEFAULT_LADRC_PRESET,
+                   help="depth: this project's anti-saturation design (default); paper: "
+                        "the paper's wiring with b = 10; paper-model-b: with the model's b")
+    s.add_argument("--b", type=float, help="LADRC gain b (overrides the preset)")
+    s.add_argument("--omega-c", type=float, help="LADRC controller bandwidth [rad/s]")
+    s.add_argument("--omega-o", type=float, help="LESO bandwidth [rad/s]")
+    s.add_argument("--ref-step", type=float, nargs=2, metavar=("AMP", "TIME"),
+                   help="LADRC reference step [units of Y] at TIME [s]")
+    s.add_argument("--ref-sin", type=float, nargs=2, metavar=("AMP", "OMEGA"),
+                   help="LADRC reference sinusoid [units of Y], [rad/s]")
+    s.add_argument("--gain", help="K as JSON, 2x4 or 2x6 (replaces the controller's K)")
     s.add_argument("--gain-file", help="JSON file with K (a list, or an object with key K)")
-    s.add_argument("--actuators", choices=ACTUATOR_MODES, default="limited")
+    s.add_argument("--actuators", choices=ACTUATOR_MODES, default=None,
+                   help="servo model (default limited, or the scenario file's)")
     s.add_argument("--z0", type=float, default=0.05, help="initial depth offset [m]")
     s.add_argument("--x0", type=float, nargs=4, metavar=("Z", "W", "Q", "THETA"))
     s.add_argument("--disturbance", type=float, nargs=3, metavar=("AMP", "START", "WIDTH"),

@@ -1,0 +1,174 @@
+"""LESO/LADRC matrices, the b study of the paper's wiring, and the default LADRC design."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import hssv_casadi as hc
+from hssv_casadi import controllers
+from hssv_casadi.analysis import ladrc_design
+from hssv_casadi.analysis.linearize import plant_jacobians
+from hssv_casadi.analysis.lqr import augmented_model, lqr_rate_penalty
+from hssv_casadi.analysis.placement import PAPER_POLES, place_scipy
+from hssv_casadi.model.ladrc import leso_matrices
+
+
+def test_paper_case_is_eqs_63_64_exactly():
+    A_o, B_o, C_o, L_o, K_o = leso_matrices(2, 10.0, 6.0, 8.0)
+    assert L_o.tolist() == [24.0, 192.0, 512.0]
+    assert B_o.ravel().tolist() == [0.0, 10.0, 0.0]
+    assert K_o.tolist() == [3.6, 1.2, 0.1]
+    assert (A_o - np.outer(L_o, C_o)).tolist() == [[-24.0, 1.0, 0.0], [-192.0, 0.0, 1.0],
+                                                   [-512.0, 0.0, 0.0]]
+
+
+def _charpoly(M):
+    """Characteristic polynomial coefficients by Faddeev-LeVerrier (traces, no eigenvalues)."""
+    n = M.shape[0]
+    c = [1.0]
+    Mk = np.zeros_like(M)
+    for k in range(1, n + 1):
+        Mk = M @ Mk + c[-1] * np.eye(n)
+        c.append(-np.trace(M @ Mk) / k)
+    return np.array(c)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 5])
+def test_generic_order_polynomials(order):
+    b, wc, wo = 2.5, 4.0, 7.0
+    A_o, B_o, C_o, L_o, K_o = leso_matrices(order, b, wc, wo)
+    # observer error dynamics: (s + omega_o)^(p+1)
+    want_o = [math.comb(order + 1, i) * wo**i for i in range(order + 2)]
+    np.testing.assert_allclose(_charpoly(A_o - np.outer(L_o, C_o)), want_o, rtol=1e-12)
+    # controller on the ideal plant y^(p) = b u with exact states and f cancelled by the
+    # last gain: u = -K_o[:p] x / ... -> closed loop (s + omega_c)^p
+    Ap = np.eye(order, k=1)
+    Bp = np.zeros((order, 1))
+    Bp[-1, 0] = b
+    want_c = [math.comb(order, i) * wc**i for i in range(order + 1)]
+    np.testing.assert_allclose(_charpoly(Ap - Bp @ K_o[:order][None, :]), want_c, rtol=1e-12)
+    assert K_o[order] * b == pytest.approx(1.0, rel=1e-15)   # u cancels f / b
+
+
+@pytest.fixture(scope="module")
+def yt():
+    A, B = plant_jacobians(hc.Params())
+    K, _ = place_scipy(A, B, PAPER_POLES, method="YT")
+    return K, A, B
+
+
+def test_b_study_eigenvalues_as_measured(yt):
+    # MODEL.md section 6 / issue 5: +138.7 1/s for b = 10 (independent implementation);
+    # values asserted to the digits measured here (eigenvalues of a 9x9 exact Jacobian:
+    # round-off ~1e-12 relative, so 1e-6 relative is far above the numerics).
+    K, A, B = yt
+    base = hc.Params(actuators=hc.Actuators(mode="ideal"), K=K)
+    st = ladrc_design.b_study(base, A, B)
+    assert st["b_paper"]["max_real_part"] == pytest.approx(138.70173767, rel=1e-6)
+    lead = complex(st["b_paper"]["eigenvalues"][0])
+    assert abs(lead.imag) == pytest.approx(469.08326872, rel=1e-6)
+    assert st["b_model"]["b"] == pytest.approx(3 * 300 * K[0] @ B[:, 0], rel=1e-12)
+    assert st["b_model"]["b"] == pytest.approx(3.6536219e5, rel=1e-6)
+    # model-derived b: u is negligible; the LESO's extended state leaves one eigenvalue at
+    # +2.934e-4 1/s (a drift with a time constant of ~1 h, measured, not zero)
+    assert st["b_model"]["max_real_part"] == pytest.approx(2.9336e-4, rel=1e-3)
+    assert st["pp_alone"]["max_real_part"] == pytest.approx(-4.9916611, rel=1e-6)
+
+
+def test_b_study_peaks(model, yt):
+    K, A, B = yt
+    base = hc.Params(actuators=hc.Actuators(mode="ideal"), K=K)
+    pp = model.simulate(base).summary
+    assert pp["delta_c"]["peak_deg"] == pytest.approx(2.32, abs=0.005)
+    assert pp["delta_c"]["peak_rate_deg_s"] == pytest.approx(316.5, abs=0.1)
+    assert pp["delta_f"]["peak_deg"] == pytest.approx(7.23, abs=0.005)
+    assert pp["delta_f"]["peak_rate_deg_s"] == pytest.approx(1588.9, abs=0.1)
+    bm = ladrc_design.paper_model_b(A, B, K)
+    mb = model.simulate(dataclasses.replace(base, ladrc=ladrc_design.paper_ladrc(K, b=bm)))
+    for act in ("delta_c", "delta_f"):
+        assert mb.summary[act]["peak_rate_deg_s"] == pytest.approx(
+            pp[act]["peak_rate_deg_s"], rel=1e-3)
+    with pytest.raises(hc.SimulationDiverged):
+        model.simulate(dataclasses.replace(base, ladrc=ladrc_design.paper_ladrc(K)))
+
+
+def test_lqr_rate_penalty_matches_riccati_optimum(yt):
+    _, A, B = yt
+    Q, Rr = np.diag([100.0, 1, 1, 10]), 0.01 * np.eye(2)
+    K = lqr_rate_penalty(A, B, Q, Rr)
+    assert K.shape == (2, 6)
+    Aa, Ba = augmented_model(A, B)
+    assert np.all(np.linalg.eigvals(Aa + Ba @ K).real < 0)
+    # independent: python-control's lqr with the same cross-weighted cost
+    import control
+
+    Cr = np.hstack([np.zeros((2, 4)), -300.0 * np.eye(2)])
+    Dr = 300.0 * np.eye(2)
+    Qa = scipy.linalg.block_diag(Q, np.zeros((2, 2))) + Cr.T @ Rr @ Cr
+    Kc, _, _ = control.lqr(Aa, Ba, Qa, Dr.T @ Rr @ Dr + 1e-6 * np.eye(2), Cr.T @ Rr @ Dr)
+    np.testing.assert_allclose(K, -np.asarray(Kc), rtol=1e-6, atol=1e-9)
+
+
+def _default(mode="ideal", **kw):
+    c = controllers.ladrc()
+    return dataclasses.replace(c.params(), actuators=hc.Actuators(mode=mode), **kw)
+
+
+def test_default_ladrc_stable_and_lowers_rates(model, pp_gain):
+    p = _default()
+    assert ladrc_design.closed_loop_eigenvalues(p).real.max() < 0
+    lad = model.simulate(p).summary
+    pp = model.simulate(hc.Params(actuators=hc.Actuators(mode="ideal"), K=pp_gain)).summary
+    for act in ("delta_c", "delta_f"):
+        assert lad[act]["peak_rate_deg_s"] < pp[act]["peak_rate_deg_s"]
+    # with the limits active and with the disturbance: within 20 deg and 600 deg/s, no
+    # divergence (pole placement alone diverges at 0.286 s)
+    from hssv_casadi.scenarios import DISTURBANCE
+
+    for dist in (hc.Disturbance(), DISTURBANCE):
+        s = model.simulate(_default("limited", disturbance=dist)).summary
+        for act in ("delta_c", "delta_f"):
+            assert s[act]["peak_deg"] < 20.0
+            assert s[act]["peak_rate_deg_s"] < 600.0
+            assert s[act]["time_at_rate_limit_s"] == 0.0
+        assert abs(s["final_depth_error_m"]) < 1e-3   # the LESO removes the gravity offset
+    with pytest.raises(hc.SimulationDiverged):
+        model.simulate(hc.Params(K=pp_gain))
+
+
+def test_leso_tracks_y_and_ydot(model):
+    """r = 0, default LADRC (Y = z). With f := Y'' - b u the estimation error
+    e = [Y, Y', f] - z_hat obeys e' = (A_o - L_o C_o) e + E f' exactly, so
+    |e_i(t)| <= |[exp(A_e t) e(0)]_i| + ||h_i||_1 sup|f'|, h_i the impulse response from f'.
+    f' is estimated by finite differences of the recorded trajectory (dt = 1e-4 s), hence
+    the 5 % margin on that term."""
+    p = _default()
+    res = model.simulate(p, dt=1e-4)
+    lad = p.ladrc
+    A_o, B_o, C_o, L_o, _ = leso_matrices(2, lad.b, lad.omega_c, lad.omega_o)
+    Ae = A_o - np.outer(L_o, C_o)
+    t = res.time
+    V = p.vehicle.V
+    y = res.signal("ladrc_y")
+    np.testing.assert_array_equal(y, res.z)
+    ydot = res.w - V * res.theta
+    f = np.gradient(ydot, t) - lad.b * res.signal("ladrc_u")
+    fdot = np.gradient(f, t)
+    e = np.column_stack([y - res.zhat1, ydot - res.zhat2, f - res.zhat3])
+    E = np.array([0.0, 0.0, 1.0])
+    tau = np.linspace(0.0, 2.0, 4001)
+    h = np.array([scipy.linalg.expm(Ae * s) @ E for s in tau])
+    l1 = np.trapezoid(np.abs(h), tau, axis=0)
+    sup_fdot = np.max(np.abs(fdot[5:]))    # skip the one-sided differences at the start
+    e0 = e[0]
+    for i in range(2):
+        trans = np.array([(scipy.linalg.expm(Ae * s) @ e0)[i] for s in t[::200]])
+        bound = np.abs(trans) + 1.05 * l1[i] * sup_fdot
+        assert np.all(np.abs(e[::200, i]) <= bound + 1e-9), i
+    # and in numbers: after 0.5 s (> 9 observer time constants 1/omega_o = 0.056 s)
+    late = t >= 0.5
+    assert np.max(np.abs(e[late, 0])) < 1e-3       # < 1 mm
+    assert np.max(np.abs(e[late, 1])) < 2e-2       # < 2 cm/s
