@@ -147,6 +147,8 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, pulse disturbance, "
                                                            "limited actuators"),
                out / "designs_dist_limited.png")
+    robust_md, robust = _robustness(model)
+    summaries["robustness"] = robust
     d = scenarios.DISTURBANCE
     text = [
         "## Headline: pole placement vs pole placement + LADRC, and the alternatives",
@@ -163,15 +165,83 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
         "",
         *lines,
         "",
+        _verdict(summaries),
+        "",
+        robust_md,
+        "",
         "Full metrics:",
         "",
-        metrics_table(list(summaries.items())),
+        metrics_table([(k, v) for k, v in summaries.items() if k != "robustness"]),
         "",
         "![designs](designs_ideal.png)",
         "![designs, disturbance](designs_dist_limited.png)",
         "",
     ]
     return "\n".join(text), summaries
+
+
+def _robustness(model) -> tuple[str, dict]:
+    """Largest pulse survived (limited servos) and the designs at off-design speeds."""
+    from . import controllers
+
+    designs = [controllers.pole_placement(), controllers.ladrc(),
+               controllers.pole_placement_slow(), controllers.lqr_rate()]
+    speeds = (60.0, 90.0)
+    out = {}
+    lines = ["Robustness (limited servos): the largest pulse on w' (grid of 5 m/s^2, same "
+             "start and width) the loop survives, and each design, as designed at 75 m/s, "
+             "flown at 60 and 90 m/s (r = 0):", "",
+             "| design | largest pulse survived [m/s^2] | "
+             + " | ".join(f"V = {v:g} m/s: peak fin angle / rate, final z error" for v in speeds)
+             + " |", "|---|---|" + "---|" * len(speeds)]
+    for c in designs:
+        amp = scenarios.largest_pulse_survived(c, model)
+        row = {"largest_pulse_m_s2": amp}
+        cells = []
+        for V in speeds:
+            o = scenarios.run(scenarios.off_design_speed(c, V), model)
+            row[f"V{V:g}"] = o.summary
+            if o.diverged is not None:
+                cells.append(f"diverges at {o.diverged.time_s:.3f} s")
+            else:
+                s = o.summary
+                cells.append(f'{s["delta_f"]["peak_deg"]:.3g} deg / '
+                             f'{s["delta_f"]["peak_rate_deg_s"]:.4g} deg/s, '
+                             f'{100 * s["final_depth_error_m"]:.3g} cm')
+        out[c.name] = row
+        lines.append(f"| {c.name} | {_fmt(amp) if amp is not None else 'none (< 5)'} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines), out
+
+
+def _verdict(summaries: dict) -> str:
+    """Which design wins on which metric (computed from the runs, limited servos + pulse)."""
+    names = ("pp", "ladrc-depth", "pp-slow", "lqr-rate")
+    metrics = {
+        "lowest peak rate (max over both actuators)":
+            lambda s: max(s["delta_c"]["peak_rate_deg_s"], s["delta_f"]["peak_rate_deg_s"]),
+        "lowest peak angle": lambda s: max(s["delta_c"]["peak_deg"], s["delta_f"]["peak_deg"]),
+        "smallest final depth error": lambda s: abs(s["final_depth_error_m"]),
+        "shortest settling (r = 0 run)": None,
+    }
+    lines = ["Winners (limited servos, with the pulse unless noted; a diverging design "
+             "cannot win):", ""]
+    for label, f in metrics.items():
+        vals = {}
+        for n in names:
+            key = f"{n}_limited" if f is None else f"{n}_dist_limited"
+            s = summaries.get(key, {})
+            if not s or s.get("diverged_at_s") is not None:
+                continue
+            v = s["settling_time_s"] if f is None else f(s)
+            if v is not None and not (isinstance(v, float) and math.isnan(v)):
+                vals[n] = v
+        if vals:
+            best = min(vals, key=vals.get)
+            lines.append(f"- {label}: **{best}** ({_fmt(vals[best])}; others: "
+                         + ", ".join(f"{k} {_fmt(v)}" for k, v in vals.items() if k != best)
+                         + ")")
+    return "\n".join(lines)
 
 
 def b_study_section(model, out: Path) -> tuple[str, dict]:
@@ -208,6 +278,15 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
                          "eigenvalues_real": [complex(e).real for e in st["eigenvalues"]],
                          "eigenvalues_imag": [complex(e).imag for e in st["eigenvalues"]],
                          "run": s}
+    from . import controllers
+
+    pk = controllers.paper_k().K
+    ev_pk = np.linalg.eigvals(A + B @ pk)
+    ev_pk = ev_pk[np.argsort(-ev_pk.real)]
+    summary["paper_k"] = {"eigenvalues_real": ev_pk.real.tolist(),
+                          "eigenvalues_imag": ev_pk.imag.tolist()}
+    pk_run = scenarios.run(scenarios.controller_scenario(controllers.paper_k(), "ideal"), model)
+    summary["paper_k"]["run"] = pk_run.summary
     text = [
         "## The paper's wiring and the gain b (MODEL.md section 6)",
         "",
@@ -216,6 +295,12 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
         "Model-derived b = 3 * 300 * K_c B_c (relative degree 2 through the servo lag).",
         "",
         *lines,
+        "",
+        "The paper's printed K (Eq. 32) on this model (A + B K, no servos): eigenvalues "
+        + ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in ev_pk)
+        + f" [1/s]; simulated with ideal servos it "
+        + (f"diverges at {pk_run.diverged.time_s:.3f} s." if pk_run.diverged else
+           "does not diverge in 2 s."),
         "",
     ]
     return "\n".join(text), summary

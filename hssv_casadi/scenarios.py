@@ -115,3 +115,25 @@ def design_comparison(vehicle: Vehicle | None = None, disturbance=None) -> list[
                 out.append(controller_scenario(c, mode, disturbance=dist, vehicle=vehicle,
                                                name=f"{c.name}{dist_name}_{mode}"))
     return out
+
+
+#: Pulse amplitudes [m/s^2] tried by :func:`largest_pulse_survived`.
+PULSE_GRID = tuple(float(a) for a in range(5, 85, 5))
+
+
+def largest_pulse_survived(controller, model, grid=PULSE_GRID, mode: str = "limited"):
+    """The largest pulse amplitude of ``grid`` (at DISTURBANCE's start and width) for which
+    the loop does not diverge, stopping at the first divergence; None if the first fails."""
+    best = None
+    for amp in grid:
+        dist = dataclasses.replace(DISTURBANCE, amplitude=float(amp))
+        if run(controller_scenario(controller, mode, disturbance=dist), model).diverged:
+            break
+        best = float(amp)
+    return best
+
+
+def off_design_speed(controller, V: float, mode: str = "limited") -> Scenario:
+    """The controller as designed (at the default vehicle) flying at speed V [m/s]."""
+    return controller_scenario(controller, mode, vehicle=Vehicle(V=V),
+                               name=f"{controller.name}_V{V:g}_{mode}")

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.signal
 
 import hssv_casadi as hc
 from hssv_casadi import controllers
@@ -140,35 +141,51 @@ def test_default_ladrc_stable_and_lowers_rates(model, pp_gain):
 
 
 def test_leso_tracks_y_and_ydot(model):
-    """r = 0, default LADRC (Y = z). With f := Y'' - b u the estimation error
+    """r = 0, default LADRC (Y = z), ideal servos. With f := Y'' - b u the estimation error
     e = [Y, Y', f] - z_hat obeys e' = (A_o - L_o C_o) e + E f' exactly, so
-    |e_i(t)| <= |[exp(A_e t) e(0)]_i| + ||h_i||_1 sup|f'|, h_i the impulse response from f'.
-    f' is estimated by finite differences of the recorded trajectory (dt = 1e-4 s), hence
-    the 5 % margin on that term."""
+
+        e(t) = exp(A_e t) e(0) + int_0^t h(t - s) f'(s) ds,   h(t) = exp(A_e t) E,
+
+    with ||h_1||_1 = 1/omega_o^3 (the observer bandwidth sets how much of the disturbance
+    rate leaks into the estimate). Y' = w - V theta exactly;
+    f and f' come from finite differences of the recorded trajectory (dt = 1e-4 s), and
+    the convolution is a rectangle rule on that grid: the 2 % tolerance covers their O(dt)
+    error where f' jumps (the command steps at t = 0; measured residuals 0.08 % and 0.8 %).
+    """
     p = _default()
     res = model.simulate(p, dt=1e-4)
     lad = p.ladrc
     A_o, B_o, C_o, L_o, _ = leso_matrices(2, lad.b, lad.omega_c, lad.omega_o)
     Ae = A_o - np.outer(L_o, C_o)
     t = res.time
-    V = p.vehicle.V
+    dt = t[1] - t[0]
     y = res.signal("ladrc_y")
     np.testing.assert_array_equal(y, res.z)
-    ydot = res.w - V * res.theta
+    ydot = res.w - p.vehicle.V * res.theta
     f = np.gradient(ydot, t) - lad.b * res.signal("ladrc_u")
     fdot = np.gradient(f, t)
     e = np.column_stack([y - res.zhat1, ydot - res.zhat2, f - res.zhat3])
-    E = np.array([0.0, 0.0, 1.0])
-    tau = np.linspace(0.0, 2.0, 4001)
-    h = np.array([scipy.linalg.expm(Ae * s) @ E for s in tau])
-    l1 = np.trapezoid(np.abs(h), tau, axis=0)
-    sup_fdot = np.max(np.abs(fdot[5:]))    # skip the one-sided differences at the start
-    e0 = e[0]
+    step = scipy.linalg.expm(Ae * dt)
+    Phi = np.empty((t.size, 3, 3))
+    Phi[0] = np.eye(3)
+    for k in range(1, t.size):
+        Phi[k] = step @ Phi[k - 1]
+    h = Phi[:, :, 2]
+    assert np.trapezoid(np.abs(h[:, 0]), t) == pytest.approx(1 / lad.omega_o**3, rel=1e-3)
+    sub = slice(None, None, 100)
+    trans = Phi[sub] @ e[0]
+    late = t[sub] >= 0.5
     for i in range(2):
-        trans = np.array([(scipy.linalg.expm(Ae * s) @ e0)[i] for s in t[::200]])
-        bound = np.abs(trans) + 1.05 * l1[i] * sup_fdot
-        assert np.all(np.abs(e[::200, i]) <= bound + 1e-9), i
-    # and in numbers: after 0.5 s (> 9 observer time constants 1/omega_o = 0.056 s)
-    late = t >= 0.5
-    assert np.max(np.abs(e[late, 0])) < 1e-3       # < 1 mm
-    assert np.max(np.abs(e[late, 1])) < 2e-2       # < 2 cm/s
+        conv = (scipy.signal.fftconvolve(h[:, i], fdot)[:t.size] * dt)[sub]
+        conv_abs = (scipy.signal.fftconvolve(np.abs(h[:, i]), np.abs(fdot))[:t.size] * dt)[sub]
+        scale = np.max(np.abs(e[:, i]))
+        # the error is what the observer's linear dynamics predict ...
+        np.testing.assert_allclose(e[sub, i], trans[:, i] + conv, rtol=0, atol=0.02 * scale)
+        # ... so it is bounded by the transient plus the leaked disturbance rate
+        assert np.all(np.abs(e[sub, i]) <= np.abs(trans[:, i]) + 1.02 * conv_abs + 1e-9)
+        assert np.max(np.abs(e[sub, i][late])) <= np.max(np.abs(trans[late, i])
+                                                         + 1.02 * conv_abs[late])
+    # in numbers (t >= 0.5 s, about 9 observer time constants): |Y - z_hat_1| < 1 mm,
+    # |Y' - z_hat_2| < 2 cm/s (measured 0.33 mm and 1.5 cm/s; bounds above 1.5 mm, 6.5 cm/s)
+    assert np.max(np.abs(e[t >= 0.5, 0])) < 1e-3
+    assert np.max(np.abs(e[t >= 0.5, 1])) < 2e-2
