@@ -80,3 +80,24 @@ def test_cli_simulate_ladrc_options(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main(["simulate", "--controller", "pp", "--b", "3"]) == 2
     assert "--controller" in capsys.readouterr().err
+
+
+def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model):
+    from hssv_casadi.reproduce import reproduce
+
+    report = reproduce(tmp_path, model).read_text()
+    for n in (2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 17, 18):
+        assert list(tmp_path.glob(f"fig{n:02d}_*.png")), n
+    assert report.index("## Headline") < report.index("## The paper's claims") \
+        < report.index("## Choices made")
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["b_study"]["b_paper"]["max_real_part"] > 100.0
+    assert summary["headline"]["pp_limited"]["diverged_at_s"] is not None
+    assert summary["headline"]["ladrc-depth_dist_limited"]["diverged_at_s"] is None
+
+
+def test_unknown_controller_refused():
+    with pytest.raises(hc.ParameterError, match="controller"):
+        controllers.by_name("pid")
+    with pytest.raises(hc.ParameterError, match="preset"):
+        controllers.ladrc(preset="fast")
