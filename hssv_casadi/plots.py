@@ -112,3 +112,148 @@ def save(fig, path) -> None:
     """Save atomically and close."""
     atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------
+# Circle criterion and region of attraction (paper Figures 6 and 7)
+
+_OUTCOME_STYLE = {"converged": ("tab:green", "o"), "other": ("tab:orange", "s"),
+                  "diverged": ("tab:red", "x")}
+_STATE_SCALE = {"z": (1.0, "z [m]"), "w": (1.0, "w [m/s]"), "q": (DEG, "q [deg/s]"),
+                "theta": (DEG, "theta [deg]"), "delta_c": (DEG, "delta_c [deg]"),
+                "delta_f": (DEG, "delta_f [deg]")}
+
+
+def _ellipse_points(M, c, centre, n=400):
+    """Boundary of {d : d^T M d <= c} around ``centre`` (2-vectors)."""
+    t = np.linspace(0.0, 2.0 * np.pi, n)
+    L = np.linalg.cholesky(np.asarray(M) / c)
+    u = np.vstack([np.cos(t), np.sin(t)])
+    return (np.linalg.solve(L.T, u).T + np.asarray(centre)).T
+
+
+def nyquist_figure(sector_curve, cases, title: str = "Fig. 6: circle criterion"):
+    """Sector and Nyquist plots.
+
+    Parameters
+    ----------
+    sector_curve : (y, ratio, sector_results): psi(y)/y of the transom injection [N s/m] on a
+        grid, and a list of (label, SectorResult) drawn as horizontal lines
+    cases : list of (injection label, [(curve label, NyquistData)], CircleResult, psi unit),
+        one Nyquist panel each, with the lines Re = -1/beta_sector and Re = -1/beta_max
+    """
+    fig, axes = plt.subplots(1, 1 + len(cases), figsize=(5.2 * (1 + len(cases)), 4.6))
+    y, ratio, secs = sector_curve
+    ax = axes[0]
+    ax.plot(y, ratio, color="k", lw=1.2, label="psi(y)/y")
+    for lab, s in secs:
+        ax.axhline(s.beta, ls="--", lw=0.9, label=f"{lab}: beta = {s.beta:.4g}")
+        ax.plot([s.y_worst], [s.beta], "o", ms=4)
+    ax.set_xlabel("y = w - w_eq [m/s]")
+    ax.set_ylabel("psi(y)/y [N s/m] (transom)")
+    ax.set_title("sector of the planing force")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    for ax, (lab, curves, cc, unit) in zip(axes[1:], cases):
+        for k, (clab, ny) in enumerate(curves):
+            G = ny.G
+            ax.plot(G.real, G.imag, lw=1.2, ls="-" if k == 0 else ":", label=clab)
+            ax.plot(G.real, -G.imag, lw=0.6, ls="-" if k == 0 else ":", color="0.6")
+        ny0 = curves[0][1]
+        ax.plot([ny0.min_real], [0.0], "k.", ms=3)
+        if cc.beta_sector > 0:
+            ax.axvline(-1.0 / cc.beta_sector, color="tab:red", ls="--", lw=0.9,
+                       label=f"-1/beta, sector beta = {cc.beta_sector:.4g} {unit} s/m")
+        if np.isfinite(cc.beta_max) and cc.beta_max > 0:
+            ax.axvline(-1.0 / cc.beta_max, color="tab:green", ls="-.", lw=0.9,
+                       label=f"-1/beta_max, beta_max = {cc.beta_max:.4g}")
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.axvline(0.0, color="k", lw=0.5)
+        ax.set_xlabel("Re G(j omega)")
+        ax.set_ylabel("Im G(j omega)")
+        verdict = "holds" if cc.holds else "fails"
+        ax.set_title(f"{lab}: criterion {verdict} (global sector)", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def roa_projection_figure(est, checks, pairs, title: str = "Fig. 7: ROA estimate"):
+    """Projections of the ellipsoid onto state pairs with the simulated starts (inside and on
+    the boundary), coloured by outcome.
+
+    Parameters
+    ----------
+    est : RoaEstimate
+    checks : list of (label, SimCheck) whose starts are drawn (projected)
+    pairs : list of (state i, state j) names
+    """
+    ncol = min(3, len(pairs))
+    nrow = int(np.ceil(len(pairs) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.0 * nrow), squeeze=False)
+    names = tuple(est.state_names)
+    markers = ("o", "^", "v", "D")
+    for ax, (a, b) in zip(axes.ravel(), pairs):
+        i, j = names.index(a), names.index(b)
+        si, li = _STATE_SCALE[a]
+        sj, lj = _STATE_SCALE[b]
+        pts = _ellipse_points(est.projection(i, j), est.c3, est.x_eq[[i, j]])
+        ax.plot(pts[0] * si, pts[1] * sj, "k-", lw=1.3, label="projection of the estimate")
+        sec = _ellipse_points(est.section(i, j), est.c3, est.x_eq[[i, j]])
+        ax.plot(sec[0] * si, sec[1] * sj, "k:", lw=1.0, label="slice through x_eq")
+        for k, (lab, ch) in enumerate(checks):
+            for outcome, (col, _) in _OUTCOME_STYLE.items():
+                m = ch.outcome == outcome
+                if np.any(m):
+                    ax.scatter(ch.x0[m, i] * si, ch.x0[m, j] * sj, s=9, c=col,
+                               marker=markers[k % len(markers)], alpha=0.7,
+                               label=f"{lab}: {outcome} ({int(m.sum())})")
+        ax.set_xlabel(li)
+        ax.set_ylabel(lj)
+        ax.grid(True, alpha=0.3)
+    for ax in axes.ravel()[len(pairs):]:
+        ax.axis("off")
+    axes.ravel()[0].legend(fontsize=6, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def roa_grid_figure(est, grids, title: str = "Fig. 7b: where the true region ends"):
+    """Grid of simulated starts in planes through x_eq, with the estimate's slice.
+
+    Parameters
+    ----------
+    est : RoaEstimate
+    grids : list of ((state i, state j), SimCheck) with the grid's starts in its x0
+    """
+    fig, axes = plt.subplots(1, len(grids), figsize=(5.2 * len(grids), 4.6), squeeze=False)
+    names = tuple(est.state_names)
+    iw = names.index("w")
+    for ax, ((a, b), ch) in zip(axes.ravel(), grids):
+        i, j = names.index(a), names.index(b)
+        si, li = _STATE_SCALE[a]
+        sj, lj = _STATE_SCALE[b]
+        for outcome, (col, mk) in _OUTCOME_STYLE.items():
+            m = ch.outcome == outcome
+            if np.any(m):
+                ax.scatter(ch.x0[m, i] * si, ch.x0[m, j] * sj, s=12, c=col, marker=mk,
+                           label=f"{outcome} ({int(m.sum())})")
+        sec = _ellipse_points(est.section(i, j), est.c3, est.x_eq[[i, j]])
+        ax.plot(sec[0] * si, sec[1] * sj, "k-", lw=1.5, label="estimate (slice)")
+        for sgn in (-1, 1):
+            wv = est.x_eq[iw] + sgn * est.y_max
+            if a == "w":
+                ax.axvline(wv, color="k", ls="--", lw=0.8)
+            elif b == "w":
+                ax.axhline(wv, color="k", ls="--", lw=0.8)
+        ax.set_xlabel(li)
+        ax.set_ylabel(lj)
+        ax.set_title(f"others at x_eq; {ch.mode} servos, t_final = {ch.t_final:g} s", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle(title + " (dashed: |w - w_eq| = y_max)")
+    fig.tight_layout()
+    return fig

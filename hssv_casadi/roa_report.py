@@ -1,0 +1,433 @@
+"""The circle-criterion / ROA study (paper Section 3.3, Figures 6-7) as numbers, figures and a
+Markdown section: used by ``hssv roa`` and by the main report (:func:`roa_section`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import layout
+from .analysis import roa as roa_mod
+from .analysis.circle import CircleResult, SectorResult, circle_criterion, largest_interval, \
+    nyquist, sector
+from .analysis.lure import INJECTIONS, LureSystem, lure_system
+from .params import Params, Vehicle
+
+#: The paper's numbers (Section 3.3, Eqs. 32, 37, 38).
+PAPER = {
+    "beta_global": 85.0,
+    "beta_interval": 76.0,
+    "y_max": 3.5,
+    "eps": 0.02,
+    "c3": 21.3611,
+    "P": [[0.0, 0.0, 0.0, 0.0],
+          [0.0, 1.7987, -0.5388, -0.0082],
+          [0.0, -0.5388, 0.2496, 0.0038],
+          [0.0, -0.0082, 0.0038, 0.0114]],
+    "K": [[100.1615, -1.2001, -3.2425, -50.02],
+          [-3.4707, 0.4148, 1.0375, 62.8821]],
+}
+
+LINEAR_PARTS = {"4-state": False, "6-state": True}
+#: Actuator mode that *is* each linear part's theory (no servo limits).
+THEORY_MODE = {"4-state": "no_lag", "6-state": "ideal"}
+GRID_PAIRS = (("z", "w"), ("w", "theta"))
+PROJECTION_PAIRS = (("z", "w"), ("w", "q"), ("w", "theta"), ("z", "theta"), ("q", "theta"),
+                    ("z", "q"))
+
+
+@dataclass
+class Case:
+    """One (linear part, injection) pair."""
+
+    linear_part: str
+    injection: str
+    lure: LureSystem
+    sector_global: SectorResult
+    sector_paper: SectorResult
+    circle: CircleResult
+    circle_paper: CircleResult
+    y_crit: float
+    estimate: object = None            # RoaEstimate or None
+    estimate_error: str | None = None
+    paper_setting_error: str | None = None
+
+
+@dataclass
+class RoaStudy:
+    """Everything :func:`study` computed."""
+
+    K: np.ndarray
+    vehicle: Vehicle
+    cases: dict = field(default_factory=dict)       # (linear part, injection) -> Case
+    checks: dict = field(default_factory=dict)      # (linear part, injection, mode, where) -> SimCheck
+    grids: dict = field(default_factory=dict)       # (linear part, (i, j)) -> SimCheck
+    paper: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+
+
+def _paper_comparison(vehicle: Vehicle) -> dict:
+    from .analysis.linearize import plant_jacobians
+
+    P = np.array(PAPER["P"])
+    sub = P[1:, 1:]
+    c = np.array([1.0, 0.0, 0.0])
+    c3_own = PAPER["y_max"] ** 2 / float(c @ np.linalg.solve(sub, c))
+    A, B = plant_jacobians(Params(vehicle=vehicle))
+    Kp = np.array(PAPER["K"])
+    Acl = A + B @ Kp
+    C = np.zeros(4)
+    C[1] = 1.0
+    res = roa_mod.riccati_residual(P, Acl, B[:, 0], C, PAPER["beta_interval"], PAPER["eps"])
+    poles = np.linalg.eigvals(Acl)
+    return {"c3_from_P_on_abs_w_3_5": c3_own, "P_eigenvalues": np.linalg.eigvalsh(P),
+            "paper_K_poles": {"real": poles.real, "imag": poles.imag},
+            "riccati_residual_paper_P_paper_K": res}
+
+
+def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | None = None,
+          n_inside: int = 100, n_boundary: int = 100, grid_n: int = 17, seed: int = 20221115,
+          t_final: float = 4.0, simulate: bool = True) -> RoaStudy:
+    """The whole study: Lur'e forms (both injections, 4- and 6-state linear parts), sectors,
+    circle criterion, Riccati estimates and (if ``simulate``) their check by simulation.
+
+    Parameters
+    ----------
+    model : CompiledModel (needed only if ``simulate``)
+    K : gain (default :func:`hssv_casadi.scenarios.pole_placement_gain`)
+    y_max : interval of y for the estimates [m/s]; None: the volume-optimal one of the transom
+        injection (:func:`hssv_casadi.analysis.roa.best_estimate`), used for both injections
+    n_inside, n_boundary : seeded samples inside / on the boundary of each estimate
+    grid_n : grid points per axis in each plane of :data:`GRID_PAIRS`
+    """
+    from .scenarios import pole_placement_gain
+
+    vehicle = vehicle or Vehicle()
+    K = np.asarray(pole_placement_gain(vehicle) if K is None else K, float)
+    st = RoaStudy(K=K, vehicle=vehicle, settings={
+        "y_max_requested": y_max, "n_inside": n_inside, "n_boundary": n_boundary,
+        "grid_n": grid_n, "seed": seed, "t_final_s": t_final, "dt_s": 1e-4,
+        "converged_tol": dict(roa_mod.CONVERGED_TOL)})
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    params = Params(vehicle=vehicle, K=K)
+    for lp, servos in LINEAR_PARTS.items():
+        y_used = y_max
+        for inj in ("transom", "delta_c"):
+            lure = lure_system(params, injection=inj, servos=servos)
+            sg = sector(lure)
+            sp = sector(lure, PAPER["y_max"])
+            ny = nyquist(lure)
+            cc = circle_criterion(lure, sg.beta, ny)
+            cp = circle_criterion(lure, sp.beta, ny)
+            yc = largest_interval(lure, cc.beta_max) if cc.hurwitz else 0.0
+            case = Case(lp, inj, lure, sg, sp, cc, cp, yc)
+            try:
+                roa_mod.roa_estimate(lure, PAPER["y_max"], eps=PAPER["eps"])
+            except roa_mod.NoStabilisingSolution as exc:
+                case.paper_setting_error = exc.reason
+            try:
+                if y_used is None:
+                    case.estimate = roa_mod.best_estimate(lure)
+                    y_used = case.estimate.y_max
+                else:
+                    case.estimate = roa_mod.roa_estimate(lure, y_used)
+            except roa_mod.NoStabilisingSolution as exc:
+                case.estimate_error = exc.reason
+            st.cases[(lp, inj)] = case
+    st.seconds["analysis"] = time.perf_counter() - t0
+    st.paper = _paper_comparison(vehicle)
+    if simulate:
+        if model is None:
+            from .runtime import load_compiled
+
+            model = load_compiled()
+        t1 = time.perf_counter()
+        for lp in LINEAR_PARTS:
+            for inj in INJECTIONS:
+                case = st.cases[(lp, inj)]
+                est = case.estimate
+                if est is None:
+                    continue
+                starts = {"inside": est.sample(n_inside, rng),
+                          "boundary": est.sample(n_boundary, rng, boundary=True)}
+                modes = (THEORY_MODE[lp], "limited") if inj == "transom" else (THEORY_MODE[lp],)
+                for mode in modes:
+                    for where, x0s in starts.items():
+                        st.checks[(lp, inj, mode, where)] = roa_mod.simulate_starts(
+                            case.lure, x0s, model, mode=mode, t_final=t_final)
+            case = st.cases[(lp, "transom")]
+            if case.estimate is not None and grid_n > 0:
+                names = case.lure.state_names
+                for a, b in GRID_PAIRS:
+                    _, _, x0s = roa_mod.grid_starts(case.estimate, names.index(a),
+                                                    names.index(b), n=grid_n)
+                    st.grids[(lp, (a, b))] = roa_mod.simulate_starts(
+                        case.lure, x0s, model, mode=THEORY_MODE[lp], t_final=t_final)
+        st.seconds["simulation"] = time.perf_counter() - t1
+    return st
+
+
+def _grid_extent(st: RoaStudy, lp: str, pair) -> dict:
+    """Along each axis of a grid plane: the estimate's slice half-width and the largest
+    distance from x_eq (along that axis, other coordinate at x_eq) at which every grid start
+    up to it converged."""
+    case = st.cases[(lp, "transom")]
+    est = case.estimate
+    ch = st.grids[(lp, pair)]
+    names = case.lure.state_names
+    out = {}
+    for axis, other in ((pair[0], pair[1]), (pair[1], pair[0])):
+        i, j = names.index(axis), names.index(other)
+        on_axis = np.isclose(ch.x0[:, j], est.x_eq[j], rtol=0, atol=1e-12 * (1 + abs(est.x_eq[j])))
+        d = ch.x0[on_axis, i] - est.x_eq[i]
+        ok = ch.outcome[on_axis] == "converged"
+        half = float(np.sqrt(est.c3 * np.linalg.inv(est.section(i, j))[0, 0]))
+        reach = {}
+        for sgn, key in ((1, "plus"), (-1, "minus")):
+            m = np.sign(d) == sgn
+            dd, oo = np.abs(d[m]), ok[m]
+            order = np.argsort(dd)
+            dd, oo = dd[order], oo[order]
+            bad = np.nonzero(~oo)[0]
+            reach[key] = float(dd[bad[0] - 1]) if bad.size and bad[0] > 0 else \
+                (0.0 if bad.size else float(dd[-1]) if dd.size else math.nan)
+            reach[key + "_all_converged_on_grid"] = bool(bad.size == 0)
+        out[axis] = {"estimate_half_width": half, "converged_reach": reach}
+    return out
+
+
+def summary(st: RoaStudy) -> dict:
+    """A JSON-able dict of every number of the study."""
+    rho_pi_r2 = st.vehicle.rho * math.pi * st.vehicle.R ** 2
+    cases = {}
+    for (lp, inj), c in st.cases.items():
+        e = c.estimate
+        d = {
+            "linear_part": lp, "injection": inj, "psi_unit": c.lure.psi_unit,
+            "psi_gain": c.lure.psi_gain, "x_eq": c.lure.x_eq, "poles": {
+                "real": c.lure.poles.real, "imag": c.lure.poles.imag},
+            "sector_global": {"beta": c.sector_global.beta, "y_worst": c.sector_global.y_worst,
+                              "attained": c.sector_global.attained},
+            "sector_abs_y_3_5": {"beta": c.sector_paper.beta, "y_worst": c.sector_paper.y_worst},
+            "circle": {"hurwitz": c.circle.hurwitz, "min_real_G": c.circle.min_real,
+                       "omega_at_min_rad_s": c.circle.omega_at_min,
+                       "beta_max": c.circle.beta_max, "holds_global": c.circle.holds,
+                       "holds_abs_y_3_5": c.circle_paper.holds},
+            "y_crit": c.y_crit,
+            "paper_setting_error": c.paper_setting_error,
+            "estimate_error": c.estimate_error,
+        }
+        if inj == "transom":
+            d["sector_global"]["beta_normalised"] = c.sector_global.beta / rho_pi_r2
+            d["normalisation_rho_pi_R2_kg_per_m"] = rho_pi_r2
+        if e is not None:
+            d["estimate"] = {"y_max": e.y_max, "beta": e.beta, "eps": e.eps,
+                             "eps_limit": e.eps_limit, "c3": e.c3, "P": e.P,
+                             "residual": e.riccati.residual,
+                             "newton_steps": e.riccati.newton_steps,
+                             "hurwitz_eps_shift": e.riccati.hurwitz_shift,
+                             "hurwitz_1_plus_beta_G": e.riccati.hurwitz_z,
+                             "min_re_1_plus_beta_G_shifted": e.riccati.z_min_real,
+                             "P_eigenvalues": np.linalg.eigvalsh(e.P),
+                             "log10_volume": e.log10_volume,
+                             "semi_axes": dict(zip(e.state_names, e.semi_axes())),
+                             "x_eq": e.x_eq}
+        cases[f"{lp}/{inj}"] = d
+    checks = {}
+    for (lp, inj, mode, where), ch in st.checks.items():
+        checks[f"{lp}/{inj}/{mode}/{where}"] = {"n": int(ch.outcome.size), **ch.counts(),
+                                                "fraction_converged": ch.fraction_converged}
+    grids = {}
+    for (lp, pair), ch in st.grids.items():
+        grids[f"{lp}/{pair[0]}-{pair[1]}"] = {"n": int(ch.outcome.size), **ch.counts(),
+                                              "mode": ch.mode,
+                                              "fraction_converged": ch.fraction_converged,
+                                              "extent": _grid_extent(st, lp, pair)}
+    return {"K": st.K, "vehicle": {"V": st.vehicle.V, "sigma": st.vehicle.sigma,
+                                   "convention": st.vehicle.convention},
+            "cases": cases, "simulation_checks": checks, "grids": grids,
+            "paper": {**PAPER, **st.paper}, "settings": st.settings, "seconds": st.seconds}
+
+
+def _f(v, fmt="{:.4g}"):
+    if v is None:
+        return "-"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf"
+    return fmt.format(v)
+
+
+def markdown(st: RoaStudy, figures: dict | None = None) -> str:
+    """The Markdown section: setup, tables (ours, simulation check, paper vs ours), figures."""
+    figures = figures or {}
+    c4 = st.cases[("4-state", "transom")]
+    xe = c4.lure.x_eq
+    rho_pi_r2 = st.vehicle.rho * math.pi * st.vehicle.R ** 2
+    L = ["## Circle criterion and region of attraction (Figures 6-7)", "",
+         "Lur'e form (MODEL.md section 7, docs/roa.md): x' = A (x - x_eq) + B u, y = w - w_eq, "
+         "u = -psi(y), psi(y) = -k [Fp(w_eq + y) - Fp(w_eq)] in the sector [0, beta]. Linear "
+         "part: the plant under u = K x (4 states, the paper's; simulated with "
+         "`Actuators(mode=\"no_lag\")`) or with the 300/(s+300) servos (6 states, "
+         "`mode=\"ideal\"`). Injections: `transom` (the planing column dx'/dFp, psi in N, "
+         "exact) and `delta_c` (the paper's: through the cavitator column, psi in rad of "
+         "equivalent deflection, exact in the w row only). Gravity without trim feed-forward "
+         f"moves the equilibrium to x_eq = [z {xe[0]:.5g} m, w {xe[1]:.5g} m/s, "
+         f"q {xe[2]:.3g} rad/s, theta {xe[3]:.5g} rad]; the sector is taken about it.", "",
+         "| linear part | injection | beta global [worst y] | beta on abs(y) <= 3.5 | "
+         "beta_max of the criterion [omega rad/s] | global | abs(y) <= 3.5 | y_crit [m/s] |",
+         "|---|---|---|---|---|---|---|---|"]
+    for (lp, inj), c in st.cases.items():
+        u = f"{c.lure.psi_unit} s/m"
+        L.append(f"| {lp} | {inj} | {c.sector_global.beta:.5g} {u} [{c.sector_global.y_worst:.4g}]"
+                 f" | {c.sector_paper.beta:.5g} | {_f(c.circle.beta_max, '{:.5g}')} "
+                 f"[{c.circle.omega_at_min:.4g}] | {'holds' if c.circle.holds else 'fails'} | "
+                 f"{'holds' if c.circle_paper.holds else 'fails'} | {_f(c.y_crit, '{:.4f}')} |")
+    L += ["", f"In the normalised units of MODEL.md section 3 (Fp / (rho pi R^2), rho pi R^2 = "
+          f"{rho_pi_r2:.4f} kg/m) the transom beta is {c4.sector_global.beta / rho_pi_r2:.4g} "
+          "(and beta_max scales the same way: the verdict does not depend on the unit). "
+          "y_crit: the largest interval abs(y) <= y_crit on which the sector is below beta_max "
+          "(the finite-interval version of the criterion).", "",
+          "Riccati (36) estimates {(x - x_eq)^T P (x - x_eq) <= c3} (eps chosen for the volume; "
+          "y_max: the volume-optimal interval of the transom injection unless given):", "",
+          "| linear part | injection | y_max [m/s] | beta | eps (limit) | c3 | residual | "
+          "log10 volume | semi-axes z [m], w [m/s], q [deg/s], theta [deg] |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    for (lp, inj), c in st.cases.items():
+        e = c.estimate
+        if e is None:
+            L.append(f"| {lp} | {inj} | - | - | - | - | - | - | none: {c.estimate_error} |")
+            continue
+        ax = e.semi_axes()
+        L.append(f"| {lp} | {inj} | {e.y_max:.5g} | {e.beta:.4g} | {e.eps:.3g} "
+                 f"({e.eps_limit:.3g}) | {e.c3:.5g} | {e.riccati.residual:.1e} | "
+                 f"{e.log10_volume:.3f} | {ax[0]:.3g}, {ax[1]:.3g}, {math.degrees(ax[2]):.3g}, "
+                 f"{math.degrees(ax[3]):.3g} |")
+    if st.checks:
+        L += ["", f"Check by simulation (compiled RK4, dt = 1e-4 s, t_final = "
+              f"{st.settings['t_final_s']:g} s, seed {st.settings['seed']}). Converged: no "
+              "divergence and every plant state within "
+              + ", ".join(f"{k} {v:g}" for k, v in roa_mod.CONVERGED_TOL.items())
+              + " (SI) of x_eq at t_final; other: bounded but not there (e.g. a planing "
+              "equilibrium); diverged: left the simulator's bounds. 4-state starts with servos "
+              "start the servos at delta = K x0.", "",
+              "| estimate | simulated with | starts | converged | other | diverged | fraction |",
+              "|---|---|---|---|---|---|---|"]
+        for (lp, inj, mode, where), ch in st.checks.items():
+            k = ch.counts()
+            L.append(f"| {lp}/{inj} | {mode} | {ch.outcome.size} {where} | {k['converged']} | "
+                     f"{k['other']} | {k['diverged']} | {ch.fraction_converged:.3f} |")
+    if st.grids:
+        L += ["", "Grids well beyond the estimate (planes through x_eq, 3x the slice's "
+              "half-widths either side): where the true region ends along each axis.", "",
+              "| linear part | plane | servos | converged / n | axis: estimate half-width -> "
+              "all converged up to (+ / -) |", "|---|---|---|---|---|"]
+        for (lp, pair), ch in st.grids.items():
+            ext = _grid_extent(st, lp, pair)
+            parts = []
+            for ax_name, e in ext.items():
+                r = e["converged_reach"]
+                s = DEG_SCALE.get(ax_name, 1.0)
+                more = lambda k: "+" if r[k + "_all_converged_on_grid"] else ""  # noqa: E731
+                parts.append(f"{ax_name}: {e['estimate_half_width'] * s:.3g} -> "
+                             f"{r['plus'] * s:.3g}{more('plus')} / {r['minus'] * s:.3g}"
+                             f"{more('minus')}")
+            L.append(f"| {lp} | {pair[0]}-{pair[1]} | {ch.mode} | "
+                     f"{ch.counts()['converged']} / {ch.outcome.size} | {'; '.join(parts)} |")
+        L += ["", "(q, theta in deg/s, deg; a trailing + means the whole grid line converged.)"]
+    p = st.paper
+    ct = st.cases[("4-state", "transom")]
+    cd = st.cases[("4-state", "delta_c")]
+    et, ed = ct.estimate, cd.estimate
+    L += ["", "### The paper's numbers beside ours", "",
+          "| quantity | paper | this model (4-state, K = the default gain) | why they differ |",
+          "|---|---|---|---|",
+          f"| beta, global sector | 85 | transom {ct.sector_global.beta:.4g} N s/m "
+          f"({ct.sector_global.beta / rho_pi_r2:.4g} normalised); delta_c "
+          f"{cd.sector_global.beta:.4g} rad s/m | the paper's unit and planing formula are not "
+          "stated (its Eq. 16 is misprinted, MODEL.md 8.4); its 85 is close to our normalised "
+          "value, which may be its origin (not verifiable) |",
+          f"| beta on abs(Vy) <= 3.5 | 76 (eps = 0.02) | {ct.sector_paper.beta:.4g} / "
+          f"{cd.sector_paper.beta:.4g} (same as global) | psi(y)/y peaks at y = "
+          f"{ct.sector_global.y_worst:.3g} m/s < 3.5, so the interval sector equals the global "
+          "one: a smaller beta on 3.5 is impossible for this force |",
+          f"| circle criterion, global | fails | fails (beta_max {ct.circle.beta_max:.4g} / "
+          f"{cd.circle.beta_max:.4g} < sector) | agrees |",
+          f"| Riccati on abs(Vy) <= 3.5, eps = 0.02 | solved | no solution: "
+          f"{ct.paper_setting_error or 'solved'} | the sector on 3.5 exceeds beta_max |",
+          f"| P | Eq. 38, z row and column zero, eigenvalues "
+          f"{', '.join(f'{v:.3g}' for v in p['P_eigenvalues'])} | full rank (table above) | "
+          "a zero z row cannot solve (36) when K feeds z back (A's z column = B K_z != 0): "
+          f"residual of the paper's P with its own K, beta 76, eps 0.02: "
+          f"{p['riccati_residual_paper_P_paper_K']:.3g} |",
+          f"| c3 | 21.3611 | {_f(et.c3 if et else None)} (transom, y_max {_f(et.y_max if et else None)}), "
+          f"{_f(ed.c3 if ed else None)} (delta_c) | the paper's own P gives c3 = y_max^2 / "
+          f"(c P^+ c^T) = {p['c3_from_P_on_abs_w_3_5']:.4f} on abs(Vy) = 3.5, not 21.36 |",
+          "| closed loop of the paper's K (Eq. 32) | stable (claimed) | poles "
+          + ", ".join(f"{complex(a, b):.4g}" for a, b in zip(p["paper_K_poles"]["real"],
+                                                              p["paper_K_poles"]["imag"]))
+          + " | its K does not stabilise this model (MODEL.md section 6) |"]
+    for key, path in figures.items():
+        L += ["", f"![{key}]({Path(path).name})"]
+    return "\n".join(L) + "\n"
+
+
+DEG_SCALE = {"q": 180.0 / math.pi, "theta": 180.0 / math.pi}
+
+
+def write_figures(st: RoaStudy, out_dir) -> dict:
+    """Figures 6 and 7 (projections and grids for each linear part), written atomically."""
+    from . import plots
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    ct = st.cases[("4-state", "transom")]
+    y = np.linspace(-6.0, 6.0, 2401)
+    y = y[y != 0]
+    ratio = ct.lure.psi(y) / y
+    e = ct.estimate
+    secs = [("global", ct.sector_global)]
+    if e is not None:
+        secs.append((f"abs(y) <= {e.y_max:.3g}", sector(ct.lure, e.y_max)))
+    cases = []
+    for inj in INJECTIONS:
+        c4, c6 = st.cases[("4-state", inj)], st.cases[("6-state", inj)]
+        cases.append((inj, [("4-state", c4.circle.nyquist), ("6-state (servos)",
+                                                              c6.circle.nyquist)],
+                      c4.circle, c4.lure.psi_unit))
+    paths["fig06"] = out / "fig06_nyquist.png"
+    plots.save(plots.nyquist_figure((y, ratio, secs), cases), paths["fig06"])
+    for lp in LINEAR_PARTS:
+        case = st.cases[(lp, "transom")]
+        if case.estimate is None:
+            continue
+        checks = [(f"{mode} {where}", ch) for (l2, inj, mode, where), ch in st.checks.items()
+                  if l2 == lp and inj == "transom" and mode == THEORY_MODE[lp]]
+        tag = lp.split("-")[0]
+        paths[f"fig07_{tag}"] = out / f"fig07_roa_{tag}state.png"
+        plots.save(plots.roa_projection_figure(
+            case.estimate, checks, list(PROJECTION_PAIRS),
+            f"Fig. 7: ROA estimate, {lp} linear part, transom injection "
+            f"(y_max = {case.estimate.y_max:.4g} m/s)"), paths[f"fig07_{tag}"])
+        grids = [(pair, ch) for (l2, pair), ch in st.grids.items() if l2 == lp]
+        if grids:
+            paths[f"fig07b_{tag}"] = out / f"fig07b_roa_grid_{tag}state.png"
+            plots.save(plots.roa_grid_figure(case.estimate, grids,
+                                             f"Fig. 7b: {lp}, where the true region ends"),
+                       paths[f"fig07b_{tag}"])
+    return paths
+
+
+def roa_section(model, out_dir) -> tuple[str, dict]:
+    """For the main report: run the study with the defaults, write Figures 6 and 7 into
+    ``out_dir``, return (Markdown section, summary dict)."""
+    st = study(model)
+    figs = write_figures(st, out_dir)
+    return markdown(st, figs), summary(st)
