@@ -221,13 +221,14 @@ def roa_projection_figure(est, checks, pairs, title: str = "Fig. 7: ROA estimate
     return fig
 
 
-def roa_grid_figure(est, grids, title: str = "Fig. 7b: where the true region ends"):
+def roa_grid_figure(est, grids, title: str = "Fig. 7b: where the true region ends", extra=()):
     """Grid of simulated starts in planes through x_eq, with the estimate's slice.
 
     Parameters
     ----------
     est : RoaEstimate
     grids : list of ((state i, state j), SimCheck) with the grid's starts in its x0
+    extra : list of (label, RoaEstimate): further estimates drawn as dashed slices
     """
     fig, axes = plt.subplots(1, len(grids), figsize=(5.2 * len(grids), 4.6), squeeze=False)
     names = tuple(est.state_names)
@@ -242,7 +243,12 @@ def roa_grid_figure(est, grids, title: str = "Fig. 7b: where the true region end
                 ax.scatter(ch.x0[m, i] * si, ch.x0[m, j] * sj, s=12, c=col, marker=mk,
                            label=f"{outcome} ({int(m.sum())})")
         sec = _ellipse_points(est.section(i, j), est.c3, est.x_eq[[i, j]])
-        ax.plot(sec[0] * si, sec[1] * sj, "k-", lw=1.5, label="estimate (slice)")
+        ax.plot(sec[0] * si, sec[1] * sj, "k-", lw=1.5,
+                label=f"estimate (slice), y_max = {est.y_max:.3g}")
+        for lab, e2 in extra:
+            s2 = _ellipse_points(e2.section(i, j), e2.c3, e2.x_eq[[i, j]])
+            ax.plot(s2[0] * si, s2[1] * sj, "b--", lw=1.2,
+                    label=f"{lab} (slice), y_max = {e2.y_max:.3g}")
         for sgn in (-1, 1):
             wv = est.x_eq[iw] + sgn * est.y_max
             if a == "w":

@@ -34,6 +34,9 @@ PAPER = {
 }
 
 LINEAR_PARTS = {"4-state": False, "6-state": True}
+#: The "wide" estimate uses y_max = WIDE_FRACTION * y_crit: it leans on the sector with planing
+#: (beta close to beta_max), unlike the volume-optimal one, which sits at the planing onset.
+WIDE_FRACTION = 0.95
 #: Actuator mode that *is* each linear part's theory (no servo limits).
 THEORY_MODE = {"4-state": "no_lag", "6-state": "ideal"}
 GRID_PAIRS = (("z", "w"), ("w", "theta"))
@@ -53,8 +56,10 @@ class Case:
     circle: CircleResult
     circle_paper: CircleResult
     y_crit: float
-    estimate: object = None            # RoaEstimate or None
+    estimate: object = None            # RoaEstimate or None (volume-optimal or given y_max)
     estimate_error: str | None = None
+    wide: object = None                # RoaEstimate at y_max = WIDE_FRACTION y_crit
+    wide_error: str | None = None
     paper_setting_error: str | None = None
 
 
@@ -65,7 +70,7 @@ class RoaStudy:
     K: np.ndarray
     vehicle: Vehicle
     cases: dict = field(default_factory=dict)       # (linear part, injection) -> Case
-    checks: dict = field(default_factory=dict)      # (linear part, injection, mode, where) -> SimCheck
+    checks: dict = field(default_factory=dict)  # (part, injection, tag, mode, where) -> SimCheck
     grids: dict = field(default_factory=dict)       # (linear part, (i, j)) -> SimCheck
     paper: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
@@ -106,17 +111,42 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
     n_inside, n_boundary : seeded samples inside / on the boundary of each estimate
     grid_n : grid points per axis in each plane of :data:`GRID_PAIRS`
     """
+    from .errors import ParameterError
     from .scenarios import pole_placement_gain
 
+    if y_max is not None:
+        try:
+            ok = math.isfinite(float(y_max)) and float(y_max) > 0.0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ParameterError("y_max", y_max, "a finite number > 0 [m/s], or None")
+    for name, v in (("n_inside", n_inside), ("n_boundary", n_boundary), ("grid_n", grid_n)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ParameterError(name, v, "an integer >= 0")
+    if grid_n == 1:
+        raise ParameterError("grid_n", grid_n, "0 (no grid) or an integer >= 2")
+    try:
+        tf_ok = math.isfinite(float(t_final)) and float(t_final) > 0.0
+    except (TypeError, ValueError):
+        tf_ok = False
+    if not tf_ok:
+        raise ParameterError("t_final", t_final, "a finite number > 0 [s]")
+    if vehicle is not None and not isinstance(vehicle, Vehicle):
+        raise ParameterError("vehicle", vehicle, "a hssv_casadi.Vehicle or None")
     vehicle = vehicle or Vehicle()
-    K = np.asarray(pole_placement_gain(vehicle) if K is None else K, float)
+    params = Params(vehicle=vehicle, K=pole_placement_gain(vehicle) if K is None else K)
+    if np.any(params.gain[:, 4:] != 0.0):
+        raise ParameterError("K", "a 2x6 gain with actuator-angle columns",
+                             "a 2x4 gain for the study (both linear parts); use "
+                             "analysis.lure.lure_system(servos=True) directly for a 2x6 one")
+    K = params.gain[:, :4]
     st = RoaStudy(K=K, vehicle=vehicle, settings={
         "y_max_requested": y_max, "n_inside": n_inside, "n_boundary": n_boundary,
         "grid_n": grid_n, "seed": seed, "t_final_s": t_final, "dt_s": 1e-4,
         "converged_tol": dict(roa_mod.CONVERGED_TOL)})
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    params = Params(vehicle=vehicle, K=K)
     for lp, servos in LINEAR_PARTS.items():
         y_used = y_max
         for inj in ("transom", "delta_c"):
@@ -134,12 +164,17 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
                 case.paper_setting_error = exc.reason
             try:
                 if y_used is None:
-                    case.estimate = roa_mod.best_estimate(lure)
+                    case.estimate = roa_mod.best_estimate(lure, n_y=12)
                     y_used = case.estimate.y_max
                 else:
                     case.estimate = roa_mod.roa_estimate(lure, y_used)
             except roa_mod.NoStabilisingSolution as exc:
                 case.estimate_error = exc.reason
+            if cc.hurwitz and 0.0 < yc < math.inf:
+                try:
+                    case.wide = roa_mod.roa_estimate(lure, WIDE_FRACTION * yc)
+                except roa_mod.NoStabilisingSolution as exc:
+                    case.wide_error = exc.reason
             st.cases[(lp, inj)] = case
     st.seconds["analysis"] = time.perf_counter() - t0
     st.paper = _paper_comparison(vehicle)
@@ -152,16 +187,22 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
         for lp in LINEAR_PARTS:
             for inj in INJECTIONS:
                 case = st.cases[(lp, inj)]
-                est = case.estimate
-                if est is None:
-                    continue
-                starts = {"inside": est.sample(n_inside, rng),
-                          "boundary": est.sample(n_boundary, rng, boundary=True)}
-                modes = (THEORY_MODE[lp], "limited") if inj == "transom" else (THEORY_MODE[lp],)
-                for mode in modes:
-                    for where, x0s in starts.items():
-                        st.checks[(lp, inj, mode, where)] = roa_mod.simulate_starts(
-                            case.lure, x0s, model, mode=mode, t_final=t_final)
+                for tag, est in (("optimal", case.estimate), ("wide", case.wide)):
+                    if est is None:
+                        continue
+                    starts = {"inside": est.sample(n_inside, rng),
+                              "boundary": est.sample(n_boundary, rng, boundary=True)}
+                    modes = (THEORY_MODE[lp], "limited") \
+                        if (inj, tag) == ("transom", "optimal") else (THEORY_MODE[lp],)
+                    if "limited" in modes:
+                        # the servo limits bite far inside: the same starts shrunk 100x
+                        starts["inside x0.01"] = est.x_eq + 0.01 * (starts["inside"] - est.x_eq)
+                    for mode in modes:
+                        for where, x0s in starts.items():
+                            if where == "inside x0.01" and mode != "limited":
+                                continue
+                            st.checks[(lp, inj, tag, mode, where)] = roa_mod.simulate_starts(
+                                case.lure, x0s, model, mode=mode, t_final=t_final)
             case = st.cases[(lp, "transom")]
             if case.estimate is not None and grid_n > 0:
                 names = case.lure.state_names
@@ -203,6 +244,18 @@ def _grid_extent(st: RoaStudy, lp: str, pair) -> dict:
     return out
 
 
+def _estimate_dict(e) -> dict:
+    return {"y_max": e.y_max, "beta": e.beta, "eps": e.eps, "eps_limit": e.eps_limit,
+            "eps_optimised": e.eps_optimised, "c3": e.c3, "P": e.P,
+            "residual": e.riccati.residual, "newton_steps": e.riccati.newton_steps,
+            "asymmetry_before_symmetrising": e.riccati.asymmetry,
+            "hurwitz_eps_shift": e.riccati.hurwitz_shift,
+            "hurwitz_1_plus_beta_G": e.riccati.hurwitz_z,
+            "min_re_1_plus_beta_G_shifted": e.riccati.z_min_real,
+            "P_eigenvalues": np.linalg.eigvalsh(e.P), "log10_volume": e.log10_volume,
+            "semi_axes": dict(zip(e.state_names, e.semi_axes())), "x_eq": e.x_eq}
+
+
 def summary(st: RoaStudy) -> dict:
     """A JSON-able dict of every number of the study."""
     rho_pi_r2 = st.vehicle.rho * math.pi * st.vehicle.R ** 2
@@ -227,22 +280,14 @@ def summary(st: RoaStudy) -> dict:
         if inj == "transom":
             d["sector_global"]["beta_normalised"] = c.sector_global.beta / rho_pi_r2
             d["normalisation_rho_pi_R2_kg_per_m"] = rho_pi_r2
-        if e is not None:
-            d["estimate"] = {"y_max": e.y_max, "beta": e.beta, "eps": e.eps,
-                             "eps_limit": e.eps_limit, "c3": e.c3, "P": e.P,
-                             "residual": e.riccati.residual,
-                             "newton_steps": e.riccati.newton_steps,
-                             "hurwitz_eps_shift": e.riccati.hurwitz_shift,
-                             "hurwitz_1_plus_beta_G": e.riccati.hurwitz_z,
-                             "min_re_1_plus_beta_G_shifted": e.riccati.z_min_real,
-                             "P_eigenvalues": np.linalg.eigvalsh(e.P),
-                             "log10_volume": e.log10_volume,
-                             "semi_axes": dict(zip(e.state_names, e.semi_axes())),
-                             "x_eq": e.x_eq}
+        for key, e in (("estimate", c.estimate), ("wide_estimate", c.wide)):
+            if e is not None:
+                d[key] = _estimate_dict(e)
+        d["wide_estimate_error"] = c.wide_error
         cases[f"{lp}/{inj}"] = d
     checks = {}
-    for (lp, inj, mode, where), ch in st.checks.items():
-        checks[f"{lp}/{inj}/{mode}/{where}"] = {"n": int(ch.outcome.size), **ch.counts(),
+    for (lp, inj, tag, mode, where), ch in st.checks.items():
+        checks[f"{lp}/{inj}/{tag}/{mode}/{where}"] = {"n": int(ch.outcome.size), **ch.counts(),
                                                 "fraction_converged": ch.fraction_converged}
     grids = {}
     for (lp, pair), ch in st.grids.items():
@@ -300,15 +345,21 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
           "log10 volume | semi-axes z [m], w [m/s], q [deg/s], theta [deg] |",
           "|---|---|---|---|---|---|---|---|---|"]
     for (lp, inj), c in st.cases.items():
-        e = c.estimate
-        if e is None:
-            L.append(f"| {lp} | {inj} | - | - | - | - | - | - | none: {c.estimate_error} |")
-            continue
-        ax = e.semi_axes()
-        L.append(f"| {lp} | {inj} | {e.y_max:.5g} | {e.beta:.4g} | {e.eps:.3g} "
-                 f"({e.eps_limit:.3g}) | {e.c3:.5g} | {e.riccati.residual:.1e} | "
-                 f"{e.log10_volume:.3f} | {ax[0]:.3g}, {ax[1]:.3g}, {math.degrees(ax[2]):.3g}, "
-                 f"{math.degrees(ax[3]):.3g} |")
+        for tag, e, err in (("optimal", c.estimate, c.estimate_error),
+                            ("wide", c.wide, c.wide_error)):
+            if e is None:
+                L.append(f"| {lp} | {inj} ({tag}) | - | - | - | - | - | - | none: {err} |")
+                continue
+            ax = e.semi_axes()
+            L.append(f"| {lp} | {inj} ({tag}) | {e.y_max:.5g} | {e.beta:.4g} | {e.eps:.3g} "
+                     f"({e.eps_limit:.3g}) | {e.c3:.5g} | {e.riccati.residual:.1e} | "
+                     f"{e.log10_volume:.3f} | {ax[0]:.3g}, {ax[1]:.3g}, "
+                     f"{math.degrees(ax[2]):.3g}, {math.degrees(ax[3]):.3g} |")
+    L += ["", f"optimal: the volume-optimal y_max (or the one given); wide: y_max = "
+          f"{WIDE_FRACTION} y_crit, where the sector includes planing. Residual: relative, of "
+          "Eq. 36 (target 1e-9). Every P is symmetric positive definite and both Hurwitz "
+          "conditions hold (eps/2 I + A; 1 + beta G(s - eps/2), its zeros and its real part on "
+          "the shifted axis)."]
     if st.checks:
         L += ["", f"Check by simulation (compiled RK4, dt = 1e-4 s, t_final = "
               f"{st.settings['t_final_s']:g} s, seed {st.settings['seed']}). Converged: no "
@@ -319,9 +370,9 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
               "start the servos at delta = K x0.", "",
               "| estimate | simulated with | starts | converged | other | diverged | fraction |",
               "|---|---|---|---|---|---|---|"]
-        for (lp, inj, mode, where), ch in st.checks.items():
+        for (lp, inj, tag, mode, where), ch in st.checks.items():
             k = ch.counts()
-            L.append(f"| {lp}/{inj} | {mode} | {ch.outcome.size} {where} | {k['converged']} | "
+            L.append(f"| {lp}/{inj} ({tag}) | {mode} | {ch.outcome.size} {where} | {k['converged']} | "
                      f"{k['other']} | {k['diverged']} | {ch.fraction_converged:.3f} |")
     if st.grids:
         L += ["", "Grids well beyond the estimate (planes through x_eq, 3x the slice's "
@@ -408,8 +459,10 @@ def write_figures(st: RoaStudy, out_dir) -> dict:
         case = st.cases[(lp, "transom")]
         if case.estimate is None:
             continue
-        checks = [(f"{mode} {where}", ch) for (l2, inj, mode, where), ch in st.checks.items()
-                  if l2 == lp and inj == "transom" and mode == THEORY_MODE[lp]]
+        checks = [(f"{mode} {where}", ch)
+                  for (l2, inj, tag, mode, where), ch in st.checks.items()
+                  if l2 == lp and inj == "transom" and tag == "optimal"
+                  and mode == THEORY_MODE[lp]]
         tag = lp.split("-")[0]
         paths[f"fig07_{tag}"] = out / f"fig07_roa_{tag}state.png"
         plots.save(plots.roa_projection_figure(
@@ -419,8 +472,10 @@ def write_figures(st: RoaStudy, out_dir) -> dict:
         grids = [(pair, ch) for (l2, pair), ch in st.grids.items() if l2 == lp]
         if grids:
             paths[f"fig07b_{tag}"] = out / f"fig07b_roa_grid_{tag}state.png"
+            extra = [("wide estimate", case.wide)] if case.wide is not None else []
             plots.save(plots.roa_grid_figure(case.estimate, grids,
-                                             f"Fig. 7b: {lp}, where the true region ends"),
+                                             f"Fig. 7b: {lp}, where the true region ends",
+                                             extra=extra),
                        paths[f"fig07b_{tag}"])
     return paths
 
