@@ -40,6 +40,8 @@ WIDE_FRACTION = 0.95
 #: Actuator mode that *is* each linear part's theory (no servo limits).
 THEORY_MODE = {"4-state": "no_lag", "6-state": "ideal"}
 GRID_PAIRS = (("z", "w"), ("w", "theta"))
+#: The grids reach GRID_SPAN times the estimate's slice half-widths either side of x_eq.
+GRID_SPAN = 5.0
 PROJECTION_PAIRS = (("z", "w"), ("w", "q"), ("w", "theta"), ("z", "theta"), ("q", "theta"),
                     ("z", "q"))
 
@@ -208,7 +210,7 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
                 names = case.lure.state_names
                 for a, b in GRID_PAIRS:
                     _, _, x0s = roa_mod.grid_starts(case.estimate, names.index(a),
-                                                    names.index(b), n=grid_n)
+                                                    names.index(b), n=grid_n, span=GRID_SPAN)
                     st.grids[(lp, (a, b))] = roa_mod.simulate_starts(
                         case.lure, x0s, model, mode=THEORY_MODE[lp], t_final=t_final)
         st.seconds["simulation"] = time.perf_counter() - t1
@@ -355,11 +357,15 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
                      f"({e.eps_limit:.3g}) | {e.c3:.5g} | {e.riccati.residual:.1e} | "
                      f"{e.log10_volume:.3f} | {ax[0]:.3g}, {ax[1]:.3g}, "
                      f"{math.degrees(ax[2]):.3g}, {math.degrees(ax[3]):.3g} |")
+    ests = [e for c in st.cases.values() for e in (c.estimate, c.wide) if e is not None]
+    all_ok = all(np.linalg.eigvalsh(e.P).min() > 0 and e.riccati.hurwitz_shift
+                 and e.riccati.hurwitz_z and e.riccati.z_min_real > 0 for e in ests)
     L += ["", f"optimal: the volume-optimal y_max (or the one given); wide: y_max = "
           f"{WIDE_FRACTION} y_crit, where the sector includes planing. Residual: relative, of "
-          "Eq. 36 (target 1e-9). Every P is symmetric positive definite and both Hurwitz "
-          "conditions hold (eps/2 I + A; 1 + beta G(s - eps/2), its zeros and its real part on "
-          "the shifted axis)."]
+          "Eq. 36 (target 1e-9). "
+          + ("Every P above is symmetric positive definite and both Hurwitz conditions hold "
+             "(eps/2 I + A; 1 + beta G(s - eps/2): its zeros and its real part on the axis)."
+             if all_ok else "NOT every estimate passed the checks: see roa_summary.json.")]
     if st.checks:
         L += ["", f"Check by simulation (compiled RK4, dt = 1e-4 s, t_final = "
               f"{st.settings['t_final_s']:g} s, seed {st.settings['seed']}). Converged: no "
@@ -375,8 +381,10 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
             L.append(f"| {lp}/{inj} ({tag}) | {mode} | {ch.outcome.size} {where} | {k['converged']} | "
                      f"{k['other']} | {k['diverged']} | {ch.fraction_converged:.3f} |")
     if st.grids:
-        L += ["", "Grids well beyond the estimate (planes through x_eq, 3x the slice's "
-              "half-widths either side): where the true region ends along each axis.", "",
+        L += ["", f"Grids well beyond the estimate (planes through x_eq, {GRID_SPAN:g}x the "
+              "slice's half-widths either side, the other states at x_eq, "
+              f"{st.settings['grid_n']}^2 starts each): where the true region ends along each "
+              "axis through x_eq.", "",
               "| linear part | plane | servos | converged / n | axis: estimate half-width -> "
               "all converged up to (+ / -) |", "|---|---|---|---|---|"]
         for (lp, pair), ch in st.grids.items():
@@ -405,13 +413,20 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
           "stated (its Eq. 16 is misprinted, MODEL.md 8.4); its 85 is close to our normalised "
           "value, which may be its origin (not verifiable) |",
           f"| beta on abs(Vy) <= 3.5 | 76 (eps = 0.02) | {ct.sector_paper.beta:.4g} / "
-          f"{cd.sector_paper.beta:.4g} (same as global) | psi(y)/y peaks at y = "
-          f"{ct.sector_global.y_worst:.3g} m/s < 3.5, so the interval sector equals the global "
-          "one: a smaller beta on 3.5 is impossible for this force |",
-          f"| circle criterion, global | fails | fails (beta_max {ct.circle.beta_max:.4g} / "
-          f"{cd.circle.beta_max:.4g} < sector) | agrees |",
-          f"| Riccati on abs(Vy) <= 3.5, eps = 0.02 | solved | no solution: "
-          f"{ct.paper_setting_error or 'solved'} | the sector on 3.5 exceeds beta_max |",
+          f"{cd.sector_paper.beta:.4g}" + (
+              f" (same as global) | psi(y)/y peaks at y = {ct.sector_global.y_worst:.3g} m/s "
+              "inside 3.5, so the interval sector equals the global one: a smaller beta on 3.5 "
+              "is impossible for this force |"
+              if abs(ct.sector_global.y_worst) <= PAPER["y_max"] else
+              " | the interval excludes the peak of psi(y)/y |"),
+          f"| circle criterion, global | fails | {'holds' if ct.circle.holds else 'fails'} "
+          f"(beta_max {ct.circle.beta_max:.4g} / {cd.circle.beta_max:.4g}, sector "
+          f"{ct.sector_global.beta:.4g} / {cd.sector_global.beta:.4g}) | "
+          f"{'disagrees' if ct.circle.holds else 'agrees'} |",
+          f"| Riccati on abs(Vy) <= 3.5, eps = 0.02 | solved | "
+          + (f"no solution: {ct.paper_setting_error} | the sector on 3.5 "
+             f"({ct.sector_paper.beta:.4g}) exceeds beta_max ({ct.circle.beta_max:.4g}) |"
+             if ct.paper_setting_error else "solved | - |"),
           f"| P | Eq. 38, z row and column zero, eigenvalues "
           f"{', '.join(f'{v:.3g}' for v in p['P_eigenvalues'])} | full rank (table above) | "
           "a zero z row cannot solve (36) when K feeds z back (A's z column = B K_z != 0): "
