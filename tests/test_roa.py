@@ -42,6 +42,19 @@ def lure4():
     return lure_system(injection="transom", servos=False)
 
 
+def _wide(sys):
+    """y_max = 0.95 y_crit: an interval where the sector includes planing and the criterion
+    holds (for any stabilising K whose criterion fails globally)."""
+    cc = circle_criterion(sys, sector(sys).beta)
+    return 0.95 * min(largest_interval(sys, cc.beta_max), 3.5)
+
+
+def _low(sys):
+    """Just past the planing contact nearer to w_eq (a small beta > 0)."""
+    onset = hc.Vehicle().planing_onset_w - abs(sys.w_eq)
+    return onset + 0.02
+
+
 # --- Lur'e decomposition ---------------------------------------------------------------------
 
 @pytest.mark.parametrize("servos", [False, True])
@@ -178,16 +191,30 @@ def test_frequency_response_against_python_control(lure4):
     np.testing.assert_allclose(transfer(A, B, C, s), direct, rtol=1e-9)
 
 
-def test_hssv_circle_criterion_fails_globally_and_holds_on_y_crit(gain):
+def test_hssv_circle_criterion_and_y_crit(gain):
     for inj in ("transom", "delta_c"):
         sys = lure_system(hc.Params(K=gain), injection=inj)
         glob = sector(sys)
         cc = circle_criterion(sys, glob.beta)
-        assert cc.hurwitz and not cc.holds
+        assert cc.hurwitz
+        assert cc.holds == (glob.beta < cc.beta_max)
+        if cc.holds:
+            continue
         yc = largest_interval(sys, cc.beta_max)
-        assert 1.4 < yc < 3.5
+        assert hc.Vehicle().planing_onset_w - abs(sys.w_eq) < yc < abs(glob.y_worst)
         assert sector(sys, yc * (1 - 1e-6)).beta < cc.beta_max
         assert sector(sys, yc * (1 + 1e-4)).beta > cc.beta_max
+
+
+@pytest.mark.parametrize("inj, beta_max, y_crit", [("transom", 467.15, 1.7909),
+                                                   ("delta_c", 0.071151, 1.7627)])
+def test_yt_gain_fails_globally(inj, beta_max, y_crit):
+    """The YT gain's measured numbers (docs/roa.md): the criterion fails globally."""
+    sys = lure_system(hc.Params(K=_yt_gain()), injection=inj)
+    cc = circle_criterion(sys, sector(sys).beta)
+    assert not cc.holds
+    assert cc.beta_max == pytest.approx(beta_max, rel=1e-4)
+    assert largest_interval(sys, cc.beta_max) == pytest.approx(y_crit, rel=1e-4)
 
 
 # --- Riccati ---------------------------------------------------------------------------------
@@ -205,9 +232,10 @@ def test_riccati_scalar_closed_form():
 
 
 @pytest.mark.parametrize("servos", [False, True])
-@pytest.mark.parametrize("y_max", [1.5, 1.7])
-def test_riccati_on_the_hssv(gain, servos, y_max):
+@pytest.mark.parametrize("where", ["low", "wide"])
+def test_riccati_on_the_hssv(gain, servos, where):
     sys = lure_system(hc.Params(K=gain), servos=servos)
+    y_max = (_low if where == "low" else _wide)(sys)
     est = roa.roa_estimate(sys, y_max)
     r = est.riccati
     assert r.residual < roa.RESIDUAL_TARGET
@@ -260,11 +288,12 @@ def test_paper_numbers_own_c3():
 
 
 def test_eps_is_optimised_within_its_limit(lure4):
-    est = roa.roa_estimate(lure4, 1.7)
+    y = _wide(lure4)
+    est = roa.roa_estimate(lure4, y)
     assert est.eps_optimised and 0 < est.eps < est.eps_limit
     # the volume with a much smaller eps is at most EPS_VOLUME_TOL larger, a larger eps smaller
-    small = roa.roa_estimate(lure4, 1.7, eps=est.eps * 1e-3)
-    big = roa.roa_estimate(lure4, 1.7, eps=min(10 * est.eps, 0.5 * est.eps_limit))
+    small = roa.roa_estimate(lure4, y, eps=est.eps * 1e-3)
+    big = roa.roa_estimate(lure4, y, eps=min(10 * est.eps, 0.5 * est.eps_limit))
     assert 10 ** (small.log10_volume - est.log10_volume) <= 1 / (1 - roa.EPS_VOLUME_TOL) + 1e-6
     assert big.log10_volume < est.log10_volume
 
@@ -272,7 +301,7 @@ def test_eps_is_optimised_within_its_limit(lure4):
 # --- Lyapunov decrease and simulation --------------------------------------------------------
 
 def test_vdot_negative_inside_the_estimate(lure4, rng):
-    est = roa.roa_estimate(lure4, 1.7)
+    est = roa.roa_estimate(lure4, _wide(lure4))
     xs = est.sample(3000, rng)
     assert np.all(est.V(xs) <= est.c3 * (1 + 1e-12))
     y = lure4.output(xs)
@@ -293,7 +322,7 @@ def test_vdot_negative_inside_the_estimate(lure4, rng):
 @pytest.mark.parametrize("servos, mode", [(False, "no_lag"), (True, "ideal")])
 def test_every_simulated_start_inside_converges(model, gain, servos, mode, rng):
     sys = lure_system(hc.Params(K=gain), servos=servos)
-    est = roa.roa_estimate(sys, 1.7)
+    est = roa.roa_estimate(sys, _wide(sys))
     x0 = np.vstack([est.sample(6, rng), est.sample(4, rng, boundary=True)])
     ch = roa.simulate_starts(sys, x0, model, mode=mode, t_final=4.0)
     assert ch.counts()["converged"] == 10, ch.final_error
@@ -302,7 +331,7 @@ def test_every_simulated_start_inside_converges(model, gain, servos, mode, rng):
 def test_simulation_check_sees_outside(model, lure4):
     """Beyond the estimate some starts do not converge (they settle on a planing equilibrium):
     the check can fail."""
-    est = roa.roa_estimate(lure4, 1.7)
+    est = roa.roa_estimate(lure4, _wide(lure4))
     x0 = lure4.x_eq.copy()
     x0[1] += 2.5                                    # w 2.5 m/s above the equilibrium
     ch = roa.simulate_starts(lure4, x0[None, :], model, t_final=4.0)
@@ -322,7 +351,7 @@ def test_bad_inputs(lure4):
     with pytest.raises(hc.ParameterError, match="y_max"):
         roa.roa_estimate(lure4, 0.0)
     with pytest.raises(hc.ParameterError, match="beta"):
-        roa.roa_estimate(lure4, 1.7, beta=1.0)       # below the sector on 1.7
+        roa.roa_estimate(lure4, _wide(lure4), beta=1.0)   # below the sector there
     with pytest.raises(hc.ParameterError, match="eps"):
         roa.solve_riccati(lure4.A, lure4.B, lure4.C, 1.0, -0.1)
     with pytest.raises(hc.ParameterError, match="A \\(n, n\\)"):
