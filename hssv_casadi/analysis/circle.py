@@ -60,7 +60,7 @@ def _ratio_fn(psi):
     return r
 
 
-def _side_grid(y_hi: float, onset_hint: float | None, n_lin: int) -> np.ndarray:
+def _side_grid(y_hi: float, n_lin: int) -> np.ndarray:
     lin_hi = min(y_hi, 20.0)
     g = np.linspace(lin_hi / n_lin, lin_hi, n_lin)
     if y_hi > lin_hi:
@@ -101,7 +101,7 @@ def sector(psi_or_system, y_max: float | None = None, *, n_samples: int = 20000)
     attained = True
     total = 0
     for side in (1.0, -1.0):
-        g = _side_grid(ym, None, int(n_samples))
+        g = _side_grid(ym, int(n_samples))
         vals = r(side * g)
         total += g.size
         if not np.all(np.isfinite(vals)):
@@ -147,7 +147,7 @@ def largest_interval(psi_or_system, beta_limit: float, *, y_search: float = 50.0
     if math.isinf(bl):
         return math.inf
     r = _ratio_fn(psi)
-    g = _side_grid(y_search, None, n_samples)
+    g = _side_grid(y_search, n_samples)
     both = np.maximum(r(g), r(-g))
     run = np.maximum.accumulate(both)
     hit = np.nonzero(run >= bl)[0]
