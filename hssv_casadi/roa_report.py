@@ -177,6 +177,11 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
                     case.wide = roa_mod.roa_estimate(lure, WIDE_FRACTION * yc)
                 except roa_mod.NoStabilisingSolution as exc:
                     case.wide_error = exc.reason
+            elif not cc.hurwitz:
+                case.wide_error = "the linear part is not Hurwitz"
+            elif math.isinf(yc):
+                case.wide_error = ("not needed: the criterion holds globally (y_crit infinite); "
+                                   "the optimal estimate's y_max is then the search bound")
             st.cases[(lp, inj)] = case
     st.seconds["analysis"] = time.perf_counter() - t0
     st.paper = _paper_comparison(vehicle)
@@ -372,7 +377,8 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
               "divergence and every plant state within "
               + ", ".join(f"{k} {v:g}" for k, v in roa_mod.CONVERGED_TOL.items())
               + " (SI) of x_eq at t_final; other: bounded but not there (e.g. a planing "
-              "equilibrium); diverged: left the simulator's bounds. 4-state starts with servos "
+              "equilibrium); diverged: a state grew beyond 100x its start's offset from x_eq (at "
+              "least the simulator's default bounds). 4-state starts with servos "
               "start the servos at delta = K x0.", "",
               "| estimate | simulated with | starts | converged | other | diverged | fraction |",
               "|---|---|---|---|---|---|---|"]

@@ -476,6 +476,11 @@ def lyapunov_derivative(est: RoaEstimate, lure: LureSystem, x, psi_values=None) 
 CONVERGED_TOL = {"z": 1e-3, "w": 1e-3, "q": 1e-3, "theta": 1e-4}
 
 
+#: A run counts as diverged when a state leaves its simulator bound, taken as the larger of
+#: :data:`hssv_casadi.simulate.DEFAULT_BOUNDS` and DIVERGE_FACTOR times the start's offset.
+DIVERGE_FACTOR = 100.0
+
+
 @dataclass(frozen=True)
 class SimCheck:
     """Outcome of simulations from a set of initial states.
@@ -483,7 +488,8 @@ class SimCheck:
     Attributes
     ----------
     x0 : (m, n) initial states (n = the estimate's dimension)
-    outcome : (m,) "converged" | "diverged" (left the simulator's bounds) | "other" (bounded
+    outcome : (m,) "converged" | "diverged" (left the bounds, see :data:`DIVERGE_FACTOR`) |
+        "other" (bounded
         but not within :data:`CONVERGED_TOL` of x_eq at t_final)
     mode : actuator mode simulated
     t_final, dt : horizon and step [s]
@@ -520,6 +526,8 @@ def simulate_starts(lure: LureSystem, x0s, model, *, mode: str | None = None,
     from .. import layout
     from ..params import Actuators
 
+    from ..simulate import DEFAULT_BOUNDS
+
     x0s = np.atleast_2d(np.asarray(x0s, float))
     n = lure.n
     if x0s.ndim != 2 or x0s.shape[1] != n:
@@ -537,9 +545,17 @@ def simulate_starts(lure: LureSystem, x0s, model, *, mode: str | None = None,
         full[:n] = x0
         if n == nx and mode != "no_lag":
             full[nx:nx + nu] = K[:, :nx] @ x0[:nx]
+        # "diverged" = grew to DIVERGE_FACTOR times the start's offset (at least the
+        # simulator's default bounds): a large start is not a blow-up by itself
+        eq_full = np.zeros(len(names))
+        eq_full[:nx] = x_eq4
+        eq_full[nx:nx + nu] = K[:, :nx] @ x_eq4 if n == nx else lure.x_eq[nx:nx + nu]
+        bounds = {nm: max(DEFAULT_BOUNDS[nm], abs(eq_full[i])
+                          + DIVERGE_FACTOR * abs(full[i] - eq_full[i]))
+                  for i, nm in enumerate(names[:nx + nu])}
         try:
             res = model.simulate(params, x0=full, t_final=t_final, dt=dt,
-                                 record_every=int(round(t_final / dt)))
+                                 record_every=int(round(t_final / dt)), bounds=bounds)
         except SimulationDiverged:
             out.append("diverged")
             err.append(np.full(nx, np.nan))
