@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .analysis.linearize import plant_jacobians
-from .analysis.placement import PAPER_POLES, place_scipy
-from .errors import SimulationDiverged
+from .analysis.placement import PAPER_POLES, PLACEMENT_METHODS, place_scipy, robust_place
+from .errors import ParameterError, SimulationDiverged
 from .params import Actuators, Params, Vehicle
 
 X0 = (0.05, 0.0, 0.0, 0.0)
@@ -21,10 +21,20 @@ T_FINAL = 2.0
 DT = 1.0e-4
 
 
-def pole_placement_gain(vehicle: Vehicle | None = None, poles=PAPER_POLES) -> np.ndarray:
-    """K (2x4, delta = +K x) placing ``poles`` on the plant linearised at level flight."""
+def pole_placement_gain(vehicle: Vehicle | None = None, poles=PAPER_POLES,
+                        method: str = "robust") -> np.ndarray:
+    """K (2x4, delta = +K x) placing ``poles`` on the plant linearised at level flight.
+
+    ``method``: "robust" (the minimum-kappa_F design of
+    :func:`hssv_casadi.analysis.placement.robust_place`, the default), or scipy's "YT" or
+    "KNV0" (the baselines).
+    """
+    if method not in PLACEMENT_METHODS:
+        raise ParameterError("method", method, f"one of {PLACEMENT_METHODS}")
     A, B = plant_jacobians(Params(vehicle=vehicle or Vehicle()))
-    K, _ = place_scipy(A, B, poles, method="YT")
+    if method == "robust":
+        return np.array(robust_place(A, B, poles).K)
+    K, _ = place_scipy(A, B, poles, method=method)
     return K
 
 

@@ -11,9 +11,10 @@ def model():
 
 @pytest.fixture(scope="session")
 def pp_gain():
+    # YT explicitly: MODEL.md's independent numbers (section 9) are for the YT gain.
     from hssv_casadi.scenarios import pole_placement_gain
 
-    return pole_placement_gain()
+    return pole_placement_gain(method="YT")
 
 
 @pytest.fixture

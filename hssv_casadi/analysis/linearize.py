@@ -39,8 +39,19 @@ def plant_rhs_value(params: Params, x=None, u=None) -> np.ndarray:
     return np.array(build()["hssv_plant_rhs"](x, u, params.to_vector())).ravel()
 
 
-def linearize(params: Params, x=None, u=None) -> control.StateSpace:
+def linearize(params: Params, x=None, u=None, *, order: str = "paper") -> control.StateSpace:
     """The plant linearised at (x, u) as a named ``control.StateSpace`` (outputs = states).
+
+    The matrices are the exact CasADi Jacobians (one-sided at the planing kink and the w = 0
+    switch in contact). The sign convention (MODEL.md section 3, s = +1 "consistent" or
+    s = -1 "published") is ``params.vehicle.convention``.
+
+    Parameters
+    ----------
+    params : Params
+    x, u : operating point (default 0), orders of :mod:`hssv_casadi.layout`
+    order : "paper" ([z, w, q, theta] / [delta_c, delta_f]) or "benchmark"
+        ([z, theta, w, q] / [delta_f, delta_c])
 
     Examples
     --------
@@ -50,25 +61,31 @@ def linearize(params: Params, x=None, u=None) -> control.StateSpace:
     >>> sys.state_labels
     ['z', 'w', 'q', 'theta']
     """
+    if order not in ("paper", "benchmark"):
+        raise ParameterError("order", order, "'paper' or 'benchmark'")
     A, B = plant_jacobians(params, x, u)
+    states, inputs = layout.PLANT_STATES, layout.INPUTS
+    if order == "benchmark":
+        A, B = layout.to_benchmark_order(A, B)
+        states, inputs = layout.BENCHMARK_STATES, layout.BENCHMARK_INPUTS
     n = A.shape[0]
     return control.ss(A, B, np.eye(n), np.zeros((n, B.shape[1])),
-                      states=list(layout.PLANT_STATES), inputs=list(layout.INPUTS),
-                      outputs=list(layout.PLANT_STATES), name="hssv_plant")
+                      states=list(states), inputs=list(inputs),
+                      outputs=list(states), name="hssv_plant")
+
+
+def linearize_trim(point, *, order: str = "paper") -> control.StateSpace:
+    """:func:`linearize` at a :class:`~hssv_casadi.analysis.trim.TrimPoint`."""
+    return linearize(point.params, point.x, point.u, order=order)
 
 
 def level_trim(params: Params) -> dict:
     """Level-flight trim without planing: x = 0 (w = q = theta = 0), u solving w' = q' = 0.
 
-    Returns ``{"delta_c": rad, "delta_f": rad, "within_limits": bool}``.
+    Returns ``{"delta_c": rad, "delta_f": rad, "within_limits": bool}``. Kept for its
+    callers; :func:`hssv_casadi.analysis.trim.trim` gives the full operating point.
     """
-    f0 = plant_rhs_value(params)
-    _, B = plant_jacobians(params)
-    Bwq = B[1:3, :]
-    if abs(np.linalg.det(Bwq)) < 1e-12 * np.linalg.norm(Bwq) ** 2:
-        raise ParameterError("params", "the operating point",
-                             "a vehicle whose cavitator and fin can balance gravity (B singular)")
-    u = np.linalg.solve(Bwq, -f0[1:3])
-    dmax = params.actuators.delta_max
-    return {"delta_c": float(u[0]), "delta_f": float(u[1]),
-            "within_limits": bool(np.all(np.abs(u) <= dmax))}
+    from .trim import trim
+
+    t = trim(params)
+    return {"delta_c": t.delta_c, "delta_f": t.delta_f, "within_limits": t.within_limits}
