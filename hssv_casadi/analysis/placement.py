@@ -512,6 +512,9 @@ class Baseline:
 
 def _baseline(method: str, A, B, poles) -> Baseline:
     nan = math.nan
+    poles = np.asarray(poles)
+    if np.iscomplexobj(poles) and np.all(poles.imag == 0):
+        poles = poles.real              # the same dtype as a user passing real poles
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

@@ -1,0 +1,153 @@
+"""``hssv design``: state-feedback gains by (robust) pole placement at an operating point.
+
+Examples (shell)::
+
+    hssv design --poles -5 -15 -58 -178 --json
+    hssv design --poles -5 -15 -58 -178 --out K.json && hssv simulate --gain-file K.json
+    hssv design --poles -5 -15 " -20+10j" " -20-10j"      # complex poles: quote with a space
+    hssv design --robustness --samples 2000                # +-10 % parameter study
+    hssv design --sweep                                    # V = 50..100 m/s, four sigmas
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .analysis.placement import PAPER_POLES, PLACEMENT_METHODS
+from .errors import ParameterError
+from .io import _jsonable, atomic_write_json
+from .params import CONVENTIONS, Params, Vehicle
+
+
+def _pole(text: str) -> complex:
+    try:
+        return complex(text.strip().replace("i", "j"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"pole {text!r}: expected a real or complex number "
+                                         "such as -5 or ' -2+3j'") from None
+
+
+def register(subparsers) -> None:
+    """Add the ``design`` subcommand."""
+    d = subparsers.add_parser(
+        "design", help="state-feedback gain placing poles (robust minimum-kappa_F design, "
+                       "with scipy YT/KNV0 and python-control place beside it)")
+    d.add_argument("--poles", type=_pole, nargs="+", default=list(PAPER_POLES),
+                   help="closed-loop poles [1/s] (default: the paper's -5 -15 -58 -178); "
+                        "complex ones quoted with a leading space: ' -2+3j'")
+    d.add_argument("--speed", type=float, default=Vehicle().V, help="V [m/s]")
+    d.add_argument("--sigma", type=float, default=Vehicle().sigma, help="cavitation number")
+    d.add_argument("--convention", choices=tuple(CONVENTIONS), default="consistent")
+    d.add_argument("--method", choices=PLACEMENT_METHODS, default="robust",
+                   help="which gain is written as K (all are computed and compared)")
+    d.add_argument("--starts", type=int, default=8, help="random starts of the robust search")
+    d.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    d.add_argument("--robustness", action="store_true",
+                   help="also sample the physical parameters within +-REL (seeded)")
+    d.add_argument("--samples", type=int, default=1000, help="samples for --robustness")
+    d.add_argument("--rel", type=float, default=0.1, help="half-width for --robustness")
+    d.add_argument("--sweep", action="store_true",
+                   help="also design on the grid V = 50..100 m/s x sigma = 0.022..0.034")
+    d.add_argument("--json", action="store_true", help="print the result as JSON")
+    d.add_argument("--out", help="write the JSON (with key K) to this file, for "
+                                 "`hssv simulate --gain-file`")
+    d.set_defaults(func=cmd_design)
+
+
+def design_payload(args) -> dict:
+    """The design as a JSON-ready dict (``K`` is the chosen method's gain)."""
+    from .analysis.linearize import plant_jacobians
+    from .analysis.placement import robust_place
+    from .analysis.trim import trim
+
+    vehicle = Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
+    params = Params(vehicle=vehicle)
+    A, B = plant_jacobians(params)
+    res = robust_place(A, B, args.poles, n_random_starts=args.starts, seed=args.seed,
+                       strict=False)
+    out = res.as_dict()
+    out["robust_K"] = out["K"]
+    if args.method != "robust":
+        b = res.baseline(f"scipy {args.method}")
+        if b.K is None:
+            raise ParameterError("--method", args.method, f"a method that accepts this "
+                                 f"problem (scipy: {b.note})")
+        out["K"] = np.asarray(b.K).tolist()
+    out["method"] = args.method
+    out["K_rows"] = ["delta_c", "delta_f"]
+    out["K_columns"] = ["z", "w", "q", "theta"]
+    out["sign_convention"] = "delta_cmd = +K x; A + B K has the poles"
+    out["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
+    out["trim"] = trim(params).as_dict()
+    if args.robustness:
+        from .analysis.robustness import perturbation_study
+
+        gains = {"robust": np.asarray(out["robust_K"])}
+        yt = res.baseline("scipy YT")
+        if yt.K is not None:
+            gains["YT"] = np.asarray(yt.K)
+        study = perturbation_study(gains, base_params=params, rel=args.rel,
+                                   n_samples=args.samples, seed=args.seed)
+        out["robustness"] = {k: v.summary() for k, v in study.items()}
+    if args.sweep:
+        from .analysis.robustness import operating_point_sweep
+
+        sw = operating_point_sweep(poles=args.poles, convention=args.convention,
+                                   seed=args.seed)
+        out["sweep"] = {"rows": sw.rows(), "failures": [list(f) for f in sw.failures]}
+    return out
+
+
+def _print_text(out: dict) -> None:
+    K = np.asarray(out["K"])
+    print(f"operating point: V = {out['vehicle']['V']} m/s, sigma = {out['vehicle']['sigma']},"
+          f" {out['vehicle']['convention']}; trim delta_c = {out['trim']['delta_c_deg']:.4f} "
+          f"deg, delta_f = {out['trim']['delta_f_deg']:.4f} deg")
+    print(f"K ({out['method']}; rows [delta_c, delta_f], columns [z, w, q, theta], "
+          "delta = +K x):")
+    for row in K:
+        print("  " + "  ".join(f"{v:12.6g}" for v in row))
+    poles = ", ".join(f"{complex(re, im):.6g}" for re, im in out["achieved_poles"])
+    print(f"robust design: kappa_F = {out['kappa_F']:.6g} (unit columns "
+          f"{out['kappa_F_unit']:.6g}), poles {poles}, pole error "
+          f"{out['pole_error_rel']:.2g}, {out['iterations']} BFGS iterations "
+          f"(start {out['start']}), accepted: {out['accepted']}")
+    print("baselines (kappa_F min over column scaling / unit columns):")
+    for name, b in out["baselines"].items():
+        if b["K"] is None:
+            print(f"  {name:14s} {b['note']}")
+        else:
+            print(f"  {name:14s} {b['kappa_F']:.6g} / {b['kappa_F_unit']:.6g}")
+    if "robustness" in out:
+        for name, s in out["robustness"].items():
+            print(f"robustness {name}: {s['fraction_stable'] * 100:.1f} % of {s['n_valid']} "
+                  f"samples stable (+-{s['rel'] * 100:g} % on {', '.join(s['parameters'])}); "
+                  f"max eigenvalue shift {s['max_shift']:.4g} 1/s; Bauer-Fike kappa_2 = "
+                  f"{s['kappa_2']:.4g}, holds in {s['bauer_fike_holds'] * 100:.0f} %")
+    if "sweep" in out:
+        print("sweep: V [m/s], sigma, kappa_F robust / YT, trim c/f [deg], stability radius")
+        for r in out["sweep"]["rows"]:
+            print(f"  {r['V']:6.1f} {r['sigma']:.3f}  {r['kappa_F']:8.4f} / "
+                  f"{r['kappa_F_yt']:8.4f}  {r['trim_delta_c_deg']:7.3f} "
+                  f"{r['trim_delta_f_deg']:7.3f}  {r['stability_radius']:.4f}")
+
+
+def cmd_design(args) -> int:
+    out = design_payload(args)
+    if args.out:
+        atomic_write_json(args.out, out)
+    if args.json:
+        print(json.dumps(_jsonable(out), indent=2))
+    else:
+        _print_text(out)
+    if args.method == "robust" and not out["accepted"]:
+        print(f"hssv: robust design not accepted: {out['reason']}", file=sys.stderr)
+        return 4
+    return 0
+
+
+__all__ = ["register", "cmd_design", "design_payload"]
