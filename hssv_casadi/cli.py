@@ -36,7 +36,7 @@ def _gain(args, vehicle: Vehicle) -> np.ndarray:
         return np.zeros((2, 4))
     from .scenarios import pole_placement_gain
 
-    return pole_placement_gain(vehicle)
+    return pole_placement_gain(vehicle, method="YT")   # as --controller pp documents
 
 
 def cmd_simulate(args) -> int:
