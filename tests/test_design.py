@@ -249,3 +249,23 @@ def test_result_is_frozen_and_serialisable():
     assert d["baselines"]["scipy KNV0"]["K"] is None      # KNV0 refuses complex poles
     assert "Complex poles" in d["baselines"]["scipy KNV0"]["note"]
     assert math.isfinite(d["kappa_F"])
+
+
+@pytest.mark.parametrize("A, B, poles", [
+    (np.diag([1.0, 2.0, 3.0]), np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]), [-1, -1, -2]),
+    (np.eye(2), np.ones((2, 3)) + np.eye(2, 3), [-1.0, -1.0]),       # m > n
+    (np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0],
+               [1.0, 0.0, -1.0, 0.0]]), np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0],
+                                                  [0.0, 1.0]]),
+     [-1 + 1j, -1 - 1j, -1 + 1j, -1 - 1j]),                          # a repeated pair
+])
+def test_repeated_poles_up_to_rank_b(A, B, poles):
+    """A pole repeated up to rank(B) times: a non-defective eigenspace of that dimension.
+    (For a repeated pole eig's eigenvector basis is arbitrary, so kappa_F is compared on the
+    design's own X, an upper bound of its K's best.)"""
+    res = robust_place(A, B, poles)
+    assert res.accepted, res.reason
+    lam = np.linalg.eigvals(np.asarray(A) + np.asarray(B) @ res.K)
+    assert P.match_poles(lam, poles)[1] <= 1e-8
+    assert res.kappa_F <= res.baseline("scipy YT").kappa_F * (1 + 1e-12)
+    assert np.linalg.cond(res.X) < 1e6          # non-defective: X is invertible

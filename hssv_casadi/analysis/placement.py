@@ -716,11 +716,13 @@ def robust_place(A, B, poles, *, n_random_starts: int = 8, seed: int = 0,
     if err > POLE_RTOL:
         reasons.append(f"closed-loop poles miss the request by {err:.3g} relative "
                        f"(> {POLE_RTOL:g})")
-    if best_b is not None and c.kappa_F > best_b.kappa_F * (1.0 + slack):
-        reasons.append(f"kappa_F = {c.kappa_F:.8g} > {best_b.kappa_F:.8g} of {best_b.method}")
+    # the design's own X (a valid eigenvector matrix of its K; for distinct poles it equals
+    # the eigenvalue-condition sum of K, for a repeated pole eig's basis is arbitrary)
+    if best_b is not None and kappa_X > best_b.kappa_F * (1.0 + slack):
+        reasons.append(f"kappa_F = {kappa_X:.8g} > {best_b.kappa_F:.8g} of {best_b.method}")
     accepted = not reasons
     reason = "; ".join(reasons) if reasons else (
-        f"poles within {err:.2g} relative; kappa_F {c.kappa_F:.6g} <= "
+        f"poles within {err:.2g} relative; kappa_F {kappa_X:.6g} <= "
         + (f"{best_b.kappa_F:.6g} ({best_b.method})" if best_b else "(no baseline placed "
            "the poles)"))
     res = PlacementResult(
