@@ -163,7 +163,7 @@ def cmd_reproduce(args) -> int:
 
 #: Modules that add a subcommand: each defines ``register(subparsers)``, which adds its parser
 #: and sets ``func`` (one module per subcommand family keeps this file small).
-COMMAND_MODULES: tuple[str, ...] = ("hssv_casadi.cli_roa",)
+COMMAND_MODULES: tuple[str, ...] = ("hssv_casadi.cli_roa", "hssv_casadi.cli_design")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -178,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a scenario TOML file (scenarios/*.toml); other options except "
                         "--actuators, --out, --json, --record-every are then ignored")
     s.add_argument("--controller", choices=CONTROLLERS, default="pp",
-                   help="pp: YT placement of the paper's poles (default); pp-slow: slower "
+                   help="pp: robust placement of the paper's poles (default); pp-slow: slower "
                         "poles; lqr-rate: LQR with a rate penalty; paper-k: the paper's "
                         "printed K (Eq. 32); ladrc: LADRC (see --ladrc-preset)")
     s.add_argument("--ladrc-preset", choices=LADRC_PRESETS, default=DEFAULT_LADRC_PRESET,

@@ -52,8 +52,8 @@ def metrics_table(rows: list[tuple[str, dict]]) -> str:
 
 def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
     """Figures 2-4 with ideal and limited actuators; returns (Markdown section, summaries)."""
-    outcomes = [scenarios.run(scenarios.pole_placement(mode), model)
-                for mode in ("ideal", "limited")]
+    outcomes = [scenarios.run(scenarios.pole_placement(mode, method=method), model)
+                for method in ("robust", "YT") for mode in ("ideal", "limited")]
     runs = [(o.scenario.name, o.result) for o in outcomes]
     plots.save(plots.states_figure(runs, "Fig. 2: motion states, pole placement"),
                out / "fig02_states.png")
@@ -63,15 +63,21 @@ def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
                out / "fig04_actuators.png")
     summaries = {o.scenario.name: o.summary for o in outcomes}
     K = outcomes[0].scenario.params.gain[:, :4]
+    K_yt = outcomes[2].scenario.params.gain[:, :4]
     text = [
         "## Figures 2-4: pole placement alone",
         "",
-        f"K (YT placement of the poles {scenarios.PAPER_POLES} on the s = +1 model at "
-        f"V = {outcomes[0].scenario.params.vehicle.V} m/s), rows [delta_c, delta_f], columns "
-        "[z, w, q, theta]:",
+        f"**pp**: K from the robust pole assignment (minimum kappa_F, docs/design.md) of the "
+        f"poles {scenarios.PAPER_POLES} on the s = +1 model at "
+        f"V = {outcomes[0].scenario.params.vehicle.V} m/s; **pp-yt**: scipy's YT placement of "
+        "the same poles (the gain of MODEL.md's independent check). Rows [delta_c, delta_f], "
+        "columns [z, w, q, theta]:",
         "",
         "```",
+        "pp:",
         "\n".join("  ".join(f"{v:12.6g}" for v in row) for row in K),
+        "pp-yt:",
+        "\n".join("  ".join(f"{v:12.6g}" for v in row) for row in K_yt),
         "```",
         "",
         metrics_table(list(summaries.items())),
@@ -153,7 +159,8 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
     text = [
         "## Headline: pole placement vs pole placement + LADRC, and the alternatives",
         "",
-        "Designs: **pp** = YT pole placement of the paper's poles (Figs. 2-4); "
+        "Designs: **pp** = robust pole placement (minimum kappa_F) of the paper's poles "
+        "(Figs. 2-4); "
         "**ladrc-depth** = this project's default LADRC (inner rate-penalised LQR with a tiny "
         "depth weight + LADRC on Y = z acting on the fin, docs/ladrc.md); **pp-slow** = pole "
         "placement of slower poles; **lqr-rate** = LQR on [x; delta] with a rate penalty; "
@@ -462,7 +469,8 @@ CHOICES = """## Choices made where the paper is silent
   default depth LADRC, b = -Re(G(j omega_c)) omega_c^2 with G the transfer from u to z of the
   linearised inner loop (docs/ladrc.md).
 - **Gain**: the independent numbers (b study) use scipy's YT placement explicitly; the other
-  runs use `scenarios.pole_placement_gain` (YT until the robust design lands there).
+  runs use `scenarios.pole_placement_gain`, the robust (minimum kappa_F) design; Figs. 2-4
+  show both.
 - **LESO initial state**: zero (as the paper); the observer converges from the 5 cm error.
 - **Limits**: 20 deg and 600 deg/s (MODEL.md section 5).
 """

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .analysis.linearize import plant_jacobians
-from .analysis.placement import PAPER_POLES, place_scipy
-from .errors import SimulationDiverged
+from .analysis.placement import PAPER_POLES, PLACEMENT_METHODS, place_scipy, robust_place
+from .errors import ParameterError, SimulationDiverged
 from .params import Actuators, Disturbance, Params, Reference, Vehicle
 
 X0 = (0.05, 0.0, 0.0, 0.0)
@@ -21,10 +21,20 @@ T_FINAL = 2.0
 DT = 1.0e-4
 
 
-def pole_placement_gain(vehicle: Vehicle | None = None, poles=PAPER_POLES) -> np.ndarray:
-    """K (2x4, delta = +K x) placing ``poles`` on the plant linearised at level flight."""
+def pole_placement_gain(vehicle: Vehicle | None = None, poles=PAPER_POLES,
+                        method: str = "robust") -> np.ndarray:
+    """K (2x4, delta = +K x) placing ``poles`` on the plant linearised at level flight.
+
+    ``method``: "robust" (the minimum-kappa_F design of
+    :func:`hssv_casadi.analysis.placement.robust_place`, the default), or scipy's "YT" or
+    "KNV0" (the baselines).
+    """
+    if method not in PLACEMENT_METHODS:
+        raise ParameterError("method", method, f"one of {PLACEMENT_METHODS}")
     A, B = plant_jacobians(Params(vehicle=vehicle or Vehicle()))
-    K, _ = place_scipy(A, B, poles, method="YT")
+    if method == "robust":
+        return np.array(robust_place(A, B, poles).K)
+    K, _ = place_scipy(A, B, poles, method=method)
     return K
 
 
@@ -65,12 +75,16 @@ def run(scenario: Scenario, model) -> Outcome:
     return Outcome(scenario, res, None, summary)
 
 
-def pole_placement(mode: str = "limited", vehicle: Vehicle | None = None) -> Scenario:
-    """Figures 2-4: the pole-placement loop alone."""
-    K = pole_placement_gain(vehicle)
+def pole_placement(mode: str = "limited", vehicle: Vehicle | None = None,
+                   method: str = "robust") -> Scenario:
+    """Figures 2-4: the pole-placement loop alone (named ``pp_<mode>`` for the robust design,
+    ``pp-yt_<mode>`` for scipy's YT, the gain of MODEL.md's independent check)."""
+    K = pole_placement_gain(vehicle, method=method)
     params = Params(vehicle=vehicle or Vehicle(), actuators=Actuators(mode=mode), K=K)
-    return Scenario(name=f"pp_{mode}", params=params,
-                    description=f"pole placement (YT, poles {PAPER_POLES}), {mode} actuators")
+    prefix = "pp" if method == "robust" else f"pp-{method.lower()}"
+    return Scenario(name=f"{prefix}_{mode}", params=params,
+                    description=f"pole placement ({method}, poles {PAPER_POLES}), "
+                                f"{mode} actuators")
 
 
 def with_actuators(s: Scenario, mode: str) -> Scenario:

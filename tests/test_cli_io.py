@@ -46,12 +46,20 @@ def test_simulate_writes_everything(tmp_path, capsys):
     assert json.loads((out / "summary.json").read_text()) == summary
 
 
-def test_simulate_divergence_is_reported(tmp_path, capsys):
+def test_simulate_divergence_is_reported(tmp_path, capsys, model):
+    import hssv_casadi as hc
+    from hssv_casadi.scenarios import pole_placement_gain
+
     code = main(["simulate", "--t-final", "1.0", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 3 and "diverged at t =" in err
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["diverged_at_s"] == pytest.approx(0.2859, abs=2e-4)
+    # the default controller (robust pole placement) with the limits diverges; the CLI
+    # reports the same time as the Python API
+    with pytest.raises(hc.SimulationDiverged) as info:
+        model.simulate(hc.Params(K=pole_placement_gain()), t_final=1.0)
+    assert s["diverged_at_s"] == pytest.approx(info.value.time_s, abs=1e-12)
+    assert f"t = {info.value.time_s:.6g} s" in err
 
 
 def test_bad_cli_value_is_a_clear_error(capsys):

@@ -328,15 +328,20 @@ def test_every_simulated_start_inside_converges(model, gain, servos, mode, rng):
     assert ch.counts()["converged"] == 10, ch.final_error
 
 
-def test_simulation_check_sees_outside(model, lure4):
+def test_simulation_check_sees_outside(model):
     """Beyond the estimate some starts do not converge (they settle on a planing equilibrium):
-    the check can fail."""
+    the check can fail. With the YT gain the true region ends at w_eq + 1.3..1.6 m/s (the
+    robust gain's region reaches past w_eq + 10 m/s along w with unlagged servos)."""
+    lure4 = lure_system(hc.Params(K=pole_placement_gain(method="YT")), injection="transom",
+                        servos=False)
     est = roa.roa_estimate(lure4, _wide(lure4))
-    x0 = lure4.x_eq.copy()
-    x0[1] += 2.5                                    # w 2.5 m/s above the equilibrium
-    ch = roa.simulate_starts(lure4, x0[None, :], model, t_final=4.0)
-    assert not est.contains(x0)
-    assert ch.outcome[0] != "converged"
+    offsets = np.array([2.5, 3.5, 5.0, 7.0])        # w above the equilibrium [m/s]
+    x0 = np.repeat(lure4.x_eq[None, :], offsets.size, axis=0)
+    x0[:, 1] += offsets
+    ch = roa.simulate_starts(lure4, x0, model, t_final=4.0)
+    assert not any(est.contains(x) for x in x0)
+    # where the true region ends depends on K (YT: w_eq + 1.3..1.6 m/s), but it ends
+    assert any(o != "converged" for o in ch.outcome), list(ch.outcome)
 
 
 # --- bad input -------------------------------------------------------------------------------
