@@ -483,32 +483,26 @@ def choices_section() -> str:
                           sin_a=s2.sin_amp, sin_w=s2.sin_omega)
 
 
-def _external_sections() -> list:
-    """Sections other modules supply (wired in by the lead); each is tried, missing ones are
-    skipped. design_section(out_dir) and roa_section(model, out_dir) -> (markdown, dict)."""
-    import importlib
+def _design_section(model, out: Path) -> tuple[str, dict]:
+    from .design_report import design_section
 
-    found = []
-    for module, func, needs_model in (("hssv_casadi.design_report", "design_section", False),
-                                      ("hssv_casadi.roa_report", "roa_section", True)):
-        try:
-            f = getattr(importlib.import_module(module), func)
-        except (ImportError, AttributeError):
-            continue
-        found.append((func.removesuffix("_section"),
-                      f if needs_model else (lambda model, out, f=f: f(out))))
-    return found
+    return design_section(out, model)
 
 
-#: The sections, in report order after the headline, claims and choices: (key, function).
+def _roa_section(model, out: Path) -> tuple[str, dict]:
+    from .roa_report import roa_section
+
+    return roa_section(model, out)
+
+
+#: The sections, in the paper's order after the headline, claims and choices: (key, function).
 SECTIONS = [
-    ("b_study", b_study_section),
+    ("design", _design_section),
     ("pole_placement", lambda model, out: pole_placement_figures(model, out)),
+    ("roa", _roa_section),
+    ("b_study", b_study_section),
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),
-    # design_section(out_dir) (hssv_casadi/design_report.py) and
-    # roa_section(model, out_dir) (hssv_casadi/roa_report.py) are appended by
-    # _external_sections() when their modules exist.
 ]
 
 
@@ -522,7 +516,7 @@ def reproduce(out: str | Path, model=None) -> Path:
     summary = {}
     head_md, summary["headline"] = headline_section(model, out)
     bodies = []
-    for key, section in SECTIONS + _external_sections():
+    for key, section in SECTIONS:
         md, s = section(model, out)
         bodies.append(md)
         summary[key] = s
