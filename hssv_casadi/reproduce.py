@@ -417,8 +417,12 @@ def claims_section(summary: dict) -> str:
     fp = [h.get(n, {}).get("peak_planing_force_N", float("nan"))
           for n in ("ladrc-depth_limited", "ladrc-depth_dist_limited")]
     pp_fin = peak("pp_ideal", "delta_f", "peak_rate_deg_s") or float("nan")
-    b10 = bs.get("b_paper", {}).get("max_real_part", float("nan"))
+    b10_yt = bs.get("b_paper", {}).get("max_real_part", float("nan"))
     bm = bs.get("b_model", {})
+    # the runs named in each row use the default (robust) K: quote their own eigenvalues,
+    # with the b study's (YT gain, MODEL.md's independent numbers) beside them
+    b10 = h.get("ladrc-paper_ideal", {}).get("max_real_eigenvalue", float("nan"))
+    bm_eig = h.get("ladrc-paper-model-b_ideal", {}).get("max_real_eigenvalue", float("nan"))
     rows = [
         ("Pole placement (Figs. 2-4) drives the actuators past what a real servo can do",
          f"pp, ideal servos: {run_text('pp_ideal')}; with the limits: "
@@ -427,12 +431,12 @@ def claims_section(summary: dict) -> str:
          else "not reproduced"),
         ("The LADRC with p = 2, b = 10, omega_c = 6, omega_o = 8 around K keeps the vehicle "
          "stable without saturation (Figs. 13-18)",
-         f"with a K that places the poles: max Re(eig) = {b10:.4g} 1/s; "
-         f"{run_text('ladrc-paper_ideal')}",
+         f"with the robust K (it places the poles): max Re(eig) = {b10:.4g} 1/s (with the YT "
+         f"K: {b10_yt:.4g} 1/s); {run_text('ladrc-paper_ideal')}",
          "not reproduced: unstable" if b10 > 0 else "stable"),
         ("(the same wiring with the model's b)",
-         f"b = {bm.get('b', float('nan')):.4g}, max Re(eig) = "
-         f"{bm.get('max_real_part', float('nan')):.3g} 1/s; "
+         f"b = {bm.get('b', float('nan')):.4g} (YT K), max Re(eig) = "
+         f"{bm_eig:.3g} 1/s (YT K: {bm.get('max_real_part', float('nan')):.3g} 1/s); "
          f"{run_text('ladrc-paper-model-b_ideal')}; limited: "
          f"{run_text('ladrc-paper-model-b_limited')}",
          "no anti-saturation effect" if not within("ladrc-paper-model-b_limited")
