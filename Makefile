@@ -6,6 +6,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 GEN    := generated
 LIB    := $(GEN)/libhssv.so
+BLIB   := $(GEN)/libhssv_batch.so
 OUT    ?= results
 
 CC      ?= gcc
@@ -17,6 +18,10 @@ CFLAGS_GEN    := $(CFLAGS_COMMON) -ffinite-math-only
 CFLAGS_DRIVER := $(CFLAGS_COMMON)
 
 MODEL_SRC := $(shell find hssv_casadi -name '*.py' 2>/dev/null) codegen/generate.py
+# The batch engines: hand-written C in codegen/, the vector step translated at codegen time.
+BATCH_SRC := codegen/batch_driver.c codegen/batch_block.c codegen/batch_simd.h \
+             codegen/batch_common.h codegen/simd_translate.py
+CFLAGS_BATCH := $(CFLAGS_DRIVER) -I$(GEN) -Icodegen
 
 .PHONY: all setup codegen build test reproduce figures bench clean distclean
 
@@ -30,7 +35,7 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
-$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c $(VENV)/.installed
+$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c $(BATCH_SRC) $(VENV)/.installed
 	$(PY) codegen/generate.py --out $(GEN)
 
 codegen: $(GEN)/manifest.json
@@ -44,7 +49,20 @@ $(GEN)/sim_driver.o: codegen/sim_driver.c $(GEN)/manifest.json
 $(LIB): $(GEN)/hssv_gen.o $(GEN)/sim_driver.o
 	$(CC) -shared -o $@.tmp $^ -lm && mv $@.tmp $@
 
-build: $(LIB)
+$(GEN)/batch_driver.o: $(BATCH_SRC) $(GEN)/manifest.json
+	$(CC) $(CFLAGS_BATCH) -c codegen/batch_driver.c -o $@
+
+# One object a vector width; batch_driver.c picks the widest the CPU runs.
+$(GEN)/batch_block_w8.o: $(BATCH_SRC) $(GEN)/manifest.json
+	$(CC) $(CFLAGS_BATCH) -mavx512f -mavx512dq -DHSSV_W=8 -c codegen/batch_block.c -o $@
+
+$(GEN)/batch_block_w4.o: $(BATCH_SRC) $(GEN)/manifest.json
+	$(CC) $(CFLAGS_BATCH) -mavx2 -DHSSV_W=4 -c codegen/batch_block.c -o $@
+
+$(BLIB): $(GEN)/hssv_gen.o $(GEN)/batch_driver.o $(GEN)/batch_block_w8.o $(GEN)/batch_block_w4.o
+	$(CC) -shared -o $@.tmp $^ -lm -lpthread && mv $@.tmp $@
+
+build: $(LIB) $(BLIB)
 
 test: build
 	$(PY) -m pytest -q tests
@@ -58,8 +76,9 @@ bench: build
 	$(PY) benchmarks/bench_step.py
 
 clean:
-	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB)
+	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB)
 
 distclean: clean
-	rm -f $(GEN)/hssv_gen.c $(GEN)/hssv_gen.h $(GEN)/hssv_config.h $(GEN)/manifest.json
+	rm -f $(GEN)/hssv_gen.c $(GEN)/hssv_gen.h $(GEN)/hssv_config.h $(GEN)/manifest.json \
+	      $(GEN)/hssv_step_simd.h $(GEN)/hssv_batch_config.h
 	rm -rf $(VENV)

@@ -16,6 +16,13 @@ from .functions import BuildOptions
 
 C_BASENAME = "hssv_gen"
 LIB_NAME = "libhssv.so"
+#: The batch library (codegen/batch_*.c + the vector step translated from the generated C).
+BATCH_LIB_NAME = "libhssv_batch.so"
+#: The Function the batch engines step (scalar, and translated to vector C).
+BATCH_STEP = "hssv_step_pd"
+#: Hand-written batch sources under codegen/, part of the batch build id.
+BATCH_SOURCES: tuple[str, ...] = ("batch_driver.c", "batch_block.c", "batch_simd.h",
+                                  "batch_common.h", "simd_translate.py")
 MANIFEST_VERSION = 1
 
 #: The Functions written to C, in this order.
@@ -43,6 +50,15 @@ def build_id(c_src: str, driver_src: str) -> str:
     return sha256(sha256(c_src) + sha256(driver_src))
 
 
+def batch_build_id(c_src: str, driver_src: str, step_simd_src: str,
+                   batch_sources: dict[str, str]) -> str:
+    """Identity of the batch library: the scalar build id, the translated step, the sources."""
+    h = build_id(c_src, driver_src) + sha256(step_simd_src)
+    for name in sorted(batch_sources):
+        h += name + sha256(batch_sources[name])
+    return sha256(h)
+
+
 def describe(f: ca.Function) -> dict:
     return {
         "inputs": [{"name": f.name_in(i), "shape": list(f.size_in(i))} for i in range(f.n_in())],
@@ -52,8 +68,14 @@ def describe(f: ca.Function) -> dict:
 
 
 def make_manifest(fns: dict[str, ca.Function], options: BuildOptions, c_src: str,
-                  driver_src: str) -> dict:
-    return {
+                  driver_src: str, step_simd_src: str | None = None,
+                  batch_sources: dict[str, str] | None = None) -> dict:
+    batch = {}
+    if step_simd_src is not None:
+        batch = {"batch_step_simd_sha256": sha256(step_simd_src),
+                 "batch_build_id": batch_build_id(c_src, driver_src, step_simd_src,
+                                                  batch_sources or {})}
+    return {**batch,
         "manifest_version": MANIFEST_VERSION,
         "casadi_version": ca.__version__,
         "options": {"ladrc_order": options.ladrc_order, "sim_chunk": options.sim_chunk},

@@ -156,3 +156,34 @@ def load_compiled(directory: str | os.PathLike | None = None) -> CompiledModel:
         raise _refuse(lib_path, f"foreign or stale library: built from {built[:16]}, the "
                                 f"generated code is {manifest['build_id'][:16]}")
     return CompiledModel(directory, manifest, lib)
+
+
+def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path, dict,
+                                                                           ctypes.CDLL]:
+    """Verify and open the batch library (``libhssv_batch.so``) of ``directory``.
+
+    The same manifest checks as :func:`load_compiled`, plus: the translated vector step
+    (``hssv_step_simd.h``) matches its manifest entry and the library reports the manifest's
+    ``batch_build_id`` (so a batch library left from older sources is refused).
+    """
+    directory = Path(directory) if directory is not None else default_library_dir()
+    manifest = check_manifest(directory)
+    if "batch_build_id" not in manifest:
+        raise _refuse(directory / "manifest.json", "no batch library in this build")
+    simd = directory / "hssv_step_simd.h"
+    if not simd.is_file() or codegen_info.sha256(simd.read_text()) != \
+            manifest["batch_step_simd_sha256"]:
+        raise _refuse(simd, "the translated vector step does not match its manifest")
+    lib_path = directory / codegen_info.BATCH_LIB_NAME
+    if not lib_path.is_file():
+        raise _refuse(lib_path, "no compiled batch library")
+    try:
+        lib = ctypes.CDLL(str(lib_path.resolve()))
+        lib.hssv_batch_build_id.restype = ctypes.c_char_p
+        built = lib.hssv_batch_build_id().decode()
+    except (OSError, AttributeError) as exc:
+        raise _refuse(lib_path, f"not a hssv_casadi batch library ({exc})") from None
+    if built != manifest["batch_build_id"]:
+        raise _refuse(lib_path, f"foreign or stale batch library: built from {built[:16]}, "
+                                f"the generated code is {manifest['batch_build_id'][:16]}")
+    return directory, manifest, lib

@@ -1,0 +1,132 @@
+/*
+ * A block of HSSV_W trajectories advanced in lock-step, one trajectory a vector lane, with
+ * the step translated from the generated C (generated/hssv_step_simd.h). Compiled once per
+ * width (-DHSSV_W=8 -mavx512f, -DHSSV_W=4 -mavx2); batch_driver.c picks one at run time.
+ *
+ * Metrics are accumulated exactly as hssv_batch_scalar (batch_driver.c) and
+ * hssv_casadi/metrics.py do on the recorded trajectory; memory is independent of the horizon.
+ * Compiled without -ffinite-math-only so the divergence test sees NaN and Inf.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "hssv_config.h"
+#include "hssv_batch_config.h"
+#include "batch_common.h"
+#include "batch_simd.h"
+#include "hssv_step_simd.h"
+
+#define CAT_(a, b) a##b
+#define CAT(a, b) CAT_(a, b)
+#define BLOCKFN CAT(hssv_block_w, HSSV_W)
+
+static inline vl out_of_bound(const vd *x, const vd *b) {
+    vl m = vlb(0);
+    /* NaN compares false: counts as out of bound */
+    for (int j = 0; j < HSSV_NX; ++j) m |= ~(vabs(x[j]) <= b[j]);
+    return m;
+}
+
+/* running max of |v| over alive lanes */
+static inline vd peak(vd pk, vd v, vl alive) {
+    vd a = vabs(v);
+    return vselm(alive & (a > pk), a, pk);
+}
+
+void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, double t0,
+             double dt, long n_steps, const double *bound, int settle, double *xf,
+             double *met) {
+    vd X0[HSSV_NX], X[HSSV_NX], XN[HSSV_NX], XF[HSSV_NX], SIG[HSSV_NS], PD[HSSV_NPD];
+    vd B[HSSV_NX], dmax, rmax;
+    hssv_vcache cache[HSSV_STEP_V_NCACHE];
+    hssv_vcache_init(cache, HSSV_STEP_V_NCACHE);
+    for (int i = 0; i < HSSV_W; ++i) {
+        int l = i < n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
+        for (int j = 0; j < HSSV_NX; ++j) X0[j][i] = x0[l * HSSV_NX + j];
+        for (int j = 0; j < HSSV_NPD; ++j) PD[j][i] = pd[l * HSSV_NPD + j];
+        dmax[i] = p[l * HSSV_NP + HSSV_P_DELTA_MAX];
+        rmax[i] = p[l * HSSV_NP + HSSV_P_RATE_MAX];
+    }
+    for (int j = 0; j < HSSV_NX; ++j) { B[j] = vb(bound[j]); X[j] = X0[j]; XF[j] = X0[j]; }
+    const vd DT = vb(dt), ONE = vb(1.0), ZERO = vb(0.0);
+    vd pk_dc = ZERO, pk_df = ZERO, pk_rc = ZERO, pk_rf = ZERO, pk_fp = ZERO, pk_w = ZERO;
+    vd n_ac = ZERO, n_af = ZERO, n_rc = ZERO, n_rf = ZERO, n_pl = ZERO;
+    vd l_ac = ZERO, l_af = ZERO, l_rc = ZERO, l_rf = ZERO, l_pl = ZERO;
+    vd zf = ZERO, n_rows = ZERO, fail = vb(-1.0), last_out = vb(-2.0);
+    vl alive = ~out_of_bound(X0, B);
+    fail = vselm(alive, fail, ZERO);
+
+    for (long k = 0; k <= n_steps && vany(alive); ++k) {
+        const vd T = vb(t0 + (double)k * dt);
+        hssv_step_v(X, T, DT, PD, XN, SIG, cache);
+        /* row k: state X, signals SIG */
+        pk_dc = peak(pk_dc, SIG[HSSV_S_DELTA_C], alive);
+        pk_df = peak(pk_df, SIG[HSSV_S_DELTA_F], alive);
+        pk_rc = peak(pk_rc, SIG[HSSV_S_DELTA_C_RATE], alive);
+        pk_rf = peak(pk_rf, SIG[HSSV_S_DELTA_F_RATE], alive);
+        pk_fp = peak(pk_fp, SIG[HSSV_S_PLANING_FORCE], alive);
+        pk_w = peak(pk_w, X[HSSV_X_W], alive);
+        vd i_ac = vmask(vabs(SIG[HSSV_S_DELTA_C_CMD]) > dmax);
+        vd i_af = vmask(vabs(SIG[HSSV_S_DELTA_F_CMD]) > dmax);
+        vd i_rc = vmask(vabs(SIG[HSSV_S_DELTA_C_RATE_DEMAND]) > rmax);
+        vd i_rf = vmask(vabs(SIG[HSSV_S_DELTA_F_RATE_DEMAND]) > rmax);
+        vd i_pl = vmask(SIG[HSSV_S_IMMERSION] > ZERO);
+        n_ac += vselm(alive, i_ac, ZERO); l_ac = vselm(alive, i_ac, l_ac);
+        n_af += vselm(alive, i_af, ZERO); l_af = vselm(alive, i_af, l_af);
+        n_rc += vselm(alive, i_rc, ZERO); l_rc = vselm(alive, i_rc, l_rc);
+        n_rf += vselm(alive, i_rf, ZERO); l_rf = vselm(alive, i_rf, l_rf);
+        n_pl += vselm(alive, i_pl, ZERO); l_pl = vselm(alive, i_pl, l_pl);
+        n_rows += vselm(alive, ONE, ZERO);
+        zf = vselm(alive, X[HSSV_X_Z], zf);
+        if (k == n_steps) {
+            for (int j = 0; j < HSSV_NX; ++j) XF[j] = vselm(alive, X[j], XF[j]);
+            break;
+        }
+        vl ob = alive & out_of_bound(XN, B);
+        fail = vselm(ob, vb((double)(k + 1)), fail);
+        for (int j = 0; j < HSSV_NX; ++j) XF[j] = vselm(ob, XN[j], XF[j]);
+        alive &= ~ob;
+        for (int j = 0; j < HSSV_NX; ++j) X[j] = vselm(alive, XN[j], X[j]);
+    }
+
+    if (settle) {
+        /* second pass, bitwise the same trajectory: last row outside the band around z_final */
+        vd band = vmax(vb(HSSV_SETTLING_FRACTION) * vabs(X0[HSSV_X_Z] - zf),
+                       vb(HSSV_SETTLING_FLOOR_M));
+        /* max(a, b) of Python keeps a when a == b: the same value either way */
+        vl want = n_rows > ONE;
+        last_out = vselm(want, vb(-1.0), last_out);
+        double max_rows = 0.0;
+        for (int i = 0; i < HSSV_W; ++i) if (want[i] && n_rows[i] > max_rows) max_rows = n_rows[i];
+        for (int j = 0; j < HSSV_NX; ++j) X[j] = X0[j];
+        for (long k = 0; (double)k < max_rows; ++k) {
+            vd kk = vb((double)k);
+            vl out = want & (kk < n_rows) & (vabs(X[HSSV_X_Z] - zf) > band);
+            last_out = vselm(out, kk, last_out);
+            if ((double)(k + 1) >= max_rows) break;
+            const vd T = vb(t0 + (double)k * dt);
+            hssv_step_v(X, T, DT, PD, XN, SIG, cache);
+            for (int j = 0; j < HSSV_NX; ++j) X[j] = XN[j];
+        }
+    }
+
+    for (int i = 0; i < n_lanes; ++i) {
+        double *m = met + (long)i * HSSV_NM;
+        for (int j = 0; j < HSSV_NX; ++j) xf[(long)i * HSSV_NX + j] = XF[j][i];
+        m[HSSV_M_PEAK_DELTA_C] = pk_dc[i];
+        m[HSSV_M_PEAK_DELTA_F] = pk_df[i];
+        m[HSSV_M_PEAK_RATE_C] = pk_rc[i];
+        m[HSSV_M_PEAK_RATE_F] = pk_rf[i];
+        m[HSSV_M_N_ANGLE_C] = n_ac[i] - l_ac[i];
+        m[HSSV_M_N_ANGLE_F] = n_af[i] - l_af[i];
+        m[HSSV_M_N_RATE_C] = n_rc[i] - l_rc[i];
+        m[HSSV_M_N_RATE_F] = n_rf[i] - l_rf[i];
+        m[HSSV_M_PEAK_FP] = pk_fp[i];
+        m[HSSV_M_N_PLANING] = n_pl[i] - l_pl[i];
+        m[HSSV_M_PEAK_W] = pk_w[i];
+        m[HSSV_M_Z_FINAL] = zf[i];
+        m[HSSV_M_N_ROWS] = n_rows[i];
+        m[HSSV_M_FAIL_STEP] = fail[i];
+        m[HSSV_M_LAST_OUT] = last_out[i];
+    }
+}

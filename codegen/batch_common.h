@@ -1,0 +1,35 @@
+/* Per-trajectory metrics accumulated in C (MODEL.md section 9); mirrored by
+ * hssv_casadi/batch.py METRIC_FIELDS. Counts are numbers of rows (times are count * dt). */
+#ifndef HSSV_BATCH_COMMON_H
+#define HSSV_BATCH_COMMON_H
+enum {
+    HSSV_M_PEAK_DELTA_C = 0,  /* max |delta_c| over the rows [rad] */
+    HSSV_M_PEAK_DELTA_F,      /* max |delta_f| [rad] */
+    HSSV_M_PEAK_RATE_C,       /* max |delta_c'| [rad/s] */
+    HSSV_M_PEAK_RATE_F,       /* max |delta_f'| [rad/s] */
+    HSSV_M_N_ANGLE_C,         /* rows but the last with |delta_c_cmd| > delta_max */
+    HSSV_M_N_ANGLE_F,
+    HSSV_M_N_RATE_C,          /* rows but the last with |delta_c_rate_demand| > rate_max */
+    HSSV_M_N_RATE_F,
+    HSSV_M_PEAK_FP,           /* max |Fp| [N] */
+    HSSV_M_N_PLANING,         /* rows but the last with immersion > 0 */
+    HSSV_M_PEAK_W,            /* max |w| [m/s] */
+    HSSV_M_Z_FINAL,           /* z of the last row [m] */
+    HSSV_M_N_ROWS,            /* rows simulated: n_steps + 1, or fail_step if it diverged */
+    HSSV_M_FAIL_STEP,         /* -1, or the step whose state left the bounds */
+    HSSV_M_LAST_OUT,          /* last row with |z - z_final| > band; -1 none; -2 not computed */
+    HSSV_NM
+};
+#define HSSV_EXPORT __attribute__((visibility("default")))
+
+/* One block of <= w trajectories: x0 [n*NX], pd [n*NPD] (from hssv_derive), p [n*NP]. */
+typedef void (*hssv_block_fn)(int n_lanes, const double *x0, const double *pd, const double *p,
+                              double t0, double dt, long n_steps, const double *bound,
+                              int settle, double *xf, double *met);
+void hssv_block_w8(int n_lanes, const double *x0, const double *pd, const double *p,
+                   double t0, double dt, long n_steps, const double *bound, int settle,
+                   double *xf, double *met);
+void hssv_block_w4(int n_lanes, const double *x0, const double *pd, const double *p,
+                   double t0, double dt, long n_steps, const double *bound, int settle,
+                   double *xf, double *met);
+#endif

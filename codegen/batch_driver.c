@@ -1,0 +1,207 @@
+/*
+ * Batch evaluation: many trajectories (initial states and parameter vectors) in one call,
+ * returning the final states and the per-trajectory metrics of batch_common.h, never the
+ * trajectories (memory independent of the horizon). Two engines with bitwise equal results:
+ *   scalar  one trajectory at a time through the generated hssv_step_pd;
+ *   simd    blocks of 8 (AVX-512) or 4 (AVX2) trajectories in lock-step (batch_block.c),
+ *           chosen at run time with __builtin_cpu_supports.
+ * Threads (pthreads) take blocks from a shared counter; each has its own work arrays, and a
+ * trajectory's result does not depend on which thread ran it.
+ * Compiled without -ffinite-math-only so the divergence test sees NaN and Inf.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hssv_gen.h"
+#include "hssv_config.h"
+#include "hssv_batch_config.h"
+#include "batch_common.h"
+
+HSSV_EXPORT const char *hssv_batch_build_id(void) { return HSSV_BATCH_BUILD_ID; }
+HSSV_EXPORT int hssv_batch_nmetrics(void) { return HSSV_NM; }
+HSSV_EXPORT int hssv_batch_nx(void) { return HSSV_NX; }
+HSSV_EXPORT int hssv_batch_np(void) { return HSSV_NP; }
+
+/* widest vector engine this CPU runs: 8, 4, or 1 (scalar only) */
+HSSV_EXPORT int hssv_batch_simd_width(void) {
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f")) return 8;
+    if (__builtin_cpu_supports("avx2")) return 4;
+    return 1;
+}
+
+static int derive(const double *p, double *pd) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    arg[0] = p;
+    res[0] = pd;
+    return hssv_derive(arg, res, iw, w, 0);
+}
+
+static int out_of_bound(const double *x, const double *bound) {
+    for (int i = 0; i < HSSV_NX; ++i)
+        if (!(fabs(x[i]) <= bound[i])) return 1;
+    return 0;
+}
+
+typedef struct {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+} work_t;
+
+static inline int step(work_t *wk, const double *x, double t, double dt, const double *pd,
+                       double *xn, double *sig) {
+    wk->arg[0] = x; wk->arg[1] = &t; wk->arg[2] = &dt; wk->arg[3] = pd;
+    wk->res[0] = xn; wk->res[1] = sig;
+    return hssv_step_pd(wk->arg, wk->res, wk->iw, wk->w, 0);
+}
+
+static inline double fmax_abs(double pk, double v) {
+    double a = fabs(v);
+    return a > pk ? a : pk;
+}
+
+/* One trajectory, scalar: the same accumulation as batch_block.c. */
+static int run_scalar(const double *x0, const double *pd, const double *p, double t0,
+                      double dt, long n_steps, const double *bound, int settle, double *xf,
+                      double *m) {
+    work_t wk;
+    double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS];
+    const double dmax = p[HSSV_P_DELTA_MAX], rmax = p[HSSV_P_RATE_MAX];
+    double pk[6] = {0}, cnt[5] = {0}, last[5] = {0}, zf = 0.0;
+    long rows = 0, fail = -1;
+    memcpy(x, x0, sizeof x);
+    memcpy(xf, x0, sizeof x);
+    if (out_of_bound(x, bound)) {
+        fail = 0;
+    } else {
+        for (long k = 0; k <= n_steps; ++k) {
+            if (step(&wk, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
+            pk[0] = fmax_abs(pk[0], sig[HSSV_S_DELTA_C]);
+            pk[1] = fmax_abs(pk[1], sig[HSSV_S_DELTA_F]);
+            pk[2] = fmax_abs(pk[2], sig[HSSV_S_DELTA_C_RATE]);
+            pk[3] = fmax_abs(pk[3], sig[HSSV_S_DELTA_F_RATE]);
+            pk[4] = fmax_abs(pk[4], sig[HSSV_S_PLANING_FORCE]);
+            pk[5] = fmax_abs(pk[5], x[HSSV_X_W]);
+            double ind[5] = {
+                fabs(sig[HSSV_S_DELTA_C_CMD]) > dmax, fabs(sig[HSSV_S_DELTA_F_CMD]) > dmax,
+                fabs(sig[HSSV_S_DELTA_C_RATE_DEMAND]) > rmax,
+                fabs(sig[HSSV_S_DELTA_F_RATE_DEMAND]) > rmax, sig[HSSV_S_IMMERSION] > 0.0};
+            for (int i = 0; i < 5; ++i) { cnt[i] += ind[i]; last[i] = ind[i]; }
+            ++rows;
+            zf = x[HSSV_X_Z];
+            if (k == n_steps) { memcpy(xf, x, sizeof x); break; }
+            if (out_of_bound(xn, bound)) { fail = k + 1; memcpy(xf, xn, sizeof xn); break; }
+            memcpy(x, xn, sizeof x);
+        }
+    }
+    double last_out = -2.0;
+    if (settle && rows > 1) {
+        double band = HSSV_SETTLING_FRACTION * fabs(x0[HSSV_X_Z] - zf);
+        if (!(band > HSSV_SETTLING_FLOOR_M)) band = HSSV_SETTLING_FLOOR_M;
+        last_out = -1.0;
+        memcpy(x, x0, sizeof x);
+        for (long k = 0; k < rows; ++k) {
+            if (fabs(x[HSSV_X_Z] - zf) > band) last_out = (double)k;
+            if (k + 1 >= rows) break;
+            if (step(&wk, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
+            memcpy(x, xn, sizeof x);
+        }
+    }
+    m[HSSV_M_PEAK_DELTA_C] = pk[0];
+    m[HSSV_M_PEAK_DELTA_F] = pk[1];
+    m[HSSV_M_PEAK_RATE_C] = pk[2];
+    m[HSSV_M_PEAK_RATE_F] = pk[3];
+    m[HSSV_M_PEAK_FP] = pk[4];
+    m[HSSV_M_PEAK_W] = pk[5];
+    m[HSSV_M_N_ANGLE_C] = cnt[0] - last[0];
+    m[HSSV_M_N_ANGLE_F] = cnt[1] - last[1];
+    m[HSSV_M_N_RATE_C] = cnt[2] - last[2];
+    m[HSSV_M_N_RATE_F] = cnt[3] - last[3];
+    m[HSSV_M_N_PLANING] = cnt[4] - last[4];
+    m[HSSV_M_Z_FINAL] = zf;
+    m[HSSV_M_N_ROWS] = (double)rows;
+    m[HSSV_M_FAIL_STEP] = (double)fail;
+    m[HSSV_M_LAST_OUT] = last_out;
+    return 0;
+}
+
+#define MAX_W 8
+
+typedef struct {
+    long n, next, block;
+    const double *x0, *p, *bound;
+    double t0, dt;
+    long n_steps;
+    int settle, width, status;
+    double *xf, *met;
+    pthread_mutex_t lock;
+} job_t;
+
+static void *worker(void *arg) {
+    job_t *J = (job_t *)arg;
+    double pd[MAX_W * HSSV_NPD];
+    for (;;) {
+        pthread_mutex_lock(&J->lock);
+        long i0 = J->next;
+        J->next += J->block;
+        pthread_mutex_unlock(&J->lock);
+        if (i0 >= J->n) break;
+        long nl = J->n - i0 < J->block ? J->n - i0 : J->block;
+        for (long i = 0; i < nl; ++i) {
+            if (derive(J->p + (i0 + i) * HSSV_NP, pd + i * HSSV_NPD)) { J->status = 2; return 0; }
+        }
+        if (J->width == 1) {
+            if (run_scalar(J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, J->t0, J->dt,
+                           J->n_steps, J->bound, J->settle, J->xf + i0 * HSSV_NX,
+                           J->met + i0 * HSSV_NM)) { J->status = 2; return 0; }
+        } else {
+            hssv_block_fn f = J->width == 8 ? hssv_block_w8 : hssv_block_w4;
+            f((int)nl, J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, J->t0, J->dt, J->n_steps,
+              J->bound, J->settle, J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM);
+        }
+    }
+    return 0;
+}
+
+/*
+ * n trajectories: x0 [n*NX], p [n*NP] raw parameters, n_steps RK4 steps of dt from t0,
+ * divergence when |x_i| > bound[i] (or not finite). width: 0 the widest this CPU runs,
+ * 1 scalar, 4 or 8 a vector engine (refused with -1 if the CPU lacks it). settle: run the
+ * second pass that finds the settling row. Writes xf [n*NX] (final state, or the state that
+ * left the bounds) and met [n*NM]. Returns the width used (> 0) or < 0 on error.
+ */
+HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, double t0, double dt,
+                           long n_steps, const double *bound, int settle, int n_threads,
+                           int width, double *xf, double *met) {
+    int have = hssv_batch_simd_width();
+    if (width == 0) width = have;
+    if (width != 1 && width != 4 && width != 8) return -1;
+    if (width > have) return -1;
+    if (n_threads < 1) n_threads = 1;
+    if (n_threads > 64) n_threads = 64;
+    job_t J = {.n = n, .next = 0, .block = width, .x0 = x0, .p = p, .bound = bound, .t0 = t0,
+               .dt = dt, .n_steps = n_steps, .settle = settle, .width = width, .status = 0,
+               .xf = xf, .met = met};
+    pthread_mutex_init(&J.lock, 0);
+    if (n_threads == 1) {
+        worker(&J);
+    } else {
+        pthread_t th[64];
+        int started = 0;
+        for (int i = 0; i < n_threads; ++i) {
+            if (pthread_create(&th[i], 0, worker, &J) != 0) break;
+            ++started;
+        }
+        if (started == 0) worker(&J);
+        for (int i = 0; i < started; ++i) pthread_join(th[i], 0);
+    }
+    pthread_mutex_destroy(&J.lock);
+    return J.status ? -2 : width;
+}

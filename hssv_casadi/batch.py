@@ -1,0 +1,300 @@
+"""Many closed-loop simulations in one compiled call: final states and metrics, no trajectories.
+
+>>> import hssv_casadi as hc
+>>> from hssv_casadi.batch import load_batch
+>>> b = load_batch()                                                     # doctest: +SKIP
+>>> res = b.run([hc.Params(K=K)] * 1000, x0=[[0.05, 0, 0, 0]] * 1000)     # doctest: +SKIP
+>>> res.metric("peak_delta_f_rate"), res.diverged                        # doctest: +SKIP
+
+The C side (``codegen/batch_driver.c``, ``codegen/batch_block.c``) accumulates, per trajectory,
+the metrics of :func:`hssv_casadi.metrics.summarize` while it steps, so memory does not grow
+with the horizon. Two engines give bitwise equal results: ``scalar`` (one trajectory at a time
+through the generated ``hssv_step_pd``) and ``simd`` (blocks of 8 or 4 trajectories in
+lock-step through the same step translated to vector C). The settling time needs the final
+depth, so it takes a second, bitwise identical pass over each trajectory (``settling=False``
+skips it and halves the cost).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from . import layout
+from .errors import ParameterError
+from .metrics import SETTLING_FLOOR_M, SETTLING_FRACTION  # noqa: F401  (same definition)
+from .params import Params
+from .simulate import DEFAULT_BOUNDS, LESO_BOUND, MAX_STIFFNESS, _check_positive
+
+#: Columns of the raw metrics array, in the order of codegen/batch_common.h.
+METRIC_FIELDS: tuple[str, ...] = (
+    "peak_delta_c", "peak_delta_f", "peak_delta_c_rate", "peak_delta_f_rate",
+    "n_delta_c_angle_limit", "n_delta_f_angle_limit", "n_delta_c_rate_limit",
+    "n_delta_f_rate_limit", "peak_planing_force", "n_planing", "peak_abs_w", "z_final",
+    "n_rows", "fail_step", "last_out",
+)
+ENGINES = ("auto", "scalar", "simd")
+
+
+def _dptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Final states and metrics of n trajectories (row i = trajectory i).
+
+    Attributes
+    ----------
+    x_final : (n, nx) final closed-loop state, or the state that left the bounds
+    raw : (n, len(METRIC_FIELDS)) metrics as the C accumulated them (SI, counts of rows)
+    p : (n, N_PARAMS) raw parameter vectors simulated
+    x0 : (n, nx) initial states
+    """
+
+    x_final: np.ndarray
+    raw: np.ndarray
+    p: np.ndarray
+    x0: np.ndarray
+    state_names: tuple[str, ...]
+    t0: float
+    dt: float
+    n_steps: int
+    engine_width: int
+    settling: bool
+
+    def __len__(self) -> int:
+        return self.x_final.shape[0]
+
+    def metric(self, name: str) -> np.ndarray:
+        """A raw metric column by name (:data:`METRIC_FIELDS`)."""
+        return self.raw[:, layout.index(METRIC_FIELDS, name)]
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """(n,) bool: the trajectory left its bounds (or became NaN/Inf)."""
+        return self.metric("fail_step") >= 0
+
+    @property
+    def diverged_at_s(self) -> np.ndarray:
+        """(n,) time of divergence [s], NaN where it did not diverge."""
+        f = self.metric("fail_step")
+        return np.where(f >= 0, self.t0 + f * self.dt, np.nan)
+
+    @cached_property
+    def settling_time_s(self) -> np.ndarray:
+        """(n,) 2 % settling time of z as :func:`hssv_casadi.metrics.settling_time` defines it
+        on the (partial) trajectory; NaN if not settled, not computed, or < 2 rows."""
+        out = np.full(len(self), np.nan)
+        rows = self.metric("n_rows").astype(np.int64)
+        last = self.metric("last_out").astype(np.int64)
+        for i in range(len(self)):
+            if last[i] == -2 or rows[i] < 2:
+                continue
+            if last[i] == -1:
+                out[i] = 0.0
+                continue
+            # time[k] = t0 + dt * k, as SimResult.time
+            t_first, t_end = float(self.t0), float(self.t0) + self.dt * float(rows[i] - 1)
+            t_last = float(self.t0) + self.dt * float(min(last[i] + 1, rows[i] - 1))
+            out[i] = math.nan if t_last > t_first + 0.95 * (t_end - t_first) else t_last
+        return out
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Named (n,) arrays in SI/deg as the summary reports them (for tables and files)."""
+        dt = self.dt
+        m = self.metric
+        return {
+            "diverged": self.diverged, "diverged_at_s": self.diverged_at_s,
+            "delta_c_peak_deg": np.degrees(m("peak_delta_c")),
+            "delta_f_peak_deg": np.degrees(m("peak_delta_f")),
+            "delta_c_peak_rate_deg_s": np.degrees(m("peak_delta_c_rate")),
+            "delta_f_peak_rate_deg_s": np.degrees(m("peak_delta_f_rate")),
+            "delta_c_time_at_angle_limit_s": m("n_delta_c_angle_limit") * dt,
+            "delta_f_time_at_angle_limit_s": m("n_delta_f_angle_limit") * dt,
+            "delta_c_time_at_rate_limit_s": m("n_delta_c_rate_limit") * dt,
+            "delta_f_time_at_rate_limit_s": m("n_delta_f_rate_limit") * dt,
+            "peak_planing_force_N": m("peak_planing_force"),
+            "time_in_planing_s": m("n_planing") * dt,
+            "peak_abs_w_m_s": m("peak_abs_w"),
+            "final_depth_error_m": m("z_final"),
+            "settling_time_s": self.settling_time_s,
+        }
+
+    def summary(self, i: int) -> dict:
+        """Trajectory i's metrics in the layout of :func:`hssv_casadi.metrics.summarize`
+        (plus ``diverged_at_s``); empty but for that key when fewer than 2 rows were kept."""
+        m = dict(zip(METRIC_FIELDS, (float(v) for v in self.raw[i])))
+        fail = int(m["fail_step"])
+        div = self.t0 + fail * self.dt if fail >= 0 else None
+        if m["n_rows"] < 2:
+            return {"diverged_at_s": div}
+        names = layout.param_names()
+        p = self.p[i]
+        limits_on, lag_on = p[names.index("limits_on")], p[names.index("lag_on")]
+        mode = "limited" if limits_on > 0.5 else ("ideal" if lag_on > 0.5 else "no_lag")
+        dt = self.dt
+        out: dict = {"actuator_mode": mode,
+                     "delta_max_deg": math.degrees(p[names.index("delta_max")]),
+                     "rate_max_deg_s": math.degrees(p[names.index("rate_max")])}
+        for name in layout.INPUTS:
+            out[name] = {
+                "peak_deg": math.degrees(m[f"peak_{name}"]),
+                "peak_rate_deg_s": math.degrees(m[f"peak_{name}_rate"]),
+                "time_at_angle_limit_s": m[f"n_{name}_angle_limit"] * dt,
+                "time_at_rate_limit_s": m[f"n_{name}_rate_limit"] * dt,
+            }
+        out["peak_planing_force_N"] = m["peak_planing_force"]
+        out["time_in_planing_s"] = m["n_planing"] * dt
+        out["peak_abs_w_m_s"] = m["peak_abs_w"]
+        out["final_depth_error_m"] = m["z_final"]
+        out["settling_time_s"] = float(self.settling_time_s[i])
+        out["t_final_s"] = float(self.t0) + dt * float(int(m["n_rows"]) - 1)
+        out["dt_s"] = dt
+        out["diverged_at_s"] = div
+        return out
+
+
+class BatchModel:
+    """The compiled batch engines. Build one with :func:`load_batch`."""
+
+    def __init__(self, directory: Path, manifest: dict, lib: ctypes.CDLL) -> None:
+        self.directory = directory
+        self.manifest = manifest
+        self._lib = lib
+        pd = ctypes.POINTER(ctypes.c_double)
+        f = lib.hssv_batch
+        f.restype = ctypes.c_int
+        f.argtypes = [ctypes.c_long, pd, pd, ctypes.c_double, ctypes.c_double, ctypes.c_long,
+                      pd, ctypes.c_int, ctypes.c_int, ctypes.c_int, pd, pd]
+        self.nx = int(lib.hssv_batch_nx())
+        if int(lib.hssv_batch_nmetrics()) != len(METRIC_FIELDS):
+            raise RuntimeError("internal: batch_common.h and METRIC_FIELDS disagree")
+        if int(lib.hssv_batch_np()) != layout.N_PARAMS:
+            raise RuntimeError("internal: the batch library's parameter count differs")
+        #: the widest vector engine this CPU runs (8, 4; 1 = none)
+        self.simd_width = int(lib.hssv_batch_simd_width())
+        self.ladrc_order = int(manifest["options"]["ladrc_order"])
+
+    @property
+    def cl_states(self) -> tuple[str, ...]:
+        return tuple(self.manifest["cl_states"])
+
+    def _params_matrix(self, params) -> np.ndarray:
+        names = layout.param_names()
+        if isinstance(params, Params):
+            params = [params]
+        if isinstance(params, np.ndarray) and params.ndim == 2:
+            p = np.ascontiguousarray(params, dtype=float)
+            if p.shape[1] != layout.N_PARAMS or not np.all(np.isfinite(p)):
+                raise ParameterError("params", f"array of shape {p.shape}",
+                                     f"finite raw vectors of {layout.N_PARAMS} entries "
+                                     f"(layout.param_names())")
+        else:
+            rows = []
+            for i, pr in enumerate(params):
+                if not isinstance(pr, Params):
+                    raise ParameterError(f"params[{i}]", pr, "a hssv_casadi.Params")
+                if pr.ladrc.order != self.ladrc_order:
+                    raise ParameterError(f"params[{i}].ladrc.order", pr.ladrc.order,
+                                         f"{self.ladrc_order}, the order the library was built "
+                                         f"for")
+                rows.append(pr.to_vector())
+            if not rows:
+                raise ParameterError("params", params, "at least one parameter set")
+            p = np.ascontiguousarray(np.vstack(rows))
+        for n in ("omega_a", "omega_o"):
+            if np.any(p[:, names.index(n)] <= 0.0):
+                raise ParameterError(f"params[:, {n}]", p[:, names.index(n)].min(), "> 0")
+        return p
+
+    def _x0_matrix(self, x0, n: int) -> np.ndarray:
+        names = self.cl_states
+        a = np.asarray(x0, dtype=float)
+        npl = len(layout.PLANT_STATES)
+        if a.ndim == 1:
+            a = np.broadcast_to(a, (n, a.shape[0]))
+        if a.ndim != 2 or a.shape[0] != n or a.shape[1] not in (npl, len(names)):
+            raise ParameterError("x0", f"array of shape {np.shape(x0)}",
+                                 f"({n}, {npl}) plant states or ({n}, {len(names)}) closed-loop "
+                                 f"states, or one row for all")
+        if a.shape[1] == npl:
+            a = np.hstack([a, np.zeros((n, len(names) - npl))])
+        if not np.all(np.isfinite(a)):
+            raise ParameterError("x0", "non-finite entries", "finite numbers")
+        return np.ascontiguousarray(a)
+
+    def run(self, params, x0=(0.05, 0.0, 0.0, 0.0), *, t_final: float = 2.0, dt: float = 1e-4,
+            t0: float = 0.0, bounds: dict | None = None, threads: int = 1,
+            engine: str = "auto", settling: bool = True) -> BatchResult:
+        """Simulate every (params[i], x0[i]) with RK4 for the horizon, in one C call.
+
+        Parameters
+        ----------
+        params : Params, sequence of Params, or (n, N_PARAMS) raw vectors
+        x0 : one initial state for all, or (n, 4) plant / (n, nx) closed-loop states
+        t_final, dt, t0, bounds : as :func:`hssv_casadi.simulate.simulate`
+        threads : worker threads (>= 1)
+        engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
+        settling : also compute the settling time (a second pass over every trajectory)
+        """
+        if engine not in ENGINES:
+            raise ParameterError("engine", engine, f"one of {ENGINES}")
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
+                or not 1 <= threads <= 64:
+            raise ParameterError("threads", threads, "an integer in [1, 64]")
+        p = self._params_matrix(params)
+        n = p.shape[0]
+        xin = self._x0_matrix(x0, n)
+        dt = _check_positive("dt", dt)
+        horizon = _check_positive("t_final - t0", float(t_final) - float(t0))
+        n_float = horizon / dt
+        n_steps = int(round(n_float))
+        if n_steps < 1 or abs(n_float - n_steps) > 1e-9 * max(1.0, n_float):
+            raise ParameterError("dt", dt, f"a step that divides t_final - t0 = {horizon:g} s")
+        names = layout.param_names()
+        order = self.ladrc_order
+        fastest = float(np.max(np.maximum(p[:, names.index("omega_a")],
+                                          p[:, names.index("omega_o")] * (order + 1))))
+        if fastest * dt > MAX_STIFFNESS:
+            raise ParameterError("dt", dt, f"dt <= {MAX_STIFFNESS / fastest:.3g} s for the "
+                                           f"fastest mode ({fastest:g} rad/s)")
+        cl = self.cl_states
+        bound = np.array([DEFAULT_BOUNDS.get(s, LESO_BOUND) for s in cl])
+        for k, v in (bounds or {}).items():
+            bound[layout.index(cl, k)] = _check_positive(f"bounds[{k!r}]", v)
+        width = {"auto": 0, "scalar": 1, "simd": self.simd_width}[engine]
+        if engine == "simd" and self.simd_width == 1:
+            raise ParameterError("engine", engine, "'scalar' or 'auto': this CPU has neither "
+                                                   "AVX-512 nor AVX2")
+        xf = np.empty((n, self.nx))
+        met = np.empty((n, len(METRIC_FIELDS)))
+        used = self._lib.hssv_batch(n, _dptr(xin), _dptr(p), float(t0), dt, n_steps,
+                                    _dptr(bound), int(bool(settling)), int(threads), width,
+                                    _dptr(xf), _dptr(met))
+        if used < 0:
+            raise RuntimeError(f"hssv_batch failed with status {used}")
+        return BatchResult(x_final=xf, raw=met, p=p, x0=xin, state_names=cl, t0=float(t0),
+                           dt=dt, n_steps=n_steps, engine_width=int(used),
+                           settling=bool(settling))
+
+
+_CACHE: dict[str, BatchModel] = {}
+
+
+def load_batch(directory: str | os.PathLike | None = None) -> BatchModel:
+    """Load and verify the batch library in ``directory`` (default: ``generated/``); cached
+    per process (each worker process opens its own, never a pickled handle)."""
+    from .runtime import open_batch_library
+
+    d, manifest, lib = open_batch_library(directory)
+    key = str(d.resolve()) + manifest["batch_build_id"]
+    if key not in _CACHE:
+        _CACHE[key] = BatchModel(d, manifest, lib)
+    return _CACHE[key]
