@@ -125,7 +125,7 @@ def cmd_reproduce(args) -> int:
 
 #: Modules that add a subcommand: each defines ``register(subparsers)``, which adds its parser
 #: and sets ``func`` (one module per subcommand family keeps this file small).
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("hssv_casadi.cli_sweep",)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,185 @@
+"""The shipped sweeps: an empirical region-of-attraction map and a +-10 % Monte Carlo.
+
+Both take :class:`~hssv_casadi.params.Params` (any controller: pole placement, LADRC, ...),
+build a :class:`~hssv_casadi.sweep.Sweep`, and turn its :class:`~hssv_casadi.sweep.SweepResult`
+into numbers, a Markdown section and figures (figures from results only).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import layout
+from .errors import ParameterError
+from .params import Params
+from .sweep import Grid, LatinHypercube, RandomUniform, Sweep, SweepResult, check_name
+
+#: A run counts as attracted when it did not diverge, z settled (finite 2 % settling time)
+#: and its final depth and body-normal velocity are within these of the final state of the run
+#: from the base initial state (the loop's steady state, which gravity moves off zero).
+ATTRACTED_Z_M = 5.0e-3
+ATTRACTED_W_M_S = 1.0e-2
+
+#: Plant parameters perturbed by the Monte Carlo (the gain stays the nominal design).
+MC_PARAMETERS: tuple[str, ...] = ("vehicle.m", "vehicle.L", "vehicle.n", "vehicle.V",
+                                  "vehicle.sigma", "vehicle.Cx0")
+
+
+def roa_sweep(base: Params, axes: dict, x0=(0.0, 0.0, 0.0, 0.0), **kw) -> Sweep:
+    """Grid of two initial states (``{"x0.z": values, "x0.w": values}``), others at ``x0``."""
+    if len(axes) != 2 or not all(k.startswith("x0.") for k in axes):
+        raise ParameterError("axes", list(axes), "two initial-state names 'x0.<state>'")
+    return Sweep(base=base, samples=Grid(axes), x0=x0, **kw)
+
+
+def reference_final_state(sweep: Sweep, model=None) -> np.ndarray:
+    """Final closed-loop state of the run from the sweep's base initial state (one trajectory
+    through the batch library): the steady state the ROA map asks the runs to reach."""
+    from .batch import load_batch
+
+    model = model or load_batch()
+    r = model.run(sweep.base, np.asarray(sweep.x0, dtype=float)[None, :], t_final=sweep.t_final,
+                  dt=sweep.dt, settling=False)
+    if r.diverged[0]:
+        raise ParameterError("Sweep.x0", sweep.x0, "an initial state whose run does not diverge "
+                             "(it is the reference of the ROA map)")
+    return r.x_final[0]
+
+
+def attracted(res: SweepResult, x_ref) -> np.ndarray:
+    """(n,) bool: did not diverge, settled, and ended near ``x_ref`` (see
+    :data:`ATTRACTED_Z_M`)."""
+    xf = res.x_final
+    ok = ~res.columns["diverged"].astype(bool)
+    ok &= np.isfinite(res.columns["settling_time_s"])
+    ok &= (np.abs(xf[:, 0] - x_ref[0]) <= ATTRACTED_Z_M)
+    ok &= (np.abs(xf[:, 1] - x_ref[1]) <= ATTRACTED_W_M_S)
+    return ok
+
+
+def roa_summary(res: SweepResult, x_ref) -> dict:
+    a = attracted(res, x_ref)
+    return {"n": len(res), "fraction_attracted": float(a.mean()),
+            "reference_final_z_m": float(x_ref[0]), "reference_final_w_m_s": float(x_ref[1]),
+            "fraction_diverged": float(res.columns["diverged"].mean()),
+            "axes": {n: [float(res.value(n).min()), float(res.value(n).max())]
+                     for n in res.names}}
+
+
+def roa_figure(res: SweepResult, x_ref, title: str = "Empirical region of attraction",
+               ellipse: tuple | None = None):
+    """Map of attracted / diverged / not settled over the two grid axes.
+
+    ``ellipse``: optional ``(P, level)`` over the two axes (SI), drawn as the curve
+    x^T P x = level (for instance the Riccati estimate of the roa module).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    nx, ny = res.names
+    xs, ys = np.unique(res.value(nx)), np.unique(res.value(ny))
+    code = np.where(attracted(res, x_ref), 2, np.where(res.columns["diverged"].astype(bool), 0, 1))
+    grid = code.reshape(xs.size, ys.size).T
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    cmap = matplotlib.colors.ListedColormap(["#d62728", "#ffbf00", "#2ca02c"])
+    ax.pcolormesh(xs, ys, grid, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest")
+    handles = [matplotlib.patches.Patch(color=c, label=lab) for c, lab in
+               zip(cmap.colors, ("diverged", "bounded, elsewhere or not settled",
+                                  "attracted"))]
+    if ellipse is not None:
+        P, level = np.asarray(ellipse[0], dtype=float), float(ellipse[1])
+        X, Y = np.meshgrid(np.linspace(xs[0], xs[-1], 300), np.linspace(ys[0], ys[-1], 300))
+        V = P[0, 0] * X**2 + (P[0, 1] + P[1, 0]) * X * Y + P[1, 1] * Y**2
+        ax.contour(X, Y, V, levels=[level], colors="k", linewidths=1.5)
+        handles.append(matplotlib.lines.Line2D([], [], color="k", label="estimate"))
+    units = dict(zip(layout.PLANT_STATES + layout.INPUTS,
+                     layout.PLANT_STATE_UNITS + layout.INPUT_UNITS))
+    ax.set_xlabel(f"initial {nx[3:]} [{units.get(nx[3:], '-')}]")
+    ax.set_ylabel(f"initial {ny[3:]} [{units.get(ny[3:], '-')}]")
+    ax.set_title(title)
+    ax.legend(handles=handles, loc="upper right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def monte_carlo_sweep(base: Params, rel: float = 0.10, n: int = 1000, seed: int = 0,
+                      names=MC_PARAMETERS, lhs: bool = False, **kw) -> Sweep:
+    """Uniform +-``rel`` of each named parameter around its value in ``base``."""
+    if not (isinstance(rel, (int, float)) and 0.0 < rel < 1.0):
+        raise ParameterError("rel", rel, "a fraction in (0, 1)")
+    ranges = {}
+    for name in names:
+        check_name(name)
+        g, f = name.split(".", 1)
+        v = float(getattr(getattr(base, g), f))
+        lo, hi = sorted((v * (1.0 - rel), v * (1.0 + rel)))
+        ranges[name] = (lo, hi)
+    cls = LatinHypercube if lhs else RandomUniform
+    return Sweep(base=base, samples=cls(ranges, n=n, seed=seed), **kw)
+
+
+def saturates(res: SweepResult) -> np.ndarray:
+    """(n,) bool: some actuator asked beyond its angle or rate limit at some time."""
+    c = res.columns
+    return np.any([c[f"{u}_time_at_{k}_limit_s"] > 0.0 for u in ("delta_c", "delta_f")
+                   for k in ("angle", "rate")], axis=0)
+
+
+def mc_summary(res: SweepResult) -> dict:
+    """Distribution of the peak actuator angles and rates, and the saturating fraction."""
+    c = res.columns
+    ok = ~c["diverged"].astype(bool)
+    out = {"n": len(res), "fraction_diverged": float(1.0 - ok.mean()),
+           "fraction_saturating": float(saturates(res).mean())}
+    t_div = c["diverged_at_s"][~ok]
+    out["diverged_at_s"] = ({"min": float(t_div.min()), "median": float(np.median(t_div)),
+                             "max": float(t_div.max())} if t_div.size else None)
+    for u in ("delta_c", "delta_f"):
+        for key in ("peak_deg", "peak_rate_deg_s"):
+            v = c[f"{u}_{key}"][ok]
+            q = np.percentile(v, [5, 50, 95]) if v.size else [math.nan] * 3
+            out[f"{u}_{key}"] = {"p5": float(q[0]), "median": float(q[1]), "p95": float(q[2]),
+                                 "max": float(v.max()) if v.size else math.nan}
+    return out
+
+
+def mc_markdown(summaries: dict[str, dict]) -> str:
+    """Markdown table: one row per controller (``summaries[name] = mc_summary(...)``)."""
+    lines = ["| controller | runs | diverged | saturating | delta_c peak median / p95 [deg] | "
+             "delta_c rate p95 [deg/s] | delta_f peak median / p95 [deg] | "
+             "delta_f rate p95 [deg/s] |", "|---|---|---|---|---|---|---|---|"]
+    for name, s in summaries.items():
+        lines.append(
+            f"| {name} | {s['n']} | {100 * s['fraction_diverged']:.1f} % | "
+            f"{100 * s['fraction_saturating']:.1f} % | "
+            f"{s['delta_c_peak_deg']['median']:.2f} / {s['delta_c_peak_deg']['p95']:.2f} | "
+            f"{s['delta_c_peak_rate_deg_s']['p95']:.0f} | "
+            f"{s['delta_f_peak_deg']['median']:.2f} / {s['delta_f_peak_deg']['p95']:.2f} | "
+            f"{s['delta_f_peak_rate_deg_s']['p95']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def mc_figure(res: SweepResult, title: str = "Monte Carlo, +-10 % parameters"):
+    """Histograms of the peak angle and rate of both actuators (runs that did not diverge)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = res.columns
+    ok = ~c["diverged"].astype(bool)
+    fig, axs = plt.subplots(2, 2, figsize=(8, 5.5))
+    for i, u in enumerate(("delta_c", "delta_f")):
+        axs[0, i].hist(c[f"{u}_peak_deg"][ok], bins=40)
+        axs[0, i].set_xlabel(f"peak |{u}| [deg]")
+        axs[1, i].hist(c[f"{u}_peak_rate_deg_s"][ok], bins=40)
+        axs[1, i].set_xlabel(f"peak |{u}'| [deg/s]")
+    for a in axs.ravel():
+        a.set_ylabel("runs")
+    fig.suptitle(f"{title} ({ok.sum()} of {len(res)} runs bounded)")
+    fig.tight_layout()
+    return fig
