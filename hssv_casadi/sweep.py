@@ -415,9 +415,17 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
             task = ChunkTask(c, sweep, names, values[sl], build_id, str(ROOT),
                              None if library_dir is None else str(library_dir))
             futs[executor.submit(run_chunk, task)] = c
+        error = None
         for f in cf.as_completed(futs):
-            atomic_write_bytes(chunk_path(out, futs[f]), npz_bytes(f.result()))
+            try:
+                arrays = f.result()
+            except BaseException as exc:  # keep the chunks that did finish, then re-raise
+                error = error or exc
+                continue
+            atomic_write_bytes(chunk_path(out, futs[f]), npz_bytes(arrays))
             bar.update()
+        if error is not None:
+            raise error
     finally:
         if own is not None:
             own.shutdown()

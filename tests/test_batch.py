@@ -1,0 +1,179 @@
+"""The batch engines against the single-run path, and against each other.
+
+Tolerance: none. The SIMD engine runs, lane by lane, the same IEEE operations as the scalar
+generated step (the translator maps each statement to its vector form; libm functions are
+called per lane or once for a uniform argument, never approximated), and both engines
+accumulate the metrics in the same order as hssv_casadi.metrics does on the recorded
+trajectory. So final states and metrics must be bitwise equal; a difference is a bug.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+import hssv_casadi as hc
+from hssv_casadi.batch import METRIC_FIELDS, load_batch
+from hssv_casadi.errors import LibraryError, ParameterError
+from hssv_casadi.scenarios import Scenario, run
+
+T_FINAL = 0.4
+
+
+@pytest.fixture(scope="module")
+def batch():
+    return load_batch()
+
+
+def _same(a, b) -> bool:
+    """Equal dicts/values, NaN equal to NaN."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+def _cases(rng, pp_gain, mode: str, n: int):
+    """Mixed set: perturbed vehicles, initial states from benign to divergent, a disturbance,
+    and a reference sinusoid with lane-varying frequency (per-lane libm calls)."""
+    params, x0 = [], []
+    for i in range(n):
+        kw = {}
+        if i % 4 == 1:
+            kw["reference"] = hc.Reference(sin_amp=0.01, sin_omega=float(rng.uniform(1, 9)))
+        if i % 4 == 2:
+            kw["disturbance"] = hc.Disturbance(amplitude=float(rng.uniform(-20, 20)),
+                                               start=0.05, width=0.02)
+        if i % 6 == 3:
+            kw["ladrc"] = hc.Ladrc(enabled=True, output_row=(1.0, 0, 0, 0, 0, 0))
+        params.append(hc.Params(vehicle=hc.Vehicle(V=float(rng.uniform(68, 82))),
+                                actuators=hc.Actuators(mode=mode), K=pp_gain, **kw))
+        scale = 1.0 if i % 2 else 0.1  # half inside the limited loop's small ROA
+        x0.append(scale * np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.5, 0.5),
+                                    rng.uniform(-0.5, 0.5), rng.uniform(-0.02, 0.02)]))
+    return params, np.array(x0)
+
+
+@pytest.mark.parametrize("mode", ["limited", "ideal", "no_lag"])
+def test_batch_equals_single_runs(batch, model, rng, pp_gain, mode):
+    """Every trajectory's final state and metrics equal those of simulate() + summarize()."""
+    if mode == "no_lag":
+        pp_gain = np.asarray(pp_gain)[:, :4]
+    params, x0 = _cases(rng, pp_gain, mode, 13)  # 13: a full block of 8 and a padded one
+    for engine in ("scalar", "auto"):
+        res = batch.run(params, x0, t_final=T_FINAL, engine=engine)
+        for i in range(len(params)):
+            out = run(Scenario(name="t", params=params[i], x0=tuple(x0[i]), t_final=T_FINAL),
+                      model)
+            if out.diverged is None:
+                x_ref = out.result.states[-1]
+            else:
+                x_ref = np.array(list(out.diverged.state.values()))
+            np.testing.assert_array_equal(res.x_final[i], x_ref, err_msg=f"{engine} {i}")
+            assert _same(res.summary(i), out.summary), (engine, i, res.summary(i), out.summary)
+    if mode == "limited":  # the set must exercise divergence, else the test proves less
+        assert res.diverged.any() and not res.diverged.all()
+
+
+def test_simd_equals_scalar_bitwise(batch, rng, pp_gain):
+    if batch.simd_width == 1:
+        pytest.skip("this CPU has no vector engine")
+    params, x0 = _cases(rng, pp_gain, "limited", 37)
+    a = batch.run(params, x0, t_final=T_FINAL, engine="scalar")
+    b = batch.run(params, x0, t_final=T_FINAL, engine="simd", threads=2)
+    np.testing.assert_array_equal(a.x_final, b.x_final)
+    np.testing.assert_array_equal(a.raw, b.raw)
+    assert b.engine_width == batch.simd_width
+
+
+def test_threads_do_not_change_results(batch, rng, pp_gain):
+    params, x0 = _cases(rng, pp_gain, "ideal", 21)
+    one = batch.run(params, x0, t_final=0.2, threads=1)
+    two = batch.run(params, x0, t_final=0.2, threads=2)
+    np.testing.assert_array_equal(one.raw, two.raw)
+    np.testing.assert_array_equal(one.x_final, two.x_final)
+
+
+def test_without_settling_pass(batch, pp_gain):
+    p = hc.Params(K=pp_gain, actuators=hc.Actuators(mode="ideal"))
+    with_s = batch.run(p, t_final=0.3)
+    without = batch.run(p, t_final=0.3, settling=False)
+    assert without.metric("last_out")[0] == -2 and math.isnan(without.settling_time_s[0])
+    keep = [i for i, n in enumerate(METRIC_FIELDS) if n != "last_out"]
+    np.testing.assert_array_equal(with_s.raw[:, keep], without.raw[:, keep])
+
+
+def test_start_outside_bounds_is_diverged_at_zero(batch, pp_gain):
+    res = batch.run(hc.Params(K=pp_gain), x0=[2000.0, 0, 0, 0], t_final=0.1)
+    assert res.diverged[0] and res.diverged_at_s[0] == 0.0
+    assert res.summary(0) == {"diverged_at_s": 0.0}
+
+
+def test_bad_input_refused_by_name(batch, pp_gain):
+    p = hc.Params(K=pp_gain)
+    with pytest.raises(ParameterError, match="engine"):
+        batch.run(p, engine="gpu")
+    with pytest.raises(ParameterError, match="x0"):
+        batch.run([p, p], x0=np.zeros((3, 4)))
+    with pytest.raises(ParameterError, match="dt"):
+        batch.run(p, dt=3e-4, t_final=0.001)
+    with pytest.raises(ParameterError, match="threads"):
+        batch.run(p, threads=0)
+
+
+def _copy_generated(tmp_path):
+    src = batch_dir = load_batch().directory
+    dst = tmp_path / "generated"
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("*.o"))
+    return batch_dir, dst
+
+
+def test_stale_batch_library_refused(tmp_path):
+    _, d = _copy_generated(tmp_path)
+    man = json.loads((d / "manifest.json").read_text())
+    man["batch_build_id"] = "0" * 64           # the library on disk is now from other sources
+    (d / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(LibraryError, match="stale batch library"):
+        load_batch(d)
+
+
+def test_edited_vector_step_refused(tmp_path):
+    _, d = _copy_generated(tmp_path)
+    with open(d / "hssv_step_simd.h", "a") as fh:
+        fh.write("/* edited */\n")
+    with pytest.raises(LibraryError, match="translated vector step"):
+        load_batch(d)
+
+
+def test_missing_batch_library_refused(tmp_path):
+    _, d = _copy_generated(tmp_path)
+    (d / "libhssv_batch.so").unlink()
+    with pytest.raises(LibraryError, match="make build"):
+        load_batch(d)
+
+
+def test_translator_refuses_unknown_statements():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "codegen"))
+    import simd_translate as tr
+
+    c = ("CASADI_SYMBOL_EXPORT int f(const casadi_real** arg, casadi_real** res, casadi_int* iw,"
+         " casadi_real* w, int mem){\n  return casadi_f0(arg, res, iw, w, mem);\n}\n"
+         "static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+         "casadi_real* w, int mem) {\n  casadi_real a0, a1;\n  a0=arg[0]? arg[0][0] : 0;\n"
+         "  a1=STATEMENT;\n  if (res[0]!=0) res[0][0]=a1;\n  return 0;\n}\n")
+    ok, n_sites = tr.translate(c.replace("STATEMENT", "sin(a0)"), "f", "g", {0: "X[{j}]"},
+                               {0: "Y[{j}]"})
+    assert "hssv_vcall(sin,a0,&cache[0])" in ok and n_sites == 1
+    assert "Y[0]=a1;" in ok
+    with pytest.raises(tr.TranslationError, match="unknown function"):
+        tr.translate(c.replace("STATEMENT", "hypot3(a0)"), "f", "g", {0: "X[{j}]"}, {0: "Y[{j}]"})
+    with pytest.raises(tr.TranslationError, match="not understood"):
+        tr.translate(c.replace("STATEMENT", "w[3]"), "f", "g", {0: "X[{j}]"}, {0: "Y[{j}]"})

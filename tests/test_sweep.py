@@ -1,0 +1,188 @@
+"""Sweeps: samples, chunk files, resume, worker independence, configs refused by name."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import math
+
+import numpy as np
+import pytest
+
+import hssv_casadi as hc
+from hssv_casadi import cli, sweep_studies
+from hssv_casadi.cli_sweep import load_config
+from hssv_casadi.errors import ParameterError
+from hssv_casadi.sweep import (Grid, LatinHypercube, RandomUniform, SerialExecutor, Sweep,
+                               chunk_path, collect, run_sweep)
+
+
+@pytest.fixture(scope="module")
+def small_sweep():
+    from hssv_casadi.scenarios import pole_placement_gain
+
+    base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="limited"))
+    return Sweep(base=base, samples=RandomUniform({"vehicle.V": (67.5, 82.5),
+                                                   "x0.z": (-0.08, 0.08)}, n=45, seed=7),
+                 t_final=0.4, chunk_size=8)
+
+
+def _digests(out, n_chunks):
+    return [hashlib.sha256(chunk_path(out, c).read_bytes()).hexdigest() for c in range(n_chunks)]
+
+
+def test_worker_count_does_not_change_files(small_sweep, tmp_path):
+    r1 = run_sweep(small_sweep, tmp_path / "serial")
+    r2 = run_sweep(small_sweep, tmp_path / "pool", workers=2)
+    assert _digests(tmp_path / "serial", 6) == _digests(tmp_path / "pool", 6)
+    np.testing.assert_array_equal(r1.raw, r2.raw)
+    assert len(r1) == 45 and r1.values.shape == (45, 2)
+    # the sweep exercises both outcomes
+    assert 0 < r1.columns["diverged"].sum() < 45
+
+
+class _CrashAfter(cf.Executor):
+    """Runs tasks in-process; after `k` of them, the next one 'crashes' the run."""
+
+    def __init__(self, k):
+        self.k, self.ran = k, []
+
+    def submit(self, fn, task):
+        f = cf.Future()
+        if len(self.ran) >= self.k:
+            f.set_exception(KeyboardInterrupt("simulated crash"))
+        else:
+            self.ran.append(task.index)
+            f.set_result(fn(task))
+        return f
+
+
+def test_resume_after_crash_gives_the_same_files(small_sweep, tmp_path):
+    ref = tmp_path / "ref"
+    run_sweep(small_sweep, ref)
+    out = tmp_path / "crashed"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(small_sweep, out, executor=_CrashAfter(3))
+    done = sorted(c for c in range(6) if chunk_path(out, c).is_file())
+    assert 1 <= len(done) <= 3
+    # a half-written temporary file, as a kill during a write leaves it
+    (out / "chunks" / ".chunk_00005.npz.abc.tmp").write_bytes(b"partial")
+    before = {c: chunk_path(out, c).stat().st_mtime_ns for c in done}
+    again = _CrashAfter(100)
+    res = run_sweep(small_sweep, out, executor=again)
+    assert sorted(again.ran) == [c for c in range(6) if c not in done]  # nothing redone
+    assert {c: chunk_path(out, c).stat().st_mtime_ns for c in done} == before
+    assert _digests(out, 6) == _digests(ref, 6)
+    np.testing.assert_array_equal(res.raw, collect(ref).raw)
+
+
+def test_other_sweep_in_same_folder_refused(small_sweep, tmp_path):
+    import dataclasses
+
+    run_sweep(small_sweep, tmp_path, max_chunks=1)
+    other = dataclasses.replace(small_sweep, t_final=0.2)
+    with pytest.raises(ParameterError, match="out"):
+        run_sweep(other, tmp_path)
+
+
+def test_samples_deterministic_and_seeded():
+    r = RandomUniform({"vehicle.V": (70, 80)}, n=10, seed=1)
+    a, b = r.values(3, 4), r.values(3, 4)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape == (10, 1) and np.all((a >= 70) & (a <= 80))
+    assert not np.array_equal(a, RandomUniform({"vehicle.V": (70, 80)}, n=10, seed=2).values(3, 4))
+    lhs = LatinHypercube({"vehicle.V": (70, 80), "x0.w": (-1, 1)}, n=20, seed=3).values(1, 20)
+    # one sample per stratum of each axis
+    for j, (lo, hi) in enumerate([(70, 80), (-1, 1)]):
+        strata = np.floor((lhs[:, j] - lo) / (hi - lo) * 20).astype(int)
+        assert sorted(strata) == list(range(20))
+    g = Grid({"x0.z": [0.0, 0.1], "x0.w": [1.0, 2.0, 3.0]})
+    assert g.n == 6 and g.values(1, 6)[:, 0].tolist() == [0, 0, 0, 0.1, 0.1, 0.1]
+
+
+@pytest.mark.parametrize("make, name", [
+    (lambda: RandomUniform({"vehicle.speed": (70, 80)}, n=5), "vehicle.speed"),
+    (lambda: Grid({"x0.depth": [0.0]}), "x0.depth"),
+    (lambda: RandomUniform({"vehicle.V": (80, 80)}, n=5), "range 'vehicle.V'"),
+    (lambda: RandomUniform({"vehicle.V": (80, 70)}, n=5), "range 'vehicle.V'"),
+    (lambda: RandomUniform({"vehicle.V": (70, 80)}, n=-3), "samples n"),
+    (lambda: Grid.linspace("x0.z", 0.0, 1.0, 0), "grid 'x0.z' n"),
+])
+def test_bad_samples_refused_by_name(make, name):
+    with pytest.raises(ParameterError, match=name.replace(".", r"\.")):
+        make()
+
+
+CONFIG = """
+[sweep]
+study = "custom"
+t_final = 0.2
+chunk_size = 5
+x0 = [0.01, 0.0, 0.0, 0.0]
+[controller]
+kind = "pole_placement"
+actuators = "ideal"
+[samples]
+kind = "grid"
+[samples.parameters]
+"x0.z" = {low = -0.02, high = 0.02, n = 4}
+"x0.w" = {values = [0.0, 0.1, 0.2]}
+"""
+
+
+@pytest.mark.parametrize("edit, name", [
+    (('"x0.w" = {values', '"x0.wobble" = {values'), "x0.wobble"),
+    (("t_final = 0.2", "t_final = 0.2\ntfinal = 3"), "tfinal"),
+    (("[controller]", "[controler]"), "controler"),
+    (("n = 4", "n = -4"), "grid 'x0.z' n"),
+    (("low = -0.02, high = 0.02", "low = 0.02, high = 0.02"), "grid 'x0.z'"),
+    (('kind = "grid"', 'kind = "random"\nn = -5'), "samples n"),
+    (('kind = "grid"', 'kind = "lhs"\nn = 5'), "key 'n'"),
+    (('kind = "grid"', 'kind = "sobol"'), "kind"),
+    (("n = 4}", "n = 4, step = 1}"), "step"),
+])
+def test_bad_configs_refused_by_name(tmp_path, edit, name):
+    path = tmp_path / "bad.toml"
+    text = CONFIG.replace(*edit)
+    if edit[1].startswith('kind = "random"'):  # ranges in the random form
+        text = text.replace("low = -0.02, high = 0.02, n = 4", "low = -0.02, high = 0.02")
+        text = text.replace("values = [0.0, 0.1, 0.2]", "low = 0.0, high = 0.2")
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=name.replace(".", r"\.")):
+        load_config(path)
+
+
+def test_cli_sweep_end_to_end_and_resume(tmp_path, capsys):
+    path = tmp_path / "ok.toml"
+    path.write_text(CONFIG)
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(path), "--out", str(out), "--no-progress"]) == 0
+    assert (out / "results.npz").is_file() and (out / "summary.json").is_file()
+    first = _digests(out, 3)
+    assert cli.main(["sweep", str(path), "--out", str(out), "--no-progress"]) == 0
+    assert _digests(out, 3) == first
+    with np.load(out / "results.npz") as z:
+        assert z["values"].shape == (12, 2)
+    assert cli.main(["sweep", str(tmp_path / "missing.toml"), "--out", str(out)]) == 2
+
+
+def test_roa_and_monte_carlo_studies(small_sweep, tmp_path):
+    base = small_sweep.base
+    sw = sweep_studies.roa_sweep(base, {"x0.z": np.linspace(-0.04, 0.04, 5),
+                                        "x0.w": np.linspace(-0.3, 0.3, 4)},
+                                 t_final=0.3, chunk_size=8)
+    res = run_sweep(sw, tmp_path / "roa", executor=SerialExecutor())
+    x_ref = sweep_studies.reference_final_state(sw)
+    s = sweep_studies.roa_summary(res, x_ref)
+    assert s["n"] == 20 and 0.0 <= s["fraction_attracted"] <= 1.0
+    fig = sweep_studies.roa_figure(res, x_ref, ellipse=(np.diag([1 / 0.03**2, 1 / 0.2**2]), 1.0))
+    assert fig.axes[0].get_xlabel() == "initial z [m]"
+    mc = sweep_studies.monte_carlo_sweep(
+        hc.Params(K=base.K, actuators=hc.Actuators(mode="ideal")), n=16, seed=1,
+        t_final=0.3, chunk_size=8)
+    mres = run_sweep(mc, tmp_path / "mc")
+    ms = sweep_studies.mc_summary(mres)
+    # ideal servos, z0 = 5 cm: the demand exceeds 600 deg/s at t = 0 (316/1589 deg/s peaks)
+    assert ms["fraction_saturating"] == 1.0 and ms["fraction_diverged"] == 0.0
+    assert math.isclose(ms["delta_f_peak_rate_deg_s"]["max"], 1588.9, rel_tol=1e-3)
+    assert "| this |" in sweep_studies.mc_markdown({"this": ms})
