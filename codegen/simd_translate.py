@@ -80,13 +80,33 @@ def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
     _, body = function_body(c_src, exported)
     out: list[str] = []
     n_sites = 0
+    # Booleans (results of comparisons, !, &&, ||) are stored as 0.0/1.0 like the scalar code,
+    # and their lane mask is kept alongside (vl m<n>) so that a select on them is one blend
+    # rather than a compare and a blend; unused masks and doubles are removed by the compiler.
+    mask_of: dict[str, str] = {}
+    n_masks = 0
+
+    def new_mask(expr: str, dest: str) -> None:
+        nonlocal n_masks
+        name = f"m{n_masks}"
+        n_masks += 1
+        out.append(f"  vl {name}={expr}; {dest}=vmask({name});")
+        mask_of[dest] = name
+
+    def mask(tok: str) -> str:
+        return mask_of.get(tok) or f"({_o(tok)}!=vb(0.0))"
+
     for raw in body.splitlines():
         s = raw.strip()
         if not s or s == "return 0;":
             continue
-        if m := _RE_DECL.match(s):
+        m = _RE_DECL.match(s)
+        if m:
             out.append(f"  vd {m.group(1)};")
-        elif m := _RE_ARG.match(s):
+            continue
+        dest = re.match(rf"^({_VAR})=", s)
+        pending = dest.group(1) if dest else None
+        if m := _RE_ARG.match(s):
             k, j = int(m.group(2)), int(m.group(3))
             if k not in inputs:
                 raise TranslationError(f"{exported}: argument {k} not mapped: {s}")
@@ -95,24 +115,27 @@ def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
             out.append(f"  {m.group(1)}=vb({m.group(2)});")
         elif m := _RE_COPY.match(s):
             out.append(f"  {m.group(1)}={m.group(2)};")
+            if m.group(2) in mask_of:
+                mask_of[m.group(1)] = mask_of[m.group(2)]
+                continue
         elif m := _RE_BIN.match(s):
             d, a, op, b = m.groups()
-            a, b = _o(a), _o(b)
             if op in _CMP:
-                out.append(f"  {d}=vmask({a}{op}{b});")
-            elif op == "&&":
-                out.append(f"  {d}=vmask(({a}!=0)&({b}!=0));")
-            elif op == "||":
-                out.append(f"  {d}=vmask(({a}!=0)|({b}!=0));")
-            else:
-                out.append(f"  {d}=({a}{op}{b});")
+                new_mask(f"({_o(a)}{op}{_o(b)})", d)
+                continue
+            if op in ("&&", "||"):
+                new_mask(f"({mask(a)}{'&' if op == '&&' else '|'}{mask(b)})", d)
+                continue
+            out.append(f"  {d}=({_o(a)}{op}{_o(b)});")
         elif m := _RE_NOT.match(s):
-            out.append(f"  {m.group(1)}=vmask({m.group(2)}==0);")
+            d, a = m.groups()
+            new_mask(f"(~{mask_of[a]})" if a in mask_of else f"({a}==vb(0.0))", d)
+            continue
         elif m := _RE_NEG.match(s):
             out.append(f"  {m.group(1)}=(-{m.group(2)});")
         elif m := _RE_SEL.match(s):
             d, c, a, b = m.groups()
-            out.append(f"  {d}=vsel({c},{_o(a)},{_o(b)});")
+            out.append(f"  {d}=vselm({mask(c)},{_o(a)},{_o(b)});")
         elif m := _RE_CALL1.match(s):
             d, fn, a = m.groups()
             a = _o(a)
@@ -142,8 +165,11 @@ def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
             if k not in outputs:
                 raise TranslationError(f"{exported}: result {k} not mapped: {s}")
             out.append(f"  {outputs[k].format(j=j)}={v};")
+            continue
         else:
             raise TranslationError(f"{exported}: statement not understood: {s!r}")
+        if pending is not None:
+            mask_of.pop(pending, None)  # reassigned: no longer the boolean it was
     n_cache = max(n_sites, 1)
     head = (f"/* {exported}, translated lane-wise by codegen/simd_translate.py */\n"
             f"#define {vname.upper()}_NCACHE {n_cache}\n"
