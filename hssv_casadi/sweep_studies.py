@@ -151,7 +151,8 @@ def mc_markdown(summaries: dict[str, dict]) -> str:
     """Markdown table: one row per controller (``summaries[name] = mc_summary(...)``)."""
     lines = ["| controller | runs | diverged | saturating | delta_c peak median / p95 [deg] | "
              "delta_c rate p95 [deg/s] | delta_f peak median / p95 [deg] | "
-             "delta_f rate p95 [deg/s] |", "|---|---|---|---|---|---|---|---|"]
+             "delta_f rate p95 [deg/s] | divergence time min / median [s] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name, s in summaries.items():
         lines.append(
             f"| {name} | {s['n']} | {100 * s['fraction_diverged']:.1f} % | "
@@ -159,7 +160,9 @@ def mc_markdown(summaries: dict[str, dict]) -> str:
             f"{s['delta_c_peak_deg']['median']:.2f} / {s['delta_c_peak_deg']['p95']:.2f} | "
             f"{s['delta_c_peak_rate_deg_s']['p95']:.0f} | "
             f"{s['delta_f_peak_deg']['median']:.2f} / {s['delta_f_peak_deg']['p95']:.2f} | "
-            f"{s['delta_f_peak_rate_deg_s']['p95']:.0f} |")
+            f"{s['delta_f_peak_rate_deg_s']['p95']:.0f} | "
+            + (f"{s['diverged_at_s']['min']:.3f} / {s['diverged_at_s']['median']:.3f} |"
+               if s.get("diverged_at_s") else "- |"))
     return "\n".join(lines) + "\n"
 
 
@@ -183,3 +186,70 @@ def mc_figure(res: SweepResult, title: str = "Monte Carlo, +-10 % parameters"):
     fig.suptitle(f"{title} ({ok.sum()} of {len(res)} runs bounded)")
     fig.tight_layout()
     return fig
+
+
+def default_controllers() -> dict[str, Params]:
+    """The controllers of the shipped studies: pole placement (YT, paper's poles) with ideal and
+    with limited servos. Add LADRC here (or pass it to :func:`studies_report`) when designed."""
+    from .params import Actuators
+    from .scenarios import pole_placement_gain
+
+    K = pole_placement_gain()
+    return {f"pole placement, {m} servos": Params(K=K, actuators=Actuators(mode=m))
+            for m in ("ideal", "limited")}
+
+
+def studies_report(out, controllers: dict[str, Params] | None = None, *, n_mc: int = 1000,
+                   grid: int = 41, workers: int = 1, threads: int = 2, seed: int = 20221,
+                   ellipses: dict | None = None) -> tuple[str, dict]:
+    """Run the shipped studies into ``out`` (resumable) for each controller; returns a
+    Markdown section and a JSON-ready summary (for ``make reproduce``).
+
+    ROA maps over (z0, w0), the other states at zero, on +-0.5 m x +-3 m/s for ideal servos and
+    +-5 cm x +-0.5 m/s otherwise (the limited loop's region is small); the Monte Carlo perturbs
+    :data:`MC_PARAMETERS` by +-10 % (Latin hypercube), z0 = 5 cm. ``ellipses[name]`` =
+    (P, level) draws an estimate over that controller's map.
+    """
+    from pathlib import Path
+
+    from .plots import save
+    from .sweep import run_sweep
+
+    out = Path(out)
+    controllers = controllers or default_controllers()
+    summary: dict = {"roa": {}, "monte_carlo": {}}
+    md = ["## Sweeps: region of attraction and Monte Carlo", ""]
+    for i, (name, params) in enumerate(controllers.items()):
+        slug = f"c{i}"
+        wide = params.actuators.mode != "limited"
+        zr, wr = (0.5, 3.0) if wide else (0.05, 0.5)
+        sw = roa_sweep(params, {"x0.z": np.linspace(-zr, zr, grid),
+                                "x0.w": np.linspace(-wr, wr, grid)}, threads=threads,
+                       chunk_size=256)
+        res = run_sweep(sw, out / f"roa_{slug}", workers=workers)
+        x_ref = reference_final_state(sw)
+        summary["roa"][name] = roa_summary(res, x_ref)
+        save(roa_figure(res, x_ref, title=f"Empirical ROA, {name}",
+                        ellipse=(ellipses or {}).get(name)), out / f"roa_{slug}.png")
+        mc = monte_carlo_sweep(params, n=n_mc, seed=seed, lhs=True, threads=threads,
+                               chunk_size=250)
+        mres = run_sweep(mc, out / f"mc_{slug}", workers=workers)
+        summary["monte_carlo"][name] = mc_summary(mres)
+        save(mc_figure(mres, title=f"Monte Carlo +-10 %, {name}"), out / f"mc_{slug}.png")
+    md.append(f"Empirical region of attraction over (z0, w0) on a {grid}x{grid} grid, "
+              f"q0 = theta0 = 0, 2 s, dt = 1e-4 s; attracted = bounded, settled, and within "
+              f"{ATTRACTED_Z_M * 1e3:g} mm / {ATTRACTED_W_M_S:g} m/s of the steady state.")
+    md.append("")
+    md.append("| controller | grid | attracted | diverged |")
+    md.append("|---|---|---|---|")
+    for name, s in summary["roa"].items():
+        ax = s["axes"]
+        md.append(f"| {name} | z0 in [{ax['x0.z'][0]:g}, {ax['x0.z'][1]:g}] m, w0 in "
+                  f"[{ax['x0.w'][0]:g}, {ax['x0.w'][1]:g}] m/s | "
+                  f"{100 * s['fraction_attracted']:.1f} % | {100 * s['fraction_diverged']:.1f} % |")
+    md += ["", f"Monte Carlo: {n_mc} Latin-hypercube samples of {', '.join(MC_PARAMETERS)} "
+               f"within +-10 %, the gain designed for the nominal vehicle, z0 = 5 cm. "
+               f"Saturating = some actuator demand beyond 20 deg or 600 deg/s at some time "
+               f"(with ideal servos: what limited servos would clip).", "",
+           mc_markdown(summary["monte_carlo"])]
+    return "\n".join(md) + "\n", summary

@@ -1,0 +1,212 @@
+"""Trajectories per second for many two-second closed-loop runs (20,000 RK4 steps each).
+
+    .venv/bin/python benchmarks/bench_batch.py [--n 10000] [--scalar-n 1000] [--json FILE]
+
+The full closed loop (9 states: plant, two servos, LESO) with the YT pole-placement gain and
+ideal servos (it stays bounded), V uniform in +-10 % and z0 in +-5 cm. Compares, in one run:
+the scalar batch engine and the SIMD engine (1 and 2 threads), the sweep machinery on a local
+process pool and on a Dask LocalCluster against the direct call of the same work, and the
+pure-Python RK4 (hssv_casadi.reference_python, extrapolated from a short run). Metrics are
+accumulated in all of them; the settling pass (a second pass) is timed separately.
+
+This machine is shared: the load average and a clock calibration (dependent integer adds, one
+a cycle, on thread CPU time) are printed with the table. Only ratios within one run mean much.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import hssv_casadi as hc
+from hssv_casadi.batch import load_batch
+from hssv_casadi.reference_python import PythonClosedLoop
+from hssv_casadi.scenarios import pole_placement_gain
+from hssv_casadi.sweep import ChunkTask, RandomUniform, Sweep, ROOT, run_chunk, run_sweep
+
+N_STEPS = 20_000
+DT = 1e-4
+
+CALIBRATE_C = r"""
+#include <stdio.h>
+#include <time.h>
+int main(void) {
+    struct timespec a, b;
+    unsigned long x = 0, n = 500000000UL;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+    __asm__ volatile("1: add %2, %0\n\t add %2, %0\n\t add %2, %0\n\t add %2, %0\n\t"
+                     "dec %1\n\t jnz 1b" : "+r"(x), "+r"(n) : "r"(3UL) : "cc");
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+    double s = (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec);
+    printf("%.4f\n", 2.0e9 / s / 1e9 + 0.0 * (double)(x & 1));
+    return 0;
+}
+"""
+
+
+def clock_ghz() -> float | None:
+    """Effective clock from 2e9 dependent adds (1 cycle each), or None without gcc."""
+    with tempfile.TemporaryDirectory() as d:
+        src, exe = Path(d) / "cal.c", Path(d) / "cal"
+        src.write_text(CALIBRATE_C)
+        try:
+            subprocess.run(["gcc", "-O1", str(src), "-o", str(exe)], check=True)
+            return max(float(subprocess.run([str(exe)], capture_output=True, text=True,
+                                            check=True).stdout) for _ in range(3))
+        except (OSError, subprocess.CalledProcessError):
+            return None
+
+
+def busy_processes() -> list[str]:
+    """Other processes using CPU now (from ps), to say what else was running."""
+    try:
+        out = subprocess.run(["ps", "-eo", "pcpu,pid,comm", "--sort=-pcpu"], capture_output=True,
+                             text=True, check=True).stdout.splitlines()[1:8]
+    except (OSError, subprocess.CalledProcessError):
+        return []
+    me = os.getpid()
+    return [line.strip() for line in out if float(line.split()[0]) > 5.0
+            and int(line.split()[1]) != me]
+
+
+def _warm(_):
+    """Import the package and open the library in a pool worker (its start-up, not a chunk)."""
+    load_batch()
+    time.sleep(0.2)  # so both workers get one
+    return os.getpid()
+
+
+def timed(fn):
+    t, c = time.perf_counter(), time.thread_time()
+    out = fn()
+    return time.perf_counter() - t, time.thread_time() - c, out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=10_000, help="trajectories (SIMD, pool, Dask)")
+    ap.add_argument("--scalar-n", type=int, default=1_000, help="trajectories for the scalar "
+                                                              "engine (rate extrapolated)")
+    ap.add_argument("--chunk", type=int, default=1_000, help="trajectories a sweep chunk")
+    ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--json", help="write the numbers to this file")
+    args = ap.parse_args(argv)
+
+    load_before = os.getloadavg()
+    busy = busy_processes()
+    ghz = clock_ghz()
+    batch = load_batch()
+    base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
+    sw = Sweep(base=base, samples=RandomUniform({"vehicle.V": (67.5, 82.5),
+                                                 "x0.z": (-0.05, 0.05)}, n=args.n, seed=5),
+               t_final=N_STEPS * DT, dt=DT, chunk_size=args.chunk, settling=False)
+    vals = sw.sample_values()
+    V, z0 = vals[:, 0], vals[:, 1]
+    p0 = base.to_vector()
+    iv = hc.layout.param_names().index("V")
+    P = np.tile(p0, (args.n, 1))
+    P[:, iv] = V
+    X = np.zeros((args.n, 4))
+    X[:, 0] = z0
+    rows = []
+
+    def add(name, n, wall, cpu=None, note=""):
+        steps = n * N_STEPS
+        rows.append({"approach": name, "trajectories": n, "wall_s": wall,
+                     "traj_per_s": n / wall, "ns_per_traj_step": wall / steps * 1e9,
+                     "cpu_ns_per_traj_step": None if cpu is None else cpu / steps * 1e9,
+                     "note": note})
+        print(f"{name:44s} {n / wall:10.1f} traj/s  {wall / steps * 1e9:8.1f} ns/traj-step",
+              file=sys.stderr)
+
+    ns = min(args.scalar_n, args.n)
+    w, c, _ = timed(lambda: batch.run(P[:ns], X[:ns], t_final=2.0, engine="scalar",
+                                      settling=False))
+    add("scalar batch, 1 thread", ns, w, c)
+    if batch.simd_width > 1:
+        w1, c1, r1 = timed(lambda: batch.run(P, X, t_final=2.0, engine="simd", settling=False))
+        add(f"SIMD batch (width {batch.simd_width}), 1 thread", args.n, w1, c1)
+        w2, _, r2 = timed(lambda: batch.run(P, X, t_final=2.0, engine="simd", threads=2,
+                                            settling=False))
+        add(f"SIMD batch (width {batch.simd_width}), 2 threads", args.n, w2,
+            note=f"speed-up {w1 / w2:.2f}x over 1 thread")
+        assert np.array_equal(r1.raw, r2.raw)
+        ws, _, _ = timed(lambda: batch.run(P, X, t_final=2.0, engine="simd", threads=2,
+                                           settling=True))
+        add("SIMD, 2 threads, with the settling pass", args.n, ws)
+
+    # the sweep machinery against the direct call of the same work (Params built per sample)
+    task = ChunkTask(0, Sweep(**{**sw.__dict__, "threads": 2}), sw.samples.names, vals,
+                     batch.manifest["batch_build_id"], str(ROOT), None)
+    wd, _, _ = timed(lambda: run_chunk(task))
+    add("direct call (run_chunk, 2 C threads)", args.n, wd)
+    with tempfile.TemporaryDirectory() as tmp:
+        wc, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / "pool_cold", workers=2,
+                                           progress=False))
+        add(f"process pool, 2 workers, started inside", args.n, wc,
+            note=f"overhead {100 * (wc / wd - 1):+.1f} % vs direct (includes starting the "
+                 f"workers and importing the package there)")
+        import concurrent.futures as cf
+
+        with cf.ProcessPoolExecutor(max_workers=2) as pool:
+            list(pool.map(_warm, range(2)))
+            wp, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / "pool", executor=pool,
+                                               progress=False))
+        add(f"process pool, 2 warm workers, chunks of {args.chunk}", args.n, wp,
+            note=f"overhead {100 * (wp / wd - 1):+.1f} % vs direct")
+        if not args.no_dask:
+            import distributed
+
+            t0 = time.perf_counter()
+            cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                               processes=True, dashboard_address=None,
+                                               silence_logs=40)
+            client = distributed.Client(cluster)
+            client.run(_warm, 0)
+            t_start = time.perf_counter() - t0
+            try:
+                wk, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / "dask",
+                                                   executor=client.get_executor(),
+                                                   progress=False))
+            finally:
+                client.close()
+                cluster.close()
+            add(f"Dask LocalCluster, 2 workers, chunks of {args.chunk}", args.n, wk,
+                note=f"overhead {100 * (wk / wd - 1):+.1f} % vs direct; cluster start "
+                     f"{t_start:.1f} s not included")
+
+    py = PythonClosedLoop(base)
+    n_py = 400
+    wpy, _, _ = timed(lambda: py.rk4([float(z0[0])] + [0.0] * 8, 0.0, DT, n_py))
+    add("pure Python RK4 (extrapolated from 400 steps)", 1, wpy * N_STEPS / n_py)
+
+    load_after = os.getloadavg()
+    ref = rows[0]["ns_per_traj_step"]
+    print("\n| approach | trajectories/s | ns per trajectory-step | vs scalar batch | note |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['approach']} | {r['traj_per_s']:.4g} | {r['ns_per_traj_step']:.1f} | "
+              f"{ref / r['ns_per_traj_step']:.3g}x | {r['note']} |")
+    print(f"\n{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; clock "
+          f"calibration {ghz if ghz is None else f'{ghz:.2f} GHz'}; load average "
+          f"{load_before[0]:.2f} before, {load_after[0]:.2f} after; other busy processes: "
+          f"{busy or 'none'}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "clock_ghz": ghz,
+                                               "load_before": load_before,
+                                               "load_after": load_after, "busy": busy},
+                                              indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
