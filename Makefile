@@ -74,6 +74,7 @@ figures: reproduce
 
 bench: build
 	$(PY) benchmarks/bench_step.py
+	$(PY) benchmarks/bench_batch.py
 
 clean:
 	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB)

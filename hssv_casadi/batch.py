@@ -39,7 +39,7 @@ METRIC_FIELDS: tuple[str, ...] = (
     "n_delta_f_rate_limit", "peak_planing_force", "n_planing", "peak_abs_w", "z_final",
     "n_rows", "fail_step", "last_out",
 )
-ENGINES = ("auto", "scalar", "simd")
+ENGINES = ("auto", "scalar", "simd", "simd4", "simd8")
 
 
 def _dptr(a: np.ndarray):
@@ -242,6 +242,7 @@ class BatchModel:
         t_final, dt, t0, bounds : as :func:`hssv_casadi.simulate.simulate`
         threads : worker threads (>= 1)
         engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
+            (the widest vector engine, refused without one), "simd4"/"simd8" (that width)
         settling : also compute the settling time (a second pass over every trajectory)
         """
         if engine not in ENGINES:
@@ -269,10 +270,10 @@ class BatchModel:
         bound = np.array([DEFAULT_BOUNDS.get(s, LESO_BOUND) for s in cl])
         for k, v in (bounds or {}).items():
             bound[layout.index(cl, k)] = _check_positive(f"bounds[{k!r}]", v)
-        width = {"auto": 0, "scalar": 1, "simd": self.simd_width}[engine]
-        if engine == "simd" and self.simd_width == 1:
-            raise ParameterError("engine", engine, "'scalar' or 'auto': this CPU has neither "
-                                                   "AVX-512 nor AVX2")
+        width = {"auto": 0, "scalar": 1, "simd": self.simd_width, "simd4": 4, "simd8": 8}[engine]
+        if engine != "auto" and width > self.simd_width:
+            raise ParameterError("engine", engine, f"'scalar', 'auto' or a width this CPU runs "
+                                                   f"(widest: {self.simd_width})")
         xf = np.empty((n, self.nx))
         met = np.empty((n, len(METRIC_FIELDS)))
         used = self._lib.hssv_batch(n, _dptr(xin), _dptr(p), float(t0), dt, n_steps,

@@ -189,6 +189,18 @@ class Sweep:
         _count("Sweep.chunk_size", self.chunk_size)
         _count("Sweep.threads", self.threads)
         object.__setattr__(self, "x0", tuple(float(v) for v in self.x0))
+        # Before any work: each name at each end of its range (others at base) must make
+        # valid Params, so a bad range fails here, by name, and not in a worker mid-sweep.
+        spans = (self.samples.axes if isinstance(self.samples, Grid)
+                 else self.samples.ranges)
+        x = np.zeros(len(layout.cl_states(self.base.ladrc.order)))
+        for name, vals in spans.items():
+            for v in (min(vals), max(vals)):
+                try:
+                    _apply(self.base, x, (name,), (v,))
+                except ParameterError as exc:
+                    raise ParameterError(f"samples {name!r}", v,
+                                         f"values the model accepts ({exc})") from None
 
     @property
     def n(self) -> int:

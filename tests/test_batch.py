@@ -91,6 +91,18 @@ def test_simd_equals_scalar_bitwise(batch, rng, pp_gain):
     assert b.engine_width == batch.simd_width
 
 
+def test_narrow_vector_engine_equals_scalar(batch, rng, pp_gain):
+    """The AVX2 fallback (4 lanes) gives the same bits too."""
+    if batch.simd_width < 4:
+        pytest.skip("this CPU has no AVX2")
+    params, x0 = _cases(rng, pp_gain, "limited", 11)
+    a = batch.run(params, x0, t_final=T_FINAL, engine="scalar")
+    b = batch.run(params, x0, t_final=T_FINAL, engine="simd4")
+    assert b.engine_width == 4
+    np.testing.assert_array_equal(a.x_final, b.x_final)
+    np.testing.assert_array_equal(a.raw, b.raw)
+
+
 def test_threads_do_not_change_results(batch, rng, pp_gain):
     params, x0 = _cases(rng, pp_gain, "ideal", 21)
     one = batch.run(params, x0, t_final=0.2, threads=1)

@@ -113,6 +113,12 @@ def test_bad_samples_refused_by_name(make, name):
         make()
 
 
+def test_range_the_model_refuses_is_refused_before_work(small_sweep):
+    samples = RandomUniform({"vehicle.sigma": (0.01, 0.9)}, n=5)  # sigma >= 0.64 is invalid
+    with pytest.raises(ParameterError, match="samples 'vehicle.sigma'"):
+        Sweep(base=small_sweep.base, samples=samples)
+
+
 CONFIG = """
 [sweep]
 study = "custom"
