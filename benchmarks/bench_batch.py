@@ -156,8 +156,10 @@ def main(argv=None) -> int:
             note=f"overhead {100 * (wc / wd - 1):+.1f} % vs direct (includes starting the "
                  f"workers and importing the package there)")
         import concurrent.futures as cf
+        import multiprocessing as mp
 
-        with cf.ProcessPoolExecutor(max_workers=2) as pool:
+        with cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("forkserver")) \
+                as pool:
             list(pool.map(_warm, range(2)))
             wp, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / "pool", executor=pool,
                                                progress=False))

@@ -416,7 +416,12 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     own = None
     if executor is None:
         if workers is not None and workers > 1:
-            own = executor = cf.ProcessPoolExecutor(max_workers=workers)
+            # forkserver: workers start clean (no fork of this process's threads: BLAS, a
+            # Dask client, ...) and open the library themselves
+            import multiprocessing as mp
+
+            own = executor = cf.ProcessPoolExecutor(max_workers=workers,
+                                                    mp_context=mp.get_context("forkserver"))
         else:
             executor = SerialExecutor()
     bar = Progress(len(todo), f"sweep {out.name}", progress)
