@@ -237,7 +237,8 @@ class BatchModel:
 
         Parameters
         ----------
-        params : Params, sequence of Params, or (n, N_PARAMS) raw vectors
+        params : Params, sequence of Params, or (n, N_PARAMS) raw vectors (one set is used
+            for every initial state)
         x0 : one initial state for all, or (n, 4) plant / (n, nx) closed-loop states
         t_final, dt, t0, bounds : as :func:`hssv_casadi.simulate.simulate`
         threads : worker threads (>= 1)
@@ -251,6 +252,9 @@ class BatchModel:
                 or not 1 <= threads <= 64:
             raise ParameterError("threads", threads, "an integer in [1, 64]")
         p = self._params_matrix(params)
+        n_x0 = np.shape(x0)[0] if np.ndim(x0) == 2 else 1
+        if p.shape[0] == 1 and n_x0 > 1:  # one parameter set for every initial state
+            p = np.ascontiguousarray(np.repeat(p, n_x0, axis=0))
         n = p.shape[0]
         xin = self._x0_matrix(x0, n)
         dt = _check_positive("dt", dt)

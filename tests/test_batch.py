@@ -189,3 +189,18 @@ def test_translator_refuses_unknown_statements():
         tr.translate(c.replace("STATEMENT", "hypot3(a0)"), "f", "g", {0: "X[{j}]"}, {0: "Y[{j}]"})
     with pytest.raises(tr.TranslationError, match="not understood"):
         tr.translate(c.replace("STATEMENT", "w[3]"), "f", "g", {0: "X[{j}]"}, {0: "Y[{j}]"})
+
+
+def test_memory_does_not_grow_with_the_horizon(batch, pp_gain):
+    """A 20 s horizon (200,000 steps) for 16 trajectories: storing their trajectories would
+    take 16 x 200,001 x 23 doubles = 590 MB; the peak resident size may grow by a few MB."""
+    import resource
+
+    p = hc.Params(K=pp_gain, actuators=hc.Actuators(mode="ideal"))
+    x0 = np.column_stack([np.linspace(-0.05, 0.05, 16), np.zeros((16, 3))])
+    batch.run(p, x0, t_final=0.01)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB
+    res = batch.run(p, x0, t_final=20.0, settling=False)
+    grown_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+    assert res.n_steps == 200_000 and not res.diverged.any()
+    assert grown_kb < 20_000, grown_kb
