@@ -85,10 +85,18 @@ def _warm(_):
     return os.getpid()
 
 
-def timed(fn):
-    t, c = time.perf_counter(), time.thread_time()
-    out = fn()
-    return time.perf_counter() - t, time.thread_time() - c, out
+REPEAT = 2
+
+
+def timed(fn, repeat: int | None = None):
+    """(wall, thread CPU, result) of the best of ``repeat`` calls (the machine is shared)."""
+    best = None
+    for _ in range(repeat or REPEAT):
+        t, c = time.perf_counter(), time.thread_time()
+        out = fn()
+        r = (time.perf_counter() - t, time.thread_time() - c, out)
+        best = r if best is None or r[0] < best[0] else best
+    return best
 
 
 def main(argv=None) -> int:
@@ -98,8 +106,11 @@ def main(argv=None) -> int:
                                                               "engine (rate extrapolated)")
     ap.add_argument("--chunk", type=int, default=1_000, help="trajectories a sweep chunk")
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--repeat", type=int, default=2, help="best of this many runs a row")
     ap.add_argument("--json", help="write the numbers to this file")
     args = ap.parse_args(argv)
+    global REPEAT
+    REPEAT = max(1, args.repeat)
 
     load_before = os.getloadavg()
     busy = busy_processes()
@@ -150,7 +161,8 @@ def main(argv=None) -> int:
     wd, _, _ = timed(lambda: run_chunk(task))
     add("direct call (run_chunk, 2 C threads)", args.n, wd)
     with tempfile.TemporaryDirectory() as tmp:
-        wc, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / "pool_cold", workers=2,
+        fresh = iter(range(1000))
+        wc, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / f"cold{next(fresh)}", workers=2,
                                            progress=False))
         add(f"process pool, 2 workers, started inside", args.n, wc,
             note=f"overhead {100 * (wc / wd - 1):+.1f} % vs direct (includes starting the "
@@ -161,8 +173,8 @@ def main(argv=None) -> int:
         with cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("forkserver")) \
                 as pool:
             list(pool.map(_warm, range(2)))
-            wp, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / "pool", executor=pool,
-                                               progress=False))
+            wp, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / f"pool{next(fresh)}",
+                                               executor=pool, progress=False))
         add(f"process pool, 2 warm workers, chunks of {args.chunk}", args.n, wp,
             note=f"overhead {100 * (wp / wd - 1):+.1f} % vs direct")
         if not args.no_dask:
@@ -176,7 +188,7 @@ def main(argv=None) -> int:
             client.run(_warm, 0)
             t_start = time.perf_counter() - t0
             try:
-                wk, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / "dask",
+                wk, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / f"dask{next(fresh)}",
                                                    executor=client.get_executor(),
                                                    progress=False))
             finally:
@@ -188,7 +200,7 @@ def main(argv=None) -> int:
 
     py = PythonClosedLoop(base)
     n_py = 400
-    wpy, _, _ = timed(lambda: py.rk4([float(z0[0])] + [0.0] * 8, 0.0, DT, n_py))
+    wpy, _, _ = timed(lambda: py.rk4([float(z0[0])] + [0.0] * 8, 0.0, DT, n_py), 1)
     add("pure Python RK4 (extrapolated from 400 steps)", 1, wpy * N_STEPS / n_py)
 
     load_after = os.getloadavg()
