@@ -68,9 +68,24 @@ class BatchResult:
     n_steps: int
     engine_width: int
     settling: bool
+    params: tuple | None = None   # the Params objects, when the call was given them
+    bounds: dict | None = None
 
     def __len__(self) -> int:
         return self.x_final.shape[0]
+
+    def trajectory(self, i: int, record_every: int = 1, model=None):
+        """Trajectory i, materialised on request: re-simulated with the single-run path
+        (:func:`hssv_casadi.simulate.simulate`, the same compiled step, so the same numbers).
+        Raises SimulationDiverged (with the partial trajectory) if it diverged."""
+        if self.params is None:
+            raise ParameterError("params", "raw vectors", "Params objects in the batch call "
+                                                          "to re-simulate a trajectory")
+        from .simulate import simulate
+
+        return simulate(self.params[i], model=model, x0=self.x0[i], t0=self.t0,
+                        t_final=self.t0 + self.n_steps * self.dt, dt=self.dt,
+                        record_every=record_every, bounds=self.bounds)
 
     def metric(self, name: str) -> np.ndarray:
         """A raw metric column by name (:data:`METRIC_FIELDS`)."""
@@ -285,9 +300,15 @@ class BatchModel:
                                     _dptr(xf), _dptr(met))
         if used < 0:
             raise RuntimeError(f"hssv_batch failed with status {used}")
+        if isinstance(params, Params):
+            objs = (params,) * n
+        elif isinstance(params, np.ndarray):
+            objs = None
+        else:
+            objs = tuple(params)
         return BatchResult(x_final=xf, raw=met, p=p, x0=xin, state_names=cl, t0=float(t0),
                            dt=dt, n_steps=n_steps, engine_width=int(used),
-                           settling=bool(settling))
+                           settling=bool(settling), params=objs, bounds=bounds)
 
 
 _CACHE: dict[str, BatchModel] = {}

@@ -204,3 +204,11 @@ def test_memory_does_not_grow_with_the_horizon(batch, pp_gain):
     grown_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
     assert res.n_steps == 200_000 and not res.diverged.any()
     assert grown_kb < 20_000, grown_kb
+
+
+def test_trajectory_on_request_matches_the_batch(batch, model, pp_gain):
+    p = hc.Params(K=pp_gain, actuators=hc.Actuators(mode="ideal"))
+    res = batch.run(p, np.array([[0.03, 0, 0, 0], [-0.02, 0.1, 0, 0]]), t_final=0.3)
+    tr = res.trajectory(1, record_every=10, model=model)
+    np.testing.assert_array_equal(tr.states[-1], res.x_final[1])
+    assert tr.time[-1] == pytest.approx(0.3)
