@@ -499,6 +499,32 @@ def _roa_section(model, out: Path) -> tuple[str, dict]:
     return roa_section(model, out)
 
 
+def _sweeps_section(model, out: Path) -> tuple[str, dict]:
+    """The batch studies (ROA maps, Monte Carlo), with a cut through the Riccati estimate of
+    the pole-placement loop (6 states: plant + servos, transom injection, the "wide" y_max)
+    drawn over its ideal-servo map."""
+    from .analysis.circle import circle_criterion, largest_interval, sector
+    from .analysis.lure import lure_system
+    from .analysis.roa import NoStabilisingSolution, roa_estimate
+    from .roa_report import WIDE_FRACTION
+    from .sweep_studies import default_controllers, studies_report
+
+    controllers = default_controllers()
+    ellipses = {}
+    lure = lure_system(servos=True)
+    cc = circle_criterion(lure, sector(lure).beta)
+    try:
+        est = roa_estimate(lure, WIDE_FRACTION * largest_interval(lure, cc.beta_max))
+    except NoStabilisingSolution:
+        est = None
+    if est is not None:
+        start = np.zeros(est.x_eq.size)        # the maps start from rest but for (z0, w0)
+        P2, level, centre = est.slice(("z", "w"), start)
+        if level > 0:
+            ellipses["pole placement, ideal servos"] = (P2, level, centre)
+    return studies_report(out / "sweeps", controllers, ellipses=ellipses)
+
+
 #: The sections, in the paper's order after the headline, claims and choices: (key, function).
 SECTIONS = [
     ("design", _design_section),
@@ -507,6 +533,7 @@ SECTIONS = [
     ("b_study", b_study_section),
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),
+    ("sweeps", _sweeps_section),
 ]
 
 

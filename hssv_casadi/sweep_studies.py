@@ -72,8 +72,9 @@ def roa_figure(res: SweepResult, x_ref, title: str = "Empirical region of attrac
                ellipse: tuple | None = None):
     """Map of attracted / diverged / not settled over the two grid axes.
 
-    ``ellipse``: optional ``(P, level)`` over the two axes (SI), drawn as the curve
-    x^T P x = level (for instance the Riccati estimate of the roa module).
+    ``ellipse``: optional ``(P, level)`` or ``(P, level, centre)`` over the two axes (SI),
+    drawn as the curve (x - centre)^T P (x - centre) = level (for instance a cut through the
+    Riccati estimate, :meth:`hssv_casadi.analysis.roa.RoaEstimate.slice`).
     """
     import matplotlib
 
@@ -92,10 +93,13 @@ def roa_figure(res: SweepResult, x_ref, title: str = "Empirical region of attrac
                                   "attracted"))]
     if ellipse is not None:
         P, level = np.asarray(ellipse[0], dtype=float), float(ellipse[1])
+        cx, cy = (np.asarray(ellipse[2], float) if len(ellipse) > 2 else np.zeros(2))
         X, Y = np.meshgrid(np.linspace(xs[0], xs[-1], 300), np.linspace(ys[0], ys[-1], 300))
+        X, Y = X - cx, Y - cy
         V = P[0, 0] * X**2 + (P[0, 1] + P[1, 0]) * X * Y + P[1, 1] * Y**2
+        X, Y = X + cx, Y + cy
         ax.contour(X, Y, V, levels=[level], colors="k", linewidths=1.5)
-        handles.append(matplotlib.lines.Line2D([], [], color="k", label="estimate"))
+        handles.append(matplotlib.lines.Line2D([], [], color="k", label="Riccati estimate (cut)"))
     units = dict(zip(layout.PLANT_STATES + layout.INPUTS,
                      layout.PLANT_STATE_UNITS + layout.INPUT_UNITS))
     ax.set_xlabel(f"initial {nx[3:]} [{units.get(nx[3:], '-')}]")
@@ -189,14 +193,19 @@ def mc_figure(res: SweepResult, title: str = "Monte Carlo, +-10 % parameters"):
 
 
 def default_controllers() -> dict[str, Params]:
-    """The controllers of the shipped studies: pole placement (YT, paper's poles) with ideal and
-    with limited servos. Add LADRC here (or pass it to :func:`studies_report`) when designed."""
+    """The controllers of the shipped studies: pole placement (the robust design of the
+    paper's poles) with ideal and with limited servos, and the default LADRC with limited
+    servos."""
+    from . import controllers
     from .params import Actuators
     from .scenarios import pole_placement_gain
 
     K = pole_placement_gain()
-    return {f"pole placement, {m} servos": Params(K=K, actuators=Actuators(mode=m))
-            for m in ("ideal", "limited")}
+    out = {f"pole placement, {m} servos": Params(K=K, actuators=Actuators(mode=m))
+           for m in ("ideal", "limited")}
+    out["LADRC (default), limited servos"] = controllers.ladrc().params(
+        Params(actuators=Actuators(mode="limited")))
+    return out
 
 
 def studies_report(out, controllers: dict[str, Params] | None = None, *, n_mc: int = 1000,

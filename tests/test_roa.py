@@ -401,3 +401,19 @@ def test_cli_roa_json_and_out(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 0
     assert not list(tmp_path.glob(".*.tmp"))
     assert main(["roa", "--y-max", "-1", "--samples", "0", "--grid", "0"]) == 2
+
+
+def test_slice_of_the_estimate_is_the_exact_cut(lure4):
+    """RoaEstimate.slice: the 2-D cut equals V(x) <= c3 with the other states held fixed."""
+    est = roa.roa_estimate(lure4, _wide(lure4))
+    point = np.zeros(est.x_eq.size)
+    P2, level, centre = est.slice(("z", "w"), point)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        u = centre + rng.normal(size=2) * np.sqrt(abs(level) / np.diag(P2))
+        x = point.copy()
+        x[0], x[1] = u
+        inside_cut = (u - centre) @ P2 @ (u - centre) <= level
+        assert inside_cut == bool(est.contains(x))
+    with pytest.raises(hc.ParameterError, match="point"):
+        est.slice(("z", "w"), [0.0, 0.0])

@@ -299,6 +299,26 @@ class RoaEstimate:
     def contains(self, x) -> np.ndarray:
         return self.V(x) <= self.c3
 
+    def slice(self, axes: tuple[str, str], point) -> tuple[np.ndarray, float, np.ndarray]:
+        """The estimate's cut through the plane of two states, the others held at ``point``.
+
+        Returns ``(P2, level, centre)`` with the cut = {u : (u - centre)^T P2 (u - centre) <=
+        level}, u the two states named by ``axes`` (``level <= 0``: the plane misses it).
+        """
+        names = list(self.state_names)
+        point = np.asarray(point, float)
+        if point.shape != self.x_eq.shape:
+            raise ParameterError("point", point, f"{self.x_eq.size} states {tuple(names)}")
+        i = [names.index(a) for a in axes]
+        o = [k for k in range(len(names)) if k not in i]
+        P11 = self.P[np.ix_(i, i)]
+        P12 = self.P[np.ix_(i, o)]
+        v = point[o] - self.x_eq[o]
+        u0 = -np.linalg.solve(P11, P12 @ v)
+        schur = self.P[np.ix_(o, o)] - P12.T @ np.linalg.solve(P11, P12)
+        level = self.c3 - float(v @ schur @ v)
+        return P11, level, self.x_eq[i] + u0
+
     def semi_axes(self) -> np.ndarray:
         """Half-widths of the ellipsoid along each state: sqrt(c3 (P^-1)_ii)."""
         return np.sqrt(self.c3 * np.diag(np.linalg.inv(self.P)))
