@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_batch.py [--n 10000] [--scalar-n 1000] [--json FILE]
 
-The full closed loop (9 states: plant, two servos, LESO) with the YT pole-placement gain and
+The full closed loop (9 states: plant, two servos, LESO) with the robust pole-placement gain and
 ideal servos (it stays bounded), V uniform in +-10 % and z0 in +-5 cm. Compares, in one run:
 the scalar batch engine and the SIMD engine (1 and 2 threads), the sweep machinery on a local
 process pool and on a Dask LocalCluster against the direct call of the same work, and the

@@ -33,13 +33,30 @@ static inline vd peak(vd pk, vd v, vl alive) {
     return vselm(alive & (a > pk), a, pk);
 }
 
+typedef void (*vstep_fn)(const vd *X, vd T, vd DT, const vd *PD, vd *XN, vd *SIG,
+                         hssv_vcache *cache);
+
+/* The step specialised for the servo mode when every lane has the same one (the same
+ * results, fewer instructions), else the general step. */
+static vstep_fn vstep_for(int n_lanes, const double *p) {
+    int lim = p[HSSV_P_LIMITS_ON] > 0.5, lag = p[HSSV_P_LAG_ON] > 0.5;
+    for (int i = 1; i < n_lanes; ++i)
+        if ((p[i * HSSV_NP + HSSV_P_LIMITS_ON] > 0.5) != lim ||
+            (p[i * HSSV_NP + HSSV_P_LAG_ON] > 0.5) != lag) return hssv_step_v;
+    if (lim && lag) return hssv_step_v_limited;
+    if (lag) return hssv_step_v_ideal;
+    if (!lim) return hssv_step_v_no_lag;
+    return hssv_step_v;
+}
+
 void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, double t0,
              double dt, long n_steps, const double *bound, int settle, double *xf,
              double *met) {
     vd X0[HSSV_NX], X[HSSV_NX], XN[HSSV_NX], XF[HSSV_NX], SIG[HSSV_NS], PD[HSSV_NPD];
     vd B[HSSV_NX], dmax, rmax;
-    hssv_vcache cache[HSSV_STEP_V_NCACHE];
-    hssv_vcache_init(cache, HSSV_STEP_V_NCACHE);
+    hssv_vcache cache[HSSV_STEP_V_MAX_NCACHE];
+    hssv_vcache_init(cache, HSSV_STEP_V_MAX_NCACHE);
+    const vstep_fn hssv_step_sel = vstep_for(n_lanes, p);
     for (int i = 0; i < HSSV_W; ++i) {
         int l = i < n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
         for (int j = 0; j < HSSV_NX; ++j) X0[j][i] = x0[l * HSSV_NX + j];
@@ -58,7 +75,7 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
 
     for (long k = 0; k <= n_steps && vany(alive); ++k) {
         const vd T = vb(t0 + (double)k * dt);
-        hssv_step_v(X, T, DT, PD, XN, SIG, cache);
+        hssv_step_sel(X, T, DT, PD, XN, SIG, cache);
         /* row k: state X, signals SIG */
         pk_dc = peak(pk_dc, SIG[HSSV_S_DELTA_C], alive);
         pk_df = peak(pk_df, SIG[HSSV_S_DELTA_F], alive);
@@ -105,7 +122,7 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
             last_out = vselm(out, kk, last_out);
             if ((double)(k + 1) >= max_rows) break;
             const vd T = vb(t0 + (double)k * dt);
-            hssv_step_v(X, T, DT, PD, XN, SIG, cache);
+            hssv_step_sel(X, T, DT, PD, XN, SIG, cache);
             for (int j = 0; j < HSSV_NX; ++j) X[j] = XN[j];
         }
     }

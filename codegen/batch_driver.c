@@ -55,11 +55,23 @@ typedef struct {
     casadi_real w[HSSV_SZ_W];
 } work_t;
 
-static inline int step(work_t *wk, const double *x, double t, double dt, const double *pd,
-                       double *xn, double *sig) {
+typedef int (*step_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
+                       casadi_real *w, int mem);
+
+/* The step specialised for the servo mode p asks for (as sim_driver.c; same results). */
+static step_fn step_for(const double *p) {
+    int lim = p[HSSV_P_LIMITS_ON] > 0.5, lag = p[HSSV_P_LAG_ON] > 0.5;
+    if (lim && lag) return hssv_step_pd_limited;
+    if (lag) return hssv_step_pd_ideal;
+    if (!lim) return hssv_step_pd_no_lag;
+    return hssv_step_pd;
+}
+
+static inline int step(work_t *wk, step_fn fn, const double *x, double t, double dt,
+                       const double *pd, double *xn, double *sig) {
     wk->arg[0] = x; wk->arg[1] = &t; wk->arg[2] = &dt; wk->arg[3] = pd;
     wk->res[0] = xn; wk->res[1] = sig;
-    return hssv_step_pd(wk->arg, wk->res, wk->iw, wk->w, 0);
+    return fn(wk->arg, wk->res, wk->iw, wk->w, 0);
 }
 
 static inline double fmax_abs(double pk, double v) {
@@ -72,6 +84,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
                       double dt, long n_steps, const double *bound, int settle, double *xf,
                       double *m) {
     work_t wk;
+    const step_fn fn = step_for(p);
     double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS];
     const double dmax = p[HSSV_P_DELTA_MAX], rmax = p[HSSV_P_RATE_MAX];
     double pk[6] = {0}, cnt[5] = {0}, last[5] = {0}, zf = 0.0;
@@ -82,7 +95,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
         fail = 0;
     } else {
         for (long k = 0; k <= n_steps; ++k) {
-            if (step(&wk, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
+            if (step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
             pk[0] = fmax_abs(pk[0], sig[HSSV_S_DELTA_C]);
             pk[1] = fmax_abs(pk[1], sig[HSSV_S_DELTA_F]);
             pk[2] = fmax_abs(pk[2], sig[HSSV_S_DELTA_C_RATE]);
@@ -110,7 +123,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
         for (long k = 0; k < rows; ++k) {
             if (fabs(x[HSSV_X_Z] - zf) > band) last_out = (double)k;
             if (k + 1 >= rows) break;
-            if (step(&wk, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
+            if (step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
             memcpy(x, xn, sizeof x);
         }
     }

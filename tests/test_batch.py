@@ -212,3 +212,24 @@ def test_trajectory_on_request_matches_the_batch(batch, model, pp_gain):
     tr = res.trajectory(1, record_every=10, model=model)
     np.testing.assert_array_equal(tr.states[-1], res.x_final[1])
     assert tr.time[-1] == pytest.approx(0.3)
+
+
+def test_mixed_servo_modes_in_one_block(batch, rng, pp_gain):
+    """A block whose lanes ask for different servo modes runs the general vector step; a
+    block of one mode runs the specialised one: both give the scalar engine's bits."""
+    if batch.simd_width == 1:
+        pytest.skip("this CPU has no vector engine")
+    K4 = np.asarray(pp_gain)[:, :4]
+    params, x0 = [], []
+    for mode in ("limited", "ideal", "no_lag"):
+        p, x = _cases(rng, K4, mode, 6)
+        params += p
+        x0.append(x)
+    x0 = np.vstack(x0)
+    order = rng.permutation(len(params))          # modes interleaved across the blocks
+    params = [params[i] for i in order]
+    x0 = x0[order]
+    a = batch.run(params, x0, t_final=T_FINAL, engine="scalar")
+    b = batch.run(params, x0, t_final=T_FINAL, engine="simd")
+    np.testing.assert_array_equal(a.x_final, b.x_final)
+    np.testing.assert_array_equal(a.raw, b.raw)
