@@ -30,7 +30,7 @@ from . import layout
 from .errors import ParameterError
 from .metrics import SETTLING_FLOOR_M, SETTLING_FRACTION  # noqa: F401  (same definition)
 from .params import Params
-from .simulate import DEFAULT_BOUNDS, LESO_BOUND, MAX_STIFFNESS, _check_positive
+from .simulate import DEFAULT_BOUNDS, LESO_BOUND, MAX_STIFFNESS, _check_positive, step_count
 
 #: Columns of the raw metrics array, in the order of codegen/batch_common.h.
 METRIC_FIELDS: tuple[str, ...] = (
@@ -272,12 +272,7 @@ class BatchModel:
             p = np.ascontiguousarray(np.repeat(p, n_x0, axis=0))
         n = p.shape[0]
         xin = self._x0_matrix(x0, n)
-        dt = _check_positive("dt", dt)
-        horizon = _check_positive("t_final - t0", float(t_final) - float(t0))
-        n_float = horizon / dt
-        n_steps = int(round(n_float))
-        if n_steps < 1 or abs(n_float - n_steps) > 1e-9 * max(1.0, n_float):
-            raise ParameterError("dt", dt, f"a step that divides t_final - t0 = {horizon:g} s")
+        dt, n_steps = step_count(dt, t_final, t0)
         names = layout.param_names()
         order = self.ladrc_order
         fastest = float(np.max(np.maximum(p[:, names.index("omega_a")],

@@ -146,16 +146,22 @@ def load_compiled(directory: str | os.PathLike | None = None) -> CompiledModel:
     lib_path = directory / codegen_info.LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled library")
+    lib = _open_checked(lib_path, "hssv_build_id", manifest["build_id"], "library")
+    return CompiledModel(directory, manifest, lib)
+
+
+def _open_checked(lib_path: Path, id_symbol: str, expected: str, kind: str) -> ctypes.CDLL:
+    """Open a library and check the build id it reports against the manifest's."""
     try:
         lib = ctypes.CDLL(str(lib_path.resolve()))
-        lib.hssv_build_id.restype = ctypes.c_char_p
-        built = lib.hssv_build_id().decode()
+        getattr(lib, id_symbol).restype = ctypes.c_char_p
+        built = getattr(lib, id_symbol)().decode()
     except (OSError, AttributeError) as exc:
-        raise _refuse(lib_path, f"not a hssv_casadi library ({exc})") from None
-    if built != manifest["build_id"]:
-        raise _refuse(lib_path, f"foreign or stale library: built from {built[:16]}, the "
-                                f"generated code is {manifest['build_id'][:16]}")
-    return CompiledModel(directory, manifest, lib)
+        raise _refuse(lib_path, f"not a hssv_casadi {kind} ({exc})") from None
+    if built != expected:
+        raise _refuse(lib_path, f"foreign or stale {kind}: built from {built[:16]}, the "
+                                f"generated code is {expected[:16]}")
+    return lib
 
 
 def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path, dict,
@@ -177,13 +183,6 @@ def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path
     lib_path = directory / codegen_info.BATCH_LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled batch library")
-    try:
-        lib = ctypes.CDLL(str(lib_path.resolve()))
-        lib.hssv_batch_build_id.restype = ctypes.c_char_p
-        built = lib.hssv_batch_build_id().decode()
-    except (OSError, AttributeError) as exc:
-        raise _refuse(lib_path, f"not a hssv_casadi batch library ({exc})") from None
-    if built != manifest["batch_build_id"]:
-        raise _refuse(lib_path, f"foreign or stale batch library: built from {built[:16]}, "
-                                f"the generated code is {manifest['batch_build_id'][:16]}")
+    lib = _open_checked(lib_path, "hssv_batch_build_id", manifest["batch_build_id"],
+                        "batch library")
     return directory, manifest, lib

@@ -86,6 +86,17 @@ def _check_positive(name: str, value: object) -> float:
     return v
 
 
+def step_count(dt, t_final, t0=0.0) -> tuple[float, int]:
+    """(dt, number of RK4 steps) for a horizon [t0, t_final] that dt must divide."""
+    dt = _check_positive("dt", dt)
+    horizon = _check_positive("t_final - t0", float(t_final) - float(t0))
+    n_float = horizon / dt
+    n_steps = int(round(n_float))
+    if n_steps < 1 or abs(n_float - n_steps) > 1e-9 * max(1.0, n_float):
+        raise ParameterError("dt", dt, f"a step that divides t_final - t0 = {horizon:g} s")
+    return dt, n_steps
+
+
 def prepare_x0(x0, names: tuple[str, ...]) -> np.ndarray:
     """Closed-loop initial state from a plant state (4), or a full one (len(names))."""
     a = np.asarray(x0, dtype=float)
@@ -134,12 +145,7 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
                              f"{model.options.ladrc_order}, the order the library was built for "
                              f"(rebuild with `python codegen/generate.py --ladrc-order "
                              f"{params.ladrc.order}` and `make build`)")
-    dt = _check_positive("dt", dt)
-    horizon = _check_positive("t_final - t0", float(t_final) - float(t0))
-    n_float = horizon / dt
-    n_steps = int(round(n_float))
-    if n_steps < 1 or abs(n_float - n_steps) > 1e-9 * max(1.0, n_float):
-        raise ParameterError("dt", dt, f"a step that divides t_final - t0 = {horizon:g} s")
+    dt, n_steps = step_count(dt, t_final, t0)
     if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) \
             or record_every < 1 or n_steps % record_every:
         raise ParameterError("record_every", record_every,
