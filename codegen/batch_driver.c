@@ -18,6 +18,7 @@
 #include "hssv_config.h"
 #include "hssv_batch_config.h"
 #include "batch_common.h"
+#include "step_select.h"
 
 HSSV_EXPORT const char *hssv_batch_build_id(void) { return HSSV_BATCH_BUILD_ID; }
 HSSV_EXPORT int hssv_batch_nmetrics(void) { return HSSV_NM; }
@@ -55,19 +56,7 @@ typedef struct {
     casadi_real w[HSSV_SZ_W];
 } work_t;
 
-typedef int (*step_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
-                       casadi_real *w, int mem);
-
-/* The step specialised for the servo mode p asks for (as sim_driver.c; same results). */
-static step_fn step_for(const double *p) {
-    int lim = p[HSSV_P_LIMITS_ON] > 0.5, lag = p[HSSV_P_LAG_ON] > 0.5;
-    if (lim && lag) return hssv_step_pd_limited;
-    if (lag) return hssv_step_pd_ideal;
-    if (!lim) return hssv_step_pd_no_lag;
-    return hssv_step_pd;
-}
-
-static inline int step(work_t *wk, step_fn fn, const double *x, double t, double dt,
+static inline int step(work_t *wk, hssv_step_fn fn, const double *x, double t, double dt,
                        const double *pd, double *xn, double *sig) {
     wk->arg[0] = x; wk->arg[1] = &t; wk->arg[2] = &dt; wk->arg[3] = pd;
     wk->res[0] = xn; wk->res[1] = sig;
@@ -84,7 +73,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
                       double dt, long n_steps, const double *bound, int settle, double *xf,
                       double *m) {
     work_t wk;
-    const step_fn fn = step_for(p);
+    const hssv_step_fn fn = hssv_step_for(p);
     double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS];
     const double dmax = p[HSSV_P_DELTA_MAX], rmax = p[HSSV_P_RATE_MAX];
     double pk[6] = {0}, cnt[5] = {0}, last[5] = {0}, zf = 0.0;

@@ -88,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             os.chdir(cwd)
 
-    driver_src = (ROOT / "codegen" / "sim_driver.c").read_text()
+    # the C loop's identity: its source and the header it shares with the batch driver
+    driver_src = "".join((ROOT / "codegen" / n).read_text() for n in codegen_info.DRIVER_SOURCES)
     step_simd_src = batch_step_simd(c_src)
     batch_sources = {n: (ROOT / "codegen" / n).read_text() for n in codegen_info.BATCH_SOURCES}
     manifest = codegen_info.make_manifest(fns, options, c_src, driver_src, step_simd_src,

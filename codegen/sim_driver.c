@@ -10,6 +10,7 @@
 
 #include "hssv_gen.h"
 #include "hssv_config.h"
+#include "step_select.h"
 
 #define HSSV_EXPORT __attribute__((visibility("default")))
 
@@ -19,18 +20,6 @@ HSSV_EXPORT int hssv_ns(void) { return HSSV_NS; }
 HSSV_EXPORT int hssv_np(void) { return HSSV_NP; }
 
 enum { HSSV_OK = 0, HSSV_DIVERGED = 1, HSSV_EVAL_FAILED = 2 };
-
-typedef int (*hssv_step_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
-                            casadi_real *w, int mem);
-
-/* The step specialised for the servo mode that p asks for (same results as hssv_step_pd). */
-static hssv_step_fn step_for(const double *p) {
-    int limits_on = p[HSSV_P_LIMITS_ON] > 0.5, lag_on = p[HSSV_P_LAG_ON] > 0.5;
-    if (limits_on && lag_on) return hssv_step_pd_limited;
-    if (lag_on) return hssv_step_pd_ideal;
-    if (!limits_on) return hssv_step_pd_no_lag;
-    return hssv_step_pd;  /* limits without lag: not a mode of Params, kept general */
-}
 
 static int out_of_bound(const double *x, const double *bound) {
     for (int i = 0; i < HSSV_NX; ++i) {
@@ -57,7 +46,7 @@ HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
     casadi_real w[HSSV_SZ_W];
     double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t;
     long row = 0;
-    hssv_step_fn step = step_for(p);
+    hssv_step_fn step = hssv_step_for(p);
 
     arg[0] = p;
     res[0] = pd;
