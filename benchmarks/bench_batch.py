@@ -164,7 +164,7 @@ def main(argv=None) -> int:
         fresh = iter(range(1000))
         wc, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / f"cold{next(fresh)}", workers=2,
                                            progress=False))
-        add(f"process pool, 2 workers, started inside", args.n, wc,
+        add("process pool, 2 workers, started inside", args.n, wc,
             note=f"overhead {100 * (wc / wd - 1):+.1f} % vs direct (includes starting the "
                  f"workers and importing the package there)")
         import concurrent.futures as cf

@@ -14,7 +14,6 @@ Only ratios within one run mean anything: this machine is shared and varies 10-1
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics

@@ -28,7 +28,6 @@ import numpy as np
 
 from . import layout
 from .errors import ParameterError
-from .metrics import SETTLING_FLOOR_M, SETTLING_FRACTION  # noqa: F401  (same definition)
 from .params import Params
 from .simulate import DEFAULT_BOUNDS, LESO_BOUND, MAX_STIFFNESS, _check_positive, step_count
 

@@ -25,13 +25,14 @@ import numpy as np
 from .analysis import ladrc_design
 from .analysis.linearize import plant_jacobians
 from .analysis.lqr import lqr_rate_penalty
+from .analysis.placement import PAPER_K as _PAPER_K_PRINTED
 from .analysis.placement import PAPER_POLES
 from .errors import ParameterError
 from .params import Ladrc, Params, Vehicle
 
-#: The paper's printed gain (Eq. 32), rows [delta_c, delta_f], columns [z, w, q, theta].
-PAPER_K = np.array([[100.1615, -1.2001, -3.2425, -50.02],
-                    [-3.4707, 0.4148, 1.0375, 62.8821]])
+#: The paper's printed gain (Eq. 32), rows [delta_c, delta_f], columns [z, w, q, theta]
+#: (defined once, in :mod:`hssv_casadi.analysis.placement`).
+PAPER_K = np.array(_PAPER_K_PRINTED)
 #: Slower poles for the "pole placement with slower poles" alternative [1/s].
 SLOW_POLES = (-5.0, -10.0, -20.0, -40.0)
 #: LQR alternative: state weight over [z, w, q, theta] and rate weight [per (rad/s)^2].

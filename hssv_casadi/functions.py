@@ -106,7 +106,7 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
     order = options.ladrc_order
     nx, nu = len(layout.PLANT_STATES), len(layout.INPUTS)
     ncl = len(layout.cl_states(order))
-    nv, ns = len(layout.CL_INPUTS), len(layout.SIGNALS)
+    nv = len(layout.CL_INPUTS)
     npd = derived_size(order)
     fns: dict[str, ca.Function] = {}
 

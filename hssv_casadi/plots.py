@@ -13,6 +13,13 @@ from .io import atomic_savefig  # noqa: E402
 DEG = 180.0 / np.pi
 
 
+def _finish(fig, title: str, **suptitle_kwargs):
+    """Title, tight layout, and the figure back (the last lines of every figure here)."""
+    fig.suptitle(title, **suptitle_kwargs)
+    fig.tight_layout()
+    return fig
+
+
 def _runs(runs):
     """Accept a SimResult or a list of (label, SimResult)."""
     if hasattr(runs, "time"):
@@ -34,9 +41,7 @@ def states_figure(runs, title: str = "Motion states"):
         ax.set_xlabel("t [s]")
     if any(lab for lab, _ in _runs(runs)):
         axes[0, 0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title)
 
 
 def planing_figure(runs, title: str = "Planing force and immersion"):
@@ -52,9 +57,7 @@ def planing_figure(runs, title: str = "Planing force and immersion"):
         ax.grid(True, alpha=0.3)
     if any(lab for lab, _ in _runs(runs)):
         axes[0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title)
 
 
 def actuators_figure(runs, title: str = "Actuator angles and rates"):
@@ -76,9 +79,7 @@ def actuators_figure(runs, title: str = "Actuator angles and rates"):
         ax.grid(True, alpha=0.3)
     if any(lab for lab, _ in _runs(runs)):
         axes[0, 0].legend(fontsize=8)
-    fig.suptitle(title + " (dashed: nominal limits)")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title + " (dashed: nominal limits)")
 
 
 def overview_figure(res, title: str = "HSSV closed loop"):
@@ -103,9 +104,7 @@ def overview_figure(res, title: str = "HSSV closed loop"):
             ax.legend(fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title)
 
 
 def save(fig, path) -> None:
@@ -137,9 +136,7 @@ def leso_figure(runs, title: str = "LESO: output vs observer states", reference:
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title)
 
 
 def design_comparison_figure(runs, title: str = "Designs compared"):
@@ -156,9 +153,7 @@ def design_comparison_figure(runs, title: str = "Designs compared"):
     for ax in axes:
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -222,9 +217,7 @@ def nyquist_figure(sector_curve, cases, title: str = "Fig. 6: circle criterion")
         ax.set_title(f"{lab}: criterion {verdict} (global sector)", fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title)
 
 
 def roa_projection_figure(est, checks, pairs, title: str = "Fig. 7: ROA estimate"):
@@ -263,9 +256,7 @@ def roa_projection_figure(est, checks, pairs, title: str = "Fig. 7: ROA estimate
     for ax in axes.ravel()[len(pairs):]:
         ax.axis("off")
     axes.ravel()[0].legend(fontsize=6, loc="best")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title)
 
 
 def roa_grid_figure(est, grids, title: str = "Fig. 7b: where the true region ends", extra=()):
@@ -307,9 +298,7 @@ def roa_grid_figure(est, grids, title: str = "Fig. 7b: where the true region end
         ax.set_title(f"others at x_eq; {ch.mode} servos, t_final = {ch.t_final:g} s", fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-    fig.suptitle(title + " (dashed: |w - w_eq| = y_max)")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title + " (dashed: |w - w_eq| = y_max)")
 
 
 # --- robust pole placement (issue 3): figures from PlacementResult / RobustnessResult /
@@ -350,9 +339,7 @@ def robustness_figure(results, title: str = "Closed-loop eigenvalues under param
         s = first.samples
         title += (f" (+-{s.rel * 100:g} % on {', '.join(s.parameters)}; "
                   f"{first.n_valid} samples, seed {s.seed})")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title, fontsize=10)
 
 
 def design_sweep_figure(sweep, title: str = "Robust pole placement across operating points"):
@@ -388,6 +375,5 @@ def design_sweep_figure(sweep, title: str = "Robust pole placement across operat
         ax.set_xlabel("V [m/s]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6)
-    fig.suptitle(title + f" (poles {tuple(sweep.poles)}, {sweep.convention})", fontsize=10)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, title + f" (poles {tuple(sweep.poles)}, {sweep.convention})",
+                   fontsize=10)

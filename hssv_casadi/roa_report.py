@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import layout
 from .analysis import roa as roa_mod
 from .analysis.circle import CircleResult, SectorResult, circle_criterion, largest_interval, \
     nyquist, sector
 from .analysis.lure import INJECTIONS, LureSystem, lure_system
-from .params import Params, Vehicle
+from .analysis.placement import PAPER_K
+from .params import Params, Vehicle, _positive
 
 #: The paper's numbers (Section 3.3, Eqs. 32, 37, 38).
 PAPER = {
@@ -29,8 +29,7 @@ PAPER = {
           [0.0, 1.7987, -0.5388, -0.0082],
           [0.0, -0.5388, 0.2496, 0.0038],
           [0.0, -0.0082, 0.0038, 0.0114]],
-    "K": [[100.1615, -1.2001, -3.2425, -50.02],
-          [-3.4707, 0.4148, 1.0375, 62.8821]],
+    "K": [list(row) for row in PAPER_K],
 }
 
 LINEAR_PARTS = {"4-state": False, "6-state": True}
@@ -117,23 +116,13 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
     from .scenarios import pole_placement_gain
 
     if y_max is not None:
-        try:
-            ok = math.isfinite(float(y_max)) and float(y_max) > 0.0
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise ParameterError("y_max", y_max, "a finite number > 0 [m/s], or None")
+        _positive("y_max", y_max)
     for name, v in (("n_inside", n_inside), ("n_boundary", n_boundary), ("grid_n", grid_n)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise ParameterError(name, v, "an integer >= 0")
     if grid_n == 1:
         raise ParameterError("grid_n", grid_n, "0 (no grid) or an integer >= 2")
-    try:
-        tf_ok = math.isfinite(float(t_final)) and float(t_final) > 0.0
-    except (TypeError, ValueError):
-        tf_ok = False
-    if not tf_ok:
-        raise ParameterError("t_final", t_final, "a finite number > 0 [s]")
+    _positive("t_final", t_final)
     if vehicle is not None and not isinstance(vehicle, Vehicle):
         raise ParameterError("vehicle", vehicle, "a hssv_casadi.Vehicle or None")
     vehicle = vehicle or Vehicle()
@@ -429,7 +418,7 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
           f"(beta_max {ct.circle.beta_max:.4g} / {cd.circle.beta_max:.4g}, sector "
           f"{ct.sector_global.beta:.4g} / {cd.sector_global.beta:.4g}) | "
           f"{'disagrees' if ct.circle.holds else 'agrees'} |",
-          f"| Riccati on abs(Vy) <= 3.5, eps = 0.02 | solved | "
+          "| Riccati on abs(Vy) <= 3.5, eps = 0.02 | solved | "
           + (f"no solution: {ct.paper_setting_error} | the sector on 3.5 "
              f"({ct.sector_paper.beta:.4g}) exceeds beta_max ({ct.circle.beta_max:.4g}) |"
              if ct.paper_setting_error else "solved | - |"),

@@ -7,7 +7,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -16,6 +15,7 @@ import numpy as np
 from . import layout
 from .errors import ParameterError, SimulationDiverged
 from .params import Params
+from .params import _positive as _check_positive  # one check of "finite and > 0"
 
 #: Default sane bound on |state| per closed-loop state; beyond it a run is called diverged.
 DEFAULT_BOUNDS = {"z": 1.0e3, "w": 1.0e3, "q": 1.0e3, "theta": 1.0e2,
@@ -74,16 +74,6 @@ class SimResult:
 
     def metrics(self) -> dict:
         return self.summary
-
-
-def _check_positive(name: str, value: object) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, "a real number > 0") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise ParameterError(name, value, "a finite number > 0")
-    return v
 
 
 def step_count(dt, t_final, t0=0.0) -> tuple[float, int]:

@@ -23,10 +23,7 @@ EXACT = 1e-11
 
 
 def _yt_gain():
-    from hssv_casadi.analysis.placement import PAPER_POLES, place_scipy
-
-    A, B = plant_jacobians(hc.Params())
-    return place_scipy(A, B, PAPER_POLES, method="YT")[0]
+    return pole_placement_gain(method="YT")
 
 
 GAINS = {"yt": _yt_gain, "default": pole_placement_gain}

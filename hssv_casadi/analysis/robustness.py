@@ -29,7 +29,7 @@ from ..errors import ParameterError
 from ..functions import build
 from ..params import Params, Vehicle
 from .linearize import plant_jacobians
-from .placement import (PAPER_POLES, conditioning, match_poles, place_scipy, robust_place,
+from .placement import (PAPER_POLES, conditioning, match_poles, robust_place,
                         _ro)
 from .trim import TrimPoint, trim
 
@@ -390,8 +390,3 @@ def operating_point_sweep(speeds=(50.0, 60.0, 70.0, 75.0, 80.0, 90.0, 100.0),
                 failures.append((float(V), float(s), str(exc)))
     return SweepResult(tuple(map(float, speeds)), tuple(map(float, sigmas)), tuple(poles),
                        convention, tuple(designs), tuple(failures))
-
-
-def yt_gain(A, B, poles=PAPER_POLES) -> np.ndarray:
-    """The scipy YT baseline gain (+K convention)."""
-    return place_scipy(A, B, poles, method="YT")[0]
