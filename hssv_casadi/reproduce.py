@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -93,17 +94,6 @@ def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
 # --- sections ------------------------------------------------------------------------------
 def _runs(outcomes):
     return [(o.scenario.name, o.result) for o in outcomes]
-
-
-def _yt_gain(vehicle=None):
-    """K from scipy's YT placement of the paper's poles (the independent numbers are for it)."""
-    from .analysis.linearize import plant_jacobians
-    from .analysis.placement import PAPER_POLES, place_scipy
-    from .params import Params, Vehicle
-
-    A, B = plant_jacobians(Params(vehicle=vehicle or Vehicle()))
-    K, _ = place_scipy(A, B, PAPER_POLES, method="YT")
-    return K, A, B
 
 
 def _deg_pair(s, key):
@@ -258,7 +248,11 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
     from .analysis import ladrc_design
     from .params import Actuators, Params
 
-    K, A, B = _yt_gain()
+    from .analysis.linearize import plant_jacobians
+
+    # YT: the gain of MODEL.md's independent numbers
+    K = scenarios.pole_placement_gain(method="YT")
+    A, B = plant_jacobians(Params())
     base = Params(actuators=Actuators(mode="ideal"), K=K)
     study = ladrc_design.b_study(base, A, B)
     runs = {}
@@ -305,7 +299,7 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
         "",
         "The paper's printed K (Eq. 32) on this model (A + B K, no servos): eigenvalues "
         + ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in ev_pk)
-        + f" [1/s]; simulated with ideal servos it "
+        + " [1/s]; simulated with ideal servos it "
         + (f"diverges at {pk_run.diverged.time_s:.3f} s." if pk_run.diverged else
            "does not diverge in 2 s."),
         "",
@@ -522,7 +516,15 @@ def _sweeps_section(model, out: Path) -> tuple[str, dict]:
         P2, level, centre = est.slice(("z", "w"), start)
         if level > 0:
             ellipses["pole placement, ideal servos"] = (P2, level, centre)
-    return studies_report(out / "sweeps", controllers, ellipses=ellipses)
+    folder = out / "sweeps"
+    # The report regenerates every number: chunk folders left by an earlier run (another
+    # build or another plan, which run_sweep rightly refuses to mix) are this command's own
+    # output, so they are removed rather than resumed.
+    if folder.is_dir():
+        for sub in folder.iterdir():
+            if sub.is_dir() and (sub / "sweep.json").is_file():
+                shutil.rmtree(sub)
+    return studies_report(folder, controllers, ellipses=ellipses)
 
 
 #: The sections, in the paper's order after the headline, claims and choices: (key, function).

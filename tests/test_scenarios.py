@@ -101,3 +101,26 @@ def test_unknown_controller_refused():
         controllers.by_name("pid")
     with pytest.raises(hc.ParameterError, match="preset"):
         controllers.ladrc(preset="fast")
+
+
+def test_reproduce_sweeps_discard_an_earlier_runs_chunks(tmp_path, monkeypatch, model):
+    """A second `make reproduce` after a rebuild must not stop on the first run's sweep folders
+    (run_sweep refuses to mix builds): the report's own chunk folders are started afresh."""
+    import json
+
+    from hssv_casadi import reproduce, sweep_studies
+
+    stale = tmp_path / "sweeps" / "roa_c0"
+    stale.mkdir(parents=True)
+    (stale / "sweep.json").write_text(json.dumps({"batch_build_id": "an older build"}))
+    keep = tmp_path / "sweeps" / "roa_c0.png"
+    keep.write_bytes(b"png")
+    seen = {}
+
+    def fake_studies_report(folder, controllers, ellipses=None):
+        seen["left"] = sorted(p.name for p in folder.iterdir())
+        return "", {}
+
+    monkeypatch.setattr(sweep_studies, "studies_report", fake_studies_report)
+    reproduce._sweeps_section(model, tmp_path)
+    assert seen["left"] == ["roa_c0.png"]
