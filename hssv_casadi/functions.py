@@ -123,6 +123,10 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
     fns["hssv_plant_jac"] = ca.Function("hssv_plant_jac", [x, u, p],
                                         [ca.jacobian(xdot, x), ca.jacobian(xdot, u)],
                                         ["x", "u", "p"], ["A", "B"])
+    # dx'/dFp of the plant (the planing force's column, for the Lur'e form); not exported to C
+    fns["hssv_planing_column"] = ca.Function(
+        "hssv_planing_column", [p], [ca.vertcat(0.0, c.planing_per_newton, 0.0)],
+        ["p"], ["dxdot_dFp"])
     w = ca.SX.sym("w")
     fns["hssv_planing"] = ca.Function("hssv_planing", [w, p],
                                       [cavity.planing_force(w, c.planing),

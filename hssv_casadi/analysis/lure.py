@@ -41,28 +41,18 @@ import numpy as np
 
 from .. import layout
 from ..errors import ParameterError
-from ..functions import build
-from ..model.coefficients import derive, unpack
+from ..functions import DEFAULT_OPTIONS, build
 from ..params import Actuators, Params, Vehicle
 
 INJECTIONS: tuple[str, ...] = ("transom", "delta_c")
 """Where the planing force enters the Lur'e form: at the transom (direct) or through the
 cavitator column of B (the paper's)."""
 
-_LADRC_ORDER = 2  # the default BuildOptions; the LESO states do not enter the linear part
+_LADRC_ORDER = DEFAULT_OPTIONS.ladrc_order  # the LESO states do not enter the linear part
 
 
 class LureError(ValueError):
     """The closed loop has no Lur'e form for the analysis asked (e.g. no equilibrium)."""
-
-
-@lru_cache(maxsize=1)
-def _planing_column_fn() -> ca.Function:
-    """p -> dx'/dFp (4) of the plant, from the symbolic coefficients (exact)."""
-    p = ca.SX.sym("p", layout.N_PARAMS)
-    c = unpack(derive(p, _LADRC_ORDER), _LADRC_ORDER)
-    col = ca.vertcat(0.0, c.planing_per_newton, 0.0)
-    return ca.Function("hssv_planing_column", [p], [col], ["p"], ["dxdot_dFp"])
 
 
 @lru_cache(maxsize=16)
@@ -74,7 +64,7 @@ def _planing_batch(n: int) -> ca.Function:
 
 def planing_column(params: Params) -> np.ndarray:
     """dx'/dFp of the plant [1/(N) in the units of x'] in :data:`layout.PLANT_STATES` order."""
-    return np.array(_planing_column_fn()(params.to_vector())).ravel()
+    return np.array(build()["hssv_planing_column"](params.to_vector())).ravel()
 
 
 @dataclass(frozen=True)
