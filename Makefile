@@ -20,7 +20,7 @@ CFLAGS_DRIVER := $(CFLAGS_COMMON)
 MODEL_SRC := $(shell find hssv_casadi -name '*.py' 2>/dev/null) codegen/generate.py
 # The batch engines: hand-written C in codegen/, the vector step translated at codegen time.
 BATCH_SRC := codegen/batch_driver.c codegen/batch_block.c codegen/batch_simd.h \
-             codegen/batch_common.h codegen/simd_translate.py codegen/step_select.h
+             codegen/batch_common.h codegen/simd_translate.py codegen/scalar_loop.h
 CFLAGS_BATCH := $(CFLAGS_DRIVER) -I$(GEN) -Icodegen
 
 .PHONY: all setup codegen build test reproduce figures bench clean distclean
@@ -35,7 +35,7 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
-$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/step_select.h $(BATCH_SRC) $(VENV)/.installed
+$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(BATCH_SRC) $(VENV)/.installed
 	$(PY) codegen/generate.py --out $(GEN)
 
 codegen: $(GEN)/manifest.json
@@ -43,7 +43,7 @@ codegen: $(GEN)/manifest.json
 $(GEN)/hssv_gen.o: $(GEN)/manifest.json
 	$(CC) $(CFLAGS_GEN) -c $(GEN)/hssv_gen.c -o $@
 
-$(GEN)/sim_driver.o: codegen/sim_driver.c codegen/step_select.h $(GEN)/manifest.json
+$(GEN)/sim_driver.o: codegen/sim_driver.c codegen/scalar_loop.h $(GEN)/manifest.json
 	$(CC) $(CFLAGS_DRIVER) -I$(GEN) -c codegen/sim_driver.c -o $@
 
 $(LIB): $(GEN)/hssv_gen.o $(GEN)/sim_driver.o

@@ -18,7 +18,7 @@
 #include "hssv_config.h"
 #include "hssv_batch_config.h"
 #include "batch_common.h"
-#include "step_select.h"
+#include "scalar_loop.h"
 
 HSSV_EXPORT const char *hssv_batch_build_id(void) { return HSSV_BATCH_BUILD_ID; }
 HSSV_EXPORT int hssv_batch_nmetrics(void) { return HSSV_NM; }
@@ -41,12 +41,6 @@ static int derive(const double *p, double *pd) {
     arg[0] = p;
     res[0] = pd;
     return hssv_derive(arg, res, iw, w, 0);
-}
-
-static int out_of_bound(const double *x, const double *bound) {
-    for (int i = 0; i < HSSV_NX; ++i)
-        if (!(fabs(x[i]) <= bound[i])) return 1;
-    return 0;
 }
 
 typedef struct {
@@ -80,7 +74,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
     long rows = 0, fail = -1;
     memcpy(x, x0, sizeof x);
     memcpy(xf, x0, sizeof x);
-    if (out_of_bound(x, bound)) {
+    if (hssv_out_of_bound(x, bound)) {
         fail = 0;
     } else {
         for (long k = 0; k <= n_steps; ++k) {
@@ -99,7 +93,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
             ++rows;
             zf = x[HSSV_X_Z];
             if (k == n_steps) { memcpy(xf, x, sizeof x); break; }
-            if (out_of_bound(xn, bound)) { fail = k + 1; memcpy(xf, xn, sizeof xn); break; }
+            if (hssv_out_of_bound(xn, bound)) { fail = k + 1; memcpy(xf, xn, sizeof xn); break; }
             memcpy(x, xn, sizeof x);
         }
     }

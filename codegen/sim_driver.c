@@ -10,7 +10,7 @@
 
 #include "hssv_gen.h"
 #include "hssv_config.h"
-#include "step_select.h"
+#include "scalar_loop.h"
 
 #define HSSV_EXPORT __attribute__((visibility("default")))
 
@@ -20,14 +20,6 @@ HSSV_EXPORT int hssv_ns(void) { return HSSV_NS; }
 HSSV_EXPORT int hssv_np(void) { return HSSV_NP; }
 
 enum { HSSV_OK = 0, HSSV_DIVERGED = 1, HSSV_EVAL_FAILED = 2 };
-
-static int out_of_bound(const double *x, const double *bound) {
-    for (int i = 0; i < HSSV_NX; ++i) {
-        /* written so that NaN compares false and counts as out of bound */
-        if (!(fabs(x[i]) <= bound[i])) return 1;
-    }
-    return 0;
-}
 
 /*
  * Simulate n_steps RK4 steps of size dt from x0 at t0 with raw parameters p.
@@ -53,7 +45,7 @@ HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
     if (hssv_derive(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
     memcpy(x, x0, sizeof x);
     *fail_step = -1;
-    if (out_of_bound(x, bound)) {
+    if (hssv_out_of_bound(x, bound)) {
         *fail_step = 0;
         memcpy(x_fail, x, sizeof x);
         return HSSV_DIVERGED;
@@ -69,7 +61,7 @@ HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
             ++row;
         }
         if (k == n_steps) break;  /* the last call only gave the final signals */
-        if (out_of_bound(xn, bound)) {
+        if (hssv_out_of_bound(xn, bound)) {
             *fail_step = k + 1;
             memcpy(x_fail, xn, sizeof xn);
             return HSSV_DIVERGED;

@@ -22,9 +22,9 @@ BATCH_LIB_NAME = "libhssv_batch.so"
 BATCH_STEP = "hssv_step_pd"
 #: Hand-written batch sources under codegen/, part of the batch build id.
 BATCH_SOURCES: tuple[str, ...] = ("batch_driver.c", "batch_block.c", "batch_simd.h",
-                                  "batch_common.h", "simd_translate.py", "step_select.h")
+                                  "batch_common.h", "simd_translate.py", "scalar_loop.h")
 #: Hand-written sources of the single-trajectory C loop, part of its build id.
-DRIVER_SOURCES: tuple[str, ...] = ("sim_driver.c", "step_select.h")
+DRIVER_SOURCES: tuple[str, ...] = ("sim_driver.c", "scalar_loop.h")
 MANIFEST_VERSION = 1
 
 #: The Functions written to C, in this order.

@@ -1,0 +1,34 @@
+/*
+ * What the two scalar C loops (sim_driver.c, batch_driver.c) share: the choice of the step
+ * and the divergence test. Include it only in files compiled without -ffinite-math-only.
+ */
+#ifndef HSSV_SCALAR_LOOP_H
+#define HSSV_SCALAR_LOOP_H
+
+#include <math.h>
+
+#include "hssv_gen.h"
+#include "hssv_config.h"
+
+/* The generated RK4 step specialised for the servo mode that the raw parameters p ask for:
+ * bitwise the same results as hssv_step_pd, fewer instructions (the other modes' selects are
+ * folded away at code generation). */
+typedef int (*hssv_step_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
+                            casadi_real *w, int mem);
+
+static inline hssv_step_fn hssv_step_for(const double *p) {
+    int limits_on = p[HSSV_P_LIMITS_ON] > 0.5, lag_on = p[HSSV_P_LAG_ON] > 0.5;
+    if (limits_on && lag_on) return hssv_step_pd_limited;
+    if (lag_on) return hssv_step_pd_ideal;
+    if (!limits_on) return hssv_step_pd_no_lag;
+    return hssv_step_pd;  /* limits without lag: not a mode of Params, kept general */
+}
+
+/* 1 if some |x_i| > bound_i or x_i is not finite (NaN compares false: out of bound). */
+static inline int hssv_out_of_bound(const double *x, const double *bound) {
+    for (int i = 0; i < HSSV_NX; ++i)
+        if (!(fabs(x[i]) <= bound[i])) return 1;
+    return 0;
+}
+
+#endif
