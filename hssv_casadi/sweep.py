@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from . import layout
-from .errors import LibraryError, ParameterError
+from .errors import LibraryError, ParameterError, SimulationDiverged
 from .io import _jsonable, atomic_write_bytes, atomic_write_json
 from .params import Params
 
@@ -370,10 +370,16 @@ def chunk_path(out: Path, c: int) -> Path:
     return Path(out) / "chunks" / f"chunk_{c:05d}.npz"
 
 
+def _retryable(exc: BaseException) -> bool:
+    """A chunk failure worth resubmitting: not an interrupt, a cancel or our own error."""
+    return (isinstance(exc, Exception) and not isinstance(exc, cf.CancelledError)
+            and not isinstance(exc, (ParameterError, LibraryError, SimulationDiverged)))
+
+
 def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | None = None,
               workers: int | None = None, progress: bool | None = None,
               library_dir: str | os.PathLike | None = None,
-              max_chunks: int | None = None) -> SweepResult | None:
+              max_chunks: int | None = None, retries: int = 2) -> SweepResult | None:
     """Run ``sweep`` into folder ``out`` (resuming finished chunks) and collect the results.
 
     Parameters
@@ -385,6 +391,11 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     library_dir : the generated/ folder the workers load (default: theirs)
     max_chunks : stop after submitting this many unfinished chunks (returns None): for tests
         and for splitting a long sweep over several sessions
+    retries : times a chunk is resubmitted after its future failed for a reason outside the
+        model (a lost worker, a result lost in transit: Dask's executor can report a finished
+        task as a ``ValueError`` when the worker holding its result dies). Chunks are pure and
+        deterministic, so a retried chunk writes the same bytes. hssv_casadi's own errors
+        (bad parameters, a foreign library, a divergence) and interrupts are not retried.
 
     Raises
     ------
@@ -393,6 +404,8 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     """
     from .batch import load_batch
 
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise ParameterError("retries", retries, "an integer >= 0")
     out = Path(out)
     plan = sweep.plan()
     plan_hash = hashlib.sha256(json.dumps(plan, sort_keys=True).encode()).hexdigest()
@@ -426,21 +439,33 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
             executor = SerialExecutor()
     bar = Progress(len(todo), f"sweep {out.name}", progress)
     try:
-        futs = {}
-        for c in todo:
+        def submit(c):
             sl = slice(c * sweep.chunk_size, min((c + 1) * sweep.chunk_size, sweep.n))
             task = ChunkTask(c, sweep, names, values[sl], build_id, str(ROOT),
                              None if library_dir is None else str(library_dir))
-            futs[executor.submit(run_chunk, task)] = c
+            return executor.submit(run_chunk, task)
+
+        futs = {submit(c): c for c in todo}
+        attempts = dict.fromkeys(todo, 1)
         error = None
-        for f in cf.as_completed(futs):
-            try:
-                arrays = f.result()
-            except BaseException as exc:  # keep the chunks that did finish, then re-raise
-                error = error or exc
-                continue
-            atomic_write_bytes(chunk_path(out, futs[f]), npz_bytes(arrays))
-            bar.update()
+        while futs:
+            done, _ = cf.wait(futs, return_when=cf.FIRST_COMPLETED)
+            for f in done:
+                c = futs.pop(f)
+                try:
+                    arrays = f.result()
+                except BaseException as exc:  # keep the chunks that do finish, then re-raise
+                    if _retryable(exc) and attempts[c] <= retries and error is None:
+                        attempts[c] += 1
+                        try:
+                            futs[submit(c)] = c
+                            continue
+                        except Exception as again:  # a broken pool refuses new work
+                            exc = again
+                    error = error or exc
+                    continue
+                atomic_write_bytes(chunk_path(out, c), npz_bytes(arrays))
+                bar.update()
         if error is not None:
             raise error
     finally:

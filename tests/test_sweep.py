@@ -76,6 +76,59 @@ def test_resume_after_crash_gives_the_same_files(small_sweep, tmp_path):
     np.testing.assert_array_equal(res.raw, collect(ref).raw)
 
 
+class _Failing(cf.Executor):
+    """Runs tasks in-process; the first `fails[c]` attempts of chunk c fail with `exc`."""
+
+    def __init__(self, fails, exc):
+        self.fails, self.exc, self.ran = dict(fails), exc, []
+
+    def submit(self, fn, task):
+        f = cf.Future()
+        self.ran.append(task.index)
+        if self.fails.get(task.index, 0) > 0:
+            self.fails[task.index] -= 1
+            f.set_exception(self.exc)
+        else:
+            f.set_result(fn(task))
+        return f
+
+
+def test_lost_chunk_results_are_resubmitted_and_the_files_do_not_change(small_sweep, tmp_path):
+    """As Dask's executor does when the worker holding a finished result dies."""
+    ref = tmp_path / "ref"
+    run_sweep(small_sweep, ref)
+    ex = _Failing({2: 2, 4: 1}, ValueError("too many values to unpack (expected 3)"))
+    res = run_sweep(small_sweep, tmp_path / "flaky", executor=ex)
+    assert sorted(ex.ran) == [0, 1, 2, 2, 2, 3, 4, 4, 5]
+    assert _digests(tmp_path / "flaky", 6) == _digests(ref, 6)
+    np.testing.assert_array_equal(res.raw, collect(ref).raw)
+
+
+def test_retries_are_bounded_and_the_last_error_is_raised(small_sweep, tmp_path):
+    ex = _Failing({3: 10}, OSError("worker lost"))
+    with pytest.raises(OSError, match="worker lost"):
+        run_sweep(small_sweep, tmp_path / "out", executor=ex, retries=1)
+    assert ex.ran.count(3) == 2
+    # the other chunks were kept: a rerun does only chunk 3
+    again = _Failing({}, None)
+    run_sweep(small_sweep, tmp_path / "out", executor=again)
+    assert again.ran == [3]
+
+
+def test_own_errors_are_not_retried(small_sweep, tmp_path):
+    ex = _Failing({1: 1}, ParameterError("vehicle.V", -1.0, "a value > 0"))
+    with pytest.raises(ParameterError):
+        run_sweep(small_sweep, tmp_path / "out", executor=ex)
+    assert ex.ran.count(1) == 1
+
+
+@pytest.mark.parametrize("retries", [-1, 1.5, True])
+def test_bad_retries_refused_by_name(small_sweep, tmp_path, retries):
+    with pytest.raises(ParameterError, match="retries"):
+        run_sweep(small_sweep, tmp_path / "out", retries=retries)
+    assert not (tmp_path / "out").exists()
+
+
 def test_other_sweep_in_same_folder_refused(small_sweep, tmp_path):
     import dataclasses
 
