@@ -271,6 +271,11 @@ class Disturbance:
 def _gain_matrix(value: object) -> tuple[tuple[float, ...], ...]:
     nu, nf = len(layout.INPUTS), len(layout.FEEDBACK_STATES)
     nx = len(layout.PLANT_STATES)
+    if (type(value) is tuple and len(value) == nu
+            and all(type(row) is tuple and len(row) == nf
+                    and all(type(v) is float and math.isfinite(v) for v in row)
+                    for row in value)):
+        return value  # already the stored form (dataclasses.replace of a Params: sweeps)
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -11,7 +11,7 @@ import ctypes
 import json
 import os
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -107,6 +107,13 @@ def _refuse(path: Path, why: str) -> LibraryError:
     return LibraryError(f"{path}: {why}. Rebuild it with `{REBUILD}` (in the repository root).")
 
 
+@lru_cache(maxsize=8)
+def _graph_hash(options: BuildOptions) -> str:
+    """The hash of the in-memory model's graphs: fixed for the life of the process, and
+    serialising them is most of a library check (about 14 ms), which every sweep chunk does."""
+    return codegen_info.graph_hash(build(options))
+
+
 def check_manifest(directory: Path) -> dict:
     """Read and verify ``manifest.json`` against the sources on disk and the model in memory."""
     mpath = directory / "manifest.json"
@@ -123,7 +130,7 @@ def check_manifest(directory: Path) -> dict:
         raise _refuse(mpath, f"generated with CasADi {manifest.get('casadi_version')}, this "
                              f"environment has {ca.__version__}")
     options = BuildOptions(**manifest["options"])
-    if manifest.get("graph_sha256") != codegen_info.graph_hash(build(options)):
+    if manifest.get("graph_sha256") != _graph_hash(options):
         raise _refuse(mpath, "stale: the model's graph changed since the code was generated")
     if list(manifest.get("param_names", [])) != list(layout.param_names()):
         raise _refuse(mpath, "stale: the parameter order changed")

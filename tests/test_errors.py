@@ -67,10 +67,20 @@ def test_bad_ladrc(kwargs, match):
     (np.zeros(4), r"Params\.K .*shape"),
     ([[0, 0, 0, np.inf]] * 2, r"Params\.K .*finite"),
     ("K", r"Params\.K"),
+    # the stored form (tuples of floats), which Params accepts without re-parsing
+    (((0.0,) * 5 + (float("nan"),), (0.0,) * 6), r"Params\.K .*finite"),
+    (((0.0,) * 6,), r"Params\.K .*shape"),
 ])
 def test_bad_gain(K, match):
     with pytest.raises(hc.ParameterError, match=match):
         hc.Params(K=K)
+
+
+def test_gain_stored_as_floats_whatever_it_was_given_as():
+    for K in (((0.0,) * 6, (0.0,) * 5 + (1,)), np.eye(2, 6), [[0, 0, 0, 1]] * 2):
+        stored = hc.Params(K=K).K
+        assert all(type(v) is float for row in stored for v in row)
+        assert np.array_equal(np.asarray(stored)[:, :np.shape(K)[1]], K)
 
 
 def test_no_lag_refuses_actuator_feedback():
