@@ -16,9 +16,11 @@ a cycle, on thread CPU time) are printed with the table. Only ratios within one 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -85,7 +87,7 @@ def _warm(_):
     return os.getpid()
 
 
-REPEAT = 2
+REPEAT = 5
 
 
 def timed(fn, repeat: int | None = None):
@@ -99,17 +101,44 @@ def timed(fn, repeat: int | None = None):
     return best
 
 
+def interleaved(fns: dict, repeat: int | None = None) -> dict:
+    """Wall times of each of ``fns``, called in turn ``repeat`` times (round-robin), so that a
+    drift of the shared machine's speed (2.3-3.1 GHz within a day here) hits each alike."""
+    walls: dict = {k: [] for k in fns}
+    for _ in range(repeat or REPEAT):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            walls[k].append(time.perf_counter() - t)
+    return walls
+
+
+def paired(base: list[float], other: list[float]) -> str:
+    """Speed-up of ``other`` over ``base``: the median of the round-by-round ratios, and
+    their range."""
+    r = sorted(b / o for b, o in zip(base, other))
+    return f"{statistics.median(r):.2f}x (rounds {r[0]:.2f}-{r[-1]:.2f}x)"
+
+
+def overhead(base: list[float], other: list[float]) -> str:
+    """Extra wall time of ``other`` over ``base``: median of the round-by-round ratios, and
+    their range."""
+    r = sorted(100 * (o / b - 1) for b, o in zip(base, other))
+    return f"{statistics.median(r):+.1f} % (rounds {r[0]:+.1f} to {r[-1]:+.1f} %)"
+
+
 def main(argv=None) -> int:
+    global REPEAT
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10_000, help="trajectories (SIMD, pool, Dask)")
     ap.add_argument("--scalar-n", type=int, default=1_000, help="trajectories for the scalar "
                                                               "engine (rate extrapolated)")
     ap.add_argument("--chunk", type=int, default=1_000, help="trajectories a sweep chunk")
     ap.add_argument("--no-dask", action="store_true")
-    ap.add_argument("--repeat", type=int, default=2, help="best of this many runs a row")
+    ap.add_argument("--repeat", type=int, default=REPEAT,
+                    help="runs a row (the compared rows run round-robin); best is shown")
     ap.add_argument("--json", help="write the numbers to this file")
     args = ap.parse_args(argv)
-    global REPEAT
     REPEAT = max(1, args.repeat)
 
     load_before = os.getloadavg()
@@ -144,13 +173,16 @@ def main(argv=None) -> int:
                                       settling=False))
     add("scalar batch, 1 thread", ns, w, c)
     if batch.simd_width > 1:
-        w1, c1, r1 = timed(lambda: batch.run(P, X, t_final=2.0, engine="simd", settling=False))
-        add(f"SIMD batch (width {batch.simd_width}), 1 thread", args.n, w1, c1)
-        w2, _, r2 = timed(lambda: batch.run(P, X, t_final=2.0, engine="simd", threads=2,
-                                            settling=False))
-        add(f"SIMD batch (width {batch.simd_width}), 2 threads", args.n, w2,
-            note=f"speed-up {w1 / w2:.2f}x over 1 thread")
+        r1 = batch.run(P, X, t_final=2.0, engine="simd", settling=False)
+        r2 = batch.run(P, X, t_final=2.0, engine="simd", threads=2, settling=False)
         assert np.array_equal(r1.raw, r2.raw)
+        walls = interleaved({
+            1: lambda: batch.run(P, X, t_final=2.0, engine="simd", settling=False),
+            2: lambda: batch.run(P, X, t_final=2.0, engine="simd", threads=2, settling=False),
+        })
+        add(f"SIMD batch (width {batch.simd_width}), 1 thread", args.n, min(walls[1]))
+        add(f"SIMD batch (width {batch.simd_width}), 2 threads", args.n, min(walls[2]),
+            note=f"speed-up {paired(walls[1], walls[2])} over 1 thread")
         ws, _, _ = timed(lambda: batch.run(P, X, t_final=2.0, engine="simd", threads=2,
                                            settling=True))
         add("SIMD, 2 threads, with the settling pass", args.n, ws)
@@ -158,45 +190,45 @@ def main(argv=None) -> int:
     # the sweep machinery against the direct call of the same work (Params built per sample)
     task = ChunkTask(0, Sweep(**{**sw.__dict__, "threads": 2}), sw.samples.names, vals,
                      batch.manifest["batch_build_id"], str(ROOT), None)
-    wd, _, _ = timed(lambda: run_chunk(task))
-    add("direct call (run_chunk, 2 C threads)", args.n, wd)
-    with tempfile.TemporaryDirectory() as tmp:
-        fresh = iter(range(1000))
-        wc, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / f"cold{next(fresh)}", workers=2,
-                                           progress=False))
-        add("process pool, 2 workers, started inside", args.n, wc,
-            note=f"overhead {100 * (wc / wd - 1):+.1f} % vs direct (includes starting the "
-                 f"workers and importing the package there)")
-        import concurrent.futures as cf
-        import multiprocessing as mp
+    import concurrent.futures as cf
+    import multiprocessing as mp
 
-        with cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("forkserver")) \
-                as pool:
-            list(pool.map(_warm, range(2)))
-            wp, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / f"pool{next(fresh)}",
-                                               executor=pool, progress=False))
-        add(f"process pool, 2 warm workers, chunks of {args.chunk}", args.n, wp,
-            note=f"overhead {100 * (wp / wd - 1):+.1f} % vs direct")
+    with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
+        fresh = iter(range(10_000))
+        wc, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / f"cold{next(fresh)}", workers=2,
+                                           progress=False), 1)
+        pool = stack.enter_context(cf.ProcessPoolExecutor(
+            max_workers=2, mp_context=mp.get_context("forkserver")))
+        list(pool.map(_warm, range(2)))
+        runs = {"direct": lambda: run_chunk(task),
+                "pool": lambda: run_sweep(sw, Path(tmp) / f"pool{next(fresh)}",
+                                          executor=pool, progress=False)}
+        t_start = None
         if not args.no_dask:
             import distributed
 
             t0 = time.perf_counter()
-            cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1,
-                                               processes=True, dashboard_address=None,
-                                               silence_logs=40)
-            client = distributed.Client(cluster)
+            cluster = stack.enter_context(distributed.LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                silence_logs=40))
+            client = stack.enter_context(distributed.Client(cluster))
             client.run(_warm, 0)
             t_start = time.perf_counter() - t0
-            try:
-                wk, _, _ = timed(lambda: run_sweep(sw, Path(tmp) / f"dask{next(fresh)}",
-                                                   executor=client.get_executor(),
-                                                   progress=False))
-            finally:
-                client.close()
-                cluster.close()
-            add(f"Dask LocalCluster, 2 workers, chunks of {args.chunk}", args.n, wk,
-                note=f"overhead {100 * (wk / wd - 1):+.1f} % vs direct; cluster start "
-                     f"{t_start:.1f} s not included")
+            runs["dask"] = lambda: run_sweep(sw, Path(tmp) / f"dask{next(fresh)}",
+                                             executor=client.get_executor(), progress=False)
+        walls = interleaved(runs)
+    wd = min(walls["direct"])
+    add("direct call (run_chunk, 2 C threads)", args.n, wd)
+    add("process pool, 2 workers, started inside", args.n, wc,
+        note=f"overhead {100 * (wc / wd - 1):+.1f} % vs direct (includes starting the "
+             f"workers and importing the package there)")
+    add(f"process pool, 2 warm workers, chunks of {args.chunk}", args.n, min(walls["pool"]),
+        note=f"overhead {overhead(walls['direct'], walls['pool'])} vs direct")
+    if "dask" in walls:
+        add(f"Dask LocalCluster, 2 workers, chunks of {args.chunk}", args.n,
+            min(walls["dask"]),
+            note=f"overhead {overhead(walls['direct'], walls['dask'])} vs direct; cluster "
+                 f"start {t_start:.1f} s not included")
 
     py = PythonClosedLoop(base)
     n_py = 400
