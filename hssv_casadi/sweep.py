@@ -197,7 +197,7 @@ class Sweep:
         for name, vals in spans.items():
             for v in (min(vals), max(vals)):
                 try:
-                    _apply(self.base, x, (name,), (v,))
+                    apply_sample(self.base, x, (name,), (v,))
                 except ParameterError as exc:
                     raise ParameterError(f"samples {name!r}", v,
                                          f"values the model accepts ({exc})") from None
@@ -238,7 +238,9 @@ class ChunkTask:
     library_dir: str | None
 
 
-def _apply(base: Params, x0: np.ndarray, names, row) -> tuple[Params, np.ndarray]:
+def apply_sample(base: Params, x0: np.ndarray, names, row) -> tuple[Params, np.ndarray]:
+    """The Params and closed-loop initial state of one sample: ``row[i]`` set on ``names[i]``
+    of ``base`` and ``x0`` (validated, as every Params)."""
     groups: dict[str, dict] = {}
     x = x0.copy()
     cl = layout.cl_states(base.ladrc.order)
@@ -287,7 +289,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     base_x[:len(sw.x0)] = sw.x0
     params, xs = [], []
     for row in task.values:
-        p, x = _apply(sw.base, base_x, task.names, row)
+        p, x = apply_sample(sw.base, base_x, task.names, row)
         params.append(p.to_vector())
         xs.append(x)
     res = model.run(np.vstack(params), np.vstack(xs), t_final=sw.t_final, dt=sw.dt,

@@ -14,7 +14,8 @@ import numpy as np
 from . import layout
 from .errors import ParameterError
 from .params import Params
-from .sweep import Grid, LatinHypercube, RandomUniform, Sweep, SweepResult, check_name
+from .sweep import (Grid, LatinHypercube, RandomUniform, Sweep, SweepResult, apply_sample,
+                    check_name)
 
 #: A run counts as attracted when it did not diverge, z settled (finite 2 % settling time)
 #: and its final depth and body-normal velocity are within these of the final state of the run
@@ -25,6 +26,11 @@ ATTRACTED_W_M_S = 1.0e-2
 #: Plant parameters perturbed by the Monte Carlo (the gain stays the nominal design).
 MC_PARAMETERS: tuple[str, ...] = ("vehicle.m", "vehicle.L", "vehicle.n", "vehicle.V",
                                   "vehicle.sigma", "vehicle.Cx0")
+
+
+#: The report lists a controller's diverged Monte Carlo runs one by one when there are at most
+#: this many (more are a property of the design, not of a corner of the parameter box).
+MC_FAILURES_SHOWN = 10
 
 
 def roa_sweep(base: Params, axes: dict, x0=(0.0, 0.0, 0.0, 0.0), **kw) -> Sweep:
@@ -151,6 +157,46 @@ def mc_summary(res: SweepResult) -> dict:
     return out
 
 
+def mc_failures(res: SweepResult, base: Params, limit: int = 10) -> list[dict]:
+    """The diverged runs of a Monte Carlo (earliest first, at most ``limit``): each sampled
+    parameter as a deviation from ``base`` [%], the cavity's clearance over the body at the
+    transom Rc - R [m] (what planing contact is about), the time in planing contact and the
+    divergence time."""
+    c = res.columns
+    idx = np.flatnonzero(c["diverged"].astype(bool))
+    idx = idx[np.argsort(c["diverged_at_s"][idx], kind="stable")][:limit]
+    x0 = np.zeros(len(layout.cl_states(base.ladrc.order)))
+    out = []
+    for i in idx:
+        p, _ = apply_sample(base, x0, res.names, res.values[i])
+        dev = {}
+        for name, v in zip(res.names, res.values[i]):
+            g, f = name.split(".", 1)
+            ref = float(getattr(getattr(base, g), f)) if g != "x0" else 0.0
+            dev[name] = 100.0 * (v / ref - 1.0) if ref != 0.0 else math.nan
+        out.append({"sample": int(i), "deviation_percent": dev,
+                    "clearance_m": p.vehicle.cavity_radius - p.vehicle.R,
+                    "time_in_planing_s": float(c["time_in_planing_s"][i]),
+                    "diverged_at_s": float(c["diverged_at_s"][i])})
+    return out
+
+
+def mc_failures_markdown(failures: list[dict], base: Params) -> str:
+    """Markdown table of :func:`mc_failures`, with the nominal clearance in its caption."""
+    if not failures:
+        return ""
+    names = list(failures[0]["deviation_percent"])
+    nominal_mm = 1e3 * (base.vehicle.cavity_radius - base.vehicle.R)
+    lines = [f"| sample | {' | '.join(n.split('.', 1)[1] + ' [%]' for n in names)} | "
+             f"Rc - R [mm] (nominal {nominal_mm:.1f}) | in planing [s] | diverged at [s] |",
+             "|---" * (len(names) + 4) + "|"]
+    for f in failures:
+        devs = " | ".join(f"{f['deviation_percent'][n]:+.1f}" for n in names)
+        lines.append(f"| {f['sample']} | {devs} | {1e3 * f['clearance_m']:.1f} | "
+                     f"{f['time_in_planing_s']:.3f} | {f['diverged_at_s']:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
 def mc_markdown(summaries: dict[str, dict]) -> str:
     """Markdown table: one row per controller (``summaries[name] = mc_summary(...)``)."""
     lines = ["| controller | runs | diverged | saturating | delta_c peak median / p95 [deg] | "
@@ -227,6 +273,7 @@ def studies_report(out, controllers: dict[str, Params] | None = None, *, n_mc: i
     out = Path(out)
     controllers = controllers or default_controllers()
     summary: dict = {"roa": {}, "monte_carlo": {}}
+    failures: dict[str, list[dict]] = {}
     md = ["## Sweeps: region of attraction and Monte Carlo", ""]
     for i, (name, params) in enumerate(controllers.items()):
         slug = f"c{i}"
@@ -244,6 +291,7 @@ def studies_report(out, controllers: dict[str, Params] | None = None, *, n_mc: i
                                chunk_size=250)
         mres = run_sweep(mc, out / f"mc_{slug}", workers=workers)
         summary["monte_carlo"][name] = mc_summary(mres)
+        failures[name] = mc_failures(mres, params)
         save(mc_figure(mres, title=f"Monte Carlo +-10 %, {name}"), out / f"mc_{slug}.png")
     md.append(f"Empirical region of attraction over (z0, w0) on a {grid}x{grid} grid, "
               f"q0 = theta0 = 0, 2 s, dt = 1e-4 s; attracted = bounded, settled, and within "
@@ -261,4 +309,11 @@ def studies_report(out, controllers: dict[str, Params] | None = None, *, n_mc: i
                f"Saturating = some actuator demand beyond 20 deg or 600 deg/s at some time "
                f"(with ideal servos: what limited servos would clip).", "",
            mc_markdown(summary["monte_carlo"])]
+    for name, params in controllers.items():
+        n_div = round(summary["monte_carlo"][name]["fraction_diverged"] * n_mc)
+        if 0 < n_div <= MC_FAILURES_SHOWN:
+            md += [f"The {n_div} diverged run(s) of {name}, as deviations from the nominal "
+                   f"parameters, with the cavity's clearance over the body at the transom:",
+                   "", mc_failures_markdown(failures[name], params)]
+        summary["monte_carlo"][name]["diverged_runs"] = failures[name]
     return "\n".join(md) + "\n", summary

@@ -248,3 +248,30 @@ def test_roa_and_monte_carlo_studies(small_sweep, tmp_path):
     step_rate = math.degrees(300.0 * abs(K[1, :4] @ np.array([0.05, 0.0, 0.0, 0.0])))
     assert math.isclose(ms["delta_f_peak_rate_deg_s"]["max"], step_rate, rel_tol=1e-9)
     assert "| this |" in sweep_studies.mc_markdown({"this": ms})
+
+
+def test_monte_carlo_failures_name_the_sample_and_its_clearance(tmp_path):
+    """Limited servos with pole placement diverge from z0 = 5 cm: the failure table lists the
+    earliest ones with their own parameter deviations and the transom clearance Rc - R."""
+    from hssv_casadi.scenarios import pole_placement_gain
+
+    base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="limited"))
+    mc = sweep_studies.monte_carlo_sweep(base, n=12, seed=3, t_final=0.4, chunk_size=6)
+    res = run_sweep(mc, tmp_path / "mc")
+    div = np.flatnonzero(res.columns["diverged"].astype(bool))
+    assert div.size >= 4
+    fails = sweep_studies.mc_failures(res, base, limit=3)
+    assert len(fails) == 3
+    times = [f["diverged_at_s"] for f in fails]
+    assert times == sorted(times) and times[0] == res.columns["diverged_at_s"][div].min()
+    for f in fails:
+        i = f["sample"]
+        assert i in div
+        row = dict(zip(res.names, res.values[i]))
+        assert math.isclose(f["deviation_percent"]["vehicle.L"],
+                            100 * (row["vehicle.L"] / base.vehicle.L - 1), rel_tol=1e-12)
+        v = hc.Vehicle(**{k.split(".")[1]: x for k, x in row.items()})
+        assert f["clearance_m"] == v.cavity_radius - v.R
+    md = sweep_studies.mc_failures_markdown(fails, base)
+    nominal_mm = 1e3 * (base.vehicle.cavity_radius - base.vehicle.R)
+    assert md.count("\n") == 2 + 3 and f"(nominal {nominal_mm:.1f})" in md
