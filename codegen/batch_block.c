@@ -61,10 +61,11 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
         int l = i < n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
         for (int j = 0; j < HSSV_NX; ++j) X0[j][i] = x0[l * HSSV_NX + j];
         for (int j = 0; j < HSSV_NPD; ++j) PD[j][i] = pd[l * HSSV_NPD + j];
+        for (int j = 0; j < HSSV_NX; ++j) B[j][i] = bound[l * HSSV_NX + j];
         dmax[i] = p[l * HSSV_NP + HSSV_P_DELTA_MAX];
         rmax[i] = p[l * HSSV_NP + HSSV_P_RATE_MAX];
     }
-    for (int j = 0; j < HSSV_NX; ++j) { B[j] = vb(bound[j]); X[j] = X0[j]; XF[j] = X0[j]; }
+    for (int j = 0; j < HSSV_NX; ++j) { X[j] = X0[j]; XF[j] = X0[j]; }
     const vd DT = vb(dt), ONE = vb(1.0), ZERO = vb(0.0);
     vd pk_dc = ZERO, pk_df = ZERO, pk_rc = ZERO, pk_rf = ZERO, pk_fp = ZERO, pk_w = ZERO;
     vd n_ac = ZERO, n_af = ZERO, n_rc = ZERO, n_rf = ZERO, n_pl = ZERO;

@@ -22,7 +22,8 @@ enum {
 };
 #define HSSV_EXPORT __attribute__((visibility("default")))
 
-/* One block of <= w trajectories: x0 [n*NX], pd [n*NPD] (from hssv_derive), p [n*NP]. */
+/* One block of <= w trajectories: x0 [n*NX], pd [n*NPD] (from hssv_derive), p [n*NP],
+ * bound [n*NX] (each trajectory its own). */
 typedef void (*hssv_block_fn)(int n_lanes, const double *x0, const double *pd, const double *p,
                               double t0, double dt, long n_steps, const double *bound,
                               int settle, double *xf, double *met);

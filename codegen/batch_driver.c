@@ -155,12 +155,15 @@ static void *worker(void *arg) {
         }
         if (J->width == 1) {
             if (run_scalar(J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, J->t0, J->dt,
-                           J->n_steps, J->bound, J->settle, J->xf + i0 * HSSV_NX,
-                           J->met + i0 * HSSV_NM)) { J->status = 2; return 0; }
+                           J->n_steps, J->bound + i0 * HSSV_NX, J->settle,
+                           J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM)) {
+                J->status = 2;
+                return 0;
+            }
         } else {
             hssv_block_fn f = J->width == 8 ? hssv_block_w8 : hssv_block_w4;
             f((int)nl, J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, J->t0, J->dt, J->n_steps,
-              J->bound, J->settle, J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM);
+              J->bound + i0 * HSSV_NX, J->settle, J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM);
         }
     }
     return 0;
@@ -168,7 +171,7 @@ static void *worker(void *arg) {
 
 /*
  * n trajectories: x0 [n*NX], p [n*NP] raw parameters, n_steps RK4 steps of dt from t0,
- * divergence when |x_i| > bound[i] (or not finite). width: 0 the widest this CPU runs,
+ * divergence of trajectory k when |x_i| > bound[k*NX + i] (or not finite). width: 0 the widest this CPU runs,
  * 1 scalar, 4 or 8 a vector engine (refused with -1 if the CPU lacks it). settle: run the
  * second pass that finds the settling row. Writes xf [n*NX] (final state, or the state that
  * left the bounds) and met [n*NM]. Returns the width used (> 0) or < 0 on error.

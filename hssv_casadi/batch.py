@@ -41,6 +41,15 @@ METRIC_FIELDS: tuple[str, ...] = (
 ENGINES = ("auto", "scalar", "simd", "simd4", "simd8")
 
 
+def _bound_vector(default: np.ndarray, names, given: dict, where: str) -> np.ndarray:
+    if not isinstance(given, dict):
+        raise ParameterError(where, given, "a dict of state name -> bound")
+    b = default.copy()
+    for k, v in given.items():
+        b[layout.index(names, k)] = _check_positive(f"{where}[{k!r}]", v)
+    return b
+
+
 def _dptr(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
@@ -68,7 +77,7 @@ class BatchResult:
     engine_width: int
     settling: bool
     params: tuple | None = None   # the Params objects, when the call was given them
-    bounds: dict | None = None
+    bounds: dict | tuple | None = None   # one dict for all runs, or one a run
 
     def __len__(self) -> int:
         return self.x_final.shape[0]
@@ -84,7 +93,8 @@ class BatchResult:
 
         return simulate(self.params[i], model=model, x0=self.x0[i], t0=self.t0,
                         t_final=self.t0 + self.n_steps * self.dt, dt=self.dt,
-                        record_every=record_every, bounds=self.bounds)
+                        record_every=record_every,
+                        bounds=self.bounds[i] if isinstance(self.bounds, tuple) else self.bounds)
 
     def metric(self, name: str) -> np.ndarray:
         """A raw metric column by name (:data:`METRIC_FIELDS`)."""
@@ -245,7 +255,7 @@ class BatchModel:
         return np.ascontiguousarray(a)
 
     def run(self, params, x0=(0.05, 0.0, 0.0, 0.0), *, t_final: float = 2.0, dt: float = 1e-4,
-            t0: float = 0.0, bounds: dict | None = None, threads: int = 1,
+            t0: float = 0.0, bounds=None, threads: int = 1,
             engine: str = "auto", settling: bool = True) -> BatchResult:
         """Simulate every (params[i], x0[i]) with RK4 for the horizon, in one C call.
 
@@ -254,7 +264,9 @@ class BatchModel:
         params : Params, sequence of Params, or (n, N_PARAMS) raw vectors (one set is used
             for every initial state)
         x0 : one initial state for all, or (n, 4) plant / (n, nx) closed-loop states
-        t_final, dt, t0, bounds : as :func:`hssv_casadi.simulate.simulate`
+        t_final, dt, t0 : as :func:`hssv_casadi.simulate.simulate`
+        bounds : as :func:`hssv_casadi.simulate.simulate` (a dict: state name -> bound on
+            |state|), for every run; or a sequence of n such dicts, one per run
         threads : worker threads (>= 1)
         engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
             (the widest vector engine, refused without one), "simd4"/"simd8" (that width)
@@ -280,9 +292,16 @@ class BatchModel:
             raise ParameterError("dt", dt, f"dt <= {MAX_STIFFNESS / fastest:.3g} s for the "
                                            f"fastest mode ({fastest:g} rad/s)")
         cl = self.cl_states
-        bound = np.array([DEFAULT_BOUNDS.get(s, LESO_BOUND) for s in cl])
-        for k, v in (bounds or {}).items():
-            bound[layout.index(cl, k)] = _check_positive(f"bounds[{k!r}]", v)
+        default = np.array([DEFAULT_BOUNDS.get(s, LESO_BOUND) for s in cl])
+        if bounds is None or isinstance(bounds, dict):
+            bound = np.tile(_bound_vector(default, cl, bounds or {}, "bounds"), (n, 1))
+        else:
+            bounds = tuple(bounds)
+            if len(bounds) != n:
+                raise ParameterError("bounds", f"{len(bounds)} dicts", f"one dict for all "
+                                     f"runs or one per run ({n})")
+            bound = np.vstack([_bound_vector(default, cl, b, f"bounds[{i}]")
+                               for i, b in enumerate(bounds)])
         width = {"auto": 0, "scalar": 1, "simd": self.simd_width, "simd4": 4, "simd8": 8}[engine]
         if engine != "auto" and width > self.simd_width:
             raise ParameterError("engine", engine, f"'scalar', 'auto' or a width this CPU runs "

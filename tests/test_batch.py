@@ -126,6 +126,28 @@ def test_start_outside_bounds_is_diverged_at_zero(batch, pp_gain):
     assert res.summary(0) == {"diverged_at_s": 0.0}
 
 
+@pytest.mark.parametrize("engine", ["scalar", "simd"])
+def test_bounds_per_run_equal_separate_calls(batch, rng, pp_gain, engine):
+    """One bound dict a run, in one call (lanes of one vector block with different bounds),
+    gives bitwise what each run gives alone with its bound."""
+    p = hc.Params(K=pp_gain, actuators=hc.Actuators(mode="limited"))
+    n = 11
+    x0 = np.zeros((n, 4))
+    x0[:, 0] = rng.uniform(-0.05, 0.05, n)
+    bounds = [{"z": 10.0}, {"w": 0.05}, {"delta_f": 0.01}, {}] * 2 + [{"q": 0.5}, {}, {"z": 1.0}]
+    together = batch.run(p, x0, t_final=T_FINAL, bounds=bounds, engine=engine)
+    assert 0 < together.diverged.sum() < n
+    for i in range(n):
+        alone = batch.run(p, x0[i], t_final=T_FINAL, bounds=bounds[i], engine=engine)
+        np.testing.assert_array_equal(together.raw[i], alone.raw[0])
+        np.testing.assert_array_equal(together.x_final[i], alone.x_final[0])
+    assert together.bounds[1] == {"w": 0.05}
+    with pytest.raises(ParameterError, match=r"bounds .*one per run \(11\)"):
+        batch.run(p, x0, t_final=T_FINAL, bounds=bounds[:3])
+    with pytest.raises(ParameterError, match=r"bounds\[2\]\['z'\]"):
+        batch.run(p, x0, t_final=T_FINAL, bounds=bounds[:2] + [{"z": -1.0}] + bounds[3:])
+
+
 def test_bad_input_refused_by_name(batch, pp_gain):
     p = hc.Params(K=pp_gain)
     with pytest.raises(ParameterError, match="engine"):
