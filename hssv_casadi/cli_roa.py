@@ -23,9 +23,9 @@ def cmd_roa(args) -> int:
         K = np.asarray(json.loads(args.gain), dtype=float)
     model = None
     if args.samples > 0 or args.grid > 0:
-        from .runtime import load_compiled
+        from .batch import load_batch
 
-        model = load_compiled()
+        model = load_batch()
     st = study(model, K=K, vehicle=vehicle, y_max=args.y_max, n_inside=args.samples,
                n_boundary=args.samples, grid_n=args.grid, seed=args.seed,
                t_final=args.t_final, simulate=args.samples > 0 or args.grid > 0)

@@ -105,7 +105,7 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
 
     Parameters
     ----------
-    model : CompiledModel (needed only if ``simulate``)
+    model : BatchModel or CompiledModel (used only if ``simulate``; default: the built library)
     K : gain (default :func:`hssv_casadi.scenarios.pole_placement_gain`)
     y_max : interval of y for the estimates [m/s]; None: the volume-optimal one of the transom
         injection (:func:`hssv_casadi.analysis.roa.best_estimate`), used for both injections
@@ -176,9 +176,9 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
     st.paper = _paper_comparison(vehicle)
     if simulate:
         if model is None:
-            from .runtime import load_compiled
+            from .batch import load_batch
 
-            model = load_compiled()
+            model = load_batch()
         t1 = time.perf_counter()
         for lp in LINEAR_PARTS:
             for inj in INJECTIONS:

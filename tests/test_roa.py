@@ -341,6 +341,47 @@ def test_simulation_check_sees_outside(model):
     assert any(o != "converged" for o in ch.outcome), list(ch.outcome)
 
 
+@pytest.mark.parametrize("mode", ["no_lag", "limited"])
+def test_simulation_check_is_the_single_run_simulator_run_by_run(model, gain, rng, mode):
+    """The batch check (one call, a bound a start) classifies each start as one single run
+    with that start's bounds does: same final state bitwise, and a divergence where the
+    single run raises."""
+    from hssv_casadi.errors import SimulationDiverged
+    from hssv_casadi.simulate import DEFAULT_BOUNDS
+
+    lure4 = lure_system(hc.Params(K=gain), injection="transom", servos=False)
+    est = roa.roa_estimate(lure4, _wide(lure4))
+    x_eq = lure4.x_eq
+    inside = est.sample(6, rng)
+    # scaled towards x_eq: 1e-3 converges, 1 leaves 0.5 s unconverged ("other") with
+    # unlagged servos and diverges with the limited ones; 1e-2 is mixed
+    scale = np.array([1e-3, 1e-3, 1e-2, 1e-2, 1.0, 1.0])[:, None]
+    x0 = x_eq + scale * (inside - x_eq)
+    t_final = 0.5
+    ch = roa.simulate_starts(lure4, x0, model, mode=mode, t_final=t_final)
+    assert set(ch.outcome) >= ({"converged", "diverged"} if mode == "limited"
+                               else {"converged", "other"}), list(ch.outcome)
+    p = hc.Params(K=gain, actuators=hc.Actuators(mode=mode))
+    K4 = p.gain[:, :4]
+    servo = mode != "no_lag"
+    eq = np.r_[x_eq, K4 @ x_eq if servo else np.zeros(2)]
+    for x, outcome, e in zip(x0, ch.outcome, ch.final_error):
+        full = np.zeros(len(model.cl_states))
+        full[:4] = x
+        if servo:
+            full[4:6] = K4 @ x
+        bounds = {nm: max(DEFAULT_BOUNDS[nm],
+                          abs(eq[i]) + roa.DIVERGE_FACTOR * abs(full[i] - eq[i]))
+                  for i, nm in enumerate(model.cl_states[:6])}
+        try:
+            r = model.simulate(p, x0=full, t_final=t_final, record_every=5000, bounds=bounds)
+        except SimulationDiverged:
+            assert outcome == "diverged"
+            continue
+        assert outcome != "diverged"
+        np.testing.assert_array_equal(e, np.abs(r.states[-1, :4] - x_eq))
+
+
 # --- bad input -------------------------------------------------------------------------------
 
 def test_bad_inputs(lure4):

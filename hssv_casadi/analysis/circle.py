@@ -19,7 +19,7 @@ import numpy as np
 import scipy.optimize
 
 from ..errors import ParameterError
-from .lure import LureSystem, transfer
+from .lure import LureSystem, transfer_function
 
 #: Default extent of the "global" sector search [m/s]: psi(y)/y tends to k rho pi R^2 V / 2
 #: as |y| -> infinity (h' -> infinity), below its maximum near the contact, so the supremum is
@@ -198,25 +198,26 @@ def nyquist(system, omega=None, *, n_points: int = 20000) -> NyquistData:
     omega = np.asarray(omega, float)
     if omega.ndim != 1 or omega.size < 3 or np.any(omega <= 0) or np.any(np.diff(omega) <= 0):
         raise ParameterError("omega", "the grid", "an ascending 1-D array of >= 3 values > 0")
-    G = transfer(A, B, C, 1j * omega)
+    tf = transfer_function(A, B, C)
+    G = tf(1j * omega)
     i = int(np.argmin(G.real))
     lo = omega[max(i - 1, 0)]
     hi = omega[min(i + 1, omega.size - 1)]
 
     def re_at(lw):
-        return float(transfer(A, B, C, np.array([1j * 10.0 ** lw]))[0].real)
+        return float(tf(np.array([1j * 10.0 ** lw]))[0].real)
     res = scipy.optimize.minimize_scalar(re_at, bounds=(math.log10(lo), math.log10(hi)),
                                          method="bounded", options={"xatol": 1e-12})
     cands = [(float(G.real[i]), float(omega[i]))]
     if res.success:
         cands.append((float(res.fun), 10.0 ** float(res.x)))
-    g0 = transfer(A, B, C, np.array([0j]))[0].real if np.all(np.linalg.eigvals(A) != 0) else np.inf
+    g0 = tf(np.array([0j]))[0].real if np.all(np.linalg.eigvals(A) != 0) else np.inf
     cands.append((float(g0), 0.0))
     mr, wm = min(cands)
     if wm > 0 and wm not in omega:
         j = int(np.searchsorted(omega, wm))
         omega = np.insert(omega, j, wm)
-        G = np.insert(G, j, transfer(A, B, C, np.array([1j * wm]))[0])
+        G = np.insert(G, j, tf(np.array([1j * wm]))[0])
     return NyquistData(omega=omega, G=G, min_real=mr, omega_at_min=wm)
 
 

@@ -152,7 +152,12 @@ def transfer(A, B, C, s) -> np.ndarray:
     Modal form sum_k r_k / (s - lambda_k) when A's eigenvector matrix is well conditioned
     (cond < 1e6: the evaluation then loses at most ~1e-10 relative); a batched solve otherwise.
     """
-    s = np.asarray(s, dtype=complex)
+    return transfer_function(A, B, C)(s)
+
+
+def transfer_function(A, B, C):
+    """``s -> C (s I - A)^-1 B`` as a callable, A's eigen-decomposition done once (for
+    callers that evaluate one system at many separate points: a frequency search)."""
     A = np.asarray(A, float)
     B = np.asarray(B, float).ravel()
     C = np.asarray(C, float).ravel()
@@ -160,12 +165,19 @@ def transfer(A, B, C, s) -> np.ndarray:
     lam, V = np.linalg.eig(A)
     if np.linalg.cond(V) < 1e6:
         r = (C @ V) * np.linalg.solve(V, B.astype(complex))
-        flat = s.reshape(-1, 1)
-        return (r / (flat - lam)).sum(axis=1).reshape(s.shape)
-    M = s.reshape(-1, 1, 1) * np.eye(n) - A
-    rhs = np.broadcast_to(B.reshape(1, n, 1).astype(complex), (M.shape[0], n, 1))
-    x = np.linalg.solve(M, rhs)[..., 0]
-    return (x @ C).reshape(s.shape)
+
+        def modal(s) -> np.ndarray:
+            s = np.asarray(s, dtype=complex)
+            return (r / (s.reshape(-1, 1) - lam)).sum(axis=1).reshape(s.shape)
+        return modal
+    rhs1 = B.reshape(1, n, 1).astype(complex)
+
+    def solved(s) -> np.ndarray:
+        s = np.asarray(s, dtype=complex)
+        M = s.reshape(-1, 1, 1) * np.eye(n) - A
+        x = np.linalg.solve(M, np.broadcast_to(rhs1, (M.shape[0], n, 1)))[..., 0]
+        return (x @ C).reshape(s.shape)
+    return solved
 
 
 def _closed_loop_params(params: Params, servos: bool) -> Params:

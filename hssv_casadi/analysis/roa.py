@@ -27,9 +27,9 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from ..errors import ParameterError, SimulationDiverged
+from ..errors import ParameterError
 from .circle import largest_interval, sector
-from .lure import LureSystem, transfer
+from .lure import LureSystem, transfer_function
 
 #: Relative Riccati residual above which a solution is refined by Newton steps (and refused
 #: if it stays above it): the issue's target.
@@ -129,12 +129,13 @@ def z_min_real(A, B, C, beta, eps, *, n_points: int = 4000) -> tuple[float, floa
     lo = (mags.min() if mags.size else 1.0) * 1e-3
     hi = (mags.max() if mags.size else 1.0) * 1e3
     w = np.geomspace(lo, hi, n_points)
-    re = 1.0 + beta * transfer(Ae, B, C, 1j * w).real
+    G = transfer_function(Ae, B, C)
+    re = 1.0 + beta * G(1j * w).real
     i = int(np.argmin(re))
-    re0 = 1.0 + beta * float(transfer(Ae, B, C, np.array([0j]))[0].real)
+    re0 = 1.0 + beta * float(G(np.array([0j]))[0].real)
 
     def f(lw):
-        return 1.0 + beta * float(transfer(Ae, B, C, np.array([1j * 10.0 ** lw]))[0].real)
+        return 1.0 + beta * float(G(np.array([1j * 10.0 ** lw]))[0].real)
     res = scipy.optimize.minimize_scalar(
         f, bounds=(math.log10(w[max(i - 1, 0)]), math.log10(w[min(i + 1, w.size - 1)])),
         method="bounded", options={"xatol": 1e-12})
@@ -531,27 +532,34 @@ class SimCheck:
         return {k: int(np.sum(self.outcome == k)) for k in ("converged", "diverged", "other")}
 
 
-def simulate_starts(lure: LureSystem, x0s, model, *, mode: str | None = None,
-                    t_final: float = 4.0, dt: float = 1e-4) -> SimCheck:
+def simulate_starts(lure: LureSystem, x0s, model=None, *, mode: str | None = None,
+                    t_final: float = 4.0, dt: float = 1e-4, threads: int = 2) -> SimCheck:
     """Simulate the nonlinear closed loop (K of ``lure``) from each row of ``x0s`` with the
-    compiled library and classify the outcome.
+    compiled batch engine (one call for all starts) and classify the outcome.
 
-    ``mode``: actuator mode ("no_lag" is the 4-state linear part's theory, "ideal" the
-    6-state one's, "limited" the real servos); default: the lure system's own. A 4-state start
-    with servos gets the servo angles at their commanded value delta = K x0 (equilibrium of the
-    servo), a 6-state one its own angles.
+    ``model``: a BatchModel, a CompiledModel (its directory's batch library is used) or None
+    (the default library). ``mode``: actuator mode ("no_lag" is the 4-state linear part's
+    theory, "ideal" the 6-state one's, "limited" the real servos); default: the lure system's
+    own. A 4-state start with servos gets the servo angles at their commanded value
+    delta = K x0 (equilibrium of the servo), a 6-state one its own angles. A start has
+    diverged when some state grew to DIVERGE_FACTOR times the start's offset from the
+    equilibrium (at least the simulator's default bounds): a large start is not a blow-up by
+    itself. The batch engine is bitwise equal to the single-run simulator, so the outcome is
+    the one :func:`hssv_casadi.simulate.simulate` gives, run by run.
     """
     import dataclasses as dc
 
     from .. import layout
+    from ..batch import BatchModel, load_batch
     from ..params import Actuators
-
     from ..simulate import DEFAULT_BOUNDS
 
     x0s = np.atleast_2d(np.asarray(x0s, float))
     n = lure.n
     if x0s.ndim != 2 or x0s.shape[1] != n:
         raise ParameterError("x0s", f"array of shape {x0s.shape}", f"(m, {n}) initial states")
+    if not isinstance(model, BatchModel):
+        model = load_batch(None if model is None else model.directory)
     mode = mode or lure.params.actuators.mode
     base = lure.params.actuators
     params = dc.replace(lure.params, actuators=Actuators(mode=mode, omega=base.omega))
@@ -559,33 +567,26 @@ def simulate_starts(lure: LureSystem, x0s, model, *, mode: str | None = None,
     names = model.cl_states
     x_eq4 = lure.x_eq[:nx]
     K = params.gain
-    out, err = [], []
-    for x0 in x0s:
-        full = np.zeros(len(names))
-        full[:n] = x0
-        if n == nx and mode != "no_lag":
-            full[nx:nx + nu] = K[:, :nx] @ x0[:nx]
-        # "diverged" = grew to DIVERGE_FACTOR times the start's offset (at least the
-        # simulator's default bounds): a large start is not a blow-up by itself
-        eq_full = np.zeros(len(names))
-        eq_full[:nx] = x_eq4
-        eq_full[nx:nx + nu] = K[:, :nx] @ x_eq4 if n == nx else lure.x_eq[nx:nx + nu]
-        bounds = {nm: max(DEFAULT_BOUNDS[nm], abs(eq_full[i])
-                          + DIVERGE_FACTOR * abs(full[i] - eq_full[i]))
-                  for i, nm in enumerate(names[:nx + nu])}
-        try:
-            res = model.simulate(params, x0=full, t_final=t_final, dt=dt,
-                                 record_every=int(round(t_final / dt)), bounds=bounds)
-        except SimulationDiverged:
-            out.append("diverged")
-            err.append(np.full(nx, np.nan))
-            continue
-        e = np.abs(res.states[-1, :nx] - x_eq4)
-        err.append(e)
-        tol = np.array([CONVERGED_TOL[s] for s in layout.PLANT_STATES])
-        out.append("converged" if np.all(e <= tol) else "other")
-    return SimCheck(x0=x0s, outcome=np.array(out, dtype=object), mode=mode, t_final=t_final,
-                    dt=dt, final_error=np.array(err).reshape(-1, nx))
+    full = np.zeros((x0s.shape[0], len(names)))
+    full[:, :n] = x0s
+    if n == nx and mode != "no_lag":
+        # row by row, as a single start is set up (a matrix product may round differently)
+        full[:, nx:nx + nu] = [K[:, :nx] @ x[:nx] for x in x0s]
+    eq_full = np.zeros(len(names))
+    eq_full[:nx] = x_eq4
+    eq_full[nx:nx + nu] = K[:, :nx] @ x_eq4 if n == nx else lure.x_eq[nx:nx + nu]
+    bounds = [{nm: max(DEFAULT_BOUNDS[nm], abs(eq_full[i])
+                       + DIVERGE_FACTOR * abs(row[i] - eq_full[i]))
+               for i, nm in enumerate(names[:nx + nu])} for row in full]
+    res = model.run(params, full, t_final=t_final, dt=dt, bounds=bounds, threads=threads,
+                    settling=False)
+    err = np.abs(res.x_final[:, :nx] - x_eq4)
+    tol = np.array([CONVERGED_TOL[s] for s in layout.PLANT_STATES])
+    div = res.diverged
+    err[div] = np.nan
+    out = np.where(div, "diverged", np.where(np.all(err <= tol, axis=1), "converged", "other"))
+    return SimCheck(x0=x0s, outcome=out.astype(object), mode=mode, t_final=t_final, dt=dt,
+                    final_error=err)
 
 
 def grid_starts(est: RoaEstimate, i: int, j: int, *, span: float = 3.0, n: int = 21) -> tuple:
