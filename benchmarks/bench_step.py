@@ -78,7 +78,8 @@ def timeit(fn, repeat: int) -> tuple[float, float]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeat", type=int, default=21)
+    ap.add_argument("--repeat", type=int, default=9, help="rounds (every approach once a "
+                    "round, the compiled loop best of 5)")
     ap.add_argument("--json", help="also write the table as JSON here")
     args = ap.parse_args(argv)
 
@@ -90,60 +91,70 @@ def main(argv=None) -> int:
     bound = np.full(model.nx, 1e9)
     rows = {}
 
-    best, med = timeit(lambda: model.run_raw(x0, p, t0=0.0, dt=DT, n_steps=N_STEPS,
-                                             record_every=1, bound=bound), args.repeat)
-    rows["compiled C loop, 20,000 steps in one call"] = (best, med, N_STEPS)
-
     py = PythonClosedLoop(params)
-    n_py = 2_000
-    best, med = timeit(lambda: py.rk4(list(x0), 0.0, DT, n_py), max(3, args.repeat // 7))
-    rows["RK4 in pure Python floats"] = (best, med, n_py)
-
     step = build()["hssv_step"]
-    n_vm = 2_000
+    cl_rhs = build()["hssv_cl_rhs"]
+    zero_v = np.zeros(3)
+    n_py, n_vm = 2_000, 2_000
 
     def vm_loop():
         x = x0
         for k in range(n_vm):
             x = step(x, k * DT, DT, p)[0]
-    best, med = timeit(vm_loop, max(3, args.repeat // 7))
-    rows["CasADi VM hssv_step, called per step"] = (best, med, n_vm)
 
     def ivp():
         return solve_ivp(lambda t, x: py.rhs(x, t), (0.0, N_STEPS * DT), x0, method="RK45",
                          rtol=1e-6)
-    best, med = timeit(ivp, max(3, args.repeat // 7))
-    rows["solve_ivp RK45 rtol 1e-6, pure-Python RHS (per 1e-4 of horizon)"] = (best, med, N_STEPS)
-
-    cl_rhs = build()["hssv_cl_rhs"]
-    zero_v = np.zeros(3)
 
     def ivp_vm():
         return solve_ivp(lambda t, x: np.array(cl_rhs(x, zero_v, t, p)[0]).ravel(),
                          (0.0, N_STEPS * DT), x0, method="RK45", rtol=1e-6)
-    best, med = timeit(ivp_vm, 3)
-    rows["solve_ivp RK45 rtol 1e-6, CasADi VM RHS (per 1e-4 of horizon)"] = (best, med, N_STEPS)
 
-    ref = rows["compiled C loop, 20,000 steps in one call"][0] / N_STEPS
+    # name -> (callable, steps it covers, calls per round); the compiled loop takes 3-4 ms,
+    # so each round keeps its best of 5 calls
+    runs = {
+        "compiled C loop, 20,000 steps in one call": (
+            lambda: model.run_raw(x0, p, t0=0.0, dt=DT, n_steps=N_STEPS, record_every=1,
+                                  bound=bound), N_STEPS, 5),
+        "RK4 in pure Python floats": (lambda: py.rk4(list(x0), 0.0, DT, n_py), n_py, 1),
+        "CasADi VM hssv_step, called per step": (vm_loop, n_vm, 1),
+        "solve_ivp RK45 rtol 1e-6, pure-Python RHS (per 1e-4 of horizon)": (ivp, N_STEPS, 1),
+        "solve_ivp RK45 rtol 1e-6, CasADi VM RHS (per 1e-4 of horizon)": (ivp_vm, N_STEPS, 1),
+    }
+    # round-robin, so that the shared host's drift (1.7-3.1 GHz by the calibration over one
+    # day) hits every approach alike; a ratio is the median of the round-by-round ratios
+    per_step = {name: [] for name in runs}
+    for _ in range(args.repeat):
+        for name, (fn, n, calls) in runs.items():
+            per_step[name].append(timeit(fn, calls)[0] / n)
+    rows = {name: (min(v), statistics.median(v), v) for name, v in per_step.items()}
+
+    comp = rows["compiled C loop, 20,000 steps in one call"]
+    ref = comp[0]
     table = []
     ghz = clock_ghz()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load {os.getloadavg()[0]:.2f}; Python {sys.version.split()[0]}; clock "
-          f"{ghz if ghz else float('nan'):.2f} GHz (calibrated)")
+          f"{ghz if ghz else float('nan'):.2f} GHz (calibrated); {args.repeat} rounds")
     if ghz:
         print(f"compiled: {ref * 1e9 * ghz:.0f} cycles per step; at 3.6 GHz that is "
               f"{ref * 1e9 * ghz / 3.6:.0f} ns")
-    print(f"{'approach':62s} {'ns/step best':>13s} {'median':>9s} {'x compiled':>11s}")
-    for name, (best, med, n) in rows.items():
-        ns_best, ns_med = best / n * 1e9, med / n * 1e9
-        ratio = (best / n) / ref
-        table.append({"approach": name, "ns_per_step_best": ns_best,
-                      "ns_per_step_median": ns_med, "slowdown_vs_compiled": ratio})
-        print(f"{name:62s} {ns_best:13.1f} {ns_med:9.1f} {ratio:11.1f}")
-    # The targets on this machine, judged on the best of the repeats.
+    print(f"{'approach':62s} {'ns/step best':>13s} {'median':>9s} {'x compiled':>11s} "
+          f"{'rounds':>13s}")
+    for name, (best, med, v) in rows.items():
+        ratios = sorted(a / c for a, c in zip(v, comp[2]))
+        ratio = statistics.median(ratios)
+        table.append({"approach": name, "ns_per_step_best": best * 1e9,
+                      "ns_per_step_median": med * 1e9, "slowdown_vs_compiled": ratio,
+                      "slowdown_rounds_min": ratios[0], "slowdown_rounds_max": ratios[-1]})
+        print(f"{name:62s} {best * 1e9:13.1f} {med * 1e9:9.1f} {ratio:11.1f} "
+              f"{ratios[0]:6.1f}-{ratios[-1]:<6.1f}")
+    # The targets on this machine: ns on the best round, ratios the median of rounds
     by = {row["approach"]: row for row in table}
     checks = [
         ("compiled <= 150 ns per step", ref * 1e9 <= 150.0),
+        ("compiled <= 150 ns per step at the 3.6 GHz of PERFORMANCE.md (from cycles)",
+         bool(ghz) and ref * 1e9 * ghz / 3.6 <= 150.0),
         (">= 100x faster than pure Python", by["RK4 in pure Python floats"]
          ["slowdown_vs_compiled"] >= 100),
         (">= 20x faster than solve_ivp (pure-Python RHS)",
