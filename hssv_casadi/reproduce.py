@@ -215,11 +215,12 @@ def _verdict(summaries: dict) -> str:
     """Which design wins on which metric (computed from the runs, limited servos + pulse)."""
     names = ("pp", "ladrc-depth", "pp-slow", "lqr-rate")
     metrics = {
-        "lowest peak rate (max over both actuators)":
+        "lowest peak rate (max over both actuators) [deg/s]":
             lambda s: max(s["delta_c"]["peak_rate_deg_s"], s["delta_f"]["peak_rate_deg_s"]),
-        "lowest peak angle": lambda s: max(s["delta_c"]["peak_deg"], s["delta_f"]["peak_deg"]),
-        "smallest final depth error": lambda s: abs(s["final_depth_error_m"]),
-        "shortest settling (r = 0 run)": None,
+        "lowest peak angle [deg]":
+            lambda s: max(s["delta_c"]["peak_deg"], s["delta_f"]["peak_deg"]),
+        "smallest final depth error [cm]": lambda s: 100 * abs(s["final_depth_error_m"]),
+        "shortest settling (r = 0 run) [s]": None,
     }
     lines = ["Winners (limited servos, with the pulse unless noted; a diverging design "
              "cannot win):", ""]
