@@ -14,7 +14,11 @@ DEG = 180.0 / np.pi
 
 
 def _finish(fig, title: str, **suptitle_kwargs):
-    """Title, tight layout, and the figure back (the last lines of every figure here)."""
+    """Grid on every visible axes (not colorbars), title, tight layout, and the figure back
+    (the last lines of every figure here)."""
+    for ax in fig.axes:
+        if ax.axison and ax.get_label() != "<colorbar>":
+            ax.grid(True, alpha=0.3)
     fig.suptitle(title, **suptitle_kwargs)
     fig.tight_layout()
     return fig
@@ -36,7 +40,6 @@ def states_figure(runs, title: str = "Motion states"):
         for lab, r in _runs(runs):
             ax.plot(r.time, r.state(name) * scale, label=lab or None)
         ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     if any(lab for lab, _ in _runs(runs)):
@@ -53,8 +56,6 @@ def planing_figure(runs, title: str = "Planing force and immersion"):
     axes[0].set_ylabel("Fp [N]")
     axes[1].set_ylabel("h' [body radii]")
     axes[1].set_xlabel("t [s]")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
     if any(lab for lab, _ in _runs(runs)):
         axes[0].legend(fontsize=8)
     return _finish(fig, title)
@@ -75,8 +76,6 @@ def actuators_figure(runs, title: str = "Actuator angles and rates"):
         axes[0, j].set_ylabel(f"{name} [deg]")
         axes[1, j].set_ylabel(f"{name} rate [deg/s]")
         axes[1, j].set_xlabel("t [s]")
-    for ax in axes.ravel():
-        ax.grid(True, alpha=0.3)
     if any(lab for lab, _ in _runs(runs)):
         axes[0, 0].legend(fontsize=8)
     return _finish(fig, title + " (dashed: nominal limits)")
@@ -99,7 +98,6 @@ def overview_figure(res, title: str = "HSSV closed loop"):
             y = res.state(name) if kind == "state" else res.signal(name)
             ax.plot(res.time, y * scale, label=name)
         ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
         if len(series) > 1:
             ax.legend(fontsize=8)
     for ax in axes[-1]:
@@ -134,7 +132,6 @@ def leso_figure(runs, title: str = "LESO: output vs observer states", reference:
     axes[2].set_ylabel("z_hat_3 [units of Y / s^2]")
     axes[2].set_xlabel("t [s]")
     for ax in axes:
-        ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     return _finish(fig, title)
 
@@ -150,8 +147,6 @@ def design_comparison_figure(runs, title: str = "Designs compared"):
     axes[1].set_ylabel("delta_f [deg]")
     axes[2].set_ylabel("delta_f rate [deg/s]")
     axes[2].set_xlabel("t [s]")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
     return _finish(fig, title)
 
@@ -194,7 +189,6 @@ def nyquist_figure(sector_curve, cases, title: str = "Fig. 6: circle criterion")
     ax.set_xlabel("y = w - w_eq [m/s]")
     ax.set_ylabel("psi(y)/y [N s/m] (transom)")
     ax.set_title("sector of the planing force")
-    ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     for ax, (lab, curves, cc, unit) in zip(axes[1:], cases):
         for k, (clab, ny) in enumerate(curves):
@@ -215,7 +209,6 @@ def nyquist_figure(sector_curve, cases, title: str = "Fig. 6: circle criterion")
         ax.set_ylabel("Im G(j omega)")
         verdict = "holds" if cc.holds else "fails"
         ax.set_title(f"{lab}: criterion {verdict} (global sector)", fontsize=9)
-        ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     return _finish(fig, title)
 
@@ -252,7 +245,6 @@ def roa_projection_figure(est, checks, pairs, title: str = "Fig. 7: ROA estimate
                                label=f"{lab}: {outcome} ({int(m.sum())})")
         ax.set_xlabel(li)
         ax.set_ylabel(lj)
-        ax.grid(True, alpha=0.3)
     for ax in axes.ravel()[len(pairs):]:
         ax.axis("off")
     axes.ravel()[0].legend(fontsize=6, loc="best")
@@ -296,7 +288,6 @@ def roa_grid_figure(est, grids, title: str = "Fig. 7b: where the true region end
         ax.set_xlabel(li)
         ax.set_ylabel(lj)
         ax.set_title(f"others at x_eq; {ch.mode} servos, t_final = {ch.t_final:g} s", fontsize=9)
-        ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     return _finish(fig, title + " (dashed: |w - w_eq| = y_max)")
 
@@ -332,8 +323,6 @@ def robustness_figure(results, title: str = "Closed-loop eigenvalues under param
     axes[1].set_xlabel("||E||_2 [1/s]")
     axes[1].set_ylabel("max eigenvalue shift [1/s]")
     axes[1].legend(fontsize=7)
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
     first = next(iter(results.values()), None)
     if first is not None:
         s = first.samples
@@ -373,7 +362,6 @@ def design_sweep_figure(sweep, title: str = "Robust pole placement across operat
     axes[2].set_ylabel("level-flight trim [deg] (dashed: limit)")
     for ax in axes:
         ax.set_xlabel("V [m/s]")
-        ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6)
     return _finish(fig, title + f" (poles {tuple(sweep.poles)}, {sweep.convention})",
                    fontsize=10)

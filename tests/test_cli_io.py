@@ -89,3 +89,24 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path):
 def test_json_nan_is_null(tmp_path):
     io.atomic_write_json(tmp_path / "n.json", {"v": float("nan"), "a": np.array([1.0, np.inf])})
     assert json.loads((tmp_path / "n.json").read_text()) == {"v": None, "a": [1.0, None]}
+
+
+def test_figures_label_degrees_and_grid_every_visible_axes(model):
+    """The figures are built from results only: degrees on the angle axes (labelled), a grid
+    on every axes that is shown, none on the blank ones a layout leaves."""
+    import hssv_casadi as hc
+    from hssv_casadi import plots
+    from hssv_casadi.scenarios import pole_placement_gain
+
+    res = model.simulate(hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal")),
+                         x0=(0.05, 0, 0, 0), t_final=0.2, record_every=10)
+    for fig in (plots.states_figure([("a", res), ("b", res)]), plots.actuators_figure(res),
+                plots.overview_figure(res)):
+        shown = [ax for ax in fig.axes if ax.axison]
+        assert shown and all(ax.xaxis.get_gridlines()[0].get_visible() for ax in shown)
+        labels = [ax.get_ylabel() for ax in shown]
+        assert any("[deg" in lab for lab in labels) and not any("[rad" in lab for lab in labels)
+    ang = plots.actuators_figure(res).axes[0]
+    peak_deg = np.degrees(np.abs(res.signal("delta_c")).max())
+    assert np.isclose(max(np.abs(line.get_ydata()).max() for line in ang.get_lines()
+                          if line.get_linestyle() == "-"), peak_deg)
