@@ -447,9 +447,14 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
                              None if library_dir is None else str(library_dir))
             return executor.submit(run_chunk, task)
 
-        futs = {submit(c): c for c in todo}
+        futs, error = {}, None
+        for c in todo:
+            try:
+                futs[submit(c)] = c
+            except Exception as exc:  # a pool that broke meanwhile: finish what was submitted
+                error = exc
+                break
         attempts = dict.fromkeys(todo, 1)
-        error = None
         while futs:
             done, _ = cf.wait(futs, return_when=cf.FIRST_COMPLETED)
             for f in done:

@@ -115,6 +115,34 @@ def test_retries_are_bounded_and_the_last_error_is_raised(small_sweep, tmp_path)
     assert again.ran == [3]
 
 
+class _Broken(_Failing):
+    """A pool that breaks: chunk 2's future fails, and every submit after the first round
+    raises (as a ProcessPoolExecutor whose worker died); or, with ``at``, from that chunk on."""
+
+    def __init__(self, at=None):
+        super().__init__({2: 1}, cf.BrokenExecutor("a worker died"))
+        self.at = at
+
+    def submit(self, fn, task):
+        if len(self.ran) >= (6 if self.at is None else self.at):
+            raise cf.BrokenExecutor("the pool is broken")
+        return super().submit(fn, task)
+
+
+@pytest.mark.parametrize("at, kept", [(None, [0, 1, 3, 4, 5]), (4, [0, 1, 3])])
+def test_broken_pool_raises_and_keeps_the_finished_chunks(small_sweep, tmp_path, at, kept):
+    """The retry of chunk 2 is refused by the broken pool (or the pool breaks while the
+    chunks are being submitted): the error is raised, every chunk that finished is on disk,
+    and a rerun does only the rest."""
+    ex = _Broken(at)
+    with pytest.raises(cf.BrokenExecutor):
+        run_sweep(small_sweep, tmp_path / "out", executor=ex)
+    assert [c for c in range(6) if chunk_path(tmp_path / "out", c).is_file()] == kept
+    again = _Failing({}, None)
+    run_sweep(small_sweep, tmp_path / "out", executor=again)
+    assert sorted(again.ran) == [c for c in range(6) if c not in kept]
+
+
 def test_own_errors_are_not_retried(small_sweep, tmp_path):
     ex = _Failing({1: 1}, ParameterError("vehicle.V", -1.0, "a value > 0"))
     with pytest.raises(ParameterError):
