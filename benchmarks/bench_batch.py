@@ -20,8 +20,6 @@ import contextlib
 import json
 import os
 import platform
-import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -34,50 +32,10 @@ from hssv_casadi.batch import load_batch
 from hssv_casadi.reference_python import PythonClosedLoop
 from hssv_casadi.scenarios import pole_placement_gain
 from hssv_casadi.sweep import ChunkTask, RandomUniform, Sweep, ROOT, run_chunk, run_sweep
+from timing import busy_processes, clock_ghz, interleaved, overhead, speedup
 
 N_STEPS = 20_000
 DT = 1e-4
-
-CALIBRATE_C = r"""
-#include <stdio.h>
-#include <time.h>
-int main(void) {
-    struct timespec a, b;
-    unsigned long x = 0, n = 500000000UL;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
-    __asm__ volatile("1: add %2, %0\n\t add %2, %0\n\t add %2, %0\n\t add %2, %0\n\t"
-                     "dec %1\n\t jnz 1b" : "+r"(x), "+r"(n) : "r"(3UL) : "cc");
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
-    double s = (b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec);
-    printf("%.4f\n", 2.0e9 / s / 1e9 + 0.0 * (double)(x & 1));
-    return 0;
-}
-"""
-
-
-def clock_ghz() -> float | None:
-    """Effective clock from 2e9 dependent adds (1 cycle each), or None without gcc."""
-    with tempfile.TemporaryDirectory() as d:
-        src, exe = Path(d) / "cal.c", Path(d) / "cal"
-        src.write_text(CALIBRATE_C)
-        try:
-            subprocess.run(["gcc", "-O1", str(src), "-o", str(exe)], check=True)
-            return max(float(subprocess.run([str(exe)], capture_output=True, text=True,
-                                            check=True).stdout) for _ in range(3))
-        except (OSError, subprocess.CalledProcessError):
-            return None
-
-
-def busy_processes() -> list[str]:
-    """Other processes using CPU now (from ps), to say what else was running."""
-    try:
-        out = subprocess.run(["ps", "-eo", "pcpu,pid,comm", "--sort=-pcpu"], capture_output=True,
-                             text=True, check=True).stdout.splitlines()[1:8]
-    except (OSError, subprocess.CalledProcessError):
-        return []
-    me = os.getpid()
-    return [line.strip() for line in out if float(line.split()[0]) > 5.0
-            and int(line.split()[1]) != me]
 
 
 def _warm(_):
@@ -99,32 +57,6 @@ def timed(fn, repeat: int | None = None):
         r = (time.perf_counter() - t, time.thread_time() - c, out)
         best = r if best is None or r[0] < best[0] else best
     return best
-
-
-def interleaved(fns: dict, repeat: int | None = None) -> dict:
-    """Wall times of each of ``fns``, called in turn ``repeat`` times (round-robin), so that a
-    drift of the shared machine's speed (2.3-3.1 GHz within a day here) hits each alike."""
-    walls: dict = {k: [] for k in fns}
-    for _ in range(repeat or REPEAT):
-        for k, fn in fns.items():
-            t = time.perf_counter()
-            fn()
-            walls[k].append(time.perf_counter() - t)
-    return walls
-
-
-def paired(base: list[float], other: list[float]) -> str:
-    """Speed-up of ``other`` over ``base``: the median of the round-by-round ratios, and
-    their range."""
-    r = sorted(b / o for b, o in zip(base, other))
-    return f"{statistics.median(r):.2f}x (rounds {r[0]:.2f}-{r[-1]:.2f}x)"
-
-
-def overhead(base: list[float], other: list[float]) -> str:
-    """Extra wall time of ``other`` over ``base``: median of the round-by-round ratios, and
-    their range."""
-    r = sorted(100 * (o / b - 1) for b, o in zip(base, other))
-    return f"{statistics.median(r):+.1f} % (rounds {r[0]:+.1f} to {r[-1]:+.1f} %)"
 
 
 def main(argv=None) -> int:
@@ -179,10 +111,10 @@ def main(argv=None) -> int:
         walls = interleaved({
             1: lambda: batch.run(P, X, t_final=2.0, engine="simd", settling=False),
             2: lambda: batch.run(P, X, t_final=2.0, engine="simd", threads=2, settling=False),
-        })
+        }, REPEAT)
         add(f"SIMD batch (width {batch.simd_width}), 1 thread", args.n, min(walls[1]))
         add(f"SIMD batch (width {batch.simd_width}), 2 threads", args.n, min(walls[2]),
-            note=f"speed-up {paired(walls[1], walls[2])} over 1 thread")
+            note=f"speed-up {speedup(walls[1], walls[2])} over 1 thread")
         ws, _, _ = timed(lambda: batch.run(P, X, t_final=2.0, engine="simd", threads=2,
                                            settling=True))
         add("SIMD, 2 threads, with the settling pass", args.n, ws)
@@ -216,7 +148,7 @@ def main(argv=None) -> int:
             t_start = time.perf_counter() - t0
             runs["dask"] = lambda: run_sweep(sw, Path(tmp) / f"dask{next(fresh)}",
                                              executor=client.get_executor(), progress=False)
-        walls = interleaved(runs)
+        walls = interleaved(runs, REPEAT)
     wd = min(walls["direct"])
     add("direct call (run_chunk, 2 C threads)", args.n, wd)
     add("process pool, 2 workers, started inside", args.n, wc,

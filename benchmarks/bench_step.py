@@ -18,7 +18,6 @@ import os
 import platform
 import statistics
 import sys
-import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -27,53 +26,10 @@ import hssv_casadi as hc
 from hssv_casadi.functions import build
 from hssv_casadi.reference_python import PythonClosedLoop
 from hssv_casadi.scenarios import pole_placement_gain
+from timing import clock_ghz, interleaved, ratios
 
 N_STEPS = 20_000
 DT = 1e-4
-
-
-CALIBRATION_C = r"""
-#include <stdio.h>
-#include <time.h>
-int main(void) {
-    struct timespec a, b; long x = 0, best = -1;
-    for (int rep = 0; rep < 5; ++rep) {
-        clock_gettime(CLOCK_MONOTONIC, &a);
-        for (long i = 0; i < 200000000L; ++i) __asm__ volatile("add $1, %0" : "+r"(x));
-        clock_gettime(CLOCK_MONOTONIC, &b);
-        long ns = (b.tv_sec - a.tv_sec) * 1000000000L + (b.tv_nsec - a.tv_nsec);
-        if (best < 0 || ns < best) best = ns;
-    }
-    printf("%.4f\n", 200000000.0 / best);  /* one dependent add per cycle: GHz */
-    return x == 0;
-}
-"""
-
-
-def clock_ghz() -> float | None:
-    """The core clock from a chain of dependent integer adds (one a cycle), or None."""
-    import subprocess
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        src, exe = os.path.join(tmp, "clk.c"), os.path.join(tmp, "clk")
-        with open(src, "w") as fh:
-            fh.write(CALIBRATION_C)
-        try:
-            subprocess.run(["gcc", "-O1", src, "-o", exe], check=True, capture_output=True)
-            return float(subprocess.run([exe], capture_output=True, text=True).stdout)
-        except (OSError, subprocess.CalledProcessError, ValueError):
-            return None
-
-
-def timeit(fn, repeat: int) -> tuple[float, float]:
-    """(best, median) seconds of ``repeat`` calls."""
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times), statistics.median(times)
 
 
 def main(argv=None) -> int:
@@ -121,12 +77,9 @@ def main(argv=None) -> int:
         "solve_ivp RK45 rtol 1e-6, pure-Python RHS (per 1e-4 of horizon)": (ivp, N_STEPS, 1),
         "solve_ivp RK45 rtol 1e-6, CasADi VM RHS (per 1e-4 of horizon)": (ivp_vm, N_STEPS, 1),
     }
-    # round-robin, so that the shared host's drift (1.7-3.1 GHz by the calibration over one
-    # day) hits every approach alike; a ratio is the median of the round-by-round ratios
-    per_step = {name: [] for name in runs}
-    for _ in range(args.repeat):
-        for name, (fn, n, calls) in runs.items():
-            per_step[name].append(timeit(fn, calls)[0] / n)
+    walls = interleaved({k: fn for k, (fn, _, _) in runs.items()}, args.repeat,
+                        {k: calls for k, (_, _, calls) in runs.items()})
+    per_step = {k: [w / runs[k][1] for w in v] for k, v in walls.items()}
     rows = {name: (min(v), statistics.median(v), v) for name, v in per_step.items()}
 
     comp = rows["compiled C loop, 20,000 steps in one call"]
@@ -142,13 +95,13 @@ def main(argv=None) -> int:
     print(f"{'approach':62s} {'ns/step best':>13s} {'median':>9s} {'x compiled':>11s} "
           f"{'rounds':>13s}")
     for name, (best, med, v) in rows.items():
-        ratios = sorted(a / c for a, c in zip(v, comp[2]))
-        ratio = statistics.median(ratios)
+        r = ratios(v, comp[2])
+        ratio = statistics.median(r)
         table.append({"approach": name, "ns_per_step_best": best * 1e9,
                       "ns_per_step_median": med * 1e9, "slowdown_vs_compiled": ratio,
-                      "slowdown_rounds_min": ratios[0], "slowdown_rounds_max": ratios[-1]})
+                      "slowdown_rounds_min": r[0], "slowdown_rounds_max": r[-1]})
         print(f"{name:62s} {best * 1e9:13.1f} {med * 1e9:9.1f} {ratio:11.1f} "
-              f"{ratios[0]:6.1f}-{ratios[-1]:<6.1f}")
+              f"{r[0]:6.1f}-{r[-1]:<6.1f}")
     # The issue's targets on this machine: ns on the best round, ratios the median of rounds
     by = {row["approach"]: row for row in table}
     checks = [
