@@ -29,7 +29,7 @@ import numpy as np
 from . import layout
 from .errors import ParameterError
 from .params import Params
-from .simulate import DEFAULT_BOUNDS, LESO_BOUND, MAX_STIFFNESS, _check_positive, step_count
+from .simulate import MAX_STIFFNESS, bound_vector, step_count
 
 #: Columns of the raw metrics array, in the order of codegen/batch_common.h.
 METRIC_FIELDS: tuple[str, ...] = (
@@ -39,15 +39,6 @@ METRIC_FIELDS: tuple[str, ...] = (
     "n_rows", "fail_step", "last_out",
 )
 ENGINES = ("auto", "scalar", "simd", "simd4", "simd8")
-
-
-def _bound_vector(default: np.ndarray, names, given: dict, where: str) -> np.ndarray:
-    if not isinstance(given, dict):
-        raise ParameterError(where, given, "a dict of state name -> bound")
-    b = default.copy()
-    for k, v in given.items():
-        b[layout.index(names, k)] = _check_positive(f"{where}[{k!r}]", v)
-    return b
 
 
 def _dptr(a: np.ndarray):
@@ -292,15 +283,14 @@ class BatchModel:
             raise ParameterError("dt", dt, f"dt <= {MAX_STIFFNESS / fastest:.3g} s for the "
                                            f"fastest mode ({fastest:g} rad/s)")
         cl = self.cl_states
-        default = np.array([DEFAULT_BOUNDS.get(s, LESO_BOUND) for s in cl])
         if bounds is None or isinstance(bounds, dict):
-            bound = np.tile(_bound_vector(default, cl, bounds or {}, "bounds"), (n, 1))
+            bound = np.tile(bound_vector(cl, bounds), (n, 1))
         else:
             bounds = tuple(bounds)
             if len(bounds) != n:
                 raise ParameterError("bounds", f"{len(bounds)} dicts", f"one dict for all "
                                      f"runs or one per run ({n})")
-            bound = np.vstack([_bound_vector(default, cl, b, f"bounds[{i}]")
+            bound = np.vstack([bound_vector(cl, b, f"bounds[{i}]")
                                for i, b in enumerate(bounds)])
         width = {"auto": 0, "scalar": 1, "simd": self.simd_width, "simd4": 4, "simd8": 8}[engine]
         if engine != "auto" and width > self.simd_width:

@@ -101,6 +101,17 @@ def prepare_x0(x0, names: tuple[str, ...]) -> np.ndarray:
     return a
 
 
+def bound_vector(names, bounds: dict | None, where: str = "bounds") -> np.ndarray:
+    """The sane bound on |x| of each state in ``names``: :data:`DEFAULT_BOUNDS` (LESO_BOUND
+    for the observer states) overridden by ``bounds`` (state name -> bound > 0)."""
+    if bounds is not None and not isinstance(bounds, dict):
+        raise ParameterError(where, bounds, "a dict of state name -> bound")
+    bound = np.array([DEFAULT_BOUNDS.get(n, LESO_BOUND) for n in names])
+    for k, v in (bounds or {}).items():
+        bound[layout.index(names, k)] = _check_positive(f"{where}[{k!r}]", v)
+    return bound
+
+
 def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
              dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
              bounds: dict | None = None) -> SimResult:
@@ -152,9 +163,7 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
                                        f"{params.reference.sin_omega:g} rad/s")
     names = model.cl_states
     xinit = prepare_x0(x0, names)
-    bound = np.array([DEFAULT_BOUNDS.get(n, LESO_BOUND) for n in names])
-    for k, v in (bounds or {}).items():
-        bound[layout.index(names, k)] = _check_positive(f"bounds[{k!r}]", v)
+    bound = bound_vector(names, bounds)
 
     raw = model.run_raw(xinit, params.to_vector(), t0=float(t0), dt=dt, n_steps=n_steps,
                         record_every=int(record_every), bound=bound)

@@ -107,6 +107,7 @@ def test_bad_exogenous():
     (dict(x0=[1, 2, 3]), r"x0 = \[1, 2, 3\] .*4 plant states"),
     (dict(bounds={"z": -1.0}), r"bounds\['z'\] = -1\.0"),
     (dict(bounds={"depth": 1.0}), r"'depth' is not one of"),
+    (dict(bounds=[("z", 1.0)]), r"bounds = \[.*a dict of state name -> bound"),
 ])
 def test_bad_simulation_options(model, kwargs, match):
     with pytest.raises((hc.ParameterError, KeyError), match=match):
