@@ -26,7 +26,8 @@ import numpy as np
 from .errors import ParameterError
 from .io import _jsonable, atomic_write_json, atomic_write_text
 from .params import ACTUATOR_MODES, Actuators, Params
-from .sweep import Grid, LatinHypercube, RandomUniform, Sweep, check_name, run_sweep
+from .sweep import (Grid, LatinHypercube, RandomUniform, Sweep, check_name, relative_range,
+                    run_sweep)
 
 _KEYS = {
     "": {"sweep", "controller", "base", "samples"},
@@ -89,15 +90,13 @@ def _samples(spec: dict, base: Params):
                 raise ParameterError(f"[samples.parameters] {name!r} key {sorted(extra)[0]!r}",
                                      r, "keys low, high or rel")
             if "rel" in r:
-                g, f = name.split(".", 1)
-                if g == "x0":
+                if name.startswith("x0."):
                     raise ParameterError(f"{name!r} rel", r["rel"], "low and high for x0")
                 rel = float(r["rel"])
                 if not 0.0 < rel < 1.0:
                     raise ParameterError(f"[samples.parameters] {name!r} rel", r["rel"],
                                          "a fraction in (0, 1)")
-                v = float(getattr(getattr(base, g), f))
-                ranges[name] = tuple(sorted((v * (1 - rel), v * (1 + rel))))
+                ranges[name] = relative_range(base, name, rel)
             else:
                 ranges[name] = (r.get("low"), r.get("high"))
         cls = LatinHypercube if kind == "lhs" else RandomUniform

@@ -68,6 +68,22 @@ def check_name(name: str, where: str = "parameter") -> str:
     return name
 
 
+def base_value(base: Params, name: str) -> float:
+    """The value of parameter ``name`` ("group.field") in ``base`` (not an initial state)."""
+    g, f = check_name(name).split(".", 1)
+    if g == "x0":
+        raise ParameterError(name, "an initial state", "a Params field (group.field)")
+    return float(getattr(getattr(base, g), f))
+
+
+def relative_range(base: Params, name: str, rel: float) -> tuple[float, float]:
+    """(low, high): the value of ``name`` in ``base`` times 1 -+ ``rel``, ordered (so a
+    negative value works too)."""
+    v = base_value(base, name)
+    lo, hi = sorted((v * (1.0 - rel), v * (1.0 + rel)))
+    return lo, hi
+
+
 def _count(name: str, n) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ParameterError(name, n, "an integer >= 1")

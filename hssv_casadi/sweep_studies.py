@@ -15,7 +15,7 @@ from . import layout
 from .errors import ParameterError
 from .params import Params
 from .sweep import (Grid, LatinHypercube, RandomUniform, Sweep, SweepResult, apply_sample,
-                    check_name)
+                    base_value, relative_range)
 
 #: A run counts as attracted when it did not diverge, z settled (finite 2 % settling time)
 #: and its final depth and body-normal velocity are within these of the final state of the run
@@ -123,11 +123,7 @@ def monte_carlo_sweep(base: Params, rel: float = 0.10, n: int = 1000, seed: int 
         raise ParameterError("rel", rel, "a fraction in (0, 1)")
     ranges = {}
     for name in names:
-        check_name(name)
-        g, f = name.split(".", 1)
-        v = float(getattr(getattr(base, g), f))
-        lo, hi = sorted((v * (1.0 - rel), v * (1.0 + rel)))
-        ranges[name] = (lo, hi)
+        ranges[name] = relative_range(base, name, rel)
     cls = LatinHypercube if lhs else RandomUniform
     return Sweep(base=base, samples=cls(ranges, n=n, seed=seed), **kw)
 
@@ -171,8 +167,7 @@ def mc_failures(res: SweepResult, base: Params, limit: int = 10) -> list[dict]:
         p, _ = apply_sample(base, x0, res.names, res.values[i])
         dev = {}
         for name, v in zip(res.names, res.values[i]):
-            g, f = name.split(".", 1)
-            ref = float(getattr(getattr(base, g), f)) if g != "x0" else 0.0
+            ref = math.nan if name.startswith("x0.") else base_value(base, name)
             dev[name] = 100.0 * (v / ref - 1.0) if ref != 0.0 else math.nan
         out.append({"sample": int(i), "deviation_percent": dev,
                     "clearance_m": p.vehicle.cavity_radius - p.vehicle.R,
