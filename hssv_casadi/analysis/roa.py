@@ -28,6 +28,7 @@ import scipy.linalg
 import scipy.optimize
 
 from ..errors import ParameterError
+from ..params import _positive  # one check of "finite and > 0"
 from .circle import largest_interval, sector
 from .lure import LureSystem, transfer_function
 
@@ -96,16 +97,6 @@ def _check_abc(A, B, C):
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.all(np.isfinite(C))):
         raise ParameterError("A, B, C", "non-finite entries", "finite matrices")
     return A, B, C
-
-
-def _positive(name, v, allow_inf=False):
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise ParameterError(name, v, "a number > 0") from None
-    if not (x > 0.0 and (allow_inf or math.isfinite(x))):
-        raise ParameterError(name, v, "a finite number > 0")
-    return x
 
 
 def riccati_residual(P, A, B, C, beta, eps) -> float:
