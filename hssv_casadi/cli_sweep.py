@@ -27,7 +27,7 @@ from .errors import ParameterError
 from .io import _jsonable, atomic_write_json, atomic_write_text
 from .params import ACTUATOR_MODES, Actuators, Params
 from .sweep import (Grid, LatinHypercube, RandomUniform, Sweep, check_name, relative_range,
-                    run_sweep)
+                    run_sweep, with_fields)
 
 _KEYS = {
     "": {"sweep", "controller", "base", "samples"},
@@ -48,18 +48,12 @@ def _check_keys(table: dict, where: str) -> None:
 
 
 def _apply_base(params: Params, base: dict) -> Params:
-    groups: dict[str, dict] = {}
     for name, v in base.items():
-        if name == "actuators.mode":
-            groups.setdefault("actuators", {})["mode"] = v
-            continue
-        check_name(name, "[base] key")
-        g, f = name.split(".", 1)
-        if g == "x0":
+        if name != "actuators.mode":
+            check_name(name, "[base] key")
+        if name.startswith("x0."):
             raise ParameterError(f"[base] key {name!r}", v, "a Params field; set x0 in [sweep]")
-        groups.setdefault(g, {})[f] = v
-    kw = {g: dataclasses.replace(getattr(params, g), **fs) for g, fs in groups.items()}
-    return dataclasses.replace(params, **kw)
+    return with_fields(params, base)
 
 
 def _samples(spec: dict, base: Params):
