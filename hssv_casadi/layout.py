@@ -87,6 +87,8 @@ def param_names() -> tuple[str, ...]:
     names += [n for n, _ in LADRC_SCALAR_FIELDS]
     names += [f"c_y[{s}]" for s in FEEDBACK_STATES]
     names += [f"g_u[{u}]" for u in INPUTS]
+    names += [f"delta_ff[{u}]" for u in INPUTS]
+    names += [f"x_ref[{s}]" for s in FEEDBACK_STATES]
     names += [n for n, _ in EXOGENOUS_FIELDS]
     return tuple(names)
 

@@ -49,7 +49,10 @@ def _nonnegative(name: str, value: object) -> float:
 
 
 def _row(name: str, value: object, length: int) -> tuple[float, ...]:
-    a = np.asarray(value, dtype=float)
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(name, value, f"a sequence of {length} real numbers") from None
     if a.shape != (length,):
         raise ParameterError(name, value, f"a sequence of {length} numbers")
     if not np.all(np.isfinite(a)):
@@ -295,8 +298,9 @@ def _gain_matrix(value: object) -> tuple[tuple[float, ...], ...]:
 class Params:
     """Everything one closed-loop simulation needs, as runtime parameters of the compiled code.
 
-    The control law is ``delta_cmd = K [x; delta] + input_row * u_ladrc`` (paper Eq. 25, sign
-    as printed: plus).
+    The control law is ``delta_cmd = delta_ff + K ([x; delta] - x_ref) + input_row * u_ladrc``
+    (paper Eq. 25, sign as printed: plus, with a feed-forward and a set point added so that a
+    loop can be flown about a trim; both default to zero, which is the paper's law).
     """
 
     vehicle: Vehicle = field(default_factory=Vehicle)
@@ -312,6 +316,11 @@ class Params:
     """LADRC reference."""
     disturbance: Disturbance = field(default_factory=Disturbance)
     """Pulse disturbance on w'."""
+    delta_ff: object = (0.0, 0.0)
+    """Command feed-forward [rad] over [delta_c, delta_f] (e.g. the trim deflections)."""
+    x_ref: object = (0.0,) * 6
+    """Set point of the feedback [SI, rad] over [z, w, q, theta] (4 entries, the actuator
+    entries then taken as zero) or [z, w, q, theta, delta_c, delta_f] (6)."""
 
     def __post_init__(self) -> None:
         for name, cls in (("vehicle", Vehicle), ("actuators", Actuators), ("ladrc", Ladrc),
@@ -320,6 +329,13 @@ class Params:
                 raise ParameterError(f"Params.{name}", getattr(self, name),
                                      f"a hssv_casadi.{cls.__name__}")
         object.__setattr__(self, "K", _gain_matrix(self.K))
+        object.__setattr__(self, "delta_ff",
+                           _row("Params.delta_ff", self.delta_ff, len(layout.INPUTS)))
+        nf, nx = len(layout.FEEDBACK_STATES), len(layout.PLANT_STATES)
+        x_ref = self.x_ref
+        if np.ndim(x_ref) == 1 and np.shape(x_ref) == (nx,):
+            x_ref = tuple(x_ref) + (0.0,) * (nf - nx)
+        object.__setattr__(self, "x_ref", _row("Params.x_ref", x_ref, nf))
         if self.actuators.mode == "no_lag":
             if np.any(self.gain[:, 4:] != 0.0):
                 raise ParameterError("Params.K", "non-zero actuator-angle columns",
@@ -342,6 +358,7 @@ class Params:
         vals += list(self.gain.ravel())
         vals += [1.0 if l.enabled else 0.0, l.b, l.omega_c, l.omega_o]
         vals += list(l.output_row) + list(l.input_row)
+        vals += list(self.delta_ff) + list(self.x_ref)
         vals += [r.step, r.step_time, r.sin_amp, r.sin_omega, d.amplitude, d.start, d.width]
         out = np.array(vals, dtype=float)
         if out.shape != (layout.N_PARAMS,):

@@ -45,6 +45,8 @@ class PythonClosedLoop:
         self.omega, self.dmax, self.rmax = a.omega, a.delta_max, a.rate_max
         self.limited, self.lag = a.mode == "limited", a.mode != "no_lag"
         self.K = [list(row) for row in params.gain]
+        self.ff = list(params.delta_ff)
+        self.xref = list(params.x_ref)
         lad = params.ladrc
         self.p = lad.order
         self.on = 1.0 if lad.enabled else 0.0
@@ -76,7 +78,8 @@ class PythonClosedLoop:
         u = self.on * sum(self.Ko[i] * (rd[i] - zh[i]) for i in range(self.p + 1))
         xf = [z, w, q, th, dc, df]
         y = sum(c * s for c, s in zip(self.cy, xf))
-        cmd = [sum(k * s for k, s in zip(self.K[j], xf)) + self.gu[j] * u for j in range(2)]
+        cmd = [self.ff[j] + sum(k * (s - r) for k, s, r in zip(self.K[j], xf, self.xref))
+               + self.gu[j] * u for j in range(2)]
         if self.lag:
             ddot = []
             for j, d in enumerate((dc, df)):

@@ -26,6 +26,8 @@ def random_params(rng) -> np.ndarray:
                                sin_amp=rng.normal(), sin_omega=rng.uniform(0, 10)),
         disturbance=hc.Disturbance(amplitude=rng.normal(), start=rng.uniform(0, 1),
                                    width=rng.uniform(0, 0.5)),
+        delta_ff=0.05 * rng.normal(size=2),
+        x_ref=rng.normal(size=6) * [0.5, 0.5, 0.1, 0.05, 0.05, 0.05],
     )
     return params.to_vector()
 
@@ -183,6 +185,8 @@ def _params_from_vector(p):
                                sin_amp=q["r_sin_amp"], sin_omega=q["r_sin_omega"]),
         disturbance=hc.Disturbance(amplitude=q["d_amp"], start=q["d_start"],
                                    width=q["d_width"]),
+        delta_ff=[q[f"delta_ff[{u}]"] for u in layout.INPUTS],
+        x_ref=[q[f"x_ref[{s}]"] for s in layout.FEEDBACK_STATES],
     )
 
 
@@ -226,3 +230,32 @@ def test_reference_rotation_is_exact_to_rounding(model):
     r = model.simulate(params, x0=x0, t_final=0.05, dt=1e-4)
     ref = np.array(PythonClosedLoop(params).rk4(list(x0), 0.0, 1e-4, 500))
     np.testing.assert_allclose(r.states, ref, rtol=1e-9, atol=1e-12)
+
+
+def test_command_law_feed_forward_and_set_point(model):
+    """delta_cmd = delta_ff + K (x_f - x_ref): flown about the level trim with its deflections as
+    feed-forward and the trim as set point, a loop started at the trim stays there, and the
+    default (zero) law is bit for bit the law K x_f."""
+    from hssv_casadi.analysis.trim import trim
+    from hssv_casadi.scenarios import pole_placement_gain
+
+    K = pole_placement_gain()
+    base = hc.Params(K=K, actuators=hc.Actuators(mode="ideal"))
+    tp = trim(base)
+    assert abs(tp.delta_f) > 1e-3          # a trim that needs a deflection: the test has teeth
+    x_eq = np.concatenate([tp.x, tp.u])
+    flown = hc.Params(K=K, actuators=hc.Actuators(mode="ideal"), delta_ff=tp.u, x_ref=x_eq)
+    x0 = np.concatenate([x_eq, np.zeros(model.nx - 6)])
+    r = model.simulate(flown, x0=x0, t_final=0.5, dt=1e-4)
+    drift = np.max(np.abs(r.states[:, :6] - x_eq), axis=0)
+    # the trim solves f = 0 to its own residual; the loop must hold it to that order
+    assert np.all(drift < 1e-6 + 1e3 * tp.residual), drift
+    # without the feed-forward the same start moves away: the fin command is K(x - x_eq) = 0
+    r0 = model.simulate(dataclasses.replace(flown, delta_ff=(0.0, 0.0)), x0=x0, t_final=0.5,
+                        dt=1e-4)
+    assert np.max(np.abs(r0.states[:, 0] - x_eq[0])) > 1e-4
+    # zero feed-forward and set point are the paper's law, bit for bit
+    a = model.simulate(base, x0=(0.05, 0, 0, 0), t_final=0.2, dt=1e-4)
+    b = model.simulate(dataclasses.replace(base, delta_ff=[0.0, 0.0], x_ref=[0.0] * 4),
+                       x0=(0.05, 0, 0, 0), t_final=0.2, dt=1e-4)
+    np.testing.assert_array_equal(a.states, b.states)

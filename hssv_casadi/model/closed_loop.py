@@ -62,7 +62,10 @@ def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, ph
 
     u_l = c.ladrc_on * ladrc.ladrc_law(zhat, r, c.K_o, order)
     y = ca.dot(c.c_y, xf)
-    cmd = c.K @ xf + c.g_u * u_l
+    # The command law: delta_cmd = delta_ff + K (x_f - x_ref) + g_u u (docs/model.md §6).
+    # With delta_ff = 0 and x_ref = 0 (the defaults) every operation is exact, so results are
+    # bit for bit those of the law K x_f + g_u u.
+    cmd = c.delta_ff + c.K @ (xf - c.x_ref) + c.g_u * u_l
     demand, rate = actuators.servo(delta, cmd, c)
     applied = actuators.select(c.lag_on, delta, cmd)
 
