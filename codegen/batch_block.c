@@ -10,8 +10,10 @@
 #include <math.h>
 #include <string.h>
 
+#include "hssv_gen.h"
 #include "hssv_config.h"
 #include "hssv_batch_config.h"
+#include "scalar_loop.h"
 #include "batch_common.h"
 #include "batch_simd.h"
 #include "hssv_step_simd.h"
@@ -49,10 +51,54 @@ static vstep_fn vstep_for(int n_lanes, const double *p) {
     return hssv_step_v;
 }
 
-void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, double t0,
-             double dt, long n_steps, const double *bound, int settle, double *xf,
-             double *met) {
+/* Profiles (docs/envelope.md §1): every lane's raw parameters interpolated in its own table at
+ * time t and derived, scalar lane by lane (the same calls as batch_driver.c's scalar engine),
+ * into the vector coefficients PD. Returns 1 if a derivation failed. */
+typedef struct {
+    hssv_profile_t tab;
+    int n_lanes, seg[HSSV_W];
+} vprof_t;
+
+static int vprof_pd(vprof_t *P, double t, vd *PD) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    double p[HSSV_NP], pd[HSSV_NPD];
+    for (int i = 0; i < HSSV_W; ++i) {
+        int l = i < P->n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
+        hssv_profile_p(P->tab.n_knots, P->tab.kt, P->tab.kp + (long)l * P->tab.n_knots * HSSV_NP,
+                       t, &P->seg[i], p);
+        arg[0] = p;
+        res[0] = pd;
+        if (hssv_derive(arg, res, iw, w, 0)) return 1;
+        for (int j = 0; j < HSSV_NPD; ++j) PD[j][i] = pd[j];
+    }
+    return 0;
+}
+
+/* one step of the block: the constant-coefficient step, or the profile step with PD (the
+ * coefficients at t_k) advanced to t_{k+1} */
+static inline void vstep(vstep_fn fn, vprof_t *P, const vd *X, long k, double t0, double dt,
+                         vd *PD, vd *PDH, vd *PD1, vd *XN, vd *SIG, hssv_vcache *cache) {
+    const vd T = vb(t0 + (double)k * dt), DT = vb(dt);
+    if (P->tab.n_knots == 0) {
+        fn(X, T, DT, PD, XN, SIG, cache);
+        return;
+    }
+    vprof_pd(P, (t0 + (double)k * dt) + 0.5 * dt, PDH);
+    vprof_pd(P, t0 + (double)(k + 1) * dt, PD1);
+    hssv_step_v_prof(X, T, DT, PD, PDH, PD1, XN, SIG, cache);
+    for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
+}
+
+void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
+             hssv_profile_t prof, double t0, double dt, long n_steps, const double *bound,
+             int settle, double *xf, double *met) {
     vd X0[HSSV_NX], X[HSSV_NX], XN[HSSV_NX], XF[HSSV_NX], SIG[HSSV_NS], PD[HSSV_NPD];
+    vd PD_START[HSSV_NPD], PDH[HSSV_NPD], PD1[HSSV_NPD];
+    vprof_t P = {.tab = prof, .n_lanes = n_lanes};
+    for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
     vd B[HSSV_NX], dmax, rmax;
     hssv_vcache cache[HSSV_STEP_V_MAX_NCACHE];
     hssv_vcache_init(cache, HSSV_STEP_V_MAX_NCACHE);
@@ -65,8 +111,10 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
         dmax[i] = p[l * HSSV_NP + HSSV_P_DELTA_MAX];
         rmax[i] = p[l * HSSV_NP + HSSV_P_RATE_MAX];
     }
+    if (prof.n_knots > 0) vprof_pd(&P, t0, PD);
+    for (int j = 0; j < HSSV_NPD; ++j) PD_START[j] = PD[j];
     for (int j = 0; j < HSSV_NX; ++j) { X[j] = X0[j]; XF[j] = X0[j]; }
-    const vd DT = vb(dt), ONE = vb(1.0), ZERO = vb(0.0);
+    const vd ONE = vb(1.0), ZERO = vb(0.0);
     vd pk_dc = ZERO, pk_df = ZERO, pk_rc = ZERO, pk_rf = ZERO, pk_fp = ZERO, pk_w = ZERO;
     vd n_ac = ZERO, n_af = ZERO, n_rc = ZERO, n_rf = ZERO, n_pl = ZERO;
     vd l_ac = ZERO, l_af = ZERO, l_rc = ZERO, l_rf = ZERO, l_pl = ZERO;
@@ -75,8 +123,7 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
     fail = vselm(alive, fail, ZERO);
 
     for (long k = 0; k <= n_steps && vany(alive); ++k) {
-        const vd T = vb(t0 + (double)k * dt);
-        hssv_step_sel(X, T, DT, PD, XN, SIG, cache);
+        vstep(hssv_step_sel, &P, X, k, t0, dt, PD, PDH, PD1, XN, SIG, cache);
         /* row k: state X, signals SIG */
         pk_dc = peak(pk_dc, SIG[HSSV_S_DELTA_C], alive);
         pk_df = peak(pk_df, SIG[HSSV_S_DELTA_F], alive);
@@ -117,13 +164,14 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
         double max_rows = 0.0;
         for (int i = 0; i < HSSV_W; ++i) if (want[i] && n_rows[i] > max_rows) max_rows = n_rows[i];
         for (int j = 0; j < HSSV_NX; ++j) X[j] = X0[j];
+        for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD_START[j];
+        for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
         for (long k = 0; (double)k < max_rows; ++k) {
             vd kk = vb((double)k);
             vl out = want & (kk < n_rows) & (vabs(X[HSSV_X_Z] - zf) > band);
             last_out = vselm(out, kk, last_out);
             if ((double)(k + 1) >= max_rows) break;
-            const vd T = vb(t0 + (double)k * dt);
-            hssv_step_sel(X, T, DT, PD, XN, SIG, cache);
+            vstep(hssv_step_sel, &P, X, k, t0, dt, PD, PDH, PD1, XN, SIG, cache);
             for (int j = 0; j < HSSV_NX; ++j) X[j] = XN[j];
         }
     }

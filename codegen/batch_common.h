@@ -22,15 +22,22 @@ enum {
 };
 #define HSSV_EXPORT __attribute__((visibility("default")))
 
+/* A profile (docs/envelope.md §1): n_knots > 0 rows of raw parameters a trajectory at the
+ * shared times kt[n_knots]; trajectory i's table is kp + i * n_knots * NP. n_knots = 0: none. */
+typedef struct {
+    int n_knots;
+    const double *kt, *kp;
+} hssv_profile_t;
+
 /* One block of <= w trajectories: x0 [n*NX], pd [n*NPD] (from hssv_derive), p [n*NP],
- * bound [n*NX] (each trajectory its own). */
+ * bound [n*NX] (each trajectory its own), prof (the block's tables, or n_knots = 0). */
 typedef void (*hssv_block_fn)(int n_lanes, const double *x0, const double *pd, const double *p,
-                              double t0, double dt, long n_steps, const double *bound,
-                              int settle, double *xf, double *met);
+                              hssv_profile_t prof, double t0, double dt, long n_steps,
+                              const double *bound, int settle, double *xf, double *met);
 void hssv_block_w8(int n_lanes, const double *x0, const double *pd, const double *p,
-                   double t0, double dt, long n_steps, const double *bound, int settle,
-                   double *xf, double *met);
+                   hssv_profile_t prof, double t0, double dt, long n_steps,
+                   const double *bound, int settle, double *xf, double *met);
 void hssv_block_w4(int n_lanes, const double *x0, const double *pd, const double *p,
-                   double t0, double dt, long n_steps, const double *bound, int settle,
-                   double *xf, double *met);
+                   hssv_profile_t prof, double t0, double dt, long n_steps,
+                   const double *bound, int settle, double *xf, double *met);
 #endif

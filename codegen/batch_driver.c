@@ -57,16 +57,49 @@ static inline int step(work_t *wk, hssv_step_fn fn, const double *x, double t, d
     return fn(wk->arg, wk->res, wk->iw, wk->w, 0);
 }
 
+/* The profile stepper of one trajectory: pd at the three stage times (as sim_driver.c). */
+typedef struct {
+    hssv_profile_t tab;
+    int seg;
+    double p[HSSV_NP], pd0[HSSV_NPD], pdh[HSSV_NPD], pd1[HSSV_NPD];
+} prof_run_t;
+
+static int prof_start(prof_run_t *P, double t0) {
+    P->seg = 0;
+    hssv_profile_p(P->tab.n_knots, P->tab.kt, P->tab.kp, t0, &P->seg, P->p);
+    return derive(P->p, P->pd0);
+}
+
+static int prof_step(work_t *wk, prof_run_t *P, const double *x, long k, double t0, double dt,
+                     double *xn, double *sig) {
+    double t = t0 + (double)k * dt, th = t + 0.5 * dt;
+    hssv_profile_p(P->tab.n_knots, P->tab.kt, P->tab.kp, th, &P->seg, P->p);
+    if (derive(P->p, P->pdh)) return 1;
+    hssv_profile_p(P->tab.n_knots, P->tab.kt, P->tab.kp, t0 + (double)(k + 1) * dt, &P->seg,
+                   P->p);
+    if (derive(P->p, P->pd1)) return 1;
+    wk->arg[0] = x; wk->arg[1] = &t; wk->arg[2] = &dt; wk->arg[3] = P->pd0;
+    wk->arg[4] = P->pdh; wk->arg[5] = P->pd1;
+    wk->res[0] = xn; wk->res[1] = sig;
+    if (hssv_step_prof(wk->arg, wk->res, wk->iw, wk->w, 0)) return 1;
+    memcpy(P->pd0, P->pd1, sizeof P->pd0);
+    return 0;
+}
+
 static inline double fmax_abs(double pk, double v) {
     double a = fabs(v);
     return a > pk ? a : pk;
 }
 
 /* One trajectory, scalar: the same accumulation as batch_block.c. */
-static int run_scalar(const double *x0, const double *pd, const double *p, double t0,
-                      double dt, long n_steps, const double *bound, int settle, double *xf,
-                      double *m) {
+static int run_scalar(const double *x0, const double *pd, const double *p,
+                      hssv_profile_t tab, double t0, double dt, long n_steps,
+                      const double *bound, int settle, double *xf, double *m) {
     work_t wk;
+    prof_run_t P;
+    const int prof = tab.n_knots > 0;
+    P.tab = tab;
+    if (prof && prof_start(&P, t0)) return 2;
     const hssv_step_fn fn = hssv_step_for(p);
     double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS];
     const double dmax = p[HSSV_P_DELTA_MAX], rmax = p[HSSV_P_RATE_MAX];
@@ -78,7 +111,8 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
         fail = 0;
     } else {
         for (long k = 0; k <= n_steps; ++k) {
-            if (step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
+            if (prof ? prof_step(&wk, &P, x, k, t0, dt, xn, sig)
+                     : step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
             pk[0] = fmax_abs(pk[0], sig[HSSV_S_DELTA_C]);
             pk[1] = fmax_abs(pk[1], sig[HSSV_S_DELTA_F]);
             pk[2] = fmax_abs(pk[2], sig[HSSV_S_DELTA_C_RATE]);
@@ -103,10 +137,12 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
         if (!(band > HSSV_SETTLING_FLOOR_M)) band = HSSV_SETTLING_FLOOR_M;
         last_out = -1.0;
         memcpy(x, x0, sizeof x);
+        if (prof && prof_start(&P, t0)) return 2;
         for (long k = 0; k < rows; ++k) {
             if (fabs(x[HSSV_X_Z] - zf) > band) last_out = (double)k;
             if (k + 1 >= rows) break;
-            if (step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
+            if (prof ? prof_step(&wk, &P, x, k, t0, dt, xn, sig)
+                     : step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
             memcpy(x, xn, sizeof x);
         }
     }
@@ -133,6 +169,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
 typedef struct {
     long n, next, block;
     const double *x0, *p, *bound;
+    hssv_profile_t prof;
     double t0, dt;
     long n_steps;
     int settle, width, status;
@@ -153,8 +190,10 @@ static void *worker(void *arg) {
         for (long i = 0; i < nl; ++i) {
             if (derive(J->p + (i0 + i) * HSSV_NP, pd + i * HSSV_NPD)) { J->status = 2; return 0; }
         }
+        hssv_profile_t tab = J->prof;
+        if (tab.n_knots > 0) tab.kp += i0 * (long)tab.n_knots * HSSV_NP;
         if (J->width == 1) {
-            if (run_scalar(J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, J->t0, J->dt,
+            if (run_scalar(J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, tab, J->t0, J->dt,
                            J->n_steps, J->bound + i0 * HSSV_NX, J->settle,
                            J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM)) {
                 J->status = 2;
@@ -162,7 +201,8 @@ static void *worker(void *arg) {
             }
         } else {
             hssv_block_fn f = J->width == 8 ? hssv_block_w8 : hssv_block_w4;
-            f((int)nl, J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, J->t0, J->dt, J->n_steps,
+            f((int)nl, J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, tab, J->t0, J->dt,
+              J->n_steps,
               J->bound + i0 * HSSV_NX, J->settle, J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM);
         }
     }
@@ -175,8 +215,12 @@ static void *worker(void *arg) {
  * 1 scalar, 4 or 8 a vector engine (refused with -1 if the CPU lacks it). settle: run the
  * second pass that finds the settling row. Writes xf [n*NX] (final state, or the state that
  * left the bounds) and met [n*NM]. Returns the width used (> 0) or < 0 on error.
+ * n_knots > 0: every trajectory flies a profile (docs/envelope.md §1), the raw parameters of
+ * trajectory k interpolated in knot_p[(k*n_knots + i)*NP ..] at the shared times knot_t[i]
+ * (p then only gives the servo limits for the metrics); n_knots = 0: knot_t, knot_p unused.
  */
-HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, double t0, double dt,
+HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, int n_knots,
+                           const double *knot_t, const double *knot_p, double t0, double dt,
                            long n_steps, const double *bound, int settle, int n_threads,
                            int width, double *xf, double *met) {
     int have = hssv_batch_simd_width();
@@ -185,7 +229,9 @@ HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, double t0,
     if (width > have) return -1;
     if (n_threads < 1) n_threads = 1;
     if (n_threads > 64) n_threads = 64;
-    job_t J = {.n = n, .next = 0, .block = width, .x0 = x0, .p = p, .bound = bound, .t0 = t0,
+    if (n_knots < 0) return -1;
+    job_t J = {.n = n, .next = 0, .block = width, .x0 = x0, .p = p, .bound = bound,
+               .prof = {.n_knots = n_knots, .kt = knot_t, .kp = knot_p}, .t0 = t0,
                .dt = dt, .n_steps = n_steps, .settle = settle, .width = width, .status = 0,
                .xf = xf, .met = met};
     pthread_mutex_init(&J.lock, 0);

@@ -31,4 +31,27 @@ static inline int hssv_out_of_bound(const double *x, const double *bound) {
     return 0;
 }
 
+/*
+ * Profiles (docs/envelope.md §1): the raw parameter vector as a piecewise-linear table of
+ * n_knots rows kp[i*NP..] at strictly increasing times kt[i], held before the first knot and
+ * after the last. *seg is a search hint (times only grow along a run). An entry equal at both
+ * ends of its segment is copied, not interpolated, so a constant entry stays bitwise itself.
+ */
+static inline void hssv_profile_p(int n_knots, const double *kt, const double *kp, double t,
+                                  int *seg, double *p) {
+    if (n_knots == 1 || t <= kt[0]) { for (int j = 0; j < HSSV_NP; ++j) p[j] = kp[j]; return; }
+    if (t >= kt[n_knots - 1]) {
+        const double *last = kp + (long)(n_knots - 1) * HSSV_NP;
+        for (int j = 0; j < HSSV_NP; ++j) p[j] = last[j];
+        return;
+    }
+    int i = *seg;
+    if (i < 0 || i > n_knots - 2 || t < kt[i]) i = 0;
+    while (t >= kt[i + 1]) ++i;
+    *seg = i;
+    const double *a = kp + (long)i * HSSV_NP, *b = a + HSSV_NP;
+    const double f = (t - kt[i]) / (kt[i + 1] - kt[i]);
+    for (int j = 0; j < HSSV_NP; ++j) p[j] = a[j] == b[j] ? a[j] : a[j] + (b[j] - a[j]) * f;
+}
+
 #endif

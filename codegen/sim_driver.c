@@ -70,3 +70,70 @@ HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
     }
     return HSSV_OK;
 }
+
+/* hssv_derive on a raw vector p into pd (0 on success). */
+static int derive_into(const double *p, double *pd) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    arg[0] = p;
+    res[0] = pd;
+    return hssv_derive(arg, res, iw, w, 0);
+}
+
+/*
+ * hssv_run along a profile (docs/envelope.md §1): the raw parameters are the piecewise-linear
+ * table (knot_t[n_knots], knot_p[n_knots*NP]), derived at t_k, t_k + dt/2 and t_{k+1} of
+ * every step (t_{k+1} = t0 + (k+1) dt also serves as the next step's first stage) and fed to
+ * the profile step hssv_step_prof. Same outputs and statuses as hssv_run.
+ */
+HSSV_EXPORT int hssv_run_profile(const double *x0, double t0, double dt, long n_steps,
+                                 long record_every, int n_knots, const double *knot_t,
+                                 const double *knot_p, const double *bound, double *x_out,
+                                 double *sig_out, long *fail_step, double *x_fail) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    double p[HSSV_NP], pd0[HSSV_NPD], pdh[HSSV_NPD], pd1[HSSV_NPD];
+    double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t, th;
+    long row = 0;
+    int seg = 0;
+
+    if (n_knots < 1) return HSSV_EVAL_FAILED;
+    hssv_profile_p(n_knots, knot_t, knot_p, t0, &seg, p);
+    if (derive_into(p, pd0)) return HSSV_EVAL_FAILED;
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (hssv_out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        return HSSV_DIVERGED;
+    }
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        th = t + 0.5 * dt;
+        hssv_profile_p(n_knots, knot_t, knot_p, th, &seg, p);
+        if (derive_into(p, pdh)) return HSSV_EVAL_FAILED;
+        hssv_profile_p(n_knots, knot_t, knot_p, t0 + (double)(k + 1) * dt, &seg, p);
+        if (derive_into(p, pd1)) return HSSV_EVAL_FAILED;
+        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd0; arg[4] = pdh; arg[5] = pd1;
+        res[0] = xn; res[1] = sig;
+        if (hssv_step_prof(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;
+        if (hssv_out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            return HSSV_DIVERGED;
+        }
+        memcpy(x, xn, sizeof x);
+        memcpy(pd0, pd1, sizeof pd0);
+    }
+    return HSSV_OK;
+}

@@ -69,13 +69,17 @@ def _o(tok: str) -> str:
     return tok if re.fullmatch(_VAR, tok) else f"vb({tok})"
 
 
+_STEP_PARAMS = "const vd *X, vd T, vd DT, const vd *PD, vd *XN, vd *SIG, hssv_vcache *cache"
+
+
 def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
-              outputs: dict[int, str]) -> tuple[str, int]:
+              outputs: dict[int, str], params: str = _STEP_PARAMS) -> tuple[str, int]:
     """Vector C of ``exported``; returns (code of ``static inline void vname(...)``, n_sites).
 
     ``inputs`` maps an argument index to a C expression: ``"X[{j}]"`` for a vector input
     (``{j}`` = element), or a plain name for a scalar-shaped input. ``outputs`` likewise maps a
-    result index to ``"XN[{j}]"``-like lvalues.
+    result index to ``"XN[{j}]"``-like lvalues; ``params`` is the C parameter list of the
+    vector function (default: the constant-coefficient step's).
     """
     _, body = function_body(c_src, exported)
     out: list[str] = []
@@ -173,6 +177,5 @@ def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
     n_cache = max(n_sites, 1)
     head = (f"/* {exported}, translated lane-wise by codegen/simd_translate.py */\n"
             f"#define {vname.upper()}_NCACHE {n_cache}\n"
-            f"static inline void {vname}(const vd *X, vd T, vd DT, const vd *PD, vd *XN, vd *SIG,"
-            f" hssv_vcache *cache) {{\n")
+            f"static inline void {vname}({params}) {{\n")
     return head + "\n".join(out) + "\n}\n", n_cache

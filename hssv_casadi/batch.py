@@ -69,6 +69,7 @@ class BatchResult:
     settling: bool
     params: tuple | None = None   # the Params objects, when the call was given them
     bounds: dict | tuple | None = None   # one dict for all runs, or one a run
+    profiles: tuple | None = None   # one KnotTable a run when the runs flew a profile
 
     def __len__(self) -> int:
         return self.x_final.shape[0]
@@ -85,7 +86,8 @@ class BatchResult:
         return simulate(self.params[i], model=model, x0=self.x0[i], t0=self.t0,
                         t_final=self.t0 + self.n_steps * self.dt, dt=self.dt,
                         record_every=record_every,
-                        bounds=self.bounds[i] if isinstance(self.bounds, tuple) else self.bounds)
+                        bounds=self.bounds[i] if isinstance(self.bounds, tuple) else self.bounds,
+                        profile=None if self.profiles is None else self.profiles[i])
 
     def metric(self, name: str) -> np.ndarray:
         """A raw metric column by name (:data:`METRIC_FIELDS`)."""
@@ -186,8 +188,9 @@ class BatchModel:
         pd = ctypes.POINTER(ctypes.c_double)
         f = lib.hssv_batch
         f.restype = ctypes.c_int
-        f.argtypes = [ctypes.c_long, pd, pd, ctypes.c_double, ctypes.c_double, ctypes.c_long,
-                      pd, ctypes.c_int, ctypes.c_int, ctypes.c_int, pd, pd]
+        f.argtypes = [ctypes.c_long, pd, pd, ctypes.c_int, pd, pd, ctypes.c_double,
+                      ctypes.c_double, ctypes.c_long, pd, ctypes.c_int, ctypes.c_int, ctypes.c_int,
+                      pd, pd]
         self.nx = int(lib.hssv_batch_nx())
         if int(lib.hssv_batch_nmetrics()) != len(METRIC_FIELDS):
             raise RuntimeError("internal: batch_common.h and METRIC_FIELDS disagree")
@@ -247,7 +250,7 @@ class BatchModel:
 
     def run(self, params, x0=(0.05, 0.0, 0.0, 0.0), *, t_final: float = 2.0, dt: float = 1e-4,
             t0: float = 0.0, bounds=None, threads: int = 1,
-            engine: str = "auto", settling: bool = True) -> BatchResult:
+            engine: str = "auto", settling: bool = True, profile=None) -> BatchResult:
         """Simulate every (params[i], x0[i]) with RK4 for the horizon, in one C call.
 
         Parameters
@@ -262,12 +265,19 @@ class BatchModel:
         engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
             (the widest vector engine, refused without one), "simd4"/"simd8" (that width)
         settling : also compute the settling time (a second pass over every trajectory)
+        profile : None; a :class:`hssv_casadi.profiles.Profile` (or dict of its tables) that
+            every run flies with its own controller unchanged (needs Params); or one
+            :class:`hssv_casadi.profiles.KnotTable` a run (a sequence, same knot times),
+            e.g. scheduled controllers (docs/envelope.md)
         """
         if engine not in ENGINES:
             raise ParameterError("engine", engine, f"one of {ENGINES}")
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
                 or not 1 <= threads <= 64:
             raise ParameterError("threads", threads, "an integer in [1, 64]")
+        tables = None
+        if profile is not None:
+            params, tables = self._profile_tables(params, profile)
         p = self._params_matrix(params)
         n_x0 = np.shape(x0)[0] if np.ndim(x0) == 2 else 1
         if p.shape[0] == 1 and n_x0 > 1:  # one parameter set for every initial state
@@ -298,7 +308,25 @@ class BatchModel:
                                                    f"(widest: {self.simd_width})")
         xf = np.empty((n, self.nx))
         met = np.empty((n, len(METRIC_FIELDS)))
-        used = self._lib.hssv_batch(n, _dptr(xin), _dptr(p), float(t0), dt, n_steps,
+        knot_t = np.zeros(1)
+        knot_p = np.zeros(1)
+        n_knots = 0
+        if tables is not None:
+            if len(tables) == 1 and n > 1:
+                tables = tables * n
+            if len(tables) != n:
+                raise ParameterError("profile", f"{len(tables)} knot tables",
+                                     f"one for all runs or one per run ({n})")
+            if not all(t.constant for t in tables):  # else: the constant-parameter engine
+                n_knots = len(tables[0].times)
+                knot_t = np.array(tables[0].times)
+                knot_p = np.ascontiguousarray(np.vstack([t.vectors() for t in tables]))
+                for i, t in enumerate(tables):
+                    if t.params[0].ladrc.order != order:
+                        raise ParameterError(f"profile[{i}]", "a knot table",
+                                             f"LADRC order {order}")
+        used = self._lib.hssv_batch(n, _dptr(xin), _dptr(p), n_knots, _dptr(knot_t),
+                                    _dptr(knot_p), float(t0), dt, n_steps,
                                     _dptr(bound), int(bool(settling)), int(threads), width,
                                     _dptr(xf), _dptr(met))
         if used < 0:
@@ -311,7 +339,31 @@ class BatchModel:
             objs = tuple(params)
         return BatchResult(x_final=xf, raw=met, p=p, x0=xin, state_names=cl, t0=float(t0),
                            dt=dt, n_steps=n_steps, engine_width=int(used),
-                           settling=bool(settling), params=objs, bounds=bounds)
+                           settling=bool(settling), params=objs, bounds=bounds,
+                           profiles=None if tables is None else tuple(tables))
+
+    @staticmethod
+    def _profile_tables(params, profile):
+        """(the Params at each run's first knot, one KnotTable a run) for ``profile``."""
+        from .profiles import KnotTable, Profile, as_knot_table
+
+        if isinstance(profile, (Profile, dict)):
+            objs = [params] if isinstance(params, Params) else list(params)
+            if not all(isinstance(o, Params) for o in objs):
+                raise ParameterError("params", "raw vectors", "Params objects with a Profile")
+            tables = [as_knot_table(o, profile) for o in objs]
+            if tables[0] is None:  # an empty profile
+                return params, None
+            return params, tables
+        tables = [profile] if isinstance(profile, KnotTable) else list(profile)
+        for i, t in enumerate(tables):
+            if not isinstance(t, KnotTable):
+                raise ParameterError(f"profile[{i}]", t, "a KnotTable")
+            if t.times != tables[0].times:
+                raise ParameterError(f"profile[{i}].times", t.times,
+                                     f"the knot times of profile[0] {tables[0].times}")
+        firsts = [t.params[0] for t in tables]
+        return (firsts[0] if len(firsts) == 1 else firsts), tables
 
 
 _CACHE: dict[str, BatchModel] = {}

@@ -54,8 +54,13 @@ STEP_MODES: dict[str, tuple[float, float]] = {
 }
 
 
-def _rk4_step(name, xcl, t, dt, pd, cd, order, nv) -> ca.Function:
+def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None) -> ca.Function:
     """One RK4 step (x_cl, t, dt, pd) -> (x_next, signals at t).
+
+    ``stage_pd = (pd0, pd_half, pd1)``: the profile step (docs/envelope.md §1), whose derived
+    coefficients are given at t, t + dt/2 and t + dt (the C loop derives them along the speed
+    and cavitation-number profile); inputs (x_cl, t, dt, pd0, pd_half, pd1). With the three
+    equal it performs the same operations on the same values as the constant-coefficient step.
 
     The reference's sin/cos are computed once at t and rotated by omega dt/2 to the later
     stages (one sincos per step instead of ten sin/cos calls). The rotation's sin/cos of
@@ -78,14 +83,20 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv) -> ca.Function:
     s2, c2 = s1 * ch + c1 * sh, c1 * ch - s1 * sh
     stage_phase = {0: (s0, c0), 1: (s1, c1), 2: (s2, c2)}
 
+    pds = (pd, pd, pd) if stage_pd is None else stage_pd
+
     def f_step(xx, tt, stage):
         ph = stage_phase[stage]
-        return cl_phase(xx, tt, ph[0], ph[1], pd)
+        return cl_phase(xx, tt, ph[0], ph[1], pds[stage])
 
     x_next, sig0 = rk4(f_step, xcl, t, dt)
     # common subexpressions (e.g. the planing force of the first stage, used by the dynamics
     # and by the signals) evaluated once
     x_next, sig0 = ca.cse([x_next, sig0])
+    if stage_pd is not None:
+        return ca.Function(name, [xcl, t, dt, *stage_pd], [x_next, sig0],
+                           ["x_cl", "t", "dt", "pd0", "pd_half", "pd1"],
+                           ["x_next", "signals"])
     return ca.Function(name, [xcl, t, dt, pd], [x_next, sig0],
                        ["x_cl", "t", "dt", "pd"], ["x_next", "signals"])
 
@@ -160,6 +171,10 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
         fixed = dataclasses.replace(cd, limits_on=limits_on, lag_on=lag_on)
         name = f"hssv_step_pd_{mode}"
         fns[name] = _rk4_step(name, xcl, t, dt, pd, fixed, order, nv)
+    # The profile step: coefficients given at the three RK4 stage times (docs/envelope.md §1).
+    pd_half, pd1 = ca.SX.sym("pd_half", npd), ca.SX.sym("pd1", npd)
+    fns["hssv_step_prof"] = _rk4_step("hssv_step_prof", xcl, t, dt, pd, cd, order, nv,
+                                      stage_pd=(pd, pd_half, pd1))
     xn_p, s_p = step_pd(xcl, t, dt, pd_of_p)
     fns["hssv_step"] = ca.Function("hssv_step", [xcl, t, dt, p], [xn_p, s_p],
                                    ["x_cl", "t", "dt", "p"], ["x_next", "signals"])

@@ -61,6 +61,10 @@ class CompiledModel:
         pd = ctypes.POINTER(ctypes.c_double)
         f.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                       pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        g = lib.hssv_run_profile
+        g.restype = ctypes.c_int
+        g.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                      ctypes.c_int, pd, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
         self.nx = int(lib.hssv_nx())
         self.ns = int(lib.hssv_ns())
 
@@ -94,6 +98,31 @@ class CompiledModel:
                                     _dptr(sig), ctypes.byref(fail), _dptr(x_fail))
         if status not in (_HSSV_OK, _HSSV_DIVERGED):
             raise RuntimeError(f"hssv_run failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
+    def run_raw_profile(self, x0: np.ndarray, knot_t: np.ndarray, knot_p: np.ndarray, *,
+                        t0: float, dt: float, n_steps: int, record_every: int,
+                        bound: np.ndarray) -> RawRun:
+        """One call of ``hssv_run_profile``: the raw parameters interpolated in the knot table
+        (``knot_t`` (n,), ``knot_p`` (n, N_PARAMS)) at every RK4 stage (docs/envelope.md §1).
+        Inputs already validated (see :mod:`hssv_casadi.simulate`)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        knot_t = np.ascontiguousarray(knot_t, dtype=float)
+        knot_p = np.ascontiguousarray(knot_p, dtype=float)
+        if knot_p.shape != (knot_t.size, layout.N_PARAMS) or knot_t.size < 1:
+            raise ValueError(f"knot table of shape {knot_p.shape} for {knot_t.size} times")
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        status = self._lib.hssv_run_profile(
+            _dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), int(knot_t.size),
+            _dptr(knot_t), _dptr(knot_p), _dptr(bound), _dptr(xs), _dptr(sig),
+            ctypes.byref(fail), _dptr(x_fail))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run_profile failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
 
     def simulate(self, params, **kwargs):

@@ -114,7 +114,7 @@ def bound_vector(names, bounds: dict | None, where: str = "bounds") -> np.ndarra
 
 def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
              dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
-             bounds: dict | None = None) -> SimResult:
+             bounds: dict | None = None, profile=None) -> SimResult:
     """Simulate the closed loop with fixed-step RK4 in the compiled library (one C call).
 
     Parameters
@@ -127,6 +127,11 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
     dt : RK4 step [s], > 0; must divide t_final - t0 and resolve the fastest mode
     record_every : keep every k-th step (k divides the number of steps)
     bounds : per-state sane bound on |x|, overriding :data:`DEFAULT_BOUNDS`
+    profile : None, a :class:`hssv_casadi.profiles.Profile` (V, sigma, depth set point
+        along the run, the controller of ``params`` flown unchanged), a dict of its tables,
+        or a :class:`hssv_casadi.profiles.KnotTable` (e.g. a scheduled controller from
+        :mod:`hssv_casadi.scheduling`); docs/envelope.md. A constant one runs the
+        constant-parameter loop (bit for bit the run without a profile).
 
     Raises
     ------
@@ -161,18 +166,31 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
         raise ParameterError("dt", dt, f"dt <= {2 * MAX_HALF_PHASE_STEP / params.reference.sin_omega:.3g}"
                                        f" s for the reference sinusoid of "
                                        f"{params.reference.sin_omega:g} rad/s")
+    from .profiles import as_knot_table
+
+    table = as_knot_table(params, profile)
+    if table is not None:
+        _check_table(table, params, model, dt)
     names = model.cl_states
     xinit = prepare_x0(x0, names)
     bound = bound_vector(names, bounds)
 
-    raw = model.run_raw(xinit, params.to_vector(), t0=float(t0), dt=dt, n_steps=n_steps,
-                        record_every=int(record_every), bound=bound)
+    if table is None or table.constant:
+        p = params.to_vector() if table is None else table.params[0].to_vector()
+        raw = model.run_raw(xinit, p, t0=float(t0), dt=dt, n_steps=n_steps,
+                            record_every=int(record_every), bound=bound)
+    else:
+        raw = model.run_raw_profile(xinit, np.array(table.times), table.vectors(),
+                                    t0=float(t0), dt=dt, n_steps=n_steps,
+                                    record_every=int(record_every), bound=bound)
     n_rows = raw.x.shape[0]
     if raw.status != 0:
         n_rows = (raw.fail_step - 1) // record_every + 1 if raw.fail_step > 0 else 0
     time = float(t0) + dt * record_every * np.arange(n_rows)
+    extra = {} if table is None else {"profile": table.describe(), "knot_table": table}
     result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
-                       state_names=names, params=params, dt=dt, record_every=int(record_every))
+                       state_names=names, params=params, dt=dt, record_every=int(record_every),
+                       extra=extra)
     if raw.status != 0:
         t_fail = float(t0) + raw.fail_step * dt
         state = dict(zip(names, (float(v) for v in raw.x_fail)))
@@ -180,3 +198,16 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
         raise SimulationDiverged(t_fail, state, f"|{', '.join(bad)}| beyond bound or not finite",
                                  partial=result if n_rows > 1 else None)
     return result
+
+
+def _check_table(table, params: Params, model, dt: float) -> None:
+    """A knot table the loop can fly: the library's LADRC order and a step the servo, observer
+    and reference allow at every knot (the knots share those, KnotTable checks)."""
+    for i, p in enumerate(table.params):
+        if p.ladrc.order != model.options.ladrc_order:
+            raise ParameterError(f"knot table params[{i}].ladrc.order", p.ladrc.order,
+                                 f"{model.options.ladrc_order}, the library's order")
+    first = table.params[0]
+    if first.actuators != params.actuators or first.ladrc.order != params.ladrc.order:
+        raise ParameterError("profile", "a knot table", "the actuators and LADRC order of "
+                                                        "params at its knots")

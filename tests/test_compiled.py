@@ -37,7 +37,7 @@ def random_input(f, i, rng, p):
     shape = f.size_in(i)
     if name == "p":
         return p
-    if name == "pd":
+    if name in ("pd", "pd0", "pd_half", "pd1"):
         return np.array(build()["hssv_derive"](p)).ravel()
     if name in ("dt",):
         return 1e-3
