@@ -1,0 +1,229 @@
+"""The profile scenarios and the scheduled-vs-frozen study (docs/envelope.md §3).
+
+Scenarios: ``accelerate`` (V 50 -> 100 m/s in 5 s, the depth set point ramped 0 -> 1 m over the
+same 5 s, z positive down) and its reverse ``decelerate`` (V 100 -> 50 m/s, set point 0 -> -1 m),
+6 s, limited servos, started at the first point's trim. The LADRC-depth design takes its depth
+change as its own reference, a 1 m step at t = 2.5 s (V = 75 m/s): its reference has no ramp,
+and a 1 m step at 50 m/s diverges even at constant speed (docs/envelope.md §3).
+
+Each design of :data:`hssv_casadi.scheduling.DESIGNS` flies each scenario three ways:
+``grid`` (scheduled), ``first`` (designed at the profile's first point, flown unchanged: the
+CLI's ``--schedule none``) and ``frozen75`` (designed at 75 m/s). A Monte Carlo perturbs the
+plant (m, L, n, Cx0 by +-10 %, sigma by +-5 % along the profile) around every run; the designs
+stay the nominal ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .errors import ParameterError, SimulationDiverged
+from .params import Actuators, Params, Reference, Vehicle
+from .profiles import KnotTable, Profile
+from .scheduling import DESIGNS, schedule_table, trim_x0
+
+T_FINAL = 6.0
+DT = 1.0e-4
+LADRC_STEP_TIME = 2.5
+SCENARIOS = {
+    "accelerate": (Profile(speed="0:50,5:100", depth="0:0,5:1"), 1.0),
+    "decelerate": (Profile(speed="0:100,5:50", depth="0:0,5:-1"), -1.0),
+}
+WAYS = ("grid", "first", "frozen75")
+MC_FIELDS = ("m", "L", "n", "Cx0")
+MC_REL = 0.10
+MC_SIGMA_REL = 0.05
+
+
+def scenario_table(design: str, scenario: str, way: str, base: Params | None = None
+                   ) -> KnotTable:
+    """The knot table of ``design`` flying ``scenario`` the ``way`` (one of :data:`WAYS`)."""
+    if scenario not in SCENARIOS:
+        raise ParameterError("scenario", scenario, f"one of {tuple(SCENARIOS)}")
+    if way not in WAYS:
+        raise ParameterError("way", way, f"one of {WAYS}")
+    prof, dz = SCENARIOS[scenario]
+    base = base or Params(actuators=Actuators(mode="limited"))
+    if design == "ladrc":
+        prof = Profile(speed=prof.speed, sigma=prof.sigma)
+        base = dataclasses.replace(base, reference=Reference(step=dz,
+                                                             step_time=LADRC_STEP_TIME))
+    if way == "grid":
+        return schedule_table(design, prof, base, schedule="grid")
+    at = None if way == "first" else dataclasses.replace(base.vehicle, V=75.0)
+    return schedule_table(design, prof, base, schedule="none", frozen_at=at)
+
+
+def depth_target(scenario: str, design: str, t: np.ndarray) -> np.ndarray:
+    """The depth the loop is asked to hold at t [m]."""
+    prof, dz = SCENARIOS[scenario]
+    if design == "ladrc":
+        return np.where(t >= LADRC_STEP_TIME, dz, 0.0)
+    return np.array([prof.depth_at(float(x), 0.0) for x in np.atleast_1d(t)])
+
+
+def run_one(model, design: str, scenario: str, way: str, record_every: int = 10):
+    """(SimResult or the partial one, metrics dict) of one run."""
+    table = scenario_table(design, scenario, way)
+    x0 = trim_x0(table, order=model.options.ladrc_order)
+    div = None
+    try:
+        res = model.simulate(table.params[0], x0=x0, t_final=T_FINAL, dt=DT,
+                             record_every=record_every, profile=table)
+    except SimulationDiverged as exc:
+        res, div = exc.partial, exc.time_s
+    return res, _metrics(res, design, scenario, div)
+
+
+def _metrics(res, design: str, scenario: str, diverged_at) -> dict:
+    out = {"diverged_at_s": diverged_at}
+    if res is None:
+        return out
+    err = res.z - depth_target(scenario, design, res.time)
+    s = res.summary
+    out.update({
+        "max_depth_error_m": float(np.max(np.abs(err))),
+        "final_depth_error_m": float(err[-1]),
+        "peak_delta_c_deg": s["delta_c"]["peak_deg"], "peak_delta_f_deg": s["delta_f"]["peak_deg"],
+        "peak_delta_f_rate_deg_s": s["delta_f"]["peak_rate_deg_s"],
+        "time_at_limits_s": sum(s[u][f"time_at_{k}_limit_s"] for u in ("delta_c", "delta_f")
+                                for k in ("angle", "rate")),
+        "time_in_planing_s": s["time_in_planing_s"],
+    })
+    return out
+
+
+def comparison(model, designs=DESIGNS, record_every: int = 10):
+    """{(design, scenario, way): metrics} and {(design, scenario, way): SimResult}."""
+    table, runs = {}, {}
+    for d in designs:
+        for sc in SCENARIOS:
+            for way in WAYS:
+                res, met = run_one(model, d, sc, way, record_every)
+                table[(d, sc, way)] = met
+                runs[(d, sc, way)] = res
+    return table, runs
+
+
+def _perturbed(table: KnotTable, factors: dict, sigma_factor: float) -> KnotTable:
+    rows = []
+    for p in table.params:
+        v = p.vehicle
+        vehicle = dataclasses.replace(v, sigma=v.sigma * sigma_factor,
+                                      **{k: getattr(v, k) * f for k, f in factors.items()})
+        rows.append(dataclasses.replace(p, vehicle=vehicle))
+    return KnotTable(table.times, tuple(rows), table.profile, table.schedule)
+
+
+def mc_samples(n: int, seed: int = 0, base: Vehicle | None = None):
+    """n plant perturbations inside the model's domain at every point of both scenarios
+    (Latin hypercube; a sample with no real cavity around the body is replaced, counted)."""
+    rng = np.random.default_rng(seed)
+    base = base or Vehicle()
+    out, rejected = [], 0
+    while len(out) < n:
+        m = n - len(out)
+        cols = []
+        for _ in range(len(MC_FIELDS) + 1):
+            cols.append((rng.permutation(m) + rng.uniform(size=m)) / m)
+        for i in range(m):
+            f = {k: 1.0 + MC_REL * (2.0 * cols[j][i] - 1.0) for j, k in enumerate(MC_FIELDS)}
+            fs = 1.0 + MC_SIGMA_REL * (2.0 * cols[-1][i] - 1.0)
+            try:
+                Vehicle(**{**{k: getattr(base, k) for k in MC_FIELDS},
+                           "sigma": base.sigma * fs,
+                           **{k: getattr(base, k) * f[k] for k in MC_FIELDS}})
+            except ParameterError:
+                rejected += 1
+                continue
+            out.append((f, fs))
+    return out, rejected
+
+
+def monte_carlo(batch, n: int = 200, seed: int = 0, designs=DESIGNS, threads: int = 2) -> dict:
+    """{(design, scenario, way): summary} of the Monte Carlo on the batch engine."""
+    samples, rejected = mc_samples(n, seed)
+    out = {"n": n, "rejected_samples": rejected}
+    for d in designs:
+        for sc in SCENARIOS:
+            for way in WAYS:
+                nominal = scenario_table(d, sc, way)
+                tables = [_perturbed(nominal, f, fs) for f, fs in samples]
+                x0 = np.array([trim_x0(t) for t in tables])
+                res = batch.run([t.params[0] for t in tables], x0=x0, t_final=T_FINAL, dt=DT,
+                                profile=tables, threads=threads, settling=False)
+                div = res.diverged
+                zf = res.metric("z_final")[~div] - depth_target(sc, d, np.array([T_FINAL]))[0]
+                c = res.columns()
+                sat = np.zeros(len(res), bool)
+                for u in ("delta_c", "delta_f"):
+                    for k in ("angle", "rate"):
+                        sat |= c[f"{u}_time_at_{k}_limit_s"] > 0
+                out[(d, sc, way)] = {
+                    "fraction_diverged": float(div.mean()),
+                    "final_depth_error_p95_m": float(np.percentile(np.abs(zf), 95))
+                    if zf.size else math.nan,
+                    "peak_delta_f_rate_p95_deg_s": float(np.percentile(
+                        c["delta_f_peak_rate_deg_s"][~div], 95)) if zf.size else math.nan,
+                    "fraction_saturating": float(sat.mean()),
+                    "fraction_planing": float((c["time_in_planing_s"] > 0).mean()),
+                }
+    return out
+
+
+def markdown(table: dict, mc: dict | None = None) -> str:
+    """The scheduled-vs-frozen table (and the Monte Carlo's), in Markdown."""
+    lines = ["| design | scenario | controller | diverged | max depth error [cm] | "
+             "final depth error [cm] | peak delta_f [deg] | peak delta_f rate [deg/s] | "
+             "time at limits [s] | planing [s] |", "|" + "---|" * 10]
+    for (d, sc, way), m in table.items():
+        if m.get("max_depth_error_m") is None:
+            lines.append(f"| {d} | {sc} | {way} | at {m['diverged_at_s']:.3g} s | | | | | | |")
+            continue
+        dv = "no" if m["diverged_at_s"] is None else f"at {m['diverged_at_s']:.3g} s"
+        lines.append(f"| {d} | {sc} | {way} | {dv} | {100 * m['max_depth_error_m']:.2f} | "
+                     f"{100 * m['final_depth_error_m']:.2f} | {m['peak_delta_f_deg']:.2f} | "
+                     f"{m['peak_delta_f_rate_deg_s']:.0f} | {m['time_at_limits_s']:.4f} | "
+                     f"{m['time_in_planing_s']:.4f} |")
+    if mc:
+        lines += ["", f"Monte Carlo: {mc['n']} Latin-hypercube plants (m, L, n, Cx0 +-10 %, "
+                      f"sigma +-5 %; {mc['rejected_samples']} samples outside the cavity "
+                      f"domain replaced), nominal designs.", "",
+                  "| design | scenario | controller | diverged | p95 final depth error [cm] | "
+                  "p95 peak delta_f rate [deg/s] | saturating | planing |", "|" + "---|" * 8]
+        for key, m in mc.items():
+            if not isinstance(key, tuple):
+                continue
+            d, sc, way = key
+            lines.append(f"| {d} | {sc} | {way} | {100 * m['fraction_diverged']:.1f} % | "
+                         f"{100 * m['final_depth_error_p95_m']:.2f} | "
+                         f"{m['peak_delta_f_rate_p95_deg_s']:.0f} | "
+                         f"{100 * m['fraction_saturating']:.1f} % | "
+                         f"{100 * m['fraction_planing']:.1f} % |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(runs: dict, design: str, scenario: str):
+    """Depth error, fin angle and speed against time, for the three ways of one design."""
+    from .plots import DEG, _finish, plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for way in WAYS:
+        r = runs.get((design, scenario, way))
+        if r is None:
+            continue
+        err = r.z - depth_target(scenario, design, r.time)
+        axes[0].plot(r.time, 100 * err, label=way)
+        axes[1].plot(r.time, r.delta_f * DEG, label=way)
+    prof = SCENARIOS[scenario][0]
+    t = np.linspace(0, T_FINAL, 200)
+    axes[2].plot(t, [prof.speed_at(x, 75.0) for x in t], "k")
+    axes[0].set_ylabel("z - z_target [cm]")
+    axes[1].set_ylabel("delta_f [deg]")
+    axes[2].set_ylabel("V [m/s]")
+    axes[2].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8)
+    return _finish(fig, f"{design}, {scenario}: scheduled (grid) vs frozen")
