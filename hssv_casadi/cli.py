@@ -73,8 +73,25 @@ def _simulate_scenario(args):
         ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
     params = Params(vehicle=vehicle, actuators=Actuators(mode=args.actuators or "limited"),
                     K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref)
+    table = None
+    if args.speed_profile or args.sigma_profile or args.depth_profile:
+        from .profiles import Profile
+        from .scheduling import profile_run
+
+        if K is not None or opts.get("b") is not None or opts.get("omega_c") is not None \
+                or opts.get("omega_o") is not None \
+                or args.ladrc_preset != controllers.DEFAULT_LADRC_PRESET:
+            raise ParameterError("--speed-profile", args.speed_profile,
+                                 "no --gain, --gain-file, --b, --omega-c, --omega-o or "
+                                 "--ladrc-preset with a profile (the scheduled designs are the "
+                                 "defaults)")
+        prof = Profile(speed=args.speed_profile, sigma=args.sigma_profile,
+                       depth=args.depth_profile)
+        params, table, x0 = profile_run(args.controller, prof, params, args.schedule, x0)
+    elif args.schedule != "none":
+        raise ParameterError("--schedule", args.schedule, "'none' without a profile")
     return Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
-                    dt=args.dt, description=ctrl.description), args.controller
+                    dt=args.dt, description=ctrl.description, profile=table), args.controller
 
 
 def cmd_simulate(args) -> int:
@@ -88,7 +105,7 @@ def cmd_simulate(args) -> int:
     diverged = None
     try:
         res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                             record_every=args.record_every)
+                             record_every=args.record_every, profile=sc.profile)
     except SimulationDiverged as exc:
         diverged, res = exc, exc.partial
     summary = dict(res.summary) if res is not None else {}
@@ -101,6 +118,9 @@ def cmd_simulate(args) -> int:
                         "omega_c": lad.omega_c, "omega_o": lad.omega_o,
                         "output_row": list(lad.output_row), "input_row": list(lad.input_row)}
     summary["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
+    if sc.profile is not None:
+        summary["profile"] = sc.profile.describe()
+        summary["profile"]["knot_times_s"] = list(sc.profile.times)
     if args.out:
         out = Path(args.out)
         if res is not None:
@@ -200,6 +220,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--x0", type=float, nargs=4, metavar=("Z", "W", "Q", "THETA"))
     s.add_argument("--disturbance", type=float, nargs=3, metavar=("AMP", "START", "WIDTH"),
                    help="pulse on w' [m/s^2], start [s], width [s]")
+    s.add_argument("--speed-profile", metavar="T:V,...",
+                   help="speed profile: knots time [s]:V [m/s], linear between, held outside "
+                        "(docs/envelope.md)")
+    s.add_argument("--sigma-profile", metavar="T:S,...", help="cavitation-number profile")
+    s.add_argument("--depth-profile", metavar="T:Z,...",
+                   help="depth set point profile [m] of the state feedback (not the LADRC)")
+    s.add_argument("--schedule", choices=("none", "grid"), default="none",
+                   help="with a profile: none = the controller designed at the profile's first "
+                        "point, flown unchanged; grid = designed on a (V, sigma) grid and "
+                        "interpolated along the profile (both with the trim feed-forward)")
     s.add_argument("--t-final", type=float, default=2.0, help="[s]")
     s.add_argument("--dt", type=float, default=1e-4, help="RK4 step [s]")
     s.add_argument("--record-every", type=int, default=1)

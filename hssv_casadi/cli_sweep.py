@@ -8,6 +8,8 @@ Tables and keys (every unknown key is refused by name)::
                    actuators = "limited" | "ideal" | "no_lag"
     [base]         "group.field" = value: fixed changes to the default Params
     [samples]      kind = "grid" | "random" | "lhs"; n, seed (random, lhs)
+    [profile]      speed, sigma, depth: "T:V,T:V,..." or [[t, v], ...] (docs/envelope.md);
+                   every sample flies it with its controller unchanged
     [samples.parameters]
                    "name" = {low, high, n} (grid), {values = [...]} (grid),
                             {low, high} or {rel = 0.1} (random, lhs: value * (1 +- rel))
@@ -30,7 +32,7 @@ from .sweep import (Grid, LatinHypercube, RandomUniform, Sweep, check_name, rela
                     run_sweep, with_fields)
 
 _KEYS = {
-    "": {"sweep", "controller", "base", "samples"},
+    "": {"sweep", "controller", "base", "samples", "profile"},
     "sweep": {"study", "t_final", "dt", "chunk_size", "threads", "engine", "settling",
               "workers", "x0"},
     "controller": {"kind", "K", "actuators"},
@@ -135,6 +137,10 @@ def load_config(path: str | Path) -> tuple[str, Sweep, int]:
     samples = _samples(cfg.get("samples", {}), params)
     kw = {k: sw[k] for k in ("t_final", "dt", "chunk_size", "threads", "engine", "settling",
                              "x0") if k in sw}
+    if "profile" in cfg:
+        from .profiles import Profile
+
+        kw["profile"] = Profile.from_dict(cfg["profile"], "[profile]")
     workers = sw.get("workers", 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError("[sweep] workers", workers, "an integer >= 1")
@@ -167,6 +173,8 @@ def cmd_sweep(args) -> int:
                      x0=res.x0, x_final=res.x_final, raw=res.raw,
                      **{f"col_{k}": v for k, v in res.columns.items()})
     summary: dict = {"study": study, "n": len(res), "names": list(res.names)}
+    if sweep.profile is not None:
+        summary["profile"] = {"schedule": "none", **sweep.profile.as_dict()}
     if study == "roa":
         x_ref = st.reference_final_state(sweep)
         summary.update(st.roa_summary(res, x_ref))

@@ -13,6 +13,10 @@ Format (every key optional except ``name``; angles in the file are in degrees, a
     [ladrc]        preset = "depth", b = ..., omega_c = ..., omega_o = ...
     [reference]    step, step_time, sin_amp, sin_omega
     [disturbance]  amplitude, start, width
+    [profile]      speed = "0:50,5:100", sigma = ..., depth = ... (T:VALUE knots or [[t, v], ...]),
+                   schedule = "none" | "grid" (docs/envelope.md); the controller (pp, lqr-rate or
+                   ladrc) is designed at the profile's first point (none) or on a (V, sigma) grid
+                   (grid), with its trim feed-forward, and the run starts at that trim
 
 A key not listed raises :class:`~hssv_casadi.errors.ParameterError` naming the key and the
 allowed keys, before any work starts.
@@ -29,13 +33,14 @@ from .params import Actuators, Disturbance, Params, Reference, Vehicle
 from .scenarios import DT, T_FINAL, X0, Scenario
 
 TOP_KEYS = ("name", "description", "controller", "x0", "t_final", "dt", "vehicle",
-            "actuators", "ladrc", "reference", "disturbance")
+            "actuators", "ladrc", "reference", "disturbance", "profile")
 TABLE_KEYS = {
     "vehicle": ("V", "sigma", "convention"),
     "actuators": ("mode", "omega", "delta_max_deg", "rate_max_deg_s"),
     "ladrc": ("preset", "b", "omega_c", "omega_o"),
     "reference": ("step", "step_time", "sin_amp", "sin_omega"),
     "disturbance": ("amplitude", "start", "width"),
+    "profile": ("speed", "sigma", "depth", "schedule"),
 }
 
 
@@ -84,9 +89,20 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     for name, v in (("t_final", t_final), ("dt", dt)):
         if not v > 0:
             raise ParameterError(name, v, "a number > 0")
-    return Scenario(name=data["name"], params=params, x0=tuple(float(v) for v in x0),
-                    t_final=t_final, dt=dt,
-                    description=str(data.get("description", ctrl.description)))
+    x0 = tuple(float(v) for v in x0)
+    table = None
+    if "profile" in data:
+        from .scheduling import profile_run
+
+        prof = dict(data["profile"])
+        schedule = prof.pop("schedule", "none")
+        if lad_opts:
+            raise ParameterError("ladrc", lad_opts, "no [ladrc] options with a [profile] (the "
+                                                    "scheduled LADRC is the default design)")
+        params, table, x0 = profile_run(ctrl_name, prof, params, schedule, x0)
+    return Scenario(name=data["name"], params=params, x0=x0, t_final=t_final, dt=dt,
+                    description=str(data.get("description", ctrl.description)),
+                    profile=table)
 
 
 def load_scenario(path: str | Path) -> Scenario:

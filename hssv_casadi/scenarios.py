@@ -48,6 +48,8 @@ class Scenario:
     t_final: float = T_FINAL
     dt: float = DT
     description: str = ""
+    profile: object = None
+    """None, or the :class:`hssv_casadi.profiles.KnotTable` the run flies (docs/envelope.md)."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,7 @@ def run(scenario: Scenario, model) -> Outcome:
     """Simulate a scenario; a divergence is reported in the outcome, not raised."""
     try:
         res = model.simulate(scenario.params, x0=scenario.x0, t_final=scenario.t_final,
-                             dt=scenario.dt)
+                             dt=scenario.dt, profile=scenario.profile)
     except SimulationDiverged as exc:
         res = exc.partial
         summary = dict(res.summary) if res is not None else {}

@@ -209,3 +209,19 @@ def interp_table_column(table: KnotTable, field: str, t: np.ndarray) -> np.ndarr
     j = layout.param_names().index(field)
     col = list(zip(table.times, table.vectors()[:, j]))
     return np.array([interp(col, float(tt)) for tt in np.atleast_1d(t)])
+
+
+def profile_run(controller: str, profile, base: Params, schedule: str = "none", x0=None):
+    """(params at the first knot, KnotTable, closed-loop x0) of ``controller`` flying
+    ``profile`` (a Profile or a dict of its tables) on ``base``, for the CLI and scenario files.
+    ``x0``: the plant's [z, w, q, theta] (default zero); the servos start at the trim."""
+    if not isinstance(profile, Profile):
+        profile = Profile.from_dict(profile, "profile")
+    if controller not in DESIGNS:
+        raise ParameterError("controller", controller,
+                             f"one of {DESIGNS} with a profile (the designs that are scheduled)")
+    table = schedule_table(controller, profile, base, schedule=schedule)
+    x = trim_x0(table, order=base.ladrc.order)
+    if x0 is not None:
+        x[:len(x0)] = x0
+    return table.params[0], table, tuple(float(v) for v in x)

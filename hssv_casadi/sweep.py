@@ -198,10 +198,25 @@ class Sweep:
     engine: str = "auto"
     settling: bool = True
     bounds: dict = field(default_factory=dict)
+    profile: object = None
+    """None, or a :class:`hssv_casadi.profiles.Profile` every sample flies (its controller
+    unchanged; docs/envelope.md): V and sigma then come from the profile's tables."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.base, Params):
             raise ParameterError("Sweep.base", self.base, "a hssv_casadi.Params")
+        if self.profile is not None:
+            from .profiles import Profile
+
+            if not isinstance(self.profile, Profile):
+                raise ParameterError("Sweep.profile", self.profile, "a Profile or None")
+            self.profile.check(self.base.vehicle)
+            names = self.samples.axes if isinstance(self.samples, Grid) else self.samples.ranges
+            for tab, name in (("speed", "vehicle.V"), ("sigma", "vehicle.sigma")):
+                if getattr(self.profile, tab) and name in names:
+                    raise ParameterError(f"samples {name!r}", "sampled",
+                                         f"not sampled with a {tab} profile (the profile "
+                                         f"sets it)")
         _count("Sweep.chunk_size", self.chunk_size)
         _count("Sweep.threads", self.threads)
         object.__setattr__(self, "x0", tuple(float(v) for v in self.x0))
@@ -238,6 +253,7 @@ class Sweep:
             "t_final": self.t_final, "dt": self.dt, "chunk_size": self.chunk_size,
             "engine": self.engine, "settling": self.settling, "bounds": self.bounds,
             "n": self.n, "n_chunks": self.n_chunks,
+            **({"profile": self.profile.as_dict()} if self.profile is not None else {}),
         })
 
 
@@ -315,11 +331,12 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     params, xs = [], []
     for row in task.values:
         p, x = apply_sample(sw.base, base_x, task.names, row)
-        params.append(p.to_vector())
+        params.append(p if sw.profile is not None else p.to_vector())
         xs.append(x)
-    res = model.run(np.vstack(params), np.vstack(xs), t_final=sw.t_final, dt=sw.dt,
-                    bounds=sw.bounds or None, threads=sw.threads, engine=sw.engine,
-                    settling=sw.settling)
+    res = model.run(params if sw.profile is not None else np.vstack(params), np.vstack(xs),
+                    t_final=sw.t_final, dt=sw.dt, bounds=sw.bounds or None,
+                    threads=sw.threads, engine=sw.engine, settling=sw.settling,
+                    profile=sw.profile)
     out = {"chunk": np.array(task.index), "values": task.values, "x0": res.x0,
            "x_final": res.x_final, "raw": res.raw}
     out.update({f"col_{k}": np.asarray(v, dtype=float) for k, v in res.columns().items()})

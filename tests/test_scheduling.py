@@ -1,0 +1,119 @@
+"""Scheduling along a profile, and the profile interfaces (CLI, scenario and sweep TOML)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import hssv_casadi as hc
+from hssv_casadi import cli
+from hssv_casadi.profiles import Profile
+from hssv_casadi.scenario_files import load_scenario, parse_scenario, scenario_dir
+from hssv_casadi.scheduling import design_at, design_grid, schedule_table, trim_x0
+
+DECEL = Profile(speed="0:100,5:50", depth="0:0,5:-1")
+
+
+def test_grid_table_interpolates_the_node_designs():
+    base = hc.Params()
+    table = schedule_table("lqr-rate", DECEL, base, schedule="grid")
+    grid = design_grid("lqr-rate", base.vehicle, DECEL)
+    # knots: the profile's two plus the three interior crossings of the 12.5 m/s grid
+    assert table.times == (0.0, 1.25, 2.5, 3.75, 5.0)
+    for t, p in zip(table.times, table.params):
+        V = 100.0 - 10.0 * t
+        d = design_at("lqr-rate", hc.Vehicle(V=V))
+        assert p.vehicle.V == pytest.approx(V, abs=1e-12)
+        np.testing.assert_allclose(p.gain, d.K, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(p.delta_ff, d.trim, rtol=1e-12)
+        np.testing.assert_allclose(p.x_ref[4:], d.trim, rtol=1e-12)
+    K, _, _ = grid.at(81.25, base.vehicle.sigma)  # half-way between nodes 75 and 87.5
+    np.testing.assert_allclose(K, 0.5 * (design_at("lqr-rate", hc.Vehicle(V=75.0)).K
+                                         + design_at("lqr-rate", hc.Vehicle(V=87.5)).K))
+
+
+def test_none_schedule_flies_the_first_point_design():
+    table = schedule_table("pp", DECEL, hc.Params(), schedule="none")
+    d = design_at("pp", hc.Vehicle(V=100.0))
+    for p in table.params:
+        np.testing.assert_array_equal(p.gain, d.K)
+        assert p.delta_ff == d.trim
+    assert [p.vehicle.V for p in table.params] == [100.0, 50.0]
+
+
+def test_scheduled_trim_removes_the_final_offset(model):
+    """Decelerating with the 100 m/s design and trim flown unchanged leaves a depth offset
+    (the trim of 50 m/s differs and the state feedback has no integral action); scheduled,
+    the trim at the end is the 50 m/s one and the offset vanishes."""
+    out = {}
+    for sch in ("grid", "none"):
+        table = schedule_table("pp", DECEL, hc.Params(), schedule=sch)
+        r = model.simulate(table.params[0], x0=trim_x0(table), t_final=6.0, record_every=100,
+                           profile=table)
+        out[sch] = r.z[-1] - (-1.0)
+    assert abs(out["grid"]) < 5e-3
+    assert abs(out["none"]) > 10 * abs(out["grid"])
+
+
+def test_ladrc_refuses_a_depth_profile():
+    with pytest.raises(hc.ParameterError, match="profile.depth"):
+        schedule_table("ladrc", DECEL, hc.Params())
+
+
+def test_cli_profile_summary(tmp_path, capsys):
+    rc = cli.main(["simulate", "--controller", "lqr-rate", "--speed-profile", "0:50,1:60",
+                   "--sigma-profile", "0:0.03,1:0.031", "--schedule", "grid", "--t-final", "1",
+                   "--record-every", "50", "--out", str(tmp_path)])
+    assert rc == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["profile"]["schedule"] == "grid"
+    assert s["profile"]["speed"] == [[0.0, 50.0], [1.0, 60.0]]
+    assert s["profile"]["sigma"] == [[0.0, 0.03], [1.0, 0.031]]
+    assert s["profile"]["n_knots"] >= 2
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["--speed-profile", "0:50,1:0"], "profile.speed[1]"),
+    (["--speed-profile", "1:50,0.5:60"], "profile.speed[1].t"),
+    (["--sigma-profile", "0:0.03,1:0.3"], "profile.sigma at t"),
+    (["--speed-profile", "0:50", "--controller", "paper-k"], "controller"),
+    (["--schedule", "grid"], "--schedule"),
+])
+def test_cli_bad_profiles_exit_2_with_one_line(capsys, argv, word):
+    rc = cli.main(["simulate", *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and word in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_profile_scenario_files():
+    for name in ("accelerate_50_100", "decelerate_100_50"):
+        sc = load_scenario(scenario_dir() / f"{name}.toml")
+        assert sc.profile is not None and sc.profile.schedule == "grid"
+        assert sc.profile.params[0].vehicle.V in (50.0, 100.0)
+    with pytest.raises(hc.ParameterError, match="profile.speeds"):
+        parse_scenario({"name": "x", "controller": "pp", "profile": {"speeds": "0:50"}})
+    with pytest.raises(hc.ParameterError, match="schedule"):
+        parse_scenario({"name": "x", "controller": "pp",
+                        "profile": {"speed": "0:50", "schedule": "lpv"}})
+
+
+def test_sweep_with_a_profile(tmp_path):
+    from hssv_casadi.cli_sweep import load_config
+    from hssv_casadi.sweep import run_sweep
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('[sweep]\nstudy = "custom"\nt_final = 0.2\nchunk_size = 4\n'
+                   '[profile]\nspeed = "0:70,0.2:80"\n'
+                   '[samples]\nkind = "grid"\n[samples.parameters]\n'
+                   '"vehicle.m" = {low = 1.9, high = 2.1, n = 3}\n')
+    study, sweep, _ = load_config(cfg)
+    assert sweep.profile.speed == ((0.0, 70.0), (0.2, 80.0))
+    res = run_sweep(sweep, tmp_path / "out", progress=False)
+    assert len(res) == 3 and not res.columns["diverged"].any()
+    bad = tmp_path / "b.toml"
+    bad.write_text(cfg.read_text().replace('"vehicle.m" = {low = 1.9, high = 2.1, n = 3}',
+                                           '"vehicle.V" = {low = 70, high = 80, n = 3}'))
+    with pytest.raises(hc.ParameterError, match="vehicle.V"):
+        load_config(bad)
