@@ -84,13 +84,16 @@ def rel_err(z, zref) -> float:
     return float(np.max(np.abs(np.asarray(z) - zref)) / np.max(np.abs(zref)))
 
 
-def compiled_rk4(model, params, x0, dt, repeat):
+def compiled_rk4(model, params, x0, dt, repeat, located=False):
     p = params.to_vector()
     n = int(round(T_END / dt))
     every = int(round(0.01 / dt)) if dt <= 0.01 else 1
     bound = np.full(model.nx, 1e9)
 
     def go():
+        if located:
+            return model.run_raw_located(x0, p, t0=0.0, dt=dt, n_steps=n, record_every=every,
+                                         bound=bound)[0]
         return model.run_raw(x0, p, t0=0.0, dt=dt, n_steps=n, record_every=every, bound=bound)
 
     t, raw = best_time(go, repeat)
@@ -153,11 +156,14 @@ def main(argv=None) -> int:
                         rtol=1e-13, atol=1e-15, t_eval=SAMPLES)
         zref = ref.y[0]
         _, zfine = compiled_rk4(model, params, x0, 1e-6, 1)
-        rows = {"compiled RK4": [], "scipy RK45": [], "scipy DOP853": [], "scipy LSODA": [],
+        rows = {"compiled RK4": [], "compiled RK4 located": [], "scipy RK45": [], "scipy DOP853": [], "scipy LSODA": [],
                 "casadi cvodes": [], "casadi idas": []}
         for dt in dts:
             t, z = compiled_rk4(model, params, x0, dt, repeat)
             rows["compiled RK4"].append({"setting": dt, "err": rel_err(z, zref), "time": t})
+            t, z = compiled_rk4(model, params, x0, dt, repeat, located=True)
+            rows["compiled RK4 located"].append({"setting": dt, "err": rel_err(z, zref),
+                                                 "time": t})
         for m in ("RK45", "DOP853", "LSODA"):
             for tol in tols:
                 t, z = scipy_run(params, x0, m, tol, repeat)
@@ -178,7 +184,8 @@ def main(argv=None) -> int:
         fronts = {k: front([(r["err"], r["time"]) for r in v]) for k, v in rows.items()}
         ratios = {}
         for a in ACCURACIES:
-            c = fronts["compiled RK4"][a]
+            cs = [fronts[k][a] for k in ("compiled RK4", "compiled RK4 located") if fronts[k][a]]
+            c = min(cs) if cs else None
             s = [fronts[k][a] for k in rows if k.startswith("scipy") and fronts[k][a]]
             ratios[a] = (min(s) / c) if (c and s) else None
         result[name] = {"reference_vs_rk4_1e-6": rel_err(zfine, zref), "rows": rows,
@@ -191,7 +198,8 @@ def main(argv=None) -> int:
                 f"/{r['time'] * 1e3:.2f}ms" for r in v))
         print("  accuracy   compiled [ms]   best scipy [ms]   ratio   best casadi [ms]")
         for a in ACCURACIES:
-            c = fronts["compiled RK4"][a]
+            cs = [fronts[k][a] for k in ("compiled RK4", "compiled RK4 located") if fronts[k][a]]
+            c = min(cs) if cs else None
             s = [fronts[k][a] for k in rows if k.startswith("scipy") and fronts[k][a]]
             cz = [fronts[k][a] for k in rows if k.startswith("casadi") and fronts[k][a]]
             print(f"  {a:8.0e}   {'-' if c is None else format(c * 1e3, '10.3f')}   "

@@ -22,6 +22,7 @@ sys.path.insert(0, str(ROOT))  # codegen runs from a source checkout, before any
 from hssv_casadi import codegen_info, layout, metrics  # noqa: E402
 from hssv_casadi.functions import STEP_MODES, BuildOptions, build  # noqa: E402
 from hssv_casadi.io import atomic_write_text  # noqa: E402
+from hssv_casadi.model.coefficients import PD_INDEX  # noqa: E402
 
 
 def batch_step_simd(c_src: str) -> str:
@@ -119,6 +120,20 @@ def main(argv: list[str] | None = None) -> int:
         f"#define HSSV_NPD {derive.size1_out(0)}",
         f"#define HSSV_P_LIMITS_ON {names.index('limits_on')}",
         f"#define HSSV_P_LAG_ON {names.index('lag_on')}",
+        # what the switch-located loop (sim_driver.c, docs/envelope.md §4) reads
+        f"#define HSSV_P_DELTA_MAX_1 {names.index('delta_max')}",
+        f"#define HSSV_P_RATE_MAX_1 {names.index('rate_max')}",
+        f"#define HSSV_P_R_STEP_TIME {names.index('r_step_time')}",
+        f"#define HSSV_P_R_STEP {names.index('r_step')}",
+        f"#define HSSV_P_D_START {names.index('d_start')}",
+        f"#define HSSV_P_D_WIDTH {names.index('d_width')}",
+        f"#define HSSV_P_D_AMP {names.index('d_amp')}",
+        f"#define HSSV_PD_GAP {PD_INDEX['gap']}",
+        f"#define HSSV_PD_IPW {PD_INDEX['immersion_per_w']}",
+        f"#define HSSV_SIG_CMD_C {layout.SIGNALS.index('delta_c_cmd')}",
+        f"#define HSSV_SIG_CMD_F {layout.SIGNALS.index('delta_f_cmd')}",
+        f"#define HSSV_SIG_RATE_DEMAND_C {layout.SIGNALS.index('delta_c_rate_demand')}",
+        f"#define HSSV_SIG_RATE_DEMAND_F {layout.SIGNALS.index('delta_f_rate_demand')}",
         f"#define HSSV_SZ_ARG {max(f.sz_arg() for f in loop_fns)}",
         f"#define HSSV_SZ_RES {max(f.sz_res() for f in loop_fns)}",
         f"#define HSSV_SZ_IW {max(f.sz_iw() for f in loop_fns) + 1}",

@@ -137,3 +137,145 @@ HSSV_EXPORT int hssv_run_profile(const double *x0, double t0, double dt, long n_
     }
     return HSSV_OK;
 }
+
+/* ---- the switch-located loop (docs/envelope.md §4) ------------------------------------
+ * The right-hand side has corners: the transom touching the cavity wall (the immersion's
+ * max), and with limits the angle and rate clips; and jumps in time: the reference step and
+ * the disturbance pulse's edges. A fixed step across a corner loses the method's order (the
+ * error of one step is O(dt^2) there), so this loop, an option, splits a step where one is
+ * crossed: at a jump time exactly (the first piece ends a hair before it, so that no stage of
+ * a piece straddles the jump), at a corner where the switching function, interpolated linearly
+ * from the step's two ends and refined by one secant iteration, crosses zero. The records stay
+ * on the grid t0 + k dt. */
+#define HSSV_MAX_SW 5
+
+typedef struct {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    hssv_step_fn fn;
+    const double *pd;
+} loc_work_t;
+
+static int loc_step(loc_work_t *W, const double *x, double t, double h, double *xn,
+                    double *sig) {
+    W->arg[0] = x; W->arg[1] = &t; W->arg[2] = &h; W->arg[3] = W->pd;
+    W->res[0] = xn; W->res[1] = sig;
+    return W->fn(W->arg, W->res, W->iw, W->w, 0);
+}
+
+static int switches(const double *x, const double *sig, const double *p, const double *pd,
+                    double *s) {
+    int n = 0;
+    s[n++] = pd[HSSV_PD_IPW] * fabs(x[1]) - pd[HSSV_PD_GAP];
+    if (p[HSSV_P_LIMITS_ON] > 0.5) {
+        s[n++] = fabs(sig[HSSV_SIG_CMD_C]) - p[HSSV_P_DELTA_MAX_1];
+        s[n++] = fabs(sig[HSSV_SIG_CMD_F]) - p[HSSV_P_DELTA_MAX_1];
+        if (p[HSSV_P_LAG_ON] > 0.5) {
+            s[n++] = fabs(sig[HSSV_SIG_RATE_DEMAND_C]) - p[HSSV_P_RATE_MAX_1];
+            s[n++] = fabs(sig[HSSV_SIG_RATE_DEMAND_F]) - p[HSSV_P_RATE_MAX_1];
+        }
+    }
+    return n;
+}
+
+/* x at t advanced by h with the step split at tau (t < tau < t + h) */
+static int split_step(loc_work_t *W, const double *x, double t, double tau, double tn,
+                      double *xn) {
+    double xm[HSSV_NX], sg[HSSV_NS];
+    if (loc_step(W, x, t, tau - t, xm, sg)) return 1;
+    return loc_step(W, xm, tau, tn - tau, xn, sg);
+}
+
+/*
+ * hssv_run with the switch-located steps (same arguments, outputs and statuses; constant
+ * parameters). *n_splits counts the steps that were split.
+ */
+HSSV_EXPORT int hssv_run_located(const double *x0, double t0, double dt, long n_steps,
+                                 long record_every, const double *p, const double *bound,
+                                 double *x_out, double *sig_out, long *fail_step, double *x_fail,
+                                 long *n_splits) {
+    loc_work_t W;
+    double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], xnn[HSSV_NX], sig[HSSV_NS], sig1[HSSV_NS];
+    double s0[HSSV_MAX_SW], s1[HSSV_MAX_SW], sm[HSSV_MAX_SW], te[3];
+    int nte = 0;
+    long row = 0;
+
+    W.fn = hssv_step_for(p);
+    W.pd = pd;
+    if (derive_into(p, pd)) return HSSV_EVAL_FAILED;
+    if (p[HSSV_P_R_STEP] != 0.0) te[nte++] = p[HSSV_P_R_STEP_TIME];
+    if (p[HSSV_P_D_AMP] != 0.0 && p[HSSV_P_D_WIDTH] > 0.0) {
+        te[nte++] = p[HSSV_P_D_START];
+        te[nte++] = p[HSSV_P_D_START] + p[HSSV_P_D_WIDTH];
+    }
+    *n_splits = 0;
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (hssv_out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        return HSSV_DIVERGED;
+    }
+    double t = t0;
+    if (loc_step(&W, x, t, dt, xn, sig)) return HSSV_EVAL_FAILED;
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;
+        const double tn = t0 + (double)(k + 1) * dt;
+        /* a jump in (t, tn]: the first piece ends a hair before it */
+        double tau = tn;
+        int state_ev = -1;
+        for (int i = 0; i < nte; ++i) {
+            double hair = 1e-12 * (fabs(te[i]) > 1.0 ? fabs(te[i]) : 1.0);
+            if (te[i] > t + hair && te[i] <= tn && te[i] - hair < tau) tau = te[i] - hair;
+        }
+        if (tau < tn) {
+            if (split_step(&W, x, t, tau, tn, xn)) return HSSV_EVAL_FAILED;
+            ++*n_splits;
+        }
+        if (loc_step(&W, xn, tn, dt, xnn, sig1)) return HSSV_EVAL_FAILED;
+        if (tau == tn) {  /* a corner crossed: locate it */
+            int n = switches(x, sig, p, pd, s0);
+            switches(xn, sig1, p, pd, s1);
+            double best = tn;
+            for (int i = 0; i < n; ++i) {
+                if ((s0[i] > 0.0) != (s1[i] > 0.0)) {
+                    double c = t + dt * (s0[i] / (s0[i] - s1[i]));
+                    if (c < best) { best = c; state_ev = i; }
+                }
+            }
+            if (state_ev >= 0 && best > t && best < tn) {
+                /* one secant iteration on the crossing component */
+                double xm[HSSV_NX], xm2[HSSV_NX], sgm[HSSV_NS];
+                if (loc_step(&W, x, t, best - t, xm, sgm)) return HSSV_EVAL_FAILED;
+                if (loc_step(&W, xm, best, dt, xm2, sgm)) return HSSV_EVAL_FAILED;
+                switches(xm, sgm, p, pd, sm);
+                const int i = state_ev;
+                double a = s0[i], b = sm[i], ta = t, tb = best;
+                if ((sm[i] > 0.0) != (s0[i] > 0.0)) { b = sm[i]; tb = best; }
+                else { a = sm[i]; ta = best; b = s1[i]; tb = tn; }
+                double c = (a != b) ? ta + (tb - ta) * (a / (a - b)) : best;
+                if (c > t && c < tn) best = c;
+                if (split_step(&W, x, t, best, tn, xn)) return HSSV_EVAL_FAILED;
+                if (loc_step(&W, xn, tn, dt, xnn, sig1)) return HSSV_EVAL_FAILED;
+                ++*n_splits;
+            }
+        }
+        if (hssv_out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            return HSSV_DIVERGED;
+        }
+        memcpy(x, xn, sizeof x);
+        memcpy(sig, sig1, sizeof sig);
+        memcpy(xn, xnn, sizeof xn);
+    }
+    return HSSV_OK;
+}

@@ -65,6 +65,11 @@ class CompiledModel:
         g.restype = ctypes.c_int
         g.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                       ctypes.c_int, pd, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        h = lib.hssv_run_located
+        h.restype = ctypes.c_int
+        h.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                      pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd,
+                      ctypes.POINTER(ctypes.c_long)]
         self.nx = int(lib.hssv_nx())
         self.ns = int(lib.hssv_ns())
 
@@ -99,6 +104,29 @@ class CompiledModel:
         if status not in (_HSSV_OK, _HSSV_DIVERGED):
             raise RuntimeError(f"hssv_run failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
+    def run_raw_located(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,
+                        n_steps: int, record_every: int, bound: np.ndarray) -> RawRun:
+        """``hssv_run_located``: the loop that splits a step at a jump or a corner of the
+        right-hand side (docs/envelope.md §4); ``RawRun.fail_step`` as :meth:`run_raw`, and
+        the number of split steps in the attribute ``n_splits`` of the result's x_fail array
+        owner (returned as the second value)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        p = np.ascontiguousarray(p, dtype=float)
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        splits = ctypes.c_long(0)
+        status = self._lib.hssv_run_located(_dptr(x0), float(t0), float(dt), int(n_steps),
+                                            int(record_every), _dptr(p), _dptr(bound),
+                                            _dptr(xs), _dptr(sig), ctypes.byref(fail),
+                                            _dptr(x_fail), ctypes.byref(splits))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run_located failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail), int(splits.value)
 
     def run_raw_profile(self, x0: np.ndarray, knot_t: np.ndarray, knot_p: np.ndarray, *,
                         t0: float, dt: float, n_steps: int, record_every: int,

@@ -114,7 +114,8 @@ def bound_vector(names, bounds: dict | None, where: str = "bounds") -> np.ndarra
 
 def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
              dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
-             bounds: dict | None = None, profile=None) -> SimResult:
+             bounds: dict | None = None, profile=None,
+             locate_switches: bool = False) -> SimResult:
     """Simulate the closed loop with fixed-step RK4 in the compiled library (one C call).
 
     Parameters
@@ -132,6 +133,10 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
         or a :class:`hssv_casadi.profiles.KnotTable` (e.g. a scheduled controller from
         :mod:`hssv_casadi.scheduling`); docs/envelope.md. A constant one runs the
         constant-parameter loop (bit for bit the run without a profile).
+    locate_switches : split a step where the right-hand side has a jump (reference step,
+        pulse edges) or a corner (planing onset, angle and rate clips), so that RK4 keeps its
+        order across them (docs/envelope.md §4); constant parameters only. Off by default
+        (the plain fixed-step loop, today's numbers).
 
     Raises
     ------
@@ -175,7 +180,18 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
     xinit = prepare_x0(x0, names)
     bound = bound_vector(names, bounds)
 
-    if table is None or table.constant:
+    if locate_switches not in (True, False):
+        raise ParameterError("locate_switches", locate_switches, "True or False")
+    if locate_switches and table is not None and not table.constant:
+        raise ParameterError("locate_switches", True, "False with a varying profile (the "
+                                                      "switch-located loop has constant "
+                                                      "parameters)")
+    n_splits = None
+    if locate_switches:
+        p = params.to_vector() if table is None else table.params[0].to_vector()
+        raw, n_splits = model.run_raw_located(xinit, p, t0=float(t0), dt=dt, n_steps=n_steps,
+                                              record_every=int(record_every), bound=bound)
+    elif table is None or table.constant:
         p = params.to_vector() if table is None else table.params[0].to_vector()
         raw = model.run_raw(xinit, p, t0=float(t0), dt=dt, n_steps=n_steps,
                             record_every=int(record_every), bound=bound)
@@ -188,6 +204,8 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
         n_rows = (raw.fail_step - 1) // record_every + 1 if raw.fail_step > 0 else 0
     time = float(t0) + dt * record_every * np.arange(n_rows)
     extra = {} if table is None else {"profile": table.describe(), "knot_table": table}
+    if n_splits is not None:
+        extra["split_steps"] = n_splits
     result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
                        state_names=names, params=params, dt=dt, record_every=int(record_every),
                        extra=extra)

@@ -89,6 +89,11 @@ def derived_size(order: int) -> int:
     return 1 + 4 + 4 + 2 + 2 + 5 + 5 + 12 + 2 + 2 * (order + 1) + 6 + 2 + 2 + 6 + len(layout.EXOGENOUS_FIELDS)
 
 
+#: Positions in ``pd`` of the planing coefficients (the order :func:`derive` packs them in):
+#: V, A_wq (4), B_wq (4), gravity (2), planing per newton (2), then these.
+PD_INDEX = {"V": 0, "force_scale": 13, "gap": 14, "immersion_per_w": 15}
+
+
 def derive(p: ca.SX, order: int) -> ca.SX:
     """``pd`` from the raw parameter vector ``p``."""
     q = _split(p)
