@@ -537,7 +537,15 @@ SECTIONS = [
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),
     ("sweeps", _sweeps_section),
+    ("envelope", lambda model, out: _envelope(model, out)),
 ]
+
+
+def _envelope(model, out: Path) -> tuple[str, dict]:
+    """Profiles, scheduling, rate-bounded stability, work-precision (docs/envelope.md)."""
+    from .envelope_report import envelope_section
+
+    return envelope_section(model, out)
 
 
 def reproduce(out: str | Path, model=None) -> Path:
