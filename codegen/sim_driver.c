@@ -6,6 +6,7 @@
  * (which must see NaN and Inf) is reliable; the generated code is a separate translation unit.
  */
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "hssv_gen.h"
@@ -278,4 +279,90 @@ HSSV_EXPORT int hssv_run_located(const double *x0, double t0, double dt, long n_
         memcpy(xn, xnn, sizeof xn);
     }
     return HSSV_OK;
+}
+
+/* ---- the cavity's memory (docs/envelope.md §5) ------------------------------------------
+ * The immersion uses the cavity centreline the cavitator laid down one delay tau = L/V
+ * earlier: the step hssv_step_mem takes z(s - tau) at its three stage times s. The loop keeps
+ * the cavitator's depth z_k and its rate z'_k = w_k - V theta_k at every grid time in a ring
+ * buffer and interpolates them with cubic Hermite polynomials (error O(dt^4), the order of
+ * RK4). Before t0 the vehicle is taken in steady flight on its initial state:
+ * z(t0 - s) = z_0 - s z'_0 (with which the memory starts equal to the memoryless immersion).
+ * Needs tau > dt (every delayed time of a step is then on the recorded history). */
+typedef struct {
+    long cap;
+    double *z, *zd;
+    double t0, dt, z0, zd0;
+} hist_t;
+
+static double hist_at(const hist_t *H, double tq) {
+    if (tq <= H->t0) return H->z0 + (tq - H->t0) * H->zd0;
+    double u = (tq - H->t0) / H->dt;
+    long j = (long)floor(u);
+    double s = u - (double)j, h = H->dt;
+    long a = j % H->cap, b = (j + 1) % H->cap;
+    double s2 = s * s, s3 = s2 * s;
+    double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s;
+    double h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
+    return h00 * H->z[a] + h10 * h * H->zd[a] + h01 * H->z[b] + h11 * h * H->zd[b];
+}
+
+HSSV_EXPORT int hssv_run_memory(const double *x0, double t0, double dt, long n_steps,
+                                long record_every, const double *p, const double *bound,
+                                double *x_out, double *sig_out, long *fail_step,
+                                double *x_fail) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t, zq[3];
+    long row = 0;
+    const double V = p[HSSV_P_V], tau = p[HSSV_P_L] / V;
+    if (!(tau > dt)) return HSSV_EVAL_FAILED;
+    hist_t H;
+    H.cap = (long)ceil(tau / dt) + 4;
+    H.z = malloc(sizeof(double) * (size_t)H.cap);
+    H.zd = malloc(sizeof(double) * (size_t)H.cap);
+    if (!H.z || !H.zd) { free(H.z); free(H.zd); return HSSV_EVAL_FAILED; }
+    H.t0 = t0; H.dt = dt; H.z0 = x0[0]; H.zd0 = x0[1] - V * x0[3];
+    int status = HSSV_OK;
+
+    if (derive_into(p, pd)) { status = HSSV_EVAL_FAILED; goto done; }
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (hssv_out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        status = HSSV_DIVERGED;
+        goto done;
+    }
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        H.z[k % H.cap] = x[0];
+        H.zd[k % H.cap] = x[1] - V * x[3];
+        zq[0] = hist_at(&H, t - tau);
+        zq[1] = hist_at(&H, (t + 0.5 * dt) - tau);
+        zq[2] = hist_at(&H, (t + dt) - tau);
+        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd;
+        arg[4] = &zq[0]; arg[5] = &zq[1]; arg[6] = &zq[2];
+        res[0] = xn; res[1] = sig;
+        if (hssv_step_mem(arg, res, iw, w, 0)) { status = HSSV_EVAL_FAILED; goto done; }
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;
+        if (hssv_out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            status = HSSV_DIVERGED;
+            goto done;
+        }
+        memcpy(x, xn, sizeof x);
+    }
+done:
+    free(H.z);
+    free(H.zd);
+    return status;
 }

@@ -54,7 +54,8 @@ STEP_MODES: dict[str, tuple[float, float]] = {
 }
 
 
-def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None) -> ca.Function:
+def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None,
+              memory: bool = False) -> ca.Function:
     """One RK4 step (x_cl, t, dt, pd) -> (x_next, signals at t).
 
     ``stage_pd = (pd0, pd_half, pd1)``: the profile step (docs/envelope.md §1), whose derived
@@ -68,9 +69,16 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None) -> ca.Function
     (the simulator refuses larger steps).
     """
     sn, cs = ca.SX.sym("sin_wt"), ca.SX.sym("cos_wt")
-    cl_phase = ca.Function(name + "_rhs", [xcl, t, sn, cs, pd],
-                           list(closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd, order,
-                                                        phase=(sn, cs))))
+    zd = ca.SX.sym("z_delayed")
+    if memory:
+        cl_mem = ca.Function(name + "_rhs", [xcl, t, sn, cs, pd, zd],
+                             list(closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd, order,
+                                                          phase=(sn, cs), z_delayed=zd)))
+        zds = [ca.SX.sym(f"z_delayed{i}") for i in range(3)]
+    else:
+        cl_phase = ca.Function(name + "_rhs", [xcl, t, sn, cs, pd],
+                               list(closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd,
+                                                            order, phase=(sn, cs))))
     om = cd.exo["r_sin_omega"]
     s0, c0 = ca.sin(om * t), ca.cos(om * t)
     a = om * 0.5 * dt
@@ -87,12 +95,18 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None) -> ca.Function
 
     def f_step(xx, tt, stage):
         ph = stage_phase[stage]
+        if memory:
+            return cl_mem(xx, tt, ph[0], ph[1], pds[stage], zds[stage])
         return cl_phase(xx, tt, ph[0], ph[1], pds[stage])
 
     x_next, sig0 = rk4(f_step, xcl, t, dt)
     # common subexpressions (e.g. the planing force of the first stage, used by the dynamics
     # and by the signals) evaluated once
     x_next, sig0 = ca.cse([x_next, sig0])
+    if memory:
+        return ca.Function(name, [xcl, t, dt, pd, *zds], [x_next, sig0],
+                           ["x_cl", "t", "dt", "pd", "z_delayed0", "z_delayed_half",
+                            "z_delayed1"], ["x_next", "signals"])
     if stage_pd is not None:
         return ca.Function(name, [xcl, t, dt, *stage_pd], [x_next, sig0],
                            ["x_cl", "t", "dt", "pd0", "pd_half", "pd1"],
@@ -175,6 +189,10 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
     pd_half, pd1 = ca.SX.sym("pd_half", npd), ca.SX.sym("pd1", npd)
     fns["hssv_step_prof"] = _rk4_step("hssv_step_prof", xcl, t, dt, pd, cd, order, nv,
                                       stage_pd=(pd, pd_half, pd1))
+    # The step with the cavity's memory: the cavitator's depth one delay before each stage
+    # time is an input (the C loop interpolates its history; docs/envelope.md §5).
+    fns["hssv_step_mem"] = _rk4_step("hssv_step_mem", xcl, t, dt, pd, cd, order, nv,
+                                     memory=True)
     xn_p, s_p = step_pd(xcl, t, dt, pd_of_p)
     fns["hssv_step"] = ca.Function("hssv_step", [xcl, t, dt, p], [xn_p, s_p],
                                    ["x_cl", "t", "dt", "p"], ["x_next", "signals"])

@@ -70,6 +70,10 @@ class CompiledModel:
         h.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                       pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd,
                       ctypes.POINTER(ctypes.c_long)]
+        mem = lib.hssv_run_memory
+        mem.restype = ctypes.c_int
+        mem.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                        pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
         self.nx = int(lib.hssv_nx())
         self.ns = int(lib.hssv_ns())
 
@@ -103,6 +107,26 @@ class CompiledModel:
                                     _dptr(sig), ctypes.byref(fail), _dptr(x_fail))
         if status not in (_HSSV_OK, _HSSV_DIVERGED):
             raise RuntimeError(f"hssv_run failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
+    def run_raw_memory(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,
+                       n_steps: int, record_every: int, bound: np.ndarray) -> RawRun:
+        """``hssv_run_memory``: the loop with the cavity's memory (docs/envelope.md §5);
+        inputs already validated (dt below the delay L/V)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        p = np.ascontiguousarray(p, dtype=float)
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        status = self._lib.hssv_run_memory(_dptr(x0), float(t0), float(dt), int(n_steps),
+                                           int(record_every), _dptr(p), _dptr(bound),
+                                           _dptr(xs), _dptr(sig), ctypes.byref(fail),
+                                           _dptr(x_fail))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run_memory failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
 
     def run_raw_located(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,

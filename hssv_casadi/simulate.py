@@ -115,7 +115,7 @@ def bound_vector(names, bounds: dict | None, where: str = "bounds") -> np.ndarra
 def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
              dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
              bounds: dict | None = None, profile=None,
-             locate_switches: bool = False) -> SimResult:
+             locate_switches: bool = False, cavity_memory: bool = False) -> SimResult:
     """Simulate the closed loop with fixed-step RK4 in the compiled library (one C call).
 
     Parameters
@@ -137,6 +137,9 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
         pulse edges) or a corner (planing onset, angle and rate clips), so that RK4 keeps its
         order across them (docs/envelope.md §4); constant parameters only. Off by default
         (the plain fixed-step loop, today's numbers).
+    cavity_memory : the immersion uses the cavity centreline the cavitator laid down one
+        delay L/V earlier (docs/envelope.md §5); constant parameters, dt below the delay. Off
+        by default (the memoryless immersion of docs/model.md §4).
 
     Raises
     ------
@@ -186,8 +189,22 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
         raise ParameterError("locate_switches", True, "False with a varying profile (the "
                                                       "switch-located loop has constant "
                                                       "parameters)")
+    if cavity_memory not in (True, False):
+        raise ParameterError("cavity_memory", cavity_memory, "True or False")
+    if cavity_memory:
+        if locate_switches or (table is not None and not table.constant):
+            raise ParameterError("cavity_memory", True, "False with locate_switches or a "
+                                                        "varying profile (not built together)")
+        tau = params.vehicle.L / params.vehicle.V
+        if not dt < tau:
+            raise ParameterError("dt", dt, f"dt < the cavity delay L/V = {tau:.4g} s with "
+                                           f"cavity_memory")
     n_splits = None
-    if locate_switches:
+    if cavity_memory:
+        p = params.to_vector() if table is None else table.params[0].to_vector()
+        raw = model.run_raw_memory(xinit, p, t0=float(t0), dt=dt, n_steps=n_steps,
+                                   record_every=int(record_every), bound=bound)
+    elif locate_switches:
         p = params.to_vector() if table is None else table.params[0].to_vector()
         raw, n_splits = model.run_raw_located(xinit, p, t0=float(t0), dt=dt, n_steps=n_steps,
                                               record_every=int(record_every), bound=bound)
@@ -206,6 +223,8 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
     extra = {} if table is None else {"profile": table.describe(), "knot_table": table}
     if n_splits is not None:
         extra["split_steps"] = n_splits
+    if cavity_memory:
+        extra["cavity_memory"] = {"delay_s": params.vehicle.L / params.vehicle.V}
     result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
                        state_names=names, params=params, dt=dt, record_every=int(record_every),
                        extra=extra)

@@ -41,6 +41,8 @@ def random_input(f, i, rng, p):
         return np.array(build()["hssv_derive"](p)).ravel()
     if name in ("dt",):
         return 1e-3
+    if name.startswith("z_delayed"):
+        return rng.normal() * 0.05
     if name in ("t", "t0"):
         return rng.uniform(0, 2)
     scale = {"w": 4.0}.get(name, 1.0)

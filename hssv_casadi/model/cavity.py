@@ -76,18 +76,27 @@ def planing_coefficients(L, Rn, R, V, sigma, rho) -> PlaningCoefficients:
     )
 
 
-def immersion(w, c: PlaningCoefficients):
-    """h' = L|w|/(R V) - R' when positive, else 0 (in body radii)."""
+def immersion(w, c: PlaningCoefficients, offset=None):
+    """h' = L|w|/(R V) - R' when positive, else 0 (in body radii).
+
+    ``offset``: with the cavity's memory (docs/envelope.md §5), the transom's offset from the
+    cavity centreline laid down one delay earlier, in body radii; h' = |offset| - R'. The
+    memoryless form is its first-order limit: offset = L w/(R V).
+    """
+    if offset is not None:
+        return ca.fmax(ca.fabs(offset) - c.gap, 0.0)
     return ca.fmax(c.immersion_per_w * ca.fabs(w) - c.gap, 0.0)
 
 
-def planing_force(w, c: PlaningCoefficients):
+def planing_force(w, c: PlaningCoefficients, offset=None):
     """Fp [N], positive down, at the transom (MODEL.md section 4; error 4 fixed).
 
     Fp = -rho pi R^2 V^2 [1 - (R'/(h'+R'))^2] (1+h')/(1+2h') alpha_p, which is 0 for h' = 0.
+    ``offset``: as :func:`immersion` (the side of contact is then the offset's sign).
     """
-    h = immersion(w, c)
-    alpha_p = ca.if_else(w > 0, w - c.rc_dot, w + c.rc_dot) * c.inv_V
+    h = immersion(w, c, offset)
+    side = w if offset is None else offset
+    alpha_p = ca.if_else(side > 0, w - c.rc_dot, w + c.rc_dot) * c.inv_V
     # [1 - (R'/(h'+R'))^2] (1+h')/(1+2h') = h'(h'+2R')(1+h') / ((h'+R')^2 (1+2h')):
     # the same value with one division, and visibly zero at h' = 0.
     hg = h + c.gap

@@ -41,11 +41,14 @@ def disturbance(t: ca.SX, c: Coefficients) -> ca.SX:
     return ca.if_else(on, e["d_amp"], 0.0)
 
 
-def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, phase=None):
+def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, phase=None,
+                z_delayed=None):
     """(x_cl', signals) with signals in :data:`hssv_casadi.layout.SIGNALS` order.
 
     ``phase``: optional symbols (sin(omega t), cos(omega t)) of the reference sinusoid; when
-    given, time derivatives through them are taken by the chain rule.
+    given, time derivatives through them are taken by the chain rule. ``z_delayed``: the
+    cavitator's depth one cavity delay earlier (the cavity's memory, docs/envelope.md §5), or
+    None (the memoryless immersion).
     """
     nx, nu = len(layout.PLANT_STATES), len(layout.INPUTS)
     x = x_cl[:nx]
@@ -69,7 +72,7 @@ def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, ph
     demand, rate = actuators.servo(delta, cmd, c)
     applied = actuators.select(c.lag_on, delta, cmd)
 
-    x_dot = vehicle.plant_rhs(x, applied, c, d_w)
+    x_dot = vehicle.plant_rhs(x, applied, c, d_w, z_delayed)
     delta_dot = actuators.select(c.lag_on, rate, ca.DM.zeros(nu, 1))
     zhat_dot = ladrc.leso_rhs(zhat, y, u_l, c.b, c.L_o, order)
     x_cl_dot = ca.vertcat(x_dot, delta_dot, zhat_dot)
@@ -85,7 +88,7 @@ def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, ph
                 - ca.jacobian(cmd, phase[1]) * om * phase[0]
     applied_rate = actuators.select(c.lag_on, rate, cmd_dot)
     rate_demand = actuators.select(c.lag_on, demand, cmd_dot)
-    fp, h = vehicle.planing_signals(x, c)
+    fp, h = vehicle.planing_signals(x, c, z_delayed)
     signals = ca.vertcat(applied, applied_rate, rate_demand, cmd, fp, h, u_l, y, r[0], d_w)
     if signals.numel() != len(layout.SIGNALS):
         raise RuntimeError("internal: signals do not match layout.SIGNALS")

@@ -82,11 +82,14 @@ class Coefficients:
     delta_ff: ca.SX
     x_ref: ca.SX
     exo: dict[str, ca.SX]
+    L: ca.SX = None
+    inv_R: ca.SX = None
 
 
 def derived_size(order: int) -> int:
     """Length of ``pd`` for a LADRC of order ``order``."""
-    return 1 + 4 + 4 + 2 + 2 + 5 + 5 + 12 + 2 + 2 * (order + 1) + 6 + 2 + 2 + 6 + len(layout.EXOGENOUS_FIELDS)
+    return (1 + 4 + 4 + 2 + 2 + 5 + 5 + 12 + 2 + 2 * (order + 1) + 6 + 2 + 2 + 6
+            + len(layout.EXOGENOUS_FIELDS) + 2)
 
 
 #: Positions in ``pd`` of the planing coefficients (the order :func:`derive` packs them in):
@@ -113,6 +116,7 @@ def derive(p: ca.SX, order: int) -> ca.SX:
     f0 = names.index(f"delta_ff[{layout.INPUTS[0]}]")
     parts.append(p[f0:f0 + 8])  # delta_ff (2) then x_ref (6)
     parts += [q[n] for n, _ in layout.EXOGENOUS_FIELDS]
+    parts += [q["L"], 1.0 / q["R"]]  # the cavity memory's transom offset (docs/envelope.md §5)
     pd = ca.vertcat(*parts)
     if pd.numel() != derived_size(order):
         raise RuntimeError(f"internal: pd has {pd.numel()} entries, expected {derived_size(order)}")
@@ -149,7 +153,9 @@ def unpack(pd: ca.SX, order: int) -> Coefficients:
     delta_ff = take(2)
     x_ref = take(6)
     exo = {n: take(1) for n, _ in layout.EXOGENOUS_FIELDS}
+    L_body, inv_R = take(1), take(1)
     return Coefficients(V=V, A_wq=A, B_wq=B, gravity=G, planing_per_newton=P, planing=planing,
                         omega_a=omega_a, delta_max=dmax, rate_max=rmax, limits_on=lim,
                         lag_on=lag, K=K, ladrc_on=ladrc_on, b=b, L_o=L_o, K_o=K_o, c_y=c_y,
-                        g_u=g_u, delta_ff=delta_ff, x_ref=x_ref, exo=exo)
+                        g_u=g_u, delta_ff=delta_ff, x_ref=x_ref, exo=exo, L=L_body,
+                        inv_R=inv_R)

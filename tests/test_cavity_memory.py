@@ -1,0 +1,122 @@
+"""The cavity's memory (docs/envelope.md §5): at constant w it is the memoryless immersion,
+and the compiled loop agrees with an independent method-of-steps solution of the delay
+equation (scipy DOP853 on the plain-Python closed loop, segment by segment of one delay)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import hssv_casadi as hc
+from hssv_casadi import layout
+from hssv_casadi.functions import build
+from hssv_casadi.model import closed_loop
+from hssv_casadi.model.coefficients import derived_size, unpack
+from hssv_casadi.reference_python import PythonClosedLoop
+from hssv_casadi.scenarios import pole_placement_gain
+
+
+def _rhs_functions():
+    n = len(layout.cl_states(2))
+    x, t, zd = ca.SX.sym("x", n), ca.SX.sym("t"), ca.SX.sym("zd")
+    pd = ca.SX.sym("pd", derived_size(2))
+    c = unpack(pd, 2)
+    v = ca.DM.zeros(len(layout.CL_INPUTS), 1)
+    mem = ca.Function("mem", [x, t, pd, zd], list(closed_loop.closed_loop(x, v, t, c, 2,
+                                                                          z_delayed=zd)))
+    plain = ca.Function("plain", [x, t, pd], list(closed_loop.closed_loop(x, v, t, c, 2)))
+    return mem, plain
+
+
+def test_constant_w_memory_is_the_memoryless_immersion(rng):
+    """With the cavitator on a straight path (constant w - V theta), the centreline laid
+    down tau = L/V earlier is at z - tau (w - V theta): the offset is L w/(R V) exactly, so the
+    closed loop is the memoryless one (to rounding), in and out of planing contact."""
+    mem, plain = _rhs_functions()
+    derive = build()["hssv_derive"]
+    worst = 0.0
+    for _ in range(200):
+        params = hc.Params(vehicle=hc.Vehicle(V=float(rng.uniform(55, 95))),
+                           K=rng.normal(size=(2, 6)) * 0.3, actuators=hc.Actuators(mode="ideal"))
+        pd = np.array(derive(params.to_vector())).ravel()
+        x = rng.normal(size=9) * [0.1, 3.0, 1.0, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1]
+        V, L = params.vehicle.V, params.vehicle.L
+        zd = x[0] - L / V * (x[1] - V * x[3])
+        a = [np.array(v).ravel() for v in mem(x, 0.3, pd, zd)]
+        b = [np.array(v).ravel() for v in plain(x, 0.3, pd)]
+        for u, w in zip(a, b):
+            worst = max(worst, float(np.max(np.abs(u - w) / np.maximum(np.abs(w), 1.0))))
+    assert worst < 1e-10
+
+
+class _MemoryLoop(PythonClosedLoop):
+    """The plain-Python closed loop with the delayed-centreline immersion."""
+
+    def __init__(self, params, history):
+        super().__init__(params)
+        self.L, self.R, self.history = params.vehicle.L, params.vehicle.R, history
+        self.tau = params.vehicle.L / params.vehicle.V
+        self._x = None
+
+    def planing(self, w):
+        z, th = self._x[0], self._x[3]
+        off = (z + self.L * th - self.history(self._t - self.tau)) / self.R
+        h = max(abs(off) - self.gap, 0.0)
+        if h == 0.0:
+            return 0.0
+        alpha = (w - self.rcd) / self.V if off > 0 else (w + self.rcd) / self.V
+        shape = (1 - (self.gap / (h + self.gap)) ** 2) * (1 + h) / (1 + 2 * h)
+        return -self.fscale * shape * alpha
+
+    def rhs(self, x, t):
+        self._x, self._t = x, t
+        return super().rhs(x, t)
+
+
+def test_compiled_memory_against_method_of_steps(model):
+    params = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
+    x0 = np.zeros(9)
+    x0[:4] = [0.05, 2.2, 0.0, 0.0]          # starts in planing contact
+    V = params.vehicle.V
+    tau = params.vehicle.L / V
+    zd0 = x0[1] - V * x0[3]
+    segments = []
+
+    def history(t):
+        if t <= 0.0:
+            return x0[0] + t * zd0
+        for a, b, sol in segments:
+            if a - 1e-12 <= t <= b + 1e-12:   # segment ends carry rounding
+                return float(sol(t)[0])
+        raise AssertionError(f"history at {t} not yet computed")
+
+    loop = _MemoryLoop(params, history)
+    t_end, x, a = 0.3, x0.copy(), 0.0
+    while a < t_end - 1e-12:
+        b = min(a + tau, t_end)
+        sol = solve_ivp(lambda t, y: loop.rhs(y, t), (a, b), x, method="DOP853", rtol=1e-12,
+                        atol=1e-14, dense_output=True)
+        segments.append((a, b, sol.sol))
+        x, a = sol.y[:, -1], b
+    ts = np.linspace(0.0, t_end, 61)
+    z_ref = np.array([history(t) for t in ts])
+    errs = []
+    for dt in (2e-4, 1e-4):
+        r = model.simulate(params, x0=x0, t_final=t_end, dt=dt, cavity_memory=True,
+                           record_every=int(round(0.005 / dt)))
+        errs.append(np.max(np.abs(r.z - z_ref)) / np.max(np.abs(z_ref)))
+    plain = model.simulate(params, x0=x0, t_final=t_end, dt=1e-4, record_every=50)
+    memoryless_gap = np.max(np.abs(plain.z - z_ref)) / np.max(np.abs(z_ref))
+    # the compiled memory converges to the delay equation's solution, far closer than the
+    # memoryless model is to it
+    assert errs[1] < 1e-6 and errs[1] < errs[0]
+    assert memoryless_gap > 1e3 * errs[1]
+
+
+def test_memory_refuses_a_step_beyond_the_delay(model):
+    with pytest.raises(hc.ParameterError, match="cavity delay"):
+        # V = 1000 m/s: tau = 1.8 ms, below a step the servo still allows
+        model.simulate(hc.Params(vehicle=hc.Vehicle(V=1000.0)), t_final=0.1, dt=2.5e-3,
+                       cavity_memory=True)
