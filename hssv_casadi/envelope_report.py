@@ -106,12 +106,28 @@ def envelope_section(model, out: Path) -> tuple[str, dict]:
            "", "| method | relative error / wall time [ms] |", "|---|---|"]
     for k, v in wp.items():
         md.append(f"| {k} | " + ", ".join(f"{e:.1e} / {t * 1e3:.2f}" for e, t in v) + " |")
-    md += ["", "![](envelope_work_precision.png)", "",
-           "The cavity's memory (the delayed cavity centreline) is not built yet: "
-           "docs/envelope.md §5.", ""]
+    md += ["", "![](envelope_work_precision.png)", ""]
+    mem_md, mem = _memory(model)
+    md += ["### The cavity's memory on and off (docs/envelope.md §5)", "",
+           "The pulse of Figures 16-18 (1.0-1.1 s) scaled over 5..80 m/s^2, and the Monte "
+           "Carlo of the sweeps section (same 1000 Latin-hypercube samples) re-run with single "
+           "runs, memory off and on. The linear margins about level flight are unchanged (the "
+           "memory acts only through the planing force, zero out of contact).", "", mem_md]
     summary = {"comparison": {"/".join(k): v for k, v in table.items()},
                "monte_carlo": {("/".join(k) if isinstance(k, tuple) else k): v
                                for k, v in mc.items()},
                "lmi": {"/".join(k): v for k, v in lmi.items()},
-               "work_precision": {k: [list(p) for p in v] for k, v in wp.items()}}
+               "work_precision": {k: [list(p) for p in v] for k, v in wp.items()},
+               "cavity_memory": mem}
     return "\n".join(md), summary
+
+
+def _memory(model) -> tuple[str, dict]:
+    from . import memory_study as M
+    from .sweep_studies import default_controllers
+
+    margins, mc = {}, {}
+    for name, p in default_controllers().items():
+        margins[name] = M.pulse_margins(model, p)
+        mc[name] = M.monte_carlo(model, p)
+    return M.markdown(margins, mc), {"pulse": margins, "monte_carlo": mc}

@@ -1,0 +1,97 @@
+"""The cavity's memory on and off (docs/envelope.md §5): the pulse that first brings the transom
+into contact and the largest pulse survived, and the Monte Carlo of the shipped studies re-run
+with single runs (the memory loop is single-run only).
+
+The linear margins about level flight do not change: the memory enters only through the
+planing force, which is zero out of contact, so the Jacobians at the trim are the same.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .errors import SimulationDiverged
+from .scenarios import DISTURBANCE, PULSE_GRID
+
+X0 = (0.05, 0.0, 0.0, 0.0)
+
+
+def _run(model, params, memory: bool, t_final: float = 2.0, x0=X0):
+    try:
+        r = model.simulate(params, x0=x0, t_final=t_final, record_every=10,
+                           cavity_memory=memory)
+        return r, None
+    except SimulationDiverged as exc:
+        return exc.partial, exc.time_s
+
+
+def pulse_margins(model, params) -> dict:
+    """For memory off and on: the smallest pulse of PULSE_GRID [m/s^2] that brings the transom
+    into contact, the first contact time for it, and the largest pulse survived (stopping at
+    the first divergence)."""
+    out = {}
+    for mem in (False, True):
+        first_contact, t_contact, survived = None, None, None
+        for amp in PULSE_GRID:
+            p = dataclasses.replace(params, disturbance=dataclasses.replace(DISTURBANCE,
+                                                                            amplitude=amp))
+            r, div = _run(model, p, mem)
+            if first_contact is None and r is not None and np.any(r.immersion > 0):
+                first_contact = amp
+                t_contact = float(r.time[np.argmax(r.immersion > 0)])
+            if div is not None:
+                break
+            survived = amp
+        out["memory" if mem else "memoryless"] = {
+            "first_contact_pulse_m_s2": first_contact, "first_contact_time_s": t_contact,
+            "largest_pulse_survived_m_s2": survived}
+    return out
+
+
+def monte_carlo(model, params, n: int = 1000, seed: int = 20221) -> dict:
+    """The Latin-hypercube Monte Carlo of ``sweep_studies.studies_report`` (same samples),
+    memory off and on: runs diverged, runs in contact, and the runs whose outcome changes."""
+    from .sweep import apply_sample
+    from .sweep_studies import monte_carlo_sweep
+
+    sw = monte_carlo_sweep(params, n=n, seed=seed, lhs=True)
+    values = sw.sample_values()
+    names = sw.samples.names
+    x0 = np.zeros(9)
+    x0[:4] = sw.x0
+    div = {False: np.zeros(len(values), bool), True: np.zeros(len(values), bool)}
+    contact = {False: np.zeros(len(values), bool), True: np.zeros(len(values), bool)}
+    for i, row in enumerate(values):
+        p, x = apply_sample(params, x0, names, row)
+        for mem in (False, True):
+            r, d = _run(model, p, mem, sw.t_final, x)
+            div[mem][i] = d is not None
+            contact[mem][i] = r is not None and bool(np.any(r.immersion > 0))
+    return {"n": len(values),
+            "diverged_memoryless": int(div[False].sum()), "diverged_memory": int(div[True].sum()),
+            "contact_memoryless": int(contact[False].sum()),
+            "contact_memory": int(contact[True].sum()),
+            "saved_by_memory": int((div[False] & ~div[True]).sum()),
+            "lost_with_memory": int((~div[False] & div[True]).sum())}
+
+
+def markdown(margins: dict, mc: dict) -> str:
+    lines = ["| controller | memory | first contact pulse [m/s^2] (at [s]) | largest pulse "
+             "survived [m/s^2] |", "|---|---|---|---|"]
+    for name, m in margins.items():
+        for k in ("memoryless", "memory"):
+            v = m[k]
+            fc = "none" if v["first_contact_pulse_m_s2"] is None else \
+                f"{v['first_contact_pulse_m_s2']:g} ({v['first_contact_time_s']:.4f})"
+            lines.append(f"| {name} | {k} | {fc} | {v['largest_pulse_survived_m_s2']} |")
+    lines += ["", "| controller | MC runs | diverged memoryless | diverged memory | in contact "
+                  "memoryless | in contact memory | saved by memory | lost with memory |",
+              "|---|---|---|---|---|---|---|---|"]
+    for name, m in mc.items():
+        lines.append(f"| {name} | {m['n']} | {m['diverged_memoryless']} | "
+                     f"{m['diverged_memory']} | {m['contact_memoryless']} | "
+                     f"{m['contact_memory']} | {m['saved_by_memory']} | "
+                     f"{m['lost_with_memory']} |")
+    return "\n".join(lines) + "\n"
