@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     for name, ok in checks:
         print(f"target {name}: {'met' if ok else 'NOT met'}")
     if args.json:
-        from hssv_casadi.io import atomic_write_json
+        from hssv_casadi.files import atomic_write_json
 
         atomic_write_json(args.json, {"rows": table, "targets": dict(checks),
                                       "clock_ghz": ghz})

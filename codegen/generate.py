@@ -10,25 +10,23 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import tempfile
 from pathlib import Path
 
 import casadi as ca
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))  # codegen runs from a source checkout, before any install
+# the installed package (`make setup` installs it editable); simd_translate sits next to this
+# script, so the script's folder on sys.path finds it
+import simd_translate
+from hssv_casadi import codegen_info, layout, metrics
+from hssv_casadi.files import atomic_write_text, repository_root
+from hssv_casadi.functions import STEP_MODES, BuildOptions, build
 
-from hssv_casadi import codegen_info, layout, metrics  # noqa: E402
-from hssv_casadi.functions import STEP_MODES, BuildOptions, build  # noqa: E402
-from hssv_casadi.io import atomic_write_text  # noqa: E402
+HERE = Path(__file__).resolve().parent  # the hand-written C sources
 
 
 def batch_step_simd(c_src: str) -> str:
     """The batch step as GCC vector C, translated from the generated scalar C (every build)."""
-    sys.path.insert(0, str(ROOT / "codegen"))
-    import simd_translate
-
     # the general step, and the steps specialised for each servo mode (batch_block.c picks
     # one when every lane of a block has that mode)
     parts, n_cache = [], []
@@ -65,7 +63,7 @@ def batch_config(manifest: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--out", default=str(ROOT / "generated"), help="output folder")
+    ap.add_argument("--out", default=str(repository_root() / "generated"), help="output folder")
     ap.add_argument("--ladrc-order", type=int, default=BuildOptions().ladrc_order)
     ap.add_argument("--sim-chunk", type=int, default=BuildOptions().sim_chunk)
     args = ap.parse_args(argv)
@@ -89,9 +87,9 @@ def main(argv: list[str] | None = None) -> int:
             os.chdir(cwd)
 
     # the C loop's identity: its source and the header it shares with the batch driver
-    driver_src = "".join((ROOT / "codegen" / n).read_text() for n in codegen_info.DRIVER_SOURCES)
+    driver_src = "".join((HERE / n).read_text() for n in codegen_info.DRIVER_SOURCES)
     step_simd_src = batch_step_simd(c_src)
-    batch_sources = {n: (ROOT / "codegen" / n).read_text() for n in codegen_info.BATCH_SOURCES}
+    batch_sources = {n: (HERE / n).read_text() for n in codegen_info.BATCH_SOURCES}
     manifest = codegen_info.make_manifest(fns, options, c_src, driver_src, step_simd_src,
                                           batch_sources)
     step = fns["hssv_step_pd"]

@@ -12,7 +12,7 @@ import numpy as np
 
 from . import layout
 from .errors import LibraryError, ParameterError, SimulationDiverged
-from .io import _jsonable, atomic_write_csv, atomic_write_json, atomic_write_npz
+from .files import jsonable, atomic_write_csv, atomic_write_json, atomic_write_npz
 from .controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
 from .params import (ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Reference,
                      Vehicle)
@@ -115,7 +115,7 @@ def cmd_simulate(args) -> int:
                  out / "simulation.png")
         atomic_write_json(out / "summary.json", summary)
     if args.json or not args.out:
-        print(json.dumps(_jsonable(summary), indent=2))
+        print(json.dumps(jsonable(summary), indent=2))
     if diverged:
         print(f"hssv: {diverged}", file=sys.stderr)
         return 3

@@ -19,7 +19,7 @@ import numpy as np
 
 from .analysis.placement import PAPER_POLES, PLACEMENT_METHODS
 from .errors import ParameterError
-from .io import _jsonable, atomic_write_json
+from .files import jsonable, atomic_write_json
 from .params import CONVENTIONS, Params, Vehicle
 
 
@@ -141,7 +141,7 @@ def cmd_design(args) -> int:
     if args.out:
         atomic_write_json(args.out, out)
     if args.json:
-        print(json.dumps(_jsonable(out), indent=2))
+        print(json.dumps(jsonable(out), indent=2))
     else:
         _print_text(out)
     if args.method == "robust" and not out["accepted"]:

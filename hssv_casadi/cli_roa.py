@@ -10,7 +10,7 @@ import numpy as np
 
 
 def cmd_roa(args) -> int:
-    from .io import _jsonable, atomic_write_json, atomic_write_text
+    from .files import jsonable, atomic_write_json, atomic_write_text
     from .params import Vehicle
     from .roa_report import markdown, study, summary, write_figures
 
@@ -38,7 +38,7 @@ def cmd_roa(args) -> int:
         print(f"wrote {d / 'roa.md'}, {d / 'roa_summary.json'} and {len(figs)} figures",
               file=sys.stderr if args.json else sys.stdout)
     if args.json or not args.out:
-        print(json.dumps(_jsonable(out), indent=2))
+        print(json.dumps(jsonable(out), indent=2))
     return 0
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ParameterError
-from .io import _jsonable, atomic_write_json, atomic_write_text
+from .files import jsonable, atomic_write_json, atomic_write_text
 from .params import ACTUATOR_MODES, Actuators, Params
 from .sweep import (Grid, LatinHypercube, RandomUniform, Sweep, check_name, relative_range,
                     run_sweep, with_fields)
@@ -161,7 +161,7 @@ def cmd_sweep(args) -> int:
         if client is not None:
             client.close()
     out = Path(args.out)
-    from .io import atomic_write_npz
+    from .files import atomic_write_npz
 
     atomic_write_npz(out / "results.npz", names=np.array(res.names), values=res.values,
                      x0=res.x0, x_final=res.x_final, raw=res.raw,
@@ -179,7 +179,7 @@ def cmd_sweep(args) -> int:
     else:
         summary["fraction_diverged"] = float(res.columns["diverged"].mean())
     atomic_write_json(out / "summary.json", summary)
-    print(json.dumps(_jsonable(summary), indent=2), file=sys.stdout)
+    print(json.dumps(jsonable(summary), indent=2), file=sys.stdout)
     return 0
 
 

@@ -1,14 +1,19 @@
-"""Exceptions of hssv_casadi.
+"""Every exception of hssv_casadi, under one base class :class:`HssvError`.
 
-Every exception subclasses a built-in, so callers can catch ``ValueError`` or
-``RuntimeError`` without importing this module, and says what was expected and
-what was found.
+``except hssv_casadi.HssvError`` catches anything the project raises on purpose. Each class
+also subclasses the built-in that fits (``ValueError`` for bad input, ``RuntimeError`` for a
+failed run or library), so callers can catch those without importing this module. Every
+message says what was expected and what was found.
 """
 
 from __future__ import annotations
 
 
-class ParameterError(ValueError):
+class HssvError(Exception):
+    """Base class of every exception hssv_casadi raises on purpose."""
+
+
+class ParameterError(HssvError, ValueError):
     """A parameter is outside the range the model or the numerics allow."""
 
     def __init__(self, name: str, value: object, allowed: str) -> None:
@@ -18,11 +23,11 @@ class ParameterError(ValueError):
         super().__init__(f"{name} = {value!r} is not allowed: expected {allowed}")
 
 
-class LibraryError(RuntimeError):
+class LibraryError(HssvError, RuntimeError):
     """The compiled library is missing, stale or foreign."""
 
 
-class SimulationDiverged(RuntimeError):
+class SimulationDiverged(HssvError, RuntimeError):
     """A simulated state left its sane bound (or became NaN/Inf)."""
 
     def __init__(self, time_s: float, state: dict[str, float], reason: str,
@@ -33,3 +38,34 @@ class SimulationDiverged(RuntimeError):
         self.partial = partial
         shown = ", ".join(f"{k}={v:.6g}" for k, v in state.items())
         super().__init__(f"simulation diverged at t = {time_s:.6g} s ({reason}): {shown}")
+
+
+class LureError(HssvError, ValueError):
+    """The closed loop has no Lur'e form for the analysis asked (e.g. no equilibrium)."""
+
+
+class SectorError(HssvError, ValueError):
+    """The nonlinearity is not in a sector [0, beta] on the interval asked."""
+
+
+class PlacementError(ParameterError):
+    """The poles cannot be assigned to this (A, B) (or the inputs are malformed)."""
+
+
+class DesignNotAccepted(HssvError, RuntimeError):
+    """The robust design failed its acceptance test; ``result`` holds what was found."""
+
+    def __init__(self, result: object) -> None:
+        self.result = result
+        super().__init__(f"robust pole placement not accepted: {result.reason}")
+
+
+class NoStabilisingSolution(HssvError, ValueError):
+    """Riccati (36) has no symmetric positive definite stabilising solution; ``reason`` says
+    which condition fails."""
+
+    def __init__(self, reason: str, **details) -> None:
+        self.reason = reason
+        self.details = details
+        super().__init__(f"no stabilising solution of the circle-criterion Riccati equation: "
+                         f"{reason}")

@@ -15,6 +15,7 @@ from functools import lru_cache
 import casadi as ca
 
 from . import layout
+from .errors import ParameterError
 from .model import cavity, closed_loop, vehicle
 from .model.coefficients import derive, derived_size, unpack
 
@@ -31,11 +32,11 @@ class BuildOptions:
     def __post_init__(self) -> None:
         if isinstance(self.ladrc_order, bool) or not isinstance(self.ladrc_order, int) \
                 or not 1 <= self.ladrc_order <= 6:
-            raise ValueError(f"BuildOptions.ladrc_order = {self.ladrc_order!r}: "
-                             "expected an integer from 1 to 6")
+            raise ParameterError("BuildOptions.ladrc_order", self.ladrc_order,
+                                 "an integer from 1 to 6")
         if isinstance(self.sim_chunk, bool) or not isinstance(self.sim_chunk, int) \
                 or self.sim_chunk < 1:
-            raise ValueError(f"BuildOptions.sim_chunk = {self.sim_chunk!r}: expected an integer >= 1")
+            raise ParameterError("BuildOptions.sim_chunk", self.sim_chunk, "an integer >= 1")
 
 
 DEFAULT_OPTIONS = BuildOptions()

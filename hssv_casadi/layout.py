@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import ParameterError
+
 PLANT_STATES: tuple[str, ...] = ("z", "w", "q", "theta")
 PLANT_STATE_UNITS: tuple[str, ...] = ("m", "m/s", "rad/s", "rad")
 INPUTS: tuple[str, ...] = ("delta_c", "delta_f")
@@ -94,12 +96,17 @@ def param_names() -> tuple[str, ...]:
 N_PARAMS: int = len(param_names())
 
 
-def index(names: tuple[str, ...], name: str) -> int:
-    """Index of ``name`` in ``names``, with an error that lists the allowed names."""
+def index(names: tuple[str, ...], name: str, what: str = "name") -> int:
+    """Index of ``name`` in ``names``; a :class:`~hssv_casadi.errors.ParameterError` naming
+    ``what`` and the allowed names otherwise.
+
+    >>> index(PLANT_STATES, "w")
+    1
+    """
     try:
         return names.index(name)
     except ValueError:
-        raise KeyError(f"{name!r} is not one of {names}") from None
+        raise ParameterError(what, name, f"one of {names}") from None
 
 
 _STATE_PERM = [PLANT_STATES.index(s) for s in BENCHMARK_STATES]

@@ -34,7 +34,12 @@ def _finite(name: str, value: object) -> float:
     return v
 
 
-def _positive(name: str, value: object) -> float:
+def check_positive(name: str, value: object) -> float:
+    """``value`` as a float if it is finite and > 0, else a ParameterError naming ``name``.
+
+    >>> check_positive("dt", 1e-4)
+    0.0001
+    """
     v = _finite(name, value)
     if v <= 0.0:
         raise ParameterError(name, value, "a number > 0")
@@ -89,7 +94,7 @@ class Vehicle:
         _nonnegative("Vehicle.g", self.g)
         _nonnegative("Vehicle.n", self.n)
         for name in ("m", "L", "Rn", "R", "V", "sigma", "Cx0", "rho"):
-            _positive(f"Vehicle.{name}", getattr(self, name))
+            check_positive(f"Vehicle.{name}", getattr(self, name))
         if self.convention not in CONVENTIONS:
             raise ParameterError("Vehicle.convention", self.convention,
                                  f"one of {tuple(CONVENTIONS)}")
@@ -186,9 +191,9 @@ class Actuators:
     def __post_init__(self) -> None:
         if self.mode not in ACTUATOR_MODES:
             raise ParameterError("Actuators.mode", self.mode, f"one of {ACTUATOR_MODES}")
-        _positive("Actuators.omega", self.omega)
-        _positive("Actuators.delta_max", self.delta_max)
-        _positive("Actuators.rate_max", self.rate_max)
+        check_positive("Actuators.omega", self.omega)
+        check_positive("Actuators.delta_max", self.delta_max)
+        check_positive("Actuators.rate_max", self.rate_max)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -223,8 +228,8 @@ class Ladrc:
         b = _finite("Ladrc.b", self.b)
         if b == 0.0:
             raise ParameterError("Ladrc.b", self.b, "a number != 0")
-        _positive("Ladrc.omega_c", self.omega_c)
-        _positive("Ladrc.omega_o", self.omega_o)
+        check_positive("Ladrc.omega_c", self.omega_c)
+        check_positive("Ladrc.omega_o", self.omega_o)
         object.__setattr__(self, "output_row",
                            _row("Ladrc.output_row", self.output_row, len(layout.FEEDBACK_STATES)))
         object.__setattr__(self, "input_row",

@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .io import atomic_savefig  # noqa: E402
+from .files import atomic_savefig  # noqa: E402
 
 DEG = 180.0 / np.pi
 

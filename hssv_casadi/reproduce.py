@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import plots, scenarios
-from .io import atomic_write_json, atomic_write_text
+from .files import atomic_write_json, atomic_write_text
 
 METRIC_COLUMNS = [
     ("delta_c peak [deg]", lambda s: s["delta_c"]["peak_deg"]),

@@ -16,7 +16,7 @@ from .analysis.circle import CircleResult, SectorResult, circle_criterion, large
     nyquist, sector
 from .analysis.lure import INJECTIONS, LureSystem, lure_system
 from .analysis.placement import PAPER_K
-from .params import Params, Vehicle, _positive
+from .params import Params, Vehicle, check_positive
 
 #: The paper's numbers (Section 3.3, Eqs. 32, 37, 38).
 PAPER = {
@@ -116,13 +116,13 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
     from .scenarios import pole_placement_gain
 
     if y_max is not None:
-        _positive("y_max", y_max)
+        check_positive("y_max", y_max)
     for name, v in (("n_inside", n_inside), ("n_boundary", n_boundary), ("grid_n", grid_n)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise ParameterError(name, v, "an integer >= 0")
     if grid_n == 1:
         raise ParameterError("grid_n", grid_n, "0 (no grid) or an integer >= 2")
-    _positive("t_final", t_final)
+    check_positive("t_final", t_final)
     if vehicle is not None and not isinstance(vehicle, Vehicle):
         raise ParameterError("vehicle", vehicle, "a hssv_casadi.Vehicle or None")
     vehicle = vehicle or Vehicle()

@@ -19,10 +19,11 @@ import numpy as np
 
 from . import codegen_info, layout
 from .errors import LibraryError
+from .files import repository_root
 from .functions import BuildOptions, build
 
 REBUILD = "make build"
-_DEFAULT_DIR = Path(__file__).resolve().parent.parent / "generated"
+_DEFAULT_DIR = repository_root() / "generated"
 
 _HSSV_OK, _HSSV_DIVERGED = 0, 1
 

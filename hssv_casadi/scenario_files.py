@@ -25,6 +25,7 @@ import tomllib
 from pathlib import Path
 
 from .errors import ParameterError
+from .files import repository_root
 from .params import Actuators, Disturbance, Params, Reference, Vehicle
 from .scenarios import DT, T_FINAL, X0, Scenario
 
@@ -103,4 +104,4 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def scenario_dir() -> Path:
     """The repository's ``scenarios/`` folder (next to the package)."""
-    return Path(__file__).resolve().parent.parent / "scenarios"
+    return repository_root() / "scenarios"

@@ -15,7 +15,7 @@ import numpy as np
 from . import layout
 from .errors import ParameterError, SimulationDiverged
 from .params import Params
-from .params import _positive as _check_positive  # one check of "finite and > 0"
+from .params import check_positive  # one check of "finite and > 0"
 
 #: Default sane bound on |state| per closed-loop state; beyond it a run is called diverged.
 DEFAULT_BOUNDS = {"z": 1.0e3, "w": 1.0e3, "q": 1.0e3, "theta": 1.0e2,
@@ -78,8 +78,8 @@ class SimResult:
 
 def step_count(dt, t_final, t0=0.0) -> tuple[float, int]:
     """(dt, number of RK4 steps) for a horizon [t0, t_final] that dt must divide."""
-    dt = _check_positive("dt", dt)
-    horizon = _check_positive("t_final - t0", float(t_final) - float(t0))
+    dt = check_positive("dt", dt)
+    horizon = check_positive("t_final - t0", float(t_final) - float(t0))
     n_float = horizon / dt
     n_steps = int(round(n_float))
     if n_steps < 1 or abs(n_float - n_steps) > 1e-9 * max(1.0, n_float):
@@ -108,7 +108,7 @@ def bound_vector(names, bounds: dict | None, where: str = "bounds") -> np.ndarra
         raise ParameterError(where, bounds, "a dict of state name -> bound")
     bound = np.array([DEFAULT_BOUNDS.get(n, LESO_BOUND) for n in names])
     for k, v in (bounds or {}).items():
-        bound[layout.index(names, k)] = _check_positive(f"{where}[{k!r}]", v)
+        bound[layout.index(names, k)] = check_positive(f"{where}[{k!r}]", v)
     return bound
 
 

@@ -40,10 +40,10 @@ import numpy as np
 
 from . import layout
 from .errors import LibraryError, ParameterError, SimulationDiverged
-from .io import _jsonable, atomic_write_bytes, atomic_write_json
+from .files import repository_root, jsonable, atomic_write_bytes, atomic_write_json
 from .params import Params
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = repository_root()
 _GROUPS = ("vehicle", "actuators", "ladrc", "reference", "disturbance")
 
 
@@ -232,7 +232,7 @@ class Sweep:
 
     def plan(self) -> dict:
         """JSON description of the sweep; its hash identifies the sweep's folder."""
-        return _jsonable({
+        return jsonable({
             "base": repr(self.base), "samples": type(self.samples).__name__,
             "sample_spec": dataclasses.asdict(self.samples), "x0": self.x0,
             "t_final": self.t_final, "dt": self.dt, "chunk_size": self.chunk_size,

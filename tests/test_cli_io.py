@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from hssv_casadi import io
+from hssv_casadi import files
 from hssv_casadi.cli import main
 
 
@@ -75,19 +75,19 @@ def test_module_entry_point():
 
 def test_atomic_write_leaves_old_file_on_failure(tmp_path):
     path = tmp_path / "x.json"
-    io.atomic_write_json(path, {"a": 1})
+    files.atomic_write_json(path, {"a": 1})
 
     class Boom:
         pass
 
     with pytest.raises(TypeError):
-        io.atomic_write_json(path, {"a": Boom()})
+        files.atomic_write_json(path, {"a": Boom()})
     assert json.loads(path.read_text()) == {"a": 1}
     assert os.listdir(tmp_path) == ["x.json"]
 
 
 def test_json_nan_is_null(tmp_path):
-    io.atomic_write_json(tmp_path / "n.json", {"v": float("nan"), "a": np.array([1.0, np.inf])})
+    files.atomic_write_json(tmp_path / "n.json", {"v": float("nan"), "a": np.array([1.0, np.inf])})
     assert json.loads((tmp_path / "n.json").read_text()) == {"v": None, "a": [1.0, None]}
 
 

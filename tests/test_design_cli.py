@@ -134,4 +134,4 @@ def test_design_section(tmp_path, model):
     assert summary["robustness"]["robust"]["bauer_fike_holds"] == 1.0
     assert set(summary["scenarios"]) == {"robust_ideal", "robust_limited", "YT_ideal",
                                          "YT_limited"}
-    json.dumps(summary)          # JSON-ready (NaN/inf become null via io._jsonable on write)
+    json.dumps(summary)          # JSON-ready (NaN/inf become null via io.jsonable on write)

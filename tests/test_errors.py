@@ -106,11 +106,11 @@ def test_bad_exogenous():
     (dict(record_every=0), r"record_every = 0"),
     (dict(x0=[1, 2, 3]), r"x0 = \[1, 2, 3\] .*4 plant states"),
     (dict(bounds={"z": -1.0}), r"bounds\['z'\] = -1\.0"),
-    (dict(bounds={"depth": 1.0}), r"'depth' is not one of"),
+    (dict(bounds={"depth": 1.0}), r"'depth' is not allowed: expected one of"),
     (dict(bounds=[("z", 1.0)]), r"bounds = \[.*a dict of state name -> bound"),
 ])
 def test_bad_simulation_options(model, kwargs, match):
-    with pytest.raises((hc.ParameterError, KeyError), match=match):
+    with pytest.raises(hc.ParameterError, match=match):
         model.simulate(hc.Params(), **kwargs)
 
 

@@ -18,17 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from ..errors import ParameterError
+from ..errors import ParameterError, SectorError
 from .lure import LureSystem, transfer_function
 
 #: Default extent of the "global" sector search [m/s]: psi(y)/y tends to k rho pi R^2 V / 2
 #: as |y| -> infinity (h' -> infinity), below its maximum near the contact, so the supremum is
 #: attained well inside; the search reports whether it was (``SectorResult.attained``).
 GLOBAL_Y = 1000.0
-
-
-class SectorError(ValueError):
-    """The nonlinearity is not in a sector [0, beta] on the interval asked."""
 
 
 @dataclass(frozen=True)

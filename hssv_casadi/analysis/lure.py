@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from .. import layout
-from ..errors import ParameterError
+from ..errors import LureError, ParameterError
 from ..functions import DEFAULT_OPTIONS, build
 from ..params import Actuators, Params, Vehicle
 
@@ -49,10 +49,6 @@ INJECTIONS: tuple[str, ...] = ("transom", "delta_c")
 cavitator column of B (the paper's)."""
 
 _LADRC_ORDER = DEFAULT_OPTIONS.ladrc_order  # the LESO states do not enter the linear part
-
-
-class LureError(ValueError):
-    """The closed loop has no Lur'e form for the analysis asked (e.g. no equilibrium)."""
 
 
 @lru_cache(maxsize=16)

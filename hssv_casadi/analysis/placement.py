@@ -41,7 +41,7 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 
-from ..errors import ParameterError
+from ..errors import DesignNotAccepted, ParameterError, PlacementError
 
 PAPER_POLES = (-5.0, -15.0, -58.0, -178.0)
 
@@ -58,18 +58,6 @@ PAPER_KAPPA_F = 6.2895e5
 POLE_RTOL = 1e-8
 
 _EPS = np.finfo(float).eps
-
-
-class PlacementError(ParameterError):
-    """The poles cannot be assigned to this (A, B) (or the inputs are malformed)."""
-
-
-class DesignNotAccepted(RuntimeError):
-    """The robust design failed its acceptance test; ``result`` holds what was found."""
-
-    def __init__(self, result: "PlacementResult") -> None:
-        self.result = result
-        super().__init__(f"robust pole placement not accepted: {result.reason}")
 
 
 # --------------------------------------------------------------------------------------

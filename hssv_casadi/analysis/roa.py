@@ -27,25 +27,14 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from ..errors import ParameterError
-from ..params import _positive  # one check of "finite and > 0"
+from ..errors import NoStabilisingSolution, ParameterError
+from ..params import check_positive  # one check of "finite and > 0"
 from .circle import largest_interval, sector
 from .lure import LureSystem, transfer_function
 
 #: Relative Riccati residual above which a solution is refined by Newton steps (and refused
 #: if it stays above it): the issue's target.
 RESIDUAL_TARGET = 1e-9
-
-
-class NoStabilisingSolution(ValueError):
-    """Riccati (36) has no symmetric positive definite stabilising solution; ``reason`` says
-    which condition fails."""
-
-    def __init__(self, reason: str, **details) -> None:
-        self.reason = reason
-        self.details = details
-        super().__init__(f"no stabilising solution of the circle-criterion Riccati equation: "
-                         f"{reason}")
 
 
 @dataclass(frozen=True)
@@ -154,8 +143,8 @@ def solve_riccati(A, B, C, beta: float, eps: float) -> RiccatiSolution:
     (True, True)
     """
     A, B, C = _check_abc(A, B, C)
-    beta = _positive("beta", beta)
-    eps = _positive("eps", eps)
+    beta = check_positive("beta", beta)
+    eps = check_positive("eps", eps)
     n = A.shape[0]
     I = np.eye(n)
     Ae = A + 0.5 * eps * I
@@ -232,7 +221,7 @@ def eps_limit(A, B, C, beta: float, *, rel_tol: float = 1e-9) -> float:
     so is Z(s - e') for e' < e, by the maximum principle on the strip between).
     """
     A, B, C = _check_abc(A, B, C)
-    beta = _positive("beta", beta)
+    beta = check_positive("beta", beta)
     hi = 2.0 * -np.linalg.eigvals(A).real.max()
     if hi <= 0:
         return 0.0
@@ -373,7 +362,7 @@ def roa_estimate(lure: LureSystem, y_max: float, *, beta: float | None = None,
     """
     if not isinstance(lure, LureSystem):
         raise ParameterError("lure", lure, "a LureSystem (hssv_casadi.analysis.lure)")
-    y_max = _positive("y_max", y_max)
+    y_max = check_positive("y_max", y_max)
     if not lure.hurwitz:
         raise NoStabilisingSolution(f"the linear part is not Hurwitz (poles with real part up "
                                     f"to {lure.poles.real.max():.6g}): K does not stabilise")
@@ -384,7 +373,7 @@ def roa_estimate(lure: LureSystem, y_max: float, *, beta: float | None = None,
             raise NoStabilisingSolution(
                 f"the sector on |y| <= {y_max:g} is [0, 0] (no planing there): pass a beta > 0")
     else:
-        beta = _positive("beta", beta)
+        beta = check_positive("beta", beta)
         if beta < sec.beta * (1 - 1e-12):
             raise ParameterError("beta", beta, f">= {sec.beta:.6g}, the sector of psi on "
                                               f"|y| <= {y_max:g}")
@@ -394,7 +383,7 @@ def roa_estimate(lure: LureSystem, y_max: float, *, beta: float | None = None,
             f"no eps > 0 makes 1 + beta G(s - eps/2) positive real for beta = {beta:.6g}: the "
             f"circle criterion fails on |y| <= {y_max:g}", beta=beta)
     if eps is not None:
-        return _estimate(lure, beta, _positive("eps", eps), y_max, lim, False)
+        return _estimate(lure, beta, check_positive("eps", eps), y_max, lim, False)
     return _optimise_eps(lure, beta, y_max, lim, n_eps)
 
 

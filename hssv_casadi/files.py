@@ -16,6 +16,12 @@ from typing import Callable
 import numpy as np
 
 
+def repository_root() -> Path:
+    """The repository's top folder (the parent of the package folder): where ``generated/``,
+    ``scenarios/``, ``sweeps/`` and the Makefile live in a development install."""
+    return Path(__file__).resolve().parent.parent
+
+
 def _atomic(path: Path, write: Callable[[object], None], binary: bool) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -45,7 +51,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 
 def atomic_write_json(path, obj) -> Path:
     """Write ``obj`` as indented JSON (NaN written as null)."""
-    return atomic_write_text(path, json.dumps(_jsonable(obj), indent=2) + "\n")
+    return atomic_write_text(path, json.dumps(jsonable(obj), indent=2) + "\n")
 
 
 def atomic_write_npz(path, **arrays) -> Path:
@@ -76,13 +82,19 @@ def atomic_savefig(fig, path, **kwargs) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def _jsonable(obj):
+def jsonable(obj):
+    """``obj`` with numpy scalars and arrays as Python numbers and lists, and non-finite floats
+    as ``None``, ready for :func:`json.dumps`.
+
+    >>> jsonable({"a": np.array([1.0, np.inf]), 2: np.int64(3)})
+    {'a': [1.0, None], '2': 3}
+    """
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
+        return jsonable(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         v = float(obj)
         return v if np.isfinite(v) else None
