@@ -3,7 +3,7 @@
 Writes, atomically:
   generated/hssv_gen.c, generated/hssv_gen.h   CasADi-generated code
   generated/hssv_config.h                      sizes and the build id for codegen/sim_driver.c
-  generated/manifest.json                      what the loader checks (hssv_casadi.runtime)
+  generated/manifest.json                      what the loader checks (hssv_casadi.runtime.library)
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ import casadi as ca
 # the installed package (`make setup` installs it editable); simd_translate sits next to this
 # script, so the script's folder on sys.path finds it
 import simd_translate
-from hssv_casadi import codegen_info, layout, metrics
+from hssv_casadi import layout, metrics
+from hssv_casadi.runtime import identity as codegen_info
 from hssv_casadi.files import atomic_write_text, repository_root
 from hssv_casadi.functions import STEP_MODES, BuildOptions, build
 

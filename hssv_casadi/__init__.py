@@ -3,15 +3,9 @@
 from .errors import LibraryError, ParameterError, SimulationDiverged
 from .functions import BuildOptions, plant_rhs
 from .params import Actuators, Disturbance, Ladrc, Params, Reference, Vehicle
+from .runtime import load_compiled, simulate
 
 __all__ = [
     "Actuators", "BuildOptions", "Disturbance", "Ladrc", "LibraryError", "ParameterError",
     "Params", "Reference", "SimulationDiverged", "Vehicle", "load_compiled", "plant_rhs",
 ]
-
-
-def load_compiled(*args, **kwargs):
-    """Load the compiled library (see :func:`hssv_casadi.runtime.load_compiled`)."""
-    from .runtime import load_compiled as _load
-
-    return _load(*args, **kwargs)

@@ -23,7 +23,7 @@ def cmd_roa(args) -> int:
         K = np.asarray(json.loads(args.gain), dtype=float)
     model = None
     if args.samples > 0 or args.grid > 0:
-        from .batch import load_batch
+        from .runtime.batch import load_batch
 
         model = load_batch()
     st = study(model, K=K, vehicle=vehicle, y_max=args.y_max, n_inside=args.samples,

@@ -39,7 +39,7 @@ def settling_time(time: np.ndarray, z: np.ndarray, final: float | None = None) -
 
 
 def summarize(res) -> dict:
-    """Metrics of a :class:`~hssv_casadi.simulate.SimResult` as a JSON-ready dict (SI, and
+    """Metrics of a :class:`~hssv_casadi.runtime.results.SimResult` as a JSON-ready dict (SI, and
     degrees where the key says so)."""
     a = res.params.actuators
     step = res.dt * res.record_every

@@ -176,7 +176,7 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
     st.paper = _paper_comparison(vehicle)
     if simulate:
         if model is None:
-            from .batch import load_batch
+            from .runtime.batch import load_batch
 
             model = load_batch()
         t1 = time.perf_counter()

@@ -10,7 +10,7 @@
 * The samples are split into chunks of ``chunk_size``; chunk c of a random sample draws from
   its own seed (child c of ``SeedSequence(seed)``), a Latin hypercube is drawn whole from the
   seed, so the samples and the results do not depend on how many workers run the chunks.
-* Each chunk runs in one call of the batch library (:mod:`hssv_casadi.batch`) in a worker,
+* Each chunk runs in one call of the batch library (:mod:`hssv_casadi.runtime.batch`) in a worker,
   which loads (or, if missing or stale, builds) the library itself from the source tree and
   checks its build id against the one the sweep was planned with: no handle is pickled.
 * Each finished chunk is written atomically to ``OUT/chunks/chunk_NNNNN.npz`` (bytes
@@ -284,7 +284,7 @@ def ensure_batch_library(build_id: str, source_root: str | os.PathLike = ROOT,
     """The batch library of this build, loaded in this process; built with ``make build`` in
     ``source_root`` if missing or stale (under a file lock), and refused if its build id is
     not ``build_id`` (the worker's sources differ from the planner's)."""
-    from .batch import load_batch
+    from .runtime.batch import load_batch
 
     try:
         model = load_batch(library_dir)
@@ -382,7 +382,7 @@ class SweepResult:
     values: np.ndarray          # (n, n_names)
     x0: np.ndarray              # (n, nx)
     x_final: np.ndarray         # (n, nx)
-    raw: np.ndarray             # (n, n_metrics), see hssv_casadi.batch.METRIC_FIELDS
+    raw: np.ndarray             # (n, n_metrics), see hssv_casadi.runtime.batch.METRIC_FIELDS
     columns: dict               # name -> (n,) (see BatchResult.columns)
     out: Path | None = None
 
@@ -429,7 +429,7 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     ParameterError
         ``out`` holds another sweep's chunks.
     """
-    from .batch import load_batch
+    from .runtime.batch import load_batch
 
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ParameterError("retries", retries, "an integer >= 0")

@@ -43,7 +43,7 @@ def roa_sweep(base: Params, axes: dict, x0=(0.0, 0.0, 0.0, 0.0), **kw) -> Sweep:
 def reference_final_state(sweep: Sweep, model=None) -> np.ndarray:
     """Final closed-loop state of the run from the sweep's base initial state (one trajectory
     through the batch library): the steady state the ROA map asks the runs to reach."""
-    from .batch import load_batch
+    from .runtime.batch import load_batch
 
     model = model or load_batch()
     r = model.run(sweep.base, np.asarray(sweep.x0, dtype=float)[None, :], t_final=sweep.t_final,

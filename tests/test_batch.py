@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.batch import METRIC_FIELDS, load_batch
+from hssv_casadi.runtime.batch import METRIC_FIELDS, load_batch
 from hssv_casadi.errors import LibraryError, ParameterError
 from hssv_casadi.scenarios import Scenario, run
 

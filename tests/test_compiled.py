@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import codegen_info, layout
+from hssv_casadi import layout
+from hssv_casadi.runtime import identity as codegen_info
 from hssv_casadi.functions import build
 
 

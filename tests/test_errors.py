@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import codegen_info
+from hssv_casadi.runtime import identity as codegen_info
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -205,3 +205,22 @@ def test_reference_sinusoid_too_fast_for_the_step(model):
     with pytest.raises(hc.ParameterError, match=r"dt = 0\.0001 .*dt <= 4e-05 s for the "
                                                 r"reference sinusoid of 500 rad/s"):
         model.simulate(p, dt=1e-4)
+
+
+def test_fast_sinusoid_refused_by_every_run_path(tmp_path, model):
+    """One run check (runtime.checks.check_run) for the single run, the batch and the sweep:
+    a 500 rad/s reference sinusoid at dt = 1e-4 is refused by each, before any work."""
+    from hssv_casadi.runtime import load_batch
+    from hssv_casadi.sweep import RandomUniform, Sweep, run_sweep
+
+    p = hc.Params(reference=hc.Reference(sin_amp=1.0, sin_omega=500.0))
+    match = r"dt = 0\.0001 .*reference sinusoid of 500 rad/s"
+    with pytest.raises(hc.ParameterError, match=match):
+        hc.simulate(p, model=model, dt=1e-4)
+    with pytest.raises(hc.ParameterError, match=match):
+        load_batch().run([p, p], dt=1e-4)
+    sweep = Sweep(base=p, samples=RandomUniform({"vehicle.V": (67.5, 82.5)}, n=4, seed=1),
+                  t_final=0.1, dt=1e-4, chunk_size=2)
+    with pytest.raises(hc.ParameterError, match=match):
+        run_sweep(sweep, tmp_path / "sweep", progress=False)
+    assert not list((tmp_path / "sweep").glob("chunks/chunk_*.npz"))  # no chunk finished

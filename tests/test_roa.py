@@ -347,7 +347,7 @@ def test_simulation_check_is_the_single_run_simulator_run_by_run(model, gain, rn
     with that start's bounds does: same final state bitwise, and a divergence where the
     single run raises."""
     from hssv_casadi.errors import SimulationDiverged
-    from hssv_casadi.simulate import DEFAULT_BOUNDS
+    from hssv_casadi.runtime import DEFAULT_BOUNDS
 
     lure4 = lure_system(hc.Params(K=gain), injection="transom", servos=False)
     est = roa.roa_estimate(lure4, _wide(lure4))

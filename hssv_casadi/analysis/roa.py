@@ -478,7 +478,7 @@ CONVERGED_TOL = {"z": 1e-3, "w": 1e-3, "q": 1e-3, "theta": 1e-4}
 
 
 #: A run counts as diverged when a state leaves its simulator bound, taken as the larger of
-#: :data:`hssv_casadi.simulate.DEFAULT_BOUNDS` and DIVERGE_FACTOR times the start's offset.
+#: :data:`hssv_casadi.runtime.checks.DEFAULT_BOUNDS` and DIVERGE_FACTOR times the start's offset.
 DIVERGE_FACTOR = 100.0
 
 
@@ -525,14 +525,14 @@ def simulate_starts(lure: LureSystem, x0s, model=None, *, mode: str | None = Non
     diverged when some state grew to DIVERGE_FACTOR times the start's offset from the
     equilibrium (at least the simulator's default bounds): a large start is not a blow-up by
     itself. The batch engine is bitwise equal to the single-run simulator, so the outcome is
-    the one :func:`hssv_casadi.simulate.simulate` gives, run by run.
+    the one :func:`hssv_casadi.runtime.simulate.simulate` gives, run by run.
     """
     import dataclasses as dc
 
     from .. import layout
-    from ..batch import BatchModel, load_batch
+    from ..runtime.batch import BatchModel, load_batch
     from ..params import Actuators
-    from ..simulate import DEFAULT_BOUNDS
+    from ..runtime.checks import DEFAULT_BOUNDS
 
     x0s = np.atleast_2d(np.asarray(x0s, float))
     n = lure.n

@@ -17,10 +17,14 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import codegen_info, layout
-from .errors import LibraryError
-from .files import repository_root
-from .functions import BuildOptions, build
+from .. import layout
+from ..errors import LibraryError, ParameterError, SimulationDiverged
+from ..files import repository_root
+from ..functions import BuildOptions, build
+from ..params import Params
+from . import identity
+from .checks import bound_vector, check_run, prepare_x0
+from .results import SimResult
 
 REBUILD = "make build"
 _DEFAULT_DIR = repository_root() / "generated"
@@ -67,7 +71,7 @@ class CompiledModel:
 
     @property
     def library_path(self) -> Path:
-        return self.directory / codegen_info.LIB_NAME
+        return self.directory / identity.LIB_NAME
 
     @property
     def cl_states(self) -> tuple[str, ...]:
@@ -77,11 +81,11 @@ class CompiledModel:
     def functions(self) -> dict[str, ca.Function]:
         """Every exported Function, loaded from the library with ``casadi.external``."""
         path = str(self.library_path)
-        return {name: ca.external(name, path) for name in codegen_info.EXPORTED}
+        return {name: ca.external(name, path) for name in identity.EXPORTED}
 
     def run_raw(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float, n_steps: int,
                 record_every: int, bound: np.ndarray) -> RawRun:
-        """One call of ``hssv_run``: inputs already validated (see :mod:`hssv_casadi.simulate`)."""
+        """One call of ``hssv_run``: inputs already validated (:func:`.checks.check_run`)."""
         x0 = np.ascontiguousarray(x0, dtype=float)
         p = np.ascontiguousarray(p, dtype=float)
         bound = np.ascontiguousarray(bound, dtype=float)
@@ -97,11 +101,45 @@ class CompiledModel:
             raise RuntimeError(f"hssv_run failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
 
-    def simulate(self, params, **kwargs):
-        """Simulate the closed loop; see :func:`hssv_casadi.simulate.simulate`."""
-        from .simulate import simulate
+    def simulate(self, params: Params, *, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
+                 dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
+                 bounds: dict | None = None) -> SimResult:
+        """Simulate the closed loop on this library; see :func:`hssv_casadi.simulate`."""
+        if not isinstance(params, Params):
+            raise ParameterError("params", params, "a hssv_casadi.Params")
+        if params.ladrc.order != self.options.ladrc_order:
+            raise ParameterError("Ladrc.order", params.ladrc.order,
+                                 f"{self.options.ladrc_order}, the order the library was built "
+                                 f"for "
+                                 f"(rebuild with `python codegen/generate.py --ladrc-order "
+                                 f"{params.ladrc.order}` and `make build`)")
+        p = params.to_vector()
+        dt, n_steps = check_run(p, dt=dt, t_final=t_final, t0=t0,
+                                ladrc_order=self.options.ladrc_order)
+        if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) \
+                or record_every < 1 or n_steps % record_every:
+            raise ParameterError("record_every", record_every,
+                                 f"a positive integer that divides the {n_steps} steps")
+        names = self.cl_states
+        xinit = prepare_x0(x0, names)
+        bound = bound_vector(names, bounds)
 
-        return simulate(params, model=self, **kwargs)
+        raw = self.run_raw(xinit, p, t0=float(t0), dt=dt, n_steps=n_steps,
+                           record_every=int(record_every), bound=bound)
+        n_rows = raw.x.shape[0]
+        if raw.status != 0:
+            n_rows = (raw.fail_step - 1) // record_every + 1 if raw.fail_step > 0 else 0
+        time = float(t0) + dt * record_every * np.arange(n_rows)
+        result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
+                           state_names=names, params=params, dt=dt, record_every=int(record_every))
+        if raw.status != 0:
+            t_fail = float(t0) + raw.fail_step * dt
+            state = dict(zip(names, (float(v) for v in raw.x_fail)))
+            bad = [n for n, v, b in zip(names, raw.x_fail, bound) if not abs(v) <= b]
+            raise SimulationDiverged(t_fail, state,
+                                     f"|{', '.join(bad)}| beyond bound or not finite",
+                                     partial=result if n_rows > 1 else None)
+        return result
 
 
 def _refuse(path: Path, why: str) -> LibraryError:
@@ -112,7 +150,7 @@ def _refuse(path: Path, why: str) -> LibraryError:
 def _graph_hash(options: BuildOptions) -> str:
     """The hash of the in-memory model's graphs: fixed for the life of the process, and
     serialising them is most of a library check (about 14 ms), which every sweep chunk does."""
-    return codegen_info.graph_hash(build(options))
+    return identity.graph_hash(build(options))
 
 
 def check_manifest(directory: Path) -> dict:
@@ -124,9 +162,9 @@ def check_manifest(directory: Path) -> dict:
         manifest = json.loads(mpath.read_text())
     except json.JSONDecodeError as exc:
         raise _refuse(mpath, f"unreadable manifest ({exc})") from None
-    if manifest.get("manifest_version") != codegen_info.MANIFEST_VERSION:
+    if manifest.get("manifest_version") != identity.MANIFEST_VERSION:
         raise _refuse(mpath, f"manifest version {manifest.get('manifest_version')!r}, expected "
-                             f"{codegen_info.MANIFEST_VERSION}")
+                             f"{identity.MANIFEST_VERSION}")
     if manifest.get("casadi_version") != ca.__version__:
         raise _refuse(mpath, f"generated with CasADi {manifest.get('casadi_version')}, this "
                              f"environment has {ca.__version__}")
@@ -135,8 +173,8 @@ def check_manifest(directory: Path) -> dict:
         raise _refuse(mpath, "stale: the model's graph changed since the code was generated")
     if list(manifest.get("param_names", [])) != list(layout.param_names()):
         raise _refuse(mpath, "stale: the parameter order changed")
-    c_path = directory / (codegen_info.C_BASENAME + ".c")
-    if not c_path.is_file() or codegen_info.sha256(c_path.read_text()) != manifest["c_sha256"]:
+    c_path = directory / (identity.C_BASENAME + ".c")
+    if not c_path.is_file() or identity.sha256(c_path.read_text()) != manifest["c_sha256"]:
         raise _refuse(c_path, "the generated C does not match its manifest (missing or edited)")
     return manifest
 
@@ -151,7 +189,7 @@ def load_compiled(directory: str | os.PathLike | None = None) -> CompiledModel:
     """
     directory = Path(directory) if directory is not None else default_library_dir()
     manifest = check_manifest(directory)
-    lib_path = directory / codegen_info.LIB_NAME
+    lib_path = directory / identity.LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled library")
     lib = _open_checked(lib_path, "hssv_build_id", manifest["build_id"], "library")
@@ -185,10 +223,10 @@ def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path
     if "batch_build_id" not in manifest:
         raise _refuse(directory / "manifest.json", "no batch library in this build")
     simd = directory / "hssv_step_simd.h"
-    if not simd.is_file() or codegen_info.sha256(simd.read_text()) != \
+    if not simd.is_file() or identity.sha256(simd.read_text()) != \
             manifest["batch_step_simd_sha256"]:
         raise _refuse(simd, "the translated vector step does not match its manifest")
-    lib_path = directory / codegen_info.BATCH_LIB_NAME
+    lib_path = directory / identity.BATCH_LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled batch library")
     lib = _open_checked(lib_path, "hssv_batch_build_id", manifest["batch_build_id"],

@@ -26,10 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import layout
-from .errors import ParameterError
-from .params import Params
-from .simulate import MAX_STIFFNESS, bound_vector, step_count
+from .. import layout
+from ..errors import ParameterError
+from ..params import Params
+from .checks import bound_vector, check_run
+from .library import open_batch_library
+from .simulate import simulate
 
 #: Columns of the raw metrics array, in the order of codegen/batch_common.h.
 METRIC_FIELDS: tuple[str, ...] = (
@@ -80,8 +82,6 @@ class BatchResult:
         if self.params is None:
             raise ParameterError("params", "raw vectors", "Params objects in the batch call "
                                                           "to re-simulate a trajectory")
-        from .simulate import simulate
-
         return simulate(self.params[i], model=model, x0=self.x0[i], t0=self.t0,
                         t_final=self.t0 + self.n_steps * self.dt, dt=self.dt,
                         record_every=record_every,
@@ -274,14 +274,7 @@ class BatchModel:
             p = np.ascontiguousarray(np.repeat(p, n_x0, axis=0))
         n = p.shape[0]
         xin = self._x0_matrix(x0, n)
-        dt, n_steps = step_count(dt, t_final, t0)
-        names = layout.param_names()
-        order = self.ladrc_order
-        fastest = float(np.max(np.maximum(p[:, names.index("omega_a")],
-                                          p[:, names.index("omega_o")] * (order + 1))))
-        if fastest * dt > MAX_STIFFNESS:
-            raise ParameterError("dt", dt, f"dt <= {MAX_STIFFNESS / fastest:.3g} s for the "
-                                           f"fastest mode ({fastest:g} rad/s)")
+        dt, n_steps = check_run(p, dt=dt, t_final=t_final, t0=t0, ladrc_order=self.ladrc_order)
         cl = self.cl_states
         if bounds is None or isinstance(bounds, dict):
             bound = np.tile(bound_vector(cl, bounds), (n, 1))
@@ -320,8 +313,6 @@ _CACHE: dict[str, BatchModel] = {}
 def load_batch(directory: str | os.PathLike | None = None) -> BatchModel:
     """Load and verify the batch library in ``directory`` (default: ``generated/``); cached
     per process (each worker process opens its own, never a pickled handle)."""
-    from .runtime import open_batch_library
-
     d, manifest, lib = open_batch_library(directory)
     key = str(d.resolve()) + manifest["batch_build_id"]
     if key not in _CACHE:

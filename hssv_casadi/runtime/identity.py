@@ -11,8 +11,8 @@ import json
 
 import casadi as ca
 
-from . import layout
-from .functions import BuildOptions
+from .. import layout
+from ..functions import BuildOptions
 
 C_BASENAME = "hssv_gen"
 LIB_NAME = "libhssv.so"

@@ -1,0 +1,89 @@
+"""The one check of a run's inputs, for the single-run and the batch paths alike.
+
+Every refusal happens here, before any C is called: the horizon and step (dt divides it), the
+step against the fastest linear mode (servo, observer) and against the reference sinusoid,
+the initial state and the divergence bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import layout
+from ..errors import ParameterError
+from ..functions import MAX_HALF_PHASE_STEP
+from ..params import check_positive  # one check of "finite and > 0"
+
+#: Default sane bound on |state| per closed-loop state; beyond it a run is called diverged.
+DEFAULT_BOUNDS = {"z": 1.0e3, "w": 1.0e3, "q": 1.0e3, "theta": 1.0e2,
+                  "delta_c": 1.0e2, "delta_f": 1.0e2}
+LESO_BOUND = 1.0e12
+#: RK4 is stable for |lambda dt| below about 2.78; refuse steps that come close to it.
+MAX_STIFFNESS = 1.0
+
+
+def step_count(dt, t_final, t0=0.0) -> tuple[float, int]:
+    """(dt, number of RK4 steps) for a horizon [t0, t_final] that dt must divide."""
+    dt = check_positive("dt", dt)
+    horizon = check_positive("t_final - t0", float(t_final) - float(t0))
+    n_float = horizon / dt
+    n_steps = int(round(n_float))
+    if n_steps < 1 or abs(n_float - n_steps) > 1e-9 * max(1.0, n_float):
+        raise ParameterError("dt", dt, f"a step that divides t_final - t0 = {horizon:g} s")
+    return dt, n_steps
+
+
+def prepare_x0(x0, names: tuple[str, ...]) -> np.ndarray:
+    """Closed-loop initial state from a plant state (4), or a full one (len(names))."""
+    a = np.asarray(x0, dtype=float)
+    nx = len(layout.PLANT_STATES)
+    if a.shape == (nx,):
+        a = np.concatenate([a, np.zeros(len(names) - nx)])
+    if a.shape != (len(names),):
+        raise ParameterError("x0", x0, f"{nx} plant states {layout.PLANT_STATES} or "
+                                       f"{len(names)} closed-loop states {names}")
+    if not np.all(np.isfinite(a)):
+        raise ParameterError("x0", x0, "finite numbers")
+    return a
+
+
+def bound_vector(names, bounds: dict | None, where: str = "bounds") -> np.ndarray:
+    """The sane bound on |x| of each state in ``names``: :data:`DEFAULT_BOUNDS` (LESO_BOUND
+    for the observer states) overridden by ``bounds`` (state name -> bound > 0)."""
+    if bounds is not None and not isinstance(bounds, dict):
+        raise ParameterError(where, bounds, "a dict of state name -> bound")
+    bound = np.array([DEFAULT_BOUNDS.get(n, LESO_BOUND) for n in names])
+    for k, v in (bounds or {}).items():
+        bound[layout.index(names, k)] = check_positive(f"{where}[{k!r}]", v)
+    return bound
+
+
+_I_OMEGA_A = layout.index(layout.param_names(), "omega_a")
+_I_OMEGA_O = layout.index(layout.param_names(), "omega_o")
+_I_SIN_OMEGA = layout.index(layout.param_names(), "r_sin_omega")
+
+
+def check_run(p: np.ndarray, *, dt, t_final, t0, ladrc_order: int) -> tuple[float, int]:
+    """Check a run (or a batch of runs) before any work; return (dt, number of RK4 steps).
+
+    ``p`` is one parameter vector or an (n, N_PARAMS) matrix (:meth:`Params.to_vector`
+    rows); ``ladrc_order`` is the order the library was built for. Refuses a dt that does
+    not divide the horizon, that comes near RK4's stability limit for the fastest mode of any
+    run (servo omega_a or observer (order + 1) omega_o), or whose half phase step of any run's
+    reference sinusoid exceeds :data:`~hssv_casadi.functions.MAX_HALF_PHASE_STEP`.
+
+    >>> import hssv_casadi as hc
+    >>> check_run(hc.Params().to_vector(), dt=1e-4, t_final=2.0, t0=0.0, ladrc_order=2)
+    (0.0001, 20000)
+    """
+    dt, n_steps = step_count(dt, t_final, t0)
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    fastest = float(np.max(np.maximum(p[:, _I_OMEGA_A], p[:, _I_OMEGA_O] * (ladrc_order + 1))))
+    if fastest * dt > MAX_STIFFNESS:
+        raise ParameterError("dt", dt, f"dt <= {MAX_STIFFNESS / fastest:.3g} s for the fastest "
+                                       f"mode ({fastest:g} rad/s: servo or observer)")
+    sin_omega = float(np.max(np.abs(p[:, _I_SIN_OMEGA])))
+    if sin_omega * dt / 2.0 > MAX_HALF_PHASE_STEP:
+        raise ParameterError("dt", dt, f"dt <= {2 * MAX_HALF_PHASE_STEP / sin_omega:.3g}"
+                                       f" s for the reference sinusoid of {sin_omega:g} rad/s")
+    return dt, n_steps

@@ -1,0 +1,58 @@
+"""The result of one closed-loop run: a frozen object with named columns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .. import layout
+from ..metrics import summarize
+from ..params import Params
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One closed-loop trajectory, sampled every ``record_every`` steps.
+
+    Attributes
+    ----------
+    time : (n,) [s]
+    states : (n, nx_cl) closed-loop states, columns :attr:`state_names`
+    signals : (n, ns) signals at the same times, columns :data:`layout.SIGNALS`
+    params : the :class:`Params` simulated
+    dt : integration step [s]
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    signals: np.ndarray
+    state_names: tuple[str, ...]
+    params: Params
+    dt: float
+    record_every: int
+    extra: dict = field(default_factory=dict)
+
+    def state(self, name: str) -> np.ndarray:
+        """Column of a closed-loop state by name (e.g. ``"z"``, ``"zhat1"``)."""
+        return self.states[:, layout.index(self.state_names, name)]
+
+    def signal(self, name: str) -> np.ndarray:
+        """Column of a signal by name (:data:`layout.SIGNALS`)."""
+        return self.signals[:, layout.index(layout.SIGNALS, name)]
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        # named arrays: res.z, res.w, res.delta_c_rate, res.planing_force, ...
+        if name.startswith("_"):
+            raise AttributeError(name)
+        if name in layout.SIGNALS:
+            return self.signal(name)
+        if name in self.state_names:
+            return self.state(name)
+        raise AttributeError(f"SimResult has no attribute or named array {name!r}")
+
+    @cached_property
+    def summary(self) -> dict:
+        """The metrics of MODEL.md section 9 (see :func:`hssv_casadi.metrics.summarize`)."""
+        return summarize(self)
