@@ -123,7 +123,8 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_linearize(args) -> int:
-    from .analysis.linearize import level_trim, plant_jacobians
+    from .analysis.linearize import plant_jacobians
+    from .analysis.trim import level_trim
 
     params = Params(vehicle=_vehicle(args))
     A, B = plant_jacobians(params)

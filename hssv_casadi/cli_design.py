@@ -17,9 +17,10 @@ import sys
 
 import numpy as np
 
-from .analysis.placement import PAPER_POLES, PLACEMENT_METHODS
+from .analysis.placement import PLACEMENT_METHODS
 from .errors import ParameterError
 from .files import jsonable, atomic_write_json
+from .paper import PAPER_POLES
 from .params import CONVENTIONS, Params, Vehicle
 
 

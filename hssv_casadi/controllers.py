@@ -25,13 +25,14 @@ import numpy as np
 from .analysis import ladrc_design
 from .analysis.linearize import plant_jacobians
 from .analysis.lqr import lqr_rate_penalty
-from .analysis.placement import PAPER_K as _PAPER_K_PRINTED
-from .analysis.placement import PAPER_POLES
 from .errors import ParameterError
+from . import paper
+from .paper import PAPER_K as _PAPER_K_PRINTED
+from .paper import PAPER_POLES
 from .params import Ladrc, Params, Vehicle
 
 #: The paper's printed gain (Eq. 32), rows [delta_c, delta_f], columns [z, w, q, theta]
-#: (defined once, in :mod:`hssv_casadi.analysis.placement`).
+#: (defined once, in :mod:`hssv_casadi.paper`).
 PAPER_K = np.array(_PAPER_K_PRINTED)
 #: Slower poles for the "pole placement with slower poles" alternative [1/s].
 SLOW_POLES = (-5.0, -10.0, -20.0, -40.0)
@@ -115,12 +116,12 @@ def ladrc(vehicle: Vehicle | None = None, preset: str = DEFAULT_LADRC_PRESET, *,
     from .scenarios import pole_placement_gain
 
     Kpp = pole_placement_gain(vehicle) if K is None else np.asarray(K, float)
-    b_val = b if b is not None else (ladrc_design.PAPER_B if preset == "paper"
+    b_val = b if b is not None else (paper.PAPER_B if preset == "paper"
                                      else ladrc_design.paper_model_b(A, B, Kpp[:, :4]))
     lad = ladrc_design.paper_ladrc(
         Kpp[:, :4], b=float(b_val),
-        omega_c=ladrc_design.PAPER_OMEGA_C if omega_c is None else float(omega_c),
-        omega_o=ladrc_design.PAPER_OMEGA_O if omega_o is None else float(omega_o))
+        omega_c=paper.PAPER_OMEGA_C if omega_c is None else float(omega_c),
+        omega_o=paper.PAPER_OMEGA_O if omega_o is None else float(omega_o))
     return Controller(f"ladrc-{preset}", Kpp, lad,
                       f"paper's wiring (Y = 3 K_c x, u on the cavitator), b = {lad.b:.4g}, "
                       f"omega_c = {lad.omega_c:g}, omega_o = {lad.omega_o:g}")

@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from . import plots
+from .analysis.conditioning import conditioning
 from .analysis.linearize import plant_jacobians
-from .analysis.placement import (PAPER_K, PAPER_KAPPA_F, PAPER_POLES, conditioning,
-                                 gain_eigenvalues, robust_place)
+from .analysis.placement import gain_eigenvalues, robust_place
 from .analysis.robustness import PERTURBED_PARAMETERS, operating_point_sweep, perturbation_study
 from .errors import LibraryError
+from .paper import PAPER_K, PAPER_KAPPA_F, PAPER_POLES
 from .params import Actuators, Params, Vehicle
 
 ROBUSTNESS_SAMPLES = 2000

@@ -15,22 +15,10 @@ from .analysis import roa as roa_mod
 from .analysis.circle import CircleResult, SectorResult, circle_criterion, largest_interval, \
     nyquist, sector
 from .analysis.lure import INJECTIONS, LureSystem, lure_system
-from .analysis.placement import PAPER_K
+from .paper import PAPER_ROA
 from .params import Params, Vehicle, check_positive
 
-#: The paper's numbers (Section 3.3, Eqs. 32, 37, 38).
-PAPER = {
-    "beta_global": 85.0,
-    "beta_interval": 76.0,
-    "y_max": 3.5,
-    "eps": 0.02,
-    "c3": 21.3611,
-    "P": [[0.0, 0.0, 0.0, 0.0],
-          [0.0, 1.7987, -0.5388, -0.0082],
-          [0.0, -0.5388, 0.2496, 0.0038],
-          [0.0, -0.0082, 0.0038, 0.0114]],
-    "K": [list(row) for row in PAPER_K],
-}
+
 
 LINEAR_PARTS = {"4-state": False, "6-state": True}
 #: The "wide" estimate uses y_max = WIDE_FRACTION * y_crit: it leans on the sector with planing
@@ -81,16 +69,16 @@ class RoaStudy:
 def _paper_comparison(vehicle: Vehicle) -> dict:
     from .analysis.linearize import plant_jacobians
 
-    P = np.array(PAPER["P"])
+    P = np.array(PAPER_ROA["P"])
     sub = P[1:, 1:]
     c = np.array([1.0, 0.0, 0.0])
-    c3_own = PAPER["y_max"] ** 2 / float(c @ np.linalg.solve(sub, c))
+    c3_own = PAPER_ROA["y_max"] ** 2 / float(c @ np.linalg.solve(sub, c))
     A, B = plant_jacobians(Params(vehicle=vehicle))
-    Kp = np.array(PAPER["K"])
+    Kp = np.array(PAPER_ROA["K"])
     Acl = A + B @ Kp
     C = np.zeros(4)
     C[1] = 1.0
-    res = roa_mod.riccati_residual(P, Acl, B[:, 0], C, PAPER["beta_interval"], PAPER["eps"])
+    res = roa_mod.riccati_residual(P, Acl, B[:, 0], C, PAPER_ROA["beta_interval"], PAPER_ROA["eps"])
     poles = np.linalg.eigvals(Acl)
     return {"c3_from_P_on_abs_w_3_5": c3_own, "P_eigenvalues": np.linalg.eigvalsh(P),
             "paper_K_poles": {"real": poles.real, "imag": poles.imag},
@@ -143,14 +131,14 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
         for inj in ("transom", "delta_c"):
             lure = lure_system(params, injection=inj, servos=servos)
             sg = sector(lure)
-            sp = sector(lure, PAPER["y_max"])
+            sp = sector(lure, PAPER_ROA["y_max"])
             ny = nyquist(lure)
             cc = circle_criterion(lure, sg.beta, ny)
             cp = circle_criterion(lure, sp.beta, ny)
             yc = largest_interval(lure, cc.beta_max) if cc.hurwitz else 0.0
             case = Case(lp, inj, lure, sg, sp, cc, cp, yc)
             try:
-                roa_mod.roa_estimate(lure, PAPER["y_max"], eps=PAPER["eps"])
+                roa_mod.roa_estimate(lure, PAPER_ROA["y_max"], eps=PAPER_ROA["eps"])
             except roa_mod.NoStabilisingSolution as exc:
                 case.paper_setting_error = exc.reason
             try:
@@ -294,7 +282,7 @@ def summary(st: RoaStudy) -> dict:
     return {"K": st.K, "vehicle": {"V": st.vehicle.V, "sigma": st.vehicle.sigma,
                                    "convention": st.vehicle.convention},
             "cases": cases, "simulation_checks": checks, "grids": grids,
-            "paper": {**PAPER, **st.paper}, "settings": st.settings, "seconds": st.seconds}
+            "paper": {**PAPER_ROA, **st.paper}, "settings": st.settings, "seconds": st.seconds}
 
 
 def _f(v, fmt="{:.4g}"):
@@ -412,7 +400,7 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
               f" (same as global) | psi(y)/y peaks at y = {ct.sector_global.y_worst:.3g} m/s "
               "inside 3.5, so the interval sector equals the global one: a smaller beta on 3.5 "
               "is impossible for this force |"
-              if abs(ct.sector_global.y_worst) <= PAPER["y_max"] else
+              if abs(ct.sector_global.y_worst) <= PAPER_ROA["y_max"] else
               " | the interval excludes the peak of psi(y)/y |"),
           f"| circle criterion, global | fails | {'holds' if ct.circle.holds else 'fails'} "
           f"(beta_max {ct.circle.beta_max:.4g} / {cd.circle.beta_max:.4g}, sector "

@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .analysis.linearize import plant_jacobians
-from .analysis.placement import PAPER_POLES, PLACEMENT_METHODS, place_scipy, robust_place
+from .analysis.placement import PLACEMENT_METHODS, place_scipy, robust_place
 from .errors import ParameterError, SimulationDiverged
+from .paper import PAPER_POLES
 from .params import Actuators, Disturbance, Params, Reference, Vehicle
 
 X0 = (0.05, 0.0, 0.0, 0.0)

@@ -7,10 +7,13 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
+from hssv_casadi.analysis import conditioning as C
+from hssv_casadi.analysis import optimise as O
 from hssv_casadi.analysis import placement as P
 from hssv_casadi.analysis.linearize import plant_jacobians
-from hssv_casadi.analysis.placement import (PAPER_K, PAPER_POLES, DesignNotAccepted,
-                                            PlacementError, robust_place)
+from hssv_casadi.analysis.placement import robust_place
+from hssv_casadi.errors import DesignNotAccepted, PlacementError
+from hssv_casadi.paper import PAPER_K, PAPER_POLES
 
 EPS = np.finfo(float).eps
 
@@ -63,7 +66,7 @@ def test_random_controllable_systems(n, m, n_pairs):
     assert K.shape == (m, n) and np.isrealobj(K) and np.isrealobj(res.X)
     # independent check of the poles (not the result's own matching)
     lam = np.linalg.eigvals(A + B @ K)
-    achieved, err = P.match_poles(lam, poles)
+    achieved, err = C.match_poles(lam, poles)
     assert err <= 1e-8, (achieved, poles)
     # X really is an eigenvector matrix of A + B K: (A + B K) X = X Lambda_real
     L = real_block_lambda(list(res.requested_poles))
@@ -77,7 +80,7 @@ def test_random_controllable_systems(n, m, n_pairs):
     # and the unit-column kappa_F of the robust design is no worse than YT's unit-column one
     assert res.kappa_F_unit <= yt.kappa_F_unit * (1 + slack)
     # the optimum's own kappa_F(X) is the min over scaling of its K's eigenvectors
-    assert res.kappa_F == pytest.approx(P.conditioning(A + B @ K).kappa_F, rel=1e-6)
+    assert res.kappa_F == pytest.approx(C.conditioning(A + B @ K).kappa_F, rel=1e-6)
 
 
 def test_robust_strictly_better_somewhere():
@@ -122,10 +125,10 @@ def test_line_search_and_bfgs_on_a_quadratic():
     x0 = np.ones(5)
     phi0, g0 = f(x0)
     d = -g0
-    alpha, fa = P.armijo_goldstein(lambda a: f(x0 + a * d)[0], phi0, float(g0 @ d))
+    alpha, fa = O.armijo_goldstein(lambda a: f(x0 + a * d)[0], phi0, float(g0 @ d))
     slope = float(g0 @ d)
     assert phi0 + 0.9 * alpha * slope <= fa <= phi0 + 0.1 * alpha * slope   # Goldstein
-    res = P.bfgs_minimise(f, x0, gtol=1e-12)
+    res = O.bfgs_minimise(f, x0, gtol=1e-12)
     assert res.converged
     np.testing.assert_allclose(res.theta, x_star, rtol=1e-8, atol=1e-10)
 
@@ -159,7 +162,7 @@ def test_paper_k_preset_is_as_printed_and_does_not_place_the_poles():
     for conv in ("consistent", "published"):
         A, B = plant_jacobians(hc.Params(vehicle=hc.Vehicle(convention=conv)))
         lam = P.gain_eigenvalues(A, B, PAPER_K)
-        _, err = P.match_poles(lam, PAPER_POLES)
+        _, err = C.match_poles(lam, PAPER_POLES)
         assert err > 0.1                          # nowhere near -5, -15, -58, -178
         assert lam.real.max() > 0.0               # it destabilises (MODEL.md section 6)
 
@@ -266,6 +269,6 @@ def test_repeated_poles_up_to_rank_b(A, B, poles):
     res = robust_place(A, B, poles)
     assert res.accepted, res.reason
     lam = np.linalg.eigvals(np.asarray(A) + np.asarray(B) @ res.K)
-    assert P.match_poles(lam, poles)[1] <= 1e-8
+    assert C.match_poles(lam, poles)[1] <= 1e-8
     assert res.kappa_F <= res.baseline("scipy YT").kappa_F * (1 + 1e-12)
     assert np.linalg.cond(res.X) < 1e6          # non-defective: X is invertible

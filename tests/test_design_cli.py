@@ -8,7 +8,8 @@ import pytest
 import hssv_casadi as hc
 from hssv_casadi.analysis import robustness as R
 from hssv_casadi.analysis.linearize import plant_jacobians
-from hssv_casadi.analysis.placement import PAPER_POLES, place_scipy, robust_place
+from hssv_casadi.analysis.placement import place_scipy, robust_place
+from hssv_casadi.paper import PAPER_POLES
 from hssv_casadi.cli import main
 
 

@@ -13,7 +13,8 @@ from hssv_casadi import controllers
 from hssv_casadi.analysis import ladrc_design
 from hssv_casadi.analysis.linearize import plant_jacobians
 from hssv_casadi.analysis.lqr import augmented_model, lqr_rate_penalty
-from hssv_casadi.analysis.placement import PAPER_POLES, place_scipy
+from hssv_casadi.analysis.placement import place_scipy
+from hssv_casadi.paper import PAPER_POLES
 from hssv_casadi.model.ladrc import leso_matrices
 
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.linearize import level_trim, linearize, plant_jacobians
+from hssv_casadi.analysis.linearize import linearize, plant_jacobians
+from hssv_casadi.analysis.trim import level_trim
 from hssv_casadi.functions import build
 
 REL = 1e-6

@@ -276,7 +276,8 @@ def test_paper_interval_has_no_solution(lure4):
 
 
 def test_paper_numbers_own_c3():
-    from hssv_casadi.roa_report import PAPER, _paper_comparison
+    from hssv_casadi.paper import PAPER_ROA as PAPER
+    from hssv_casadi.roa_report import _paper_comparison
 
     cmp = _paper_comparison(hc.Vehicle())
     assert cmp["c3_from_P_on_abs_w_3_5"] == pytest.approx(7.786, abs=5e-4)   # MODEL.md 7
@@ -411,7 +412,7 @@ def test_bad_inputs(lure4):
 
 
 def test_unstable_gain_is_refused_with_the_reason():
-    from hssv_casadi.roa_report import PAPER
+    from hssv_casadi.paper import PAPER_ROA as PAPER
 
     sys = lure_system(hc.Params(K=PAPER["K"]))
     assert isinstance(sys, LureSystem) and not sys.hurwitz

@@ -27,13 +27,9 @@ import numpy as np
 from .. import layout
 from ..errors import ParameterError
 from ..params import Actuators, Ladrc, Params
+from ..paper import PAPER_B, PAPER_K_Y, PAPER_OMEGA_C, PAPER_OMEGA_O
 from .lqr import augmented_model, lqr_rate_penalty
 
-#: The paper's choice (section 5.1): p = 2, b = 10, omega_c = 6, omega_o = 8, k_Y = 3.
-PAPER_B = 10.0
-PAPER_OMEGA_C = 6.0
-PAPER_OMEGA_O = 8.0
-PAPER_K_Y = 3.0
 
 #: The depth design's weights (docs/ladrc.md): inner LQR on [x; delta] with a tiny depth
 #: weight, unit w and q weights, theta weight 10, rate weight 0.01 per (rad/s)^2.

@@ -78,14 +78,3 @@ def linearize_trim(point, *, order: str = "paper") -> control.StateSpace:
     """:func:`linearize` at a :class:`~hssv_casadi.analysis.trim.TrimPoint`."""
     return linearize(point.params, point.x, point.u, order=order)
 
-
-def level_trim(params: Params) -> dict:
-    """Level-flight trim without planing: x = 0 (w = q = theta = 0), u solving w' = q' = 0.
-
-    Returns ``{"delta_c": rad, "delta_f": rad, "within_limits": bool}``. Kept for its
-    callers; :func:`hssv_casadi.analysis.trim.trim` gives the full operating point.
-    """
-    from .trim import trim
-
-    t = trim(params)
-    return {"delta_c": t.delta_c, "delta_f": t.delta_f, "within_limits": t.within_limits}

@@ -38,107 +38,18 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.optimize
 import scipy.signal
 
-from ..errors import DesignNotAccepted, ParameterError, PlacementError
+from ..errors import DesignNotAccepted, PlacementError
+from .conditioning import (condition_number_2, condition_number_fro, conditioning, match_poles,
+                           readonly)
+from .optimise import bfgs_minimise
 
-PAPER_POLES = (-5.0, -15.0, -58.0, -178.0)
-
-#: The paper's printed gain (its Eq. 32), exactly as printed: rows [delta_c, delta_f],
-#: columns [z, w, q, theta]. It does NOT place PAPER_POLES on any form of this model
-#: (MODEL.md section 6): a preset for comparison, never a default.
-PAPER_K = ((100.1615, -1.2001, -3.2425, -50.02),
-           (-3.4707, 0.4148, 1.0375, 62.8821))
-
-#: The condition number the paper reports for its K (section 3.1).
-PAPER_KAPPA_F = 6.2895e5
 
 #: Closed-loop poles must match the request to this relative error (MODEL.md section 10).
 POLE_RTOL = 1e-8
 
 _EPS = np.finfo(float).eps
-
-
-# --------------------------------------------------------------------------------------
-# Condition numbers
-# --------------------------------------------------------------------------------------
-def condition_number_fro(X: np.ndarray) -> float:
-    """kappa_F(X) = ||X||_F ||X^-1||_F."""
-    return float(np.linalg.norm(X, "fro") * np.linalg.norm(np.linalg.inv(X), "fro"))
-
-
-def condition_number_2(X: np.ndarray) -> float:
-    """kappa_2(X) = ||X||_2 ||X^-1||_2 (the one in the Bauer-Fike theorem)."""
-    return float(np.linalg.cond(X, 2))
-
-
-@dataclass(frozen=True)
-class Conditioning:
-    """How sensitive the eigenvalues of a (closed-loop) matrix are.
-
-    Attributes
-    ----------
-    eigenvalues : the eigenvalues (numpy order)
-    eigenvectors : unit-length right eigenvectors (columns, complex)
-    eigenvalue_condition : ||x_j|| ||y_j|| with y_j^H x_j = 1, per eigenvalue
-    kappa_F : min over column scalings of kappa_F(X) = sum of eigenvalue_condition
-    kappa_F_unit : kappa_F of the unit-column eigenvector matrix
-    kappa_2_unit : kappa_2 of the unit-column eigenvector matrix (a valid Bauer-Fike factor;
-        within sqrt(n) of the smallest over scalings, van der Sluis 1969)
-    kappa_2_scaled : kappa_2 of the eigenvector matrix scaled as for kappa_F (also valid)
-    """
-
-    eigenvalues: np.ndarray
-    eigenvectors: np.ndarray
-    eigenvalue_condition: np.ndarray
-    kappa_F: float
-    kappa_F_unit: float
-    kappa_2_unit: float
-    kappa_2_scaled: float = math.inf
-
-    @property
-    def kappa_2(self) -> float:
-        """The smaller of the two valid Bauer-Fike factors."""
-        return min(self.kappa_2_unit, self.kappa_2_scaled)
-
-
-def conditioning(A_cl: np.ndarray) -> Conditioning:
-    """Eigenvalue conditioning of ``A_cl`` (infinite numbers for a defective matrix)."""
-    A_cl = np.asarray(A_cl, dtype=float)
-    lam, X = np.linalg.eig(A_cl)
-    X = X / np.linalg.norm(X, axis=0)
-    try:
-        Y = np.linalg.inv(X)
-        if not np.all(np.isfinite(Y)):
-            raise np.linalg.LinAlgError
-    except np.linalg.LinAlgError:
-        inf = np.full(lam.shape, np.inf)
-        return Conditioning(_ro(lam), _ro(X), _ro(inf), math.inf, math.inf, math.inf)
-    cond = np.linalg.norm(Y, axis=1)                      # ||x_j|| = 1
-    return Conditioning(_ro(lam), _ro(X), _ro(cond), float(np.sum(cond)),
-                        float(np.linalg.norm(X, "fro") * np.linalg.norm(Y, "fro")),
-                        condition_number_2(X), condition_number_2(X * np.sqrt(cond)))
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.array(a)
-    a.setflags(write=False)
-    return a
-
-
-def match_poles(achieved, requested) -> tuple[np.ndarray, float]:
-    """``achieved`` reordered to pair with ``requested`` (least total distance), and the
-    largest relative error |achieved - requested| / |requested| (a requested 0 is measured
-    against the largest requested modulus)."""
-    achieved = np.asarray(achieved, dtype=complex)
-    requested = np.asarray(requested, dtype=complex)
-    cost = np.abs(achieved[None, :] - requested[:, None])
-    rows, cols = scipy.optimize.linear_sum_assignment(cost)
-    ordered = achieved[cols[np.argsort(rows)]]
-    scale = np.abs(requested)
-    scale = np.where(scale > 0, scale, max(float(np.max(scale)), 1.0))
-    return ordered, float(np.max(np.abs(ordered - requested) / scale))
 
 
 # --------------------------------------------------------------------------------------
@@ -370,104 +281,6 @@ def _theta_from_gain(prob: _Problem, A: np.ndarray, B: np.ndarray, K: np.ndarray
 
 
 # --------------------------------------------------------------------------------------
-# BFGS with the Armijo-Goldstein line search (step 3)
-# --------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Minimisation:
-    """One BFGS run: where it ended and how it got there."""
-
-    theta: np.ndarray
-    phi: float
-    gradient_norm: float      # ||d phi / d theta|| * ||theta|| (scale-free)
-    iterations: int
-    converged: bool
-    message: str
-
-
-def armijo_goldstein(f, phi0: float, slope: float, alpha0: float = 1.0, c: float = 0.1,
-                     max_steps: int = 60) -> tuple[float, float]:
-    """A step length alpha satisfying the Goldstein conditions
-    phi0 + (1 - c) alpha slope <= f(alpha) <= phi0 + c alpha slope  (0 < c < 1/2,
-    slope < 0): bisection between a step too long (Armijo fails) and a step too short
-    (the lower Goldstein bound fails), doubling while no upper bracket is known.
-    Returns (alpha, f(alpha)); (0, phi0) if no acceptable step was found."""
-    lo, hi = 0.0, math.inf
-    alpha = alpha0
-    best = (0.0, phi0)
-    for _ in range(max_steps):
-        fa = f(alpha)
-        if not fa <= phi0 + c * alpha * slope:          # too long (or inf/nan)
-            hi = alpha
-        elif fa < phi0 + (1.0 - c) * alpha * slope:     # too short
-            best = (alpha, fa) if fa < best[1] else best
-            lo = alpha
-        else:
-            return alpha, fa
-        if fa <= phi0 + c * alpha * slope and fa < best[1]:
-            best = (alpha, fa)
-        alpha = 2.0 * lo if math.isinf(hi) else 0.5 * (lo + hi)
-    return best
-
-
-def bfgs_minimise(fun, theta0: np.ndarray, *, gtol: float = 1e-10, max_iter: int = 500,
-                  noise=None) -> Minimisation:
-    """Minimise ``fun(theta) -> (value, gradient)`` by BFGS (inverse-Hessian update, skipped
-    when the curvature y^T s is not positive) with :func:`armijo_goldstein` steps.
-
-    Stops when ||grad|| ||theta|| <= max(gtol, noise(theta)) (the objective here is invariant
-    under a common scaling of theta, so this is the scale-free first-order condition), when
-    no step decreases the objective, or when five successive steps decrease it by less than
-    ``noise(theta)`` (the objective's own rounding level; 0 if ``noise`` is None).
-    """
-    theta = np.array(theta0, dtype=float)
-    phi, g = fun(theta)
-    if not np.isfinite(phi):
-        return Minimisation(_ro(theta), phi, math.inf, 0, False, "singular start")
-    H = np.eye(theta.size)
-    it = 0
-    message = "maximum iterations"
-    converged = False
-    first = True
-    stalls = 0
-    for it in range(1, max_iter + 1):
-        level = 0.0 if noise is None else float(noise(theta))
-        gn = float(np.linalg.norm(g) * np.linalg.norm(theta))
-        if gn <= max(gtol, level):
-            converged, message, it = True, "gradient", it - 1
-            break
-        d = -H @ g
-        slope = float(g @ d)
-        if slope >= 0:                                  # lost descent: restart
-            H = np.eye(theta.size)
-            d, slope = -g, -float(g @ g)
-        alpha, _ = armijo_goldstein(lambda a: fun(theta + a * d)[0], phi, slope)
-        if alpha == 0.0:
-            converged = True
-            message = "no decrease along the search direction (minimum to rounding)"
-            break
-        s = alpha * d
-        theta_new = theta + s
-        phi_new, g_new = fun(theta_new)
-        stalls = stalls + 1 if phi - phi_new <= level else 0
-        y = g_new - g
-        ys = float(y @ s)
-        if ys > 1e-12 * np.linalg.norm(y) * np.linalg.norm(s):
-            if first:
-                H = np.eye(theta.size) * ys / float(y @ y)
-                first = False
-            rho = 1.0 / ys
-            Hy = H @ y
-            H = H - rho * (np.outer(s, Hy) + np.outer(Hy, s)) \
-                + (rho * rho * float(y @ Hy) + rho) * np.outer(s, s)
-        theta, phi, g = theta_new, phi_new, g_new
-        if stalls >= 5:
-            converged, message = True, "decrease below the rounding level for 5 steps"
-            break
-    gn = float(np.linalg.norm(g) * np.linalg.norm(theta))
-    return Minimisation(_ro(theta), float(phi), gn, it, converged, message)
-
-
-# --------------------------------------------------------------------------------------
 # Baselines
 # --------------------------------------------------------------------------------------
 def place_scipy(A, B, poles, method: str = "YT") -> tuple[np.ndarray, np.ndarray]:
@@ -517,7 +330,7 @@ def _baseline(method: str, A, B, poles) -> Baseline:
         return Baseline(method, None, None, nan, nan, nan, nan, f"refused: {exc}")
     c = conditioning(A + B @ K)
     achieved, err = match_poles(c.eigenvalues, poles)
-    return Baseline(method, _ro(K), _ro(achieved), err, c.kappa_F, c.kappa_F_unit,
+    return Baseline(method, readonly(K), readonly(achieved), err, c.kappa_F, c.kappa_F_unit,
                     c.kappa_2_unit, note)
 
 
@@ -714,9 +527,9 @@ def robust_place(A, B, poles, *, n_random_starts: int = 8, seed: int = 0,
         + (f"{best_b.kappa_F:.6g} ({best_b.method})" if best_b else "(no baseline placed "
            "the poles)"))
     res = PlacementResult(
-        K=_ro(K), X=_ro(X), kappa_F=kappa_X, kappa_F_unit=c.kappa_F_unit, kappa_2=kappa_2,
-        kappa_2_unit=c.kappa_2_unit, requested_poles=_ro(prob.poles),
-        achieved_poles=_ro(achieved), pole_error_rel=err, iterations=best.iterations,
+        K=readonly(K), X=readonly(X), kappa_F=kappa_X, kappa_F_unit=c.kappa_F_unit, kappa_2=kappa_2,
+        kappa_2_unit=c.kappa_2_unit, requested_poles=readonly(prob.poles),
+        achieved_poles=readonly(achieved), pole_error_rel=err, iterations=best.iterations,
         total_iterations=total, start=label, n_starts=len(starts), seed=int(seed),
         converged=best.converged, gradient_norm=best.gradient_norm, baselines=baselines,
         best_baseline=best_b.method if best_b else None, accepted=accepted, reason=reason)

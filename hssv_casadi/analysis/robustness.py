@@ -27,10 +27,11 @@ import scipy.optimize
 from .. import layout
 from ..errors import ParameterError
 from ..functions import build
+from ..paper import PAPER_POLES
 from ..params import Params, Vehicle
+from .conditioning import conditioning, match_poles, readonly
 from .linearize import plant_jacobians
-from .placement import (PAPER_POLES, conditioning, match_poles, robust_place,
-                        _ro)
+from .placement import robust_place
 from .trim import TrimPoint, trim
 
 #: The physical parameters perturbed by default: the vehicle and the water (not the operating
@@ -229,9 +230,9 @@ def perturbation_study(gains: dict, *, base_params: Params | None = None, rel: f
         shift = np.max(np.min(np.abs(eig[:, :, None] - nominal[None, None, :]), axis=2), axis=1)
         matched = np.array([match_poles(e, nominal)[0] for e in eig])
         out[label] = RobustnessResult(
-            label, _ro(K), _ro(nominal), c.kappa_2, c.kappa_F, samples, _ro(matched),
-            _ro(shift), _ro(norm_E), _ro(c.kappa_2 * norm_E), _ro(c.kappa_F * norm_E),
-            _ro(eig.real.max(axis=1)))
+            label, readonly(K), readonly(nominal), c.kappa_2, c.kappa_F, samples, readonly(matched),
+            readonly(shift), readonly(norm_E), readonly(c.kappa_2 * norm_E), readonly(c.kappa_F * norm_E),
+            readonly(eig.real.max(axis=1)))
     return out
 
 
@@ -368,7 +369,7 @@ def design_at(V: float, sigma: float, poles=PAPER_POLES, *, convention: str = "c
     r, _ = stability_radius(Acl)
     c = conditioning(Acl)
     return OperatingPointDesign(
-        float(V), float(sigma), tp, _ro(np.linalg.eigvals(A)), res.K, res.kappa_F,
+        float(V), float(sigma), tp, readonly(np.linalg.eigvals(A)), res.K, res.kappa_F,
         res.kappa_F_unit, yt.kappa_F, yt.kappa_F_unit, res.accepted, float(lam.real.max()),
         r, float(-lam.real.max() / c.kappa_2), gain_margins(A, B, res.K))
 

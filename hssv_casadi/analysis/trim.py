@@ -26,7 +26,7 @@ import numpy as np
 from .. import layout
 from ..errors import ParameterError
 from ..functions import build
-from ..params import Params, Vehicle
+from ..params import Params
 from .linearize import plant_jacobians, plant_rhs_value
 
 
@@ -158,7 +158,8 @@ def planing_trims(params: Params | None = None, n: int = 9, w_max: float = 5.0
     return [trim(params, w) for w in ws]
 
 
-def vehicle_at(V: float, sigma: float, convention: str = "consistent",
-               base: Vehicle | None = None) -> Vehicle:
-    """``base`` (default :class:`Vehicle`) at another speed and cavitation number."""
-    return dataclasses.replace(base or Vehicle(), V=V, sigma=sigma, convention=convention)
+def level_trim(params: Params) -> dict:
+    """Level-flight trim as a dict: ``{"delta_c": rad, "delta_f": rad, "within_limits":
+    bool}`` of :func:`trim` (what ``hssv linearize`` prints)."""
+    t = trim(params)
+    return {"delta_c": t.delta_c, "delta_f": t.delta_f, "within_limits": t.within_limits}
