@@ -30,7 +30,7 @@ import numpy as np
 import hssv_casadi as hc
 from hssv_casadi.runtime.batch import load_batch
 from hssv_casadi.reference_python import PythonClosedLoop
-from hssv_casadi.scenarios import pole_placement_gain
+from hssv_casadi.controllers import pole_placement_gain
 from hssv_casadi.sweep import ChunkTask, RandomUniform, Sweep, ROOT, run_chunk, run_sweep
 from timing import busy_processes, clock_ghz, interleaved, overhead, speedup
 

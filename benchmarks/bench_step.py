@@ -25,7 +25,7 @@ from scipy.integrate import solve_ivp
 import hssv_casadi as hc
 from hssv_casadi.functions import build
 from hssv_casadi.reference_python import PythonClosedLoop
-from hssv_casadi.scenarios import pole_placement_gain
+from hssv_casadi.controllers import pole_placement_gain
 from timing import clock_ghz, interleaved, ratios
 
 N_STEPS = 20_000

@@ -119,7 +119,7 @@ def load_config(path: str | Path) -> tuple[str, Sweep, int]:
     params = _apply_base(Params(actuators=Actuators(mode=mode)), cfg.get("base", {}))
     kind = ctl.get("kind", "pole_placement")
     if kind == "pole_placement":
-        from .scenarios import pole_placement_gain
+        from .controllers import pole_placement_gain
 
         K = pole_placement_gain(params.vehicle)
     elif kind == "gain":

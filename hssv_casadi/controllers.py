@@ -6,7 +6,7 @@ passed in (``K=``) so a user's own design slots in the same way.
 
 Presets
 -------
-``pp``            pole placement of the paper's poles (``scenarios.pole_placement_gain``)
+``pp``            pole placement of the paper's poles (``controllers.pole_placement_gain``)
 ``pp-slow``       pole placement of slower poles :data:`SLOW_POLES`
 ``lqr-rate``      LQR on [x; delta] with a penalty on the actuator rate
 ``paper-k``       the paper's printed K (Eq. 32): does not place its poles (MODEL.md 6)
@@ -25,6 +25,7 @@ import numpy as np
 from .analysis import ladrc_design
 from .analysis.linearize import plant_jacobians
 from .analysis.lqr import lqr_rate_penalty
+from .analysis.placement import PLACEMENT_METHODS, place_scipy, robust_place
 from .errors import ParameterError
 from . import paper
 from .paper import PAPER_K as _PAPER_K_PRINTED
@@ -59,14 +60,29 @@ class Controller:
         return dataclasses.replace(base or Params(), K=self.K, ladrc=self.ladrc)
 
 
+def pole_placement_gain(vehicle: Vehicle | None = None, poles=PAPER_POLES,
+                        method: str = "robust") -> np.ndarray:
+    """K (2x4, delta = +K x) placing ``poles`` on the plant linearised at level flight.
+
+    ``method``: "robust" (the minimum-kappa_F design of
+    :func:`hssv_casadi.analysis.placement.robust_place`, the default), or scipy's "YT" or
+    "KNV0" (the baselines).
+    """
+    if method not in PLACEMENT_METHODS:
+        raise ParameterError("method", method, f"one of {PLACEMENT_METHODS}")
+    A, B = plant_jacobians(Params(vehicle=vehicle or Vehicle()))
+    if method == "robust":
+        return np.array(robust_place(A, B, poles).K)
+    K, _ = place_scipy(A, B, poles, method=method)
+    return K
+
+
 def _jac(vehicle: Vehicle | None):
     return plant_jacobians(Params(vehicle=vehicle or Vehicle()))
 
 
 def pole_placement(vehicle: Vehicle | None = None, poles=PAPER_POLES, K=None) -> Controller:
     """Pole placement alone (the LESO runs on the paper's Y, u is not applied)."""
-    from .scenarios import pole_placement_gain
-
     K = pole_placement_gain(vehicle, poles) if K is None else np.asarray(K, float)
     return Controller("pp" if tuple(poles) == PAPER_POLES else "pp-slow", K,
                       ladrc_design.paper_ladrc(K[:, :4], enabled=False),
@@ -113,8 +129,6 @@ def ladrc(vehicle: Vehicle | None = None, preset: str = DEFAULT_LADRC_PRESET, *,
                           f"inner rate-penalised LQR + LADRC on z via the fin "
                           f"(b = {lad.b:.4g}, omega_c = {lad.omega_c:g}, "
                           f"omega_o = {lad.omega_o:g})")
-    from .scenarios import pole_placement_gain
-
     Kpp = pole_placement_gain(vehicle) if K is None else np.asarray(K, float)
     b_val = b if b is not None else (paper.PAPER_B if preset == "paper"
                                      else ladrc_design.paper_model_b(A, B, Kpp[:, :4]))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots, scenarios
+from . import controllers, plots, scenarios
 from .files import atomic_write_json, atomic_write_text
 
 METRIC_COLUMNS = [
@@ -179,7 +179,6 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
 
 def _robustness(model) -> tuple[str, dict]:
     """Largest pulse survived (limited servos) and the designs at off-design speeds."""
-    from . import controllers
 
     designs = [controllers.pole_placement(), controllers.ladrc(),
                controllers.pole_placement_slow(), controllers.lqr_rate()]
@@ -252,7 +251,7 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
     from .analysis.linearize import plant_jacobians
 
     # YT: the gain of MODEL.md's independent numbers
-    K = scenarios.pole_placement_gain(method="YT")
+    K = controllers.pole_placement_gain(method="YT")
     A, B = plant_jacobians(Params())
     base = Params(actuators=Actuators(mode="ideal"), K=K)
     study = ladrc_design.b_study(base, A, B)
@@ -280,7 +279,6 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
                          "eigenvalues_real": [complex(e).real for e in st["eigenvalues"]],
                          "eigenvalues_imag": [complex(e).imag for e in st["eigenvalues"]],
                          "run": s}
-    from . import controllers
 
     pk = controllers.paper_k().K
     ev_pk = np.linalg.eigvals(A + B @ pk)
@@ -310,7 +308,6 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
 
 def leso_section(model, out: Path) -> tuple[str, dict]:
     """Figures 10-12: the default LADRC's LESO with r = 0, a step and a sinusoid."""
-    from . import controllers
 
     c = controllers.ladrc()
     specs = [("fig10", "r = 0", None), ("fig11", "step", scenarios.STEP_REFERENCE),
@@ -350,7 +347,6 @@ def leso_section(model, out: Path) -> tuple[str, dict]:
 
 def ladrc_figures_section(model, out: Path) -> tuple[str, dict]:
     """Figures 13-15 (r = 0) and 16-18 (pulse disturbance): default LADRC vs pole placement."""
-    from . import controllers
 
     lad, pp = controllers.ladrc(), controllers.pole_placement()
     summaries, text = {}, []
@@ -468,7 +464,7 @@ CHOICES = """## Choices made where the paper is silent
   default depth LADRC, b = -Re(G(j omega_c)) omega_c^2 with G the transfer from u to z of the
   linearised inner loop (docs/ladrc.md).
 - **Gain**: the independent numbers (b study) use scipy's YT placement explicitly; the other
-  runs use `scenarios.pole_placement_gain`, the robust (minimum kappa_F) design; Figs. 2-4
+  runs use `controllers.pole_placement_gain`, the robust (minimum kappa_F) design; Figs. 2-4
   show both.
 - **LESO initial state**: zero (as the paper); the observer converges from the 5 cm error.
 - **Limits**: 20 deg and 600 deg/s (MODEL.md section 5).

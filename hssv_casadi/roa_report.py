@@ -94,14 +94,14 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
     Parameters
     ----------
     model : BatchModel or CompiledModel (used only if ``simulate``; default: the built library)
-    K : gain (default :func:`hssv_casadi.scenarios.pole_placement_gain`)
+    K : gain (default :func:`hssv_casadi.controllers.pole_placement_gain`)
     y_max : interval of y for the estimates [m/s]; None: the volume-optimal one of the transom
         injection (:func:`hssv_casadi.analysis.roa.best_estimate`), used for both injections
     n_inside, n_boundary : seeded samples inside / on the boundary of each estimate
     grid_n : grid points per axis in each plane of :data:`GRID_PAIRS`
     """
     from .errors import ParameterError
-    from .scenarios import pole_placement_gain
+    from .controllers import pole_placement_gain
 
     if y_max is not None:
         check_positive("y_max", y_max)

@@ -9,34 +9,15 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from .analysis.linearize import plant_jacobians
-from .analysis.placement import PLACEMENT_METHODS, place_scipy, robust_place
-from .errors import ParameterError, SimulationDiverged
+from . import controllers as C
+from .controllers import pole_placement_gain
+from .errors import SimulationDiverged
 from .paper import PAPER_POLES
 from .params import Actuators, Disturbance, Params, Reference, Vehicle
 
 X0 = (0.05, 0.0, 0.0, 0.0)
 T_FINAL = 2.0
 DT = 1.0e-4
-
-
-def pole_placement_gain(vehicle: Vehicle | None = None, poles=PAPER_POLES,
-                        method: str = "robust") -> np.ndarray:
-    """K (2x4, delta = +K x) placing ``poles`` on the plant linearised at level flight.
-
-    ``method``: "robust" (the minimum-kappa_F design of
-    :func:`hssv_casadi.analysis.placement.robust_place`, the default), or scipy's "YT" or
-    "KNV0" (the baselines).
-    """
-    if method not in PLACEMENT_METHODS:
-        raise ParameterError("method", method, f"one of {PLACEMENT_METHODS}")
-    A, B = plant_jacobians(Params(vehicle=vehicle or Vehicle()))
-    if method == "robust":
-        return np.array(robust_place(A, B, poles).K)
-    K, _ = place_scipy(A, B, poles, method=method)
-    return K
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -88,11 +69,6 @@ def pole_placement(mode: str = "limited", vehicle: Vehicle | None = None,
                                 f"{mode} actuators")
 
 
-def with_actuators(s: Scenario, mode: str) -> Scenario:
-    return dataclasses.replace(s, name=s.name.rsplit("_", 1)[0] + f"_{mode}",
-                               params=dataclasses.replace(s.params, actuators=Actuators(mode=mode)))
-
-
 # --- LADRC scenarios (Figures 10-18) and the design comparison ----------------------------
 #: Figures 16-18: a pulse on w' of 10 m/s^2 (about 1 g) on [1.0 s, 1.1 s): by itself it would
 #: add 1 m/s to w, about 60 % of the planing onset (1.64 m/s). Chosen here (the paper is
@@ -118,8 +94,6 @@ def controller_scenario(controller, mode: str = "limited", *, disturbance=None,
 
 def design_comparison(vehicle: Vehicle | None = None, disturbance=None) -> list[Scenario]:
     """The headline runs: every design x (ideal, limited) x (r = 0, the pulse disturbance)."""
-    from . import controllers as C
-
     designs = [C.pole_placement(vehicle), C.ladrc(vehicle), C.pole_placement_slow(vehicle),
                C.lqr_rate(vehicle), C.ladrc(vehicle, preset="paper"),
                C.ladrc(vehicle, preset="paper-model-b")]

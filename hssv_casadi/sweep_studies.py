@@ -239,7 +239,7 @@ def default_controllers() -> dict[str, Params]:
     servos."""
     from . import controllers
     from .params import Actuators
-    from .scenarios import pole_placement_gain
+    from .controllers import pole_placement_gain
 
     K = pole_placement_gain()
     out = {f"pole placement, {m} servos": Params(K=K, actuators=Actuators(mode=m))

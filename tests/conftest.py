@@ -12,7 +12,7 @@ def model():
 @pytest.fixture(scope="session")
 def pp_gain():
     # YT explicitly: MODEL.md's independent numbers (section 9) are for the YT gain.
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     return pole_placement_gain(method="YT")
 

@@ -48,7 +48,7 @@ def test_simulate_writes_everything(tmp_path, capsys):
 
 def test_simulate_divergence_is_reported(tmp_path, capsys, model):
     import hssv_casadi as hc
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     code = main(["simulate", "--t-final", "1.0", "--out", str(tmp_path)])
     err = capsys.readouterr().err
@@ -96,7 +96,7 @@ def test_figures_label_degrees_and_grid_every_visible_axes(model):
     on every axes that is shown, none on the blank ones a layout leaves."""
     import hssv_casadi as hc
     from hssv_casadi import plots
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     res = model.simulate(hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal")),
                          x0=(0.05, 0, 0, 0), t_final=0.2, record_every=10)

@@ -168,7 +168,7 @@ def test_paper_k_preset_is_as_printed_and_does_not_place_the_poles():
 
 
 def test_scenarios_gain_defaults_to_robust():
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     A, B = plant_jacobians(hc.Params())
     K = pole_placement_gain()

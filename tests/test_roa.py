@@ -15,7 +15,7 @@ from hssv_casadi.analysis.linearize import plant_jacobians
 from hssv_casadi.analysis.lure import LureSystem, lure_system, planing_column, transfer
 from hssv_casadi.functions import build
 from hssv_casadi.reference_python import PythonClosedLoop
-from hssv_casadi.scenarios import pole_placement_gain
+from hssv_casadi.controllers import pole_placement_gain
 
 # Rounding of an evaluation of O(1e3 .. 1e5)-sized terms in double precision: the
 # "exact" identities below hold to this relative level (a few hundred ulps).

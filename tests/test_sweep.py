@@ -19,7 +19,7 @@ from hssv_casadi.sweep import (Grid, LatinHypercube, RandomUniform, SerialExecut
 
 @pytest.fixture(scope="module")
 def small_sweep():
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="limited"))
     return Sweep(base=base, samples=RandomUniform({"vehicle.V": (67.5, 82.5),
@@ -281,7 +281,7 @@ def test_roa_and_monte_carlo_studies(small_sweep, tmp_path):
 def test_monte_carlo_failures_name_the_sample_and_its_clearance(tmp_path):
     """Limited servos with pole placement diverge from z0 = 5 cm: the failure table lists the
     earliest ones with their own parameter deviations and the transom clearance Rc - R."""
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="limited"))
     mc = sweep_studies.monte_carlo_sweep(base, n=12, seed=3, t_final=0.4, chunk_size=6)

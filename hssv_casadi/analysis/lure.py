@@ -42,7 +42,10 @@ import numpy as np
 from .. import layout
 from ..errors import LureError, ParameterError
 from ..functions import DEFAULT_OPTIONS, build
+from ..paper import PAPER_POLES
 from ..params import Actuators, Params, Vehicle
+from .linearize import plant_jacobians
+from .placement import robust_place
 
 INJECTIONS: tuple[str, ...] = ("transom", "delta_c")
 """Where the planing force enters the Lur'e form: at the transom (direct) or through the
@@ -233,7 +236,7 @@ def lure_system(params: Params | None = None, K=None, *, injection: str = "trans
         Vehicle (and servo bandwidth); its K is used unless ``K`` is given.
     K : (2, 4) or (2, 6) array, optional
         delta_cmd = +K [x; delta]. Default: ``params.K`` if ``params`` is given, else
-        :func:`hssv_casadi.scenarios.pole_placement_gain` for ``vehicle``.
+        :func:`hssv_casadi.controllers.pole_placement_gain` for ``vehicle``.
     injection : ``"transom"`` (direct) or ``"delta_c"`` (the paper's)
     servos : include the two servo states in the linear part (6 states) or not (4 states)
     vehicle : Vehicle, used when ``params`` is not given
@@ -252,9 +255,8 @@ def lure_system(params: Params | None = None, K=None, *, injection: str = "trans
     if params is None:
         vehicle = vehicle or Vehicle()
         if K is None:
-            from ..scenarios import pole_placement_gain
-
-            K = pole_placement_gain(vehicle)
+            # the robust placement of the paper's poles, as controllers.pole_placement_gain
+            K = np.array(robust_place(*plant_jacobians(Params(vehicle=vehicle)), PAPER_POLES).K)
         params = Params(vehicle=vehicle, K=K)
     elif not isinstance(params, Params):
         raise ParameterError("params", params, "a hssv_casadi.Params")

@@ -336,7 +336,7 @@ def _baseline(method: str, A, B, poles) -> Baseline:
 
 BASELINE_METHODS = ("scipy YT", "scipy KNV0", "control.place")
 
-#: Methods a caller can ask for by name (scenarios.pole_placement_gain, ``hssv design``).
+#: Methods a caller can ask for by name (controllers.pole_placement_gain, ``hssv design``).
 PLACEMENT_METHODS = ("robust", "YT", "KNV0")
 
 

@@ -200,7 +200,7 @@ def perturbation_study(gains: dict, *, base_params: Params | None = None, rel: f
 
     Examples
     --------
-    >>> from hssv_casadi.scenarios import pole_placement_gain
+    >>> from hssv_casadi.controllers import pole_placement_gain
     >>> from hssv_casadi.analysis.robustness import perturbation_study
     >>> res = perturbation_study({"robust": pole_placement_gain()}, n_samples=50)
     >>> res["robust"].bauer_fike_holds
