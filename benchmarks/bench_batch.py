@@ -31,7 +31,8 @@ import hssv_casadi as hc
 from hssv_casadi.runtime.batch import load_batch
 from hssv_casadi.reference_python import PythonClosedLoop
 from hssv_casadi.controllers import pole_placement_gain
-from hssv_casadi.sweep import ChunkTask, RandomUniform, Sweep, ROOT, run_chunk, run_sweep
+from hssv_casadi.files import repository_root
+from hssv_casadi.studies import ChunkTask, RandomUniform, Sweep, run_chunk, run_sweep
 from timing import busy_processes, clock_ghz, interleaved, overhead, speedup
 
 N_STEPS = 20_000
@@ -121,7 +122,7 @@ def main(argv=None) -> int:
 
     # the sweep machinery against the direct call of the same work (Params built per sample)
     task = ChunkTask(0, Sweep(**{**sw.__dict__, "threads": 2}), sw.samples.names, vals,
-                     batch.manifest["batch_build_id"], str(ROOT), None)
+                     batch.manifest["batch_build_id"], str(repository_root()), None)
     import concurrent.futures as cf
     import multiprocessing as mp
 

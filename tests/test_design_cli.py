@@ -123,7 +123,7 @@ def test_operating_point_sweep_reports_failures():
 
 
 def test_design_section(tmp_path, model):
-    from hssv_casadi.design_report import design_section
+    from hssv_casadi.report.design import design_section
 
     md, summary = design_section(tmp_path, model, n_samples=200)
     for name in ("design_robustness.png", "design_sweep.png"):

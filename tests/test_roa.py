@@ -9,6 +9,7 @@ import pytest
 
 import hssv_casadi as hc
 from hssv_casadi.analysis import roa
+from hssv_casadi.studies import roa_checks
 from hssv_casadi.analysis.circle import (SectorError, circle_criterion, largest_interval,
                                          nyquist, sector)
 from hssv_casadi.analysis.linearize import plant_jacobians
@@ -277,7 +278,7 @@ def test_paper_interval_has_no_solution(lure4):
 
 def test_paper_numbers_own_c3():
     from hssv_casadi.paper import PAPER_ROA as PAPER
-    from hssv_casadi.roa_report import _paper_comparison
+    from hssv_casadi.studies.roa import paper_comparison as _paper_comparison
 
     cmp = _paper_comparison(hc.Vehicle())
     assert cmp["c3_from_P_on_abs_w_3_5"] == pytest.approx(7.786, abs=5e-4)   # MODEL.md 7
@@ -322,7 +323,7 @@ def test_every_simulated_start_inside_converges(model, gain, servos, mode, rng):
     sys = lure_system(hc.Params(K=gain), servos=servos)
     est = roa.roa_estimate(sys, _wide(sys))
     x0 = np.vstack([est.sample(6, rng), est.sample(4, rng, boundary=True)])
-    ch = roa.simulate_starts(sys, x0, model, mode=mode, t_final=4.0)
+    ch = roa_checks.simulate_starts(sys, x0, model, mode=mode, t_final=4.0)
     assert ch.counts()["converged"] == 10, ch.final_error
 
 
@@ -336,7 +337,7 @@ def test_simulation_check_sees_outside(model):
     offsets = np.array([2.5, 3.5, 5.0, 7.0])        # w above the equilibrium [m/s]
     x0 = np.repeat(lure4.x_eq[None, :], offsets.size, axis=0)
     x0[:, 1] += offsets
-    ch = roa.simulate_starts(lure4, x0, model, t_final=4.0)
+    ch = roa_checks.simulate_starts(lure4, x0, model, t_final=4.0)
     assert not any(est.contains(x) for x in x0)
     # where the true region ends depends on K (YT: w_eq + 1.3..1.6 m/s), but it ends
     assert any(o != "converged" for o in ch.outcome), list(ch.outcome)
@@ -359,7 +360,7 @@ def test_simulation_check_is_the_single_run_simulator_run_by_run(model, gain, rn
     scale = np.array([1e-3, 1e-3, 1e-2, 1e-2, 1.0, 1.0])[:, None]
     x0 = x_eq + scale * (inside - x_eq)
     t_final = 0.5
-    ch = roa.simulate_starts(lure4, x0, model, mode=mode, t_final=t_final)
+    ch = roa_checks.simulate_starts(lure4, x0, model, mode=mode, t_final=t_final)
     assert set(ch.outcome) >= ({"converged", "diverged"} if mode == "limited"
                                else {"converged", "other"}), list(ch.outcome)
     p = hc.Params(K=gain, actuators=hc.Actuators(mode=mode))
@@ -372,7 +373,7 @@ def test_simulation_check_is_the_single_run_simulator_run_by_run(model, gain, rn
         if servo:
             full[4:6] = K4 @ x
         bounds = {nm: max(DEFAULT_BOUNDS[nm],
-                          abs(eq[i]) + roa.DIVERGE_FACTOR * abs(full[i] - eq[i]))
+                          abs(eq[i]) + roa_checks.DIVERGE_FACTOR * abs(full[i] - eq[i]))
                   for i, nm in enumerate(model.cl_states[:6])}
         try:
             r = model.simulate(p, x0=full, t_final=t_final, record_every=5000, bounds=bounds)
@@ -406,7 +407,7 @@ def test_bad_inputs(lure4):
         roa.roa_estimate("not a system", 1.0)
     with pytest.raises(roa.NoStabilisingSolution, match="\\[0, 0\\]"):
         roa.roa_estimate(lure4, 1.0)                  # no planing on |y| <= 1: beta = 0
-    from hssv_casadi.roa_report import study
+    from hssv_casadi.studies.roa import study
     with pytest.raises(hc.ParameterError, match="y_max"):
         study(None, y_max=-2.0, simulate=False)
 

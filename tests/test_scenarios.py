@@ -83,7 +83,7 @@ def test_cli_simulate_ladrc_options(tmp_path, capsys):
 
 
 def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model):
-    from hssv_casadi.reproduce import reproduce
+    from hssv_casadi.report import reproduce
 
     report = reproduce(tmp_path, model).read_text()
     for n in (2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 17, 18):
@@ -103,24 +103,34 @@ def test_unknown_controller_refused():
         controllers.ladrc(preset="fast")
 
 
-def test_reproduce_sweeps_discard_an_earlier_runs_chunks(tmp_path, monkeypatch, model):
+def test_reproduce_sweeps_discard_an_earlier_runs_chunks(tmp_path):
     """A second `make reproduce` after a rebuild must not stop on the first run's sweep folders
-    (run_sweep refuses to mix builds): the report's own chunk folders are started afresh."""
+    (run_sweep refuses to mix builds): the shipped studies start their chunk folders afresh,
+    and keep every other file."""
     import json
 
-    from hssv_casadi import reproduce, sweep_studies
+    from hssv_casadi.studies.shipped import discard_stale_sweeps
 
     stale = tmp_path / "sweeps" / "roa_c0"
     stale.mkdir(parents=True)
     (stale / "sweep.json").write_text(json.dumps({"batch_build_id": "an older build"}))
     keep = tmp_path / "sweeps" / "roa_c0.png"
     keep.write_bytes(b"png")
+    discard_stale_sweeps(tmp_path / "sweeps")
+    assert sorted(p.name for p in (tmp_path / "sweeps").iterdir()) == ["roa_c0.png"]
+
+
+def test_reproduce_sweeps_run_on_the_given_model(tmp_path, monkeypatch, model):
+    """reproduce(out, model=m): the sweep section runs on m's library, from fresh folders."""
+    from hssv_casadi.report import reproduction
+    from hssv_casadi.studies.shipped import ShippedStudies
+
     seen = {}
 
-    def fake_studies_report(folder, controllers, ellipses=None):
-        seen["left"] = sorted(p.name for p in folder.iterdir())
-        return "", {}
+    def fake_run(folder, controllers, **kw):
+        seen.update(kw)
+        return ShippedStudies((), 0, 0)
 
-    monkeypatch.setattr(sweep_studies, "studies_report", fake_studies_report)
-    reproduce._sweeps_section(model, tmp_path)
-    assert seen["left"] == ["roa_c0.png"]
+    monkeypatch.setattr(reproduction, "run_shipped_studies", fake_run)
+    reproduction._sweeps_section(model, tmp_path)
+    assert seen["library_dir"] == model.directory and seen["fresh"] is True

@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import cli, sweep_studies
-from hssv_casadi.cli_sweep import load_config
+from hssv_casadi import cli
+from hssv_casadi.report import sweeps as sweep_report
+from hssv_casadi.studies import monte_carlo, roa_maps
+from hssv_casadi.studies.configs import load_config
 from hssv_casadi.errors import ParameterError
-from hssv_casadi.sweep import (Grid, LatinHypercube, RandomUniform, SerialExecutor, Sweep,
+from hssv_casadi.studies import (Grid, LatinHypercube, RandomUniform, SerialExecutor, Sweep,
                                chunk_path, collect, run_sweep)
 
 
@@ -168,17 +170,17 @@ def test_other_sweep_in_same_folder_refused(small_sweep, tmp_path):
 
 def test_samples_deterministic_and_seeded():
     r = RandomUniform({"vehicle.V": (70, 80)}, n=10, seed=1)
-    a, b = r.values(3, 4), r.values(3, 4)
+    a, b = r.values(4), r.values(4)
     np.testing.assert_array_equal(a, b)
     assert a.shape == (10, 1) and np.all((a >= 70) & (a <= 80))
-    assert not np.array_equal(a, RandomUniform({"vehicle.V": (70, 80)}, n=10, seed=2).values(3, 4))
-    lhs = LatinHypercube({"vehicle.V": (70, 80), "x0.w": (-1, 1)}, n=20, seed=3).values(1, 20)
+    assert not np.array_equal(a, RandomUniform({"vehicle.V": (70, 80)}, n=10, seed=2).values(4))
+    lhs = LatinHypercube({"vehicle.V": (70, 80), "x0.w": (-1, 1)}, n=20, seed=3).values()
     # one sample per stratum of each axis
     for j, (lo, hi) in enumerate([(70, 80), (-1, 1)]):
         strata = np.floor((lhs[:, j] - lo) / (hi - lo) * 20).astype(int)
         assert sorted(strata) == list(range(20))
     g = Grid({"x0.z": [0.0, 0.1], "x0.w": [1.0, 2.0, 3.0]})
-    assert g.n == 6 and g.values(1, 6)[:, 0].tolist() == [0, 0, 0, 0.1, 0.1, 0.1]
+    assert g.n == 6 and g.values()[:, 0].tolist() == [0, 0, 0, 0.1, 0.1, 0.1]
 
 
 @pytest.mark.parametrize("make, name", [
@@ -255,27 +257,27 @@ def test_cli_sweep_end_to_end_and_resume(tmp_path, capsys):
 
 def test_roa_and_monte_carlo_studies(small_sweep, tmp_path):
     base = small_sweep.base
-    sw = sweep_studies.roa_sweep(base, {"x0.z": np.linspace(-0.04, 0.04, 5),
+    sw = roa_maps.roa_sweep(base, {"x0.z": np.linspace(-0.04, 0.04, 5),
                                         "x0.w": np.linspace(-0.3, 0.3, 4)},
                                  t_final=0.3, chunk_size=8)
     res = run_sweep(sw, tmp_path / "roa", executor=SerialExecutor())
-    x_ref = sweep_studies.reference_final_state(sw)
-    s = sweep_studies.roa_summary(res, x_ref)
+    x_ref = roa_maps.reference_final_state(sw)
+    s = roa_maps.roa_summary(res, x_ref)
     assert s["n"] == 20 and 0.0 <= s["fraction_attracted"] <= 1.0
-    fig = sweep_studies.roa_figure(res, x_ref, ellipse=(np.diag([1 / 0.03**2, 1 / 0.2**2]), 1.0))
+    fig = sweep_report.roa_figure(res, x_ref, ellipse=(np.diag([1 / 0.03**2, 1 / 0.2**2]), 1.0))
     assert fig.axes[0].get_xlabel() == "initial z [m]"
-    mc = sweep_studies.monte_carlo_sweep(
+    mc = monte_carlo.monte_carlo_sweep(
         hc.Params(K=base.K, actuators=hc.Actuators(mode="ideal")), n=16, seed=1,
         t_final=0.3, chunk_size=8)
     mres = run_sweep(mc, tmp_path / "mc")
-    ms = sweep_studies.mc_summary(mres)
+    ms = monte_carlo.mc_summary(mres)
     # ideal servos, z0 = 5 cm: the fin's peak rate is the step at t = 0, omega |K_f x0|
     # (1589 deg/s for the YT gain, 1208 for the robust one), whatever the perturbed vehicle
     assert ms["fraction_saturating"] == 1.0 and ms["fraction_diverged"] == 0.0
     K = np.asarray(base.K)
     step_rate = math.degrees(300.0 * abs(K[1, :4] @ np.array([0.05, 0.0, 0.0, 0.0])))
     assert math.isclose(ms["delta_f_peak_rate_deg_s"]["max"], step_rate, rel_tol=1e-9)
-    assert "| this |" in sweep_studies.mc_markdown({"this": ms})
+    assert "| this |" in sweep_report.mc_markdown({"this": ms})
 
 
 def test_monte_carlo_failures_name_the_sample_and_its_clearance(tmp_path):
@@ -284,11 +286,11 @@ def test_monte_carlo_failures_name_the_sample_and_its_clearance(tmp_path):
     from hssv_casadi.controllers import pole_placement_gain
 
     base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="limited"))
-    mc = sweep_studies.monte_carlo_sweep(base, n=12, seed=3, t_final=0.4, chunk_size=6)
+    mc = monte_carlo.monte_carlo_sweep(base, n=12, seed=3, t_final=0.4, chunk_size=6)
     res = run_sweep(mc, tmp_path / "mc")
     div = np.flatnonzero(res.columns["diverged"].astype(bool))
     assert div.size >= 4
-    fails = sweep_studies.mc_failures(res, base, limit=3)
+    fails = monte_carlo.mc_failures(res, base, limit=3)
     assert len(fails) == 3
     times = [f["diverged_at_s"] for f in fails]
     assert times == sorted(times) and times[0] == res.columns["diverged_at_s"][div].min()
@@ -300,6 +302,6 @@ def test_monte_carlo_failures_name_the_sample_and_its_clearance(tmp_path):
                             100 * (row["vehicle.L"] / base.vehicle.L - 1), rel_tol=1e-12)
         v = hc.Vehicle(**{k.split(".")[1]: x for k, x in row.items()})
         assert f["clearance_m"] == v.cavity_radius - v.R
-    md = sweep_studies.mc_failures_markdown(fails, base)
+    md = sweep_report.mc_failures_markdown(fails, base)
     nominal_mm = 1e3 * (base.vehicle.cavity_radius - base.vehicle.R)
     assert md.count("\n") == 2 + 3 and f"(nominal {nominal_mm:.1f})" in md

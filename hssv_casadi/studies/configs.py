@@ -1,4 +1,4 @@
-"""``hssv sweep CONFIG.toml --out DIR``: a sweep from a TOML file (examples in sweeps/).
+"""A sweep from a TOML file (``hssv sweep CONFIG.toml``; examples in sweeps/).
 
 Tables and keys (every unknown key is refused by name)::
 
@@ -16,18 +16,18 @@ Tables and keys (every unknown key is refused by name)::
 from __future__ import annotations
 
 import dataclasses
-import json
-import sys
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
-from .files import jsonable, atomic_write_json, atomic_write_text
-from .params import ACTUATOR_MODES, Actuators, Params
-from .sweep import (Grid, LatinHypercube, RandomUniform, Sweep, check_name, relative_range,
-                    run_sweep, with_fields)
+from ..controllers import pole_placement_gain
+from ..errors import ParameterError
+from ..params import ACTUATOR_MODES, Actuators, Params
+from .editing import with_fields
+from .names import check_name, relative_range
+from .samplers import Grid, LatinHypercube, RandomUniform
+from .sweep import Sweep
 
 _KEYS = {
     "": {"sweep", "controller", "base", "samples"},
@@ -119,8 +119,6 @@ def load_config(path: str | Path) -> tuple[str, Sweep, int]:
     params = _apply_base(Params(actuators=Actuators(mode=mode)), cfg.get("base", {}))
     kind = ctl.get("kind", "pole_placement")
     if kind == "pole_placement":
-        from .controllers import pole_placement_gain
-
         K = pole_placement_gain(params.vehicle)
     elif kind == "gain":
         if "K" not in ctl:
@@ -139,58 +137,3 @@ def load_config(path: str | Path) -> tuple[str, Sweep, int]:
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError("[sweep] workers", workers, "an integer >= 1")
     return study, Sweep(base=params, samples=samples, **kw), workers
-
-
-def cmd_sweep(args) -> int:
-    from .plots import save
-    from . import sweep_studies as st
-
-    study, sweep, workers = load_config(args.config)
-    if args.workers is not None:
-        workers = args.workers
-    executor, client = None, None
-    if args.dask:
-        from dask.distributed import Client
-
-        client = Client(args.dask)
-        executor = client.get_executor()
-    try:
-        res = run_sweep(sweep, args.out, executor=executor, workers=workers,
-                        progress=None if not args.no_progress else False)
-    finally:
-        if client is not None:
-            client.close()
-    out = Path(args.out)
-    from .files import atomic_write_npz
-
-    atomic_write_npz(out / "results.npz", names=np.array(res.names), values=res.values,
-                     x0=res.x0, x_final=res.x_final, raw=res.raw,
-                     **{f"col_{k}": v for k, v in res.columns.items()})
-    summary: dict = {"study": study, "n": len(res), "names": list(res.names)}
-    if study == "roa":
-        x_ref = st.reference_final_state(sweep)
-        summary.update(st.roa_summary(res, x_ref))
-        save(st.roa_figure(res, x_ref, title=f"Empirical ROA, {Path(args.config).stem}"),
-             out / "roa.png")
-    elif study == "monte_carlo":
-        summary.update(st.mc_summary(res))
-        atomic_write_text(out / "monte_carlo.md", st.mc_markdown({"this run": summary}))
-        save(st.mc_figure(res), out / "monte_carlo.png")
-    else:
-        summary["fraction_diverged"] = float(res.columns["diverged"].mean())
-    atomic_write_json(out / "summary.json", summary)
-    print(json.dumps(jsonable(summary), indent=2), file=sys.stdout)
-    return 0
-
-
-def register(subparsers) -> None:
-    s = subparsers.add_parser("sweep", help="run a sweep (ROA map, Monte Carlo, custom) from "
-                                            "a TOML file")
-    s.add_argument("config", help="TOML file (examples in sweeps/)")
-    s.add_argument("--out", required=True, help="folder: chunks/, results.npz, summary.json, "
-                                                "figures; re-run to resume")
-    s.add_argument("--workers", type=int, help="local worker processes (overrides the file)")
-    s.add_argument("--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at "
-                                                     "ADDRESS (tcp://host:8786)")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.set_defaults(func=cmd_sweep)

@@ -17,11 +17,15 @@ import sys
 
 import numpy as np
 
-from .analysis.placement import PLACEMENT_METHODS
-from .errors import ParameterError
-from .files import jsonable, atomic_write_json
-from .paper import PAPER_POLES
-from .params import CONVENTIONS, Params, Vehicle
+from ..analysis.linearize import plant_jacobians
+from ..analysis.placement import PLACEMENT_METHODS, robust_place
+from ..analysis.robustness import operating_point_sweep, perturbation_study
+from ..analysis.trim import trim
+from ..errors import ParameterError
+from ..files import atomic_write_json, jsonable
+from ..paper import PAPER_POLES
+from ..params import Params
+from .common import vehicle, vehicle_args
 
 
 def _pole(text: str) -> complex:
@@ -40,9 +44,7 @@ def register(subparsers) -> None:
     d.add_argument("--poles", type=_pole, nargs="+", default=list(PAPER_POLES),
                    help="closed-loop poles [1/s] (default: the paper's -5 -15 -58 -178); "
                         "complex ones quoted with a leading space: ' -2+3j'")
-    d.add_argument("--speed", type=float, default=Vehicle().V, help="V [m/s]")
-    d.add_argument("--sigma", type=float, default=Vehicle().sigma, help="cavitation number")
-    d.add_argument("--convention", choices=tuple(CONVENTIONS), default="consistent")
+    vehicle_args(d)
     d.add_argument("--method", choices=PLACEMENT_METHODS, default="robust",
                    help="which gain is written as K (all are computed and compared)")
     d.add_argument("--starts", type=int, default=8, help="random starts of the robust search")
@@ -61,12 +63,8 @@ def register(subparsers) -> None:
 
 def design_payload(args) -> dict:
     """The design as a JSON-ready dict (``K`` is the chosen method's gain)."""
-    from .analysis.linearize import plant_jacobians
-    from .analysis.placement import robust_place
-    from .analysis.trim import trim
-
-    vehicle = Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
-    params = Params(vehicle=vehicle)
+    v = vehicle(args)
+    params = Params(vehicle=v)
     A, B = plant_jacobians(params)
     res = robust_place(A, B, args.poles, n_random_starts=args.starts, seed=args.seed,
                        strict=False)
@@ -82,11 +80,9 @@ def design_payload(args) -> dict:
     out["K_rows"] = ["delta_c", "delta_f"]
     out["K_columns"] = ["z", "w", "q", "theta"]
     out["sign_convention"] = "delta_cmd = +K x; A + B K has the poles"
-    out["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
+    out["vehicle"] = {"V": v.V, "sigma": v.sigma, "convention": v.convention}
     out["trim"] = trim(params).as_dict()
     if args.robustness:
-        from .analysis.robustness import perturbation_study
-
         gains = {"robust": np.asarray(out["robust_K"])}
         yt = res.baseline("scipy YT")
         if yt.K is not None:
@@ -95,8 +91,6 @@ def design_payload(args) -> dict:
                                    n_samples=args.samples, seed=args.seed)
         out["robustness"] = {k: v.summary() for k, v in study.items()}
     if args.sweep:
-        from .analysis.robustness import operating_point_sweep
-
         sw = operating_point_sweep(poles=args.poles, convention=args.convention,
                                    seed=args.seed)
         out["sweep"] = {"rows": sw.rows(), "failures": [list(f) for f in sw.failures]}

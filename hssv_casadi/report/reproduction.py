@@ -2,14 +2,29 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import shutil
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
-from . import controllers, plots, scenarios
-from .files import atomic_write_json, atomic_write_text
+from .. import controllers, plots, scenarios
+from ..analysis import ladrc_design
+from ..analysis.circle import circle_criterion, largest_interval, sector
+from ..analysis.ladrc_design import closed_loop_eigenvalues
+from ..analysis.linearize import plant_jacobians
+from ..analysis.lure import lure_system
+from ..analysis.roa import roa_estimate
+from ..errors import NoStabilisingSolution
+from ..files import atomic_write_json, atomic_write_text
+from ..params import Actuators, Params
+from ..runtime import load_compiled
+from ..studies.roa import WIDE_FRACTION
+from ..studies.shipped import default_controllers, run_shipped_studies
+from .design import design_section
+from .roa import roa_section
+from .sweeps import sweeps_section
 
 METRIC_COLUMNS = [
     ("delta_c peak [deg]", lambda s: s["delta_c"]["peak_deg"]),
@@ -102,7 +117,6 @@ def _deg_pair(s, key):
 
 def headline_section(model, out: Path) -> tuple[str, dict]:
     """The headline: every design, ideal and limited actuators, r = 0 and the disturbance."""
-    from .analysis.ladrc_design import closed_loop_eigenvalues
 
     scs = scenarios.design_comparison()
     outcomes = [scenarios.run(s, model) for s in scs]
@@ -243,12 +257,7 @@ def _verdict(summaries: dict) -> str:
 
 def b_study_section(model, out: Path) -> tuple[str, dict]:
     """The paper's wiring around the YT gain: eigenvalues for b = 10 and the model's b."""
-    import dataclasses
 
-    from .analysis import ladrc_design
-    from .params import Actuators, Params
-
-    from .analysis.linearize import plant_jacobians
 
     # YT: the gain of MODEL.md's independent numbers
     K = controllers.pole_placement_gain(method="YT")
@@ -479,14 +488,10 @@ def choices_section() -> str:
 
 
 def _design_section(model, out: Path) -> tuple[str, dict]:
-    from .design_report import design_section
-
     return design_section(out, model)
 
 
 def _roa_section(model, out: Path) -> tuple[str, dict]:
-    from .roa_report import roa_section
-
     return roa_section(model, out)
 
 
@@ -494,12 +499,6 @@ def _sweeps_section(model, out: Path) -> tuple[str, dict]:
     """The batch studies (ROA maps, Monte Carlo), with a cut through the Riccati estimate of
     the pole-placement loop (6 states: plant + servos, transom injection, the "wide" y_max)
     drawn over its ideal-servo map."""
-    from .analysis.circle import circle_criterion, largest_interval, sector
-    from .analysis.lure import lure_system
-    from .analysis.roa import NoStabilisingSolution, roa_estimate
-    from .roa_report import WIDE_FRACTION
-    from .sweep_studies import default_controllers, studies_report
-
     controllers = default_controllers()
     ellipses = {}
     lure = lure_system(servos=True)
@@ -516,12 +515,10 @@ def _sweeps_section(model, out: Path) -> tuple[str, dict]:
     folder = out / "sweeps"
     # The report regenerates every number: chunk folders left by an earlier run (another
     # build or another plan, which run_sweep rightly refuses to mix) are this command's own
-    # output, so they are removed rather than resumed.
-    if folder.is_dir():
-        for sub in folder.iterdir():
-            if sub.is_dir() and (sub / "sweep.json").is_file():
-                shutil.rmtree(sub)
-    return studies_report(folder, controllers, ellipses=ellipses)
+    # output, so the studies start them afresh rather than resume them. They run on the
+    # batch library next to ``model`` (the same build).
+    data = run_shipped_studies(folder, controllers, library_dir=model.directory, fresh=True)
+    return sweeps_section(data, folder, ellipses=ellipses)
 
 
 #: The sections, in the paper's order after the headline, claims and choices: (key, function).
@@ -538,8 +535,7 @@ SECTIONS = [
 
 def reproduce(out: str | Path, model=None) -> Path:
     """Run every section; write figures, ``summary.json`` and ``report.md``."""
-    from .runtime import load_compiled
-
+    matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = model or load_compiled()

@@ -19,14 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
-from .analysis.conditioning import conditioning
-from .analysis.linearize import plant_jacobians
-from .analysis.placement import gain_eigenvalues, robust_place
-from .analysis.robustness import PERTURBED_PARAMETERS, operating_point_sweep, perturbation_study
-from .errors import LibraryError
-from .paper import PAPER_K, PAPER_KAPPA_F, PAPER_POLES
-from .params import Actuators, Params, Vehicle
+from .. import plots, scenarios
+from ..analysis.conditioning import conditioning
+from ..analysis.linearize import plant_jacobians
+from ..analysis.placement import gain_eigenvalues, robust_place
+from ..analysis.robustness import PERTURBED_PARAMETERS, operating_point_sweep, perturbation_study
+from ..errors import LibraryError
+from ..paper import PAPER_K, PAPER_KAPPA_F, PAPER_POLES
+from ..params import Actuators, Params, Vehicle
+from ..runtime import load_compiled
 
 ROBUSTNESS_SAMPLES = 2000
 ROBUSTNESS_SEED = 0
@@ -43,8 +44,6 @@ def _eigs(lam) -> str:
 
 
 def _scenario_peaks(gains: dict, model) -> dict:
-    from . import scenarios
-
     out = {}
     for label, K in gains.items():
         for mode in ("ideal", "limited"):
@@ -85,8 +84,6 @@ def design_section(out_dir, model=None, *, n_samples: int = ROBUSTNESS_SAMPLES
     scen, scen_note = {}, ""
     try:
         if model is None:
-            from .runtime import load_compiled
-
             model = load_compiled()
         scen = _scenario_peaks({"robust": res.K, "YT": yt.K}, model)
     except LibraryError as exc:

@@ -1,8 +1,8 @@
-"""The console command ``hssv`` (also ``python -m hssv_casadi``)."""
+"""``hssv simulate``, ``hssv linearize`` and ``hssv reproduce``."""
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -10,50 +10,31 @@ from pathlib import Path
 
 import numpy as np
 
-from . import layout
-from .errors import LibraryError, ParameterError, SimulationDiverged
-from .files import jsonable, atomic_write_csv, atomic_write_json, atomic_write_npz
-from .controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
-from .params import (ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Reference,
-                     Vehicle)
-
-
-def _vehicle_args(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument("--speed", type=float, default=Vehicle().V, help="V [m/s]")
-    ap.add_argument("--sigma", type=float, default=Vehicle().sigma, help="cavitation number")
-    ap.add_argument("--convention", choices=tuple(CONVENTIONS), default="consistent")
-
-
-def _vehicle(args) -> Vehicle:
-    return Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
-
-
-def _gain(args, vehicle: Vehicle):
-    """K from --gain-file / --gain, else None (the controller's own)."""
-    if args.gain_file:
-        data = json.loads(Path(args.gain_file).read_text())
-        return np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
-    if args.gain:
-        return np.asarray(json.loads(args.gain), dtype=float)
-    return None
+from .. import controllers, layout
+from ..analysis.linearize import plant_jacobians
+from ..analysis.trim import level_trim
+from ..controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
+from ..errors import ParameterError, SimulationDiverged
+from ..files import atomic_write_csv, atomic_write_json, atomic_write_npz, jsonable
+from ..params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
+from ..plots import overview_figure, save
+from ..report import reproduce
+from ..runtime import load_compiled
+from ..scenario_files import load_scenario
+from ..scenarios import Scenario
+from .common import read_gain, vehicle, vehicle_args
 
 
 def _simulate_scenario(args):
     """(Scenario, controller label) from --scenario FILE or the command-line options."""
-    import dataclasses
-
-    from . import controllers
-    from .scenario_files import load_scenario
-    from .scenarios import Scenario
-
     if args.scenario:
         sc = load_scenario(args.scenario)
         if args.actuators is not None:
             sc = dataclasses.replace(sc, params=dataclasses.replace(
                 sc.params, actuators=Actuators(mode=args.actuators)))
         return sc, sc.name
-    vehicle = _vehicle(args)
-    K = _gain(args, vehicle)
+    v = vehicle(args)
+    K = read_gain(args)
     opts = {}
     if args.controller == "ladrc":
         opts = {"preset": args.ladrc_preset, "b": args.b, "omega_c": args.omega_c,
@@ -62,7 +43,7 @@ def _simulate_scenario(args):
             or args.ladrc_preset != controllers.DEFAULT_LADRC_PRESET:
         raise ParameterError("--controller", args.controller,
                              "ladrc when --b, --omega-c, --omega-o or --ladrc-preset is given")
-    ctrl = controllers.by_name(args.controller, vehicle, **opts)
+    ctrl = controllers.by_name(args.controller, v, **opts)
     gain = ctrl.K if K is None else K
     x0 = args.x0 if args.x0 is not None else [args.z0, 0.0, 0.0, 0.0]
     dist = Disturbance(amplitude=args.disturbance[0], start=args.disturbance[1],
@@ -71,19 +52,16 @@ def _simulate_scenario(args):
         else Reference()
     if args.ref_sin:
         ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
-    params = Params(vehicle=vehicle, actuators=Actuators(mode=args.actuators or "limited"),
+    params = Params(vehicle=v, actuators=Actuators(mode=args.actuators or "limited"),
                     K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref)
     return Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
                     dt=args.dt, description=ctrl.description), args.controller
 
 
 def cmd_simulate(args) -> int:
-    from .plots import overview_figure, save
-    from .runtime import load_compiled
-
     sc, label = _simulate_scenario(args)
     params = sc.params
-    vehicle = params.vehicle
+    veh = params.vehicle
     model = load_compiled()
     diverged = None
     try:
@@ -100,7 +78,7 @@ def cmd_simulate(args) -> int:
     summary["ladrc"] = {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
                         "omega_c": lad.omega_c, "omega_o": lad.omega_o,
                         "output_row": list(lad.output_row), "input_row": list(lad.input_row)}
-    summary["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
+    summary["vehicle"] = {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}
     if args.out:
         out = Path(args.out)
         if res is not None:
@@ -123,10 +101,7 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_linearize(args) -> int:
-    from .analysis.linearize import plant_jacobians
-    from .analysis.trim import level_trim
-
-    params = Params(vehicle=_vehicle(args))
+    params = Params(vehicle=vehicle(args))
     A, B = plant_jacobians(params)
     trim = level_trim(params)
     states, inputs = layout.PLANT_STATES, layout.INPUTS
@@ -155,27 +130,16 @@ def cmd_linearize(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import reproduce
-
     path = reproduce(args.out)
     print(f"wrote {path}")
     return 0
 
 
-#: Modules that add a subcommand: each defines ``register(subparsers)``, which adds its parser
-#: and sets ``func`` (one module per subcommand family keeps this file small).
-COMMAND_MODULES: tuple[str, ...] = ("hssv_casadi.cli_roa", "hssv_casadi.cli_design",
-                                     "hssv_casadi.cli_sweep")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="hssv", description="HSSV models, controllers and the "
-                                 "simulations of Bai & Song 2022, compiled with CasADi.")
-    sub = ap.add_subparsers(dest="command", required=True)
-
+def register(sub) -> None:
+    """Add ``simulate``, ``linearize`` and ``reproduce``."""
     s = sub.add_parser("simulate", help="simulate the closed loop; write trajectory, figure, "
                                         "summary")
-    _vehicle_args(s)
+    vehicle_args(s)
     s.add_argument("--scenario", metavar="FILE",
                    help="a scenario TOML file (scenarios/*.toml); other options except "
                         "--actuators, --out, --json, --record-every are then ignored")
@@ -209,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_simulate)
 
     lin = sub.add_parser("linearize", help="A, B and level-flight trim at an operating point")
-    _vehicle_args(lin)
+    vehicle_args(lin)
     lin.add_argument("--order", choices=("paper", "benchmark"), default="paper",
                      help="paper: [z, w, q, theta]/[delta_c, delta_f]; benchmark: "
                           "[z, theta, w, q]/[delta_f, delta_c]")
@@ -219,22 +183,3 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="the paper's scenarios: figures, tables, report")
     r.add_argument("--out", default="results")
     r.set_defaults(func=cmd_reproduce)
-
-    import importlib
-
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
-    return ap
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except (ParameterError, LibraryError) as exc:
-        print(f"hssv: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -6,27 +6,19 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
+from ..files import atomic_write_json, atomic_write_text, jsonable
+from ..report.roa import markdown, summary, write_figures
+from ..runtime.batch import load_batch
+from ..studies.roa import study
+from .common import read_gain, vehicle, vehicle_args
 
 
 def cmd_roa(args) -> int:
-    from .files import jsonable, atomic_write_json, atomic_write_text
-    from .params import Vehicle
-    from .roa_report import markdown, study, summary, write_figures
-
-    vehicle = Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
-    K = None
-    if args.gain_file:
-        data = json.loads(Path(args.gain_file).read_text())
-        K = np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
-    elif args.gain:
-        K = np.asarray(json.loads(args.gain), dtype=float)
+    K = read_gain(args)
     model = None
     if args.samples > 0 or args.grid > 0:
-        from .runtime.batch import load_batch
-
         model = load_batch()
-    st = study(model, K=K, vehicle=vehicle, y_max=args.y_max, n_inside=args.samples,
+    st = study(model, K=K, vehicle=vehicle(args), y_max=args.y_max, n_inside=args.samples,
                n_boundary=args.samples, grid_n=args.grid, seed=args.seed,
                t_final=args.t_final, simulate=args.samples > 0 or args.grid > 0)
     out = summary(st)
@@ -44,14 +36,10 @@ def cmd_roa(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``hssv roa`` to the ``hssv`` command."""
-    from .params import CONVENTIONS, Vehicle
-
     r = subparsers.add_parser(
         "roa", help="circle criterion, Riccati ROA estimate (paper Eqs. 33-38) and its check "
                     "by simulation")
-    r.add_argument("--speed", type=float, default=Vehicle().V, help="V [m/s]")
-    r.add_argument("--sigma", type=float, default=Vehicle().sigma, help="cavitation number")
-    r.add_argument("--convention", choices=tuple(CONVENTIONS), default="consistent")
+    vehicle_args(r)
     r.add_argument("--gain", help="K as JSON, 2x4 or 2x6 (default: the project's "
                                   "pole-placement gain)")
     r.add_argument("--gain-file", help="JSON file with K (a list, or an object with key K)")
