@@ -1,4 +1,4 @@
-/* Per-trajectory metrics accumulated in C (MODEL.md section 9); mirrored by
+/* Per-trajectory metrics accumulated in C (docs/model.md §9); mirrored by
  * hssv_casadi/batch.py METRIC_FIELDS. Counts are numbers of rows (times are count * dt). */
 #ifndef HSSV_BATCH_COMMON_H
 #define HSSV_BATCH_COMMON_H

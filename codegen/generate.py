@@ -16,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 
 # the installed package (`make setup` installs it editable); simd_translate sits next to this
-# script, so the script's folder on sys.path finds it
+# script, whose folder Python searches first
 import simd_translate
 from hssv_casadi import layout, metrics
 from hssv_casadi.runtime import identity as codegen_info

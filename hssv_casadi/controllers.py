@@ -9,7 +9,7 @@ Presets
 ``pp``            pole placement of the paper's poles (``controllers.pole_placement_gain``)
 ``pp-slow``       pole placement of slower poles :data:`SLOW_POLES`
 ``lqr-rate``      LQR on [x; delta] with a penalty on the actuator rate
-``paper-k``       the paper's printed K (Eq. 32): does not place its poles (MODEL.md 6)
+``paper-k``       the paper's printed K (Eq. 32): does not place its poles (docs/model.md §6)
 ``ladrc``         pole placement is replaced by the depth LADRC design (the default LADRC,
                   preset ``depth``); ``--ladrc-preset paper`` / ``paper-model-b`` give the
                   paper's Figure 9 wiring around the pp gain with b = 10 / the model's b.

@@ -2,7 +2,7 @@
 
 Every other module asks this one; nothing else spells out an index.
 
-Plant state, in the paper's order (MODEL.md section 1)::
+Plant state, in the paper's order (docs/model.md §1)::
 
     x = [z, w, q, theta]        z depth of the cavitator, positive down [m]
                                 w body-normal velocity of the cavitator, positive down [m/s]

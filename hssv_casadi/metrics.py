@@ -1,4 +1,4 @@
-"""The numbers every simulation reports (MODEL.md section 9).
+"""The numbers every simulation reports (docs/model.md §9).
 
 Per actuator: peak |delta| and |delta'| (applied), and the time spent at each limit, where
 "at the angle limit" means the command exceeds delta_max (it is clipped, or would be with

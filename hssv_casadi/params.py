@@ -1,4 +1,4 @@
-"""Parameters: frozen, keyword-only dataclasses with the defaults of MODEL.md.
+"""Parameters: frozen, keyword-only dataclasses with the defaults of docs/model.md.
 
 Everything is SI and radians. Every value is checked at construction and a bad one raises
 :class:`~hssv_casadi.errors.ParameterError` naming the field, the value and what is allowed,
@@ -64,7 +64,7 @@ def _row(name: str, value: object, length: int) -> tuple[float, ...]:
 
 @dataclass(frozen=True, kw_only=True)
 class Vehicle:
-    """Physical parameters of the vehicle and the flow (MODEL.md section 2, Table 1)."""
+    """Physical parameters of the vehicle and the flow (docs/model.md §2, Table 1)."""
 
     g: float = 9.81
     """Gravity [m/s^2], >= 0."""
@@ -88,7 +88,7 @@ class Vehicle:
     """Water density [kg/m^3], > 0."""
     convention: str = "consistent"
     """Sign convention of the rigid-body equations: "consistent" (s = +1, the physically
-    consistent default) or "published" (s = -1, as usually quoted; MODEL.md section 3)."""
+    consistent default) or "published" (s = -1, as usually quoted; docs/model.md §3)."""
 
     def __post_init__(self) -> None:
         _nonnegative("Vehicle.g", self.g)
@@ -117,7 +117,7 @@ class Vehicle:
             raise ParameterError("Vehicle.R", self.R,
                                  f"a body inside its cavity: R < Rc = {rc:.6g} m")
 
-    # Derived quantities (MODEL.md section 2) -------------------------------------------
+    # Derived quantities (docs/model.md §2) -------------------------------------------
     @property
     def s(self) -> float:
         """The convention sign s (+1 consistent, -1 published)."""
@@ -173,7 +173,7 @@ class Vehicle:
 
 @dataclass(frozen=True, kw_only=True)
 class Actuators:
-    """Cavitator and fin servos: omega/(s + omega) with angle and rate limits (MODEL.md 5).
+    """Cavitator and fin servos: omega/(s + omega) with angle and rate limits (docs/model.md §5).
 
     The paper gives no numeric limits; 20 deg and 600 deg/s are labelled defaults.
     """
@@ -198,7 +198,7 @@ class Actuators:
 
 @dataclass(frozen=True, kw_only=True)
 class Ladrc:
-    """Linear ADRC outer loop with its linear extended state observer (MODEL.md section 6).
+    """Linear ADRC outer loop with its linear extended state observer (docs/model.md §6).
 
     The LESO observes ``Y = output_row . [x, delta]`` and the extra command
     ``u = K_o (r_hat - z_hat)`` is added to the actuator commands as ``input_row * u``.

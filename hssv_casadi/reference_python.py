@@ -1,5 +1,5 @@
 """An independent closed loop in plain Python floats: a cross-check of the CasADi graph and
-the pure-Python baseline of the benchmarks. Written from MODEL.md, sharing no code with
+the pure-Python baseline of the benchmarks. Written from docs/model.md, sharing no code with
 :mod:`hssv_casadi.model` beyond the parameter dataclasses.
 """
 

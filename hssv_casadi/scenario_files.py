@@ -24,6 +24,7 @@ import math
 import tomllib
 from pathlib import Path
 
+from . import controllers
 from .errors import ParameterError
 from .files import repository_root
 from .params import Actuators, Disturbance, Params, Reference, Vehicle
@@ -51,8 +52,6 @@ def _check_keys(where: str, table: dict, allowed: tuple[str, ...]) -> None:
 
 def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     """A :class:`~hssv_casadi.scenarios.Scenario` from a parsed TOML document."""
-    from . import controllers
-
     _check_keys("", data, TOP_KEYS)
     for tab, allowed in TABLE_KEYS.items():
         if tab in data:

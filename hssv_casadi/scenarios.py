@@ -1,4 +1,4 @@
-"""The paper's simulation scenarios (MODEL.md section 9) as importable functions.
+"""The paper's simulation scenarios (docs/model.md §9) as importable functions.
 
 All start from rest with the actuators at zero (no trim feed-forward: gravity acts from
 t = 0), x0 = [z = 0.05 m, 0, 0, 0], t in [0, 2] s, dt = 1e-4 s.
@@ -60,7 +60,7 @@ def run(scenario: Scenario, model) -> Outcome:
 def pole_placement(mode: str = "limited", vehicle: Vehicle | None = None,
                    method: str = "robust") -> Scenario:
     """Figures 2-4: the pole-placement loop alone (named ``pp_<mode>`` for the robust design,
-    ``pp-yt_<mode>`` for scipy's YT, the gain of MODEL.md's independent check)."""
+    ``pp-yt_<mode>`` for scipy's YT, the gain of docs/model.md's independent check)."""
     K = pole_placement_gain(vehicle, method=method)
     params = Params(vehicle=vehicle or Vehicle(), actuators=Actuators(mode=mode), K=K)
     prefix = "pp" if method == "robust" else f"pp-{method.lower()}"

@@ -11,7 +11,7 @@ def model():
 
 @pytest.fixture(scope="session")
 def pp_gain():
-    # YT explicitly: MODEL.md's independent numbers (section 9) are for the YT gain.
+    # YT explicitly: docs/model.md's independent numbers (section 9) are for the YT gain.
     from hssv_casadi.controllers import pole_placement_gain
 
     return pole_placement_gain(method="YT")

@@ -147,7 +147,7 @@ def test_manifest_describes_functions(model):
 
 
 def test_independent_python_implementation_agrees(rng):
-    """The graph against a closed loop written separately in plain Python (MODEL.md)."""
+    """The graph against a closed loop written separately in plain Python (docs/model.md)."""
     from hssv_casadi.reference_python import PythonClosedLoop
 
     rhs = build()["hssv_cl_rhs"]

@@ -134,7 +134,7 @@ def test_line_search_and_bfgs_on_a_quadratic():
 
 
 def test_paper_poles_design():
-    """MODEL.md section 6/10: robust kappa_F <= YT's (YT about 71.2 with unit
+    """docs/model.md §6/10: robust kappa_F <= YT's (YT about 71.2 with unit
     eigenvectors) and the poles to 1e-8."""
     A, B = plant_jacobians(hc.Params())
     res = robust_place(A, B, PAPER_POLES)
@@ -164,7 +164,7 @@ def test_paper_k_preset_is_as_printed_and_does_not_place_the_poles():
         lam = P.gain_eigenvalues(A, B, PAPER_K)
         _, err = C.match_poles(lam, PAPER_POLES)
         assert err > 0.1                          # nowhere near -5, -15, -58, -178
-        assert lam.real.max() > 0.0               # it destabilises (MODEL.md section 6)
+        assert lam.real.max() > 0.0               # it destabilises (docs/model.md §6)
 
 
 def test_scenarios_gain_defaults_to_robust():

@@ -56,7 +56,7 @@ def test_linearisation_against_central_differences(contact):
         u = rng.normal(0, 0.05, size=2)
         sys = linearize(params, x, u)
         A_fd, B_fd = central_differences(params, x, u)
-        # MODEL.md section 10: 1e-6 relative (entries near zero: relative to max(|entry|, 1))
+        # docs/model.md §10: 1e-6 relative (entries near zero: relative to max(|entry|, 1))
         for M, F in ((sys.A, A_fd), (sys.B, B_fd)):
             scale = np.maximum(np.abs(M), 1.0)
             assert np.max(np.abs(M - F) / scale) < 1e-6
@@ -79,7 +79,7 @@ def test_statespace_names_and_orders():
 def test_trim_matches_model_md(convention, ref):
     params = hc.Params(vehicle=hc.Vehicle(convention=convention))
     t = trim(params)
-    # MODEL.md prints 4 decimals (deg): half a unit of the last digit
+    # docs/model.md prints 4 decimals (deg): half a unit of the last digit
     assert math.degrees(t.delta_c) == pytest.approx(ref[0], abs=5e-5)
     assert math.degrees(t.delta_f) == pytest.approx(ref[1], abs=5e-5)
     assert t.within_limits and not t.planing_contact and t.planing_force == 0.0
@@ -94,7 +94,7 @@ def test_trim_in_planing_contact():
     params = hc.Params()
     t = trim(params, w=3.0)
     assert t.planing_contact and t.immersion > 0
-    assert t.planing_force == pytest.approx(-1929.13, abs=0.01)     # MODEL.md section 4
+    assert t.planing_force == pytest.approx(-1929.13, abs=0.01)     # docs/model.md §4
     assert t.x[3] == pytest.approx(3.0 / 75.0)                       # theta = w/V
     assert t.residual <= 1e-9
     np.testing.assert_allclose(plant_rhs_value(params, t.x, t.u), 0.0, atol=1e-9)

@@ -63,7 +63,7 @@ def yt():
 
 
 def test_b_study_eigenvalues_as_measured(yt):
-    # MODEL.md section 6 / issue 5: +138.7 1/s for b = 10 (independent implementation);
+    # docs/model.md §6 / issue 5: +138.7 1/s for b = 10 (independent implementation);
     # values asserted to the digits measured here (eigenvalues of a 9x9 exact Jacobian:
     # round-off ~1e-12 relative, so 1e-6 relative is far above the numerics).
     K, A, B = yt

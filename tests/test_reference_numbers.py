@@ -1,4 +1,4 @@
-"""MODEL.md section 10: the reference numbers of sections 2-4, to 1e-6 relative."""
+"""docs/model.md §10: the reference numbers of sections 2-4, to 1e-6 relative."""
 
 import math
 
@@ -14,8 +14,8 @@ REL = 1e-6
 
 
 def printed(text: str, units: float = 1.0):
-    """pytest.approx for a number as MODEL.md prints it: within ``units`` of its last digit
-    (one unit covers rounding or truncation, the printing's own precision), or MODEL.md's
+    """pytest.approx for a number as docs/model.md prints it: within ``units`` of its last digit
+    (one unit covers rounding or truncation, the printing's own precision), or docs/model.md's
     1e-6 relative where that is looser."""
     digits = text.split("e")[0]
     decimals = len(digits.split(".")[1]) if "." in digits else 0
@@ -43,7 +43,7 @@ def test_cavity():
     assert float(cavity.cavity_k2_radicand(v.L, v.Rn, v.sigma)) ** 0.5 == printed("0.889795")
     assert v.cavity_radius == printed("0.0901755")
     assert v.cavity_radius_rate == printed("-3.29655")
-    # MODEL.md prints R' = 0.775109; (Rc - R)/R with its own Rc = 0.0901755 is 0.7751083 and
+    # docs/model.md prints R' = 0.775109; (Rc - R)/R with its own Rc = 0.0901755 is 0.7751083 and
     # its own onset 1.64064 m/s implies 0.775108: the printed last digit is off (docs/model.md).
     gap = (v.cavity_radius - v.R) / v.R
     assert gap == pytest.approx((0.0901755 - 0.0508) / 0.0508, rel=REL)

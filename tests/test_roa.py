@@ -121,7 +121,7 @@ def test_paper_injection_is_the_delta_c_column_matching_w(gain):
 # --- sector ----------------------------------------------------------------------------------
 
 def test_sector_reproduces_model_md_about_the_origin():
-    """With g = 0 the equilibrium is the origin and psi = -Fp: MODEL.md's largest |Fp|/|w| is
+    """With g = 0 the equilibrium is the origin and psi = -Fp: docs/model.md's largest |Fp|/|w| is
     643.4 N s/m at |w| = 2.92 m/s (printed to those digits)."""
     sys = lure_system(vehicle=hc.Vehicle(g=0.0))
     assert np.allclose(sys.x_eq, 0.0, atol=1e-14)
@@ -237,7 +237,7 @@ def test_riccati_on_the_hssv(gain, servos, where):
     est = roa.roa_estimate(sys, y_max)
     r = est.riccati
     assert r.residual < roa.RESIDUAL_TARGET
-    # independent residual (plain numpy, the equation as printed in MODEL.md)
+    # independent residual (plain numpy, the equation as printed in docs/model.md)
     P, A, B, C, b, e = est.P, sys.A, sys.B, sys.C, est.beta, est.eps
     n = sys.n
     R = P @ (e / 2 * np.eye(n) + A) + (e / 2 * np.eye(n) + A.T) @ P \
@@ -281,7 +281,7 @@ def test_paper_numbers_own_c3():
     from hssv_casadi.studies.roa import paper_comparison as _paper_comparison
 
     cmp = _paper_comparison(hc.Vehicle())
-    assert cmp["c3_from_P_on_abs_w_3_5"] == pytest.approx(7.786, abs=5e-4)   # MODEL.md 7
+    assert cmp["c3_from_P_on_abs_w_3_5"] == pytest.approx(7.786, abs=5e-4)   # docs/model.md §7
     assert cmp["c3_from_P_on_abs_w_3_5"] != pytest.approx(PAPER["c3"], rel=0.1)
     assert max(cmp["paper_K_poles"]["real"]) > 0      # its K destabilises this model
 

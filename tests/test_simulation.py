@@ -45,14 +45,14 @@ def test_rk4_matches_solve_ivp(model, pp_gain, case):
     else:
         assert planing_time > 0.0
     # RK4 is fourth order on smooth pieces (16x per halving); a crossing of the planing kink
-    # lowers it to about second order (PERFORMANCE.md): require at least 1.5.
+    # lowers it to about second order (docs/performance.md): require at least 1.5.
     order = np.log2(errs[0] / errs[1])
     assert order > (3.5 if case != "contact_onset" else 1.5), errs
     assert errs[1] < (1e-8 if case != "contact_onset" else 1e-6), errs   # relative to size
 
 
 def test_paper_scenario_ideal_actuators(model, pp_gain):
-    """MODEL.md section 9's independent check of the first scenario, and issue 5's numbers:
+    """docs/model.md §9's independent check of the first scenario, and issue 5's numbers:
     no planing, |w| < 0.2 m/s, peaks 2.3 deg / 316 deg/s (cavitator), 7.2 deg / 1589 deg/s
     (fin), given to 3-4 digits."""
     r = model.simulate(hc.Params(K=pp_gain, actuators=hc.Actuators(mode="ideal")),

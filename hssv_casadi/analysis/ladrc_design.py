@@ -1,6 +1,6 @@
 """LADRC/LESO design from the linearised model, and the study of the paper's wiring.
 
-Two arrangements (MODEL.md section 6, docs/ladrc.md):
+Two arrangements (docs/model.md §6, docs/ladrc.md):
 
 * **paper** (Figure 9): ``Y = k_Y K_c [x; delta]`` with k_Y = 3 and K_c the cavitator row of
   K; the extra command u goes to the cavitator; p = 2. The true high-frequency gain of Y
@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import layout
 from ..errors import ParameterError
+from ..functions import build
 from ..params import Actuators, Ladrc, Params
 from ..paper import PAPER_B, PAPER_K_Y, PAPER_OMEGA_C, PAPER_OMEGA_O
 from .lqr import augmented_model, lqr_rate_penalty
@@ -42,8 +43,6 @@ DEPTH_INPUT_ROW = (0.0, 1.0)
 
 @lru_cache(maxsize=1)
 def _cl_jac():
-    from ..functions import build
-
     return build()["hssv_cl_jac"]
 
 

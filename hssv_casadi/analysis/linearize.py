@@ -43,7 +43,7 @@ def linearize(params: Params, x=None, u=None, *, order: str = "paper") -> contro
     """The plant linearised at (x, u) as a named ``control.StateSpace`` (outputs = states).
 
     The matrices are the exact CasADi Jacobians (one-sided at the planing kink and the w = 0
-    switch in contact). The sign convention (MODEL.md section 3, s = +1 "consistent" or
+    switch in contact). The sign convention (docs/model.md §3, s = +1 "consistent" or
     s = -1 "published") is ``params.vehicle.convention``.
 
     Parameters

@@ -1,6 +1,6 @@
 """LQR on the plant augmented with the servo states, with a penalty on the actuator rate.
 
-Design model (MODEL.md section 5 without limits): ``x_aug = [z, w, q, theta, delta_c,
+Design model (docs/model.md §5 without limits): ``x_aug = [z, w, q, theta, delta_c,
 delta_f]``, input ``delta_cmd``, ``delta' = omega (delta_cmd - delta)``. The cost is
 
     J = int x^T Q x + rate^T R_rate rate + delta_cmd^T R_cmd delta_cmd dt,

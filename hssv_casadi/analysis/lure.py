@@ -1,5 +1,5 @@
 """The closed loop under state feedback as a Lur'e system with the planing force as its
-sector nonlinearity (paper Eq. 33, MODEL.md section 7).
+sector nonlinearity (paper Eq. 33, docs/model.md §7).
 
 With ideal servos the closed loop is linear except for the planing force Fp(w), so it is
 *exactly*
@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
+import control
 import numpy as np
 
 from .. import layout
@@ -138,8 +139,6 @@ class LureSystem:
 
     def to_statespace(self):
         """The linear part from u to y as a named ``control.StateSpace``."""
-        import control
-
         return control.ss(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), 0.0,
                           states=list(self.state_names), inputs=["u"], outputs=["y"],
                           name=f"lure_{self.injection}")

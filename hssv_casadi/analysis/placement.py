@@ -37,6 +37,7 @@ import math
 import warnings
 from dataclasses import dataclass, field
 
+import control
 import numpy as np
 import scipy.signal
 
@@ -46,7 +47,7 @@ from .conditioning import (condition_number_2, condition_number_fro, conditionin
 from .optimise import bfgs_minimise
 
 
-#: Closed-loop poles must match the request to this relative error (MODEL.md section 10).
+#: Closed-loop poles must match the request to this relative error (docs/model.md §10).
 POLE_RTOL = 1e-8
 
 _EPS = np.finfo(float).eps
@@ -320,8 +321,6 @@ def _baseline(method: str, A, B, poles) -> Baseline:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             if method == "control.place":
-                import control
-
                 K = -np.asarray(control.place(A, B, poles))
             else:
                 K, _ = place_scipy(A, B, poles, method=method.split()[-1])

@@ -1,7 +1,7 @@
 """Region-of-attraction estimate from the circle criterion's Riccati equation (paper Eqs. 35-38),
 and its check by simulation.
 
-Riccati (36), MODEL.md section 7, for the Lur'e system x' = A x - B psi(y), y = C x:
+Riccati (36), docs/model.md §7, for the Lur'e system x' = A x - B psi(y), y = C x:
 
     P (eps/2 I + A) + (eps/2 I + A^T) P + 1/2 (beta C^T - P B)(beta C - B^T P) = 0.
 

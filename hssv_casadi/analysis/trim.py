@@ -5,7 +5,7 @@ Level flight means z' = 0 and w' = q' = theta' = 0. With q = 0 this is
 for u = [delta_c, delta_f] (the plant is affine in u). The free choice is the body-normal
 velocity w (equivalently the pitch angle theta = w/V):
 
-* ``w = 0`` (the default): no planing, theta = 0: the trim of MODEL.md section 3.
+* ``w = 0`` (the default): no planing, theta = 0: the trim of docs/model.md §3.
 * ``|w|`` above the planing onset: the transom rides on the cavity wall and the planing force
   carries part of the weight; such trims exist only where the cavity allows contact, and
   their Jacobians are exact (one-sided only exactly at the onset, which is refused).
@@ -85,7 +85,7 @@ def trim(params: Params | None = None, w: float = 0.0) -> TrimPoint:
     Parameters
     ----------
     params : Params (its vehicle gives V, sigma, the convention; its actuators the limits)
-    w : body-normal velocity of the cavitator [m/s]; 0 gives the no-planing trim of MODEL.md
+    w : body-normal velocity of the cavitator [m/s]; 0 gives the no-planing trim of docs/model.md
         section 3; |w| > ``Vehicle.planing_onset_w`` a trim in planing contact
 
     Raises

@@ -1,4 +1,4 @@
-"""Servo model: omega/(s + omega) with angle and rate limits (MODEL.md section 5)."""
+"""Servo model: omega/(s + omega) with angle and rate limits (docs/model.md §5)."""
 
 from __future__ import annotations
 

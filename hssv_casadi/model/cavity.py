@@ -1,4 +1,4 @@
-"""Cavity shape at the transom and the planing force (MODEL.md section 4).
+"""Cavity shape at the transom and the planing force (docs/model.md §4).
 
 Pure expressions: every function works on Python floats and on CasADi SX/MX alike
 (only arithmetic, ``**``, and the ``fmax``/``fabs``/``if_else`` passed in).
@@ -17,7 +17,7 @@ def cavity_half_length(Rn, sigma):
 
 
 def cavity_k1(L, Rn, sigma):
-    """K1 = L/Lk - 1 (uses L/Rn: MODEL.md section 8, error 2)."""
+    """K1 = L/Lk - 1 (uses L/Rn: docs/model.md §8, error 2)."""
     return L / cavity_half_length(Rn, sigma) - 1.0
 
 
@@ -33,7 +33,7 @@ def cavity_radius(L, Rn, sigma):
 
 
 def cavity_radius_rate(L, Rn, sigma, V):
-    """Rc_dot = V dRc/dx at x = L [m/s] (MODEL.md section 8, error 3)."""
+    """Rc_dot = V dRc/dx at x = L [m/s] (docs/model.md §8, error 3)."""
     k1 = cavity_k1(L, Rn, sigma)
     k2 = cavity_k2_radicand(L, Rn, sigma) ** 0.5
     return (-(20.0 / 17.0) * (0.82 * (1.0 + sigma) / sigma) ** 0.5 * V
@@ -82,7 +82,7 @@ def immersion(w, c: PlaningCoefficients):
 
 
 def planing_force(w, c: PlaningCoefficients):
-    """Fp [N], positive down, at the transom (MODEL.md section 4; error 4 fixed).
+    """Fp [N], positive down, at the transom (docs/model.md §4; error 4 fixed).
 
     Fp = -rho pi R^2 V^2 [1 - (R'/(h'+R'))^2] (1+h')/(1+2h') alpha_p, which is 0 for h' = 0.
     """

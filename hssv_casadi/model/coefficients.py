@@ -25,7 +25,7 @@ def _split(p: ca.SX) -> dict[str, ca.SX]:
 
 
 def rigid_body(q: dict[str, ca.SX]):
-    """Mn^-1 applied to An, Bn, Gn g and Pn/(rho pi R^2) of MODEL.md section 3.
+    """Mn^-1 applied to An, Bn, Gn g and Pn/(rho pi R^2) of docs/model.md §3.
 
     Returns (A_wq (2x2 over [w, q]), B_wq (2x2 over [delta_c, delta_f]), gravity (2),
     planing (2) per newton of Fp).
@@ -36,7 +36,7 @@ def rigid_body(q: dict[str, ca.SX]):
                     ca.horzcat(s * 17.0 / 36.0 * L, 11.0 / 60.0 * R**2 + 133.0 / 405.0 * L**2))
     An = C * V * ca.vertcat(ca.horzcat(-n / (m * L), -n / m), ca.horzcat(-n / m, -n * L / m)) \
         + ca.vertcat(ca.horzcat(0.0, 7.0 / 9.0 * V), ca.horzcat(0.0, s * 17.0 / 36.0 * L * V))
-    # Bn of MODEL.md has columns [delta_f, delta_c]; reorder to layout.INPUTS = [delta_c, delta_f].
+    # Bn of docs/model.md has columns [delta_f, delta_c]; reorder to layout.INPUTS = [delta_c, delta_f].
     Bn_fc = C * V**2 * ca.vertcat(ca.horzcat(-n / (m * L), -1.0 / (m * L)),
                                   ca.horzcat(-n / m, 0.0))
     Bn = ca.horzcat(Bn_fc[:, 1], Bn_fc[:, 0])
@@ -52,7 +52,7 @@ def leso_gains(order: int, omega_o):
 
 
 def ladrc_gains(order: int, omega_c, b):
-    """K_o = [k_1 .. k_p, 1]/b with k_i = C(p, i-1) omega_c^(p-i+1) (MODEL.md 8, error 8)."""
+    """K_o = [k_1 .. k_p, 1]/b with k_i = C(p, i-1) omega_c^(p-i+1) (docs/model.md §8, error 8)."""
     k = [comb(order, i - 1) * omega_c ** (order - i + 1) for i in range(1, order + 1)]
     return [ki / b for ki in k] + [1.0 / b]
 

@@ -1,4 +1,4 @@
-"""Linear extended state observer and LADRC law, generic in the order p (MODEL.md 6).
+"""Linear extended state observer and LADRC law, generic in the order p (docs/model.md §6).
 
 Plant model assumed by the design: y^(p) = b u + f. The LESO has p + 1 states
 z_hat = [y, y', ..., y^(p-1), f]:

@@ -1,4 +1,4 @@
-"""Rigid-body HSSV dynamics with the planing force (MODEL.md sections 3 and 4)."""
+"""Rigid-body HSSV dynamics with the planing force (docs/model.md §3 and §4)."""
 
 from __future__ import annotations
 

@@ -119,7 +119,7 @@ def design_section(out_dir, model=None, *, n_samples: int = ROBUSTNESS_SAMPLES
         "",
         f"Accepted: {res.accepted} ({res.reason}). The paper reports kappa_F = "
         f"{PAPER_KAPPA_F:.5g} for its K, which does not place the poles on either form of "
-        "the model (MODEL.md section 6): with s = +1 its closed loop has a pair at "
+        "the model (docs/model.md §6): with s = +1 its closed loop has a pair at "
         f"{_eigs(paper_lam['consistent'][2:3])} (unstable), with s = -1 two positive real "
         "eigenvalues.",
         "",

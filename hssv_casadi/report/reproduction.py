@@ -54,7 +54,7 @@ def _fmt(v) -> str:
 
 
 def metrics_table(rows: list[tuple[str, dict]]) -> str:
-    """A Markdown table: one row per run, the metric columns of MODEL.md section 9."""
+    """A Markdown table: one row per run, the metric columns of docs/model.md §9."""
     head = "| run | " + " | ".join(c for c, _ in METRIC_COLUMNS) + " |"
     sep = "|" + "---|" * (len(METRIC_COLUMNS) + 1)
     lines = [head, sep]
@@ -86,7 +86,7 @@ def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
         f"**pp**: K from the robust pole assignment (minimum kappa_F, docs/design.md) of the "
         f"poles {scenarios.PAPER_POLES} on the s = +1 model at "
         f"V = {outcomes[0].scenario.params.vehicle.V} m/s; **pp-yt**: scipy's YT placement of "
-        "the same poles (the gain of MODEL.md's independent check). Rows [delta_c, delta_f], "
+        "the same poles (the gain of docs/model.md's independent check). Rows [delta_c, delta_f], "
         "columns [z, w, q, theta]:",
         "",
         "```",
@@ -259,7 +259,7 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
     """The paper's wiring around the YT gain: eigenvalues for b = 10 and the model's b."""
 
 
-    # YT: the gain of MODEL.md's independent numbers
+    # YT: the gain of docs/model.md's independent numbers
     K = controllers.pole_placement_gain(method="YT")
     A, B = plant_jacobians(Params())
     base = Params(actuators=Actuators(mode="ideal"), K=K)
@@ -297,7 +297,7 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
     pk_run = scenarios.run(scenarios.controller_scenario(controllers.paper_k(), "ideal"), model)
     summary["paper_k"]["run"] = pk_run.summary
     text = [
-        "## The paper's wiring and the gain b (MODEL.md section 6)",
+        "## The paper's wiring and the gain b (docs/model.md §6)",
         "",
         "K from scipy YT placement of the paper's poles, ideal 300/(s+300) servos, "
         "Y = 3 K_c x, u added to the cavitator command, p = 2, omega_c = 6, omega_o = 8. "
@@ -420,7 +420,7 @@ def claims_section(summary: dict) -> str:
     b10_yt = bs.get("b_paper", {}).get("max_real_part", float("nan"))
     bm = bs.get("b_model", {})
     # the runs named in each row use the default (robust) K: quote their own eigenvalues,
-    # with the b study's (YT gain, MODEL.md's independent numbers) beside them
+    # with the b study's (YT gain, docs/model.md's independent numbers) beside them
     b10 = h.get("ladrc-paper_ideal", {}).get("max_real_eigenvalue", float("nan"))
     bm_eig = h.get("ladrc-paper-model-b_ideal", {}).get("max_real_eigenvalue", float("nan"))
     rows = [
@@ -476,7 +476,7 @@ CHOICES = """## Choices made where the paper is silent
   runs use `controllers.pole_placement_gain`, the robust (minimum kappa_F) design; Figs. 2-4
   show both.
 - **LESO initial state**: zero (as the paper); the observer converges from the 5 cm error.
-- **Limits**: 20 deg and 600 deg/s (MODEL.md section 5).
+- **Limits**: 20 deg and 600 deg/s (docs/model.md §5).
 """
 
 
@@ -551,7 +551,7 @@ def reproduce(out: str | Path, model=None) -> Path:
         "",
         "Start from rest, actuators at zero, no trim feed-forward, x0 = [0.05 m, 0, 0, 0], "
         "t in [0, 2] s, RK4 at dt = 1e-4 s in the compiled library. Limits: 20 deg and "
-        "600 deg/s (MODEL.md section 5). Times at a limit: command beyond the angle limit, or "
+        "600 deg/s (docs/model.md §5). Times at a limit: command beyond the angle limit, or "
         "rate demand beyond the rate limit (with ideal actuators: how long the loop asks for "
         "more than the limits).",
         "",

@@ -118,7 +118,7 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
     xe = c4.lure.x_eq
     rho_pi_r2 = st.vehicle.rho * math.pi * st.vehicle.R ** 2
     L = ["## Circle criterion and region of attraction (Figures 6-7)", "",
-         "Lur'e form (MODEL.md section 7, docs/roa.md): x' = A (x - x_eq) + B u, y = w - w_eq, "
+         "Lur'e form (docs/model.md §7, docs/roa.md): x' = A (x - x_eq) + B u, y = w - w_eq, "
          "u = -psi(y), psi(y) = -k [Fp(w_eq + y) - Fp(w_eq)] in the sector [0, beta]. Linear "
          "part: the plant under u = K x (4 states, the paper's; simulated with "
          "`Actuators(mode=\"no_lag\")`) or with the 300/(s+300) servos (6 states, "
@@ -136,7 +136,7 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
                  f" | {c.sector_paper.beta:.5g} | {_f(c.circle.beta_max, '{:.5g}')} "
                  f"[{c.circle.omega_at_min:.4g}] | {'holds' if c.circle.holds else 'fails'} | "
                  f"{'holds' if c.circle_paper.holds else 'fails'} | {_f(c.y_crit, '{:.4f}')} |")
-    L += ["", f"In the normalised units of MODEL.md section 3 (Fp / (rho pi R^2), rho pi R^2 = "
+    L += ["", f"In the normalised units of docs/model.md §3 (Fp / (rho pi R^2), rho pi R^2 = "
           f"{rho_pi_r2:.4f} kg/m) the transom beta is {c4.sector_global.beta / rho_pi_r2:.4g} "
           "(and beta_max scales the same way: the verdict does not depend on the unit). "
           "y_crit: the largest interval abs(y) <= y_crit on which the sector is below beta_max "
@@ -211,7 +211,7 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
           f"| beta, global sector | 85 | transom {ct.sector_global.beta:.4g} N s/m "
           f"({ct.sector_global.beta / rho_pi_r2:.4g} normalised); delta_c "
           f"{cd.sector_global.beta:.4g} rad s/m | the paper's unit and planing formula are not "
-          "stated (its Eq. 16 is misprinted, MODEL.md 8.4); its 85 is close to our normalised "
+          "stated (its Eq. 16 is misprinted, docs/model.md §8.4); its 85 is close to our normalised "
           "value, which may be its origin (not verifiable) |",
           f"| beta on abs(Vy) <= 3.5 | 76 (eps = 0.02) | {ct.sector_paper.beta:.4g} / "
           f"{cd.sector_paper.beta:.4g}" + (
@@ -239,7 +239,7 @@ def markdown(st: RoaStudy, figures: dict | None = None) -> str:
           "| closed loop of the paper's K (Eq. 32) | stable (claimed) | poles "
           + ", ".join(f"{complex(a, b):.4g}" for a, b in zip(p["paper_K_poles"]["real"],
                                                               p["paper_K_poles"]["imag"]))
-          + " | its K does not stabilise this model (MODEL.md section 6) |"]
+          + " | its K does not stabilise this model (docs/model.md §6) |"]
     for key, path in figures.items():
         L += ["", f"![{key}]({Path(path).name})"]
     return "\n".join(L) + "\n"

@@ -54,5 +54,5 @@ class SimResult:
 
     @cached_property
     def summary(self) -> dict:
-        """The metrics of MODEL.md section 9 (see :func:`hssv_casadi.metrics.summarize`)."""
+        """The metrics of docs/model.md §9 (see :func:`hssv_casadi.metrics.summarize`)."""
         return summarize(self)

@@ -23,7 +23,7 @@ from ..runtime.checks import DEFAULT_BOUNDS
 
 #: Convergence tolerances on |x(t_final) - x_eq| per plant state (z [m], w [m/s], q [rad/s],
 #: theta [rad]): physical, about 1/50 of the paper's 5 cm initial offset and well above the
-#: RK4 error (~1e-6 at dt = 1e-4, PERFORMANCE.md).
+#: RK4 error of the step (docs/performance.md, item 6).
 CONVERGED_TOL = {"z": 1e-3, "w": 1e-3, "q": 1e-3, "theta": 1e-4}
 
 
