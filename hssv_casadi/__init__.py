@@ -1,11 +1,35 @@
-"""hssv_casadi: compiled CasADi models and controllers for the high-speed supercavitating vehicle."""
+"""hssv_casadi: compiled CasADi models and controllers for the high-speed supercavitating vehicle.
 
-from .errors import LibraryError, ParameterError, SimulationDiverged
+The public API (everything else is reachable through its module, but may move):
+
+>>> import hssv_casadi as hc
+>>> K = hc.pole_placement_gain()              # robust placement of the paper's poles
+>>> res = hc.simulate(hc.Params(K=K, actuators=hc.Actuators(mode="ideal")), t_final=0.5)
+>>> res.z.shape, res.summary["actuator_mode"]    # named arrays (SI, radians), metrics
+((5001,), 'ideal')
+>>> A, B = hc.plant_jacobians(hc.Params())   # exact CasADi Jacobians at level flight
+>>> A.shape, B.shape
+((4, 4), (4, 2))
+"""
+
+from .analysis.linearize import linearize, plant_jacobians
+from .analysis.placement import robust_place
+from .analysis.trim import trim
+from .controllers import pole_placement_gain
+from .errors import (DesignNotAccepted, HssvError, LibraryError, LureError, NoStabilisingSolution,
+                     ParameterError, PlacementError, SectorError, SimulationDiverged)
 from .functions import BuildOptions, plant_rhs
 from .params import Actuators, Disturbance, Ladrc, Params, Reference, Vehicle
-from .runtime import load_compiled, simulate
+from .runtime import load_batch, load_compiled, simulate
 
 __all__ = [
-    "Actuators", "BuildOptions", "Disturbance", "Ladrc", "LibraryError", "ParameterError",
-    "Params", "Reference", "SimulationDiverged", "Vehicle", "load_compiled", "plant_rhs",
+    # parameters
+    "Params", "Vehicle", "Actuators", "Ladrc", "Reference", "Disturbance",
+    # the model and its compiled library
+    "BuildOptions", "plant_rhs", "load_compiled", "load_batch", "simulate",
+    # analysis and design
+    "linearize", "plant_jacobians", "trim", "robust_place", "pole_placement_gain",
+    # errors
+    "HssvError", "ParameterError", "LibraryError", "SimulationDiverged", "LureError",
+    "SectorError", "PlacementError", "DesignNotAccepted", "NoStabilisingSolution",
 ]

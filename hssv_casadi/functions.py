@@ -192,7 +192,7 @@ def plant_rhs(params) -> ca.Function:
     --------
     >>> import hssv_casadi as hc
     >>> f = hc.plant_rhs(hc.Params())
-    >>> float(f([0.0, 0.0, 0.0, 0.0], [0.0, 0.0])[1])   # gravity only accelerates w
+    >>> round(float(f([0.0, 0.0, 0.0, 0.0], [0.0, 0.0])[1]), 12)   # gravity only accelerates w
     9.81
     """
     f = build()["hssv_plant_rhs"]

@@ -1,10 +1,10 @@
 """Many closed-loop simulations in one compiled call: final states and metrics, no trajectories.
 
 >>> import hssv_casadi as hc
->>> from hssv_casadi.batch import load_batch
->>> b = load_batch()                                                     # doctest: +SKIP
->>> res = b.run([hc.Params(K=K)] * 1000, x0=[[0.05, 0, 0, 0]] * 1000)     # doctest: +SKIP
->>> res.metric("peak_delta_f_rate"), res.diverged                        # doctest: +SKIP
+>>> p = hc.Params(K=hc.pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
+>>> res = hc.load_batch().run([p] * 100, x0=[[0.05, 0, 0, 0]] * 100, t_final=0.5)
+>>> len(res), bool(res.diverged.any()), res.metric("peak_delta_f_rate").shape
+(100, False, (100,))
 
 The C side (``codegen/batch_driver.c``, ``codegen/batch_block.c``) accumulates, per trajectory,
 the metrics of :func:`hssv_casadi.metrics.summarize` while it steps, so memory does not grow

@@ -1,8 +1,13 @@
 """Sweeps: sample sets of named parameters and initial states, run in chunks on an Executor.
 
->>> from hssv_casadi.studies import Sweep, Grid, RandomUniform, run_sweep   # doctest: +SKIP
->>> sw = Sweep(base=params, samples=RandomUniform({"vehicle.V": (67.5, 82.5)}, n=1000, seed=1))
->>> res = run_sweep(sw, "out/mc", workers=2)                             # doctest: +SKIP
+>>> import tempfile, hssv_casadi as hc
+>>> from hssv_casadi.studies import RandomUniform, Sweep, run_sweep
+>>> base = hc.Params(K=hc.pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
+>>> sw = Sweep(base=base, samples=RandomUniform({"vehicle.V": (67.5, 82.5)}, n=8, seed=1),
+...            t_final=0.2)
+>>> res = run_sweep(sw, tempfile.mkdtemp(), progress=False)
+>>> len(res), bool(res.value("vehicle.V").min() >= 67.5)
+(8, True)
 
 * Names are ``"group.field"`` of :class:`~hssv_casadi.params.Params` (``"vehicle.V"``,
   ``"actuators.delta_max"``, ``"disturbance.amplitude"``, ...) or ``"x0.<state>"`` of the
