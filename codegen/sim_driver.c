@@ -17,7 +17,6 @@
 HSSV_EXPORT const char *hssv_build_id(void) { return HSSV_BUILD_ID; }
 HSSV_EXPORT int hssv_nx(void) { return HSSV_NX; }
 HSSV_EXPORT int hssv_ns(void) { return HSSV_NS; }
-HSSV_EXPORT int hssv_np(void) { return HSSV_NP; }
 
 enum { HSSV_OK = 0, HSSV_DIVERGED = 1, HSSV_EVAL_FAILED = 2 };
 
