@@ -30,6 +30,10 @@ class Scenario:
     t_final: float = T_FINAL
     dt: float = DT
     description: str = ""
+    #: the design it runs (a controller's name) and, if any, the variant of its inputs
+    #: ("dist": the pulse disturbance): what reports group by, never parsed out of ``name``
+    design: str = ""
+    variant: str = ""
 
 
 @dataclass(frozen=True)
@@ -66,7 +70,7 @@ def pole_placement(mode: str = "limited", vehicle: Vehicle | None = None,
     prefix = "pp" if method == "robust" else f"pp-{method.lower()}"
     return Scenario(name=f"{prefix}_{mode}", params=params,
                     description=f"pole placement ({method}, poles {PAPER_POLES}), "
-                                f"{mode} actuators")
+                                f"{mode} actuators", design=prefix)
 
 
 # --- LADRC scenarios (Figures 10-18) and the design comparison ----------------------------
@@ -83,13 +87,14 @@ SIN_REFERENCE = Reference(sin_amp=0.02, sin_omega=2.0)
 
 def controller_scenario(controller, mode: str = "limited", *, disturbance=None,
                         reference=None, vehicle: Vehicle | None = None, name: str | None = None,
-                        description: str = "") -> Scenario:
+                        description: str = "", variant: str = "") -> Scenario:
     """A scenario for a :class:`hssv_casadi.controllers.Controller`."""
     params = Params(vehicle=vehicle or Vehicle(), actuators=Actuators(mode=mode),
                     K=controller.K, ladrc=controller.ladrc,
                     disturbance=disturbance or Disturbance(), reference=reference or Reference())
     return Scenario(name=name or f"{controller.name}_{mode}", params=params,
-                    description=description or f"{controller.description}, {mode} actuators")
+                    description=description or f"{controller.description}, {mode} actuators",
+                    design=controller.name, variant=variant)
 
 
 def design_comparison(vehicle: Vehicle | None = None, disturbance=None) -> list[Scenario]:
@@ -99,10 +104,12 @@ def design_comparison(vehicle: Vehicle | None = None, disturbance=None) -> list[
                C.ladrc(vehicle, preset="paper-model-b")]
     out = []
     for c in designs:
-        for dist_name, dist in (("", Disturbance()), ("_dist", disturbance or DISTURBANCE)):
+        for variant, dist in (("", Disturbance()), ("dist", disturbance or DISTURBANCE)):
             for mode in ("ideal", "limited"):
+                suffix = f"_{variant}" if variant else ""
                 out.append(controller_scenario(c, mode, disturbance=dist, vehicle=vehicle,
-                                               name=f"{c.name}{dist_name}_{mode}"))
+                                               name=f"{c.name}{suffix}_{mode}",
+                                               variant=variant))
     return out
 
 

@@ -68,8 +68,9 @@ def metrics_table(rows: list[tuple[str, dict]]) -> str:
 
 def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
     """Figures 2-4 with ideal and limited actuators; returns (Markdown section, summaries)."""
-    outcomes = [scenarios.run(scenarios.pole_placement(mode, method=method), model)
-                for method in ("robust", "YT") for mode in ("ideal", "limited")]
+    by_case = {(method, mode): scenarios.run(scenarios.pole_placement(mode, method=method), model)
+               for method in ("robust", "YT") for mode in ("ideal", "limited")}
+    outcomes = list(by_case.values())
     runs = [(o.scenario.name, o.result) for o in outcomes]
     plots.save(plots.states_figure(runs, "Fig. 2: motion states, pole placement"),
                out / "fig02_states.png")
@@ -78,14 +79,15 @@ def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
     plots.save(plots.actuators_figure(runs, "Fig. 4: actuators, pole placement"),
                out / "fig04_actuators.png")
     summaries = {o.scenario.name: o.summary for o in outcomes}
-    K = outcomes[0].scenario.params.gain[:, :4]
-    K_yt = outcomes[2].scenario.params.gain[:, :4]
+    robust = by_case[("robust", "ideal")].scenario.params
+    K = robust.gain[:, :4]
+    K_yt = by_case[("YT", "ideal")].scenario.params.gain[:, :4]
     text = [
         "## Figures 2-4: pole placement alone",
         "",
         f"**pp**: K from the robust pole assignment (minimum kappa_F, docs/design.md) of the "
         f"poles {scenarios.PAPER_POLES} on the s = +1 model at "
-        f"V = {outcomes[0].scenario.params.vehicle.V} m/s; **pp-yt**: scipy's YT placement of "
+        f"V = {robust.vehicle.V} m/s; **pp-yt**: scipy's YT placement of "
         "the same poles (the gain of docs/model.md's independent check). Rows [delta_c, delta_f], "
         "columns [z, w, q, theta]:",
         "",
@@ -134,9 +136,8 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
         s = dict(o.summary)
         s["max_real_eigenvalue"] = eig_cache[key]
         summaries[o.scenario.name] = s
-        design, rest = o.scenario.name.rsplit("_", 1)[0], o.scenario.name.rsplit("_", 1)[1]
-        dist = "pulse" if design.endswith("_dist") else "-"
-        design = design.removesuffix("_dist")
+        design, rest = o.scenario.design, p.actuators.mode
+        dist = "pulse" if o.scenario.variant == "dist" else "-"
         if o.result is None or "delta_c" not in s:
             lines.append(f"| {design} | {rest} | {dist} | - | - | - | - | "
                          f"{eig_cache[key]:.4g} | {_fmt(s.get('diverged_at_s'))} |")
@@ -152,8 +153,9 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
             ("pp_ideal", "ladrc-depth_ideal", "pp-slow_ideal", "lqr-rate_ideal")]
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, r = 0, ideal actuators"),
                out / "designs_ideal.png")
-    pick = [o for o in outcomes if o.scenario.name.endswith("_dist_limited")
-            and not o.scenario.name.startswith("ladrc-paper")]
+    pick = [o for o in outcomes if o.scenario.variant == "dist"
+            and o.scenario.params.actuators.mode == "limited"
+            and o.scenario.design not in ("ladrc-paper", "ladrc-paper-model-b")]
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, pulse disturbance, "
                                                            "limited actuators"),
                out / "designs_dist_limited.png")
