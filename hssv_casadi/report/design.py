@@ -1,6 +1,7 @@
 """The robust-design section of the main report (``make reproduce``).
 
-:func:`design_section` computes, from the model and the analysis modules only:
+:func:`hssv_casadi.studies.design.design_study` computes, from the model and the analysis
+modules only:
 
 * the robust pole assignment for the paper's poles at V = 75 m/s, beside scipy YT, KNV0 and
   python-control place, and the paper's printed K (Eq. 32) with its eigenvalues on both
@@ -9,7 +10,8 @@
 * the operating-point sweep (V = 50..100 m/s, four cavitation numbers);
 * the paper's first scenario (Figures 2-4 set-up) with the robust and the YT gain;
 
-writes its figures atomically into ``out_dir`` and returns (Markdown, summary dict).
+and :func:`render` writes its figures atomically into ``out_dir`` and returns (Markdown,
+summary dict).
 """
 
 from __future__ import annotations
@@ -19,19 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import plots, scenarios
-from ..analysis.conditioning import conditioning
-from ..analysis.linearize import plant_jacobians
-from ..analysis.placement import gain_eigenvalues, robust_place
-from ..analysis.robustness import PERTURBED_PARAMETERS, operating_point_sweep, perturbation_study
-from ..errors import LibraryError
-from ..paper import PAPER_K, PAPER_KAPPA_F, PAPER_POLES
-from ..params import Actuators, Params, Vehicle
-from ..runtime import load_compiled
-
-ROBUSTNESS_SAMPLES = 2000
-ROBUSTNESS_SEED = 0
-ROBUSTNESS_REL = 0.1
+from .. import plots
+from ..analysis.robustness import PERTURBED_PARAMETERS
+from ..paper import PAPER_KAPPA_F, PAPER_POLES
+from ..studies.design import (ROBUSTNESS_REL, ROBUSTNESS_SAMPLES, ROBUSTNESS_SEED, DesignStudy,
+                              design_study)
 
 
 def _k_block(K) -> str:
@@ -43,51 +37,26 @@ def _eigs(lam) -> str:
                      f"{z.real:.4g}{z.imag:+.4g}j" for z in lam)
 
 
-def _scenario_peaks(gains: dict, model) -> dict:
-    out = {}
-    for label, K in gains.items():
-        for mode in ("ideal", "limited"):
-            sc = scenarios.Scenario(name=f"{label}_{mode}",
-                                    params=Params(K=K, actuators=Actuators(mode=mode)))
-            out[f"{label}_{mode}"] = scenarios.run(sc, model).summary
-    return out
-
-
 def design_section(out_dir, model=None, *, n_samples: int = ROBUSTNESS_SAMPLES
                    ) -> tuple[str, dict]:
     """Markdown section and summary dict of the robust design; figures in ``out_dir``
-    (``design_robustness.png``, ``design_sweep.png``). ``model``: a CompiledModel for the
-    scenario runs (loaded if None; the scenarios are skipped, and said so, if the library
-    is missing)."""
+    (``design_robustness.png``, ``design_sweep.png``). Computes first
+    (:func:`hssv_casadi.studies.design.design_study`), then renders (:func:`render`)."""
+    return render(design_study(model, n_samples=n_samples), out_dir)
+
+
+def render(st: DesignStudy, out_dir) -> tuple[str, dict]:
+    """The section from a computed :class:`~hssv_casadi.studies.design.DesignStudy`."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    A, B = plant_jacobians(Params())
-    res = robust_place(A, B, PAPER_POLES)
-    yt, knv, cp = (res.baseline(m) for m in ("scipy YT", "scipy KNV0", "control.place"))
-    K_paper = np.array(PAPER_K)
-    paper = {}
-    for conv in ("consistent", "published"):
-        Ac, Bc = plant_jacobians(Params(vehicle=Vehicle(convention=conv)))
-        lam = gain_eigenvalues(Ac, Bc, K_paper)
-        paper[conv] = {"eigenvalues": [[float(z.real), float(z.imag)] for z in lam],
-                       "kappa_F": conditioning(Ac + Bc @ K_paper).kappa_F,
-                       "max_real": float(lam.real.max())}
+    res, yt, knv, cp = st.res, st.yt, st.knv, st.cp
+    K_paper, paper, study, sweep = st.K_paper, st.paper, st.study, st.sweep
+    scen, scen_note = st.scenarios, st.scenarios_note
+    n_samples = st.n_samples
     paper_lam = {c: np.array([complex(*z) for z in paper[c]["eigenvalues"]]) for c in paper}
-
-    study = perturbation_study({"robust": res.K, "YT": yt.K, "paper Eq. 32": K_paper},
-                               rel=ROBUSTNESS_REL, n_samples=n_samples, seed=ROBUSTNESS_SEED)
     plots.save(plots.robustness_figure({k: study[k] for k in ("robust", "YT")}),
                out_dir / "design_robustness.png")
-    sweep = operating_point_sweep()
     plots.save(plots.design_sweep_figure(sweep), out_dir / "design_sweep.png")
-
-    scen, scen_note = {}, ""
-    try:
-        if model is None:
-            model = load_compiled()
-        scen = _scenario_peaks({"robust": res.K, "YT": yt.K}, model)
-    except LibraryError as exc:
-        scen_note = f"(scenario runs skipped: {exc})"
 
     lines = [
         "## Robust pole assignment (paper section 3.1, done right)",
