@@ -230,9 +230,9 @@ def perturbation_study(gains: dict, *, base_params: Params | None = None, rel: f
         shift = np.max(np.min(np.abs(eig[:, :, None] - nominal[None, None, :]), axis=2), axis=1)
         matched = np.array([match_poles(e, nominal)[0] for e in eig])
         out[label] = RobustnessResult(
-            label, readonly(K), readonly(nominal), c.kappa_2, c.kappa_F, samples, readonly(matched),
-            readonly(shift), readonly(norm_E), readonly(c.kappa_2 * norm_E), readonly(c.kappa_F * norm_E),
-            readonly(eig.real.max(axis=1)))
+            label, readonly(K), readonly(nominal), c.kappa_2, c.kappa_F, samples,
+            readonly(matched), readonly(shift), readonly(norm_E), readonly(c.kappa_2 * norm_E),
+            readonly(c.kappa_F * norm_E), readonly(eig.real.max(axis=1)))
     return out
 
 
