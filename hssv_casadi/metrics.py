@@ -1,4 +1,4 @@
-"""The numbers every simulation reports (MODEL.md section 9).
+"""The numbers every simulation reports (docs/model.md §9).
 
 Per actuator: peak |delta| and |delta'| (applied), and the time spent at each limit, where
 "at the angle limit" means the command exceeds delta_max (it is clipped, or would be with
@@ -39,7 +39,7 @@ def settling_time(time: np.ndarray, z: np.ndarray, final: float | None = None) -
 
 
 def summarize(res) -> dict:
-    """Metrics of a :class:`~hssv_casadi.simulate.SimResult` as a JSON-ready dict (SI, and
+    """Metrics of a :class:`~hssv_casadi.runtime.results.SimResult` as a JSON-ready dict (SI, and
     degrees where the key says so)."""
     a = res.params.actuators
     step = res.dt * res.record_every
