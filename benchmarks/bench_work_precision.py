@@ -22,16 +22,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-import hssv_casadi as hc  # noqa: E402
-from hssv_casadi.work_precision import (ACCURACIES, MAX_RUN_S, RK4_DTS, TOLS,  # noqa: E402
-                                        casadi_integrator, cases, compiled_rk4, front,
-                                        reference, rel_err, scipy_run)
+import hssv_casadi as hc
+from hssv_casadi.files import atomic_write_json
+from hssv_casadi.studies.work_precision import (ACCURACIES, MAX_RUN_S, RK4_DTS, TOLS,
+                                                casadi_integrator, cases, compiled_rk4, front,
+                                                reference, rel_err, scipy_run)
 
 
 def main(argv=None) -> int:
@@ -98,8 +94,6 @@ def main(argv=None) -> int:
                   f"{'-' if ratios[a] is None else format(ratios[a], '7.0f')}   "
                   f"{'-' if not cz else format(min(cz) * 1e3, '12.2f')}")
     if args.json:
-        from hssv_casadi.io import atomic_write_json
-
         atomic_write_json(args.json, {k: {**v, "fronts": {n: {str(a): t for a, t in f.items()}
                                                           for n, f in v["fronts"].items()},
                                           "ratio_best_scipy_over_compiled": {

@@ -1,4 +1,4 @@
-"""Parameters: frozen, keyword-only dataclasses with the defaults of MODEL.md.
+"""Parameters: frozen, keyword-only dataclasses with the defaults of docs/model.md.
 
 Everything is SI and radians. Every value is checked at construction and a bad one raises
 :class:`~hssv_casadi.errors.ParameterError` naming the field, the value and what is allowed,
@@ -34,7 +34,12 @@ def _finite(name: str, value: object) -> float:
     return v
 
 
-def _positive(name: str, value: object) -> float:
+def check_positive(name: str, value: object) -> float:
+    """``value`` as a float if it is finite and > 0, else a ParameterError naming ``name``.
+
+    >>> check_positive("dt", 1e-4)
+    0.0001
+    """
     v = _finite(name, value)
     if v <= 0.0:
         raise ParameterError(name, value, "a number > 0")
@@ -62,7 +67,7 @@ def _row(name: str, value: object, length: int) -> tuple[float, ...]:
 
 @dataclass(frozen=True, kw_only=True)
 class Vehicle:
-    """Physical parameters of the vehicle and the flow (MODEL.md section 2, Table 1)."""
+    """Physical parameters of the vehicle and the flow (docs/model.md §2, Table 1)."""
 
     g: float = 9.81
     """Gravity [m/s^2], >= 0."""
@@ -86,13 +91,13 @@ class Vehicle:
     """Water density [kg/m^3], > 0."""
     convention: str = "consistent"
     """Sign convention of the rigid-body equations: "consistent" (s = +1, the physically
-    consistent default) or "published" (s = -1, as usually quoted; MODEL.md section 3)."""
+    consistent default) or "published" (s = -1, as usually quoted; docs/model.md §3)."""
 
     def __post_init__(self) -> None:
         _nonnegative("Vehicle.g", self.g)
         _nonnegative("Vehicle.n", self.n)
         for name in ("m", "L", "Rn", "R", "V", "sigma", "Cx0", "rho"):
-            _positive(f"Vehicle.{name}", getattr(self, name))
+            check_positive(f"Vehicle.{name}", getattr(self, name))
         if self.convention not in CONVENTIONS:
             raise ParameterError("Vehicle.convention", self.convention,
                                  f"one of {tuple(CONVENTIONS)}")
@@ -115,7 +120,7 @@ class Vehicle:
             raise ParameterError("Vehicle.R", self.R,
                                  f"a body inside its cavity: R < Rc = {rc:.6g} m")
 
-    # Derived quantities (MODEL.md section 2) -------------------------------------------
+    # Derived quantities (docs/model.md §2) -------------------------------------------
     @property
     def s(self) -> float:
         """The convention sign s (+1 consistent, -1 published)."""
@@ -171,7 +176,7 @@ class Vehicle:
 
 @dataclass(frozen=True, kw_only=True)
 class Actuators:
-    """Cavitator and fin servos: omega/(s + omega) with angle and rate limits (MODEL.md 5).
+    """Cavitator and fin servos: omega/(s + omega) with angle and rate limits (docs/model.md §5).
 
     The paper gives no numeric limits; 20 deg and 600 deg/s are labelled defaults.
     """
@@ -189,14 +194,14 @@ class Actuators:
     def __post_init__(self) -> None:
         if self.mode not in ACTUATOR_MODES:
             raise ParameterError("Actuators.mode", self.mode, f"one of {ACTUATOR_MODES}")
-        _positive("Actuators.omega", self.omega)
-        _positive("Actuators.delta_max", self.delta_max)
-        _positive("Actuators.rate_max", self.rate_max)
+        check_positive("Actuators.omega", self.omega)
+        check_positive("Actuators.delta_max", self.delta_max)
+        check_positive("Actuators.rate_max", self.rate_max)
 
 
 @dataclass(frozen=True, kw_only=True)
 class Ladrc:
-    """Linear ADRC outer loop with its linear extended state observer (MODEL.md section 6).
+    """Linear ADRC outer loop with its linear extended state observer (docs/model.md §6).
 
     The LESO observes ``Y = output_row . [x, delta]`` and the extra command
     ``u = K_o (r_hat - z_hat)`` is added to the actuator commands as ``input_row * u``.
@@ -226,8 +231,8 @@ class Ladrc:
         b = _finite("Ladrc.b", self.b)
         if b == 0.0:
             raise ParameterError("Ladrc.b", self.b, "a number != 0")
-        _positive("Ladrc.omega_c", self.omega_c)
-        _positive("Ladrc.omega_o", self.omega_o)
+        check_positive("Ladrc.omega_c", self.omega_c)
+        check_positive("Ladrc.omega_o", self.omega_o)
         object.__setattr__(self, "output_row",
                            _row("Ladrc.output_row", self.output_row, len(layout.FEEDBACK_STATES)))
         object.__setattr__(self, "input_row",

@@ -287,3 +287,16 @@ def as_knot_table(params: Params, profile) -> KnotTable | None:
     if not profile.active:
         return None
     return knot_table(params, profile)
+
+
+def check_table(table: KnotTable, params: Params, ladrc_order: int) -> None:
+    """A knot table the loop can fly with ``params``: the library's LADRC order at every knot,
+    and the actuators and LADRC order of ``params`` (the step checks read those)."""
+    for i, p in enumerate(table.params):
+        if p.ladrc.order != ladrc_order:
+            raise ParameterError(f"knot table params[{i}].ladrc.order", p.ladrc.order,
+                                 f"{ladrc_order}, the library's order")
+    first = table.params[0]
+    if first.actuators != params.actuators or first.ladrc.order != params.ladrc.order:
+        raise ParameterError("profile", "a knot table", "the actuators and LADRC order of "
+                                                        "params at its knots")

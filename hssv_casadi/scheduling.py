@@ -24,6 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import controllers, layout
+from .analysis.trim import trim
 from .errors import ParameterError
 from .params import Ladrc, Params, Vehicle
 from .profiles import MAX_TABLE_KNOTS, KnotTable, Profile, interp, params_at
@@ -50,8 +51,6 @@ class PointDesign:
 
 @lru_cache(maxsize=512)
 def _design_cached(name: str, vehicle: Vehicle, mode: str) -> PointDesign:
-    from .analysis.trim import trim
-
     c = controllers.by_name(name, vehicle)
     K = np.zeros((2, len(layout.FEEDBACK_STATES)))
     K[:, :c.K.shape[1]] = c.K
@@ -225,3 +224,25 @@ def profile_run(controller: str, profile, base: Params, schedule: str = "none", 
     if x0 is not None:
         x[:len(x0)] = x0
     return table.params[0], table, tuple(float(v) for v in x)
+
+
+def design_params_at(design: str, vehicle: Vehicle, grid: DesignGrid | None = None,
+                     frozen_at: float | None = None):
+    """``V -> Params`` of a design, for the rate-bounded check (analysis/lpv_stability.py):
+    interpolated on ``grid`` (scheduled) or the design of ``frozen_at`` [m/s] (frozen), at
+    ``vehicle`` with speed V."""
+    if grid is None and frozen_at is None:
+        raise ParameterError("design_params_at", None, "a grid or a frozen_at speed")
+
+    def at(V: float) -> Params:
+        veh = dataclasses.replace(vehicle, V=V)
+        if grid is not None:
+            K, b, _ = grid.at(V, vehicle.sigma)
+            lad = grid.designs[0][0].ladrc
+            lad = dataclasses.replace(lad, b=b) if design == "ladrc" else lad
+        else:
+            d = design_at(design, dataclasses.replace(vehicle, V=frozen_at))
+            K, lad = d.K, d.ladrc
+        return Params(vehicle=veh, K=K, ladrc=lad)
+
+    return at

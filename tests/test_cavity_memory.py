@@ -15,7 +15,7 @@ from hssv_casadi.functions import build
 from hssv_casadi.model import closed_loop
 from hssv_casadi.model.coefficients import derived_size, unpack
 from hssv_casadi.reference_python import PythonClosedLoop
-from hssv_casadi.scenarios import pole_placement_gain
+from hssv_casadi.controllers import pole_placement_gain
 
 
 def _rhs_functions():

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import codegen_info, layout
+from hssv_casadi import layout
+from hssv_casadi.runtime import identity as codegen_info
 from hssv_casadi.functions import build
 
 
@@ -150,7 +151,7 @@ def test_manifest_describes_functions(model):
 
 
 def test_independent_python_implementation_agrees(rng):
-    """The graph against a closed loop written separately in plain Python (MODEL.md)."""
+    """The graph against a closed loop written separately in plain Python (docs/model.md)."""
     from hssv_casadi.reference_python import PythonClosedLoop
 
     rhs = build()["hssv_cl_rhs"]

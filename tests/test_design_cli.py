@@ -8,7 +8,8 @@ import pytest
 import hssv_casadi as hc
 from hssv_casadi.analysis import robustness as R
 from hssv_casadi.analysis.linearize import plant_jacobians
-from hssv_casadi.analysis.placement import PAPER_POLES, place_scipy, robust_place
+from hssv_casadi.analysis.placement import place_scipy, robust_place
+from hssv_casadi.paper import PAPER_POLES
 from hssv_casadi.cli import main
 
 
@@ -122,7 +123,7 @@ def test_operating_point_sweep_reports_failures():
 
 
 def test_design_section(tmp_path, model):
-    from hssv_casadi.design_report import design_section
+    from hssv_casadi.report.design import design_section
 
     md, summary = design_section(tmp_path, model, n_samples=200)
     for name in ("design_robustness.png", "design_sweep.png"):
@@ -134,4 +135,4 @@ def test_design_section(tmp_path, model):
     assert summary["robustness"]["robust"]["bauer_fike_holds"] == 1.0
     assert set(summary["scenarios"]) == {"robust_ideal", "robust_limited", "YT_ideal",
                                          "YT_limited"}
-    json.dumps(summary)          # JSON-ready (NaN/inf become null via io._jsonable on write)
+    json.dumps(summary)          # JSON-ready (NaN/inf become null via io.jsonable on write)

@@ -29,7 +29,7 @@ def test_located_equals_plain_when_nothing_is_crossed(model, pp_gain):
 
 
 def test_located_restores_the_order_across_planing(model):
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     # the robust design leaves planing contact at 0.25 s (the YT one stays in it)
     p = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))

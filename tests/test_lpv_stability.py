@@ -9,10 +9,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.lpv_stability import (design_params_at, loop_jacobians,
+from hssv_casadi.analysis.lpv_stability import (loop_jacobians, max_certified_decay,
                                                 rate_bounded_lyapunov)
 from hssv_casadi.profiles import Profile
-from hssv_casadi.scheduling import design_grid
+from hssv_casadi.scheduling import design_grid, design_params_at
 
 
 def _markus_yamabe(phi):
@@ -23,8 +23,6 @@ def _markus_yamabe(phi):
 
 
 def test_the_rate_matters_and_a_frozen_unstable_point_is_refused():
-    from hssv_casadi.analysis.lpv_stability import max_certified_decay
-
     phis = np.linspace(0.0, np.pi / 4, 9)
     As = [_markus_yamabe(p) for p in phis]
     assert all(np.linalg.eigvals(A).real.max() < 0 for A in As)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.batch import load_batch
+from hssv_casadi.runtime.batch import load_batch
 from hssv_casadi.errors import ParameterError
 from hssv_casadi.functions import build
 from hssv_casadi.profiles import MAX_PROFILE_KNOTS, KnotTable, Profile, interp, knot_table

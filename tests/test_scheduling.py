@@ -100,8 +100,8 @@ def test_profile_scenario_files():
 
 
 def test_sweep_with_a_profile(tmp_path):
-    from hssv_casadi.cli_sweep import load_config
-    from hssv_casadi.sweep import run_sweep
+    from hssv_casadi.studies.configs import load_config
+    from hssv_casadi.studies.sweep import run_sweep
 
     cfg = tmp_path / "s.toml"
     cfg.write_text('[sweep]\nstudy = "custom"\nt_final = 0.2\nchunk_size = 4\n'

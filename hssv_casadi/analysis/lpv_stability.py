@@ -23,42 +23,17 @@ homogeneous in (P0, P1), so this is strict feasibility).
 
 from __future__ import annotations
 
-import dataclasses
-
+import cvxpy as cp
 import numpy as np
 import scipy.linalg
 
 from ..errors import ParameterError
-from ..params import Params, Vehicle
+from .ladrc_design import closed_loop_jacobian
 
 
 def loop_jacobians(params_at_V, speeds) -> list[np.ndarray]:
     """A_cl(V) for each speed: ``params_at_V(V)`` gives the Params flown at V."""
-    from .ladrc_design import closed_loop_jacobian
-
     return [closed_loop_jacobian(params_at_V(float(V))) for V in speeds]
-
-
-def design_params_at(design: str, vehicle: Vehicle, grid=None, frozen_at: float | None = None):
-    """``V -> Params`` of a design: interpolated on ``grid`` (scheduled) or the design of
-    ``frozen_at`` (frozen), at ``vehicle`` with speed V."""
-    from ..scheduling import design_at
-
-    if grid is None and frozen_at is None:
-        raise ParameterError("design_params_at", None, "a grid or a frozen_at speed")
-
-    def at(V: float) -> Params:
-        veh = dataclasses.replace(vehicle, V=V)
-        if grid is not None:
-            K, b, _ = grid.at(V, vehicle.sigma)
-            lad = grid.designs[0][0].ladrc
-            lad = dataclasses.replace(lad, b=b) if design == "ladrc" else lad
-        else:
-            d = design_at(design, dataclasses.replace(vehicle, V=frozen_at))
-            K, lad = d.K, d.ladrc
-        return Params(vehicle=veh, K=K, ladrc=lad)
-
-    return at
 
 
 def rate_bounded_lyapunov(As, speeds, rate: float, solver: str = "CLARABEL",
@@ -69,8 +44,6 @@ def rate_bounded_lyapunov(As, speeds, rate: float, solver: str = "CLARABEL",
 
     Returns {"feasible", "status", "P0", "P1", "max_frozen_real_part"}.
     """
-    import cvxpy as cp
-
     speeds = np.asarray(speeds, float)
     if speeds.ndim != 1 or speeds.size < 2 or len(As) != speeds.size:
         raise ParameterError("speeds", speeds, "at least two speeds, one Jacobian each")
@@ -161,8 +134,6 @@ def max_certified_decay(As, speeds, rate: float, hi: float = 20.0, iters: int = 
 
 
 def _common_lyapunov(As, decay: float, solver: str) -> bool:
-    import cvxpy as cp
-
     _, T = scipy.linalg.matrix_balance(As[len(As) // 2], permute=False, separate=False)
     Ti = np.linalg.inv(T)
     n = As[0].shape[0]

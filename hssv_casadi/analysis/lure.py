@@ -1,5 +1,5 @@
 """The closed loop under state feedback as a Lur'e system with the planing force as its
-sector nonlinearity (paper Eq. 33, MODEL.md section 7).
+sector nonlinearity (paper Eq. 33, docs/model.md §7).
 
 With ideal servos the closed loop is linear except for the planing force Fp(w), so it is
 *exactly*
@@ -37,22 +37,22 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
+import control
 import numpy as np
 
 from .. import layout
-from ..errors import ParameterError
+from ..errors import LureError, ParameterError
 from ..functions import DEFAULT_OPTIONS, build
+from ..paper import PAPER_POLES
 from ..params import Actuators, Params, Vehicle
+from .linearize import plant_jacobians
+from .placement import robust_place
 
 INJECTIONS: tuple[str, ...] = ("transom", "delta_c")
 """Where the planing force enters the Lur'e form: at the transom (direct) or through the
 cavitator column of B (the paper's)."""
 
 _LADRC_ORDER = DEFAULT_OPTIONS.ladrc_order  # the LESO states do not enter the linear part
-
-
-class LureError(ValueError):
-    """The closed loop has no Lur'e form for the analysis asked (e.g. no equilibrium)."""
 
 
 @lru_cache(maxsize=16)
@@ -139,8 +139,6 @@ class LureSystem:
 
     def to_statespace(self):
         """The linear part from u to y as a named ``control.StateSpace``."""
-        import control
-
         return control.ss(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), 0.0,
                           states=list(self.state_names), inputs=["u"], outputs=["y"],
                           name=f"lure_{self.injection}")
@@ -237,7 +235,7 @@ def lure_system(params: Params | None = None, K=None, *, injection: str = "trans
         Vehicle (and servo bandwidth); its K is used unless ``K`` is given.
     K : (2, 4) or (2, 6) array, optional
         delta_cmd = +K [x; delta]. Default: ``params.K`` if ``params`` is given, else
-        :func:`hssv_casadi.scenarios.pole_placement_gain` for ``vehicle``.
+        :func:`hssv_casadi.controllers.pole_placement_gain` for ``vehicle``.
     injection : ``"transom"`` (direct) or ``"delta_c"`` (the paper's)
     servos : include the two servo states in the linear part (6 states) or not (4 states)
     vehicle : Vehicle, used when ``params`` is not given
@@ -256,9 +254,8 @@ def lure_system(params: Params | None = None, K=None, *, injection: str = "trans
     if params is None:
         vehicle = vehicle or Vehicle()
         if K is None:
-            from ..scenarios import pole_placement_gain
-
-            K = pole_placement_gain(vehicle)
+            # the robust placement of the paper's poles, as controllers.pole_placement_gain
+            K = np.array(robust_place(*plant_jacobians(Params(vehicle=vehicle)), PAPER_POLES).K)
         params = Params(vehicle=vehicle, K=K)
     elif not isinstance(params, Params):
         raise ParameterError("params", params, "a hssv_casadi.Params")

@@ -12,8 +12,10 @@ import dataclasses
 
 import numpy as np
 
-from .errors import SimulationDiverged
-from .scenarios import DISTURBANCE, PULSE_GRID
+from ..errors import SimulationDiverged
+from ..scenarios import DISTURBANCE, PULSE_GRID
+from .editing import apply_sample
+from .monte_carlo import monte_carlo_sweep
 
 X0 = (0.05, 0.0, 0.0, 0.0)
 
@@ -53,9 +55,6 @@ def pulse_margins(model, params) -> dict:
 def monte_carlo(model, params, n: int = 1000, seed: int = 20221) -> dict:
     """The Latin-hypercube Monte Carlo of ``sweep_studies.studies_report`` (same samples),
     memory off and on: runs diverged, runs in contact, and the runs whose outcome changes."""
-    from .sweep import apply_sample
-    from .sweep_studies import monte_carlo_sweep
-
     sw = monte_carlo_sweep(params, n=n, seed=seed, lhs=True)
     values = sw.sample_values()
     names = sw.samples.names

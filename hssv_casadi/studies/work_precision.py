@@ -12,11 +12,12 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .functions import build
-from .reference_python import PythonClosedLoop
-from .scenarios import pole_placement_gain
-
-from .params import Actuators, Params
+from .. import controllers
+from ..controllers import pole_placement_gain
+from ..functions import build
+from ..params import Actuators, Params
+from ..reference_python import PythonClosedLoop
+from ..scenarios import DISTURBANCE
 
 T_END = 2.0
 SAMPLES = np.linspace(0.0, T_END, 201)
@@ -32,9 +33,6 @@ def cases():
     0.29 s, docs/model.md §9, so it has no accuracy to compare), the same started in planing
     contact, and the LADRC-depth design with limited servos under the pulse disturbance of
     Figures 16-18 (two jumps of the right-hand side, rate-limit corners)."""
-    from . import controllers
-    from .scenarios import DISTURBANCE
-
     K = pole_placement_gain()
     x0 = np.zeros(9)
     x0[0] = 0.05

@@ -2,14 +2,30 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import shutil
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
-from . import plots, scenarios
-from .io import atomic_write_json, atomic_write_text
+from .. import controllers, plots, scenarios
+from ..analysis import ladrc_design
+from ..analysis.circle import circle_criterion, largest_interval, sector
+from ..analysis.ladrc_design import closed_loop_eigenvalues
+from ..analysis.linearize import plant_jacobians
+from ..analysis.lure import lure_system
+from ..analysis.roa import roa_estimate
+from ..errors import NoStabilisingSolution
+from ..files import atomic_write_json, atomic_write_text
+from ..params import Actuators, Params
+from ..runtime import load_compiled
+from ..studies.roa import WIDE_FRACTION
+from ..studies.shipped import default_controllers, run_shipped_studies
+from .design import design_section
+from .envelope import envelope_section
+from .roa import roa_section
+from .sweeps import sweeps_section
 
 METRIC_COLUMNS = [
     ("delta_c peak [deg]", lambda s: s["delta_c"]["peak_deg"]),
@@ -39,7 +55,7 @@ def _fmt(v) -> str:
 
 
 def metrics_table(rows: list[tuple[str, dict]]) -> str:
-    """A Markdown table: one row per run, the metric columns of MODEL.md section 9."""
+    """A Markdown table: one row per run, the metric columns of docs/model.md §9."""
     head = "| run | " + " | ".join(c for c, _ in METRIC_COLUMNS) + " |"
     sep = "|" + "---|" * (len(METRIC_COLUMNS) + 1)
     lines = [head, sep]
@@ -53,8 +69,9 @@ def metrics_table(rows: list[tuple[str, dict]]) -> str:
 
 def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
     """Figures 2-4 with ideal and limited actuators; returns (Markdown section, summaries)."""
-    outcomes = [scenarios.run(scenarios.pole_placement(mode, method=method), model)
-                for method in ("robust", "YT") for mode in ("ideal", "limited")]
+    by_case = {(method, mode): scenarios.run(scenarios.pole_placement(mode, method=method), model)
+               for method in ("robust", "YT") for mode in ("ideal", "limited")}
+    outcomes = list(by_case.values())
     runs = [(o.scenario.name, o.result) for o in outcomes]
     plots.save(plots.states_figure(runs, "Fig. 2: motion states, pole placement"),
                out / "fig02_states.png")
@@ -63,15 +80,16 @@ def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
     plots.save(plots.actuators_figure(runs, "Fig. 4: actuators, pole placement"),
                out / "fig04_actuators.png")
     summaries = {o.scenario.name: o.summary for o in outcomes}
-    K = outcomes[0].scenario.params.gain[:, :4]
-    K_yt = outcomes[2].scenario.params.gain[:, :4]
+    robust = by_case[("robust", "ideal")].scenario.params
+    K = robust.gain[:, :4]
+    K_yt = by_case[("YT", "ideal")].scenario.params.gain[:, :4]
     text = [
         "## Figures 2-4: pole placement alone",
         "",
         f"**pp**: K from the robust pole assignment (minimum kappa_F, docs/design.md) of the "
         f"poles {scenarios.PAPER_POLES} on the s = +1 model at "
-        f"V = {outcomes[0].scenario.params.vehicle.V} m/s; **pp-yt**: scipy's YT placement of "
-        "the same poles (the gain of MODEL.md's independent check). Rows [delta_c, delta_f], "
+        f"V = {robust.vehicle.V} m/s; **pp-yt**: scipy's YT placement of "
+        "the same poles (the gain of docs/model.md's independent check). Rows [delta_c, delta_f], "
         "columns [z, w, q, theta]:",
         "",
         "```",
@@ -102,7 +120,6 @@ def _deg_pair(s, key):
 
 def headline_section(model, out: Path) -> tuple[str, dict]:
     """The headline: every design, ideal and limited actuators, r = 0 and the disturbance."""
-    from .analysis.ladrc_design import closed_loop_eigenvalues
 
     scs = scenarios.design_comparison()
     outcomes = [scenarios.run(s, model) for s in scs]
@@ -120,9 +137,8 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
         s = dict(o.summary)
         s["max_real_eigenvalue"] = eig_cache[key]
         summaries[o.scenario.name] = s
-        design, rest = o.scenario.name.rsplit("_", 1)[0], o.scenario.name.rsplit("_", 1)[1]
-        dist = "pulse" if design.endswith("_dist") else "-"
-        design = design.removesuffix("_dist")
+        design, rest = o.scenario.design, p.actuators.mode
+        dist = "pulse" if o.scenario.variant == "dist" else "-"
         if o.result is None or "delta_c" not in s:
             lines.append(f"| {design} | {rest} | {dist} | - | - | - | - | "
                          f"{eig_cache[key]:.4g} | {_fmt(s.get('diverged_at_s'))} |")
@@ -138,8 +154,9 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
             ("pp_ideal", "ladrc-depth_ideal", "pp-slow_ideal", "lqr-rate_ideal")]
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, r = 0, ideal actuators"),
                out / "designs_ideal.png")
-    pick = [o for o in outcomes if o.scenario.name.endswith("_dist_limited")
-            and not o.scenario.name.startswith("ladrc-paper")]
+    pick = [o for o in outcomes if o.scenario.variant == "dist"
+            and o.scenario.params.actuators.mode == "limited"
+            and o.scenario.design not in ("ladrc-paper", "ladrc-paper-model-b")]
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, pulse disturbance, "
                                                            "limited actuators"),
                out / "designs_dist_limited.png")
@@ -179,7 +196,6 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
 
 def _robustness(model) -> tuple[str, dict]:
     """Largest pulse survived (limited servos) and the designs at off-design speeds."""
-    from . import controllers
 
     designs = [controllers.pole_placement(), controllers.ladrc(),
                controllers.pole_placement_slow(), controllers.lqr_rate()]
@@ -244,15 +260,10 @@ def _verdict(summaries: dict) -> str:
 
 def b_study_section(model, out: Path) -> tuple[str, dict]:
     """The paper's wiring around the YT gain: eigenvalues for b = 10 and the model's b."""
-    import dataclasses
 
-    from .analysis import ladrc_design
-    from .params import Actuators, Params
 
-    from .analysis.linearize import plant_jacobians
-
-    # YT: the gain of MODEL.md's independent numbers
-    K = scenarios.pole_placement_gain(method="YT")
+    # YT: the gain of docs/model.md's independent numbers
+    K = controllers.pole_placement_gain(method="YT")
     A, B = plant_jacobians(Params())
     base = Params(actuators=Actuators(mode="ideal"), K=K)
     study = ladrc_design.b_study(base, A, B)
@@ -280,7 +291,6 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
                          "eigenvalues_real": [complex(e).real for e in st["eigenvalues"]],
                          "eigenvalues_imag": [complex(e).imag for e in st["eigenvalues"]],
                          "run": s}
-    from . import controllers
 
     pk = controllers.paper_k().K
     ev_pk = np.linalg.eigvals(A + B @ pk)
@@ -290,7 +300,7 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
     pk_run = scenarios.run(scenarios.controller_scenario(controllers.paper_k(), "ideal"), model)
     summary["paper_k"]["run"] = pk_run.summary
     text = [
-        "## The paper's wiring and the gain b (MODEL.md section 6)",
+        "## The paper's wiring and the gain b (docs/model.md §6)",
         "",
         "K from scipy YT placement of the paper's poles, ideal 300/(s+300) servos, "
         "Y = 3 K_c x, u added to the cavitator command, p = 2, omega_c = 6, omega_o = 8. "
@@ -310,7 +320,6 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
 
 def leso_section(model, out: Path) -> tuple[str, dict]:
     """Figures 10-12: the default LADRC's LESO with r = 0, a step and a sinusoid."""
-    from . import controllers
 
     c = controllers.ladrc()
     specs = [("fig10", "r = 0", None), ("fig11", "step", scenarios.STEP_REFERENCE),
@@ -350,7 +359,6 @@ def leso_section(model, out: Path) -> tuple[str, dict]:
 
 def ladrc_figures_section(model, out: Path) -> tuple[str, dict]:
     """Figures 13-15 (r = 0) and 16-18 (pulse disturbance): default LADRC vs pole placement."""
-    from . import controllers
 
     lad, pp = controllers.ladrc(), controllers.pole_placement()
     summaries, text = {}, []
@@ -415,7 +423,7 @@ def claims_section(summary: dict) -> str:
     b10_yt = bs.get("b_paper", {}).get("max_real_part", float("nan"))
     bm = bs.get("b_model", {})
     # the runs named in each row use the default (robust) K: quote their own eigenvalues,
-    # with the b study's (YT gain, MODEL.md's independent numbers) beside them
+    # with the b study's (YT gain, docs/model.md's independent numbers) beside them
     b10 = h.get("ladrc-paper_ideal", {}).get("max_real_eigenvalue", float("nan"))
     bm_eig = h.get("ladrc-paper-model-b_ideal", {}).get("max_real_eigenvalue", float("nan"))
     rows = [
@@ -468,10 +476,10 @@ CHOICES = """## Choices made where the paper is silent
   default depth LADRC, b = -Re(G(j omega_c)) omega_c^2 with G the transfer from u to z of the
   linearised inner loop (docs/ladrc.md).
 - **Gain**: the independent numbers (b study) use scipy's YT placement explicitly; the other
-  runs use `scenarios.pole_placement_gain`, the robust (minimum kappa_F) design; Figs. 2-4
+  runs use `controllers.pole_placement_gain`, the robust (minimum kappa_F) design; Figs. 2-4
   show both.
 - **LESO initial state**: zero (as the paper); the observer converges from the 5 cm error.
-- **Limits**: 20 deg and 600 deg/s (MODEL.md section 5).
+- **Limits**: 20 deg and 600 deg/s (docs/model.md §5).
 """
 
 
@@ -483,14 +491,10 @@ def choices_section() -> str:
 
 
 def _design_section(model, out: Path) -> tuple[str, dict]:
-    from .design_report import design_section
-
     return design_section(out, model)
 
 
 def _roa_section(model, out: Path) -> tuple[str, dict]:
-    from .roa_report import roa_section
-
     return roa_section(model, out)
 
 
@@ -498,12 +502,6 @@ def _sweeps_section(model, out: Path) -> tuple[str, dict]:
     """The batch studies (ROA maps, Monte Carlo), with a cut through the Riccati estimate of
     the pole-placement loop (6 states: plant + servos, transom injection, the "wide" y_max)
     drawn over its ideal-servo map."""
-    from .analysis.circle import circle_criterion, largest_interval, sector
-    from .analysis.lure import lure_system
-    from .analysis.roa import NoStabilisingSolution, roa_estimate
-    from .roa_report import WIDE_FRACTION
-    from .sweep_studies import default_controllers, studies_report
-
     controllers = default_controllers()
     ellipses = {}
     lure = lure_system(servos=True)
@@ -520,12 +518,10 @@ def _sweeps_section(model, out: Path) -> tuple[str, dict]:
     folder = out / "sweeps"
     # The report regenerates every number: chunk folders left by an earlier run (another
     # build or another plan, which run_sweep rightly refuses to mix) are this command's own
-    # output, so they are removed rather than resumed.
-    if folder.is_dir():
-        for sub in folder.iterdir():
-            if sub.is_dir() and (sub / "sweep.json").is_file():
-                shutil.rmtree(sub)
-    return studies_report(folder, controllers, ellipses=ellipses)
+    # output, so the studies start them afresh rather than resume them. They run on the
+    # batch library next to ``model`` (the same build).
+    data = run_shipped_studies(folder, controllers, library_dir=model.directory, fresh=True)
+    return sweeps_section(data, folder, ellipses=ellipses)
 
 
 #: The sections, in the paper's order after the headline, claims and choices: (key, function).
@@ -543,15 +539,12 @@ SECTIONS = [
 
 def _envelope(model, out: Path) -> tuple[str, dict]:
     """Profiles, scheduling, rate-bounded stability, work-precision (docs/envelope.md)."""
-    from .envelope_report import envelope_section
-
     return envelope_section(model, out)
 
 
 def reproduce(out: str | Path, model=None) -> Path:
     """Run every section; write figures, ``summary.json`` and ``report.md``."""
-    from .runtime import load_compiled
-
+    matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = model or load_compiled()
@@ -567,7 +560,7 @@ def reproduce(out: str | Path, model=None) -> Path:
         "",
         "Start from rest, actuators at zero, no trim feed-forward, x0 = [0.05 m, 0, 0, 0], "
         "t in [0, 2] s, RK4 at dt = 1e-4 s in the compiled library. Limits: 20 deg and "
-        "600 deg/s (MODEL.md section 5). Times at a limit: command beyond the angle limit, or "
+        "600 deg/s (docs/model.md §5). Times at a limit: command beyond the angle limit, or "
         "rate demand beyond the rate limit (with ideal actuators: how long the loop asks for "
         "more than the limits).",
         "",

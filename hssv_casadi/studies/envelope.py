@@ -20,10 +20,14 @@ import math
 
 import numpy as np
 
-from .errors import ParameterError, SimulationDiverged
-from .params import Actuators, Params, Reference, Vehicle
-from .profiles import KnotTable, Profile
-from .scheduling import DESIGNS, schedule_table, trim_x0
+from ..analysis.lpv_stability import loop_jacobians, max_certified_decay
+from ..errors import ParameterError, SimulationDiverged
+from ..params import Actuators, Params, Reference, Vehicle
+from ..profiles import KnotTable, Profile
+from ..scheduling import DESIGNS, design_grid, design_params_at, schedule_table, trim_x0
+from . import memory as M
+from .shipped import default_controllers
+from .work_precision import cases, compiled_rk4, reference, rel_err, scipy_run
 
 T_FINAL = 6.0
 DT = 1.0e-4
@@ -206,24 +210,79 @@ def markdown(table: dict, mc: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figure(runs: dict, design: str, scenario: str):
-    """Depth error, fin angle and speed against time, for the three ways of one design."""
-    from .plots import DEG, _finish, plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+def figure_data(runs: dict, design: str, scenario: str) -> dict:
+    """What :func:`hssv_casadi.plots.envelope_figure` draws for one design and scenario:
+    {way: (t, depth error [m], delta_f [rad])} and the speed profile (t, V)."""
+    series = {}
     for way in WAYS:
         r = runs.get((design, scenario, way))
         if r is None:
             continue
-        err = r.z - depth_target(scenario, design, r.time)
-        axes[0].plot(r.time, 100 * err, label=way)
-        axes[1].plot(r.time, r.delta_f * DEG, label=way)
+        series[way] = (r.time, r.z - depth_target(scenario, design, r.time), r.delta_f)
     prof = SCENARIOS[scenario][0]
-    t = np.linspace(0, T_FINAL, 200)
-    axes[2].plot(t, [prof.speed_at(x, 75.0) for x in t], "k")
-    axes[0].set_ylabel("z - z_target [cm]")
-    axes[1].set_ylabel("delta_f [deg]")
-    axes[2].set_ylabel("V [m/s]")
-    axes[2].set_xlabel("t [s]")
-    axes[0].legend(fontsize=8)
-    return _finish(fig, f"{design}, {scenario}: scheduled (grid) vs frozen")
+    t = np.linspace(0.0, T_FINAL, 200)
+    return {"series": series, "speed": (t, np.array([prof.speed_at(x, 75.0) for x in t])),
+            "title": f"{design}, {scenario}: scheduled (grid) vs frozen"}
+
+
+# --- what make reproduce shows (report/envelope.py renders it) ------------------------------
+#: Monte Carlo size in the report (the study takes any n).
+N_MC = 64
+#: Speeds at which the rate-bounded LMI is imposed, and the rate bound of the scenarios.
+LMI_SPEEDS = np.linspace(50.0, 100.0, 9)
+RATE = 10.0
+
+
+def lmi_rows() -> dict:
+    """The rate-bounded LMI per design, scheduled and frozen at 75 m/s."""
+    veh = Vehicle()
+    prof = SCENARIOS["accelerate"][0]
+    rows = {}
+    for d in DESIGNS:
+        grid = design_grid(d, veh, prof)
+        for way, at in (("grid", design_params_at(d, veh, grid=grid)),
+                        ("frozen75", design_params_at(d, veh, frozen_at=75.0))):
+            As = loop_jacobians(at, LMI_SPEEDS)
+            rows[(d, way)] = {
+                "max_frozen_real_part": float(max(np.linalg.eigvals(A).real.max() for A in As)),
+                "decay_pdlf_rate10": max_certified_decay(As, LMI_SPEEDS, RATE, iters=8),
+                "decay_common_P": max_certified_decay(As, LMI_SPEEDS, 0.0, iters=8,
+                                                      parameter_dependent=False),
+            }
+    return rows
+
+
+def work_precision_small(model) -> tuple[str, dict]:
+    """A small work-precision comparison on the planing case (the report's)."""
+    name = "pp in planing (ideal, w0 = 2.2 m/s)"
+    params, x0 = cases()[name]
+    zref = reference(params, x0)
+    pts = {"compiled RK4": [], "compiled RK4 located": [], "scipy DOP853": [],
+           "scipy LSODA": []}
+    for dt in (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5, 3.125e-5):
+        for key, loc in (("compiled RK4", False), ("compiled RK4 located", True)):
+            t, z = compiled_rk4(model, params, x0, dt, 3, located=loc)
+            pts[key].append((rel_err(z, zref), t))
+    for m in ("DOP853", "LSODA"):
+        for tol in (1e-4, 1e-6, 1e-8, 1e-10):
+            t, z = scipy_run(params, x0, m, tol, 1)
+            if z is not None:
+                pts[f"scipy {m}"].append((rel_err(z, zref), t))
+    return name, pts
+
+
+def memory_rows(model) -> dict:
+    """The cavity memory on and off for the shipped controllers (studies.memory)."""
+    margins, mc = {}, {}
+    for name, p in default_controllers().items():
+        margins[name] = M.pulse_margins(model, p)
+        mc[name] = M.monte_carlo(model, p)
+    return {"pulse": margins, "monte_carlo": mc}
+
+
+def run_all(model, batch) -> dict:
+    """Every envelope study of the report: comparison (and its runs), Monte Carlo, LMI,
+    work-precision, cavity memory."""
+    table, runs = comparison(model)
+    return {"table": table, "runs": runs, "mc": monte_carlo(batch, n=N_MC),
+            "lmi": lmi_rows(), "wp": work_precision_small(model), "memory": memory_rows(model)}
