@@ -75,6 +75,7 @@ figures: reproduce
 bench: build
 	$(PY) benchmarks/bench_step.py
 	$(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_work_precision.py
 
 clean:
 	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB)
