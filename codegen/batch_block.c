@@ -57,6 +57,9 @@ static vstep_fn vstep_for(int n_lanes, const double *p) {
 typedef struct {
     hssv_profile_t tab;
     int n_lanes, seg[HSSV_W];
+    /* the cavity's memory: one history a lane (padding lanes repeat lane 0), V and tau */
+    hist_t H[HSSV_W];
+    double V[HSSV_W], tau[HSSV_W];
 } vprof_t;
 
 static int vprof_pd(vprof_t *P, double t, vd *PD) {
@@ -82,6 +85,19 @@ static int vprof_pd(vprof_t *P, double t, vd *PD) {
 static inline void vstep(vstep_fn fn, vprof_t *P, const vd *X, long k, double t0, double dt,
                          vd *PD, vd *PDH, vd *PD1, vd *XN, vd *SIG, hssv_vcache *cache) {
     const vd T = vb(t0 + (double)k * dt), DT = vb(dt);
+    if (P->tab.memory) {
+        /* the delayed depths lane by lane, with the scalar engine's calls (bitwise) */
+        vd ZD0, ZDH, ZD1;
+        const double t = t0 + (double)k * dt;
+        for (int i = 0; i < HSSV_W; ++i) {
+            double x[HSSV_NX], zq[3];
+            for (int j = 0; j < HSSV_NX; ++j) x[j] = X[j][i];
+            hssv_hist_delayed(&P->H[i], k, x, P->V[i], t, dt, P->tau[i], zq);
+            ZD0[i] = zq[0]; ZDH[i] = zq[1]; ZD1[i] = zq[2];
+        }
+        hssv_step_v_mem(X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
+        return;
+    }
     if (P->tab.n_knots == 0) {
         fn(X, T, DT, PD, XN, SIG, cache);
         return;
@@ -99,6 +115,22 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
     vd PD_START[HSSV_NPD], PDH[HSSV_NPD], PD1[HSSV_NPD];
     vprof_t P = {.tab = prof, .n_lanes = n_lanes};
     for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
+    int hist_ok = 1;
+    if (prof.memory) {
+        for (int i = 0; i < HSSV_W; ++i) {
+            int l = i < n_lanes ? i : 0;
+            double xl[HSSV_NX];
+            for (int j = 0; j < HSSV_NX; ++j) xl[j] = x0[l * HSSV_NX + j];
+            P.V[i] = p[l * HSSV_NP + HSSV_P_V];
+            P.tau[i] = p[l * HSSV_NP + HSSV_P_L] / P.V[i];
+            if (hssv_hist_init(&P.H[i], xl, t0, dt, P.V[i], P.tau[i])) hist_ok = 0;
+        }
+    }
+    if (!hist_ok) {  /* no memory for the history: every metric NaN, which Python refuses */
+        for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+        for (int i = 0; i < n_lanes * HSSV_NM; ++i) met[i] = NAN;
+        return;
+    }
     vd B[HSSV_NX], dmax, rmax;
     hssv_vcache cache[HSSV_STEP_V_MAX_NCACHE];
     hssv_vcache_init(cache, HSSV_STEP_V_MAX_NCACHE);
@@ -176,6 +208,8 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         }
     }
 
+    if (prof.memory)
+        for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
     for (int i = 0; i < n_lanes; ++i) {
         double *m = met + (long)i * HSSV_NM;
         for (int j = 0; j < HSSV_NX; ++j) xf[(long)i * HSSV_NX + j] = XF[j][i];

@@ -27,6 +27,7 @@ enum {
 typedef struct {
     int n_knots;
     const double *kt, *kp;
+    int memory;   /* 1: the cavity's memory (docs/envelope.md §5); needs n_knots = 0 */
 } hssv_profile_t;
 
 /* One block of <= w trajectories: x0 [n*NX], pd [n*NPD] (from hssv_derive), p [n*NP],

@@ -86,6 +86,18 @@ static int prof_step(work_t *wk, prof_run_t *P, const double *x, long k, double 
     return 0;
 }
 
+/* one step with the cavity's memory: history H holds the trajectory so far */
+static int mem_step(work_t *wk, hist_t *H, const double *p, const double *pd, const double *x,
+                    long k, double t0, double dt, double *xn, double *sig) {
+    const double V = p[HSSV_P_V], tau = p[HSSV_P_L] / V;
+    double t = t0 + (double)k * dt, zq[3];
+    hssv_hist_delayed(H, k, x, V, t, dt, tau, zq);
+    wk->arg[0] = x; wk->arg[1] = &t; wk->arg[2] = &dt; wk->arg[3] = pd;
+    wk->arg[4] = &zq[0]; wk->arg[5] = &zq[1]; wk->arg[6] = &zq[2];
+    wk->res[0] = xn; wk->res[1] = sig;
+    return hssv_step_mem(wk->arg, wk->res, wk->iw, wk->w, 0);
+}
+
 static inline double fmax_abs(double pk, double v) {
     double a = fabs(v);
     return a > pk ? a : pk;
@@ -97,9 +109,13 @@ static int run_scalar(const double *x0, const double *pd, const double *p,
                       const double *bound, int settle, double *xf, double *m) {
     work_t wk;
     prof_run_t P;
-    const int prof = tab.n_knots > 0;
+    const int prof = tab.n_knots > 0, mem = tab.memory;
     P.tab = tab;
     if (prof && prof_start(&P, t0)) return 2;
+    hist_t H;
+    const double Vm = p[HSSV_P_V];
+    if (mem && hssv_hist_init(&H, x0, t0, dt, Vm, p[HSSV_P_L] / Vm)) return 2;
+    /* (hssv_hist_init frees what it allocated when it fails) */
     const hssv_step_fn fn = hssv_step_for(p);
     double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS];
     const double dmax = p[HSSV_P_DELTA_MAX], rmax = p[HSSV_P_RATE_MAX];
@@ -111,8 +127,12 @@ static int run_scalar(const double *x0, const double *pd, const double *p,
         fail = 0;
     } else {
         for (long k = 0; k <= n_steps; ++k) {
-            if (prof ? prof_step(&wk, &P, x, k, t0, dt, xn, sig)
-                     : step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
+            if (mem ? mem_step(&wk, &H, p, pd, x, k, t0, dt, xn, sig)
+                : prof ? prof_step(&wk, &P, x, k, t0, dt, xn, sig)
+                       : step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) {
+                if (mem) hssv_hist_free(&H);
+                return 2;
+            }
             pk[0] = fmax_abs(pk[0], sig[HSSV_S_DELTA_C]);
             pk[1] = fmax_abs(pk[1], sig[HSSV_S_DELTA_F]);
             pk[2] = fmax_abs(pk[2], sig[HSSV_S_DELTA_C_RATE]);
@@ -141,11 +161,16 @@ static int run_scalar(const double *x0, const double *pd, const double *p,
         for (long k = 0; k < rows; ++k) {
             if (fabs(x[HSSV_X_Z] - zf) > band) last_out = (double)k;
             if (k + 1 >= rows) break;
-            if (prof ? prof_step(&wk, &P, x, k, t0, dt, xn, sig)
-                     : step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
+            if (mem ? mem_step(&wk, &H, p, pd, x, k, t0, dt, xn, sig)
+                : prof ? prof_step(&wk, &P, x, k, t0, dt, xn, sig)
+                       : step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) {
+                if (mem) hssv_hist_free(&H);
+                return 2;
+            }
             memcpy(x, xn, sizeof x);
         }
     }
+    if (mem) hssv_hist_free(&H);
     m[HSSV_M_PEAK_DELTA_C] = pk[0];
     m[HSSV_M_PEAK_DELTA_F] = pk[1];
     m[HSSV_M_PEAK_RATE_C] = pk[2];
@@ -218,9 +243,11 @@ static void *worker(void *arg) {
  * n_knots > 0: every trajectory flies a profile (docs/envelope.md §1), the raw parameters of
  * trajectory k interpolated in knot_p[(k*n_knots + i)*NP ..] at the shared times knot_t[i]
  * (p then only gives the servo limits for the metrics); n_knots = 0: knot_t, knot_p unused.
+ * memory: the cavity's memory (docs/envelope.md §5), constant parameters (n_knots = 0).
  */
 HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, int n_knots,
-                           const double *knot_t, const double *knot_p, double t0, double dt,
+                           const double *knot_t, const double *knot_p, int memory,
+                           double t0, double dt,
                            long n_steps, const double *bound, int settle, int n_threads,
                            int width, double *xf, double *met) {
     int have = hssv_batch_simd_width();
@@ -229,9 +256,10 @@ HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, int n_knot
     if (width > have) return -1;
     if (n_threads < 1) n_threads = 1;
     if (n_threads > 64) n_threads = 64;
-    if (n_knots < 0) return -1;
+    if (n_knots < 0 || (memory && n_knots > 0)) return -1;
     job_t J = {.n = n, .next = 0, .block = width, .x0 = x0, .p = p, .bound = bound,
-               .prof = {.n_knots = n_knots, .kt = knot_t, .kp = knot_p}, .t0 = t0,
+               .prof = {.n_knots = n_knots, .kt = knot_t, .kp = knot_p, .memory = memory},
+               .t0 = t0,
                .dt = dt, .n_steps = n_steps, .settle = settle, .width = width, .status = 0,
                .xf = xf, .met = met};
     pthread_mutex_init(&J.lock, 0);

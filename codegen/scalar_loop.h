@@ -6,6 +6,7 @@
 #define HSSV_SCALAR_LOOP_H
 
 #include <math.h>
+#include <stdlib.h>
 
 #include "hssv_gen.h"
 #include "hssv_config.h"
@@ -52,6 +53,50 @@ static inline void hssv_profile_p(int n_knots, const double *kt, const double *k
     const double *a = kp + (long)i * HSSV_NP, *b = a + HSSV_NP;
     const double f = (t - kt[i]) / (kt[i + 1] - kt[i]);
     for (int j = 0; j < HSSV_NP; ++j) p[j] = a[j] == b[j] ? a[j] : a[j] + (b[j] - a[j]) * f;
+}
+
+/* ---- the cavity's memory (docs/envelope.md §5), shared by sim_driver.c and the batch ----
+ * The history of the cavitator's depth z_k and rate z'_k = w_k - V theta_k at the grid times,
+ * in a ring buffer, interpolated with cubic Hermite polynomials (O(dt^4)); before t0 the
+ * vehicle is taken in steady flight on its initial state (z(t0 - s) = z_0 - s z'_0). */
+typedef struct {
+    long cap;
+    double *z, *zd;
+    double t0, dt, z0, zd0;
+} hist_t;
+
+static inline double hssv_hist_at(const hist_t *H, double tq) {
+    if (tq <= H->t0) return H->z0 + (tq - H->t0) * H->zd0;
+    double u = (tq - H->t0) / H->dt;
+    long j = (long)floor(u);
+    double s = u - (double)j, h = H->dt;
+    long a = j % H->cap, b = (j + 1) % H->cap;
+    double s2 = s * s, s3 = s2 * s;
+    double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s;
+    double h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
+    return h00 * H->z[a] + h10 * h * H->zd[a] + h01 * H->z[b] + h11 * h * H->zd[b];
+}
+
+static inline int hssv_hist_init(hist_t *H, const double *x0, double t0, double dt, double V,
+                                 double tau) {
+    H->cap = (long)ceil(tau / dt) + 4;
+    H->z = malloc(sizeof(double) * (size_t)H->cap);
+    H->zd = malloc(sizeof(double) * (size_t)H->cap);
+    if (!H->z || !H->zd) { free(H->z); free(H->zd); H->z = H->zd = 0; return 1; }
+    H->t0 = t0; H->dt = dt; H->z0 = x0[0]; H->zd0 = x0[1] - V * x0[3];
+    return 0;
+}
+
+static inline void hssv_hist_free(hist_t *H) { free(H->z); free(H->zd); H->z = H->zd = 0; }
+
+/* store step k's state, then the delayed depths at the step's three stage times */
+static inline void hssv_hist_delayed(hist_t *H, long k, const double *x, double V, double t,
+                                     double dt, double tau, double *zq) {
+    H->z[k % H->cap] = x[0];
+    H->zd[k % H->cap] = x[1] - V * x[3];
+    zq[0] = hssv_hist_at(H, t - tau);
+    zq[1] = hssv_hist_at(H, (t + 0.5 * dt) - tau);
+    zq[2] = hssv_hist_at(H, (t + dt) - tau);
 }
 
 #endif

@@ -288,24 +288,6 @@ HSSV_EXPORT int hssv_run_located(const double *x0, double t0, double dt, long n_
  * RK4). Before t0 the vehicle is taken in steady flight on its initial state:
  * z(t0 - s) = z_0 - s z'_0 (with which the memory starts equal to the memoryless immersion).
  * Needs tau > dt (every delayed time of a step is then on the recorded history). */
-typedef struct {
-    long cap;
-    double *z, *zd;
-    double t0, dt, z0, zd0;
-} hist_t;
-
-static double hist_at(const hist_t *H, double tq) {
-    if (tq <= H->t0) return H->z0 + (tq - H->t0) * H->zd0;
-    double u = (tq - H->t0) / H->dt;
-    long j = (long)floor(u);
-    double s = u - (double)j, h = H->dt;
-    long a = j % H->cap, b = (j + 1) % H->cap;
-    double s2 = s * s, s3 = s2 * s;
-    double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s;
-    double h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
-    return h00 * H->z[a] + h10 * h * H->zd[a] + h01 * H->z[b] + h11 * h * H->zd[b];
-}
-
 HSSV_EXPORT int hssv_run_memory(const double *x0, double t0, double dt, long n_steps,
                                 long record_every, const double *p, const double *bound,
                                 double *x_out, double *sig_out, long *fail_step,
@@ -319,11 +301,7 @@ HSSV_EXPORT int hssv_run_memory(const double *x0, double t0, double dt, long n_s
     const double V = p[HSSV_P_V], tau = p[HSSV_P_L] / V;
     if (!(tau > dt)) return HSSV_EVAL_FAILED;
     hist_t H;
-    H.cap = (long)ceil(tau / dt) + 4;
-    H.z = malloc(sizeof(double) * (size_t)H.cap);
-    H.zd = malloc(sizeof(double) * (size_t)H.cap);
-    if (!H.z || !H.zd) { free(H.z); free(H.zd); return HSSV_EVAL_FAILED; }
-    H.t0 = t0; H.dt = dt; H.z0 = x0[0]; H.zd0 = x0[1] - V * x0[3];
+    if (hssv_hist_init(&H, x0, t0, dt, V, tau)) return HSSV_EVAL_FAILED;
     int status = HSSV_OK;
 
     if (derive_into(p, pd)) { status = HSSV_EVAL_FAILED; goto done; }
@@ -337,11 +315,7 @@ HSSV_EXPORT int hssv_run_memory(const double *x0, double t0, double dt, long n_s
     }
     for (long k = 0; k <= n_steps; ++k) {
         t = t0 + (double)k * dt;
-        H.z[k % H.cap] = x[0];
-        H.zd[k % H.cap] = x[1] - V * x[3];
-        zq[0] = hist_at(&H, t - tau);
-        zq[1] = hist_at(&H, (t + 0.5 * dt) - tau);
-        zq[2] = hist_at(&H, (t + dt) - tau);
+        hssv_hist_delayed(&H, k, x, V, t, dt, tau, zq);
         arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd;
         arg[4] = &zq[0]; arg[5] = &zq[1]; arg[6] = &zq[2];
         res[0] = xn; res[1] = sig;
@@ -361,7 +335,6 @@ HSSV_EXPORT int hssv_run_memory(const double *x0, double t0, double dt, long n_s
         memcpy(x, xn, sizeof x);
     }
 done:
-    free(H.z);
-    free(H.zd);
+    hssv_hist_free(&H);
     return status;
 }

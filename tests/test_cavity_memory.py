@@ -120,3 +120,32 @@ def test_memory_refuses_a_step_beyond_the_delay(model):
         # V = 1000 m/s: tau = 1.8 ms, below a step the servo still allows
         model.simulate(hc.Params(vehicle=hc.Vehicle(V=1000.0)), t_final=0.1, dt=2.5e-3,
                        cavity_memory=True)
+
+
+def test_batch_memory_equals_single_runs(model):
+    """The batch engines keep one history a trajectory: scalar and SIMD bit for bit, and
+    both the single-run memory loop, for vehicles of different delays (L, V vary)."""
+    from hssv_casadi.runtime.batch import load_batch
+
+    batch = load_batch()
+    rng = np.random.default_rng(5)
+    params = [hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"),
+                        vehicle=hc.Vehicle(L=float(rng.uniform(1.7, 1.9)),
+                                           V=float(rng.uniform(65, 85))))
+              for _ in range(11)]
+    x0 = np.zeros((11, 4))
+    x0[:, 0] = 0.05
+    x0[:, 1] = rng.uniform(1.5, 2.5, size=11)       # most start in contact
+    engines = ["scalar"] + (["simd"] if batch.simd_width > 1 else [])
+    res = {e: batch.run(params, x0=x0, t_final=0.3, engine=e, cavity_memory=True)
+           for e in engines}
+    for e in engines[1:]:
+        np.testing.assert_array_equal(res[e].x_final, res["scalar"].x_final)
+        np.testing.assert_array_equal(res[e].raw, res["scalar"].raw)
+    for i in (0, 5, 10):
+        single = model.simulate(params[i], x0=x0[i], t_final=0.3, cavity_memory=True)
+        np.testing.assert_array_equal(res["scalar"].x_final[i], single.states[-1])
+        assert res["scalar"].summary(i)["time_in_planing_s"] == \
+            single.summary["time_in_planing_s"]
+    plain = batch.run(params, x0=x0, t_final=0.3)
+    assert not np.array_equal(plain.x_final, res["scalar"].x_final)

@@ -73,6 +73,7 @@ class BatchResult:
     params: tuple | None = None   # the Params objects, when the call was given them
     bounds: dict | tuple | None = None   # one dict for all runs, or one a run
     profiles: tuple | None = None   # one KnotTable a run when the runs flew a profile
+    cavity_memory: bool = False     # the runs flew with the cavity's memory
 
     def __len__(self) -> int:
         return self.x_final.shape[0]
@@ -88,7 +89,8 @@ class BatchResult:
                         t_final=self.t0 + self.n_steps * self.dt, dt=self.dt,
                         record_every=record_every,
                         bounds=self.bounds[i] if isinstance(self.bounds, tuple) else self.bounds,
-                        profile=None if self.profiles is None else self.profiles[i])
+                        profile=None if self.profiles is None else self.profiles[i],
+                        cavity_memory=self.cavity_memory)
 
     def metric(self, name: str) -> np.ndarray:
         """A raw metric column by name (:data:`METRIC_FIELDS`)."""
@@ -189,9 +191,9 @@ class BatchModel:
         pd = ctypes.POINTER(ctypes.c_double)
         f = lib.hssv_batch
         f.restype = ctypes.c_int
-        f.argtypes = [ctypes.c_long, pd, pd, ctypes.c_int, pd, pd, ctypes.c_double,
-                      ctypes.c_double, ctypes.c_long, pd, ctypes.c_int, ctypes.c_int, ctypes.c_int,
-                      pd, pd]
+        f.argtypes = [ctypes.c_long, pd, pd, ctypes.c_int, pd, pd, ctypes.c_int,
+                      ctypes.c_double, ctypes.c_double, ctypes.c_long, pd, ctypes.c_int,
+                      ctypes.c_int, ctypes.c_int, pd, pd]
         self.nx = int(lib.hssv_batch_nx())
         if int(lib.hssv_batch_nmetrics()) != len(METRIC_FIELDS):
             raise RuntimeError("internal: batch_common.h and METRIC_FIELDS disagree")
@@ -251,7 +253,8 @@ class BatchModel:
 
     def run(self, params, x0=(0.05, 0.0, 0.0, 0.0), *, t_final: float = 2.0, dt: float = 1e-4,
             t0: float = 0.0, bounds=None, threads: int = 1,
-            engine: str = "auto", settling: bool = True, profile=None) -> BatchResult:
+            engine: str = "auto", settling: bool = True, profile=None,
+            cavity_memory: bool = False) -> BatchResult:
         """Simulate every (params[i], x0[i]) with RK4 for the horizon, in one C call.
 
         Parameters
@@ -270,6 +273,8 @@ class BatchModel:
             every run flies with its own controller unchanged (needs Params); or one
             :class:`hssv_casadi.profiles.KnotTable` a run (a sequence, same knot times),
             e.g. scheduled controllers (docs/envelope.md)
+        cavity_memory : the immersion from the cavity laid down L/V earlier (docs/envelope.md
+            §5), constant parameters, dt below every run's delay
         """
         if engine not in ENGINES:
             raise ParameterError("engine", engine, f"one of {ENGINES}")
@@ -319,12 +324,25 @@ class BatchModel:
                     if t.params[0].ladrc.order != self.ladrc_order:
                         raise ParameterError(f"profile[{i}]", "a knot table",
                                              f"LADRC order {self.ladrc_order}")
+        if cavity_memory not in (True, False):
+            raise ParameterError("cavity_memory", cavity_memory, "True or False")
+        if cavity_memory:
+            if n_knots:
+                raise ParameterError("cavity_memory", True, "False with a varying profile "
+                                                            "(not built together)")
+            names = layout.param_names()
+            tau = p[:, names.index("L")] / p[:, names.index("V")]
+            if not np.all(dt < tau):
+                raise ParameterError("dt", dt, f"dt < every run's cavity delay L/V (smallest "
+                                               f"{tau.min():.4g} s) with cavity_memory")
         used = self._lib.hssv_batch(n, _dptr(xin), _dptr(p), n_knots, _dptr(knot_t),
-                                    _dptr(knot_p), float(t0), dt, n_steps,
+                                    _dptr(knot_p), int(cavity_memory), float(t0), dt, n_steps,
                                     _dptr(bound), int(bool(settling)), int(threads), width,
                                     _dptr(xf), _dptr(met))
         if used < 0:
             raise RuntimeError(f"hssv_batch failed with status {used}")
+        if cavity_memory and np.isnan(met).any():
+            raise RuntimeError("hssv_batch: no memory for the cavity history of some runs")
         if isinstance(params, Params):
             objs = (params,) * n
         elif isinstance(params, np.ndarray):
@@ -334,7 +352,8 @@ class BatchModel:
         return BatchResult(x_final=xf, raw=met, p=p, x0=xin, state_names=cl, t0=float(t0),
                            dt=dt, n_steps=n_steps, engine_width=int(used),
                            settling=bool(settling), params=objs, bounds=bounds,
-                           profiles=None if tables is None else tuple(tables))
+                           profiles=None if tables is None else tuple(tables),
+                           cavity_memory=bool(cavity_memory))
 
     @staticmethod
     def _profile_tables(params, profile):
