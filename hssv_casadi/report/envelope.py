@@ -52,8 +52,8 @@ def envelope_section(model, out: Path) -> tuple[str, dict]:
     mem_md = M.markdown(mem["pulse"], mem["monte_carlo"])
     md += ["### The cavity's memory on and off (docs/envelope.md §5)", "",
            "The pulse of Figures 16-18 (1.0-1.1 s) scaled over 5..80 m/s^2, and the Monte "
-           "Carlo of the sweeps section (same 1000 Latin-hypercube samples) re-run with single "
-           "runs, memory off and on. The linear margins about level flight are unchanged (the "
+           "Carlo of the sweeps section (same 1000 Latin-hypercube samples) re-run on the batch "
+           "engine, memory off and on. The linear margins about level flight are unchanged (the "
            "memory acts only through the planing force, zero out of contact).", "", mem_md]
     summary = {"comparison": {"/".join(k): v for k, v in table.items()},
                "monte_carlo": {("/".join(k) if isinstance(k, tuple) else k): v

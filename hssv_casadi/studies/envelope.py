@@ -271,12 +271,12 @@ def work_precision_small(model) -> tuple[str, dict]:
     return name, pts
 
 
-def memory_rows(model) -> dict:
+def memory_rows(model, batch) -> dict:
     """The cavity memory on and off for the shipped controllers (studies.memory)."""
     margins, mc = {}, {}
     for name, p in default_controllers().items():
         margins[name] = M.pulse_margins(model, p)
-        mc[name] = M.monte_carlo(model, p)
+        mc[name] = M.monte_carlo(batch, p)
     return {"pulse": margins, "monte_carlo": mc}
 
 
@@ -285,4 +285,4 @@ def run_all(model, batch) -> dict:
     work-precision, cavity memory."""
     table, runs = comparison(model)
     return {"table": table, "runs": runs, "mc": monte_carlo(batch, n=N_MC),
-            "lmi": lmi_rows(), "wp": work_precision_small(model), "memory": memory_rows(model)}
+            "lmi": lmi_rows(), "wp": work_precision_small(model), "memory": memory_rows(model, batch)}

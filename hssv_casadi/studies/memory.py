@@ -1,6 +1,6 @@
 """The cavity's memory on and off (docs/envelope.md §5): the pulse that first brings the transom
 into contact and the largest pulse survived, and the Monte Carlo of the shipped studies re-run
-with single runs (the memory loop is single-run only).
+on the batch engine.
 
 The linear margins about level flight do not change: the memory enters only through the
 planing force, which is zero out of contact, so the Jacobians at the trim are the same.
@@ -52,22 +52,26 @@ def pulse_margins(model, params) -> dict:
     return out
 
 
-def monte_carlo(model, params, n: int = 1000, seed: int = 20221) -> dict:
-    """The Latin-hypercube Monte Carlo of ``sweep_studies.studies_report`` (same samples),
-    memory off and on: runs diverged, runs in contact, and the runs whose outcome changes."""
+def monte_carlo(batch, params, n: int = 1000, seed: int = 20221, threads: int = 2) -> dict:
+    """The Latin-hypercube Monte Carlo of the shipped studies (same samples), memory off and
+    on, on the batch engine: runs diverged, runs in contact, and the runs whose outcome
+    changes."""
     sw = monte_carlo_sweep(params, n=n, seed=seed, lhs=True)
     values = sw.sample_values()
     names = sw.samples.names
     x0 = np.zeros(9)
     x0[:4] = sw.x0
-    div = {False: np.zeros(len(values), bool), True: np.zeros(len(values), bool)}
-    contact = {False: np.zeros(len(values), bool), True: np.zeros(len(values), bool)}
-    for i, row in enumerate(values):
+    runs, xs = [], []
+    for row in values:
         p, x = apply_sample(params, x0, names, row)
-        for mem in (False, True):
-            r, d = _run(model, p, mem, sw.t_final, x)
-            div[mem][i] = d is not None
-            contact[mem][i] = r is not None and bool(np.any(r.immersion > 0))
+        runs.append(p)
+        xs.append(x)
+    div, contact = {}, {}
+    for mem in (False, True):
+        r = batch.run(runs, x0=np.array(xs), t_final=sw.t_final, dt=sw.dt, threads=threads,
+                      settling=False, cavity_memory=mem)
+        div[mem] = r.diverged
+        contact[mem] = r.metric("n_planing") > 0
     return {"n": len(values),
             "diverged_memoryless": int(div[False].sum()), "diverged_memory": int(div[True].sum()),
             "contact_memoryless": int(contact[False].sum()),
