@@ -115,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
                                           batch_sources)
     step = fns["hssv_step_pd"]
     derive = fns["hssv_derive"]
-    loop_fns = [derive, step, fns[codegen_info.PROFILE_STEP], fns["hssv_step_mem"]] + \
+    loop_fns = [derive, step, fns[codegen_info.PROFILE_STEP], fns["hssv_step_mem"],
+                              fns["hssv_step_prof_mem"]] + \
         [fns[f"hssv_step_pd_{m}"] for m in STEP_MODES]
     names = layout.param_names()
     config = "\n".join([
@@ -138,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         f"#define HSSV_P_D_WIDTH {names.index('d_width')}",
         f"#define HSSV_P_D_AMP {names.index('d_amp')}",
         f"#define HSSV_PD_GAP {PD_INDEX['gap']}",
+        f"#define HSSV_PD_V {PD_INDEX['V']}",
         f"#define HSSV_P_L {names.index('L')}",
         f"#define HSSV_P_V {names.index('V')}",
         f"#define HSSV_PD_IPW {PD_INDEX['immersion_per_w']}",

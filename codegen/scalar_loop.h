@@ -89,6 +89,50 @@ static inline int hssv_hist_init(hist_t *H, const double *x0, double t0, double 
 
 static inline void hssv_hist_free(hist_t *H) { free(H->z); free(H->zd); H->z = H->zd = 0; }
 
+/* The distance travelled along the knot table's piecewise-linear V(t), from kt[0] (negative
+ * before it; V held outside the knots), and its inverse: the time t_q < t at which the
+ * cavitator was a body length L behind, distance(t) - distance(t_q) = L (docs/envelope.md §5). */
+static inline double hssv_knot_V(const double *kp, int i) { return kp[(long)i * HSSV_NP + HSSV_P_V]; }
+
+static inline double hssv_distance(int nk, const double *kt, const double *kp, double t) {
+    if (nk == 1 || t <= kt[0]) return hssv_knot_V(kp, 0) * (t - kt[0]);
+    double D = 0.0;
+    for (int i = 0; i + 1 < nk; ++i) {
+        const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
+        if (t < kt[i + 1]) {
+            const double s = t - kt[i];
+            return D + a * s + 0.5 * ((b - a) / h) * s * s;
+        }
+        D += 0.5 * (a + b) * h;
+    }
+    return D + hssv_knot_V(kp, nk - 1) * (t - kt[nk - 1]);
+}
+
+static inline double hssv_delayed_time(int nk, const double *kt, const double *kp, double t,
+                                       double L) {
+    const double Dq = hssv_distance(nk, kt, kp, t) - L;
+    if (nk == 1 || Dq <= 0.0) return kt[0] + Dq / hssv_knot_V(kp, 0);
+    double D = 0.0;
+    for (int i = 0; i + 1 < nk; ++i) {
+        const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
+        const double Dn = D + 0.5 * (a + b) * h;
+        if (Dq < Dn) {   /* 0.5 slope s^2 + a s = Dq - D, the root of the stable form */
+            const double c = Dq - D, slope = (b - a) / h;
+            return kt[i] + 2.0 * c / (a + sqrt(a * a + 2.0 * slope * c));
+        }
+        D = Dn;
+    }
+    return kt[nk - 1] + (Dq - D) / hssv_knot_V(kp, nk - 1);
+}
+
+/* store step k's state (V_k the speed at t_k), then the depths at the given delayed times */
+static inline void hssv_hist_delayed_at(hist_t *H, long k, const double *x, double V_k,
+                                        const double *tq, double *zq) {
+    H->z[k % H->cap] = x[0];
+    H->zd[k % H->cap] = x[1] - V_k * x[3];
+    for (int i = 0; i < 3; ++i) zq[i] = hssv_hist_at(H, tq[i]);
+}
+
 /* store step k's state, then the delayed depths at the step's three stage times */
 static inline void hssv_hist_delayed(hist_t *H, long k, const double *x, double V, double t,
                                      double dt, double tau, double *zq) {

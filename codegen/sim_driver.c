@@ -338,3 +338,81 @@ done:
     hssv_hist_free(&H);
     return status;
 }
+
+/*
+ * The cavity's memory along a profile (docs/envelope.md §5): hssv_run_profile whose immersion
+ * uses the cavitator's depth at the time it was a body length L behind (the delay follows the
+ * distance travelled along the table's V(t)). Needs every delay above dt (Python checks the
+ * smallest, L / max V). Same outputs and statuses as hssv_run.
+ */
+HSSV_EXPORT int hssv_run_profile_memory(const double *x0, double t0, double dt, long n_steps,
+                                        long record_every, int n_knots, const double *knot_t,
+                                        const double *knot_p, const double *bound,
+                                        double *x_out, double *sig_out, long *fail_step,
+                                        double *x_fail) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    double p[HSSV_NP], pd0[HSSV_NPD], pdh[HSSV_NPD], pd1[HSSV_NPD];
+    double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t, th, tq[3], zq[3];
+    long row = 0;
+    int seg = 0, status = HSSV_OK;
+    hist_t H;
+
+    if (n_knots < 1) return HSSV_EVAL_FAILED;
+    const double L = knot_p[HSSV_P_L];
+    double vmin = hssv_knot_V(knot_p, 0), vmax = vmin;
+    for (int i = 1; i < n_knots; ++i) {
+        const double v = hssv_knot_V(knot_p, i);
+        if (v < vmin) vmin = v;
+        if (v > vmax) vmax = v;
+    }
+    if (!(L / vmax > dt)) return HSSV_EVAL_FAILED;   /* the shortest delay must exceed dt */
+    hssv_profile_p(n_knots, knot_t, knot_p, t0, &seg, p);
+    if (derive_into(p, pd0)) return HSSV_EVAL_FAILED;
+    /* the ring holds the longest delay, L / min V */
+    if (hssv_hist_init(&H, x0, t0, dt, p[HSSV_P_V], L / vmin)) return HSSV_EVAL_FAILED;
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (hssv_out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        status = HSSV_DIVERGED;
+        goto done;
+    }
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        th = t + 0.5 * dt;
+        const double t1 = t0 + (double)(k + 1) * dt;
+        hssv_profile_p(n_knots, knot_t, knot_p, th, &seg, p);
+        if (derive_into(p, pdh)) { status = HSSV_EVAL_FAILED; goto done; }
+        hssv_profile_p(n_knots, knot_t, knot_p, t1, &seg, p);
+        if (derive_into(p, pd1)) { status = HSSV_EVAL_FAILED; goto done; }
+        tq[0] = hssv_delayed_time(n_knots, knot_t, knot_p, t, L);
+        tq[1] = hssv_delayed_time(n_knots, knot_t, knot_p, th, L);
+        tq[2] = hssv_delayed_time(n_knots, knot_t, knot_p, t1, L);
+        hssv_hist_delayed_at(&H, k, x, pd0[HSSV_PD_V], tq, zq);
+        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd0; arg[4] = pdh; arg[5] = pd1;
+        arg[6] = &zq[0]; arg[7] = &zq[1]; arg[8] = &zq[2];
+        res[0] = xn; res[1] = sig;
+        if (hssv_step_prof_mem(arg, res, iw, w, 0)) { status = HSSV_EVAL_FAILED; goto done; }
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;
+        if (hssv_out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            status = HSSV_DIVERGED;
+            goto done;
+        }
+        memcpy(x, xn, sizeof x);
+        memcpy(pd0, pd1, sizeof pd0);
+    }
+done:
+    hssv_hist_free(&H);
+    return status;
+}

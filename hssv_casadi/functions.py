@@ -104,6 +104,10 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None,
     # common subexpressions (e.g. the planing force of the first stage, used by the dynamics
     # and by the signals) evaluated once
     x_next, sig0 = ca.cse([x_next, sig0])
+    if memory and stage_pd is not None:
+        return ca.Function(name, [xcl, t, dt, *stage_pd, *zds], [x_next, sig0],
+                           ["x_cl", "t", "dt", "pd0", "pd_half", "pd1", "z_delayed0",
+                            "z_delayed_half", "z_delayed1"], ["x_next", "signals"])
     if memory:
         return ca.Function(name, [xcl, t, dt, pd, *zds], [x_next, sig0],
                            ["x_cl", "t", "dt", "pd", "z_delayed0", "z_delayed_half",
@@ -194,6 +198,9 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
     # time is an input (the C loop interpolates its history; docs/envelope.md §5).
     fns["hssv_step_mem"] = _rk4_step("hssv_step_mem", xcl, t, dt, pd, cd, order, nv,
                                      memory=True)
+    # ... and both: the memory along a profile (the delay follows the distance travelled)
+    fns["hssv_step_prof_mem"] = _rk4_step("hssv_step_prof_mem", xcl, t, dt, pd, cd, order, nv,
+                                          stage_pd=(pd, pd_half, pd1), memory=True)
     xn_p, s_p = step_pd(xcl, t, dt, pd_of_p)
     fns["hssv_step"] = ca.Function("hssv_step", [xcl, t, dt, p], [xn_p, s_p],
                                    ["x_cl", "t", "dt", "p"], ["x_next", "signals"])

@@ -149,3 +149,60 @@ def test_batch_memory_equals_single_runs(model):
             single.summary["time_in_planing_s"]
     plain = batch.run(params, x0=x0, t_final=0.3)
     assert not np.array_equal(plain.x_final, res["scalar"].x_final)
+
+
+def test_memory_along_a_speed_profile_against_method_of_steps(model):
+    """V from 60 to 90 m/s in 0.3 s: the delay follows the distance travelled (the cavitator
+    was a body length behind at t_q, integral of V over [t_q, t] = L). Independent solution:
+    scipy DOP853 on the plain-Python loop with the coefficients of V(t), t_q by brentq on the
+    exact distance, segments of the shortest delay."""
+    from scipy.optimize import brentq
+
+    from hssv_casadi.profiles import Profile, params_at
+
+    params = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
+    prof = Profile(speed="0:60,0.3:90")
+    x0 = np.zeros(9)
+    x0[:4] = [0.05, 2.2, 0.0, 0.0]
+    L = params.vehicle.L
+    V0, a = 60.0, 100.0                      # V(t) = 60 + 100 t on [0, 0.3]
+
+    def dist(t):                             # distance from t = 0 (V held at 60 before)
+        return V0 * t if t <= 0 else V0 * t + 0.5 * a * t * t
+
+    def t_delayed(t):
+        return brentq(lambda s: dist(t) - dist(s) - L, t - L / 55.0, t)
+
+    segments = []
+    zd0 = x0[1] - V0 * x0[3]
+
+    def history(t):
+        if t <= 0.0:
+            return x0[0] + t * zd0
+        for lo, hi, sol in segments:
+            if lo - 1e-12 <= t <= hi + 1e-12:
+                return float(sol(t)[0])
+        raise AssertionError(f"history at {t} not yet computed")
+
+    def rhs(t, y):
+        loop = _MemoryLoop(params_at(params, prof, t), history)
+        loop.tau = t - t_delayed(t)
+        return loop.rhs(y, t)
+
+    t_end, x, lo = 0.3, x0.copy(), 0.0
+    step = L / 90.0
+    while lo < t_end - 1e-12:
+        hi = min(lo + step, t_end)
+        sol = solve_ivp(rhs, (lo, hi), x, method="DOP853", rtol=1e-11, atol=1e-13,
+                        dense_output=True)
+        segments.append((lo, hi, sol.sol))
+        x, lo = sol.y[:, -1], hi
+    ts = np.linspace(0.0, t_end, 61)
+    z_ref = np.array([history(t) for t in ts])
+    r = model.simulate(params, x0=x0, t_final=t_end, dt=1e-4, cavity_memory=True,
+                       profile=prof, record_every=50)
+    err = np.max(np.abs(r.z - z_ref)) / np.max(np.abs(z_ref))
+    const = model.simulate(params, x0=x0, t_final=t_end, dt=1e-4, cavity_memory=True,
+                           record_every=50)  # the same memory at a constant 75 m/s
+    assert err < 1e-6
+    assert np.max(np.abs(const.z - z_ref)) / np.max(np.abs(z_ref)) > 1e3 * err

@@ -32,6 +32,7 @@ EXPORTED: tuple[str, ...] = (
     "hssv_derive", "hssv_plant_rhs", "hssv_plant_jac", "hssv_planing", "hssv_cl_rhs",
     "hssv_cl_jac", "hssv_step_pd", "hssv_step_pd_limited", "hssv_step_pd_ideal",
     "hssv_step_pd_no_lag", "hssv_step", "hssv_sim", "hssv_step_prof", "hssv_step_mem",
+    "hssv_step_prof_mem",
 )
 #: The profile step (coefficients at the three RK4 stage times), for both C loops.
 PROFILE_STEP = "hssv_step_prof"

@@ -71,6 +71,10 @@ class CompiledModel:
         g.restype = ctypes.c_int
         g.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                       ctypes.c_int, pd, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        pm = lib.hssv_run_profile_memory
+        pm.restype = ctypes.c_int
+        pm.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                       ctypes.c_int, pd, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
         h = lib.hssv_run_located
         h.restype = ctypes.c_int
         h.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
@@ -133,6 +137,30 @@ class CompiledModel:
                                            _dptr(x_fail))
         if status not in (_HSSV_OK, _HSSV_DIVERGED):
             raise RuntimeError(f"hssv_run_memory failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
+    def run_raw_profile_memory(self, x0: np.ndarray, knot_t: np.ndarray, knot_p: np.ndarray,
+                               *, t0: float, dt: float, n_steps: int, record_every: int,
+                               bound: np.ndarray) -> RawRun:
+        """``hssv_run_profile_memory``: the profile loop with the cavity's memory, the delay
+        following the distance travelled (docs/envelope.md §5). Inputs already validated."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        knot_t = np.ascontiguousarray(knot_t, dtype=float)
+        knot_p = np.ascontiguousarray(knot_p, dtype=float)
+        if knot_p.shape != (knot_t.size, layout.N_PARAMS) or knot_t.size < 1:
+            raise ValueError(f"knot table of shape {knot_p.shape} for {knot_t.size} times")
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        status = self._lib.hssv_run_profile_memory(
+            _dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), int(knot_t.size),
+            _dptr(knot_t), _dptr(knot_p), _dptr(bound), _dptr(xs), _dptr(sig),
+            ctypes.byref(fail), _dptr(x_fail))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run_profile_memory failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
 
     def run_raw_located(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,
@@ -216,23 +244,31 @@ class CompiledModel:
             if flag not in (True, False):
                 raise ParameterError(name, flag, "True or False")
         varying = table is not None and not table.constant
-        if (locate_switches or cavity_memory) and varying:
-            raise ParameterError("locate_switches" if locate_switches else "cavity_memory",
-                                 True, "False with a varying profile (not built together)")
+        if locate_switches and varying:
+            raise ParameterError("locate_switches", True, "False with a varying profile (not "
+                                                          "built together)")
         if locate_switches and cavity_memory:
             raise ParameterError("cavity_memory", True, "False with locate_switches (not built "
                                                         "together)")
         if cavity_memory:
-            tau = params.vehicle.L / params.vehicle.V
+            if varying and len({p_.vehicle.L for p_ in table.params}) > 1:
+                raise ParameterError("profile", "a knot table with varying L",
+                                     "one body length with cavity_memory")
+            V_max = max(p_.vehicle.V for p_ in table.params) if varying else params.vehicle.V
+            tau = params.vehicle.L / V_max
             if not dt < tau:
-                raise ParameterError("dt", dt, f"dt < the cavity delay L/V = {tau:.4g} s with "
-                                               f"cavity_memory")
+                raise ParameterError("dt", dt, f"dt < the cavity delay L/V = {tau:.4g} s "
+                                               f"(its shortest) with cavity_memory")
         if table is not None and not varying:
             p = table.params[0].to_vector()
         extra: dict = {}
         kw = dict(t0=float(t0), dt=dt, n_steps=n_steps, record_every=int(record_every),
                   bound=bound)
-        if cavity_memory:
+        if cavity_memory and varying:
+            raw = self.run_raw_profile_memory(xinit, np.array(table.times), table.vectors(),
+                                              **kw)
+            extra["cavity_memory"] = {"delay_s": "following the distance travelled"}
+        elif cavity_memory:
             raw = self.run_raw_memory(xinit, p, **kw)
             extra["cavity_memory"] = {"delay_s": params.vehicle.L / params.vehicle.V}
         elif locate_switches:
