@@ -100,12 +100,17 @@ def _deg_pair(s, key):
     return f'{s["delta_c"][key]:.3g} / {s["delta_f"][key]:.4g}'
 
 
-def headline_section(model, out: Path) -> tuple[str, dict]:
-    """The headline: every design, ideal and limited actuators, r = 0 and the disturbance."""
+def headline_section(model, out: Path, data=None) -> tuple[str, dict]:
+    """The headline: every design, ideal and limited actuators, r = 0 and the disturbance.
+    ``data`` (a :class:`~hssv_casadi.report_data.ReportData`) keeps each run's decimated
+    time history for the interactive report."""
     from .analysis.ladrc_design import closed_loop_eigenvalues
 
     scs = scenarios.design_comparison()
     outcomes = [scenarios.run(s, model) for s in scs]
+    if data is not None:
+        for o in outcomes:
+            data.add_history(o.scenario.name, o.result)
     summaries = {}
     lines = ["| design | actuators | disturbance | peak angle c / f [deg] | "
              "peak rate c / f [deg/s] | final z error [cm] | settling [s] | "
@@ -378,83 +383,6 @@ def ladrc_figures_section(model, out: Path) -> tuple[str, dict]:
     return "\n".join(text), summaries
 
 
-def claims_section(summary: dict) -> str:
-    """The paper's claims beside what this model gives (from the sections' summaries)."""
-    h = summary.get("headline", {})
-    bs = summary.get("b_study", {})
-
-    def peak(name, act, key):
-        s = h.get(name, {})
-        return s.get(act, {}).get(key) if s.get("diverged_at_s") is None and act in s else None
-
-    def run_text(name):
-        s = h.get(name, {})
-        if not s:
-            return "not run"
-        if s.get("diverged_at_s") is not None:
-            return f"diverges at {s['diverged_at_s']:.3f} s"
-        return (f"peaks {peak(name, 'delta_c', 'peak_deg'):.3g} deg / "
-                f"{peak(name, 'delta_c', 'peak_rate_deg_s'):.4g} deg/s (cavitator), "
-                f"{peak(name, 'delta_f', 'peak_deg'):.3g} deg / "
-                f"{peak(name, 'delta_f', 'peak_rate_deg_s'):.4g} deg/s (fin)")
-
-    def within(name):
-        s = h.get(name, {})
-        if not s or s.get("diverged_at_s") is not None:
-            return False
-        return all(s[a]["peak_deg"] < s["delta_max_deg"] and
-                   s[a]["peak_rate_deg_s"] < s["rate_max_deg_s"] for a in ("delta_c", "delta_f"))
-
-    leso = summary.get("leso", {})
-    leso_err = {k: v.get("leso_max_abs_error_y_after_0.5s") for k, v in leso.items()}
-    leso_txt = ", ".join(f"{k}: {_fmt(v)} m" for k, v in leso_err.items())
-    leso_ok = bool(leso_err) and all(v is not None and v < 1e-3 for v in leso_err.values())
-    fp = [h.get(n, {}).get("peak_planing_force_N", float("nan"))
-          for n in ("ladrc-depth_limited", "ladrc-depth_dist_limited")]
-    pp_fin = peak("pp_ideal", "delta_f", "peak_rate_deg_s") or float("nan")
-    b10_yt = bs.get("b_paper", {}).get("max_real_part", float("nan"))
-    bm = bs.get("b_model", {})
-    # the runs named in each row use the default (robust) K: quote their own eigenvalues,
-    # with the b study's (YT gain, MODEL.md's independent numbers) beside them
-    b10 = h.get("ladrc-paper_ideal", {}).get("max_real_eigenvalue", float("nan"))
-    bm_eig = h.get("ladrc-paper-model-b_ideal", {}).get("max_real_eigenvalue", float("nan"))
-    rows = [
-        ("Pole placement (Figs. 2-4) drives the actuators past what a real servo can do",
-         f"pp, ideal servos: {run_text('pp_ideal')}; with the limits: "
-         f"{run_text('pp_limited')}",
-         f"confirmed (fin rate {pp_fin / 600.0:.2f}x the 600 deg/s limit)" if pp_fin > 600
-         else "not reproduced"),
-        ("The LADRC with p = 2, b = 10, omega_c = 6, omega_o = 8 around K keeps the vehicle "
-         "stable without saturation (Figs. 13-18)",
-         f"with the robust K (it places the poles): max Re(eig) = {b10:.4g} 1/s (with the YT "
-         f"K: {b10_yt:.4g} 1/s); {run_text('ladrc-paper_ideal')}",
-         "not reproduced: unstable" if b10 > 0 else "stable"),
-        ("(the same wiring with the model's b)",
-         f"b = {bm.get('b', float('nan')):.4g} (YT K), max Re(eig) = "
-         f"{bm_eig:.3g} 1/s (YT K: {bm.get('max_real_part', float('nan')):.3g} 1/s); "
-         f"{run_text('ladrc-paper-model-b_ideal')}; limited: "
-         f"{run_text('ladrc-paper-model-b_limited')}",
-         "no anti-saturation effect" if not within("ladrc-paper-model-b_limited")
-         else "within the limits"),
-        ("A LADRC/LESO outer loop can remove the saturation",
-         f"ladrc-depth, limited: {run_text('ladrc-depth_limited')}; with the pulse: "
-         f"{run_text('ladrc-depth_dist_limited')}",
-         "confirmed with a different arrangement (docs/ladrc.md)"
-         if within("ladrc-depth_limited") and within("ladrc-depth_dist_limited")
-         else "not achieved"),
-        ("The LESO tracks Y and Y' (Fig. 10) and r (Figs. 11-12)",
-         f"max abs(Y - z_hat_1) for t >= 0.5 s: {leso_txt}",
-         "confirmed for the default LADRC (< 1 mm)" if leso_ok else "not within 1 mm"),
-        ("No planing contact under LADRC (Fig. 15)",
-         f"ladrc-depth peak abs(Fp) = {fp[0]:.3g} N (r = 0), {fp[1]:.3g} N (pulse)",
-         "confirmed" if all(v == 0.0 for v in fp) else "planing occurs"),
-    ]
-    lines = ["## The paper's claims beside the measured results", "",
-             "| paper | measured here | verdict |", "|---|---|---|"]
-    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
-    return "\n".join(lines) + "\n"
-
-
 CHOICES = """## Choices made where the paper is silent
 
 - **Disturbance (Figs. 16-18)**: a rectangular pulse of {amp:g} m/s^2 (about 1 g) on w',
@@ -488,13 +416,24 @@ def _design_section(model, out: Path) -> tuple[str, dict]:
     return design_section(out, model)
 
 
-def _roa_section(model, out: Path) -> tuple[str, dict]:
-    from .roa_report import roa_section
+def _roa_section(model, out: Path, data=None) -> tuple[str, dict]:
+    from . import roa_report
 
-    return roa_section(model, out)
+    st = roa_report.study(model)
+    figs = roa_report.write_figures(st, out)
+    if data is not None:
+        # the grid starts of each plane and the estimate's cut through it (the grids vary two
+        # states about x_eq, the others held there)
+        for (lp, pair), ch in st.grids.items():
+            est = st.cases[(lp, "transom")].estimate
+            names = list(est.state_names)
+            cols = [names.index(a) for a in pair]
+            data.add_roa_plane(f"{lp}/{pair[0]}-{pair[1]}", pair, ch.x0[:, cols], ch.outcome,
+                               est.slice(pair, est.x_eq))
+    return roa_report.markdown(st, figs), roa_report.summary(st)
 
 
-def _sweeps_section(model, out: Path) -> tuple[str, dict]:
+def _sweeps_section(model, out: Path, data=None) -> tuple[str, dict]:
     """The batch studies (ROA maps, Monte Carlo), with a cut through the Riccati estimate of
     the pole-placement loop (6 states: plant + servos, transom injection, the "wide" y_max)
     drawn over its ideal-servo map."""
@@ -525,14 +464,36 @@ def _sweeps_section(model, out: Path) -> tuple[str, dict]:
         for sub in folder.iterdir():
             if sub.is_dir() and (sub / "sweep.json").is_file():
                 shutil.rmtree(sub)
-    return studies_report(folder, controllers, ellipses=ellipses)
+    md, summary = studies_report(folder, controllers, ellipses=ellipses)
+    if data is not None:
+        _keep_sweeps(folder, summary, data)
+    return md, summary
+
+
+def _keep_sweeps(folder: Path, summary: dict, data) -> None:
+    """The ROA maps and Monte Carlo samples of the sweep folders, for the interactive report."""
+    from .report_data import MC_PEAK_COLUMNS
+    from .sweep import collect
+    from .sweep_studies import attracted
+
+    for name, s in summary["roa"].items():
+        res = collect(folder / s["folder"])
+        x_ref = (s["reference_final_z_m"], s["reference_final_w_m_s"])
+        code = np.where(attracted(res, x_ref), 2,
+                        np.where(res.columns["diverged"].astype(bool), 0, 1))
+        data.add_map(name, res.names, res.values, code)
+    for name, s in summary["monte_carlo"].items():
+        res = collect(folder / s["folder"])
+        div = res.columns["diverged"].astype(bool)
+        peaks = np.column_stack([np.where(div, np.nan, res.columns[c]) for c in MC_PEAK_COLUMNS])
+        data.add_monte_carlo(name, res.names, res.values, div, peaks)
 
 
 #: The sections, in the paper's order after the headline, claims and choices: (key, function).
 SECTIONS = [
     ("design", _design_section),
     ("pole_placement", lambda model, out: pole_placement_figures(model, out)),
-    ("roa", _roa_section),
+    ("roa", _roa_section),                  # (these two also keep arrays for report.html)
     ("b_study", b_study_section),
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),
@@ -540,23 +501,36 @@ SECTIONS = [
 ]
 
 
+#: Sections that also keep arrays for the interactive report (called with ``data``).
+_KEEPS_DATA = ("roa", "sweeps")
+
+
 def reproduce(out: str | Path, model=None) -> Path:
-    """Run every section; write figures, ``summary.json`` and ``report.md``."""
+    """Run every section; write figures, ``summary.json``, ``report_data.npz``, ``report.md``
+    and the interactive ``report.html`` (rendered from the two data files alone)."""
+    from .report_data import ReportData
+    from .report_html import write_report
+    from .report_summary import summary_markdown
     from .runtime import load_compiled
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = model or load_compiled()
+    data = ReportData()
     summary = {}
-    head_md, summary["headline"] = headline_section(model, out)
+    head_md, summary["headline"] = headline_section(model, out, data)
     bodies = []
     for key, section in SECTIONS:
-        md, s = section(model, out)
+        md, s = section(model, out, data) if key in _KEEPS_DATA else section(model, out)
         bodies.append(md)
         summary[key] = s
     report = "\n".join([
         "# hssv_casadi: the paper's simulations (Bai & Song 2022)",
         "",
+        "An interactive version of this report, with zoomable time histories, is "
+        "[report.html](report.html) (one self-contained file).",
+        "",
+        summary_markdown(summary),
         "Start from rest, actuators at zero, no trim feed-forward, x0 = [0.05 m, 0, 0, 0], "
         "t in [0, 2] s, RK4 at dt = 1e-4 s in the compiled library. Limits: 20 deg and "
         "600 deg/s (MODEL.md section 5). Times at a limit: command beyond the angle limit, or "
@@ -564,10 +538,11 @@ def reproduce(out: str | Path, model=None) -> Path:
         "more than the limits).",
         "",
         head_md,
-        claims_section(summary),
         choices_section(),
         *bodies,
     ])
     atomic_write_json(out / "summary.json", summary)
+    data.write(out / "report_data.npz")
     atomic_write_text(out / "report.md", report + "\n")
+    write_report(out)
     return out / "report.md"

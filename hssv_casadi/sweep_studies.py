@@ -279,13 +279,13 @@ def studies_report(out, controllers: dict[str, Params] | None = None, *, n_mc: i
                        chunk_size=256)
         res = run_sweep(sw, out / f"roa_{slug}", workers=workers)
         x_ref = reference_final_state(sw)
-        summary["roa"][name] = roa_summary(res, x_ref)
+        summary["roa"][name] = {**roa_summary(res, x_ref), "folder": f"roa_{slug}"}
         save(roa_figure(res, x_ref, title=f"Empirical ROA, {name}",
                         ellipse=(ellipses or {}).get(name)), out / f"roa_{slug}.png")
         mc = monte_carlo_sweep(params, n=n_mc, seed=seed, lhs=True, threads=threads,
                                chunk_size=250)
         mres = run_sweep(mc, out / f"mc_{slug}", workers=workers)
-        summary["monte_carlo"][name] = mc_summary(mres)
+        summary["monte_carlo"][name] = {**mc_summary(mres), "folder": f"mc_{slug}"}
         failures[name] = mc_failures(mres, params)
         save(mc_figure(mres, title=f"Monte Carlo +-10 %, {name}"), out / f"mc_{slug}.png")
     md.append(f"Empirical region of attraction over (z0, w0) on a {grid}x{grid} grid, "
