@@ -35,6 +35,8 @@ def _run_state(s: dict) -> str:
         return "not run"
     if s.get("diverged_at_s") is not None:
         return "diverges"
+    if not all(a in s for a in ("delta_c", "delta_f")):
+        return "not run"
     at_limit = any(s.get(a, {}).get(f"time_at_{k}_limit_s", 0.0) > 0.0
                    for a in ("delta_c", "delta_f") for k in ("angle", "rate"))
     return "saturates" if at_limit else "within limits"
@@ -108,6 +110,8 @@ def claims_rows(summary: dict) -> list[tuple[str, str, str]]:
             return "not run"
         if s.get("diverged_at_s") is not None:
             return f"diverges at {s['diverged_at_s']:.3f} s"
+        if _run_state(s) == "not run":
+            return "no metrics"
         return (f"peaks {peak(name, 'delta_c', 'peak_deg'):.3g} deg / "
                 f"{peak(name, 'delta_c', 'peak_rate_deg_s'):.4g} deg/s (cavitator), "
                 f"{peak(name, 'delta_f', 'peak_deg'):.3g} deg / "
