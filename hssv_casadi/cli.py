@@ -12,7 +12,7 @@ import numpy as np
 
 from . import layout
 from .errors import LibraryError, ParameterError, SimulationDiverged
-from .io import _jsonable, atomic_write_csv, atomic_write_json, atomic_write_npz
+from .io import _jsonable
 from .controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
 from .params import (ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Reference,
                      Vehicle)
@@ -29,13 +29,24 @@ def _vehicle(args) -> Vehicle:
 
 
 def _gain(args, vehicle: Vehicle):
-    """K from --gain-file / --gain, else None (the controller's own)."""
+    """(K, how it was made) from --gain-file / --gain, else (None, None): the controller's
+    own. A gain file designed at another operating point is used with a note."""
     if args.gain_file:
-        data = json.loads(Path(args.gain_file).read_text())
-        return np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
+        import warnings
+
+        from .gains import read_gain_file
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            gf = read_gain_file(args.gain_file, vehicle)
+        for w in caught:
+            print(f"hssv: note: {w.message}", file=sys.stderr)
+        return gf.K, {**gf.as_dict(), "description": gf.describe()}
     if args.gain:
-        return np.asarray(json.loads(args.gain), dtype=float)
-    return None
+        return np.asarray(json.loads(args.gain), dtype=float), {
+            "source": "command line (--gain)", "designed_at": None,
+            "description": "gain given with --gain"}
+    return None, None
 
 
 def _simulate_scenario(args):
@@ -51,9 +62,10 @@ def _simulate_scenario(args):
         if args.actuators is not None:
             sc = dataclasses.replace(sc, params=dataclasses.replace(
                 sc.params, actuators=Actuators(mode=args.actuators)))
-        return sc, sc.name
+        return sc, sc.name, {"source": "scenario file", "path": str(args.scenario),
+                             "description": sc.description}
     vehicle = _vehicle(args)
-    K = _gain(args, vehicle)
+    K, gain_info = _gain(args, vehicle)
     opts = {}
     if args.controller == "ladrc":
         opts = {"preset": args.ladrc_preset, "b": args.b, "omega_c": args.omega_c,
@@ -73,47 +85,55 @@ def _simulate_scenario(args):
         ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
     params = Params(vehicle=vehicle, actuators=Actuators(mode=args.actuators or "limited"),
                     K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref)
+    if gain_info is None:
+        from .gains import operating_point
+
+        designed = None if args.controller in ("paper-k", "open-loop") \
+            else operating_point(vehicle)
+        gain_info = {"source": "controller", "name": ctrl.name, "designed_at": designed,
+                     "description": ctrl.description}
+        description = ctrl.description
+    else:
+        description = (f"{ctrl.description}, K replaced: {gain_info['description']}"
+                       if args.controller == "ladrc" else gain_info["description"])
     return Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
-                    dt=args.dt, description=ctrl.description), args.controller
+                    dt=args.dt, description=description), args.controller, gain_info
 
 
 def cmd_simulate(args) -> int:
     from .plots import overview_figure, save
+    from .runs import provenance, run_summary, save_run
     from .runtime import load_compiled
 
-    sc, label = _simulate_scenario(args)
+    sc, label, gain_info = _simulate_scenario(args)
     params = sc.params
     vehicle = params.vehicle
     model = load_compiled()
     diverged = None
     try:
         res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                             record_every=args.record_every)
+                             record_every=args.record_every or 1)
     except SimulationDiverged as exc:
         diverged, res = exc, exc.partial
-    summary = dict(res.summary) if res is not None else {}
-    summary["diverged_at_s"] = diverged.time_s if diverged else None
-    summary["controller"] = label
-    summary["description"] = sc.description
-    summary["K"] = params.gain.tolist()
     lad = params.ladrc
-    summary["ladrc"] = {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
-                        "omega_c": lad.omega_c, "omega_o": lad.omega_o,
-                        "output_row": list(lad.output_row), "input_row": list(lad.input_row)}
-    summary["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
+    extra = {
+        "controller": label, "description": sc.description, "K": params.gain.tolist(),
+        "ladrc": {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
+                  "omega_c": lad.omega_c, "omega_o": lad.omega_o,
+                  "output_row": list(lad.output_row), "input_row": list(lad.input_row)},
+        "vehicle": {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}}
+    prov = provenance(res, model=model, t_final=sc.t_final, controller=label,
+                      description=sc.description, gain=gain_info) if res is not None else None
+    summary = run_summary(res, diverged_at_s=diverged.time_s if diverged else None,
+                          extra=extra, provenance_info=prov)
     if args.out:
         out = Path(args.out)
+        # the CSV: every 1 ms by default (metrics and the npz keep every recorded step);
+        # every recorded row when --record-every is given
+        save_run(out, res, summary, csv_every_rows=1 if args.record_every else None)
         if res is not None:
-            cols = [res.time] + [res.states[:, i] for i in range(res.states.shape[1])] \
-                + [res.signals[:, i] for i in range(res.signals.shape[1])]
-            header = ["t"] + list(res.state_names) + list(layout.SIGNALS)
-            atomic_write_npz(out / "trajectory.npz", time=res.time, states=res.states,
-                             signals=res.signals, state_names=np.array(res.state_names),
-                             signal_names=np.array(layout.SIGNALS))
-            atomic_write_csv(out / "trajectory.csv", header, cols)
             save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
                  out / "simulation.png")
-        atomic_write_json(out / "summary.json", summary)
     if args.json or not args.out:
         print(json.dumps(_jsonable(summary), indent=2))
     if diverged:
@@ -164,7 +184,7 @@ def cmd_reproduce(args) -> int:
 #: Modules that add a subcommand: each defines ``register(subparsers)``, which adds its parser
 #: and sets ``func`` (one module per subcommand family keeps this file small).
 COMMAND_MODULES: tuple[str, ...] = ("hssv_casadi.cli_roa", "hssv_casadi.cli_design",
-                                     "hssv_casadi.cli_sweep")
+                                     "hssv_casadi.cli_sweep", "hssv_casadi.cli_plot")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -202,7 +222,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pulse on w' [m/s^2], start [s], width [s]")
     s.add_argument("--t-final", type=float, default=2.0, help="[s]")
     s.add_argument("--dt", type=float, default=1e-4, help="RK4 step [s]")
-    s.add_argument("--record-every", type=int, default=1)
+    s.add_argument("--record-every", type=int, default=None, metavar="K",
+                   help="record every K-th RK4 step (metrics, trajectory.npz and .csv). "
+                        "Default: every step for the metrics and the npz, trajectory.csv "
+                        "every 1 ms")
     s.add_argument("--out", help="folder for trajectory.npz/.csv, simulation.png, summary.json")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.set_defaults(func=cmd_simulate)

@@ -52,6 +52,11 @@ SIGNALS: tuple[str, ...] = (
 )
 
 
+#: Units of :data:`SIGNALS`, in order ("-": dimensionless, or the units of the LADRC's Y).
+SIGNAL_UNITS: tuple[str, ...] = ("rad", "rad", "rad/s", "rad/s", "rad/s", "rad/s", "rad", "rad",
+                                 "N", "-", "rad", "-", "-", "m/s^2")
+
+
 def leso_states(order: int) -> tuple[str, ...]:
     """Names of the LESO states for a LADRC of relative order ``order`` (p + 1 states)."""
     return tuple(f"zhat{i + 1}" for i in range(order + 1))
@@ -60,6 +65,18 @@ def leso_states(order: int) -> tuple[str, ...]:
 def cl_states(order: int) -> tuple[str, ...]:
     """Closed-loop state: plant, actuator angles, LESO states."""
     return PLANT_STATES + INPUTS + leso_states(order)
+
+
+def units(name: str) -> str:
+    """The unit of a closed-loop state or a signal, by name (LESO states z_hat_i: the units
+    of Y and its derivatives, "-" here, as Y is the user's choice of output)."""
+    table = dict(zip(PLANT_STATES + INPUTS, PLANT_STATE_UNITS + INPUT_UNITS))
+    table.update(zip(SIGNALS, SIGNAL_UNITS))
+    if name in table:
+        return table[name]
+    if name.startswith("zhat"):
+        return "-"
+    raise KeyError(f"{name!r} is not a closed-loop state or a signal")
 
 
 # Raw parameter vector ``p`` of the generated functions. Each entry: (name, unit).

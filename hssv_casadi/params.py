@@ -11,6 +11,7 @@ before any work starts. Use :func:`dataclasses.replace` for variants::
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -365,3 +366,59 @@ class Params:
             raise RuntimeError(f"internal: Params.to_vector has {out.size} entries, "
                                f"layout.param_names() has {layout.N_PARAMS}")
         return out
+
+
+# --- a lossless dict / JSON form ------------------------------------------------------------
+#: The groups of a Params and their classes (the dict form has one sub-dict each).
+_GROUPS = {"vehicle": Vehicle, "actuators": Actuators, "ladrc": Ladrc,
+           "reference": Reference, "disturbance": Disturbance}
+
+
+def params_to_dict(params: Params) -> dict:
+    """``params`` as plain JSON types: one sub-dict a group (every field, SI and radians),
+    K as a 2x6 list of rows over :data:`layout.FEEDBACK_STATES`, delta_ff and x_ref as lists.
+
+    Floats are kept exactly (JSON writes Python's shortest round-trip repr), so
+    ``params_from_dict(params_to_dict(p)) == p``.
+    """
+    if not isinstance(params, Params):
+        raise ParameterError("params", params, "a hssv_casadi.Params")
+    out: dict = {}
+    for name in _GROUPS:
+        group = getattr(params, name)
+        out[name] = {f.name: (list(v) if isinstance(v, tuple) else v)
+                     for f in dataclasses.fields(group) for v in [getattr(group, f.name)]}
+    out["K"] = [list(row) for row in params.K]
+    out["delta_ff"] = list(params.delta_ff)
+    out["x_ref"] = list(params.x_ref)
+    return out
+
+
+def params_from_dict(data: dict, where: str = "params") -> Params:
+    """The Params a :func:`params_to_dict` dict describes; fields left out take their
+    defaults, unknown ones are refused by name (a misspelt field never passes silently)."""
+    if not isinstance(data, dict):
+        raise ParameterError(where, data, "a dict with the groups of a Params")
+    known = set(_GROUPS) | {"K", "delta_ff", "x_ref"}
+    extra = sorted(set(data) - known)
+    if extra:
+        raise ParameterError(f"{where}.{extra[0]}", data[extra[0]],
+                             f"one of the keys {sorted(known)}")
+    kwargs: dict = {}
+    for name, cls in _GROUPS.items():
+        if name not in data:
+            continue
+        group = data[name]
+        if not isinstance(group, dict):
+            raise ParameterError(f"{where}.{name}", group, f"a dict of {cls.__name__} fields")
+        fields = {f.name for f in dataclasses.fields(cls)}
+        bad = sorted(set(group) - fields)
+        if bad:
+            raise ParameterError(f"{where}.{name}.{bad[0]}", group[bad[0]],
+                                 f"one of the {cls.__name__} fields {sorted(fields)}")
+        kwargs[name] = cls(**{k: (tuple(v) if isinstance(v, list) else v)
+                              for k, v in group.items()})
+    for name in ("K", "delta_ff", "x_ref"):
+        if name in data:
+            kwargs[name] = data[name]
+    return Params(**kwargs)

@@ -41,9 +41,17 @@ def test_simulate_writes_everything(tmp_path, capsys):
     data = np.load(out / "trajectory.npz")
     assert data["states"].shape == (5001, 9)
     assert list(data["state_names"][:4]) == ["z", "w", "q", "theta"]
-    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t", "z", "w"] and "planing_force" in header
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:3] == ["t [s]", "z [m]", "w [m/s]"] and "planing_force [N]" in header
+    assert len(header) == len(set(header))              # the applied angles appear once
+    assert "delta_f [rad]" in header and "delta_f_rate [rad/s]" in header
+    assert len(lines) == 1 + 501                        # every 1 ms of 0.5 s by default
     assert json.loads((out / "summary.json").read_text()) == summary
+    prov = summary["provenance"]
+    assert prov["x0"][:4] == [0.05, 0.0, 0.0, 0.0] and prov["params"]["disturbance"]
+    assert prov["controller"]["gain"]["source"] == "controller"
+    assert prov["library"]["build_id"] and prov["versions"]["hssv_casadi"]
 
 
 def test_simulate_divergence_is_reported(tmp_path, capsys, model):
