@@ -88,8 +88,14 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model):
     report = reproduce(tmp_path, model).read_text()
     for n in (2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 17, 18):
         assert list(tmp_path.glob(f"fig{n:02d}_*.png")), n
-    assert report.index("## Headline") < report.index("## The paper's claims") \
-        < report.index("## Choices made")
+    # the summary first (verdicts, then the claims), then the headline and the choices
+    assert report.index("## Summary") < report.index("### The paper's claims") \
+        < report.index("## Headline") < report.index("## Choices made")
+    assert "| **ladrc-depth** | works |" in report and "| **pp** | diverges |" in report
+    # the interactive report, rendered from summary.json and report_data.npz
+    page = (tmp_path / "report.html").read_text()
+    assert page.count("Plotly.newPlot") >= 7 and "ladrc-depth_dist_limited" in page
+    assert "MPC solve times" not in page              # no MPC in this summary
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["b_study"]["b_paper"]["max_real_part"] > 100.0
     assert summary["headline"]["pp_limited"]["diverged_at_s"] is not None
