@@ -21,6 +21,8 @@ def _atomic(path: Path, write: Callable[[object], None], binary: bool) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        # mkstemp creates 0600; a result file gets the mode any new file gets (0666 - umask)
+        os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
             write(fh)
             fh.flush()
@@ -31,6 +33,17 @@ def _atomic(path: Path, write: Callable[[object], None], binary: bool) -> Path:
             os.unlink(tmp)
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: The process umask, read once at import (reading it means setting it, which is not
+#: thread-safe: a sweep writes chunk files from threads).
+_UMASK = _umask()
 
 
 def atomic_write_text(path, text: str) -> Path:

@@ -94,6 +94,14 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path):
     assert os.listdir(tmp_path) == ["x.json"]
 
 
+def test_result_files_get_the_usual_mode(tmp_path):
+    """Not mkstemp's 0600: what any new file gets under the process umask."""
+    path = io.atomic_write_text(tmp_path / "r.md", "x")
+    plain = tmp_path / "plain"
+    plain.write_text("x")
+    assert path.stat().st_mode & 0o777 == plain.stat().st_mode & 0o777 == 0o666 & ~io._UMASK
+
+
 def test_json_nan_is_null(tmp_path):
     io.atomic_write_json(tmp_path / "n.json", {"v": float("nan"), "a": np.array([1.0, np.inf])})
     assert json.loads((tmp_path / "n.json").read_text()) == {"v": None, "a": [1.0, None]}
