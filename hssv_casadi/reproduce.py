@@ -145,9 +145,14 @@ def headline_section(model, out: Path, data=None) -> tuple[str, dict]:
                out / "designs_ideal.png")
     pick = [o for o in outcomes if o.scenario.name.endswith("_dist_limited")
             and not o.scenario.name.startswith("ladrc-paper")]
-    plots.save(plots.design_comparison_figure(_runs(pick), "Designs, pulse disturbance, "
-                                                           "limited actuators"),
-               out / "designs_dist_limited.png")
+    # a diverging run (z to -11 m) would flatten the others: it is named, not drawn (it is
+    # on its own axes in report.html)
+    gone = [o.scenario.name for o in pick if o.diverged is not None]
+    plots.save(plots.design_comparison_figure(
+        _runs([o for o in pick if o.diverged is None]),
+        "Designs, pulse disturbance, limited actuators"
+        + (f" (diverging, not drawn: {', '.join(gone)})" if gone else "")),
+        out / "designs_dist_limited.png")
     robust_md, robust = _robustness(model)
     summaries["robustness"] = robust
     d = scenarios.DISTURBANCE

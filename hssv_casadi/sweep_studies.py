@@ -299,11 +299,16 @@ def studies_report(out, controllers: dict[str, Params] | None = None, *, n_mc: i
         md.append(f"| {name} | z0 in [{ax['x0.z'][0]:g}, {ax['x0.z'][1]:g}] m, w0 in "
                   f"[{ax['x0.w'][0]:g}, {ax['x0.w'][1]:g}] m/s | "
                   f"{100 * s['fraction_attracted']:.1f} % | {100 * s['fraction_diverged']:.1f} % |")
+    # the figures, by their path from the report beside this folder
+    md += [""] + [f"![ROA map, {name}]({out.name}/{s['folder']}.png)"
+                  for name, s in summary["roa"].items()]
     md += ["", f"Monte Carlo: {n_mc} Latin-hypercube samples of {', '.join(MC_PARAMETERS)} "
                f"within +-10 %, the gain designed for the nominal vehicle, z0 = 5 cm. "
                f"Saturating = some actuator demand beyond 20 deg or 600 deg/s at some time "
                f"(with ideal servos: what limited servos would clip).", "",
            mc_markdown(summary["monte_carlo"])]
+    md += [f"![Monte Carlo, {name}]({out.name}/{s['folder']}.png)"
+           for name, s in summary["monte_carlo"].items()] + [""]
     for name, params in controllers.items():
         n_div = round(summary["monte_carlo"][name]["fraction_diverged"] * n_mc)
         if 0 < n_div <= MC_FAILURES_SHOWN:
