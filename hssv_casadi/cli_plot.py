@@ -4,6 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .plots import save
+from .run_plots import runs_figure
+from .runs import load_run
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("plot", help="draw saved runs (folders of `hssv simulate "
@@ -15,10 +19,6 @@ def register(subparsers) -> None:
 
 
 def cmd_plot(args) -> int:
-    from .plots import save
-    from .run_plots import runs_figure
-    from .runs import load_run
-
     saved = [load_run(d) for d in args.runs]
     save(runs_figure(saved, args.title), Path(args.out))
     print(f"wrote {args.out} ({len(saved)} run{'s' if len(saved) > 1 else ''})")

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ParameterError
 from .io import atomic_write_bytes
 
 #: The columns of every saved time history, and where each comes from.
@@ -102,8 +103,6 @@ def read(path) -> dict[str, np.ndarray]:
         with np.load(path, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
     except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        from .errors import ParameterError
-
         raise ParameterError("report data", str(path), f"a readable .npz ({exc})") from None
 
 

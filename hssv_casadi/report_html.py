@@ -20,6 +20,9 @@ import math
 from pathlib import Path
 
 import numpy as np
+import plotly.graph_objects as go
+from plotly.offline import get_plotlyjs
+from plotly.subplots import make_subplots
 
 from . import report_data
 from .io import atomic_write_text
@@ -49,8 +52,6 @@ STATE_SCALE = {"z": (1.0, "z [m]"), "w": (1.0, "w [m/s]"), "q": (DEG, "q [deg/s]
 
 def plotly_js() -> str:
     """The plotly.js bundle shipped with the pinned plotly package."""
-    from plotly.offline import get_plotlyjs
-
     return get_plotlyjs()
 
 
@@ -84,8 +85,6 @@ def _limit_band(fig, lim: float, row: int, col: int) -> None:
 def history_figure(runs: dict, summary: dict, title: str, order: list[str]):
     """The working runs on shared axes: depth, pitch, both actuators' angles and rates with
     the limit bands; one legend entry a run toggles it in every panel."""
-    from plotly.subplots import make_subplots
-
     fig = make_subplots(rows=3, cols=2, shared_xaxes=True, vertical_spacing=0.06,
                         horizontal_spacing=0.09)
     lim = _limits(summary)
@@ -120,8 +119,6 @@ def history_figure(runs: dict, summary: dict, title: str, order: list[str]):
 def diverging_figure(runs: dict, order: list[str]):
     """Each diverging run on its own row of axes (depth, fin angle, fin rate), so its scale
     does not flatten the others."""
-    from plotly.subplots import make_subplots
-
     names = list(runs)
     panels = (("z", 1.0, "z [m]"), ("delta_f", DEG, "delta_f [deg]"),
               ("delta_f_rate", DEG, "delta_f rate [deg/s]"))
@@ -159,8 +156,6 @@ def _ellipse(e: np.ndarray, n: int = 240) -> np.ndarray | None:
 
 def roa_figure(planes: dict):
     """Each plane of the Riccati estimate: its cut and the simulated starts by outcome."""
-    from plotly.subplots import make_subplots
-
     names = list(planes)
     cols = 2 if len(names) > 1 else 1
     rows = math.ceil(len(names) / cols)
@@ -197,8 +192,6 @@ def roa_figure(planes: dict):
 
 def map_figure(maps: dict):
     """The empirical ROA maps of the sweeps: attracted / bounded / diverged over the grid."""
-    from plotly.subplots import make_subplots
-
     names = list(maps)
     fig = make_subplots(rows=1, cols=len(names), subplot_titles=names,
                         horizontal_spacing=0.08)
@@ -228,9 +221,6 @@ def map_figure(maps: dict):
 
 def monte_carlo_figures(mcs: dict, summary: dict):
     """Scatter of peak fin angle against peak fin rate, and histograms of the four peaks."""
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
     lim = _limits(summary)
     cols = list(report_data.MC_PEAK_COLUMNS)
     scatter = go.Figure()
@@ -300,8 +290,6 @@ def mpc_timings(summary: dict, arrays: dict) -> dict[str, np.ndarray]:
 
 
 def mpc_figure(timings: dict):
-    import plotly.graph_objects as go
-
     fig = go.Figure()
     for k, (name, t) in enumerate(timings.items()):
         p50, p95, p99 = np.percentile(t * 1e3, [50, 95, 99])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .plots import DEG, _finish, plt
+from .plots import DEG, plt
 
 #: Panels: (what, name, scale, axis label, limit attribute of Actuators or None).
 PANELS = (("state", "z", 1.0, "z [m]", None), ("state", "theta", DEG, "theta [deg]", None),
@@ -40,7 +40,11 @@ def runs_figure(saved: list, title: str = "Saved runs"):
         ax.set_xlabel("t [s]")
     if saved:
         axes[0, 0].legend(fontsize=8)
-    return _finish(fig, title + " (dashed: servo limits)")
+    for ax in fig.axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title + " (dashed: servo limits)")
+    fig.tight_layout()
+    return fig
 
 
 __all__ = ["runs_figure"]

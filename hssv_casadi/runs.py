@@ -22,15 +22,19 @@ from __future__ import annotations
 import io as _stdio
 import json
 import platform
+from importlib import metadata
 from dataclasses import dataclass
 from pathlib import Path
 
+import casadi
 import numpy as np
 
 from . import layout
 from .errors import ParameterError
 from .io import _jsonable, atomic_write_bytes, atomic_write_csv, atomic_write_json
 from .params import params_from_dict, params_to_dict
+from .runtime import load_compiled
+from .simulate import SimResult
 
 RUN_FORMAT = "hssv_casadi run 1"
 #: Default spacing of the CSV rows [s]: 1 ms (every 10th step at the default dt = 1e-4 s),
@@ -93,13 +97,9 @@ def csv_columns(result, every: int = 1) -> tuple[list[str], list[np.ndarray]]:
 
 
 def _versions() -> dict:
-    import casadi
-
     try:
-        from importlib.metadata import version
-
-        pkg = version("hssv_casadi")
-    except Exception:                                     # not installed: a source checkout
+        pkg = metadata.version("hssv_casadi")
+    except metadata.PackageNotFoundError:                 # not installed: a source checkout
         pkg = "unknown (not installed)"
     return {"hssv_casadi": pkg, "casadi": casadi.__version__, "numpy": np.__version__,
             "python": platform.python_version()}
@@ -114,8 +114,6 @@ def provenance(result, *, model=None, t_final: float | None = None, controller: 
     (its build id is recorded; default: the library :func:`hssv_casadi.load_compiled` finds).
     """
     if model is None:
-        from .runtime import load_compiled
-
         model = load_compiled()
     p = result.params
     return {
@@ -189,8 +187,6 @@ def load_run(folder) -> SavedRun:
     its metrics are recomputed and compared with the saved ones: a folder whose files do not
     agree is refused (ParameterError naming the folder and what differs).
     """
-    from .simulate import SimResult
-
     folder = Path(folder)
     spath = folder / "summary.json"
     if not spath.is_file():

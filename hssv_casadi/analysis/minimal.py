@@ -30,6 +30,7 @@ import numpy as np
 from .. import layout
 from ..errors import ParameterError
 from ..params import Params
+from .linearize import linearize
 
 #: Rank tolerance factor (see the module docstring).
 TOL_FACTOR = 10.0
@@ -149,8 +150,6 @@ def plant_transfer(params: Params, inputs="delta_f", outputs="z", x=None, u=None
     >>> g.nstates, round(float(control.dcgain(g)), 4)
     (2, 0.8464)
     """
-    from .linearize import linearize
-
     ins = [inputs] if isinstance(inputs, str) else list(inputs)
     outs = [outputs] if isinstance(outputs, str) else list(outputs)
     for name, allowed, where in ((n, layout.INPUTS, "inputs") for n in ins):
