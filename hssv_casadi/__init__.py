@@ -1,32 +1,40 @@
-"""hssv_casadi: compiled CasADi models and controllers for the high-speed supercavitating vehicle."""
+"""hssv_casadi: compiled CasADi models and controllers for the high-speed supercavitating vehicle.
 
-from .errors import LibraryError, ParameterError, SimulationDiverged
+The public API (everything else is reachable through its module, but may move):
+
+>>> import hssv_casadi as hc
+>>> K = hc.pole_placement_gain()              # robust placement of the paper's poles
+>>> res = hc.simulate(hc.Params(K=K, actuators=hc.Actuators(mode="ideal")), t_final=0.5)
+>>> res.z.shape, res.summary["actuator_mode"]    # named arrays (SI, radians), metrics
+((5001,), 'ideal')
+>>> A, B = hc.plant_jacobians(hc.Params())   # exact CasADi Jacobians at level flight
+>>> A.shape, B.shape
+((4, 4), (4, 2))
+"""
+
+from .analysis.linearize import linearize, plant_jacobians
+from .analysis.minimal import plant_transfer
+from .analysis.placement import robust_place
+from .analysis.trim import trim
+from .controllers import pole_placement_gain
+from .errors import (DesignNotAccepted, HssvError, LibraryError, LureError, NoStabilisingSolution,
+                     ParameterError, PlacementError, SectorError, SimulationDiverged)
 from .functions import BuildOptions, plant_rhs
 from .params import Actuators, Disturbance, Ladrc, Params, Reference, Vehicle
+from .runtime import load_batch, load_compiled, simulate
+from .runtime.runs import load_run, save_run
 
 __all__ = [
-    "Actuators", "BuildOptions", "Disturbance", "Ladrc", "LibraryError", "ParameterError",
-    "Params", "Reference", "SimulationDiverged", "Vehicle", "load_compiled", "load_run",
-    "plant_rhs", "save_run",
+    # parameters
+    "Params", "Vehicle", "Actuators", "Ladrc", "Reference", "Disturbance",
+    # the model and its compiled library
+    "BuildOptions", "plant_rhs", "load_compiled", "load_batch", "simulate",
+    # saved runs
+    "save_run", "load_run",
+    # analysis and design
+    "linearize", "plant_jacobians", "plant_transfer", "trim", "robust_place",
+    "pole_placement_gain",
+    # errors
+    "HssvError", "ParameterError", "LibraryError", "SimulationDiverged", "LureError",
+    "SectorError", "PlacementError", "DesignNotAccepted", "NoStabilisingSolution",
 ]
-
-
-def load_compiled(*args, **kwargs):
-    """Load the compiled library (see :func:`hssv_casadi.runtime.load_compiled`)."""
-    from .runtime import load_compiled as _load
-
-    return _load(*args, **kwargs)
-
-
-def load_run(folder):
-    """Read a saved run back (see :func:`hssv_casadi.runs.load_run`)."""
-    from .runs import load_run as _load
-
-    return _load(folder)
-
-
-def save_run(folder, result, summary=None, **kwargs):
-    """Save a run with its provenance (see :func:`hssv_casadi.runs.save_run`)."""
-    from .runs import save_run as _save
-
-    return _save(folder, result, summary, **kwargs)

@@ -13,7 +13,7 @@ PANELS = (("state", "z", 1.0, "z [m]", None), ("state", "theta", DEG, "theta [de
 
 
 def runs_figure(saved: list, title: str = "Saved runs"):
-    """Depth, pitch, both actuators' angles and rates of each :class:`~hssv_casadi.runs.
+    """Depth, pitch, both actuators' angles and rates of each :class:`~hssv_casadi.runtime.runs.
     SavedRun` (a diverged run drawn up to where it left its bounds, its label saying so);
     dashed: each run's own servo limits."""
     fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)

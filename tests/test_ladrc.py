@@ -13,7 +13,8 @@ from hssv_casadi import controllers
 from hssv_casadi.analysis import ladrc_design
 from hssv_casadi.analysis.linearize import plant_jacobians
 from hssv_casadi.analysis.lqr import augmented_model, lqr_rate_penalty
-from hssv_casadi.analysis.placement import PAPER_POLES, place_scipy
+from hssv_casadi.analysis.placement import place_scipy
+from hssv_casadi.paper import PAPER_POLES
 from hssv_casadi.model.ladrc import leso_matrices
 
 
@@ -62,7 +63,7 @@ def yt():
 
 
 def test_b_study_eigenvalues_as_measured(yt):
-    # MODEL.md section 6 / issue 5: +138.7 1/s for b = 10 (independent implementation);
+    # docs/model.md §6 / issue 5: +138.7 1/s for b = 10 (independent implementation);
     # values asserted to the digits measured here (eigenvalues of a 9x9 exact Jacobian:
     # round-off ~1e-12 relative, so 1e-6 relative is far above the numerics).
     K, A, B = yt

@@ -19,10 +19,12 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers, report_data, report_html
-from hssv_casadi.io import atomic_write_json
-from hssv_casadi.report_summary import DESIGNS
+from hssv_casadi import controllers
 from hssv_casadi.errors import SimulationDiverged
+from hssv_casadi.files import atomic_write_json
+from hssv_casadi.report import data as report_data
+from hssv_casadi.report import html as report_html
+from hssv_casadi.report.summary import DESIGNS
 
 #: the browser (HSSV_CHROMIUM overrides: another chromium build, or a missing path to see the skip)
 CHROMIUM = os.environ.get("HSSV_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"

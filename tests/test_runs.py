@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers, runs
+from hssv_casadi import controllers
 from hssv_casadi.cli import main
 from hssv_casadi.errors import ParameterError
 from hssv_casadi.gains import GainOperatingPointWarning, read_gain_file
+from hssv_casadi.files import jsonable
 from hssv_casadi.params import params_from_dict, params_to_dict
+from hssv_casadi.runtime import runs
 
 
 def _params():
@@ -53,8 +55,8 @@ def test_save_load_gives_the_same_result(tmp_path, model, t_final):
     assert r.state_names == res.state_names
     for a in ("time", "states", "signals"):
         assert np.array_equal(getattr(r, a), getattr(res, a))
-    assert json.loads(json.dumps(hc.io._jsonable(r.summary))) == \
-        json.loads(json.dumps(hc.io._jsonable(res.summary)))
+    assert json.loads(json.dumps(jsonable(r.summary))) == \
+        json.loads(json.dumps(jsonable(res.summary)))
     assert back.summary == json.loads((tmp_path / "summary.json").read_text())
     assert back.diverged_at_s == div and np.array_equal(back.x0, res.states[0])
     assert back.provenance["disturbance"]["amplitude_m_s2"] == 1.0 / 3.0

@@ -43,7 +43,7 @@ def linearize(params: Params, x=None, u=None, *, order: str = "paper") -> contro
     """The plant linearised at (x, u) as a named ``control.StateSpace`` (outputs = states).
 
     The matrices are the exact CasADi Jacobians (one-sided at the planing kink and the w = 0
-    switch in contact). The sign convention (MODEL.md section 3, s = +1 "consistent" or
+    switch in contact). The sign convention (docs/model.md §3, s = +1 "consistent" or
     s = -1 "published") is ``params.vehicle.convention``.
 
     Parameters
@@ -78,14 +78,3 @@ def linearize_trim(point, *, order: str = "paper") -> control.StateSpace:
     """:func:`linearize` at a :class:`~hssv_casadi.analysis.trim.TrimPoint`."""
     return linearize(point.params, point.x, point.u, order=order)
 
-
-def level_trim(params: Params) -> dict:
-    """Level-flight trim without planing: x = 0 (w = q = theta = 0), u solving w' = q' = 0.
-
-    Returns ``{"delta_c": rad, "delta_f": rad, "within_limits": bool}``. Kept for its
-    callers; :func:`hssv_casadi.analysis.trim.trim` gives the full operating point.
-    """
-    from .trim import trim
-
-    t = trim(params)
-    return {"delta_c": t.delta_c, "delta_f": t.delta_f, "within_limits": t.within_limits}

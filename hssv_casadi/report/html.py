@@ -1,7 +1,7 @@
 """The interactive report ``report.html``: one self-contained file rendered from data only.
 
 Inputs: ``summary.json`` (the summary dict of ``hssv reproduce``) and ``report_data.npz``
-(:mod:`hssv_casadi.report_data`: decimated time histories, ROA starts, sweep maps, Monte
+(:mod:`hssv_casadi.report.data`: decimated time histories, ROA starts, sweep maps, Monte
 Carlo samples). Nothing here simulates. The page carries one inlined copy of plotly.js and
 loads nothing at view time (no CDN, no fonts, no MathJax).
 
@@ -24,9 +24,9 @@ import plotly.graph_objects as go
 from plotly.offline import get_plotlyjs
 from plotly.subplots import make_subplots
 
-from . import report_data
-from .io import atomic_write_text
-from .report_summary import claims_rows, design_verdicts
+from ..files import atomic_write_text
+from . import data as report_data
+from .summary import claims_rows, design_verdicts
 
 DEG = 180.0 / math.pi
 #: What the page may add to plotly.js [bytes]: the data of the full reproduce report is about

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .plots import save
-from .run_plots import runs_figure
-from .runs import load_run
+from ..plots import save
+from ..run_plots import runs_figure
+from ..runtime.runs import load_run
 
 
 def register(subparsers) -> None:

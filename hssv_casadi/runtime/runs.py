@@ -29,12 +29,12 @@ from pathlib import Path
 import casadi
 import numpy as np
 
-from . import layout
-from .errors import ParameterError
-from .io import _jsonable, atomic_write_bytes, atomic_write_csv, atomic_write_json
-from .params import params_from_dict, params_to_dict
-from .runtime import load_compiled
-from .simulate import SimResult
+from .. import layout
+from ..errors import ParameterError
+from ..files import atomic_write_bytes, atomic_write_csv, atomic_write_json, jsonable
+from ..params import params_from_dict, params_to_dict
+from .library import load_compiled
+from .results import SimResult
 
 RUN_FORMAT = "hssv_casadi run 1"
 #: Default spacing of the CSV rows [s]: 1 ms (every 10th step at the default dt = 1e-4 s),
@@ -177,7 +177,7 @@ def save_run(folder, result, summary: dict | None = None, *, csv_step_s: float =
 
 
 def _same(a, b) -> bool:
-    return json.dumps(_jsonable(a), sort_keys=True) == json.dumps(_jsonable(b), sort_keys=True)
+    return json.dumps(jsonable(a), sort_keys=True) == json.dumps(jsonable(b), sort_keys=True)
 
 
 def load_run(folder) -> SavedRun:
@@ -221,7 +221,7 @@ def load_run(folder) -> SavedRun:
     bad = [k for k, v in metrics.items() if not _same(v, summary.get(k))]
     if bad:
         raise ParameterError(f"{spath}: {bad[0]}", summary.get(bad[0]),
-                             f"the value its trajectory gives, {_jsonable(metrics[bad[0]])!r}")
+                             f"the value its trajectory gives, {jsonable(metrics[bad[0]])!r}")
     return SavedRun(folder, res, summary)
 
 

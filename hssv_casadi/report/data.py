@@ -1,6 +1,6 @@
 """The arrays the interactive report draws, beside ``summary.json``: ``report_data.npz``.
 
-Written once by ``hssv reproduce`` (atomically), read by :mod:`hssv_casadi.report_html`;
+Written once by ``hssv reproduce`` (atomically), read by :mod:`hssv_casadi.report.html`;
 the renderer never simulates. Contents (all SI and radians; float32 is plenty for a plot):
 
 ``hist:<run>``           (n, len(HISTORY_COLUMNS)) a time history, decimated to
@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
-from .io import atomic_write_bytes
+from ..errors import ParameterError
+from ..files import atomic_write_bytes
 
 #: The columns of every saved time history, and where each comes from.
 HISTORY_COLUMNS = ("z", "w", "q", "theta", "delta_c", "delta_f", "delta_c_rate",
