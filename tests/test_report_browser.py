@@ -1,6 +1,6 @@
 """report.html in a real browser: Debian's chromium driven by Playwright, offline.
 
-The page is rendered by the real renderer (hssv_casadi.report_html) from a small fixture:
+The page is rendered by the real renderer (hssv_casadi.report.html) from a small fixture:
 a few short simulations of the compiled library for the time histories and summaries, and
 small synthetic ROA / Monte Carlo / MPC arrays for the other sections. Every request that is
 not ``file:`` is aborted (and counted: the page must make none). Playwright never downloads a

@@ -2,7 +2,7 @@
 
 ``design_verdicts`` gives the verdict per design (limited servos, r = 0 and the pulse),
 ``claims_rows`` the paper's claims beside the measured values; ``summary_markdown`` renders
-both for ``report.md`` (``report_html`` renders the same rows as HTML). Nothing here runs a
+both for ``report.md`` (``report.html`` renders the same rows as HTML). Nothing here runs a
 simulation: every number is read from ``summary.json``'s dict.
 """
 
