@@ -62,6 +62,16 @@ def test_save_load_gives_the_same_result(tmp_path, model, t_final):
     assert back.provenance["disturbance"]["amplitude_m_s2"] == 1.0 / 3.0
 
 
+def test_save_run_records_the_controller(tmp_path, model):
+    c = controllers.lqr_rate()
+    res = model.simulate(c.params(), t_final=0.1)
+    hc.save_run(tmp_path, res, controller=c, model=model)
+    prov = hc.load_run(tmp_path).provenance
+    assert prov["controller"]["name"] == "lqr-rate"
+    assert prov["controller"]["gain"]["source"] == "controller"
+    assert "LQR" in prov["controller"]["description"]
+
+
 def test_load_refuses_a_run_whose_files_disagree(tmp_path, model):
     res = model.simulate(hc.Params(K=controllers.lqr_rate().K), t_final=0.2)
     hc.save_run(tmp_path, res, runs.run_summary(res, provenance_info=runs.provenance(

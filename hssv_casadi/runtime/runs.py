@@ -105,16 +105,23 @@ def _versions() -> dict:
             "python": platform.python_version()}
 
 
-def provenance(result, *, model=None, t_final: float | None = None, controller: str = "",
+def provenance(result, *, model=None, t_final: float | None = None, controller="",
                description: str = "", gain: dict | None = None) -> dict:
     """Everything needed to say what ``result`` is and to run it again.
 
-    ``gain``: how K was made (e.g. ``{"source": "controller", ...}`` or a
-    :meth:`hssv_casadi.gains.GainFile.as_dict`); ``model``: the CompiledModel that ran it
-    (its build id is recorded; default: the library :func:`hssv_casadi.load_compiled` finds).
+    ``controller``: its name, or a :class:`hssv_casadi.controllers.Controller` (its name and
+    description are recorded, and that it made the gain); ``gain``: how K was made (e.g.
+    ``{"source": "controller", ...}`` or a :meth:`hssv_casadi.gains.GainFile.as_dict`);
+    ``model``: the CompiledModel that ran it (its build id is recorded; default: the library
+    :func:`hssv_casadi.load_compiled` finds).
     """
     if model is None:
         model = load_compiled()
+    if not isinstance(controller, str):              # a Controller (duck-typed: a layer up)
+        description = description or controller.description
+        gain = gain or {"source": "controller", "name": controller.name,
+                        "description": controller.description}
+        controller = controller.name
     p = result.params
     return {
         "format": RUN_FORMAT,
@@ -150,17 +157,21 @@ def run_summary(result, *, diverged_at_s: float | None = None, extra: dict | Non
     return out
 
 
-def save_run(folder, result, summary: dict | None = None, *, csv_step_s: float = CSV_STEP_S,
-             csv_every_rows: int | None = None) -> Path:
+def save_run(folder, result, summary: dict | None = None, *, controller=None, model=None,
+             csv_step_s: float = CSV_STEP_S, csv_every_rows: int | None = None) -> Path:
     """Write a run folder (see the module docstring); returns the folder.
 
     ``result``: the SimResult (a diverged run's partial one, or None when nothing was
-    recorded); ``summary``: :func:`run_summary`'s dict (made with its defaults if None);
-    the CSV keeps about every ``csv_step_s`` of the trajectory, or every ``csv_every_rows``-th
-    recorded row when given.
+    recorded); ``summary``: :func:`run_summary`'s dict, or None: made here, with the
+    provenance of ``controller`` (a name or a Controller) and ``model`` (see
+    :func:`provenance`); the CSV keeps about every ``csv_step_s`` of the trajectory, or every
+    ``csv_every_rows``-th recorded row when given.
     """
     folder = Path(folder)
-    summary = run_summary(result) if summary is None else summary
+    if summary is None:
+        prov = provenance(result, model=model, controller=controller or "") \
+            if result is not None else None
+        summary = run_summary(result, provenance_info=prov)
     if result is not None:
         buf = _stdio.BytesIO()
         np.savez_compressed(buf, time=result.time, states=result.states, signals=result.signals,
