@@ -13,6 +13,7 @@ The public API (everything else is reachable through its module, but may move):
 """
 
 from .analysis.linearize import linearize, plant_jacobians
+from .analysis.minimal import plant_transfer
 from .analysis.placement import robust_place
 from .analysis.trim import trim
 from .controllers import pole_placement_gain
@@ -21,14 +22,18 @@ from .errors import (DesignNotAccepted, HssvError, LibraryError, LureError, NoSt
 from .functions import BuildOptions, plant_rhs
 from .params import Actuators, Disturbance, Ladrc, Params, Reference, Vehicle
 from .runtime import load_batch, load_compiled, simulate
+from .runtime.runs import load_run, save_run
 
 __all__ = [
     # parameters
     "Params", "Vehicle", "Actuators", "Ladrc", "Reference", "Disturbance",
     # the model and its compiled library
     "BuildOptions", "plant_rhs", "load_compiled", "load_batch", "simulate",
+    # saved runs
+    "save_run", "load_run",
     # analysis and design
-    "linearize", "plant_jacobians", "trim", "robust_place", "pole_placement_gain",
+    "linearize", "plant_jacobians", "plant_transfer", "trim", "robust_place",
+    "pole_placement_gain",
     # errors
     "HssvError", "ParameterError", "LibraryError", "SimulationDiverged", "LureError",
     "SectorError", "PlacementError", "DesignNotAccepted", "NoStabilisingSolution",

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+import sys
+import warnings
 
 import numpy as np
 
+from ..gains import read_gain_file
 from ..params import CONVENTIONS, Vehicle
 
 
@@ -23,11 +25,23 @@ def vehicle(args) -> Vehicle:
     return Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
 
 
-def read_gain(args):
-    """K from --gain-file / --gain, else None (the controller's own)."""
+def read_gain_with_source(args, v: Vehicle | None = None):
+    """(K, how it was made) from --gain-file / --gain, else (None, None): the controller's
+    own. With ``v``, a gain file designed at another operating point is used with a note."""
     if args.gain_file:
-        data = json.loads(Path(args.gain_file).read_text())
-        return np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            gf = read_gain_file(args.gain_file, v)
+        for w in caught:
+            print(f"hssv: note: {w.message}", file=sys.stderr)
+        return gf.K, {**gf.as_dict(), "description": gf.describe()}
     if args.gain:
-        return np.asarray(json.loads(args.gain), dtype=float)
-    return None
+        return np.asarray(json.loads(args.gain), dtype=float), {
+            "source": "command line (--gain)", "designed_at": None,
+            "description": "gain given with --gain"}
+    return None, None
+
+
+def read_gain(args, v: Vehicle | None = None):
+    """K from --gain-file / --gain, else None (the controller's own)."""
+    return read_gain_with_source(args, v)[0]

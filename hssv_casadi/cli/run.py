@@ -15,14 +15,16 @@ from ..analysis.linearize import plant_jacobians
 from ..analysis.trim import level_trim
 from ..controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
 from ..errors import ParameterError, SimulationDiverged
-from ..files import atomic_write_csv, atomic_write_json, atomic_write_npz, jsonable
+from ..files import jsonable
+from ..gains import operating_point
 from ..params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
 from ..plots import overview_figure, save
 from ..report import reproduce
 from ..runtime import load_compiled
+from ..runtime.runs import provenance, run_summary, save_run
 from ..scenario_files import load_scenario
 from ..scenarios import Scenario
-from .common import read_gain, vehicle, vehicle_args
+from .common import read_gain_with_source, vehicle, vehicle_args
 
 
 def _simulate_scenario(args):
@@ -32,9 +34,10 @@ def _simulate_scenario(args):
         if args.actuators is not None:
             sc = dataclasses.replace(sc, params=dataclasses.replace(
                 sc.params, actuators=Actuators(mode=args.actuators)))
-        return sc, sc.name
+        return sc, sc.name, {"source": "scenario file", "path": str(args.scenario),
+                             "description": sc.description}
     v = vehicle(args)
-    K = read_gain(args)
+    K, gain_info = read_gain_with_source(args, v)
     opts = {}
     if args.controller == "ladrc":
         opts = {"preset": args.ladrc_preset, "b": args.b, "omega_c": args.omega_c,
@@ -54,44 +57,48 @@ def _simulate_scenario(args):
         ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
     params = Params(vehicle=v, actuators=Actuators(mode=args.actuators or "limited"),
                     K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref)
+    if gain_info is None:
+        designed = None if args.controller in ("paper-k", "open-loop") else operating_point(v)
+        gain_info = {"source": "controller", "name": ctrl.name, "designed_at": designed,
+                     "description": ctrl.description}
+        description = ctrl.description
+    else:
+        description = (f"{ctrl.description}, K replaced: {gain_info['description']}"
+                       if args.controller == "ladrc" else gain_info["description"])
     return Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
-                    dt=args.dt, description=ctrl.description), args.controller
+                    dt=args.dt, description=description), args.controller, gain_info
 
 
 def cmd_simulate(args) -> int:
-    sc, label = _simulate_scenario(args)
+    sc, label, gain_info = _simulate_scenario(args)
     params = sc.params
     veh = params.vehicle
     model = load_compiled()
     diverged = None
     try:
         res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                             record_every=args.record_every)
+                             record_every=args.record_every or 1)
     except SimulationDiverged as exc:
         diverged, res = exc, exc.partial
-    summary = dict(res.summary) if res is not None else {}
-    summary["diverged_at_s"] = diverged.time_s if diverged else None
-    summary["controller"] = label
-    summary["description"] = sc.description
-    summary["K"] = params.gain.tolist()
     lad = params.ladrc
-    summary["ladrc"] = {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
-                        "omega_c": lad.omega_c, "omega_o": lad.omega_o,
-                        "output_row": list(lad.output_row), "input_row": list(lad.input_row)}
-    summary["vehicle"] = {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}
+    extra = {
+        "controller": label, "description": sc.description, "K": params.gain.tolist(),
+        "ladrc": {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
+                  "omega_c": lad.omega_c, "omega_o": lad.omega_o,
+                  "output_row": list(lad.output_row), "input_row": list(lad.input_row)},
+        "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}}
+    prov = provenance(res, model=model, t_final=sc.t_final, controller=label,
+                      description=sc.description, gain=gain_info) if res is not None else None
+    summary = run_summary(res, diverged_at_s=diverged.time_s if diverged else None,
+                          extra=extra, provenance_info=prov)
     if args.out:
         out = Path(args.out)
+        # the CSV: every 1 ms by default (metrics and the npz keep every recorded step);
+        # every recorded row when --record-every is given
+        save_run(out, res, summary, csv_every_rows=1 if args.record_every else None)
         if res is not None:
-            cols = [res.time] + [res.states[:, i] for i in range(res.states.shape[1])] \
-                + [res.signals[:, i] for i in range(res.signals.shape[1])]
-            header = ["t"] + list(res.state_names) + list(layout.SIGNALS)
-            atomic_write_npz(out / "trajectory.npz", time=res.time, states=res.states,
-                             signals=res.signals, state_names=np.array(res.state_names),
-                             signal_names=np.array(layout.SIGNALS))
-            atomic_write_csv(out / "trajectory.csv", header, cols)
             save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
                  out / "simulation.png")
-        atomic_write_json(out / "summary.json", summary)
     if args.json or not args.out:
         print(json.dumps(jsonable(summary), indent=2))
     if diverged:
@@ -167,7 +174,10 @@ def register(sub) -> None:
                    help="pulse on w' [m/s^2], start [s], width [s]")
     s.add_argument("--t-final", type=float, default=2.0, help="[s]")
     s.add_argument("--dt", type=float, default=1e-4, help="RK4 step [s]")
-    s.add_argument("--record-every", type=int, default=1)
+    s.add_argument("--record-every", type=int, default=None, metavar="K",
+                   help="record every K-th RK4 step (metrics, trajectory.npz and .csv). "
+                        "Default: every step for the metrics and the npz, trajectory.csv "
+                        "every 1 ms")
     s.add_argument("--out", help="folder for trajectory.npz/.csv, simulation.png, summary.json")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.set_defaults(func=cmd_simulate)
