@@ -117,3 +117,16 @@ def test_sweep_with_a_profile(tmp_path):
                                            '"vehicle.V" = {low = 70, high = 80, n = 3}'))
     with pytest.raises(hc.ParameterError, match="vehicle.V"):
         load_config(bad)
+
+
+def test_cli_memory_and_located_flags(tmp_path, capsys):
+    rc = cli.main(["simulate", "--controller", "pp", "--actuators", "ideal", "--cavity-memory",
+                   "--speed-profile", "0:70,0.2:80", "--t-final", "0.2", "--out", str(tmp_path)])
+    assert rc == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["cavity_memory"] is True and s["profile"]["speed"] == [[0.0, 70.0], [0.2, 80.0]]
+    capsys.readouterr()
+    rc = cli.main(["simulate", "--locate-switches", "--speed-profile", "0:70,0.2:80",
+                   "--t-final", "0.2"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "locate_switches" in err

@@ -102,7 +102,9 @@ def cmd_simulate(args) -> int:
     diverged = None
     try:
         res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                             record_every=args.record_every or 1, profile=sc.profile)
+                             record_every=args.record_every or 1, profile=sc.profile,
+                             cavity_memory=args.cavity_memory,
+                             locate_switches=args.locate_switches)
     except SimulationDiverged as exc:
         diverged, res = exc, exc.partial
     lad = params.ladrc
@@ -112,6 +114,8 @@ def cmd_simulate(args) -> int:
                   "omega_c": lad.omega_c, "omega_o": lad.omega_o,
                   "output_row": list(lad.output_row), "input_row": list(lad.input_row)},
         "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}}
+    extra["cavity_memory"] = bool(args.cavity_memory)
+    extra["locate_switches"] = bool(args.locate_switches)
     if sc.profile is not None:
         extra["profile"] = sc.profile.describe()
         extra["profile"]["knot_times_s"] = list(sc.profile.times)
@@ -200,6 +204,12 @@ def register(sub) -> None:
     s.add_argument("--x0", type=float, nargs=4, metavar=("Z", "W", "Q", "THETA"))
     s.add_argument("--disturbance", type=float, nargs=3, metavar=("AMP", "START", "WIDTH"),
                    help="pulse on w' [m/s^2], start [s], width [s]")
+    s.add_argument("--cavity-memory", action="store_true",
+                   help="the immersion from the cavity laid down one delay L/V earlier "
+                        "(docs/envelope.md §5)")
+    s.add_argument("--locate-switches", action="store_true",
+                   help="split RK4 steps at the right-hand side's corners and jumps (keeps "
+                        "order 4; docs/envelope.md §4)")
     s.add_argument("--speed-profile", metavar="T:V,...",
                    help="speed profile: knots time [s]:V [m/s], linear between, held outside "
                         "(docs/envelope.md)")
