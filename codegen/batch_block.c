@@ -63,20 +63,16 @@ typedef struct {
 } vprof_t;
 
 static int vprof_pd(vprof_t *P, double t, vd *PD) {
-    const casadi_real *arg[HSSV_SZ_ARG];
-    casadi_real *res[HSSV_SZ_RES];
-    casadi_int iw[HSSV_SZ_IW];
-    casadi_real w[HSSV_SZ_W];
-    double p[HSSV_NP], pd[HSSV_NPD];
+    double p[HSSV_NP];
+    vd PV[HSSV_NP];
     for (int i = 0; i < HSSV_W; ++i) {
         int l = i < P->n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
         hssv_profile_p(P->tab.n_knots, P->tab.kt, P->tab.kp + (long)l * P->tab.n_knots * HSSV_NP,
                        t, &P->seg[i], p);
-        arg[0] = p;
-        res[0] = pd;
-        if (hssv_derive(arg, res, iw, w, 0)) return 1;
-        for (int j = 0; j < HSSV_NPD; ++j) PD[j][i] = pd[j];
+        for (int j = 0; j < HSSV_NP; ++j) PV[j][i] = p[j];
     }
+    /* the derivation translated lane-wise from the generated C: bitwise the scalar one */
+    hssv_derive_v(PV, PD);
     return 0;
 }
 

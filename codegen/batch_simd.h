@@ -42,6 +42,12 @@ static inline vd vsqrt(vd a) {
     for (int i = 0; i < HSSV_W; ++i) r[i] = __builtin_sqrt(a[i]);
     return r;
 }
+/* libm's pow, lane by lane */
+static inline vd hssv_vpow(vd a, vd b) {
+    vd r;
+    for (int i = 0; i < HSSV_W; ++i) r[i] = __builtin_pow(a[i], b[i]);
+    return r;
+}
 static inline int vall(vl m) {
     long long acc = -1;
     for (int i = 0; i < HSSV_W; ++i) acc &= m[i];

@@ -50,6 +50,12 @@ def batch_step_simd(c_src: str) -> str:
                "vd *XN, vd *SIG, hssv_vcache *cache")
     parts.append(code)
     n_cache.append(n)
+    # the derivation, for the coefficients along a profile (docs/envelope.md §1)
+    code, n = simd_translate.translate(
+        c_src, "hssv_derive", "hssv_derive_v", inputs={0: "P[{j}]"}, outputs={0: "PD[{j}]"},
+        params="const vd *P, vd *PD")
+    parts.append(code)
+    n_cache.append(n)
     # the step with the cavity's memory: the delayed depths are lane vectors
     code, n = simd_translate.translate(
         c_src, "hssv_step_mem", "hssv_step_v_mem",

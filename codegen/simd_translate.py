@@ -10,6 +10,7 @@ trajectory i:
 * comparisons, ``!``, ``&&``, ``||``: lane masks turned back into 0.0/1.0 doubles;
 * ``c ? a : b``: a bitwise select;
 * ``casadi_fmin``/``casadi_fmax``: selects (identical to fmin/fmax for non-NaN lanes);
+* ``pow``: libm's pow lane by lane (``hssv_vpow``);
 * libm calls (``sin``, ``cos``, ...): the same libm function per lane, through a per-call-site
   cache (:c:func:`hssv_vcall` in ``codegen/batch_simd.h``): when the argument vector is bitwise
   the one of the previous step (``sin(omega dt/2)``, or ``sin(omega t)`` with omega = 0) the
@@ -160,6 +161,8 @@ def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
             d, fn, a, b = m.groups()
             if fn == "casadi_fmax":
                 out.append(f"  {d}=vmax({_o(a)},{_o(b)});")
+            elif fn == "pow":
+                out.append(f"  {d}=hssv_vpow({_o(a)},{_o(b)});")
             elif fn == "casadi_fmin":
                 out.append(f"  {d}=vmin({_o(a)},{_o(b)});")
             else:

@@ -266,8 +266,7 @@ class BatchModel:
         bounds : as :func:`hssv_casadi.simulate.simulate` (a dict: state name -> bound on
             |state|), for every run; or a sequence of n such dicts, one per run
         threads : worker threads (>= 1)
-        engine : "auto" (widest vector engine this CPU runs, else scalar; scalar along a
-            varying profile, where it is the faster), "scalar", "simd"
+        engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
             (the widest vector engine, refused without one), "simd4"/"simd8" (that width)
         settling : also compute the settling time (a second pass over every trajectory)
         profile : None; a :class:`hssv_casadi.profiles.Profile` (or dict of its tables) that
@@ -336,10 +335,6 @@ class BatchModel:
             if not np.all(dt < tau):
                 raise ParameterError("dt", dt, f"dt < every run's cavity delay L/V (smallest "
                                                f"{tau.min():.4g} s) with cavity_memory")
-        if engine == "auto" and n_knots:
-            # along a profile the coefficients are derived lane by lane with scalar calls, and
-            # the vector engine is then slower than the scalar one (docs/envelope.md §1)
-            width = 1
         used = self._lib.hssv_batch(n, _dptr(xin), _dptr(p), n_knots, _dptr(knot_t),
                                     _dptr(knot_p), int(cavity_memory), float(t0), dt, n_steps,
                                     _dptr(bound), int(bool(settling)), int(threads), width,
