@@ -123,9 +123,10 @@ def test_operating_point_sweep_reports_failures():
 
 
 def test_design_section(tmp_path, model):
-    from hssv_casadi.report.design import design_section
+    from hssv_casadi.report.design import render
+    from hssv_casadi.studies.design import design_study
 
-    md, summary = design_section(tmp_path, model, n_samples=200)
+    md, summary = render(design_study(model, n_samples=200), tmp_path)
     for name in ("design_robustness.png", "design_sweep.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     assert not list(tmp_path.glob("*.tmp"))

@@ -128,7 +128,7 @@ def test_reproduce_sweeps_discard_an_earlier_runs_chunks(tmp_path):
 
 def test_reproduce_sweeps_run_on_the_given_model(tmp_path, monkeypatch, model):
     """reproduce(out, model=m): the sweep section runs on m's library, from fresh folders."""
-    from hssv_casadi.report import reproduction
+    from hssv_casadi.studies import reproduction
     from hssv_casadi.studies.shipped import ShippedStudies
 
     seen = {}
@@ -138,5 +138,5 @@ def test_reproduce_sweeps_run_on_the_given_model(tmp_path, monkeypatch, model):
         return ShippedStudies((), 0, 0)
 
     monkeypatch.setattr(reproduction, "run_shipped_studies", fake_run)
-    reproduction._sweeps_section(model, tmp_path)
+    reproduction.sweeps_study(model, tmp_path)
     assert seen["library_dir"] == model.directory and seen["fresh"] is True

@@ -24,8 +24,7 @@ import numpy as np
 from .. import plots
 from ..analysis.robustness import PERTURBED_PARAMETERS
 from ..paper import PAPER_KAPPA_F, PAPER_POLES
-from ..studies.design import (ROBUSTNESS_REL, ROBUSTNESS_SAMPLES, ROBUSTNESS_SEED, DesignStudy,
-                              design_study)
+from ..studies.design import ROBUSTNESS_REL, ROBUSTNESS_SEED, DesignStudy
 
 
 def _k_block(K) -> str:
@@ -35,14 +34,6 @@ def _k_block(K) -> str:
 def _eigs(lam) -> str:
     return ", ".join(f"{z.real:.4g}" if abs(z.imag) < 1e-9 * max(abs(z), 1) else
                      f"{z.real:.4g}{z.imag:+.4g}j" for z in lam)
-
-
-def design_section(out_dir, model=None, *, n_samples: int = ROBUSTNESS_SAMPLES
-                   ) -> tuple[str, dict]:
-    """Markdown section and summary dict of the robust design; figures in ``out_dir``
-    (``design_robustness.png``, ``design_sweep.png``). Computes first
-    (:func:`hssv_casadi.studies.design.design_study`), then renders (:func:`render`)."""
-    return render(design_study(model, n_samples=n_samples), out_dir)
 
 
 def render(st: DesignStudy, out_dir) -> tuple[str, dict]:

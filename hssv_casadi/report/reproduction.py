@@ -1,30 +1,31 @@
-"""`hssv reproduce`: the paper's scenarios, figures, tables and a Markdown report."""
+"""`hssv reproduce`: the paper's scenarios, figures, tables and a Markdown report.
+
+:func:`reproduce` computes every study first (:func:`hssv_casadi.studies.reproduction.
+compute_all`: the scenario runs of :mod:`hssv_casadi.studies.paper_scenarios`, the design, ROA
+and sweep studies), then renders each section from its result object (the functions here and
+in :mod:`.design`, :mod:`.roa`, :mod:`.sweeps`: figures, Markdown, the summary dict; they run
+nothing), then writes the files."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
 import matplotlib
 import numpy as np
 
-from .. import controllers, plots, scenarios
-from ..analysis import ladrc_design
-from ..analysis.circle import circle_criterion, largest_interval, sector
-from ..analysis.ladrc_design import closed_loop_eigenvalues
-from ..analysis.linearize import plant_jacobians
-from ..analysis.lure import lure_system
-from ..analysis.roa import roa_estimate
-from ..errors import NoStabilisingSolution
+from .. import plots
+from ..errors import HssvError
 from ..files import atomic_write_json, atomic_write_text
-from ..params import Actuators, Params
-from ..runtime import load_compiled
-from ..studies.roa import WIDE_FRACTION
+from ..paper import PAPER_POLES
+from ..scenarios import DISTURBANCE, SIN_REFERENCE, STEP_REFERENCE
+from ..studies.paper_scenarios import (BStudy, HeadlineStudy, LadrcFiguresStudy, LesoStudy,
+                                       PolePlacementStudy)
+from ..studies.reproduction import SweepsStudy, compute_all
+from ..studies.roa import RoaStudy
 from ..studies.roa_maps import attracted
-from ..studies.shipped import default_controllers, run_shipped_studies
 from .data import MC_PEAK_COLUMNS, ReportData
-from .design import design_section
+from .design import render as design_render
 from .html import write_report
 from .roa import roa_section
 from .summary import summary_markdown
@@ -70,10 +71,9 @@ def metrics_table(rows: list[tuple[str, dict]]) -> str:
     return "\n".join(lines)
 
 
-def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
+def pole_placement_figures(st: PolePlacementStudy, out: Path) -> tuple[str, dict]:
     """Figures 2-4 with ideal and limited actuators; returns (Markdown section, summaries)."""
-    by_case = {(method, mode): scenarios.run(scenarios.pole_placement(mode, method=method), model)
-               for method in ("robust", "YT") for mode in ("ideal", "limited")}
+    by_case = st.by_case
     outcomes = list(by_case.values())
     runs = [(o.scenario.name, o.result) for o in outcomes]
     plots.save(plots.states_figure(runs, "Fig. 2: motion states, pole placement"),
@@ -90,7 +90,7 @@ def pole_placement_figures(model, out: Path) -> tuple[str, dict]:
         "## Figures 2-4: pole placement alone",
         "",
         f"**pp**: K from the robust pole assignment (minimum kappa_F, docs/design.md) of the "
-        f"poles {scenarios.PAPER_POLES} on the s = +1 model at "
+        f"poles {PAPER_POLES} on the s = +1 model at "
         f"V = {robust.vehicle.V} m/s; **pp-yt**: scipy's YT placement of "
         "the same poles (the gain of docs/model.md's independent check). Rows [delta_c, delta_f], "
         "columns [z, w, q, theta]:",
@@ -121,12 +121,12 @@ def _deg_pair(s, key):
     return f'{s["delta_c"][key]:.3g} / {s["delta_f"][key]:.4g}'
 
 
-def headline_section(model, out: Path, data: ReportData | None = None) -> tuple[str, dict]:
+def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = None
+                     ) -> tuple[str, dict]:
     """The headline: every design, ideal and limited actuators, r = 0 and the disturbance.
     ``data`` keeps each run's decimated time history for the interactive report."""
 
-    scs = scenarios.design_comparison()
-    outcomes = [scenarios.run(s, model) for s in scs]
+    outcomes = st.outcomes
     if data is not None:
         for o in outcomes:
             data.add_history(o.scenario.name, o.result)
@@ -135,20 +135,17 @@ def headline_section(model, out: Path, data: ReportData | None = None) -> tuple[
              "peak rate c / f [deg/s] | final z error [cm] | settling [s] | "
              "max Re(eig) linearised [1/s] | diverged at [s] |",
              "|---|---|---|---|---|---|---|---|---|"]
-    eig_cache: dict = {}
     for o in outcomes:
         p = o.scenario.params
-        key = (p.K, p.ladrc)
-        if key not in eig_cache:
-            eig_cache[key] = float(closed_loop_eigenvalues(p).real.max())
+        eig = st.max_real_eigenvalue[o.scenario.name]
         s = dict(o.summary)
-        s["max_real_eigenvalue"] = eig_cache[key]
+        s["max_real_eigenvalue"] = eig
         summaries[o.scenario.name] = s
         design, rest = o.scenario.design, p.actuators.mode
         dist = "pulse" if o.scenario.variant == "dist" else "-"
         if o.result is None or "delta_c" not in s:
             lines.append(f"| {design} | {rest} | {dist} | - | - | - | - | "
-                         f"{eig_cache[key]:.4g} | {_fmt(s.get('diverged_at_s'))} |")
+                         f"{eig:.4g} | {_fmt(s.get('diverged_at_s'))} |")
             continue
         zf = s["final_depth_error_m"] * 100 if o.diverged is None else float("nan")
         lines.append(
@@ -156,7 +153,7 @@ def headline_section(model, out: Path, data: ReportData | None = None) -> tuple[
             f"{_deg_pair(s, 'peak_rate_deg_s')} | "
             f"{_fmt(zf) if o.diverged is None else '-'} | "
             f"{_fmt(s['settling_time_s']) if o.diverged is None else '-'} | "
-            f"{eig_cache[key]:.4g} | {_fmt(s.get('diverged_at_s'))} |")
+            f"{eig:.4g} | {_fmt(s.get('diverged_at_s'))} |")
     pick = [o for o in outcomes if o.scenario.name in
             ("pp_ideal", "ladrc-depth_ideal", "pp-slow_ideal", "lqr-rate_ideal")]
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, r = 0, ideal actuators"),
@@ -172,9 +169,9 @@ def headline_section(model, out: Path, data: ReportData | None = None) -> tuple[
         "Designs, pulse disturbance, limited actuators"
         + (f" (diverging, not drawn: {', '.join(gone)})" if gone else "")),
         out / "designs_dist_limited.png")
-    robust_md, robust = _robustness(model)
+    robust_md, robust = _robustness(st.robustness, st.speeds)
     summaries["robustness"] = robust
-    d = scenarios.DISTURBANCE
+    d = DISTURBANCE
     text = [
         "## Headline: pole placement vs pole placement + LADRC, and the alternatives",
         "",
@@ -206,12 +203,10 @@ def headline_section(model, out: Path, data: ReportData | None = None) -> tuple[
     return "\n".join(text), summaries
 
 
-def _robustness(model) -> tuple[str, dict]:
-    """Largest pulse survived (limited servos) and the designs at off-design speeds."""
+def _robustness(rows, speeds) -> tuple[str, dict]:
+    """Largest pulse survived (limited servos) and the designs at off-design speeds, from the
+    computed :class:`~hssv_casadi.studies.paper_scenarios.RobustnessRow` s."""
 
-    designs = [controllers.pole_placement(), controllers.ladrc(),
-               controllers.pole_placement_slow(), controllers.lqr_rate()]
-    speeds = (60.0, 90.0)
     out = {}
     lines = ["Robustness (limited servos): the largest pulse on w' (grid of 5 m/s^2, same "
              "start and width) the loop survives, and each design, as designed at 75 m/s, "
@@ -219,12 +214,12 @@ def _robustness(model) -> tuple[str, dict]:
              "| design | largest pulse survived [m/s^2] | "
              + " | ".join(f"V = {v:g} m/s: peak fin angle / rate, final z error" for v in speeds)
              + " |", "|---|---|" + "---|" * len(speeds)]
-    for c in designs:
-        amp = scenarios.largest_pulse_survived(c, model)
+    for c in rows:
+        amp = c.largest_pulse_m_s2
         row = {"largest_pulse_m_s2": amp}
         cells = []
         for V in speeds:
-            o = scenarios.run(scenarios.off_design_speed(c, V), model)
+            o = c.off_design[V]
             row[f"V{V:g}"] = o.summary
             if o.diverged is not None:
                 cells.append(f"diverges at {o.diverged.time_s:.3f} s")
@@ -270,22 +265,11 @@ def _verdict(summaries: dict) -> str:
     return "\n".join(lines)
 
 
-def b_study_section(model, out: Path) -> tuple[str, dict]:
+def b_study_section(st: BStudy, out: Path) -> tuple[str, dict]:
     """The paper's wiring around the YT gain: eigenvalues for b = 10 and the model's b."""
 
-
-    # YT: the gain of docs/model.md's independent numbers
-    K = controllers.pole_placement_gain(method="YT")
-    A, B = plant_jacobians(Params())
-    base = Params(actuators=Actuators(mode="ideal"), K=K)
-    study = ladrc_design.b_study(base, A, B)
-    runs = {}
-    for name in ("pp_alone", "b_paper", "b_model"):
-        lad = ladrc_design.paper_ladrc(K, b=study[name]["b"] or 10.0,
-                                       enabled=name != "pp_alone")
-        sc = scenarios.Scenario(name=f"paper_wiring_{name}",
-                                params=dataclasses.replace(base, ladrc=lad))
-        runs[name] = scenarios.run(sc, model)
+    study, runs = st.study, st.runs
+    ev_pk, pk_run = st.paper_k_eigenvalues, st.paper_k_run
     lines = ["| case | b | max Re(eig) [1/s] | leading eigenvalues [1/s] | peak angle c / f [deg] "
              "| peak rate c / f [deg/s] | diverged at [s] |", "|---|---|---|---|---|---|---|"]
     summary = {}
@@ -304,12 +288,8 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
                          "eigenvalues_imag": [complex(e).imag for e in st["eigenvalues"]],
                          "run": s}
 
-    pk = controllers.paper_k().K
-    ev_pk = np.linalg.eigvals(A + B @ pk)
-    ev_pk = ev_pk[np.argsort(-ev_pk.real)]
     summary["paper_k"] = {"eigenvalues_real": ev_pk.real.tolist(),
                           "eigenvalues_imag": ev_pk.imag.tolist()}
-    pk_run = scenarios.run(scenarios.controller_scenario(controllers.paper_k(), "ideal"), model)
     summary["paper_k"]["run"] = pk_run.summary
     text = [
         "## The paper's wiring and the gain b (docs/model.md §6)",
@@ -330,30 +310,16 @@ def b_study_section(model, out: Path) -> tuple[str, dict]:
     return "\n".join(text), summary
 
 
-def leso_section(model, out: Path) -> tuple[str, dict]:
+def leso_section(st: LesoStudy, out: Path) -> tuple[str, dict]:
     """Figures 10-12: the default LADRC's LESO with r = 0, a step and a sinusoid."""
 
-    c = controllers.ladrc()
-    specs = [("fig10", "r = 0", None), ("fig11", "step", scenarios.STEP_REFERENCE),
-             ("fig12", "sinusoid", scenarios.SIN_REFERENCE)]
     summaries, text = {}, ["## Figures 10-12: the LESO of the default LADRC (Y = z [m])", ""]
-    for fig, label, ref in specs:
-        outs = [scenarios.run(scenarios.controller_scenario(c, mode, reference=ref,
-                                                            name=f"{fig}_{mode}"), model)
-                for mode in ("ideal", "limited")]
+    for case in st.cases:
+        fig, label, ref, outs = case.fig, case.label, case.reference, case.outcomes
         plots.save(plots.leso_figure(_runs(outs), f"{fig}: Y, dY/dt vs LESO states ({label})",
                                      reference=ref is not None), out / f"{fig}_leso.png")
         for o in outs:
-            s = dict(o.summary)
-            r = o.result
-            if r is not None:
-                y = r.signal("ladrc_y")
-                late = r.time >= 0.5
-                s["leso_max_abs_error_y_after_0.5s"] = float(np.max(np.abs(
-                    y[late] - r.state("zhat1")[late])))
-                s["tracking_max_abs_error_after_0.5s"] = float(np.max(np.abs(
-                    y[late] - r.signal("reference")[late])))
-            summaries[o.scenario.name] = s
+            summaries[o.scenario.name] = case.summaries[o.scenario.name]
         text += [f"### {fig}: {label}", "", metrics_table([(o.scenario.name, summaries[
             o.scenario.name]) for o in outs]), "",
                  "| run | max abs(Y - z_hat_1), t >= 0.5 s [m] | max abs(Y - r), t >= 0.5 s [m] |",
@@ -363,24 +329,18 @@ def leso_section(model, out: Path) -> tuple[str, dict]:
                  f"{_fmt(summaries[o.scenario.name].get('tracking_max_abs_error_after_0.5s'))} |"
                  for o in outs]
         text += ["", f"![{fig}]({fig}_leso.png)", ""]
-    ref = scenarios.STEP_REFERENCE, scenarios.SIN_REFERENCE
+    ref = STEP_REFERENCE, SIN_REFERENCE
     text.append(f"Step: {ref[0].step:g} m at t = {ref[0].step_time:g} s; sinusoid: "
                 f"{ref[1].sin_amp:g} m at {ref[1].sin_omega:g} rad/s.")
     return "\n".join(text) + "\n", summaries
 
 
-def ladrc_figures_section(model, out: Path) -> tuple[str, dict]:
+def ladrc_figures_section(st: LadrcFiguresStudy, out: Path) -> tuple[str, dict]:
     """Figures 13-15 (r = 0) and 16-18 (pulse disturbance): default LADRC vs pole placement."""
 
-    lad, pp = controllers.ladrc(), controllers.pole_placement()
     summaries, text = {}, []
-    for figs, dist, label in (((13, 14, 15), None, "r = 0"),
-                              ((16, 17, 18), scenarios.DISTURBANCE, "pulse disturbance")):
-        outs = []
-        for c in (lad, pp):
-            for mode in ("ideal", "limited"):
-                outs.append(scenarios.run(scenarios.controller_scenario(
-                    c, mode, disturbance=dist, name=f"fig{figs[0]}_{c.name}_{mode}"), model))
+    for case in st.cases:
+        figs, label, outs = case.figs, case.label, case.outcomes
         runs = _runs(outs)
         a, b_, c_ = (f"fig{n:02d}" for n in figs)
         plots.save(plots.states_figure(runs, f"Fig. {figs[0]}: motion states, LADRC ({label})"),
@@ -419,46 +379,27 @@ CHOICES = """## Choices made where the paper is silent
 
 
 def choices_section() -> str:
-    d, s1, s2 = scenarios.DISTURBANCE, scenarios.STEP_REFERENCE, scenarios.SIN_REFERENCE
+    d, s1, s2 = DISTURBANCE, STEP_REFERENCE, SIN_REFERENCE
     return CHOICES.format(amp=d.amplitude, start=d.start, end=d.start + d.width,
                           dw=d.amplitude * d.width, step=s1.step, step_t=s1.step_time,
                           sin_a=s2.sin_amp, sin_w=s2.sin_omega)
 
 
-def _design_section(model, out: Path) -> tuple[str, dict]:
-    return design_section(out, model)
+def _design_section(st, out: Path) -> tuple[str, dict]:
+    return design_render(st, out)
 
 
-def _roa_section(model, out: Path, data: ReportData | None = None) -> tuple[str, dict]:
-    return roa_section(model, out, data)
+def _roa_section(st: RoaStudy, out: Path, data: ReportData | None = None) -> tuple[str, dict]:
+    return roa_section(st, out, data)
 
 
-def _sweeps_section(model, out: Path, data: ReportData | None = None) -> tuple[str, dict]:
-    """The batch studies (ROA maps, Monte Carlo), with a cut through the Riccati estimate of
-    the pole-placement loop (6 states: plant + servos, transom injection, the "wide" y_max)
-    drawn over its ideal-servo map."""
-    controllers = default_controllers()
-    ellipses = {}
-    lure = lure_system(servos=True)
-    cc = circle_criterion(lure, sector(lure).beta)
-    try:
-        est = roa_estimate(lure, WIDE_FRACTION * largest_interval(lure, cc.beta_max))
-    except NoStabilisingSolution:
-        est = None
-    if est is not None:
-        start = np.zeros(est.x_eq.size)        # the maps start from rest but for (z0, w0)
-        P2, level, centre = est.slice(("z", "w"), start)
-        if level > 0:
-            ellipses["pole placement, ideal servos"] = (P2, level, centre)
-    folder = out / "sweeps"
-    # The report regenerates every number: chunk folders left by an earlier run (another
-    # build or another plan, which run_sweep rightly refuses to mix) are this command's own
-    # output, so the studies start them afresh rather than resume them. They run on the
-    # batch library next to ``model`` (the same build).
-    studies = run_shipped_studies(folder, controllers, library_dir=model.directory, fresh=True)
+def _sweeps_section(st: SweepsStudy, out: Path, data: ReportData | None = None
+                    ) -> tuple[str, dict]:
+    """The batch studies (ROA maps, Monte Carlo), with the cut through the Riccati estimate
+    of the pole-placement loop drawn over its ideal-servo map."""
     if data is not None:
-        _keep_sweeps(studies, data)
-    return sweeps_section(studies, folder, ellipses=ellipses)
+        _keep_sweeps(st.studies, data)
+    return sweeps_section(st.studies, st.folder, ellipses=st.ellipses)
 
 
 def _keep_sweeps(studies, data: ReportData) -> None:
@@ -474,10 +415,11 @@ def _keep_sweeps(studies, data: ReportData) -> None:
         data.add_monte_carlo(s.name, mc.names, mc.values, div, peaks)
 
 
-#: The sections, in the paper's order after the headline, claims and choices: (key, function).
+#: The sections, in the paper's order after the headline, claims and choices: (key, render).
+#: Each renders the result object that studies.reproduction.STUDIES computes under its key.
 SECTIONS = [
     ("design", _design_section),
-    ("pole_placement", lambda model, out: pole_placement_figures(model, out)),
+    ("pole_placement", pole_placement_figures),
     ("roa", _roa_section),
     ("b_study", b_study_section),
     ("leso", leso_section),
@@ -491,18 +433,24 @@ _KEEPS_DATA = ("roa", "sweeps")
 
 
 def reproduce(out: str | Path, model=None) -> Path:
-    """Run every section; write figures, ``summary.json``, ``report_data.npz``, ``report.md``
-    and the interactive ``report.html`` (rendered from the two data files alone)."""
+    """Compute every study (studies/), then render every section from its result object
+    (report/); write figures, ``summary.json``, ``report_data.npz``, ``report.md`` and the
+    interactive ``report.html`` (rendered from the two data files alone)."""
     matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    model = model or load_compiled()
+    studies = compute_all(out, model)               # every simulation, before any rendering
+    missing = [key for key, _ in SECTIONS if key not in studies]
+    if missing:
+        raise HssvError(f"report sections {missing} have no computed study: add their compute "
+                        f"step to hssv_casadi.studies.reproduction.STUDIES")
     data = ReportData()
     summary = {}
-    head_md, summary["headline"] = headline_section(model, out, data)
+    head_md, summary["headline"] = headline_section(studies["headline"], out, data)
     bodies = []
     for key, section in SECTIONS:
-        md, s = section(model, out, data) if key in _KEEPS_DATA else section(model, out)
+        st = studies[key]
+        md, s = section(st, out, data) if key in _KEEPS_DATA else section(st, out)
         bodies.append(md)
         summary[key] = s
     report = "\n".join([

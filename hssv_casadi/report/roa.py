@@ -14,7 +14,7 @@ from ..analysis.circle import sector
 from ..analysis.lure import INJECTIONS
 from ..paper import PAPER_ROA
 from ..studies.roa import (GRID_SPAN, LINEAR_PARTS, PROJECTION_PAIRS, THEORY_MODE,
-                           WIDE_FRACTION, RoaStudy, study)
+                           WIDE_FRACTION, RoaStudy)
 from ..studies.roa_checks import CONVERGED_TOL
 
 
@@ -295,12 +295,11 @@ def write_figures(st: RoaStudy, out_dir) -> dict:
     return paths
 
 
-def roa_section(model, out_dir, data: ReportData | None = None) -> tuple[str, dict]:
-    """For the main report: run the study with the defaults, write Figures 6 and 7 into
-    ``out_dir``, return (Markdown section, summary dict). ``data`` keeps the grid starts of
-    each plane and the estimate's cut through it (the grids vary two states about x_eq, the
-    others held there) for report.html."""
-    st = study(model)
+def roa_section(st: RoaStudy, out_dir, data: ReportData | None = None) -> tuple[str, dict]:
+    """For the main report, from the computed study (:func:`hssv_casadi.studies.roa.study`
+    with the defaults): write Figures 6 and 7 into ``out_dir``, return (Markdown section,
+    summary dict). ``data`` keeps the grid starts of each plane and the estimate's cut through
+    it (the grids vary two states about x_eq, the others held there) for report.html."""
     figs = write_figures(st, out_dir)
     if data is not None:
         for (lp, pair), ch in st.grids.items():
