@@ -8,6 +8,7 @@ The imports are read from the source (ast), so the test sees every import, run o
 from __future__ import annotations
 
 import ast
+import importlib
 import re
 from pathlib import Path
 
@@ -192,3 +193,83 @@ def test_the_code_cites_only_the_repository(folder):
 def test_codegen_imports_the_installed_package():
     src = (ROOT / "codegen" / "generate.py").read_text()
     assert "sys.path" not in src
+
+
+# --- reports render from data ----------------------------------------------------------------
+#: The layers that run the compiled model. A report module imports nothing from runtime/ and,
+#: from scenarios and studies/, only result types and constants: never a function that runs.
+RUNNING_LAYERS = ("runtime", "scenarios", "studies")
+#: The functions of those layers a report may still call, each with why it runs nothing.
+REPORT_MAY_CALL = {
+    ("hssv_casadi.studies.roa_maps", "attracted"):
+        "classifies the final states of finished runs (arrays in, booleans out)",
+    ("hssv_casadi.studies.reproduction", "compute_all"):
+        "report.reproduce's one compute step, before any section renders (see the next test)",
+}
+
+
+def _report_imports_that_run(mod: str, source: str) -> list[str]:
+    """The imports of report module ``mod`` (its ``source``) that reach code which runs the
+    compiled model: any name of runtime/, a whole module of scenarios or studies/, or a
+    function of theirs not in REPORT_MAY_CALL."""
+
+    def running(target: str) -> str | None:
+        parts = target.split(".")
+        return parts[1] if len(parts) > 1 and parts[1] in RUNNING_LAYERS else None
+
+    bad = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            bad += [f"{mod}: imports the module {t}" for t in _resolve(mod, node) if running(t)]
+            continue
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        for alias in node.names:
+            one = ast.ImportFrom(module=node.module, names=[alias], level=node.level)
+            for target in _resolve(mod, one):
+                # _resolve names the module itself when the alias is one (`from .. import x`)
+                if running(target) == "runtime":
+                    bad.append(f"{mod}: imports {target} (runtime/: the compiled library)")
+                elif running(target) and target in MODULES \
+                        and target.endswith(f".{alias.name}"):
+                    bad.append(f"{mod}: imports the module {target}")
+                elif running(target):
+                    full = f"{target}.{alias.name}"
+                    obj = getattr(importlib.import_module(target), alias.name)
+                    if callable(obj) and not isinstance(obj, type) \
+                            and (target, alias.name) not in REPORT_MAY_CALL:
+                        bad.append(f"{mod}: imports the function {full}")
+    return bad
+
+
+def test_reports_render_from_data_and_run_nothing():
+    """docs/architecture.md: studies compute, reports render from the result objects."""
+    bad = [b for mod, path in MODULES.items() if mod.startswith("hssv_casadi.report")
+           for b in _report_imports_that_run(mod, path.read_text())]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_report_rule_catches_a_renderer_that_runs():
+    mod = "hssv_casadi.report.reproduction"
+    assert _report_imports_that_run(mod, "from ..runtime import load_compiled\n")
+    assert _report_imports_that_run(mod, "from ..studies.shipped import run_shipped_studies\n")
+    assert _report_imports_that_run(mod, "from .. import scenarios\n")
+    assert _report_imports_that_run(mod, "from ..scenarios import run\n")
+    assert _report_imports_that_run(mod, "import hssv_casadi.studies.roa\n")
+    assert _report_imports_that_run(mod, "from ..studies import roa, shipped\n")
+    assert _report_imports_that_run(mod, "from ..studies.roa import RoaStudy, study\n")
+    assert not _report_imports_that_run(
+        mod, "from ..scenarios import DISTURBANCE\nfrom ..studies.roa import RoaStudy\n")
+
+
+def test_reproduce_computes_once_before_it_renders():
+    """The one compute step of the report is called once, in reproduce, before the first
+    section renders; no other report function calls it."""
+    src = MODULES["hssv_casadi.report.reproduction"].read_text()
+    calls = [(fn.name, node.lineno) for fn in ast.walk(ast.parse(src))
+             if isinstance(fn, ast.FunctionDef)
+             for node in ast.walk(fn) if isinstance(node, ast.Call)
+             and isinstance(node.func, ast.Name) and node.func.id == "compute_all"]
+    assert [name for name, _ in calls] == ["reproduce"]
+    first_render = src.index('headline_section(studies["headline"]')
+    assert calls[0][1] < src[:first_render].count("\n") + 1
