@@ -178,38 +178,6 @@ def monte_carlo(batch, n: int = 200, seed: int = 0, designs=DESIGNS, threads: in
     return out
 
 
-def markdown(table: dict, mc: dict | None = None) -> str:
-    """The scheduled-vs-frozen table (and the Monte Carlo's), in Markdown."""
-    lines = ["| design | scenario | controller | diverged | max depth error [cm] | "
-             "final depth error [cm] | peak delta_f [deg] | peak delta_f rate [deg/s] | "
-             "time at limits [s] | planing [s] |", "|" + "---|" * 10]
-    for (d, sc, way), m in table.items():
-        if m.get("max_depth_error_m") is None:
-            lines.append(f"| {d} | {sc} | {way} | at {m['diverged_at_s']:.3g} s | | | | | | |")
-            continue
-        dv = "no" if m["diverged_at_s"] is None else f"at {m['diverged_at_s']:.3g} s"
-        lines.append(f"| {d} | {sc} | {way} | {dv} | {100 * m['max_depth_error_m']:.2f} | "
-                     f"{100 * m['final_depth_error_m']:.2f} | {m['peak_delta_f_deg']:.2f} | "
-                     f"{m['peak_delta_f_rate_deg_s']:.0f} | {m['time_at_limits_s']:.4f} | "
-                     f"{m['time_in_planing_s']:.4f} |")
-    if mc:
-        lines += ["", f"Monte Carlo: {mc['n']} Latin-hypercube plants (m, L, n, Cx0 +-10 %, "
-                      f"sigma +-5 %; {mc['rejected_samples']} samples outside the cavity "
-                      f"domain replaced), nominal designs.", "",
-                  "| design | scenario | controller | diverged | p95 final depth error [cm] | "
-                  "p95 peak delta_f rate [deg/s] | saturating | planing |", "|" + "---|" * 8]
-        for key, m in mc.items():
-            if not isinstance(key, tuple):
-                continue
-            d, sc, way = key
-            lines.append(f"| {d} | {sc} | {way} | {100 * m['fraction_diverged']:.1f} % | "
-                         f"{100 * m['final_depth_error_p95_m']:.2f} | "
-                         f"{m['peak_delta_f_rate_p95_deg_s']:.0f} | "
-                         f"{100 * m['fraction_saturating']:.1f} % | "
-                         f"{100 * m['fraction_planing']:.1f} % |")
-    return "\n".join(lines) + "\n"
-
-
 def figure_data(runs: dict, design: str, scenario: str) -> dict:
     """What :func:`hssv_casadi.plots.envelope_figure` draws for one design and scenario:
     {way: (t, depth error [m], delta_f [rad])} and the speed profile (t, V)."""
@@ -284,5 +252,7 @@ def run_all(model, batch) -> dict:
     """Every envelope study of the report: comparison (and its runs), Monte Carlo, LMI,
     work-precision, cavity memory."""
     table, runs = comparison(model)
-    return {"table": table, "runs": runs, "mc": monte_carlo(batch, n=N_MC),
-            "lmi": lmi_rows(), "wp": work_precision_small(model), "memory": memory_rows(model, batch)}
+    figures = {(d, sc): figure_data(runs, d, sc) for d in DESIGNS for sc in SCENARIOS}
+    return {"table": table, "figures": figures, "mc": monte_carlo(batch, n=N_MC),
+            "lmi": lmi_rows(), "wp": work_precision_small(model),
+            "memory": memory_rows(model, batch)}

@@ -78,23 +78,3 @@ def monte_carlo(batch, params, n: int = 1000, seed: int = 20221, threads: int = 
             "contact_memory": int(contact[True].sum()),
             "saved_by_memory": int((div[False] & ~div[True]).sum()),
             "lost_with_memory": int((~div[False] & div[True]).sum())}
-
-
-def markdown(margins: dict, mc: dict) -> str:
-    lines = ["| controller | memory | first contact pulse [m/s^2] (at [s]) | largest pulse "
-             "survived [m/s^2] |", "|---|---|---|---|"]
-    for name, m in margins.items():
-        for k in ("memoryless", "memory"):
-            v = m[k]
-            fc = "none" if v["first_contact_pulse_m_s2"] is None else \
-                f"{v['first_contact_pulse_m_s2']:g} ({v['first_contact_time_s']:.4f})"
-            lines.append(f"| {name} | {k} | {fc} | {v['largest_pulse_survived_m_s2']} |")
-    lines += ["", "| controller | MC runs | diverged memoryless | diverged memory | in contact "
-                  "memoryless | in contact memory | saved by memory | lost with memory |",
-              "|---|---|---|---|---|---|---|---|"]
-    for name, m in mc.items():
-        lines.append(f"| {name} | {m['n']} | {m['diverged_memoryless']} | "
-                     f"{m['diverged_memory']} | {m['contact_memoryless']} | "
-                     f"{m['contact_memory']} | {m['saved_by_memory']} | "
-                     f"{m['lost_with_memory']} |")
-    return "\n".join(lines) + "\n"
