@@ -7,7 +7,8 @@ fastest right-hand side scipy can call); CasADi's own integrators (cvodes, idas)
 closed-loop graph. Cases (hssv_casadi.work_precision.cases): the paper's pole-placement
 scenario with ideal servos (z0 = 5 cm, 2 s, no planing contact; with limited servos it
 diverges), the same started in planing contact (w0 = 2.2 m/s: the planing corner is crossed),
-and the LADRC-depth design with limited servos under the pulse disturbance. The error is the largest
+and the LADRC-depth design with limited servos under the pulse disturbance; then the planing
+case with the cavity memory (a delay equation: scipy by the method of steps). The error is the largest
 |z - z_ref| over the 201 samples of [0, 2] s, relative to max |z_ref|; the reference is DOP853 at
 rtol 1e-13 (its own distance from the compiled RK4 at dt = 1e-6 is printed).
 
@@ -26,8 +27,9 @@ import math
 import hssv_casadi as hc
 from hssv_casadi.files import atomic_write_json
 from hssv_casadi.studies.work_precision import (ACCURACIES, MAX_RUN_S, RK4_DTS, TOLS,
-                                                casadi_integrator, cases, compiled_rk4, front,
-                                                reference, rel_err, scipy_run)
+                                                casadi_integrator, cases, compiled_memory,
+                                                compiled_rk4, front, memory_case, reference,
+                                                rel_err, scipy_memory_run, scipy_run)
 
 
 def main(argv=None) -> int:
@@ -93,6 +95,38 @@ def main(argv=None) -> int:
                   f"{'-' if not s else format(min(s) * 1e3, '12.2f')}   "
                   f"{'-' if ratios[a] is None else format(ratios[a], '7.0f')}   "
                   f"{'-' if not cz else format(min(cz) * 1e3, '12.2f')}")
+    # the cavity's memory: a delay equation; scipy by the method of steps (segments of one
+    # delay, history from the dense output), the reference DOP853 at rtol 1e-12 that way
+    params, x0 = memory_case()
+    _, zref = scipy_memory_run(params, x0, "DOP853", 1e-12, 1)
+    rows = {"compiled RK4 memory": [], "scipy RK45": [], "scipy DOP853": [], "scipy LSODA": []}
+    for dt in [d for d in dts if d <= 1e-3]:
+        t, z = compiled_memory(model, params, x0, dt, repeat)
+        rows["compiled RK4 memory"].append({"setting": dt, "err": rel_err(z, zref), "time": t})
+    for m in ("RK45", "DOP853", "LSODA"):
+        for tol in tols[:-1]:
+            t, z = scipy_memory_run(params, x0, m, tol, repeat)
+            rows[f"scipy {m}"].append({"setting": tol, "err": None if z is None
+                                       else rel_err(z, zref), "time": t})
+            if t > MAX_RUN_S:
+                break
+    fronts = {k: front([(r["err"], r["time"]) for r in v]) for k, v in rows.items()}
+    print("\n== pp in planing with the cavity memory (method-of-steps reference, DOP853 1e-12)")
+    for k, v in rows.items():
+        print(f"  {k:19s} " + "  ".join(
+            f"{r['setting']:.3g}:{'-' if r['err'] is None else format(r['err'], '.1e')}"
+            f"/{r['time'] * 1e3:.2f}ms" for r in v))
+    print("  accuracy   compiled [ms]   best scipy [ms]   ratio")
+    ratios = {}
+    for a in ACCURACIES:
+        c = fronts["compiled RK4 memory"][a]
+        sc = [fronts[k][a] for k in rows if k.startswith("scipy") and fronts[k][a]]
+        ratios[a] = min(sc) / c if (c and sc) else None
+        print(f"  {a:8.0e}   {'-' if c is None else format(c * 1e3, '10.3f')}   "
+              f"{'-' if not sc else format(min(sc) * 1e3, '12.2f')}   "
+              f"{'-' if ratios[a] is None else format(ratios[a], '7.0f')}")
+    result["pp in planing, cavity memory"] = {"rows": rows, "fronts": fronts,
+                                              "ratio_best_scipy_over_compiled": ratios}
     if args.json:
         atomic_write_json(args.json, {k: {**v, "fronts": {n: {str(a): t for a, t in f.items()}
                                                           for n, f in v["fronts"].items()},

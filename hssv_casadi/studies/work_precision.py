@@ -126,3 +126,80 @@ def reference(params, x0) -> np.ndarray:
     ref = solve_ivp(lambda t, x: py.rhs(x, t), (0.0, T_END), x0, method="DOP853",
                     rtol=1e-13, atol=1e-15, t_eval=SAMPLES)
     return ref.y[0]
+
+
+# --- with the cavity's memory (docs/envelope.md §5): a delay equation ----------------------
+class _DelayedLoop(PythonClosedLoop):
+    """The plain-Python closed loop whose immersion uses the cavity centreline laid down one
+    delay L/V earlier, read from ``history(t)``."""
+
+    def __init__(self, params, history):
+        super().__init__(params)
+        self.L, self.R, self.history = params.vehicle.L, params.vehicle.R, history
+        self.tau = params.vehicle.L / params.vehicle.V
+        self._x, self._t = None, 0.0
+
+    def planing(self, w):
+        off = (self._x[0] + self.L * self._x[3] - self.history(self._t - self.tau)) / self.R
+        h = max(abs(off) - self.gap, 0.0)
+        if h == 0.0:
+            return 0.0
+        alpha = (w - self.rcd) / self.V if off > 0 else (w + self.rcd) / self.V
+        shape = (1 - (self.gap / (h + self.gap)) ** 2) * (1 + h) / (1 + 2 * h)
+        return -self.fscale * shape * alpha
+
+    def rhs(self, x, t):
+        self._x, self._t = x, t
+        return super().rhs(x, t)
+
+
+def memory_case():
+    """The planing case with the cavity's memory."""
+    params, x0 = cases()["pp in planing (ideal, w0 = 2.2 m/s)"]
+    return params, x0
+
+
+def scipy_memory_run(params, x0, method, tol, repeat):
+    """The delay equation by the method of steps: solve_ivp over one delay at a time, the
+    history from the earlier segments' dense output (before 0: steady flight on x0)."""
+    tau = params.vehicle.L / params.vehicle.V
+    zd0 = x0[1] - params.vehicle.V * x0[3]
+
+    def go():
+        segments = []
+
+        def history(t):
+            if t <= 0.0:
+                return x0[0] + t * zd0
+            for lo, hi, sol in reversed(segments):
+                if lo - 1e-12 <= t <= hi + 1e-12:
+                    return float(sol(t)[0])
+            raise RuntimeError(f"history at {t} not yet computed")
+
+        loop = _DelayedLoop(params, history)
+        x, lo = np.array(x0, float), 0.0
+        while lo < T_END - 1e-12:
+            hi = min(lo + tau, T_END)
+            sol = solve_ivp(lambda t, y: loop.rhs(y, t), (lo, hi), x, method=method, rtol=tol,
+                            atol=tol * 1e-2, dense_output=True)
+            if not sol.success:
+                return None
+            segments.append((lo, hi, sol.sol))
+            x, lo = sol.y[:, -1], hi
+        return np.array([history(t) for t in SAMPLES])
+
+    return best_time(go, repeat)
+
+
+def compiled_memory(model, params, x0, dt, repeat):
+    p = params.to_vector()
+    n = int(round(T_END / dt))
+    every = int(round(0.01 / dt))
+    bound = np.full(model.nx, 1e9)
+
+    def go():
+        return model.run_raw_memory(x0, p, t0=0.0, dt=dt, n_steps=n, record_every=every,
+                                    bound=bound)
+
+    t, raw = best_time(go, repeat)
+    return t, raw.x[:, 0]
