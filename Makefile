@@ -7,6 +7,7 @@ PY     := $(VENV)/bin/python
 GEN    := generated
 LIB    := $(GEN)/libhssv.so
 BLIB   := $(GEN)/libhssv_batch.so
+MLIB   := $(GEN)/libhssv_mpc.so
 OUT    ?= results
 
 CC      ?= gcc
@@ -62,7 +63,17 @@ $(GEN)/batch_block_w4.o: $(BATCH_SRC) $(GEN)/manifest.json
 $(BLIB): $(GEN)/hssv_gen.o $(GEN)/batch_driver.o $(GEN)/batch_block_w8.o $(GEN)/batch_block_w4.o
 	$(CC) -shared -o $@.tmp $^ -lm -lpthread && mv $@.tmp $@
 
-build: $(LIB) $(BLIB)
+# The MPC's functions (hssv_casadi/mpc/compiled.py), written by the same codegen step.
+$(GEN)/hssv_mpc_gen.o: $(GEN)/manifest.json
+	$(CC) $(CFLAGS_GEN) -c $(GEN)/hssv_mpc_gen.c -o $@
+
+$(GEN)/hssv_mpc_id.o: $(GEN)/manifest.json
+	$(CC) $(CFLAGS_DRIVER) -c $(GEN)/hssv_mpc_id.c -o $@
+
+$(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
+	$(CC) -shared -o $@.tmp $^ -lm && mv $@.tmp $@
+
+build: $(LIB) $(BLIB) $(MLIB)
 
 test: build
 	$(PY) -m pytest -q tests
@@ -75,11 +86,13 @@ figures: reproduce
 bench: build
 	$(PY) benchmarks/bench_step.py
 	$(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_mpc.py
 
 clean:
-	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB)
+	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(MLIB)
 
 distclean: clean
 	rm -f $(GEN)/hssv_gen.c $(GEN)/hssv_gen.h $(GEN)/hssv_config.h $(GEN)/manifest.json \
-	      $(GEN)/hssv_step_simd.h $(GEN)/hssv_batch_config.h
+	      $(GEN)/hssv_step_simd.h $(GEN)/hssv_batch_config.h $(GEN)/hssv_mpc_gen.c \
+	      $(GEN)/hssv_mpc_gen.h $(GEN)/hssv_mpc_id.c $(GEN)/mpc_manifest.json
 	rm -rf $(VENV)

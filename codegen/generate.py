@@ -4,6 +4,8 @@ Writes, atomically:
   generated/hssv_gen.c, generated/hssv_gen.h   CasADi-generated code
   generated/hssv_config.h                      sizes and the build id for codegen/sim_driver.c
   generated/manifest.json                      what the loader checks (hssv_casadi.runtime)
+  generated/hssv_mpc_gen.c, hssv_mpc_id.c,
+  generated/mpc_manifest.json                  the MPC's functions (hssv_casadi.mpc.compiled)
 """
 
 from __future__ import annotations
@@ -122,8 +124,12 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(out / "hssv_step_simd.h", step_simd_src)
     atomic_write_text(out / "hssv_batch_config.h", batch_config(manifest))
     atomic_write_text(out / "manifest.json", codegen_info.dump_manifest(manifest))
+    # The MPC's functions (QP data of the real-time iteration): own C, id and manifest.
+    from hssv_casadi.mpc.compiled import write_generated as write_mpc
+
+    mpc = write_mpc(out)
     print(f"wrote {out}/{codegen_info.C_BASENAME}.c ({len(c_src)} bytes), build id "
-          f"{manifest['build_id'][:16]}")
+          f"{manifest['build_id'][:16]}; MPC functions, build id {mpc['build_id'][:16]}")
     return 0
 
 

@@ -1,0 +1,1 @@
+"""Constrained nonlinear MPC on the project's CasADi graphs (docs/mpc.md)."""

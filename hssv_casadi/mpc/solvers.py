@@ -1,0 +1,314 @@
+"""Solving the MPC's OCP: the real-time iteration (one Gauss-Newton SQP step, QP by PIQP /
+OSQP / HPIPM through ``casadi.conic``) and the full NLP (fatrop, IPOPT) (docs/mpc.md).
+
+Every solver has one method, ``solve(x0, guess) -> Solve``; a failed solve (solver status,
+NaN) is reported in ``Solve.ok`` and never raised: the loop decides what to do.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse
+
+from ..errors import ParameterError
+from .ocp import NG_PATH, NU, NV, NX, OcpData, stage_function
+
+QP_SOLVERS = ("piqp", "osqp", "hpipm")
+NLP_SOLVERS = ("fatrop", "ipopt")
+SOLVERS = ("rti",) + NLP_SOLVERS
+DEFAULT_QP = "piqp"
+
+
+@dataclass
+class Solve:
+    """One solve: the plan, whether it is usable, its wall time and the solver's word."""
+
+    w: np.ndarray
+    ok: bool
+    seconds: float
+    status: str
+    iterations: int = 1
+
+
+def _finite(a) -> bool:
+    return bool(np.all(np.isfinite(a)))
+
+
+class RtiSolver:
+    """The real-time iteration: linearise the RK4 stage map at the guess (the compiled or the
+    symbolic ``hssv_mpc_stage_jac``), solve the QP with the exact (Gauss-Newton) cost Hessian,
+    take the full step. Iterated, it converges to a KKT point of the NLP.
+
+    The whole step (shift of the previous plan, the N stage linearisations, the assembly of
+    the sparse QP, the QP solver, the check of the QP's own constraints) is one CasADi
+    Function of MX nodes, so a solve is one call from Python.
+    """
+
+    #: A QP solution is accepted when it satisfies the QP's constraints to this [SI].
+    QP_FEASIBILITY_TOL = 1.0e-6
+
+    def __init__(self, ocp: OcpData, *, qp: str = DEFAULT_QP, stage_jac: ca.Function | None = None,
+                 qp_options: dict | None = None) -> None:
+        if qp not in QP_SOLVERS:
+            raise ParameterError("mpc qp solver", qp, f"one of {QP_SOLVERS}")
+        if stage_jac is None:
+            from .ocp import stage_jacobian_function
+
+            stage_jac = stage_jacobian_function(ocp.extra.get("substeps"))
+        self.ocp = ocp
+        self.qp_name = qp
+        N = ocp.N
+        stride = NX + NU
+        nw = ocp.nw
+        ng = N * (NX + NG_PATH)
+        jac_map = stage_jac.map("hssv_mpc_stages", "serial", N, [2], [])
+
+        # --- symbolic step ---
+        x0 = ca.MX.sym("x0", NX)
+        w_prev = ca.MX.sym("w_prev", nw)
+        do_shift = ca.MX.sym("shift")
+        lam_x0 = ca.MX.sym("lam_x0", nw)
+        lam_a0 = ca.MX.sym("lam_a0", ng)
+        shift_idx = np.concatenate([np.arange(stride, nw - NX),       # stage k <- k+1
+                                    np.arange(nw - NX, nw),           # x_{N-1} <- x_N
+                                    np.arange(nw - NX - NU, nw - NX),  # u_{N-1} <- u_{N-1}
+                                    np.arange(nw - NX, nw)])          # x_N <- x_N
+        guess = ca.if_else(do_shift > 0.5, w_prev[shift_idx.tolist()], w_prev)
+        guess = ca.vertcat(x0, guess[NX:])
+        xs_idx = [k * stride + j for j in range(NX) for k in range(N)]
+        vs_idx = [k * stride + NX + j for j in range(NV) for k in range(N)]
+        xs = ca.reshape(guess[xs_idx], N, NX).T
+        vs = ca.reshape(guess[vs_idx], N, NV).T
+        _, Am, Bm, dm = jac_map(xs, vs, ca.DM(ocp.theta))
+        # Am = [A_0 ... A_{N-1}] (6 x 6N), column-major nonzeros: A_k[i, j] at
+        # (k*6 + j)*6 + i; likewise B and d
+        rows, cols, src = [], [], []     # src: ("A", flat) | ("B", flat) | ("c", value)
+        consts = []
+        for k in range(N):
+            r0 = k * (NX + NG_PATH)
+            cx, cu, cn = k * stride, k * stride + NX, (k + 1) * stride
+            for i in range(NX):
+                for j in range(NX):
+                    rows.append(r0 + i), cols.append(cx + j), src.append(("A", (k * NX + j) * NX + i))
+                for j in range(NV):
+                    rows.append(r0 + i), cols.append(cu + j), src.append(("B", (k * NV + j) * NX + i))
+                rows.append(r0 + i), cols.append(cn + i), src.append(("c", -1.0))
+            for i in range(NG_PATH):
+                for j in range(NX + NU):
+                    if ocp.G_path[i, j] != 0.0:
+                        rows.append(r0 + NX + i), cols.append(cx + j)
+                        src.append(("c", float(ocp.G_path[i, j])))
+        for kind, val in src:
+            if kind == "c":
+                consts.append(val)
+        nA, nB = NX * NX * N, NX * NV * N
+        pool_index = []
+        ci = 0
+        for kind, val in src:
+            if kind == "A":
+                pool_index.append(val)
+            elif kind == "B":
+                pool_index.append(nA + val)
+            else:
+                pool_index.append(nA + nB + ci)
+                ci += 1
+        ids = scipy.sparse.csc_matrix((np.arange(1, len(src) + 1, dtype=float), (rows, cols)),
+                                      shape=(ng, nw))
+        ids.sort_indices()
+        order = ids.data.astype(np.int64) - 1
+        Asp = ca.Sparsity(ng, nw, ids.indptr.tolist(), ids.indices.tolist())
+        pool = ca.vertcat(ca.vec(Am), ca.vec(Bm), ca.DM(consts))
+        A_nz = pool[[int(pool_index[o]) for o in order]]
+        A = ca.MX(Asp, A_nz)
+        # bounds of the rows: gap rows = d_k, path rows constant
+        d_pool = ca.vertcat(ca.vec(dm), ca.DM(ocp.lbg_path), ca.DM(ocp.ubg_path))
+        lo_idx, hi_idx = [], []
+        for k in range(N):
+            lo_idx += [k * NX + i for i in range(NX)]
+            hi_idx += [k * NX + i for i in range(NX)]
+            lo_idx += [N * NX + i for i in range(NG_PATH)]
+            hi_idx += [N * NX + NG_PATH + i for i in range(NG_PATH)]
+        lba = d_pool[lo_idx]
+        uba = d_pool[hi_idx]
+        lbw = ca.vertcat(x0, ca.DM(ocp.lbw[NX:]))
+        ubw = ca.vertcat(x0, ca.DM(ocp.ubw[NX:]))
+        Hs = scipy.sparse.csc_matrix(ocp.H)
+        Hs.eliminate_zeros()
+        Hs.sort_indices()
+        Hsp = ca.Sparsity(nw, nw, Hs.indptr.tolist(), Hs.indices.tolist())
+        self._H = ca.DM(Hsp, Hs.data)
+        opts = {"error_on_fail": False}
+        if qp == "piqp":
+            opts["piqp"] = {"eps_abs": 1e-8, "eps_rel": 1e-9, "verbose": False}
+        elif qp == "osqp":
+            opts["osqp"] = {"eps_abs": 1e-7, "eps_rel": 1e-7, "verbose": False,
+                            "max_iter": 20000, "polish": True}
+            opts["warm_start_primal"] = True
+            opts["warm_start_dual"] = True
+        elif qp == "hpipm":
+            opts["hpipm"] = {"mode": "speed", "iter_max": 50, "res_g_max": 1e-8,
+                             "res_b_max": 1e-9, "res_d_max": 1e-9, "res_m_max": 1e-9}
+            opts["N"] = N
+            opts["nx"] = [NX] * (N + 1)
+            opts["nu"] = [NU] * N + [0]
+            opts["ng"] = [NG_PATH] * N + [0]
+        opts.update(qp_options or {})
+        self._qp = ca.conic("hssv_mpc_qp", qp, {"h": Hsp, "a": Asp}, opts)
+        H_in = ca.MX.sym("H", Hsp)
+        sol = self._qp(h=H_in, g=ca.DM(ocp.c), a=A, lba=lba, uba=uba, lbx=lbw, ubx=ubw,
+                       x0=guess, lam_x0=lam_x0, lam_a0=lam_a0)
+        w = sol["x"]
+        Aw = ca.mtimes(A, w)
+        viol = ca.mmax(ca.vertcat(ca.fmax(lba - Aw, 0.0), ca.fmax(Aw - uba, 0.0),
+                                  ca.fmax(lbw - w, 0.0), ca.fmax(w - ubw, 0.0)))
+        self._step = ca.Function("hssv_mpc_rti_step", [x0, w_prev, do_shift, lam_x0, lam_a0, H_in],
+                                 [w, sol["lam_x"], sol["lam_a"], viol, guess],
+                                 ["x0", "w_prev", "shift", "lam_x0", "lam_a0", "H"],
+                                 ["w", "lam_x", "lam_a", "violation", "guess"])
+        self._lam_x = ca.DM.zeros(nw)
+        self._lam_a = ca.DM.zeros(ng)
+        self._w_dm = None
+        #: set by tests to force a failure of the next QP (a NaN Hessian)
+        self.fail_next = False
+
+    def _call(self, x0, w_prev, shift: bool):
+        H = self._H
+        if self.fail_next:
+            self.fail_next = False
+            H = ca.DM(H.sparsity(), np.full(H.nnz(), np.nan))
+        return self._step(x0, w_prev, 1.0 if shift else 0.0, self._lam_x, self._lam_a, H)
+
+    def _result(self, out, t0) -> Solve:
+        w, lam_x, lam_a, viol, guess = out
+        v = float(viol)
+        wn = w.full().ravel()
+        ok = math.isfinite(v) and v <= self.QP_FEASIBILITY_TOL and _finite(wn)
+        if ok:
+            self._lam_x, self._lam_a = lam_x, lam_a
+        status = "solved" if ok else ("nan" if not _finite(wn) else f"infeasible ({v:.3g})")
+        s = Solve(wn, ok, time.perf_counter() - t0, status)
+        s.guess = guess.full().ravel()
+        return s
+
+    def solve(self, x0, guess) -> Solve:
+        """One RTI step linearised at ``guess`` (its x_0 replaced by the measurement)."""
+        t0 = time.perf_counter()
+        return self._result(self._call(np.asarray(x0, float), np.asarray(guess, float), False),
+                            t0)
+
+    def solve_shifted(self, x0, previous) -> Solve:
+        """One RTI step linearised at ``previous`` shifted one period (the loop's step);
+        ``Solve.guess`` is that shifted plan (what a failed solve falls back on)."""
+        t0 = time.perf_counter()
+        return self._result(self._call(np.asarray(x0, float), np.asarray(previous, float),
+                                       True), t0)
+
+    def iterate(self, x0, guess, n: int) -> tuple[np.ndarray, list[float]]:
+        """``n`` SQP iterations from ``guess`` (full steps); returns the plan and the step
+        norms (for the convergence test)."""
+        w = np.array(guess, float)
+        steps = []
+        for _ in range(n):
+            s = self.solve(x0, w)
+            if not s.ok:
+                raise RuntimeError(f"QP failed: {s.status}")
+            steps.append(float(np.max(np.abs(s.w - w))))
+            w = s.w
+        return w, steps
+
+
+class NlpSolver:
+    """The full NLP by fatrop (structure detected from the stage-wise ordering) or IPOPT, on
+    the symbolic stage map (evaluated by CasADi's virtual machine; nothing is compiled at run
+    time)."""
+
+    def __init__(self, ocp: OcpData, *, solver: str = "fatrop", tol: float = 1e-8,
+                 max_iter: int = 200, options: dict | None = None) -> None:
+        if solver not in NLP_SOLVERS:
+            raise ParameterError("mpc nlp solver", solver, f"one of {NLP_SOLVERS}")
+        self.ocp = ocp
+        self.name = solver
+        F = stage_function(ocp.extra.get("substeps"))
+        N = ocp.N
+        w = ca.SX.sym("w", ocp.nw)
+        g, lbg, ubg = [], [], []
+        for k in range(N):
+            xk, uk = w[ocp.x_index(k)], w[ocp.u_index(k)]
+            g.append(w[ocp.x_index(k + 1)] - F(xk, uk[:NV], ocp.theta))
+            lbg += [0.0] * NX
+            ubg += [0.0] * NX
+            g.append(ca.mtimes(ca.DM(ocp.G_path), ca.vertcat(xk, uk)))
+            lbg += list(ocp.lbg_path)
+            ubg += list(ocp.ubg_path)
+        Hs = ca.DM(scipy.sparse.csc_matrix(ocp.H))
+        f = 0.5 * ca.bilin(Hs, w, w) + ca.dot(ca.DM(ocp.c), w)
+        nlp = {"x": w, "f": f, "g": ca.vertcat(*g)}
+        self._lbg, self._ubg = np.array(lbg), np.array(ubg)
+        if solver == "fatrop":
+            opts = {"structure_detection": "auto", "expand": True, "print_time": False,
+                    "fatrop": {"print_level": 0, "tol": tol, "max_iter": max_iter,
+                               "mu_init": 1e-2},
+                    "equality": [bool(a == b) for a, b in zip(lbg, ubg)],
+                    "error_on_fail": False}
+        else:
+            opts = {"print_time": False, "error_on_fail": False,
+                    "ipopt": {"print_level": 0, "tol": tol, "max_iter": max_iter,
+                              "sb": "yes", "hessian_approximation": "exact",
+                              "mu_init": 1e-2, "warm_start_init_point": "yes"}}
+        opts.update(options or {})
+        self._solver = ca.nlpsol("hssv_mpc_" + solver, solver, nlp, opts)
+        self._lam_x = np.zeros(ocp.nw)
+        self._lam_g = np.zeros(len(lbg))
+
+    def solve(self, x0, guess) -> Solve:
+        t0 = time.perf_counter()
+        ocp = self.ocp
+        lbx, ubx = ocp.lbw.copy(), ocp.ubw.copy()
+        lbx[:NX] = x0
+        ubx[:NX] = x0
+        guess = np.array(guess, float)
+        guess[:NX] = x0
+        sol = self._solver(x0=guess, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg,
+                           lam_x0=self._lam_x, lam_g0=self._lam_g)
+        w = np.asarray(sol["x"]).ravel()
+        st = self._solver.stats()
+        ok = bool(st.get("success", False)) and _finite(w)
+        if ok:
+            self._lam_x = np.asarray(sol["lam_x"]).ravel()
+            self._lam_g = np.asarray(sol["lam_g"]).ravel()
+        return Solve(w, ok, time.perf_counter() - t0, str(st.get("return_status", "")),
+                     int(st.get("iter_count", -1)))
+
+
+def timing_stats(seconds, deadline_s: float) -> dict:
+    """p50/p95/p99/max of the solve times [ms] and the misses of the deadline."""
+    t = np.asarray(seconds, float) * 1e3
+    if t.size == 0:
+        return {"n": 0}
+    q = np.percentile(t, [50, 95, 99])
+    misses = int(np.count_nonzero(t > deadline_s * 1e3))
+    return {"n": int(t.size), "p50": float(q[0]), "p95": float(q[1]), "p99": float(q[2]),
+            "max": float(t.max()), "deadline_ms": deadline_s * 1e3, "deadline_misses": misses,
+            "deadline_miss_rate": misses / t.size}
+
+
+def cpu_and_clock() -> dict:
+    """The CPU model (from /proc/cpuinfo) and the clock the times come from."""
+    cpu = "unknown"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    info = time.get_clock_info("perf_counter")
+    return {"cpu": cpu, "clock": f"time.perf_counter ({info.implementation}, resolution "
+                                 f"{info.resolution:g} s)"}
+
+
