@@ -62,7 +62,11 @@ def _simulate_scenario(args):
             or args.ladrc_preset != controllers.DEFAULT_LADRC_PRESET:
         raise ParameterError("--controller", args.controller,
                              "ladrc when --b, --omega-c, --omega-o or --ladrc-preset is given")
-    ctrl = controllers.by_name(args.controller, vehicle, **opts)
+    from .mpc.cli import MPC_CONTROLLERS
+
+    # the MPC's loop replaces K and the LADRC (hssv_casadi.mpc.loop): the scenario is open loop
+    ctrl = controllers.by_name("open-loop" if args.controller in MPC_CONTROLLERS
+                               else args.controller, vehicle, **opts)
     gain = ctrl.K if K is None else K
     x0 = args.x0 if args.x0 is not None else [args.z0, 0.0, 0.0, 0.0]
     dist = Disturbance(amplitude=args.disturbance[0], start=args.disturbance[1],
@@ -84,14 +88,22 @@ def cmd_simulate(args) -> int:
     sc, label = _simulate_scenario(args)
     params = sc.params
     vehicle = params.vehicle
+    from .mpc import cli as mpc_cli
+
     model = load_compiled()
-    diverged = None
-    try:
-        res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                             record_every=args.record_every)
-    except SimulationDiverged as exc:
-        diverged, res = exc, exc.partial
+    diverged, mpc_extra = None, {}
+    if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS:
+        res, diverged, mpc_extra = mpc_cli.run(args, sc)
+        if res is not None:
+            params = res.params
+    else:
+        try:
+            res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
+                                 record_every=args.record_every)
+        except SimulationDiverged as exc:
+            diverged, res = exc, exc.partial
     summary = dict(res.summary) if res is not None else {}
+    summary.update(mpc_extra)
     summary["diverged_at_s"] = diverged.time_s if diverged else None
     summary["controller"] = label
     summary["description"] = sc.description
@@ -111,6 +123,8 @@ def cmd_simulate(args) -> int:
                              signals=res.signals, state_names=np.array(res.state_names),
                              signal_names=np.array(layout.SIGNALS))
             atomic_write_csv(out / "trajectory.csv", header, cols)
+            if mpc_extra:
+                atomic_write_csv(out / "mpc_commands.csv", *mpc_cli.command_table(res))
             save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
                  out / "simulation.png")
         atomic_write_json(out / "summary.json", summary)
@@ -178,10 +192,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scenario", metavar="FILE",
                    help="a scenario TOML file (scenarios/*.toml); other options except "
                         "--actuators, --out, --json, --record-every are then ignored")
-    s.add_argument("--controller", choices=CONTROLLERS, default="pp",
+    from .mpc import cli as mpc_cli
+
+    s.add_argument("--controller", choices=CONTROLLERS + mpc_cli.MPC_CONTROLLERS, default="pp",
                    help="pp: robust placement of the paper's poles (default); pp-slow: slower "
                         "poles; lqr-rate: LQR with a rate penalty; paper-k: the paper's "
-                        "printed K (Eq. 32); ladrc: LADRC (see --ladrc-preset)")
+                        "printed K (Eq. 32); ladrc: LADRC (see --ladrc-preset); "
+                        + mpc_cli.HELP)
+    mpc_cli.add_arguments(s)
     s.add_argument("--ladrc-preset", choices=LADRC_PRESETS, default=DEFAULT_LADRC_PRESET,
                    help="depth: this project's anti-saturation design (default); paper: "
                         "the paper's wiring with b = 10; paper-model-b: with the model's b")

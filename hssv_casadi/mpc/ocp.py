@@ -203,7 +203,7 @@ def _cost_rows(params: Params, K_in: np.ndarray, wt: Weights):
 
 def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
               z_ref: float = 0.0, weights: Weights | None = None,
-              substeps: int = SUBSTEPS) -> OcpData:
+              substeps: int = SUBSTEPS, backoff: float = LIMIT_BACKOFF) -> OcpData:
     """The OCP's numbers for ``params`` (the prediction model) and a depth target ``z_ref``.
 
     Raises ParameterError for a bad horizon, period or weight, and when the trim is beyond
@@ -269,8 +269,10 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
     H[ixN, ixN] += 2 * P
     c[ixN] += -2 * P @ x_trim
 
-    dmax = a.delta_max * (1 - LIMIT_BACKOFF)
-    rmax = a.rate_max * (1 - LIMIT_BACKOFF)
+    if not (isinstance(backoff, (int, float)) and 0.0 <= backoff < 0.5):
+        raise ParameterError("mpc backoff", backoff, "a fraction in [0, 0.5)")
+    dmax = a.delta_max * (1 - backoff)
+    rmax = a.rate_max * (1 - backoff)
     lbw = np.full(nw, -np.inf)
     ubw = np.full(nw, np.inf)
     for k in range(N + 1):
@@ -301,7 +303,7 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
     return OcpData(N=N, Ts=Ts, params=params, K_in=K_in, x_trim=x_trim, c_trim=c_trim,
                    v_trim=v_trim, theta=theta, weights=weights, P=P, H=H, c=c, lbw=lbw,
                    ubw=ubw, G_path=G, lbg_path=lbg, ubg_path=ubg, w_soft=w_soft,
-                   extra={"substeps": substeps})
+                   extra={"substeps": substeps, "backoff": backoff})
 
 
 def initial_guess(ocp: OcpData, x0) -> np.ndarray:
