@@ -49,8 +49,10 @@ class RtiSolver:
     Function of MX nodes, so a solve is one call from Python.
     """
 
-    #: A QP solution is accepted when it satisfies the QP's constraints to this [SI].
-    QP_FEASIBILITY_TOL = 1.0e-6
+    #: A QP solution is accepted when it satisfies the QP's constraints to this [SI]: OSQP's
+    #: residual at eps 1e-7 on rows of size ~10 (rate rows, rad/s) is ~1e-6; far below the
+    #: limits' back-off (1e-2 rad/s on the rate, 3.5e-4 rad on the angle).
+    QP_FEASIBILITY_TOL = 1.0e-5
 
     def __init__(self, ocp: OcpData, *, qp: str = DEFAULT_QP, stage_jac: ca.Function | None = None,
                  qp_options: dict | None = None) -> None:
