@@ -60,6 +60,11 @@ def test_constraints_hold_on_the_plan(problem):
     fat = NlpSolver(ocp, solver="fatrop")
     s = fat.solve(X_PLANING, O.initial_guess(ocp, X_PLANING))
     assert s.ok, s.status
+    # fatrop found the multiple-shooting structure: N stages of 6 states, 3 controls and 6
+    # path rows, none at the end
+    st = fat._solver.stats()
+    assert st["N"] == ocp.N and st["nx"] == [6] * (ocp.N + 1)
+    assert st["nu"] == [3] * ocp.N + [0] and st["ng"] == [6] * ocp.N + [0]
     v = O.constraint_violation(ocp, s.w)
     assert v["dynamics"] < 1e-7 and v["rate_and_angle"] < 1e-6 and v["bounds"] < 1e-6, v
 

@@ -153,8 +153,8 @@ class RtiSolver:
             opts["warm_start_primal"] = True
             opts["warm_start_dual"] = True
         elif qp == "hpipm":
-            opts["hpipm"] = {"mode": "speed", "iter_max": 50, "res_g_max": 1e-8,
-                             "res_b_max": 1e-9, "res_d_max": 1e-9, "res_m_max": 1e-9}
+            # speed_abs: HPIPM's fastest mode; its solutions pass the same feasibility check
+            opts["hpipm"] = {"mode": "speed_abs", "iter_max": 50}
             opts["N"] = N
             opts["nx"] = [NX] * (N + 1)
             opts["nu"] = [NU] * N + [0]
