@@ -54,6 +54,12 @@ class MpcOptions:
     "symbolic": the same graph evaluated by CasADi's virtual machine (no compiler needed)."""
     model: Params | None = None
     """The prediction model's parameters (default: the flown plant's own)."""
+    offset_free: bool = True
+    """Estimate a constant disturbance on [w', q'] from each period's prediction error and
+    add it to the prediction, with the steady-state target moved accordingly (offset-free
+    MPC: no steady depth error under model mismatch). False: the nominal model only."""
+    estimator_gain: float = 0.2
+    """Fraction of each period's prediction error taken into the disturbance estimate."""
     max_depth_error: float = 0.1
     """The depth error the OCP sees is clipped to +- this [m] (a reference governor: the
     horizon N Ts = 0.1 s cannot plan a large depth change; docs/mpc.md). inf: no clip."""
@@ -73,6 +79,11 @@ class MpcOptions:
             raise ParameterError("mpc weights", self.weights, "a hssv_casadi.mpc.Weights")
         if self.model is not None and not isinstance(self.model, Params):
             raise ParameterError("mpc model", self.model, "a hssv_casadi.Params or None")
+        if not isinstance(self.offset_free, (bool, np.bool_)):
+            raise ParameterError("mpc offset_free", self.offset_free, "True or False")
+        g = self.estimator_gain
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 < g <= 1.0:
+            raise ParameterError("mpc estimator_gain", g, "a number in (0, 1]")
         m = self.max_depth_error
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not m > 0:
             raise ParameterError("mpc max_depth_error", m, "a number > 0 [m] (inf: no clip)")
@@ -90,6 +101,29 @@ class Controller:
     solver: object
     loop_params: Params
     K_in: np.ndarray
+    x_t: np.ndarray = None
+    d_hat: np.ndarray = None
+
+    def __post_init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the undisturbed trim (before a new run)."""
+        self.d_hat = np.zeros(2)
+        self.x_t, v_t = self.ocp.target(self.d_hat)
+        self.solver.set_target(self.x_t, v_t, self.d_hat)
+
+    def estimate(self, x6, x1_pred) -> None:
+        """Update the disturbance estimate from the prediction error of the last period
+        (its w and q rows) and move the target."""
+        if not self.options.offset_free or x1_pred is None:
+            return
+        e = np.asarray(x6, float)[1:3] - np.asarray(x1_pred, float)[1:3]
+        if not np.all(np.isfinite(e)):
+            return
+        self.d_hat = self.d_hat + self.options.estimator_gain * e / self.ocp.Ts
+        self.x_t, v_t = self.ocp.target(self.d_hat)
+        self.solver.set_target(self.x_t, v_t, self.d_hat)
 
     def first_plan(self, x6) -> np.ndarray:
         return O.initial_guess(self.ocp, x6)
@@ -129,7 +163,7 @@ class Controller:
         b = self.ocp.extra["backoff"]
         dmax = a.delta_max * (1 - b)
         rstep = a.rate_max * (1 - b) / a.omega
-        fb = self.K_in @ (x6 - self.ocp.x_trim)
+        fb = self.K_in @ (x6 - self.x_t)
         c = v + fb
         delta = x6[4:6]
         c = np.clip(c, delta - rstep, delta + rstep)
@@ -214,16 +248,21 @@ def simulate_mpc(params: Params, options: MpcOptions | None = None, *, model=Non
     bound = bound_vector(names, bounds)
     p = lp.to_vector()
     i_ff = layout.param_names().index(f"delta_ff[{layout.INPUTS[0]}]")
-    i_zref = layout.param_names().index(f"x_ref[{layout.FEEDBACK_STATES[0]}]")
-    z_set = p[i_zref]
+    i_xref = layout.param_names().index(f"x_ref[{layout.FEEDBACK_STATES[0]}]")
+    ctl.reset()
+    x1_pred = None
     n_periods = n_steps // spp
     xs, sigs, cmds, times, ok_flags, statuses = [], [], [], [], [], []
     plan = ctl.first_plan(x[:O.NX])
     t = 0.0
     for j in range(n_periods):
         x6, z_off = ctl.governed(x[:O.NX])
+        ctl.estimate(x6, x1_pred)
         plan, v, sol = ctl.step(x6, plan, first=(j == 0))
-        p[i_zref] = z_set + z_off   # the inner loop (cascade) sees the same governed error
+        x1_pred = getattr(sol, "x1_pred", None) if sol.ok else None
+        # the inner loop (cascade) is set to the target, with the governed depth error
+        p[i_xref:i_xref + O.NX] = ctl.x_t
+        p[i_xref] = ctl.x_t[0] + z_off
         times.append(sol.seconds)
         ok_flags.append(sol.ok)
         if not sol.ok:
@@ -264,6 +303,8 @@ def _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, status
            "deadline_misses": stats.get("deadline_misses", 0),
            "deadline_miss_rate": stats.get("deadline_miss_rate", 0.0),
            "trim_deg": [math.degrees(v) for v in ctl.ocp.c_trim],
+           "offset_free": o.offset_free,
+           "final_disturbance_estimate": [float(v) for v in ctl.d_hat],
            **cpu_and_clock()}
     commands = np.array(cmds).reshape(-1, 2)
     return SimResult(time=time, states=X, signals=S, state_names=tuple(names), params=lp, dt=dt,

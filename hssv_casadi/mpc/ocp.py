@@ -53,8 +53,10 @@ LIMIT_BACKOFF = 1.0e-3
 W_SOFT_FRACTION = 0.9
 #: RK4 sub-steps per period in the prediction (structural: part of the compiled stage map).
 SUBSTEPS = 2
-#: Length of the MPC parameter vector of the stage function: raw p, K_in (12), x_t (6), Ts.
-N_STAGE_PARAMS = layout.N_PARAMS + 12 + NX + 1
+#: The stage function's parameter vector theta = [p (raw), K_in (12, row-major), Ts, x_t (6),
+#: d (2)]: d is the estimated disturbance on [w', q'] (offset-free MPC), x_t the target.
+N_THETA_CONST = layout.N_PARAMS + 12 + 1
+N_STAGE_PARAMS = N_THETA_CONST + NX + 2
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -104,23 +106,25 @@ def _check_period(v):
 
 # --- the symbolic stage map --------------------------------------------------------------
 def stage_function(substeps: int = SUBSTEPS) -> ca.Function:
-    """F(x[6], v[2], theta) -> x_next over one period Ts, from ``hssv_plant_rhs`` and the
-    servo lag (no clip), with the command ``c = v + K_in (x - x_t)``; theta = [p, K_in
-    (row-major 2x6), x_t, Ts]."""
+    """F(x[6], v[2], theta) -> x_next over one period Ts, from ``hssv_plant_rhs`` (plus the
+    disturbance estimate d on w' and q') and the servo lag (no clip), with the command
+    ``c = v + K_in (x - x_t)``; theta = [p, K_in (row-major 2x6), Ts, x_t, d]."""
     plant = build()["hssv_plant_rhs"]
     x = ca.SX.sym("x", NX)
     v = ca.SX.sym("v", NV)
     th = ca.SX.sym("theta", N_STAGE_PARAMS)
     p = th[:layout.N_PARAMS]
     K = ca.reshape(th[layout.N_PARAMS:layout.N_PARAMS + 12], NX, NV).T
-    xt = th[layout.N_PARAMS + 12:layout.N_PARAMS + 12 + NX]
-    ts = th[-1]
+    ts = th[layout.N_PARAMS + 12]
+    xt = th[N_THETA_CONST:N_THETA_CONST + NX]
+    dist = th[N_THETA_CONST + NX:N_THETA_CONST + NX + 2]
     omega = p[layout.param_names().index("omega_a")]
 
     def f(xx, _t, _stage):
         c = v + K @ (xx - xt)
         delta = xx[4:6]
-        return ca.vertcat(plant(xx[:4], delta, p), omega * (c - delta)), 0
+        xd = plant(xx[:4], delta, p) + ca.vertcat(0.0, dist, 0.0)
+        return ca.vertcat(xd, omega * (c - delta)), 0
 
     xn = x
     h = ts / substeps
@@ -167,7 +171,26 @@ class OcpData:
     lbg_path: np.ndarray
     ubg_path: np.ndarray
     w_soft: float
+    u_trim0: np.ndarray = None    # (2,) the trim without disturbance
+    B_wq_inv: np.ndarray = None   # (2, 2) inverse of d[w', q']/d delta at the trim
+    cost_map: np.ndarray = None   # (nw, 8): c = c0 + cost_map @ [x_t; v_t]
+    c0: np.ndarray = None
+    path_map: np.ndarray = None   # (NG_PATH, 6): path bounds = lbg0/ubg0 + path_map @ x_t
+    lbg0: np.ndarray = None
+    ubg0: np.ndarray = None
     extra: dict = field(default_factory=dict)
+
+    def target(self, d=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+        """(x_t, v_t): the steady state at the depth target under the constant disturbance d
+        on [w', q'] (the plant is affine in delta: the trim moves by -B_wq^-1 d), the
+        command kept within 90 % of the angle limit."""
+        c_t = self.u_trim0 - self.B_wq_inv @ np.asarray(d, float)
+        lim = 0.9 * self.params.actuators.delta_max
+        c_t = np.clip(c_t, -lim, lim)
+        return np.concatenate([[self.x_trim[0], 0.0, 0.0, 0.0], c_t]), c_t.copy()
+
+    def theta_for(self, x_t, d) -> np.ndarray:
+        return np.concatenate([self.theta[:N_THETA_CONST], x_t, d])
 
     @property
     def nw(self) -> int:
@@ -236,7 +259,7 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
     x_trim = np.concatenate([[z_ref, 0.0, 0.0, 0.0], tp.u])
     c_trim = np.array(tp.u, float)
     v_trim = c_trim.copy()  # K_in (x_t - x_t) = 0
-    theta = np.concatenate([params.to_vector(), K_in.ravel(), x_trim, [Ts]])
+    theta = np.concatenate([params.to_vector(), K_in.ravel(), [Ts], x_trim, [0.0, 0.0]])
 
     # terminal weight: discrete LQR of the stage map linearised at the trim
     J = stage_jacobian_function(substeps)
@@ -268,6 +291,21 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
     ixN = slice(N * stride, N * stride + NX)
     H[ixN, ixN] += 2 * P
     c[ixN] += -2 * P @ x_trim
+    # c is affine in the target: c = c0 + cost_map [x_t; v_t]
+    cost_map = np.zeros((nw, NX + NV))
+    for k in range(N):
+        ix = slice(k * stride, k * stride + NX)
+        iv = slice(k * stride + NX, k * stride + NX + NV)
+        cost_map[ix, :NX] = -2 * Qd
+        cost_map[ix, NX:] = -2 * Sd
+        cost_map[iv, :NX] = -2 * Sd.T
+        cost_map[iv, NX:] = -2 * Rd
+    cost_map[ixN, :NX] = -2 * P
+    c0 = c - cost_map @ np.concatenate([x_trim, v_trim])
+    from ..analysis.linearize import plant_jacobians
+
+    _, Bp = plant_jacobians(params, tp.x, tp.u)
+    B_wq_inv = np.linalg.inv(Bp[1:3, :])
 
     if not (isinstance(backoff, (int, float)) and 0.0 <= backoff < 0.5):
         raise ParameterError("mpc backoff", backoff, "a fraction in [0, 0.5)")
@@ -300,9 +338,15 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
     # in the angle rows; the rate row omega (c - delta) likewise
     lbg[0:2] = -rmax + omega * Kxt
     ubg[0:2] = rmax + omega * Kxt
+    path_map = np.zeros((NG_PATH, NX))
+    path_map[0:2] = omega * K_in
+    path_map[2:4] = K_in
+    lbg0, ubg0 = lbg - path_map @ x_trim, ubg - path_map @ x_trim
     return OcpData(N=N, Ts=Ts, params=params, K_in=K_in, x_trim=x_trim, c_trim=c_trim,
                    v_trim=v_trim, theta=theta, weights=weights, P=P, H=H, c=c, lbw=lbw,
                    ubw=ubw, G_path=G, lbg_path=lbg, ubg_path=ubg, w_soft=w_soft,
+                   u_trim0=c_trim.copy(), B_wq_inv=B_wq_inv, cost_map=cost_map, c0=c0,
+                   path_map=path_map, lbg0=lbg0, ubg0=ubg0,
                    extra={"substeps": substeps, "backoff": backoff})
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse
 
 from ..errors import ParameterError
-from .ocp import NG_PATH, NU, NV, NX, OcpData, stage_function
+from .ocp import N_THETA_CONST, NG_PATH, NU, NV, NX, OcpData, stage_function
 
 QP_SOLVERS = ("piqp", "osqp", "hpipm")
 NLP_SOLVERS = ("fatrop", "ipopt")
@@ -76,6 +76,10 @@ class RtiSolver:
         do_shift = ca.MX.sym("shift")
         lam_x0 = ca.MX.sym("lam_x0", nw)
         lam_a0 = ca.MX.sym("lam_a0", ng)
+        x_t = ca.MX.sym("x_t", NX)
+        v_t = ca.MX.sym("v_t", NV)
+        dist = ca.MX.sym("d", 2)
+        theta = ca.vertcat(ca.DM(ocp.theta[:N_THETA_CONST]), x_t, dist)
         shift_idx = np.concatenate([np.arange(stride, nw - NX),       # stage k <- k+1
                                     np.arange(nw - NX, nw),           # x_{N-1} <- x_N
                                     np.arange(nw - NX - NU, nw - NX),  # u_{N-1} <- u_{N-1}
@@ -86,7 +90,7 @@ class RtiSolver:
         vs_idx = [k * stride + NX + j for j in range(NV) for k in range(N)]
         xs = ca.reshape(guess[xs_idx], N, NX).T
         vs = ca.reshape(guess[vs_idx], N, NV).T
-        _, Am, Bm, dm = jac_map(xs, vs, ca.DM(ocp.theta))
+        _, Am, Bm, dm = jac_map(xs, vs, theta)
         # Am = [A_0 ... A_{N-1}] (6 x 6N), column-major nonzeros: A_k[i, j] at
         # (k*6 + j)*6 + i; likewise B and d
         rows, cols, src = [], [], []     # src: ("A", flat) | ("B", flat) | ("c", value)
@@ -128,7 +132,8 @@ class RtiSolver:
         A_nz = pool[[int(pool_index[o]) for o in order]]
         A = ca.MX(Asp, A_nz)
         # bounds of the rows: gap rows = d_k, path rows constant
-        d_pool = ca.vertcat(ca.vec(dm), ca.DM(ocp.lbg_path), ca.DM(ocp.ubg_path))
+        shift_g = ca.mtimes(ca.DM(ocp.path_map), x_t)
+        d_pool = ca.vertcat(ca.vec(dm), ca.DM(ocp.lbg0) + shift_g, ca.DM(ocp.ubg0) + shift_g)
         lo_idx, hi_idx = [], []
         for k in range(N):
             lo_idx += [k * NX + i for i in range(NX)]
@@ -162,31 +167,42 @@ class RtiSolver:
         opts.update(qp_options or {})
         self._qp = ca.conic("hssv_mpc_qp", qp, {"h": Hsp, "a": Asp}, opts)
         H_in = ca.MX.sym("H", Hsp)
-        sol = self._qp(h=H_in, g=ca.DM(ocp.c), a=A, lba=lba, uba=uba, lbx=lbw, ubx=ubw,
+        cost = ca.DM(ocp.c0) + ca.mtimes(ca.DM(ocp.cost_map), ca.vertcat(x_t, v_t))
+        sol = self._qp(h=H_in, g=cost, a=A, lba=lba, uba=uba, lbx=lbw, ubx=ubw,
                        x0=guess, lam_x0=lam_x0, lam_a0=lam_a0)
         w = sol["x"]
+        x1_pred = stage_jac(x0, w[NX:NX + NV], theta)[0]
         Aw = ca.mtimes(A, w)
         viol = ca.mmax(ca.vertcat(ca.fmax(lba - Aw, 0.0), ca.fmax(Aw - uba, 0.0),
                                   ca.fmax(lbw - w, 0.0), ca.fmax(w - ubw, 0.0)))
-        self._step = ca.Function("hssv_mpc_rti_step", [x0, w_prev, do_shift, lam_x0, lam_a0, H_in],
-                                 [w, sol["lam_x"], sol["lam_a"], viol, guess],
-                                 ["x0", "w_prev", "shift", "lam_x0", "lam_a0", "H"],
-                                 ["w", "lam_x", "lam_a", "violation", "guess"])
+        self._step = ca.Function("hssv_mpc_rti_step",
+                                 [x0, w_prev, do_shift, lam_x0, lam_a0, H_in, x_t, v_t, dist],
+                                 [w, sol["lam_x"], sol["lam_a"], viol, guess, x1_pred],
+                                 ["x0", "w_prev", "shift", "lam_x0", "lam_a0", "H", "x_t",
+                                  "v_t", "d"],
+                                 ["w", "lam_x", "lam_a", "violation", "guess", "x1_pred"])
+        self._target = ca.DM(ocp.x_trim), ca.DM(ocp.v_trim), ca.DM.zeros(2)
         self._lam_x = ca.DM.zeros(nw)
         self._lam_a = ca.DM.zeros(ng)
         self._w_dm = None
         #: set by tests to force a failure of the next QP (a NaN Hessian)
         self.fail_next = False
 
+    def set_target(self, x_t, v_t, d) -> None:
+        """The steady state the cost pulls to and the disturbance estimate of the prediction
+        (offset-free MPC; default: the trim without disturbance)."""
+        self._target = ca.DM(x_t), ca.DM(v_t), ca.DM(d)
+
     def _call(self, x0, w_prev, shift: bool):
         H = self._H
         if self.fail_next:
             self.fail_next = False
             H = ca.DM(H.sparsity(), np.full(H.nnz(), np.nan))
-        return self._step(x0, w_prev, 1.0 if shift else 0.0, self._lam_x, self._lam_a, H)
+        return self._step(x0, w_prev, 1.0 if shift else 0.0, self._lam_x, self._lam_a, H,
+                          *self._target)
 
     def _result(self, out, t0) -> Solve:
-        w, lam_x, lam_a, viol, guess = out
+        w, lam_x, lam_a, viol, guess, x1 = out
         v = float(viol)
         wn = w.full().ravel()
         ok = math.isfinite(v) and v <= self.QP_FEASIBILITY_TOL and _finite(wn)
@@ -195,6 +211,7 @@ class RtiSolver:
         status = "solved" if ok else ("nan" if not _finite(wn) else f"infeasible ({v:.3g})")
         s = Solve(wn, ok, time.perf_counter() - t0, status)
         s.guess = guess.full().ravel()
+        s.x1_pred = x1.full().ravel()
         return s
 
     def solve(self, x0, guess) -> Solve:
@@ -238,18 +255,27 @@ class NlpSolver:
         F = stage_function(ocp.extra.get("substeps"))
         N = ocp.N
         w = ca.SX.sym("w", ocp.nw)
+        # parameters: the target [x_t; v_t] and the disturbance estimate d (offset-free);
+        # the path rows are written as G [x; u] - path_map x_t within lbg0..ubg0
+        par = ca.SX.sym("p", NX + NV + 2)
+        x_t, dist = par[:NX], par[NX + NV:]
+        theta = ca.vertcat(ca.DM(ocp.theta[:N_THETA_CONST]), x_t, dist)
         g, lbg, ubg = [], [], []
         for k in range(N):
             xk, uk = w[ocp.x_index(k)], w[ocp.u_index(k)]
-            g.append(w[ocp.x_index(k + 1)] - F(xk, uk[:NV], ocp.theta))
+            g.append(w[ocp.x_index(k + 1)] - F(xk, uk[:NV], theta))
             lbg += [0.0] * NX
             ubg += [0.0] * NX
-            g.append(ca.mtimes(ca.DM(ocp.G_path), ca.vertcat(xk, uk)))
-            lbg += list(ocp.lbg_path)
-            ubg += list(ocp.ubg_path)
+            g.append(ca.mtimes(ca.DM(ocp.G_path), ca.vertcat(xk, uk))
+                     - ca.mtimes(ca.DM(ocp.path_map), x_t))
+            lbg += list(ocp.lbg0)
+            ubg += list(ocp.ubg0)
         Hs = ca.DM(scipy.sparse.csc_matrix(ocp.H))
-        f = 0.5 * ca.bilin(Hs, w, w) + ca.dot(ca.DM(ocp.c), w)
-        nlp = {"x": w, "f": f, "g": ca.vertcat(*g)}
+        cost = ca.DM(ocp.c0) + ca.mtimes(ca.DM(ocp.cost_map), par[:NX + NV])
+        f = 0.5 * ca.bilin(Hs, w, w) + ca.dot(cost, w)
+        nlp = {"x": w, "f": f, "g": ca.vertcat(*g), "p": par}
+        self._F = ca.Function("F", [w, par], [F(w[:NX], w[NX:NX + NV], theta)])
+        self._par = np.concatenate([ocp.x_trim, ocp.v_trim, [0.0, 0.0]])
         self._lbg, self._ubg = np.array(lbg), np.array(ubg)
         if solver == "fatrop":
             opts = {"structure_detection": "auto", "expand": True, "print_time": False,
@@ -276,15 +302,20 @@ class NlpSolver:
         guess = np.array(guess, float)
         guess[:NX] = x0
         sol = self._solver(x0=guess, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg,
-                           lam_x0=self._lam_x, lam_g0=self._lam_g)
+                           lam_x0=self._lam_x, lam_g0=self._lam_g, p=self._par)
         w = np.asarray(sol["x"]).ravel()
         st = self._solver.stats()
         ok = bool(st.get("success", False)) and _finite(w)
         if ok:
             self._lam_x = np.asarray(sol["lam_x"]).ravel()
             self._lam_g = np.asarray(sol["lam_g"]).ravel()
-        return Solve(w, ok, time.perf_counter() - t0, str(st.get("return_status", "")),
-                     int(st.get("iter_count", -1)))
+        s = Solve(w, ok, time.perf_counter() - t0, str(st.get("return_status", "")),
+                  int(st.get("iter_count", -1)))
+        s.x1_pred = np.asarray(self._F(w, self._par)).ravel()
+        return s
+
+    def set_target(self, x_t, v_t, d) -> None:
+        self._par = np.concatenate([x_t, v_t, d])
 
 
 def timing_stats(seconds, deadline_s: float) -> dict:
