@@ -134,6 +134,12 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
             f"{_fmt(zf) if o.diverged is None else '-'} | "
             f"{_fmt(s['settling_time_s']) if o.diverged is None else '-'} | "
             f"{eig_cache[key]:.4g} | {_fmt(s.get('diverged_at_s'))} |")
+    # the MPC's rows (hssv_casadi.mpc.report): same columns, the same runs
+    from .mpc import report as mpc_report
+
+    mpc_runs = mpc_report.headline_runs(model)
+    lines += mpc_report.headline_rows(mpc_runs)
+    summaries.update(mpc_runs)
     pick = [o for o in outcomes if o.scenario.name in
             ("pp_ideal", "ladrc-depth_ideal", "pp-slow_ideal", "lqr-rate_ideal")]
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, r = 0, ideal actuators"),
@@ -208,12 +214,17 @@ def _robustness(model) -> tuple[str, dict]:
         out[c.name] = row
         lines.append(f"| {c.name} | {_fmt(amp) if amp is not None else 'none (< 5)'} | "
                      + " | ".join(cells) + " |")
+    from .mpc import report as mpc_report
+
+    mpc_rows = mpc_report.robustness_runs(model, speeds)
+    lines += mpc_report.robustness_rows(mpc_rows, speeds)
+    out.update(mpc_rows)
     return "\n".join(lines), out
 
 
 def _verdict(summaries: dict) -> str:
     """Which design wins on which metric (computed from the runs, limited servos + pulse)."""
-    names = ("pp", "ladrc-depth", "pp-slow", "lqr-rate")
+    names = ("pp", "ladrc-depth", "pp-slow", "lqr-rate", "mpc", "mpc-cascade")
     metrics = {
         "lowest peak rate (max over both actuators) [deg/s]":
             lambda s: max(s["delta_c"]["peak_rate_deg_s"], s["delta_f"]["peak_rate_deg_s"]),
@@ -537,7 +548,14 @@ SECTIONS = [
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),
     ("sweeps", _sweeps_section),
+    ("mpc", lambda model, out: _mpc_section(model, out)),
 ]
+
+
+def _mpc_section(model, out: Path) -> tuple[str, dict]:
+    from .mpc.report import section
+
+    return section(model, out)
 
 
 def reproduce(out: str | Path, model=None) -> Path:

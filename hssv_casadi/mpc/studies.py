@@ -57,12 +57,20 @@ def _summary_of(run) -> dict:
     return s
 
 
-def run_mpc(variant: str, plant: Params, x0, model, controller=None) -> dict:
-    opts = VARIANTS[variant]
-    if plant.vehicle != Vehicle():   # off-design: the MPC keeps the nominal model
-        opts = dataclasses.replace(opts, model=Params())
-    return _summary_of(lambda: simulate_mpc(plant, opts, model=model, x0=x0,
-                                            controller=controller))
+#: Runs already done in this process: the report asks for the same run in several tables.
+_RUNS: dict = {}
+
+
+def run_mpc(variant: str, plant: Params, x0, model) -> dict:
+    """Summary of one MPC run (the MPC predicting with the nominal vehicle when the plant's
+    is another); remembered for the life of the process (the same run in several tables)."""
+    key = (variant, repr(plant), tuple(x0), str(getattr(model, "directory", "")))
+    if key not in _RUNS:
+        opts = VARIANTS[variant]
+        if plant.vehicle != Vehicle():   # off-design: the MPC keeps the nominal model
+            opts = dataclasses.replace(opts, model=Params())
+        _RUNS[key] = _summary_of(lambda: simulate_mpc(plant, opts, model=model, x0=x0))
+    return _RUNS[key]
 
 
 def run_design(ctrl, plant: Params, x0, model) -> dict:
@@ -117,14 +125,10 @@ def comparison(table: dict) -> dict:
 
 def largest_pulse(variant: str, model, grid=scenarios.PULSE_GRID):
     """As :func:`hssv_casadi.scenarios.largest_pulse_survived` for the MPC (limited servos)."""
-    ctl = make_controller(Params(), VARIANTS[variant])
     best = None
     for amp in grid:
         dist = dataclasses.replace(scenarios.DISTURBANCE, amplitude=float(amp))
-        plant = Params(disturbance=dist)
-        ctl_p = dataclasses.replace(ctl, loop_params=dataclasses.replace(
-            ctl.loop_params, disturbance=dist))
-        s = _summary_of(lambda: simulate_mpc(plant, model=model, controller=ctl_p))
+        s = run_mpc(variant, Params(disturbance=dist), scenarios.X0, model)
         if not _ok(s):
             break
         best = float(amp)
