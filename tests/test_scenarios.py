@@ -82,9 +82,12 @@ def test_cli_simulate_ladrc_options(tmp_path, capsys):
     assert "--controller" in capsys.readouterr().err
 
 
-def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model):
+def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, monkeypatch):
+    from hssv_casadi.mpc import studies as mpc_studies
     from hssv_casadi.reproduce import reproduce
 
+    # the MPC's Monte Carlo is 200 runs of 400 solves in `make reproduce`; a few suffice here
+    monkeypatch.setattr(mpc_studies, "MC_RUNS", 6)
     report = reproduce(tmp_path, model).read_text()
     for n in (2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 17, 18):
         assert list(tmp_path.glob(f"fig{n:02d}_*.png")), n
@@ -94,6 +97,13 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model):
     assert summary["b_study"]["b_paper"]["max_real_part"] > 100.0
     assert summary["headline"]["pp_limited"]["diverged_at_s"] is not None
     assert summary["headline"]["ladrc-depth_dist_limited"]["diverged_at_s"] is None
+    # the MPC joins the headline (never at a limit) and has its own section
+    mpc = summary["headline"]["mpc_dist_limited"]
+    assert mpc["diverged_at_s"] is None and mpc["mpc"]["failed_solves"] == 0
+    assert all(mpc[u][f"time_at_{k}_limit_s"] == 0.0 for u in ("delta_c", "delta_f")
+               for k in ("angle", "rate"))
+    assert "| mpc | limited | pulse |" in report and "## Constrained nonlinear MPC" in report
+    assert summary["mpc"]["monte_carlo"]["mpc"]["n"] == 6
 
 
 def test_unknown_controller_refused():

@@ -60,6 +60,9 @@ class MpcOptions:
     MPC: no steady depth error under model mismatch). False: the nominal model only."""
     estimator_gain: float = 0.2
     """Fraction of each period's prediction error taken into the disturbance estimate."""
+    transom_w_max: float | None = None
+    """The soft bound on |w| [m/s] keeping the transom off the cavity wall (default: 90 % of
+    the model's planing onset, Vehicle.planing_onset_w)."""
     max_depth_error: float = 0.1
     """The depth error the OCP sees is clipped to +- this [m] (a reference governor: the
     horizon N Ts = 0.1 s cannot plan a large depth change; docs/mpc.md). inf: no clip."""
@@ -189,7 +192,8 @@ def make_controller(params: Params, options: MpcOptions | None = None,
     K_in = controllers.lqr_rate(model.vehicle).K if options.cascade else np.zeros((2, 6))
     ocp = O.build_ocp(model, N=options.horizon, Ts=options.period, K_in=K_in,
                       z_ref=options.z_ref, weights=options.weights,
-                      backoff=CASCADE_BACKOFF if options.cascade else O.LIMIT_BACKOFF)
+                      backoff=CASCADE_BACKOFF if options.cascade else O.LIMIT_BACKOFF,
+                      w_soft=options.transom_w_max)
     if options.solver == "rti":
         jac = None
         if options.functions == "compiled":

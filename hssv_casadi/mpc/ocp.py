@@ -63,11 +63,11 @@ N_STAGE_PARAMS = N_THETA_CONST + NX + 2
 class Weights:
     """Stage weights (SI, radians) of the least-squares cost, and the L1 penalty."""
 
-    z: float = 1.0e4
+    z: float = 1.0e3
     """On (z - z_ref)^2 [1/m^2]."""
     w: float = 10.0
     q: float = 1.0
-    theta: float = 100.0
+    theta: float = 1.0e3
     rate: float = 1.0e-3
     """On each servo rate^2 [per (rad/s)^2]."""
     cmd: float = 1.0
@@ -226,7 +226,8 @@ def _cost_rows(params: Params, K_in: np.ndarray, wt: Weights):
 
 def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
               z_ref: float = 0.0, weights: Weights | None = None,
-              substeps: int = SUBSTEPS, backoff: float = LIMIT_BACKOFF) -> OcpData:
+              substeps: int = SUBSTEPS, backoff: float = LIMIT_BACKOFF,
+              w_soft: float | None = None) -> OcpData:
     """The OCP's numbers for ``params`` (the prediction model) and a depth target ``z_ref``.
 
     Raises ParameterError for a bad horizon, period or weight, and when the trim is beyond
@@ -320,7 +321,10 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
             ubw[s + 4:s + 6] = a.delta_max
         if k < N:
             lbw[s + NX + NV] = 0.0
-    w_soft = W_SOFT_FRACTION * params.vehicle.planing_onset_w
+    if w_soft is None:
+        w_soft = W_SOFT_FRACTION * params.vehicle.planing_onset_w
+    elif not (isinstance(w_soft, (int, float)) and math.isfinite(w_soft) and w_soft > 0):
+        raise ParameterError("mpc transom_w_max", w_soft, "a speed > 0 [m/s] or None")
     omega = a.omega
     G = np.zeros((NG_PATH, NX + NU))
     E = np.zeros((NV, NX))

@@ -136,14 +136,14 @@ def largest_pulse(variant: str, model, grid=scenarios.PULSE_GRID):
 
 
 # --- Monte Carlo ----------------------------------------------------------------------------
-def mc_samples(n: int = MC_RUNS, rel: float = MC_REL, seed: int = 0) -> list[Params]:
+def mc_samples(n: int | None = None, rel: float = MC_REL, seed: int = 0) -> list[Params]:
     """Latin-hypercube samples of the Monte Carlo parameters of
     :mod:`hssv_casadi.sweep_studies` (+-rel), limited servos."""
     from ..sweep import apply_sample
     from ..sweep_studies import MC_PARAMETERS, monte_carlo_sweep
 
     base = Params(actuators=Actuators(mode="limited"))
-    sw = monte_carlo_sweep(base, rel=rel, n=n, seed=seed, lhs=True)
+    sw = monte_carlo_sweep(base, rel=rel, n=n or MC_RUNS, seed=seed, lhs=True)
     vals = sw.sample_values()
     x = np.zeros(9)
     return [apply_sample(base, x, MC_PARAMETERS, row)[0] for row in vals]
@@ -205,7 +205,8 @@ def mc_stats(runs: list[dict]) -> dict:
     return out
 
 
-def monte_carlo(model, n: int = MC_RUNS, workers: int | None = None, variant: str = "mpc"):
+def monte_carlo(model, n: int | None = None, workers: int | None = None,
+                variant: str = "mpc"):
     """The MPC and the shipped designs on the same ``n`` perturbed vehicles (the MPC's model
     and the designs' gains stay nominal). Returns {design: mc_stats}."""
     plants = mc_samples(n)
@@ -214,7 +215,7 @@ def monte_carlo(model, n: int = MC_RUNS, workers: int | None = None, variant: st
         out[c.name] = mc_stats([run_design(c, p, (0.05, 0.0, 0.0, 0.0), model)
                                 for p in plants])
     workers = workers or min(2, os.cpu_count() or 1)
-    chunks = [plants[i::workers * 4] for i in range(workers * 4)]
+    chunks = [ch for ch in (plants[i::workers * 4] for i in range(workers * 4)) if ch]
     runs: list[dict] = []
     if workers > 1:
         with cf.ProcessPoolExecutor(workers) as ex:
