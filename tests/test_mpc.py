@@ -211,13 +211,14 @@ def test_stale_or_missing_mpc_library_refused(tmp_path):
 
 def test_offset_free_mpc_removes_the_steady_error_of_a_wrong_model():
     """Flying at 90 m/s with the 75 m/s model: without the disturbance estimate the MPC's
-    trim is wrong and z settles off zero (by centimetres); with it the error goes to zero."""
+    trim is wrong and z stays off zero (by about a millimetre at 1.5 s); with it the error
+    goes to zero (to rounding)."""
     plant = hc.Params(vehicle=hc.Vehicle(V=90.0))
     runs = {}
     for of in (False, True):
         opts = mpc.MpcOptions(model=hc.Params(), offset_free=of)
         runs[of] = mpc.simulate_mpc(plant, opts, x0=(0.05, 0.0, 0.0, 0.0), t_final=1.5)
-    assert abs(runs[False].state("z")[-1]) > 1e-2
-    assert abs(runs[True].state("z")[-1]) < 1e-5
+    assert abs(runs[False].state("z")[-1]) > 5e-4
+    assert abs(runs[True].state("z")[-1]) < 1e-6
     d = runs[True].extra["mpc"]["final_disturbance_estimate"]
     assert np.all(np.isfinite(d)) and np.max(np.abs(d)) > 0.1   # it did estimate something

@@ -158,8 +158,9 @@ class RtiSolver:
             opts["warm_start_primal"] = True
             opts["warm_start_dual"] = True
         elif qp == "hpipm":
-            # speed_abs: HPIPM's fastest mode; its solutions pass the same feasibility check
-            opts["hpipm"] = {"mode": "speed_abs", "iter_max": 50}
+            # "speed": as accurate here as "balance"/"robust" (plans within 4e-7 of PIQP's);
+            # "speed_abs" is faster but stops early (plans 1e-4 off PIQP's, cost 5e-8 higher)
+            opts["hpipm"] = {"mode": "speed", "iter_max": 50}
             opts["N"] = N
             opts["nx"] = [NX] * (N + 1)
             opts["nu"] = [NU] * N + [0]
