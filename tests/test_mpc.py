@@ -47,7 +47,7 @@ def test_constraints_hold_on_the_plan(problem):
     for x0 in (X_OFFSET, X_PLANING):
         w, _ = rti.iterate(x0, O.initial_guess(ocp, x0), 8)
         v = O.constraint_violation(ocp, w)
-        assert v["dynamics"] < 1e-8 and v["rate_and_angle"] < 1e-7 and v["bounds"] < 1e-7, v
+        assert v["dynamics"] < 1e-8 and v["path_rows"] < 1e-7 and v["bounds"] < 1e-7, v
         assert np.max(_path_rows(ocp, w)) < 1e-7
         assert np.allclose(w[ocp.x_index(0)], x0, rtol=0, atol=1e-9)
     # at the 5 cm offset the first command is on the rate limit (omega |c - delta| = rate_max')
@@ -60,13 +60,13 @@ def test_constraints_hold_on_the_plan(problem):
     fat = NlpSolver(ocp, solver="fatrop")
     s = fat.solve(X_PLANING, O.initial_guess(ocp, X_PLANING))
     assert s.ok, s.status
-    # fatrop found the multiple-shooting structure: N stages of 6 states, 3 controls and 6
-    # path rows, none at the end
+    # fatrop found the multiple-shooting structure: N stages of 6 states, 3 controls and 4
+    # path rows (rate, soft |w|; the angle limits are bounds), none at the end
     st = fat._solver.stats()
     assert st["N"] == ocp.N and st["nx"] == [6] * (ocp.N + 1)
-    assert st["nu"] == [3] * ocp.N + [0] and st["ng"] == [6] * ocp.N + [0]
+    assert st["nu"] == [3] * ocp.N + [0] and st["ng"] == [4] * ocp.N + [0]
     v = O.constraint_violation(ocp, s.w)
-    assert v["dynamics"] < 1e-7 and v["rate_and_angle"] < 1e-6 and v["bounds"] < 1e-6, v
+    assert v["dynamics"] < 1e-7 and v["path_rows"] < 1e-6 and v["bounds"] < 1e-6, v
 
 
 def test_rti_iterated_converges_to_the_nlp_solution(problem):

@@ -46,7 +46,8 @@ from ..params import Params
 NX = 6          # [z, w, q, theta, delta_c, delta_f]
 NV = 2          # delta_cmd (or the inner loop's feed-forward)
 NU = NV + 1     # plus the slack of the soft transom constraint
-NG_PATH = 6     # 2 rate rows, 2 command-angle rows, 2 soft |w| rows
+NG_PATH = 6     # 2 rate rows, 2 command-angle rows, 2 soft |w| rows (pure MPC: 4, the angle
+                # rows are then bounds on v)
 #: Relative back-off of the angle and rate limits inside the OCP.
 LIMIT_BACKOFF = 1.0e-3
 #: The soft |w| bound as a fraction of the planing onset (Vehicle.planing_onset_w).
@@ -191,6 +192,11 @@ class OcpData:
 
     def theta_for(self, x_t, d) -> np.ndarray:
         return np.concatenate([self.theta[:N_THETA_CONST], x_t, d])
+
+    @property
+    def ng_path(self) -> int:
+        """Path rows a stage (6; 4 for pure MPC, whose angle rows are bounds)."""
+        return self.G_path.shape[0]
 
     @property
     def nw(self) -> int:
@@ -346,6 +352,15 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
     path_map[0:2] = omega * K_in
     path_map[2:4] = K_in
     lbg0, ubg0 = lbg - path_map @ x_trim, ubg - path_map @ x_trim
+    if not np.any(K_in):
+        # pure MPC: c = v, the angle rows are bounds on v (a smaller QP)
+        keep = [0, 1, 4, 5]
+        G, lbg, ubg = G[keep], lbg[keep], ubg[keep]
+        path_map, lbg0, ubg0 = path_map[keep], lbg0[keep], ubg0[keep]
+        for k in range(N):
+            s = k * stride + NX
+            lbw[s:s + NV] = -dmax
+            ubw[s:s + NV] = dmax
     return OcpData(N=N, Ts=Ts, params=params, K_in=K_in, x_trim=x_trim, c_trim=c_trim,
                    v_trim=v_trim, theta=theta, weights=weights, P=P, H=H, c=c, lbw=lbw,
                    ubw=ubw, G_path=G, lbg_path=lbg, ubg_path=ubg, w_soft=w_soft,
@@ -390,7 +405,7 @@ def constraint_violation(ocp: OcpData, w: np.ndarray, F: ca.Function | None = No
         xk, uk = w[ocp.x_index(k)], w[ocp.u_index(k)]
         xn = np.array(F(xk, uk[:NV], ocp.theta)).ravel()
         gap = max(gap, float(np.max(np.abs(w[ocp.x_index(k + 1)] - xn))))
-        r = ocp.G_path[:4] @ np.concatenate([xk, uk])
-        path = max(path, float(np.max(np.maximum(ocp.lbg_path[:4] - r, r - ocp.ubg_path[:4]))))
+        r = ocp.G_path @ np.concatenate([xk, uk])
+        path = max(path, float(np.max(np.maximum(ocp.lbg_path - r, r - ocp.ubg_path))))
     bound = float(np.max(np.maximum(ocp.lbw - w, w - ocp.ubw)))
-    return {"dynamics": gap, "rate_and_angle": max(path, 0.0), "bounds": max(bound, 0.0)}
+    return {"dynamics": gap, "path_rows": max(path, 0.0), "bounds": max(bound, 0.0)}

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse
 
 from ..errors import ParameterError
-from .ocp import N_THETA_CONST, NG_PATH, NU, NV, NX, OcpData, stage_function
+from .ocp import N_THETA_CONST, NU, NV, NX, OcpData, stage_function
 
 QP_SOLVERS = ("piqp", "osqp", "hpipm")
 NLP_SOLVERS = ("fatrop", "ipopt")
@@ -67,6 +67,7 @@ class RtiSolver:
         N = ocp.N
         stride = NX + NU
         nw = ocp.nw
+        NG_PATH = ocp.ng_path
         ng = N * (NX + NG_PATH)
         jac_map = stage_jac.map("hssv_mpc_stages", "serial", N, [2], [])
 
