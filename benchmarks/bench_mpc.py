@@ -89,6 +89,12 @@ class DoMpcSolver:
         self.ocp = ocp
         self._started = False
 
+    def set_target(self, x_t, v_t, d) -> None:
+        """The benchmark runs every approach without the disturbance estimate (the same OCP
+        as do-mpc's): the target stays the trim."""
+        if np.any(np.asarray(d) != 0.0):
+            raise RuntimeError("do-mpc baseline: run with offset_free=False")
+
     def solve(self, x0, guess) -> Solve:
         t0 = time.perf_counter()
         if not self._started:
@@ -105,16 +111,18 @@ class DoMpcSolver:
 def approaches(horizon: int):
     p = hc.Params()
     rows = {}
+    # the same OCP for every row, do-mpc's included: no disturbance estimate (offset_free)
+    kw = {"horizon": horizon, "offset_free": False}
     for qp in ("piqp", "osqp", "hpipm"):
-        rows[f"rti-{qp}"] = mpc.MpcOptions(horizon=horizon, qp=qp)
-    rows["rti-piqp-symbolic"] = mpc.MpcOptions(horizon=horizon, functions="symbolic")
-    rows["fatrop"] = mpc.MpcOptions(horizon=horizon, solver="fatrop")
-    rows["ipopt"] = mpc.MpcOptions(horizon=horizon, solver="ipopt")
+        rows[f"rti-{qp}"] = mpc.MpcOptions(qp=qp, **kw)
+    rows["rti-piqp-symbolic"] = mpc.MpcOptions(functions="symbolic", **kw)
+    rows["fatrop"] = mpc.MpcOptions(solver="fatrop", **kw)
+    rows["ipopt"] = mpc.MpcOptions(solver="ipopt", **kw)
     ctls = {k: make_controller(p, o) for k, o in rows.items()}
     try:
         import do_mpc  # noqa: F401
 
-        ctl = make_controller(p, mpc.MpcOptions(horizon=horizon, solver="ipopt"))
+        ctl = make_controller(p, mpc.MpcOptions(solver="ipopt", **kw))
         ctl.solver = DoMpcSolver(ctl.ocp)
         ctls["do-mpc (ipopt)"] = ctl
         have = True

@@ -84,6 +84,22 @@ def robustness_rows(rows: dict, speeds=(60.0, 90.0)) -> list[str]:
     return lines
 
 
+def _verdict(r: dict, row: dict, c: dict) -> str:
+    """'as good or better', or by how much it is not (and whether the better design kept
+    within the limits)."""
+    bad = []
+    if r["best_final_error_m"] is not None and r["final_error_m"] > r["best_final_error_m"]:
+        bad.append(f"final error {100 * (r['final_error_m'] - r['best_final_error_m']):.3g} cm "
+                   "larger")
+    s, b = r["settling_s"], r["best_settling_s"]
+    if b is not None and (s is None or math.isnan(s) or s > b):
+        lim = studies.time_at_limits(row[c["best_settling"]])
+        bad.append(f"settles {_fmt(s - b if s is not None else None, '.3g')} s later than "
+                   f"{c['best_settling']}" + (f" (which asks beyond a limit for {lim:.3g} s)"
+                                             if lim > 0 else ""))
+    return "as good or better" if not bad else "; ".join(bad)
+
+
 def section(model, out=None) -> tuple[str, dict]:
     """The MPC section: scenarios beside the shipped designs, the comparison with the best
     shipped design, the Monte Carlo, and the solve times."""
@@ -117,7 +133,7 @@ def section(model, out=None) -> tuple[str, dict]:
            "four actuator limits summed; 0 = never asked beyond one).", "",
            "Against the best shipped design (best among those that do not diverge):", "",
            "| scenario | MPC | final error MPC / best [cm] | settling MPC / best [s] | "
-           "time at limits [s] |", "|---|---|---|---|---|"]
+           "time at limits [s] | verdict |", "|---|---|---|---|---|---|"]
     for sc, c in cmp.items():
         for v, r in c["mpc"].items():
             if r["diverged"]:
@@ -126,7 +142,8 @@ def section(model, out=None) -> tuple[str, dict]:
             md.append(f"| {sc} | {v} | {100 * r['final_error_m']:.3g} / "
                       f"{100 * r['best_final_error_m']:.3g} ({c['best_final_error']}) | "
                       f"{_fmt(r['settling_s'], '.3g')} / {_fmt(r['best_settling_s'], '.3g')} "
-                      f"({c['best_settling']}) | {r['time_at_limits_s']:.3g} |")
+                      f"({c['best_settling']}) | {r['time_at_limits_s']:.3g} | "
+                      f"{_verdict(r, table[sc], c)} |")
     md += ["", f"Monte Carlo: {studies.MC_RUNS} Latin-hypercube samples of the vehicle "
            f"parameters of the sweeps (+-{100 * studies.MC_REL:g} %), limited servos, "
            "z0 = 5 cm; every design on the same samples, designed for (the MPC: predicting "
