@@ -17,22 +17,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-import hssv_casadi as hc  # noqa: E402
-from hssv_casadi import mpc  # noqa: E402
-from hssv_casadi.mpc import ocp as O  # noqa: E402
-from hssv_casadi.mpc.loop import make_controller  # noqa: E402
-from hssv_casadi.mpc.solvers import Solve, cpu_and_clock, timing_stats  # noqa: E402
-from timing import busy_processes, clock_ghz  # noqa: E402
+import hssv_casadi as hc
+from hssv_casadi import mpc
+from hssv_casadi.mpc import ocp as O
+from hssv_casadi.mpc.loop import make_controller
+from hssv_casadi.mpc.solvers import Solve, cpu_and_clock, timing_stats
+from timing import busy_processes, clock_ghz
 
 X0 = (0.05, 0.0, 0.0, 0.0)
 

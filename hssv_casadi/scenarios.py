@@ -1,4 +1,4 @@
-"""The paper's simulation scenarios (MODEL.md section 9) as importable functions.
+"""The paper's simulation scenarios (docs/model.md §9) as importable functions.
 
 All start from rest with the actuators at zero (no trim feed-forward: gravity acts from
 t = 0), x0 = [z = 0.05 m, 0, 0, 0], t in [0, 2] s, dt = 1e-4 s.
@@ -9,33 +9,15 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from .analysis.linearize import plant_jacobians
-from .analysis.placement import PAPER_POLES, PLACEMENT_METHODS, place_scipy, robust_place
-from .errors import ParameterError, SimulationDiverged
+from . import controllers as C
+from .controllers import pole_placement_gain
+from .errors import SimulationDiverged
+from .paper import PAPER_POLES
 from .params import Actuators, Disturbance, Params, Reference, Vehicle
 
 X0 = (0.05, 0.0, 0.0, 0.0)
 T_FINAL = 2.0
 DT = 1.0e-4
-
-
-def pole_placement_gain(vehicle: Vehicle | None = None, poles=PAPER_POLES,
-                        method: str = "robust") -> np.ndarray:
-    """K (2x4, delta = +K x) placing ``poles`` on the plant linearised at level flight.
-
-    ``method``: "robust" (the minimum-kappa_F design of
-    :func:`hssv_casadi.analysis.placement.robust_place`, the default), or scipy's "YT" or
-    "KNV0" (the baselines).
-    """
-    if method not in PLACEMENT_METHODS:
-        raise ParameterError("method", method, f"one of {PLACEMENT_METHODS}")
-    A, B = plant_jacobians(Params(vehicle=vehicle or Vehicle()))
-    if method == "robust":
-        return np.array(robust_place(A, B, poles).K)
-    K, _ = place_scipy(A, B, poles, method=method)
-    return K
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,6 +30,10 @@ class Scenario:
     t_final: float = T_FINAL
     dt: float = DT
     description: str = ""
+    #: the design it runs (a controller's name) and, if any, the variant of its inputs
+    #: ("dist": the pulse disturbance): what reports group by, never parsed out of ``name``
+    design: str = ""
+    variant: str = ""
 
 
 @dataclass(frozen=True)
@@ -78,18 +64,13 @@ def run(scenario: Scenario, model) -> Outcome:
 def pole_placement(mode: str = "limited", vehicle: Vehicle | None = None,
                    method: str = "robust") -> Scenario:
     """Figures 2-4: the pole-placement loop alone (named ``pp_<mode>`` for the robust design,
-    ``pp-yt_<mode>`` for scipy's YT, the gain of MODEL.md's independent check)."""
+    ``pp-yt_<mode>`` for scipy's YT, the gain of docs/model.md's independent check)."""
     K = pole_placement_gain(vehicle, method=method)
     params = Params(vehicle=vehicle or Vehicle(), actuators=Actuators(mode=mode), K=K)
     prefix = "pp" if method == "robust" else f"pp-{method.lower()}"
     return Scenario(name=f"{prefix}_{mode}", params=params,
                     description=f"pole placement ({method}, poles {PAPER_POLES}), "
-                                f"{mode} actuators")
-
-
-def with_actuators(s: Scenario, mode: str) -> Scenario:
-    return dataclasses.replace(s, name=s.name.rsplit("_", 1)[0] + f"_{mode}",
-                               params=dataclasses.replace(s.params, actuators=Actuators(mode=mode)))
+                                f"{mode} actuators", design=prefix)
 
 
 # --- LADRC scenarios (Figures 10-18) and the design comparison ----------------------------
@@ -106,28 +87,29 @@ SIN_REFERENCE = Reference(sin_amp=0.02, sin_omega=2.0)
 
 def controller_scenario(controller, mode: str = "limited", *, disturbance=None,
                         reference=None, vehicle: Vehicle | None = None, name: str | None = None,
-                        description: str = "") -> Scenario:
+                        description: str = "", variant: str = "") -> Scenario:
     """A scenario for a :class:`hssv_casadi.controllers.Controller`."""
     params = Params(vehicle=vehicle or Vehicle(), actuators=Actuators(mode=mode),
                     K=controller.K, ladrc=controller.ladrc,
                     disturbance=disturbance or Disturbance(), reference=reference or Reference())
     return Scenario(name=name or f"{controller.name}_{mode}", params=params,
-                    description=description or f"{controller.description}, {mode} actuators")
+                    description=description or f"{controller.description}, {mode} actuators",
+                    design=controller.name, variant=variant)
 
 
 def design_comparison(vehicle: Vehicle | None = None, disturbance=None) -> list[Scenario]:
     """The headline runs: every design x (ideal, limited) x (r = 0, the pulse disturbance)."""
-    from . import controllers as C
-
     designs = [C.pole_placement(vehicle), C.ladrc(vehicle), C.pole_placement_slow(vehicle),
                C.lqr_rate(vehicle), C.ladrc(vehicle, preset="paper"),
                C.ladrc(vehicle, preset="paper-model-b")]
     out = []
     for c in designs:
-        for dist_name, dist in (("", Disturbance()), ("_dist", disturbance or DISTURBANCE)):
+        for variant, dist in (("", Disturbance()), ("dist", disturbance or DISTURBANCE)):
             for mode in ("ideal", "limited"):
+                suffix = f"_{variant}" if variant else ""
                 out.append(controller_scenario(c, mode, disturbance=dist, vehicle=vehicle,
-                                               name=f"{c.name}{dist_name}_{mode}"))
+                                               name=f"{c.name}{suffix}_{mode}",
+                                               variant=variant))
     return out
 
 

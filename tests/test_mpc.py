@@ -186,7 +186,7 @@ def test_cli_refuses_bad_mpc_options(capsys):
 
 
 def test_stale_or_missing_mpc_library_refused(tmp_path):
-    from hssv_casadi.runtime import default_library_dir
+    from hssv_casadi.runtime.library import default_library_dir
 
     src = default_library_dir()
     d = tmp_path / "gen"

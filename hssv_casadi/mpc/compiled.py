@@ -12,16 +12,19 @@ JIT at run time).
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import json
 import os
+import tempfile
 from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 
-from .. import codegen_info
 from ..errors import LibraryError
-from ..io import atomic_write_text
+from ..files import atomic_write_text
+from ..runtime import identity as codegen_info
+from ..runtime.library import default_library_dir
 from . import ocp
 
 C_BASENAME = "hssv_mpc_gen"
@@ -42,8 +45,6 @@ def functions(substeps: int = ocp.SUBSTEPS) -> dict[str, ca.Function]:
 
 
 def graph_hash(fns: dict[str, ca.Function]) -> str:
-    import hashlib
-
     h = hashlib.sha256()
     for name in EXPORTED:
         h.update(name.encode())
@@ -53,8 +54,6 @@ def graph_hash(fns: dict[str, ca.Function]) -> str:
 
 def write_generated(out: Path, substeps: int = ocp.SUBSTEPS) -> dict:
     """Write the MPC's C, its id source and its manifest into ``out`` (atomically)."""
-    import tempfile
-
     fns = functions(substeps)
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
@@ -142,7 +141,5 @@ def _load(directory: str) -> dict[str, ca.Function]:
 def load_mpc_functions(directory: str | os.PathLike | None = None) -> dict[str, ca.Function]:
     """The compiled MPC Functions of ``directory`` (default: the simulator's ``generated/``),
     verified against the in-memory graph. Raises LibraryError when missing or stale."""
-    from ..runtime import default_library_dir
-
     directory = Path(directory) if directory is not None else default_library_dir()
     return _load(str(directory.resolve()))

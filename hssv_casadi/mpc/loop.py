@@ -18,11 +18,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import layout
+from .. import controllers, layout
 from ..errors import ParameterError, SimulationDiverged
 from ..params import Ladrc, Params
-from ..simulate import SimResult, bound_vector, prepare_x0, step_count
+from ..runtime import SimResult, load_compiled
+from ..runtime.checks import bound_vector, prepare_x0, step_count
 from . import ocp as O
+from .compiled import load_mpc_functions
 from .solvers import QP_SOLVERS, SOLVERS, NlpSolver, RtiSolver, cpu_and_clock, timing_stats
 
 FUNCTIONS = ("compiled", "symbolic")
@@ -178,8 +180,6 @@ def make_controller(params: Params, options: MpcOptions | None = None,
                     library_dir=None) -> Controller:
     """The MPC for flying ``params`` (its vehicle, actuators, disturbance; its K and LADRC
     are replaced by the MPC's loop)."""
-    from .. import controllers
-
     options = options or MpcOptions()
     if not isinstance(options, MpcOptions):
         raise ParameterError("mpc options", options, "a hssv_casadi.mpc.MpcOptions")
@@ -197,8 +197,6 @@ def make_controller(params: Params, options: MpcOptions | None = None,
     if options.solver == "rti":
         jac = None
         if options.functions == "compiled":
-            from .compiled import load_mpc_functions
-
             jac = load_mpc_functions(library_dir)["hssv_mpc_stage_jac"]
         solver = RtiSolver(ocp, qp=options.qp, stage_jac=jac)
     else:
@@ -224,8 +222,6 @@ def simulate_mpc(params: Params, options: MpcOptions | None = None, *, model=Non
         The compiled plant left its bounds (``partial`` holds the run so far).
     """
     if model is None:
-        from ..runtime import load_compiled
-
         model = load_compiled()
     ctl = controller or make_controller(params, options)
     options = ctl.options

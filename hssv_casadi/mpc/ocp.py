@@ -39,6 +39,8 @@ import numpy as np
 import scipy.linalg
 
 from .. import layout
+from ..analysis.linearize import plant_jacobians
+from ..analysis.trim import trim
 from ..errors import ParameterError
 from ..functions import build, rk4
 from ..params import Params
@@ -239,8 +241,6 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
     Raises ParameterError for a bad horizon, period or weight, and when the trim is beyond
     the angle limits (no feasible steady state).
     """
-    from ..analysis.trim import trim
-
     N = _check_int("mpc horizon", N, 2, 200)
     Ts = _check_period(Ts)
     if not isinstance(params, Params):
@@ -309,8 +309,6 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
         cost_map[iv, NX:] = -2 * Rd
     cost_map[ixN, :NX] = -2 * P
     c0 = c - cost_map @ np.concatenate([x_trim, v_trim])
-    from ..analysis.linearize import plant_jacobians
-
     _, Bp = plant_jacobians(params, tp.x, tp.u)
     B_wq_inv = np.linalg.inv(Bp[1:3, :])
 

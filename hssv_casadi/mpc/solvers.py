@@ -16,7 +16,8 @@ import numpy as np
 import scipy.sparse
 
 from ..errors import ParameterError
-from .ocp import N_THETA_CONST, NU, NV, NX, OcpData, stage_function
+from .ocp import (N_THETA_CONST, NU, NV, NX, OcpData, stage_function,
+                  stage_jacobian_function)
 
 QP_SOLVERS = ("piqp", "osqp", "hpipm")
 NLP_SOLVERS = ("fatrop", "ipopt")
@@ -59,8 +60,6 @@ class RtiSolver:
         if qp not in QP_SOLVERS:
             raise ParameterError("mpc qp solver", qp, f"one of {QP_SOLVERS}")
         if stage_jac is None:
-            from .ocp import stage_jacobian_function
-
             stage_jac = stage_jacobian_function(ocp.extra.get("substeps"))
         self.ocp = ocp
         self.qp_name = qp

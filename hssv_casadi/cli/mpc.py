@@ -7,8 +7,8 @@ import argparse
 import numpy as np
 
 from ..errors import SimulationDiverged
-from .loop import MpcOptions, simulate_mpc
-from .solvers import QP_SOLVERS, SOLVERS
+from ..mpc.loop import MpcOptions, simulate_mpc
+from ..mpc.solvers import QP_SOLVERS, SOLVERS
 
 MPC_CONTROLLERS = ("mpc", "mpc-cascade")
 HELP = ("mpc: constrained nonlinear MPC, its command held over each period (K = 0); "

@@ -6,7 +6,7 @@ import math
 
 from .. import scenarios
 from ..params import Actuators, Params
-from . import studies
+from ..studies import mpc as studies
 
 
 def _fmt(v, spec=".4g") -> str:

@@ -13,11 +13,15 @@ import os
 
 import numpy as np
 
+from .. import controllers as C
 from .. import scenarios
 from ..errors import SimulationDiverged
+from ..mpc.loop import MpcOptions, make_controller, simulate_mpc
+from ..mpc.solvers import cpu_and_clock, timing_stats
 from ..params import Actuators, Disturbance, Params, Vehicle
-from .loop import MpcOptions, make_controller, simulate_mpc
-from .solvers import cpu_and_clock, timing_stats
+from ..runtime import load_compiled
+from .editing import apply_sample
+from .monte_carlo import MC_PARAMETERS, monte_carlo_sweep
 
 #: The MPC variants of the report: name -> options.
 VARIANTS = {"mpc": MpcOptions(), "mpc-cascade": MpcOptions(cascade=True)}
@@ -35,8 +39,6 @@ MC_REL = 0.10
 
 def shipped_designs():
     """The shipped state-feedback/LADRC designs (designed at the nominal vehicle)."""
-    from .. import controllers as C
-
     return [C.pole_placement(), C.ladrc(), C.pole_placement_slow(), C.lqr_rate()]
 
 
@@ -139,9 +141,6 @@ def largest_pulse(variant: str, model, grid=scenarios.PULSE_GRID):
 def mc_samples(n: int | None = None, rel: float = MC_REL, seed: int = 0) -> list[Params]:
     """Latin-hypercube samples of the Monte Carlo parameters of
     :mod:`hssv_casadi.sweep_studies` (+-rel), limited servos."""
-    from ..sweep import apply_sample
-    from ..sweep_studies import MC_PARAMETERS, monte_carlo_sweep
-
     base = Params(actuators=Actuators(mode="limited"))
     sw = monte_carlo_sweep(base, rel=rel, n=n or MC_RUNS, seed=seed, lhs=True)
     vals = sw.sample_values()
@@ -154,8 +153,6 @@ _WORKER: dict = {}
 
 def _mc_chunk(args) -> list[dict]:
     variant, plants = args
-    from ..runtime import load_compiled
-
     if "model" not in _WORKER:
         _WORKER["model"] = load_compiled()
     if variant not in _WORKER:
