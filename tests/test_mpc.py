@@ -222,3 +222,34 @@ def test_offset_free_mpc_removes_the_steady_error_of_a_wrong_model():
     assert abs(runs[True].state("z")[-1]) < 1e-6
     d = runs[True].extra["mpc"]["final_disturbance_estimate"]
     assert np.all(np.isfinite(d)) and np.max(np.abs(d)) > 0.1   # it did estimate something
+
+
+def test_cascade_keeps_within_the_limits():
+    """The cascade's command moves within a period (the inner loop runs at dt); with the
+    back-off of its limits it still never asks beyond one on the 5 cm offset."""
+    res = mpc.simulate_mpc(hc.Params(), mpc.MpcOptions(cascade=True), x0=(0.05, 0.0, 0.0, 0.0),
+                           t_final=0.5)
+    s = res.summary
+    for u in ("delta_c", "delta_f"):
+        assert s[u]["time_at_angle_limit_s"] == 0.0 and s[u]["time_at_rate_limit_s"] == 0.0
+    assert res.params.gain[1, 5] != 0.0          # the inner loop is on (lqr-rate's K)
+    assert res.extra["mpc"]["controller"] == "mpc-cascade"
+
+
+def test_cli_mpc_summary_and_held_commands(tmp_path, capsys):
+    import csv
+    import json
+
+    from hssv_casadi.cli import main
+
+    assert main(["simulate", "--controller", "mpc", "--t-final", "0.2", "--out",
+                 str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    t = out["mpc"]["solve_time_ms"]
+    assert set(t) == {"p50", "p95", "p99", "max"} and t["p50"] <= t["p95"] <= t["max"]
+    assert out["mpc"]["deadline_misses"] >= 0 and out["mpc"]["solves"] == 40
+    assert out["mpc"]["cpu"] and "perf_counter" in out["mpc"]["clock"]
+    rows = list(csv.reader(open(tmp_path / "mpc_commands.csv")))
+    assert rows[0] == ["t", "v_delta_c", "v_delta_f", "solve_ms"] and len(rows) == 41
+    saved = json.loads((tmp_path / "summary.json").read_text())
+    assert saved["mpc"]["solves"] == 40
