@@ -185,7 +185,7 @@ class RtiSolver:
         self._target = ca.DM(ocp.x_trim), ca.DM(ocp.v_trim), ca.DM.zeros(2)
         self._lam_x = ca.DM.zeros(nw)
         self._lam_a = ca.DM.zeros(ng)
-        self._w_dm = None
+        self._last = None
         #: set by tests to force a failure of the next QP (a NaN Hessian)
         self.fail_next = False
 
@@ -199,8 +199,14 @@ class RtiSolver:
         if self.fail_next:
             self.fail_next = False
             H = ca.DM(H.sparsity(), np.full(H.nnz(), np.nan))
-        return self._step(x0, w_prev, 1.0 if shift else 0.0, self._lam_x, self._lam_a, H,
-                          *self._target)
+        # the plan returned by the last solve goes back in as the DM it came out as (a
+        # numpy -> DM conversion of the plan costs about as much as the MX graph)
+        if self._last is not None and w_prev is self._last[0]:
+            w_prev = self._last[1]
+        else:
+            w_prev = np.asarray(w_prev, float)
+        return self._step(np.asarray(x0, float), w_prev, 1.0 if shift else 0.0, self._lam_x,
+                          self._lam_a, H, *self._target)
 
     def _result(self, out, t0) -> Solve:
         w, lam_x, lam_a, viol, guess, x1 = out
@@ -209,24 +215,26 @@ class RtiSolver:
         ok = math.isfinite(v) and v <= self.QP_FEASIBILITY_TOL and _finite(wn)
         if ok:
             self._lam_x, self._lam_a = lam_x, lam_a
+            self._last = (wn, w)
+        else:
+            self._last = None
         status = "solved" if ok else ("nan" if not _finite(wn) else f"infeasible ({v:.3g})")
         s = Solve(wn, ok, time.perf_counter() - t0, status)
-        s.guess = guess.full().ravel()
+        # the linearisation point (the shifted plan): what a failed solve falls back on
+        s.guess = None if ok else guess.full().ravel()
         s.x1_pred = x1.full().ravel()
         return s
 
     def solve(self, x0, guess) -> Solve:
         """One RTI step linearised at ``guess`` (its x_0 replaced by the measurement)."""
         t0 = time.perf_counter()
-        return self._result(self._call(np.asarray(x0, float), np.asarray(guess, float), False),
-                            t0)
+        return self._result(self._call(x0, guess, False), t0)
 
     def solve_shifted(self, x0, previous) -> Solve:
-        """One RTI step linearised at ``previous`` shifted one period (the loop's step);
-        ``Solve.guess`` is that shifted plan (what a failed solve falls back on)."""
+        """One RTI step linearised at ``previous`` shifted one period (the loop's step); when
+        it fails, ``Solve.guess`` is that shifted plan (what the loop falls back on)."""
         t0 = time.perf_counter()
-        return self._result(self._call(np.asarray(x0, float), np.asarray(previous, float),
-                                       True), t0)
+        return self._result(self._call(x0, previous, True), t0)
 
     def iterate(self, x0, guess, n: int) -> tuple[np.ndarray, list[float]]:
         """``n`` SQP iterations from ``guess`` (full steps); returns the plan and the step
