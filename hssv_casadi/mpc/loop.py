@@ -60,7 +60,7 @@ class MpcOptions:
     """Estimate a constant disturbance on [w', q'] from each period's prediction error and
     add it to the prediction, with the steady-state target moved accordingly (offset-free
     MPC: no steady depth error under model mismatch). False: the nominal model only."""
-    estimator_gain: float = 0.2
+    estimator_gain: float = 0.5
     """Fraction of each period's prediction error taken into the disturbance estimate."""
     transom_w_max: float | None = None
     """The soft bound on |w| [m/s] keeping the transom off the cavity wall (default: 90 % of
