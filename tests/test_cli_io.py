@@ -41,9 +41,17 @@ def test_simulate_writes_everything(tmp_path, capsys):
     data = np.load(out / "trajectory.npz")
     assert data["states"].shape == (5001, 9)
     assert list(data["state_names"][:4]) == ["z", "w", "q", "theta"]
-    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t", "z", "w"] and "planing_force" in header
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:3] == ["t [s]", "z [m]", "w [m/s]"] and "planing_force [N]" in header
+    assert len(header) == len(set(header))              # the applied angles appear once
+    assert "delta_f [rad]" in header and "delta_f_rate [rad/s]" in header
+    assert len(lines) == 1 + 501                        # every 1 ms of 0.5 s by default
     assert json.loads((out / "summary.json").read_text()) == summary
+    prov = summary["provenance"]
+    assert prov["x0"][:4] == [0.05, 0.0, 0.0, 0.0] and prov["params"]["disturbance"]
+    assert prov["controller"]["gain"]["source"] == "controller"
+    assert prov["library"]["build_id"] and prov["versions"]["hssv_casadi"]
 
 
 def test_simulate_divergence_is_reported(tmp_path, capsys, model):
@@ -84,6 +92,14 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path):
         files.atomic_write_json(path, {"a": Boom()})
     assert json.loads(path.read_text()) == {"a": 1}
     assert os.listdir(tmp_path) == ["x.json"]
+
+
+def test_result_files_get_the_usual_mode(tmp_path):
+    """Not mkstemp's 0600: what any new file gets under the process umask."""
+    path = files.atomic_write_text(tmp_path / "r.md", "x")
+    plain = tmp_path / "plain"
+    plain.write_text("x")
+    assert path.stat().st_mode & 0o777 == plain.stat().st_mode & 0o777 == 0o666 & ~files._UMASK
 
 
 def test_json_nan_is_null(tmp_path):

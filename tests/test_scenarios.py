@@ -91,8 +91,14 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, monkeyp
     report = reproduce(tmp_path, model).read_text()
     for n in (2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 17, 18):
         assert list(tmp_path.glob(f"fig{n:02d}_*.png")), n
-    assert report.index("## Headline") < report.index("## The paper's claims") \
-        < report.index("## Choices made")
+    # the summary first (verdicts, then the claims), then the headline and the choices
+    assert report.index("## Summary") < report.index("### The paper's claims") \
+        < report.index("## Headline") < report.index("## Choices made")
+    assert "| **ladrc-depth** | works |" in report and "| **pp** | diverges |" in report
+    # the interactive report, rendered from summary.json and report_data.npz
+    page = (tmp_path / "report.html").read_text()
+    assert page.count("Plotly.newPlot") >= 7 and "ladrc-depth_dist_limited" in page
+    assert "MPC solve times" not in page              # no MPC in this summary
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["b_study"]["b_paper"]["max_real_part"] > 100.0
     assert summary["headline"]["pp_limited"]["diverged_at_s"] is not None
@@ -132,7 +138,7 @@ def test_reproduce_sweeps_discard_an_earlier_runs_chunks(tmp_path):
 
 def test_reproduce_sweeps_run_on_the_given_model(tmp_path, monkeypatch, model):
     """reproduce(out, model=m): the sweep section runs on m's library, from fresh folders."""
-    from hssv_casadi.report import reproduction
+    from hssv_casadi.studies import reproduction
     from hssv_casadi.studies.shipped import ShippedStudies
 
     seen = {}
@@ -142,5 +148,5 @@ def test_reproduce_sweeps_run_on_the_given_model(tmp_path, monkeypatch, model):
         return ShippedStudies((), 0, 0)
 
     monkeypatch.setattr(reproduction, "run_shipped_studies", fake_run)
-    reproduction._sweeps_section(model, tmp_path)
+    reproduction.sweeps_study(model, tmp_path)
     assert seen["library_dir"] == model.directory and seen["fresh"] is True

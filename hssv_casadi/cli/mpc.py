@@ -38,7 +38,7 @@ def run(args, scenario):
     diverged = None
     try:
         res = simulate_mpc(scenario.params, opts, x0=scenario.x0, t_final=scenario.t_final,
-                           dt=scenario.dt, record_every=args.record_every)
+                           dt=scenario.dt, record_every=args.record_every or 1)
     except SimulationDiverged as exc:
         diverged, res = exc, exc.partial
     extra = {"mpc": res.extra["mpc"]} if res is not None else {}

@@ -1,12 +1,11 @@
-"""The MPC's rows and section of ``make reproduce`` (rendered from the studies' data)."""
+"""The MPC's rows and section of ``make reproduce``, rendered from the computed
+:class:`~hssv_casadi.studies.mpc.MpcStudy` (nothing runs here)."""
 
 from __future__ import annotations
 
 import math
 
-from .. import scenarios
-from ..params import Actuators, Params
-from ..studies import mpc as studies
+from ..studies.mpc import MC_REL, MpcStudy
 
 
 def _fmt(v, spec=".4g") -> str:
@@ -17,28 +16,20 @@ def _fmt(v, spec=".4g") -> str:
     return format(v, spec)
 
 
-def headline_runs(model) -> dict:
-    """{name: summary} of the MPC variants with ideal/limited servos, r = 0 and the pulse
-    (names as the headline's: ``mpc_limited``, ``mpc_dist_ideal``, ...). The MPC's command
-    never asks beyond a limit, so the two servo models give the same run (both are run)."""
-    out = {}
-    for v in studies.VARIANTS:
-        for dist_name, dist in (("", None), ("_dist", scenarios.DISTURBANCE)):
-            for mode in ("ideal", "limited"):
-                plant = Params(actuators=Actuators(mode=mode),
-                               **({"disturbance": dist} if dist else {}))
-                out[f"{v}{dist_name}_{mode}"] = studies.run_mpc(v, plant, scenarios.X0, model)
-    return out
+def time_at_limits(s: dict) -> float:
+    """The four times asking beyond a limit (both actuators, angle and rate), summed."""
+    return sum(s[u][f"time_at_{k}_limit_s"] for u in ("delta_c", "delta_f")
+               for k in ("angle", "rate"))
 
 
 def _pair(s, key, f=".3g"):
     return f'{s["delta_c"][key]:{f}} / {s["delta_f"][key]:{f}}'
 
 
-def headline_rows(runs: dict) -> list[str]:
+def headline_rows(st: MpcStudy) -> list[str]:
     """Rows in the headline table's columns."""
     lines = []
-    for name, s in runs.items():
+    for name, s in st.headline.items():
         design, mode = name.rsplit("_", 1)
         dist = "pulse" if design.endswith("_dist") else "-"
         design = design.removesuffix("_dist")
@@ -54,22 +45,11 @@ def headline_rows(runs: dict) -> list[str]:
     return lines
 
 
-def robustness_runs(model, speeds=(60.0, 90.0)) -> dict:
-    out = {}
-    for v in studies.VARIANTS:
-        row = {"largest_pulse_m_s2": studies.largest_pulse(v, model)}
-        for V in speeds:
-            plant, x0 = studies.SCENARIOS[f"V = {V:g} m/s (model 75)"]
-            row[f"V{V:g}"] = studies.run_mpc(v, plant, x0, model)
-        out[v] = row
-    return out
-
-
-def robustness_rows(rows: dict, speeds=(60.0, 90.0)) -> list[str]:
+def robustness_rows(st: MpcStudy) -> list[str]:
     lines = []
-    for name, row in rows.items():
+    for name, row in st.robustness.items():
         cells = []
-        for V in speeds:
+        for V in st.speeds:
             s = row[f"V{V:g}"]
             if s.get("diverged_at_s") is not None:
                 cells.append(f"diverges at {s['diverged_at_s']:.3f} s")
@@ -93,21 +73,18 @@ def _verdict(r: dict, row: dict, c: dict) -> str:
                    "larger")
     s, b = r["settling_s"], r["best_settling_s"]
     if b is not None and (s is None or math.isnan(s) or s > b):
-        lim = studies.time_at_limits(row[c["best_settling"]])
-        bad.append(f"settles {_fmt(s - b if s is not None else None, '.3g')} s later than "
-                   f"{c['best_settling']}" + (f" (which asks beyond a limit for {lim:.3g} s)"
-                                             if lim > 0 else ""))
+        lim = time_at_limits(row[c["best_settling"]])
+        late = None if s is None or math.isnan(s) else s - b
+        bad.append(f"settles {_fmt(late, '.3g')} s later than {c['best_settling']}"
+                   + (f" (which asks beyond a limit for {lim:.3g} s)" if lim > 0 else ""))
     return "as good or better" if not bad else "; ".join(bad)
 
 
-def section(model, out=None) -> tuple[str, dict]:
+def section(st: MpcStudy, out=None) -> tuple[str, dict]:
     """The MPC section: scenarios beside the shipped designs, the comparison with the best
     shipped design, the Monte Carlo, and the solve times."""
-    table = studies.scenario_table(model)
-    cmp = studies.comparison(table)
-    mc = studies.monte_carlo(model)
-    timing = studies.timing_summary(table)
-    designs = [c.name for c in studies.shipped_designs()] + list(studies.VARIANTS)
+    table, cmp, mc, timing = st.scenarios, st.comparison, st.monte_carlo, st.timing
+    designs = list(st.shipped) + list(st.variants)
     md = ["## Constrained nonlinear MPC (docs/mpc.md)", "",
           "**mpc**: the OCP on the plant and servo graphs (N = 20, Ts = 5 ms, multiple shooting "
           "with RK4, rate and angle limits as hard constraints, the transom kept off the cavity "
@@ -127,7 +104,7 @@ def section(model, out=None) -> tuple[str, dict]:
             else:
                 cells.append(f"{100 * abs(s['final_depth_error_m']):.3g} cm, "
                              f"{_fmt(s['settling_time_s'], '.3g')} s, "
-                             f"{studies.time_at_limits(s):.3g} s")
+                             f"{time_at_limits(s):.3g} s")
         md.append(f"| {sc} | " + " | ".join(cells) + " |")
     md += ["", "Cells: |final depth error|, 2 % settling time, total time at a limit (the "
            "four actuator limits summed; 0 = never asked beyond one).", "",
@@ -137,15 +114,16 @@ def section(model, out=None) -> tuple[str, dict]:
     for sc, c in cmp.items():
         for v, r in c["mpc"].items():
             if r["diverged"]:
-                md.append(f"| {sc} | {v} | diverges | - | - |")
+                md.append(f"| {sc} | {v} | diverges | - | - | - |")
                 continue
             md.append(f"| {sc} | {v} | {100 * r['final_error_m']:.3g} / "
                       f"{100 * r['best_final_error_m']:.3g} ({c['best_final_error']}) | "
                       f"{_fmt(r['settling_s'], '.3g')} / {_fmt(r['best_settling_s'], '.3g')} "
                       f"({c['best_settling']}) | {r['time_at_limits_s']:.3g} | "
                       f"{_verdict(r, table[sc], c)} |")
-    md += ["", f"Monte Carlo: {studies.MC_RUNS} Latin-hypercube samples of the vehicle "
-           f"parameters of the sweeps (+-{100 * studies.MC_REL:g} %), limited servos, "
+    n_mc = next(iter(mc.values()))["n"]
+    md += ["", f"Monte Carlo: {n_mc} Latin-hypercube samples of the vehicle "
+           f"parameters of the sweeps (+-{100 * MC_REL:g} %), limited servos, "
            "z0 = 5 cm; every design on the same samples, designed for (the MPC: predicting "
            "with) the nominal vehicle.", "",
            "| design | diverged | at a limit | |final z| median / p95 [mm] | settling median "

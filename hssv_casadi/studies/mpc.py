@@ -10,6 +10,7 @@ import concurrent.futures as cf
 import dataclasses
 import math
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -242,5 +243,56 @@ def timing_summary(table: dict) -> dict:
     return out
 
 
-__all__ = ["VARIANTS", "SCENARIOS", "scenario_table", "comparison", "largest_pulse",
-           "monte_carlo", "mc_stats", "timing_summary", "timing_stats", "Disturbance"]
+def headline_runs(model) -> dict:
+    """{name: summary} of the MPC variants with ideal/limited servos, r = 0 and the pulse
+    (names as the headline's: ``mpc_limited``, ``mpc_dist_ideal``, ...). The MPC's command
+    never asks beyond a limit, so the two servo models give the same run (both are run)."""
+    out = {}
+    for v in VARIANTS:
+        for dist_name, dist in (("", None), ("_dist", scenarios.DISTURBANCE)):
+            for mode in ("ideal", "limited"):
+                plant = Params(actuators=Actuators(mode=mode),
+                               **({"disturbance": dist} if dist else {}))
+                out[f"{v}{dist_name}_{mode}"] = run_mpc(v, plant, scenarios.X0, model)
+    return out
+
+
+def robustness_runs(model, speeds=(60.0, 90.0)) -> dict:
+    """{variant: {"largest_pulse_m_s2", "V60": summary, "V90": summary}}."""
+    out = {}
+    for v in VARIANTS:
+        row = {"largest_pulse_m_s2": largest_pulse(v, model)}
+        for V in speeds:
+            plant, x0 = SCENARIOS[f"V = {V:g} m/s (model 75)"]
+            row[f"V{V:g}"] = run_mpc(v, plant, x0, model)
+        out[v] = row
+    return out
+
+
+@dataclass(frozen=True)
+class MpcStudy:
+    """Everything the report shows of the MPC (all JSON-ready summaries)."""
+
+    headline: dict        # headline_runs
+    robustness: dict      # robustness_runs
+    speeds: tuple
+    scenarios: dict       # scenario_table
+    comparison: dict      # comparison
+    monte_carlo: dict     # {design: mc_stats}
+    timing: dict          # timing_summary
+    shipped: tuple        # names of the shipped designs, in the tables' order
+    variants: tuple
+
+
+def mpc_study(model, speeds=(60.0, 90.0)) -> MpcStudy:
+    table = scenario_table(model)
+    return MpcStudy(headline=headline_runs(model), robustness=robustness_runs(model, speeds),
+                    speeds=tuple(speeds), scenarios=table, comparison=comparison(table),
+                    monte_carlo=monte_carlo(model), timing=timing_summary(table),
+                    shipped=tuple(c.name for c in shipped_designs()),
+                    variants=tuple(VARIANTS))
+
+
+__all__ = ["VARIANTS", "SCENARIOS", "MpcStudy", "mpc_study", "scenario_table", "comparison",
+           "largest_pulse", "monte_carlo", "mc_stats", "timing_summary", "timing_stats",
+           "headline_runs", "robustness_runs", "Disturbance"]
