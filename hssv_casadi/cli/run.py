@@ -15,7 +15,7 @@ from ..analysis.linearize import plant_jacobians
 from ..analysis.trim import level_trim
 from ..controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
 from ..errors import ParameterError, SimulationDiverged
-from ..files import jsonable
+from ..files import atomic_write_csv, jsonable
 from ..gains import operating_point
 from ..params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
 from ..plots import overview_figure, save
@@ -24,6 +24,7 @@ from ..runtime import load_compiled
 from ..runtime.runs import provenance, run_summary, save_run
 from ..scenario_files import load_scenario
 from ..scenarios import Scenario
+from . import mpc as mpc_cli
 from .common import read_gain_with_source, vehicle, vehicle_args
 
 
@@ -46,7 +47,9 @@ def _simulate_scenario(args):
             or args.ladrc_preset != controllers.DEFAULT_LADRC_PRESET:
         raise ParameterError("--controller", args.controller,
                              "ladrc when --b, --omega-c, --omega-o or --ladrc-preset is given")
-    ctrl = controllers.by_name(args.controller, v, **opts)
+    # the MPC's loop replaces K and the LADRC (hssv_casadi.mpc.loop): the scenario is open loop
+    ctrl = controllers.by_name("open-loop" if args.controller in mpc_cli.MPC_CONTROLLERS
+                               else args.controller, v, **opts)
     gain = ctrl.K if K is None else K
     x0 = args.x0 if args.x0 is not None else [args.z0, 0.0, 0.0, 0.0]
     dist = Disturbance(amplitude=args.disturbance[0], start=args.disturbance[1],
@@ -74,19 +77,26 @@ def cmd_simulate(args) -> int:
     params = sc.params
     veh = params.vehicle
     model = load_compiled()
-    diverged = None
-    try:
-        res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                             record_every=args.record_every or 1)
-    except SimulationDiverged as exc:
-        diverged, res = exc, exc.partial
+    diverged, mpc_extra = None, {}
+    if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS:
+        # the MPC's loop over the compiled plant (hssv_casadi.mpc.loop)
+        res, diverged, mpc_extra = mpc_cli.run(args, sc)
+        if res is not None:
+            params = res.params
+    else:
+        try:
+            res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
+                                 record_every=args.record_every or 1)
+        except SimulationDiverged as exc:
+            diverged, res = exc, exc.partial
     lad = params.ladrc
     extra = {
         "controller": label, "description": sc.description, "K": params.gain.tolist(),
         "ladrc": {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
                   "omega_c": lad.omega_c, "omega_o": lad.omega_o,
                   "output_row": list(lad.output_row), "input_row": list(lad.input_row)},
-        "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}}
+        "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention},
+        **mpc_extra}
     prov = provenance(res, model=model, t_final=sc.t_final, controller=label,
                       description=sc.description, gain=gain_info) if res is not None else None
     summary = run_summary(res, diverged_at_s=diverged.time_s if diverged else None,
@@ -97,6 +107,8 @@ def cmd_simulate(args) -> int:
         # every recorded row when --record-every is given
         save_run(out, res, summary, csv_every_rows=1 if args.record_every else None)
         if res is not None:
+            if mpc_extra:
+                atomic_write_csv(out / "mpc_commands.csv", *mpc_cli.command_table(res))
             save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
                  out / "simulation.png")
     if args.json or not args.out:
@@ -150,10 +162,12 @@ def register(sub) -> None:
     s.add_argument("--scenario", metavar="FILE",
                    help="a scenario TOML file (scenarios/*.toml); other options except "
                         "--actuators, --out, --json, --record-every are then ignored")
-    s.add_argument("--controller", choices=CONTROLLERS, default="pp",
+    s.add_argument("--controller", choices=CONTROLLERS + mpc_cli.MPC_CONTROLLERS, default="pp",
                    help="pp: robust placement of the paper's poles (default); pp-slow: slower "
                         "poles; lqr-rate: LQR with a rate penalty; paper-k: the paper's "
-                        "printed K (Eq. 32); ladrc: LADRC (see --ladrc-preset)")
+                        "printed K (Eq. 32); ladrc: LADRC (see --ladrc-preset); "
+                        + mpc_cli.HELP)
+    mpc_cli.add_arguments(s)
     s.add_argument("--ladrc-preset", choices=LADRC_PRESETS, default=DEFAULT_LADRC_PRESET,
                    help="depth: this project's anti-saturation design (default); paper: "
                         "the paper's wiring with b = 10; paper-model-b: with the model's b")

@@ -16,6 +16,7 @@ from ..analysis.roa import roa_estimate
 from ..errors import NoStabilisingSolution
 from ..runtime import load_compiled
 from .design import design_study
+from .mpc import mpc_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
 from .roa import WIDE_FRACTION
@@ -71,6 +72,7 @@ STUDIES = [
     ("leso", lambda model, out: leso_study(model)),
     ("ladrc_figures", lambda model, out: ladrc_figures_study(model)),
     ("sweeps", sweeps_study),
+    ("mpc", lambda model, out: mpc_study(model)),
 ]
 
 
