@@ -4,6 +4,8 @@ Writes, atomically:
   generated/hssv_gen.c, generated/hssv_gen.h   CasADi-generated code
   generated/hssv_config.h                      sizes and the build id for codegen/sim_driver.c
   generated/manifest.json                      what the loader checks (hssv_casadi.runtime.library)
+  generated/hssv_mpc_gen.c, hssv_mpc_id.c,
+  generated/mpc_manifest.json                  the MPC's functions (hssv_casadi.mpc.compiled)
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from hssv_casadi import layout, metrics
 from hssv_casadi.runtime import identity as codegen_info
 from hssv_casadi.files import atomic_write_text, repository_root
 from hssv_casadi.functions import STEP_MODES, BuildOptions, build
+from hssv_casadi.mpc.compiled import write_generated as write_mpc
 
 from hssv_casadi.model.coefficients import PD_INDEX
 
@@ -166,8 +169,10 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(out / "hssv_step_simd.h", step_simd_src)
     atomic_write_text(out / "hssv_batch_config.h", batch_config(manifest))
     atomic_write_text(out / "manifest.json", codegen_info.dump_manifest(manifest))
+    # The MPC's functions (QP data of the real-time iteration): own C, id and manifest.
+    mpc = write_mpc(out)
     print(f"wrote {out}/{codegen_info.C_BASENAME}.c ({len(c_src)} bytes), build id "
-          f"{manifest['build_id'][:16]}")
+          f"{manifest['build_id'][:16]}; MPC functions, build id {mpc['build_id'][:16]}")
     return 0
 
 

@@ -29,7 +29,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("runtime",),
     ("analysis",),
     ("controllers", "gains"),
-    ("scheduling",),
+    ("scheduling", "mpc"),
     ("scenarios", "scenario_files"),
     ("plots", "run_plots"),
     ("studies",),

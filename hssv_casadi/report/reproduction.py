@@ -25,6 +25,7 @@ from ..studies.reproduction import SweepsStudy, compute_all
 from ..studies.roa import RoaStudy
 from ..studies.roa_maps import attracted
 from .data import MC_PEAK_COLUMNS, ReportData
+from . import mpc as mpc_report
 from .design import render as design_render
 from .envelope import envelope_section
 from .html import write_report
@@ -122,8 +123,8 @@ def _deg_pair(s, key):
     return f'{s["delta_c"][key]:.3g} / {s["delta_f"][key]:.4g}'
 
 
-def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = None
-                     ) -> tuple[str, dict]:
+def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = None,
+                     mpc=None) -> tuple[str, dict]:
     """The headline: every design, ideal and limited actuators, r = 0 and the disturbance.
     ``data`` keeps each run's decimated time history for the interactive report."""
 
@@ -155,6 +156,10 @@ def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = Non
             f"{_fmt(zf) if o.diverged is None else '-'} | "
             f"{_fmt(s['settling_time_s']) if o.diverged is None else '-'} | "
             f"{eig:.4g} | {_fmt(s.get('diverged_at_s'))} |")
+    if mpc is not None:
+        # the MPC's rows (report.mpc, from studies.mpc): same columns, the same scenarios
+        lines += mpc_report.headline_rows(mpc)
+        summaries.update(mpc.headline)
     pick = [o for o in outcomes if o.scenario.name in
             ("pp_ideal", "ladrc-depth_ideal", "pp-slow_ideal", "lqr-rate_ideal")]
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, r = 0, ideal actuators"),
@@ -170,7 +175,7 @@ def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = Non
         "Designs, pulse disturbance, limited actuators"
         + (f" (diverging, not drawn: {', '.join(gone)})" if gone else "")),
         out / "designs_dist_limited.png")
-    robust_md, robust = _robustness(st.robustness, st.speeds)
+    robust_md, robust = _robustness(st.robustness, st.speeds, mpc)
     summaries["robustness"] = robust
     d = DISTURBANCE
     text = [
@@ -204,7 +209,7 @@ def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = Non
     return "\n".join(text), summaries
 
 
-def _robustness(rows, speeds) -> tuple[str, dict]:
+def _robustness(rows, speeds, mpc=None) -> tuple[str, dict]:
     """Largest pulse survived (limited servos) and the designs at off-design speeds, from the
     computed :class:`~hssv_casadi.studies.paper_scenarios.RobustnessRow` s."""
 
@@ -232,12 +237,15 @@ def _robustness(rows, speeds) -> tuple[str, dict]:
         out[c.name] = row
         lines.append(f"| {c.name} | {_fmt(amp) if amp is not None else 'none (< 5)'} | "
                      + " | ".join(cells) + " |")
+    if mpc is not None:
+        lines += mpc_report.robustness_rows(mpc)
+        out.update(mpc.robustness)
     return "\n".join(lines), out
 
 
 def _verdict(summaries: dict) -> str:
     """Which design wins on which metric (computed from the runs, limited servos + pulse)."""
-    names = ("pp", "ladrc-depth", "pp-slow", "lqr-rate")
+    names = ("pp", "ladrc-depth", "pp-slow", "lqr-rate", "mpc", "mpc-cascade")
     metrics = {
         "lowest peak rate (max over both actuators) [deg/s]":
             lambda s: max(s["delta_c"]["peak_rate_deg_s"], s["delta_f"]["peak_rate_deg_s"]),
@@ -427,6 +435,7 @@ SECTIONS = [
     ("ladrc_figures", ladrc_figures_section),
     ("sweeps", _sweeps_section),
     ("envelope", envelope_section),
+    ("mpc", mpc_report.section),
 ]
 
 
@@ -448,7 +457,8 @@ def reproduce(out: str | Path, model=None) -> Path:
                         f"step to hssv_casadi.studies.reproduction.STUDIES")
     data = ReportData()
     summary = {}
-    head_md, summary["headline"] = headline_section(studies["headline"], out, data)
+    head_md, summary["headline"] = headline_section(studies["headline"], out, data,
+                                                    mpc=studies.get("mpc"))
     bodies = []
     for key, section in SECTIONS:
         st = studies[key]

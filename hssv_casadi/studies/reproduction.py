@@ -18,6 +18,7 @@ from ..runtime import load_compiled
 from ..runtime.batch import load_batch
 from .design import design_study
 from .envelope import run_all as envelope_all
+from .mpc import mpc_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
 from .roa import WIDE_FRACTION
@@ -74,6 +75,7 @@ STUDIES = [
     ("ladrc_figures", lambda model, out: ladrc_figures_study(model)),
     ("sweeps", sweeps_study),
     ("envelope", lambda model, out: envelope_all(model, load_batch(model.directory))),
+    ("mpc", lambda model, out: mpc_study(model)),
 ]
 
 
