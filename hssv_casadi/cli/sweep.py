@@ -7,15 +7,14 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from ..files import atomic_write_json, atomic_write_npz, atomic_write_text, jsonable
+from ..files import atomic_write_json, atomic_write_text, jsonable
 from ..plots import save
 from ..report.sweeps import mc_figure, mc_markdown, roa_figure
 from ..studies import run_sweep
 from ..studies.configs import load_config
+from ..studies.export import export_csv, export_npz
 from ..studies.monte_carlo import mc_summary
-from ..studies.roa_maps import reference_final_state, roa_summary
+from ..studies.roa_maps import roa_summary
 
 
 def cmd_sweep(args) -> int:
@@ -35,23 +34,37 @@ def cmd_sweep(args) -> int:
         if client is not None:
             client.close()
     out = Path(args.out)
-    atomic_write_npz(out / "results.npz", names=np.array(res.names), values=res.values,
-                     x0=res.x0, x_final=res.x_final, raw=res.raw,
-                     **{f"col_{k}": v for k, v in res.columns.items()})
+    export_npz(res, out / "results.npz")
+    export_csv(res, out / "results.csv")
+    written = ["chunks/", "results.npz", "results.csv"]
     summary: dict = {"study": study, "n": len(res), "names": list(res.names)}
+    lines = []
     if study == "roa":
-        x_ref = reference_final_state(sweep)
-        summary.update(roa_summary(res, x_ref))
-        save(roa_figure(res, x_ref, title=f"Empirical ROA, {Path(args.config).stem}"),
+        summary.update(roa_summary(res))
+        save(roa_figure(res, title=f"Empirical ROA, {Path(args.config).stem}"),
              out / "roa.png")
+        written.append("roa.png")
+        lines.append(f"{len(res)} runs: {100 * summary['fraction_attracted']:.1f} % attracted, "
+                     f"{100 * summary['fraction_diverged']:.1f} % diverged")
+        if "attracted_text" in summary:
+            lines.append(summary["attracted_text"])
     elif study == "monte_carlo":
         summary.update(mc_summary(res))
         atomic_write_text(out / "monte_carlo.md", mc_markdown({"this run": summary}))
         save(mc_figure(res), out / "monte_carlo.png")
+        written += ["monte_carlo.md", "monte_carlo.png"]
+        lines.append(f"{len(res)} runs: {100 * summary['fraction_diverged']:.1f} % diverged, "
+                     f"{100 * summary['fraction_saturating']:.1f} % ask beyond a servo limit")
     else:
         summary["fraction_diverged"] = float(res.columns["diverged"].mean())
+        lines.append(f"{len(res)} runs: {100 * summary['fraction_diverged']:.1f} % diverged")
     atomic_write_json(out / "summary.json", summary)
-    print(json.dumps(jsonable(summary), indent=2), file=sys.stdout)
+    written.append("summary.json")
+    lines.append(f"wrote {out}: {', '.join(written)}")
+    if args.json:
+        print(json.dumps(jsonable(summary), indent=2))
+    for line in lines:  # with --json the numbers go to stdout, these lines to stderr
+        print(line, file=sys.stderr if args.json else sys.stdout)
     return 0
 
 
@@ -65,4 +78,6 @@ def register(subparsers) -> None:
     s.add_argument("--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at "
                                                      "ADDRESS (tcp://host:8786)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON (the "
+                                                       "summary lines then go to stderr)")
     s.set_defaults(func=cmd_sweep)

@@ -12,32 +12,84 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .. import layout
+from ..errors import ParameterError
 from ..params import Params
 from ..plots import save
 from ..studies.collect import SweepResult
 from ..studies.monte_carlo import MC_FAILURES_SHOWN, MC_PARAMETERS
-from ..studies.roa_maps import ATTRACTED_W_M_S, ATTRACTED_Z_M, attracted
+from ..studies.roa_maps import (ATTRACTED_W_M_S, ATTRACTED_Z_M, attracted, attracted_interval,
+                                interval_text, varying_names)
 from ..studies.shipped import ShippedStudies
 
 
-def roa_figure(res: SweepResult, x_ref, title: str = "Empirical region of attraction",
+_OUTCOME_COLOURS = ("#d62728", "#ffbf00", "#2ca02c")
+_OUTCOME_LABELS = ("diverged", "bounded, elsewhere or not settled", "attracted")
+
+
+def _axis_label(name: str) -> str:
+    units = dict(zip(layout.PLANT_STATES + layout.INPUTS,
+                     layout.PLANT_STATE_UNITS + layout.INPUT_UNITS))
+    if name.startswith("x0."):
+        return f"initial {name[3:]} [{units.get(name[3:], '-')}]"
+    return name
+
+
+def roa_line_figure(res: SweepResult, x_ref=None, title: str = "Empirical region of attraction"):
+    """The one-axis map: each sample's outcome along the axis the sweep varies, the attracted
+    interval around the equilibrium shaded, and the settling time of z below."""
+    (name,) = varying_names(res)
+    v = res.value(name)
+    code = np.where(attracted(res, x_ref), 2,
+                    np.where(res.columns["diverged"].astype(bool), 0, 1))
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 4.8), sharex=True,
+                                  gridspec_kw={"height_ratios": (1, 1.6)})
+    iv = attracted_interval(res, x_ref)
+    if iv is not None and iv["low"] is not None:
+        for a in (ax, ax2):
+            a.axvspan(iv["low"], iv["high"], color=_OUTCOME_COLOURS[2], alpha=0.12, lw=0)
+    for k in range(3):
+        m = code == k
+        ax.scatter(v[m], np.full(m.sum(), k), s=18, color=_OUTCOME_COLOURS[k],
+                   label=f"{_OUTCOME_LABELS[k]} ({m.sum()})")
+    ax.set_yticks([0, 1, 2], ["diverged", "elsewhere", "attracted"])
+    ax.set_ylim(-0.6, 2.6)
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, fontsize=7, frameon=False)
+    ts = res.columns["settling_time_s"]
+    ax2.plot(v[np.isfinite(ts)], ts[np.isfinite(ts)], ".", color="k", ms=4)
+    ax2.set_ylabel("z settling time (2 %) [s]")
+    ax2.set_xlabel(_axis_label(name))
+    for a in (ax, ax2):
+        a.grid(True, alpha=0.3)
+    fig.suptitle(title + (f"\n{interval_text(iv, short=True)}" if iv is not None else ""),
+                 fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def roa_figure(res: SweepResult, x_ref=None, title: str = "Empirical region of attraction",
                ellipse: tuple | None = None):
-    """Map of attracted / diverged / not settled over the two grid axes.
+    """Map of attracted / diverged / not settled over the two grid axes (one axis, or a second
+    of one value: the line of :func:`roa_line_figure`). ``x_ref``: the steady state the runs
+    must reach (default: the sweep's base run, ``res.x_ref``).
 
     ``ellipse``: optional ``(P, level)`` or ``(P, level, centre)`` over the two axes (SI),
     drawn as the curve (x - centre)^T P (x - centre) = level (for instance a cut through the
     Riccati estimate, :meth:`hssv_casadi.analysis.roa.RoaEstimate.slice`).
     """
-    nx, ny = res.names
-    xs, ys = np.unique(res.value(nx)), np.unique(res.value(ny))
+    if len(varying_names(res)) == 1:
+        return roa_line_figure(res, x_ref, title)
+    names = varying_names(res)
+    xs, ys = (np.unique(res.value(n)) for n in names) if len(names) == 2 else ((), ())
+    if len(names) != 2 or len(xs) * len(ys) != len(res):
+        raise ParameterError("ROA map axes", names, "one or two varying axes of a full grid")
+    nx, ny = names
     code = np.where(attracted(res, x_ref), 2, np.where(res.columns["diverged"].astype(bool), 0, 1))
     grid = code.reshape(xs.size, ys.size).T
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    cmap = matplotlib.colors.ListedColormap(["#d62728", "#ffbf00", "#2ca02c"])
+    cmap = matplotlib.colors.ListedColormap(list(_OUTCOME_COLOURS))
     ax.pcolormesh(xs, ys, grid, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest")
     handles = [matplotlib.patches.Patch(color=c, label=lab) for c, lab in
-               zip(cmap.colors, ("diverged", "bounded, elsewhere or not settled",
-                                  "attracted"))]
+               zip(cmap.colors, _OUTCOME_LABELS)]
     if ellipse is not None:
         P, level = np.asarray(ellipse[0], dtype=float), float(ellipse[1])
         cx, cy = (np.asarray(ellipse[2], float) if len(ellipse) > 2 else np.zeros(2))
@@ -47,10 +99,8 @@ def roa_figure(res: SweepResult, x_ref, title: str = "Empirical region of attrac
         X, Y = X + cx, Y + cy
         ax.contour(X, Y, V, levels=[level], colors="k", linewidths=1.5)
         handles.append(matplotlib.lines.Line2D([], [], color="k", label="Riccati estimate (cut)"))
-    units = dict(zip(layout.PLANT_STATES + layout.INPUTS,
-                     layout.PLANT_STATE_UNITS + layout.INPUT_UNITS))
-    ax.set_xlabel(f"initial {nx[3:]} [{units.get(nx[3:], '-')}]")
-    ax.set_ylabel(f"initial {ny[3:]} [{units.get(ny[3:], '-')}]")
+    ax.set_xlabel(_axis_label(nx))
+    ax.set_ylabel(_axis_label(ny))
     ax.set_title(title)
     ax.legend(handles=handles, loc="upper right", fontsize=8)
     fig.tight_layout()

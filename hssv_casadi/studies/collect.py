@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,6 +13,9 @@ import numpy as np
 from .. import layout
 from ..errors import ParameterError
 from .npz import chunk_path
+
+#: The base run of a sweep (base Params, base x0), written by run_sweep beside sweep.json.
+REFERENCE_FILE = "reference.json"
 
 
 @dataclass(frozen=True)
@@ -25,6 +29,10 @@ class SweepResult:
     raw: np.ndarray             # (n, n_metrics), see hssv_casadi.runtime.batch.METRIC_FIELDS
     columns: dict               # name -> (n,) (see BatchResult.columns)
     out: Path | None = None
+    #: final closed-loop state of the base run (base Params from the sweep's base x0): the
+    #: steady state an ROA map asks its runs to reach; NaN if that run diverged, None if
+    #: unknown (a folder written before it was recorded)
+    x_ref: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.values.shape[0]
@@ -50,8 +58,14 @@ def collect(out: str | os.PathLike, names=None, n_chunks: int | None = None) -> 
         with np.load(path) as z:
             parts.append({k: z[k] for k in z.files})
     cols = sorted(k for k in parts[0] if k.startswith("col_"))
+    x_ref = None
+    ref = out / REFERENCE_FILE
+    if ref.is_file():
+        x_ref = np.array([math.nan if v is None else v
+                          for v in json.loads(ref.read_text())["x_final"]], dtype=float)
     return SweepResult(
         names=tuple(names), values=np.vstack([p["values"] for p in parts]),
         x0=np.vstack([p["x0"] for p in parts]), x_final=np.vstack([p["x_final"] for p in parts]),
         raw=np.vstack([p["raw"] for p in parts]),
-        columns={k[4:]: np.concatenate([p[k] for p in parts]) for k in cols}, out=out)
+        columns={k[4:]: np.concatenate([p[k] for p in parts]) for k in cols}, out=out,
+        x_ref=x_ref)

@@ -4,8 +4,15 @@ Tables and keys (every unknown key is refused by name)::
 
     [sweep]        study = "roa" | "monte_carlo" | "custom"; t_final, dt, chunk_size,
                    threads (C threads a chunk), engine, settling, workers, x0 = [z, w, q, theta]
-    [controller]   kind = "pole_placement" | "gain" | "open_loop"; K (for "gain");
-                   actuators = "limited" | "ideal" | "no_lag"
+    [controller]   kind = one of CONTROLLER_KINDS: "ladrc" | "pp" (= "pole_placement") |
+                   "pp-slow" | "lqr-rate" | "paper-k" | "open-loop" (= "open_loop") | "gain";
+                   actuators = "limited" | "ideal" | "no_lag";
+                   K = [[...], [...]] (2x4 or 2x6; kind = "gain", or to replace a kind's K);
+                   gain_file = "K.json" (a JSON list or an object with key K, relative to the
+                   TOML file; the same role as K);
+                   kind = "ladrc" only: preset = "depth" | "paper" | "paper-model-b",
+                   b, omega_c, omega_o (each overrides the preset; also written
+                   ladrc.preset, ladrc.b, ... or as a [controller.ladrc] table)
     [base]         "group.field" = value: fixed changes to the default Params
     [samples]      kind = "grid" | "random" | "lhs"; n, seed (random, lhs)
     [samples.parameters]
@@ -16,12 +23,13 @@ Tables and keys (every unknown key is refused by name)::
 from __future__ import annotations
 
 import dataclasses
+import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from ..controllers import pole_placement_gain
+from .. import controllers
 from ..errors import ParameterError
 from ..params import ACTUATOR_MODES, Actuators, Params
 from .editing import with_fields
@@ -33,7 +41,9 @@ _KEYS = {
     "": {"sweep", "controller", "base", "samples"},
     "sweep": {"study", "t_final", "dt", "chunk_size", "threads", "engine", "settling",
               "workers", "x0"},
-    "controller": {"kind", "K", "actuators"},
+    "controller": {"kind", "K", "gain_file", "actuators", "preset", "b", "omega_c", "omega_o",
+                   "ladrc"},
+    "controller.ladrc": {"preset", "b", "omega_c", "omega_o"},
     "samples": {"kind", "n", "seed", "parameters"},
 }
 STUDIES = ("roa", "monte_carlo", "custom")
@@ -53,7 +63,103 @@ def _apply_base(params: Params, base: dict) -> Params:
             check_name(name, "[base] key")
         if name.startswith("x0."):
             raise ParameterError(f"[base] key {name!r}", v, "a Params field; set x0 in [sweep]")
+        if name.startswith("ladrc."):
+            # the controller sets the whole LADRC after [base]: a base value would be lost
+            raise ParameterError(f"[base] key {name!r}", v, "LADRC settings in [controller] "
+                                 "(kind = \"ladrc\" with preset, b, omega_c, omega_o): they "
+                                 "shape the design")
     return with_fields(params, base)
+
+
+def _read_gain_file(path: Path) -> np.ndarray:
+    """K from a JSON file: a list (2x4 or 2x6), or an object with key ``K`` (what
+    ``hssv design --out`` writes)."""
+    try:
+        data = json.loads(path.read_text())
+        return np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ParameterError("[controller] gain_file", str(path),
+                             f"a readable JSON file with a gain K ({exc})") from None
+
+
+def _ladrc_options(ctl: dict) -> dict:
+    """preset, b, omega_c, omega_o of a kind = "ladrc" table (flat or under ``ladrc``)."""
+    nested = ctl.get("ladrc", {})
+    if not isinstance(nested, dict):
+        raise ParameterError("[controller] ladrc", nested, "a table of preset, b, omega_c, "
+                             "omega_o")
+    _check_keys(nested, "controller.ladrc")
+    opts = {}
+    for key in ("preset", "b", "omega_c", "omega_o"):
+        if key in ctl and key in nested:
+            raise ParameterError(f"[controller] {key}", ctl[key], f"given once (also "
+                                 f"ladrc.{key} = {nested[key]!r})")
+        if key in ctl or key in nested:
+            opts[key] = ctl.get(key, nested.get(key))
+    for key in ("b", "omega_c", "omega_o"):
+        v = opts.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise ParameterError(f"[controller] {key}", v, "a number")
+    return opts
+
+
+def _named(name: str):
+    def build(params: Params, ctl: dict, K) -> Params:
+        c = controllers.by_name(name, params.vehicle)
+        return c.params(params) if K is None else dataclasses.replace(c.params(params), K=K)
+    return build
+
+
+def _ladrc(params: Params, ctl: dict, K) -> Params:
+    return controllers.ladrc(params.vehicle, K=K, **_ladrc_options(ctl)).params(params)
+
+
+def _gain(params: Params, ctl: dict, K) -> Params:
+    if K is None:
+        raise ParameterError("[controller] K", None, "a 2x4 or 2x6 gain (K or gain_file) "
+                             "with kind = 'gain'")
+    return dataclasses.replace(params, K=K)
+
+
+#: The controllers a sweep TOML names: kind -> builder(params with [base] applied, the
+#: [controller] table, K from K/gain_file or None) -> Params with the controller's K and
+#: LADRC, designed at the base vehicle (the operating point of the sweep).
+#: The extension point for another controller (e.g. an MPC, once it runs in the batch
+#: library): add its kind here, and its own keys to _KEYS["controller"].
+CONTROLLER_KINDS = {
+    "ladrc": _ladrc,
+    "pp": _named("pp"), "pole_placement": _named("pp"),
+    "pp-slow": _named("pp-slow"),
+    "lqr-rate": _named("lqr-rate"),
+    "paper-k": _named("paper-k"),
+    "open-loop": _named("open-loop"), "open_loop": _named("open-loop"),
+    "gain": _gain,
+}
+_LADRC_KEYS = ("preset", "b", "omega_c", "omega_o", "ladrc")
+
+
+def _controller(params: Params, ctl: dict, folder: Path) -> Params:
+    """The base Params with the [controller]'s K and LADRC (every key checked first)."""
+    kind = ctl.get("kind", "pp")
+    if kind not in CONTROLLER_KINDS:
+        raise ParameterError("[controller] kind", kind, f"one of {tuple(CONTROLLER_KINDS)}")
+    if kind != "ladrc":
+        for key in _LADRC_KEYS:
+            if key in ctl:
+                raise ParameterError(f"[controller] {key}", ctl[key],
+                                     "kind = 'ladrc' (the LADRC settings belong to it)")
+    if "K" in ctl and "gain_file" in ctl:
+        raise ParameterError("[controller] gain_file", ctl["gain_file"], "K or gain_file, "
+                             "not both")
+    K = None
+    if "gain_file" in ctl:
+        K = _read_gain_file(folder / str(ctl["gain_file"]))
+    elif "K" in ctl:
+        K = ctl["K"]
+    if K is not None and kind in ("open-loop", "open_loop", "paper-k"):
+        raise ParameterError("[controller] K", "given", f"no K with kind = {kind!r} (it is "
+                             "the kind's own); use kind = 'gain'")
+    return CONTROLLER_KINDS[kind](params, ctl, K)
 
 
 def _samples(spec: dict, base: Params):
@@ -117,19 +223,7 @@ def load_config(path: str | Path) -> tuple[str, Sweep, int]:
     if mode not in ACTUATOR_MODES:
         raise ParameterError("[controller] actuators", mode, f"one of {ACTUATOR_MODES}")
     params = _apply_base(Params(actuators=Actuators(mode=mode)), cfg.get("base", {}))
-    kind = ctl.get("kind", "pole_placement")
-    if kind == "pole_placement":
-        K = pole_placement_gain(params.vehicle)
-    elif kind == "gain":
-        if "K" not in ctl:
-            raise ParameterError("[controller] K", None, "a 2x4 or 2x6 gain with kind = 'gain'")
-        K = ctl["K"]
-    elif kind == "open_loop":
-        K = np.zeros((2, 4))
-    else:
-        raise ParameterError("[controller] kind", kind,
-                             "one of ('pole_placement', 'gain', 'open_loop')")
-    params = dataclasses.replace(params, K=K)
+    params = _controller(params, ctl, path.parent)
     samples = _samples(cfg.get("samples", {}), params)
     kw = {k: sw[k] for k in ("t_final", "dt", "chunk_size", "threads", "engine", "settling",
                              "x0") if k in sw}

@@ -45,7 +45,7 @@ from ..files import atomic_write_bytes, atomic_write_json, jsonable
 from ..params import Params
 from ..runtime.batch import load_batch
 from .build import ROOT, ensure_batch_library
-from .collect import SweepResult, collect
+from .collect import REFERENCE_FILE, SweepResult, collect
 from .editing import apply_sample
 from .executor import local_executor, retryable
 from .npz import chunk_path, npz_bytes
@@ -145,6 +145,20 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     return out
 
 
+def reference_run(sweep: Sweep, model=None) -> dict:
+    """The base run of ``sweep`` (its base Params from its base x0, one trajectory through the
+    batch library): ``{"x0", "x_final", "diverged", "diverged_at_s"}``. Its final state is the
+    loop's steady state (gravity moves it off zero) that an ROA map asks its runs to reach."""
+    model = model or load_batch()
+    x = np.zeros(len(model.cl_states))
+    x[:len(sweep.x0)] = sweep.x0
+    r = model.run(sweep.base, x[None, :], t_final=sweep.t_final, dt=sweep.dt, settling=False,
+                  bounds=sweep.bounds or None)
+    return {"x0": x.tolist(), "x_final": r.x_final[0].tolist(),
+            "diverged": bool(r.diverged[0]),
+            "diverged_at_s": float(r.diverged_at_s[0]) if r.diverged[0] else None}
+
+
 def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | None = None,
               workers: int | None = None, progress: bool | None = None,
               library_dir: str | os.PathLike | None = None,
@@ -188,6 +202,8 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     else:
         atomic_write_json(pfile, {"plan_sha256": plan_hash, "batch_build_id": build_id,
                                   "plan": plan})
+    if not (out / REFERENCE_FILE).is_file():
+        atomic_write_json(out / REFERENCE_FILE, reference_run(sweep, model))
     values = sweep.sample_values()
     names = sweep.samples.names
     todo = [c for c in range(sweep.n_chunks) if not chunk_path(out, c).is_file()]
