@@ -274,3 +274,42 @@ def test_parameter_units_come_from_params():
 
     assert name_unit("vehicle.V") == "m/s" and name_unit("actuators.rate_max") == "rad/s"
     assert name_unit("vehicle.sigma") == "-" and name_unit("x0.q") == "rad/s"
+
+
+# --- the forkserver guard ---------------------------------------------------------------------
+
+SCRIPT = """
+import hssv_casadi as hc
+from hssv_casadi.studies import RandomUniform, Sweep, run_sweep
+
+def main():
+    base = hc.Params(K=hc.pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
+    sw = Sweep(base=base, samples=RandomUniform({"vehicle.V": (67.5, 82.5)}, n=8, seed=1),
+               t_final=0.1, chunk_size=4)
+    print("runs", len(run_sweep(sw, OUT, workers=2, progress=False)))
+"""
+
+
+@pytest.mark.parametrize("tail, ok", [
+    ("main()\n", False),                                   # the user's script of issue 13
+    ("if True:\n    main()\n", False),
+    ('if __name__ == "__main__":\n    main()\n', True),
+    ('if "__main__" == __name__:\n    main()\n', True),
+])
+def test_unguarded_script_gets_one_error_naming_the_guard(tmp_path, tail, ok):
+    import subprocess
+    import sys
+
+    script = tmp_path / "user_script.py"
+    script.write_text(f"OUT = {str(tmp_path / 'out')!r}\n" + SCRIPT + tail)
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                       timeout=300, cwd=tmp_path)
+    if ok:
+        assert r.returncode == 0 and "runs 8" in r.stdout, r.stderr[-2000:]
+    else:
+        assert r.returncode == 1
+        assert "BrokenProcessPool" not in r.stderr
+        last = r.stderr.strip().splitlines()[-1]
+        assert last.startswith("hssv_casadi.errors.ParameterError: workers = 2")
+        assert 'if __name__ == "__main__":' in last and f"{script} (line" in last
+        assert not (tmp_path / "out").exists()  # refused before any work

@@ -3,8 +3,11 @@ or a Dask cluster's executor), and which chunk failures are worth a retry."""
 
 from __future__ import annotations
 
+import ast
 import concurrent.futures as cf
 import multiprocessing as mp
+import sys
+from pathlib import Path
 
 from ..errors import LibraryError, ParameterError, SimulationDiverged
 
@@ -21,10 +24,65 @@ class SerialExecutor(cf.Executor):
         return f
 
 
+def _is_main_guard(node: ast.AST) -> bool:
+    """``if __name__ == "__main__":`` (either order of the comparison)."""
+    if not (isinstance(node, ast.If) and isinstance(node.test, ast.Compare)
+            and len(node.test.ops) == 1 and isinstance(node.test.ops[0], ast.Eq)):
+        return False
+    sides = [node.test.left, *node.test.comparators]
+    return (any(isinstance(x, ast.Name) and x.id == "__name__" for x in sides)
+            and any(isinstance(x, ast.Constant) and x.value == "__main__" for x in sides))
+
+
+def unguarded_main_line() -> tuple[str, int] | None:
+    """(script, line) when the current call comes from the top level of the ``__main__``
+    script outside an ``if __name__ == "__main__":`` block, else None (a guarded call, an
+    interactive session, a notebook, a call from an imported module).
+
+    Such a script cannot start worker processes: with the forkserver start method each worker
+    imports the main script again (as ``__mp_main__``), so its top level would start the
+    sweep again in every worker, which multiprocessing refuses: the workers die and the pool
+    reports only ``BrokenProcessPool``."""
+    path = getattr(sys.modules.get("__main__"), "__file__", None)
+    if not path:
+        return None
+    frame = sys._getframe(1)
+    while frame is not None:
+        if (frame.f_code.co_name == "<module>" and frame.f_globals.get("__name__") == "__main__"
+                and frame.f_code.co_filename == path):
+            break
+        frame = frame.f_back
+    if frame is None:
+        return None
+    line = frame.f_lineno
+    try:
+        tree = ast.parse(Path(path).read_text())
+    except (OSError, SyntaxError, ValueError):
+        return None  # cannot tell: let multiprocessing decide
+    for node in ast.walk(tree):
+        if _is_main_guard(node) and node.body[0].lineno <= line <= node.end_lineno:
+            return None
+    return path, line
+
+
+def check_main_guard(workers: int) -> None:
+    """Refuse, before any process starts, a local pool asked for from an unguarded script
+    (:func:`unguarded_main_line`), with one error that says what to add."""
+    where = unguarded_main_line()
+    if where is not None:
+        raise ParameterError(
+            "workers", workers,
+            f"1, or the call under `if __name__ == \"__main__\":` in {where[0]} (line "
+            f"{where[1]} runs at import: each worker process (forkserver start method) imports "
+            f"the script again and would start the sweep again; see docs/batch.md)")
+
+
 def local_executor(workers: int | None) -> tuple[cf.Executor, cf.Executor | None]:
     """(executor, the pool to shut down or None): a ProcessPoolExecutor for ``workers`` > 1,
-    else serial in this process."""
+    else serial in this process. A pool asked for from the top level of an unguarded script
+    is refused (:func:`check_main_guard`)."""
     if workers is not None and workers > 1:
+        check_main_guard(workers)
         # forkserver: workers start clean (no fork of this process's threads: BLAS, a
         # Dask client, ...) and open the library themselves
         pool = cf.ProcessPoolExecutor(max_workers=workers,

@@ -47,7 +47,7 @@ from ..runtime.batch import load_batch
 from .build import ROOT, ensure_batch_library
 from .collect import REFERENCE_FILE, SweepResult, collect
 from .editing import apply_sample
-from .executor import local_executor, retryable
+from .executor import check_main_guard, local_executor, retryable
 from .npz import chunk_path, npz_bytes
 from .samplers import Grid, LatinHypercube, RandomUniform, check_count
 
@@ -183,10 +183,14 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     Raises
     ------
     ParameterError
-        ``out`` holds another sweep's chunks.
+        ``out`` holds another sweep's chunks; ``workers`` > 1 asked for from the top level of
+        a script without ``if __name__ == "__main__":`` (the worker processes import the
+        script again; the error names the line).
     """
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ParameterError("retries", retries, "an integer >= 0")
+    if executor is None and workers is not None and workers > 1:
+        check_main_guard(workers)  # before any work: the workers would re-run the script
     out = Path(out)
     plan = sweep.plan()
     plan_hash = hashlib.sha256(json.dumps(plan, sort_keys=True).encode()).hexdigest()
