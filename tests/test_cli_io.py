@@ -30,8 +30,8 @@ def test_linearize_benchmark_order(capsys):
 
 def test_simulate_writes_everything(tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["simulate", "--actuators", "ideal", "--t-final", "0.5", "--out", str(out),
-                 "--json"])
+    code = main(["simulate", "--controller", "pp", "--actuators", "ideal", "--t-final", "0.5",
+                 "--out", str(out), "--json"])
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["delta_f"]["peak_rate_deg_s"] > 600
@@ -50,12 +50,12 @@ def test_simulate_divergence_is_reported(tmp_path, capsys, model):
     import hssv_casadi as hc
     from hssv_casadi.controllers import pole_placement_gain
 
-    code = main(["simulate", "--t-final", "1.0", "--out", str(tmp_path)])
+    code = main(["simulate", "--controller", "pp", "--t-final", "1.0", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 3 and "diverged at t =" in err
     s = json.loads((tmp_path / "summary.json").read_text())
-    # the default controller (robust pole placement) with the limits diverges; the CLI
-    # reports the same time as the Python API
+    # the paper's point: robust pole placement with the limits diverges; the CLI reports
+    # the same time as the Python API
     with pytest.raises(hc.SimulationDiverged) as info:
         model.simulate(hc.Params(K=pole_placement_gain()), t_final=1.0)
     assert s["diverged_at_s"] == pytest.approx(info.value.time_s, abs=1e-12)

@@ -4,6 +4,7 @@ one library call; bad input is one line on stderr and exit status 2, never a tra
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 import matplotlib
@@ -12,12 +13,25 @@ from ..errors import LibraryError, ParameterError
 from . import design, roa, run, sweep
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """--help shows each option's default, except where there is none to show (None, a
+    flag's False) or the help text already says it."""
+
+    def _get_help_string(self, action):
+        if action.default in (None, False) or action.default is argparse.SUPPRESS:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="hssv", description="HSSV models, controllers and the "
-                                 "simulations of Bai & Song 2022, compiled with CasADi.")
+                                 "simulations of Bai & Song 2022, compiled with CasADi.",
+                                 formatter_class=HelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
     for module in (run, roa, design, sweep):
         module.register(sub)
+    for command in sub.choices.values():  # one formatter for every command's --help
+        command.formatter_class = HelpFormatter
     return ap
 
 
@@ -29,6 +43,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, LibraryError) as exc:
         print(f"hssv: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `hssv ... | head`: the reader left, nothing is wrong here
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout
+        return 0
 
 
 __all__ = ["build_parser", "main"]

@@ -1,21 +1,31 @@
-"""What several commands share: the operating-point options and reading a gain."""
+"""What several commands share: the operating-point options, reading a gain, and the notes
+and warnings a command prints on stderr (``hssv: note: ...``, ``hssv: warning: ...``)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from ..params import CONVENTIONS, Vehicle
+from ..analysis.trim import trim
+from ..errors import ParameterError
+from ..params import CONVENTIONS, Params, Vehicle
 
 
 def vehicle_args(ap: argparse.ArgumentParser) -> None:
     """--speed, --sigma, --convention."""
-    ap.add_argument("--speed", type=float, default=Vehicle().V, help="V [m/s]")
-    ap.add_argument("--sigma", type=float, default=Vehicle().sigma, help="cavitation number")
-    ap.add_argument("--convention", choices=tuple(CONVENTIONS), default="consistent")
+    ap.add_argument("--speed", type=float, default=Vehicle().V,
+                    help="forward speed V [m/s] of the operating point")
+    ap.add_argument("--sigma", type=float, default=Vehicle().sigma,
+                    help="cavitation number sigma [-] of the operating point")
+    ap.add_argument("--convention", choices=tuple(CONVENTIONS), default="consistent",
+                    help="sign convention of the rigid-body equations: consistent (s = +1, "
+                         "physically consistent) or published (s = -1, as usually quoted); "
+                         "docs/model.md section 3")
 
 
 def vehicle(args) -> Vehicle:
@@ -31,3 +41,59 @@ def read_gain(args):
     if args.gain:
         return np.asarray(json.loads(args.gain), dtype=float)
     return None
+
+
+def note(text: str) -> None:
+    """One line on stderr: something the user may not expect but nothing wrong."""
+    print(f"hssv: note: {text}", file=sys.stderr)
+
+
+def warn(text: str) -> None:
+    """One line on stderr: a result that may not mean what the user thinks."""
+    print(f"hssv: warning: {text}", file=sys.stderr)
+
+
+def redesign_note(args, what: str = "K") -> None:
+    """Say that a controller is designed at --speed/--sigma when they are not the defaults."""
+    v0 = Vehicle()
+    if args.speed != v0.V or args.sigma != v0.sigma:
+        note(f"{what} designed at this operating point (V = {args.speed:g} m/s, sigma = "
+             f"{args.sigma:g}), not at the nominal V = {v0.V:g} m/s, sigma = {v0.sigma:g}")
+
+
+def trim_warning(params: Params) -> str | None:
+    """The warning text when the level-flight trim needs more fin or cavitator angle than
+    the servo limit (a loop at such a point cannot hold level flight with limited servos)."""
+    t = trim(params)
+    if t.within_limits:
+        return None
+    lim = math.degrees(params.actuators.delta_max)
+
+    def deg(u: float) -> str:  # enough digits to differ from the limit
+        d = 1
+        while d < 6 and f"{abs(math.degrees(u)):.{d}f}" == f"{lim:.{d}f}":
+            d += 1
+        return f"{math.degrees(u):.{d}f}"
+
+    parts = [f"{name} = {deg(u)} deg" for name, u in
+             (("delta_c", t.delta_c), ("delta_f", t.delta_f))
+             if abs(u) > params.actuators.delta_max]
+    v = params.vehicle
+    mode = params.actuators.mode
+    tail = ("the limited servos cannot hold level flight here" if mode == "limited" else
+            f"with {mode} servos the run is not clipped, but a real servo would be")
+    return (f"level-flight trim at V = {v.V:g} m/s, sigma = {v.sigma:g} needs "
+            f"{' and '.join(parts)}, beyond the {lim:g} deg servo limit: {tail}")
+
+
+def check_trim(params: Params) -> None:
+    """Print :func:`trim_warning` if there is one (an operating point without a trim within
+    the limits, or none at all, is the user's call: a warning, not an error)."""
+    try:
+        text = trim_warning(params)
+    except ParameterError as exc:  # no trim at all: the run still shows what happens
+        text = f"no level-flight trim at this operating point ({exc})"
+    if text:
+        warn(text)
+
+

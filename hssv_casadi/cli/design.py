@@ -25,7 +25,7 @@ from ..errors import ParameterError
 from ..files import atomic_write_json, jsonable
 from ..paper import PAPER_POLES
 from ..params import Params
-from .common import vehicle, vehicle_args
+from .common import check_trim, vehicle, vehicle_args
 
 
 def _pole(text: str) -> complex:
@@ -132,9 +132,12 @@ def _print_text(out: dict) -> None:
 
 
 def cmd_design(args) -> int:
+    check_trim(Params(vehicle=vehicle(args)))
     out = design_payload(args)
     if args.out:
         atomic_write_json(args.out, out)
+        print(f"wrote {args.out}: K ({args.method}) and the design, for `hssv simulate "
+              f"--gain-file {args.out}`", file=sys.stderr if args.json else sys.stdout)
     if args.json:
         print(json.dumps(jsonable(out), indent=2))
     else:

@@ -7,14 +7,18 @@ import sys
 from pathlib import Path
 
 from ..files import atomic_write_json, atomic_write_text, jsonable
+from ..params import Params
 from ..report.roa import markdown, summary, write_figures
 from ..runtime.batch import load_batch
 from ..studies.roa import study
-from .common import read_gain, vehicle, vehicle_args
+from .common import check_trim, read_gain, redesign_note, vehicle, vehicle_args
 
 
 def cmd_roa(args) -> int:
     K = read_gain(args)
+    check_trim(Params(vehicle=vehicle(args)))
+    if K is None:
+        redesign_note(args, "the pole-placement K")
     model = None
     if args.samples > 0 or args.grid > 0:
         model = load_batch()
@@ -51,7 +55,8 @@ def register(subparsers) -> None:
                         "(0: no simulation check)")
     r.add_argument("--grid", type=int, default=17, help="grid points per axis beyond the "
                                                         "estimate (0: none)")
-    r.add_argument("--seed", type=int, default=20221115)
+    r.add_argument("--seed", type=int, default=20221115,
+                   help="seed of the simulated starts (reproducible)")
     r.add_argument("--t-final", type=float, default=4.0, help="simulated horizon [s]")
     r.add_argument("--out", help="folder for fig06/fig07 PNGs, roa.md, roa_summary.json")
     r.add_argument("--json", action="store_true", help="print the numbers as JSON")

@@ -22,19 +22,43 @@ from ..report import reproduce
 from ..runtime import load_compiled
 from ..scenario_files import load_scenario
 from ..scenarios import Scenario
-from .common import read_gain, vehicle, vehicle_args
+from .common import check_trim, note, read_gain, redesign_note, vehicle, vehicle_args
+
+#: The options --scenario replaces with the scenario file's (each named in a note when given).
+SCENARIO_IGNORES = ("speed", "sigma", "convention", "controller", "ladrc_preset", "b",
+                    "omega_c", "omega_o", "ref_step", "ref_sin", "gain", "gain_file", "z0",
+                    "x0", "disturbance", "t_final", "dt")
+#: The default controller of ``hssv simulate``: the recommended design (see its --help).
+DEFAULT_CONTROLLER = "ladrc"
+
+
+def _option(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+def _ignored_with_scenario(args) -> list[str]:
+    """The options given beside --scenario that the scenario file overrides."""
+    defaults = getattr(args, "scenario_defaults", {})
+    return [_option(d) for d in SCENARIO_IGNORES
+            if d in defaults and getattr(args, d) != defaults[d]]
 
 
 def _simulate_scenario(args):
     """(Scenario, controller label) from --scenario FILE or the command-line options."""
     if args.scenario:
         sc = load_scenario(args.scenario)
+        ignored = _ignored_with_scenario(args)
+        if ignored:
+            note(f"--scenario {args.scenario} sets the vehicle, controller, start and horizon: "
+                 f"ignoring {', '.join(ignored)}")
         if args.actuators is not None:
             sc = dataclasses.replace(sc, params=dataclasses.replace(
                 sc.params, actuators=Actuators(mode=args.actuators)))
         return sc, sc.name
     v = vehicle(args)
     K = read_gain(args)
+    if args.controller is None:  # a gain of one's own is state feedback unless asked otherwise
+        args.controller = "pp" if K is not None else DEFAULT_CONTROLLER
     opts = {}
     if args.controller == "ladrc":
         opts = {"preset": args.ladrc_preset, "b": args.b, "omega_c": args.omega_c,
@@ -45,6 +69,8 @@ def _simulate_scenario(args):
                              "ladrc when --b, --omega-c, --omega-o or --ladrc-preset is given")
     ctrl = controllers.by_name(args.controller, v, **opts)
     gain = ctrl.K if K is None else K
+    if K is None and args.controller not in ("paper-k", "open-loop"):
+        redesign_note(args, "K and the LADRC's b" if args.controller == "ladrc" else "K")
     x0 = args.x0 if args.x0 is not None else [args.z0, 0.0, 0.0, 0.0]
     dist = Disturbance(amplitude=args.disturbance[0], start=args.disturbance[1],
                        width=args.disturbance[2]) if args.disturbance else Disturbance()
@@ -62,6 +88,7 @@ def cmd_simulate(args) -> int:
     sc, label = _simulate_scenario(args)
     params = sc.params
     veh = params.vehicle
+    check_trim(params)
     model = load_compiled()
     diverged = None
     try:
@@ -79,6 +106,7 @@ def cmd_simulate(args) -> int:
                         "omega_c": lad.omega_c, "omega_o": lad.omega_o,
                         "output_row": list(lad.output_row), "input_row": list(lad.input_row)}
     summary["vehicle"] = {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}
+    written = []
     if args.out:
         out = Path(args.out)
         if res is not None:
@@ -91,9 +119,14 @@ def cmd_simulate(args) -> int:
             atomic_write_csv(out / "trajectory.csv", header, cols)
             save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
                  out / "simulation.png")
+            written += ["trajectory.npz", "trajectory.csv", "simulation.png"]
         atomic_write_json(out / "summary.json", summary)
+        written.append("summary.json")
     if args.json or not args.out:
         print(json.dumps(jsonable(summary), indent=2))
+    if written:
+        print(f"wrote {args.out}: {', '.join(written)}",
+              file=sys.stderr if args.json else sys.stdout)
     if diverged:
         print(f"hssv: {diverged}", file=sys.stderr)
         return 3
@@ -102,6 +135,7 @@ def cmd_simulate(args) -> int:
 
 def cmd_linearize(args) -> int:
     params = Params(vehicle=vehicle(args))
+    check_trim(params)
     A, B = plant_jacobians(params)
     trim = level_trim(params)
     states, inputs = layout.PLANT_STATES, layout.INPUTS
@@ -142,11 +176,18 @@ def register(sub) -> None:
     vehicle_args(s)
     s.add_argument("--scenario", metavar="FILE",
                    help="a scenario TOML file (scenarios/*.toml); other options except "
-                        "--actuators, --out, --json, --record-every are then ignored")
-    s.add_argument("--controller", choices=CONTROLLERS, default="pp",
-                   help="pp: robust placement of the paper's poles (default); pp-slow: slower "
-                        "poles; lqr-rate: LQR with a rate penalty; paper-k: the paper's "
-                        "printed K (Eq. 32); ladrc: LADRC (see --ladrc-preset)")
+                        "--actuators, --out, --json, --record-every are then ignored (a note "
+                        "names those given)")
+    s.add_argument("--controller", choices=CONTROLLERS, default=None,
+                   help="(default: ladrc; with --gain or --gain-file: pp, state feedback with "
+                        "that gain) ladrc: the recommended design: the depth LADRC "
+                        "(--ladrc-preset depth) over a rate-penalised LQR, which stays within "
+                        "the 20 deg / 600 deg/s servo limits; pp: robust placement of the "
+                        "paper's poles, which with --actuators limited diverges at 0.29 s "
+                        "(the paper's point: its rate demand is twice the servo's); pp-slow: "
+                        "slower poles; lqr-rate: LQR with a rate penalty; paper-k: the "
+                        "paper's printed K (Eq. 32, does not place its poles); open-loop: no "
+                        "feedback. K (and b) are designed at --speed/--sigma")
     s.add_argument("--ladrc-preset", choices=LADRC_PRESETS, default=DEFAULT_LADRC_PRESET,
                    help="depth: this project's anti-saturation design (default); paper: "
                         "the paper's wiring with b = 10; paper-model-b: with the model's b")
@@ -162,24 +203,29 @@ def register(sub) -> None:
     s.add_argument("--actuators", choices=ACTUATOR_MODES, default=None,
                    help="servo model (default limited, or the scenario file's)")
     s.add_argument("--z0", type=float, default=0.05, help="initial depth offset [m]")
-    s.add_argument("--x0", type=float, nargs=4, metavar=("Z", "W", "Q", "THETA"))
+    s.add_argument("--x0", type=float, nargs=4, metavar=("Z", "W", "Q", "THETA"),
+                   help="initial plant state [m, m/s, rad/s, rad] (replaces --z0)")
     s.add_argument("--disturbance", type=float, nargs=3, metavar=("AMP", "START", "WIDTH"),
                    help="pulse on w' [m/s^2], start [s], width [s]")
-    s.add_argument("--t-final", type=float, default=2.0, help="[s]")
+    s.add_argument("--t-final", type=float, default=2.0, help="simulated horizon [s]")
     s.add_argument("--dt", type=float, default=1e-4, help="RK4 step [s]")
-    s.add_argument("--record-every", type=int, default=1)
+    s.add_argument("--record-every", type=int, default=1,
+                   help="keep every N-th RK4 step in the trajectory files")
     s.add_argument("--out", help="folder for trajectory.npz/.csv, simulation.png, summary.json")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
-    s.set_defaults(func=cmd_simulate)
+    s.set_defaults(func=cmd_simulate,
+                   scenario_defaults={d: s.get_default(d) for d in SCENARIO_IGNORES})
 
     lin = sub.add_parser("linearize", help="A, B and level-flight trim at an operating point")
     vehicle_args(lin)
     lin.add_argument("--order", choices=("paper", "benchmark"), default="paper",
                      help="paper: [z, w, q, theta]/[delta_c, delta_f]; benchmark: "
                           "[z, theta, w, q]/[delta_f, delta_c]")
-    lin.add_argument("--json", action="store_true")
+    lin.add_argument("--json", action="store_true", help="print A, B, eigenvalues and trim "
+                                                          "as JSON")
     lin.set_defaults(func=cmd_linearize)
 
     r = sub.add_parser("reproduce", help="the paper's scenarios: figures, tables, report")
-    r.add_argument("--out", default="results")
+    r.add_argument("--out", default="results", help="folder for report.md, summary.json, "
+                                                     "the figures and the sweeps")
     r.set_defaults(func=cmd_reproduce)
