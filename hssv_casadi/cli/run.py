@@ -208,7 +208,7 @@ def register(sub) -> None:
     s.add_argument("--disturbance", type=float, nargs=3, metavar=("AMP", "START", "WIDTH"),
                    help="pulse on w' [m/s^2], start [s], width [s]")
     s.add_argument("--t-final", type=float, default=2.0, help="simulated horizon [s]")
-    s.add_argument("--dt", type=float, default=1e-4, help="RK4 step [s]")
+    s.add_argument("--dt", type=float, default=1e-4, help="fixed RK4 step [s]")
     s.add_argument("--record-every", type=int, default=1,
                    help="keep every N-th RK4 step in the trajectory files")
     s.add_argument("--out", help="folder for trajectory.npz/.csv, simulation.png, summary.json")
