@@ -116,3 +116,11 @@ def test_trim_beyond_the_servo_limit_is_a_warning(command, capsys):
     assert "35.6 deg" in err  # the number of issue 13
     main(command)
     assert "warning" not in capsys.readouterr().err
+
+
+def test_roa_study_shows_progress(capsys):
+    from hssv_casadi.studies.roa import LINEAR_PARTS, study
+
+    study(None, simulate=False, progress=True)
+    err = capsys.readouterr().err
+    assert "roa: analysis" in err and f"{2 * len(LINEAR_PARTS)}/{2 * len(LINEAR_PARTS)}" in err

@@ -82,10 +82,14 @@ def test_cli_simulate_ladrc_options(tmp_path, capsys):
     assert "--controller" in capsys.readouterr().err
 
 
-def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model):
+def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys):
     from hssv_casadi.report import reproduce
+    from hssv_casadi.report.reproduction import SECTIONS
 
-    report = reproduce(tmp_path, model).read_text()
+    report = reproduce(tmp_path, model, progress=True).read_text()
+    err = capsys.readouterr().err  # the progress bar names each section as it runs
+    for key in ["headline"] + [k for k, _ in SECTIONS]:
+        assert f"reproduce: {key}" in err, key
     for n in (2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 17, 18):
         assert list(tmp_path.glob(f"fig{n:02d}_*.png")), n
     assert report.index("## Headline") < report.index("## The paper's claims") \

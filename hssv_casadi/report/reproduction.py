@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from pathlib import Path
 
 import matplotlib
 import numpy as np
+from tqdm import tqdm
 
 from .. import controllers, plots, scenarios
 from ..analysis import ladrc_design
@@ -535,19 +537,27 @@ SECTIONS = [
 ]
 
 
-def reproduce(out: str | Path, model=None) -> Path:
-    """Run every section; write figures, ``summary.json`` and ``report.md``."""
+def reproduce(out: str | Path, model=None, progress: bool | None = None) -> Path:
+    """Run every section; write figures, ``summary.json`` and ``report.md``. ``progress``: a
+    bar on stderr naming the section that runs (default: when stderr is a terminal)."""
     matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = model or load_compiled()
     summary = {}
-    head_md, summary["headline"] = headline_section(model, out)
-    bodies = []
-    for key, section in SECTIONS:
-        md, s = section(model, out)
-        bodies.append(md)
-        summary[key] = s
+    shown = sys.stderr.isatty() if progress is None else bool(progress)
+    bar = tqdm(total=1 + len(SECTIONS), desc="reproduce: headline", unit="section",
+               disable=not shown, file=sys.stderr)
+    with bar:
+        head_md, summary["headline"] = headline_section(model, out)
+        bar.update()
+        bodies = []
+        for key, section in SECTIONS:
+            bar.set_description(f"reproduce: {key}")
+            md, s = section(model, out)
+            bodies.append(md)
+            summary[key] = s
+            bar.update()
     report = "\n".join([
         "# hssv_casadi: the paper's simulations (Bai & Song 2022)",
         "",

@@ -6,10 +6,12 @@ circle criterion and Riccati estimate, and their check by simulation, as one res
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from tqdm import tqdm
 
 from ..analysis import roa as roa_mod
 from ..analysis.circle import CircleResult, SectorResult, circle_criterion, largest_interval, \
@@ -90,7 +92,8 @@ def paper_comparison(vehicle: Vehicle) -> dict:
 
 def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | None = None,
           n_inside: int = 100, n_boundary: int = 100, grid_n: int = 17, seed: int = 20221115,
-          t_final: float = 4.0, simulate: bool = True) -> RoaStudy:
+          t_final: float = 4.0, simulate: bool = True,
+          progress: bool | None = None) -> RoaStudy:
     """The whole study: Lur'e forms (both injections, 4- and 6-state linear parts), sectors,
     circle criterion, Riccati estimates and (if ``simulate``) their check by simulation.
 
@@ -126,6 +129,9 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
         "converged_tol": dict(CONVERGED_TOL)})
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
+    shown = sys.stderr.isatty() if progress is None else bool(progress)
+    bar = tqdm(total=len(LINEAR_PARTS) * (2 + simulate), desc="roa: analysis", unit="step",
+               disable=not shown, file=sys.stderr)
     for lp, servos in LINEAR_PARTS.items():
         y_used = y_max
         for inj in ("transom", "delta_c"):
@@ -160,6 +166,8 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
                 case.wide_error = ("not needed: the criterion holds globally (y_crit infinite); "
                                    "the optimal estimate's y_max is then the search bound")
             st.cases[(lp, inj)] = case
+            bar.update()
+    bar.set_description("roa: simulation checks")
     st.seconds["analysis"] = time.perf_counter() - t0
     st.paper = paper_comparison(vehicle)
     if simulate:
@@ -194,5 +202,7 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
                                                     names.index(b), n=grid_n, span=GRID_SPAN)
                     st.grids[(lp, (a, b))] = simulate_starts(
                         case.lure, x0s, model, mode=THEORY_MODE[lp], t_final=t_final)
+            bar.update()
         st.seconds["simulation"] = time.perf_counter() - t1
+    bar.close()
     return st
