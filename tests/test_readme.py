@@ -1,4 +1,5 @@
-"""The README's "Using it" examples run, in order, in one namespace, and print what they say."""
+"""The README's Python examples run as written, in order, in one namespace (in a scratch
+folder: they save a run), and print what they say."""
 
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ def _python_blocks() -> list[str]:
 
 def test_the_readme_has_the_api_examples():
     code = "\n".join(_python_blocks())
-    for needle in ("controllers.by_name(", "operating_point(", "linearize_trim(",
+    assert code, "the README shows no Python example"
+    for needle in ("controllers.by_name(", "operating_point(", "hc.linearize(", "load_run(",
                    "run_sweep(", "attracted(res)", "export_csv("):
         assert needle in code, needle
 

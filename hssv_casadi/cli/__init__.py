@@ -10,7 +10,7 @@ import sys
 import matplotlib
 
 from ..errors import LibraryError, ParameterError
-from . import design, roa, run, sweep
+from . import design, plot, roa, run, sweep
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  "simulations of Bai & Song 2022, compiled with CasADi.",
                                  formatter_class=HelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in (run, roa, design, sweep):
+    for module in (run, roa, design, sweep, plot):
         module.register(sub)
     for command in sub.choices.values():  # one formatter for every command's --help
         command.formatter_class = HelpFormatter

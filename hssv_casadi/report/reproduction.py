@@ -23,9 +23,13 @@ from ..files import atomic_write_json, atomic_write_text
 from ..params import Actuators, Params
 from ..runtime import load_compiled
 from ..studies.roa import WIDE_FRACTION
+from ..studies.roa_maps import attracted
 from ..studies.shipped import default_controllers, run_shipped_studies
+from .data import MC_PEAK_COLUMNS, ReportData
 from .design import design_section
+from .html import write_report
 from .roa import roa_section
+from .summary import summary_markdown
 from .sweeps import sweeps_section
 
 METRIC_COLUMNS = [
@@ -119,11 +123,15 @@ def _deg_pair(s, key):
     return f'{s["delta_c"][key]:.3g} / {s["delta_f"][key]:.4g}'
 
 
-def headline_section(model, out: Path) -> tuple[str, dict]:
-    """The headline: every design, ideal and limited actuators, r = 0 and the disturbance."""
+def headline_section(model, out: Path, data: ReportData | None = None) -> tuple[str, dict]:
+    """The headline: every design, ideal and limited actuators, r = 0 and the disturbance.
+    ``data`` keeps each run's decimated time history for the interactive report."""
 
     scs = scenarios.design_comparison()
     outcomes = [scenarios.run(s, model) for s in scs]
+    if data is not None:
+        for o in outcomes:
+            data.add_history(o.scenario.name, o.result)
     summaries = {}
     lines = ["| design | actuators | disturbance | peak angle c / f [deg] | "
              "peak rate c / f [deg/s] | final z error [cm] | settling [s] | "
@@ -158,9 +166,14 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
     pick = [o for o in outcomes if o.scenario.variant == "dist"
             and o.scenario.params.actuators.mode == "limited"
             and o.scenario.design not in ("ladrc-paper", "ladrc-paper-model-b")]
-    plots.save(plots.design_comparison_figure(_runs(pick), "Designs, pulse disturbance, "
-                                                           "limited actuators"),
-               out / "designs_dist_limited.png")
+    # a diverging run (z to -11 m) would flatten the others: it is named, not drawn (it is
+    # on its own axes in report.html)
+    gone = [o.scenario.name for o in pick if o.diverged is not None]
+    plots.save(plots.design_comparison_figure(
+        _runs([o for o in pick if o.diverged is None]),
+        "Designs, pulse disturbance, limited actuators"
+        + (f" (diverging, not drawn: {', '.join(gone)})" if gone else "")),
+        out / "designs_dist_limited.png")
     robust_md, robust = _robustness(model)
     summaries["robustness"] = robust
     d = scenarios.DISTURBANCE
@@ -387,83 +400,6 @@ def ladrc_figures_section(model, out: Path) -> tuple[str, dict]:
     return "\n".join(text), summaries
 
 
-def claims_section(summary: dict) -> str:
-    """The paper's claims beside what this model gives (from the sections' summaries)."""
-    h = summary.get("headline", {})
-    bs = summary.get("b_study", {})
-
-    def peak(name, act, key):
-        s = h.get(name, {})
-        return s.get(act, {}).get(key) if s.get("diverged_at_s") is None and act in s else None
-
-    def run_text(name):
-        s = h.get(name, {})
-        if not s:
-            return "not run"
-        if s.get("diverged_at_s") is not None:
-            return f"diverges at {s['diverged_at_s']:.3f} s"
-        return (f"peaks {peak(name, 'delta_c', 'peak_deg'):.3g} deg / "
-                f"{peak(name, 'delta_c', 'peak_rate_deg_s'):.4g} deg/s (cavitator), "
-                f"{peak(name, 'delta_f', 'peak_deg'):.3g} deg / "
-                f"{peak(name, 'delta_f', 'peak_rate_deg_s'):.4g} deg/s (fin)")
-
-    def within(name):
-        s = h.get(name, {})
-        if not s or s.get("diverged_at_s") is not None:
-            return False
-        return all(s[a]["peak_deg"] < s["delta_max_deg"] and
-                   s[a]["peak_rate_deg_s"] < s["rate_max_deg_s"] for a in ("delta_c", "delta_f"))
-
-    leso = summary.get("leso", {})
-    leso_err = {k: v.get("leso_max_abs_error_y_after_0.5s") for k, v in leso.items()}
-    leso_txt = ", ".join(f"{k}: {_fmt(v)} m" for k, v in leso_err.items())
-    leso_ok = bool(leso_err) and all(v is not None and v < 1e-3 for v in leso_err.values())
-    fp = [h.get(n, {}).get("peak_planing_force_N", float("nan"))
-          for n in ("ladrc-depth_limited", "ladrc-depth_dist_limited")]
-    pp_fin = peak("pp_ideal", "delta_f", "peak_rate_deg_s") or float("nan")
-    b10_yt = bs.get("b_paper", {}).get("max_real_part", float("nan"))
-    bm = bs.get("b_model", {})
-    # the runs named in each row use the default (robust) K: quote their own eigenvalues,
-    # with the b study's (YT gain, docs/model.md's independent numbers) beside them
-    b10 = h.get("ladrc-paper_ideal", {}).get("max_real_eigenvalue", float("nan"))
-    bm_eig = h.get("ladrc-paper-model-b_ideal", {}).get("max_real_eigenvalue", float("nan"))
-    rows = [
-        ("Pole placement (Figs. 2-4) drives the actuators past what a real servo can do",
-         f"pp, ideal servos: {run_text('pp_ideal')}; with the limits: "
-         f"{run_text('pp_limited')}",
-         f"confirmed (fin rate {pp_fin / 600.0:.2f}x the 600 deg/s limit)" if pp_fin > 600
-         else "not reproduced"),
-        ("The LADRC with p = 2, b = 10, omega_c = 6, omega_o = 8 around K keeps the vehicle "
-         "stable without saturation (Figs. 13-18)",
-         f"with the robust K (it places the poles): max Re(eig) = {b10:.4g} 1/s (with the YT "
-         f"K: {b10_yt:.4g} 1/s); {run_text('ladrc-paper_ideal')}",
-         "not reproduced: unstable" if b10 > 0 else "stable"),
-        ("(the same wiring with the model's b)",
-         f"b = {bm.get('b', float('nan')):.4g} (YT K), max Re(eig) = "
-         f"{bm_eig:.3g} 1/s (YT K: {bm.get('max_real_part', float('nan')):.3g} 1/s); "
-         f"{run_text('ladrc-paper-model-b_ideal')}; limited: "
-         f"{run_text('ladrc-paper-model-b_limited')}",
-         "no anti-saturation effect" if not within("ladrc-paper-model-b_limited")
-         else "within the limits"),
-        ("A LADRC/LESO outer loop can remove the saturation",
-         f"ladrc-depth, limited: {run_text('ladrc-depth_limited')}; with the pulse: "
-         f"{run_text('ladrc-depth_dist_limited')}",
-         "confirmed with a different arrangement (docs/ladrc.md)"
-         if within("ladrc-depth_limited") and within("ladrc-depth_dist_limited")
-         else "not achieved"),
-        ("The LESO tracks Y and Y' (Fig. 10) and r (Figs. 11-12)",
-         f"max abs(Y - z_hat_1) for t >= 0.5 s: {leso_txt}",
-         "confirmed for the default LADRC (< 1 mm)" if leso_ok else "not within 1 mm"),
-        ("No planing contact under LADRC (Fig. 15)",
-         f"ladrc-depth peak abs(Fp) = {fp[0]:.3g} N (r = 0), {fp[1]:.3g} N (pulse)",
-         "confirmed" if all(v == 0.0 for v in fp) else "planing occurs"),
-    ]
-    lines = ["## The paper's claims beside the measured results", "",
-             "| paper | measured here | verdict |", "|---|---|---|"]
-    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
-    return "\n".join(lines) + "\n"
-
-
 CHOICES = """## Choices made where the paper is silent
 
 - **Disturbance (Figs. 16-18)**: a rectangular pulse of {amp:g} m/s^2 (about 1 g) on w',
@@ -495,11 +431,11 @@ def _design_section(model, out: Path) -> tuple[str, dict]:
     return design_section(out, model)
 
 
-def _roa_section(model, out: Path) -> tuple[str, dict]:
-    return roa_section(model, out)
+def _roa_section(model, out: Path, data: ReportData | None = None) -> tuple[str, dict]:
+    return roa_section(model, out, data)
 
 
-def _sweeps_section(model, out: Path) -> tuple[str, dict]:
+def _sweeps_section(model, out: Path, data: ReportData | None = None) -> tuple[str, dict]:
     """The batch studies (ROA maps, Monte Carlo), with a cut through the Riccati estimate of
     the pole-placement loop (6 states: plant + servos, transom injection, the "wide" y_max)
     drawn over its ideal-servo map."""
@@ -521,8 +457,23 @@ def _sweeps_section(model, out: Path) -> tuple[str, dict]:
     # build or another plan, which run_sweep rightly refuses to mix) are this command's own
     # output, so the studies start them afresh rather than resume them. They run on the
     # batch library next to ``model`` (the same build).
-    data = run_shipped_studies(folder, controllers, library_dir=model.directory, fresh=True)
-    return sweeps_section(data, folder, ellipses=ellipses)
+    studies = run_shipped_studies(folder, controllers, library_dir=model.directory, fresh=True)
+    if data is not None:
+        _keep_sweeps(studies, data)
+    return sweeps_section(studies, folder, ellipses=ellipses)
+
+
+def _keep_sweeps(studies, data: ReportData) -> None:
+    """The ROA maps and Monte Carlo samples of the shipped studies, for report.html."""
+    for s in studies.studies:
+        res = s.roa
+        code = np.where(attracted(res, s.x_ref), 2,
+                        np.where(res.columns["diverged"].astype(bool), 0, 1))
+        data.add_map(s.name, res.names, res.values, code)
+        mc = s.mc
+        div = mc.columns["diverged"].astype(bool)
+        peaks = np.column_stack([np.where(div, np.nan, mc.columns[c]) for c in MC_PEAK_COLUMNS])
+        data.add_monte_carlo(s.name, mc.names, mc.values, div, peaks)
 
 
 #: The sections, in the paper's order after the headline, claims and choices: (key, function).
@@ -537,30 +488,41 @@ SECTIONS = [
 ]
 
 
+#: Sections that also keep arrays for the interactive report (called with ``data``).
+_KEEPS_DATA = ("roa", "sweeps")
+
+
 def reproduce(out: str | Path, model=None, progress: bool | None = None) -> Path:
-    """Run every section; write figures, ``summary.json`` and ``report.md``. ``progress``: a
-    bar on stderr naming the section that runs (default: when stderr is a terminal)."""
+    """Run every section; write figures, ``summary.json``, ``report_data.npz``, ``report.md``
+    and the interactive ``report.html`` (rendered from the two data files alone).
+    ``progress``: a bar on stderr naming the section that runs (default: when stderr is a
+    terminal)."""
     matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = model or load_compiled()
+    data = ReportData()
     summary = {}
     shown = sys.stderr.isatty() if progress is None else bool(progress)
-    bar = tqdm(total=1 + len(SECTIONS), desc="reproduce: headline", unit="section",
+    bar = tqdm(total=2 + len(SECTIONS), desc="reproduce: headline", unit="section",
                disable=not shown, file=sys.stderr)
-    with bar:
-        head_md, summary["headline"] = headline_section(model, out)
+    head_md, summary["headline"] = headline_section(model, out, data)
+    bar.update()
+    bodies = []
+    for key, section in SECTIONS:
+        bar.set_description(f"reproduce: {key}")
+        md, s = section(model, out, data) if key in _KEEPS_DATA else section(model, out)
+        bodies.append(md)
+        summary[key] = s
         bar.update()
-        bodies = []
-        for key, section in SECTIONS:
-            bar.set_description(f"reproduce: {key}")
-            md, s = section(model, out)
-            bodies.append(md)
-            summary[key] = s
-            bar.update()
+    bar.set_description("reproduce: report files")
     report = "\n".join([
         "# hssv_casadi: the paper's simulations (Bai & Song 2022)",
         "",
+        "An interactive version of this report, with zoomable time histories, is "
+        "[report.html](report.html) (one self-contained file).",
+        "",
+        summary_markdown(summary),
         "Start from rest, actuators at zero, no trim feed-forward, x0 = [0.05 m, 0, 0, 0], "
         "t in [0, 2] s, RK4 at dt = 1e-4 s in the compiled library. Limits: 20 deg and "
         "600 deg/s (docs/model.md §5). Times at a limit: command beyond the angle limit, or "
@@ -568,10 +530,13 @@ def reproduce(out: str | Path, model=None, progress: bool | None = None) -> Path
         "more than the limits).",
         "",
         head_md,
-        claims_section(summary),
         choices_section(),
         *bodies,
     ])
     atomic_write_json(out / "summary.json", summary)
+    data.write(out / "report_data.npz")
     atomic_write_text(out / "report.md", report + "\n")
+    write_report(out)
+    bar.update()
+    bar.close()
     return out / "report.md"

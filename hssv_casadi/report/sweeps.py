@@ -184,11 +184,15 @@ def sweeps_section(data: ShippedStudies, out, ellipses: dict | None = None) -> t
         md.append(f"| {name} | z0 in [{ax['x0.z'][0]:g}, {ax['x0.z'][1]:g}] m, w0 in "
                   f"[{ax['x0.w'][0]:g}, {ax['x0.w'][1]:g}] m/s | "
                   f"{100 * s['fraction_attracted']:.1f} % | {100 * s['fraction_diverged']:.1f} % |")
+    # the figures, by their path from the report beside this folder
+    md += [""] + [f"![ROA map, {st.name}]({out.name}/roa_{st.slug}.png)" for st in data.studies]
     md += ["", f"Monte Carlo: {n_mc} Latin-hypercube samples of {', '.join(MC_PARAMETERS)} "
                f"within +-10 %, the gain designed for the nominal vehicle, z0 = 5 cm. "
                f"Saturating = some actuator demand beyond 20 deg or 600 deg/s at some time "
                f"(with ideal servos: what limited servos would clip).", "",
            mc_markdown(summary["monte_carlo"])]
+    md += [f"![Monte Carlo, {st.name}]({out.name}/mc_{st.slug}.png)"
+           for st in data.studies] + [""]
     for s in data.studies:
         n_div = round(s.mc_summary["fraction_diverged"] * n_mc)
         if 0 < n_div <= MC_FAILURES_SHOWN:
