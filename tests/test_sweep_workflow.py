@@ -313,3 +313,18 @@ def test_unguarded_script_gets_one_error_naming_the_guard(tmp_path, tail, ok):
         assert last.startswith("hssv_casadi.errors.ParameterError: workers = 2")
         assert 'if __name__ == "__main__":' in last and f"{script} (line" in last
         assert not (tmp_path / "out").exists()  # refused before any work
+
+
+def test_gain_file_from_another_operating_point_warns(tmp_path, capsys):
+    from hssv_casadi.gains import GainOperatingPointWarning
+
+    assert cli.main(["design", "--speed", "60", "--out", str(tmp_path / "K.json")]) == 0
+    path = _config(tmp_path, 'kind = "gain"\ngain_file = "K.json"')
+    with pytest.warns(GainOperatingPointWarning, match="V = 60 m/s"):
+        load_config(path)
+    path.write_text(path.read_text() + '[base]\n"vehicle.V" = 60.0\n')
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # at the file's own operating point: no warning
+        load_config(path)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 from pathlib import Path
 
 from ..files import atomic_write_json, atomic_write_text, jsonable
@@ -15,10 +16,15 @@ from ..studies.configs import load_config
 from ..studies.export import export_csv, export_npz
 from ..studies.monte_carlo import mc_summary
 from ..studies.roa_maps import roa_summary
+from .common import note
 
 
 def cmd_sweep(args) -> int:
-    study, sweep, workers = load_config(args.config)
+    with warnings.catch_warnings(record=True) as caught:  # a gain file's operating point
+        warnings.simplefilter("always")
+        study, sweep, workers = load_config(args.config)
+    for w in caught:
+        note(str(w.message))
     if args.workers is not None:
         workers = args.workers
     executor, client = None, None

@@ -23,7 +23,6 @@ Tables and keys (every unknown key is refused by name)::
 from __future__ import annotations
 
 import dataclasses
-import json
 import tomllib
 from pathlib import Path
 
@@ -31,6 +30,7 @@ import numpy as np
 
 from .. import controllers
 from ..errors import ParameterError
+from ..gains import read_gain_file
 from ..params import ACTUATOR_MODES, Actuators, Params
 from .editing import with_fields
 from .names import check_name, relative_range
@@ -71,15 +71,14 @@ def _apply_base(params: Params, base: dict) -> Params:
     return with_fields(params, base)
 
 
-def _read_gain_file(path: Path) -> np.ndarray:
-    """K from a JSON file: a list (2x4 or 2x6), or an object with key ``K`` (what
-    ``hssv design --out`` writes)."""
+def _read_gain_file(path: Path, vehicle) -> np.ndarray:
+    """K from a gain file (:func:`hssv_casadi.gains.read_gain_file`: a JSON list, or what
+    ``hssv design --out`` writes); a gain designed at another operating point than the
+    sweep's base vehicle is used as it is, with the GainOperatingPointWarning of gains."""
     try:
-        data = json.loads(path.read_text())
-        return np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ParameterError("[controller] gain_file", str(path),
-                             f"a readable JSON file with a gain K ({exc})") from None
+        return read_gain_file(path, vehicle).K
+    except ParameterError as exc:
+        raise ParameterError("[controller] gain_file", str(path), exc.allowed) from None
 
 
 def _ladrc_options(ctl: dict) -> dict:
@@ -153,7 +152,7 @@ def _controller(params: Params, ctl: dict, folder: Path) -> Params:
                              "not both")
     K = None
     if "gain_file" in ctl:
-        K = _read_gain_file(folder / str(ctl["gain_file"]))
+        K = _read_gain_file(folder / str(ctl["gain_file"]), params.vehicle)
     elif "K" in ctl:
         K = ctl["K"]
     if K is not None and kind in ("open-loop", "open_loop", "paper-k"):
