@@ -322,7 +322,8 @@ def test_gain_file_from_another_operating_point_warns(tmp_path, capsys):
     path = _config(tmp_path, 'kind = "gain"\ngain_file = "K.json"')
     with pytest.warns(GainOperatingPointWarning, match="V = 60 m/s"):
         load_config(path)
-    path.write_text(path.read_text() + '[base]\n"vehicle.V" = 60.0\n')
+    path.write_text(path.read_text().replace("[controller]", '[base]\n"vehicle.V" = 60.0\n'
+                                                              '[controller]'))
     import warnings
 
     with warnings.catch_warnings():
