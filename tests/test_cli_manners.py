@@ -124,3 +124,22 @@ def test_roa_study_shows_progress(capsys):
     study(None, simulate=False, progress=True)
     err = capsys.readouterr().err
     assert "roa: analysis" in err and f"{2 * len(LINEAR_PARTS)}/{2 * len(LINEAR_PARTS)}" in err
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["simulate", "--x0", "0.02", "0", "0", "0", "--z0", "0.1"],
+     "--x0 gives the whole initial state: ignoring --z0"),
+    (["simulate", "--controller", "pp", "--actuators", "ideal", "--ref-step", "0.1", "0.5"],
+     "--controller pp has none: ignoring --ref-step"),
+    (["design", "--samples", "50"], "not asked for: ignoring --samples"),
+])
+def test_options_that_do_nothing_are_named(argv, expect, capsys):
+    assert main(argv + (["--t-final", "0.2", "--json"] if argv[0] == "simulate" else [])) == 0
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if x.startswith("hssv: note:")]
+    assert line.endswith(expect)
+
+
+def test_no_note_when_the_options_are_used(capsys):
+    assert main(["simulate", "--x0", "0.02", "0", "0", "0", "--ref-step", "0.01", "0.5",
+                 "--t-final", "0.2", "--json"]) == 0
+    assert "note" not in capsys.readouterr().err

@@ -32,6 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
         module.register(sub)
     for command in sub.choices.values():  # one formatter for every command's --help
         command.formatter_class = HelpFormatter
+        # each command's defaults, so that it can tell an option given from one left alone
+        command.set_defaults(option_defaults={a.dest: a.default for a in command._actions
+                                              if a.dest != "help"})
     return ap
 
 

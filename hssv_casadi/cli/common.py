@@ -56,6 +56,21 @@ def read_gain(args, v: Vehicle | None = None):
     return read_gain_with_source(args, v)[0]
 
 
+def given(args, *dests: str) -> list[str]:
+    """The options among ``dests`` given with a value other than their default, as
+    ``--option`` names (the defaults: recorded by :func:`hssv_casadi.cli.build_parser`)."""
+    defaults = getattr(args, "option_defaults", {})
+    return ["--" + d.replace("_", "-") for d in dests
+            if d in defaults and getattr(args, d) != defaults[d]]
+
+
+def note_ignored(args, dests, why: str) -> None:
+    """A note naming the options of ``dests`` given although ``why`` makes them unused."""
+    names = given(args, *dests)
+    if names:
+        note(f"{why}: ignoring {', '.join(names)}")
+
+
 def note(text: str) -> None:
     """One line on stderr: something the user may not expect but nothing wrong."""
     print(f"hssv: note: {text}", file=sys.stderr)

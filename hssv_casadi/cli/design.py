@@ -25,7 +25,7 @@ from ..errors import ParameterError
 from ..files import atomic_write_json, jsonable
 from ..paper import PAPER_POLES
 from ..params import Params
-from .common import check_trim, vehicle, vehicle_args
+from .common import check_trim, note_ignored, vehicle, vehicle_args
 
 
 def _pole(text: str) -> complex:
@@ -133,6 +133,8 @@ def _print_text(out: dict) -> None:
 
 def cmd_design(args) -> int:
     check_trim(Params(vehicle=vehicle(args)))
+    if not args.robustness:
+        note_ignored(args, ("samples", "rel"), "they set the --robustness study, not asked for")
     out = design_payload(args)
     if args.out:
         atomic_write_json(args.out, out)

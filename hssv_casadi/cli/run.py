@@ -24,7 +24,7 @@ from ..runtime import load_compiled
 from ..runtime.runs import provenance, run_summary, save_run
 from ..scenario_files import load_scenario
 from ..scenarios import Scenario
-from .common import check_trim, note, read_gain_with_source, redesign_note, vehicle, \
+from .common import check_trim, note_ignored, read_gain_with_source, redesign_note, vehicle, \
     vehicle_args
 
 #: The options --scenario replaces with the scenario file's (each named in a note when given).
@@ -35,25 +35,12 @@ SCENARIO_IGNORES = ("speed", "sigma", "convention", "controller", "ladrc_preset"
 DEFAULT_CONTROLLER = "ladrc"
 
 
-def _option(dest: str) -> str:
-    return "--" + dest.replace("_", "-")
-
-
-def _ignored_with_scenario(args) -> list[str]:
-    """The options given beside --scenario that the scenario file overrides."""
-    defaults = getattr(args, "scenario_defaults", {})
-    return [_option(d) for d in SCENARIO_IGNORES
-            if d in defaults and getattr(args, d) != defaults[d]]
-
-
 def _simulate_scenario(args):
     """(Scenario, controller label) from --scenario FILE or the command-line options."""
     if args.scenario:
         sc = load_scenario(args.scenario)
-        ignored = _ignored_with_scenario(args)
-        if ignored:
-            note(f"--scenario {args.scenario} sets the vehicle, controller, start and horizon: "
-                 f"ignoring {', '.join(ignored)}")
+        note_ignored(args, SCENARIO_IGNORES, f"--scenario {args.scenario} sets the vehicle, "
+                     "controller, start and horizon")
         if args.actuators is not None:
             sc = dataclasses.replace(sc, params=dataclasses.replace(
                 sc.params, actuators=Actuators(mode=args.actuators)))
@@ -71,6 +58,11 @@ def _simulate_scenario(args):
             or args.ladrc_preset != controllers.DEFAULT_LADRC_PRESET:
         raise ParameterError("--controller", args.controller,
                              "ladrc when --b, --omega-c, --omega-o or --ladrc-preset is given")
+    if args.x0 is not None:
+        note_ignored(args, ("z0",), "--x0 gives the whole initial state")
+    if args.controller != "ladrc":
+        note_ignored(args, ("ref_step", "ref_sin"), f"the reference drives the LADRC only, "
+                     f"and --controller {args.controller} has none")
     ctrl = controllers.by_name(args.controller, v, **opts)
     gain = ctrl.K if K is None else K
     if K is None and args.controller not in ("paper-k", "open-loop"):
@@ -223,8 +215,7 @@ def register(sub) -> None:
                         "every 1 ms")
     s.add_argument("--out", help="folder for trajectory.npz/.csv, simulation.png, summary.json")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
-    s.set_defaults(func=cmd_simulate,
-                   scenario_defaults={d: s.get_default(d) for d in SCENARIO_IGNORES})
+    s.set_defaults(func=cmd_simulate)
 
     lin = sub.add_parser("linearize", help="A, B and level-flight trim at an operating point")
     vehicle_args(lin)

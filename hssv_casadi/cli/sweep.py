@@ -16,7 +16,7 @@ from ..studies.configs import load_config
 from ..studies.export import export_csv, export_npz
 from ..studies.monte_carlo import mc_summary
 from ..studies.roa_maps import roa_summary
-from .common import note
+from .common import note, note_ignored
 
 
 def cmd_sweep(args) -> int:
@@ -25,7 +25,9 @@ def cmd_sweep(args) -> int:
         study, sweep, workers = load_config(args.config)
     for w in caught:
         note(str(w.message))
-    if args.workers is not None:
+    if args.dask:
+        note_ignored(args, ("workers",), "--dask runs the chunks on the cluster's workers")
+    elif args.workers is not None:
         workers = args.workers
     executor, client = None, None
     if args.dask:
