@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,3 +144,20 @@ def test_no_note_when_the_options_are_used(capsys):
     assert main(["simulate", "--x0", "0.02", "0", "0", "0", "--ref-step", "0.01", "0.5",
                  "--t-final", "0.2", "--json"]) == 0
     assert "note" not in capsys.readouterr().err
+
+
+def test_reproduce_names_what_it_wrote(tmp_path, monkeypatch, capsys):
+    """The line itself (the reproduction is tested in test_scenarios; here its files are
+    stand-ins, so that the line is checked against what is in the folder)."""
+    from hssv_casadi.cli import run
+
+    def fake(out):
+        out = Path(out)
+        for f in ("report.md", "report.html", "summary.json", "fig02_states.png", "a.png"):
+            (out / f).write_text("x")
+        return out / "report.md"
+
+    monkeypatch.setattr(run, "reproduce", fake)
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.strip() == (f"wrote {tmp_path}: report.md, report.html, "
+                                               "summary.json, 2 figures")

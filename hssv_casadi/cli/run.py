@@ -164,8 +164,12 @@ def cmd_linearize(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    path = reproduce(args.out)
-    print(f"wrote {path}")
+    folder = reproduce(args.out).parent
+    files = [f for f in ("report.md", "report.html", "summary.json", "report_data.npz")
+             if (folder / f).is_file()]
+    n_png = len(list(folder.glob("*.png")))
+    print(f"wrote {folder}: {', '.join(files)}, {n_png} figures"
+          + (", sweeps/" if (folder / "sweeps").is_dir() else ""))
     return 0
 
 
