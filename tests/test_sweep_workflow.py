@@ -329,3 +329,21 @@ def test_gain_file_from_another_operating_point_warns(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # at the file's own operating point: no warning
         load_config(path)
+
+
+def test_cli_controller_replaces_the_files_kind(tmp_path, capsys):
+    path = _config(tmp_path, 'kind = "pp"\nactuators = "limited"')
+    _, sw, _ = load_config(path, "ladrc")
+    _same(sw.base, controllers.ladrc())
+    assert sw.base.actuators.mode == "limited"
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(path), "--out", str(out), "--controller", "lqr-rate",
+                     "--json", "--no-progress"]) == 0
+    capsys.readouterr()
+    with np.load(out / "results.npz") as z:
+        ref = run_sweep(Sweep(base=controllers.lqr_rate().params(), samples=sw.samples,
+                              x0=sw.x0, t_final=sw.t_final, chunk_size=sw.chunk_size),
+                        tmp_path / "ref")
+        np.testing.assert_array_equal(z["raw"], ref.raw)
+    with pytest.raises(ParameterError, match="preset"):  # a LADRC key with another kind
+        load_config(_config(tmp_path, 'kind = "ladrc"\npreset = "paper"', "l.toml"), "pp")

@@ -12,7 +12,7 @@ from ..files import atomic_write_json, atomic_write_text, jsonable
 from ..plots import save
 from ..report.sweeps import mc_figure, mc_markdown, roa_figure
 from ..studies import run_sweep
-from ..studies.configs import load_config
+from ..studies.configs import CONTROLLER_KINDS, load_config
 from ..studies.export import export_csv, export_npz
 from ..studies.monte_carlo import mc_summary
 from ..studies.roa_maps import roa_summary
@@ -22,7 +22,7 @@ from .common import note, note_ignored
 def cmd_sweep(args) -> int:
     with warnings.catch_warnings(record=True) as caught:  # a gain file's operating point
         warnings.simplefilter("always")
-        study, sweep, workers = load_config(args.config)
+        study, sweep, workers = load_config(args.config, args.controller)
     for w in caught:
         note(str(w.message))
     if args.dask:
@@ -82,6 +82,9 @@ def register(subparsers) -> None:
     s.add_argument("config", help="TOML file (examples in sweeps/)")
     s.add_argument("--out", required=True, help="folder: chunks/, results.npz, summary.json, "
                                                 "figures; re-run to resume")
+    s.add_argument("--controller", choices=tuple(CONTROLLER_KINDS), metavar="KIND",
+                   help="replace the file's [controller] kind (one of "
+                        f"{', '.join(CONTROLLER_KINDS)}; the table's other keys still apply)")
     s.add_argument("--workers", type=int, help="local worker processes (overrides the file)")
     s.add_argument("--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at "
                                                      "ADDRESS (tcp://host:8786)")

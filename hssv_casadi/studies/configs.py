@@ -203,8 +203,11 @@ def _samples(spec: dict, base: Params):
     raise ParameterError("[samples] kind", kind, "one of ('grid', 'random', 'lhs')")
 
 
-def load_config(path: str | Path) -> tuple[str, Sweep, int]:
-    """(study, Sweep, workers) from a TOML file; every key checked before any work."""
+def load_config(path: str | Path, controller: str | None = None) -> tuple[str, Sweep, int]:
+    """(study, Sweep, workers) from a TOML file; every key checked before any work.
+    ``controller``: a kind of :data:`CONTROLLER_KINDS` replacing the file's ``[controller]
+    kind`` (``hssv sweep --controller``; the table's other keys still apply, and are refused
+    where that kind has no use for them)."""
     path = Path(path)
     try:
         cfg = tomllib.loads(path.read_text())
@@ -215,6 +218,8 @@ def load_config(path: str | Path) -> tuple[str, Sweep, int]:
     _check_keys(sw, "sweep")
     ctl = cfg.get("controller", {})
     _check_keys(ctl, "controller")
+    if controller is not None:
+        ctl = {**ctl, "kind": controller}
     study = sw.get("study", "custom")
     if study not in STUDIES:
         raise ParameterError("[sweep] study", study, f"one of {STUDIES}")
