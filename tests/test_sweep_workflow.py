@@ -294,7 +294,6 @@ def main():
     ("main()\n", False),                                   # the user's script of issue 13
     ("if True:\n    main()\n", False),
     ('if __name__ == "__main__":\n    main()\n', True),
-    ('if "__main__" == __name__:\n    main()\n', True),
 ])
 def test_unguarded_script_gets_one_error_naming_the_guard(tmp_path, tail, ok):
     import subprocess
@@ -347,3 +346,15 @@ def test_cli_controller_replaces_the_files_kind(tmp_path, capsys):
         np.testing.assert_array_equal(z["raw"], ref.raw)
     with pytest.raises(ParameterError, match="preset"):  # a LADRC key with another kind
         load_config(_config(tmp_path, 'kind = "ladrc"\npreset = "paper"', "l.toml"), "pp")
+
+
+def test_the_guard_is_recognised_in_either_order():
+    import ast
+
+    from hssv_casadi.studies.executor import _is_main_guard
+
+    for text, ok in (('if __name__ == "__main__": pass', True),
+                     ('if "__main__" == __name__: pass', True),
+                     ('if __name__ != "__main__": pass', False),
+                     ('if name == "__main__": pass', False)):
+        assert _is_main_guard(ast.parse(text).body[0]) is ok, text
