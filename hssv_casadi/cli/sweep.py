@@ -80,8 +80,8 @@ def register(subparsers) -> None:
     s = subparsers.add_parser("sweep", help="run a sweep (ROA map, Monte Carlo, custom) from "
                                             "a TOML file")
     s.add_argument("config", help="TOML file (examples in sweeps/)")
-    s.add_argument("--out", required=True, help="folder: chunks/, results.npz, summary.json, "
-                                                "figures; re-run to resume")
+    s.add_argument("--out", required=True, help="folder: chunks/, results.npz, results.csv, "
+                                                "summary.json, figures; re-run to resume")
     s.add_argument("--controller", choices=tuple(CONTROLLER_KINDS), metavar="KIND",
                    help="replace the file's [controller] kind (one of "
                         f"{', '.join(CONTROLLER_KINDS)}; the table's other keys still apply)")
