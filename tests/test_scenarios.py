@@ -82,13 +82,17 @@ def test_cli_simulate_ladrc_options(tmp_path, capsys):
     assert "--controller" in capsys.readouterr().err
 
 
-def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, monkeypatch):
+def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys, monkeypatch):
     from hssv_casadi.report import reproduce
     from hssv_casadi.studies import mpc as mpc_studies
+    from hssv_casadi.report.reproduction import SECTIONS
 
     # the MPC's Monte Carlo is 200 runs of 400 solves in `make reproduce`; a few suffice here
     monkeypatch.setattr(mpc_studies, "MC_RUNS", 6)
-    report = reproduce(tmp_path, model).read_text()
+    report = reproduce(tmp_path, model, progress=True).read_text()
+    err = capsys.readouterr().err  # the progress bar names each section as it runs
+    for key in ["headline"] + [k for k, _ in SECTIONS]:
+        assert f"reproduce: {key}" in err, key
     for n in (2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 17, 18):
         assert list(tmp_path.glob(f"fig{n:02d}_*.png")), n
     # the summary first (verdicts, then the claims), then the headline and the choices

@@ -9,10 +9,12 @@ nothing), then writes the files."""
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import matplotlib
 import numpy as np
+from tqdm import tqdm
 
 from .. import plots
 from ..errors import HssvError
@@ -443,28 +445,36 @@ SECTIONS = [
 _KEEPS_DATA = ("roa", "sweeps")
 
 
-def reproduce(out: str | Path, model=None) -> Path:
+def reproduce(out: str | Path, model=None, progress: bool | None = None) -> Path:
     """Compute every study (studies/), then render every section from its result object
     (report/); write figures, ``summary.json``, ``report_data.npz``, ``report.md`` and the
-    interactive ``report.html`` (rendered from the two data files alone)."""
+    interactive ``report.html`` (rendered from the two data files alone). ``progress``: a bar
+    on stderr naming the step that runs (default: when stderr is a terminal)."""
     matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    studies = compute_all(out, model)               # every simulation, before any rendering
+    shown = sys.stderr.isatty() if progress is None else bool(progress)
+    studies = compute_all(out, model, progress=shown)  # every simulation, before rendering
     missing = [key for key, _ in SECTIONS if key not in studies]
     if missing:
         raise HssvError(f"report sections {missing} have no computed study: add their compute "
                         f"step to hssv_casadi.studies.reproduction.STUDIES")
     data = ReportData()
     summary = {}
+    bar = tqdm(total=2 + len(SECTIONS), desc="reproduce: render headline", unit="section",
+               disable=not shown, file=sys.stderr)
     head_md, summary["headline"] = headline_section(studies["headline"], out, data,
                                                     mpc=studies.get("mpc"))
+    bar.update()
     bodies = []
     for key, section in SECTIONS:
+        bar.set_description(f"reproduce: render {key}")
         st = studies[key]
         md, s = section(st, out, data) if key in _KEEPS_DATA else section(st, out)
         bodies.append(md)
         summary[key] = s
+        bar.update()
+    bar.set_description("reproduce: report files")
     report = "\n".join([
         "# hssv_casadi: the paper's simulations (Bai & Song 2022)",
         "",
@@ -486,4 +496,6 @@ def reproduce(out: str | Path, model=None) -> Path:
     data.write(out / "report_data.npz")
     atomic_write_text(out / "report.md", report + "\n")
     write_report(out)
+    bar.update()
+    bar.close()
     return out / "report.md"
