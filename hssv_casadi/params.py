@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import layout
+from . import validation
 from .errors import ParameterError
 from .model import cavity
 
@@ -25,39 +26,26 @@ ACTUATOR_MODES = ("limited", "ideal", "no_lag")
 
 
 def _finite(name: str, value: object) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, "a real number") from None
-    if not math.isfinite(v):
-        raise ParameterError(name, value, "a finite real number")
-    return v
+    return validation.real(name, value)
 
 
-def _positive(name: str, value: object) -> float:
-    v = _finite(name, value)
-    if v <= 0.0:
-        raise ParameterError(name, value, "a number > 0")
-    return v
-
-
-def _nonnegative(name: str, value: object) -> float:
-    v = _finite(name, value)
-    if v < 0.0:
-        raise ParameterError(name, value, "a number >= 0")
-    return v
+_positive = validation.positive
+_nonnegative = validation.nonnegative
 
 
 def _row(name: str, value: object, length: int) -> tuple[float, ...]:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError(name, value, f"a sequence of {length} real numbers") from None
-    if a.shape != (length,):
-        raise ParameterError(name, value, f"a sequence of {length} numbers")
-    if not np.all(np.isfinite(a)):
-        raise ParameterError(name, value, "finite numbers")
+    a = validation.real_array(name, value, ((length,),), f"a sequence of {length} numbers")
     return tuple(float(v) for v in a)
+
+
+def _blame(obj: object, names: tuple[str, ...]) -> tuple[str, object, str]:
+    """(field, value, context) for a refusal that involves several fields: the first of
+    ``names`` the user set (else the first), and the values of the others."""
+    set_ = validation.changed_fields(obj, names) or [names[0]]
+    first = set_[0]
+    cls = type(obj).__name__
+    others = ", ".join(f"{n} = {getattr(obj, n)!r}" for n in names if n != first)
+    return f"{cls}.{first}", getattr(obj, first), others
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -99,21 +87,39 @@ class Vehicle:
         if 1.92 / self.sigma - 3.0 <= 0.0:
             raise ParameterError("Vehicle.sigma", self.sigma,
                                  "sigma < 0.64 (a positive cavity half-length)")
+        # The cavity must reach past the transom with a real radius there: conditions on
+        # (L, Rn, sigma) together, so the refusal names the one the user set.
         k1 = cavity.cavity_k1(self.L, self.Rn, self.sigma)
         if k1 <= 0.0:
-            raise ParameterError("Vehicle.sigma", self.sigma,
+            name, value, others = _blame(self, ("L", "Rn", "sigma"))
+            raise ParameterError(name, value,
                                  f"a cavity half-length shorter than the body: "
-                                 f"K1 = L/Lk - 1 = {k1:.6g} must be > 0 "
-                                 f"(L = {self.L}, Rn = {self.Rn})")
-        rad = cavity.cavity_k2_radicand(self.L, self.Rn, self.sigma)
-        if rad <= 0.0:
-            raise ParameterError("Vehicle.sigma", self.sigma,
+                                 f"K1 = L/Lk - 1 = {k1:.6g} must be > 0 (with {others})")
+        try:
+            rad = cavity.cavity_k2_radicand(self.L, self.Rn, self.sigma)
+        except OverflowError:
+            rad = -math.inf
+        if not rad > 0.0:
+            name, value, others = _blame(self, ("L", "Rn", "sigma"))
+            raise ParameterError(name, value,
                                  f"a real cavity radius at the transom: the K2 radicand "
-                                 f"{rad:.6g} must be > 0")
+                                 f"{rad:.6g} must be > 0 (with {others})")
         rc = self.cavity_radius
         if rc <= self.R:
-            raise ParameterError("Vehicle.R", self.R,
-                                 f"a body inside its cavity: R < Rc = {rc:.6g} m")
+            name, value, others = _blame(self, ("R", "L", "Rn", "sigma"))
+            raise ParameterError(name, value,
+                                 f"a body inside its cavity: R < Rc = {rc:.6g} m (with {others})")
+        # Every derived quantity the model uses must be a finite number (no overflow).
+        for prop in ("mass", "inertia_nose", "inertia_cg", "C", "C_cav", "cavity_radius_rate",
+                     "planing_onset_w"):
+            try:
+                v = float(getattr(self, prop))
+            except (OverflowError, ZeroDivisionError):
+                v = math.inf
+            if not math.isfinite(v):
+                name, value, _ = _blame(self, ("V", "rho", "m", "L", "R", "Rn", "Cx0", "sigma"))
+                raise ParameterError(name, value, f"values whose derived {prop} is finite "
+                                                  f"(it is {v})")
 
     # Derived quantities (MODEL.md section 2) -------------------------------------------
     @property
@@ -218,14 +224,10 @@ class Ladrc:
     """g_u over [delta_c, delta_f]: the commands get g_u * u (paper: the cavitator only)."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.enabled, (bool, np.bool_)):
-            raise ParameterError("Ladrc.enabled", self.enabled, "True or False")
-        if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) \
-                or self.order < 1:
-            raise ParameterError("Ladrc.order", self.order, "an integer >= 1")
-        b = _finite("Ladrc.b", self.b)
-        if b == 0.0:
-            raise ParameterError("Ladrc.b", self.b, "a number != 0")
+        validation.flag("Ladrc.enabled", self.enabled)
+        validation.integer("Ladrc.order", self.order, lo=1, hi=6,
+                           allowed="an integer from 1 to 6")
+        validation.nonzero("Ladrc.b", self.b)
         _positive("Ladrc.omega_c", self.omega_c)
         _positive("Ladrc.omega_o", self.omega_o)
         object.__setattr__(self, "output_row",
@@ -276,21 +278,15 @@ def _gain_matrix(value: object) -> tuple[tuple[float, ...], ...]:
     nx = len(layout.PLANT_STATES)
     if (type(value) is tuple and len(value) == nu
             and all(type(row) is tuple and len(row) == nf
-                    and all(type(v) is float and math.isfinite(v) for v in row)
+                    and all(type(v) is float and abs(v) <= validation.MAX_MAGNITUDE
+                             for v in row)
                     for row in value)):
         return value  # already the stored form (dataclasses.replace of a Params: sweeps)
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError("Params.K", value, f"a {nu}x{nx} or {nu}x{nf} real matrix") from None
+    a = validation.real_array("Params.K", value, ((nu, nx), (nu, nf)),
+                              f"a matrix of shape ({nu}, {nx}) over {layout.PLANT_STATES} or "
+                              f"({nu}, {nf}) over {layout.FEEDBACK_STATES}")
     if a.shape == (nu, nx):
         a = np.hstack([a, np.zeros((nu, nf - nx))])
-    if a.shape != (nu, nf):
-        raise ParameterError("Params.K", f"array of shape {a.shape}",
-                             f"shape ({nu}, {nx}) over {layout.PLANT_STATES} or ({nu}, {nf}) "
-                             f"over {layout.FEEDBACK_STATES}")
-    if not np.all(np.isfinite(a)):
-        raise ParameterError("Params.K", value, "finite entries")
     return tuple(tuple(float(v) for v in row) for row in a)
 
 
@@ -332,10 +328,12 @@ class Params:
         object.__setattr__(self, "delta_ff",
                            _row("Params.delta_ff", self.delta_ff, len(layout.INPUTS)))
         nf, nx = len(layout.FEEDBACK_STATES), len(layout.PLANT_STATES)
-        x_ref = self.x_ref
-        if np.ndim(x_ref) == 1 and np.shape(x_ref) == (nx,):
-            x_ref = tuple(x_ref) + (0.0,) * (nf - nx)
-        object.__setattr__(self, "x_ref", _row("Params.x_ref", x_ref, nf))
+        x_ref = validation.real_array("Params.x_ref", self.x_ref, ((nx,), (nf,)),
+                                      f"a sequence of {nx} numbers over {layout.PLANT_STATES} "
+                                      f"or {nf} over {layout.FEEDBACK_STATES}")
+        if x_ref.shape == (nx,):
+            x_ref = np.concatenate([x_ref, np.zeros(nf - nx)])
+        object.__setattr__(self, "x_ref", tuple(float(v) for v in x_ref))
         if self.actuators.mode == "no_lag":
             if np.any(self.gain[:, 4:] != 0.0):
                 raise ParameterError("Params.K", "non-zero actuator-angle columns",

@@ -53,7 +53,7 @@ def test_bad_actuators(kwargs, match):
 @pytest.mark.parametrize("kwargs, match", [
     (dict(b=0.0), r"Ladrc\.b = 0\.0 .*!= 0"),
     (dict(omega_o=-1.0), r"Ladrc\.omega_o"),
-    (dict(order=0), r"Ladrc\.order = 0 .*integer >= 1"),
+    (dict(order=0), r"Ladrc\.order = 0 .*integer from 1 to 6"),
     (dict(output_row=[1, 2]), r"Ladrc\.output_row .*6 numbers"),
     (dict(enabled="yes"), r"Ladrc\.enabled = 'yes'"),
 ])
