@@ -35,8 +35,15 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
-$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(BATCH_SRC) $(VENV)/.installed
-	$(PY) codegen/generate.py --out $(GEN)
+# The manifest records the hashes of every input of the libraries and these flags; after
+# linking, codegen/record_build.py writes <lib>.build.json (the library's own SHA-256), which
+# the loader checks before it opens the library.
+CFLAGS_RECORD = "gen=$(CFLAGS_GEN)" "driver=$(CFLAGS_DRIVER)" "batch=$(CFLAGS_BATCH)"
+
+$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(BATCH_SRC) \
+                      codegen/record_build.py Makefile $(VENV)/.installed
+	$(PY) codegen/generate.py --out $(GEN) --cflags "gen=$(CFLAGS_GEN)" \
+	    --cflags "driver=$(CFLAGS_DRIVER)" --cflags "batch=$(CFLAGS_BATCH)"
 
 codegen: $(GEN)/manifest.json
 
@@ -47,7 +54,9 @@ $(GEN)/sim_driver.o: codegen/sim_driver.c codegen/scalar_loop.h $(GEN)/manifest.
 	$(CC) $(CFLAGS_DRIVER) -I$(GEN) -c codegen/sim_driver.c -o $@
 
 $(LIB): $(GEN)/hssv_gen.o $(GEN)/sim_driver.o
-	$(CC) -shared -o $@.tmp $^ -lm && mv $@.tmp $@
+	$(CC) -shared -o $@.tmp $^ -lm
+	$(PY) codegen/record_build.py $@.tmp $(notdir $@) build_id $(CFLAGS_RECORD)
+	mv $@.tmp $@
 
 $(GEN)/batch_driver.o: $(BATCH_SRC) $(GEN)/manifest.json
 	$(CC) $(CFLAGS_BATCH) -c codegen/batch_driver.c -o $@
@@ -60,7 +69,9 @@ $(GEN)/batch_block_w4.o: $(BATCH_SRC) $(GEN)/manifest.json
 	$(CC) $(CFLAGS_BATCH) -mavx2 -DHSSV_W=4 -c codegen/batch_block.c -o $@
 
 $(BLIB): $(GEN)/hssv_gen.o $(GEN)/batch_driver.o $(GEN)/batch_block_w8.o $(GEN)/batch_block_w4.o
-	$(CC) -shared -o $@.tmp $^ -lm -lpthread && mv $@.tmp $@
+	$(CC) -shared -o $@.tmp $^ -lm -lpthread
+	$(PY) codegen/record_build.py $@.tmp $(notdir $@) batch_build_id $(CFLAGS_RECORD)
+	mv $@.tmp $@
 
 build: $(LIB) $(BLIB)
 
@@ -77,7 +88,7 @@ bench: build
 	$(PY) benchmarks/bench_batch.py
 
 clean:
-	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB)
+	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(LIB).build.json $(BLIB).build.json
 
 distclean: clean
 	rm -f $(GEN)/hssv_gen.c $(GEN)/hssv_gen.h $(GEN)/hssv_config.h $(GEN)/manifest.json \

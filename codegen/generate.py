@@ -68,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "generated"), help="output folder")
     ap.add_argument("--ladrc-order", type=int, default=BuildOptions().ladrc_order)
     ap.add_argument("--sim-chunk", type=int, default=BuildOptions().sim_chunk)
+    ap.add_argument("--cflags", action="append", default=[], metavar="NAME=FLAGS",
+                    help="compiler flags of one object kind (gen, driver, batch), recorded in "
+                         "the manifest and checked against the libraries' build records")
     args = ap.parse_args(argv)
     options = BuildOptions(ladrc_order=args.ladrc_order, sim_chunk=args.sim_chunk)
     out = Path(args.out)
@@ -116,11 +119,18 @@ def main(argv: list[str] | None = None) -> int:
         "#endif",
         "",
     ])
+    generated = {codegen_info.C_BASENAME + ".h": h_src, "hssv_config.h": config,
+                 "hssv_step_simd.h": step_simd_src, "hssv_batch_config.h": batch_config(manifest)}
+    # every input of the libraries, so that the loader can tell which one changed
+    manifest["generated"] = {n: codegen_info.sha256(generated[n])
+                             for n in codegen_info.GENERATED_FILES}
+    manifest["sources"] = {f"codegen/{n}": codegen_info.sha256((ROOT / "codegen" / n).read_text())
+                           for n in sorted(set(codegen_info.DRIVER_SOURCES)
+                                           | set(codegen_info.BATCH_SOURCES))}
+    manifest["cflags"] = dict(kv.split("=", 1) for kv in args.cflags)
     atomic_write_text(out / (codegen_info.C_BASENAME + ".c"), c_src)
-    atomic_write_text(out / (codegen_info.C_BASENAME + ".h"), h_src)
-    atomic_write_text(out / "hssv_config.h", config)
-    atomic_write_text(out / "hssv_step_simd.h", step_simd_src)
-    atomic_write_text(out / "hssv_batch_config.h", batch_config(manifest))
+    for name, text in generated.items():
+        atomic_write_text(out / name, text)
     atomic_write_text(out / "manifest.json", codegen_info.dump_manifest(manifest))
     print(f"wrote {out}/{codegen_info.C_BASENAME}.c ({len(c_src)} bytes), build id "
           f"{manifest['build_id'][:16]}")

@@ -25,7 +25,13 @@ BATCH_SOURCES: tuple[str, ...] = ("batch_driver.c", "batch_block.c", "batch_simd
                                   "batch_common.h", "simd_translate.py", "scalar_loop.h")
 #: Hand-written sources of the single-trajectory C loop, part of its build id.
 DRIVER_SOURCES: tuple[str, ...] = ("sim_driver.c", "scalar_loop.h")
-MANIFEST_VERSION = 1
+#: The generated files (besides the C) whose hashes the manifest records.
+GENERATED_FILES: tuple[str, ...] = ("hssv_gen.h", "hssv_config.h", "hssv_step_simd.h",
+                                    "hssv_batch_config.h")
+#: Suffix of the build record ``make`` writes beside each library after linking it.
+BUILD_RECORD_SUFFIX = ".build.json"
+#: 2: the hashes of every input (sources under codegen/, generated files, compiler flags).
+MANIFEST_VERSION = 2
 
 #: The Functions written to C, in this order.
 EXPORTED: tuple[str, ...] = (
@@ -37,6 +43,10 @@ EXPORTED: tuple[str, ...] = (
 
 def sha256(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
 
 
 def graph_hash(fns: dict[str, ca.Function]) -> str:

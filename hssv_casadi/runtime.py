@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import codegen_info, layout
+from . import artifacts, codegen_info, layout
 from .errors import LibraryError
 from .functions import BuildOptions, build
 
@@ -117,19 +117,14 @@ def _graph_hash(options: BuildOptions) -> str:
 def check_manifest(directory: Path) -> dict:
     """Read and verify ``manifest.json`` against the sources on disk and the model in memory."""
     mpath = directory / "manifest.json"
-    if not mpath.is_file():
-        raise _refuse(mpath, "no generated code (manifest missing)")
-    try:
-        manifest = json.loads(mpath.read_text())
-    except json.JSONDecodeError as exc:
-        raise _refuse(mpath, f"unreadable manifest ({exc})") from None
-    if manifest.get("manifest_version") != codegen_info.MANIFEST_VERSION:
-        raise _refuse(mpath, f"manifest version {manifest.get('manifest_version')!r}, expected "
-                             f"{codegen_info.MANIFEST_VERSION}")
+    manifest = artifacts.read_manifest(directory)
     if manifest.get("casadi_version") != ca.__version__:
         raise _refuse(mpath, f"generated with CasADi {manifest.get('casadi_version')}, this "
                              f"environment has {ca.__version__}")
-    options = BuildOptions(**manifest["options"])
+    try:
+        options = BuildOptions(**manifest["options"])
+    except (TypeError, ValueError) as exc:
+        raise _refuse(mpath, f"malformed manifest: options ({exc})") from None
     if manifest.get("graph_sha256") != _graph_hash(options):
         raise _refuse(mpath, "stale: the model's graph changed since the code was generated")
     if list(manifest.get("param_names", [])) != list(layout.param_names()):
@@ -137,6 +132,7 @@ def check_manifest(directory: Path) -> dict:
     c_path = directory / (codegen_info.C_BASENAME + ".c")
     if not c_path.is_file() or codegen_info.sha256(c_path.read_text()) != manifest["c_sha256"]:
         raise _refuse(c_path, "the generated C does not match its manifest (missing or edited)")
+    artifacts.check_inputs(directory, manifest, _DEFAULT_DIR.parent)
     return manifest
 
 
@@ -153,6 +149,7 @@ def load_compiled(directory: str | os.PathLike | None = None) -> CompiledModel:
     lib_path = directory / codegen_info.LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled library")
+    artifacts.check_library_file(lib_path, manifest, "build_id")
     lib = _open_checked(lib_path, "hssv_build_id", manifest["build_id"], "library")
     return CompiledModel(directory, manifest, lib)
 
@@ -181,7 +178,8 @@ def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path
     """
     directory = Path(directory) if directory is not None else default_library_dir()
     manifest = check_manifest(directory)
-    if "batch_build_id" not in manifest:
+    if not isinstance(manifest.get("batch_build_id"), str) or \
+            not isinstance(manifest.get("batch_step_simd_sha256"), str):
         raise _refuse(directory / "manifest.json", "no batch library in this build")
     simd = directory / "hssv_step_simd.h"
     if not simd.is_file() or codegen_info.sha256(simd.read_text()) != \
@@ -190,6 +188,7 @@ def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path
     lib_path = directory / codegen_info.BATCH_LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled batch library")
+    artifacts.check_library_file(lib_path, manifest, "batch_build_id", "batch library")
     lib = _open_checked(lib_path, "hssv_batch_build_id", manifest["batch_build_id"],
                         "batch library")
     return directory, manifest, lib

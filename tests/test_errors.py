@@ -1,9 +1,11 @@
 """Bad input is refused by name before any work; stale, missing or foreign libraries too."""
 
+import hashlib
 import json
 import math
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -170,11 +172,22 @@ def test_changed_graph_is_stale(libdir):
         hc.load_compiled(libdir)
 
 
+def _record_as_linked(lib: Path) -> None:
+    """Rewrite lib's build record as `make` would have after linking it (so that the checks
+    after dlopen are the ones under test)."""
+    rec_path = lib.with_name(lib.name + codegen_info.BUILD_RECORD_SUFFIX)
+    rec = json.loads(rec_path.read_text())
+    data = lib.read_bytes()
+    rec.update(sha256=hashlib.sha256(data).hexdigest(), size=len(data))
+    rec_path.write_text(json.dumps(rec))
+
+
 def test_foreign_library(libdir, tmp_path):
     src = tmp_path / "foreign.c"
     src.write_text('const char *hssv_build_id(void) { return "0123456789abcdef0000"; }\n')
     subprocess.run(["gcc", "-shared", "-fPIC", "-o", str(libdir / codegen_info.LIB_NAME),
                     str(src)], check=True)
+    _record_as_linked(libdir / codegen_info.LIB_NAME)
     with pytest.raises(hc.LibraryError, match=r"foreign or stale library: built from "
                                               r"0123456789abcdef.*make build"):
         hc.load_compiled(libdir)
@@ -185,6 +198,7 @@ def test_not_our_library(libdir, tmp_path):
     src.write_text("int something(void) { return 1; }\n")
     subprocess.run(["gcc", "-shared", "-fPIC", "-o", str(libdir / codegen_info.LIB_NAME),
                     str(src)], check=True)
+    _record_as_linked(libdir / codegen_info.LIB_NAME)
     with pytest.raises(hc.LibraryError, match=r"not a hssv_casadi library"):
         hc.load_compiled(libdir)
 
