@@ -75,6 +75,7 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
     fail = vselm(alive, fail, ZERO);
 
     for (long k = 0; k <= n_steps && vany(alive); ++k) {
+        if (hssv_stop_requested(k)) return;
         const vd T = vb(t0 + (double)k * dt);
         hssv_step_sel(X, T, DT, PD, XN, SIG, cache);
         /* row k: state X, signals SIG */
@@ -118,6 +119,7 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
         for (int i = 0; i < HSSV_W; ++i) if (want[i] && n_rows[i] > max_rows) max_rows = n_rows[i];
         for (int j = 0; j < HSSV_NX; ++j) X[j] = X0[j];
         for (long k = 0; (double)k < max_rows; ++k) {
+            if (hssv_stop_requested(k)) return;
             vd kk = vb((double)k);
             vl out = want & (kk < n_rows) & (vabs(X[HSSV_X_Z] - zf) > band);
             last_out = vselm(out, kk, last_out);

@@ -22,6 +22,14 @@ enum {
 };
 #define HSSV_EXPORT __attribute__((visibility("default")))
 
+/* Set (to 1) by the Python side to stop a batch call early (Ctrl-C): the loops poll it every
+ * HSSV_STOP_POLL steps and return; the results of a stopped call are discarded. */
+extern int hssv_batch_stop;
+#define HSSV_STOP_POLL 4096
+static inline int hssv_stop_requested(long k) {
+    return (k % HSSV_STOP_POLL) == 0 && __atomic_load_n(&hssv_batch_stop, __ATOMIC_RELAXED);
+}
+
 /* One block of <= w trajectories: x0 [n*NX], pd [n*NPD] (from hssv_derive), p [n*NP],
  * bound [n*NX] (each trajectory its own). */
 typedef void (*hssv_block_fn)(int n_lanes, const double *x0, const double *pd, const double *p,

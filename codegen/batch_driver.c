@@ -20,6 +20,8 @@
 #include "batch_common.h"
 #include "scalar_loop.h"
 
+HSSV_EXPORT int hssv_batch_stop = 0;
+
 HSSV_EXPORT const char *hssv_batch_build_id(void) { return HSSV_BATCH_BUILD_ID; }
 HSSV_EXPORT int hssv_batch_nmetrics(void) { return HSSV_NM; }
 HSSV_EXPORT int hssv_batch_nx(void) { return HSSV_NX; }
@@ -78,6 +80,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
         fail = 0;
     } else {
         for (long k = 0; k <= n_steps; ++k) {
+            if (hssv_stop_requested(k)) return 3;
             if (step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
             pk[0] = fmax_abs(pk[0], sig[HSSV_S_DELTA_C]);
             pk[1] = fmax_abs(pk[1], sig[HSSV_S_DELTA_F]);
@@ -104,6 +107,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p, doubl
         last_out = -1.0;
         memcpy(x, x0, sizeof x);
         for (long k = 0; k < rows; ++k) {
+            if (hssv_stop_requested(k)) return 3;
             if (fabs(x[HSSV_X_Z] - zf) > band) last_out = (double)k;
             if (k + 1 >= rows) break;
             if (step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) return 2;
@@ -149,15 +153,17 @@ static void *worker(void *arg) {
         J->next += J->block;
         pthread_mutex_unlock(&J->lock);
         if (i0 >= J->n) break;
+        if (__atomic_load_n(&hssv_batch_stop, __ATOMIC_RELAXED)) { J->status = 3; break; }
         long nl = J->n - i0 < J->block ? J->n - i0 : J->block;
         for (long i = 0; i < nl; ++i) {
             if (derive(J->p + (i0 + i) * HSSV_NP, pd + i * HSSV_NPD)) { J->status = 2; return 0; }
         }
         if (J->width == 1) {
-            if (run_scalar(J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, J->t0, J->dt,
-                           J->n_steps, J->bound + i0 * HSSV_NX, J->settle,
-                           J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM)) {
-                J->status = 2;
+            int rc = run_scalar(J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, J->t0, J->dt,
+                                J->n_steps, J->bound + i0 * HSSV_NX, J->settle,
+                                J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM);
+            if (rc) {
+                J->status = rc;
                 return 0;
             }
         } else {
@@ -174,7 +180,8 @@ static void *worker(void *arg) {
  * divergence of trajectory k when |x_i| > bound[k*NX + i] (or not finite). width: 0 the widest this CPU runs,
  * 1 scalar, 4 or 8 a vector engine (refused with -1 if the CPU lacks it). settle: run the
  * second pass that finds the settling row. Writes xf [n*NX] (final state, or the state that
- * left the bounds) and met [n*NM]. Returns the width used (> 0) or < 0 on error.
+ * left the bounds) and met [n*NM]. Returns the width used (> 0), -3 if stopped by
+ * hssv_batch_stop, or another value < 0 on error.
  */
 HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, double t0, double dt,
                            long n_steps, const double *bound, int settle, int n_threads,
@@ -202,5 +209,6 @@ HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, double t0,
         for (int i = 0; i < started; ++i) pthread_join(th[i], 0);
     }
     pthread_mutex_destroy(&J.lock);
+    if (J.status == 3 || __atomic_load_n(&hssv_batch_stop, __ATOMIC_RELAXED)) return -3;
     return J.status ? -2 : width;
 }

@@ -20,6 +20,7 @@ from __future__ import annotations
 import ctypes
 import math
 import os
+import threading
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -201,6 +202,33 @@ class BatchModel:
     def cl_states(self) -> tuple[str, ...]:
         return tuple(self.manifest["cl_states"])
 
+    def _call_interruptible(self, *args) -> int:
+        """``hssv_batch(*args)``, stoppable by Ctrl-C within a bounded time.
+
+        In the main thread, the C call runs in a helper thread while this one waits, so that
+        a KeyboardInterrupt is seen at once: it sets the library's ``hssv_batch_stop`` flag,
+        which the C loops poll every few thousand steps, waits for them to return, and
+        re-raises. Elsewhere (a worker thread, where no signal arrives) it is a plain call.
+        """
+        if threading.current_thread() is not threading.main_thread():
+            return int(self._lib.hssv_batch(*args))
+        stop = ctypes.c_int.in_dll(self._lib, "hssv_batch_stop")
+        out: list[int] = []
+        worker = threading.Thread(target=lambda: out.append(int(self._lib.hssv_batch(*args))),
+                                  name="hssv_batch", daemon=True)
+        with _BATCH_LOCK:  # one flag a library: one interruptible call at a time
+            stop.value = 0
+            worker.start()
+            try:
+                while worker.is_alive():
+                    worker.join(0.05)
+            except KeyboardInterrupt:
+                stop.value = 1
+                worker.join()
+                stop.value = 0
+                raise
+        return out[0] if out else -2
+
     def _params_matrix(self, params) -> np.ndarray:
         names = layout.param_names()
         if isinstance(params, Params):
@@ -298,9 +326,9 @@ class BatchModel:
                                                    f"(widest: {self.simd_width})")
         xf = np.empty((n, self.nx))
         met = np.empty((n, len(METRIC_FIELDS)))
-        used = self._lib.hssv_batch(n, _dptr(xin), _dptr(p), float(t0), dt, n_steps,
-                                    _dptr(bound), int(bool(settling)), int(threads), width,
-                                    _dptr(xf), _dptr(met))
+        used = self._call_interruptible(
+            n, _dptr(xin), _dptr(p), float(t0), dt, n_steps, _dptr(bound),
+            int(bool(settling)), int(threads), width, _dptr(xf), _dptr(met))
         if used < 0:
             raise RuntimeError(f"hssv_batch failed with status {used}")
         if isinstance(params, Params):
@@ -315,6 +343,7 @@ class BatchModel:
 
 
 _CACHE: dict[str, BatchModel] = {}
+_BATCH_LOCK = threading.Lock()
 
 
 def load_batch(directory: str | os.PathLike | None = None) -> BatchModel:

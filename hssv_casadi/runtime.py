@@ -25,6 +25,10 @@ REBUILD = "make build"
 _DEFAULT_DIR = Path(__file__).resolve().parent.parent / "generated"
 
 _HSSV_OK, _HSSV_DIVERGED = 0, 1
+#: Steps of one call of the C loop: a long run is cut into slices of this many steps (bitwise
+#: the results of one call, tests/test_interrupt.py), so that Ctrl-C (KeyboardInterrupt) is
+#: seen between two slices, within a bounded time (about 0.1 s), never only at the end.
+SLICE_STEPS = 1 << 18
 
 
 def default_library_dir() -> Path:
@@ -61,6 +65,10 @@ class CompiledModel:
         pd = ctypes.POINTER(ctypes.c_double)
         f.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                       pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        f = lib.hssv_run_slice
+        f.restype = ctypes.c_int
+        f.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                      ctypes.c_long, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd, pd]
         self.nx = int(lib.hssv_nx())
         self.ns = int(lib.hssv_ns())
 
@@ -89,9 +97,19 @@ class CompiledModel:
         sig = np.empty((n_rec, self.ns))
         x_fail = np.zeros(self.nx)
         fail = ctypes.c_long(-1)
-        status = self._lib.hssv_run(_dptr(x0), float(t0), float(dt), int(n_steps),
-                                    int(record_every), _dptr(p), _dptr(bound), _dptr(xs),
-                                    _dptr(sig), ctypes.byref(fail), _dptr(x_fail))
+        x = x0.copy()
+        x_end = np.empty(self.nx)
+        k = 0
+        status = _HSSV_OK
+        while True:  # slices [k, k_last]: Python sees signals (Ctrl-C) between two calls
+            k_last = min(n_steps, k + SLICE_STEPS)
+            status = self._lib.hssv_run_slice(
+                _dptr(x), float(t0), float(dt), k, k_last, int(record_every), _dptr(p),
+                _dptr(bound), _dptr(xs), _dptr(sig), ctypes.byref(fail), _dptr(x_fail),
+                _dptr(x_end))
+            if status != _HSSV_OK or k_last == n_steps:
+                break
+            x, x_end, k = x_end, x, k_last
         if status not in (_HSSV_OK, _HSSV_DIVERGED):
             raise RuntimeError(f"hssv_run failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
