@@ -189,3 +189,41 @@ def test_leso_tracks_y_and_ydot(model):
     # |Y' - z_hat_2| < 2 cm/s (measured 0.33 mm and 1.5 cm/s; bounds above 1.5 mm, 6.5 cm/s)
     assert np.max(np.abs(e[t >= 0.5, 0])) < 1e-3
     assert np.max(np.abs(e[t >= 0.5, 1])) < 2e-2
+
+
+def test_lqr_hamiltonian_schur_path_matches_scipy(yt, monkeypatch):
+    """The Schur fallback gives scipy's solution where scipy succeeds."""
+    from hssv_casadi.analysis import lqr
+
+    _, A, B = yt
+    Q, Rr = np.diag([100.0, 1, 1, 10]), 0.01 * np.eye(2)
+    K_scipy = lqr_rate_penalty(A, B, Q, Rr)
+
+    def fail(*a, **k):
+        raise ValueError("Reordering of (A, B) failed")
+
+    monkeypatch.setattr(lqr.scipy.linalg, "solve_continuous_are", fail)
+    K_schur = lqr_rate_penalty(A, B, Q, Rr)
+    np.testing.assert_allclose(K_schur, K_scipy, rtol=1e-7, atol=1e-9 * np.abs(K_scipy).max())
+
+
+def test_lqr_zero_rate_weight_is_solved(yt):
+    """R_rate = 0 (scipy: "Reordering of (A, B) failed"): a stabilising gain whose Riccati
+    residual is at rounding level of the equation's largest term."""
+    from hssv_casadi.analysis import lqr
+
+    _, A, B = yt
+    Q = np.diag([1e4, 1, 1, 100])
+    K = lqr_rate_penalty(A, B, Q, [0.0, 0.0])
+    Aa, Ba = augmented_model(A, B)
+    assert np.all(np.linalg.eigvals(Aa + Ba @ K).real < 0)
+    Qa = scipy.linalg.block_diag(Q, np.zeros((2, 2)))
+    Ra = 1e-6 * np.eye(2)
+    P = lqr._care(Aa, Ba, Qa, Ra, np.zeros((6, 2)))
+    quad = P @ Ba @ np.linalg.solve(Ra, Ba.T @ P)
+    res = Aa.T @ P + P @ Aa - quad + Qa
+    scale = max(np.abs(quad).max(), np.abs(Aa.T @ P).max(), np.abs(Qa).max())
+    assert np.abs(res).max() <= 1e-10 * scale
+    # continuity: a vanishing rate weight gives nearly the same gain
+    K_small = lqr_rate_penalty(A, B, Q, [1e-16, 1e-16])
+    np.testing.assert_allclose(K, K_small, rtol=1e-4, atol=1e-6 * np.abs(K).max())

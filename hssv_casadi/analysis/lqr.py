@@ -65,5 +65,55 @@ def lqr_rate_penalty(A, B, Q, R_rate, R_cmd=1.0e-6, omega: float = 300.0) -> np.
     Qa += Cr.T @ R_rate @ Cr
     Ra = Dr.T @ R_rate @ Dr + R_cmd
     N = Cr.T @ R_rate @ Dr
-    P = scipy.linalg.solve_continuous_are(Aa, Ba, Qa, Ra, s=N)
-    return -np.linalg.solve(Ra, Ba.T @ P + N.T)
+    P = _care(Aa, Ba, Qa, Ra, N)
+    K = -np.linalg.solve(Ra, Ba.T @ P + N.T)
+    eig = np.linalg.eigvals(Aa + Ba @ K)
+    if not np.all(np.isfinite(K)) or not np.all(eig.real < 0):
+        raise ParameterError("R_rate", np.diag(R_rate) if np.allclose(R_rate, np.diag(
+            np.diag(R_rate))) else R_rate, "weights for which the LQR problem has a "
+            f"stabilising solution (closed-loop eigenvalues {np.round(eig, 6).tolist()})")
+    return K
+
+
+def _care(A, B, Q, R, N) -> np.ndarray:
+    """The stabilising solution of the continuous algebraic Riccati equation with cross term.
+
+    scipy's generalised-Schur solver first; where it gives up ("Reordering of (A, B) failed":
+    a zero rate weight leaves R = R_cmd tiny and the pencil badly scaled) the ordered real
+    Schur form of the Hamiltonian of the equivalent problem without cross term (A - B R^-1 N^T,
+    Q - N R^-1 N^T), whose stable invariant subspace [U11; U21] gives P = U21 U11^-1.
+    """
+    try:
+        return scipy.linalg.solve_continuous_are(A, B, Q, R, s=N)
+    except (ValueError, np.linalg.LinAlgError):
+        pass
+    n = A.shape[0]
+    Rinv_NT = np.linalg.solve(R, N.T)
+    Ab = A - B @ Rinv_NT
+    Qb = Q - N @ Rinv_NT
+    G = B @ np.linalg.solve(R, B.T)
+    H = np.block([[Ab, -G], [-(Qb + Qb.T) / 2, -Ab.T]])
+    T, U, sdim = scipy.linalg.schur(H, output="real", sort="lhp")
+    if sdim != n:
+        raise ParameterError("R_rate", "these weights", f"an LQR problem whose Hamiltonian has "
+                                                       f"{n} stable eigenvalues (it has {sdim})")
+    U11, U21 = U[:n, :n], U[n:, :n]
+    P = np.linalg.solve(U11.T, U21.T).T
+    P = (P + P.T) / 2
+    Qs = (Qb + Qb.T) / 2
+
+    def residual(X):
+        return np.abs(Ab.T @ X + X @ Ab - X @ G @ X + Qs).max()
+
+    # Newton (Kleinman) refinement from the Schur solution: each step solves one Lyapunov
+    # equation with the closed loop of the current P; kept while the residual falls.
+    r = residual(P)
+    for _ in range(4):
+        Ak = Ab - G @ P
+        X = scipy.linalg.solve_continuous_lyapunov(Ak.T, -(Qs + P @ G @ P))
+        X = (X + X.T) / 2
+        rx = residual(X)
+        if not np.all(np.isfinite(X)) or not rx < r:
+            break
+        P, r = X, rx
+    return P
