@@ -1,6 +1,7 @@
 """Atomic result files: written to a temporary file in the same folder, then renamed.
 
 A reader never sees a half-written file, and an interrupted run leaves the previous file.
+The file gets the permissions of the user's umask, as if written with ``open``.
 """
 
 from __future__ import annotations
@@ -10,10 +11,21 @@ import io
 import json
 import os
 import tempfile
+import threading
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+
+_UMASK_LOCK = threading.Lock()
+
+
+def _umask() -> int:
+    with _UMASK_LOCK:  # os.umask can only be read by setting it
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
 
 
 def _atomic(path: Path, write: Callable[[object], None], binary: bool) -> Path:
@@ -21,6 +33,8 @@ def _atomic(path: Path, write: Callable[[object], None], binary: bool) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        # mkstemp creates 0600; a result file gets the mode open() would give it (the umask)
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
             write(fh)
             fh.flush()

@@ -110,3 +110,15 @@ def test_figures_label_degrees_and_grid_every_visible_axes(model):
     peak_deg = np.degrees(np.abs(res.signal("delta_c")).max())
     assert np.isclose(max(np.abs(line.get_ydata()).max() for line in ang.get_lines()
                           if line.get_linestyle() == "-"), peak_deg)
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o077, 0o002])
+def test_result_files_keep_the_umask(tmp_path, mask):
+    old = os.umask(mask)
+    try:
+        io.atomic_write_text(tmp_path / "a.txt", "x")
+        io.atomic_write_bytes(tmp_path / "b.bin", b"x")
+    finally:
+        os.umask(old)
+    for name in ("a.txt", "b.bin"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~mask
