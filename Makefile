@@ -23,7 +23,7 @@ BATCH_SRC := codegen/batch_driver.c codegen/batch_block.c codegen/batch_simd.h \
              codegen/batch_common.h codegen/simd_translate.py codegen/scalar_loop.h
 CFLAGS_BATCH := $(CFLAGS_DRIVER) -I$(GEN) -Icodegen
 
-.PHONY: all setup codegen build test reproduce figures bench clean distclean
+.PHONY: all setup codegen build test reproduce figures bench fuzz clean distclean
 
 all: build
 
@@ -86,6 +86,13 @@ figures: reproduce
 bench: build
 	$(PY) benchmarks/bench_step.py
 	$(PY) benchmarks/bench_batch.py
+
+# The long fuzz run (make test runs the short property tests): hypothesis over every public
+# entry point, each input counted as ran / refused / bad (benchmarks/fuzz_entry_points.py).
+FUZZ_EXAMPLES ?= 300
+fuzz: build
+	mkdir -p $(OUT)
+	$(PY) benchmarks/fuzz_entry_points.py --examples $(FUZZ_EXAMPLES) --json $(OUT)/fuzz.json
 
 clean:
 	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(LIB).build.json $(BLIB).build.json
