@@ -180,9 +180,28 @@ A2 = np.array([[0.0, 1.0], [2.0, -1.0]])
 B2 = np.array([[0.0], [1.0]])
 
 
+@pytest.mark.parametrize("A, B, poles", [
+    # the eigenvalue 2 is uncontrollable: requested among the poles, it stays; the rest move
+    (np.diag([-1.0, 2.0]), np.array([[1.0], [0.0]]), [-3.0, 2.0]),
+    (np.array([[0.0, 1.0, 0.0], [-2.0, -3.0, 0.0], [0.0, 0.0, -0.5]]),
+     np.array([[0.0], [1.0], [0.0]]), [-0.5, -4.0, -5.0]),
+    (np.array([[1.0, 1.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0],
+               [0.0, 0.0, -4.0, 0.0]]),
+     np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 0.0]]), [-1.0, -2.0, 2j, -2j]),
+])
+def test_placement_keeps_a_requested_uncontrollable_mode(A, B, poles):
+    """A mode no gain moves, requested among the poles, stays; the others are placed."""
+    res = robust_place(A, B, poles, strict=False)
+    got = np.sort_complex(np.linalg.eigvals(A + B @ res.K))
+    want = np.sort_complex(np.asarray(poles, complex))
+    np.testing.assert_allclose(got, want, atol=1e-8)
+    assert np.all(np.isfinite(res.K))
+
+
 @pytest.mark.parametrize("A, B, poles, match", [
     (np.diag([-1.0, 2.0]), np.array([[1.0], [0.0]]), [-1.0, -2.0],
-     r"\(A, B\) = 'uncontrollable at the eigenvalue 2.*a controllable pair"),
+     r"\(A, B\) = 'numerically uncontrollable at tolerance .*: the eigenvalue 2.*a "
+     r"controllable pair, or poles that include that eigenvalue"),
     (np.zeros((3, 3)), np.array([[1.0], [0.0], [0.0]]), [-1.0, -2.0, -3.0],
      r"uncontrollable"),
     (np.diag(np.ones(2), 1), np.array([[0.0], [0.0], [1.0]]), [-1.0, -1.0, -2.0],

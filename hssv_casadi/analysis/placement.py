@@ -244,15 +244,27 @@ def _problem(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> _Problem:
     scale = max(np.linalg.norm(A, 2), float(np.max(np.abs(poles))), 1e-300)
     # PBH: (A, B) is controllable iff U1^T (A - lambda I) has full row rank n - r at every
     # eigenvalue of A. Eigenvalues of a defective A are computed only to ~sqrt(eps)
-    # relative, so the rank test uses sqrt(eps) (a controllable mode is far above it).
+    # relative, so the rank test uses sqrt(eps) (a controllable mode is far above it). A mode
+    # below the tolerance cannot be moved by any K: it is refused as "numerically
+    # uncontrollable at tolerance t", unless the requested poles contain it (then it stays
+    # where it is, as scipy's place_poles leaves it, and the others are placed).
+    fixed: list[complex] = []
     if r < n:
+        free = list(poles)
         for lam in np.linalg.eigvals(A):
+            tol = math.sqrt(_EPS) * max(np.linalg.norm(A, 2), abs(lam), 1e-300)
             smin = np.linalg.svd(U1.T @ (A - lam * np.eye(n)), compute_uv=False)[-1]
-            if smin <= math.sqrt(_EPS) * max(np.linalg.norm(A, 2), abs(lam), 1e-300):
+            if smin > tol:
+                continue
+            match = [i for i, q in enumerate(free) if abs(q - lam) <= tol]
+            if not match:
                 raise PlacementError(
-                    "(A, B)", f"uncontrollable at the eigenvalue {complex(lam):.6g} of A "
-                    f"(PBH: smallest singular value of U1^T (A - lambda I) = {smin:.3g})",
-                    "a controllable pair")
+                    "(A, B)", f"numerically uncontrollable at tolerance {tol:.3g}: the "
+                    f"eigenvalue {complex(lam):.6g} of A has PBH smallest singular value "
+                    f"{smin:.3g} <= {tol:.3g} (no gain moves it)",
+                    "a controllable pair, or poles that include that eigenvalue (it then "
+                    "stays fixed)")
+            fixed.append(free.pop(match[0]))
     groups, order, lam_blocks = [], [], []
     k = col = 0
     for q in poles:                       # keep the user's order; pairs at the upper pole
@@ -261,26 +273,37 @@ def _problem(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> _Problem:
         pair = q.imag > 0
         if r < n:
             N = U1.T @ (A - q * np.eye(n))
-            Qs, Rs = np.linalg.qr(N.conj().T, mode="complete")
-            S = Qs[:, n - r:]
-            d = np.abs(np.diag(Rs))
-            if d.size and d.min() <= math.sqrt(_EPS) * scale:
-                raise PlacementError("(A, B)", f"uncontrollable at the pole {q:.6g}",
-                                     "a controllable pair")
+            tol = math.sqrt(_EPS) * scale
+            if any(q == f for f in fixed):
+                # a fixed mode: its eigenvector lies in the whole null space of N (dimension
+                # r + the rank lost at q)
+                _, svn, Vh = np.linalg.svd(N)
+                rank = int(np.sum(svn > tol))
+                S = Vh[rank:].conj().T
+            else:
+                Qs, Rs = np.linalg.qr(N.conj().T, mode="complete")
+                S = Qs[:, n - r:]
+                d = np.abs(np.diag(Rs))
+                if d.size and d.min() <= tol:
+                    raise PlacementError(
+                        "(A, B)", f"numerically uncontrollable at tolerance {tol:.3g} at the "
+                                  f"pole {q:.6g} (PBH: |R| diagonal {d.min():.3g})",
+                        "a controllable pair")
         else:
             S = np.eye(n, dtype=complex if pair else float)
+        m = S.shape[1]
         if not pair:
             S = S.real
-            groups.append(_Group(complex(q), S, False, slice(k, k + r), slice(col, col + 1)))
+            groups.append(_Group(complex(q), S, False, slice(k, k + m), slice(col, col + 1)))
             lam_blocks.append(np.array([[q.real]]))
             order.append(q.real)
-            k, col = k + r, col + 1
+            k, col = k + m, col + 1
         else:
-            groups.append(_Group(complex(q), S, True, slice(k, k + 2 * r),
+            groups.append(_Group(complex(q), S, True, slice(k, k + 2 * m),
                                  slice(col, col + 2)))
             lam_blocks.append(np.array([[q.real, q.imag], [-q.imag, q.real]]))
             order += [q, np.conj(q)]
-            k, col = k + 2 * r, col + 2
+            k, col = k + 2 * m, col + 2
     Lam = np.zeros((n, n))
     c = 0
     for blk in lam_blocks:
