@@ -363,3 +363,70 @@ class Params:
             raise RuntimeError(f"internal: Params.to_vector has {out.size} entries, "
                                f"layout.param_names() has {layout.N_PARAMS}")
         return out
+
+
+# The rules of the constructors above, on raw parameter vectors (Params.to_vector rows): the
+# batch path takes such matrices directly, and must refuse what no Params could hold.
+_NONNEGATIVE_RAW = ("g", "n", "r_step_time", "r_sin_omega", "d_start", "d_width")
+_POSITIVE_RAW = ("m", "L", "Rn", "R", "V", "sigma", "Cx0", "rho", "omega_a", "delta_max",
+                 "rate_max", "omega_c", "omega_o")
+_FLAGS_RAW = ("limits_on", "lag_on", "ladrc_on")
+
+
+def check_vectors(p: np.ndarray, where: str = "params") -> None:
+    """Refuse, naming row and entry, a raw (n, N_PARAMS) matrix with a row that no
+    :class:`Params` can produce (the constructors' rules, vectorised: a sweep chunk of
+    thousands of rows is checked in microseconds)."""
+    names = layout.param_names()
+    if p.ndim != 2 or p.shape[1] != len(names):
+        raise ParameterError(where, f"array of shape {p.shape}",
+                             f"raw vectors of {len(names)} entries (layout.param_names())")
+    col = {n: p[:, i] for i, n in enumerate(names)}
+
+    def refuse(mask, name, allowed):
+        i = int(np.flatnonzero(mask)[0])
+        raise ParameterError(f"{where}[{i}, {name!r}]", float(p[i, names.index(name)])
+                             if name in col else None, allowed)
+
+    bad = ~np.isfinite(p) | (np.abs(p) > validation.MAX_MAGNITUDE)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ParameterError(f"{where}[{int(i)}, {names[j]!r}]", float(p[i, j]),
+                             f"a finite number with |value| <= {validation.MAX_MAGNITUDE:g}")
+    for n in _NONNEGATIVE_RAW:
+        if (col[n] < 0).any():
+            refuse(col[n] < 0, n, "a number >= 0")
+    for n in _POSITIVE_RAW:
+        if (col[n] < validation.MIN_POSITIVE).any():
+            refuse(col[n] < validation.MIN_POSITIVE, n, "a number > 0")
+    for n in _FLAGS_RAW:
+        m = (col[n] != 0.0) & (col[n] != 1.0)
+        if m.any():
+            refuse(m, n, "0 or 1")
+    m = np.abs(col["s"]) != 1.0
+    if m.any():
+        refuse(m, "s", "+1 (consistent) or -1 (published)")
+    m = np.abs(col["b"]) < validation.MIN_POSITIVE
+    if m.any():
+        refuse(m, "b", "a number != 0")
+    L, Rn, sigma, R = col["L"], col["Rn"], col["sigma"], col["R"]
+    if (sigma >= 0.64).any():
+        refuse(sigma >= 0.64, "sigma", "sigma < 0.64 (a positive cavity half-length)")
+    with np.errstate(all="ignore"):
+        k1 = cavity.cavity_k1(L, Rn, sigma)
+        if not (k1 > 0).all():
+            refuse(~(k1 > 0), "sigma", "a cavity half-length shorter than the body (K1 > 0)")
+        rad = cavity.cavity_k2_radicand(L, Rn, sigma)
+        if not (rad > 0).all():
+            refuse(~(rad > 0), "sigma", "a real cavity radius at the transom (K2 radicand > 0)")
+        rc = cavity.cavity_radius(L, Rn, sigma)
+    if not (rc > R).all():
+        refuse(~(rc > R), "R", "a body inside its cavity (R < Rc)")
+    no_lag = col["lag_on"] == 0.0
+    if no_lag.any():
+        extra = [names.index(f"K[{i},{j}]") for i in (0, 1) for j in (4, 5)]
+        extra += [names.index("c_y[delta_c]"), names.index("c_y[delta_f]")]
+        m = no_lag & (p[:, extra] != 0).any(axis=1)
+        if m.any():
+            refuse(m, "lag_on", "lag_on = 1 with non-zero actuator-angle gains or output row "
+                                "(no_lag has no actuator states)")

@@ -218,3 +218,30 @@ def test_named_refusals():
         hc.Vehicle(Rn=0.2)
     with pytest.raises(hc.ParameterError, match=r"^Vehicle\.sigma = 0\.015 "):
         hc.Vehicle(sigma=0.015)
+
+
+@PROFILE
+@given(st.fixed_dictionaries({}, optional=SPECS[hc.Vehicle]),
+       st.fixed_dictionaries({}, optional=SPECS[hc.Actuators]),
+       st.integers(0, 54), st.one_of(st.floats(allow_nan=True, allow_infinity=True), hostile))
+def test_raw_vectors_follow_the_constructors(vkw, akw, j, value):
+    """params.check_vectors accepts every Params.to_vector row, and refuses by row and entry
+    (a ParameterError, nothing else) any edit of one entry that it does not accept."""
+    from hssv_casadi.params import check_vectors
+
+    try:
+        p = hc.Params(vehicle=hc.Vehicle(**vkw), actuators=hc.Actuators(**akw))
+    except errors.ParameterError:
+        return
+    v = np.vstack([hc.Params().to_vector(), p.to_vector()])
+    check_vectors(v)
+    try:
+        v[1, j] = value
+    except (TypeError, ValueError, OverflowError):
+        return
+    try:
+        check_vectors(v)
+    except errors.ParameterError as exc:
+        assert exc.name.startswith("params[1, "), exc.name
+        return
+    assert np.all(np.isfinite(v))
