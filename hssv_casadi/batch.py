@@ -29,7 +29,8 @@ import numpy as np
 
 from . import layout
 from .errors import ParameterError
-from .params import Params
+from . import validation
+from .params import Params, check_vectors
 from .simulate import MAX_STIFFNESS, bound_vector, step_count
 
 #: Columns of the raw metrics array, in the order of codegen/batch_common.h.
@@ -81,6 +82,8 @@ class BatchResult:
         if self.params is None:
             raise ParameterError("params", "raw vectors", "Params objects in the batch call "
                                                           "to re-simulate a trajectory")
+        i = validation.integer("i", i, lo=-len(self), hi=len(self) - 1,
+                               allowed=f"a trajectory index in [0, {len(self) - 1}]")
         from .simulate import simulate
 
         return simulate(self.params[i], model=model, x0=self.x0[i], t0=self.t0,
@@ -231,14 +234,19 @@ class BatchModel:
 
     def _params_matrix(self, params) -> np.ndarray:
         names = layout.param_names()
+        what = (f"a hssv_casadi.Params, a sequence of them, or an (n, {layout.N_PARAMS}) "
+                f"array of raw vectors (layout.param_names())")
         if isinstance(params, Params):
             params = [params]
-        if isinstance(params, np.ndarray) and params.ndim == 2:
-            p = np.ascontiguousarray(params, dtype=float)
-            if p.shape[1] != layout.N_PARAMS or not np.all(np.isfinite(p)):
-                raise ParameterError("params", f"array of shape {p.shape}",
-                                     f"finite raw vectors of {layout.N_PARAMS} entries "
-                                     f"(layout.param_names())")
+        if isinstance(params, np.ndarray):
+            rows_ = params.shape[0] if params.ndim == 2 else -1
+            p = np.ascontiguousarray(validation.real_array(
+                "params", params, ((rows_, layout.N_PARAMS),), what))
+            if p.shape[0] < 1:
+                raise ParameterError("params", params, "at least one parameter set")
+            check_vectors(p)   # the constructors' rules: no raw row outside what Params allows
+        elif isinstance(params, (str, bytes, dict)) or not hasattr(params, "__iter__"):
+            raise ParameterError("params", params, what)
         else:
             rows = []
             for i, pr in enumerate(params):
@@ -252,15 +260,15 @@ class BatchModel:
             if not rows:
                 raise ParameterError("params", params, "at least one parameter set")
             p = np.ascontiguousarray(np.vstack(rows))
-        for n in ("omega_a", "omega_o"):
-            if np.any(p[:, names.index(n)] <= 0.0):
-                raise ParameterError(f"params[:, {n}]", p[:, names.index(n)].min(), "> 0")
         return p
 
     def _x0_matrix(self, x0, n: int) -> np.ndarray:
         names = self.cl_states
-        a = np.asarray(x0, dtype=float)
         npl = len(layout.PLANT_STATES)
+        nx = len(names)
+        a = validation.real_array("x0", x0, ((npl,), (nx,), (n, npl), (n, nx)),
+                                  f"({n}, {npl}) plant states or ({n}, {nx}) closed-loop "
+                                  f"states, or one row for all")
         if a.ndim == 1:
             a = np.broadcast_to(a, (n, a.shape[0]))
         if a.ndim != 2 or a.shape[0] != n or a.shape[1] not in (npl, len(names)):
@@ -296,8 +304,12 @@ class BatchModel:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
                 or not 1 <= threads <= 64:
             raise ParameterError("threads", threads, "an integer in [1, 64]")
+        validation.flag("settling", settling)
         p = self._params_matrix(params)
-        n_x0 = np.shape(x0)[0] if np.ndim(x0) == 2 else 1
+        try:
+            n_x0 = np.shape(x0)[0] if np.ndim(x0) == 2 else 1
+        except ValueError:  # ragged
+            raise ParameterError("x0", x0, "one initial state, or one a run") from None
         if p.shape[0] == 1 and n_x0 > 1:  # one parameter set for every initial state
             p = np.ascontiguousarray(np.repeat(p, n_x0, axis=0))
         n = p.shape[0]
@@ -337,6 +349,8 @@ class BatchModel:
             objs = None
         else:
             objs = tuple(params)
+            if len(objs) == 1 and n > 1:  # one parameter set shared by every initial state
+                objs = objs * n
         return BatchResult(x_final=xf, raw=met, p=p, x0=xin, state_names=cl, t0=float(t0),
                            dt=dt, n_steps=n_steps, engine_width=int(used),
                            settling=bool(settling), params=objs, bounds=bounds)

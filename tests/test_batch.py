@@ -255,3 +255,34 @@ def test_mixed_servo_modes_in_one_block(batch, rng, pp_gain):
     b = batch.run(params, x0, t_final=T_FINAL, engine="simd")
     np.testing.assert_array_equal(a.x_final, b.x_final)
     np.testing.assert_array_equal(a.raw, b.raw)
+
+
+def test_trajectory_of_a_shared_params():
+    """One Params for several starts: trajectory(i) re-simulates start i (it was an
+    IndexError for i >= 1)."""
+    b = load_batch()
+    p = hc.Params(K=hc.scenarios.pole_placement_gain(method="YT"),
+                  actuators=hc.Actuators(mode="ideal"))
+    x0 = [[0.05, 0, 0, 0], [0.02, 0, 0, 0], [-0.01, 0, 0, 0]]
+    res = b.run([p], x0, t_final=0.05)
+    for i in range(3):
+        tr = res.trajectory(i)
+        assert tr.states[0, 0] == x0[i][0]
+        np.testing.assert_array_equal(tr.states[-1], res.x_final[i])
+    with pytest.raises(hc.ParameterError, match=r"^i = 3 .*index in \[0, 2\]"):
+        res.trajectory(3)
+
+
+@pytest.mark.parametrize("column, value", [("V", -75.0), ("rate_max", -1.0), ("s", 0.0),
+                                           ("limits_on", 0.5), ("sigma", 0.9)])
+def test_raw_vectors_outside_params_are_refused(column, value):
+    v = hc.Params().to_vector()
+    v[list(hc.layout.param_names()).index(column)] = value
+    with pytest.raises(hc.ParameterError, match=rf"^params\[0, '{column}'\] = "):
+        load_batch().run(v[None, :], t_final=0.01)
+
+
+@pytest.mark.parametrize("params", [None, 3, "params", 1.5j, True])
+def test_batch_params_of_the_wrong_type(params):
+    with pytest.raises(hc.ParameterError, match=r"^params = "):
+        load_batch().run(params, t_final=0.01)
