@@ -369,7 +369,9 @@ def _file_cases() -> list[list[str]]:
     tomls = {
         "must-refuse-settling.toml": base.replace('workers = 1', 'workers = 1\nsettling = "no"'),
         "must-refuse-types.toml": base.replace('t_final = 0.01', 't_final = "long"'),
-        "must-refuse-scalar-table.toml": '[sweep]\nstudy = "custom"\ncontroller = 3\n',
+        "must-refuse-scalar-table.toml": ('controller = 3\n'
+                                          + base.replace('[controller]\nkind = "open_loop"\n', '')),
+        "must-refuse-base-scalar.toml": 'base = "fast"\n' + base,
         "must-refuse-samples-scalar.toml": base.replace('"vehicle.V" = {values = [70.0, 80.0]}',
                                                         '"vehicle.V" = 5'),
         "must-refuse-x0.toml": base.replace('workers = 1', 'workers = 1\nx0 = "zero"'),
