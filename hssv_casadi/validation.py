@@ -21,6 +21,7 @@ allowed. What is checked (docs/reliability.md says why):
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import math
 import numbers
 import os
@@ -202,8 +203,6 @@ def _bytes(n: int) -> str:
 def changed_fields(obj: object, names: tuple[str, ...]) -> list[str]:
     """The fields among ``names`` whose value differs from the dataclass default: the ones
     a user set, to name in a refusal that involves several fields."""
-    import dataclasses
-
     fields = {f.name: f for f in dataclasses.fields(obj)}  # type: ignore[arg-type]
     out = []
     for n in names:

@@ -9,8 +9,10 @@ import sys
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import artifacts, codegen_info
-from hssv_casadi.batch import load_batch
+from hssv_casadi.files import repository_root
+from hssv_casadi.runtime import artifacts
+from hssv_casadi.runtime import identity as codegen_info
+from hssv_casadi.runtime.batch import load_batch
 
 
 @pytest.fixture
@@ -25,7 +27,7 @@ LIBS = [(codegen_info.LIB_NAME, hc.load_compiled), (codegen_info.BATCH_LIB_NAME,
 
 def _load_in_subprocess(d, loader: str):
     """Load in a child process, so that a crash (SIGBUS, SIGSEGV) shows as a signal exit."""
-    code = (f"import hssv_casadi as hc\nfrom hssv_casadi.batch import load_batch\n"
+    code = (f"import hssv_casadi as hc\nfrom hssv_casadi.runtime.batch import load_batch\n"
             f"try:\n    {loader}({str(d)!r})\nexcept hc.LibraryError as e:\n"
             f"    print(e)\n    raise SystemExit(7)\n")
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -117,8 +119,7 @@ def test_changed_driver_source_is_detected(libdir, tmp_path, source):
 
 
 def artifacts_root():
-    from hssv_casadi.runtime import _DEFAULT_DIR
-    return _DEFAULT_DIR.parent
+    return repository_root()
 
 
 def test_stale_build_record_is_refused(libdir):

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.batch import METRIC_FIELDS, load_batch
+from hssv_casadi.runtime.batch import METRIC_FIELDS, load_batch
+from hssv_casadi import layout
 from hssv_casadi.errors import LibraryError, ParameterError
 from hssv_casadi.scenarios import Scenario, run
 
@@ -261,7 +262,7 @@ def test_trajectory_of_a_shared_params():
     """One Params for several starts: trajectory(i) re-simulates start i (it was an
     IndexError for i >= 1)."""
     b = load_batch()
-    p = hc.Params(K=hc.scenarios.pole_placement_gain(method="YT"),
+    p = hc.Params(K=hc.pole_placement_gain(method="YT"),
                   actuators=hc.Actuators(mode="ideal"))
     x0 = [[0.05, 0, 0, 0], [0.02, 0, 0, 0], [-0.01, 0, 0, 0]]
     res = b.run([p], x0, t_final=0.05)
@@ -277,7 +278,7 @@ def test_trajectory_of_a_shared_params():
                                            ("limits_on", 0.5), ("sigma", 0.9)])
 def test_raw_vectors_outside_params_are_refused(column, value):
     v = hc.Params().to_vector()
-    v[list(hc.layout.param_names()).index(column)] = value
+    v[list(layout.param_names()).index(column)] = value
     with pytest.raises(hc.ParameterError, match=rf"^params\[0, '{column}'\] = "):
         load_batch().run(v[None, :], t_final=0.01)
 

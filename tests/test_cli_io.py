@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from hssv_casadi import io
+from hssv_casadi import files
 from hssv_casadi.cli import main
 
 
@@ -48,7 +48,7 @@ def test_simulate_writes_everything(tmp_path, capsys):
 
 def test_simulate_divergence_is_reported(tmp_path, capsys, model):
     import hssv_casadi as hc
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     code = main(["simulate", "--t-final", "1.0", "--out", str(tmp_path)])
     err = capsys.readouterr().err
@@ -75,19 +75,19 @@ def test_module_entry_point():
 
 def test_atomic_write_leaves_old_file_on_failure(tmp_path):
     path = tmp_path / "x.json"
-    io.atomic_write_json(path, {"a": 1})
+    files.atomic_write_json(path, {"a": 1})
 
     class Boom:
         pass
 
     with pytest.raises(TypeError):
-        io.atomic_write_json(path, {"a": Boom()})
+        files.atomic_write_json(path, {"a": Boom()})
     assert json.loads(path.read_text()) == {"a": 1}
     assert os.listdir(tmp_path) == ["x.json"]
 
 
 def test_json_nan_is_null(tmp_path):
-    io.atomic_write_json(tmp_path / "n.json", {"v": float("nan"), "a": np.array([1.0, np.inf])})
+    files.atomic_write_json(tmp_path / "n.json", {"v": float("nan"), "a": np.array([1.0, np.inf])})
     assert json.loads((tmp_path / "n.json").read_text()) == {"v": None, "a": [1.0, None]}
 
 
@@ -96,7 +96,7 @@ def test_figures_label_degrees_and_grid_every_visible_axes(model):
     on every axes that is shown, none on the blank ones a layout leaves."""
     import hssv_casadi as hc
     from hssv_casadi import plots
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.controllers import pole_placement_gain
 
     res = model.simulate(hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal")),
                          x0=(0.05, 0, 0, 0), t_final=0.2, record_every=10)
@@ -116,8 +116,8 @@ def test_figures_label_degrees_and_grid_every_visible_axes(model):
 def test_result_files_keep_the_umask(tmp_path, mask):
     old = os.umask(mask)
     try:
-        io.atomic_write_text(tmp_path / "a.txt", "x")
-        io.atomic_write_bytes(tmp_path / "b.bin", b"x")
+        files.atomic_write_text(tmp_path / "a.txt", "x")
+        files.atomic_write_bytes(tmp_path / "b.bin", b"x")
     finally:
         os.umask(old)
     for name in ("a.txt", "b.bin"):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import runtime
+from hssv_casadi.runtime import library as runtime
 
 
 @pytest.mark.parametrize("slice_steps", [1, 7, 64, 1000])
@@ -66,8 +66,8 @@ def _interrupt_after(code: str, wait_s: float = 1.5):
 
 HEADER = """
     import sys, hssv_casadi as hc
-    from hssv_casadi.batch import load_batch
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.runtime.batch import load_batch
+    from hssv_casadi.controllers import pole_placement_gain
     # a closed loop that stays bounded for the whole horizon
     P = hc.Params(K=pole_placement_gain(method="YT"), actuators=hc.Actuators(mode="ideal"))
     print("started", flush=True)

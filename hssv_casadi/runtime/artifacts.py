@@ -1,6 +1,6 @@
 """Verify the build artifacts in ``generated/`` before anything is loaded from them.
 
-:mod:`hssv_casadi.runtime` calls these before it opens a library:
+:mod:`hssv_casadi.runtime.library` calls these before it opens a library:
 
 * :func:`read_manifest`: ``manifest.json`` is a JSON object with every key the loader reads,
   of the right type; anything else is a :class:`~hssv_casadi.errors.LibraryError` naming the
@@ -21,8 +21,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from . import codegen_info
-from .errors import LibraryError
+from ..errors import LibraryError
+from . import identity
 
 REBUILD = "make build"
 
@@ -71,9 +71,9 @@ def read_manifest(directory: Path) -> dict:
     mpath = directory / "manifest.json"
     data = _read_json_object(mpath, "generated code (manifest.json)")
     version = data.get("manifest_version")
-    if version != codegen_info.MANIFEST_VERSION:
+    if version != identity.MANIFEST_VERSION:
         raise refuse(mpath, f"manifest version {version!r}, expected "
-                            f"{codegen_info.MANIFEST_VERSION}")
+                            f"{identity.MANIFEST_VERSION}")
     _check_keys(mpath, data, _MANIFEST_KEYS, "manifest")
     opts = data["options"]
     if set(opts) != {"ladrc_order", "sim_chunk"} or not all(
@@ -84,7 +84,7 @@ def read_manifest(directory: Path) -> dict:
 
 def _sha_file(path: Path) -> str | None:
     try:
-        return codegen_info.sha256_bytes(path.read_bytes())
+        return identity.sha256_bytes(path.read_bytes())
     except OSError:
         return None
 
@@ -117,9 +117,9 @@ _DESCRIBE = {"hssv_step_simd.h": "the translated vector step",
 
 
 def _sha_text(path: Path) -> str | None:
-    # The manifest hashes text as written (codegen_info.sha256 of the str).
+    # The manifest hashes text as written (identity.sha256 of the str).
     try:
-        return codegen_info.sha256(path.read_text())
+        return identity.sha256(path.read_text())
     except (OSError, UnicodeDecodeError):
         return None
 
@@ -129,7 +129,7 @@ def check_library_file(lib_path: Path, manifest: dict, id_key: str,
     """The library file is the one ``make`` linked for this manifest: its build record
     (``<lib>.build.json``) names this manifest's build id and flags, and the file has the
     recorded size and SHA-256. Call before ``dlopen``."""
-    rpath = lib_path.with_name(lib_path.name + codegen_info.BUILD_RECORD_SUFFIX)
+    rpath = lib_path.with_name(lib_path.name + identity.BUILD_RECORD_SUFFIX)
     record = _read_json_object(rpath, f"build record of the {kind} (written by `make build` "
                                       f"after linking)")
     _check_keys(rpath, record, _RECORD_KEYS, "build record")
