@@ -159,7 +159,9 @@ def real_array(name: str, value: object, shapes: tuple[tuple[int, ...], ...],
         raise ParameterError(name, value, f"{want} of real numbers (found "
                                           f"{_kind_name(a)} entries)")
     if a.shape not in shapes:
-        raise ParameterError(name, f"array of shape {a.shape}", want)
+        small = not isinstance(value, np.ndarray) and a.size <= 64
+        shown = value if small else f"array of shape {a.shape}"
+        raise ParameterError(name, shown, f"{want} (found shape {a.shape})")
     with np.errstate(over="ignore", invalid="ignore"):
         a = a.astype(float)
     if not np.all(np.isfinite(a)):

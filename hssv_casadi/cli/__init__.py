@@ -8,7 +8,7 @@ import sys
 
 import matplotlib
 
-from ..errors import LibraryError, ParameterError
+from ..errors import HssvError
 from . import design, roa, run, sweep
 
 
@@ -26,9 +26,23 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ParameterError, LibraryError) as exc:
-        print(f"hssv: error: {exc}", file=sys.stderr)
+    except HssvError as exc:
+        # a user's mistake (bad input, a missing or stale library): one line, exit 2
+        print(f"hssv: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        # the user's files or disk (missing, a folder where a file was named, read-only,
+        # full): one line naming the file
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"hssv: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hssv: interrupted", file=sys.stderr)
+        return 130
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 __all__ = ["build_parser", "main"]

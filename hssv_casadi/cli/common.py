@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import layout, validation
+from ..errors import ParameterError
 from ..params import CONVENTIONS, Vehicle
 
 
@@ -23,11 +25,51 @@ def vehicle(args) -> Vehicle:
     return Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
 
 
+GAIN_FORM = ("a JSON 2x4 or 2x6 matrix of numbers, e.g. [[k11, k12, k13, k14], "
+             "[k21, k22, k23, k24]], or an object with key \"K\" holding one")
+
+
 def read_gain(args):
-    """K from --gain-file / --gain, else None (the controller's own)."""
+    """K from --gain-file / --gain (checked: JSON, a 2x4 or 2x6 real matrix), else None
+    (the controller's own). Every malformed gain is a ParameterError naming the option."""
     if args.gain_file:
-        data = json.loads(Path(args.gain_file).read_text())
-        return np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
+        path = Path(args.gain_file)
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise ParameterError("--gain-file", str(path), f"a readable file holding "
+                                 f"{GAIN_FORM} ({why})") from None
+        return _gain_json("--gain-file", str(path), text)
     if args.gain:
-        return np.asarray(json.loads(args.gain), dtype=float)
+        return _gain_json("--gain", args.gain, args.gain)
     return None
+
+
+def _gain_json(option: str, shown: str, text: str) -> np.ndarray:
+    try:
+        data = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ParameterError(option, shown, f"{GAIN_FORM} (not JSON: {exc})") from None
+    if isinstance(data, dict):
+        if "K" not in data:
+            raise ParameterError(option, shown, f"{GAIN_FORM} (the object has no key \"K\")")
+        data = data["K"]
+    nu, nx, nf = len(layout.INPUTS), len(layout.PLANT_STATES), len(layout.FEEDBACK_STATES)
+    return validation.real_array(option, data, ((nu, nx), (nu, nf)), GAIN_FORM)
+
+
+def nonnegative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a seed)."""
+    v = int(text)
+    if v < 0:
+        raise ValueError(text)
+    return v
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (workers, samples, starts, record interval)."""
+    v = int(text)
+    if v < 1:
+        raise ValueError(text)
+    return v

@@ -25,7 +25,7 @@ from ..errors import ParameterError
 from ..files import atomic_write_json, jsonable
 from ..paper import PAPER_POLES
 from ..params import Params
-from .common import vehicle, vehicle_args
+from .common import nonnegative_int, positive_int, vehicle, vehicle_args
 
 
 def _pole(text: str) -> complex:
@@ -47,11 +47,11 @@ def register(subparsers) -> None:
     vehicle_args(d)
     d.add_argument("--method", choices=PLACEMENT_METHODS, default="robust",
                    help="which gain is written as K (all are computed and compared)")
-    d.add_argument("--starts", type=int, default=8, help="random starts of the robust search")
-    d.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    d.add_argument("--starts", type=positive_int, default=8, help="random starts of the robust search")
+    d.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the random starts")
     d.add_argument("--robustness", action="store_true",
                    help="also sample the physical parameters within +-REL (seeded)")
-    d.add_argument("--samples", type=int, default=1000, help="samples for --robustness")
+    d.add_argument("--samples", type=positive_int, default=1000, help="samples for --robustness")
     d.add_argument("--rel", type=float, default=0.1, help="half-width for --robustness")
     d.add_argument("--sweep", action="store_true",
                    help="also design on the grid V = 50..100 m/s x sigma = 0.022..0.034")

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..files import atomic_write_json, atomic_write_npz, atomic_write_text, jsonable
 from ..plots import save
 from ..report.sweeps import mc_figure, mc_markdown, roa_figure
@@ -16,6 +17,7 @@ from ..studies import run_sweep
 from ..studies.configs import load_config
 from ..studies.monte_carlo import mc_summary
 from ..studies.roa_maps import reference_final_state, roa_summary
+from .common import positive_int
 
 
 def cmd_sweep(args) -> int:
@@ -24,9 +26,7 @@ def cmd_sweep(args) -> int:
         workers = args.workers
     executor, client = None, None
     if args.dask:
-        from dask.distributed import Client  # optional: the dask extra, only for --dask
-
-        client = Client(args.dask)
+        client = _dask_client(args.dask)
         executor = client.get_executor()
     try:
         res = run_sweep(sweep, args.out, executor=executor, workers=workers,
@@ -55,13 +55,35 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+#: Seconds to reach a Dask scheduler before the sweep is refused (fail fast, not after 30 s).
+DASK_CONNECT_TIMEOUT_S = 5
+
+
+def _dask_client(address: str):
+    try:
+        from dask.distributed import Client  # optional: the dask extra, only for --dask
+    except ImportError:
+        raise ParameterError("--dask", address, "an installed dask extra "
+                             "(pip install 'hssv_casadi[dask]')") from None
+    try:
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise ParameterError("--dask", address, f"the address of a reachable Dask scheduler "
+                             f"(tcp://host:port): {_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
 def register(subparsers) -> None:
     s = subparsers.add_parser("sweep", help="run a sweep (ROA map, Monte Carlo, custom) from "
                                             "a TOML file")
     s.add_argument("config", help="TOML file (examples in sweeps/)")
     s.add_argument("--out", required=True, help="folder: chunks/, results.npz, summary.json, "
                                                 "figures; re-run to resume")
-    s.add_argument("--workers", type=int, help="local worker processes (overrides the file)")
+    s.add_argument("--workers", type=positive_int, help="local worker processes (overrides the file)")
     s.add_argument("--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at "
                                                      "ADDRESS (tcp://host:8786)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")

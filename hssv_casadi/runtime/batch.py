@@ -318,6 +318,9 @@ class BatchModel:
         if bounds is None or isinstance(bounds, dict):
             bound = np.tile(bound_vector(cl, bounds), (n, 1))
         else:
+            if isinstance(bounds, (str, bytes)) or not hasattr(bounds, "__iter__"):
+                raise ParameterError("bounds", bounds, "a dict of state name -> bound, or a "
+                                                       "sequence of such dicts (one a run)")
             bounds = tuple(bounds)
             if len(bounds) != n:
                 raise ParameterError("bounds", f"{len(bounds)} dicts", f"one dict for all "

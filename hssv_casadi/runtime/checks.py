@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import layout
+from .. import layout, validation
 from ..errors import ParameterError
 from ..functions import MAX_HALF_PHASE_STEP
 from ..params import check_positive  # one check of "finite and > 0"
@@ -23,10 +23,19 @@ MAX_STIFFNESS = 1.0
 
 
 def step_count(dt, t_final, t0=0.0) -> tuple[float, int]:
-    """(dt, number of RK4 steps) for a horizon [t0, t_final] that dt must divide."""
+    """(dt, number of RK4 steps) for a horizon [t0, t_final] that dt must divide; the count
+    must fit the C ``long`` of the compiled loops."""
     dt = check_positive("dt", dt)
-    horizon = check_positive("t_final - t0", float(t_final) - float(t0))
+    t_final = validation.real("t_final", t_final)
+    t0 = validation.real("t0", t0)
+    if not t_final > t0:
+        raise ParameterError("t_final", t_final, f"a time > t0 = {t0:g} s")
+    horizon = t_final - t0
     n_float = horizon / dt
+    if not n_float < validation.C_LONG_MAX - 1:
+        raise ParameterError("dt", dt, f"a step giving at most {validation.C_LONG_MAX - 2} "
+                                       f"steps over {horizon:g} s (the C long): this asks for "
+                                       f"{n_float:.3g}")
     n_steps = int(round(n_float))
     if n_steps < 1 or abs(n_float - n_steps) > 1e-9 * max(1.0, n_float):
         raise ParameterError("dt", dt, f"a step that divides t_final - t0 = {horizon:g} s")
@@ -35,16 +44,26 @@ def step_count(dt, t_final, t0=0.0) -> tuple[float, int]:
 
 def prepare_x0(x0, names: tuple[str, ...]) -> np.ndarray:
     """Closed-loop initial state from a plant state (4), or a full one (len(names))."""
-    a = np.asarray(x0, dtype=float)
     nx = len(layout.PLANT_STATES)
+    a = validation.real_array("x0", x0, ((nx,), (len(names),)),
+                              f"{nx} plant states {layout.PLANT_STATES} or {len(names)} "
+                              f"closed-loop states {names}")
     if a.shape == (nx,):
         a = np.concatenate([a, np.zeros(len(names) - nx)])
-    if a.shape != (len(names),):
-        raise ParameterError("x0", x0, f"{nx} plant states {layout.PLANT_STATES} or "
-                                       f"{len(names)} closed-loop states {names}")
-    if not np.all(np.isfinite(a)):
-        raise ParameterError("x0", x0, "finite numbers")
     return a
+
+
+def record_count(record_every, n_steps: int, row_bytes: int) -> int:
+    """The record interval checked (an integer >= 1 within the C long that divides the steps)
+    and the rows it keeps against the memory budget; returns it as an int."""
+    r = validation.integer("record_every", record_every, lo=1,
+                           allowed=f"a positive integer that divides the {n_steps} steps")
+    if n_steps % r:
+        raise ParameterError("record_every", record_every,
+                             f"a positive integer that divides the {n_steps} steps")
+    validation.allocation("record_every", record_every, n_steps // r + 1, row_bytes,
+                          "trajectory")
+    return r
 
 
 def bound_vector(names, bounds: dict | None, where: str = "bounds") -> np.ndarray:
@@ -54,7 +73,9 @@ def bound_vector(names, bounds: dict | None, where: str = "bounds") -> np.ndarra
         raise ParameterError(where, bounds, "a dict of state name -> bound")
     bound = np.array([DEFAULT_BOUNDS.get(n, LESO_BOUND) for n in names])
     for k, v in (bounds or {}).items():
-        bound[layout.index(names, k)] = check_positive(f"{where}[{k!r}]", v)
+        if not isinstance(k, str):
+            raise ParameterError(f"{where} key", k, f"a state name, one of {tuple(names)}")
+        bound[layout.index(names, k, f"{where} key")] = check_positive(f"{where}[{k!r}]", v)
     return bound
 
 

@@ -23,7 +23,7 @@ from ..files import repository_root
 from ..functions import BuildOptions, build
 from ..params import Params
 from . import artifacts, identity
-from .checks import bound_vector, check_run, prepare_x0
+from .checks import bound_vector, check_run, prepare_x0, record_count
 from .results import SimResult
 
 REBUILD = "make build"
@@ -134,10 +134,7 @@ class CompiledModel:
         p = params.to_vector()
         dt, n_steps = check_run(p, dt=dt, t_final=t_final, t0=t0,
                                 ladrc_order=self.options.ladrc_order)
-        if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) \
-                or record_every < 1 or n_steps % record_every:
-            raise ParameterError("record_every", record_every,
-                                 f"a positive integer that divides the {n_steps} steps")
+        record_every = record_count(record_every, n_steps, 8 * (self.nx + self.ns))
         names = self.cl_states
         xinit = prepare_x0(x0, names)
         bound = bound_vector(names, bounds)
@@ -147,6 +144,20 @@ class CompiledModel:
         n_rows = raw.x.shape[0]
         if raw.status != 0:
             n_rows = (raw.fail_step - 1) // record_every + 1 if raw.fail_step > 0 else 0
+        # The C loop checks the states; a signal (a command K x with a huge K) can still
+        # overflow: such a row ends the trajectory as a divergence, never a returned Inf/NaN.
+        ok = np.isfinite(raw.x[:n_rows]).all(axis=1) & np.isfinite(raw.signals[:n_rows]).all(axis=1)
+        if not ok.all():
+            r = int(np.argmin(ok))
+            bad_sig = [s for s, v in zip(layout.SIGNALS, raw.signals[r]) if not np.isfinite(v)]
+            time = float(t0) + dt * record_every * np.arange(r)
+            partial = SimResult(time=time, states=raw.x[:r], signals=raw.signals[:r],
+                                state_names=names, params=params, dt=dt,
+                                record_every=int(record_every)) if r > 1 else None
+            raise SimulationDiverged(float(t0) + r * record_every * dt,
+                                     dict(zip(names, (float(v) for v in raw.x[r]))),
+                                     f"signals {', '.join(bad_sig) or 'states'} not finite",
+                                     partial=partial)
         time = float(t0) + dt * record_every * np.arange(n_rows)
         result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
                            state_names=names, params=params, dt=dt, record_every=int(record_every))

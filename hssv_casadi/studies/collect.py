@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -11,7 +12,32 @@ import numpy as np
 
 from .. import layout
 from ..errors import ParameterError
-from .npz import chunk_path
+from .npz import chunk_is_valid, chunk_path
+
+
+def read_plan(out: Path) -> dict:
+    """``out/sweep.json`` checked: a JSON object whose plan has the hash it records; a
+    ParameterError naming the file otherwise."""
+    pfile = Path(out) / "sweep.json"
+    why = None
+    try:
+        data = json.loads(pfile.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        why = f"unreadable ({type(exc).__name__}: {exc})"
+    else:
+        if not isinstance(data, dict) or not isinstance(data.get("plan"), dict):
+            why = "not a sweep plan"
+        elif plan_hash(data["plan"]) != data.get("plan_sha256"):
+            why = "its plan does not match its checksum (edited or corrupted)"
+    if why:
+        raise ParameterError("plan file", str(pfile), f"the sweep.json a sweep wrote ({why}): "
+                             f"delete the folder, or the file and its chunks/, to start again")
+    return data
+
+
+def plan_hash(plan: dict) -> str:
+    """The SHA-256 that identifies a sweep plan (and checks sweep.json)."""
+    return hashlib.sha256(json.dumps(plan, sort_keys=True).encode()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -36,7 +62,7 @@ class SweepResult:
 def collect(out: str | os.PathLike, names=None, n_chunks: int | None = None) -> SweepResult:
     """Read every chunk file of a finished sweep folder into one :class:`SweepResult`."""
     out = Path(out)
-    plan = json.loads((out / "sweep.json").read_text())["plan"]
+    plan = read_plan(out)["plan"]
     n_chunks = plan["n_chunks"] if n_chunks is None else n_chunks
     if names is None:
         spec = plan["sample_spec"]
@@ -47,6 +73,10 @@ def collect(out: str | os.PathLike, names=None, n_chunks: int | None = None) -> 
         if not path.is_file():
             raise ParameterError("out", str(out), f"a finished sweep (chunk {c} missing: run "
                                                   f"the sweep again to resume it)")
+        if not chunk_is_valid(out, c):
+            raise ParameterError("chunk file", str(path), "a chunk with the checksum written "
+                                 "with it (this one is corrupted or truncated: run the sweep "
+                                 "again, it recomputes it)")
         with np.load(path) as z:
             parts.append({k: z[k] for k in z.files})
     cols = sorted(k for k in parts[0] if k.startswith("col_"))

@@ -4,7 +4,11 @@ or a Dask cluster's executor), and which chunk failures are worth a retry."""
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import multiprocessing as mp
+import os
+import signal
+import sys
 
 from ..errors import LibraryError, ParameterError, SimulationDiverged
 
@@ -28,9 +32,41 @@ def local_executor(workers: int | None) -> tuple[cf.Executor, cf.Executor | None
         # forkserver: workers start clean (no fork of this process's threads: BLAS, a
         # Dask client, ...) and open the library themselves
         pool = cf.ProcessPoolExecutor(max_workers=workers,
-                                      mp_context=mp.get_context("forkserver"))
+                                      mp_context=mp.get_context("forkserver"),
+                                      initializer=_die_with_parent)
         return pool, pool
     return SerialExecutor(), None
+
+
+def _die_with_parent() -> None:
+    """In each local worker: end with the process that started it (Linux prctl
+    PR_SET_PDEATHSIG), so that a killed sweep leaves no worker behind; the forkserver, the
+    workers' parent, exits when the sweep's process does."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # no prctl: the pool's own shutdown still applies
+        return
+    if os.getppid() == 1:  # the parent died before prctl: do not linger
+        os._exit(1)
+
+
+def shutdown_pool(pool: cf.Executor, kill: bool = False) -> None:
+    """Shut down a local pool; with ``kill`` (an interrupted sweep) without waiting for its
+    running chunks: pending ones are cancelled and the worker processes killed."""
+    if not kill:
+        pool.shutdown(wait=True)
+        return
+    # pid -> Process: ProcessPoolExecutor's own record (CPython; no public API before 3.14)
+    processes = dict(getattr(pool, "_processes", None) or {})
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes.values():
+        if proc.is_alive():
+            proc.kill()
+    for proc in processes.values():
+        proc.join(timeout=5)
 
 
 def retryable(exc: BaseException) -> bool:

@@ -29,26 +29,27 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
-import hashlib
-import json
 import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from concurrent.futures.process import BrokenProcessPool
 from tqdm import tqdm
 
 from .. import layout
 from ..errors import ParameterError
 from ..files import atomic_write_bytes, atomic_write_json, jsonable
 from ..params import Params
-from ..runtime.batch import load_batch
+from .. import validation
+from ..runtime.batch import ENGINES, load_batch
+from ..runtime.checks import bound_vector, check_run
 from .build import ROOT, ensure_batch_library
-from .collect import SweepResult, collect
+from .collect import SweepResult, collect, plan_hash, read_plan
 from .editing import apply_sample
-from .executor import local_executor, retryable
-from .npz import chunk_path, npz_bytes
+from .executor import local_executor, retryable, shutdown_pool
+from .npz import chunk_is_valid, chunk_path, npz_bytes, write_chunk
 from .samplers import Grid, LatinHypercube, RandomUniform, check_count
 
 
@@ -72,19 +73,54 @@ class Sweep:
             raise ParameterError("Sweep.base", self.base, "a hssv_casadi.Params")
         check_count("Sweep.chunk_size", self.chunk_size)
         check_count("Sweep.threads", self.threads)
-        object.__setattr__(self, "x0", tuple(float(v) for v in self.x0))
+        validation.positive("Sweep.t_final", self.t_final)
+        validation.positive("Sweep.dt", self.dt)
+        validation.flag("Sweep.settling", self.settling)
+        if not isinstance(self.engine, str) or self.engine not in ENGINES:
+            raise ParameterError("Sweep.engine", self.engine, f"one of {ENGINES}")
+        if not isinstance(self.bounds, dict):
+            raise ParameterError("Sweep.bounds", self.bounds, "a dict of state name -> bound")
+        nx = len(layout.PLANT_STATES)
+        ncl = len(layout.cl_states(self.base.ladrc.order))
+        x0 = validation.real_array("Sweep.x0", self.x0, ((nx,), (ncl,)),
+                                   f"{nx} plant states {layout.PLANT_STATES} or {ncl} "
+                                   f"closed-loop states")
+        object.__setattr__(self, "x0", tuple(float(v) for v in x0))
         # Before any work: each name at each end of its range (others at base) must make
         # valid Params, so a bad range fails here, by name, and not in a worker mid-sweep.
+        for name, v, p, x in self._extremes():
+            if p is None:
+                raise ParameterError(f"samples {name!r}", v, f"values the model accepts ({x})")
+
+    def _extremes(self):
+        """(name, value, Params or None, x0 or the refusal) at each end of each range."""
         spans = (self.samples.axes if isinstance(self.samples, Grid)
                  else self.samples.ranges)
         x = np.zeros(len(layout.cl_states(self.base.ladrc.order)))
+        x[:len(self.x0)] = self.x0
         for name, vals in spans.items():
             for v in (min(vals), max(vals)):
                 try:
-                    apply_sample(self.base, x, (name,), (v,))
+                    p, xs = apply_sample(self.base, x, (name,), (v,))
                 except ParameterError as exc:
-                    raise ParameterError(f"samples {name!r}", v,
-                                         f"values the model accepts ({exc})") from None
+                    yield name, v, None, exc
+                    continue
+                yield name, v, p, xs
+
+    def check_runs(self, model) -> None:
+        """Refuse, before any work, a sweep whose runs the batch path would refuse on
+        ``model`` (dt against the fastest mode or the reference sinusoid of any sample, the
+        library's LADRC order, the bounds): the same check the worker does, done here, so a
+        refused sweep writes nothing."""
+        rows = [self.base.to_vector()]
+        for name, v, p, _ in self._extremes():
+            if p.ladrc.order != model.ladrc_order:
+                raise ParameterError("Ladrc.order", p.ladrc.order,
+                                     f"{model.ladrc_order}, the order the library was built for")
+            rows.append(p.to_vector())
+        check_run(np.vstack(rows), dt=self.dt, t_final=self.t_final, t0=0.0,
+                  ladrc_order=model.ladrc_order)
+        bound_vector(model.cl_states, self.bounds or None, "Sweep.bounds")
 
     @property
     def n(self) -> int:
@@ -123,6 +159,11 @@ class ChunkTask:
     build_id: str
     source_root: str
     library_dir: str | None
+
+
+def _has_chunks(out: Path) -> bool:
+    d = out / "chunks"
+    return d.is_dir() and any(d.iterdir())
 
 
 def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
@@ -174,23 +215,34 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ParameterError("retries", retries, "an integer >= 0")
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError("out", str(out), "a folder (this is a file)")
     plan = sweep.plan()
-    plan_hash = hashlib.sha256(json.dumps(plan, sort_keys=True).encode()).hexdigest()
+    p_hash = plan_hash(plan)
     model = load_batch(library_dir)
     build_id = model.manifest["batch_build_id"]
+    sweep.check_runs(model)   # every run the sweep will do passes the run check, before work
     pfile = out / "sweep.json"
-    if pfile.is_file():
-        old = json.loads(pfile.read_text())
-        if old.get("plan_sha256") != plan_hash or old.get("batch_build_id") != build_id:
+    done_before = [c for c in range(sweep.n_chunks) if chunk_is_valid(out, c)]
+    if pfile.exists():
+        old = read_plan(out)
+        same = old.get("plan_sha256") == p_hash and old.get("batch_build_id") == build_id
+        if not same and (done_before or _has_chunks(out)):
             raise ParameterError("out", str(out), "an empty folder or one holding this same "
                                  "sweep from this same build (it holds another: use a new "
                                  "folder or delete it)")
+        if not same:  # a plan without a finished chunk (a refused run): nothing to keep
+            atomic_write_json(pfile, {"plan_sha256": p_hash, "batch_build_id": build_id,
+                                      "plan": plan})
     else:
-        atomic_write_json(pfile, {"plan_sha256": plan_hash, "batch_build_id": build_id,
+        if out.is_dir() and any(p.name not in ("chunks",) for p in out.iterdir()):
+            raise ParameterError("out", str(out), "a new or empty folder, or one a sweep "
+                                 "wrote (this one holds other files and no sweep.json)")
+        atomic_write_json(pfile, {"plan_sha256": p_hash, "batch_build_id": build_id,
                                   "plan": plan})
     values = sweep.sample_values()
     names = sweep.samples.names
-    todo = [c for c in range(sweep.n_chunks) if not chunk_path(out, c).is_file()]
+    todo = [c for c in range(sweep.n_chunks) if c not in set(done_before)]
     if max_chunks is not None:
         todo = todo[:max_chunks]
     own = None
@@ -199,6 +251,7 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     shown = sys.stderr.isatty() if progress is None else bool(progress)
     bar = tqdm(total=len(todo), desc=f"sweep {out.name}", unit="chunk",
                disable=not shown or len(todo) <= 1, file=sys.stderr)
+    interrupted = False
     try:
         def submit(c):
             sl = slice(c * sweep.chunk_size, min((c + 1) * sweep.chunk_size, sweep.n))
@@ -221,6 +274,20 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
                 try:
                     arrays = f.result()
                 except BaseException as exc:  # keep the chunks that do finish, then re-raise
+                    if isinstance(exc, BrokenProcessPool) and own is not None \
+                            and attempts[c] <= retries and error is None:
+                        # a local worker died (killed, out of memory): the pool is broken
+                        # for good, so start a new one and resubmit what it held
+                        attempts[c] += 1
+                        lost = [c] + [futs.pop(g) for g in list(futs)]
+                        shutdown_pool(own)
+                        executor, own = local_executor(workers)
+                        try:
+                            for cc in lost:
+                                futs[submit(cc)] = cc
+                            continue
+                        except Exception as again:
+                            exc = again
                     if retryable(exc) and attempts[c] <= retries and error is None:
                         attempts[c] += 1
                         try:
@@ -230,15 +297,18 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
                             exc = again
                     error = error or exc
                     continue
-                atomic_write_bytes(chunk_path(out, c), npz_bytes(arrays))
+                write_chunk(out, c, npz_bytes(arrays))
                 bar.update()
         if error is not None:
             raise error
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
     finally:
         bar.close()
         if own is not None:
-            own.shutdown()
-    if max_chunks is not None and any(not chunk_path(out, c).is_file()
+            shutdown_pool(own, kill=interrupted)
+    if max_chunks is not None and any(not chunk_is_valid(out, c)
                                       for c in range(sweep.n_chunks)):
         return None
     return collect(out, names, sweep.n_chunks)
