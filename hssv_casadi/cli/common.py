@@ -25,8 +25,8 @@ def vehicle(args) -> Vehicle:
     return Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
 
 
-GAIN_FORM = ("a JSON 2x4 or 2x6 matrix of numbers, e.g. [[k11, k12, k13, k14], "
-             "[k21, k22, k23, k24]], or an object with key \"K\" holding one")
+GAIN_FORM = ("JSON: a matrix M or an object {\"K\": M}, M a 2x4 (over z, w, q, theta) or "
+             "2x6 matrix")
 
 
 def read_gain(args):
@@ -40,7 +40,7 @@ def read_gain(args):
             why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
             raise ParameterError("--gain-file", str(path), f"a readable file holding "
                                  f"{GAIN_FORM} ({why})") from None
-        return _gain_json("--gain-file", str(path), text)
+        return _gain_json(f"--gain-file {path}", str(path), text)
     if args.gain:
         return _gain_json("--gain", args.gain, args.gain)
     return None
@@ -50,13 +50,14 @@ def _gain_json(option: str, shown: str, text: str) -> np.ndarray:
     try:
         data = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
-        raise ParameterError(option, shown, f"{GAIN_FORM} (not JSON: {exc})") from None
+        raise ParameterError(option.split()[0], shown, f"{GAIN_FORM} (not JSON: {exc})") from None
     if isinstance(data, dict):
         if "K" not in data:
-            raise ParameterError(option, shown, f"{GAIN_FORM} (the object has no key \"K\")")
+            raise ParameterError(option.split()[0], shown,
+                                 f"{GAIN_FORM} (the object has no key \"K\")")
         data = data["K"]
     nu, nx, nf = len(layout.INPUTS), len(layout.PLANT_STATES), len(layout.FEEDBACK_STATES)
-    return validation.real_array(option, data, ((nu, nx), (nu, nf)), GAIN_FORM)
+    return validation.real_array(option, data, ((nu, nx), (nu, nf)), f"{GAIN_FORM} of numbers")
 
 
 def nonnegative_int(text: str) -> int:

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import pole_placement_gain
+from .. import validation
 from ..errors import ParameterError
 from ..params import ACTUATOR_MODES, Actuators, Params
 from .editing import with_fields
@@ -37,6 +38,16 @@ _KEYS = {
     "samples": {"kind", "n", "seed", "parameters"},
 }
 STUDIES = ("roa", "monte_carlo", "custom")
+
+
+def _table(parent: dict, key: str, where: str) -> dict:
+    """``parent[key]`` (default empty) if it is a table; a ParameterError naming it if the
+    file gives a scalar or a list where a table belongs."""
+    t = parent.get(key, {})
+    if not isinstance(t, dict):
+        raise ParameterError(where, t, "a table ([...] or {...}), not a "
+                                       f"{type(t).__name__}")
+    return t
 
 
 def _check_keys(table: dict, where: str) -> None:
@@ -66,6 +77,7 @@ def _samples(spec: dict, base: Params):
         axes = {}
         for name, r in params.items():
             check_name(name, "[samples.parameters] name")
+            r = _table(params, name, f"[samples.parameters] {name!r}")
             extra = set(r) - {"low", "high", "n", "values"}
             if extra:
                 raise ParameterError(f"[samples.parameters] {name!r} key {sorted(extra)[0]!r}",
@@ -79,6 +91,7 @@ def _samples(spec: dict, base: Params):
         ranges = {}
         for name, r in params.items():
             check_name(name, "[samples.parameters] name")
+            r = _table(params, name, f"[samples.parameters] {name!r}")
             extra = set(r) - {"low", "high", "rel"}
             if extra:
                 raise ParameterError(f"[samples.parameters] {name!r} key {sorted(extra)[0]!r}",
@@ -86,7 +99,7 @@ def _samples(spec: dict, base: Params):
             if "rel" in r:
                 if name.startswith("x0."):
                     raise ParameterError(f"{name!r} rel", r["rel"], "low and high for x0")
-                rel = float(r["rel"])
+                rel = validation.real(f"[samples.parameters] {name!r} rel", r["rel"])
                 if not 0.0 < rel < 1.0:
                     raise ParameterError(f"[samples.parameters] {name!r} rel", r["rel"],
                                          "a fraction in (0, 1)")
@@ -106,17 +119,30 @@ def load_config(path: str | Path) -> tuple[str, Sweep, int]:
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ParameterError("CONFIG", str(path), f"a readable TOML file ({exc})") from None
     _check_keys(cfg, "")
-    sw = cfg.get("sweep", {})
+    sw = _table(cfg, "sweep", "[sweep]")
     _check_keys(sw, "sweep")
-    ctl = cfg.get("controller", {})
+    ctl = _table(cfg, "controller", "[controller]")
     _check_keys(ctl, "controller")
+    base = _table(cfg, "base", "[base]")
+    samples_spec = _table(cfg, "samples", "[samples]")
+    # the [sweep] values, checked here so that a refusal names the key of the file
+    for k in ("t_final", "dt"):
+        if k in sw:
+            validation.positive(f"[sweep] {k}", sw[k])
+    for k in ("chunk_size", "threads"):
+        if k in sw:
+            validation.integer(f"[sweep] {k}", sw[k], lo=1)
+    if "settling" in sw:
+        validation.flag("[sweep] settling", sw["settling"])
+    if "x0" in sw:
+        validation.real_array("[sweep] x0", sw["x0"], ((4,),), "[z, w, q, theta]")
     study = sw.get("study", "custom")
     if study not in STUDIES:
         raise ParameterError("[sweep] study", study, f"one of {STUDIES}")
     mode = ctl.get("actuators", "limited")
     if mode not in ACTUATOR_MODES:
         raise ParameterError("[controller] actuators", mode, f"one of {ACTUATOR_MODES}")
-    params = _apply_base(Params(actuators=Actuators(mode=mode)), cfg.get("base", {}))
+    params = _apply_base(Params(actuators=Actuators(mode=mode)), base)
     kind = ctl.get("kind", "pole_placement")
     if kind == "pole_placement":
         K = pole_placement_gain(params.vehicle)
@@ -130,7 +156,7 @@ def load_config(path: str | Path) -> tuple[str, Sweep, int]:
         raise ParameterError("[controller] kind", kind,
                              "one of ('pole_placement', 'gain', 'open_loop')")
     params = dataclasses.replace(params, K=K)
-    samples = _samples(cfg.get("samples", {}), params)
+    samples = _samples(samples_spec, params)
     kw = {k: sw[k] for k in ("t_final", "dt", "chunk_size", "threads", "engine", "settling",
                              "x0") if k in sw}
     workers = sw.get("workers", 1)

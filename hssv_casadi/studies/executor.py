@@ -4,11 +4,11 @@ or a Dask cluster's executor), and which chunk failures are worth a retry."""
 from __future__ import annotations
 
 import concurrent.futures as cf
-import ctypes
 import multiprocessing as mp
 import os
-import signal
-import sys
+import select
+import threading
+import time
 
 from ..errors import LibraryError, ParameterError, SimulationDiverged
 
@@ -33,24 +33,35 @@ def local_executor(workers: int | None) -> tuple[cf.Executor, cf.Executor | None
         # Dask client, ...) and open the library themselves
         pool = cf.ProcessPoolExecutor(max_workers=workers,
                                       mp_context=mp.get_context("forkserver"),
-                                      initializer=_die_with_parent)
+                                      initializer=_die_with_sweep, initargs=(os.getpid(),))
         return pool, pool
     return SerialExecutor(), None
 
 
-def _die_with_parent() -> None:
-    """In each local worker: end with the process that started it (Linux prctl
-    PR_SET_PDEATHSIG), so that a killed sweep leaves no worker behind; the forkserver, the
-    workers' parent, exits when the sweep's process does."""
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
-    except (OSError, AttributeError):  # no prctl: the pool's own shutdown still applies
-        return
-    if os.getppid() == 1:  # the parent died before prctl: do not linger
+def _die_with_sweep(sweep_pid: int) -> None:
+    """In each local worker: end when the sweep's process ends, however it ends (a kill -9
+    included), so that a stopped sweep leaves no worker behind. The workers are children of
+    the forkserver, which itself lives as long as any worker does, so the watch is on the
+    sweep's process: a daemon thread waits on its pidfd (Linux), else polls it."""
+    def watch() -> None:
+        try:
+            fd = os.pidfd_open(sweep_pid)
+        except (AttributeError, OSError):
+            fd = None
+        if fd is not None:
+            select.select([fd], [], [])
+        else:
+            while True:
+                time.sleep(0.5)
+                try:
+                    os.kill(sweep_pid, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:
+                    pass
         os._exit(1)
+
+    threading.Thread(target=watch, name="hssv-sweep-watch", daemon=True).start()
 
 
 def shutdown_pool(pool: cf.Executor, kill: bool = False) -> None:

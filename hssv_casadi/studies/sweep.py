@@ -270,6 +270,8 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
         while futs:
             done, _ = cf.wait(futs, return_when=cf.FIRST_COMPLETED)
             for f in done:
+                if f not in futs:  # resubmitted with the others of a broken pool
+                    continue
                 c = futs.pop(f)
                 try:
                     arrays = f.result()
