@@ -245,3 +245,131 @@ def test_raw_vectors_follow_the_constructors(vkw, akw, j, value):
         assert exc.name.startswith("params[1, "), exc.name
         return
     assert np.all(np.isfinite(v))
+
+
+# --- entry points: simulate, the batch, the CLI --------------------------------------------
+
+ENTRY = settings(max_examples=60, deadline=None, database=None, derandomize=True,
+                 suppress_health_check=list(HealthCheck))
+SIM_KW = {
+    "t_final": st.one_of(st.floats(0.001, 0.05), hostile, st.just(1e15), st.just(1e11)),
+    "dt": st.one_of(st.sampled_from([1e-4, 5e-4, 1e-3]), hostile, st.just(1e-9)),
+    "record_every": st.one_of(st.integers(1, 20), hostile, st.just(10**19), st.just(2**63)),
+    "t0": st.one_of(st.just(0.0), st.floats(-1, 1), hostile),
+    "x0": st.one_of(st.lists(st.floats(-0.1, 0.1), min_size=4, max_size=4), hostile,
+                    st.lists(hostile, max_size=10)),
+    "bounds": st.one_of(st.none(), st.just({"zz": 1}), st.just({"z": -1}), st.just({1: 2}),
+                        st.dictionaries(st.sampled_from(["z", "w", "q"]), hostile), hostile),
+}
+
+
+def _expected_rows(kw):
+    t_final, dt = float(kw.get("t_final", 0.02)), float(kw.get("dt", 1e-4))
+    t0, r = float(kw.get("t0", 0.0)), int(kw.get("record_every", 1))
+    return int(round((t_final - t0) / dt)) // r + 1
+
+
+@ENTRY
+@given(st.fixed_dictionaries({}, optional=SIM_KW),
+       st.fixed_dictionaries({}, optional=SPECS[hc.Reference]),
+       st.sampled_from(["limited", "ideal"]), st.sampled_from([0.0, 1.0, 1e6, 1e12]))
+def test_simulate_gives_a_correct_result_or_refuses(model, kw, ref, mode, kscale):
+    try:
+        params = hc.Params(K=np.array(_K_OK) * max(kscale, 1.0) if kscale else _K_OK,
+                           actuators=hc.Actuators(mode=mode), reference=hc.Reference(**ref))
+        res = model.simulate(params, **{"t_final": 0.02, **kw})
+    except errors.SimulationDiverged as exc:
+        if exc.partial is not None:
+            assert np.all(np.isfinite(exc.partial.states))
+            assert np.all(np.isfinite(exc.partial.signals))
+        return
+    except Exception as exc:  # noqa: BLE001
+        assert_clean_refusal(exc, "")
+        return
+    assert np.all(np.isfinite(res.states)) and np.all(np.isfinite(res.signals))
+    assert np.all(np.isfinite(res.time))
+    assert res.states.shape[0] == _expected_rows({"t_final": 0.02, **kw})
+    for k in ("t_final", "dt", "t0"):
+        assert not isinstance(kw.get(k, 0.0), NOT_A_NUMBER)
+
+
+_K_OK = ((-0.3682192, 0.15815238, 0.73784075, 8.3081817),
+         (-1.84877315, 0.42037327, 3.06363331, 40.43076286))   # scipy YT at the paper's poles
+
+
+@ENTRY
+@given(st.one_of(st.just("list"), st.just("one"), st.just("raw"), hostile),
+       st.one_of(st.none(), hostile,
+                 st.lists(st.lists(st.floats(-0.1, 0.1), min_size=4, max_size=4),
+                          min_size=1, max_size=3)),
+       st.fixed_dictionaries({}, optional={
+           "t_final": st.one_of(st.floats(0.001, 0.02), hostile, st.just(1e15)),
+           "dt": st.one_of(st.sampled_from([1e-4, 1e-3]), hostile),
+           "threads": st.one_of(st.integers(0, 3), hostile),
+           "settling": st.one_of(st.booleans(), hostile),
+           "engine": st.one_of(st.sampled_from(["auto", "scalar", "simd4"]), hostile),
+           "bounds": st.one_of(st.none(), st.just({"z": 10.0}), hostile)}),
+       st.fixed_dictionaries({}, optional=SPECS[hc.Reference]),
+       st.integers(0, 54), st.one_of(st.floats(-100, 100), hostile))
+def test_batch_gives_a_correct_result_or_refuses(kind, x0s, kw, ref, j, value):
+    from hssv_casadi.runtime.batch import load_batch
+
+    batch = load_batch()
+    try:
+        p = hc.Params(K=_K_OK, reference=hc.Reference(**ref))
+        if kind == "list":
+            params = [p]
+        elif kind == "one":
+            params = p
+        elif kind == "raw":
+            params = p.to_vector()[None, :].copy()
+            params[0, j] = value
+        else:
+            params = kind
+        args = (params,) if x0s is None else (params, x0s)
+        res = batch.run(*args, **{"t_final": 0.01, **kw})
+    except Exception as exc:  # noqa: BLE001
+        assert_clean_refusal(exc, "")
+        return
+    assert np.all(np.isfinite(res.x_final))
+    assert np.all(res.metric("n_rows") >= 1)
+    assert res.n_steps >= 1
+    # what ran, the single-run path accepts too (one check for both paths)
+    i = 0
+    if res.params is not None and not res.diverged[i]:
+        tr = res.trajectory(i)
+        np.testing.assert_array_equal(tr.states[-1], res.x_final[i])
+
+
+CLI_TOKENS = st.lists(st.sampled_from(
+    ["simulate", "linearize", "design", "roa", "--gain", "abc", "[[1,2],[3]]", "--gain-file",
+     "/nonexistent.json", "/tmp", "--t-final", "abc", "1e15", "-1", "0.01", "--dt", "0",
+     "5e-324", "--record-every", "0", "10000000000000000000", "--speed", "1e308", "nan",
+     "--sigma", "2", "--x0", "1", "0", "--actuators", "ideal", "--seed", "--json",
+     "--poles", "--starts", "--controller", "lqr-rate"]), min_size=1, max_size=6)
+
+
+@settings(max_examples=40, deadline=None, database=None, derandomize=True,
+          suppress_health_check=list(HealthCheck))
+@given(CLI_TOKENS)
+def test_cli_exits_cleanly(argv):
+    """Any argv: exit 0 (ran), 2 (refused with one line) or 3 (diverged); no traceback."""
+    import contextlib
+    import io
+
+    from hssv_casadi.cli import main
+
+    if argv[0] in ("design", "roa") and len(argv) == 1:
+        return  # the full default runs: minutes, and not what this test is about
+    if argv[0] == "roa" or ("design" in argv[:1] and "--seed" not in argv):
+        return
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        try:
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code
+    assert code in (0, 2, 3), (argv, code, err.getvalue()[-500:])
+    assert "Traceback" not in err.getvalue(), argv
+    if code == 2:
+        assert "error" in err.getvalue().strip().splitlines()[-1], err.getvalue()
