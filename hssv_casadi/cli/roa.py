@@ -10,7 +10,7 @@ from ..files import atomic_write_json, atomic_write_text, jsonable
 from ..report.roa import markdown, summary, write_figures
 from ..runtime.batch import load_batch
 from ..studies.roa import study
-from .common import nonnegative_int, positive_int, read_gain, vehicle, vehicle_args
+from .common import nonnegative_int, read_gain, vehicle, vehicle_args
 
 
 def cmd_roa(args) -> int:
@@ -46,10 +46,10 @@ def register(subparsers) -> None:
     r.add_argument("--y-max", type=float, default=None,
                    help="interval abs(w - w_eq) <= y_max [m/s] of the estimate (default: the "
                         "volume-optimal one)")
-    r.add_argument("--samples", type=positive_int, default=100,
+    r.add_argument("--samples", type=nonnegative_int, default=100,
                    help="simulated starts inside and on the boundary of each estimate "
                         "(0: no simulation check)")
-    r.add_argument("--grid", type=positive_int, default=17, help="grid points per axis beyond the "
+    r.add_argument("--grid", type=nonnegative_int, default=17, help="grid points per axis beyond the "
                                                         "estimate (0: none)")
     r.add_argument("--seed", type=nonnegative_int, default=20221115)
     r.add_argument("--t-final", type=float, default=4.0, help="simulated horizon [s]")
