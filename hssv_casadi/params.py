@@ -83,7 +83,7 @@ class Vehicle:
         _nonnegative("Vehicle.n", self.n)
         for name in ("m", "L", "Rn", "R", "V", "sigma", "Cx0", "rho"):
             check_positive(f"Vehicle.{name}", getattr(self, name))
-        if self.convention not in CONVENTIONS:
+        if not isinstance(self.convention, str) or self.convention not in CONVENTIONS:
             raise ParameterError("Vehicle.convention", self.convention,
                                  f"one of {tuple(CONVENTIONS)}")
         if 1.92 / self.sigma - 3.0 <= 0.0:
@@ -195,7 +195,7 @@ class Actuators:
     """Rate limit [rad/s], > 0 (used in "limited" mode; the reference for metrics always)."""
 
     def __post_init__(self) -> None:
-        if self.mode not in ACTUATOR_MODES:
+        if not isinstance(self.mode, str) or self.mode not in ACTUATOR_MODES:
             raise ParameterError("Actuators.mode", self.mode, f"one of {ACTUATOR_MODES}")
         check_positive("Actuators.omega", self.omega)
         check_positive("Actuators.delta_max", self.delta_max)

@@ -218,6 +218,11 @@ def test_named_refusals():
         hc.Vehicle(Rn=0.2)
     with pytest.raises(hc.ParameterError, match=r"^Vehicle\.sigma = 0\.015 "):
         hc.Vehicle(sigma=0.015)
+    # an unhashable value where a name belongs (found by make fuzz: a TypeError)
+    with pytest.raises(hc.ParameterError, match=r"^Vehicle\.convention = \{"):
+        hc.Vehicle(convention={"a": 1})
+    with pytest.raises(hc.ParameterError, match=r"^Actuators\.mode = \["):
+        hc.Actuators(mode=["ideal"])
 
 
 @PROFILE
