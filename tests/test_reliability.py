@@ -91,7 +91,7 @@ def test_malformed_gain_file_is_one_line(tmp_path, capsys, content):
     elif content is not None:
         path.write_text(content)
     _one_line_refusal(*_cli(["simulate", "--gain-file", str(path), "--t-final", "0.01"],
-                            capsys), "--gain-file", str(path))
+                            capsys), "gain file", str(path))
 
 
 @pytest.mark.parametrize("argv, words", [

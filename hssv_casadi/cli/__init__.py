@@ -9,14 +9,14 @@ import sys
 import matplotlib
 
 from ..errors import HssvError
-from . import design, roa, run, sweep
+from . import design, plot, roa, run, sweep
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="hssv", description="HSSV models, controllers and the "
                                  "simulations of Bai & Song 2022, compiled with CasADi.")
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in (run, roa, design, sweep):
+    for module in (run, roa, design, sweep, plot):
         module.register(sub)
     return ap
 

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+import sys
+import warnings
 
 import numpy as np
 
 from .. import layout, validation
 from ..errors import ParameterError
+from ..gains import read_gain_file
 from ..params import CONVENTIONS, Vehicle
 
 
@@ -27,23 +29,6 @@ def vehicle(args) -> Vehicle:
 
 GAIN_FORM = ("JSON: a matrix M or an object {\"K\": M}, M a 2x4 (over z, w, q, theta) or "
              "2x6 matrix")
-
-
-def read_gain(args):
-    """K from --gain-file / --gain (checked: JSON, a 2x4 or 2x6 real matrix), else None
-    (the controller's own). Every malformed gain is a ParameterError naming the option."""
-    if args.gain_file:
-        path = Path(args.gain_file)
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-            raise ParameterError("--gain-file", str(path), f"a readable file holding "
-                                 f"{GAIN_FORM} ({why})") from None
-        return _gain_json(f"--gain-file {path}", str(path), text)
-    if args.gain:
-        return _gain_json("--gain", args.gain, args.gain)
-    return None
 
 
 def _gain_json(option: str, shown: str, text: str) -> np.ndarray:
@@ -74,3 +59,25 @@ def positive_int(text: str) -> int:
     if v < 1:
         raise ValueError(text)
     return v
+
+
+def read_gain_with_source(args, v: Vehicle | None = None):
+    """(K, how it was made) from --gain-file / --gain, else (None, None): the controller's
+    own. With ``v``, a gain file designed at another operating point is used with a note."""
+    if args.gain_file:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            gf = read_gain_file(args.gain_file, v)
+        for w in caught:
+            print(f"hssv: note: {w.message}", file=sys.stderr)
+        return gf.K, {**gf.as_dict(), "description": gf.describe()}
+    if args.gain:
+        return _gain_json("--gain", args.gain, args.gain), {
+            "source": "command line (--gain)", "designed_at": None,
+            "description": "gain given with --gain"}
+    return None, None
+
+
+def read_gain(args, v: Vehicle | None = None):
+    """K from --gain-file / --gain, else None (the controller's own)."""
+    return read_gain_with_source(args, v)[0]
