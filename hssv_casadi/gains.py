@@ -120,7 +120,10 @@ def read_gain_file(path, vehicle: Vehicle | None = None) -> GainFile:
         method, poles = data.get("method"), data.get("requested_poles")
     else:
         K, designed_at, method, poles = data, None, None, None
-    Params(K=K)                                   # the one check of K's shape and values
+    try:
+        Params(K=K)                               # the one check of K's shape and values
+    except ParameterError as exc:
+        raise ParameterError(f"gain file {path}: K", exc.value, exc.allowed) from None
     gf = GainFile(K=np.asarray(K, dtype=float), path=path, designed_at=designed_at,
                   method=method, poles=poles)
     if vehicle is not None and designed_at is not None:

@@ -77,7 +77,7 @@ def cmd_simulate(args) -> int:
     diverged = None
     try:
         res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                             record_every=args.record_every or 1)
+                             record_every=1 if args.record_every is None else args.record_every)
     except SimulationDiverged as exc:
         diverged, res = exc, exc.partial
     lad = params.ladrc
@@ -95,7 +95,7 @@ def cmd_simulate(args) -> int:
         out = Path(args.out)
         # the CSV: every 1 ms by default (metrics and the npz keep every recorded step);
         # every recorded row when --record-every is given
-        save_run(out, res, summary, csv_every_rows=1 if args.record_every else None)
+        save_run(out, res, summary, csv_every_rows=1 if args.record_every is not None else None)
         if res is not None:
             save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
                  out / "simulation.png")
