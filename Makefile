@@ -7,6 +7,7 @@ PY     := $(VENV)/bin/python
 GEN    := generated
 LIB    := $(GEN)/libhssv.so
 BLIB   := $(GEN)/libhssv_batch.so
+MLIB   := $(GEN)/libhssv_mpc.so
 OUT    ?= results
 
 CC      ?= gcc
@@ -73,7 +74,17 @@ $(BLIB): $(GEN)/hssv_gen.o $(GEN)/batch_driver.o $(GEN)/batch_block_w8.o $(GEN)/
 	$(PY) codegen/record_build.py $@.tmp $(notdir $@) batch_build_id $(CFLAGS_RECORD)
 	mv $@.tmp $@
 
-build: $(LIB) $(BLIB)
+# The MPC's functions (hssv_casadi/mpc/compiled.py), written by the same codegen step.
+$(GEN)/hssv_mpc_gen.o: $(GEN)/manifest.json
+	$(CC) $(CFLAGS_GEN) -c $(GEN)/hssv_mpc_gen.c -o $@
+
+$(GEN)/hssv_mpc_id.o: $(GEN)/manifest.json
+	$(CC) $(CFLAGS_DRIVER) -c $(GEN)/hssv_mpc_id.c -o $@
+
+$(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
+	$(CC) -shared -o $@.tmp $^ -lm && mv $@.tmp $@
+
+build: $(LIB) $(BLIB) $(MLIB)
 
 test: build
 	$(PY) -m pytest -q tests
@@ -86,6 +97,7 @@ figures: reproduce
 bench: build
 	$(PY) benchmarks/bench_step.py
 	$(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_mpc.py
 
 # The long fuzz run (make test runs the short property tests): hypothesis over every public
 # entry point, each input counted as ran / refused / bad (benchmarks/fuzz_entry_points.py).
@@ -95,9 +107,10 @@ fuzz: build
 	$(PY) benchmarks/fuzz_entry_points.py --examples $(FUZZ_EXAMPLES) --json $(OUT)/fuzz.json
 
 clean:
-	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(LIB).build.json $(BLIB).build.json
+	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(MLIB) $(LIB).build.json $(BLIB).build.json
 
 distclean: clean
 	rm -f $(GEN)/hssv_gen.c $(GEN)/hssv_gen.h $(GEN)/hssv_config.h $(GEN)/manifest.json \
-	      $(GEN)/hssv_step_simd.h $(GEN)/hssv_batch_config.h
+	      $(GEN)/hssv_step_simd.h $(GEN)/hssv_batch_config.h $(GEN)/hssv_mpc_gen.c \
+	      $(GEN)/hssv_mpc_gen.h $(GEN)/hssv_mpc_id.c $(GEN)/mpc_manifest.json
 	rm -rf $(VENV)
