@@ -82,7 +82,9 @@ $(GEN)/hssv_mpc_id.o: $(GEN)/manifest.json
 	$(CC) $(CFLAGS_DRIVER) -c $(GEN)/hssv_mpc_id.c -o $@
 
 $(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
-	$(CC) -shared -o $@.tmp $^ -lm && mv $@.tmp $@
+	$(CC) -shared -o $@.tmp $^ -lm
+	$(PY) codegen/record_build.py $@.tmp $(notdir $@) mpc_manifest.json:build_id $(CFLAGS_RECORD)
+	mv $@.tmp $@
 
 build: $(LIB) $(BLIB) $(MLIB)
 
@@ -107,7 +109,8 @@ fuzz: build
 	$(PY) benchmarks/fuzz_entry_points.py --examples $(FUZZ_EXAMPLES) --json $(OUT)/fuzz.json
 
 clean:
-	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(MLIB) $(LIB).build.json $(BLIB).build.json
+	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(MLIB) $(LIB).build.json $(BLIB).build.json \
+	      $(MLIB).build.json
 
 distclean: clean
 	rm -f $(GEN)/hssv_gen.c $(GEN)/hssv_gen.h $(GEN)/hssv_config.h $(GEN)/manifest.json \

@@ -1,6 +1,6 @@
 """`make build`: record a freshly linked library's SHA-256, size and build id beside it.
 
-    python codegen/record_build.py LIB.tmp NAME ID_KEY KIND=FLAGS...
+    python codegen/record_build.py LIB.tmp NAME [MANIFEST:]ID_KEY KIND=FLAGS...
 
 writes ``generated/NAME.build.json`` (atomically) for the library linked as ``LIB.tmp``
 (``make`` moves it to NAME afterwards). The loader (hssv_casadi.runtime) hashes the library
@@ -21,9 +21,12 @@ from pathlib import Path
 
 def main(argv: list[str]) -> int:
     lib_tmp, name, id_key = Path(argv[0]), argv[1], argv[2]
+    manifest_name = "manifest.json"
+    if ":" in id_key:  # another manifest (the MPC's: mpc_manifest.json:build_id)
+        manifest_name, id_key = id_key.split(":", 1)
     cflags = dict(kv.split("=", 1) for kv in argv[3:])
     out_dir = lib_tmp.parent
-    manifest = json.loads((out_dir / "manifest.json").read_text())
+    manifest = json.loads((out_dir / manifest_name).read_text())
     data = lib_tmp.read_bytes()
     record = {"library": name, "sha256": hashlib.sha256(data).hexdigest(), "size": len(data),
               "build_id": manifest[id_key], "cflags": cflags}

@@ -138,3 +138,18 @@ def test_other_compiler_flags_are_refused(libdir):
     rec.write_text(json.dumps(r))
     with pytest.raises(hc.LibraryError, match=r"compiled with other flags"):
         hc.load_compiled(libdir)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip"])
+def test_damaged_mpc_library_is_refused(libdir, damage):
+    from hssv_casadi.mpc.compiled import LIB_NAME, load_mpc_functions
+
+    lib = libdir / LIB_NAME
+    data = bytearray(lib.read_bytes())
+    if damage == "truncate":
+        data = data[: len(data) // 3]
+    else:
+        data[len(data) // 2] ^= 0x10
+    lib.write_bytes(bytes(data))
+    with pytest.raises(hc.LibraryError, match=rf"{LIB_NAME}: corrupted.*make build"):
+        load_mpc_functions(libdir)

@@ -193,7 +193,8 @@ def test_stale_or_missing_mpc_library_refused(tmp_path):
     d.mkdir()
     with pytest.raises(LibraryError, match="make build"):
         compiled.load_mpc_functions(d)
-    for n in (compiled.MANIFEST, compiled.C_BASENAME + ".c", compiled.LIB_NAME):
+    for n in (compiled.MANIFEST, compiled.C_BASENAME + ".c", compiled.LIB_NAME,
+              compiled.LIB_NAME + ".build.json"):   # the library and the record make wrote
         shutil.copy(src / n, d / n)
     assert "hssv_mpc_stage_jac" in compiled.load_mpc_functions(d)
     c = d / (compiled.C_BASENAME + ".c")

@@ -23,6 +23,7 @@ import casadi as ca
 
 from ..errors import LibraryError
 from ..files import atomic_write_text
+from ..runtime import artifacts
 from ..runtime import identity as codegen_info
 from ..runtime.library import default_library_dir
 from . import ocp
@@ -124,6 +125,8 @@ def _load(directory: str) -> dict[str, ca.Function]:
     lib_path = d / LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled MPC library")
+    # its SHA-256 and size against the record make wrote after linking, before dlopen
+    artifacts.check_library_file(lib_path, m, "build_id", "MPC library")
     try:
         lib = ctypes.CDLL(str(lib_path.resolve()))
         lib.hssv_mpc_build_id.restype = ctypes.c_char_p

@@ -136,7 +136,7 @@ def check_library_file(lib_path: Path, manifest: dict, id_key: str,
     if record["build_id"] != manifest[id_key]:
         raise refuse(lib_path, f"stale {kind}: built from {record['build_id'][:16]}, the "
                                f"generated code is {manifest[id_key][:16]}")
-    flags = manifest["cflags"]
+    flags = manifest.get("cflags") or {}
     if flags and record["cflags"] != flags:  # {}: generate.py was run by hand, without flags
         raise refuse(lib_path, f"compiled with other flags than the code was generated for "
                                f"({record['cflags']!r}, manifest {flags!r})")
