@@ -204,6 +204,12 @@ RUNNING_LAYERS = ("runtime", "scenarios", "studies")
 REPORT_MAY_CALL = {
     ("hssv_casadi.studies.roa_maps", "attracted"):
         "classifies the final states of finished runs (arrays in, booleans out)",
+    ("hssv_casadi.studies.roa_maps", "attracted_interval"):
+        "the contiguous attracted samples of a finished one-axis sweep (arrays in, a dict out)",
+    ("hssv_casadi.studies.roa_maps", "interval_text"):
+        "formats attracted_interval's dict (a dict in, a line out)",
+    ("hssv_casadi.studies.roa_maps", "varying_names"):
+        "the names of a finished sweep that take more than one value (arrays in, names out)",
     ("hssv_casadi.studies.reproduction", "compute_all"):
         "report.reproduce's one compute step, before any section renders (see the next test)",
 }

@@ -5,10 +5,12 @@ and writes the files."""
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from ..analysis.circle import circle_criterion, largest_interval, sector
 from ..analysis.lure import lure_system
@@ -76,9 +78,15 @@ STUDIES = [
 ]
 
 
-def compute_all(out, model=None) -> dict:
+def compute_all(out, model=None, progress: bool = False) -> dict:
     """{section key: result object} of every study of the report, on ``model`` (the default
     library if None; the sweeps on its batch library); the sweeps' chunk files go into
-    ``out/sweeps``."""
+    ``out/sweeps``. ``progress``: a bar on stderr naming the study that runs."""
     model = model or load_compiled()
-    return {key: compute(model, out) for key, compute in STUDIES}
+    done = {}
+    with tqdm(total=len(STUDIES), unit="study", disable=not progress, file=sys.stderr) as bar:
+        for key, compute in STUDIES:
+            bar.set_description(f"reproduce: {key}")
+            done[key] = compute(model, out)
+            bar.update()
+    return done

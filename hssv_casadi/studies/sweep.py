@@ -46,9 +46,9 @@ from .. import validation
 from ..runtime.batch import ENGINES, load_batch
 from ..runtime.checks import bound_vector, check_run
 from .build import ROOT, ensure_batch_library
-from .collect import SweepResult, collect, plan_hash, read_plan
+from .collect import REFERENCE_FILE, SweepResult, collect, plan_hash, read_plan
 from .editing import apply_sample
-from .executor import local_executor, retryable, shutdown_pool
+from .executor import check_main_guard, local_executor, retryable, shutdown_pool
 from .npz import chunk_is_valid, chunk_path, npz_bytes, write_chunk
 from .samplers import Grid, LatinHypercube, RandomUniform, check_count
 
@@ -186,6 +186,20 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     return out
 
 
+def reference_run(sweep: Sweep, model=None) -> dict:
+    """The base run of ``sweep`` (its base Params from its base x0, one trajectory through the
+    batch library): ``{"x0", "x_final", "diverged", "diverged_at_s"}``. Its final state is the
+    loop's steady state (gravity moves it off zero) that an ROA map asks its runs to reach."""
+    model = model or load_batch()
+    x = np.zeros(len(model.cl_states))
+    x[:len(sweep.x0)] = sweep.x0
+    r = model.run(sweep.base, x[None, :], t_final=sweep.t_final, dt=sweep.dt, settling=False,
+                  bounds=sweep.bounds or None)
+    return {"x0": x.tolist(), "x_final": r.x_final[0].tolist(),
+            "diverged": bool(r.diverged[0]),
+            "diverged_at_s": float(r.diverged_at_s[0]) if r.diverged[0] else None}
+
+
 def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | None = None,
               workers: int | None = None, progress: bool | None = None,
               library_dir: str | os.PathLike | None = None,
@@ -210,10 +224,14 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     Raises
     ------
     ParameterError
-        ``out`` holds another sweep's chunks.
+        ``out`` holds another sweep's chunks; ``workers`` > 1 asked for from the top level of
+        a script without ``if __name__ == "__main__":`` (the worker processes import the
+        script again; the error names the line).
     """
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ParameterError("retries", retries, "an integer >= 0")
+    if executor is None and workers is not None and workers > 1:
+        check_main_guard(workers)  # before any work: the workers would re-run the script
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ParameterError("out", str(out), "a folder (this is a file)")
@@ -224,6 +242,7 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     sweep.check_runs(model)   # every run the sweep will do passes the run check, before work
     pfile = out / "sweep.json"
     done_before = [c for c in range(sweep.n_chunks) if chunk_is_valid(out, c)]
+    new_plan = True
     if pfile.exists():
         old = read_plan(out)
         same = old.get("plan_sha256") == p_hash and old.get("batch_build_id") == build_id
@@ -231,15 +250,15 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
             raise ParameterError("out", str(out), "an empty folder or one holding this same "
                                  "sweep from this same build (it holds another: use a new "
                                  "folder or delete it)")
-        if not same:  # a plan without a finished chunk (a refused run): nothing to keep
-            atomic_write_json(pfile, {"plan_sha256": p_hash, "batch_build_id": build_id,
-                                      "plan": plan})
-    else:
-        if out.is_dir() and any(p.name not in ("chunks",) for p in out.iterdir()):
-            raise ParameterError("out", str(out), "a new or empty folder, or one a sweep "
-                                 "wrote (this one holds other files and no sweep.json)")
+        new_plan = not same  # a plan without a finished chunk (a refused run): replaced
+    elif out.is_dir() and any(p.name != "chunks" for p in out.iterdir()):
+        raise ParameterError("out", str(out), "a new or empty folder, or one a sweep wrote "
+                             "(this one holds other files and no sweep.json)")
+    if new_plan:
         atomic_write_json(pfile, {"plan_sha256": p_hash, "batch_build_id": build_id,
                                   "plan": plan})
+    if new_plan or not (out / REFERENCE_FILE).is_file():
+        atomic_write_json(out / REFERENCE_FILE, reference_run(sweep, model))
     values = sweep.sample_values()
     names = sweep.samples.names
     todo = [c for c in range(sweep.n_chunks) if c not in set(done_before)]
