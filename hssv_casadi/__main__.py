@@ -1,3 +1,4 @@
 from .cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # guarded: a sweep's worker processes may import this module
+    raise SystemExit(main())
