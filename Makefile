@@ -24,7 +24,7 @@ BATCH_SRC := codegen/batch_driver.c codegen/batch_block.c codegen/batch_simd.h \
              codegen/batch_common.h codegen/simd_translate.py codegen/scalar_loop.h
 CFLAGS_BATCH := $(CFLAGS_DRIVER) -I$(GEN) -Icodegen
 
-.PHONY: all setup codegen build test reproduce figures bench clean distclean
+.PHONY: all setup codegen build test reproduce figures bench fuzz clean distclean
 
 all: build
 
@@ -36,8 +36,15 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
-$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(BATCH_SRC) $(VENV)/.installed
-	$(PY) codegen/generate.py --out $(GEN)
+# The manifest records the hashes of every input of the libraries and these flags; after
+# linking, codegen/record_build.py writes <lib>.build.json (the library's own SHA-256), which
+# the loader checks before it opens the library.
+CFLAGS_RECORD = "gen=$(CFLAGS_GEN)" "driver=$(CFLAGS_DRIVER)" "batch=$(CFLAGS_BATCH)"
+
+$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(BATCH_SRC) \
+                      codegen/record_build.py Makefile $(VENV)/.installed
+	$(PY) codegen/generate.py --out $(GEN) --cflags "gen=$(CFLAGS_GEN)" \
+	    --cflags "driver=$(CFLAGS_DRIVER)" --cflags "batch=$(CFLAGS_BATCH)"
 
 codegen: $(GEN)/manifest.json
 
@@ -48,7 +55,9 @@ $(GEN)/sim_driver.o: codegen/sim_driver.c codegen/scalar_loop.h $(GEN)/manifest.
 	$(CC) $(CFLAGS_DRIVER) -I$(GEN) -c codegen/sim_driver.c -o $@
 
 $(LIB): $(GEN)/hssv_gen.o $(GEN)/sim_driver.o
-	$(CC) -shared -o $@.tmp $^ -lm && mv $@.tmp $@
+	$(CC) -shared -o $@.tmp $^ -lm
+	$(PY) codegen/record_build.py $@.tmp $(notdir $@) build_id $(CFLAGS_RECORD)
+	mv $@.tmp $@
 
 $(GEN)/batch_driver.o: $(BATCH_SRC) $(GEN)/manifest.json
 	$(CC) $(CFLAGS_BATCH) -c codegen/batch_driver.c -o $@
@@ -61,7 +70,9 @@ $(GEN)/batch_block_w4.o: $(BATCH_SRC) $(GEN)/manifest.json
 	$(CC) $(CFLAGS_BATCH) -mavx2 -DHSSV_W=4 -c codegen/batch_block.c -o $@
 
 $(BLIB): $(GEN)/hssv_gen.o $(GEN)/batch_driver.o $(GEN)/batch_block_w8.o $(GEN)/batch_block_w4.o
-	$(CC) -shared -o $@.tmp $^ -lm -lpthread && mv $@.tmp $@
+	$(CC) -shared -o $@.tmp $^ -lm -lpthread
+	$(PY) codegen/record_build.py $@.tmp $(notdir $@) batch_build_id $(CFLAGS_RECORD)
+	mv $@.tmp $@
 
 # The MPC's functions (hssv_casadi/mpc/compiled.py), written by the same codegen step.
 $(GEN)/hssv_mpc_gen.o: $(GEN)/manifest.json
@@ -71,7 +82,9 @@ $(GEN)/hssv_mpc_id.o: $(GEN)/manifest.json
 	$(CC) $(CFLAGS_DRIVER) -c $(GEN)/hssv_mpc_id.c -o $@
 
 $(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
-	$(CC) -shared -o $@.tmp $^ -lm && mv $@.tmp $@
+	$(CC) -shared -o $@.tmp $^ -lm
+	$(PY) codegen/record_build.py $@.tmp $(notdir $@) mpc_manifest.json:build_id $(CFLAGS_RECORD)
+	mv $@.tmp $@
 
 build: $(LIB) $(BLIB) $(MLIB)
 
@@ -88,8 +101,16 @@ bench: build
 	$(PY) benchmarks/bench_batch.py
 	$(PY) benchmarks/bench_mpc.py
 
+# The long fuzz run (make test runs the short property tests): hypothesis over every public
+# entry point, each input counted as ran / refused / bad (benchmarks/fuzz_entry_points.py).
+FUZZ_EXAMPLES ?= 300
+fuzz: build
+	mkdir -p $(OUT)
+	$(PY) benchmarks/fuzz_entry_points.py --examples $(FUZZ_EXAMPLES) --json $(OUT)/fuzz.json
+
 clean:
-	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(MLIB)
+	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(MLIB) $(LIB).build.json $(BLIB).build.json \
+	      $(MLIB).build.json
 
 distclean: clean
 	rm -f $(GEN)/hssv_gen.c $(GEN)/hssv_gen.h $(GEN)/hssv_config.h $(GEN)/manifest.json \
