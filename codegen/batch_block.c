@@ -151,6 +151,11 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
     fail = vselm(alive, fail, ZERO);
 
     for (long k = 0; k <= n_steps && vany(alive); ++k) {
+        if (hssv_stop_requested(k)) {
+            if (prof.memory)
+                for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+            return;
+        }
         vstep(hssv_step_sel, &P, X, k, t0, dt, PD, PDH, PD1, XN, SIG, cache);
         /* row k: state X, signals SIG */
         pk_dc = peak(pk_dc, SIG[HSSV_S_DELTA_C], alive);
@@ -195,6 +200,7 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD_START[j];
         for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
         for (long k = 0; (double)k < max_rows; ++k) {
+            if (hssv_stop_requested(k)) return;
             vd kk = vb((double)k);
             vl out = want & (kk < n_rows) & (vabs(X[HSSV_X_Z] - zf) > band);
             last_out = vselm(out, kk, last_out);

@@ -29,6 +29,13 @@ typedef struct {
     const double *kt, *kp;
     int memory;   /* 1: the cavity's memory (docs/envelope.md §5); needs n_knots = 0 */
 } hssv_profile_t;
+/* Set (to 1) by the Python side to stop a batch call early (Ctrl-C): the loops poll it every
+ * HSSV_STOP_POLL steps and return; the results of a stopped call are discarded. */
+extern int hssv_batch_stop;
+#define HSSV_STOP_POLL 4096
+static inline int hssv_stop_requested(long k) {
+    return (k % HSSV_STOP_POLL) == 0 && __atomic_load_n(&hssv_batch_stop, __ATOMIC_RELAXED);
+}
 
 /* One block of <= w trajectories: x0 [n*NX], pd [n*NPD] (from hssv_derive), p [n*NP],
  * bound [n*NX] (each trajectory its own), prof (the block's tables, or n_knots = 0). */

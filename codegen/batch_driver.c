@@ -20,6 +20,8 @@
 #include "batch_common.h"
 #include "scalar_loop.h"
 
+HSSV_EXPORT int hssv_batch_stop = 0;
+
 HSSV_EXPORT const char *hssv_batch_build_id(void) { return HSSV_BATCH_BUILD_ID; }
 HSSV_EXPORT int hssv_batch_nmetrics(void) { return HSSV_NM; }
 HSSV_EXPORT int hssv_batch_nx(void) { return HSSV_NX; }
@@ -127,6 +129,10 @@ static int run_scalar(const double *x0, const double *pd, const double *p,
         fail = 0;
     } else {
         for (long k = 0; k <= n_steps; ++k) {
+            if (hssv_stop_requested(k)) {
+                if (mem) hssv_hist_free(&H);
+                return 3;
+            }
             if (mem ? mem_step(&wk, &H, p, pd, x, k, t0, dt, xn, sig)
                 : prof ? prof_step(&wk, &P, x, k, t0, dt, xn, sig)
                        : step(&wk, fn, x, t0 + (double)k * dt, dt, pd, xn, sig)) {
@@ -159,6 +165,7 @@ static int run_scalar(const double *x0, const double *pd, const double *p,
         memcpy(x, x0, sizeof x);
         if (prof && prof_start(&P, t0)) return 2;
         for (long k = 0; k < rows; ++k) {
+            if (hssv_stop_requested(k)) return 3;
             if (fabs(x[HSSV_X_Z] - zf) > band) last_out = (double)k;
             if (k + 1 >= rows) break;
             if (mem ? mem_step(&wk, &H, p, pd, x, k, t0, dt, xn, sig)
@@ -211,6 +218,7 @@ static void *worker(void *arg) {
         J->next += J->block;
         pthread_mutex_unlock(&J->lock);
         if (i0 >= J->n) break;
+        if (__atomic_load_n(&hssv_batch_stop, __ATOMIC_RELAXED)) { J->status = 3; break; }
         long nl = J->n - i0 < J->block ? J->n - i0 : J->block;
         for (long i = 0; i < nl; ++i) {
             if (derive(J->p + (i0 + i) * HSSV_NP, pd + i * HSSV_NPD)) { J->status = 2; return 0; }
@@ -218,10 +226,11 @@ static void *worker(void *arg) {
         hssv_profile_t tab = J->prof;
         if (tab.n_knots > 0) tab.kp += i0 * (long)tab.n_knots * HSSV_NP;
         if (J->width == 1) {
-            if (run_scalar(J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, tab, J->t0, J->dt,
-                           J->n_steps, J->bound + i0 * HSSV_NX, J->settle,
-                           J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM)) {
-                J->status = 2;
+            int rc = run_scalar(J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, tab, J->t0,
+                                J->dt, J->n_steps, J->bound + i0 * HSSV_NX, J->settle,
+                                J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM);
+            if (rc) {
+                J->status = rc;
                 return 0;
             }
         } else {
@@ -239,7 +248,8 @@ static void *worker(void *arg) {
  * divergence of trajectory k when |x_i| > bound[k*NX + i] (or not finite). width: 0 the widest this CPU runs,
  * 1 scalar, 4 or 8 a vector engine (refused with -1 if the CPU lacks it). settle: run the
  * second pass that finds the settling row. Writes xf [n*NX] (final state, or the state that
- * left the bounds) and met [n*NM]. Returns the width used (> 0) or < 0 on error.
+ * left the bounds) and met [n*NM]. Returns the width used (> 0), -3 if stopped by
+ * hssv_batch_stop, or another value < 0 on error.
  * n_knots > 0: every trajectory flies a profile (docs/envelope.md §1), the raw parameters of
  * trajectory k interpolated in knot_p[(k*n_knots + i)*NP ..] at the shared times knot_t[i]
  * (p then only gives the servo limits for the metrics); n_knots = 0: knot_t, knot_p unused.
@@ -276,5 +286,6 @@ HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, int n_knot
         for (int i = 0; i < started; ++i) pthread_join(th[i], 0);
     }
     pthread_mutex_destroy(&J.lock);
+    if (J.status == 3 || __atomic_load_n(&hssv_batch_stop, __ATOMIC_RELAXED)) return -3;
     return J.status ? -2 : width;
 }

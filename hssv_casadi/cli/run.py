@@ -135,7 +135,8 @@ def cmd_simulate(args) -> int:
     else:
         try:
             res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                                 record_every=args.record_every or 1, profile=sc.profile,
+                                 record_every=1 if args.record_every is None
+                                 else args.record_every, profile=sc.profile,
                                  cavity_memory=args.cavity_memory,
                                  locate_switches=args.locate_switches)
         except SimulationDiverged as exc:
@@ -162,7 +163,7 @@ def cmd_simulate(args) -> int:
         out = Path(args.out)
         # the CSV: every 1 ms by default (metrics and the npz keep every recorded step);
         # every recorded row when --record-every is given
-        save_run(out, res, summary, csv_every_rows=1 if args.record_every else None)
+        save_run(out, res, summary, csv_every_rows=1 if args.record_every is not None else None)
         if res is not None:
             if mpc_extra:
                 atomic_write_csv(out / "mpc_commands.csv", *mpc_cli.command_table(res))

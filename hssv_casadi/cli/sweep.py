@@ -8,6 +8,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from ..errors import ParameterError
 from ..files import atomic_write_json, atomic_write_text, jsonable
 from ..plots import save
 from ..report.sweeps import mc_figure, mc_markdown, roa_figure
@@ -16,7 +17,7 @@ from ..studies.configs import CONTROLLER_KINDS, load_config
 from ..studies.export import export_csv, export_npz
 from ..studies.monte_carlo import mc_summary
 from ..studies.roa_maps import roa_summary
-from .common import note, note_ignored
+from .common import note, note_ignored, positive_int
 
 
 def cmd_sweep(args) -> int:
@@ -31,9 +32,7 @@ def cmd_sweep(args) -> int:
         workers = args.workers
     executor, client = None, None
     if args.dask:
-        from dask.distributed import Client  # optional: the dask extra, only for --dask
-
-        client = Client(args.dask)
+        client = _dask_client(args.dask)
         executor = client.get_executor()
     try:
         res = run_sweep(sweep, args.out, executor=executor, workers=workers,
@@ -78,6 +77,28 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+#: Seconds to reach a Dask scheduler before the sweep is refused (fail fast, not after 30 s).
+DASK_CONNECT_TIMEOUT_S = 5
+
+
+def _dask_client(address: str):
+    try:
+        from dask.distributed import Client  # optional: the dask extra, only for --dask
+    except ImportError:
+        raise ParameterError("--dask", address, "an installed dask extra "
+                             "(pip install 'hssv_casadi[dask]')") from None
+    try:
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise ParameterError("--dask", address, f"the address of a reachable Dask scheduler "
+                             f"(tcp://host:port): {_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
 def register(subparsers) -> None:
     s = subparsers.add_parser("sweep", help="run a sweep (ROA map, Monte Carlo, custom) from "
                                             "a TOML file")
@@ -87,7 +108,8 @@ def register(subparsers) -> None:
     s.add_argument("--controller", choices=tuple(CONTROLLER_KINDS), metavar="KIND",
                    help="replace the file's [controller] kind (one of "
                         f"{', '.join(CONTROLLER_KINDS)}; the table's other keys still apply)")
-    s.add_argument("--workers", type=int, help="local worker processes (overrides the file)")
+    s.add_argument("--workers", type=positive_int,
+                   help="local worker processes (overrides the file)")
     s.add_argument("--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at "
                                                      "ADDRESS (tcp://host:8786)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -20,15 +20,16 @@ from __future__ import annotations
 import ctypes
 import math
 import os
+import threading
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from .. import layout
+from .. import layout, validation
 from ..errors import ParameterError
-from ..params import Params
+from ..params import Params, check_vectors
 from ..profiles import KnotTable, Profile, as_knot_table
 from .checks import bound_vector, check_run
 from .library import open_batch_library
@@ -85,6 +86,8 @@ class BatchResult:
         if self.params is None:
             raise ParameterError("params", "raw vectors", "Params objects in the batch call "
                                                           "to re-simulate a trajectory")
+        i = validation.integer("i", i, lo=-len(self), hi=len(self) - 1,
+                               allowed=f"a trajectory index in [0, {len(self) - 1}]")
         return simulate(self.params[i], model=model, x0=self.x0[i], t0=self.t0,
                         t_final=self.t0 + self.n_steps * self.dt, dt=self.dt,
                         record_every=record_every,
@@ -207,16 +210,48 @@ class BatchModel:
     def cl_states(self) -> tuple[str, ...]:
         return tuple(self.manifest["cl_states"])
 
+    def _call_interruptible(self, *args) -> int:
+        """``hssv_batch(*args)``, stoppable by Ctrl-C within a bounded time.
+
+        In the main thread, the C call runs in a helper thread while this one waits, so that
+        a KeyboardInterrupt is seen at once: it sets the library's ``hssv_batch_stop`` flag,
+        which the C loops poll every few thousand steps, waits for them to return, and
+        re-raises. Elsewhere (a worker thread, where no signal arrives) it is a plain call.
+        """
+        if threading.current_thread() is not threading.main_thread():
+            return int(self._lib.hssv_batch(*args))
+        stop = ctypes.c_int.in_dll(self._lib, "hssv_batch_stop")
+        out: list[int] = []
+        worker = threading.Thread(target=lambda: out.append(int(self._lib.hssv_batch(*args))),
+                                  name="hssv_batch", daemon=True)
+        with _BATCH_LOCK:  # one flag a library: one interruptible call at a time
+            stop.value = 0
+            worker.start()
+            try:
+                while worker.is_alive():
+                    worker.join(0.05)
+            except KeyboardInterrupt:
+                stop.value = 1
+                worker.join()
+                stop.value = 0
+                raise
+        return out[0] if out else -2
+
     def _params_matrix(self, params) -> np.ndarray:
         names = layout.param_names()
+        what = (f"a hssv_casadi.Params, a sequence of them, or an (n, {layout.N_PARAMS}) "
+                f"array of raw vectors (layout.param_names())")
         if isinstance(params, Params):
             params = [params]
-        if isinstance(params, np.ndarray) and params.ndim == 2:
-            p = np.ascontiguousarray(params, dtype=float)
-            if p.shape[1] != layout.N_PARAMS or not np.all(np.isfinite(p)):
-                raise ParameterError("params", f"array of shape {p.shape}",
-                                     f"finite raw vectors of {layout.N_PARAMS} entries "
-                                     f"(layout.param_names())")
+        if isinstance(params, np.ndarray):
+            rows_ = params.shape[0] if params.ndim == 2 else -1
+            p = np.ascontiguousarray(validation.real_array(
+                "params", params, ((rows_, layout.N_PARAMS),), what))
+            if p.shape[0] < 1:
+                raise ParameterError("params", params, "at least one parameter set")
+            check_vectors(p)   # the constructors' rules: no raw row outside what Params allows
+        elif isinstance(params, (str, bytes, dict)) or not hasattr(params, "__iter__"):
+            raise ParameterError("params", params, what)
         else:
             rows = []
             for i, pr in enumerate(params):
@@ -230,15 +265,15 @@ class BatchModel:
             if not rows:
                 raise ParameterError("params", params, "at least one parameter set")
             p = np.ascontiguousarray(np.vstack(rows))
-        for n in ("omega_a", "omega_o"):
-            if np.any(p[:, names.index(n)] <= 0.0):
-                raise ParameterError(f"params[:, {n}]", p[:, names.index(n)].min(), "> 0")
         return p
 
     def _x0_matrix(self, x0, n: int) -> np.ndarray:
         names = self.cl_states
-        a = np.asarray(x0, dtype=float)
         npl = len(layout.PLANT_STATES)
+        nx = len(names)
+        a = validation.real_array("x0", x0, ((npl,), (nx,), (n, npl), (n, nx)),
+                                  f"({n}, {npl}) plant states or ({n}, {nx}) closed-loop "
+                                  f"states, or one row for all")
         if a.ndim == 1:
             a = np.broadcast_to(a, (n, a.shape[0]))
         if a.ndim != 2 or a.shape[0] != n or a.shape[1] not in (npl, len(names)):
@@ -281,11 +316,15 @@ class BatchModel:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
                 or not 1 <= threads <= 64:
             raise ParameterError("threads", threads, "an integer in [1, 64]")
+        validation.flag("settling", settling)
         tables = None
         if profile is not None:
             params, tables = self._profile_tables(params, profile)
         p = self._params_matrix(params)
-        n_x0 = np.shape(x0)[0] if np.ndim(x0) == 2 else 1
+        try:
+            n_x0 = np.shape(x0)[0] if np.ndim(x0) == 2 else 1
+        except ValueError:  # ragged
+            raise ParameterError("x0", x0, "one initial state, or one a run") from None
         if p.shape[0] == 1 and n_x0 > 1:  # one parameter set for every initial state
             p = np.ascontiguousarray(np.repeat(p, n_x0, axis=0))
         n = p.shape[0]
@@ -295,6 +334,9 @@ class BatchModel:
         if bounds is None or isinstance(bounds, dict):
             bound = np.tile(bound_vector(cl, bounds), (n, 1))
         else:
+            if isinstance(bounds, (str, bytes)) or not hasattr(bounds, "__iter__"):
+                raise ParameterError("bounds", bounds, "a dict of state name -> bound, or a "
+                                                       "sequence of such dicts (one a run)")
             bounds = tuple(bounds)
             if len(bounds) != n:
                 raise ParameterError("bounds", f"{len(bounds)} dicts", f"one dict for all "
@@ -335,10 +377,10 @@ class BatchModel:
             if not np.all(dt < tau):
                 raise ParameterError("dt", dt, f"dt < every run's cavity delay L/V (smallest "
                                                f"{tau.min():.4g} s) with cavity_memory")
-        used = self._lib.hssv_batch(n, _dptr(xin), _dptr(p), n_knots, _dptr(knot_t),
-                                    _dptr(knot_p), int(cavity_memory), float(t0), dt, n_steps,
-                                    _dptr(bound), int(bool(settling)), int(threads), width,
-                                    _dptr(xf), _dptr(met))
+        used = self._call_interruptible(
+            n, _dptr(xin), _dptr(p), n_knots, _dptr(knot_t), _dptr(knot_p), int(cavity_memory),
+            float(t0), dt, n_steps, _dptr(bound), int(bool(settling)), int(threads), width,
+            _dptr(xf), _dptr(met))
         if used < 0:
             raise RuntimeError(f"hssv_batch failed with status {used}")
         if cavity_memory and np.isnan(met).any():
@@ -349,6 +391,8 @@ class BatchModel:
             objs = None
         else:
             objs = tuple(params)
+            if len(objs) == 1 and n > 1:  # one parameter set shared by every initial state
+                objs = objs * n
         return BatchResult(x_final=xf, raw=met, p=p, x0=xin, state_names=cl, t0=float(t0),
                            dt=dt, n_steps=n_steps, engine_width=int(used),
                            settling=bool(settling), params=objs, bounds=bounds,
@@ -378,6 +422,7 @@ class BatchModel:
 
 
 _CACHE: dict[str, BatchModel] = {}
+_BATCH_LOCK = threading.Lock()
 
 
 def load_batch(directory: str | os.PathLike | None = None) -> BatchModel:
