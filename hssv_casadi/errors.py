@@ -33,3 +33,28 @@ class SimulationDiverged(RuntimeError):
         self.partial = partial
         shown = ", ".join(f"{k}={v:.6g}" for k, v in state.items())
         super().__init__(f"simulation diverged at t = {time_s:.6g} s ({reason}): {shown}")
+
+
+class CertificateError(RuntimeError):
+    """A certified region (LMI, docs/saturation.md) could not be obtained or failed its check.
+
+    Subclasses say which: :class:`LmiInfeasible`, :class:`NotStabilising`,
+    :class:`LmiSolverFailure`, :class:`CertificateBug`.
+    """
+
+
+class LmiInfeasible(CertificateError):
+    """The LMI has no solution (e.g. no ellipsoid with the asked decay rate exists)."""
+
+
+class NotStabilising(CertificateError):
+    """The gain does not stabilise the linear part of the loop (no certificate can exist)."""
+
+
+class LmiSolverFailure(CertificateError):
+    """The SDP solver failed, or its solution did not pass the independent numpy check."""
+
+
+class CertificateBug(CertificateError):
+    """A start inside a certified region did not converge in simulation: the certificate is
+    wrong (a bug, never a statistic)."""
