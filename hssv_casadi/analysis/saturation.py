@@ -41,6 +41,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -62,6 +63,8 @@ LMI_MARGIN = 1e-7
 #: Relative weight of log det in the directions/box objectives (keeps W well conditioned).
 LOGDET_REGULARISATION = 1e-3
 SOLVERS = ("CLARABEL", "SCS")
+#: Iteration cap of the SCS fallback (first-order: slow to fail on an infeasible problem).
+SCS_MAX_ITERS = 20000
 #: Relative safety factor on the sampled planing sector bound beta (circle.sector samples
 #: psi(y)/y densely and refines by Brent; the factor covers the remaining sampling error).
 SECTOR_SAFETY = 1.0 + 1e-6
@@ -509,7 +512,8 @@ def _directions(loop, directions, objective):
 
 def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
                 objective: str, directions=None, synthesis: bool = False,
-                pole_radius: float | None = None, alpha_linear: float | None = None):
+                pole_radius: float | None = None, alpha_linear: float | None = None,
+                margin: float = LMI_MARGIN):
     """The cvxpy problem (scaled coordinates) and a function returning the solution's
     P-form quantities. For ``synthesis`` the command law Kv is a variable (Y_K = Kv W) and
     ``loop.A`` must be the loop without feedback (the command enters via loop.B_cmd)."""
@@ -553,7 +557,7 @@ def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
     M = cp.bmat(blocks)
     m = M.shape[0]
     Ms = (M + M.T) / 2
-    cons = [Ms << -LMI_MARGIN * np.eye(m), W >> LMI_MARGIN * np.eye(n)]
+    cons = [Ms << -margin * np.eye(m), W >> margin * np.eye(n)]
     for i in range(nu):
         cons.append(cp.bmat([[W, Y1[i:i + 1, :].T], [Y1[i:i + 1, :], np.array([[loop.u0[i] ** 2]])]])
                     >> 0)
@@ -564,7 +568,7 @@ def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
         cons.append(s3 <= 1.0)   # psi = 0 on the slab: its multiplier is irrelevant
     if alpha_linear is not None and alpha_linear > alpha:
         # the linear part (no saturation active) decays at alpha_linear with the same P
-        cons.append(AW + AW.T + 2 * float(alpha_linear) * W << -LMI_MARGIN * np.eye(n))
+        cons.append(AW + AW.T + 2 * float(alpha_linear) * W << -margin * np.eye(n))
     if synthesis and pole_radius is not None:
         r = float(pole_radius)
         cons.append(cp.bmat([[-r * W, AW], [AW.T, -r * W]]) << 0)
@@ -582,9 +586,16 @@ def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
     prob = cp.Problem(obj, cons)
 
     def extract():
+        vals = [W.value, s1.value, s2.value, s3.value, Y1.value, Y2.value]
+        if YK is not None:
+            vals.append(YK.value)
+        if any(v is None or not np.all(np.isfinite(v)) for v in vals):
+            raise LmiSolverFailure("the SDP solver returned no finite solution")
         Wv = W.value
         Ws = (Wv + Wv.T) / 2
         Wo = D[:, None] * Ws * D[None, :]          # original coordinates
+        if np.min(np.linalg.eigvalsh(Wo)) <= 0:
+            raise LmiSolverFailure("the solver's W is not positive definite")
         P = np.linalg.inv(Wo)
         P = (P + P.T) / 2
         T1 = np.diag(1.0 / s1.value)
@@ -606,8 +617,11 @@ def _solve(prob, solver):
         if s not in SOLVERS:
             raise ParameterError("solver", s, f"one of {SOLVERS}")
         t0 = time.perf_counter()
+        opts = {"max_iters": SCS_MAX_ITERS} if s == "SCS" else {}
         try:
-            prob.solve(solver=s)
+            with warnings.catch_warnings():   # "inaccurate": the numpy check decides
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=s, **opts)
         except cp.error.SolverError as exc:
             last = f"{s}: {exc}"
             continue
@@ -653,20 +667,38 @@ def certify(loop: SaturatedLoop, *, planing: str = "slab", y_max: float | None =
                              f"real part {re:.6g} 1/s, not below -alpha = {-alpha:g}: the gain "
                              f"does not stabilise it (with that decay rate)")
     beta, ym = planing_sector(loop, planing, y_max)
-    prob, extract, dirs = lmi_problem(loop, alpha=alpha, beta=beta, y_max=ym,
-                                      objective=objective, directions=directions)
-    return _finish(loop, prob, extract, dirs, solver, alpha, beta, ym, planing, objective)
+    margin, err, total = LMI_MARGIN, None, 0.0
+    for _ in range(MARGIN_RETRIES):
+        prob, extract, dirs = lmi_problem(loop, alpha=alpha, beta=beta, y_max=ym,
+                                          objective=objective, directions=directions,
+                                          margin=margin)
+        try:
+            return _finish(loop, prob, extract, dirs, solver, alpha, beta, ym, planing,
+                           objective, spent=total)
+        except LmiSolverFailure as exc:     # inaccurate: more strictness, solve again
+            err = exc
+            total += getattr(exc, "solve_time_s", 0.0)
+            margin *= 100.0
+    raise err
+
+
+#: Solves with a 100x larger strictness margin when the numpy check rejects a solution.
+MARGIN_RETRIES = 3
 
 
 def _finish(loop, prob, extract, dirs, solver, alpha, beta, ym, planing, objective, A=None,
-            what="the loop"):
+            what="the loop", spent=0.0):
     s, status, dt = _solve(prob, solver)
     if status.startswith("infeasible"):
         raise LmiInfeasible(f"no certified ellipsoid for {loop.name or what}: the LMI is "
                             f"infeasible ({s}: {status}; alpha = {alpha:g} 1/s, planing "
                             f"{planing}, |w - w_eq| <= {ym:.4g} m/s)")
     P, Kv, G1, G2, T1, T2, tau, eta = extract()
-    res = check_certificate(loop, P, Kv, G1, G2, T1, T2, tau, beta, ym, alpha, A)
+    try:
+        res = check_certificate(loop, P, Kv, G1, G2, T1, T2, tau, beta, ym, alpha, A)
+    except LmiSolverFailure as exc:
+        exc.solve_time_s = dt
+        raise
     level = res["level"]
     return SaturationCertificate(
         state_names=loop.state_names, x_eq=np.array(loop.x_eq), P=P / level, G1=G1, G2=G2,
