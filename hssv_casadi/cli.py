@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import layout
-from .errors import LibraryError, ParameterError, SimulationDiverged
+from .errors import CertificateError, LibraryError, ParameterError, SimulationDiverged
 from .io import _jsonable, atomic_write_csv, atomic_write_json, atomic_write_npz
 from .controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
 from .params import (ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Reference,
@@ -230,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ParameterError, LibraryError) as exc:
+    except (ParameterError, LibraryError, CertificateError) as exc:
         print(f"hssv: error: {exc}", file=sys.stderr)
         return 2
 

@@ -184,3 +184,166 @@ def empirical_region(cert: SaturationCertificate, loop: SaturatedLoop, *, grid: 
 
 __all__ = ["simulate", "check", "SimulationCheck", "empirical_region", "EmpiricalRegion",
            "T_FINAL", "BOUNDARY_SCALE"]
+
+
+# --------------------------------------------------------------------------------------------
+# A design's study: certificates (slab and planing sector), their simulation checks, the
+# empirical region and the conservatism ratios, as one JSON-ready record.
+
+def law_dict(loop: SaturatedLoop) -> dict:
+    """The command law delta_cmd = delta_ff + K ([x; delta] - x_ref) (+ the LADRC's u)."""
+    p = loop.params
+    return {"K": p.gain.tolist(), "K_rows": list(layout.INPUTS),
+            "K_columns": list(layout.FEEDBACK_STATES), "delta_ff": list(p.delta_ff),
+            "x_ref": list(p.x_ref), "ladrc_enabled": bool(p.ladrc.enabled),
+            "sign_convention": "delta_cmd = delta_ff + K ([x; delta] - x_ref) + g_u u_ladrc"}
+
+
+@dataclass
+class DesignStudy:
+    """Everything computed for one design (objects kept for the figures)."""
+
+    name: str
+    loop: SaturatedLoop
+    certificates: dict          # {"slab": cert, "sector": cert or None}
+    checks: dict                # {"slab": SimulationCheck, ...}
+    empirical: EmpiricalRegion | None
+    errors: dict
+    timing: dict
+
+    def as_dict(self, with_slices: bool = False) -> dict:
+        out = {"name": self.name, "law": law_dict(self.loop),
+               "state_names": list(self.loop.state_names), "x_eq": self.loop.x_eq.tolist(),
+               "trim_deflections_deg": np.degrees(self.loop.trim_u).tolist(),
+               "angle_margin_deg": np.degrees(self.loop.u0).tolist(),
+               "linear_poles_max_real": float(np.max(self.loop.poles.real)),
+               "certificates": {k: (None if c is None else c.as_dict())
+                                for k, c in self.certificates.items()},
+               "simulation_check": {k: c.counts() for k, c in self.checks.items()},
+               "errors": self.errors, "timing_s": self.timing}
+        if self.empirical is not None:
+            emp = self.empirical.as_dict()
+            if not with_slices:
+                emp.pop("slices")
+            out["empirical"] = emp
+            out["conservatism_ratio"] = self.empirical.ratios()
+        return out
+
+
+def design_study(name: str, loop: SaturatedLoop, *, objective: str = "logdet",
+                 directions=None, alpha: float = 0.0, sector: bool = True,
+                 n_samples: int = 100, grid: int = 17, seed: int = 20221115, model=None,
+                 t_final: float = T_FINAL, threads: int = 2,
+                 strict: bool = True) -> DesignStudy:
+    """Certify ``loop`` (slab, and the best planing sector), check every certificate by
+    ``n_samples`` starts inside and on 0.99 x the boundary, map the empirical region around
+    the slab certificate (``grid`` x ``grid`` per slice; 0: none). ``strict``: a failed
+    simulation check raises CertificateBug (else it is only reported)."""
+    import time
+
+    from .analysis import saturation as sat
+    from .errors import CertificateError
+
+    certs, checks, errors, timing = {}, {}, {}, {}
+    t0 = time.perf_counter()
+    try:
+        certs["slab"] = sat.certify(loop, planing="slab", objective=objective,
+                                    directions=directions, alpha=alpha)
+    except CertificateError as exc:
+        certs["slab"] = None
+        errors["slab"] = f"{type(exc).__name__}: {exc}"
+    if sector:
+        try:
+            certs["sector"] = sat.best_sector_certificate(loop, objective=objective,
+                                                          directions=directions, alpha=alpha)
+        except CertificateError as exc:
+            certs["sector"] = None
+            errors["sector"] = f"{type(exc).__name__}: {exc}"
+    timing["lmi"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for k, c in certs.items():
+        if c is None or n_samples <= 0:
+            continue
+        ck = check(c, loop, n_inside=n_samples, n_boundary=n_samples, seed=seed, model=model,
+                   t_final=t_final, threads=threads)
+        checks[k] = ck
+        if strict:
+            ck.require(f"{name}, {k} certificate")
+    timing["simulation_check"] = time.perf_counter() - t0
+    emp = None
+    t0 = time.perf_counter()
+    if grid > 0 and certs.get("slab") is not None:
+        emp = empirical_region(certs["slab"], loop, grid=grid, model=model, t_final=t_final,
+                               threads=threads)
+    timing["empirical"] = time.perf_counter() - t0
+    return DesignStudy(name, loop, certs, checks, emp, errors, timing)
+
+
+__all__ += ["design_study", "DesignStudy", "law_dict"]
+
+#: The shipped designs analysed with the limits (controllers.by_name names).
+SHIPPED = ("pp", "pp-slow", "lqr-rate", "ladrc")
+
+
+def shipped_loops(vehicle=None, names=SHIPPED) -> list:
+    """[(label, SaturatedLoop)] of the shipped designs flown about the trim."""
+    from . import controllers
+    from .analysis.saturation import saturated_loop
+    from .params import Params
+
+    out = []
+    for n in names:
+        c = controllers.by_name(n, vehicle)
+        base = Params(vehicle=vehicle) if vehicle is not None else Params()
+        out.append((c.name, saturated_loop(c.params(base), name=c.name)))
+    return out
+
+
+def gain_file_law(path) -> dict:
+    """K (and delta_ff, x_ref if present) from a gain file (a list, or an object with key K),
+    refused by name when malformed."""
+    import json
+    from pathlib import Path
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ParameterError("--gain-file", str(path), f"a readable JSON file ({exc})") from None
+    law = {"K": data["K"] if isinstance(data, dict) and "K" in data else data}
+    if isinstance(data, dict):
+        for k in ("delta_ff", "x_ref"):
+            if k in data:
+                law[k] = data[k]
+    try:
+        K = np.asarray(law["K"], float)
+    except (TypeError, ValueError):
+        raise ParameterError("K", law["K"], "a 2x4 or 2x6 matrix of numbers") from None
+    if K.shape not in ((2, 4), (2, 6)) or not np.all(np.isfinite(K)):
+        raise ParameterError("K", K.tolist(), "a finite 2x4 or 2x6 matrix")
+    law["K"] = K
+    return law
+
+
+def gain_file_loop(path, vehicle=None):
+    """The loop of a gain file, flown about the trim; a delta_ff / x_ref in the file must be
+    the trim's (the certificate is about the trim)."""
+    from .analysis.saturation import saturated_loop
+    from .params import Params
+
+    law = gain_file_law(path)
+    base = Params(vehicle=vehicle) if vehicle is not None else Params()
+    loop = saturated_loop(Params(vehicle=base.vehicle, K=law["K"]), name=str(path))
+    for k in ("delta_ff", "x_ref"):
+        if k in law:
+            want = np.asarray(getattr(loop.params, k))
+            got = np.asarray(law[k], float).ravel()
+            if got.shape == (4,) and k == "x_ref":
+                got = np.concatenate([got, np.zeros(2)])
+            if got.shape != want.shape or not np.allclose(got, want, rtol=0, atol=1e-9):
+                raise ParameterError(f"{path}: {k}", got.tolist(),
+                                     f"the level trim's {want.tolist()} (the certificate is "
+                                     f"about the trim) or absent")
+    return loop
+
+
+__all__ += ["SHIPPED", "shipped_loops", "gain_file_law", "gain_file_loop"]

@@ -14,7 +14,7 @@ import hssv_casadi as hc
 from hssv_casadi import controllers
 from hssv_casadi.analysis import saturation as sat
 from hssv_casadi.analysis import saturation_synthesis as syn
-from hssv_casadi.errors import (CertificateBug, LmiSolverFailure, NotStabilising,
+from hssv_casadi.errors import (CertificateBug, LmiInfeasible, LmiSolverFailure, NotStabilising,
                                 ParameterError)
 
 
@@ -140,6 +140,8 @@ def test_refusals(loops):
         sat.certify(loop, planing="none")
     with pytest.raises(ParameterError, match="y_max"):
         sat.certify(loop, planing="slab", y_max=3.0)   # beyond the onset: not a slab
+    with pytest.raises(LmiInfeasible, match="circle criterion"):
+        sat.certify(loop, planing="sector", y_max=3.0)   # beta = 643 N s/m: too much planing
     with pytest.raises(ParameterError, match="pole_radius"):
         syn.synthesize(alpha=2.0, pole_radius=1.0)
     with pytest.raises(ParameterError, match="trim"):

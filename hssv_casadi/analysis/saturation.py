@@ -64,7 +64,7 @@ LMI_MARGIN = 1e-7
 LOGDET_REGULARISATION = 1e-3
 SOLVERS = ("CLARABEL", "SCS")
 #: Iteration cap of the SCS fallback (first-order: slow to fail on an infeasible problem).
-SCS_MAX_ITERS = 20000
+SCS_MAX_ITERS = 5000
 #: Relative safety factor on the sampled planing sector bound beta (circle.sector samples
 #: psi(y)/y densely and refines by Brent; the factor covers the remaining sampling error).
 SECTOR_SAFETY = 1.0 + 1e-6
@@ -433,12 +433,20 @@ def check_certificate(loop, P, Kv, G1, G2, T1, T2, tau, beta, y_max, alpha, A=No
     """Numpy check of a certificate in P form: returns the residuals and the largest level
     c <= 1 with every inclusion exact. Raises LmiSolverFailure if the decrease matrix is not
     negative definite or P not positive definite."""
+    parts = [P, Kv, G1, G2, T1, T2, np.atleast_1d(tau)]
+    if not all(np.all(np.isfinite(a)) for a in parts):
+        raise LmiSolverFailure("the solver's solution has non-finite entries")
     M = decay_matrix(loop, P, Kv, G1, G2, T1, T2, tau, beta, alpha, A)
-    scale = np.diag(np.concatenate([1 / np.sqrt(np.abs(np.diag(M[:loop.n, :loop.n]))),
-                                    1 / np.sqrt(np.abs(np.diag(M)[loop.n:]))]))
-    Ms = scale @ M @ scale
-    lam_M = float(np.max(np.linalg.eigvalsh(Ms)))
-    lam_P = float(np.min(np.linalg.eigvalsh(P)))
+    d = np.abs(np.diag(M))
+    d = np.where(d > 0, d, 1.0)
+    scale = 1.0 / np.sqrt(d)
+    Ms = scale[:, None] * M * scale[None, :]   # Jacobi scaling: same inertia as M
+    try:
+        lam_M = float(np.max(np.linalg.eigvalsh(Ms)))
+        lam_P = float(np.min(np.linalg.eigvalsh(P)))
+    except np.linalg.LinAlgError:
+        raise LmiSolverFailure("the eigenvalues of the solver's solution do not converge") \
+            from None
     if not (lam_P > 0 and np.all(np.diag(T1) > 0) and np.all(np.diag(T2) > 0) and tau >= 0):
         raise LmiSolverFailure(f"the solver's multipliers are not positive (min eig P "
                                f"{lam_P:.3g}, T1 {np.diag(T1)}, T2 {np.diag(T2)}, tau {tau:.3g})")
@@ -598,9 +606,10 @@ def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
             raise LmiSolverFailure("the solver's W is not positive definite")
         P = np.linalg.inv(Wo)
         P = (P + P.T) / 2
-        T1 = np.diag(1.0 / s1.value)
-        T2 = np.diag(1.0 / s2.value)
-        tau = 1.0 / float(s3.value)
+        with np.errstate(divide="ignore"):
+            T1 = np.diag(1.0 / s1.value)
+            T2 = np.diag(1.0 / s2.value)
+            tau = 1.0 / float(s3.value)
         # Y = G_s W_s with G_s = G D and W_s^-1 = D P D: G = Y D P
         G1 = (Y1.value * D[None, :]) @ P
         G2 = (Y2.value * D[None, :]) @ P
@@ -667,6 +676,13 @@ def certify(loop: SaturatedLoop, *, planing: str = "slab", y_max: float | None =
                              f"real part {re:.6g} 1/s, not below -alpha = {-alpha:g}: the gain "
                              f"does not stabilise it (with that decay rate)")
     beta, ym = planing_sector(loop, planing, y_max)
+    if beta > 0:
+        bmax = circle_beta_max(loop)
+        if beta >= bmax:
+            raise LmiInfeasible(
+                f"no certified ellipsoid for {loop.name or 'the loop'} with the planing sector "
+                f"beta = {beta:.6g} N s/m on |w - w_eq| <= {ym:.4g} m/s: the circle criterion "
+                f"of the linear part fails beyond beta = {bmax:.6g} (necessary for the LMI)")
     margin, err, total = LMI_MARGIN, None, 0.0
     for _ in range(MARGIN_RETRIES):
         prob, extract, dirs = lmi_problem(loop, alpha=alpha, beta=beta, y_max=ym,
@@ -677,6 +693,9 @@ def certify(loop: SaturatedLoop, *, planing: str = "slab", y_max: float | None =
                            objective, spent=total)
         except LmiSolverFailure as exc:     # inaccurate: more strictness, solve again
             err = exc
+            if "non-finite" in str(exc) or "not positive definite" in str(exc) \
+                    and "W" in str(exc):
+                raise
             total += getattr(exc, "solve_time_s", 0.0)
             margin *= 100.0
     raise err
@@ -708,19 +727,37 @@ def _finish(loop, prob, extract, dirs, solver, alpha, beta, ym, planing, objecti
         directions=dict(dirs))
 
 
+def circle_beta_max(loop: SaturatedLoop, n: int = 4000) -> float:
+    """sup beta with Re[1 + beta G(j omega)] > 0 for all omega, G = C (sI - A)^-1 (-B3) the
+    linear part from psi to w - w_eq: the circle criterion, necessary for the decrease LMI
+    with the planing sector (it is the LMI's psi block as the ellipsoid shrinks to x_eq)."""
+    from .lure import transfer_function
+
+    G = transfer_function(loop.A, -loop.B_planing, loop.C)
+    lam = np.abs(np.linalg.eigvals(loop.A))
+    lam = lam[lam > 0]
+    om = np.concatenate([[0.0], np.logspace(np.log10(lam.min()) - 3, np.log10(lam.max()) + 3, n)])
+    g = G(1j * om).real
+    m = float(g.min())
+    return math.inf if m >= 0 else -1.0 / m
+
+
 def best_sector_certificate(loop: SaturatedLoop, *, objective: str = "logdet",
                             directions=None, alpha: float = 0.0, y_values=None,
                             solver: str | None = None) -> SaturationCertificate:
     """The planing sector's certificate with the best objective over a few intervals y_max
     beyond the onset (default 1.02 .. 2.2 x the onset margin; infeasible ones skipped)."""
     ys = (np.asarray(y_values, float) if y_values is not None
-          else loop.w_onset_margin * np.array([1.02, 1.1, 1.25, 1.5, 1.8, 2.2]))
+          else loop.w_onset_margin * np.array([1.02, 1.1, 1.25, 1.5]))
     best, err = None, None
     for y in ys:
         try:
             c = certify(loop, planing="sector", y_max=float(y), objective=objective,
                         directions=directions, alpha=alpha, solver=solver)
-        except (LmiInfeasible, LmiSolverFailure) as exc:
+        except LmiInfeasible as exc:     # the sector grows with y_max: wider is no better
+            err = exc
+            break
+        except LmiSolverFailure as exc:
             err = exc
             continue
         if best is None or c.objective_value > best.objective_value:

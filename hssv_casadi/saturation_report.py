@@ -1,0 +1,177 @@
+"""Tables and figures of the certified regions with the servo limits (docs/saturation.md):
+rendered from :class:`hssv_casadi.saturation_checks.DesignStudy` objects, never re-run."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+DEG = 180.0 / math.pi
+_UNITS = {"z": (1.0, "z - z_eq [m]"), "w": (1.0, "w - w_eq [m/s]"),
+          "theta": (DEG, "theta - theta_eq [deg]")}
+
+
+def _ic(cert):
+    if cert is None:
+        return None
+    ic = cert.intercepts()
+    return ic["z"], ic["w"], math.degrees(ic["theta"])
+
+
+def _fmt3(t):
+    return "—" if t is None else f"{t[0]:.3g} m | {t[1]:.3g} m/s | {t[2]:.3g} deg"
+
+
+def rows(studies) -> list[dict]:
+    out = []
+    for s in studies:
+        r = {"design": s.name}
+        for k in ("slab", "sector"):
+            c = s.certificates.get(k)
+            r[k] = _ic(c)
+            r[f"{k}_solve_s"] = None if c is None else c.solve_time_s
+            ck = s.checks.get(k)
+            r[f"{k}_check"] = None if ck is None else (
+                ck.counts()["inside"]["converged"] + ck.counts()["boundary"]["converged"],
+                len(ck.inside) + len(ck.boundary))
+        r["sector_y_max"] = None if s.certificates.get("sector") is None else \
+            s.certificates["sector"].y_max
+        r["ratio"] = None if s.empirical is None else s.empirical.ratios()
+        r["at_least"] = None if s.empirical is None else \
+            {k: v["at_least"] for k, v in s.empirical.axes.items()}
+        out.append(r)
+    return out
+
+
+def markdown_table(studies) -> str:
+    lines = ["| design | slab: z, w, theta intercepts | sector: z, w, theta (y_max) | "
+             "starts converged (slab / sector) | conservatism z, w, theta | LMI solve [s] |",
+             "|---|---|---|---|---|---|"]
+    for r in rows(studies):
+        ck = " / ".join("—" if r[f"{k}_check"] is None else f"{r[f'{k}_check'][0]}/"
+                        f"{r[f'{k}_check'][1]}" for k in ("slab", "sector"))
+        if r["ratio"] is None:
+            rat = "—"
+        else:
+            rat = ", ".join(f"{'>=' if r['at_least'][a] else ''}{r['ratio'][a]:.2f}"
+                            for a in ("z", "w", "theta"))
+        sec = _fmt3(r["sector"]) + ("" if r["sector_y_max"] is None
+                                    else f" ({r['sector_y_max']:.3g} m/s)")
+        times = " / ".join("—" if r[f"{k}_solve_s"] is None else f"{r[f'{k}_solve_s']:.3f}"
+                           for k in ("slab", "sector"))
+        lines.append(f"| {r['design']} | {_fmt3(r['slab'])} | {sec} | {ck} | {rat} | {times} |")
+    return "\n".join(lines)
+
+
+def text_table(studies) -> str:
+    """Plain-text summary for the terminal."""
+    out = ["certified intercepts about the trim with the servo limits (slab | sector):"]
+    for r in rows(studies):
+        out.append(f"  {r['design']:14s} {_fmt3(r['slab'])}  |  {_fmt3(r['sector'])}")
+        for k in ("slab", "sector"):
+            if r[f"{k}_check"] is not None:
+                out.append(f"    {k}: {r[f'{k}_check'][0]} of {r[f'{k}_check'][1]} simulated "
+                           f"starts converged")
+        if r["ratio"] is not None:
+            out.append("    conservatism (empirical / certified): " + ", ".join(
+                f"{a} {r['ratio'][a]:.2f}" for a in ("z", "w", "theta")))
+    return "\n".join(out)
+
+
+def markdown(studies, figs: dict | None = None) -> str:
+    md = ["# Certified regions of attraction with the servo limits", "",
+          "About the level trim (delta_ff = trim deflections, x_ref = trim), limited servos "
+          "(20 deg, 600 deg/s), full model. Intercepts are the ellipsoid's half-widths along "
+          "each axis through x_eq; conservatism = empirical / certified intercept along the "
+          "axis (docs/saturation.md).", "", markdown_table(studies), ""]
+    for k, p in (figs or {}).items():
+        md.append(f"![{k}]({Path(p).name})")
+    return "\n".join(md) + "\n"
+
+
+def _ellipse(P2, level, centre, n=300):
+    t = np.linspace(0, 2 * np.pi, n)
+    if level <= 0:
+        return None
+    L = np.linalg.cholesky(P2 / level)
+    u = np.vstack([np.cos(t), np.sin(t)])
+    return (np.linalg.solve(L.T, u).T + centre).T
+
+
+def slice_figure(study, title: str):
+    """Certified ellipse slices (slab and sector), the empirical region's grid and the
+    simulated starts (projected), on the z-w and z-theta planes."""
+    from . import plots
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    names = list(study.loop.state_names)
+    for ax, (a, b) in zip(axes, (("z", "w"), ("z", "theta"))):
+        sa, la = _UNITS[a]
+        sb, lb = _UNITS[b]
+        ia, ib = names.index(a), names.index(b)
+        xe = study.loop.x_eq
+        if study.empirical is not None:
+            ga, gb, out = study.empirical.slices[f"{a}-{b}"]
+            A, B = np.meshgrid(ga - xe[ia], gb - xe[ib], indexing="ij")
+            ok = out == "converged"
+            ax.scatter((A[ok] * sa), (B[ok] * sb), s=7, c="tab:green", marker="s", alpha=0.35,
+                       label="grid: converged")
+            ax.scatter((A[~ok] * sa), (B[~ok] * sb), s=7, c="tab:red", marker="x", alpha=0.6,
+                       label="grid: not converged")
+        for key, col in (("slab", "k"), ("sector", "tab:blue")):
+            c = study.certificates.get(key)
+            if c is None:
+                continue
+            P2, lev, cen = c.slice((a, b))
+            pts = _ellipse(P2, lev, cen - xe[[ia, ib]])
+            if pts is not None:
+                ax.plot(pts[0] * sa, pts[1] * sb, color=col, lw=1.8,
+                        label=f"certified ({key})")
+            ck = study.checks.get(key)
+            if ck is not None:
+                x = np.vstack([ck.inside, ck.boundary])
+                ax.scatter((x[:, ia] - xe[ia]) * sa, (x[:, ib] - xe[ib]) * sb, s=4, c=col,
+                           alpha=0.4, label=f"simulated starts ({key}, projected)")
+        ax.set_xlabel(la)
+        ax.set_ylabel(lb)
+    axes[0].legend(fontsize=7, loc="upper right")
+    return plots._finish(fig, title)
+
+
+def write_figures(studies, out_dir) -> dict:
+    from . import plots
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for s in studies:
+        tag = "".join(ch if ch.isalnum() else "_" for ch in Path(s.name).stem)
+        p = out / f"fig_sat_roa_{tag}.png"
+        plots.save(slice_figure(s, f"Certified region with the servo limits: {s.name}"), p)
+        paths[f"sat_roa_{tag}"] = p
+    return paths
+
+
+def tradeoff_figure(rows_, title="Certified region vs decay rate (synthesis)"):
+    from . import plots
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    ok = [r for r in rows_ if "intercepts" in r]
+    al = [r["alpha"] for r in ok]
+    for ax, (k, s, lab, tgt) in zip(axes, (("z", 1.0, "z intercept [m]", 3.0),
+                                           ("w", 1.0, "w intercept [m/s]", 1.5),
+                                           ("theta", DEG, "theta intercept [deg]", 5.0))):
+        ax.plot(al, [r["intercepts"][k] * s for r in ok], "o-", label="certified")
+        ax.axhline(tgt, color="tab:red", ls="--", lw=1, label="target")
+        ax.set_xlabel("decay rate alpha [1/s]")
+        ax.set_ylabel(lab)
+    axes[0].legend(fontsize=8)
+    return plots._finish(fig, title)
+
+
+__all__ = ["markdown", "markdown_table", "text_table", "write_figures", "slice_figure",
+           "tradeoff_figure", "rows"]
