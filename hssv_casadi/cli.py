@@ -38,6 +38,18 @@ def _gain(args, vehicle: Vehicle):
     return None
 
 
+def _law_offsets(args) -> dict:
+    """delta_ff and x_ref from --gain-file when it has them (`hssv design --saturation`
+    writes the law about the trim), else {} (zero: the paper's law)."""
+    if not args.gain_file:
+        return {}
+    data = json.loads(Path(args.gain_file).read_text())
+    if not isinstance(data, dict):
+        return {}
+    return {k: tuple(np.asarray(data[k], float).ravel()) for k in ("delta_ff", "x_ref")
+            if k in data}
+
+
 def _simulate_scenario(args):
     """(Scenario, controller label) from --scenario FILE or the command-line options."""
     import dataclasses
@@ -72,7 +84,8 @@ def _simulate_scenario(args):
     if args.ref_sin:
         ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
     params = Params(vehicle=vehicle, actuators=Actuators(mode=args.actuators or "limited"),
-                    K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref)
+                    K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref,
+                    **_law_offsets(args))
     return Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
                     dt=args.dt, description=ctrl.description), args.controller
 

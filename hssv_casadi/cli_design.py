@@ -55,6 +55,7 @@ def register(subparsers) -> None:
     d.add_argument("--json", action="store_true", help="print the result as JSON")
     d.add_argument("--out", help="write the JSON (with key K) to this file, for "
                                  "`hssv simulate --gain-file`")
+    _register_saturation(d)
     d.set_defaults(func=cmd_design)
 
 
@@ -137,6 +138,8 @@ def _print_text(out: dict) -> None:
 
 
 def cmd_design(args) -> int:
+    if args.saturation:
+        return cmd_design_saturation(args)
     out = design_payload(args)
     if args.out:
         atomic_write_json(args.out, out)
@@ -150,4 +153,91 @@ def cmd_design(args) -> int:
     return 0
 
 
-__all__ = ["register", "cmd_design", "design_payload"]
+# --- hssv design --saturation: a state feedback maximising the certified region with the
+# servo limits (docs/saturation.md §3) ------------------------------------------------------
+def _register_saturation(d) -> None:
+    from .analysis.saturation import OBJECTIVES, PLANING_MODES
+
+    g = d.add_argument_group("with the servo limits (--saturation, docs/saturation.md)")
+    g.add_argument("--saturation", action="store_true",
+                   help="synthesise K on [x; delta] maximising the certified region with the "
+                        "angle and rate limits, about the level trim")
+    g.add_argument("--decay", type=float, default=2.0,
+                   help="decay-rate floor alpha [1/s] (default 2)")
+    g.add_argument("--region-decay", type=float, default=None,
+                   help="decay rate required on the whole region (default: --decay, the strict "
+                        "reading; smaller: the linear part keeps --decay)")
+    g.add_argument("--objective", choices=OBJECTIVES, default="box",
+                   help="box (default: the box z 3 m, w 1.5 m/s, theta 5 deg scaled), axes, "
+                        "or logdet (volume)")
+    g.add_argument("--planing", choices=PLANING_MODES, default="slab")
+    g.add_argument("--y-max", type=float, default=None,
+                   help="interval abs(w - w_eq) of the planing sector [m/s]")
+    g.add_argument("--check-samples", type=int, default=100,
+                   help="simulated starts inside and on 0.99 x the boundary (0: none)")
+    g.add_argument("--tradeoff", action="store_true",
+                   help="also the certified region against alpha (one synthesis each)")
+
+
+def saturation_payload(args) -> dict:
+    """The synthesised law, its certificate, the check's counts (JSON-ready)."""
+    from . import saturation_checks as sc
+    from .analysis.saturation_synthesis import synthesize, tradeoff
+
+    if args.check_samples < 0:
+        raise ParameterError("--check-samples", args.check_samples, "an integer >= 0")
+    vehicle = Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
+    base = Params(vehicle=vehicle)
+    kw = dict(objective=args.objective, planing=args.planing, y_max=args.y_max)
+    r = synthesize(base, alpha=args.decay, alpha_region=args.region_decay, **kw)
+    out = r.law()
+    out["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
+    out["design"] = {"decay_floor": r.alpha, "region_decay": r.alpha_region,
+                     "objective": r.objective, "planing": r.planing,
+                     "pole_radius": r.pole_radius,
+                     "linear_poles": [[complex(p).real, complex(p).imag] for p in r.loop.poles]}
+    out["certificate"] = r.certificate.as_dict()
+    out["synthesis_certificate"] = r.synthesis_certificate.as_dict()
+    out["targets"] = {"z_m": 3.0, "w_m_s": 1.5, "theta_deg": 5.0,
+                      "prototype": {"z_m": 2.1, "w_m_s": 1.18, "theta_deg": 3.3}}
+    if args.check_samples > 0:
+        from .batch import load_batch
+
+        ck = sc.check(r.certificate, r.loop, n_inside=args.check_samples,
+                      n_boundary=args.check_samples, model=load_batch())
+        out["simulation_check"] = ck.counts()
+    if args.tradeoff:
+        out["tradeoff"] = tradeoff(base, **kw)
+    return out
+
+
+def cmd_design_saturation(args) -> int:
+    out = saturation_payload(args)
+    if args.out:
+        atomic_write_json(args.out, out)
+    if args.json:
+        print(json.dumps(_jsonable(out), indent=2))
+    else:
+        from .analysis.saturation import display_intercepts
+
+        ic = display_intercepts(out["certificate"]["intercepts"])
+        print(f"K (rows [delta_c, delta_f], columns [z, w, q, theta, delta_c, delta_f]; "
+              f"delta_cmd = delta_ff + K (x - x_ref)), alpha >= {args.decay:g} 1/s:")
+        for row in out["K"]:
+            print("  " + "  ".join(f"{v:12.6g}" for v in row))
+        print(f"certified intercepts: z {ic['z']:.4g} m, w {ic['w']:.4g} m/s, theta "
+              f"{ic['theta_deg']:.4g} deg (targets 3 m, 1.5 m/s, 5 deg); LMI "
+              f"{out['certificate']['solver']} {out['certificate']['status']} in "
+              f"{out['certificate']['solve_time_s']:.3f} s")
+        if "simulation_check" in out:
+            c = out["simulation_check"]
+            print(f"simulation check: {c['inside']['converged']}/{c['n_inside']} inside, "
+                  f"{c['boundary']['converged']}/{c['n_boundary']} on 0.99 x the boundary "
+                  f"converged")
+    if "simulation_check" in out and not out["simulation_check"]["all_converged"]:
+        print("hssv: certificate bug: certified starts did not converge", file=sys.stderr)
+        return 3
+    return 0
+
+
+__all__ = ["register", "cmd_design", "design_payload", "saturation_payload"]

@@ -146,3 +146,32 @@ def test_refusals(loops):
         syn.synthesize(alpha=2.0, pole_radius=1.0)
     with pytest.raises(ParameterError, match="trim"):
         sat.saturated_loop(hc.Params(actuators=hc.Actuators(delta_max=math.radians(3.0))))
+
+
+def test_cli_design_roa_simulate_roundtrip(tmp_path, capsys):
+    import json
+
+    from hssv_casadi.cli import main
+
+    k = tmp_path / "K.json"
+    assert main(["design", "--saturation", "--decay", "2", "--check-samples", "8",
+                 "--out", str(k), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d) >= {"K", "delta_ff", "x_ref", "certificate", "simulation_check"}
+    assert d["simulation_check"]["all_converged"]
+    assert d["certificate"]["residuals"]["decrease_max_eig_scaled"] < 0
+    # the gain file is a law about the trim: simulate flies it with its feed-forward
+    assert main(["simulate", "--gain-file", str(k), "--z0", "1.0", "--t-final", "4",
+                 "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["diverged_at_s"] is None and abs(s["final_depth_error_m"]) < 1e-2
+    assert main(["roa", "--limits", "--gain-file", str(k), "--samples", "8", "--grid", "0",
+                 "--planing", "slab", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    c = r["designs"][0]
+    assert c["simulation_check"]["slab"]["all_converged"]
+    assert c["law"]["delta_ff"] == pytest.approx(d["delta_ff"])
+    # refusals: one line, exit 2
+    assert main(["roa", "--limits", "--controller", "nope"]) == 2
+    assert "--controller" in capsys.readouterr().err
+    assert main(["roa", "--objective", "box"]) == 2
