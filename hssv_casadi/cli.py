@@ -85,7 +85,7 @@ def _simulate_scenario(args):
         ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
     params = Params(vehicle=vehicle, actuators=Actuators(mode=args.actuators or "limited"),
                     K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref,
-                    **_law_offsets(args))
+                    **{"delta_ff": ctrl.delta_ff, "x_ref": ctrl.x_ref, **_law_offsets(args)})
     return Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
                     dt=args.dt, description=ctrl.description), args.controller
 

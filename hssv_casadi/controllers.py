@@ -10,6 +10,9 @@ Presets
 ``pp-slow``       pole placement of slower poles :data:`SLOW_POLES`
 ``lqr-rate``      LQR on [x; delta] with a penalty on the actuator rate
 ``paper-k``       the paper's printed K (Eq. 32): does not place its poles (MODEL.md 6)
+``sat-lmi``       the state feedback on [x; delta] synthesised by LMI to maximise the region
+                  certified with the servo limits at decay rate 2 1/s, flown about the level
+                  trim with its feed-forward (docs/saturation.md)
 ``ladrc``         pole placement is replaced by the depth LADRC design (the default LADRC,
                   preset ``depth``); ``--ladrc-preset paper`` / ``paper-model-b`` give the
                   paper's Figure 9 wiring around the pp gain with b = 10 / the model's b.
@@ -41,21 +44,27 @@ LQR_R_RATE = (0.01, 0.01)
 
 LADRC_PRESETS = ("depth", "paper", "paper-model-b")
 DEFAULT_LADRC_PRESET = "depth"
-CONTROLLERS = ("pp", "pp-slow", "lqr-rate", "paper-k", "ladrc", "open-loop")
+CONTROLLERS = ("pp", "pp-slow", "lqr-rate", "paper-k", "ladrc", "open-loop", "sat-lmi")
+#: Decay-rate floor of the shipped saturation design [1/s] (docs/saturation.md).
+SAT_LMI_DECAY = 2.0
 
 
 @dataclass(frozen=True)
 class Controller:
-    """A named control law: ``delta_cmd = K [x; delta] + input_row * u_ladrc``."""
+    """A named control law:
+    ``delta_cmd = delta_ff + K ([x; delta] - x_ref) + input_row * u_ladrc``."""
 
     name: str
     K: np.ndarray
     ladrc: Ladrc = field(default_factory=Ladrc)
     description: str = ""
+    delta_ff: tuple = (0.0, 0.0)
+    x_ref: tuple = (0.0,) * 6
 
     def params(self, base: Params | None = None) -> Params:
-        """``base`` (default ``Params()``) with this K and LADRC."""
-        return dataclasses.replace(base or Params(), K=self.K, ladrc=self.ladrc)
+        """``base`` (default ``Params()``) with this law (K, LADRC, delta_ff, x_ref)."""
+        return dataclasses.replace(base or Params(), K=self.K, ladrc=self.ladrc,
+                                   delta_ff=tuple(self.delta_ff), x_ref=tuple(self.x_ref))
 
 
 def _jac(vehicle: Vehicle | None):
@@ -82,6 +91,18 @@ def lqr_rate(vehicle: Vehicle | None = None, Q=LQR_Q, R_rate=LQR_R_RATE) -> Cont
     K = lqr_rate_penalty(A, B, Q, R_rate)
     return Controller("lqr-rate", K, Ladrc(),
                       f"LQR on [x; delta], Q = diag{tuple(Q)}, R_rate = diag{tuple(R_rate)}")
+
+
+def saturation_lmi(vehicle: Vehicle | None = None, alpha: float = SAT_LMI_DECAY) -> Controller:
+    """The LMI synthesis of docs/saturation.md: K on [x; delta] maximising the box
+    (z 3 m, w 1.5 m/s, theta 5 deg) certified with both servo limits, V' <= -2 alpha V on it,
+    flown about the level trim (delta_ff, x_ref)."""
+    from .analysis.saturation_synthesis import synthesize
+
+    r = synthesize(Params(vehicle=vehicle or Vehicle()), alpha=alpha, objective="box")
+    return Controller("sat-lmi", r.K, Ladrc(),
+                      f"LMI synthesis with the servo limits, decay >= {alpha:g} 1/s, about the "
+                      f"trim", delta_ff=tuple(r.delta_ff), x_ref=tuple(r.x_ref))
 
 
 def paper_k() -> Controller:
@@ -138,6 +159,8 @@ def by_name(name: str, vehicle: Vehicle | None = None, **ladrc_options) -> Contr
         return paper_k()
     if name == "ladrc":
         return ladrc(vehicle, **ladrc_options)
+    if name == "sat-lmi":
+        return saturation_lmi(vehicle)
     if name == "open-loop":
         return Controller("open-loop", np.zeros((2, 4)), Ladrc(), "no feedback")
     raise ParameterError("controller", name, f"one of {CONTROLLERS}")

@@ -155,7 +155,10 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
         "depth weight + LADRC on Y = z acting on the fin, docs/ladrc.md); **pp-slow** = pole "
         "placement of slower poles; **lqr-rate** = LQR on [x; delta] with a rate penalty; "
         "**ladrc-paper** = the paper's wiring (Y = 3 K_c x, u on the cavitator) with b = 10; "
-        "**ladrc-paper-model-b** = the same with the model-derived b. Limits: 20 deg, "
+        "**ladrc-paper-model-b** = the same with the model-derived b; **sat-lmi** = the "
+        "state feedback synthesised by LMI for the largest region certified with the servo "
+        "limits at decay rate 2 1/s, flown about the level trim with its feed-forward "
+        "(docs/saturation.md; the others have none). Limits: 20 deg, "
         f"600 deg/s. Pulse: {d.amplitude:g} m/s^2 on w' during [{d.start:g}, "
         f"{d.start + d.width:g}) s. Linearised eigenvalues: exact Jacobian of the whole loop "
         "(plant, servos, LESO) at the origin.",
@@ -182,7 +185,8 @@ def _robustness(model) -> tuple[str, dict]:
     from . import controllers
 
     designs = [controllers.pole_placement(), controllers.ladrc(),
-               controllers.pole_placement_slow(), controllers.lqr_rate()]
+               controllers.pole_placement_slow(), controllers.lqr_rate(),
+               controllers.saturation_lmi()]
     speeds = (60.0, 90.0)
     out = {}
     lines = ["Robustness (limited servos): the largest pulse on w' (grid of 5 m/s^2, same "
@@ -494,6 +498,12 @@ def _roa_section(model, out: Path) -> tuple[str, dict]:
     return roa_section(model, out)
 
 
+def _saturation_section(model, out: Path) -> tuple[str, dict]:
+    from .saturation_report import saturation_section
+
+    return saturation_section(model, out)
+
+
 def _sweeps_section(model, out: Path) -> tuple[str, dict]:
     """The batch studies (ROA maps, Monte Carlo), with a cut through the Riccati estimate of
     the pole-placement loop (6 states: plant + servos, transom injection, the "wide" y_max)
@@ -533,6 +543,7 @@ SECTIONS = [
     ("design", _design_section),
     ("pole_placement", lambda model, out: pole_placement_figures(model, out)),
     ("roa", _roa_section),
+    ("saturation", _saturation_section),
     ("b_study", b_study_section),
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),

@@ -39,8 +39,8 @@ def simulate(loop: SaturatedLoop, x0s, *, model=None, t_final: float = T_FINAL,
     if x0s.ndim != 2 or x0s.shape[1] != loop.n:
         raise ParameterError("x0s", f"array of shape {x0s.shape}", f"(m, {loop.n}) states "
                                                                    f"{loop.state_names}")
-    if not isinstance(model, BatchModel):
-        model = load_batch(None if model is None else model)
+    if not isinstance(model, BatchModel):   # None, a CompiledModel (its directory) or a path
+        model = load_batch(None if model is None else getattr(model, "directory", model))
     full = loop.full_state(x0s)
     eq = loop.full_state(loop.x_eq)[0]
     names = model.cl_states
@@ -234,7 +234,7 @@ def design_study(name: str, loop: SaturatedLoop, *, objective: str = "logdet",
                  directions=None, alpha: float = 0.0, sector: bool = True,
                  n_samples: int = 100, grid: int = 17, seed: int = 20221115, model=None,
                  t_final: float = T_FINAL, threads: int = 2,
-                 strict: bool = True) -> DesignStudy:
+                 strict: bool = True, scan: int = 40) -> DesignStudy:
     """Certify ``loop`` (slab, and the best planing sector), check every certificate by
     ``n_samples`` starts inside and on 0.99 x the boundary, map the empirical region around
     the slab certificate (``grid`` x ``grid`` per slice; 0: none). ``strict``: a failed
@@ -274,7 +274,7 @@ def design_study(name: str, loop: SaturatedLoop, *, objective: str = "logdet",
     t0 = time.perf_counter()
     if grid > 0 and certs.get("slab") is not None:
         emp = empirical_region(certs["slab"], loop, grid=grid, model=model, t_final=t_final,
-                               threads=threads)
+                               threads=threads, scan=scan)
     timing["empirical"] = time.perf_counter() - t0
     return DesignStudy(name, loop, certs, checks, emp, errors, timing)
 

@@ -21,7 +21,7 @@ def _ic(cert):
 
 
 def _fmt3(t):
-    return "—" if t is None else f"{t[0]:.3g} m | {t[1]:.3g} m/s | {t[2]:.3g} deg"
+    return "—" if t is None else f"{t[0]:.3g} m, {t[1]:.3g} m/s, {t[2]:.3g} deg"
 
 
 def rows(studies) -> list[dict]:
@@ -175,3 +175,101 @@ def tradeoff_figure(rows_, title="Certified region vs decay rate (synthesis)"):
 
 __all__ = ["markdown", "markdown_table", "text_table", "write_figures", "slice_figure",
            "tradeoff_figure", "rows"]
+
+
+# --- the `make reproduce` section ----------------------------------------------------------
+#: Empirical map of the report: grid points per slice axis, scan points per axis side.
+REPORT_GRID = 13
+REPORT_SCAN = 24
+TARGETS = {"z": 3.0, "w": 1.5, "theta": math.radians(5.0)}
+PROTOTYPE = {"z": 2.1, "w": 1.18, "theta": math.radians(3.3)}
+
+
+def _synthesis_rows():
+    """Syntheses at alpha = 2: strict (the decay on the whole region) for each objective, and
+    the relaxed reading (the linear part at 2 1/s, the region at a smaller rate)."""
+    from .analysis.saturation_synthesis import synthesize
+
+    cases = [("strict, box", dict(objective="box")), ("strict, axes", dict(objective="axes")),
+             ("strict, logdet", dict(objective="logdet")),
+             ("region 0.5 1/s, box", dict(objective="box", alpha_region=0.5)),
+             ("region 0.25 1/s, box", dict(objective="box", alpha_region=0.25))]
+    out = []
+    for label, kw in cases:
+        r = synthesize(alpha=2.0, **kw)
+        c = r.certificate
+        out.append({"case": label, "intercepts": c.intercepts(), "alpha_region": r.alpha_region,
+                    "solve_time_s": r.synthesis_certificate.solve_time_s,
+                    "max_real_pole": float(np.max(r.loop.poles.real)), "K": r.K.tolist(),
+                    "result": r})
+    return out
+
+
+def saturation_section(model, out: Path) -> tuple[str, dict]:
+    """Certified regions with the servo limits: every shipped design and the synthesised one,
+    checked by simulation, the empirical region, the synthesis against the targets and the
+    trade-off curve (docs/saturation.md)."""
+    import time
+
+    from . import saturation_checks as sc
+    from .analysis.saturation_synthesis import tradeoff
+    from . import plots
+
+    t0 = time.perf_counter()
+    kw = dict(model=model, grid=REPORT_GRID, scan=REPORT_SCAN)
+    studies = [sc.design_study(n, lp, **kw) for n, lp in sc.shipped_loops()]
+    syn = _synthesis_rows()
+    strict = syn[0]["result"]
+    studies.append(sc.design_study("sat-lmi (alpha 2, box)", strict.loop, objective="box",
+                                   alpha=2.0, **kw))
+    relaxed = syn[3]["result"]
+    studies.append(sc.design_study("sat-lmi relaxed (lin. 2, region 0.5)", relaxed.loop,
+                                   objective="box", alpha=0.5, sector=False, **kw))
+    figs = write_figures(studies, out)
+    trade = tradeoff(alphas=(0.5, 1.0, 1.5, 2.0, 3.0), objective="box")
+    figs["sat_tradeoff"] = out / "fig_sat_tradeoff.png"
+    plots.save(tradeoff_figure(trade), figs["sat_tradeoff"])
+    elapsed = time.perf_counter() - t0
+
+    def f3(ic):
+        return f"{ic['z']:.3g} m, {ic['w']:.3g} m/s, {math.degrees(ic['theta']):.3g} deg"
+    syn_lines = ["| synthesis at alpha = 2 1/s | region decay [1/s] | certified z, w, theta | "
+                 "meets 3 m / 1.5 m/s / 5 deg | beats prototype 2.1 / 1.18 / 3.3 | "
+                 "max Re(pole) | LMI solve [s] |", "|---|---|---|---|---|---|---|"]
+    for r in syn:
+        ic = r["intercepts"]
+        meets = all(ic[k] >= TARGETS[k] for k in TARGETS)
+        beats = all(ic[k] > PROTOTYPE[k] for k in PROTOTYPE)
+        miss = ", ".join(f"{k} {ic[k] / TARGETS[k]:.0%}" for k in TARGETS if ic[k] < TARGETS[k])
+        syn_lines.append(f"| {r['case']} | {r['alpha_region']:g} | {f3(ic)} | "
+                         f"{'yes' if meets else 'no (' + miss + ' of target)'} | "
+                         f"{'yes' if beats else 'no'} | {r['max_real_pole']:.3g} | "
+                         f"{r['solve_time_s']:.3f} |")
+    tr_lines = ["| alpha [1/s] | certified z, w, theta (box objective, strict) |", "|---|---|"]
+    for r in trade:
+        tr_lines.append(f"| {r['alpha']:g} | "
+                        + (f3(r["intercepts"]) if "intercepts" in r else r["error"]) + " |")
+    md = [
+        "## Certified regions of attraction with the servo limits (docs/saturation.md)", "",
+        "Ellipsoids {(x - x_eq)^T P (x - x_eq) <= 1} over the loop's states (plant, servos, "
+        "LESO for the LADRC) from which the **full model with both limits** (20 deg, "
+        "600 deg/s) and planing converges to the trim x_eq, by the generalized sector "
+        "condition (LMI, Clarabel), each re-checked in numpy and by simulation: 100 starts "
+        "inside and 100 on 0.99 x the boundary on the batch engine (10 s), which must all "
+        "converge. Slab: kept below the planing onset (Fp = 0 there); sector: planing as a "
+        "sector nonlinearity on a wider interval. Intercepts are the half-widths along each "
+        "axis through x_eq; conservatism = empirical / certified intercept along the axis "
+        "(scans to 6 x the intercept; '>=' when the scan never failed).", "",
+        markdown_table(studies), "",
+        "Synthesis (K on [x; delta], LMI in W = P^-1, Y = K W). Strict reading: V' <= "
+        "-2 alpha V on the whole certified region. Relaxed reading: the linear loop keeps "
+        "the 2 1/s floor (same P), the region decays at the smaller rate given. A row meets "
+        "the targets only if all three intercepts do:", "",
+        *syn_lines, "", "Trade-off: the certified region against the decay-rate floor:", "",
+        *tr_lines, "",
+        *[f"![{k}]({Path(p).name})" for k, p in figs.items()], "",
+        f"(section computed in {elapsed:.1f} s)", ""]
+    summary = {"designs": [s.as_dict() for s in studies],
+               "synthesis": [{k: v for k, v in r.items() if k != "result"} for r in syn],
+               "tradeoff": trade, "elapsed_s": elapsed}
+    return "\n".join(md), summary
