@@ -94,6 +94,12 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model):
     assert summary["b_study"]["b_paper"]["max_real_part"] > 100.0
     assert summary["headline"]["pp_limited"]["diverged_at_s"] is not None
     assert summary["headline"]["ladrc-depth_dist_limited"]["diverged_at_s"] is None
+    # the saturation section: every certificate's simulated starts converged, figures written
+    assert list(tmp_path.glob("fig_sat_roa_*.png")) and (tmp_path / "fig_sat_tradeoff.png").exists()
+    for d in summary["saturation"]["designs"]:
+        assert d["simulation_check"] and all(c["all_converged"]
+                                             for c in d["simulation_check"].values())
+    assert summary["headline"]["sat-lmi_limited"]["diverged_at_s"] is None
 
 
 def test_unknown_controller_refused():

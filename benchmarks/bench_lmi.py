@@ -1,0 +1,85 @@
+"""Timing of the saturation LMIs (docs/saturation.md §5): one certificate per shipped design and
+one synthesis, solver time and the whole call (cvxpy canonicalisation + solve + numpy check),
+p50/p95/max over repetitions, against a baseline in the same run: the plain Lyapunov LMI
+(A^T P + P A < 0, max log det, same size, same solver). Then `hssv roa --limits` end to end.
+
+    .venv/bin/python benchmarks/bench_lmi.py [--reps 10] [--no-cli]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def _pct(v, q):
+    v = sorted(v)
+    return v[min(len(v) - 1, int(round(q * (len(v) - 1))))]
+
+
+def lyapunov_baseline(A):
+    import cvxpy as cp
+
+    n = A.shape[0]
+    W = cp.Variable((n, n), symmetric=True)
+    prob = cp.Problem(cp.Maximize(cp.log_det(W)),
+                      [A @ W + W @ A.T << -1e-7 * np.eye(n), W << np.eye(n)])
+    t = time.perf_counter()
+    prob.solve(solver="CLARABEL")
+    return time.perf_counter() - t
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--reps", type=int, default=10)
+    ap.add_argument("--no-cli", action="store_true")
+    a = ap.parse_args()
+    warnings.filterwarnings("ignore")
+    from hssv_casadi import saturation_checks as sc
+    from hssv_casadi.analysis import saturation as sat
+    from hssv_casadi.analysis.saturation_synthesis import synthesize
+
+    print(f"{'case':26s} {'solve p50':>9s} {'p95':>7s} {'max':>7s} {'call p50':>9s} "
+          f"{'baseline':>9s} {'ratio':>6s}  [s]")
+    for name, loop in sc.shipped_loops():
+        solve, call, base = [], [], []
+        for _ in range(a.reps):          # round-robin: the case and its baseline in turn
+            t = time.perf_counter()
+            c = sat.certify(loop, objective="logdet")
+            call.append(time.perf_counter() - t)
+            solve.append(c.solve_time_s)
+            base.append(lyapunov_baseline(loop.A))
+        ratios = [s / b for s, b in zip(solve, base)]
+        print(f"{name + ' (' + str(loop.n) + ' states)':26s} {statistics.median(solve):9.3f} "
+              f"{_pct(solve, .95):7.3f} {max(solve):7.3f} {statistics.median(call):9.3f} "
+              f"{statistics.median(base):9.3f} {statistics.median(ratios):6.2f}")
+    solve, call = [], []
+    for _ in range(max(3, a.reps // 2)):
+        t = time.perf_counter()
+        r = synthesize(alpha=2.0, objective="box")
+        call.append(time.perf_counter() - t)
+        solve.append(r.synthesis_certificate.solve_time_s)
+    print(f"{'synthesis alpha 2, box':26s} {statistics.median(solve):9.3f} "
+          f"{_pct(solve, .95):7.3f} {max(solve):7.3f} {statistics.median(call):9.3f}"
+          "   (call = synthesis + re-certification)")
+    if not a.no_cli:
+        t = time.perf_counter()
+        subprocess.run([str(ROOT / ".venv/bin/hssv"), "roa", "--limits", "--json"],
+                       check=True, stdout=subprocess.DEVNULL)
+        print(f"hssv roa --limits (four shipped designs, checks and maps): "
+              f"{time.perf_counter() - t:.1f} s wall")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
