@@ -27,9 +27,14 @@ def _pct(v, q):
     return v[min(len(v) - 1, int(round(q * (len(v) - 1))))]
 
 
-def lyapunov_baseline(A):
+def lyapunov_baseline(loop):
+    """The plain Lyapunov LMI of the same loop, same scaling as the certificate's."""
     import cvxpy as cp
 
+    from hssv_casadi.analysis.saturation import _scales
+
+    D = _scales(loop.state_names)
+    A = loop.A * D[None, :] / D[:, None]
     n = A.shape[0]
     W = cp.Variable((n, n), symmetric=True)
     prob = cp.Problem(cp.Maximize(cp.log_det(W)),
@@ -58,7 +63,7 @@ def main() -> int:
             c = sat.certify(loop, objective="logdet")
             call.append(time.perf_counter() - t)
             solve.append(c.solve_time_s)
-            base.append(lyapunov_baseline(loop.A))
+            base.append(lyapunov_baseline(loop))
         ratios = [s / b for s, b in zip(solve, base)]
         print(f"{name + ' (' + str(loop.n) + ' states)':26s} {statistics.median(solve):9.3f} "
               f"{_pct(solve, .95):7.3f} {max(solve):7.3f} {statistics.median(call):9.3f} "
