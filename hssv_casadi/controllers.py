@@ -13,6 +13,7 @@ Presets
 ``sat-lmi``       the state feedback on [x; delta] synthesised by LMI to maximise the region
                   certified with the servo limits at decay rate 2 1/s, flown about the level
                   trim with its feed-forward (docs/saturation.md)
+``ladrc-aw``      the depth LADRC with an LMI static anti-windup on its LESO
 ``ladrc``         pole placement is replaced by the depth LADRC design (the default LADRC,
                   preset ``depth``); ``--ladrc-preset paper`` / ``paper-model-b`` give the
                   paper's Figure 9 wiring around the pp gain with b = 10 / the model's b.
@@ -44,7 +45,8 @@ LQR_R_RATE = (0.01, 0.01)
 
 LADRC_PRESETS = ("depth", "paper", "paper-model-b")
 DEFAULT_LADRC_PRESET = "depth"
-CONTROLLERS = ("pp", "pp-slow", "lqr-rate", "paper-k", "ladrc", "open-loop", "sat-lmi")
+CONTROLLERS = ("pp", "pp-slow", "lqr-rate", "paper-k", "ladrc", "open-loop", "sat-lmi",
+               "ladrc-aw")
 #: Decay-rate floor of the shipped saturation design [1/s] (docs/saturation.md).
 SAT_LMI_DECAY = 2.0
 
@@ -60,11 +62,14 @@ class Controller:
     description: str = ""
     delta_ff: tuple = (0.0, 0.0)
     x_ref: tuple = (0.0,) * 6
+    anti_windup: tuple = ((0.0,) * 4, (0.0,) * 4)
 
     def params(self, base: Params | None = None) -> Params:
-        """``base`` (default ``Params()``) with this law (K, LADRC, delta_ff, x_ref)."""
+        """``base`` (default ``Params()``) with this law (K, LADRC, delta_ff, x_ref, the
+        LESO's anti-windup)."""
         return dataclasses.replace(base or Params(), K=self.K, ladrc=self.ladrc,
-                                   delta_ff=tuple(self.delta_ff), x_ref=tuple(self.x_ref))
+                                   delta_ff=tuple(self.delta_ff), x_ref=tuple(self.x_ref),
+                                   anti_windup=tuple(map(tuple, self.anti_windup)))
 
 
 def _jac(vehicle: Vehicle | None):
@@ -103,6 +108,19 @@ def saturation_lmi(vehicle: Vehicle | None = None, alpha: float = SAT_LMI_DECAY)
     return Controller("sat-lmi", r.K, Ladrc(),
                       f"LMI synthesis with the servo limits, decay >= {alpha:g} 1/s, about the "
                       f"trim", delta_ff=tuple(r.delta_ff), x_ref=tuple(r.x_ref))
+
+
+def ladrc_anti_windup(vehicle: Vehicle | None = None) -> Controller:
+    """The depth LADRC with a static anti-windup of its LESO synthesised by LMI to maximise the
+    certified box (z 3 m, w 1.5 m/s, theta 5 deg) with both servo limits (docs/saturation.md
+    §6); K and the LESO are the depth design's."""
+    from .analysis.saturation_synthesis import synthesize_anti_windup
+
+    c = ladrc(vehicle)
+    r = synthesize_anti_windup(c.params(Params(vehicle=vehicle or Vehicle())), objective="box")
+    return dataclasses.replace(c, name="ladrc-depth-aw",
+                               description=c.description + ", LMI static anti-windup on the LESO",
+                               anti_windup=tuple(map(tuple, r.aw)))
 
 
 def paper_k() -> Controller:
@@ -161,6 +179,8 @@ def by_name(name: str, vehicle: Vehicle | None = None, **ladrc_options) -> Contr
         return ladrc(vehicle, **ladrc_options)
     if name == "sat-lmi":
         return saturation_lmi(vehicle)
+    if name == "ladrc-aw":
+        return ladrc_anti_windup(vehicle)
     if name == "open-loop":
         return Controller("open-loop", np.zeros((2, 4)), Ladrc(), "no feedback")
     raise ParameterError("controller", name, f"one of {CONTROLLERS}")

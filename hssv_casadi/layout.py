@@ -80,6 +80,13 @@ EXOGENOUS_FIELDS: tuple[tuple[str, str], ...] = (
 )
 
 
+#: Static anti-windup of the LESO (docs/saturation.md §6): rows = the LESO state it enters (the
+#: input row z_hat_p, where b u enters, and the disturbance estimate z_hat_{p+1}), columns = the
+#: dead-zone it feeds back (angle: delta_cmd - sat(delta_cmd); rate: demand - sat(demand)).
+AW_ROWS: tuple[str, ...] = ("input", "disturbance")
+AW_COLUMNS: tuple[str, ...] = ("angle_delta_c", "angle_delta_f", "rate_delta_c", "rate_delta_f")
+
+
 def param_names() -> tuple[str, ...]:
     """Names of the raw runtime parameter vector, in order."""
     names = [n for n, _ in VEHICLE_FIELDS] + [n for n, _ in ACTUATOR_FIELDS]
@@ -89,6 +96,7 @@ def param_names() -> tuple[str, ...]:
     names += [f"g_u[{u}]" for u in INPUTS]
     names += [f"delta_ff[{u}]" for u in INPUTS]
     names += [f"x_ref[{s}]" for s in FEEDBACK_STATES]
+    names += [f"aw[{r},{c}]" for r in AW_ROWS for c in AW_COLUMNS]
     names += [n for n, _ in EXOGENOUS_FIELDS]
     return tuple(names)
 

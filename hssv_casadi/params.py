@@ -321,6 +321,10 @@ class Params:
     x_ref: object = (0.0,) * 6
     """Set point of the feedback [SI, rad] over [z, w, q, theta] (4 entries, the actuator
     entries then taken as zero) or [z, w, q, theta, delta_c, delta_f] (6)."""
+    anti_windup: object = ((0.0,) * 4, (0.0,) * 4)
+    """Static anti-windup of the LESO, 2x4: rows [input row z_hat_p, disturbance estimate
+    z_hat_{p+1}], columns the dead-zones [angle delta_c, angle delta_f, rate delta_c, rate
+    delta_f] (docs/saturation.md §6). Default zero: no anti-windup."""
 
     def __post_init__(self) -> None:
         for name, cls in (("vehicle", Vehicle), ("actuators", Actuators), ("ladrc", Ladrc),
@@ -336,6 +340,14 @@ class Params:
         if np.ndim(x_ref) == 1 and np.shape(x_ref) == (nx,):
             x_ref = tuple(x_ref) + (0.0,) * (nf - nx)
         object.__setattr__(self, "x_ref", _row("Params.x_ref", x_ref, nf))
+        aw = np.asarray(self.anti_windup, dtype=float) if np.ndim(self.anti_windup) == 2 \
+            else None
+        if aw is None or aw.shape != (len(layout.AW_ROWS), len(layout.AW_COLUMNS)) \
+                or not np.all(np.isfinite(aw)):
+            raise ParameterError("Params.anti_windup", self.anti_windup,
+                                 f"a finite 2x4 matrix, rows {layout.AW_ROWS}, columns "
+                                 f"{layout.AW_COLUMNS}")
+        object.__setattr__(self, "anti_windup", tuple(tuple(float(v) for v in r) for r in aw))
         if self.actuators.mode == "no_lag":
             if np.any(self.gain[:, 4:] != 0.0):
                 raise ParameterError("Params.K", "non-zero actuator-angle columns",
@@ -359,6 +371,7 @@ class Params:
         vals += [1.0 if l.enabled else 0.0, l.b, l.omega_c, l.omega_o]
         vals += list(l.output_row) + list(l.input_row)
         vals += list(self.delta_ff) + list(self.x_ref)
+        vals += [v for row in self.anti_windup for v in row]
         vals += [r.step, r.step_time, r.sin_amp, r.sin_omega, d.amplitude, d.start, d.width]
         out = np.array(vals, dtype=float)
         if out.shape != (layout.N_PARAMS,):

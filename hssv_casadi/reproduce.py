@@ -158,7 +158,8 @@ def headline_section(model, out: Path) -> tuple[str, dict]:
         "**ladrc-paper-model-b** = the same with the model-derived b; **sat-lmi** = the "
         "state feedback synthesised by LMI for the largest region certified with the servo "
         "limits at decay rate 2 1/s, flown about the level trim with its feed-forward "
-        "(docs/saturation.md; the others have none). Limits: 20 deg, "
+        "(docs/saturation.md; the others have none); **ladrc-depth-aw** = ladrc-depth with "
+        "the LMI static anti-windup on its LESO (docs/saturation.md §6). Limits: 20 deg, "
         f"600 deg/s. Pulse: {d.amplitude:g} m/s^2 on w' during [{d.start:g}, "
         f"{d.start + d.width:g}) s. Linearised eigenvalues: exact Jacobian of the whole loop "
         "(plant, servos, LESO) at the origin.",
@@ -186,7 +187,7 @@ def _robustness(model) -> tuple[str, dict]:
 
     designs = [controllers.pole_placement(), controllers.ladrc(),
                controllers.pole_placement_slow(), controllers.lqr_rate(),
-               controllers.saturation_lmi()]
+               controllers.saturation_lmi(), controllers.ladrc_anti_windup()]
     speeds = (60.0, 90.0)
     out = {}
     lines = ["Robustness (limited servos): the largest pulse on w' (grid of 5 m/s^2, same "

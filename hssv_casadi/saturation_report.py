@@ -225,6 +225,7 @@ def saturation_section(model, out: Path) -> tuple[str, dict]:
     relaxed = syn[3]["result"]
     studies.append(sc.design_study("sat-lmi relaxed (lin. 2, region 0.5)", relaxed.loop,
                                    objective="box", alpha=0.5, sector=False, **kw))
+    aw_md, aw_summary = anti_windup_block(model, studies, kw)
     figs = write_figures(studies, out)
     trade = tradeoff(alphas=(0.5, 1.0, 1.5, 2.0, 3.0), objective="box")
     figs["sat_tradeoff"] = out / "fig_sat_tradeoff.png"
@@ -266,10 +267,59 @@ def saturation_section(model, out: Path) -> tuple[str, dict]:
         "the 2 1/s floor (same P), the region decays at the smaller rate given. A row meets "
         "the targets only if all three intercepts do:", "",
         *syn_lines, "", "Trade-off: the certified region against the decay-rate floor:", "",
-        *tr_lines, "",
+        *tr_lines, "", aw_md, "",
         *[f"![{k}]({Path(p).name})" for k, p in figs.items()], "",
         f"(section computed in {elapsed:.1f} s)", ""]
     summary = {"designs": [s.as_dict() for s in studies],
                "synthesis": [{k: v for k, v in r.items() if k != "result"} for r in syn],
-               "tradeoff": trade, "elapsed_s": elapsed}
+               "tradeoff": trade, "anti_windup": aw_summary, "elapsed_s": elapsed}
     return "\n".join(md), summary
+
+
+#: Depth offsets [m] of the anti-windup's recovery test (no trim feed-forward: the headline's
+#: conditions), limited servos, 10 s.
+AW_DEPTH_OFFSETS = (0.2, 0.5, 1.0, 2.0, 3.0, 4.0)
+
+
+def anti_windup_block(model, studies, kw) -> tuple[str, dict]:
+    """The LADRC with and without the LMI anti-windup: certificates (box objective), their
+    simulation checks (appended to ``studies``) and the recovery from depth offsets."""
+    from . import controllers, saturation_checks as sc
+    from .analysis.saturation_synthesis import synthesize_anti_windup
+    from .batch import load_batch
+
+    c = controllers.ladrc()
+    r = synthesize_anti_windup(c.params(), objective="box")
+    studies.append(sc.design_study("ladrc-depth (box)", r.loop_without, objective="box",
+                                   sector=False, **kw))
+    studies.append(sc.design_study("ladrc-depth-aw (box)", r.loop, objective="box",
+                                   sector=False, **kw))
+    bm = load_batch(getattr(model, "directory", None))
+    x0 = np.zeros((len(AW_DEPTH_OFFSETS), len(bm.cl_states)))
+    x0[:, 0] = AW_DEPTH_OFFSETS
+    rec = {}
+    for name, p in (("ladrc-depth", c.params()), ("ladrc-depth-aw", r.params(c.params()))):
+        res = bm.run(p, x0, t_final=10.0, settling=False)
+        ok = (~res.diverged) & (np.abs(res.x_final[:, 0]) < 1e-3)
+        rec[name] = [bool(v) for v in ok]
+    lines = ["Anti-windup (ladrc-depth): a static anti-windup on the LESO, z_hat' += E phi "
+             "(rows: the input row z_hat_2 and the disturbance estimate z_hat_3; columns: the "
+             "angle and rate dead-zones of both servos), synthesised by LMI for the largest "
+             "certified box with |E_ij| <= |b| (docs/saturation.md §6). Certified (box "
+             f"scale eta, z/w/theta intercepts): without {r.without.objective_value:.4f}, "
+             f"{_fmt3(_ic(r.without))}; with {r.with_aw.objective_value:.4f}, "
+             f"{_fmt3(_ic(r.with_aw))}. E = {np.array2string(r.aw, precision=4)}.", "",
+             "Recovery from a depth offset z0 (limited servos, no feed-forward, 10 s; "
+             "converged = |z| < 1 mm):", "",
+             "| z0 [m] | " + " | ".join(f"{z:g}" for z in AW_DEPTH_OFFSETS) + " |",
+             "|---|" + "---|" * len(AW_DEPTH_OFFSETS)]
+    for name, v in rec.items():
+        lines.append(f"| {name} | " + " | ".join("yes" if o else "no" for o in v) + " |")
+    lines += ["", "In the paper's scenarios (the headline table's ladrc-depth-aw rows) the "
+              "dead-zones are hardly active, so the runs are those of ladrc-depth."]
+    summary = {"E": r.aw.tolist(), "eta_without": r.without.objective_value,
+               "eta_with": r.with_aw.objective_value,
+               "intercepts_without": r.without.intercepts(),
+               "intercepts_with": r.with_aw.intercepts(), "recovery": rec,
+               "depth_offsets_m": list(AW_DEPTH_OFFSETS)}
+    return "\n".join(lines), summary

@@ -112,7 +112,9 @@ def controller_scenario(controller, mode: str = "limited", *, disturbance=None,
                     K=controller.K, ladrc=controller.ladrc,
                     disturbance=disturbance or Disturbance(), reference=reference or Reference(),
                     delta_ff=tuple(getattr(controller, "delta_ff", (0.0, 0.0))),
-                    x_ref=tuple(getattr(controller, "x_ref", (0.0,) * 6)))
+                    x_ref=tuple(getattr(controller, "x_ref", (0.0,) * 6)),
+                    anti_windup=tuple(map(tuple, getattr(controller, "anti_windup",
+                                                         ((0.0,) * 4, (0.0,) * 4)))))
     return Scenario(name=name or f"{controller.name}_{mode}", params=params,
                     description=description or f"{controller.description}, {mode} actuators")
 
@@ -123,7 +125,8 @@ def design_comparison(vehicle: Vehicle | None = None, disturbance=None) -> list[
 
     designs = [C.pole_placement(vehicle), C.ladrc(vehicle), C.pole_placement_slow(vehicle),
                C.lqr_rate(vehicle), C.ladrc(vehicle, preset="paper"),
-               C.ladrc(vehicle, preset="paper-model-b"), C.saturation_lmi(vehicle)]
+               C.ladrc(vehicle, preset="paper-model-b"), C.saturation_lmi(vehicle),
+               C.ladrc_anti_windup(vehicle)]
     out = []
     for c in designs:
         for dist_name, dist in (("", Disturbance()), ("_dist", disturbance or DISTURBANCE)):

@@ -175,3 +175,30 @@ def test_cli_design_roa_simulate_roundtrip(tmp_path, capsys):
     assert main(["roa", "--limits", "--controller", "nope"]) == 2
     assert "--controller" in capsys.readouterr().err
     assert main(["roa", "--objective", "box"]) == 2
+
+
+def test_anti_windup_synthesis_certified_and_checked(loops):
+    from hssv_casadi import saturation_checks as chk
+
+    p = controllers.by_name("ladrc").params()
+    r = syn.synthesize_anti_windup(p, objective="box")
+    # bounded by |b| (docs/saturation.md §6), and at least as large a certified box
+    assert np.max(np.abs(r.aw)) <= abs(p.ladrc.b) * (1 + 1e-6)
+    assert r.with_aw.objective_value >= r.without.objective_value
+    # the compiled loop with the anti-windup is exactly the LMI's model
+    rng = np.random.default_rng(5)
+    dx = rng.standard_normal((30, r.loop.n)) * np.array([3, 3, 5, 0.3, 0.4, 0.4, 3, 3, 30])
+    assert r.loop.decomposition_residual(dx) < 1e-12
+    assert np.any(r.loop.B1 != loops["ladrc"].B1)
+    ck = chk.check(r.with_aw, r.loop, n_inside=32, n_boundary=32, seed=2)
+    ck.require("the anti-windup certificate")
+
+
+def test_anti_windup_refusals():
+    with pytest.raises(ParameterError, match="anti_windup"):
+        hc.Params(anti_windup=((1.0, 2.0), (3.0, 4.0)))
+    with pytest.raises(ParameterError, match="anti_windup"):
+        sat.saturated_loop(hc.Params(K=controllers.by_name("lqr-rate").K,
+                                     anti_windup=((1.0,) * 4, (0.0,) * 4)))
+    with pytest.raises(ParameterError, match="LADRC"):
+        syn.synthesize_anti_windup(controllers.by_name("lqr-rate").params())

@@ -140,6 +140,8 @@ class SaturatedLoop:
     params: Params
     trim_u: np.ndarray
     name: str = ""
+    R_aw: np.ndarray | None = None
+    aw: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -147,11 +149,18 @@ class SaturatedLoop:
 
     @property
     def B1(self) -> np.ndarray:
-        return -self.E.T * self.omega
+        """Column of phi1: the servo's -omega, plus the LESO anti-windup if any."""
+        return -self.E.T * self.omega + self._aw(0)
 
     @property
     def B2(self) -> np.ndarray:
-        return -self.E.T
+        return -self.E.T + self._aw(1)
+
+    def _aw(self, k: int) -> np.ndarray:
+        if self.R_aw is None or self.aw is None:
+            return np.zeros((self.n, len(self.omega)))
+        nu = len(self.omega)
+        return self.R_aw @ self.aw[:, k * nu:(k + 1) * nu]
 
     @property
     def Cr(self) -> np.ndarray:
@@ -276,13 +285,21 @@ def saturated_loop(params: Params, *, name: str = "", trim_point=None) -> Satura
     hi = dmax - u_t - v_eq
     u0 = np.minimum(-lo, hi)
     x_eq = x[:n].copy()
-    for a in (x_eq, A, Kv, B_cmd, E, om, u0, lo, hi, col, C, u_t):
+    R_aw = np.zeros((n, len(layout.AW_ROWS)))
+    if lad:   # the LESO's input row z_hat_p and disturbance estimate z_hat_{p+1}
+        R_aw[nx + nu + order - 1, 0] = 1.0
+        R_aw[nx + nu + order, 1] = 1.0
+    aw = np.array(params.anti_windup, float)
+    if not lad and np.any(aw != 0):
+        raise ParameterError("Params.anti_windup", params.anti_windup,
+                             "zero without an enabled LADRC (it acts on the LESO)")
+    for a in (x_eq, A, Kv, B_cmd, E, om, u0, lo, hi, col, C, u_t, R_aw, aw):
         a.setflags(write=False)
     return SaturatedLoop(state_names=tuple(names_cl[:n]), x_eq=x_eq, A=A, Kv=Kv, B_cmd=B_cmd,
                          E=E, omega=om, u0=u0, angle_lo=lo, angle_hi=hi,
                          rate_max=np.full(nu, act.rate_max), B_planing=-col, C=C, w_eq=w_eq,
                          w_onset_margin=float(onset - abs(w_eq)), params=p_lim, trim_u=u_t,
-                         name=name)
+                         name=name, R_aw=R_aw, aw=aw)
 
 
 # --------------------------------------------------------------------------------------------
@@ -521,7 +538,8 @@ def _directions(loop, directions, objective):
 def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
                 objective: str, directions=None, synthesis: bool = False,
                 pole_radius: float | None = None, alpha_linear: float | None = None,
-                margin: float = LMI_MARGIN):
+                margin: float = LMI_MARGIN, anti_windup: bool = False,
+                aw_bound: float | None = None):
     """The cvxpy problem (scaled coordinates) and a function returning the solution's
     P-form quantities. For ``synthesis`` the command law Kv is a variable (Y_K = Kv W) and
     ``loop.A`` must be the loop without feedback (the command enters via loop.B_cmd)."""
@@ -555,17 +573,35 @@ def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
         YK = None
     WCrt = (WKt - W @ E.T) @ np.diag(om)
     Z = np.zeros
+    B1S1, B2S2 = B1 @ S1, B2 @ S2
+    Z1 = Z2 = None
+    if anti_windup:
+        # B1 + R E1 with E1 = Z1 S1^-1: linear in Z1 (Gomes da Silva & Tarbouriech 2005)
+        if loop.R_aw is None or not np.any(loop.R_aw):
+            raise ParameterError("loop", loop.name, "a loop with a LESO (LADRC) for the "
+                                                    "anti-windup synthesis")
+        R = Di[:, None] * loop.R_aw
+        Z1 = cp.Variable((R.shape[1], nu))
+        Z2 = cp.Variable((R.shape[1], nu))
+        B1S1 = B1S1 + R @ Z1
+        B2S2 = B2S2 + R @ Z2
+        aw_cons = []
+        if aw_bound is not None:   # |E_ij| <= aw_bound  <=>  |Z_ij| <= aw_bound s_j (linear)
+            for Zk, sk in ((Z1, s1), (Z2, s2)):
+                aw_cons.append(cp.abs(Zk) <= float(aw_bound) * cp.vstack([sk] * R.shape[1]))
     blocks = [
-        [AW + AW.T + 2 * alpha * W, B1 @ S1 + WKt - Y1.T, B2 @ S2 + WCrt - Y2.T,
+        [AW + AW.T + 2 * alpha * W, B1S1 + WKt - Y1.T, B2S2 + WCrt - Y2.T,
          B3 * s3 + beta * (W @ C.T)],
-        [(B1 @ S1 + WKt - Y1.T).T, -2 * S1, -np.diag(om) @ S1, Z((nu, 1))],
-        [(B2 @ S2 + WCrt - Y2.T).T, (-np.diag(om) @ S1).T, -2 * S2, Z((nu, 1))],
+        [(B1S1 + WKt - Y1.T).T, -2 * S1, -np.diag(om) @ S1, Z((nu, 1))],
+        [(B2S2 + WCrt - Y2.T).T, (-np.diag(om) @ S1).T, -2 * S2, Z((nu, 1))],
         [(B3 * s3 + beta * (W @ C.T)).T, Z((1, nu)), Z((1, nu)), cp.reshape(-2 * s3, (1, 1), order="C")],
     ]
     M = cp.bmat(blocks)
     m = M.shape[0]
     Ms = (M + M.T) / 2
     cons = [Ms << -margin * np.eye(m), W >> margin * np.eye(n)]
+    if anti_windup:
+        cons += aw_cons
     for i in range(nu):
         cons.append(cp.bmat([[W, Y1[i:i + 1, :].T], [Y1[i:i + 1, :], np.array([[loop.u0[i] ** 2]])]])
                     >> 0)
@@ -614,7 +650,10 @@ def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
         G1 = (Y1.value * D[None, :]) @ P
         G2 = (Y2.value * D[None, :]) @ P
         Kv = loop.Kv if YK is None else (YK.value * D[None, :]) @ P
+        if Z1 is not None:
+            extract.aw = np.hstack([Z1.value @ T1, Z2.value @ T2])
         return P, Kv, G1, G2, T1, T2, tau, (None if eta is None else float(eta.value))
+    extract.aw = None
     return prob, extract, dirs
 
 

@@ -165,3 +165,97 @@ def tradeoff(base: Params | None = None, alphas=(0.5, 1.0, 2.0, 3.0, 4.0, 6.0), 
 
 
 __all__ = ["SynthesisResult", "synthesize", "tradeoff", "DEFAULT_POLE_RADIUS"]
+
+
+# --------------------------------------------------------------------------------------------
+# Static anti-windup of the LADRC's LESO (docs/saturation.md §6)
+
+#: Bound on the anti-windup gains, as a multiple of the LESO's |b| (docs/saturation.md §6).
+AW_BOUND_FACTOR = 1.0
+
+
+@dataclass(frozen=True)
+class AntiWindupResult:
+    """A static anti-windup ``z_hat' += aw [phi_angle; phi_rate]`` (rows: the LESO's input row
+    and disturbance estimate, :data:`hssv_casadi.layout.AW_ROWS`) and the certified regions of
+    the loop without and with it (same objective, same decay rate)."""
+
+    aw: np.ndarray
+    without: sat.SaturationCertificate
+    with_aw: sat.SaturationCertificate
+    synthesis_certificate: sat.SaturationCertificate
+    loop: sat.SaturatedLoop          # the loop with the anti-windup
+    loop_without: sat.SaturatedLoop
+
+    def params(self, base: Params) -> Params:
+        return dataclasses.replace(base, anti_windup=tuple(map(tuple, self.aw)))
+
+
+def synthesize_anti_windup(params: Params, *, objective: str = "box", directions=None,
+                           alpha: float = 0.0, solver: str | None = None,
+                           aw_bound_factor: float | None = AW_BOUND_FACTOR
+                           ) -> AntiWindupResult:
+    """The static anti-windup maximising the certified region of the LADRC loop ``params``
+    (its K and LESO fixed): the analysis LMI with B1 -> B1 + R E1, B2 -> B2 + R E2 and
+    Z_i = E_i S_i as variables (linear; Gomes da Silva & Tarbouriech 2005).
+    ``aw_bound_factor``: every |E_ij| <= factor x |b| (b the LESO's input gain), linear as
+    |Z_ij| <= bound s_j; None: unbounded (docs/saturation.md §6: the unbounded optimum puts
+    gains of 1e4 into the LESO and makes the loop diverge from offsets just beyond the
+    certificate)."""
+    if not isinstance(params, Params) or not params.ladrc.enabled:
+        raise ParameterError("params", params, "a Params with an enabled LADRC")
+    base = dataclasses.replace(params, anti_windup=((0.0,) * 4, (0.0,) * 4))
+    if aw_bound_factor is not None and not (math.isfinite(float(aw_bound_factor))
+                                            and float(aw_bound_factor) > 0):
+        raise ParameterError("aw_bound_factor", aw_bound_factor, "a number > 0 or None")
+    aw_bound = None if aw_bound_factor is None else float(aw_bound_factor) * abs(params.ladrc.b)
+    loop0 = sat.saturated_loop(base, name="LADRC without anti-windup")
+    without = sat.certify(loop0, objective=objective, directions=directions, alpha=alpha,
+                          solver=solver)
+    beta, ym = sat.planing_sector(loop0, "slab", None)
+    margin, err = sat.LMI_MARGIN, None
+    for _ in range(sat.MARGIN_RETRIES):     # inaccurate solutions: more strictness, again
+        prob, extract, dirs = sat.lmi_problem(loop0, alpha=alpha, beta=beta, y_max=ym,
+                                              objective=objective, directions=directions,
+                                              anti_windup=True, margin=margin,
+                                              aw_bound=aw_bound)
+        s, status, dt = sat._solve(prob, solver)
+        if status.startswith("infeasible"):
+            raise LmiInfeasible(f"the anti-windup LMI is infeasible ({s}: {status})")
+        try:
+            P, Kv, G1, G2, T1, T2, tau, eta = extract()
+            aw = np.asarray(extract.aw, float)
+            loop_aw = dataclasses.replace(
+                loop0, aw=aw, name="LADRC with anti-windup",
+                params=dataclasses.replace(loop0.params, anti_windup=tuple(map(tuple, aw))))
+            res = sat.check_certificate(loop_aw, P, Kv, G1, G2, T1, T2, tau, beta, ym, alpha)
+            break
+        except LmiSolverFailure as exc:
+            err = exc
+            margin *= 100.0
+    else:
+        raise err
+    syn_cert = sat.SaturationCertificate(
+        state_names=loop0.state_names, x_eq=np.array(loop0.x_eq), P=P / res["level"], G1=G1,
+        G2=G2, T1=T1, T2=T2, tau=tau, beta=beta, y_max=ym, alpha=alpha, planing="slab",
+        objective=objective, level=res["level"], residuals=res, status=status, solver=s,
+        solve_time_s=dt, Kv=Kv, objective_value=float(prob.value) if eta is None else eta,
+        directions=dict(dirs))
+    # the loop with the anti-windup, rebuilt from its Params (exact Jacobians), certified again
+    loop_built = sat.saturated_loop(loop_aw.params.__class__(
+        **{f.name: getattr(params, f.name) for f in dataclasses.fields(params)
+           if f.name not in ("anti_windup", "delta_ff", "x_ref")},
+        anti_windup=tuple(map(tuple, aw))), name="LADRC with anti-windup")
+    try:
+        with_aw = sat.certify(loop_built, objective=objective, directions=directions,
+                              alpha=alpha, solver=solver)
+        if _better(syn_cert, with_aw):
+            with_aw = syn_cert
+    except (LmiInfeasible, LmiSolverFailure):
+        with_aw = syn_cert
+    return AntiWindupResult(aw=aw, without=without, with_aw=with_aw,
+                            synthesis_certificate=syn_cert, loop=loop_built,
+                            loop_without=loop0)
+
+
+__all__ += ["AntiWindupResult", "synthesize_anti_windup"]

@@ -23,13 +23,19 @@ def select(flag, when_on, when_off):
     return ca.if_else(flag > 0.5, when_on, when_off)
 
 
+def servo_parts(delta: ca.SX, cmd: ca.SX, c: Coefficients) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(angle target clip(cmd) or cmd, rate demand, applied rate) of :func:`servo`."""
+    target = select(c.limits_on, clip(cmd, -c.delta_max, c.delta_max), cmd)
+    demand = c.omega_a * (target - delta)
+    rate = select(c.limits_on, clip(demand, -c.rate_max, c.rate_max), demand)
+    return target, demand, rate
+
+
 def servo(delta: ca.SX, cmd: ca.SX, c: Coefficients) -> tuple[ca.SX, ca.SX]:
     """(rate demand, applied rate) for actuator angles ``delta`` and commands ``cmd``.
 
     ``delta' = clip(omega (clip(cmd, +-delta_max) - delta), +-rate_max)`` when the limits are on,
     ``omega (cmd - delta)`` when they are off.
     """
-    target = select(c.limits_on, clip(cmd, -c.delta_max, c.delta_max), cmd)
-    demand = c.omega_a * (target - delta)
-    rate = select(c.limits_on, clip(demand, -c.rate_max, c.rate_max), demand)
+    _, demand, rate = servo_parts(delta, cmd, c)
     return demand, rate

@@ -66,12 +66,18 @@ def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, ph
     # With delta_ff = 0 and x_ref = 0 (the defaults) every operation is exact, so results are
     # bit for bit those of the law K x_f + g_u u.
     cmd = c.delta_ff + c.K @ (xf - c.x_ref) + c.g_u * u_l
-    demand, rate = actuators.servo(delta, cmd, c)
+    target, demand, rate = actuators.servo_parts(delta, cmd, c)
     applied = actuators.select(c.lag_on, delta, cmd)
 
     x_dot = vehicle.plant_rhs(x, applied, c, d_w)
     delta_dot = actuators.select(c.lag_on, rate, ca.DM.zeros(nu, 1))
     zhat_dot = ladrc.leso_rhs(zhat, y, u_l, c.b, c.L_o, order)
+    # Static anti-windup (docs/saturation.md §6): the dead-zones of the angle and rate limits
+    # fed into the LESO's input row and disturbance estimate; aw = 0 (default) adds exact zeros.
+    phi = ca.vertcat(cmd - target, demand - rate)
+    aw_in = c.aw @ phi
+    zhat_dot = ca.vertcat(zhat_dot[:order - 1], zhat_dot[order - 1] + aw_in[0],
+                          zhat_dot[order] + aw_in[1])
     x_cl_dot = ca.vertcat(x_dot, delta_dot, zhat_dot)
 
     # Without lag the applied angle is the command; its rate is d(cmd)/dt, exactly.

@@ -81,12 +81,13 @@ class Coefficients:
     g_u: ca.SX
     delta_ff: ca.SX
     x_ref: ca.SX
+    aw: ca.SX
     exo: dict[str, ca.SX]
 
 
 def derived_size(order: int) -> int:
     """Length of ``pd`` for a LADRC of order ``order``."""
-    return 1 + 4 + 4 + 2 + 2 + 5 + 5 + 12 + 2 + 2 * (order + 1) + 6 + 2 + 2 + 6 + len(layout.EXOGENOUS_FIELDS)
+    return 1 + 4 + 4 + 2 + 2 + 5 + 5 + 12 + 2 + 2 * (order + 1) + 6 + 2 + 2 + 6 + 8 + len(layout.EXOGENOUS_FIELDS)
 
 
 def derive(p: ca.SX, order: int) -> ca.SX:
@@ -106,7 +107,7 @@ def derive(p: ca.SX, order: int) -> ca.SX:
     c0 = names.index(f"c_y[{layout.FEEDBACK_STATES[0]}]")
     parts.append(p[c0:c0 + 8])  # c_y (6) then g_u (2)
     f0 = names.index(f"delta_ff[{layout.INPUTS[0]}]")
-    parts.append(p[f0:f0 + 8])  # delta_ff (2) then x_ref (6)
+    parts.append(p[f0:f0 + 16])  # delta_ff (2), x_ref (6), then the anti-windup aw (2x4)
     parts += [q[n] for n, _ in layout.EXOGENOUS_FIELDS]
     pd = ca.vertcat(*parts)
     if pd.numel() != derived_size(order):
@@ -143,8 +144,9 @@ def unpack(pd: ca.SX, order: int) -> Coefficients:
     g_u = take(2)
     delta_ff = take(2)
     x_ref = take(6)
+    aw = ca.reshape(take(8), 4, 2).T
     exo = {n: take(1) for n, _ in layout.EXOGENOUS_FIELDS}
     return Coefficients(V=V, A_wq=A, B_wq=B, gravity=G, planing_per_newton=P, planing=planing,
                         omega_a=omega_a, delta_max=dmax, rate_max=rmax, limits_on=lim,
                         lag_on=lag, K=K, ladrc_on=ladrc_on, b=b, L_o=L_o, K_o=K_o, c_y=c_y,
-                        g_u=g_u, delta_ff=delta_ff, x_ref=x_ref, exo=exo)
+                        g_u=g_u, delta_ff=delta_ff, x_ref=x_ref, aw=aw, exo=exo)
