@@ -50,7 +50,7 @@ def main() -> int:
     ap.add_argument("--no-cli", action="store_true")
     a = ap.parse_args()
     warnings.filterwarnings("ignore")
-    from hssv_casadi import saturation_checks as sc
+    from hssv_casadi.studies import saturation as sc
     from hssv_casadi.analysis import saturation as sat
     from hssv_casadi.analysis.saturation_synthesis import synthesize
 

@@ -2,7 +2,7 @@
 
 Every other module asks this one; nothing else spells out an index.
 
-Plant state, in the paper's order (MODEL.md section 1)::
+Plant state, in the paper's order (docs/model.md §1)::
 
     x = [z, w, q, theta]        z depth of the cavitator, positive down [m]
                                 w body-normal velocity of the cavitator, positive down [m/s]
@@ -17,6 +17,8 @@ The benchmark literature (Dzielski & Kurdila 2003, Vanek et al. 2007) orders the
 from __future__ import annotations
 
 import numpy as np
+
+from .errors import ParameterError
 
 PLANT_STATES: tuple[str, ...] = ("z", "w", "q", "theta")
 PLANT_STATE_UNITS: tuple[str, ...] = ("m", "m/s", "rad/s", "rad")
@@ -104,12 +106,17 @@ def param_names() -> tuple[str, ...]:
 N_PARAMS: int = len(param_names())
 
 
-def index(names: tuple[str, ...], name: str) -> int:
-    """Index of ``name`` in ``names``, with an error that lists the allowed names."""
+def index(names: tuple[str, ...], name: str, what: str = "name") -> int:
+    """Index of ``name`` in ``names``; a :class:`~hssv_casadi.errors.ParameterError` naming
+    ``what`` and the allowed names otherwise.
+
+    >>> index(PLANT_STATES, "w")
+    1
+    """
     try:
         return names.index(name)
     except ValueError:
-        raise KeyError(f"{name!r} is not one of {names}") from None
+        raise ParameterError(what, name, f"one of {names}") from None
 
 
 _STATE_PERM = [PLANT_STATES.index(s) for s in BENCHMARK_STATES]

@@ -24,7 +24,9 @@ import math
 import tomllib
 from pathlib import Path
 
+from . import controllers
 from .errors import ParameterError
+from .files import repository_root
 from .params import Actuators, Disturbance, Params, Reference, Vehicle
 from .scenarios import DT, T_FINAL, X0, Scenario
 
@@ -50,8 +52,6 @@ def _check_keys(where: str, table: dict, allowed: tuple[str, ...]) -> None:
 
 def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     """A :class:`~hssv_casadi.scenarios.Scenario` from a parsed TOML document."""
-    from . import controllers
-
     _check_keys("", data, TOP_KEYS)
     for tab, allowed in TABLE_KEYS.items():
         if tab in data:
@@ -103,4 +103,4 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def scenario_dir() -> Path:
     """The repository's ``scenarios/`` folder (next to the package)."""
-    return Path(__file__).resolve().parent.parent / "scenarios"
+    return repository_root() / "scenarios"

@@ -1,4 +1,4 @@
-"""MODEL.md section 10: the reference numbers of sections 2-4, to 1e-6 relative."""
+"""docs/model.md §10: the reference numbers of sections 2-4, to 1e-6 relative."""
 
 import math
 
@@ -6,15 +6,16 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.linearize import level_trim, linearize, plant_jacobians
+from hssv_casadi.analysis.linearize import linearize, plant_jacobians
+from hssv_casadi.analysis.trim import level_trim
 from hssv_casadi.functions import build
 
 REL = 1e-6
 
 
 def printed(text: str, units: float = 1.0):
-    """pytest.approx for a number as MODEL.md prints it: within ``units`` of its last digit
-    (one unit covers rounding or truncation, the printing's own precision), or MODEL.md's
+    """pytest.approx for a number as docs/model.md prints it: within ``units`` of its last digit
+    (one unit covers rounding or truncation, the printing's own precision), or docs/model.md's
     1e-6 relative where that is looser."""
     digits = text.split("e")[0]
     decimals = len(digits.split(".")[1]) if "." in digits else 0
@@ -42,7 +43,7 @@ def test_cavity():
     assert float(cavity.cavity_k2_radicand(v.L, v.Rn, v.sigma)) ** 0.5 == printed("0.889795")
     assert v.cavity_radius == printed("0.0901755")
     assert v.cavity_radius_rate == printed("-3.29655")
-    # MODEL.md prints R' = 0.775109; (Rc - R)/R with its own Rc = 0.0901755 is 0.7751083 and
+    # docs/model.md prints R' = 0.775109; (Rc - R)/R with its own Rc = 0.0901755 is 0.7751083 and
     # its own onset 1.64064 m/s implies 0.775108: the printed last digit is off (docs/model.md).
     gap = (v.cavity_radius - v.R) / v.R
     assert gap == pytest.approx((0.0901755 - 0.0508) / 0.0508, rel=REL)

@@ -9,13 +9,14 @@ import pytest
 
 import hssv_casadi as hc
 from hssv_casadi.analysis import roa
+from hssv_casadi.studies import roa_checks
 from hssv_casadi.analysis.circle import (SectorError, circle_criterion, largest_interval,
                                          nyquist, sector)
 from hssv_casadi.analysis.linearize import plant_jacobians
 from hssv_casadi.analysis.lure import LureSystem, lure_system, planing_column, transfer
 from hssv_casadi.functions import build
 from hssv_casadi.reference_python import PythonClosedLoop
-from hssv_casadi.scenarios import pole_placement_gain
+from hssv_casadi.controllers import pole_placement_gain
 
 # Rounding of an evaluation of O(1e3 .. 1e5)-sized terms in double precision: the
 # "exact" identities below hold to this relative level (a few hundred ulps).
@@ -120,7 +121,7 @@ def test_paper_injection_is_the_delta_c_column_matching_w(gain):
 # --- sector ----------------------------------------------------------------------------------
 
 def test_sector_reproduces_model_md_about_the_origin():
-    """With g = 0 the equilibrium is the origin and psi = -Fp: MODEL.md's largest |Fp|/|w| is
+    """With g = 0 the equilibrium is the origin and psi = -Fp: docs/model.md's largest |Fp|/|w| is
     643.4 N s/m at |w| = 2.92 m/s (printed to those digits)."""
     sys = lure_system(vehicle=hc.Vehicle(g=0.0))
     assert np.allclose(sys.x_eq, 0.0, atol=1e-14)
@@ -236,7 +237,7 @@ def test_riccati_on_the_hssv(gain, servos, where):
     est = roa.roa_estimate(sys, y_max)
     r = est.riccati
     assert r.residual < roa.RESIDUAL_TARGET
-    # independent residual (plain numpy, the equation as printed in MODEL.md)
+    # independent residual (plain numpy, the equation as printed in docs/model.md)
     P, A, B, C, b, e = est.P, sys.A, sys.B, sys.C, est.beta, est.eps
     n = sys.n
     R = P @ (e / 2 * np.eye(n) + A) + (e / 2 * np.eye(n) + A.T) @ P \
@@ -276,10 +277,11 @@ def test_paper_interval_has_no_solution(lure4):
 
 
 def test_paper_numbers_own_c3():
-    from hssv_casadi.roa_report import PAPER, _paper_comparison
+    from hssv_casadi.paper import PAPER_ROA as PAPER
+    from hssv_casadi.studies.roa import paper_comparison as _paper_comparison
 
     cmp = _paper_comparison(hc.Vehicle())
-    assert cmp["c3_from_P_on_abs_w_3_5"] == pytest.approx(7.786, abs=5e-4)   # MODEL.md 7
+    assert cmp["c3_from_P_on_abs_w_3_5"] == pytest.approx(7.786, abs=5e-4)   # docs/model.md §7
     assert cmp["c3_from_P_on_abs_w_3_5"] != pytest.approx(PAPER["c3"], rel=0.1)
     assert max(cmp["paper_K_poles"]["real"]) > 0      # its K destabilises this model
 
@@ -321,7 +323,7 @@ def test_every_simulated_start_inside_converges(model, gain, servos, mode, rng):
     sys = lure_system(hc.Params(K=gain), servos=servos)
     est = roa.roa_estimate(sys, _wide(sys))
     x0 = np.vstack([est.sample(6, rng), est.sample(4, rng, boundary=True)])
-    ch = roa.simulate_starts(sys, x0, model, mode=mode, t_final=4.0)
+    ch = roa_checks.simulate_starts(sys, x0, model, mode=mode, t_final=4.0)
     assert ch.counts()["converged"] == 10, ch.final_error
 
 
@@ -335,7 +337,7 @@ def test_simulation_check_sees_outside(model):
     offsets = np.array([2.5, 3.5, 5.0, 7.0])        # w above the equilibrium [m/s]
     x0 = np.repeat(lure4.x_eq[None, :], offsets.size, axis=0)
     x0[:, 1] += offsets
-    ch = roa.simulate_starts(lure4, x0, model, t_final=4.0)
+    ch = roa_checks.simulate_starts(lure4, x0, model, t_final=4.0)
     assert not any(est.contains(x) for x in x0)
     # where the true region ends depends on K (YT: w_eq + 1.3..1.6 m/s), but it ends
     assert any(o != "converged" for o in ch.outcome), list(ch.outcome)
@@ -347,7 +349,7 @@ def test_simulation_check_is_the_single_run_simulator_run_by_run(model, gain, rn
     with that start's bounds does: same final state bitwise, and a divergence where the
     single run raises."""
     from hssv_casadi.errors import SimulationDiverged
-    from hssv_casadi.simulate import DEFAULT_BOUNDS
+    from hssv_casadi.runtime import DEFAULT_BOUNDS
 
     lure4 = lure_system(hc.Params(K=gain), injection="transom", servos=False)
     est = roa.roa_estimate(lure4, _wide(lure4))
@@ -358,7 +360,7 @@ def test_simulation_check_is_the_single_run_simulator_run_by_run(model, gain, rn
     scale = np.array([1e-3, 1e-3, 1e-2, 1e-2, 1.0, 1.0])[:, None]
     x0 = x_eq + scale * (inside - x_eq)
     t_final = 0.5
-    ch = roa.simulate_starts(lure4, x0, model, mode=mode, t_final=t_final)
+    ch = roa_checks.simulate_starts(lure4, x0, model, mode=mode, t_final=t_final)
     assert set(ch.outcome) >= ({"converged", "diverged"} if mode == "limited"
                                else {"converged", "other"}), list(ch.outcome)
     p = hc.Params(K=gain, actuators=hc.Actuators(mode=mode))
@@ -371,7 +373,7 @@ def test_simulation_check_is_the_single_run_simulator_run_by_run(model, gain, rn
         if servo:
             full[4:6] = K4 @ x
         bounds = {nm: max(DEFAULT_BOUNDS[nm],
-                          abs(eq[i]) + roa.DIVERGE_FACTOR * abs(full[i] - eq[i]))
+                          abs(eq[i]) + roa_checks.DIVERGE_FACTOR * abs(full[i] - eq[i]))
                   for i, nm in enumerate(model.cl_states[:6])}
         try:
             r = model.simulate(p, x0=full, t_final=t_final, record_every=5000, bounds=bounds)
@@ -405,13 +407,13 @@ def test_bad_inputs(lure4):
         roa.roa_estimate("not a system", 1.0)
     with pytest.raises(roa.NoStabilisingSolution, match="\\[0, 0\\]"):
         roa.roa_estimate(lure4, 1.0)                  # no planing on |y| <= 1: beta = 0
-    from hssv_casadi.roa_report import study
+    from hssv_casadi.studies.roa import study
     with pytest.raises(hc.ParameterError, match="y_max"):
         study(None, y_max=-2.0, simulate=False)
 
 
 def test_unstable_gain_is_refused_with_the_reason():
-    from hssv_casadi.roa_report import PAPER
+    from hssv_casadi.paper import PAPER_ROA as PAPER
 
     sys = lure_system(hc.Params(K=PAPER["K"]))
     assert isinstance(sys, LureSystem) and not sys.hurwitz

@@ -5,6 +5,7 @@ sample, the synthesis against the prototype, and the refusals."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -14,6 +15,9 @@ import hssv_casadi as hc
 from hssv_casadi import controllers
 from hssv_casadi.analysis import saturation as sat
 from hssv_casadi.analysis import saturation_synthesis as syn
+from hssv_casadi.analysis.trim import trim
+from hssv_casadi.cli import main
+from hssv_casadi.studies import saturation as chk
 from hssv_casadi.errors import (CertificateBug, LmiInfeasible, LmiSolverFailure, NotStabilising,
                                 ParameterError)
 
@@ -69,8 +73,6 @@ def test_decomposition_is_exact(loops):
 
 def test_trim_and_asymmetric_margin(loops):
     loop = loops["lqr-rate"]
-    from hssv_casadi.analysis.trim import trim
-
     t = trim(hc.Params())
     assert np.allclose(loop.trim_u, t.u)
     dmax = hc.Actuators().delta_max
@@ -90,8 +92,6 @@ def test_numpy_check_rejects_a_wrong_certificate(loops):
 
 
 def test_simulation_check_small_sample(loops):
-    from hssv_casadi import saturation_checks as chk
-
     loop = loops["lqr-rate"]
     c = sat.certify(loop, objective="logdet")
     ck = chk.check(c, loop, n_inside=32, n_boundary=32, seed=1)
@@ -149,10 +149,6 @@ def test_refusals(loops):
 
 
 def test_cli_design_roa_simulate_roundtrip(tmp_path, capsys):
-    import json
-
-    from hssv_casadi.cli import main
-
     k = tmp_path / "K.json"
     assert main(["design", "--saturation", "--decay", "2", "--check-samples", "8",
                  "--out", str(k), "--json"]) == 0
@@ -178,8 +174,6 @@ def test_cli_design_roa_simulate_roundtrip(tmp_path, capsys):
 
 
 def test_anti_windup_synthesis_certified_and_checked(loops):
-    from hssv_casadi import saturation_checks as chk
-
     p = controllers.by_name("ladrc").params()
     r = syn.synthesize_anti_windup(p, objective="box")
     # bounded by |b| (docs/saturation.md §6), and at least as large a certified box

@@ -1,6 +1,6 @@
 """LADRC/LESO design from the linearised model, and the study of the paper's wiring.
 
-Two arrangements (MODEL.md section 6, docs/ladrc.md):
+Two arrangements (docs/model.md §6, docs/ladrc.md):
 
 * **paper** (Figure 9): ``Y = k_Y K_c [x; delta]`` with k_Y = 3 and K_c the cavitator row of
   K; the extra command u goes to the cavitator; p = 2. The true high-frequency gain of Y
@@ -26,14 +26,11 @@ import numpy as np
 
 from .. import layout
 from ..errors import ParameterError
+from ..functions import build
 from ..params import Actuators, Ladrc, Params
+from ..paper import PAPER_B, PAPER_K_Y, PAPER_OMEGA_C, PAPER_OMEGA_O
 from .lqr import augmented_model, lqr_rate_penalty
 
-#: The paper's choice (section 5.1): p = 2, b = 10, omega_c = 6, omega_o = 8, k_Y = 3.
-PAPER_B = 10.0
-PAPER_OMEGA_C = 6.0
-PAPER_OMEGA_O = 8.0
-PAPER_K_Y = 3.0
 
 #: The depth design's weights (docs/ladrc.md): inner LQR on [x; delta] with a tiny depth
 #: weight, unit w and q weights, theta weight 10, rate weight 0.01 per (rad/s)^2.
@@ -46,8 +43,6 @@ DEPTH_INPUT_ROW = (0.0, 1.0)
 
 @lru_cache(maxsize=1)
 def _cl_jac():
-    from ..functions import build
-
     return build()["hssv_cl_jac"]
 
 

@@ -45,11 +45,17 @@ import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+import casadi as ca
+import cvxpy as cp
 import numpy as np
 
 from .. import layout
 from ..errors import LmiInfeasible, LmiSolverFailure, NotStabilising, ParameterError
-from ..params import Actuators, Params
+from ..functions import build
+from ..params import Params
+from .circle import sector
+from .lure import planing_column, transfer_function
+from .trim import trim
 
 #: Objectives of the LMI: max log det W (volume), max scaling of the axis directions, or of a
 #: box (its vertices) spanned by the chosen half-widths.
@@ -70,13 +76,15 @@ SCS_MAX_ITERS = 5000
 SECTOR_SAFETY = 1.0 + 1e-6
 
 
+@lru_cache(maxsize=16)
+def _planing_map(n: int) -> ca.Function:
+    """``hssv_planing`` mapped over n speeds (cached per n)."""
+    return build()["hssv_planing"].map("hssv_planing_sat", "serial", n, [1], [])
+
+
 @lru_cache(maxsize=1)
 def _cl_functions():
     """(rhs, cmd Jacobian) CasADi functions of the closed loop (exact, from the graph)."""
-    import casadi as ca
-
-    from ..functions import build
-
     f = build()["hssv_cl_rhs"]
     n = f.size1_in(0)
     X = ca.SX.sym("x", n)
@@ -173,13 +181,10 @@ class SaturatedLoop:
 
     def psi(self, y) -> np.ndarray:
         """psi(y) = -(Fp(w_eq + y) - Fp(w_eq)) [N] on the symbolic planing force."""
-        from .lure import _planing_batch
-        from ..functions import build
-
         y = np.atleast_1d(np.asarray(y, float))
         p = self.params.to_vector()
         f_eq = float(build()["hssv_planing"](self.w_eq, p)[0])
-        vals = np.asarray(_planing_batch(y.size)(self.w_eq + y.reshape(1, -1), p)[0]).ravel()
+        vals = np.asarray(_planing_map(y.size)(self.w_eq + y.reshape(1, -1), p)[0]).ravel()
         return -(vals - f_eq).reshape(y.shape)
 
     def full_state(self, x) -> np.ndarray:
@@ -226,8 +231,6 @@ def saturated_loop(params: Params, *, name: str = "", trim_point=None) -> Satura
 
     Raises ParameterError for a trim beyond the angle limits, or when no equilibrium is found.
     """
-    from .trim import trim
-
     if not isinstance(params, Params):
         raise ParameterError("params", params, "a hssv_casadi.Params")
     tp = trim_point if trim_point is not None else trim(params)
@@ -271,8 +274,6 @@ def saturated_loop(params: Params, *, name: str = "", trim_point=None) -> Satura
     E = np.zeros((nu, n))
     E[:, nx:nx + nu] = np.eye(nu)
     B_cmd = E.T * om
-    from .lure import planing_column
-
     col = np.zeros(n)
     col[:nx] = planing_column(params)
     C = np.zeros(n)
@@ -418,7 +419,7 @@ def display_intercepts(ic: dict) -> dict:
     return out
 
 
-def _scales(names) -> np.ndarray:
+def state_scales(names) -> np.ndarray:
     """State scales of the scaled LMI (conditioning only; the certificate is unscaled)."""
     s = {"z": 1.0, "w": 1.0, "q": 1.0, "theta": 0.1, "delta_c": 0.1, "delta_f": 0.1,
          "zhat1": 1.0, "zhat2": 1.0, "zhat3": 10.0, "zhat4": 100.0}
@@ -482,14 +483,6 @@ def check_certificate(loop, P, Kv, G1, G2, T1, T2, tau, beta, y_max, alpha, A=No
     return res
 
 
-def _cp():
-    try:
-        import cvxpy as cp
-    except ImportError as exc:   # pragma: no cover - a pinned dependency
-        raise LmiSolverFailure(f"cvxpy is not installed ({exc}): `make setup`") from None
-    return cp
-
-
 def planing_sector(loop: SaturatedLoop, planing: str, y_max: float | None) -> tuple[float, float]:
     """(beta, y_max) of the planing treatment: the slab (beta = 0 up to the onset) or the
     sector [0, beta] of psi on |w - w_eq| <= y_max (beta from circle.sector, times
@@ -502,8 +495,6 @@ def planing_sector(loop: SaturatedLoop, planing: str, y_max: float | None) -> tu
             raise ParameterError("y_max", y_max, f"in (0, {onset:.6g}] m/s for the slab "
                                                  "(below the planing onset)")
         return 0.0, float(onset if y_max is None else y_max)
-    from .circle import sector
-
     if y_max is None or not math.isfinite(float(y_max)) or float(y_max) <= 0:
         raise ParameterError("y_max", y_max, "a number > 0 [m/s] for the planing sector")
     s = sector(loop.psi, float(y_max))
@@ -543,9 +534,8 @@ def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
     """The cvxpy problem (scaled coordinates) and a function returning the solution's
     P-form quantities. For ``synthesis`` the command law Kv is a variable (Y_K = Kv W) and
     ``loop.A`` must be the loop without feedback (the command enters via loop.B_cmd)."""
-    cp = _cp()
     n, nu = loop.n, len(loop.omega)
-    D = _scales(loop.state_names)
+    D = state_scales(loop.state_names)
     Di = 1.0 / D
     A = Di[:, None] * loop.A * D[None, :]
     Bc = Di[:, None] * loop.B_cmd
@@ -657,8 +647,8 @@ def lmi_problem(loop: SaturatedLoop, *, alpha: float, beta: float, y_max: float,
     return prob, extract, dirs
 
 
-def _solve(prob, solver):
-    cp = _cp()
+def solve_problem(prob, solver=None):
+    """Solve with ``solver`` or Clarabel then SCS: (solver, status, seconds)."""
     order = [solver] if solver else list(SOLVERS)
     last = None
     for s in order:
@@ -746,7 +736,7 @@ MARGIN_RETRIES = 3
 
 def _finish(loop, prob, extract, dirs, solver, alpha, beta, ym, planing, objective, A=None,
             what="the loop", spent=0.0):
-    s, status, dt = _solve(prob, solver)
+    s, status, dt = solve_problem(prob, solver)
     if status.startswith("infeasible"):
         raise LmiInfeasible(f"no certified ellipsoid for {loop.name or what}: the LMI is "
                             f"infeasible ({s}: {status}; alpha = {alpha:g} 1/s, planing "
@@ -770,8 +760,6 @@ def circle_beta_max(loop: SaturatedLoop, n: int = 4000) -> float:
     """sup beta with Re[1 + beta G(j omega)] > 0 for all omega, G = C (sI - A)^-1 (-B3) the
     linear part from psi to w - w_eq: the circle criterion, necessary for the decrease LMI
     with the planing sector (it is the LMI's psi block as the ellipsoid shrinks to x_eq)."""
-    from .lure import transfer_function
-
     G = transfer_function(loop.A, -loop.B_planing, loop.C)
     lam = np.abs(np.linalg.eigvals(loop.A))
     lam = lam[lam > 0]

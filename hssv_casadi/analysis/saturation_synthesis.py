@@ -100,7 +100,7 @@ def synthesize(base: Params | None = None, *, alpha: float = 2.0, objective: str
                                           objective=objective, directions=directions,
                                           synthesis=True, pole_radius=pole_radius,
                                           alpha_linear=alpha)
-    s, status, dt = sat._solve(prob, solver)
+    s, status, dt = sat.solve_problem(prob, solver)
     if status.startswith("infeasible"):
         raise LmiInfeasible(f"no state feedback certifies a region with decay rate alpha = "
                             f"{alpha:g} 1/s (planing {planing}, |w - w_eq| <= {ym:.4g} m/s"
@@ -219,7 +219,7 @@ def synthesize_anti_windup(params: Params, *, objective: str = "box", directions
                                               objective=objective, directions=directions,
                                               anti_windup=True, margin=margin,
                                               aw_bound=aw_bound)
-        s, status, dt = sat._solve(prob, solver)
+        s, status, dt = sat.solve_problem(prob, solver)
         if status.startswith("infeasible"):
             raise LmiInfeasible(f"the anti-windup LMI is infeasible ({s}: {status})")
         try:

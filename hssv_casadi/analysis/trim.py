@@ -5,7 +5,7 @@ Level flight means z' = 0 and w' = q' = theta' = 0. With q = 0 this is
 for u = [delta_c, delta_f] (the plant is affine in u). The free choice is the body-normal
 velocity w (equivalently the pitch angle theta = w/V):
 
-* ``w = 0`` (the default): no planing, theta = 0: the trim of MODEL.md section 3.
+* ``w = 0`` (the default): no planing, theta = 0: the trim of docs/model.md §3.
 * ``|w|`` above the planing onset: the transom rides on the cavity wall and the planing force
   carries part of the weight; such trims exist only where the cavity allows contact, and
   their Jacobians are exact (one-sided only exactly at the onset, which is refused).
@@ -26,7 +26,7 @@ import numpy as np
 from .. import layout
 from ..errors import ParameterError
 from ..functions import build
-from ..params import Params, Vehicle
+from ..params import Params
 from .linearize import plant_jacobians, plant_rhs_value
 
 
@@ -85,7 +85,7 @@ def trim(params: Params | None = None, w: float = 0.0) -> TrimPoint:
     Parameters
     ----------
     params : Params (its vehicle gives V, sigma, the convention; its actuators the limits)
-    w : body-normal velocity of the cavitator [m/s]; 0 gives the no-planing trim of MODEL.md
+    w : body-normal velocity of the cavitator [m/s]; 0 gives the no-planing trim of docs/model.md
         section 3; |w| > ``Vehicle.planing_onset_w`` a trim in planing contact
 
     Raises
@@ -158,7 +158,8 @@ def planing_trims(params: Params | None = None, n: int = 9, w_max: float = 5.0
     return [trim(params, w) for w in ws]
 
 
-def vehicle_at(V: float, sigma: float, convention: str = "consistent",
-               base: Vehicle | None = None) -> Vehicle:
-    """``base`` (default :class:`Vehicle`) at another speed and cavitation number."""
-    return dataclasses.replace(base or Vehicle(), V=V, sigma=sigma, convention=convention)
+def level_trim(params: Params) -> dict:
+    """Level-flight trim as a dict: ``{"delta_c": rad, "delta_f": rad, "within_limits":
+    bool}`` of :func:`trim` (what ``hssv linearize`` prints)."""
+    t = trim(params)
+    return {"delta_c": t.delta_c, "delta_f": t.delta_f, "within_limits": t.within_limits}

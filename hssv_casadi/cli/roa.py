@@ -6,36 +6,35 @@ import json
 import sys
 from pathlib import Path
 
+import dataclasses
+import time
+
 import numpy as np
+
+from ..analysis.saturation import OBJECTIVES, PLANING_MODES
+from ..errors import ParameterError
+from ..files import atomic_write_json, atomic_write_text, jsonable
+from ..report import saturation as sat_report
+from ..report.roa import markdown, summary, write_figures
+from ..runtime.batch import load_batch
+from ..studies import saturation as sc
+from ..studies.roa import study
+from .common import read_gain, vehicle, vehicle_args
 
 
 def cmd_roa(args) -> int:
     if args.limits:
         return cmd_roa_limits(args)
     if args.controller or args.objective or args.planing:
-        from .errors import ParameterError
-
         raise ParameterError("--controller/--objective/--planing", "given",
                              "only with --limits (the servo-limit certificates)")
     if args.t_final is None:
         args.t_final = 4.0
-    from .io import _jsonable, atomic_write_json, atomic_write_text
-    from .params import Vehicle
-    from .roa_report import markdown, study, summary, write_figures
-
-    vehicle = Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
-    K = None
-    if args.gain_file:
-        data = json.loads(Path(args.gain_file).read_text())
-        K = np.asarray(data["K"] if isinstance(data, dict) else data, dtype=float)
-    elif args.gain:
-        K = np.asarray(json.loads(args.gain), dtype=float)
+    K = read_gain(args)
     model = None
     if args.samples > 0 or args.grid > 0:
-        from .batch import load_batch
-
         model = load_batch()
-    st = study(model, K=K, vehicle=vehicle, y_max=args.y_max, n_inside=args.samples,
+    st = study(model, K=K, vehicle=vehicle(args), y_max=args.y_max, n_inside=args.samples,
                n_boundary=args.samples, grid_n=args.grid, seed=args.seed,
                t_final=args.t_final, simulate=args.samples > 0 or args.grid > 0)
     out = summary(st)
@@ -47,20 +46,16 @@ def cmd_roa(args) -> int:
         print(f"wrote {d / 'roa.md'}, {d / 'roa_summary.json'} and {len(figs)} figures",
               file=sys.stderr if args.json else sys.stdout)
     if args.json or not args.out:
-        print(json.dumps(_jsonable(out), indent=2))
+        print(json.dumps(jsonable(out), indent=2))
     return 0
 
 
 def register(subparsers) -> None:
     """Add ``hssv roa`` to the ``hssv`` command."""
-    from .params import CONVENTIONS, Vehicle
-
     r = subparsers.add_parser(
         "roa", help="circle criterion, Riccati ROA estimate (paper Eqs. 33-38) and its check "
                     "by simulation")
-    r.add_argument("--speed", type=float, default=Vehicle().V, help="V [m/s]")
-    r.add_argument("--sigma", type=float, default=Vehicle().sigma, help="cavitation number")
-    r.add_argument("--convention", choices=tuple(CONVENTIONS), default="consistent")
+    vehicle_args(r)
     r.add_argument("--gain", help="K as JSON, 2x4 or 2x6 (default: the project's "
                                   "pole-placement gain)")
     r.add_argument("--gain-file", help="JSON file with K (a list, or an object with key K)")
@@ -83,8 +78,6 @@ def register(subparsers) -> None:
 
 # --- hssv roa --limits: certified regions with the servo limits (docs/saturation.md) ------
 def _register_limits(r) -> None:
-    from .analysis.saturation import OBJECTIVES, PLANING_MODES
-
     g = r.add_argument_group("with the servo limits (--limits, docs/saturation.md)")
     g.add_argument("--limits", action="store_true",
                    help="certified regions with the 20 deg / 600 deg/s servo limits about the "
@@ -101,36 +94,26 @@ def _register_limits(r) -> None:
 
 
 def cmd_roa_limits(args) -> int:
-    import dataclasses
-    import time
-
-    from . import saturation_checks as sc
-    from .errors import ParameterError
-    from .io import _jsonable, atomic_write_json, atomic_write_text
-    from .params import Vehicle
-
     if args.gain is not None:
         raise ParameterError("--gain", args.gain, "--gain-file with --limits")
     if args.samples < 0 or args.grid < 0:
         raise ParameterError("--samples/--grid", (args.samples, args.grid), "integers >= 0")
-    vehicle = Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
+    veh = vehicle(args)
     t_final = sc.T_FINAL if args.t_final is None else float(args.t_final)
     if not t_final > 0:
         raise ParameterError("--t-final", args.t_final, "a horizon > 0 [s]")
     if args.gain_file and args.controller:
         raise ParameterError("--controller", args.controller, "not with --gain-file")
     if args.gain_file:
-        loops = [(args.gain_file, sc.gain_file_loop(args.gain_file, vehicle))]
+        loops = [(args.gain_file, sc.gain_file_loop(args.gain_file, veh))]
     elif args.controller:
         if args.controller not in sc.SHIPPED:
             raise ParameterError("--controller", args.controller, f"one of {sc.SHIPPED}")
-        loops = sc.shipped_loops(vehicle, (args.controller,))
+        loops = sc.shipped_loops(veh, (args.controller,))
     else:
-        loops = sc.shipped_loops(vehicle)
+        loops = sc.shipped_loops(veh)
     model = None
     if args.samples > 0 or args.grid > 0:
-        from .batch import load_batch
-
         model = load_batch()
     planing = args.planing or "both"
     t0 = time.perf_counter()
@@ -147,20 +130,16 @@ def cmd_roa_limits(args) -> int:
            "limits": {"delta_max_deg": float(np.degrees(loops[0][1].params.actuators.delta_max)),
                       "rate_max_deg_s": float(np.degrees(loops[0][1].params.actuators.rate_max))}}
     if args.out:
-        from .saturation_report import markdown, write_figures
-
         d = Path(args.out)
-        figs = write_figures(studies, d)
+        figs = sat_report.write_figures(studies, d)
         atomic_write_json(d / "roa_limits.json", out)
-        atomic_write_text(d / "roa_limits.md", markdown(studies, figs))
+        atomic_write_text(d / "roa_limits.md", sat_report.markdown(studies, figs))
         print(f"wrote {d / 'roa_limits.md'}, {d / 'roa_limits.json'} and {len(figs)} figures",
               file=sys.stderr if args.json else sys.stdout)
     if args.json:
-        print(json.dumps(_jsonable(out), indent=2))
+        print(json.dumps(jsonable(out), indent=2))
     elif not args.out:
-        from .saturation_report import text_table
-
-        print(text_table(studies))
+        print(sat_report.text_table(studies))
     bad = [s.name for s in studies for c in s.checks.values() if not c.passed]
     if bad:
         print(f"hssv: certificate bug: certified starts did not converge for {bad}",

@@ -17,10 +17,19 @@ import sys
 
 import numpy as np
 
-from .analysis.placement import PAPER_POLES, PLACEMENT_METHODS
-from .errors import ParameterError
-from .io import _jsonable, atomic_write_json
-from .params import CONVENTIONS, Params, Vehicle
+from ..analysis.linearize import plant_jacobians
+from ..analysis.placement import PLACEMENT_METHODS, robust_place
+from ..analysis.robustness import operating_point_sweep, perturbation_study
+from ..analysis.saturation import OBJECTIVES, PLANING_MODES, display_intercepts
+from ..analysis.saturation_synthesis import synthesize, tradeoff
+from ..analysis.trim import trim
+from ..errors import ParameterError
+from ..files import atomic_write_json, jsonable
+from ..paper import PAPER_POLES
+from ..params import Params
+from ..runtime.batch import load_batch
+from ..studies import saturation as sc
+from .common import vehicle, vehicle_args
 
 
 def _pole(text: str) -> complex:
@@ -39,9 +48,7 @@ def register(subparsers) -> None:
     d.add_argument("--poles", type=_pole, nargs="+", default=list(PAPER_POLES),
                    help="closed-loop poles [1/s] (default: the paper's -5 -15 -58 -178); "
                         "complex ones quoted with a leading space: ' -2+3j'")
-    d.add_argument("--speed", type=float, default=Vehicle().V, help="V [m/s]")
-    d.add_argument("--sigma", type=float, default=Vehicle().sigma, help="cavitation number")
-    d.add_argument("--convention", choices=tuple(CONVENTIONS), default="consistent")
+    vehicle_args(d)
     d.add_argument("--method", choices=PLACEMENT_METHODS, default="robust",
                    help="which gain is written as K (all are computed and compared)")
     d.add_argument("--starts", type=int, default=8, help="random starts of the robust search")
@@ -61,12 +68,8 @@ def register(subparsers) -> None:
 
 def design_payload(args) -> dict:
     """The design as a JSON-ready dict (``K`` is the chosen method's gain)."""
-    from .analysis.linearize import plant_jacobians
-    from .analysis.placement import robust_place
-    from .analysis.trim import trim
-
-    vehicle = Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
-    params = Params(vehicle=vehicle)
+    v = vehicle(args)
+    params = Params(vehicle=v)
     A, B = plant_jacobians(params)
     res = robust_place(A, B, args.poles, n_random_starts=args.starts, seed=args.seed,
                        strict=False)
@@ -82,11 +85,9 @@ def design_payload(args) -> dict:
     out["K_rows"] = ["delta_c", "delta_f"]
     out["K_columns"] = ["z", "w", "q", "theta"]
     out["sign_convention"] = "delta_cmd = +K x; A + B K has the poles"
-    out["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
+    out["vehicle"] = {"V": v.V, "sigma": v.sigma, "convention": v.convention}
     out["trim"] = trim(params).as_dict()
     if args.robustness:
-        from .analysis.robustness import perturbation_study
-
         gains = {"robust": np.asarray(out["robust_K"])}
         yt = res.baseline("scipy YT")
         if yt.K is not None:
@@ -95,8 +96,6 @@ def design_payload(args) -> dict:
                                    n_samples=args.samples, seed=args.seed)
         out["robustness"] = {k: v.summary() for k, v in study.items()}
     if args.sweep:
-        from .analysis.robustness import operating_point_sweep
-
         sw = operating_point_sweep(poles=args.poles, convention=args.convention,
                                    seed=args.seed)
         out["sweep"] = {"rows": sw.rows(), "failures": [list(f) for f in sw.failures]}
@@ -144,7 +143,7 @@ def cmd_design(args) -> int:
     if args.out:
         atomic_write_json(args.out, out)
     if args.json:
-        print(json.dumps(_jsonable(out), indent=2))
+        print(json.dumps(jsonable(out), indent=2))
     else:
         _print_text(out)
     if args.method == "robust" and not out["accepted"]:
@@ -156,8 +155,6 @@ def cmd_design(args) -> int:
 # --- hssv design --saturation: a state feedback maximising the certified region with the
 # servo limits (docs/saturation.md §3) ------------------------------------------------------
 def _register_saturation(d) -> None:
-    from .analysis.saturation import OBJECTIVES, PLANING_MODES
-
     g = d.add_argument_group("with the servo limits (--saturation, docs/saturation.md)")
     g.add_argument("--saturation", action="store_true",
                    help="synthesise K on [x; delta] maximising the certified region with the "
@@ -181,17 +178,14 @@ def _register_saturation(d) -> None:
 
 def saturation_payload(args) -> dict:
     """The synthesised law, its certificate, the check's counts (JSON-ready)."""
-    from . import saturation_checks as sc
-    from .analysis.saturation_synthesis import synthesize, tradeoff
-
     if args.check_samples < 0:
         raise ParameterError("--check-samples", args.check_samples, "an integer >= 0")
-    vehicle = Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
-    base = Params(vehicle=vehicle)
+    veh = vehicle(args)
+    base = Params(vehicle=veh)
     kw = dict(objective=args.objective, planing=args.planing, y_max=args.y_max)
     r = synthesize(base, alpha=args.decay, alpha_region=args.region_decay, **kw)
     out = r.law()
-    out["vehicle"] = {"V": vehicle.V, "sigma": vehicle.sigma, "convention": vehicle.convention}
+    out["vehicle"] = {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}
     out["design"] = {"decay_floor": r.alpha, "region_decay": r.alpha_region,
                      "objective": r.objective, "planing": r.planing,
                      "pole_radius": r.pole_radius,
@@ -201,8 +195,6 @@ def saturation_payload(args) -> dict:
     out["targets"] = {"z_m": 3.0, "w_m_s": 1.5, "theta_deg": 5.0,
                       "prototype": {"z_m": 2.1, "w_m_s": 1.18, "theta_deg": 3.3}}
     if args.check_samples > 0:
-        from .batch import load_batch
-
         ck = sc.check(r.certificate, r.loop, n_inside=args.check_samples,
                       n_boundary=args.check_samples, model=load_batch())
         out["simulation_check"] = ck.counts()
@@ -216,10 +208,8 @@ def cmd_design_saturation(args) -> int:
     if args.out:
         atomic_write_json(args.out, out)
     if args.json:
-        print(json.dumps(_jsonable(out), indent=2))
+        print(json.dumps(jsonable(out), indent=2))
     else:
-        from .analysis.saturation import display_intercepts
-
         ic = display_intercepts(out["certificate"]["intercepts"])
         print(f"K (rows [delta_c, delta_f], columns [z, w, q, theta, delta_c, delta_f]; "
               f"delta_cmd = delta_ff + K (x - x_ref)), alpha >= {args.decay:g} 1/s:")

@@ -9,15 +9,23 @@ A start inside a certified region that does not converge is a bug in the certifi
 
 from __future__ import annotations
 
+import json
 import math
+import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from . import layout
-from .analysis.roa import CONVERGED_TOL, DIVERGE_FACTOR
-from .analysis.saturation import SaturatedLoop, SaturationCertificate
-from .errors import CertificateBug, ParameterError
+from .. import controllers, layout
+from ..analysis import saturation as sat
+from ..analysis.saturation import SaturatedLoop, SaturationCertificate, saturated_loop
+from ..analysis.saturation_synthesis import synthesize, synthesize_anti_windup, tradeoff
+from ..errors import CertificateBug, CertificateError, ParameterError
+from ..params import Params
+from ..runtime.batch import BatchModel, load_batch
+from ..runtime.checks import DEFAULT_BOUNDS
+from .roa_checks import CONVERGED_TOL, DIVERGE_FACTOR
 
 #: Horizon of the checks [s] and step [s] (RK4 as every simulation of the project).
 T_FINAL = 10.0
@@ -32,9 +40,6 @@ def simulate(loop: SaturatedLoop, x0s, *, model=None, t_final: float = T_FINAL,
              dt: float = DT, threads: int = 2) -> np.ndarray:
     """Outcome ("converged" | "diverged" | "other") of each start (rows of loop states),
     simulated in one batch call with the loop's Params (limited servos, trim law)."""
-    from .batch import BatchModel, load_batch
-    from .simulate import DEFAULT_BOUNDS
-
     x0s = np.atleast_2d(np.asarray(x0s, float))
     if x0s.ndim != 2 or x0s.shape[1] != loop.n:
         raise ParameterError("x0s", f"array of shape {x0s.shape}", f"(m, {loop.n}) states "
@@ -239,11 +244,6 @@ def design_study(name: str, loop: SaturatedLoop, *, objective: str = "logdet",
     ``n_samples`` starts inside and on 0.99 x the boundary, map the empirical region around
     the slab certificate (``grid`` x ``grid`` per slice; 0: none). ``strict``: a failed
     simulation check raises CertificateBug (else it is only reported)."""
-    import time
-
-    from .analysis import saturation as sat
-    from .errors import CertificateError
-
     certs, checks, errors, timing = {}, {}, {}, {}
     t0 = time.perf_counter()
     try:
@@ -287,10 +287,6 @@ SHIPPED = ("pp", "pp-slow", "lqr-rate", "ladrc")
 
 def shipped_loops(vehicle=None, names=SHIPPED) -> list:
     """[(label, SaturatedLoop)] of the shipped designs flown about the trim."""
-    from . import controllers
-    from .analysis.saturation import saturated_loop
-    from .params import Params
-
     out = []
     for n in names:
         c = controllers.by_name(n, vehicle)
@@ -302,9 +298,6 @@ def shipped_loops(vehicle=None, names=SHIPPED) -> list:
 def gain_file_law(path) -> dict:
     """K (and delta_ff, x_ref if present) from a gain file (a list, or an object with key K),
     refused by name when malformed."""
-    import json
-    from pathlib import Path
-
     try:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError) as exc:
@@ -327,9 +320,6 @@ def gain_file_law(path) -> dict:
 def gain_file_loop(path, vehicle=None):
     """The loop of a gain file, flown about the trim; a delta_ff / x_ref in the file must be
     the trim's (the certificate is about the trim)."""
-    from .analysis.saturation import saturated_loop
-    from .params import Params
-
     law = gain_file_law(path)
     base = Params(vehicle=vehicle) if vehicle is not None else Params()
     loop = saturated_loop(Params(vehicle=base.vehicle, K=law["K"]), name=str(path))
@@ -347,3 +337,78 @@ def gain_file_loop(path, vehicle=None):
 
 
 __all__ += ["SHIPPED", "shipped_loops", "gain_file_law", "gain_file_loop"]
+
+
+# --------------------------------------------------------------------------------------------
+# The study behind the `make reproduce` section (report/saturation.py renders it)
+
+#: Empirical map of the report: grid points per slice axis, scan points per axis side.
+REPORT_GRID = 13
+REPORT_SCAN = 24
+#: The issue's targets and the prototype's numbers (intercepts about x_eq) [m, m/s, rad].
+TARGETS = {"z": 3.0, "w": 1.5, "theta": math.radians(5.0)}
+PROTOTYPE = {"z": 2.1, "w": 1.18, "theta": math.radians(3.3)}
+#: Syntheses at alpha = 2 shown: strict (the decay on the whole region) for each objective,
+#: and the relaxed reading (the linear part at 2 1/s, the region at a smaller rate).
+SYNTHESIS_CASES = (("strict, box", {"objective": "box"}), ("strict, axes", {"objective": "axes"}),
+                   ("strict, logdet", {"objective": "logdet"}),
+                   ("region 0.5 1/s, box", {"objective": "box", "alpha_region": 0.5}),
+                   ("region 0.25 1/s, box", {"objective": "box", "alpha_region": 0.25}))
+TRADEOFF_ALPHAS = (0.5, 1.0, 1.5, 2.0, 3.0)
+#: Depth offsets [m] of the anti-windup's recovery test (no trim feed-forward: the headline's
+#: conditions), limited servos, 10 s.
+AW_DEPTH_OFFSETS = (0.2, 0.5, 1.0, 2.0, 3.0, 4.0)
+
+
+@dataclass
+class SaturationStudy:
+    """Everything the report's saturation section shows."""
+
+    studies: list
+    synthesis: list          # rows {case, intercepts, alpha_region, solve_time_s, ...}
+    tradeoff: list
+    anti_windup: dict        # {"result": AntiWindupResult, "recovery": {name: [bool]}, ...}
+    elapsed_s: float
+
+
+def saturation_study(model=None) -> SaturationStudy:
+    """Certificates of every shipped design, the synthesised ones and the LADRC with and
+    without anti-windup, each checked by simulation (a failure raises CertificateBug), their
+    empirical regions, the syntheses against the targets and the trade-off curve."""
+    t0 = time.perf_counter()
+    bm = model if isinstance(model, BatchModel) else \
+        load_batch(None if model is None else getattr(model, "directory", model))
+    kw = {"model": bm, "grid": REPORT_GRID, "scan": REPORT_SCAN}
+    studies = [design_study(n, lp, **kw) for n, lp in shipped_loops()]
+    syn = []
+    for label, opts in SYNTHESIS_CASES:
+        r = synthesize(alpha=2.0, **opts)
+        syn.append({"case": label, "intercepts": r.certificate.intercepts(),
+                    "alpha_region": r.alpha_region,
+                    "solve_time_s": r.synthesis_certificate.solve_time_s,
+                    "max_real_pole": float(np.max(r.loop.poles.real)), "K": r.K.tolist(),
+                    "result": r})
+    studies.append(design_study("sat-lmi (alpha 2, box)", syn[0]["result"].loop,
+                                objective="box", alpha=2.0, **kw))
+    studies.append(design_study("sat-lmi relaxed (lin. 2, region 0.5)", syn[3]["result"].loop,
+                                objective="box", alpha=0.5, sector=False, **kw))
+    c = controllers.ladrc()
+    aw = synthesize_anti_windup(c.params(), objective="box")
+    studies.append(design_study("ladrc-depth (box)", aw.loop_without, objective="box",
+                                sector=False, **kw))
+    studies.append(design_study("ladrc-depth-aw (box)", aw.loop, objective="box",
+                                sector=False, **kw))
+    x0 = np.zeros((len(AW_DEPTH_OFFSETS), len(bm.cl_states)))
+    x0[:, 0] = AW_DEPTH_OFFSETS
+    rec = {}
+    for name, p in (("ladrc-depth", c.params()), ("ladrc-depth-aw", aw.params(c.params()))):
+        res = bm.run(p, x0, t_final=10.0, settling=False)
+        ok = (~res.diverged) & (np.abs(res.x_final[:, 0]) < 1e-3)
+        rec[name] = [bool(v) for v in ok]
+    trade = tradeoff(alphas=TRADEOFF_ALPHAS, objective="box")
+    return SaturationStudy(studies, syn, trade,
+                           {"result": aw, "recovery": rec, "depth_offsets_m": AW_DEPTH_OFFSETS},
+                           time.perf_counter() - t0)
+
+
+__all__ += ["saturation_study", "SaturationStudy", "TARGETS", "PROTOTYPE", "AW_DEPTH_OFFSETS"]
