@@ -19,8 +19,7 @@ B2 = -E^T, B3 = -(planing column). :meth:`SaturatedLoop.decomposition_residual` 
 identity against the symbolic closed loop with the limits on.
 
 The certificate (§2): the generalized sector condition (Gomes da Silva & Tarbouriech 2005;
-Tarbouriech, Garcia, Gomes da Silva & Queinnec 2011, Lemma 1.6 and §3.4 for the nested
-position-and-rate case): phi^T T (phi - v + G dx) <= 0 wherever |G_i dx| <= u0_i. With
+Tarbouriech, Garcia, Gomes da Silva & Queinnec 2011; nested position-and-rate case): phi^T T (phi - v + G dx) <= 0 wherever |G_i dx| <= u0_i. With
 W = P^-1, S1 = T1^-1, S2 = T2^-1 (diagonal), Y1 = G1 W, Y2 = G2 W, s3 = 1/tau the decrease
 condition V' <= -2 alpha V on the ellipsoid {dx^T P dx <= 1} is the LMI (:func:`_decay_lmi`)
 
