@@ -31,9 +31,9 @@ def lyapunov_baseline(loop):
     """The plain Lyapunov LMI of the same loop, same scaling as the certificate's."""
     import cvxpy as cp
 
-    from hssv_casadi.analysis.saturation import _scales
+    from hssv_casadi.analysis.saturation import state_scales
 
-    D = _scales(loop.state_names)
+    D = state_scales(loop.state_names)
     A = loop.A * D[None, :] / D[:, None]
     n = A.shape[0]
     W = cp.Variable((n, n), symmetric=True)
