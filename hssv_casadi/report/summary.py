@@ -20,6 +20,10 @@ DESIGNS = {
     "lqr-rate": "LQR on [x; delta] with a rate penalty",
     "ladrc-paper": "the paper's LADRC wiring, b = 10",
     "ladrc-paper-model-b": "the paper's LADRC wiring, the model's b",
+    "sat-lmi": "state feedback synthesised by LMI for the largest region certified with the "
+               "servo limits (decay 2 1/s), flown about the trim (docs/saturation.md)",
+    "ladrc-depth-aw": "ladrc-depth with the LMI static anti-windup on its LESO "
+                      "(docs/saturation.md §6)",
 }
 
 
