@@ -180,6 +180,11 @@ def saturation_payload(args) -> dict:
     """The synthesised law, its certificate, the check's counts (JSON-ready)."""
     if args.check_samples < 0:
         raise ParameterError("--check-samples", args.check_samples, "an integer >= 0")
+    if not args.decay > 0:
+        raise ParameterError("--decay", args.decay, "a decay rate > 0 [1/s]")
+    if args.region_decay is not None and not 0 <= args.region_decay <= args.decay:
+        raise ParameterError("--region-decay", args.region_decay,
+                             f"a decay rate in [0, --decay = {args.decay:g}] [1/s]")
     veh = vehicle(args)
     base = Params(vehicle=veh)
     kw = dict(objective=args.objective, planing=args.planing, y_max=args.y_max)
