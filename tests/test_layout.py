@@ -29,6 +29,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("runtime",),
     ("analysis",),
     ("controllers", "gains"),
+    ("mpc",),
     ("scenarios", "scenario_files"),
     ("plots", "run_plots"),
     ("studies",),
