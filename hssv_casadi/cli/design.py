@@ -29,7 +29,7 @@ from ..paper import PAPER_POLES
 from ..params import Params
 from ..runtime.batch import load_batch
 from ..studies import saturation as sc
-from .common import vehicle, vehicle_args
+from .common import check_trim, note_ignored, vehicle, vehicle_args
 
 
 def _pole(text: str) -> complex:
@@ -139,9 +139,14 @@ def _print_text(out: dict) -> None:
 def cmd_design(args) -> int:
     if args.saturation:
         return cmd_design_saturation(args)
+    check_trim(Params(vehicle=vehicle(args)))
+    if not args.robustness:
+        note_ignored(args, ("samples", "rel"), "they set the --robustness study, not asked for")
     out = design_payload(args)
     if args.out:
         atomic_write_json(args.out, out)
+        print(f"wrote {args.out}: K ({args.method}) and the design, for `hssv simulate "
+              f"--gain-file {args.out}`", file=sys.stderr if args.json else sys.stdout)
     if args.json:
         print(json.dumps(jsonable(out), indent=2))
     else:
@@ -160,14 +165,16 @@ def _register_saturation(d) -> None:
                    help="synthesise K on [x; delta] maximising the certified region with the "
                         "angle and rate limits, about the level trim")
     g.add_argument("--decay", type=float, default=2.0,
-                   help="decay-rate floor alpha [1/s] (default 2)")
+                   help="decay-rate floor alpha [1/s]")
     g.add_argument("--region-decay", type=float, default=None,
                    help="decay rate required on the whole region (default: --decay, the strict "
                         "reading; smaller: the linear part keeps --decay)")
     g.add_argument("--objective", choices=OBJECTIVES, default="box",
-                   help="box (default: the box z 3 m, w 1.5 m/s, theta 5 deg scaled), axes, "
-                        "or logdet (volume)")
-    g.add_argument("--planing", choices=PLANING_MODES, default="slab")
+                   help="box (the box z 3 m, w 1.5 m/s, theta 5 deg, scaled), axes (each of "
+                        "those half-widths), or logdet (volume)")
+    g.add_argument("--planing", choices=PLANING_MODES, default="slab",
+                   help="planing: the ellipsoid kept below the contact onset (slab), or the "
+                        "planing force as a sector on --y-max")
     g.add_argument("--y-max", type=float, default=None,
                    help="interval abs(w - w_eq) of the planing sector [m/s]")
     g.add_argument("--check-samples", type=int, default=100,

@@ -2,24 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
-from pathlib import Path
-
-import dataclasses
 import time
+from pathlib import Path
 
 import numpy as np
 
 from ..analysis.saturation import OBJECTIVES, PLANING_MODES
 from ..errors import ParameterError
 from ..files import atomic_write_json, atomic_write_text, jsonable
+from ..params import Params
 from ..report import saturation as sat_report
 from ..report.roa import markdown, summary, write_figures
 from ..runtime.batch import load_batch
 from ..studies import saturation as sc
 from ..studies.roa import study
-from .common import read_gain, vehicle, vehicle_args
+from .common import check_trim, read_gain, redesign_note, vehicle, vehicle_args
 
 
 def cmd_roa(args) -> int:
@@ -31,6 +31,9 @@ def cmd_roa(args) -> int:
     if args.t_final is None:
         args.t_final = 4.0
     K = read_gain(args)
+    check_trim(Params(vehicle=vehicle(args)))
+    if K is None:
+        redesign_note(args, "the pole-placement K")
     model = None
     if args.samples > 0 or args.grid > 0:
         model = load_batch()
@@ -67,7 +70,8 @@ def register(subparsers) -> None:
                         "(0: no simulation check)")
     r.add_argument("--grid", type=int, default=17, help="grid points per axis beyond the "
                                                         "estimate (0: none)")
-    r.add_argument("--seed", type=int, default=20221115)
+    r.add_argument("--seed", type=int, default=20221115,
+                   help="seed of the simulated starts (reproducible)")
     r.add_argument("--t-final", type=float, default=None,
                    help="simulated horizon [s] (default 4; 10 with --limits)")
     r.add_argument("--out", help="folder for fig06/fig07 PNGs, roa.md, roa_summary.json")
@@ -90,7 +94,7 @@ def _register_limits(r) -> None:
     g.add_argument("--planing", choices=PLANING_MODES + ("both",), default=None,
                    help="slab below the planing onset, the planing sector, or both (default)")
     g.add_argument("--decay", type=float, default=0.0,
-                   help="decay rate certified on the region [1/s] (default 0)")
+                   help="decay rate certified on the region [1/s]")
 
 
 def cmd_roa_limits(args) -> int:

@@ -25,7 +25,15 @@ from ..runtime.runs import provenance, run_summary, save_run
 from ..scenario_files import load_scenario
 from ..scenarios import Scenario
 from . import mpc as mpc_cli
-from .common import read_gain_with_source, vehicle, vehicle_args
+from .common import check_trim, note_ignored, read_gain_with_source, redesign_note, vehicle, \
+    vehicle_args
+
+#: The options --scenario replaces with the scenario file's (each named in a note when given).
+SCENARIO_IGNORES = ("speed", "sigma", "convention", "controller", "ladrc_preset", "b",
+                    "omega_c", "omega_o", "ref_step", "ref_sin", "gain", "gain_file", "z0",
+                    "x0", "disturbance", "t_final", "dt")
+#: The default controller of ``hssv simulate``: the recommended design (see its --help).
+DEFAULT_CONTROLLER = "ladrc"
 
 
 def _law_offsets(args) -> dict:
@@ -44,6 +52,8 @@ def _simulate_scenario(args):
     """(Scenario, controller label) from --scenario FILE or the command-line options."""
     if args.scenario:
         sc = load_scenario(args.scenario)
+        note_ignored(args, SCENARIO_IGNORES, f"--scenario {args.scenario} sets the vehicle, "
+                     "controller, start and horizon")
         if args.actuators is not None:
             sc = dataclasses.replace(sc, params=dataclasses.replace(
                 sc.params, actuators=Actuators(mode=args.actuators)))
@@ -51,6 +61,8 @@ def _simulate_scenario(args):
                              "description": sc.description}
     v = vehicle(args)
     K, gain_info = read_gain_with_source(args, v)
+    if args.controller is None:  # a gain of one's own is state feedback unless asked otherwise
+        args.controller = "pp" if K is not None else DEFAULT_CONTROLLER
     opts = {}
     if args.controller == "ladrc":
         opts = {"preset": args.ladrc_preset, "b": args.b, "omega_c": args.omega_c,
@@ -59,10 +71,17 @@ def _simulate_scenario(args):
             or args.ladrc_preset != controllers.DEFAULT_LADRC_PRESET:
         raise ParameterError("--controller", args.controller,
                              "ladrc when --b, --omega-c, --omega-o or --ladrc-preset is given")
+    if args.x0 is not None:
+        note_ignored(args, ("z0",), "--x0 gives the whole initial state")
+    if args.controller != "ladrc":
+        note_ignored(args, ("ref_step", "ref_sin"), f"the reference drives the LADRC only, "
+                     f"and --controller {args.controller} has none")
     # the MPC's loop replaces K and the LADRC (hssv_casadi.mpc.loop): the scenario is open loop
     ctrl = controllers.by_name("open-loop" if args.controller in mpc_cli.MPC_CONTROLLERS
                                else args.controller, v, **opts)
     gain = ctrl.K if K is None else K
+    if K is None and args.controller not in ("paper-k", "open-loop", *mpc_cli.MPC_CONTROLLERS):
+        redesign_note(args, "K and the LADRC's b" if args.controller == "ladrc" else "K")
     x0 = args.x0 if args.x0 is not None else [args.z0, 0.0, 0.0, 0.0]
     dist = Disturbance(amplitude=args.disturbance[0], start=args.disturbance[1],
                        width=args.disturbance[2]) if args.disturbance else Disturbance()
@@ -90,6 +109,7 @@ def cmd_simulate(args) -> int:
     sc, label, gain_info = _simulate_scenario(args)
     params = sc.params
     veh = params.vehicle
+    check_trim(params)
     model = load_compiled()
     diverged, mpc_extra = None, {}
     if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS:
@@ -115,6 +135,7 @@ def cmd_simulate(args) -> int:
                       description=sc.description, gain=gain_info) if res is not None else None
     summary = run_summary(res, diverged_at_s=diverged.time_s if diverged else None,
                           extra=extra, provenance_info=prov)
+    written = []
     if args.out:
         out = Path(args.out)
         # the CSV: every 1 ms by default (metrics and the npz keep every recorded step);
@@ -125,8 +146,13 @@ def cmd_simulate(args) -> int:
                 atomic_write_csv(out / "mpc_commands.csv", *mpc_cli.command_table(res))
             save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
                  out / "simulation.png")
+            written += ["trajectory.npz", "trajectory.csv", "simulation.png"]
+        written.append("summary.json")
     if args.json or not args.out:
         print(json.dumps(jsonable(summary), indent=2))
+    if written:
+        print(f"wrote {args.out}: {', '.join(written)}",
+              file=sys.stderr if args.json else sys.stdout)
     if diverged:
         print(f"hssv: {diverged}", file=sys.stderr)
         return 3
@@ -135,6 +161,7 @@ def cmd_simulate(args) -> int:
 
 def cmd_linearize(args) -> int:
     params = Params(vehicle=vehicle(args))
+    check_trim(params)
     A, B = plant_jacobians(params)
     trim = level_trim(params)
     states, inputs = layout.PLANT_STATES, layout.INPUTS
@@ -163,8 +190,12 @@ def cmd_linearize(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    path = reproduce(args.out)
-    print(f"wrote {path}")
+    folder = reproduce(args.out).parent
+    files = [f for f in ("report.md", "report.html", "summary.json", "report_data.npz")
+             if (folder / f).is_file()]
+    n_png = len(list(folder.glob("*.png")))
+    print(f"wrote {folder}: {', '.join(files)}, {n_png} figures"
+          + (", sweeps/" if (folder / "sweeps").is_dir() else ""))
     return 0
 
 
@@ -175,12 +206,19 @@ def register(sub) -> None:
     vehicle_args(s)
     s.add_argument("--scenario", metavar="FILE",
                    help="a scenario TOML file (scenarios/*.toml); other options except "
-                        "--actuators, --out, --json, --record-every are then ignored")
-    s.add_argument("--controller", choices=CONTROLLERS + mpc_cli.MPC_CONTROLLERS, default="pp",
-                   help="pp: robust placement of the paper's poles (default); pp-slow: slower "
-                        "poles; lqr-rate: LQR with a rate penalty; paper-k: the paper's "
-                        "printed K (Eq. 32); ladrc: LADRC (see --ladrc-preset); "
-                        + mpc_cli.HELP)
+                        "--actuators, --out, --json, --record-every are then ignored (a note "
+                        "names those given)")
+    s.add_argument("--controller", choices=CONTROLLERS + mpc_cli.MPC_CONTROLLERS,
+                   default=None,
+                   help="(default: ladrc; with --gain or --gain-file: pp, state feedback with "
+                        "that gain) ladrc: the recommended design: the depth LADRC "
+                        "(--ladrc-preset depth) over a rate-penalised LQR, which stays within "
+                        "the 20 deg / 600 deg/s servo limits; pp: robust placement of the "
+                        "paper's poles, which with --actuators limited diverges at 0.29 s "
+                        "(the paper's point: its rate demand is twice the servo's); pp-slow: "
+                        "slower poles; lqr-rate: LQR with a rate penalty; paper-k: the "
+                        "paper's printed K (Eq. 32, does not place its poles); open-loop: no "
+                        "feedback. K (and b) are designed at --speed/--sigma; " + mpc_cli.HELP)
     mpc_cli.add_arguments(s)
     s.add_argument("--ladrc-preset", choices=LADRC_PRESETS, default=DEFAULT_LADRC_PRESET,
                    help="depth: this project's anti-saturation design (default); paper: "
@@ -197,11 +235,12 @@ def register(sub) -> None:
     s.add_argument("--actuators", choices=ACTUATOR_MODES, default=None,
                    help="servo model (default limited, or the scenario file's)")
     s.add_argument("--z0", type=float, default=0.05, help="initial depth offset [m]")
-    s.add_argument("--x0", type=float, nargs=4, metavar=("Z", "W", "Q", "THETA"))
+    s.add_argument("--x0", type=float, nargs=4, metavar=("Z", "W", "Q", "THETA"),
+                   help="initial plant state [m, m/s, rad/s, rad] (replaces --z0)")
     s.add_argument("--disturbance", type=float, nargs=3, metavar=("AMP", "START", "WIDTH"),
                    help="pulse on w' [m/s^2], start [s], width [s]")
-    s.add_argument("--t-final", type=float, default=2.0, help="[s]")
-    s.add_argument("--dt", type=float, default=1e-4, help="RK4 step [s]")
+    s.add_argument("--t-final", type=float, default=2.0, help="simulated horizon [s]")
+    s.add_argument("--dt", type=float, default=1e-4, help="fixed RK4 step [s]")
     s.add_argument("--record-every", type=int, default=None, metavar="K",
                    help="record every K-th RK4 step (metrics, trajectory.npz and .csv). "
                         "Default: every step for the metrics and the npz, trajectory.csv "
@@ -215,9 +254,11 @@ def register(sub) -> None:
     lin.add_argument("--order", choices=("paper", "benchmark"), default="paper",
                      help="paper: [z, w, q, theta]/[delta_c, delta_f]; benchmark: "
                           "[z, theta, w, q]/[delta_f, delta_c]")
-    lin.add_argument("--json", action="store_true")
+    lin.add_argument("--json", action="store_true", help="print A, B, eigenvalues and trim "
+                                                          "as JSON")
     lin.set_defaults(func=cmd_linearize)
 
     r = sub.add_parser("reproduce", help="the paper's scenarios: figures, tables, report")
-    r.add_argument("--out", default="results")
+    r.add_argument("--out", default="results", help="folder for report.md, summary.json, "
+                                                     "the figures and the sweeps")
     r.set_defaults(func=cmd_reproduce)
