@@ -1,9 +1,11 @@
 """Bad input is refused by name before any work; stale, missing or foreign libraries too."""
 
+import hashlib
 import json
 import math
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,7 +55,7 @@ def test_bad_actuators(kwargs, match):
 @pytest.mark.parametrize("kwargs, match", [
     (dict(b=0.0), r"Ladrc\.b = 0\.0 .*!= 0"),
     (dict(omega_o=-1.0), r"Ladrc\.omega_o"),
-    (dict(order=0), r"Ladrc\.order = 0 .*integer >= 1"),
+    (dict(order=0), r"Ladrc\.order = 0 .*integer from 1 to 6"),
     (dict(output_row=[1, 2]), r"Ladrc\.output_row .*6 numbers"),
     (dict(enabled="yes"), r"Ladrc\.enabled = 'yes'"),
 ])
@@ -99,8 +101,21 @@ def test_bad_exogenous():
     (dict(dt=0.0), r"dt = 0\.0 .*> 0"),
     (dict(dt=-1e-4), r"dt = -0\.0001"),
     (dict(dt=3e-4, t_final=1.0), r"dt = 0\.0003 .*divides"),
-    (dict(t_final=0.0), r"t_final - t0 = 0\.0"),
-    (dict(t_final=float("nan")), r"t_final - t0 = nan"),
+    (dict(t_final=0.0), r"t_final = 0\.0 .*a time > t0"),
+    (dict(t_final=float("nan")), r"t_final = nan .*finite"),
+    (dict(t_final=None), r"t_final = None .*not NoneType"),
+    (dict(t_final="2"), r"t_final = '2' .*not str"),
+    (dict(dt=5e-324), r"dt = 5e-324 .*>= 1e-12"),
+    (dict(dt=1e-9, t_final=2.0), r"record_every = 1 .*memory budget of 4 GiB.*asks for \d+ GiB"),
+    (dict(t_final=1e12, dt=1e-12 * 4), r"dt = 4e-12 .*C long"),
+    (dict(t_final=1e6, record_every=10**19), r"record_every = 10000000000000000000 .*C long"),
+    (dict(record_every=True), r"record_every = True"),
+    (dict(record_every=2.0), r"record_every = 2\.0"),
+    (dict(bounds={"zz": 1}), r"bounds key = 'zz' .*one of"),
+    (dict(bounds={1: 1}), r"bounds key = 1 "),
+    (dict(x0=[0.05, "0", 0, 0]), r"x0 = .*real numbers"),
+    (dict(x0=[0.05, 1j, 0, 0]), r"x0 = .*complex"),
+    (dict(t0=None), r"t0 = None"),
     (dict(dt=1e-2), r"dt = 0\.01 .*fastest mode"),
     (dict(record_every=3), r"record_every = 3 .*divides the 20000 steps"),
     (dict(record_every=0), r"record_every = 0"),
@@ -170,11 +185,22 @@ def test_changed_graph_is_stale(libdir):
         hc.load_compiled(libdir)
 
 
+def _record_as_linked(lib: Path) -> None:
+    """Rewrite lib's build record as `make` would have after linking it (so that the checks
+    after dlopen are the ones under test)."""
+    rec_path = lib.with_name(lib.name + codegen_info.BUILD_RECORD_SUFFIX)
+    rec = json.loads(rec_path.read_text())
+    data = lib.read_bytes()
+    rec.update(sha256=hashlib.sha256(data).hexdigest(), size=len(data))
+    rec_path.write_text(json.dumps(rec))
+
+
 def test_foreign_library(libdir, tmp_path):
     src = tmp_path / "foreign.c"
     src.write_text('const char *hssv_build_id(void) { return "0123456789abcdef0000"; }\n')
     subprocess.run(["gcc", "-shared", "-fPIC", "-o", str(libdir / codegen_info.LIB_NAME),
                     str(src)], check=True)
+    _record_as_linked(libdir / codegen_info.LIB_NAME)
     with pytest.raises(hc.LibraryError, match=r"foreign or stale library: built from "
                                               r"0123456789abcdef.*make build"):
         hc.load_compiled(libdir)
@@ -185,6 +211,7 @@ def test_not_our_library(libdir, tmp_path):
     src.write_text("int something(void) { return 1; }\n")
     subprocess.run(["gcc", "-shared", "-fPIC", "-o", str(libdir / codegen_info.LIB_NAME),
                     str(src)], check=True)
+    _record_as_linked(libdir / codegen_info.LIB_NAME)
     with pytest.raises(hc.LibraryError, match=r"not a hssv_casadi library"):
         hc.load_compiled(libdir)
 

@@ -19,7 +19,7 @@ from ..report.roa import markdown, summary, write_figures
 from ..runtime.batch import load_batch
 from ..studies import saturation as sc
 from ..studies.roa import study
-from .common import check_trim, read_gain, redesign_note, vehicle, vehicle_args
+from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehicle, vehicle_args
 
 
 def cmd_roa(args) -> int:
@@ -65,12 +65,12 @@ def register(subparsers) -> None:
     r.add_argument("--y-max", type=float, default=None,
                    help="interval abs(w - w_eq) <= y_max [m/s] of the estimate (default: the "
                         "volume-optimal one)")
-    r.add_argument("--samples", type=int, default=100,
+    r.add_argument("--samples", type=nonnegative_int, default=100,
                    help="simulated starts inside and on the boundary of each estimate "
                         "(0: no simulation check)")
-    r.add_argument("--grid", type=int, default=17, help="grid points per axis beyond the "
+    r.add_argument("--grid", type=nonnegative_int, default=17, help="grid points per axis beyond the "
                                                         "estimate (0: none)")
-    r.add_argument("--seed", type=int, default=20221115,
+    r.add_argument("--seed", type=nonnegative_int, default=20221115,
                    help="seed of the simulated starts (reproducible)")
     r.add_argument("--t-final", type=float, default=None,
                    help="simulated horizon [s] (default 4; 10 with --limits)")

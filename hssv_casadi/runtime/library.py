@@ -22,14 +22,18 @@ from ..errors import LibraryError, ParameterError, SimulationDiverged
 from ..files import repository_root
 from ..functions import BuildOptions, build
 from ..params import Params
-from . import identity
-from .checks import bound_vector, check_run, prepare_x0
+from . import artifacts, identity
+from .checks import bound_vector, check_run, prepare_x0, record_count
 from .results import SimResult
 
 REBUILD = "make build"
 _DEFAULT_DIR = repository_root() / "generated"
 
 _HSSV_OK, _HSSV_DIVERGED = 0, 1
+#: Steps of one call of the C loop: a long run is cut into slices of this many steps (bitwise
+#: the results of one call, tests/test_interrupt.py), so that Ctrl-C (KeyboardInterrupt) is
+#: seen between two slices, within a bounded time (about 0.1 s), never only at the end.
+SLICE_STEPS = 1 << 18
 
 
 def default_library_dir() -> Path:
@@ -66,6 +70,10 @@ class CompiledModel:
         pd = ctypes.POINTER(ctypes.c_double)
         f.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                       pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        f = lib.hssv_run_slice
+        f.restype = ctypes.c_int
+        f.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                      ctypes.c_long, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd, pd]
         self.nx = int(lib.hssv_nx())
         self.ns = int(lib.hssv_ns())
 
@@ -94,9 +102,19 @@ class CompiledModel:
         sig = np.empty((n_rec, self.ns))
         x_fail = np.zeros(self.nx)
         fail = ctypes.c_long(-1)
-        status = self._lib.hssv_run(_dptr(x0), float(t0), float(dt), int(n_steps),
-                                    int(record_every), _dptr(p), _dptr(bound), _dptr(xs),
-                                    _dptr(sig), ctypes.byref(fail), _dptr(x_fail))
+        x = x0.copy()
+        x_end = np.empty(self.nx)
+        k = 0
+        status = _HSSV_OK
+        while True:  # slices [k, k_last]: Python sees signals (Ctrl-C) between two calls
+            k_last = min(n_steps, k + SLICE_STEPS)
+            status = self._lib.hssv_run_slice(
+                _dptr(x), float(t0), float(dt), k, k_last, int(record_every), _dptr(p),
+                _dptr(bound), _dptr(xs), _dptr(sig), ctypes.byref(fail), _dptr(x_fail),
+                _dptr(x_end))
+            if status != _HSSV_OK or k_last == n_steps:
+                break
+            x, x_end, k = x_end, x, k_last
         if status not in (_HSSV_OK, _HSSV_DIVERGED):
             raise RuntimeError(f"hssv_run failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
@@ -116,10 +134,7 @@ class CompiledModel:
         p = params.to_vector()
         dt, n_steps = check_run(p, dt=dt, t_final=t_final, t0=t0,
                                 ladrc_order=self.options.ladrc_order)
-        if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) \
-                or record_every < 1 or n_steps % record_every:
-            raise ParameterError("record_every", record_every,
-                                 f"a positive integer that divides the {n_steps} steps")
+        record_every = record_count(record_every, n_steps, 8 * (self.nx + self.ns))
         names = self.cl_states
         xinit = prepare_x0(x0, names)
         bound = bound_vector(names, bounds)
@@ -129,6 +144,20 @@ class CompiledModel:
         n_rows = raw.x.shape[0]
         if raw.status != 0:
             n_rows = (raw.fail_step - 1) // record_every + 1 if raw.fail_step > 0 else 0
+        # The C loop checks the states; a signal (a command K x with a huge K) can still
+        # overflow: such a row ends the trajectory as a divergence, never a returned Inf/NaN.
+        ok = np.isfinite(raw.x[:n_rows]).all(axis=1) & np.isfinite(raw.signals[:n_rows]).all(axis=1)
+        if not ok.all():
+            r = int(np.argmin(ok))
+            bad_sig = [s for s, v in zip(layout.SIGNALS, raw.signals[r]) if not np.isfinite(v)]
+            time = float(t0) + dt * record_every * np.arange(r)
+            partial = SimResult(time=time, states=raw.x[:r], signals=raw.signals[:r],
+                                state_names=names, params=params, dt=dt,
+                                record_every=int(record_every)) if r > 1 else None
+            raise SimulationDiverged(float(t0) + r * record_every * dt,
+                                     dict(zip(names, (float(v) for v in raw.x[r]))),
+                                     f"signals {', '.join(bad_sig) or 'states'} not finite",
+                                     partial=partial)
         time = float(t0) + dt * record_every * np.arange(n_rows)
         result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
                            state_names=names, params=params, dt=dt, record_every=int(record_every))
@@ -156,19 +185,14 @@ def _graph_hash(options: BuildOptions) -> str:
 def check_manifest(directory: Path) -> dict:
     """Read and verify ``manifest.json`` against the sources on disk and the model in memory."""
     mpath = directory / "manifest.json"
-    if not mpath.is_file():
-        raise _refuse(mpath, "no generated code (manifest missing)")
-    try:
-        manifest = json.loads(mpath.read_text())
-    except json.JSONDecodeError as exc:
-        raise _refuse(mpath, f"unreadable manifest ({exc})") from None
-    if manifest.get("manifest_version") != identity.MANIFEST_VERSION:
-        raise _refuse(mpath, f"manifest version {manifest.get('manifest_version')!r}, expected "
-                             f"{identity.MANIFEST_VERSION}")
+    manifest = artifacts.read_manifest(directory)
     if manifest.get("casadi_version") != ca.__version__:
         raise _refuse(mpath, f"generated with CasADi {manifest.get('casadi_version')}, this "
                              f"environment has {ca.__version__}")
-    options = BuildOptions(**manifest["options"])
+    try:
+        options = BuildOptions(**manifest["options"])
+    except (TypeError, ValueError) as exc:
+        raise _refuse(mpath, f"malformed manifest: options ({exc})") from None
     if manifest.get("graph_sha256") != _graph_hash(options):
         raise _refuse(mpath, "stale: the model's graph changed since the code was generated")
     if list(manifest.get("param_names", [])) != list(layout.param_names()):
@@ -176,6 +200,7 @@ def check_manifest(directory: Path) -> dict:
     c_path = directory / (identity.C_BASENAME + ".c")
     if not c_path.is_file() or identity.sha256(c_path.read_text()) != manifest["c_sha256"]:
         raise _refuse(c_path, "the generated C does not match its manifest (missing or edited)")
+    artifacts.check_inputs(directory, manifest, _DEFAULT_DIR.parent)
     return manifest
 
 
@@ -192,6 +217,7 @@ def load_compiled(directory: str | os.PathLike | None = None) -> CompiledModel:
     lib_path = directory / identity.LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled library")
+    artifacts.check_library_file(lib_path, manifest, "build_id")
     lib = _open_checked(lib_path, "hssv_build_id", manifest["build_id"], "library")
     return CompiledModel(directory, manifest, lib)
 
@@ -220,7 +246,8 @@ def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path
     """
     directory = Path(directory) if directory is not None else default_library_dir()
     manifest = check_manifest(directory)
-    if "batch_build_id" not in manifest:
+    if not isinstance(manifest.get("batch_build_id"), str) or \
+            not isinstance(manifest.get("batch_step_simd_sha256"), str):
         raise _refuse(directory / "manifest.json", "no batch library in this build")
     simd = directory / "hssv_step_simd.h"
     if not simd.is_file() or identity.sha256(simd.read_text()) != \
@@ -229,6 +256,7 @@ def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path
     lib_path = directory / identity.BATCH_LIB_NAME
     if not lib_path.is_file():
         raise _refuse(lib_path, "no compiled batch library")
+    artifacts.check_library_file(lib_path, manifest, "batch_build_id", "batch library")
     lib = _open_checked(lib_path, "hssv_batch_build_id", manifest["batch_build_id"],
                         "batch library")
     return directory, manifest, lib
