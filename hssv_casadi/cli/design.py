@@ -20,11 +20,15 @@ import numpy as np
 from ..analysis.linearize import plant_jacobians
 from ..analysis.placement import PLACEMENT_METHODS, robust_place
 from ..analysis.robustness import operating_point_sweep, perturbation_study
+from ..analysis.saturation import OBJECTIVES, PLANING_MODES, display_intercepts
+from ..analysis.saturation_synthesis import synthesize, tradeoff
 from ..analysis.trim import trim
 from ..errors import ParameterError
 from ..files import atomic_write_json, jsonable
 from ..paper import PAPER_POLES
 from ..params import Params
+from ..runtime.batch import load_batch
+from ..studies import saturation as sc
 from .common import check_trim, nonnegative_int, note_ignored, positive_int, vehicle, vehicle_args
 
 
@@ -58,6 +62,7 @@ def register(subparsers) -> None:
     d.add_argument("--json", action="store_true", help="print the result as JSON")
     d.add_argument("--out", help="write the JSON (with key K) to this file, for "
                                  "`hssv simulate --gain-file`")
+    _register_saturation(d)
     d.set_defaults(func=cmd_design)
 
 
@@ -132,6 +137,8 @@ def _print_text(out: dict) -> None:
 
 
 def cmd_design(args) -> int:
+    if args.saturation:
+        return cmd_design_saturation(args)
     check_trim(Params(vehicle=vehicle(args)))
     if not args.robustness:
         note_ignored(args, ("samples", "rel"), "they set the --robustness study, not asked for")
@@ -150,4 +157,89 @@ def cmd_design(args) -> int:
     return 0
 
 
-__all__ = ["register", "cmd_design", "design_payload"]
+# --- hssv design --saturation: a state feedback maximising the certified region with the
+# servo limits (docs/saturation.md §3) ------------------------------------------------------
+def _register_saturation(d) -> None:
+    g = d.add_argument_group("with the servo limits (--saturation, docs/saturation.md)")
+    g.add_argument("--saturation", action="store_true",
+                   help="synthesise K on [x; delta] maximising the certified region with the "
+                        "angle and rate limits, about the level trim")
+    g.add_argument("--decay", type=float, default=2.0,
+                   help="decay-rate floor alpha [1/s]")
+    g.add_argument("--region-decay", type=float, default=None,
+                   help="decay rate required on the whole region (default: --decay, the strict "
+                        "reading; smaller: the linear part keeps --decay)")
+    g.add_argument("--objective", choices=OBJECTIVES, default="box",
+                   help="box (the box z 3 m, w 1.5 m/s, theta 5 deg, scaled), axes (each of "
+                        "those half-widths), or logdet (volume)")
+    g.add_argument("--planing", choices=PLANING_MODES, default="slab",
+                   help="planing: the ellipsoid kept below the contact onset (slab), or the "
+                        "planing force as a sector on --y-max")
+    g.add_argument("--y-max", type=float, default=None,
+                   help="interval abs(w - w_eq) of the planing sector [m/s]")
+    g.add_argument("--check-samples", type=int, default=100,
+                   help="simulated starts inside and on 0.99 x the boundary (0: none)")
+    g.add_argument("--tradeoff", action="store_true",
+                   help="also the certified region against alpha (one synthesis each)")
+
+
+def saturation_payload(args) -> dict:
+    """The synthesised law, its certificate, the check's counts (JSON-ready)."""
+    if args.check_samples < 0:
+        raise ParameterError("--check-samples", args.check_samples, "an integer >= 0")
+    if not args.decay > 0:
+        raise ParameterError("--decay", args.decay, "a decay rate > 0 [1/s]")
+    if args.region_decay is not None and not 0 <= args.region_decay <= args.decay:
+        raise ParameterError("--region-decay", args.region_decay,
+                             f"a decay rate in [0, --decay = {args.decay:g}] [1/s]")
+    veh = vehicle(args)
+    base = Params(vehicle=veh)
+    kw = dict(objective=args.objective, planing=args.planing, y_max=args.y_max)
+    r = synthesize(base, alpha=args.decay, alpha_region=args.region_decay, **kw)
+    out = r.law()
+    out["vehicle"] = {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}
+    out["design"] = {"decay_floor": r.alpha, "region_decay": r.alpha_region,
+                     "objective": r.objective, "planing": r.planing,
+                     "pole_radius": r.pole_radius,
+                     "linear_poles": [[complex(p).real, complex(p).imag] for p in r.loop.poles]}
+    out["certificate"] = r.certificate.as_dict()
+    out["synthesis_certificate"] = r.synthesis_certificate.as_dict()
+    out["targets"] = {"z_m": 3.0, "w_m_s": 1.5, "theta_deg": 5.0,
+                      "prototype": {"z_m": 2.1, "w_m_s": 1.18, "theta_deg": 3.3}}
+    if args.check_samples > 0:
+        ck = sc.check(r.certificate, r.loop, n_inside=args.check_samples,
+                      n_boundary=args.check_samples, model=load_batch())
+        out["simulation_check"] = ck.counts()
+    if args.tradeoff:
+        out["tradeoff"] = tradeoff(base, **kw)
+    return out
+
+
+def cmd_design_saturation(args) -> int:
+    out = saturation_payload(args)
+    if args.out:
+        atomic_write_json(args.out, out)
+    if args.json:
+        print(json.dumps(jsonable(out), indent=2))
+    else:
+        ic = display_intercepts(out["certificate"]["intercepts"])
+        print(f"K (rows [delta_c, delta_f], columns [z, w, q, theta, delta_c, delta_f]; "
+              f"delta_cmd = delta_ff + K (x - x_ref)), alpha >= {args.decay:g} 1/s:")
+        for row in out["K"]:
+            print("  " + "  ".join(f"{v:12.6g}" for v in row))
+        print(f"certified intercepts: z {ic['z']:.4g} m, w {ic['w']:.4g} m/s, theta "
+              f"{ic['theta_deg']:.4g} deg (targets 3 m, 1.5 m/s, 5 deg); LMI "
+              f"{out['certificate']['solver']} {out['certificate']['status']} in "
+              f"{out['certificate']['solve_time_s']:.3f} s")
+        if "simulation_check" in out:
+            c = out["simulation_check"]
+            print(f"simulation check: {c['inside']['converged']}/{c['n_inside']} inside, "
+                  f"{c['boundary']['converged']}/{c['n_boundary']} on 0.99 x the boundary "
+                  f"converged")
+    if "simulation_check" in out and not out["simulation_check"]["all_converged"]:
+        print("hssv: certificate bug: certified starts did not converge", file=sys.stderr)
+        return 3
+    return 0
+
+
+__all__ = ["register", "cmd_design", "design_payload", "saturation_payload"]

@@ -2,19 +2,34 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
+import time
 from pathlib import Path
 
+import numpy as np
+
+from ..analysis.saturation import OBJECTIVES, PLANING_MODES
+from ..errors import ParameterError
 from ..files import atomic_write_json, atomic_write_text, jsonable
 from ..params import Params
+from ..report import saturation as sat_report
 from ..report.roa import markdown, summary, write_figures
 from ..runtime.batch import load_batch
+from ..studies import saturation as sc
 from ..studies.roa import study
 from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehicle, vehicle_args
 
 
 def cmd_roa(args) -> int:
+    if args.limits:
+        return cmd_roa_limits(args)
+    if args.controller or args.objective or args.planing:
+        raise ParameterError("--controller/--objective/--planing", "given",
+                             "only with --limits (the servo-limit certificates)")
+    if args.t_final is None:
+        args.t_final = 4.0
     K = read_gain(args)
     check_trim(Params(vehicle=vehicle(args)))
     if K is None:
@@ -57,7 +72,81 @@ def register(subparsers) -> None:
                                                         "estimate (0: none)")
     r.add_argument("--seed", type=nonnegative_int, default=20221115,
                    help="seed of the simulated starts (reproducible)")
-    r.add_argument("--t-final", type=float, default=4.0, help="simulated horizon [s]")
+    r.add_argument("--t-final", type=float, default=None,
+                   help="simulated horizon [s] (default 4; 10 with --limits)")
     r.add_argument("--out", help="folder for fig06/fig07 PNGs, roa.md, roa_summary.json")
     r.add_argument("--json", action="store_true", help="print the numbers as JSON")
+    _register_limits(r)
     r.set_defaults(func=cmd_roa)
+
+
+# --- hssv roa --limits: certified regions with the servo limits (docs/saturation.md) ------
+def _register_limits(r) -> None:
+    g = r.add_argument_group("with the servo limits (--limits, docs/saturation.md)")
+    g.add_argument("--limits", action="store_true",
+                   help="certified regions with the 20 deg / 600 deg/s servo limits about the "
+                        "level trim (LMI, generalized sector condition), checked by simulation")
+    g.add_argument("--controller", help="a shipped design (pp, pp-slow, lqr-rate, ladrc; "
+                                        "default: all four, or the --gain-file's law)")
+    g.add_argument("--objective", choices=OBJECTIVES, default=None,
+                   help="logdet (volume, default), axes or box (scale of z 3 m, w 1.5 m/s, "
+                        "theta 5 deg)")
+    g.add_argument("--planing", choices=PLANING_MODES + ("both",), default=None,
+                   help="slab below the planing onset, the planing sector, or both (default)")
+    g.add_argument("--decay", type=float, default=0.0,
+                   help="decay rate certified on the region [1/s]")
+
+
+def cmd_roa_limits(args) -> int:
+    if args.gain is not None:
+        raise ParameterError("--gain", args.gain, "--gain-file with --limits")
+    if args.samples < 0 or args.grid < 0:
+        raise ParameterError("--samples/--grid", (args.samples, args.grid), "integers >= 0")
+    veh = vehicle(args)
+    t_final = sc.T_FINAL if args.t_final is None else float(args.t_final)
+    if not t_final > 0:
+        raise ParameterError("--t-final", args.t_final, "a horizon > 0 [s]")
+    if args.gain_file and args.controller:
+        raise ParameterError("--controller", args.controller, "not with --gain-file")
+    if args.gain_file:
+        loops = [(args.gain_file, sc.gain_file_loop(args.gain_file, veh))]
+    elif args.controller:
+        if args.controller not in sc.SHIPPED:
+            raise ParameterError("--controller", args.controller, f"one of {sc.SHIPPED}")
+        loops = sc.shipped_loops(veh, (args.controller,))
+    else:
+        loops = sc.shipped_loops(veh)
+    model = None
+    if args.samples > 0 or args.grid > 0:
+        model = load_batch()
+    planing = args.planing or "both"
+    t0 = time.perf_counter()
+    studies = []
+    for name, loop in loops:
+        st = sc.design_study(name, loop, objective=args.objective or "logdet",
+                             alpha=args.decay, sector=planing in ("sector", "both"),
+                             n_samples=args.samples, grid=args.grid, seed=args.seed,
+                             model=model, t_final=t_final, strict=False)
+        if planing == "sector":
+            st = dataclasses.replace(st, certificates={"sector": st.certificates["sector"]})
+        studies.append(st)
+    out = {"designs": [s.as_dict() for s in studies], "elapsed_s": time.perf_counter() - t0,
+           "limits": {"delta_max_deg": float(np.degrees(loops[0][1].params.actuators.delta_max)),
+                      "rate_max_deg_s": float(np.degrees(loops[0][1].params.actuators.rate_max))}}
+    if args.out:
+        d = Path(args.out)
+        figs = sat_report.write_figures(studies, d)
+        atomic_write_json(d / "roa_limits.json", out)
+        atomic_write_text(d / "roa_limits.md", sat_report.markdown(studies, figs))
+        print(f"wrote {d / 'roa_limits.md'}, {d / 'roa_limits.json'} and {len(figs)} figures",
+              file=sys.stderr if args.json else sys.stdout)
+    if args.json:
+        print(json.dumps(jsonable(out), indent=2))
+    elif not args.out:
+        print(sat_report.text_table(studies))
+    bad = [s.name for s in studies for c in s.checks.values() if not c.passed]
+    if bad:
+        print(f"hssv: certificate bug: certified starts did not converge for {bad}",
+              file=sys.stderr)
+        return 3
+    return 0

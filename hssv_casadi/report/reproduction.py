@@ -31,6 +31,7 @@ from . import mpc as mpc_report
 from .design import render as design_render
 from .html import write_report
 from .roa import roa_section
+from .saturation import saturation_section
 from .summary import summary_markdown
 from .sweeps import sweeps_section
 
@@ -188,7 +189,11 @@ def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = Non
         "depth weight + LADRC on Y = z acting on the fin, docs/ladrc.md); **pp-slow** = pole "
         "placement of slower poles; **lqr-rate** = LQR on [x; delta] with a rate penalty; "
         "**ladrc-paper** = the paper's wiring (Y = 3 K_c x, u on the cavitator) with b = 10; "
-        "**ladrc-paper-model-b** = the same with the model-derived b. Limits: 20 deg, "
+        "**ladrc-paper-model-b** = the same with the model-derived b; **sat-lmi** = the "
+        "state feedback synthesised by LMI for the largest region certified with the servo "
+        "limits at decay rate 2 1/s, flown about the level trim with its feed-forward "
+        "(docs/saturation.md; the others have none); **ladrc-depth-aw** = ladrc-depth with "
+        "the LMI static anti-windup on its LESO (docs/saturation.md §6). Limits: 20 deg, "
         f"600 deg/s. Pulse: {d.amplitude:g} m/s^2 on w' during [{d.start:g}, "
         f"{d.start + d.width:g}) s. Linearised eigenvalues: exact Jacobian of the whole loop "
         "(plant, servos, LESO) at the origin.",
@@ -403,6 +408,10 @@ def _roa_section(st: RoaStudy, out: Path, data: ReportData | None = None) -> tup
     return roa_section(st, out, data)
 
 
+def _saturation_section(st, out: Path) -> tuple[str, dict]:
+    return saturation_section(st, out)
+
+
 def _sweeps_section(st: SweepsStudy, out: Path, data: ReportData | None = None
                     ) -> tuple[str, dict]:
     """The batch studies (ROA maps, Monte Carlo), with the cut through the Riccati estimate
@@ -431,6 +440,7 @@ SECTIONS = [
     ("design", _design_section),
     ("pole_placement", pole_placement_figures),
     ("roa", _roa_section),
+    ("saturation", _saturation_section),
     ("b_study", b_study_section),
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),

@@ -46,7 +46,8 @@ class HeadlineStudy:
 def robustness_study(model, speeds=OFF_DESIGN_SPEEDS) -> tuple:
     """Largest pulse survived (limited servos) and the designs at off-design speeds."""
     designs = [controllers.pole_placement(), controllers.ladrc(),
-               controllers.pole_placement_slow(), controllers.lqr_rate()]
+               controllers.pole_placement_slow(), controllers.lqr_rate(),
+               controllers.saturation_lmi(), controllers.ladrc_anti_windup()]
     rows = []
     for c in designs:
         amp = scenarios.largest_pulse_survived(c, model)
