@@ -38,6 +38,18 @@ SCENARIO_IGNORES = ("speed", "sigma", "convention", "controller", "ladrc_preset"
 DEFAULT_CONTROLLER = "ladrc"
 
 
+def _law_offsets(args) -> dict:
+    """delta_ff and x_ref from --gain-file when it has them (`hssv design --saturation`
+    writes the law about the trim), else {} (zero: the paper's law)."""
+    if not args.gain_file:
+        return {}
+    data = json.loads(Path(args.gain_file).read_text())
+    if not isinstance(data, dict):
+        return {}
+    return {k: tuple(np.asarray(data[k], float).ravel()) for k in ("delta_ff", "x_ref")
+            if k in data}
+
+
 def _simulate_scenario(args):
     """(Scenario, controller label) from --scenario FILE or the command-line options."""
     if args.scenario:
@@ -80,7 +92,9 @@ def _simulate_scenario(args):
     if args.ref_sin:
         ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
     params = Params(vehicle=v, actuators=Actuators(mode=args.actuators or "limited"),
-                    K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref)
+                    K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref,
+                    anti_windup=ctrl.anti_windup,
+                    **{"delta_ff": ctrl.delta_ff, "x_ref": ctrl.x_ref, **_law_offsets(args)})
     table = None
     if args.speed_profile or args.sigma_profile or args.depth_profile:
         if K is not None or opts.get("b") is not None or opts.get("omega_c") is not None \

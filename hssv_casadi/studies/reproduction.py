@@ -25,6 +25,7 @@ from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso
                               pole_placement_study)
 from .roa import WIDE_FRACTION
 from .roa import study as roa_study
+from .saturation import saturation_study
 from .shipped import ShippedStudies, default_controllers, run_shipped_studies
 
 
@@ -72,6 +73,7 @@ STUDIES = [
     ("design", lambda model, out: design_study(model)),
     ("pole_placement", lambda model, out: pole_placement_study(model)),
     ("roa", lambda model, out: roa_study(model)),
+    ("saturation", lambda model, out: saturation_study(model)),
     ("b_study", lambda model, out: b_study(model)),
     ("leso", lambda model, out: leso_study(model)),
     ("ladrc_figures", lambda model, out: ladrc_figures_study(model)),

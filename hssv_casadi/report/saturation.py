@@ -1,0 +1,182 @@
+"""Tables and figures of the certified regions with the servo limits (docs/saturation.md):
+rendered from :mod:`hssv_casadi.studies.saturation` results, never re-run."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .. import plots
+from ..studies.saturation import PROTOTYPE, TARGETS, SaturationStudy
+
+
+def _ic(cert):
+    if cert is None:
+        return None
+    ic = cert.intercepts()
+    return ic["z"], ic["w"], math.degrees(ic["theta"])
+
+
+def _fmt3(t):
+    return "—" if t is None else f"{t[0]:.3g} m, {t[1]:.3g} m/s, {t[2]:.3g} deg"
+
+
+def rows(studies) -> list[dict]:
+    out = []
+    for s in studies:
+        r = {"design": s.name}
+        for k in ("slab", "sector"):
+            c = s.certificates.get(k)
+            r[k] = _ic(c)
+            r[f"{k}_solve_s"] = None if c is None else c.solve_time_s
+            ck = s.checks.get(k)
+            r[f"{k}_check"] = None if ck is None else (
+                ck.counts()["inside"]["converged"] + ck.counts()["boundary"]["converged"],
+                len(ck.inside) + len(ck.boundary))
+        r["sector_y_max"] = None if s.certificates.get("sector") is None else \
+            s.certificates["sector"].y_max
+        r["ratio"] = None if s.empirical is None else s.empirical.ratios()
+        r["at_least"] = None if s.empirical is None else \
+            {k: v["at_least"] for k, v in s.empirical.axes.items()}
+        out.append(r)
+    return out
+
+
+def markdown_table(studies) -> str:
+    lines = ["| design | slab: z, w, theta intercepts | sector: z, w, theta (y_max) | "
+             "starts converged (slab / sector) | conservatism z, w, theta | LMI solve [s] |",
+             "|---|---|---|---|---|---|"]
+    for r in rows(studies):
+        ck = " / ".join("—" if r[f"{k}_check"] is None else f"{r[f'{k}_check'][0]}/"
+                        f"{r[f'{k}_check'][1]}" for k in ("slab", "sector"))
+        if r["ratio"] is None:
+            rat = "—"
+        else:
+            rat = ", ".join(f"{'>=' if r['at_least'][a] else ''}{r['ratio'][a]:.2f}"
+                            for a in ("z", "w", "theta"))
+        sec = _fmt3(r["sector"]) + ("" if r["sector_y_max"] is None
+                                    else f" ({r['sector_y_max']:.3g} m/s)")
+        times = " / ".join("—" if r[f"{k}_solve_s"] is None else f"{r[f'{k}_solve_s']:.3f}"
+                           for k in ("slab", "sector"))
+        lines.append(f"| {r['design']} | {_fmt3(r['slab'])} | {sec} | {ck} | {rat} | {times} |")
+    return "\n".join(lines)
+
+
+def text_table(studies) -> str:
+    """Plain-text summary for the terminal."""
+    out = ["certified intercepts about the trim with the servo limits (slab | sector):"]
+    for r in rows(studies):
+        out.append(f"  {r['design']:14s} {_fmt3(r['slab'])}  |  {_fmt3(r['sector'])}")
+        for k in ("slab", "sector"):
+            if r[f"{k}_check"] is not None:
+                out.append(f"    {k}: {r[f'{k}_check'][0]} of {r[f'{k}_check'][1]} simulated "
+                           f"starts converged")
+        if r["ratio"] is not None:
+            out.append("    conservatism (empirical / certified): " + ", ".join(
+                f"{a} {r['ratio'][a]:.2f}" for a in ("z", "w", "theta")))
+    return "\n".join(out)
+
+
+def markdown(studies, figs: dict | None = None) -> str:
+    md = ["# Certified regions of attraction with the servo limits", "",
+          "About the level trim (delta_ff = trim deflections, x_ref = trim), limited servos "
+          "(20 deg, 600 deg/s), full model. Intercepts are the ellipsoid's half-widths along "
+          "each axis through x_eq; conservatism = empirical / certified intercept along the "
+          "axis (docs/saturation.md).", "", markdown_table(studies), ""]
+    for k, p in (figs or {}).items():
+        md.append(f"![{k}]({Path(p).name})")
+    return "\n".join(md) + "\n"
+
+
+def write_figures(studies, out_dir) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for s in studies:
+        tag = "".join(ch if ch.isalnum() else "_" for ch in Path(s.name).stem)
+        p = out / f"fig_sat_roa_{tag}.png"
+        plots.save(plots.saturation_slice_figure(s, f"Certified region with the servo limits: {s.name}"), p)
+        paths[f"sat_roa_{tag}"] = p
+    return paths
+
+
+def saturation_section(st: SaturationStudy, out: Path) -> tuple[str, dict]:
+    """The section of `make reproduce` (Markdown, summary), figures written into ``out``."""
+    studies, syn, trade = st.studies, st.synthesis, st.tradeoff
+    figs = write_figures(studies, out)
+    figs["sat_tradeoff"] = Path(out) / "fig_sat_tradeoff.png"
+    plots.save(plots.saturation_tradeoff_figure(trade), figs["sat_tradeoff"])
+
+    def f3(ic):
+        return f"{ic['z']:.3g} m, {ic['w']:.3g} m/s, {math.degrees(ic['theta']):.3g} deg"
+    syn_lines = ["| synthesis at alpha = 2 1/s | region decay [1/s] | certified z, w, theta | "
+                 "meets 3 m / 1.5 m/s / 5 deg | beats prototype 2.1 / 1.18 / 3.3 | "
+                 "max Re(pole) | LMI solve [s] |", "|---|---|---|---|---|---|---|"]
+    for r in syn:
+        ic = r["intercepts"]
+        meets = all(ic[k] >= TARGETS[k] for k in TARGETS)
+        beats = all(ic[k] > PROTOTYPE[k] for k in PROTOTYPE)
+        miss = ", ".join(f"{k} {ic[k] / TARGETS[k]:.0%}" for k in TARGETS if ic[k] < TARGETS[k])
+        syn_lines.append(f"| {r['case']} | {r['alpha_region']:g} | {f3(ic)} | "
+                         f"{'yes' if meets else 'no (' + miss + ' of target)'} | "
+                         f"{'yes' if beats else 'no'} | {r['max_real_pole']:.3g} | "
+                         f"{r['solve_time_s']:.3f} |")
+    tr_lines = ["| alpha [1/s] | certified z, w, theta (box objective, strict) |", "|---|---|"]
+    for r in trade:
+        tr_lines.append(f"| {r['alpha']:g} | "
+                        + (f3(r["intercepts"]) if "intercepts" in r else r["error"]) + " |")
+    aw = st.anti_windup["result"]
+    rec = st.anti_windup["recovery"]
+    offs = st.anti_windup["depth_offsets_m"]
+    aw_lines = [
+        "Anti-windup (ladrc-depth): a static anti-windup on the LESO, z_hat' += E phi (rows: "
+        "the input row z_hat_2 and the disturbance estimate z_hat_3; columns: the angle and "
+        "rate dead-zones of both servos), synthesised by LMI for the largest certified box "
+        "with |E_ij| <= |b| (docs/saturation.md §6). Certified (box scale eta; z, w, theta "
+        f"intercepts): without {aw.without.objective_value:.4f}, {_fmt3(_ic(aw.without))}; "
+        f"with {aw.with_aw.objective_value:.4f}, {_fmt3(_ic(aw.with_aw))}.", "",
+        "Recovery from a depth offset z0 (limited servos, no feed-forward, 10 s; converged = "
+        "|z| < 1 mm):", "",
+        "| z0 [m] | " + " | ".join(f"{z:g}" for z in offs) + " |",
+        "|---|" + "---|" * len(offs)]
+    for name, v in rec.items():
+        aw_lines.append(f"| {name} | " + " | ".join("yes" if o else "no" for o in v) + " |")
+    aw_lines += ["", "In the paper's scenarios (the headline table's ladrc-depth-aw rows) the "
+                 "dead-zones are hardly active, so those runs are ladrc-depth's."]
+    md = [
+        "## Certified regions of attraction with the servo limits (docs/saturation.md)", "",
+        "Ellipsoids {(x - x_eq)^T P (x - x_eq) <= 1} over the loop's states (plant, servos, "
+        "LESO for the LADRC) from which the **full model with both limits** (20 deg, "
+        "600 deg/s) and planing converges to the trim x_eq, by the generalized sector "
+        "condition (LMI, Clarabel), each re-checked in numpy and by simulation: 100 starts "
+        "inside and 100 on 0.99 x the boundary on the batch engine (10 s), which must all "
+        "converge. Slab: kept below the planing onset (Fp = 0 there); sector: planing as a "
+        "sector nonlinearity on a wider interval. Intercepts are the half-widths along each "
+        "axis through x_eq; conservatism = empirical / certified intercept along the axis "
+        "(the largest scanned offset up to which every start converged, steps of 0.25 x the "
+        "intercept up to 6 x; '>=' when the scan never failed).", "",
+        markdown_table(studies), "",
+        "Synthesis (K on [x; delta], LMI in W = P^-1, Y = K W). Strict reading: V' <= "
+        "-2 alpha V on the whole certified region. Relaxed reading: the linear loop keeps "
+        "the 2 1/s floor (same P), the region decays at the smaller rate given. A row meets "
+        "the targets only if all three intercepts do:", "",
+        *syn_lines, "", "Trade-off: the certified region against the decay-rate floor:", "",
+        *tr_lines, "", *aw_lines, "",
+        *[f"![{k}]({Path(p).name})" for k, p in figs.items()], "",
+        f"(study computed in {st.elapsed_s:.1f} s)", ""]
+    summary = {"designs": [s.as_dict() for s in studies],
+               "synthesis": [{k: v for k, v in r.items() if k != "result"} for r in syn],
+               "tradeoff": trade,
+               "anti_windup": {"E": aw.aw.tolist(), "eta_without": aw.without.objective_value,
+                               "eta_with": aw.with_aw.objective_value,
+                               "intercepts_without": aw.without.intercepts(),
+                               "intercepts_with": aw.with_aw.intercepts(),
+                               "recovery": rec, "depth_offsets_m": list(offs)},
+               "elapsed_s": st.elapsed_s}
+    return "\n".join(md), summary
+
+
+__all__ = ["markdown", "markdown_table", "text_table", "write_figures", "rows",
+           "saturation_section"]
