@@ -393,6 +393,7 @@ def work_precision_figure(points: dict, title: str = "Work-precision"):
     ax.set_ylabel("wall time [ms]")
     ax.invert_xaxis()
     ax.legend(fontsize=8)
+    return _finish(fig, title)
 
 
 _SAT_UNITS = {"z": (1.0, "z - z_eq [m]"), "w": (1.0, "w - w_eq [m/s]"),
