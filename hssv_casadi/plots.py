@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import matplotlib.pyplot as plt
+from matplotlib.ticker import MaxNLocator
 import numpy as np
 
 from .files import atomic_savefig
@@ -204,6 +205,10 @@ def nyquist_figure(sector_curve, cases, title: str = "Fig. 6: circle criterion")
         ax.axvline(0.0, color="k", lw=0.5)
         ax.set_xlabel("Re G(j omega)")
         ax.set_ylabel("Im G(j omega)")
+        # the transom panel's values are ~1e-3: a power-of-ten factor and five ticks keep the
+        # labels from running into each other
+        ax.ticklabel_format(style="sci", axis="both", scilimits=(-2, 3), useMathText=True)
+        ax.xaxis.set_major_locator(MaxNLocator(5))
         verdict = "holds" if cc.holds else "fails"
         ax.set_title(f"{lab}: criterion {verdict} (global sector)", fontsize=9)
         ax.legend(fontsize=7, loc="best")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from ..studies.mpc import MC_REL, MpcStudy
+from ..studies.mpc import HEADLINE_CASES, MC_REL, MpcStudy
 
 
 def _fmt(v, spec=".4g") -> str:
@@ -26,23 +26,20 @@ def _pair(s, key, f=".3g"):
     return f'{s["delta_c"][key]:{f}} / {s["delta_f"][key]:{f}}'
 
 
-def headline_rows(st: MpcStudy) -> list[str]:
-    """Rows in the headline table's columns."""
-    lines = []
-    for name, s in st.headline.items():
-        design, mode = name.rsplit("_", 1)
-        dist = "pulse" if design.endswith("_dist") else "-"
-        design = design.removesuffix("_dist")
+def headline_rows(st: MpcStudy) -> list[tuple[str, str, str, str]]:
+    """Rows in the headline table's columns: (design, servo mode, disturbance, the rest)."""
+    rows = []
+    for name, (design, mode, dist) in HEADLINE_CASES.items():
+        s = st.headline[name]
         div = s.get("diverged_at_s")
         if div is not None or "delta_c" not in s:
-            lines.append(f"| {design} | {mode} | {dist} | - | - | - | - | - (MPC) | "
-                         f"{_fmt(div)} |")
+            rows.append((design, mode, dist, f"- | - | - | - | - (MPC) | {_fmt(div)} |"))
             continue
-        lines.append(f"| {design} | {mode} | {dist} | {_pair(s, 'peak_deg')} | "
-                     f"{_pair(s, 'peak_rate_deg_s', '.4g')} | "
+        rows.append((design, mode, dist,
+                     f"{_pair(s, 'peak_deg')} | {_pair(s, 'peak_rate_deg_s', '.4g')} | "
                      f"{_fmt(100 * s['final_depth_error_m'])} | {_fmt(s['settling_time_s'])} | "
-                     f"- (MPC) | - |")
-    return lines
+                     f"- (MPC) | - |"))
+    return rows
 
 
 def robustness_rows(st: MpcStudy) -> list[str]:

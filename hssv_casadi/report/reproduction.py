@@ -125,6 +125,24 @@ def _deg_pair(s, key):
     return f'{s["delta_c"][key]:.3g} / {s["delta_f"][key]:.4g}'
 
 
+def merged_actuator_rows(rows: list[tuple[str, str, str, str]]) -> list[str]:
+    """Table rows ``| design | actuators | disturbance | rest``, where a design's ideal and
+    limited runs that read the same to every digit shown (the limits never engaged) are one
+    row, "ideal = limited", so the table shows where the limits change something."""
+    cells = {(d, a, x): r for d, a, x, r in rows}
+    out, done = [], set()
+    for d, a, x, r in rows:
+        if (d, a, x) in done:
+            continue
+        other = "limited" if a == "ideal" else "ideal" if a == "limited" else None
+        if other is not None and cells.get((d, other, x)) == r:
+            done.add((d, other, x))
+            out.append(f"| {d} | ideal = limited | {x} | {r}")
+        else:
+            out.append(f"| {d} | {a} | {x} | {r}")
+    return out
+
+
 def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = None,
                      mpc=None) -> tuple[str, dict]:
     """The headline: every design, ideal and limited actuators, r = 0 and the disturbance.
@@ -139,6 +157,7 @@ def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = Non
              "peak rate c / f [deg/s] | final z error [cm] | settling [s] | "
              "max Re(eig) linearised [1/s] | diverged at [s] |",
              "|---|---|---|---|---|---|---|---|---|"]
+    rows: list[tuple[str, str, str, str]] = []  # (design, actuators, disturbance, the rest)
     for o in outcomes:
         p = o.scenario.params
         eig = st.max_real_eigenvalue[o.scenario.name]
@@ -148,20 +167,20 @@ def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = Non
         design, rest = o.scenario.design, p.actuators.mode
         dist = "pulse" if o.scenario.variant == "dist" else "-"
         if o.result is None or "delta_c" not in s:
-            lines.append(f"| {design} | {rest} | {dist} | - | - | - | - | "
-                         f"{eig:.4g} | {_fmt(s.get('diverged_at_s'))} |")
+            rows.append((design, rest, dist, f"- | - | - | - | {eig:.4g} | "
+                                             f"{_fmt(s.get('diverged_at_s'))} |"))
             continue
         zf = s["final_depth_error_m"] * 100 if o.diverged is None else float("nan")
-        lines.append(
-            f"| {design} | {rest} | {dist} | {_deg_pair(s, 'peak_deg')} | "
-            f"{_deg_pair(s, 'peak_rate_deg_s')} | "
-            f"{_fmt(zf) if o.diverged is None else '-'} | "
-            f"{_fmt(s['settling_time_s']) if o.diverged is None else '-'} | "
-            f"{eig:.4g} | {_fmt(s.get('diverged_at_s'))} |")
+        rows.append((design, rest, dist,
+                     f"{_deg_pair(s, 'peak_deg')} | {_deg_pair(s, 'peak_rate_deg_s')} | "
+                     f"{_fmt(zf) if o.diverged is None else '-'} | "
+                     f"{_fmt(s['settling_time_s']) if o.diverged is None else '-'} | "
+                     f"{eig:.4g} | {_fmt(s.get('diverged_at_s'))} |"))
     if mpc is not None:
         # the MPC's rows (report.mpc, from studies.mpc): same columns, the same scenarios
-        lines += mpc_report.headline_rows(mpc)
+        rows += mpc_report.headline_rows(mpc)
         summaries.update(mpc.headline)
+    lines += merged_actuator_rows(rows)
     pick = [o for o in outcomes if o.scenario.name in
             ("pp_ideal", "ladrc-depth_ideal", "pp-slow_ideal", "lqr-rate_ideal")]
     plots.save(plots.design_comparison_figure(_runs(pick), "Designs, r = 0, ideal actuators"),

@@ -248,13 +248,18 @@ def headline_runs(model) -> dict:
     (names as the headline's: ``mpc_limited``, ``mpc_dist_ideal``, ...). The MPC's command
     never asks beyond a limit, so the two servo models give the same run (both are run)."""
     out = {}
-    for v in VARIANTS:
-        for dist_name, dist in (("", None), ("_dist", scenarios.DISTURBANCE)):
-            for mode in ("ideal", "limited"):
-                plant = Params(actuators=Actuators(mode=mode),
-                               **({"disturbance": dist} if dist else {}))
-                out[f"{v}{dist_name}_{mode}"] = run_mpc(v, plant, scenarios.X0, model)
+    for name, (v, mode, dist) in HEADLINE_CASES.items():
+        plant = Params(actuators=Actuators(mode=mode),
+                       **({"disturbance": scenarios.DISTURBANCE} if dist == "pulse" else {}))
+        out[name] = run_mpc(v, plant, scenarios.X0, model)
     return out
+
+
+#: {run name: (variant, servo mode, "pulse" or "-")} of :func:`headline_runs`, so that the
+#: report reads each run's case instead of parsing its name.
+HEADLINE_CASES: dict[str, tuple[str, str, str]] = {
+    f"{v}{'_dist' if dist == 'pulse' else ''}_{mode}": (v, mode, dist)
+    for v in VARIANTS for dist in ("-", "pulse") for mode in ("ideal", "limited")}
 
 
 def robustness_runs(model, speeds=(60.0, 90.0)) -> dict:
