@@ -34,6 +34,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("plots", "run_plots"),
     ("studies",),
     ("report",),
+    ("jobs",),
     ("cli",),
     ("__main__", "hssv_casadi"),
 ]

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
-from ..errors import SimulationDiverged
-from ..mpc.loop import MpcOptions, simulate_mpc
+from ..mpc.loop import MpcOptions
 from ..mpc.solvers import QP_SOLVERS, SOLVERS
 
 MPC_CONTROLLERS = ("mpc", "mpc-cascade")
@@ -30,25 +27,8 @@ def add_arguments(s: argparse.ArgumentParser) -> None:
                    help="MPC depth target [m] (default 0)")
 
 
-def run(args, scenario):
-    """(SimResult or None, SimulationDiverged or None, summary additions) for the MPC."""
-    opts = MpcOptions(horizon=args.mpc_horizon, period=args.mpc_period, solver=args.mpc_solver,
+def options(args) -> MpcOptions:
+    """The MpcOptions of the ``--mpc-*`` options and ``--controller mpc|mpc-cascade``."""
+    return MpcOptions(horizon=args.mpc_horizon, period=args.mpc_period, solver=args.mpc_solver,
                       qp=args.mpc_qp, cascade=args.controller == "mpc-cascade",
                       z_ref=args.mpc_depth)
-    diverged = None
-    try:
-        res = simulate_mpc(scenario.params, opts, x0=scenario.x0, t_final=scenario.t_final,
-                           dt=scenario.dt, record_every=args.record_every or 1)
-    except SimulationDiverged as exc:
-        diverged, res = exc, exc.partial
-    extra = {"mpc": res.extra["mpc"]} if res is not None else {}
-    return res, diverged, extra
-
-
-def command_table(res) -> tuple[list[str], list[np.ndarray]]:
-    """Header and columns of the held decisions (one row a period) for ``mpc_commands.csv``."""
-    t = res.extra["mpc_command_times"]
-    c = res.extra["mpc_commands"]
-    sec = res.extra["mpc_solve_seconds"]
-    return (["t", "v_delta_c", "v_delta_f", "solve_ms"],
-            [t, c[:, 0], c[:, 1], sec[:t.size] * 1e3])

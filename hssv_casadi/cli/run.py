@@ -4,24 +4,19 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
-from .. import controllers, layout
-from ..analysis.linearize import plant_jacobians
-from ..analysis.trim import level_trim
+from .. import controllers
 from ..controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
-from ..errors import ParameterError, SimulationDiverged
-from ..files import atomic_write_csv, jsonable
+from ..errors import ParameterError
+from ..files import jsonable
 from ..gains import operating_point
+from ..jobs.linearize import linearize_at
+from ..jobs.simulate import simulate_scenario
 from ..params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
-from ..plots import overview_figure, save
 from ..report import reproduce
-from ..runtime import load_compiled
-from ..runtime.runs import provenance, run_summary, save_run
 from ..scenario_files import load_scenario
 from ..scenarios import Scenario
 from . import mpc as mpc_cli
@@ -93,54 +88,18 @@ def _simulate_scenario(args):
 
 def cmd_simulate(args) -> int:
     sc, label, gain_info = _simulate_scenario(args)
-    params = sc.params
-    veh = params.vehicle
-    check_trim(params)
-    model = load_compiled()
-    diverged, mpc_extra = None, {}
-    if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS:
-        # the MPC's loop over the compiled plant (hssv_casadi.mpc.loop)
-        res, diverged, mpc_extra = mpc_cli.run(args, sc)
-        if res is not None:
-            params = res.params
-    else:
-        try:
-            res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                                 record_every=1 if args.record_every is None else args.record_every)
-        except SimulationDiverged as exc:
-            diverged, res = exc, exc.partial
-    lad = params.ladrc
-    extra = {
-        "controller": label, "description": sc.description, "K": params.gain.tolist(),
-        "ladrc": {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
-                  "omega_c": lad.omega_c, "omega_o": lad.omega_o,
-                  "output_row": list(lad.output_row), "input_row": list(lad.input_row)},
-        "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention},
-        **mpc_extra}
-    prov = provenance(res, model=model, t_final=sc.t_final, controller=label,
-                      description=sc.description, gain=gain_info) if res is not None else None
-    summary = run_summary(res, diverged_at_s=diverged.time_s if diverged else None,
-                          extra=extra, provenance_info=prov)
-    written = []
-    if args.out:
-        out = Path(args.out)
-        # the CSV: every 1 ms by default (metrics and the npz keep every recorded step);
-        # every recorded row when --record-every is given
-        save_run(out, res, summary, csv_every_rows=1 if args.record_every is not None else None)
-        if res is not None:
-            if mpc_extra:
-                atomic_write_csv(out / "mpc_commands.csv", *mpc_cli.command_table(res))
-            save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
-                 out / "simulation.png")
-            written += ["trajectory.npz", "trajectory.csv", "simulation.png"]
-        written.append("summary.json")
+    check_trim(sc.params)
+    mpc = (mpc_cli.options(args)
+           if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS else None)
+    run = simulate_scenario(sc, label, gain_info, mpc=mpc, record_every=args.record_every,
+                            out=args.out)
     if args.json or not args.out:
-        print(json.dumps(jsonable(summary), indent=2))
-    if written:
-        print(f"wrote {args.out}: {', '.join(written)}",
+        print(json.dumps(jsonable(run.summary), indent=2))
+    if run.written:
+        print(f"wrote {args.out}: {', '.join(run.written)}",
               file=sys.stderr if args.json else sys.stdout)
-    if diverged:
-        print(f"hssv: {diverged}", file=sys.stderr)
+    if run.diverged:
+        print(f"hssv: {run.diverged}", file=sys.stderr)
         return 3
     return 0
 
@@ -148,28 +107,13 @@ def cmd_simulate(args) -> int:
 def cmd_linearize(args) -> int:
     params = Params(vehicle=vehicle(args))
     check_trim(params)
-    A, B = plant_jacobians(params)
-    trim = level_trim(params)
-    states, inputs = layout.PLANT_STATES, layout.INPUTS
-    if args.order == "benchmark":
-        A, B = layout.to_benchmark_order(A, B)
-        states, inputs = layout.BENCHMARK_STATES, layout.BENCHMARK_INPUTS
-    out = {
-        "A": A.tolist(), "B": B.tolist(), "states": list(states), "inputs": list(inputs),
-        "eigenvalues": {"real": np.linalg.eigvals(A).real.tolist(),
-                        "imag": np.linalg.eigvals(A).imag.tolist()},
-        "trim": {"delta_c_rad": trim["delta_c"], "delta_f_rad": trim["delta_f"],
-                 "delta_c_deg": math.degrees(trim["delta_c"]),
-                 "delta_f_deg": math.degrees(trim["delta_f"]),
-                 "within_limits": trim["within_limits"]},
-        "operating_point": {"V": args.speed, "sigma": args.sigma, "convention": args.convention,
-                            "x": [0.0] * 4, "planing": False},
-    }
+    lin = linearize_at(params, args.order)
+    out = lin.data
     if args.json:
         print(json.dumps(out, indent=2))
     else:
         np.set_printoptions(precision=6, suppress=True)
-        print(f"states {states}, inputs {inputs}\nA =\n{A}\nB =\n{B}")
+        print(f"states {lin.states}, inputs {lin.inputs}\nA =\n{lin.A}\nB =\n{lin.B}")
         print(f"trim: delta_c = {out['trim']['delta_c_deg']:.4f} deg, "
               f"delta_f = {out['trim']['delta_f_deg']:.4f} deg")
     return 0

@@ -9,18 +9,15 @@ import warnings
 from pathlib import Path
 
 from ..errors import ParameterError
-from ..files import atomic_write_json, atomic_write_text, jsonable
-from ..plots import save
-from ..report.sweeps import mc_figure, mc_markdown, roa_figure
-from ..studies import run_sweep
+from ..files import jsonable
+from ..jobs.sweep import sweep_and_write
 from ..studies.configs import CONTROLLER_KINDS, load_config
-from ..studies.export import export_csv, export_npz
-from ..studies.monte_carlo import mc_summary
-from ..studies.roa_maps import roa_summary
 from .common import note, note_ignored, positive_int
 
 
-def cmd_sweep(args) -> int:
+def _config(args):
+    """(study, Sweep, workers) of the TOML file and --controller, --workers, --dask; a gain
+    file's operating-point warning becomes a note."""
     with warnings.catch_warnings(record=True) as caught:  # a gain file's operating point
         warnings.simplefilter("always")
         study, sweep, workers = load_config(args.config, args.controller)
@@ -30,47 +27,22 @@ def cmd_sweep(args) -> int:
         note_ignored(args, ("workers",), "--dask runs the chunks on the cluster's workers")
     elif args.workers is not None:
         workers = args.workers
-    executor, client = None, None
-    if args.dask:
-        client = _dask_client(args.dask)
-        executor = client.get_executor()
+    return study, sweep, workers
+
+
+def cmd_sweep(args) -> int:
+    study, sweep, workers = _config(args)
+    client = _dask_client(args.dask) if args.dask else None
     try:
-        res = run_sweep(sweep, args.out, executor=executor, workers=workers,
-                        progress=None if not args.no_progress else False)
+        run = sweep_and_write(study, sweep, args.out, title=Path(args.config).stem,
+                              executor=client.get_executor() if client is not None else None,
+                              workers=workers, progress=None if not args.no_progress else False)
     finally:
         if client is not None:
             client.close()
-    out = Path(args.out)
-    export_npz(res, out / "results.npz")
-    export_csv(res, out / "results.csv")
-    written = ["chunks/", "results.npz", "results.csv"]
-    summary: dict = {"study": study, "n": len(res), "names": list(res.names)}
-    lines = []
-    if study == "roa":
-        summary.update(roa_summary(res))
-        save(roa_figure(res, title=f"Empirical ROA, {Path(args.config).stem}"),
-             out / "roa.png")
-        written.append("roa.png")
-        lines.append(f"{len(res)} runs: {100 * summary['fraction_attracted']:.1f} % attracted, "
-                     f"{100 * summary['fraction_diverged']:.1f} % diverged")
-        if "attracted_text" in summary:
-            lines.append(summary["attracted_text"])
-    elif study == "monte_carlo":
-        summary.update(mc_summary(res))
-        atomic_write_text(out / "monte_carlo.md", mc_markdown({"this run": summary}))
-        save(mc_figure(res), out / "monte_carlo.png")
-        written += ["monte_carlo.md", "monte_carlo.png"]
-        lines.append(f"{len(res)} runs: {100 * summary['fraction_diverged']:.1f} % diverged, "
-                     f"{100 * summary['fraction_saturating']:.1f} % ask beyond a servo limit")
-    else:
-        summary["fraction_diverged"] = float(res.columns["diverged"].mean())
-        lines.append(f"{len(res)} runs: {100 * summary['fraction_diverged']:.1f} % diverged")
-    atomic_write_json(out / "summary.json", summary)
-    written.append("summary.json")
-    lines.append(f"wrote {out}: {', '.join(written)}")
     if args.json:
-        print(json.dumps(jsonable(summary), indent=2))
-    for line in lines:  # with --json the numbers go to stdout, these lines to stderr
+        print(json.dumps(jsonable(run.summary), indent=2))
+    for line in run.lines:  # with --json the numbers go to stdout, these lines to stderr
         print(line, file=sys.stderr if args.json else sys.stdout)
     return 0
 
