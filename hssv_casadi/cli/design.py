@@ -17,12 +17,9 @@ import sys
 
 import numpy as np
 
-from ..analysis.linearize import plant_jacobians
-from ..analysis.placement import PLACEMENT_METHODS, robust_place
-from ..analysis.robustness import operating_point_sweep, perturbation_study
-from ..analysis.trim import trim
-from ..errors import ParameterError
-from ..files import atomic_write_json, jsonable
+from ..analysis.placement import PLACEMENT_METHODS
+from ..files import jsonable
+from ..jobs.design import design_gain
 from ..paper import PAPER_POLES
 from ..params import Params
 from .common import check_trim, nonnegative_int, note_ignored, positive_int, vehicle, vehicle_args
@@ -59,42 +56,6 @@ def register(subparsers) -> None:
     d.add_argument("--out", help="write the JSON (with key K) to this file, for "
                                  "`hssv simulate --gain-file`")
     d.set_defaults(func=cmd_design)
-
-
-def design_payload(args) -> dict:
-    """The design as a JSON-ready dict (``K`` is the chosen method's gain)."""
-    v = vehicle(args)
-    params = Params(vehicle=v)
-    A, B = plant_jacobians(params)
-    res = robust_place(A, B, args.poles, n_random_starts=args.starts, seed=args.seed,
-                       strict=False)
-    out = res.as_dict()
-    out["robust_K"] = out["K"]
-    if args.method != "robust":
-        b = res.baseline(f"scipy {args.method}")
-        if b.K is None:
-            raise ParameterError("--method", args.method, f"a method that accepts this "
-                                 f"problem (scipy: {b.note})")
-        out["K"] = np.asarray(b.K).tolist()
-    out["method"] = args.method
-    out["K_rows"] = ["delta_c", "delta_f"]
-    out["K_columns"] = ["z", "w", "q", "theta"]
-    out["sign_convention"] = "delta_cmd = +K x; A + B K has the poles"
-    out["vehicle"] = {"V": v.V, "sigma": v.sigma, "convention": v.convention}
-    out["trim"] = trim(params).as_dict()
-    if args.robustness:
-        gains = {"robust": np.asarray(out["robust_K"])}
-        yt = res.baseline("scipy YT")
-        if yt.K is not None:
-            gains["YT"] = np.asarray(yt.K)
-        study = perturbation_study(gains, base_params=params, rel=args.rel,
-                                   n_samples=args.samples, seed=args.seed)
-        out["robustness"] = {k: v.summary() for k, v in study.items()}
-    if args.sweep:
-        sw = operating_point_sweep(poles=args.poles, convention=args.convention,
-                                   seed=args.seed)
-        out["sweep"] = {"rows": sw.rows(), "failures": [list(f) for f in sw.failures]}
-    return out
 
 
 def _print_text(out: dict) -> None:
@@ -135,9 +96,10 @@ def cmd_design(args) -> int:
     check_trim(Params(vehicle=vehicle(args)))
     if not args.robustness:
         note_ignored(args, ("samples", "rel"), "they set the --robustness study, not asked for")
-    out = design_payload(args)
+    out = design_gain(vehicle(args), args.poles, method=args.method, starts=args.starts,
+                      seed=args.seed, robustness=args.robustness, rel=args.rel,
+                      samples=args.samples, sweep=args.sweep, out_path=args.out)
     if args.out:
-        atomic_write_json(args.out, out)
         print(f"wrote {args.out}: K ({args.method}) and the design, for `hssv simulate "
               f"--gain-file {args.out}`", file=sys.stderr if args.json else sys.stdout)
     if args.json:
@@ -150,4 +112,4 @@ def cmd_design(args) -> int:
     return 0
 
 
-__all__ = ["register", "cmd_design", "design_payload"]
+__all__ = ["register", "cmd_design"]

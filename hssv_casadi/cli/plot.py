@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from ..plots import save
-from ..run_plots import runs_figure
-from ..runtime.runs import load_run
+from ..jobs.plot import plot_saved_runs
 
 
 def register(subparsers) -> None:
@@ -19,8 +15,7 @@ def register(subparsers) -> None:
 
 
 def cmd_plot(args) -> int:
-    saved = [load_run(d) for d in args.runs]
-    save(runs_figure(saved, args.title), Path(args.out))
+    saved = plot_saved_runs(args.runs, args.out, args.title)
     print(f"wrote {args.out} ({len(saved)} run{'s' if len(saved) > 1 else ''})")
     return 0
 

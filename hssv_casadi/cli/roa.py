@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
-from ..files import atomic_write_json, atomic_write_text, jsonable
+from ..files import jsonable
+from ..jobs.roa import roa_study_and_write
 from ..params import Params
-from ..report.roa import markdown, summary, write_figures
-from ..runtime.batch import load_batch
-from ..studies.roa import study
 from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehicle, vehicle_args
 
 
@@ -19,22 +16,14 @@ def cmd_roa(args) -> int:
     check_trim(Params(vehicle=vehicle(args)))
     if K is None:
         redesign_note(args, "the pole-placement K")
-    model = None
-    if args.samples > 0 or args.grid > 0:
-        model = load_batch()
-    st = study(model, K=K, vehicle=vehicle(args), y_max=args.y_max, n_inside=args.samples,
-               n_boundary=args.samples, grid_n=args.grid, seed=args.seed,
-               t_final=args.t_final, simulate=args.samples > 0 or args.grid > 0)
-    out = summary(st)
+    run = roa_study_and_write(K, vehicle(args), y_max=args.y_max, samples=args.samples,
+                              grid=args.grid, seed=args.seed, t_final=args.t_final,
+                              out=args.out)
     if args.out:
-        d = Path(args.out)
-        figs = write_figures(st, d)
-        atomic_write_json(d / "roa_summary.json", out)
-        atomic_write_text(d / "roa.md", markdown(st, figs))
-        print(f"wrote {d / 'roa.md'}, {d / 'roa_summary.json'} and {len(figs)} figures",
+        print(f"wrote {run.markdown_path}, {run.summary_path} and {len(run.figures)} figures",
               file=sys.stderr if args.json else sys.stdout)
     if args.json or not args.out:
-        print(json.dumps(jsonable(out), indent=2))
+        print(json.dumps(jsonable(run.summary), indent=2))
     return 0
 
 

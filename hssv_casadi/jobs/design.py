@@ -1,0 +1,59 @@
+"""``hssv design``'s work: a state-feedback gain by (robust) pole placement at an operating
+point, compared with the baselines, optionally its robustness study and the operating-point
+sweep."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.linearize import plant_jacobians
+from ..analysis.placement import robust_place
+from ..analysis.robustness import operating_point_sweep, perturbation_study
+from ..analysis.trim import trim
+from ..errors import ParameterError
+from ..files import atomic_write_json
+from ..params import Params, Vehicle
+
+
+def design_gain(v: Vehicle, poles, *, method: str = "robust", starts: int = 8, seed: int = 0,
+                robustness: bool = False, rel: float = 0.1, samples: int = 1000,
+                sweep: bool = False, out_path: str | Path | None = None) -> dict:
+    """The design at ``v`` as a JSON-ready dict (``K`` is ``method``'s gain; every method is
+    computed and compared), with ``robustness`` a +-``rel`` parameter study of ``samples``
+    samples and with ``sweep`` the designs over the operating-point grid; with ``out_path`` the
+    dict written there as JSON (for ``hssv simulate --gain-file``)."""
+    params = Params(vehicle=v)
+    A, B = plant_jacobians(params)
+    res = robust_place(A, B, poles, n_random_starts=starts, seed=seed,
+                       strict=False)
+    out = res.as_dict()
+    out["robust_K"] = out["K"]
+    if method != "robust":
+        b = res.baseline(f"scipy {method}")
+        if b.K is None:
+            raise ParameterError("--method", method, f"a method that accepts this "
+                                 f"problem (scipy: {b.note})")
+        out["K"] = np.asarray(b.K).tolist()
+    out["method"] = method
+    out["K_rows"] = ["delta_c", "delta_f"]
+    out["K_columns"] = ["z", "w", "q", "theta"]
+    out["sign_convention"] = "delta_cmd = +K x; A + B K has the poles"
+    out["vehicle"] = {"V": v.V, "sigma": v.sigma, "convention": v.convention}
+    out["trim"] = trim(params).as_dict()
+    if robustness:
+        gains = {"robust": np.asarray(out["robust_K"])}
+        yt = res.baseline("scipy YT")
+        if yt.K is not None:
+            gains["YT"] = np.asarray(yt.K)
+        study = perturbation_study(gains, base_params=params, rel=rel,
+                                   n_samples=samples, seed=seed)
+        out["robustness"] = {k: s.summary() for k, s in study.items()}
+    if sweep:
+        sw = operating_point_sweep(poles=poles, convention=v.convention,
+                                   seed=seed)
+        out["sweep"] = {"rows": sw.rows(), "failures": [list(f) for f in sw.failures]}
+    if out_path:
+        atomic_write_json(out_path, out)
+    return out
