@@ -320,6 +320,10 @@ class Params:
     x_ref: object = (0.0,) * 6
     """Set point of the feedback [SI, rad] over [z, w, q, theta] (4 entries, the actuator
     entries then taken as zero) or [z, w, q, theta, delta_c, delta_f] (6)."""
+    anti_windup: object = ((0.0,) * 4, (0.0,) * 4)
+    """Static anti-windup of the LESO, 2x4: rows [input row z_hat_p, disturbance estimate
+    z_hat_{p+1}], columns the dead-zones [angle delta_c, angle delta_f, rate delta_c, rate
+    delta_f] (docs/saturation.md §6). Default zero: no anti-windup."""
 
     def __post_init__(self) -> None:
         for name, cls in (("vehicle", Vehicle), ("actuators", Actuators), ("ladrc", Ladrc),
@@ -337,6 +341,11 @@ class Params:
         if x_ref.shape == (nx,):
             x_ref = np.concatenate([x_ref, np.zeros(nf - nx)])
         object.__setattr__(self, "x_ref", tuple(float(v) for v in x_ref))
+        aw = validation.real_array("Params.anti_windup", self.anti_windup,
+                                   ((len(layout.AW_ROWS), len(layout.AW_COLUMNS)),),
+                                   f"a 2x4 matrix, rows {layout.AW_ROWS}, columns "
+                                   f"{layout.AW_COLUMNS}")
+        object.__setattr__(self, "anti_windup", tuple(tuple(float(v) for v in r) for r in aw))
         if self.actuators.mode == "no_lag":
             if np.any(self.gain[:, 4:] != 0.0):
                 raise ParameterError("Params.K", "non-zero actuator-angle columns",
@@ -360,6 +369,7 @@ class Params:
         vals += [1.0 if l.enabled else 0.0, l.b, l.omega_c, l.omega_o]
         vals += list(l.output_row) + list(l.input_row)
         vals += list(self.delta_ff) + list(self.x_ref)
+        vals += [v for row in self.anti_windup for v in row]
         vals += [r.step, r.step_time, r.sin_amp, r.sin_omega, d.amplitude, d.start, d.width]
         out = np.array(vals, dtype=float)
         if out.shape != (layout.N_PARAMS,):

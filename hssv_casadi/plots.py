@@ -362,3 +362,74 @@ def design_sweep_figure(sweep, title: str = "Robust pole placement across operat
         ax.legend(fontsize=6)
     return _finish(fig, title + f" (poles {tuple(sweep.poles)}, {sweep.convention})",
                    fontsize=10)
+
+
+_SAT_UNITS = {"z": (1.0, "z - z_eq [m]"), "w": (1.0, "w - w_eq [m/s]"),
+              "theta": (DEG, "theta - theta_eq [deg]")}
+
+
+def _sat_ellipse(P2, level, centre, n=300):
+    t = np.linspace(0, 2 * np.pi, n)
+    if level <= 0:
+        return None
+    L = np.linalg.cholesky(P2 / level)
+    u = np.vstack([np.cos(t), np.sin(t)])
+    return (np.linalg.solve(L.T, u).T + centre).T
+
+
+def saturation_slice_figure(study, title: str):
+    """Certified ellipse slices (slab and sector), the empirical region's grid and the
+    simulated starts (projected), on the z-w and z-theta planes, from a
+    :class:`hssv_casadi.studies.saturation.DesignStudy` (docs/saturation.md)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    names = list(study.loop.state_names)
+    for ax, (a, b) in zip(axes, (("z", "w"), ("z", "theta"))):
+        sa, la = _SAT_UNITS[a]
+        sb, lb = _SAT_UNITS[b]
+        ia, ib = names.index(a), names.index(b)
+        xe = study.loop.x_eq
+        if study.empirical is not None:
+            ga, gb, out = study.empirical.slices[f"{a}-{b}"]
+            A, B = np.meshgrid(ga - xe[ia], gb - xe[ib], indexing="ij")
+            ok = out == "converged"
+            ax.scatter((A[ok] * sa), (B[ok] * sb), s=7, c="tab:green", marker="s", alpha=0.35,
+                       label="grid: converged")
+            ax.scatter((A[~ok] * sa), (B[~ok] * sb), s=7, c="tab:red", marker="x", alpha=0.6,
+                       label="grid: not converged")
+        for key, col in (("slab", "k"), ("sector", "tab:blue")):
+            c = study.certificates.get(key)
+            if c is None:
+                continue
+            P2, lev, cen = c.slice((a, b))
+            pts = _sat_ellipse(P2, lev, cen - xe[[ia, ib]])
+            if pts is not None:
+                ax.plot(pts[0] * sa, pts[1] * sb, color=col, lw=1.8,
+                        label=f"certified ({key})")
+            ck = study.checks.get(key)
+            if ck is not None:
+                x = np.vstack([ck.inside, ck.boundary])
+                ax.scatter((x[:, ia] - xe[ia]) * sa, (x[:, ib] - xe[ib]) * sb, s=4, c=col,
+                           alpha=0.4, label=f"simulated starts ({key}, projected)")
+        ax.set_xlabel(la)
+        ax.set_ylabel(lb)
+    axes[0].legend(fontsize=7, loc="upper right")
+    return _finish(fig, title)
+
+
+
+
+def saturation_tradeoff_figure(rows_, title="Certified region vs decay rate (synthesis)"):
+    """Certified intercepts against the decay-rate floor (rows of
+    :func:`hssv_casadi.analysis.saturation_synthesis.tradeoff`), the targets dashed."""
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    ok = [r for r in rows_ if "intercepts" in r]
+    al = [r["alpha"] for r in ok]
+    for ax, (k, s, lab, tgt) in zip(axes, (("z", 1.0, "z intercept [m]", 3.0),
+                                           ("w", 1.0, "w intercept [m/s]", 1.5),
+                                           ("theta", DEG, "theta intercept [deg]", 5.0))):
+        ax.plot(al, [r["intercepts"][k] * s for r in ok], "o-", label="certified")
+        ax.axhline(tgt, color="tab:red", ls="--", lw=1, label="target")
+        ax.set_xlabel("decay rate alpha [1/s]")
+        ax.set_ylabel(lab)
+    axes[0].legend(fontsize=8)
+    return _finish(fig, title)

@@ -36,6 +36,8 @@ ALLOWED: dict[str, tuple[set[str] | str, str]] = {
     "mpc.solvers": ({"QP_SOLVERS", "SOLVERS"}, "choices of --mpc-solver, --mpc-qp"),
     "analysis.placement": ({"PLACEMENT_METHODS"}, "choices of --method"),
     "analysis.trim": ({"trim"}, "the trim warning printed before any work"),
+    "analysis.saturation": ({"OBJECTIVES", "PLANING_MODES", "display_intercepts"},
+                            "choices of --objective, --planing; intercepts in degrees"),
     "paper": ({"PAPER_POLES"}, "the default of --poles"),
     "files": ({"jsonable"}, "printing a result as JSON"),
     "report": ({"reproduce"}, "hssv reproduce: the report's one entry point"),
@@ -97,7 +99,9 @@ def bad_imports(src: str, path: Path) -> list[str]:
 
 
 def work_calls(src: str, path: Path) -> dict[str, set[str]]:
-    """cmd_* name -> the work entry points it calls, following the module's own helpers."""
+    """cmd_* name -> the work entry points it calls, following the module's own helpers (a
+    call of another cmd_*, a dispatch such as ``hssv design --saturation``, is that command's
+    own count)."""
     tree = ast.parse(src)
     work = {bound for mod, name, bound in _imports(src, path) if _is_work(mod, name)}
     functions = {f.name: f for f in tree.body if isinstance(f, ast.FunctionDef)}
@@ -109,7 +113,7 @@ def work_calls(src: str, path: Path) -> dict[str, set[str]]:
                 name = node.func.id
                 if name in work:
                     out.add(name)
-                elif name in functions and name not in seen:
+                elif name in functions and name not in seen and not name.startswith("cmd_"):
                     out |= called(functions[name], seen | {name})
         return out
 
@@ -129,8 +133,8 @@ def test_each_command_makes_one_library_call():
     calls = {f"{p.name}:{cmd}": sorted(c) for p in FILES
              for cmd, c in work_calls(p.read_text(), p).items()}
     assert {k.split(":")[1] for k in calls} == {
-        "cmd_simulate", "cmd_linearize", "cmd_reproduce", "cmd_roa", "cmd_design",
-        "cmd_sweep", "cmd_plot"}, calls  # every command of hssv is seen
+        "cmd_simulate", "cmd_linearize", "cmd_reproduce", "cmd_roa", "cmd_roa_limits",
+        "cmd_design", "cmd_design_saturation", "cmd_sweep", "cmd_plot"}, calls  # every command of hssv is seen
     bad = {k: v for k, v in calls.items() if len(v) != 1}
     assert not bad, f"commands that do not make exactly one work call: {bad}"
 

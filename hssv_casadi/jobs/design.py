@@ -11,10 +11,13 @@ import numpy as np
 from ..analysis.linearize import plant_jacobians
 from ..analysis.placement import robust_place
 from ..analysis.robustness import operating_point_sweep, perturbation_study
+from ..analysis.saturation_synthesis import synthesize, tradeoff
 from ..analysis.trim import trim
 from ..errors import ParameterError
 from ..files import atomic_write_json
 from ..params import Params, Vehicle
+from ..runtime.batch import load_batch
+from ..studies import saturation as sc
 
 
 def design_gain(v: Vehicle, poles, *, method: str = "robust", starts: int = 8, seed: int = 0,
@@ -54,6 +57,45 @@ def design_gain(v: Vehicle, poles, *, method: str = "robust", starts: int = 8, s
         sw = operating_point_sweep(poles=poles, convention=v.convention,
                                    seed=seed)
         out["sweep"] = {"rows": sw.rows(), "failures": [list(f) for f in sw.failures]}
+    if out_path:
+        atomic_write_json(out_path, out)
+    return out
+
+
+def saturation_design(veh: Vehicle, *, decay: float = 2.0, region_decay: float | None = None,
+                      objective: str = "box", planing: str = "slab", y_max: float | None = None,
+                      check_samples: int = 100, with_tradeoff: bool = False,
+                      out_path: str | Path | None = None) -> dict:
+    """The state feedback on [x; delta] maximising the certified region with the servo
+    limits (docs/saturation.md), its certificate and, with ``check_samples`` > 0, the counts
+    of its check by simulation (JSON-ready); ``with_tradeoff`` adds the region against alpha.
+    With ``out_path`` the dict is written there as JSON. Errors name the CLI's options."""
+    if check_samples < 0:
+        raise ParameterError("--check-samples", check_samples, "an integer >= 0")
+    if not decay > 0:
+        raise ParameterError("--decay", decay, "a decay rate > 0 [1/s]")
+    if region_decay is not None and not 0 <= region_decay <= decay:
+        raise ParameterError("--region-decay", region_decay,
+                             f"a decay rate in [0, --decay = {decay:g}] [1/s]")
+    base = Params(vehicle=veh)
+    kw = dict(objective=objective, planing=planing, y_max=y_max)
+    r = synthesize(base, alpha=decay, alpha_region=region_decay, **kw)
+    out = r.law()
+    out["vehicle"] = {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}
+    out["design"] = {"decay_floor": r.alpha, "region_decay": r.alpha_region,
+                     "objective": r.objective, "planing": r.planing,
+                     "pole_radius": r.pole_radius,
+                     "linear_poles": [[complex(p).real, complex(p).imag] for p in r.loop.poles]}
+    out["certificate"] = r.certificate.as_dict()
+    out["synthesis_certificate"] = r.synthesis_certificate.as_dict()
+    out["targets"] = {"z_m": 3.0, "w_m_s": 1.5, "theta_deg": 5.0,
+                      "prototype": {"z_m": 2.1, "w_m_s": 1.18, "theta_deg": 3.3}}
+    if check_samples > 0:
+        ck = sc.check(r.certificate, r.loop, n_inside=check_samples,
+                      n_boundary=check_samples, model=load_batch())
+        out["simulation_check"] = ck.counts()
+    if with_tradeoff:
+        out["tradeoff"] = tradeoff(base, **kw)
     if out_path:
         atomic_write_json(out_path, out)
     return out
