@@ -17,18 +17,12 @@ import sys
 
 import numpy as np
 
-from ..analysis.linearize import plant_jacobians
-from ..analysis.placement import PLACEMENT_METHODS, robust_place
-from ..analysis.robustness import operating_point_sweep, perturbation_study
+from ..analysis.placement import PLACEMENT_METHODS
 from ..analysis.saturation import OBJECTIVES, PLANING_MODES, display_intercepts
-from ..analysis.saturation_synthesis import synthesize, tradeoff
-from ..analysis.trim import trim
-from ..errors import ParameterError
-from ..files import atomic_write_json, jsonable
+from ..files import jsonable
+from ..jobs.design import design_gain, saturation_design
 from ..paper import PAPER_POLES
 from ..params import Params
-from ..runtime.batch import load_batch
-from ..studies import saturation as sc
 from .common import check_trim, nonnegative_int, note_ignored, positive_int, vehicle, vehicle_args
 
 
@@ -64,42 +58,6 @@ def register(subparsers) -> None:
                                  "`hssv simulate --gain-file`")
     _register_saturation(d)
     d.set_defaults(func=cmd_design)
-
-
-def design_payload(args) -> dict:
-    """The design as a JSON-ready dict (``K`` is the chosen method's gain)."""
-    v = vehicle(args)
-    params = Params(vehicle=v)
-    A, B = plant_jacobians(params)
-    res = robust_place(A, B, args.poles, n_random_starts=args.starts, seed=args.seed,
-                       strict=False)
-    out = res.as_dict()
-    out["robust_K"] = out["K"]
-    if args.method != "robust":
-        b = res.baseline(f"scipy {args.method}")
-        if b.K is None:
-            raise ParameterError("--method", args.method, f"a method that accepts this "
-                                 f"problem (scipy: {b.note})")
-        out["K"] = np.asarray(b.K).tolist()
-    out["method"] = args.method
-    out["K_rows"] = ["delta_c", "delta_f"]
-    out["K_columns"] = ["z", "w", "q", "theta"]
-    out["sign_convention"] = "delta_cmd = +K x; A + B K has the poles"
-    out["vehicle"] = {"V": v.V, "sigma": v.sigma, "convention": v.convention}
-    out["trim"] = trim(params).as_dict()
-    if args.robustness:
-        gains = {"robust": np.asarray(out["robust_K"])}
-        yt = res.baseline("scipy YT")
-        if yt.K is not None:
-            gains["YT"] = np.asarray(yt.K)
-        study = perturbation_study(gains, base_params=params, rel=args.rel,
-                                   n_samples=args.samples, seed=args.seed)
-        out["robustness"] = {k: v.summary() for k, v in study.items()}
-    if args.sweep:
-        sw = operating_point_sweep(poles=args.poles, convention=args.convention,
-                                   seed=args.seed)
-        out["sweep"] = {"rows": sw.rows(), "failures": [list(f) for f in sw.failures]}
-    return out
 
 
 def _print_text(out: dict) -> None:
@@ -142,9 +100,10 @@ def cmd_design(args) -> int:
     check_trim(Params(vehicle=vehicle(args)))
     if not args.robustness:
         note_ignored(args, ("samples", "rel"), "they set the --robustness study, not asked for")
-    out = design_payload(args)
+    out = design_gain(vehicle(args), args.poles, method=args.method, starts=args.starts,
+                      seed=args.seed, robustness=args.robustness, rel=args.rel,
+                      samples=args.samples, sweep=args.sweep, out_path=args.out)
     if args.out:
-        atomic_write_json(args.out, out)
         print(f"wrote {args.out}: K ({args.method}) and the design, for `hssv simulate "
               f"--gain-file {args.out}`", file=sys.stderr if args.json else sys.stdout)
     if args.json:
@@ -183,42 +142,11 @@ def _register_saturation(d) -> None:
                    help="also the certified region against alpha (one synthesis each)")
 
 
-def saturation_payload(args) -> dict:
-    """The synthesised law, its certificate, the check's counts (JSON-ready)."""
-    if args.check_samples < 0:
-        raise ParameterError("--check-samples", args.check_samples, "an integer >= 0")
-    if not args.decay > 0:
-        raise ParameterError("--decay", args.decay, "a decay rate > 0 [1/s]")
-    if args.region_decay is not None and not 0 <= args.region_decay <= args.decay:
-        raise ParameterError("--region-decay", args.region_decay,
-                             f"a decay rate in [0, --decay = {args.decay:g}] [1/s]")
-    veh = vehicle(args)
-    base = Params(vehicle=veh)
-    kw = dict(objective=args.objective, planing=args.planing, y_max=args.y_max)
-    r = synthesize(base, alpha=args.decay, alpha_region=args.region_decay, **kw)
-    out = r.law()
-    out["vehicle"] = {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}
-    out["design"] = {"decay_floor": r.alpha, "region_decay": r.alpha_region,
-                     "objective": r.objective, "planing": r.planing,
-                     "pole_radius": r.pole_radius,
-                     "linear_poles": [[complex(p).real, complex(p).imag] for p in r.loop.poles]}
-    out["certificate"] = r.certificate.as_dict()
-    out["synthesis_certificate"] = r.synthesis_certificate.as_dict()
-    out["targets"] = {"z_m": 3.0, "w_m_s": 1.5, "theta_deg": 5.0,
-                      "prototype": {"z_m": 2.1, "w_m_s": 1.18, "theta_deg": 3.3}}
-    if args.check_samples > 0:
-        ck = sc.check(r.certificate, r.loop, n_inside=args.check_samples,
-                      n_boundary=args.check_samples, model=load_batch())
-        out["simulation_check"] = ck.counts()
-    if args.tradeoff:
-        out["tradeoff"] = tradeoff(base, **kw)
-    return out
-
-
 def cmd_design_saturation(args) -> int:
-    out = saturation_payload(args)
-    if args.out:
-        atomic_write_json(args.out, out)
+    out = saturation_design(vehicle(args), decay=args.decay, region_decay=args.region_decay,
+                            objective=args.objective, planing=args.planing, y_max=args.y_max,
+                            check_samples=args.check_samples, with_tradeoff=args.tradeoff,
+                            out_path=args.out)
     if args.json:
         print(json.dumps(jsonable(out), indent=2))
     else:
@@ -242,4 +170,4 @@ def cmd_design_saturation(args) -> int:
     return 0
 
 
-__all__ = ["register", "cmd_design", "design_payload", "saturation_payload"]
+__all__ = ["register", "cmd_design", "saturation_payload"]

@@ -2,23 +2,14 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
-import time
-from pathlib import Path
-
-import numpy as np
 
 from ..analysis.saturation import OBJECTIVES, PLANING_MODES
 from ..errors import ParameterError
-from ..files import atomic_write_json, atomic_write_text, jsonable
+from ..files import jsonable
+from ..jobs.roa import roa_limits_study_and_write, roa_study_and_write
 from ..params import Params
-from ..report import saturation as sat_report
-from ..report.roa import markdown, summary, write_figures
-from ..runtime.batch import load_batch
-from ..studies import saturation as sc
-from ..studies.roa import study
 from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehicle, vehicle_args
 
 
@@ -34,22 +25,14 @@ def cmd_roa(args) -> int:
     check_trim(Params(vehicle=vehicle(args)))
     if K is None:
         redesign_note(args, "the pole-placement K")
-    model = None
-    if args.samples > 0 or args.grid > 0:
-        model = load_batch()
-    st = study(model, K=K, vehicle=vehicle(args), y_max=args.y_max, n_inside=args.samples,
-               n_boundary=args.samples, grid_n=args.grid, seed=args.seed,
-               t_final=args.t_final, simulate=args.samples > 0 or args.grid > 0)
-    out = summary(st)
+    run = roa_study_and_write(K, vehicle(args), y_max=args.y_max, samples=args.samples,
+                              grid=args.grid, seed=args.seed, t_final=args.t_final,
+                              out=args.out)
     if args.out:
-        d = Path(args.out)
-        figs = write_figures(st, d)
-        atomic_write_json(d / "roa_summary.json", out)
-        atomic_write_text(d / "roa.md", markdown(st, figs))
-        print(f"wrote {d / 'roa.md'}, {d / 'roa_summary.json'} and {len(figs)} figures",
+        print(f"wrote {run.markdown_path}, {run.summary_path} and {len(run.figures)} figures",
               file=sys.stderr if args.json else sys.stdout)
     if args.json or not args.out:
-        print(json.dumps(jsonable(out), indent=2))
+        print(json.dumps(jsonable(run.summary), indent=2))
     return 0
 
 
@@ -102,48 +85,19 @@ def cmd_roa_limits(args) -> int:
         raise ParameterError("--gain", args.gain, "--gain-file with --limits")
     if args.samples < 0 or args.grid < 0:
         raise ParameterError("--samples/--grid", (args.samples, args.grid), "integers >= 0")
-    veh = vehicle(args)
-    t_final = sc.T_FINAL if args.t_final is None else float(args.t_final)
-    if not t_final > 0:
-        raise ParameterError("--t-final", args.t_final, "a horizon > 0 [s]")
-    if args.gain_file and args.controller:
-        raise ParameterError("--controller", args.controller, "not with --gain-file")
-    if args.gain_file:
-        loops = [(args.gain_file, sc.gain_file_loop(args.gain_file, veh))]
-    elif args.controller:
-        if args.controller not in sc.SHIPPED:
-            raise ParameterError("--controller", args.controller, f"one of {sc.SHIPPED}")
-        loops = sc.shipped_loops(veh, (args.controller,))
-    else:
-        loops = sc.shipped_loops(veh)
-    model = None
-    if args.samples > 0 or args.grid > 0:
-        model = load_batch()
-    planing = args.planing or "both"
-    t0 = time.perf_counter()
-    studies = []
-    for name, loop in loops:
-        st = sc.design_study(name, loop, objective=args.objective or "logdet",
-                             alpha=args.decay, sector=planing in ("sector", "both"),
-                             n_samples=args.samples, grid=args.grid, seed=args.seed,
-                             model=model, t_final=t_final, strict=False)
-        if planing == "sector":
-            st = dataclasses.replace(st, certificates={"sector": st.certificates["sector"]})
-        studies.append(st)
-    out = {"designs": [s.as_dict() for s in studies], "elapsed_s": time.perf_counter() - t0,
-           "limits": {"delta_max_deg": float(np.degrees(loops[0][1].params.actuators.delta_max)),
-                      "rate_max_deg_s": float(np.degrees(loops[0][1].params.actuators.rate_max))}}
+    run = roa_limits_study_and_write(
+        vehicle(args), gain_file=args.gain_file, controller=args.controller,
+        objective=args.objective, decay=args.decay, planing=args.planing,
+        samples=args.samples, grid=args.grid, seed=args.seed, t_final=args.t_final,
+        out=args.out)
+    studies, out = run.studies, run.data
     if args.out:
-        d = Path(args.out)
-        figs = sat_report.write_figures(studies, d)
-        atomic_write_json(d / "roa_limits.json", out)
-        atomic_write_text(d / "roa_limits.md", sat_report.markdown(studies, figs))
-        print(f"wrote {d / 'roa_limits.md'}, {d / 'roa_limits.json'} and {len(figs)} figures",
+        print(f"wrote {run.markdown_path}, {run.summary_path} and {len(run.figures)} figures",
               file=sys.stderr if args.json else sys.stdout)
     if args.json:
         print(json.dumps(jsonable(out), indent=2))
     elif not args.out:
-        print(sat_report.text_table(studies))
+        print(run.text)
     bad = [s.name for s in studies for c in s.checks.values() if not c.passed]
     if bad:
         print(f"hssv: certificate bug: certified starts did not converge for {bad}",

@@ -4,28 +4,22 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from .. import controllers, layout
-from ..analysis.linearize import plant_jacobians
-from ..analysis.trim import level_trim
+from .. import controllers
 from ..controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
-from ..errors import ParameterError, SimulationDiverged
-from ..files import atomic_write_csv, jsonable
+from ..errors import ParameterError
+from ..files import jsonable
 from ..gains import operating_point
+from ..jobs.linearize import linearize_at
+from ..jobs.simulate import simulate_scenario
 from ..params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
-from ..plots import overview_figure, save
-from ..profiles import Profile
 from ..report import reproduce
-from ..runtime import load_compiled
-from ..runtime.runs import provenance, run_summary, save_run
 from ..scenario_files import load_scenario
 from ..scenarios import Scenario
-from ..scheduling import profile_run
 from . import mpc as mpc_cli
 from .common import check_trim, note_ignored, read_gain_with_source, redesign_note, vehicle, \
     vehicle_args
@@ -95,7 +89,6 @@ def _simulate_scenario(args):
                     K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref,
                     anti_windup=ctrl.anti_windup,
                     **{"delta_ff": ctrl.delta_ff, "x_ref": ctrl.x_ref, **_law_offsets(args)})
-    table = None
     if args.speed_profile or args.sigma_profile or args.depth_profile:
         if K is not None or opts.get("b") is not None or opts.get("omega_c") is not None \
                 or opts.get("omega_o") is not None \
@@ -104,18 +97,11 @@ def _simulate_scenario(args):
                                  "no --gain, --gain-file, --b, --omega-c, --omega-o or "
                                  "--ladrc-preset with a profile (the scheduled designs are the "
                                  "defaults)")
-        prof = Profile(speed=args.speed_profile, sigma=args.sigma_profile,
-                       depth=args.depth_profile)
-        params, table, x0 = profile_run(args.controller, prof, params, args.schedule, x0)
-        description = (f"{ctrl.description}, flown along a profile "
-                       f"({'scheduled on a (V, sigma) grid' if args.schedule == 'grid' else 'designed at its first point'})")
-        gain_info = {"source": "controller", "name": ctrl.name,
-                     "designed_at": "a (V, sigma) grid along the profile"
-                     if args.schedule == "grid" else operating_point(params.vehicle),
-                     "description": description}
-        return Scenario(name=args.controller, params=params, x0=tuple(x0),
-                        t_final=args.t_final, dt=args.dt, description=description,
-                        profile=table), args.controller, gain_info
+        # the profile is applied by jobs.simulate_scenario (profile_spec)
+        sc = Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
+                      dt=args.dt, description=ctrl.description)
+        return sc, args.controller, {"source": "controller", "name": ctrl.name,
+                                     "description": ctrl.description}
     if args.schedule != "none":
         raise ParameterError("--schedule", args.schedule, "'none' without a profile")
     if gain_info is None:
@@ -132,66 +118,23 @@ def _simulate_scenario(args):
 
 def cmd_simulate(args) -> int:
     sc, label, gain_info = _simulate_scenario(args)
-    params = sc.params
-    veh = params.vehicle
-    check_trim(params)
-    model = load_compiled()
-    diverged, mpc_extra = None, {}
-    if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS:
-        if args.cavity_memory or args.locate_switches:
-            raise ParameterError("--cavity-memory" if args.cavity_memory else
-                                 "--locate-switches", True,
-                                 "not with an MPC controller (its loop is its own)")
-        # the MPC's loop over the compiled plant (hssv_casadi.mpc.loop)
-        res, diverged, mpc_extra = mpc_cli.run(args, sc)
-        if res is not None:
-            params = res.params
-    else:
-        try:
-            res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                                 record_every=1 if args.record_every is None
-                                 else args.record_every, profile=sc.profile,
-                                 cavity_memory=args.cavity_memory,
-                                 locate_switches=args.locate_switches)
-        except SimulationDiverged as exc:
-            diverged, res = exc, exc.partial
-    lad = params.ladrc
-    extra = {
-        "controller": label, "description": sc.description, "K": params.gain.tolist(),
-        "ladrc": {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
-                  "omega_c": lad.omega_c, "omega_o": lad.omega_o,
-                  "output_row": list(lad.output_row), "input_row": list(lad.input_row)},
-        "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention},
-        **mpc_extra}
-    extra["cavity_memory"] = bool(args.cavity_memory)
-    extra["locate_switches"] = bool(args.locate_switches)
-    if sc.profile is not None:
-        extra["profile"] = sc.profile.describe()
-        extra["profile"]["knot_times_s"] = list(sc.profile.times)
-    prov = provenance(res, model=model, t_final=sc.t_final, controller=label,
-                      description=sc.description, gain=gain_info) if res is not None else None
-    summary = run_summary(res, diverged_at_s=diverged.time_s if diverged else None,
-                          extra=extra, provenance_info=prov)
-    written = []
-    if args.out:
-        out = Path(args.out)
-        # the CSV: every 1 ms by default (metrics and the npz keep every recorded step);
-        # every recorded row when --record-every is given
-        save_run(out, res, summary, csv_every_rows=1 if args.record_every is not None else None)
-        if res is not None:
-            if mpc_extra:
-                atomic_write_csv(out / "mpc_commands.csv", *mpc_cli.command_table(res))
-            save(overview_figure(res, f"HSSV, {label}, {params.actuators.mode} actuators"),
-                 out / "simulation.png")
-            written += ["trajectory.npz", "trajectory.csv", "simulation.png"]
-        written.append("summary.json")
+    check_trim(sc.params)
+    mpc = (mpc_cli.options(args)
+           if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS else None)
+    run = simulate_scenario(sc, label, gain_info, mpc=mpc, record_every=args.record_every,
+                            out=args.out, cavity_memory=args.cavity_memory,
+                            locate_switches=args.locate_switches,
+                            profile_spec=None if not (args.speed_profile or args.sigma_profile
+                                                      or args.depth_profile) else
+                            {"speed": args.speed_profile, "sigma": args.sigma_profile,
+                             "depth": args.depth_profile, "schedule": args.schedule})
     if args.json or not args.out:
-        print(json.dumps(jsonable(summary), indent=2))
-    if written:
-        print(f"wrote {args.out}: {', '.join(written)}",
+        print(json.dumps(jsonable(run.summary), indent=2))
+    if run.written:
+        print(f"wrote {args.out}: {', '.join(run.written)}",
               file=sys.stderr if args.json else sys.stdout)
-    if diverged:
-        print(f"hssv: {diverged}", file=sys.stderr)
+    if run.diverged:
+        print(f"hssv: {run.diverged}", file=sys.stderr)
         return 3
     return 0
 
@@ -199,28 +142,13 @@ def cmd_simulate(args) -> int:
 def cmd_linearize(args) -> int:
     params = Params(vehicle=vehicle(args))
     check_trim(params)
-    A, B = plant_jacobians(params)
-    trim = level_trim(params)
-    states, inputs = layout.PLANT_STATES, layout.INPUTS
-    if args.order == "benchmark":
-        A, B = layout.to_benchmark_order(A, B)
-        states, inputs = layout.BENCHMARK_STATES, layout.BENCHMARK_INPUTS
-    out = {
-        "A": A.tolist(), "B": B.tolist(), "states": list(states), "inputs": list(inputs),
-        "eigenvalues": {"real": np.linalg.eigvals(A).real.tolist(),
-                        "imag": np.linalg.eigvals(A).imag.tolist()},
-        "trim": {"delta_c_rad": trim["delta_c"], "delta_f_rad": trim["delta_f"],
-                 "delta_c_deg": math.degrees(trim["delta_c"]),
-                 "delta_f_deg": math.degrees(trim["delta_f"]),
-                 "within_limits": trim["within_limits"]},
-        "operating_point": {"V": args.speed, "sigma": args.sigma, "convention": args.convention,
-                            "x": [0.0] * 4, "planing": False},
-    }
+    lin = linearize_at(params, args.order)
+    out = lin.data
     if args.json:
         print(json.dumps(out, indent=2))
     else:
         np.set_printoptions(precision=6, suppress=True)
-        print(f"states {states}, inputs {inputs}\nA =\n{A}\nB =\n{B}")
+        print(f"states {lin.states}, inputs {lin.inputs}\nA =\n{lin.A}\nB =\n{lin.B}")
         print(f"trim: delta_c = {out['trim']['delta_c_deg']:.4f} deg, "
               f"delta_f = {out['trim']['delta_f_deg']:.4f} deg")
     return 0
