@@ -118,7 +118,8 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys,
     assert mpc["diverged_at_s"] is None and mpc["mpc"]["failed_solves"] == 0
     assert all(mpc[u][f"time_at_{k}_limit_s"] == 0.0 for u in ("delta_c", "delta_f")
                for k in ("angle", "rate"))
-    assert "| mpc | limited | pulse |" in report and "## Constrained nonlinear MPC" in report
+    # the MPC never asks beyond a limit: its ideal and limited runs are one row
+    assert "| mpc | ideal = limited | pulse |" in report and "## Constrained nonlinear MPC" in report
     assert summary["mpc"]["monte_carlo"]["mpc"]["n"] == 6
 
 
