@@ -99,6 +99,7 @@ figures: reproduce
 bench: build
 	$(PY) benchmarks/bench_step.py
 	$(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_work_precision.py
 	$(PY) benchmarks/bench_mpc.py
 
 # The long fuzz run (make test runs the short property tests): hypothesis over every public

@@ -10,8 +10,10 @@
 #include <math.h>
 #include <string.h>
 
+#include "hssv_gen.h"
 #include "hssv_config.h"
 #include "hssv_batch_config.h"
+#include "scalar_loop.h"
 #include "batch_common.h"
 #include "batch_simd.h"
 #include "hssv_step_simd.h"
@@ -49,10 +51,82 @@ static vstep_fn vstep_for(int n_lanes, const double *p) {
     return hssv_step_v;
 }
 
-void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, double t0,
-             double dt, long n_steps, const double *bound, int settle, double *xf,
-             double *met) {
+/* Profiles (docs/envelope.md §1): every lane's raw parameters interpolated in its own table at
+ * time t and derived, scalar lane by lane (the same calls as batch_driver.c's scalar engine),
+ * into the vector coefficients PD. Returns 1 if a derivation failed. */
+typedef struct {
+    hssv_profile_t tab;
+    int n_lanes, seg[HSSV_W];
+    /* the cavity's memory: one history a lane (padding lanes repeat lane 0), V and tau */
+    hist_t H[HSSV_W];
+    double V[HSSV_W], tau[HSSV_W];
+} vprof_t;
+
+static int vprof_pd(vprof_t *P, double t, vd *PD) {
+    double p[HSSV_NP];
+    vd PV[HSSV_NP];
+    for (int i = 0; i < HSSV_W; ++i) {
+        int l = i < P->n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
+        hssv_profile_p(P->tab.n_knots, P->tab.kt, P->tab.kp + (long)l * P->tab.n_knots * HSSV_NP,
+                       t, &P->seg[i], p);
+        for (int j = 0; j < HSSV_NP; ++j) PV[j][i] = p[j];
+    }
+    /* the derivation translated lane-wise from the generated C: bitwise the scalar one */
+    hssv_derive_v(PV, PD);
+    return 0;
+}
+
+/* one step of the block: the constant-coefficient step, or the profile step with PD (the
+ * coefficients at t_k) advanced to t_{k+1} */
+static inline void vstep(vstep_fn fn, vprof_t *P, const vd *X, long k, double t0, double dt,
+                         vd *PD, vd *PDH, vd *PD1, vd *XN, vd *SIG, hssv_vcache *cache) {
+    const vd T = vb(t0 + (double)k * dt), DT = vb(dt);
+    if (P->tab.memory) {
+        /* the delayed depths lane by lane, with the scalar engine's calls (bitwise) */
+        vd ZD0, ZDH, ZD1;
+        const double t = t0 + (double)k * dt;
+        for (int i = 0; i < HSSV_W; ++i) {
+            double x[HSSV_NX], zq[3];
+            for (int j = 0; j < HSSV_NX; ++j) x[j] = X[j][i];
+            hssv_hist_delayed(&P->H[i], k, x, P->V[i], t, dt, P->tau[i], zq);
+            ZD0[i] = zq[0]; ZDH[i] = zq[1]; ZD1[i] = zq[2];
+        }
+        hssv_step_v_mem(X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
+        return;
+    }
+    if (P->tab.n_knots == 0) {
+        fn(X, T, DT, PD, XN, SIG, cache);
+        return;
+    }
+    vprof_pd(P, (t0 + (double)k * dt) + 0.5 * dt, PDH);
+    vprof_pd(P, t0 + (double)(k + 1) * dt, PD1);
+    hssv_step_v_prof(X, T, DT, PD, PDH, PD1, XN, SIG, cache);
+    for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
+}
+
+void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
+             hssv_profile_t prof, double t0, double dt, long n_steps, const double *bound,
+             int settle, double *xf, double *met) {
     vd X0[HSSV_NX], X[HSSV_NX], XN[HSSV_NX], XF[HSSV_NX], SIG[HSSV_NS], PD[HSSV_NPD];
+    vd PD_START[HSSV_NPD], PDH[HSSV_NPD], PD1[HSSV_NPD];
+    vprof_t P = {.tab = prof, .n_lanes = n_lanes};
+    for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
+    int hist_ok = 1;
+    if (prof.memory) {
+        for (int i = 0; i < HSSV_W; ++i) {
+            int l = i < n_lanes ? i : 0;
+            double xl[HSSV_NX];
+            for (int j = 0; j < HSSV_NX; ++j) xl[j] = x0[l * HSSV_NX + j];
+            P.V[i] = p[l * HSSV_NP + HSSV_P_V];
+            P.tau[i] = p[l * HSSV_NP + HSSV_P_L] / P.V[i];
+            if (hssv_hist_init(&P.H[i], xl, t0, dt, P.V[i], P.tau[i])) hist_ok = 0;
+        }
+    }
+    if (!hist_ok) {  /* no memory for the history: every metric NaN, which Python refuses */
+        for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+        for (int i = 0; i < n_lanes * HSSV_NM; ++i) met[i] = NAN;
+        return;
+    }
     vd B[HSSV_NX], dmax, rmax;
     hssv_vcache cache[HSSV_STEP_V_MAX_NCACHE];
     hssv_vcache_init(cache, HSSV_STEP_V_MAX_NCACHE);
@@ -65,8 +139,10 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
         dmax[i] = p[l * HSSV_NP + HSSV_P_DELTA_MAX];
         rmax[i] = p[l * HSSV_NP + HSSV_P_RATE_MAX];
     }
+    if (prof.n_knots > 0) vprof_pd(&P, t0, PD);
+    for (int j = 0; j < HSSV_NPD; ++j) PD_START[j] = PD[j];
     for (int j = 0; j < HSSV_NX; ++j) { X[j] = X0[j]; XF[j] = X0[j]; }
-    const vd DT = vb(dt), ONE = vb(1.0), ZERO = vb(0.0);
+    const vd ONE = vb(1.0), ZERO = vb(0.0);
     vd pk_dc = ZERO, pk_df = ZERO, pk_rc = ZERO, pk_rf = ZERO, pk_fp = ZERO, pk_w = ZERO;
     vd n_ac = ZERO, n_af = ZERO, n_rc = ZERO, n_rf = ZERO, n_pl = ZERO;
     vd l_ac = ZERO, l_af = ZERO, l_rc = ZERO, l_rf = ZERO, l_pl = ZERO;
@@ -75,9 +151,12 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
     fail = vselm(alive, fail, ZERO);
 
     for (long k = 0; k <= n_steps && vany(alive); ++k) {
-        if (hssv_stop_requested(k)) return;
-        const vd T = vb(t0 + (double)k * dt);
-        hssv_step_sel(X, T, DT, PD, XN, SIG, cache);
+        if (hssv_stop_requested(k)) {
+            if (prof.memory)
+                for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+            return;
+        }
+        vstep(hssv_step_sel, &P, X, k, t0, dt, PD, PDH, PD1, XN, SIG, cache);
         /* row k: state X, signals SIG */
         pk_dc = peak(pk_dc, SIG[HSSV_S_DELTA_C], alive);
         pk_df = peak(pk_df, SIG[HSSV_S_DELTA_F], alive);
@@ -118,18 +197,21 @@ void BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p, d
         double max_rows = 0.0;
         for (int i = 0; i < HSSV_W; ++i) if (want[i] && n_rows[i] > max_rows) max_rows = n_rows[i];
         for (int j = 0; j < HSSV_NX; ++j) X[j] = X0[j];
+        for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD_START[j];
+        for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
         for (long k = 0; (double)k < max_rows; ++k) {
             if (hssv_stop_requested(k)) return;
             vd kk = vb((double)k);
             vl out = want & (kk < n_rows) & (vabs(X[HSSV_X_Z] - zf) > band);
             last_out = vselm(out, kk, last_out);
             if ((double)(k + 1) >= max_rows) break;
-            const vd T = vb(t0 + (double)k * dt);
-            hssv_step_sel(X, T, DT, PD, XN, SIG, cache);
+            vstep(hssv_step_sel, &P, X, k, t0, dt, PD, PDH, PD1, XN, SIG, cache);
             for (int j = 0; j < HSSV_NX; ++j) X[j] = XN[j];
         }
     }
 
+    if (prof.memory)
+        for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
     for (int i = 0; i < n_lanes; ++i) {
         double *m = met + (long)i * HSSV_NM;
         for (int j = 0; j < HSSV_NX; ++j) xf[(long)i * HSSV_NX + j] = XF[j][i];

@@ -22,6 +22,13 @@ enum {
 };
 #define HSSV_EXPORT __attribute__((visibility("default")))
 
+/* A profile (docs/envelope.md §1): n_knots > 0 rows of raw parameters a trajectory at the
+ * shared times kt[n_knots]; trajectory i's table is kp + i * n_knots * NP. n_knots = 0: none. */
+typedef struct {
+    int n_knots;
+    const double *kt, *kp;
+    int memory;   /* 1: the cavity's memory (docs/envelope.md §5); needs n_knots = 0 */
+} hssv_profile_t;
 /* Set (to 1) by the Python side to stop a batch call early (Ctrl-C): the loops poll it every
  * HSSV_STOP_POLL steps and return; the results of a stopped call are discarded. */
 extern int hssv_batch_stop;
@@ -31,14 +38,14 @@ static inline int hssv_stop_requested(long k) {
 }
 
 /* One block of <= w trajectories: x0 [n*NX], pd [n*NPD] (from hssv_derive), p [n*NP],
- * bound [n*NX] (each trajectory its own). */
+ * bound [n*NX] (each trajectory its own), prof (the block's tables, or n_knots = 0). */
 typedef void (*hssv_block_fn)(int n_lanes, const double *x0, const double *pd, const double *p,
-                              double t0, double dt, long n_steps, const double *bound,
-                              int settle, double *xf, double *met);
+                              hssv_profile_t prof, double t0, double dt, long n_steps,
+                              const double *bound, int settle, double *xf, double *met);
 void hssv_block_w8(int n_lanes, const double *x0, const double *pd, const double *p,
-                   double t0, double dt, long n_steps, const double *bound, int settle,
-                   double *xf, double *met);
+                   hssv_profile_t prof, double t0, double dt, long n_steps,
+                   const double *bound, int settle, double *xf, double *met);
 void hssv_block_w4(int n_lanes, const double *x0, const double *pd, const double *p,
-                   double t0, double dt, long n_steps, const double *bound, int settle,
-                   double *xf, double *met);
+                   hssv_profile_t prof, double t0, double dt, long n_steps,
+                   const double *bound, int settle, double *xf, double *met);
 #endif

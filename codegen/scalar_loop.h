@@ -6,6 +6,7 @@
 #define HSSV_SCALAR_LOOP_H
 
 #include <math.h>
+#include <stdlib.h>
 
 #include "hssv_gen.h"
 #include "hssv_config.h"
@@ -29,6 +30,117 @@ static inline int hssv_out_of_bound(const double *x, const double *bound) {
     for (int i = 0; i < HSSV_NX; ++i)
         if (!(fabs(x[i]) <= bound[i])) return 1;
     return 0;
+}
+
+/*
+ * Profiles (docs/envelope.md §1): the raw parameter vector as a piecewise-linear table of
+ * n_knots rows kp[i*NP..] at strictly increasing times kt[i], held before the first knot and
+ * after the last. *seg is a search hint (times only grow along a run). An entry equal at both
+ * ends of its segment is copied, not interpolated, so a constant entry stays bitwise itself.
+ */
+static inline void hssv_profile_p(int n_knots, const double *kt, const double *kp, double t,
+                                  int *seg, double *p) {
+    if (n_knots == 1 || t <= kt[0]) { for (int j = 0; j < HSSV_NP; ++j) p[j] = kp[j]; return; }
+    if (t >= kt[n_knots - 1]) {
+        const double *last = kp + (long)(n_knots - 1) * HSSV_NP;
+        for (int j = 0; j < HSSV_NP; ++j) p[j] = last[j];
+        return;
+    }
+    int i = *seg;
+    if (i < 0 || i > n_knots - 2 || t < kt[i]) i = 0;
+    while (t >= kt[i + 1]) ++i;
+    *seg = i;
+    const double *a = kp + (long)i * HSSV_NP, *b = a + HSSV_NP;
+    const double f = (t - kt[i]) / (kt[i + 1] - kt[i]);
+    for (int j = 0; j < HSSV_NP; ++j) p[j] = a[j] == b[j] ? a[j] : a[j] + (b[j] - a[j]) * f;
+}
+
+/* ---- the cavity's memory (docs/envelope.md §5), shared by sim_driver.c and the batch ----
+ * The history of the cavitator's depth z_k and rate z'_k = w_k - V theta_k at the grid times,
+ * in a ring buffer, interpolated with cubic Hermite polynomials (O(dt^4)); before t0 the
+ * vehicle is taken in steady flight on its initial state (z(t0 - s) = z_0 - s z'_0). */
+typedef struct {
+    long cap;
+    double *z, *zd;
+    double t0, dt, z0, zd0;
+} hist_t;
+
+static inline double hssv_hist_at(const hist_t *H, double tq) {
+    if (tq <= H->t0) return H->z0 + (tq - H->t0) * H->zd0;
+    double u = (tq - H->t0) / H->dt;
+    long j = (long)floor(u);
+    double s = u - (double)j, h = H->dt;
+    long a = j % H->cap, b = (j + 1) % H->cap;
+    double s2 = s * s, s3 = s2 * s;
+    double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s;
+    double h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
+    return h00 * H->z[a] + h10 * h * H->zd[a] + h01 * H->z[b] + h11 * h * H->zd[b];
+}
+
+static inline int hssv_hist_init(hist_t *H, const double *x0, double t0, double dt, double V,
+                                 double tau) {
+    H->cap = (long)ceil(tau / dt) + 4;
+    H->z = malloc(sizeof(double) * (size_t)H->cap);
+    H->zd = malloc(sizeof(double) * (size_t)H->cap);
+    if (!H->z || !H->zd) { free(H->z); free(H->zd); H->z = H->zd = 0; return 1; }
+    H->t0 = t0; H->dt = dt; H->z0 = x0[0]; H->zd0 = x0[1] - V * x0[3];
+    return 0;
+}
+
+static inline void hssv_hist_free(hist_t *H) { free(H->z); free(H->zd); H->z = H->zd = 0; }
+
+/* The distance travelled along the knot table's piecewise-linear V(t), from kt[0] (negative
+ * before it; V held outside the knots), and its inverse: the time t_q < t at which the
+ * cavitator was a body length L behind, distance(t) - distance(t_q) = L (docs/envelope.md §5). */
+static inline double hssv_knot_V(const double *kp, int i) { return kp[(long)i * HSSV_NP + HSSV_P_V]; }
+
+static inline double hssv_distance(int nk, const double *kt, const double *kp, double t) {
+    if (nk == 1 || t <= kt[0]) return hssv_knot_V(kp, 0) * (t - kt[0]);
+    double D = 0.0;
+    for (int i = 0; i + 1 < nk; ++i) {
+        const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
+        if (t < kt[i + 1]) {
+            const double s = t - kt[i];
+            return D + a * s + 0.5 * ((b - a) / h) * s * s;
+        }
+        D += 0.5 * (a + b) * h;
+    }
+    return D + hssv_knot_V(kp, nk - 1) * (t - kt[nk - 1]);
+}
+
+static inline double hssv_delayed_time(int nk, const double *kt, const double *kp, double t,
+                                       double L) {
+    const double Dq = hssv_distance(nk, kt, kp, t) - L;
+    if (nk == 1 || Dq <= 0.0) return kt[0] + Dq / hssv_knot_V(kp, 0);
+    double D = 0.0;
+    for (int i = 0; i + 1 < nk; ++i) {
+        const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
+        const double Dn = D + 0.5 * (a + b) * h;
+        if (Dq < Dn) {   /* 0.5 slope s^2 + a s = Dq - D, the root of the stable form */
+            const double c = Dq - D, slope = (b - a) / h;
+            return kt[i] + 2.0 * c / (a + sqrt(a * a + 2.0 * slope * c));
+        }
+        D = Dn;
+    }
+    return kt[nk - 1] + (Dq - D) / hssv_knot_V(kp, nk - 1);
+}
+
+/* store step k's state (V_k the speed at t_k), then the depths at the given delayed times */
+static inline void hssv_hist_delayed_at(hist_t *H, long k, const double *x, double V_k,
+                                        const double *tq, double *zq) {
+    H->z[k % H->cap] = x[0];
+    H->zd[k % H->cap] = x[1] - V_k * x[3];
+    for (int i = 0; i < 3; ++i) zq[i] = hssv_hist_at(H, tq[i]);
+}
+
+/* store step k's state, then the delayed depths at the step's three stage times */
+static inline void hssv_hist_delayed(hist_t *H, long k, const double *x, double V, double t,
+                                     double dt, double tau, double *zq) {
+    H->z[k % H->cap] = x[0];
+    H->zd[k % H->cap] = x[1] - V * x[3];
+    zq[0] = hssv_hist_at(H, t - tau);
+    zq[1] = hssv_hist_at(H, (t + 0.5 * dt) - tau);
+    zq[2] = hssv_hist_at(H, (t + dt) - tau);
 }
 
 #endif

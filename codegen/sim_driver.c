@@ -6,6 +6,7 @@
  * (which must see NaN and Inf) is reliable; the generated code is a separate translation unit.
  */
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "hssv_gen.h"
@@ -90,4 +91,350 @@ HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
     double x_end[HSSV_NX];
     return hssv_run_slice(x0, t0, dt, 0, n_steps, record_every, p, bound, x_out, sig_out,
                           fail_step, x_fail, x_end);
+}
+
+/* hssv_derive on a raw vector p into pd (0 on success). */
+static int derive_into(const double *p, double *pd) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    arg[0] = p;
+    res[0] = pd;
+    return hssv_derive(arg, res, iw, w, 0);
+}
+
+/*
+ * hssv_run along a profile (docs/envelope.md §1): the raw parameters are the piecewise-linear
+ * table (knot_t[n_knots], knot_p[n_knots*NP]), derived at t_k, t_k + dt/2 and t_{k+1} of
+ * every step (t_{k+1} = t0 + (k+1) dt also serves as the next step's first stage) and fed to
+ * the profile step hssv_step_prof. Same outputs and statuses as hssv_run.
+ */
+HSSV_EXPORT int hssv_run_profile(const double *x0, double t0, double dt, long n_steps,
+                                 long record_every, int n_knots, const double *knot_t,
+                                 const double *knot_p, const double *bound, double *x_out,
+                                 double *sig_out, long *fail_step, double *x_fail) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    double p[HSSV_NP], pd0[HSSV_NPD], pdh[HSSV_NPD], pd1[HSSV_NPD];
+    double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t, th;
+    long row = 0;
+    int seg = 0;
+
+    if (n_knots < 1) return HSSV_EVAL_FAILED;
+    hssv_profile_p(n_knots, knot_t, knot_p, t0, &seg, p);
+    if (derive_into(p, pd0)) return HSSV_EVAL_FAILED;
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (hssv_out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        return HSSV_DIVERGED;
+    }
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        th = t + 0.5 * dt;
+        hssv_profile_p(n_knots, knot_t, knot_p, th, &seg, p);
+        if (derive_into(p, pdh)) return HSSV_EVAL_FAILED;
+        hssv_profile_p(n_knots, knot_t, knot_p, t0 + (double)(k + 1) * dt, &seg, p);
+        if (derive_into(p, pd1)) return HSSV_EVAL_FAILED;
+        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd0; arg[4] = pdh; arg[5] = pd1;
+        res[0] = xn; res[1] = sig;
+        if (hssv_step_prof(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;
+        if (hssv_out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            return HSSV_DIVERGED;
+        }
+        memcpy(x, xn, sizeof x);
+        memcpy(pd0, pd1, sizeof pd0);
+    }
+    return HSSV_OK;
+}
+
+/* ---- the switch-located loop (docs/envelope.md §4) ------------------------------------
+ * The right-hand side has corners: the transom touching the cavity wall (the immersion's
+ * max), and with limits the angle and rate clips; and jumps in time: the reference step and
+ * the disturbance pulse's edges. A fixed step across a corner loses the method's order (the
+ * error of one step is O(dt^2) there), so this loop, an option, splits a step where one is
+ * crossed: at a jump time exactly (the first piece ends a hair before it, so that no stage of
+ * a piece straddles the jump), at a corner where the switching function, interpolated linearly
+ * from the step's two ends and refined by one secant iteration, crosses zero. The records stay
+ * on the grid t0 + k dt. */
+#define HSSV_MAX_SW 5
+
+typedef struct {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    hssv_step_fn fn;
+    const double *pd;
+} loc_work_t;
+
+static int loc_step(loc_work_t *W, const double *x, double t, double h, double *xn,
+                    double *sig) {
+    W->arg[0] = x; W->arg[1] = &t; W->arg[2] = &h; W->arg[3] = W->pd;
+    W->res[0] = xn; W->res[1] = sig;
+    return W->fn(W->arg, W->res, W->iw, W->w, 0);
+}
+
+static int switches(const double *x, const double *sig, const double *p, const double *pd,
+                    double *s) {
+    int n = 0;
+    s[n++] = pd[HSSV_PD_IPW] * fabs(x[1]) - pd[HSSV_PD_GAP];
+    if (p[HSSV_P_LIMITS_ON] > 0.5) {
+        s[n++] = fabs(sig[HSSV_SIG_CMD_C]) - p[HSSV_P_DELTA_MAX_1];
+        s[n++] = fabs(sig[HSSV_SIG_CMD_F]) - p[HSSV_P_DELTA_MAX_1];
+        if (p[HSSV_P_LAG_ON] > 0.5) {
+            s[n++] = fabs(sig[HSSV_SIG_RATE_DEMAND_C]) - p[HSSV_P_RATE_MAX_1];
+            s[n++] = fabs(sig[HSSV_SIG_RATE_DEMAND_F]) - p[HSSV_P_RATE_MAX_1];
+        }
+    }
+    return n;
+}
+
+/* x at t advanced by h with the step split at tau (t < tau < t + h) */
+static int split_step(loc_work_t *W, const double *x, double t, double tau, double tn,
+                      double *xn) {
+    double xm[HSSV_NX], sg[HSSV_NS];
+    if (loc_step(W, x, t, tau - t, xm, sg)) return 1;
+    return loc_step(W, xm, tau, tn - tau, xn, sg);
+}
+
+/*
+ * hssv_run with the switch-located steps (same arguments, outputs and statuses; constant
+ * parameters). *n_splits counts the steps that were split.
+ */
+HSSV_EXPORT int hssv_run_located(const double *x0, double t0, double dt, long n_steps,
+                                 long record_every, const double *p, const double *bound,
+                                 double *x_out, double *sig_out, long *fail_step, double *x_fail,
+                                 long *n_splits) {
+    loc_work_t W;
+    double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], xnn[HSSV_NX], sig[HSSV_NS], sig1[HSSV_NS];
+    double s0[HSSV_MAX_SW], s1[HSSV_MAX_SW], sm[HSSV_MAX_SW], te[3];
+    int nte = 0;
+    long row = 0;
+
+    W.fn = hssv_step_for(p);
+    W.pd = pd;
+    if (derive_into(p, pd)) return HSSV_EVAL_FAILED;
+    if (p[HSSV_P_R_STEP] != 0.0) te[nte++] = p[HSSV_P_R_STEP_TIME];
+    if (p[HSSV_P_D_AMP] != 0.0 && p[HSSV_P_D_WIDTH] > 0.0) {
+        te[nte++] = p[HSSV_P_D_START];
+        te[nte++] = p[HSSV_P_D_START] + p[HSSV_P_D_WIDTH];
+    }
+    *n_splits = 0;
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (hssv_out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        return HSSV_DIVERGED;
+    }
+    double t = t0;
+    if (loc_step(&W, x, t, dt, xn, sig)) return HSSV_EVAL_FAILED;
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;
+        const double tn = t0 + (double)(k + 1) * dt;
+        /* a jump in (t, tn]: the first piece ends a hair before it */
+        double tau = tn;
+        int state_ev = -1;
+        for (int i = 0; i < nte; ++i) {
+            double hair = 1e-12 * (fabs(te[i]) > 1.0 ? fabs(te[i]) : 1.0);
+            if (te[i] > t + hair && te[i] <= tn && te[i] - hair < tau) tau = te[i] - hair;
+        }
+        if (tau < tn) {
+            if (split_step(&W, x, t, tau, tn, xn)) return HSSV_EVAL_FAILED;
+            ++*n_splits;
+        }
+        if (loc_step(&W, xn, tn, dt, xnn, sig1)) return HSSV_EVAL_FAILED;
+        if (tau == tn) {  /* a corner crossed: locate it */
+            int n = switches(x, sig, p, pd, s0);
+            switches(xn, sig1, p, pd, s1);
+            double best = tn;
+            for (int i = 0; i < n; ++i) {
+                if ((s0[i] > 0.0) != (s1[i] > 0.0)) {
+                    double c = t + dt * (s0[i] / (s0[i] - s1[i]));
+                    if (c < best) { best = c; state_ev = i; }
+                }
+            }
+            if (state_ev >= 0 && best > t && best < tn) {
+                /* one secant iteration on the crossing component */
+                double xm[HSSV_NX], xm2[HSSV_NX], sgm[HSSV_NS];
+                if (loc_step(&W, x, t, best - t, xm, sgm)) return HSSV_EVAL_FAILED;
+                if (loc_step(&W, xm, best, dt, xm2, sgm)) return HSSV_EVAL_FAILED;
+                switches(xm, sgm, p, pd, sm);
+                const int i = state_ev;
+                double a = s0[i], b = sm[i], ta = t, tb = best;
+                if ((sm[i] > 0.0) != (s0[i] > 0.0)) { b = sm[i]; tb = best; }
+                else { a = sm[i]; ta = best; b = s1[i]; tb = tn; }
+                double c = (a != b) ? ta + (tb - ta) * (a / (a - b)) : best;
+                if (c > t && c < tn) best = c;
+                if (split_step(&W, x, t, best, tn, xn)) return HSSV_EVAL_FAILED;
+                if (loc_step(&W, xn, tn, dt, xnn, sig1)) return HSSV_EVAL_FAILED;
+                ++*n_splits;
+            }
+        }
+        if (hssv_out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            return HSSV_DIVERGED;
+        }
+        memcpy(x, xn, sizeof x);
+        memcpy(sig, sig1, sizeof sig);
+        memcpy(xn, xnn, sizeof xn);
+    }
+    return HSSV_OK;
+}
+
+/* ---- the cavity's memory (docs/envelope.md §5) ------------------------------------------
+ * The immersion uses the cavity centreline the cavitator laid down one delay tau = L/V
+ * earlier: the step hssv_step_mem takes z(s - tau) at its three stage times s. The loop keeps
+ * the cavitator's depth z_k and its rate z'_k = w_k - V theta_k at every grid time in a ring
+ * buffer and interpolates them with cubic Hermite polynomials (error O(dt^4), the order of
+ * RK4). Before t0 the vehicle is taken in steady flight on its initial state:
+ * z(t0 - s) = z_0 - s z'_0 (with which the memory starts equal to the memoryless immersion).
+ * Needs tau > dt (every delayed time of a step is then on the recorded history). */
+HSSV_EXPORT int hssv_run_memory(const double *x0, double t0, double dt, long n_steps,
+                                long record_every, const double *p, const double *bound,
+                                double *x_out, double *sig_out, long *fail_step,
+                                double *x_fail) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t, zq[3];
+    long row = 0;
+    const double V = p[HSSV_P_V], tau = p[HSSV_P_L] / V;
+    if (!(tau > dt)) return HSSV_EVAL_FAILED;
+    hist_t H;
+    if (hssv_hist_init(&H, x0, t0, dt, V, tau)) return HSSV_EVAL_FAILED;
+    int status = HSSV_OK;
+
+    if (derive_into(p, pd)) { status = HSSV_EVAL_FAILED; goto done; }
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (hssv_out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        status = HSSV_DIVERGED;
+        goto done;
+    }
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        hssv_hist_delayed(&H, k, x, V, t, dt, tau, zq);
+        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd;
+        arg[4] = &zq[0]; arg[5] = &zq[1]; arg[6] = &zq[2];
+        res[0] = xn; res[1] = sig;
+        if (hssv_step_mem(arg, res, iw, w, 0)) { status = HSSV_EVAL_FAILED; goto done; }
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;
+        if (hssv_out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            status = HSSV_DIVERGED;
+            goto done;
+        }
+        memcpy(x, xn, sizeof x);
+    }
+done:
+    hssv_hist_free(&H);
+    return status;
+}
+
+/*
+ * The cavity's memory along a profile (docs/envelope.md §5): hssv_run_profile whose immersion
+ * uses the cavitator's depth at the time it was a body length L behind (the delay follows the
+ * distance travelled along the table's V(t)). Needs every delay above dt (Python checks the
+ * smallest, L / max V). Same outputs and statuses as hssv_run.
+ */
+HSSV_EXPORT int hssv_run_profile_memory(const double *x0, double t0, double dt, long n_steps,
+                                        long record_every, int n_knots, const double *knot_t,
+                                        const double *knot_p, const double *bound,
+                                        double *x_out, double *sig_out, long *fail_step,
+                                        double *x_fail) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    double p[HSSV_NP], pd0[HSSV_NPD], pdh[HSSV_NPD], pd1[HSSV_NPD];
+    double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t, th, tq[3], zq[3];
+    long row = 0;
+    int seg = 0, status = HSSV_OK;
+    hist_t H;
+
+    if (n_knots < 1) return HSSV_EVAL_FAILED;
+    const double L = knot_p[HSSV_P_L];
+    double vmin = hssv_knot_V(knot_p, 0), vmax = vmin;
+    for (int i = 1; i < n_knots; ++i) {
+        const double v = hssv_knot_V(knot_p, i);
+        if (v < vmin) vmin = v;
+        if (v > vmax) vmax = v;
+    }
+    if (!(L / vmax > dt)) return HSSV_EVAL_FAILED;   /* the shortest delay must exceed dt */
+    hssv_profile_p(n_knots, knot_t, knot_p, t0, &seg, p);
+    if (derive_into(p, pd0)) return HSSV_EVAL_FAILED;
+    /* the ring holds the longest delay, L / min V */
+    if (hssv_hist_init(&H, x0, t0, dt, p[HSSV_P_V], L / vmin)) return HSSV_EVAL_FAILED;
+    memcpy(x, x0, sizeof x);
+    *fail_step = -1;
+    if (hssv_out_of_bound(x, bound)) {
+        *fail_step = 0;
+        memcpy(x_fail, x, sizeof x);
+        status = HSSV_DIVERGED;
+        goto done;
+    }
+    for (long k = 0; k <= n_steps; ++k) {
+        t = t0 + (double)k * dt;
+        th = t + 0.5 * dt;
+        const double t1 = t0 + (double)(k + 1) * dt;
+        hssv_profile_p(n_knots, knot_t, knot_p, th, &seg, p);
+        if (derive_into(p, pdh)) { status = HSSV_EVAL_FAILED; goto done; }
+        hssv_profile_p(n_knots, knot_t, knot_p, t1, &seg, p);
+        if (derive_into(p, pd1)) { status = HSSV_EVAL_FAILED; goto done; }
+        tq[0] = hssv_delayed_time(n_knots, knot_t, knot_p, t, L);
+        tq[1] = hssv_delayed_time(n_knots, knot_t, knot_p, th, L);
+        tq[2] = hssv_delayed_time(n_knots, knot_t, knot_p, t1, L);
+        hssv_hist_delayed_at(&H, k, x, pd0[HSSV_PD_V], tq, zq);
+        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd0; arg[4] = pdh; arg[5] = pd1;
+        arg[6] = &zq[0]; arg[7] = &zq[1]; arg[8] = &zq[2];
+        res[0] = xn; res[1] = sig;
+        if (hssv_step_prof_mem(arg, res, iw, w, 0)) { status = HSSV_EVAL_FAILED; goto done; }
+        if (k % record_every == 0) {
+            memcpy(x_out + row * HSSV_NX, x, sizeof x);
+            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
+            ++row;
+        }
+        if (k == n_steps) break;
+        if (hssv_out_of_bound(xn, bound)) {
+            *fail_step = k + 1;
+            memcpy(x_fail, xn, sizeof xn);
+            status = HSSV_DIVERGED;
+            goto done;
+        }
+        memcpy(x, xn, sizeof x);
+        memcpy(pd0, pd1, sizeof pd0);
+    }
+done:
+    hssv_hist_free(&H);
+    return status;
 }

@@ -10,6 +10,7 @@ trajectory i:
 * comparisons, ``!``, ``&&``, ``||``: lane masks turned back into 0.0/1.0 doubles;
 * ``c ? a : b``: a bitwise select;
 * ``casadi_fmin``/``casadi_fmax``: selects (identical to fmin/fmax for non-NaN lanes);
+* ``pow``: libm's pow lane by lane (``hssv_vpow``);
 * libm calls (``sin``, ``cos``, ...): the same libm function per lane, through a per-call-site
   cache (:c:func:`hssv_vcall` in ``codegen/batch_simd.h``): when the argument vector is bitwise
   the one of the previous step (``sin(omega dt/2)``, or ``sin(omega t)`` with omega = 0) the
@@ -69,13 +70,17 @@ def _o(tok: str) -> str:
     return tok if re.fullmatch(_VAR, tok) else f"vb({tok})"
 
 
+_STEP_PARAMS = "const vd *X, vd T, vd DT, const vd *PD, vd *XN, vd *SIG, hssv_vcache *cache"
+
+
 def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
-              outputs: dict[int, str]) -> tuple[str, int]:
+              outputs: dict[int, str], params: str = _STEP_PARAMS) -> tuple[str, int]:
     """Vector C of ``exported``; returns (code of ``static inline void vname(...)``, n_sites).
 
     ``inputs`` maps an argument index to a C expression: ``"X[{j}]"`` for a vector input
     (``{j}`` = element), or a plain name for a scalar-shaped input. ``outputs`` likewise maps a
-    result index to ``"XN[{j}]"``-like lvalues.
+    result index to ``"XN[{j}]"``-like lvalues; ``params`` is the C parameter list of the
+    vector function (default: the constant-coefficient step's).
     """
     _, body = function_body(c_src, exported)
     out: list[str] = []
@@ -156,6 +161,8 @@ def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
             d, fn, a, b = m.groups()
             if fn == "casadi_fmax":
                 out.append(f"  {d}=vmax({_o(a)},{_o(b)});")
+            elif fn == "pow":
+                out.append(f"  {d}=hssv_vpow({_o(a)},{_o(b)});")
             elif fn == "casadi_fmin":
                 out.append(f"  {d}=vmin({_o(a)},{_o(b)});")
             else:
@@ -173,6 +180,5 @@ def translate(c_src: str, exported: str, vname: str, inputs: dict[int, str],
     n_cache = max(n_sites, 1)
     head = (f"/* {exported}, translated lane-wise by codegen/simd_translate.py */\n"
             f"#define {vname.upper()}_NCACHE {n_cache}\n"
-            f"static inline void {vname}(const vd *X, vd T, vd DT, const vd *PD, vd *XN, vd *SIG,"
-            f" hssv_vcache *cache) {{\n")
+            f"static inline void {vname}({params}) {{\n")
     return head + "\n".join(out) + "\n}\n", n_cache

@@ -369,6 +369,38 @@ def design_sweep_figure(sweep, title: str = "Robust pole placement across operat
                    fontsize=10)
 
 
+def envelope_figure(data: dict):
+    """Depth error, fin angle and speed against time for the ways a design flies a profile
+    (``data`` from :func:`hssv_casadi.studies.envelope.figure_data`)."""
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for way, (t, err, df) in data["series"].items():
+        axes[0].plot(t, 100 * err, label=way)
+        axes[1].plot(t, df * DEG, label=way)
+    t, V = data["speed"]
+    axes[2].plot(t, V, "k")
+    axes[0].set_ylabel("z - z_target [cm]")
+    axes[1].set_ylabel("delta_f [deg]")
+    axes[2].set_ylabel("V [m/s]")
+    axes[2].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8)
+    return _finish(fig, data["title"])
+
+
+def work_precision_figure(points: dict, title: str = "Work-precision"):
+    """Wall time against relative error, one line a method: points = {label: [(err, s)]}."""
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for label, v in points.items():
+        if not v:
+            continue
+        e, t = zip(*v)
+        ax.loglog(e, np.array(t) * 1e3, "o-", label=label)
+    ax.set_xlabel("relative error of z (max over the run)")
+    ax.set_ylabel("wall time [ms]")
+    ax.invert_xaxis()
+    ax.legend(fontsize=8)
+    return _finish(fig, title)
+
+
 _SAT_UNITS = {"z": (1.0, "z - z_eq [m]"), "w": (1.0, "w - w_eq [m/s]"),
               "theta": (DEG, "theta - theta_eq [deg]")}
 

@@ -34,6 +34,8 @@ class Scenario:
     #: ("dist": the pulse disturbance): what reports group by, never parsed out of ``name``
     design: str = ""
     variant: str = ""
+    profile: object = None
+    """None, or the :class:`hssv_casadi.profiles.KnotTable` the run flies (docs/envelope.md)."""
 
 
 @dataclass(frozen=True)
@@ -50,7 +52,7 @@ def run(scenario: Scenario, model) -> Outcome:
     """Simulate a scenario; a divergence is reported in the outcome, not raised."""
     try:
         res = model.simulate(scenario.params, x0=scenario.x0, t_final=scenario.t_final,
-                             dt=scenario.dt)
+                             dt=scenario.dt, profile=scenario.profile)
     except SimulationDiverged as exc:
         res = exc.partial
         summary = dict(res.summary) if res is not None else {}

@@ -38,10 +38,12 @@ def random_input(f, i, rng, p):
     shape = f.size_in(i)
     if name == "p":
         return p
-    if name == "pd":
+    if name in ("pd", "pd0", "pd_half", "pd1"):
         return np.array(build()["hssv_derive"](p)).ravel()
     if name in ("dt",):
         return 1e-3
+    if name.startswith("z_delayed"):
+        return rng.normal() * 0.05
     if name in ("t", "t0"):
         return rng.uniform(0, 2)
     scale = {"w": 4.0}.get(name, 1.0)

@@ -89,6 +89,21 @@ def _simulate_scenario(args):
                     K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref,
                     anti_windup=ctrl.anti_windup,
                     **{"delta_ff": ctrl.delta_ff, "x_ref": ctrl.x_ref, **_law_offsets(args)})
+    if args.speed_profile or args.sigma_profile or args.depth_profile:
+        if K is not None or opts.get("b") is not None or opts.get("omega_c") is not None \
+                or opts.get("omega_o") is not None \
+                or args.ladrc_preset != controllers.DEFAULT_LADRC_PRESET:
+            raise ParameterError("--speed-profile", args.speed_profile,
+                                 "no --gain, --gain-file, --b, --omega-c, --omega-o or "
+                                 "--ladrc-preset with a profile (the scheduled designs are the "
+                                 "defaults)")
+        # the profile is applied by jobs.simulate_scenario (profile_spec)
+        sc = Scenario(name=args.controller, params=params, x0=tuple(x0), t_final=args.t_final,
+                      dt=args.dt, description=ctrl.description)
+        return sc, args.controller, {"source": "controller", "name": ctrl.name,
+                                     "description": ctrl.description}
+    if args.schedule != "none":
+        raise ParameterError("--schedule", args.schedule, "'none' without a profile")
     if gain_info is None:
         designed = None if args.controller in ("paper-k", "open-loop") else operating_point(v)
         gain_info = {"source": "controller", "name": ctrl.name, "designed_at": designed,
@@ -107,7 +122,12 @@ def cmd_simulate(args) -> int:
     mpc = (mpc_cli.options(args)
            if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS else None)
     run = simulate_scenario(sc, label, gain_info, mpc=mpc, record_every=args.record_every,
-                            out=args.out)
+                            out=args.out, cavity_memory=args.cavity_memory,
+                            locate_switches=args.locate_switches,
+                            profile_spec=None if not (args.speed_profile or args.sigma_profile
+                                                      or args.depth_profile) else
+                            {"speed": args.speed_profile, "sigma": args.sigma_profile,
+                             "depth": args.depth_profile, "schedule": args.schedule})
     if args.json or not args.out:
         print(json.dumps(jsonable(run.summary), indent=2))
     if run.written:
@@ -184,6 +204,22 @@ def register(sub) -> None:
                    help="initial plant state [m, m/s, rad/s, rad] (replaces --z0)")
     s.add_argument("--disturbance", type=float, nargs=3, metavar=("AMP", "START", "WIDTH"),
                    help="pulse on w' [m/s^2], start [s], width [s]")
+    s.add_argument("--cavity-memory", action="store_true",
+                   help="the immersion from the cavity laid down one delay L/V earlier "
+                        "(docs/envelope.md §5)")
+    s.add_argument("--locate-switches", action="store_true",
+                   help="split RK4 steps at the right-hand side's corners and jumps (keeps "
+                        "order 4; docs/envelope.md §4)")
+    s.add_argument("--speed-profile", metavar="T:V,...",
+                   help="speed profile: knots time [s]:V [m/s], linear between, held outside "
+                        "(docs/envelope.md)")
+    s.add_argument("--sigma-profile", metavar="T:S,...", help="cavitation-number profile")
+    s.add_argument("--depth-profile", metavar="T:Z,...",
+                   help="depth set point profile [m] of the state feedback (not the LADRC)")
+    s.add_argument("--schedule", choices=("none", "grid"), default="none",
+                   help="with a profile: none = the controller designed at the profile's first "
+                        "point, flown unchanged; grid = designed on a (V, sigma) grid and "
+                        "interpolated along the profile (both with the trim feed-forward)")
     s.add_argument("--t-final", type=float, default=2.0, help="simulated horizon [s]")
     s.add_argument("--dt", type=float, default=1e-4, help="fixed RK4 step [s]")
     s.add_argument("--record-every", type=int, default=None, metavar="K",

@@ -3,10 +3,13 @@ folder the trajectory, the figure and the summary written there."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import SimulationDiverged
+from ..errors import ParameterError, SimulationDiverged
+from ..profiles import Profile
+from ..scheduling import profile_run
 from ..files import atomic_write_csv
 from ..mpc.loop import MpcOptions, simulate_mpc
 from ..plots import overview_figure, save
@@ -37,18 +40,35 @@ def mpc_command_table(res: SimResult):
 
 def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
                       mpc: MpcOptions | None = None, record_every: int | None = None,
-                      out: str | Path | None = None) -> SimulateRun:
+                      out: str | Path | None = None, cavity_memory: bool = False,
+                      locate_switches: bool = False,
+                      profile_spec: dict | None = None) -> SimulateRun:
     """Run ``sc`` on the default compiled library (or, with ``mpc``, the MPC's loop over it),
     summarise it under ``label``, and with ``out`` write trajectory.npz/.csv, simulation.png
     (and mpc_commands.csv for the MPC) and summary.json there.
 
     ``record_every`` None records every step for the metrics and the npz, and the CSV every
-    1 ms; given, every K-th step everywhere.
+    1 ms; given, every K-th step everywhere. ``sc.profile``, ``cavity_memory`` and
+    ``locate_switches``: docs/envelope.md (not with the MPC).
     """
+    if profile_spec is not None:
+        spec = dict(profile_spec)
+        schedule = spec.pop("schedule", "none")
+        p0, table, x0 = profile_scenario(label, sc.params, list(sc.x0), schedule=schedule,
+                                         **spec)
+        how = "scheduled on a (V, sigma) grid" if schedule == "grid" else \
+            "designed at its first point"
+        sc = dataclasses.replace(sc, params=p0, x0=x0, profile=table,
+                                 description=f"{sc.description}, flown along a profile ({how})")
+        gain_info = {**(gain_info or {}), "designed_at": how, "description": sc.description}
     params = sc.params
     veh = params.vehicle
     model = load_compiled()
     diverged, mpc_extra = None, {}
+    if mpc is not None and (cavity_memory or locate_switches or sc.profile is not None):
+        raise ParameterError("--cavity-memory" if cavity_memory else
+                             "--locate-switches" if locate_switches else "profile", True,
+                             "not with an MPC controller (its loop is its own)")
     if mpc is not None:
         # the MPC's loop over the compiled plant (hssv_casadi.mpc.loop)
         try:
@@ -62,7 +82,9 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
     else:
         try:
             res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                                 record_every=1 if record_every is None else record_every)
+                                 record_every=1 if record_every is None else record_every,
+                                 profile=sc.profile, cavity_memory=cavity_memory,
+                                 locate_switches=locate_switches)
         except SimulationDiverged as exc:
             diverged, res = exc, exc.partial
     lad = params.ladrc
@@ -72,7 +94,11 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
                   "omega_c": lad.omega_c, "omega_o": lad.omega_o,
                   "output_row": list(lad.output_row), "input_row": list(lad.input_row)},
         "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention},
+        "cavity_memory": bool(cavity_memory), "locate_switches": bool(locate_switches),
         **mpc_extra}
+    if sc.profile is not None:
+        extra["profile"] = sc.profile.describe()
+        extra["profile"]["knot_times_s"] = list(sc.profile.times)
     prov = provenance(res, model=model, t_final=sc.t_final, controller=label,
                       description=sc.description, gain=gain_info) if res is not None else None
     summary = run_summary(res, diverged_at_s=diverged.time_s if diverged else None,
@@ -91,3 +117,11 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
             written += ["trajectory.npz", "trajectory.csv", "simulation.png"]
         written.append("summary.json")
     return SimulateRun(result=res, summary=summary, diverged=diverged, written=written)
+
+
+def profile_scenario(controller: str, params, x0, *, speed=None, sigma=None, depth=None,
+                     schedule: str = "none"):
+    """(params at the first knot, KnotTable, closed-loop x0) of ``controller`` flying the
+    profile given as "T:V,..." tables (docs/envelope.md), for ``hssv simulate``."""
+    return profile_run(controller, Profile(speed=speed, sigma=sigma, depth=depth), params,
+                       schedule, x0)

@@ -40,6 +40,8 @@ def sweep_and_write(study: str, sweep: Sweep, out: str | Path, *, title: str,
     export_csv(res, out / "results.csv")
     written = ["chunks/", "results.npz", "results.csv"]
     summary: dict = {"study": study, "n": len(res), "names": list(res.names)}
+    if sweep.profile is not None:
+        summary["profile"] = {"schedule": "none", **sweep.profile.as_dict()}
     lines = []
     if study == "roa":
         summary.update(roa_summary(res))

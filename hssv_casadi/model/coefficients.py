@@ -83,11 +83,19 @@ class Coefficients:
     x_ref: ca.SX
     aw: ca.SX
     exo: dict[str, ca.SX]
+    L: ca.SX = None
+    inv_R: ca.SX = None
 
 
 def derived_size(order: int) -> int:
     """Length of ``pd`` for a LADRC of order ``order``."""
-    return 1 + 4 + 4 + 2 + 2 + 5 + 5 + 12 + 2 + 2 * (order + 1) + 6 + 2 + 2 + 6 + 8 + len(layout.EXOGENOUS_FIELDS)
+    return (1 + 4 + 4 + 2 + 2 + 5 + 5 + 12 + 2 + 2 * (order + 1) + 6 + 2 + 2 + 6 + 8
+            + len(layout.EXOGENOUS_FIELDS) + 2)
+
+
+#: Positions in ``pd`` of the planing coefficients (the order :func:`derive` packs them in):
+#: V, A_wq (4), B_wq (4), gravity (2), planing per newton (2), then these.
+PD_INDEX = {"V": 0, "force_scale": 13, "gap": 14, "immersion_per_w": 15}
 
 
 def derive(p: ca.SX, order: int) -> ca.SX:
@@ -109,6 +117,7 @@ def derive(p: ca.SX, order: int) -> ca.SX:
     f0 = names.index(f"delta_ff[{layout.INPUTS[0]}]")
     parts.append(p[f0:f0 + 16])  # delta_ff (2), x_ref (6), then the anti-windup aw (2x4)
     parts += [q[n] for n, _ in layout.EXOGENOUS_FIELDS]
+    parts += [q["L"], 1.0 / q["R"]]  # the cavity memory's transom offset (docs/envelope.md §5)
     pd = ca.vertcat(*parts)
     if pd.numel() != derived_size(order):
         raise RuntimeError(f"internal: pd has {pd.numel()} entries, expected {derived_size(order)}")
@@ -146,7 +155,9 @@ def unpack(pd: ca.SX, order: int) -> Coefficients:
     x_ref = take(6)
     aw = ca.reshape(take(8), 4, 2).T
     exo = {n: take(1) for n, _ in layout.EXOGENOUS_FIELDS}
+    L_body, inv_R = take(1), take(1)
     return Coefficients(V=V, A_wq=A, B_wq=B, gravity=G, planing_per_newton=P, planing=planing,
                         omega_a=omega_a, delta_max=dmax, rate_max=rmax, limits_on=lim,
                         lag_on=lag, K=K, ladrc_on=ladrc_on, b=b, L_o=L_o, K_o=K_o, c_y=c_y,
-                        g_u=g_u, delta_ff=delta_ff, x_ref=x_ref, aw=aw, exo=exo)
+                        g_u=g_u, delta_ff=delta_ff, x_ref=x_ref, aw=aw, exo=exo, L=L_body,
+                        inv_R=inv_R)

@@ -29,6 +29,7 @@ from ..studies.roa_maps import attracted
 from .data import MC_PEAK_COLUMNS, ReportData
 from . import mpc as mpc_report
 from .design import render as design_render
+from .envelope import envelope_section
 from .html import write_report
 from .roa import roa_section
 from .saturation import saturation_section
@@ -464,6 +465,7 @@ SECTIONS = [
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),
     ("sweeps", _sweeps_section),
+    ("envelope", envelope_section),
     ("mpc", mpc_report.section),
 ]
 

@@ -22,6 +22,7 @@ from ..errors import LibraryError, ParameterError, SimulationDiverged
 from ..files import repository_root
 from ..functions import BuildOptions, build
 from ..params import Params
+from ..profiles import as_knot_table, check_table
 from . import artifacts, identity
 from .checks import bound_vector, check_run, prepare_x0, record_count
 from .results import SimResult
@@ -74,6 +75,23 @@ class CompiledModel:
         f.restype = ctypes.c_int
         f.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                       ctypes.c_long, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd, pd]
+        g = lib.hssv_run_profile
+        g.restype = ctypes.c_int
+        g.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                      ctypes.c_int, pd, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        pm = lib.hssv_run_profile_memory
+        pm.restype = ctypes.c_int
+        pm.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                       ctypes.c_int, pd, pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        h = lib.hssv_run_located
+        h.restype = ctypes.c_int
+        h.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                      pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd,
+                      ctypes.POINTER(ctypes.c_long)]
+        mem = lib.hssv_run_memory
+        mem.restype = ctypes.c_int
+        mem.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                        pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
         self.nx = int(lib.hssv_nx())
         self.ns = int(lib.hssv_ns())
 
@@ -119,10 +137,104 @@ class CompiledModel:
             raise RuntimeError(f"hssv_run failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
 
+    def run_raw_memory(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,
+                       n_steps: int, record_every: int, bound: np.ndarray) -> RawRun:
+        """``hssv_run_memory``: the loop with the cavity's memory (docs/envelope.md §5);
+        inputs already validated (dt below the delay L/V)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        p = np.ascontiguousarray(p, dtype=float)
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        status = self._lib.hssv_run_memory(_dptr(x0), float(t0), float(dt), int(n_steps),
+                                           int(record_every), _dptr(p), _dptr(bound),
+                                           _dptr(xs), _dptr(sig), ctypes.byref(fail),
+                                           _dptr(x_fail))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run_memory failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
+    def run_raw_profile_memory(self, x0: np.ndarray, knot_t: np.ndarray, knot_p: np.ndarray,
+                               *, t0: float, dt: float, n_steps: int, record_every: int,
+                               bound: np.ndarray) -> RawRun:
+        """``hssv_run_profile_memory``: the profile loop with the cavity's memory, the delay
+        following the distance travelled (docs/envelope.md §5). Inputs already validated."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        knot_t = np.ascontiguousarray(knot_t, dtype=float)
+        knot_p = np.ascontiguousarray(knot_p, dtype=float)
+        if knot_p.shape != (knot_t.size, layout.N_PARAMS) or knot_t.size < 1:
+            raise ValueError(f"knot table of shape {knot_p.shape} for {knot_t.size} times")
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        status = self._lib.hssv_run_profile_memory(
+            _dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), int(knot_t.size),
+            _dptr(knot_t), _dptr(knot_p), _dptr(bound), _dptr(xs), _dptr(sig),
+            ctypes.byref(fail), _dptr(x_fail))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run_profile_memory failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
+    def run_raw_located(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,
+                        n_steps: int, record_every: int, bound: np.ndarray) -> RawRun:
+        """``hssv_run_located``: the loop that splits a step at a jump or a corner of the
+        right-hand side (docs/envelope.md §4); ``RawRun.fail_step`` as :meth:`run_raw`, and
+        the number of split steps in the attribute ``n_splits`` of the result's x_fail array
+        owner (returned as the second value)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        p = np.ascontiguousarray(p, dtype=float)
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        splits = ctypes.c_long(0)
+        status = self._lib.hssv_run_located(_dptr(x0), float(t0), float(dt), int(n_steps),
+                                            int(record_every), _dptr(p), _dptr(bound),
+                                            _dptr(xs), _dptr(sig), ctypes.byref(fail),
+                                            _dptr(x_fail), ctypes.byref(splits))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run_located failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail), int(splits.value)
+
+    def run_raw_profile(self, x0: np.ndarray, knot_t: np.ndarray, knot_p: np.ndarray, *,
+                        t0: float, dt: float, n_steps: int, record_every: int,
+                        bound: np.ndarray) -> RawRun:
+        """One call of ``hssv_run_profile``: the raw parameters interpolated in the knot table
+        (``knot_t`` (n,), ``knot_p`` (n, N_PARAMS)) at every RK4 stage (docs/envelope.md §1).
+        Inputs already validated (see :mod:`hssv_casadi.simulate`)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        knot_t = np.ascontiguousarray(knot_t, dtype=float)
+        knot_p = np.ascontiguousarray(knot_p, dtype=float)
+        if knot_p.shape != (knot_t.size, layout.N_PARAMS) or knot_t.size < 1:
+            raise ValueError(f"knot table of shape {knot_p.shape} for {knot_t.size} times")
+        bound = np.ascontiguousarray(bound, dtype=float)
+        n_rec = n_steps // record_every + 1
+        xs = np.empty((n_rec, self.nx))
+        sig = np.empty((n_rec, self.ns))
+        x_fail = np.zeros(self.nx)
+        fail = ctypes.c_long(-1)
+        status = self._lib.hssv_run_profile(
+            _dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), int(knot_t.size),
+            _dptr(knot_t), _dptr(knot_p), _dptr(bound), _dptr(xs), _dptr(sig),
+            ctypes.byref(fail), _dptr(x_fail))
+        if status not in (_HSSV_OK, _HSSV_DIVERGED):
+            raise RuntimeError(f"hssv_run_profile failed with status {status}")
+        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
     def simulate(self, params: Params, *, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
                  dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
-                 bounds: dict | None = None) -> SimResult:
-        """Simulate the closed loop on this library; see :func:`hssv_casadi.simulate`."""
+                 bounds: dict | None = None, profile=None, locate_switches: bool = False,
+                 cavity_memory: bool = False) -> SimResult:
+        """Simulate the closed loop on this library; see :func:`hssv_casadi.simulate`
+        (``profile``, ``locate_switches``, ``cavity_memory``: docs/envelope.md)."""
         if not isinstance(params, Params):
             raise ParameterError("params", params, "a hssv_casadi.Params")
         if params.ladrc.order != self.options.ladrc_order:
@@ -139,8 +251,49 @@ class CompiledModel:
         xinit = prepare_x0(x0, names)
         bound = bound_vector(names, bounds)
 
-        raw = self.run_raw(xinit, p, t0=float(t0), dt=dt, n_steps=n_steps,
-                           record_every=int(record_every), bound=bound)
+        table = as_knot_table(params, profile)
+        if table is not None:
+            check_table(table, params, self.options.ladrc_order)
+        for name, flag in (("locate_switches", locate_switches),
+                           ("cavity_memory", cavity_memory)):
+            if flag not in (True, False):
+                raise ParameterError(name, flag, "True or False")
+        varying = table is not None and not table.constant
+        if locate_switches and varying:
+            raise ParameterError("locate_switches", True, "False with a varying profile (not "
+                                                          "built together)")
+        if locate_switches and cavity_memory:
+            raise ParameterError("cavity_memory", True, "False with locate_switches (not built "
+                                                        "together)")
+        if cavity_memory:
+            if varying and len({p_.vehicle.L for p_ in table.params}) > 1:
+                raise ParameterError("profile", "a knot table with varying L",
+                                     "one body length with cavity_memory")
+            V_max = max(p_.vehicle.V for p_ in table.params) if varying else params.vehicle.V
+            tau = params.vehicle.L / V_max
+            if not dt < tau:
+                raise ParameterError("dt", dt, f"dt < the cavity delay L/V = {tau:.4g} s "
+                                               f"(its shortest) with cavity_memory")
+        if table is not None and not varying:
+            p = table.params[0].to_vector()
+        extra: dict = {}
+        kw = dict(t0=float(t0), dt=dt, n_steps=n_steps, record_every=int(record_every),
+                  bound=bound)
+        if cavity_memory and varying:
+            raw = self.run_raw_profile_memory(xinit, np.array(table.times), table.vectors(),
+                                              **kw)
+            extra["cavity_memory"] = {"delay_s": "following the distance travelled"}
+        elif cavity_memory:
+            raw = self.run_raw_memory(xinit, p, **kw)
+            extra["cavity_memory"] = {"delay_s": params.vehicle.L / params.vehicle.V}
+        elif locate_switches:
+            raw, extra["split_steps"] = self.run_raw_located(xinit, p, **kw)
+        elif varying:
+            raw = self.run_raw_profile(xinit, np.array(table.times), table.vectors(), **kw)
+        else:
+            raw = self.run_raw(xinit, p, **kw)
+        if table is not None:
+            extra.update({"profile": table.describe(), "knot_table": table})
         n_rows = raw.x.shape[0]
         if raw.status != 0:
             n_rows = (raw.fail_step - 1) // record_every + 1 if raw.fail_step > 0 else 0
@@ -160,7 +313,8 @@ class CompiledModel:
                                      partial=partial)
         time = float(t0) + dt * record_every * np.arange(n_rows)
         result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
-                           state_names=names, params=params, dt=dt, record_every=int(record_every))
+                           state_names=names, params=params, dt=dt, record_every=int(record_every),
+                           extra=extra)
         if raw.status != 0:
             t_fail = float(t0) + raw.fail_step * dt
             state = dict(zip(names, (float(v) for v in raw.x_fail)))

@@ -15,6 +15,8 @@ Tables and keys (every unknown key is refused by name)::
                    ladrc.preset, ladrc.b, ... or as a [controller.ladrc] table)
     [base]         "group.field" = value: fixed changes to the default Params
     [samples]      kind = "grid" | "random" | "lhs"; n, seed (random, lhs)
+    [profile]      speed, sigma, depth: "T:V,T:V,..." or [[t, v], ...] (docs/envelope.md);
+                   every sample flies it with its controller unchanged
     [samples.parameters]
                    "name" = {low, high, n} (grid), {values = [...]} (grid),
                             {low, high} or {rel = 0.1} (random, lhs: value * (1 +- rel))
@@ -32,13 +34,14 @@ from .. import controllers, validation
 from ..errors import ParameterError
 from ..gains import read_gain_file
 from ..params import ACTUATOR_MODES, Actuators, Params
+from ..profiles import Profile
 from .editing import with_fields
 from .names import check_name, relative_range
 from .samplers import Grid, LatinHypercube, RandomUniform
 from .sweep import Sweep
 
 _KEYS = {
-    "": {"sweep", "controller", "base", "samples"},
+    "": {"sweep", "controller", "base", "samples", "profile"},
     "sweep": {"study", "t_final", "dt", "chunk_size", "threads", "engine", "settling",
               "workers", "x0"},
     "controller": {"kind", "K", "gain_file", "actuators", "preset", "b", "omega_c", "omega_o",
@@ -256,6 +259,8 @@ def load_config(path: str | Path, controller: str | None = None) -> tuple[str, S
     samples = _samples(samples_spec, params)
     kw = {k: sw[k] for k in ("t_final", "dt", "chunk_size", "threads", "engine", "settling",
                              "x0") if k in sw}
+    if "profile" in cfg:
+        kw["profile"] = Profile.from_dict(cfg["profile"], "[profile]")
     workers = sw.get("workers", 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError("[sweep] workers", workers, "an integer >= 1")

@@ -17,7 +17,9 @@ from ..analysis.lure import lure_system
 from ..analysis.roa import roa_estimate
 from ..errors import NoStabilisingSolution
 from ..runtime import load_compiled
+from ..runtime.batch import load_batch
 from .design import design_study
+from .envelope import run_all as envelope_all
 from .mpc import mpc_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
@@ -76,6 +78,7 @@ STUDIES = [
     ("leso", lambda model, out: leso_study(model)),
     ("ladrc_figures", lambda model, out: ladrc_figures_study(model)),
     ("sweeps", sweeps_study),
+    ("envelope", lambda model, out: envelope_all(model, load_batch(model.directory))),
     ("mpc", lambda model, out: mpc_study(model)),
 ]
 
