@@ -137,72 +137,63 @@ class CompiledModel:
             raise RuntimeError(f"hssv_run failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
 
-    def run_raw_memory(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,
-                       n_steps: int, record_every: int, bound: np.ndarray) -> RawRun:
-        """``hssv_run_memory``: the loop with the cavity's memory (docs/envelope.md §5);
-        inputs already validated (dt below the delay L/V)."""
+    def _run_whole(self, symbol: str, x0, middle: tuple, *, t0: float, dt: float,
+                   n_steps: int, record_every: int, bound, tail: tuple = ()) -> RawRun:
+        """One call of the loop ``symbol``, whose arguments are
+        ``(x0, t0, dt, n_steps, record_every, *middle, bound, xs, signals, &fail, x_fail,
+        *tail)``: the buffers and the status check the profile, memory and located loops
+        share (inputs already validated)."""
         x0 = np.ascontiguousarray(x0, dtype=float)
-        p = np.ascontiguousarray(p, dtype=float)
         bound = np.ascontiguousarray(bound, dtype=float)
         n_rec = n_steps // record_every + 1
         xs = np.empty((n_rec, self.nx))
         sig = np.empty((n_rec, self.ns))
         x_fail = np.zeros(self.nx)
         fail = ctypes.c_long(-1)
-        status = self._lib.hssv_run_memory(_dptr(x0), float(t0), float(dt), int(n_steps),
-                                           int(record_every), _dptr(p), _dptr(bound),
-                                           _dptr(xs), _dptr(sig), ctypes.byref(fail),
-                                           _dptr(x_fail))
+        status = getattr(self._lib, symbol)(
+            _dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), *middle,
+            _dptr(bound), _dptr(xs), _dptr(sig), ctypes.byref(fail), _dptr(x_fail), *tail)
         if status not in (_HSSV_OK, _HSSV_DIVERGED):
-            raise RuntimeError(f"hssv_run_memory failed with status {status}")
+            raise RuntimeError(f"{symbol} failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+
+    @staticmethod
+    def _knots(knot_t, knot_p) -> tuple:
+        knot_t = np.ascontiguousarray(knot_t, dtype=float)
+        knot_p = np.ascontiguousarray(knot_p, dtype=float)
+        if knot_p.shape != (knot_t.size, layout.N_PARAMS) or knot_t.size < 1:
+            raise ValueError(f"knot table of shape {knot_p.shape} for {knot_t.size} times")
+        # the arrays are returned too, so that they live as long as the call
+        return (int(knot_t.size), _dptr(knot_t), _dptr(knot_p)), (knot_t, knot_p)
+
+    def run_raw_memory(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,
+                       n_steps: int, record_every: int, bound: np.ndarray) -> RawRun:
+        """``hssv_run_memory``: the loop with the cavity's memory (docs/envelope.md §5);
+        inputs already validated (dt below the delay L/V)."""
+        p = np.ascontiguousarray(p, dtype=float)
+        return self._run_whole("hssv_run_memory", x0, (_dptr(p),), t0=t0, dt=dt,
+                               n_steps=n_steps, record_every=record_every, bound=bound)
 
     def run_raw_profile_memory(self, x0: np.ndarray, knot_t: np.ndarray, knot_p: np.ndarray,
                                *, t0: float, dt: float, n_steps: int, record_every: int,
                                bound: np.ndarray) -> RawRun:
         """``hssv_run_profile_memory``: the profile loop with the cavity's memory, the delay
         following the distance travelled (docs/envelope.md §5). Inputs already validated."""
-        x0 = np.ascontiguousarray(x0, dtype=float)
-        knot_t = np.ascontiguousarray(knot_t, dtype=float)
-        knot_p = np.ascontiguousarray(knot_p, dtype=float)
-        if knot_p.shape != (knot_t.size, layout.N_PARAMS) or knot_t.size < 1:
-            raise ValueError(f"knot table of shape {knot_p.shape} for {knot_t.size} times")
-        bound = np.ascontiguousarray(bound, dtype=float)
-        n_rec = n_steps // record_every + 1
-        xs = np.empty((n_rec, self.nx))
-        sig = np.empty((n_rec, self.ns))
-        x_fail = np.zeros(self.nx)
-        fail = ctypes.c_long(-1)
-        status = self._lib.hssv_run_profile_memory(
-            _dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), int(knot_t.size),
-            _dptr(knot_t), _dptr(knot_p), _dptr(bound), _dptr(xs), _dptr(sig),
-            ctypes.byref(fail), _dptr(x_fail))
-        if status not in (_HSSV_OK, _HSSV_DIVERGED):
-            raise RuntimeError(f"hssv_run_profile_memory failed with status {status}")
-        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+        middle, _keep = self._knots(knot_t, knot_p)
+        return self._run_whole("hssv_run_profile_memory", x0, middle, t0=t0, dt=dt,
+                               n_steps=n_steps, record_every=record_every, bound=bound)
 
     def run_raw_located(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float,
                         n_steps: int, record_every: int, bound: np.ndarray) -> RawRun:
         """``hssv_run_located``: the loop that splits a step at a jump or a corner of the
-        right-hand side (docs/envelope.md §4); ``RawRun.fail_step`` as :meth:`run_raw`, and
-        the number of split steps in the attribute ``n_splits`` of the result's x_fail array
-        owner (returned as the second value)."""
-        x0 = np.ascontiguousarray(x0, dtype=float)
+        right-hand side (docs/envelope.md §4); returns the RawRun (``fail_step`` as
+        :meth:`run_raw`) and the number of split steps."""
         p = np.ascontiguousarray(p, dtype=float)
-        bound = np.ascontiguousarray(bound, dtype=float)
-        n_rec = n_steps // record_every + 1
-        xs = np.empty((n_rec, self.nx))
-        sig = np.empty((n_rec, self.ns))
-        x_fail = np.zeros(self.nx)
-        fail = ctypes.c_long(-1)
         splits = ctypes.c_long(0)
-        status = self._lib.hssv_run_located(_dptr(x0), float(t0), float(dt), int(n_steps),
-                                            int(record_every), _dptr(p), _dptr(bound),
-                                            _dptr(xs), _dptr(sig), ctypes.byref(fail),
-                                            _dptr(x_fail), ctypes.byref(splits))
-        if status not in (_HSSV_OK, _HSSV_DIVERGED):
-            raise RuntimeError(f"hssv_run_located failed with status {status}")
-        return RawRun(xs, sig, int(status), int(fail.value), x_fail), int(splits.value)
+        raw = self._run_whole("hssv_run_located", x0, (_dptr(p),), t0=t0, dt=dt,
+                              n_steps=n_steps, record_every=record_every, bound=bound,
+                              tail=(ctypes.byref(splits),))
+        return raw, int(splits.value)
 
     def run_raw_profile(self, x0: np.ndarray, knot_t: np.ndarray, knot_p: np.ndarray, *,
                         t0: float, dt: float, n_steps: int, record_every: int,
@@ -210,24 +201,9 @@ class CompiledModel:
         """One call of ``hssv_run_profile``: the raw parameters interpolated in the knot table
         (``knot_t`` (n,), ``knot_p`` (n, N_PARAMS)) at every RK4 stage (docs/envelope.md §1).
         Inputs already validated (see :mod:`hssv_casadi.simulate`)."""
-        x0 = np.ascontiguousarray(x0, dtype=float)
-        knot_t = np.ascontiguousarray(knot_t, dtype=float)
-        knot_p = np.ascontiguousarray(knot_p, dtype=float)
-        if knot_p.shape != (knot_t.size, layout.N_PARAMS) or knot_t.size < 1:
-            raise ValueError(f"knot table of shape {knot_p.shape} for {knot_t.size} times")
-        bound = np.ascontiguousarray(bound, dtype=float)
-        n_rec = n_steps // record_every + 1
-        xs = np.empty((n_rec, self.nx))
-        sig = np.empty((n_rec, self.ns))
-        x_fail = np.zeros(self.nx)
-        fail = ctypes.c_long(-1)
-        status = self._lib.hssv_run_profile(
-            _dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), int(knot_t.size),
-            _dptr(knot_t), _dptr(knot_p), _dptr(bound), _dptr(xs), _dptr(sig),
-            ctypes.byref(fail), _dptr(x_fail))
-        if status not in (_HSSV_OK, _HSSV_DIVERGED):
-            raise RuntimeError(f"hssv_run_profile failed with status {status}")
-        return RawRun(xs, sig, int(status), int(fail.value), x_fail)
+        middle, _keep = self._knots(knot_t, knot_p)
+        return self._run_whole("hssv_run_profile", x0, middle, t0=t0, dt=dt,
+                               n_steps=n_steps, record_every=record_every, bound=bound)
 
     def simulate(self, params: Params, *, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
                  dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
