@@ -20,7 +20,6 @@ from __future__ import annotations
 import ctypes
 import math
 import os
-import threading
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -32,6 +31,7 @@ from ..errors import ParameterError
 from ..params import Params, check_vectors
 from ..profiles import KnotTable, Profile, as_knot_table
 from .checks import bound_vector, check_run
+from .interrupt import call_interruptible
 from .library import open_batch_library
 from .simulate import simulate
 
@@ -211,31 +211,11 @@ class BatchModel:
         return tuple(self.manifest["cl_states"])
 
     def _call_interruptible(self, *args) -> int:
-        """``hssv_batch(*args)``, stoppable by Ctrl-C within a bounded time.
-
-        In the main thread, the C call runs in a helper thread while this one waits, so that
-        a KeyboardInterrupt is seen at once: it sets the library's ``hssv_batch_stop`` flag,
-        which the C loops poll every few thousand steps, waits for them to return, and
-        re-raises. Elsewhere (a worker thread, where no signal arrives) it is a plain call.
-        """
-        if threading.current_thread() is not threading.main_thread():
-            return int(self._lib.hssv_batch(*args))
-        stop = ctypes.c_int.in_dll(self._lib, "hssv_batch_stop")
-        out: list[int] = []
-        worker = threading.Thread(target=lambda: out.append(int(self._lib.hssv_batch(*args))),
-                                  name="hssv_batch", daemon=True)
-        with _BATCH_LOCK:  # one flag a library: one interruptible call at a time
-            stop.value = 0
-            worker.start()
-            try:
-                while worker.is_alive():
-                    worker.join(0.05)
-            except KeyboardInterrupt:
-                stop.value = 1
-                worker.join()
-                stop.value = 0
-                raise
-        return out[0] if out else -2
+        """``hssv_batch(*args)``, stoppable by Ctrl-C within a bounded time: the library's
+        ``hssv_batch_stop`` flag, polled by the C loops every few thousand steps, set on a
+        KeyboardInterrupt (:func:`.interrupt.call_interruptible`)."""
+        return call_interruptible(self._lib, "hssv_batch_stop",
+                                  lambda: self._lib.hssv_batch(*args))
 
     def _params_matrix(self, params) -> np.ndarray:
         names = layout.param_names()
@@ -422,7 +402,6 @@ class BatchModel:
 
 
 _CACHE: dict[str, BatchModel] = {}
-_BATCH_LOCK = threading.Lock()
 
 
 def load_batch(directory: str | os.PathLike | None = None) -> BatchModel:
