@@ -19,7 +19,19 @@ HSSV_EXPORT const char *hssv_build_id(void) { return HSSV_BUILD_ID; }
 HSSV_EXPORT int hssv_nx(void) { return HSSV_NX; }
 HSSV_EXPORT int hssv_ns(void) { return HSSV_NS; }
 
-enum { HSSV_OK = 0, HSSV_DIVERGED = 1, HSSV_EVAL_FAILED = 2 };
+enum { HSSV_OK = 0, HSSV_DIVERGED = 1, HSSV_EVAL_FAILED = 2, HSSV_STOPPED = 3 };
+
+/* Set (to 1) by the Python side to stop a single-run call early (Ctrl-C, docs/reliability.md):
+ * the profile, memory and located loops, which keep state beyond x (a knot segment, the
+ * history ring, the split count) and so run in one call, poll it every HSSV_RUN_STOP_POLL
+ * steps and return HSSV_STOPPED; the outputs of a stopped call are discarded. The plain loop
+ * is cut into slices instead (hssv_run_slice). Polling reads the flag and changes nothing
+ * else, so an unstopped call is bitwise the same. */
+HSSV_EXPORT int hssv_run_stop = 0;
+#define HSSV_RUN_STOP_POLL 4096
+static inline int run_stop_requested(long k) {
+    return (k % HSSV_RUN_STOP_POLL) == 0 && __atomic_load_n(&hssv_run_stop, __ATOMIC_RELAXED);
+}
 
 /*
  * Steps k = k_first .. k_last of a run of RK4 steps of size dt from t0 (time t0 + k dt, so a
@@ -134,6 +146,7 @@ HSSV_EXPORT int hssv_run_profile(const double *x0, double t0, double dt, long n_
         return HSSV_DIVERGED;
     }
     for (long k = 0; k <= n_steps; ++k) {
+        if (run_stop_requested(k)) return HSSV_STOPPED;
         t = t0 + (double)k * dt;
         th = t + 0.5 * dt;
         hssv_profile_p(n_knots, knot_t, knot_p, th, &seg, p);
@@ -243,6 +256,7 @@ HSSV_EXPORT int hssv_run_located(const double *x0, double t0, double dt, long n_
     double t = t0;
     if (loc_step(&W, x, t, dt, xn, sig)) return HSSV_EVAL_FAILED;
     for (long k = 0; k <= n_steps; ++k) {
+        if (run_stop_requested(k)) return HSSV_STOPPED;
         t = t0 + (double)k * dt;
         if (k % record_every == 0) {
             memcpy(x_out + row * HSSV_NX, x, sizeof x);
@@ -336,6 +350,7 @@ HSSV_EXPORT int hssv_run_memory(const double *x0, double t0, double dt, long n_s
         goto done;
     }
     for (long k = 0; k <= n_steps; ++k) {
+        if (run_stop_requested(k)) { status = HSSV_STOPPED; goto done; }
         t = t0 + (double)k * dt;
         hssv_hist_delayed(&H, k, x, V, t, dt, tau, zq);
         arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd;
@@ -404,6 +419,7 @@ HSSV_EXPORT int hssv_run_profile_memory(const double *x0, double t0, double dt, 
         goto done;
     }
     for (long k = 0; k <= n_steps; ++k) {
+        if (run_stop_requested(k)) { status = HSSV_STOPPED; goto done; }
         t = t0 + (double)k * dt;
         th = t + 0.5 * dt;
         const double t1 = t0 + (double)(k + 1) * dt;

@@ -1,5 +1,6 @@
-"""Ctrl-C reaches a long compiled run within a bounded time: the single run is cut into
-slices (bitwise the results of one C call), the batch polls a stop flag."""
+"""Ctrl-C reaches a long compiled run within a bounded time: the plain single run is cut into
+slices (bitwise the results of one C call); the batch and the profile, memory and located
+loops poll a stop flag (bitwise the plain call)."""
 
 import os
 import signal
@@ -98,3 +99,91 @@ def test_ctrl_c_stops_a_long_batch(engine):
     """ + FOOTER)
     assert code == 130 and "interrupted" in out, (code, out, err[-2000:])
     assert dt < 10.0
+
+
+# ---- the profile, memory and located loops: one C call that polls hssv_run_stop -----------
+
+from hssv_casadi.profiles import Profile  # noqa: E402
+
+LOOPS = {
+    "profile": dict(profile=Profile(speed="0:60,0.2:90", sigma="0:0.03,0.2:0.034")),
+    "profile_memory": dict(profile=Profile(speed="0:60,0.2:90"), cavity_memory=True),
+    "memory": dict(cavity_memory=True),
+    "located": dict(locate_switches=True),
+}
+
+
+def _in_thread(fn):
+    """fn() in a worker thread: there the C loop is a plain call (no helper thread, no flag
+    handling), the reference for the interruptible path of the main thread."""
+    import threading
+    out = []
+    th = threading.Thread(target=lambda: out.append(fn()))
+    th.start()
+    th.join()
+    return out[0]
+
+
+@pytest.mark.parametrize("record_every", [1, 8, 50])
+@pytest.mark.parametrize("kind", sorted(LOOPS))
+def test_stoppable_loops_are_bitwise_the_plain_call(model, kind, record_every):
+    from hssv_casadi.controllers import pole_placement_gain
+    # bounded for the whole horizon; the pulse's edges are steps the located loop splits
+    p = hc.Params(K=pole_placement_gain(method="YT"), actuators=hc.Actuators(mode="ideal"),
+                  disturbance=hc.Disturbance(amplitude=5.0, start=0.05, width=0.02))
+    # 10^4 steps: the loop passes the flag's poll (every 4096 steps) twice
+    kw = dict(t_final=1.0, dt=1e-4, record_every=record_every, **LOOPS[kind])
+    main = model.simulate(p, **kw)                        # helper thread, flag polled
+    plain = _in_thread(lambda: model.simulate(p, **kw))   # the plain call
+    assert main.states.shape[0] == 10**4 // record_every + 1
+    assert np.array_equal(main.states, plain.states)
+    assert np.array_equal(main.signals, plain.signals)
+    assert np.array_equal(main.time, plain.time)
+
+
+@pytest.mark.parametrize("symbol", ["hssv_run_profile", "hssv_run_profile_memory",
+                                    "hssv_run_memory", "hssv_run_located"])
+def test_the_stop_flag_stops_each_loop(model, symbol, monkeypatch):
+    # with the flag already set the loop returns HSSV_STOPPED (3) at its first poll, and
+    # _run_whole turns that into a KeyboardInterrupt (worker thread: the flag is not reset)
+    import ctypes
+    stop = ctypes.c_int.in_dll(model._lib, "hssv_run_stop")
+    kind = {"hssv_run_profile": "profile", "hssv_run_profile_memory": "profile_memory",
+            "hssv_run_memory": "memory", "hssv_run_located": "located"}[symbol]
+    seen = []
+    real = runtime.CompiledModel._run_whole
+
+    def spy(self, sym, *a, **k):
+        seen.append(sym)
+        return real(self, sym, *a, **k)
+    monkeypatch.setattr(runtime.CompiledModel, "_run_whole", spy)
+
+    def run():
+        stop.value = 1
+        try:
+            model.simulate(hc.Params(), t_final=0.5, dt=1e-4, **LOOPS[kind])
+        except KeyboardInterrupt as e:
+            return e
+        finally:
+            stop.value = 0
+        return None
+    err = _in_thread(run)
+    assert isinstance(err, KeyboardInterrupt) and symbol in str(err)
+    assert seen == [symbol]
+    # and with the flag clear the same call runs to its end
+    assert _in_thread(lambda: model.simulate(hc.Params(), t_final=0.01, dt=1e-4,
+                                             **LOOPS[kind])).states.shape[0] == 101
+
+
+@pytest.mark.parametrize("kind", ["memory", "profile"])
+def test_ctrl_c_stops_a_long_profile_or_memory_run(kind):
+    extra = {"memory": "cavity_memory=True",
+             "profile": "profile=Profile(speed='0:70,1e4:80')"}[kind]
+    dt, code, out, err = _interrupt_after(HEADER.replace(
+        "import sys, hssv_casadi as hc",
+        "import sys, hssv_casadi as hc\n    from hssv_casadi.profiles import Profile") + f"""
+        hc.load_compiled().simulate(P, t_final=1e4, dt=1e-4, record_every=10**6, {extra})
+    """ + FOOTER)
+    assert code == 130 and "interrupted" in out, (code, out, err[-2000:])
+    print(f"{kind}: SIGINT to exit {dt:.3f} s")
+    assert dt < 10.0   # a poll every 4096 steps is ~10 ms; generous for a loaded machine

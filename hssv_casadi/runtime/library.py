@@ -25,12 +25,13 @@ from ..params import Params
 from ..profiles import as_knot_table, check_table
 from . import artifacts, identity
 from .checks import bound_vector, check_run, prepare_x0, record_count
+from .interrupt import call_interruptible
 from .results import SimResult
 
 REBUILD = "make build"
 _DEFAULT_DIR = repository_root() / "generated"
 
-_HSSV_OK, _HSSV_DIVERGED = 0, 1
+_HSSV_OK, _HSSV_DIVERGED, _HSSV_STOPPED = 0, 1, 3
 #: Steps of one call of the C loop: a long run is cut into slices of this many steps (bitwise
 #: the results of one call, tests/test_interrupt.py), so that Ctrl-C (KeyboardInterrupt) is
 #: seen between two slices, within a bounded time (about 0.1 s), never only at the end.
@@ -141,8 +142,8 @@ class CompiledModel:
                    n_steps: int, record_every: int, bound, tail: tuple = ()) -> RawRun:
         """One call of the loop ``symbol``, whose arguments are
         ``(x0, t0, dt, n_steps, record_every, *middle, bound, xs, signals, &fail, x_fail,
-        *tail)``: the buffers and the status check the profile, memory and located loops
-        share (inputs already validated)."""
+        *tail)``: the buffers, the status check and the Ctrl-C handling the profile, memory
+        and located loops share (inputs already validated)."""
         x0 = np.ascontiguousarray(x0, dtype=float)
         bound = np.ascontiguousarray(bound, dtype=float)
         n_rec = n_steps // record_every + 1
@@ -150,9 +151,14 @@ class CompiledModel:
         sig = np.empty((n_rec, self.ns))
         x_fail = np.zeros(self.nx)
         fail = ctypes.c_long(-1)
-        status = getattr(self._lib, symbol)(
-            _dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), *middle,
-            _dptr(bound), _dptr(xs), _dptr(sig), ctypes.byref(fail), _dptr(x_fail), *tail)
+        fn = getattr(self._lib, symbol)
+        args = (_dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), *middle,
+                _dptr(bound), _dptr(xs), _dptr(sig), ctypes.byref(fail), _dptr(x_fail), *tail)
+        # one C call (the loop keeps state beyond x), stoppable by Ctrl-C: the loop polls
+        # hssv_run_stop every few thousand steps (docs/reliability.md)
+        status = call_interruptible(self._lib, "hssv_run_stop", lambda: fn(*args))
+        if status == _HSSV_STOPPED:  # the flag was set without a KeyboardInterrupt here
+            raise KeyboardInterrupt(f"{symbol} was stopped")
         if status not in (_HSSV_OK, _HSSV_DIVERGED):
             raise RuntimeError(f"{symbol} failed with status {status}")
         return RawRun(xs, sig, int(status), int(fail.value), x_fail)
