@@ -87,7 +87,7 @@ def test_gain_file_relative_to_the_toml_and_beside_a_kind(tmp_path):
     ('kind = "ladrc"\nomega_c = -1.0', "omega_c"),
     ('kind = "ladrc"\nb = "big"', "b"),
     ('kind = "ladrc"\nb = 1.0\nladrc.b = 2.0', "b"),
-    ('kind = "mpc"', "kind"),
+    ('kind = "hinf"', "kind"),
     ('kind = "gain"', "K"),
     ('kind = "gain"\ngain_file = "missing.json"', "gain_file"),
     ('kind = "gain"\ngain_file = "K.json"\nK = [[0, 0, 0, 0], [0, 0, 0, 0]]', "gain_file"),

@@ -12,7 +12,11 @@ Tables and keys (every unknown key is refused by name)::
                    TOML file; the same role as K);
                    kind = "ladrc" only: preset = "depth" | "paper" | "paper-model-b",
                    b, omega_c, omega_o (each overrides the preset; also written
-                   ladrc.preset, ladrc.b, ... or as a [controller.ladrc] table)
+                   ladrc.preset, ladrc.b, ... or as a [controller.ladrc] table);
+                   kind = "mpc" | "mpc-cascade" only: a [controller.mpc] table of horizon,
+                   period [s], solver (the options of `hssv simulate --mpc-*`); every
+                   sample is flown by the MPC predicting with the base Params
+                   (docs/batch.md "MPC sweeps")
     [base]         "group.field" = value: fixed changes to the default Params
     [samples]      kind = "grid" | "random" | "lhs"; n, seed (random, lhs)
     [profile]      speed, sigma, depth: "T:V,T:V,..." or [[t, v], ...] (docs/envelope.md);
@@ -37,6 +41,7 @@ from ..params import ACTUATOR_MODES, Actuators, Params
 from ..profiles import Profile
 from .editing import with_fields
 from .names import check_name, relative_range
+from .mpc_sweeps import MPC_KINDS, mpc_options
 from .samplers import Grid, LatinHypercube, RandomUniform
 from .sweep import Sweep
 
@@ -45,7 +50,7 @@ _KEYS = {
     "sweep": {"study", "t_final", "dt", "chunk_size", "threads", "engine", "settling",
               "workers", "x0"},
     "controller": {"kind", "K", "gain_file", "actuators", "preset", "b", "omega_c", "omega_o",
-                   "ladrc"},
+                   "ladrc", "mpc"},
     "controller.ladrc": {"preset", "b", "omega_c", "omega_o"},
     "samples": {"kind", "n", "seed", "parameters"},
 }
@@ -136,8 +141,9 @@ def _gain(params: Params, ctl: dict, K) -> Params:
 #: The controllers a sweep TOML names: kind -> builder(params with [base] applied, the
 #: [controller] table, K from K/gain_file or None) -> Params with the controller's K and
 #: LADRC, designed at the base vehicle (the operating point of the sweep).
-#: The extension point for another controller (e.g. an MPC, once it runs in the batch
-#: library): add its kind here, and its own keys to _KEYS["controller"].
+#: The extension point for another controller: add its kind here, and its own keys to
+#: _KEYS["controller"]. The MPC kinds keep the base Params (the MPC replaces K and LADRC
+#: in its own loop); load_config gives the Sweep their MpcOptions (studies/mpc_sweeps.py).
 CONTROLLER_KINDS = {
     "ladrc": _ladrc,
     "pp": _named("pp"), "pole_placement": _named("pp"),
@@ -146,6 +152,8 @@ CONTROLLER_KINDS = {
     "paper-k": _named("paper-k"),
     "open-loop": _named("open-loop"), "open_loop": _named("open-loop"),
     "gain": _gain,
+    "mpc": lambda params, ctl, K: params,
+    "mpc-cascade": lambda params, ctl, K: params,
 }
 _LADRC_KEYS = ("preset", "b", "omega_c", "omega_o", "ladrc")
 
@@ -160,6 +168,14 @@ def _controller(params: Params, ctl: dict, folder: Path) -> Params:
             if key in ctl:
                 raise ParameterError(f"[controller] {key}", ctl[key],
                                      "kind = 'ladrc' (the LADRC settings belong to it)")
+    if kind not in MPC_KINDS and "mpc" in ctl:
+        raise ParameterError("[controller] mpc", ctl["mpc"],
+                             "kind = 'mpc' or 'mpc-cascade' (the MPC settings belong to them)")
+    if kind in MPC_KINDS:
+        for key in ("K", "gain_file"):
+            if key in ctl:
+                raise ParameterError(f"[controller] {key}", ctl[key], f"no {key} with kind = "
+                                     f"{kind!r} (the MPC is the controller)")
     if "K" in ctl and "gain_file" in ctl:
         raise ParameterError("[controller] gain_file", ctl["gain_file"], "K or gain_file, "
                              "not both")
@@ -259,6 +275,9 @@ def load_config(path: str | Path, controller: str | None = None) -> tuple[str, S
     samples = _samples(samples_spec, params)
     kw = {k: sw[k] for k in ("t_final", "dt", "chunk_size", "threads", "engine", "settling",
                              "x0") if k in sw}
+    kind = ctl.get("kind", "pp")
+    if kind in MPC_KINDS:
+        kw["mpc"] = mpc_options(kind, ctl.get("mpc", {}))
     if "profile" in cfg:
         kw["profile"] = Profile.from_dict(cfg["profile"], "[profile]")
     workers = sw.get("workers", 1)

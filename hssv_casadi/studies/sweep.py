@@ -49,6 +49,8 @@ from ..runtime.checks import bound_vector, check_run
 from .build import ROOT, ensure_batch_library
 from .collect import REFERENCE_FILE, SweepResult, collect, plan_hash, read_plan
 from .editing import apply_sample
+from ..mpc.loop import MpcOptions
+from .mpc_sweeps import reference_mpc, run_mpc_chunk
 from .executor import check_main_guard, local_executor, retryable, shutdown_pool
 from .npz import chunk_is_valid, chunk_path, npz_bytes, write_chunk
 from .samplers import Grid, LatinHypercube, RandomUniform, check_count
@@ -71,6 +73,10 @@ class Sweep:
     profile: object = None
     """None, or a :class:`hssv_casadi.profiles.Profile` every sample flies (its controller
     unchanged; docs/envelope.md): V and sigma then come from the profile's tables."""
+    mpc: object = None
+    """None, or the :class:`hssv_casadi.mpc.MpcOptions` every sample is flown by (instead of
+    ``base``'s K and LADRC; predicting with ``base``): each chunk then runs the MPC loop on
+    the compiled plant, a sample at a time (:mod:`hssv_casadi.studies.mpc_sweeps`)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.base, Params):
@@ -85,6 +91,8 @@ class Sweep:
                     raise ParameterError(f"samples {name!r}", "sampled",
                                          f"not sampled with a {tab} profile (the profile "
                                          f"sets it)")
+        if self.mpc is not None:
+            self._check_mpc()
         check_count("Sweep.chunk_size", self.chunk_size)
         check_count("Sweep.threads", self.threads)
         validation.positive("Sweep.t_final", self.t_final)
@@ -105,6 +113,23 @@ class Sweep:
         for name, v, p, x in self._extremes():
             if p is None:
                 raise ParameterError(f"samples {name!r}", v, f"values the model accepts ({x})")
+
+    def _check_mpc(self) -> None:
+        """What the MPC loop would refuse, refused before any work."""
+        if not isinstance(self.mpc, MpcOptions):
+            raise ParameterError("Sweep.mpc", self.mpc, "a hssv_casadi.mpc.MpcOptions or None")
+        if self.profile is not None:
+            raise ParameterError("Sweep.profile", "given", "no profile with the MPC (its loop "
+                                 "flies constant V and sigma)")
+        if self.base.actuators.mode == "no_lag":
+            raise ParameterError("Actuators.mode", "no_lag", "'limited' or 'ideal' with the "
+                                 "MPC (its prediction has the servo lag)")
+        for what, big, small in (("mpc period", self.mpc.period, self.dt),
+                                 ("t_final", self.t_final, self.mpc.period)):
+            k = big / small
+            if abs(k - round(k)) > 1e-9 * k or round(k) < 1:
+                raise ParameterError(what, big, f"a multiple of {small:g} s (the "
+                                     f"{'step dt' if what == 'mpc period' else 'MPC period'})")
 
     def _extremes(self):
         """(name, value, Params or None, x0 or the refusal) at each end of each range."""
@@ -160,6 +185,7 @@ class Sweep:
             "engine": self.engine, "settling": self.settling, "bounds": self.bounds,
             "n": self.n, "n_chunks": self.n_chunks,
             **({"profile": self.profile.as_dict()} if self.profile is not None else {}),
+            **({"mpc": repr(self.mpc)} if self.mpc is not None else {}),
         })
 
 
@@ -190,8 +216,14 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     params, xs = [], []
     for row in task.values:
         p, x = apply_sample(sw.base, base_x, task.names, row)
-        params.append(p if sw.profile is not None else p.to_vector())
+        params.append(p if sw.profile is not None or sw.mpc is not None else p.to_vector())
         xs.append(x)
+    if sw.mpc is not None:   # the MPC's loop, a sample at a time, on the compiled plant
+        x_final, raw, cols = run_mpc_chunk(sw, params, xs, task.library_dir)
+        out = {"chunk": np.array(task.index), "values": task.values, "x0": np.vstack(xs),
+               "x_final": x_final, "raw": raw}
+        out.update({f"col_{k}": v for k, v in cols.items()})
+        return out
     res = model.run(params if sw.profile is not None else np.vstack(params), np.vstack(xs),
                     t_final=sw.t_final, dt=sw.dt, bounds=sw.bounds or None,
                     threads=sw.threads, engine=sw.engine, settling=sw.settling,
@@ -206,6 +238,8 @@ def reference_run(sweep: Sweep, model=None) -> dict:
     """The base run of ``sweep`` (its base Params from its base x0, one trajectory through the
     batch library): ``{"x0", "x_final", "diverged", "diverged_at_s"}``. Its final state is the
     loop's steady state (gravity moves it off zero) that an ROA map asks its runs to reach."""
+    if sweep.mpc is not None:
+        return reference_mpc(sweep, None if model is None else model.directory)
     model = model or load_batch()
     x = np.zeros(len(model.cl_states))
     x[:len(sweep.x0)] = sweep.x0
