@@ -46,11 +46,8 @@ def functions(substeps: int = ocp.SUBSTEPS) -> dict[str, ca.Function]:
 
 
 def graph_hash(fns: dict[str, ca.Function]) -> str:
-    h = hashlib.sha256()
-    for name in EXPORTED:
-        h.update(name.encode())
-        h.update(fns[name].serialize().encode())
-    return h.hexdigest()
+    """Hash of the MPC's exported graphs (the simulator's hash, over the MPC's names)."""
+    return codegen_info.graph_hash(fns, EXPORTED)
 
 
 def write_generated(out: Path, substeps: int = ocp.SUBSTEPS) -> dict:

@@ -52,10 +52,11 @@ def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def graph_hash(fns: dict[str, ca.Function]) -> str:
-    """Hash of the serialised graphs of every exported Function (deterministic)."""
+def graph_hash(fns: dict[str, ca.Function], names=None) -> str:
+    """Hash of the serialised graphs of the Functions ``names`` (default: every Function this
+    library exports), in that order (deterministic)."""
     h = hashlib.sha256()
-    for name in EXPORTED:
+    for name in EXPORTED if names is None else names:
         h.update(name.encode())
         h.update(fns[name].serialize().encode())
     return h.hexdigest()

@@ -110,17 +110,20 @@ class CompiledModel:
         path = str(self.library_path)
         return {name: ca.external(name, path) for name in identity.EXPORTED}
 
+    def _buffers(self, n_steps: int, record_every: int) -> tuple:
+        """The outputs every C loop fills: recorded states and signals, the state that left
+        its bound, and the step it left at (-1: none)."""
+        n_rec = n_steps // record_every + 1
+        return (np.empty((n_rec, self.nx)), np.empty((n_rec, self.ns)), np.zeros(self.nx),
+                ctypes.c_long(-1))
+
     def run_raw(self, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float, n_steps: int,
                 record_every: int, bound: np.ndarray) -> RawRun:
         """One call of ``hssv_run``: inputs already validated (:func:`.checks.check_run`)."""
         x0 = np.ascontiguousarray(x0, dtype=float)
         p = np.ascontiguousarray(p, dtype=float)
         bound = np.ascontiguousarray(bound, dtype=float)
-        n_rec = n_steps // record_every + 1
-        xs = np.empty((n_rec, self.nx))
-        sig = np.empty((n_rec, self.ns))
-        x_fail = np.zeros(self.nx)
-        fail = ctypes.c_long(-1)
+        xs, sig, x_fail, fail = self._buffers(n_steps, record_every)
         x = x0.copy()
         x_end = np.empty(self.nx)
         k = 0
@@ -146,11 +149,7 @@ class CompiledModel:
         and located loops share (inputs already validated)."""
         x0 = np.ascontiguousarray(x0, dtype=float)
         bound = np.ascontiguousarray(bound, dtype=float)
-        n_rec = n_steps // record_every + 1
-        xs = np.empty((n_rec, self.nx))
-        sig = np.empty((n_rec, self.ns))
-        x_fail = np.zeros(self.nx)
-        fail = ctypes.c_long(-1)
+        xs, sig, x_fail, fail = self._buffers(n_steps, record_every)
         fn = getattr(self._lib, symbol)
         args = (_dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), *middle,
                 _dptr(bound), _dptr(xs), _dptr(sig), ctypes.byref(fail), _dptr(x_fail), *tail)
