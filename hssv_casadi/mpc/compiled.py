@@ -12,7 +12,6 @@ JIT at run time).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import json
 import os
 import tempfile
