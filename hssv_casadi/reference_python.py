@@ -119,3 +119,28 @@ class PythonClosedLoop:
             x = [a + dt / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
             out.append(x)
         return out
+
+
+class PythonDelayedLoop(PythonClosedLoop):
+    """The plain-Python closed loop whose immersion uses the cavity centreline laid down one
+    delay L/V earlier, read from ``history(t)`` (docs/envelope.md §5): the independent
+    reference of the delay equation, for the tests and the work-precision benchmark."""
+
+    def __init__(self, params, history):
+        super().__init__(params)
+        self.L, self.R, self.history = params.vehicle.L, params.vehicle.R, history
+        self.tau = params.vehicle.L / params.vehicle.V
+        self._x, self._t = None, 0.0
+
+    def planing(self, w):
+        off = (self._x[0] + self.L * self._x[3] - self.history(self._t - self.tau)) / self.R
+        h = max(abs(off) - self.gap, 0.0)
+        if h == 0.0:
+            return 0.0
+        alpha = (w - self.rcd) / self.V if off > 0 else (w + self.rcd) / self.V
+        shape = (1 - (self.gap / (h + self.gap)) ** 2) * (1 + h) / (1 + 2 * h)
+        return -self.fscale * shape * alpha
+
+    def rhs(self, x, t):
+        self._x, self._t = x, t
+        return super().rhs(x, t)

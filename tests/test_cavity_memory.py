@@ -14,7 +14,7 @@ from hssv_casadi import layout
 from hssv_casadi.functions import build
 from hssv_casadi.model import closed_loop
 from hssv_casadi.model.coefficients import derived_size, unpack
-from hssv_casadi.reference_python import PythonClosedLoop
+from hssv_casadi.reference_python import PythonDelayedLoop
 from hssv_casadi.controllers import pole_placement_gain
 
 
@@ -51,30 +51,6 @@ def test_constant_w_memory_is_the_memoryless_immersion(rng):
     assert worst < 1e-10
 
 
-class _MemoryLoop(PythonClosedLoop):
-    """The plain-Python closed loop with the delayed-centreline immersion."""
-
-    def __init__(self, params, history):
-        super().__init__(params)
-        self.L, self.R, self.history = params.vehicle.L, params.vehicle.R, history
-        self.tau = params.vehicle.L / params.vehicle.V
-        self._x = None
-
-    def planing(self, w):
-        z, th = self._x[0], self._x[3]
-        off = (z + self.L * th - self.history(self._t - self.tau)) / self.R
-        h = max(abs(off) - self.gap, 0.0)
-        if h == 0.0:
-            return 0.0
-        alpha = (w - self.rcd) / self.V if off > 0 else (w + self.rcd) / self.V
-        shape = (1 - (self.gap / (h + self.gap)) ** 2) * (1 + h) / (1 + 2 * h)
-        return -self.fscale * shape * alpha
-
-    def rhs(self, x, t):
-        self._x, self._t = x, t
-        return super().rhs(x, t)
-
-
 def test_compiled_memory_against_method_of_steps(model):
     params = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
     x0 = np.zeros(9)
@@ -92,7 +68,7 @@ def test_compiled_memory_against_method_of_steps(model):
                 return float(sol(t)[0])
         raise AssertionError(f"history at {t} not yet computed")
 
-    loop = _MemoryLoop(params, history)
+    loop = PythonDelayedLoop(params, history)
     t_end, x, a = 0.3, x0.copy(), 0.0
     while a < t_end - 1e-12:
         b = min(a + tau, t_end)
@@ -185,7 +161,7 @@ def test_memory_along_a_speed_profile_against_method_of_steps(model):
         raise AssertionError(f"history at {t} not yet computed")
 
     def rhs(t, y):
-        loop = _MemoryLoop(params_at(params, prof, t), history)
+        loop = PythonDelayedLoop(params_at(params, prof, t), history)
         loop.tau = t - t_delayed(t)
         return loop.rhs(y, t)
 

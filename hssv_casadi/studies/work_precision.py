@@ -16,7 +16,7 @@ from .. import controllers
 from ..controllers import pole_placement_gain
 from ..functions import build
 from ..params import Actuators, Params
-from ..reference_python import PythonClosedLoop
+from ..reference_python import PythonClosedLoop, PythonDelayedLoop
 from ..scenarios import DISTURBANCE
 
 T_END = 2.0
@@ -129,30 +129,6 @@ def reference(params, x0) -> np.ndarray:
 
 
 # --- with the cavity's memory (docs/envelope.md §5): a delay equation ----------------------
-class _DelayedLoop(PythonClosedLoop):
-    """The plain-Python closed loop whose immersion uses the cavity centreline laid down one
-    delay L/V earlier, read from ``history(t)``."""
-
-    def __init__(self, params, history):
-        super().__init__(params)
-        self.L, self.R, self.history = params.vehicle.L, params.vehicle.R, history
-        self.tau = params.vehicle.L / params.vehicle.V
-        self._x, self._t = None, 0.0
-
-    def planing(self, w):
-        off = (self._x[0] + self.L * self._x[3] - self.history(self._t - self.tau)) / self.R
-        h = max(abs(off) - self.gap, 0.0)
-        if h == 0.0:
-            return 0.0
-        alpha = (w - self.rcd) / self.V if off > 0 else (w + self.rcd) / self.V
-        shape = (1 - (self.gap / (h + self.gap)) ** 2) * (1 + h) / (1 + 2 * h)
-        return -self.fscale * shape * alpha
-
-    def rhs(self, x, t):
-        self._x, self._t = x, t
-        return super().rhs(x, t)
-
-
 def memory_case():
     """The planing case with the cavity's memory."""
     params, x0 = cases()["pp in planing (ideal, w0 = 2.2 m/s)"]
@@ -176,7 +152,7 @@ def scipy_memory_run(params, x0, method, tol, repeat):
                     return float(sol(t)[0])
             raise RuntimeError(f"history at {t} not yet computed")
 
-        loop = _DelayedLoop(params, history)
+        loop = PythonDelayedLoop(params, history)
         x, lo = np.array(x0, float), 0.0
         while lo < T_END - 1e-12:
             hi = min(lo + tau, T_END)
