@@ -137,8 +137,10 @@ def _register_saturation(d) -> None:
     g.add_argument("--y-max", type=float, default=None,
                    help="interval abs(w - w_eq) of the planing sector [m/s]")
     g.add_argument("--certificate", choices=CERTIFICATES, default="ellipsoid",
-                   help="ellipsoid (one quadratic Lyapunov function) or hull (the convex hull of "
-                        "three ellipsoids stretched along z, w, theta; docs/saturation.md §7)")
+                   help="ellipsoid (one quadratic Lyapunov function), hull (the convex hull of "
+                        "three ellipsoids stretched along z, w, theta; docs/saturation.md §7) or "
+                        "sos (a quartic form by sum of squares along z, w, theta, for the box "
+                        "law; about a minute; §8)")
     g.add_argument("--check-samples", type=int, default=100,
                    help="simulated starts inside and on 0.99 x the boundary (0: none)")
     g.add_argument("--tradeoff", action="store_true",

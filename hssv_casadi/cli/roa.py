@@ -16,8 +16,9 @@ from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehic
 def cmd_roa(args) -> int:
     if args.limits:
         return cmd_roa_limits(args)
-    if args.controller or args.objective or args.planing or args.hull:
-        raise ParameterError("--controller/--objective/--planing/--hull", "given",
+    if args.controller or args.objective or args.planing or args.hull or args.sos \
+            or args.sos_iterations is not None:
+        raise ParameterError("--controller/--objective/--planing/--hull/--sos", "given",
                              "only with --limits (the servo-limit certificates)")
     if args.t_final is None:
         args.t_final = 4.0
@@ -81,6 +82,12 @@ def _register_limits(r) -> None:
     g.add_argument("--hull", action="store_true",
                    help="also the convex hull of three ellipsoids stretched along z, w, theta "
                         "(composite quadratic Lyapunov function; docs/saturation.md §7)")
+    g.add_argument("--sos", action="store_true",
+                   help="also a quartic region by sum of squares along z, w, theta (about a "
+                        "minute a design; docs/saturation.md §8)")
+    g.add_argument("--sos-iterations", type=nonnegative_int, default=None,
+                   help="alternations of the sector auxiliaries after the first quartic "
+                        "certificate (default 3; 0 is about four times faster)")
 
 
 def cmd_roa_limits(args) -> int:
@@ -92,7 +99,7 @@ def cmd_roa_limits(args) -> int:
         vehicle(args), gain_file=args.gain_file, controller=args.controller,
         objective=args.objective, decay=args.decay, planing=args.planing,
         samples=args.samples, grid=args.grid, seed=args.seed, t_final=args.t_final,
-        out=args.out, hull=args.hull)
+        out=args.out, hull=args.hull, sos=args.sos, sos_iterations=args.sos_iterations)
     studies, out = run.studies, run.data
     if args.out:
         print(f"wrote {run.markdown_path}, {run.summary_path} and {len(run.figures)} figures",

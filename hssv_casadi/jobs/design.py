@@ -12,6 +12,7 @@ from ..analysis.linearize import plant_jacobians
 from ..analysis.placement import robust_place
 from ..analysis.robustness import operating_point_sweep, perturbation_study
 from ..analysis.saturation_hull import synthesize_hull
+from ..analysis.saturation_sos import certify_sos
 from ..analysis.saturation_synthesis import synthesize, tradeoff
 from ..analysis.trim import trim
 from ..errors import ParameterError
@@ -63,7 +64,7 @@ def design_gain(v: Vehicle, poles, *, method: str = "robust", starts: int = 8, s
     return out
 
 
-CERTIFICATES = ("ellipsoid", "hull")
+CERTIFICATES = ("ellipsoid", "hull", "sos")
 
 
 def saturation_design(veh: Vehicle, *, decay: float = 2.0, region_decay: float | None = None,
@@ -84,10 +85,11 @@ def saturation_design(veh: Vehicle, *, decay: float = 2.0, region_decay: float |
                              f"a decay rate in [0, --decay = {decay:g}] [1/s]")
     if certificate not in CERTIFICATES:
         raise ParameterError("--certificate", certificate, f"one of {CERTIFICATES}")
-    if certificate == "hull" and (objective != "box" or planing != "slab" or y_max is not None):
+    if certificate in ("hull", "sos") and (objective != "box" or planing != "slab"
+                                           or y_max is not None):
         raise ParameterError("--certificate", certificate, "with the defaults --objective box "
-                             "--planing slab (the hull is stretched along z, w, theta and "
-                             "kept below the planing onset)")
+                             f"--planing slab (the {certificate} certificate is stretched "
+                             "along z, w, theta and kept below the planing onset)")
     base = Params(vehicle=veh)
     if certificate == "hull":
         h = synthesize_hull(base, alpha=decay, alpha_region=region_decay)
@@ -95,6 +97,13 @@ def saturation_design(veh: Vehicle, *, decay: float = 2.0, region_decay: float |
         design = {"decay_floor": h.alpha, "region_decay": h.alpha_region,
                   "objective": "hull (z, w, theta)", "planing": "slab", "candidates": h.tried,
                   "linear_decay": h.linear}
+        syn_cert = r.certificate
+    elif certificate == "sos":
+        r = synthesize(base, alpha=decay, alpha_region=region_decay, objective="box")
+        cert = certify_sos(r.loop, alpha=r.alpha_region)
+        design = {"decay_floor": r.alpha, "region_decay": r.alpha_region,
+                  "objective": "sos quartic (z, w, theta) for the box synthesis",
+                  "planing": "slab"}
         syn_cert = r.certificate
     else:
         kw = dict(objective=objective, planing=planing, y_max=y_max)

@@ -67,7 +67,8 @@ def roa_limits_study_and_write(veh, *, gain_file=None, controller=None, objectiv
                                decay: float = 0.0, planing=None, samples: int = 100,
                                grid: int = 17, seed: int = 20221115, t_final=None,
                                out: str | Path | None = None,
-                               hull: bool = False) -> RoaLimitsRun:
+                               hull: bool = False, sos: bool = False,
+                               sos_iterations: int | None = None) -> RoaLimitsRun:
     """Certified regions with the 20 deg / 600 deg/s servo limits (docs/saturation.md) of the
     gain file's law, one shipped design (``controller``) or all of them, each checked by
     simulation; with ``out`` the figures, roa_limits.json and roa_limits.md written there.
@@ -77,6 +78,10 @@ def roa_limits_study_and_write(veh, *, gain_file=None, controller=None, objectiv
         raise ParameterError("--t-final", t_final, "a horizon > 0 [s]")
     if gain_file and controller:
         raise ParameterError("--controller", controller, "not with --gain-file")
+    if sos_iterations is not None and not sos:
+        raise ParameterError("--sos-iterations", sos_iterations, "only with --sos")
+    if sos_iterations is not None and not 0 <= sos_iterations <= 20:
+        raise ParameterError("--sos-iterations", sos_iterations, "an integer in [0, 20]")
     if gain_file:
         loops = [(gain_file, sc.gain_file_loop(gain_file, veh))]
     elif controller:
@@ -95,7 +100,9 @@ def roa_limits_study_and_write(veh, *, gain_file=None, controller=None, objectiv
         st = sc.design_study(name, loop, objective=objective or "logdet",
                              alpha=decay, sector=planing in ("sector", "both"),
                              n_samples=samples, grid=grid, seed=seed,
-                             model=model, t_final=t_final, strict=False, hull=hull)
+                             model=model, t_final=t_final, strict=False, hull=hull,
+                             sos=sos, **({} if sos_iterations is None
+                                         else {"sos_iterations": sos_iterations}))
         if planing == "sector":
             st = dataclasses.replace(st, certificates={"sector": st.certificates["sector"]})
         studies.append(st)

@@ -27,7 +27,7 @@ def rows(studies) -> list[dict]:
     out = []
     for s in studies:
         r = {"design": s.name}
-        for k in ("slab", "sector", "hull"):
+        for k in ("slab", "sector", "hull", "sos"):
             c = s.certificates.get(k)
             r[k] = _ic(c)
             r[f"{k}_solve_s"] = None if c is None else c.solve_time_s
@@ -49,9 +49,10 @@ def markdown_table(studies) -> str:
              "starts converged (slab / sector) | conservatism z, w, theta | LMI solve [s] |",
              "|---|---|---|---|---|---|"]
     rs = rows(studies)
-    if any(r["hull"] is not None for r in rs):
-        lines = [lines[0] + " hull of ellipsoids: z, w, theta (starts converged) |",
-                 lines[1] + "---|"]
+    titles = {"hull": "hull of ellipsoids", "sos": "quartic (SOS)"}
+    extra = [k for k in titles if any(r[k] is not None for r in rs)]
+    for k in extra:
+        lines = [lines[0] + f" {titles[k]}: z, w, theta (starts converged) |", lines[1] + "---|"]
     for r in rs:
         ck = " / ".join("—" if r[f"{k}_check"] is None else f"{r[f'{k}_check'][0]}/"
                         f"{r[f'{k}_check'][1]}" for k in ("slab", "sector"))
@@ -65,9 +66,9 @@ def markdown_table(studies) -> str:
         times = " / ".join("—" if r[f"{k}_solve_s"] is None else f"{r[f'{k}_solve_s']:.3f}"
                            for k in ("slab", "sector"))
         row = f"| {r['design']} | {_fmt3(r['slab'])} | {sec} | {ck} | {rat} | {times} |"
-        if lines[1].count("---") == 7:
-            hk = r["hull_check"]
-            row += f" {_fmt3(r['hull'])}" + ("" if hk is None else f" ({hk[0]}/{hk[1]})") + " |"
+        for k in extra:
+            hk = r[f"{k}_check"]
+            row += f" {_fmt3(r[k])}" + ("" if hk is None else f" ({hk[0]}/{hk[1]})") + " |"
         lines.append(row)
     return "\n".join(lines)
 
@@ -79,7 +80,9 @@ def text_table(studies) -> str:
         out.append(f"  {r['design']:14s} {_fmt3(r['slab'])}  |  {_fmt3(r['sector'])}")
         if r["hull"] is not None:
             out.append(f"    hull of ellipsoids (docs/saturation.md §7): {_fmt3(r['hull'])}")
-        for k in ("slab", "sector", "hull"):
+        if r["sos"] is not None:
+            out.append(f"    quartic form, SOS (docs/saturation.md §8): {_fmt3(r['sos'])}")
+        for k in ("slab", "sector", "hull", "sos"):
             if r[f"{k}_check"] is not None:
                 out.append(f"    {k}: {r[f'{k}_check'][0]} of {r[f'{k}_check'][1]} simulated "
                            f"starts converged")
@@ -146,6 +149,34 @@ def saturation_section(st: SaturationStudy, out: Path) -> tuple[str, dict]:
             f"({'meets' if c.eta >= 1 else 'misses'}) | {c.lam:g} | "
             f"{h.linear['max_real_pole']:.3g}, {'yes' if h.linear['certified'] else 'no'} | "
             f"{ok}/{ck['n_inside'] + ck['n_boundary']} | {c.solve_time_s:.2f} |")
+    sos_lines = []
+    if st.sos is not None:
+        q, qk, ct = st.sos["certificate"], st.sos["check"].counts(), st.sos["contraction"]
+        ok = qk["inside"]["converged"] + qk["boundary"]["converged"]
+        its = ", ".join(f"{h['eta']:.4f}" for h in q.iterations if "eta" in h)
+        sos_lines = [
+            "A quartic certificate (docs/saturation.md §8): {p(x) <= 1}, p a quartic form found "
+            "by sum of squares with the same sector conditions, decaying strictly (the gauge "
+            "p^(1/4) like e^(-2 t)), for the strict box law (sat-lmi); the sector auxiliaries "
+            "alternated with the form, each step certified and re-checked in numpy:", "",
+            "| strict, alpha = 2 1/s | certified z, w, theta | eta (>= 1 meets the targets) | "
+            "starts converged | solves [s] |", "|---|---|---|---|---|",
+            f"| quartic form (its start, the axes ellipsoid: eta {q.ellipsoid_eta:.4f}; by "
+            f"alternation: {its}) | {f3(q.intercepts())} | "
+            f"{q.eta:.4f} ({'meets' if q.eta >= 1 else 'misses'}) | "
+            f"{ok}/{qk['n_inside'] + qk['n_boundary']} | {q.solve_time_s:.1f} |", "",
+            "How large could a strict certificate of this law be (docs/saturation.md §9)? From "
+            "eta x each target (both signs), the points x_eq + e^(2 tau) (x(tau) - x_eq) at "
+            f"tau = 0 (the starts), {', '.join(f'{t:g}' for t in ct.taus)} s must lie in "
+            "any strict region "
+            "that holds the start, so they must converge (and their own such points): "
+            + ", ".join(f"eta {r['eta']:g}: " + ("passes" if r["passed"] else
+                        f"fails ({r['generations'][-1]['not_converged']} of "
+                        f"{r['generations'][-1]['points']} points do not converge)")
+                        for r in ct.rows)
+            + f". No strict region of any shape holds {ct.smallest_failing:g} x the targets "
+            f"for this law; nothing found excludes {ct.largest_passing:g} x (necessary, not "
+            "sufficient).", ""]
     tr_lines = ["| alpha [1/s] | certified z, w, theta (box objective, strict) |", "|---|---|"]
     for r in trade:
         tr_lines.append(f"| {r['alpha']:g} | "
@@ -191,7 +222,8 @@ def saturation_section(st: SaturationStudy, out: Path) -> tuple[str, dict]:
         "Lyapunov function with common sector multipliers; the law is the best of three "
         "quadratic box syntheses. Its intercepts are the hull's, checked by simulation as "
         "above (100 inside, 100 on 0.99 x its boundary):", "",
-        *hull_lines, "", "Trade-off: the certified region against the decay-rate floor:", "",
+        *hull_lines, "", *sos_lines,
+        "Trade-off: the certified region against the decay-rate floor:", "",
         *tr_lines, "", *aw_lines, "",
         *[f"![{k}]({Path(p).name})" for k, p in figs.items()], "",
         f"(study computed in {st.elapsed_s:.1f} s)", ""]
@@ -203,6 +235,10 @@ def saturation_section(st: SaturationStudy, out: Path) -> tuple[str, dict]:
                          "law": r["result"].law(), "linear": r["result"].linear,
                          "tried": r["result"].tried, "check": r["check"].counts()}
                         for r in st.hull],
+               "sos": None if st.sos is None else {
+                   "certificate": st.sos["certificate"].as_dict(),
+                   "check": st.sos["check"].counts(),
+                   "contraction": st.sos["contraction"].as_dict()},
                "anti_windup": {"E": aw.aw.tolist(), "eta_without": aw.without.objective_value,
                                "eta_with": aw.with_aw.objective_value,
                                "intercepts_without": aw.without.intercepts(),

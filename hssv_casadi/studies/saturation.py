@@ -21,46 +21,16 @@ from .. import controllers, layout
 from ..analysis import saturation as sat
 from ..analysis.saturation import SaturatedLoop, SaturationCertificate, saturated_loop
 from ..analysis.saturation_hull import certify_hull, synthesize_hull
+from ..analysis.saturation_sos import DEFAULT_ITERATIONS, certify_sos
 from ..analysis.saturation_synthesis import synthesize, synthesize_anti_windup, tradeoff
 from ..errors import CertificateBug, CertificateError, ParameterError
 from ..params import Params
 from ..runtime.batch import BatchModel, load_batch
-from ..runtime.checks import DEFAULT_BOUNDS
-from .roa_checks import CONVERGED_TOL, DIVERGE_FACTOR
+from .contraction import contraction_test
+from .limited_runs import T_FINAL, simulate
 
-#: Horizon of the checks [s] and step [s] (RK4 as every simulation of the project).
-T_FINAL = 10.0
-DT = 1e-4
-#: Convergence tolerance on the servo angles [rad] (the plant's: analysis.roa.CONVERGED_TOL).
-SERVO_TOL = 1e-3
 #: Boundary starts are placed on this fraction of the certified boundary.
 BOUNDARY_SCALE = 0.99
-
-
-def simulate(loop: SaturatedLoop, x0s, *, model=None, t_final: float = T_FINAL,
-             dt: float = DT, threads: int = 2) -> np.ndarray:
-    """Outcome ("converged" | "diverged" | "other") of each start (rows of loop states),
-    simulated in one batch call with the loop's Params (limited servos, trim law)."""
-    x0s = np.atleast_2d(np.asarray(x0s, float))
-    if x0s.ndim != 2 or x0s.shape[1] != loop.n:
-        raise ParameterError("x0s", f"array of shape {x0s.shape}", f"(m, {loop.n}) states "
-                                                                   f"{loop.state_names}")
-    if not isinstance(model, BatchModel):   # None, a CompiledModel (its directory) or a path
-        model = load_batch(None if model is None else getattr(model, "directory", model))
-    full = loop.full_state(x0s)
-    eq = loop.full_state(loop.x_eq)[0]
-    names = model.cl_states
-    nb = len(layout.PLANT_STATES) + len(layout.INPUTS)
-    bounds = [{nm: max(DEFAULT_BOUNDS[nm], abs(eq[i]) + DIVERGE_FACTOR * abs(row[i] - eq[i]))
-               for i, nm in enumerate(names[:nb])} for row in full]
-    res = model.run(loop.params, full, t_final=t_final, dt=dt, bounds=bounds, threads=threads,
-                    settling=False)
-    npl = len(layout.PLANT_STATES)
-    err = np.abs(res.x_final[:, :nb] - eq[:nb])
-    tol = np.array([CONVERGED_TOL[s] for s in layout.PLANT_STATES] + [SERVO_TOL] * (nb - npl))
-    ok = np.all(err <= tol, axis=1)
-    out = np.where(res.diverged, "diverged", np.where(ok, "converged", "other"))
-    return out.astype(object)
 
 
 @dataclass(frozen=True)
@@ -240,9 +210,11 @@ def design_study(name: str, loop: SaturatedLoop, *, objective: str = "logdet",
                  directions=None, alpha: float = 0.0, sector: bool = True,
                  n_samples: int = 100, grid: int = 17, seed: int = 20221115, model=None,
                  t_final: float = T_FINAL, threads: int = 2,
-                 strict: bool = True, scan: int = 40, hull: bool = False) -> DesignStudy:
+                 strict: bool = True, scan: int = 40, hull: bool = False,
+                 sos: bool = False, sos_iterations: int = DEFAULT_ITERATIONS) -> DesignStudy:
     """Certify ``loop`` (slab, and the best planing sector; with ``hull`` also the hull of
-    ellipsoids along z, w, theta, docs/saturation.md §7), check every certificate by
+    ellipsoids along z, w, theta, docs/saturation.md §7; with ``sos`` the quartic region of
+    §8 after ``sos_iterations`` alternations), check every certificate by
     ``n_samples`` starts inside and on 0.99 x the boundary, map the empirical region around
     the slab certificate (``grid`` x ``grid`` per slice; 0: none). ``strict``: a failed
     simulation check raises CertificateBug (else it is only reported)."""
@@ -267,6 +239,12 @@ def design_study(name: str, loop: SaturatedLoop, *, objective: str = "logdet",
         except CertificateError as exc:
             certs["hull"] = None
             errors["hull"] = f"{type(exc).__name__}: {exc}"
+    if sos:
+        try:
+            certs["sos"] = certify_sos(loop, alpha=alpha, iterations=sos_iterations)
+        except CertificateError as exc:
+            certs["sos"] = None
+            errors["sos"] = f"{type(exc).__name__}: {exc}"
     timing["lmi"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     for k, c in certs.items():
@@ -383,6 +361,9 @@ SYNTHESIS_CASES = (("strict, box", {"objective": "box"}), ("strict, axes", {"obj
 TRADEOFF_ALPHAS = (0.5, 1.0, 1.5, 2.0, 3.0)
 #: Hull certificates (docs/saturation.md §7) at alpha = 2: (label, region decay; None = strict).
 HULL_CASES = (("strict", None), ("region 0.25 1/s", 0.25))
+#: The necessary condition of docs/saturation.md §9 (studies.contraction) on the strict law:
+#: the scales of the targets tried.
+CONTRACTION_ETAS = (0.8, 0.9, 1.0, 1.05, 1.1)
 #: Depth offsets [m] of the anti-windup's recovery test (no trim feed-forward: the headline's
 #: conditions), limited servos, 10 s.
 AW_DEPTH_OFFSETS = (0.2, 0.5, 1.0, 2.0, 3.0, 4.0)
@@ -398,6 +379,7 @@ class SaturationStudy:
     anti_windup: dict        # {"result": AntiWindupResult, "recovery": {name: [bool]}, ...}
     elapsed_s: float
     hull: list = field(default_factory=list)   # rows {case, result: HullSynthesis, check}
+    sos: dict | None = None    # {certificate, check, contraction} for the strict box law
 
 
 def saturation_study(model=None) -> SaturationStudy:
@@ -441,9 +423,15 @@ def saturation_study(model=None) -> SaturationStudy:
         ck = check(h.certificate, h.result.loop, model=bm).require(f"the hull certificate "
                                                                     f"({label})")
         hull.append({"case": label, "result": h, "check": ck})
+    strict_loop = syn[0]["result"].loop
+    q = certify_sos(strict_loop, alpha=2.0)
+    sos = {"certificate": q,
+           "check": check(q, strict_loop, model=bm).require("the quartic certificate (strict)"),
+           "contraction": contraction_test(strict_loop, alpha=2.0, etas=CONTRACTION_ETAS,
+                                           model=bm)}
     return SaturationStudy(studies, syn, trade,
                            {"result": aw, "recovery": rec, "depth_offsets_m": AW_DEPTH_OFFSETS},
-                           time.perf_counter() - t0, hull)
+                           time.perf_counter() - t0, hull, sos)
 
 
 __all__ += ["saturation_study", "SaturationStudy", "TARGETS", "PROTOTYPE", "AW_DEPTH_OFFSETS"]
