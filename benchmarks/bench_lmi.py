@@ -1,7 +1,8 @@
 """Timing of the saturation LMIs (docs/saturation.md §5): one certificate per shipped design and
 one synthesis, solver time and the whole call (cvxpy canonicalisation + solve + numpy check),
 p50/p95/max over repetitions, against a baseline in the same run: the plain Lyapunov LMI
-(A^T P + P A < 0, max log det, same size, same solver). Then `hssv roa --limits` end to end.
+(A^T P + P A < 0, max log det, same size, same solver); the quartic SOS certificate against
+the quadratic LMI it starts from. Then `hssv roa --limits` end to end.
 
     .venv/bin/python benchmarks/bench_lmi.py [--reps 10] [--no-cli]
 """
@@ -77,6 +78,23 @@ def main() -> int:
     print(f"{'synthesis alpha 2, box':26s} {statistics.median(solve):9.3f} "
           f"{_pct(solve, .95):7.3f} {max(solve):7.3f} {statistics.median(call):9.3f}"
           "   (call = synthesis + re-certification)")
+    # the quartic SOS certificate (docs/saturation.md §8), one round (no alternation), against
+    # the quadratic axes certificate of the same loop (its start) in turn
+    from hssv_casadi import controllers
+    from hssv_casadi.analysis.saturation_sos import certify_sos
+    loop = sat.saturated_loop(controllers.saturation_lmi().params(), name="sat-lmi")
+    solve, call, base = [], [], []
+    for _ in range(max(2, a.reps // 5)):
+        t = time.perf_counter()
+        q = certify_sos(loop, alpha=2.0, iterations=0)
+        call.append(time.perf_counter() - t)
+        solve.append(q.solve_time_s)
+        base.append(sat.certify(loop, objective="axes", alpha=2.0).solve_time_s)
+    ratios = [s / b for s, b in zip(solve, base)]
+    print(f"{'sos quartic, sat-lmi':26s} {statistics.median(solve):9.3f} "
+          f"{_pct(solve, .95):7.3f} {max(solve):7.3f} {statistics.median(call):9.3f} "
+          f"{statistics.median(base):9.3f} {statistics.median(ratios):6.1f}"
+          "   (baseline: its start, the axes ellipsoid LMI)")
     if not a.no_cli:
         t = time.perf_counter()
         subprocess.run([str(ROOT / ".venv/bin/hssv"), "roa", "--limits", "--json"],
