@@ -1,3 +1,5 @@
+import signal
+
 import numpy as np
 import pytest
 
@@ -35,3 +37,12 @@ def method_of_steps():
         return np.array(z)
 
     return solve
+
+
+def sigint_as_a_terminal_sends_it():
+    """preexec_fn for a child the test will Ctrl-C: the default SIGINT disposition. A shell
+    without job control starts background commands with SIGINT ignored (POSIX), the child
+    would inherit that and no KeyboardInterrupt could ever reach it: `make test &` would fail
+    the Ctrl-C tests for a reason that is not the code's."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+

@@ -14,6 +14,7 @@ import pytest
 
 import hssv_casadi as hc
 from hssv_casadi.runtime import library as runtime
+from conftest import sigint_as_a_terminal_sends_it
 
 
 @pytest.mark.parametrize("slice_steps", [1, 7, 64, 1000])
@@ -49,7 +50,8 @@ def test_sliced_divergence_is_the_same(model, monkeypatch):
 def _interrupt_after(code: str, wait_s: float = 1.5):
     """Run ``code`` in a child, send SIGINT after wait_s, return (seconds to exit, result)."""
     proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_as_a_terminal_sends_it)
     try:
         line = proc.stdout.readline()          # "started": the long call is about to run
         assert line.strip() == "started", proc.stderr.read()

@@ -24,6 +24,7 @@ from hssv_casadi.errors import ParameterError, SimulationDiverged
 from hssv_casadi.runtime import library
 from hssv_casadi.studies import RandomUniform, Sweep, chunk_path, collect, run_sweep
 from hssv_casadi.studies.npz import checksum_path
+from conftest import sigint_as_a_terminal_sends_it
 
 CONFIG = """
 [sweep]
@@ -334,7 +335,8 @@ def test_a_stopped_sweep_leaves_no_process(tmp_path, sig):
         "{values = [70.0, 80.0]}", "{values = [70.0, 72.0, 74.0, 76.0, 78.0, 80.0]}"))
     proc = subprocess.Popen([sys.executable, "-m", "hssv_casadi", "sweep", str(cfg), "--out",
                              str(tmp_path / "out"), "--no-progress"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_as_a_terminal_sends_it)
     try:
         deadline = time.time() + 60
         while time.time() < deadline and len(_descendants(proc.pid)) < 3:
