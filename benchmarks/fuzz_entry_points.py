@@ -390,7 +390,15 @@ def _file_cases() -> list[list[str]]:
               ["simulate", "--t-final", "0.01", "--out", str(d / "a-file" / "must-refuse")],
               ["simulate", "--t-final", "0.01", "--out", str(d / "a-file")],
               ["simulate", "--t-final", "0.01", "--speed", "1e308"],
-              ["design", "--seed", "-1"], ["roa", "--seed", "-1"]]
+              ["design", "--seed", "-1"], ["roa", "--seed", "-1"],
+              # the quartic certificate's options: refused before any work
+              ["roa", "--limits", "--sos", "--sos-iterations", "21", "--controller", "pp-slow",
+               "--samples", "0", "--grid", "0", "--out", str(d / "must-refuse-sos21")],
+              ["roa", "--sos-iterations", "1", "--out", str(d / "must-refuse-sos-no-limits")],
+              ["roa", "--limits", "--sos-iterations", "1", "--controller", "pp-slow",
+               "--out", str(d / "must-refuse-sos-iterations-alone")],
+              ["design", "--saturation", "--certificate", "sos", "--objective", "axes",
+               "--out", str(d / "must-refuse-sos-axes.json")]]
     cases += [["sweep", str(d / n), "--out", out + n, "--no-progress"] for n in tomls
               if n.startswith("must-refuse")]
     cases += [["sweep", str(d / "ok.toml"), "--out", str(d / "must-refuse-w0"), "--workers", "0",

@@ -151,25 +151,31 @@ def saturation_section(st: SaturationStudy, out: Path) -> tuple[str, dict]:
             f"{ok}/{ck['n_inside'] + ck['n_boundary']} | {c.solve_time_s:.2f} |")
     sos_lines = []
     if st.sos is not None:
-        q, qk, ct = st.sos["certificate"], st.sos["check"].counts(), st.sos["contraction"]
-        ok = qk["inside"]["converged"] + qk["boundary"]["converged"]
-        its = ", ".join(f"{h['eta']:.4f}" for h in q.iterations if "eta" in h)
+        ct = st.sos["contraction"]
         sos_lines = [
             "A quartic certificate (docs/saturation.md §8): {p(x) <= 1}, p a quartic form found "
             "by sum of squares with the same sector conditions, decaying strictly (the gauge "
-            "p^(1/4) like e^(-2 t)), for the strict box law (sat-lmi); the sector auxiliaries "
-            "alternated with the form, each step certified and re-checked in numpy:", "",
-            "| strict, alpha = 2 1/s | certified z, w, theta | eta (>= 1 meets the targets) | "
-            "starts converged | solves [s] |", "|---|---|---|---|---|",
-            f"| quartic form (its start, the axes ellipsoid: eta {q.ellipsoid_eta:.4f}; by "
-            f"alternation: {its}) | {f3(q.intercepts())} | "
-            f"{q.eta:.4f} ({'meets' if q.eta >= 1 else 'misses'}) | "
-            f"{ok}/{qk['n_inside'] + qk['n_boundary']} | {q.solve_time_s:.1f} |", "",
-            "How large could a strict certificate of this law be (docs/saturation.md §9)? From "
-            "eta x each target (both signs), the points x_eq + e^(2 tau) (x(tau) - x_eq) at "
+            "p^(1/4) like e^(-alpha t)), for the strict box law synthesised at that alpha "
+            "(sat-lmi at 2 1/s); the sector auxiliaries alternated with the form, each step "
+            "certified and re-checked in numpy:", "",
+            "| strict, box law at alpha | its start: the axes ellipsoid, eta | quartic eta by "
+            "alternation | quartic: certified z, w, theta | eta (>= 1 meets the targets) | "
+            "starts converged | solves [s] |", "|---|---|---|---|---|---|---|"]
+        for row in st.sos["rows"]:
+            q, qk = row["certificate"], row["check"].counts()
+            ok = qk["inside"]["converged"] + qk["boundary"]["converged"]
+            its = ", ".join(f"{h['eta']:.4f}" for h in q.iterations if "eta" in h)
+            sos_lines.append(
+                f"| {row['alpha']:g} 1/s | {q.ellipsoid_eta:.4f} | {its} | {f3(q.intercepts())} "
+                f"| {q.eta:.4f} ({'meets' if q.eta >= 1 else 'misses'}) | "
+                f"{ok}/{qk['n_inside'] + qk['n_boundary']} | {q.solve_time_s:.1f} |")
+        sos_lines += [
+            "",
+            "How large could a strict certificate of the 2 1/s law be (docs/saturation.md §9)? "
+            "From eta x each target (both signs), the points x_eq + e^(2 tau) (x(tau) - x_eq) at "
             f"tau = 0 (the starts), {', '.join(f'{t:g}' for t in ct.taus)} s must lie in "
-            "any strict region "
-            "that holds the start, so they must converge (and their own such points): "
+            "any strict region that holds the start, so they must converge (and their own such "
+            "points): "
             + ", ".join(f"eta {r['eta']:g}: " + ("passes" if r["passed"] else
                         f"fails ({r['generations'][-1]['not_converged']} of "
                         f"{r['generations'][-1]['points']} points do not converge)")
@@ -236,8 +242,8 @@ def saturation_section(st: SaturationStudy, out: Path) -> tuple[str, dict]:
                          "tried": r["result"].tried, "check": r["check"].counts()}
                         for r in st.hull],
                "sos": None if st.sos is None else {
-                   "certificate": st.sos["certificate"].as_dict(),
-                   "check": st.sos["check"].counts(),
+                   "rows": [{"alpha": r["alpha"], "certificate": r["certificate"].as_dict(),
+                             "check": r["check"].counts()} for r in st.sos["rows"]],
                    "contraction": st.sos["contraction"].as_dict()},
                "anti_windup": {"E": aw.aw.tolist(), "eta_without": aw.without.objective_value,
                                "eta_with": aw.with_aw.objective_value,

@@ -364,6 +364,9 @@ HULL_CASES = (("strict", None), ("region 0.25 1/s", 0.25))
 #: The necessary condition of docs/saturation.md §9 (studies.contraction) on the strict law:
 #: the scales of the targets tried.
 CONTRACTION_ETAS = (0.8, 0.9, 1.0, 1.05, 1.1)
+#: Quartic certificates (docs/saturation.md §8), strict, for the box law synthesised at each
+#: decay rate: 2 1/s (sat-lmi) and 1.6 1/s (the largest tried at which they meet the targets).
+SOS_ALPHAS = (2.0, 1.6)
 #: Depth offsets [m] of the anti-windup's recovery test (no trim feed-forward: the headline's
 #: conditions), limited servos, 10 s.
 AW_DEPTH_OFFSETS = (0.2, 0.5, 1.0, 2.0, 3.0, 4.0)
@@ -379,7 +382,7 @@ class SaturationStudy:
     anti_windup: dict        # {"result": AntiWindupResult, "recovery": {name: [bool]}, ...}
     elapsed_s: float
     hull: list = field(default_factory=list)   # rows {case, result: HullSynthesis, check}
-    sos: dict | None = None    # {certificate, check, contraction} for the strict box law
+    sos: dict | None = None    # {rows: [{alpha, certificate, check}], contraction (alpha 2)}
 
 
 def saturation_study(model=None) -> SaturationStudy:
@@ -424,9 +427,13 @@ def saturation_study(model=None) -> SaturationStudy:
                                                                     f"({label})")
         hull.append({"case": label, "result": h, "check": ck})
     strict_loop = syn[0]["result"].loop
-    q = certify_sos(strict_loop, alpha=2.0)
-    sos = {"certificate": q,
-           "check": check(q, strict_loop, model=bm).require("the quartic certificate (strict)"),
+    sos_rows = []
+    for a in SOS_ALPHAS:
+        lp = strict_loop if a == 2.0 else synthesize(alpha=a, objective="box").loop
+        q = certify_sos(lp, alpha=a)
+        sos_rows.append({"alpha": a, "certificate": q, "check": check(q, lp, model=bm).require(
+            f"the quartic certificate (strict, alpha {a:g})")})
+    sos = {"rows": sos_rows,
            "contraction": contraction_test(strict_loop, alpha=2.0, etas=CONTRACTION_ETAS,
                                            model=bm)}
     return SaturationStudy(studies, syn, trade,
