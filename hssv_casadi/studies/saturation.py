@@ -365,8 +365,10 @@ HULL_CASES = (("strict", None), ("region 0.25 1/s", 0.25))
 #: the scales of the targets tried.
 CONTRACTION_ETAS = (0.8, 0.9, 1.0, 1.05, 1.1)
 #: Quartic certificates (docs/saturation.md §8), strict, for the box law synthesised at each
-#: decay rate: 2 1/s (sat-lmi) and 1.6 1/s (the largest tried at which they meet the targets).
-SOS_ALPHAS = (2.0, 1.6)
+#: decay rate, with that many alternations of G: 2 1/s (sat-lmi; 3, the default) and 1.6 1/s
+#: (the largest tried at which they meet the targets; its first round already does, so 0 to
+#: keep `make reproduce` short).
+SOS_CASES = ((2.0, 3), (1.6, 0))
 #: Depth offsets [m] of the anti-windup's recovery test (no trim feed-forward: the headline's
 #: conditions), limited servos, 10 s.
 AW_DEPTH_OFFSETS = (0.2, 0.5, 1.0, 2.0, 3.0, 4.0)
@@ -428,9 +430,9 @@ def saturation_study(model=None) -> SaturationStudy:
         hull.append({"case": label, "result": h, "check": ck})
     strict_loop = syn[0]["result"].loop
     sos_rows = []
-    for a in SOS_ALPHAS:
+    for a, its in SOS_CASES:
         lp = strict_loop if a == 2.0 else synthesize(alpha=a, objective="box").loop
-        q = certify_sos(lp, alpha=a)
+        q = certify_sos(lp, alpha=a, iterations=its)
         sos_rows.append({"alpha": a, "certificate": q, "check": check(q, lp, model=bm).require(
             f"the quartic certificate (strict, alpha {a:g})")})
     sos = {"rows": sos_rows,
