@@ -115,26 +115,28 @@ def test_simulation_check_passes_and_catches_an_inflated_region(strict):
         chk.check(big, loop, n_inside=0, n_boundary=40).require()
 
 
-def test_numpy_check_refuses_a_tampered_solution(strict):
-    loop, c = strict
-    st = ss._setup(loop, c.T)
-    g = np.vstack([c.G1[i] @ c.T / loop.u0[i] for i in range(2)]
-                  + [c.G2[i] @ c.T / loop.rate_max[i] for i in range(2)])
-    vecs = sat.direction_vectors(loop, None)[1]
-    targets = [np.linalg.solve(c.T, v) for v in vecs]
-    sol, *_ = ss._solve_sos(st, g, 2.0, targets, 1e-5, None)
+def test_numpy_check_refuses_a_tampered_solution():
+    # on the scalar loop (a solve of milliseconds): a solution passes, and each tampering is
+    # refused by the condition it breaks
+    loop = scalar_loop(1.0, 1.0, -3.0)
+    dirs, vecs = sat.direction_vectors(loop, {"z": 1.0})
+    base = sat.certify(loop, objective="axes", directions=dirs)
+    T = np.linalg.inv(np.linalg.cholesky(base.P).T)
+    st = ss._setup(loop, T)
+    g = np.vstack([base.G1[0] @ T / loop.u0[0], base.G2[0] @ T / loop.rate_max[0]])
+    sol, *_ = ss._solve_sos(st, g, 0.0, [np.linalg.solve(T, v) for v in vecs], 1e-7, None)
     c_p, S, grams = sol
-    assert ss.check_sos(st, c_p, S, g, 2.0, grams)["decrease_min_eig"] > 0
+    assert ss.check_sos(st, c_p, S, g, 0.0, grams)["decrease_min_eig"] > 0
     # the region inflated: p, its multipliers and Gram matrices halved consistently, so the
     # form stays positive and decreasing and only the inclusions fail
     half = {"p": grams["p"] / 2, "decrease": grams["decrease"] / 2,
             "inclusion": grams["inclusion"]}
     with pytest.raises(LmiSolverFailure, match="inclusion"):
-        ss.check_sos(st, c_p / 2.0, [s / 2 for s in S], g, 2.0, half)
+        ss.check_sos(st, c_p / 2.0, [s / 2 for s in S], g, 0.0, half)
     with pytest.raises(LmiSolverFailure, match="positive definite"):
-        ss.check_sos(st, c_p / 2.0, S, g, 2.0, grams)            # p without its Gram
+        ss.check_sos(st, -c_p, S, g, 0.0, grams)                 # p negative
     with pytest.raises(LmiSolverFailure, match="decrease"):
-        ss.check_sos(st, c_p, S, g, 3.0, grams)                  # a faster decay claimed
+        ss.check_sos(st, c_p, S, g, 3.0, grams)                  # a decay claimed, not shown
 
 
 def test_contraction_test_bounds_every_strict_region(strict):
