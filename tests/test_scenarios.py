@@ -89,6 +89,10 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys,
 
     # the MPC's Monte Carlo is 200 runs of 400 solves in `make reproduce`; a few suffice here
     monkeypatch.setattr(mpc_studies, "MC_RUNS", 6)
+    # the quartic certificates (docs/saturation.md §8) take minutes with their alternations;
+    # one round at 2 1/s renders and checks the same table
+    from hssv_casadi.studies import saturation as sat_studies
+    monkeypatch.setattr(sat_studies, "SOS_CASES", ((2.0, 0),))
     report = reproduce(tmp_path, model, progress=True).read_text()
     err = capsys.readouterr().err  # the progress bar names each section as it runs
     for key in ["headline"] + [k for k, _ in SECTIONS]:
@@ -113,6 +117,10 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys,
         assert d["simulation_check"] and all(c["all_converged"]
                                              for c in d["simulation_check"].values())
     assert summary["headline"]["sat-lmi_limited"]["diverged_at_s"] is None
+    sos = summary["saturation"]["sos"]
+    assert [r["alpha"] for r in sos["rows"]] == [2.0] and sos["rows"][0]["check"]["all_converged"]
+    assert sos["rows"][0]["certificate"]["eta"] > sos["rows"][0]["certificate"]["ellipsoid_eta"]
+    assert sos["contraction"]["largest_passing_eta"] >= 0.9 and "A quartic certificate" in report
     # the MPC joins the headline (never at a limit) and has its own section
     mpc = summary["headline"]["mpc_dist_limited"]
     assert mpc["diverged_at_s"] is None and mpc["mpc"]["failed_solves"] == 0
