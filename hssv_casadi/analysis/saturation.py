@@ -406,6 +406,22 @@ class SaturationCertificate:
         }
 
 
+def star_samples(gauge, x_eq, n: int, rng, *, boundary: bool = False, scale: float = 1.0,
+                 basis=None) -> np.ndarray:
+    """n states of a region star-shaped about x_eq whose ``gauge`` (rows of states -> values,
+    homogeneous of degree one in x - x_eq) is <= 1 on it: along directions ``basis @ u``, u
+    uniform on the unit sphere (basis: identity by default), at gauge r^(1/dim) with r
+    uniform (inside) or ``scale`` (on the boundary). The hull's and the quartic's sampler."""
+    x_eq = np.asarray(x_eq, float)
+    dim = x_eq.size
+    u = rng.standard_normal((n, dim))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    r = np.ones(n) if boundary else rng.random(n) ** (1.0 / dim)
+    d = u if basis is None else u @ np.asarray(basis, float).T
+    g = gauge(x_eq + d) if n else np.zeros(0)
+    return x_eq + d * (scale * r / g)[:, None]
+
+
 def display_intercepts(ic: dict) -> dict:
     """Intercepts with angles in degrees (labelled), for reports."""
     out = {}

@@ -129,11 +129,7 @@ class HullCertificate:
     def sample(self, n: int, rng, *, boundary: bool = False, scale: float = 1.0) -> np.ndarray:
         """n states inside (radius r^(1/dim) of the gauge, r uniform) or on ``scale`` x the
         boundary of the hull, along directions uniform on the unit sphere."""
-        u = rng.standard_normal((n, self.n))
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        r = np.ones(n) if boundary else rng.random(n) ** (1.0 / self.n)
-        g = self.gauge(self.x_eq + u) if n else np.zeros(0)
-        return self.x_eq + u * (scale * r / g)[:, None]
+        return sat.star_samples(self.gauge, self.x_eq, n, rng, boundary=boundary, scale=scale)
 
     def as_dict(self) -> dict:
         return {"certificate": "convex hull of ellipsoids (composite quadratic)",

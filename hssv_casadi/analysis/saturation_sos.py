@@ -49,6 +49,8 @@ DEFAULT_ITERATIONS = 3
 #: multiplied by 100 (and kept for the later alternations) when a solution fails the numpy
 #: check: on the 6-state loops 1e-7 fails it by the solver's residuals on 715 coefficients.
 SOS_MARGIN = 1e-7
+#: The largest number of alternations accepted (each round is one SOS solve, ~15 s).
+MAX_ITERATIONS = 20
 #: Points of {p = 1} on which the heuristic G update imposes the inclusion.
 G_SAMPLES = 3000
 #: Levels tried when an inclusion fails its numpy check at level 1 ({p <= level}).
@@ -128,12 +130,8 @@ class SosCertificate:
     def sample(self, n: int, rng, *, boundary: bool = False, scale: float = 1.0) -> np.ndarray:
         """n states inside (gauge r^(1/dim), r uniform) or on ``scale`` x the boundary, along
         directions uniform on the sphere of the form's coordinates."""
-        u = rng.standard_normal((n, self.n))
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        r = np.ones(n) if boundary else rng.random(n) ** (1.0 / self.n)
-        d = u @ self.T.T
-        g = self.gauge(self.x_eq + d) if n else np.zeros(0)
-        return self.x_eq + d * (scale * r / g)[:, None]
+        return sat.star_samples(self.gauge, self.x_eq, n, rng, boundary=boundary, scale=scale,
+                                basis=self.T)
 
     def as_dict(self) -> dict:
         return {"certificate": "quartic form (sum of squares), gauge p^(1/4)",
@@ -284,13 +282,13 @@ def check_sos(st: _Setup, c_p, S, g, alpha, grams) -> dict:
         raise LmiSolverFailure(f"the decrease condition is not a sum of squares at the solver's "
                                f"solution (smallest corrected Gram eigenvalue {e_d:.3g})")
     rows = _inclusion_rows(st, g)
+    fourth = [st.x4.fourth_power(row) for row in rows]
+    fourth_grams = [st.x4.quadratic_square_gram(np.outer(row, row)) for row in rows]
     for level in LEVELS:
         eigs = []
-        for row, Ci in zip(rows, grams["inclusion"]):
+        for f4, Gg, Ci in zip(fourth, fourth_grams, grams["inclusion"]):
             # p / level - (g xs)^4 = (p - (g xs)^4) / level + (1 / level - 1) (g xs)^4
-            Gg = st.x4.quadratic_square_gram(np.outer(row, row))
-            c = c_p / level - st.x4.fourth_power(row)
-            eigs.append(certified_min_eig(st.x4, c, np.asarray(Ci) / level
+            eigs.append(certified_min_eig(st.x4, c_p / level - f4, np.asarray(Ci) / level
                                           + (1.0 / level - 1.0) * Gg))
         if min(eigs) > 0:
             return {"p_min_eig": e_p, "decrease_min_eig": e_d, "inclusion_min_eig": eigs,
@@ -347,8 +345,8 @@ def certify_sos(loop: sat.SaturatedLoop, *, alpha: float = 2.0, directions=None,
     if not (math.isfinite(alpha) and alpha >= 0):
         raise ParameterError("alpha", alpha, "a decay rate >= 0 [1/s]")
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) \
-            or not 0 <= iterations <= 20:
-        raise ParameterError("iterations", iterations, "an integer in [0, 20]")
+            or not 0 <= iterations <= MAX_ITERATIONS:
+        raise ParameterError("iterations", iterations, f"an integer in [0, {MAX_ITERATIONS}]")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError("seed", seed, "an integer >= 0")
     dirs, vecs = sat.direction_vectors(loop, directions)
@@ -415,4 +413,5 @@ def certify_sos(loop: sat.SaturatedLoop, *, alpha: float = 2.0, directions=None,
                           ellipsoid_eta=float(base_eta))
 
 
-__all__ = ["SosCertificate", "certify_sos", "check_sos", "DEFAULT_ITERATIONS", "SOS_MARGIN"]
+__all__ = ["SosCertificate", "certify_sos", "check_sos", "DEFAULT_ITERATIONS", "MAX_ITERATIONS",
+           "SOS_MARGIN"]

@@ -18,7 +18,8 @@ def cmd_roa(args) -> int:
         return cmd_roa_limits(args)
     if args.controller or args.objective or args.planing or args.hull or args.sos \
             or args.sos_iterations is not None:
-        raise ParameterError("--controller/--objective/--planing/--hull/--sos", "given",
+        raise ParameterError("--controller/--objective/--planing/--hull/--sos/--sos-iterations",
+                             "given",
                              "only with --limits (the servo-limit certificates)")
     if args.t_final is None:
         args.t_final = 4.0

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.saturation_sos import MAX_ITERATIONS
 from ..errors import ParameterError
 from ..files import atomic_write_json, atomic_write_text
 from ..report import saturation as sat_report
@@ -80,8 +81,9 @@ def roa_limits_study_and_write(veh, *, gain_file=None, controller=None, objectiv
         raise ParameterError("--controller", controller, "not with --gain-file")
     if sos_iterations is not None and not sos:
         raise ParameterError("--sos-iterations", sos_iterations, "only with --sos")
-    if sos_iterations is not None and not 0 <= sos_iterations <= 20:
-        raise ParameterError("--sos-iterations", sos_iterations, "an integer in [0, 20]")
+    if sos_iterations is not None and not 0 <= sos_iterations <= MAX_ITERATIONS:
+        raise ParameterError("--sos-iterations", sos_iterations,
+                             f"an integer in [0, {MAX_ITERATIONS}]")
     if gain_file:
         loops = [(gain_file, sc.gain_file_loop(gain_file, veh))]
     elif controller:
