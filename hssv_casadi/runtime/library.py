@@ -17,13 +17,14 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .. import layout
-from ..errors import LibraryError, ParameterError, SimulationDiverged
-from ..files import repository_root
-from ..functions import BuildOptions, build
-from ..params import Params
-from ..profiles import as_knot_table, check_table
-from . import artifacts, identity
+from ..base import vectors as layout
+from ..base.errors import LibraryError, ParameterError, SimulationDiverged
+from ..base.files import repository_root
+from ..model.functions import BuildOptions, build
+from ..model.params import Params
+from ..model.profiles import as_knot_table, check_table
+from . import artifacts
+from ..codegen import identity
 from .checks import bound_vector, check_cavity_memory, check_run, prepare_x0, record_count
 from .interrupt import call_interruptible
 from .results import SimResult
@@ -33,7 +34,7 @@ _DEFAULT_DIR = repository_root() / "generated"
 
 _HSSV_OK, _HSSV_DIVERGED, _HSSV_STOPPED = 0, 1, 3
 #: Steps of one call of the C loop: a long run is cut into slices of this many steps (bitwise
-#: the results of one call, tests/test_interrupt.py), so that Ctrl-C (KeyboardInterrupt) is
+#: the results of one call, tests/system/test_interrupt.py), so that Ctrl-C (KeyboardInterrupt) is
 #: seen between two slices, within a bounded time (about 0.1 s), never only at the end.
 SLICE_STEPS = 1 << 18
 
