@@ -7,7 +7,7 @@ The full closed loop (9 states: plant, two servos, LESO) with the robust pole-pl
 ideal servos (it stays bounded), V uniform in +-10 % and z0 in +-5 cm. Compares, in one run:
 the scalar batch engine and the SIMD engine (1 and 2 threads), the sweep machinery on a local
 process pool and on a Dask LocalCluster against the direct call of the same work, and the
-pure-Python RK4 (hssv_casadi.reference_python, extrapolated from a short run). Metrics are
+pure-Python RK4 (hssv_casadi.model.reference_python, extrapolated from a short run). Metrics are
 accumulated in all of them; the settling pass (a second pass) is timed separately.
 
 The envelope rows (docs/envelope.md §4-§5) run the same runs (--envelope-n of them) through the
@@ -39,10 +39,10 @@ import numpy as np
 
 import hssv_casadi as hc
 from hssv_casadi.runtime.batch import load_batch
-from hssv_casadi.reference_python import PythonClosedLoop
-from hssv_casadi.controllers import pole_placement_gain
-from hssv_casadi.files import repository_root
-from hssv_casadi.studies import ChunkTask, RandomUniform, Sweep, run_chunk, run_sweep
+from hssv_casadi.model.reference_python import PythonClosedLoop
+from hssv_casadi.control.controllers import pole_placement_gain
+from hssv_casadi.base.files import repository_root
+from hssv_casadi.sweeps import ChunkTask, RandomUniform, Sweep, run_chunk, run_sweep
 from timing import busy_processes, clock_ghz, interleaved, overhead, speedup
 
 N_STEPS = 20_000
@@ -195,7 +195,7 @@ def envelope(batch, base, V, X, n: int, add) -> None:
     rounds (interleaved), on the first n runs; and the located runs as n single-run calls."""
     import dataclasses
 
-    from hssv_casadi.profiles import Profile, as_knot_table
+    from hssv_casadi.model.profiles import Profile, as_knot_table
 
     params = [dataclasses.replace(base, vehicle=dataclasses.replace(base.vehicle, V=float(v)))
               for v in V[:n]]

@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 
 import hssv_casadi as hc
-from hssv_casadi import mpc
-from hssv_casadi.mpc import ocp as O
-from hssv_casadi.mpc.loop import make_controller
-from hssv_casadi.mpc.solvers import Solve, cpu_and_clock, timing_stats
+from hssv_casadi.control import mpc
+from hssv_casadi.control.mpc import mpc_ocp as O
+from hssv_casadi.control.mpc.mpc_loop import make_controller
+from hssv_casadi.control.mpc.mpc_solvers import Solve, cpu_and_clock, timing_stats
 from timing import busy_processes, clock_ghz
 
 X0 = (0.05, 0.0, 0.0, 0.0)

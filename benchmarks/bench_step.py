@@ -6,7 +6,7 @@ and the LESO running (9 states), from z0 = 5 cm with ideal actuators so that it 
     .venv/bin/python benchmarks/bench_step.py [--repeat N] [--json FILE]
 
 Compares: the compiled C loop (one call, whole trajectory returned); the same RK4 in pure
-Python floats (hssv_casadi.reference_python); the CasADi virtual machine called once per step;
+Python floats (hssv_casadi.model.reference_python); the CasADi virtual machine called once per step;
 scipy's solve_ivp (RK45, rtol 1e-6) over the same horizon on the pure-Python right-hand side.
 Only ratios within one run mean anything: this machine is shared and varies 10-15 %.
 """
@@ -23,9 +23,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import hssv_casadi as hc
-from hssv_casadi.functions import build
-from hssv_casadi.reference_python import PythonClosedLoop
-from hssv_casadi.controllers import pole_placement_gain
+from hssv_casadi.model.functions import build
+from hssv_casadi.model.reference_python import PythonClosedLoop
+from hssv_casadi.control.controllers import pole_placement_gain
 from timing import clock_ghz, interleaved, ratios
 
 N_STEPS = 20_000
@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     for name, ok in checks:
         print(f"target {name}: {'met' if ok else 'NOT met'}")
     if args.json:
-        from hssv_casadi.files import atomic_write_json
+        from hssv_casadi.base.files import atomic_write_json
 
         atomic_write_json(args.json, {"rows": table, "targets": dict(checks),
                                       "clock_ghz": ghz})

@@ -28,11 +28,11 @@ import argparse
 import math
 
 import hssv_casadi as hc
-from hssv_casadi.files import atomic_write_json
-from hssv_casadi.studies.work_precision import (ACCURACIES, MAX_RUN_S, RK4_DTS, TOLS,
-                                                casadi_integrator, cases, compiled_memory,
-                                                compiled_rk4, front, memory_case, reference,
-                                                rel_err, scipy_memory_run, scipy_run)
+from hssv_casadi.base.files import atomic_write_json
+from hssv_casadi.reproduction.work_precision import (ACCURACIES, MAX_RUN_S, RK4_DTS, TOLS,
+                                                     casadi_integrator, cases, compiled_memory,
+                                                     compiled_rk4, front, memory_case, reference,
+                                                     rel_err, scipy_memory_run, scipy_run)
 
 
 def main(argv=None) -> int:

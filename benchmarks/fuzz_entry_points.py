@@ -34,10 +34,10 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 import hssv_casadi as hc
 
 try:  # the project's own error types, whatever the layout
-    from hssv_casadi.errors import HssvError as _BASE  # type: ignore[attr-defined]
+    from hssv_casadi.base.errors import HssvError as _BASE  # type: ignore[attr-defined]
     OWN = (_BASE,)
 except ImportError:  # before one base class existed
-    from hssv_casadi.errors import LibraryError, ParameterError, SimulationDiverged
+    from hssv_casadi.base.errors import LibraryError, ParameterError, SimulationDiverged
     OWN = (ParameterError, LibraryError, SimulationDiverged)
 
 
@@ -62,7 +62,7 @@ def _cli_main():
 
 
 def _param_names():
-    from hssv_casadi import layout
+    from hssv_casadi.base import vectors as layout
     return layout.param_names()
 
 
@@ -163,7 +163,7 @@ def run(examples: int, seed: int) -> None:
     cli_main = _cli_main()
     K_ok = np.array(hc.pole_placement_gain()) if hasattr(hc, "pole_placement_gain") else None
     if K_ok is None:
-        from hssv_casadi.scenarios import pole_placement_gain
+        from hssv_casadi.scenarios.paper_runs import pole_placement_gain
         K_ok = np.array(pole_placement_gain())
     cfg = settings(max_examples=examples, deadline=None, database=None, derandomize=True,
                    suppress_health_check=list(HealthCheck))
@@ -232,7 +232,7 @@ def run(examples: int, seed: int) -> None:
     t_sim()
 
     try:
-        from hssv_casadi.functions import MAX_HALF_PHASE_STEP
+        from hssv_casadi.model.functions import MAX_HALF_PHASE_STEP
     except ImportError:  # pragma: no cover - moved
         MAX_HALF_PHASE_STEP = None
 

@@ -5,7 +5,7 @@ Writes, atomically:
   generated/hssv_config.h                      sizes and the build id for codegen/sim_driver.c
   generated/manifest.json                      what the loader checks (hssv_casadi.runtime.library)
   generated/hssv_mpc_gen.c, hssv_mpc_id.c,
-  generated/mpc_manifest.json                  the MPC's functions (hssv_casadi.mpc.compiled)
+  generated/mpc_manifest.json                  the MPC's functions (hssv_casadi.control.mpc.mpc_compiled)
 """
 
 from __future__ import annotations
@@ -20,11 +20,12 @@ import casadi as ca
 # the installed package (`make setup` installs it editable); simd_translate sits next to this
 # script, whose folder Python searches first
 import simd_translate
-from hssv_casadi import layout, metrics
-from hssv_casadi.runtime import identity as codegen_info
-from hssv_casadi.files import atomic_write_text, repository_root
-from hssv_casadi.functions import STEP_MODES, BuildOptions, build
-from hssv_casadi.mpc.compiled import write_generated as write_mpc
+from hssv_casadi.base import vectors as layout
+from hssv_casadi.runtime import metrics
+from hssv_casadi.codegen import identity as codegen_info
+from hssv_casadi.base.files import atomic_write_text, repository_root
+from hssv_casadi.model.functions import STEP_MODES, BuildOptions, build
+from hssv_casadi.control.mpc.mpc_compiled import write_generated as write_mpc
 
 from hssv_casadi.model.coefficients import PD_INDEX
 
@@ -83,7 +84,7 @@ def batch_step_simd(c_src: str) -> str:
 
 
 def batch_config(manifest: dict) -> str:
-    """Indices and constants the batch C needs, from hssv_casadi.layout and .metrics."""
+    """Indices and constants the batch C needs, from hssv_casadi.base.vectors and .metrics."""
     sig = {n: i for i, n in enumerate(layout.SIGNALS)}
     names = layout.param_names()
     cl = layout.PLANT_STATES

@@ -12,17 +12,21 @@ The public API (everything else is reachable through its module, but may move):
 ((4, 4), (4, 2))
 """
 
-from .analysis.linearize import linearize, plant_jacobians
-from .analysis.minimal import plant_transfer
-from .analysis.placement import robust_place
-from .analysis.trim import trim
-from .controllers import pole_placement_gain
-from .errors import (DesignNotAccepted, HssvError, LibraryError, LureError, NoStabilisingSolution,
-                     ParameterError, PlacementError, SectorError, SimulationDiverged)
-from .functions import BuildOptions, plant_rhs
-from .params import Actuators, Disturbance, Ladrc, Params, Reference, Vehicle
+from . import moved
+from .analysis.linear.linearize import linearize, plant_jacobians
+from .analysis.linear.minimal import plant_transfer
+from .analysis.design.placement import robust_place
+from .analysis.linear.trim import trim
+from .control.controllers import pole_placement_gain
+from .base.errors import (DesignNotAccepted, HssvError, LibraryError, LureError,
+                          NoStabilisingSolution, ParameterError, PlacementError, SectorError,
+                          SimulationDiverged)
+from .model.functions import BuildOptions, plant_rhs
+from .model.params import Actuators, Disturbance, Ladrc, Params, Reference, Vehicle
 from .runtime import load_batch, load_compiled, simulate
-from .runtime.runs import load_run, save_run
+from .runtime.saved_runs import load_run, save_run
+
+moved.install()
 
 __all__ = [
     # parameters

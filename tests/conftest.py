@@ -14,7 +14,7 @@ def model():
 @pytest.fixture(scope="session")
 def pp_gain():
     # YT explicitly: docs/model.md's independent numbers (section 9) are for the YT gain.
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.control.controllers import pole_placement_gain
 
     return pole_placement_gain(method="YT")
 
@@ -29,7 +29,7 @@ def method_of_steps():
     """z(ts) of the delay equation (the cavity's memory, docs/envelope.md §5) by an
     independent solution: scipy DOP853 at rtol 1e-12 on the plain-Python loop, one delay a
     segment (reference_python.method_of_steps, which shares no code with the compiled loop)."""
-    from hssv_casadi.reference_python import method_of_steps as solve_delay
+    from hssv_casadi.model.reference_python import method_of_steps as solve_delay
 
     def solve(params, x0, t_end, ts):
         z = solve_delay(params, x0, t_end, ts, method="DOP853", rtol=1e-12, atol=1e-14)

@@ -9,9 +9,9 @@ import sys
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.files import repository_root
+from hssv_casadi.base.files import repository_root
 from hssv_casadi.runtime import artifacts
-from hssv_casadi.runtime import identity as codegen_info
+from hssv_casadi.codegen import identity as codegen_info
 from hssv_casadi.runtime.batch import load_batch
 
 
@@ -142,7 +142,7 @@ def test_other_compiler_flags_are_refused(libdir):
 
 @pytest.mark.parametrize("damage", ["truncate", "flip"])
 def test_damaged_mpc_library_is_refused(libdir, damage):
-    from hssv_casadi.mpc.compiled import LIB_NAME, load_mpc_functions
+    from hssv_casadi.control.mpc.mpc_compiled import LIB_NAME, load_mpc_functions
 
     lib = libdir / LIB_NAME
     data = bytearray(lib.read_bytes())

@@ -3,7 +3,7 @@
 Tolerance: none. The SIMD engine runs, lane by lane, the same IEEE operations as the scalar
 generated step (the translator maps each statement to its vector form; libm functions are
 called per lane or once for a uniform argument, never approximated), and both engines
-accumulate the metrics in the same order as hssv_casadi.metrics does on the recorded
+accumulate the metrics in the same order as hssv_casadi.runtime.metrics does on the recorded
 trajectory. So final states and metrics must be bitwise equal; a difference is a bug.
 """
 
@@ -18,9 +18,9 @@ import pytest
 
 import hssv_casadi as hc
 from hssv_casadi.runtime.batch import METRIC_FIELDS, load_batch
-from hssv_casadi import layout
-from hssv_casadi.errors import LibraryError, ParameterError
-from hssv_casadi.scenarios import Scenario, run
+from hssv_casadi.base import vectors as layout
+from hssv_casadi.base.errors import LibraryError, ParameterError
+from hssv_casadi.scenarios.paper_runs import Scenario, run
 
 T_FINAL = 0.4
 

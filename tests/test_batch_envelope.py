@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
-from hssv_casadi.errors import ParameterError, SimulationDiverged
-from hssv_casadi.profiles import KnotTable, Profile
+from hssv_casadi.control import controllers
+from hssv_casadi.base.errors import ParameterError, SimulationDiverged
+from hssv_casadi.model.profiles import KnotTable, Profile
 from hssv_casadi.runtime.batch import load_batch
 
 from test_batch import same_values
@@ -35,7 +35,7 @@ def batch():
 
 def _single(model, params, x0, **kw):
     """(final state or the state that left the bounds, summary + diverged_at_s) of the single
-    run, as hssv_casadi.scenarios.run reports them."""
+    run, as hssv_casadi.scenarios.paper_runs.run reports them."""
     try:
         r = model.simulate(params, x0=x0, t_final=T_FINAL, **kw)
     except SimulationDiverged as exc:

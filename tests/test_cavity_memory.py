@@ -10,12 +10,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hssv_casadi as hc
-from hssv_casadi import layout
-from hssv_casadi.functions import build
+from hssv_casadi.base import vectors as layout
+from hssv_casadi.model.functions import build
 from hssv_casadi.model import closed_loop
 from hssv_casadi.model.coefficients import derived_size, unpack
-from hssv_casadi.reference_python import PythonDelayedLoop
-from hssv_casadi.controllers import pole_placement_gain
+from hssv_casadi.model.reference_python import PythonDelayedLoop
+from hssv_casadi.control.controllers import pole_placement_gain
 
 
 def _rhs_functions():
@@ -81,7 +81,7 @@ def test_memory_refuses_a_step_beyond_the_delay(model):
 def test_memory_checks_the_speed_flown(model, monkeypatch):
     # a constant profile flies its own speed (1000 m/s: delay 1.8 ms), not the Params' 75 m/s
     # (delay 24 ms): the step is checked against the delay flown, as the batch does
-    from hssv_casadi.profiles import Profile
+    from hssv_casadi.model.profiles import Profile
     with pytest.raises(hc.ParameterError, match="cavity delay"):
         model.simulate(hc.Params(), t_final=0.1, dt=2.5e-3, cavity_memory=True,
                        profile=Profile(speed="0:1000"))
@@ -129,7 +129,7 @@ def test_memory_along_a_speed_profile_against_method_of_steps(model):
     exact distance, segments of the shortest delay."""
     from scipy.optimize import brentq
 
-    from hssv_casadi.profiles import Profile, params_at
+    from hssv_casadi.model.profiles import Profile, params_at
 
     params = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
     prof = Profile(speed="0:60,0.3:90")

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from hssv_casadi import files
+from hssv_casadi.base import files
 from hssv_casadi.cli import main
 
 
@@ -56,7 +56,7 @@ def test_simulate_writes_everything(tmp_path, capsys):
 
 def test_simulate_divergence_is_reported(tmp_path, capsys, model):
     import hssv_casadi as hc
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.control.controllers import pole_placement_gain
 
     code = main(["simulate", "--controller", "pp", "--t-final", "1.0", "--out", str(tmp_path)])
     err = capsys.readouterr().err
@@ -111,8 +111,8 @@ def test_figures_label_degrees_and_grid_every_visible_axes(model):
     """The figures are built from results only: degrees on the angle axes (labelled), a grid
     on every axes that is shown, none on the blank ones a layout leaves."""
     import hssv_casadi as hc
-    from hssv_casadi import plots
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.plotting import figures as plots
+    from hssv_casadi.control.controllers import pole_placement_gain
 
     res = model.simulate(hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal")),
                          x0=(0.05, 0, 0, 0), t_final=0.2, record_every=10)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
+from hssv_casadi.control import controllers
 from hssv_casadi.cli import build_parser, main
 
 
@@ -80,7 +80,7 @@ def test_success_names_what_was_written(tmp_path, capsys):
 
 
 def test_options_ignored_by_scenario_are_named(tmp_path, capsys):
-    from hssv_casadi.scenario_files import scenario_dir
+    from hssv_casadi.scenarios.scenario_files import scenario_dir
 
     sc = str(scenario_dir() / "fig10_leso.toml")
     assert main(["simulate", "--scenario", sc, "--speed", "60", "--z0", "0.1", "--actuators",
@@ -120,7 +120,7 @@ def test_trim_beyond_the_servo_limit_is_a_warning(command, capsys):
 
 
 def test_roa_study_shows_progress(capsys):
-    from hssv_casadi.studies.roa import LINEAR_PARTS, study
+    from hssv_casadi.studies.roa_study import LINEAR_PARTS, study
 
     study(None, simulate=False, progress=True)
     err = capsys.readouterr().err
@@ -149,7 +149,7 @@ def test_no_note_when_the_options_are_used(capsys):
 def test_reproduce_names_what_it_wrote(tmp_path, monkeypatch, capsys):
     """The line itself (the reproduction is tested in test_scenarios; here its files are
     stand-ins, so that the line is checked against what is in the folder)."""
-    from hssv_casadi.cli import run
+    from hssv_casadi.cli import run_commands as run
 
     def fake(out):
         out = Path(out)

@@ -23,23 +23,23 @@ CLI = ROOT / "hssv_casadi" / "cli"
 
 #: (module under hssv_casadi, names cli/ may import from it; "*" any) and why.
 ALLOWED: dict[str, tuple[set[str] | str, str]] = {
-    "errors": ("*", "the exceptions a command raises or catches"),
-    "params": ("*", "the input dataclasses and their choices"),
-    "layout": ("*", "vector names for parsing a gain"),
-    "validation": ("*", "the one check of numbers and arrays, for the options"),
-    "controllers": ("*", "the named controllers --controller builds"),
-    "gains": ({"read_gain_file", "operating_point"}, "reading --gain-file; its point"),
-    "scenario_files": ({"load_scenario"}, "reading --scenario FILE"),
-    "scenarios": ({"Scenario"}, "the scenario the options describe"),
-    "studies.configs": ({"CONTROLLER_KINDS", "load_config"}, "reading the sweep TOML"),
-    "mpc.loop": ({"MpcOptions"}, "the MPC's options"),
-    "mpc.solvers": ({"QP_SOLVERS", "SOLVERS"}, "choices of --mpc-solver, --mpc-qp"),
-    "analysis.placement": ({"PLACEMENT_METHODS"}, "choices of --method"),
-    "analysis.trim": ({"trim"}, "the trim warning printed before any work"),
-    "analysis.saturation": ({"OBJECTIVES", "PLANING_MODES", "display_intercepts"},
+    "base.errors": ("*", "the exceptions a command raises or catches"),
+    "model.params": ("*", "the input dataclasses and their choices"),
+    "base.vectors": ("*", "vector names for parsing a gain"),
+    "base.validation": ("*", "the one check of numbers and arrays, for the options"),
+    "control.controllers": ("*", "the named controllers --controller builds"),
+    "control.gain_files": ({"read_gain_file", "operating_point"}, "reading --gain-file; its point"),
+    "scenarios.scenario_files": ({"load_scenario"}, "reading --scenario FILE"),
+    "scenarios.paper_runs": ({"Scenario"}, "the scenario the options describe"),
+    "sweeps.sweep_files": ({"CONTROLLER_KINDS", "load_config"}, "reading the sweep TOML"),
+    "control.mpc.mpc_loop": ({"MpcOptions"}, "the MPC's options"),
+    "control.mpc.mpc_solvers": ({"QP_SOLVERS", "SOLVERS"}, "choices of --mpc-solver, --mpc-qp"),
+    "analysis.design.placement": ({"PLACEMENT_METHODS"}, "choices of --method"),
+    "analysis.linear.trim": ({"trim"}, "the trim warning printed before any work"),
+    "analysis.saturation.saturation_lmi": ({"OBJECTIVES", "PLANING_MODES", "display_intercepts"},
                             "choices of --objective, --planing; intercepts in degrees"),
-    "paper": ({"PAPER_POLES"}, "the default of --poles"),
-    "files": ({"jsonable"}, "printing a result as JSON"),
+    "base.paper": ({"PAPER_POLES"}, "the default of --poles"),
+    "base.files": ({"jsonable"}, "printing a result as JSON"),
     "report": ({"reproduce"}, "hssv reproduce: the report's one entry point"),
     "jobs": ("*", "the work of each command"),
 }
@@ -72,8 +72,11 @@ def _imports(src: str, path: Path):
             if mod is None:
                 continue
             for a in node.names:
+                sub = ROOT.joinpath("hssv_casadi", *filter(None, mod.split(".")), a.name)
                 if mod == "":
                     yield a.name, "*", a.asname or a.name
+                elif sub.with_suffix(".py").exists() or (sub / "__init__.py").exists():
+                    yield f"{mod}.{a.name}", "*", a.asname or a.name  # a module by name
                 else:
                     yield mod, a.name, a.asname or a.name
 
@@ -141,14 +144,14 @@ def test_each_command_makes_one_library_call():
 
 def test_the_rules_catch_a_fat_command():
     p = CLI / "example.py"
-    assert bad_imports("from ..plots import save\n", p)
-    assert bad_imports("from ..files import atomic_write_json\n", p)
-    assert bad_imports("from ..studies import run_sweep\n", p)
-    assert bad_imports("from .. import plots\n", p)
-    assert not bad_imports("from ..params import Params\nfrom .common import note\n", p)
-    two = ("from ..jobs.roa import roa_study_and_write\nfrom ..jobs.plot import plot_saved_runs\n"
+    assert bad_imports("from ..plotting.figures import save\n", p)
+    assert bad_imports("from ..base.files import atomic_write_json\n", p)
+    assert bad_imports("from ..sweeps import run_sweep\n", p)
+    assert bad_imports("from .. import plotting\n", p)
+    assert not bad_imports("from ..model.params import Params\nfrom .common import note\n", p)
+    two = ("from ..jobs.roa_job import roa_study_and_write\nfrom ..jobs.plot_job import plot_saved_runs\n"
            "def _helper():\n    plot_saved_runs([], 'x')\n"
            "def cmd_x(args):\n    roa_study_and_write(None, None)\n    _helper()\n")
     assert work_calls(two, p) == {"cmd_x": {"roa_study_and_write", "plot_saved_runs"}}
-    none = "from ..params import Params\ndef cmd_y(args):\n    Params()\n"
+    none = "from ..model.params import Params\ndef cmd_y(args):\n    Params()\n"
     assert work_calls(none, p) == {"cmd_y": set()}

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import layout
-from hssv_casadi.runtime import identity as codegen_info
-from hssv_casadi.functions import build
+from hssv_casadi.base import vectors as layout
+from hssv_casadi.codegen import identity as codegen_info
+from hssv_casadi.model.functions import build
 
 
 def random_params(rng) -> np.ndarray:
@@ -152,7 +152,7 @@ def test_manifest_describes_functions(model):
 
 def test_independent_python_implementation_agrees(rng):
     """The graph against a closed loop written separately in plain Python (docs/model.md)."""
-    from hssv_casadi.reference_python import PythonClosedLoop
+    from hssv_casadi.model.reference_python import PythonClosedLoop
 
     rhs = build()["hssv_cl_rhs"]
     for _ in range(30):
@@ -224,7 +224,7 @@ def test_specialised_steps_equal_the_general_step(rng, mode):
 def test_reference_rotation_is_exact_to_rounding(model):
     """The step rotates sin/cos(omega t) by omega dt/2 with Taylor polynomials: compare a run
     against the closed loop evaluated with sin(omega t) at each stage (a direct RK4)."""
-    from hssv_casadi.reference_python import PythonClosedLoop
+    from hssv_casadi.model.reference_python import PythonClosedLoop
 
     params = hc.Params(reference=hc.Reference(sin_amp=0.3, sin_omega=40.0),
                        ladrc=hc.Ladrc(enabled=True, output_row=[1, 0, 0, 0, 0, 0]),
@@ -239,8 +239,8 @@ def test_command_law_feed_forward_and_set_point(model):
     """delta_cmd = delta_ff + K (x_f - x_ref): flown about the level trim with its deflections as
     feed-forward and the trim as set point, a loop started at the trim stays there, and the
     default (zero) law is bit for bit the law K x_f."""
-    from hssv_casadi.analysis.trim import trim
-    from hssv_casadi.scenarios import pole_placement_gain
+    from hssv_casadi.analysis.linear.trim import trim
+    from hssv_casadi.scenarios.paper_runs import pole_placement_gain
 
     K = pole_placement_gain()
     base = hc.Params(K=K, actuators=hc.Actuators(mode="ideal"))

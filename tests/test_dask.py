@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.studies import RandomUniform, Sweep, chunk_path, run_sweep
+from hssv_casadi.sweeps import RandomUniform, Sweep, chunk_path, run_sweep
 
 distributed = pytest.importorskip("distributed")
 

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis import conditioning as C
-from hssv_casadi.analysis import optimise as O
-from hssv_casadi.analysis import placement as P
-from hssv_casadi.analysis.linearize import plant_jacobians
-from hssv_casadi.analysis.placement import robust_place
-from hssv_casadi.errors import DesignNotAccepted, PlacementError
-from hssv_casadi.paper import PAPER_K, PAPER_POLES
+from hssv_casadi.analysis.linear import conditioning as C
+from hssv_casadi.analysis.design import optimise as O
+from hssv_casadi.analysis.design import placement as P
+from hssv_casadi.analysis.linear.linearize import plant_jacobians
+from hssv_casadi.analysis.design.placement import robust_place
+from hssv_casadi.base.errors import DesignNotAccepted, PlacementError
+from hssv_casadi.base.paper import PAPER_K, PAPER_POLES
 
 EPS = np.finfo(float).eps
 
@@ -168,7 +168,7 @@ def test_paper_k_preset_is_as_printed_and_does_not_place_the_poles():
 
 
 def test_scenarios_gain_defaults_to_robust():
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.control.controllers import pole_placement_gain
 
     A, B = plant_jacobians(hc.Params())
     K = pole_placement_gain()

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis import robustness as R
-from hssv_casadi.analysis.linearize import plant_jacobians
-from hssv_casadi.analysis.placement import place_scipy, robust_place
-from hssv_casadi.paper import PAPER_POLES
+from hssv_casadi.analysis.design import robustness as R
+from hssv_casadi.analysis.linear.linearize import plant_jacobians
+from hssv_casadi.analysis.design.placement import place_scipy, robust_place
+from hssv_casadi.base.paper import PAPER_POLES
 from hssv_casadi.cli import main
 
 
@@ -123,8 +123,8 @@ def test_operating_point_sweep_reports_failures():
 
 
 def test_design_section(tmp_path, model):
-    from hssv_casadi.report.design import render
-    from hssv_casadi.studies.design import design_study
+    from hssv_casadi.report.design_section import render
+    from hssv_casadi.reproduction.design_study import design_study
 
     md, summary = render(design_study(model, n_samples=200), tmp_path)
     for name in ("design_robustness.png", "design_sweep.png"):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.linearize import linearize, linearize_trim, plant_rhs_value
-from hssv_casadi.analysis.trim import level_trim, operating_point, planing_trims, trim
+from hssv_casadi.analysis.linear.linearize import linearize, linearize_trim, plant_rhs_value
+from hssv_casadi.analysis.linear.trim import level_trim, operating_point, planing_trims, trim
 
 
 def random_params(rng):

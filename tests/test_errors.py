@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.runtime import identity as codegen_info
+from hssv_casadi.codegen import identity as codegen_info
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -238,7 +238,7 @@ def test_fast_sinusoid_refused_by_every_run_path(tmp_path, model):
     """One run check (runtime.checks.check_run) for the single run, the batch and the sweep:
     a 500 rad/s reference sinusoid at dt = 1e-4 is refused by each, before any work."""
     from hssv_casadi.runtime import load_batch
-    from hssv_casadi.studies import RandomUniform, Sweep, run_sweep
+    from hssv_casadi.sweeps import RandomUniform, Sweep, run_sweep
 
     p = hc.Params(reference=hc.Reference(sin_amp=1.0, sin_omega=500.0))
     match = r"dt = 0\.0001 .*reference sinusoid of 500 rad/s"

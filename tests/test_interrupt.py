@@ -70,7 +70,7 @@ def _interrupt_after(code: str, wait_s: float = 1.5):
 HEADER = """
     import sys, hssv_casadi as hc
     from hssv_casadi.runtime.batch import load_batch
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.control.controllers import pole_placement_gain
     # a closed loop that stays bounded for the whole horizon
     P = hc.Params(K=pole_placement_gain(method="YT"), actuators=hc.Actuators(mode="ideal"))
     print("started", flush=True)
@@ -111,7 +111,7 @@ def test_ctrl_c_stops_a_long_envelope_batch(options):
     # the batch's located and profile-memory loops poll hssv_batch_stop as the others do
     dt, code, out, err = _interrupt_after(HEADER.replace(
         "import sys, hssv_casadi as hc",
-        "import sys, hssv_casadi as hc\n    from hssv_casadi.profiles import Profile") + f"""
+        "import sys, hssv_casadi as hc\n    from hssv_casadi.model.profiles import Profile") + f"""
         load_batch().run([P] * 4, t_final=1e4, dt=1e-4, threads=2, {options})
     """ + FOOTER)
     assert code == 130 and "interrupted" in out, (code, out, err[-2000:])
@@ -120,7 +120,7 @@ def test_ctrl_c_stops_a_long_envelope_batch(options):
 
 # ---- the profile, memory and located loops: one C call that polls hssv_run_stop -----------
 
-from hssv_casadi.profiles import Profile  # noqa: E402
+from hssv_casadi.model.profiles import Profile  # noqa: E402
 
 LOOPS = {
     "profile": dict(profile=Profile(speed="0:60,0.2:90", sigma="0:0.03,0.2:0.034")),
@@ -145,7 +145,7 @@ def _in_thread(fn):
 @pytest.mark.parametrize("record_every", [1, 8, 50])
 @pytest.mark.parametrize("kind", sorted(LOOPS))
 def test_stoppable_loops_are_bitwise_the_plain_call(model, kind, record_every):
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.control.controllers import pole_placement_gain
     # bounded for the whole horizon; the pulse's edges are steps the located loop splits
     p = hc.Params(K=pole_placement_gain(method="YT"), actuators=hc.Actuators(mode="ideal"),
                   disturbance=hc.Disturbance(amplitude=5.0, start=0.05, width=0.02))
@@ -202,7 +202,7 @@ def test_ctrl_c_stops_a_long_profile_or_memory_run(kind):
              "located_memory": "cavity_memory=True, locate_switches=True"}[kind]
     dt, code, out, err = _interrupt_after(HEADER.replace(
         "import sys, hssv_casadi as hc",
-        "import sys, hssv_casadi as hc\n    from hssv_casadi.profiles import Profile") + f"""
+        "import sys, hssv_casadi as hc\n    from hssv_casadi.model.profiles import Profile") + f"""
         hc.load_compiled().simulate(P, t_final=1e4, dt=1e-4, record_every=10**6, {extra})
     """ + FOOTER)
     assert code == 130 and "interrupted" in out, (code, out, err[-2000:])

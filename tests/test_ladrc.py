@@ -9,13 +9,13 @@ import scipy.linalg
 import scipy.signal
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
-from hssv_casadi.analysis import ladrc_design
-from hssv_casadi.analysis.linearize import plant_jacobians
-from hssv_casadi.analysis.lqr import augmented_model, lqr_rate_penalty
-from hssv_casadi.analysis.placement import place_scipy
-from hssv_casadi.paper import PAPER_POLES
-from hssv_casadi.model.ladrc import leso_matrices
+from hssv_casadi.control import controllers
+from hssv_casadi.analysis.design import ladrc_design
+from hssv_casadi.analysis.linear.linearize import plant_jacobians
+from hssv_casadi.analysis.design.lqr import augmented_model, lqr_rate_penalty
+from hssv_casadi.analysis.design.placement import place_scipy
+from hssv_casadi.base.paper import PAPER_POLES
+from hssv_casadi.model.leso_ladrc import leso_matrices
 
 
 def test_paper_case_is_eqs_63_64_exactly():
@@ -128,7 +128,7 @@ def test_default_ladrc_stable_and_lowers_rates(model, pp_gain):
         assert lad[act]["peak_rate_deg_s"] < pp[act]["peak_rate_deg_s"]
     # with the limits active and with the disturbance: within 20 deg and 600 deg/s, no
     # divergence (pole placement alone diverges at 0.286 s)
-    from hssv_casadi.scenarios import DISTURBANCE
+    from hssv_casadi.scenarios.paper_runs import DISTURBANCE
 
     for dist in (hc.Disturbance(), DISTURBANCE):
         s = model.simulate(_default("limited", disturbance=dist)).summary
@@ -194,7 +194,7 @@ def test_leso_tracks_y_and_ydot(model):
 
 def test_lqr_hamiltonian_schur_path_matches_scipy(yt, monkeypatch):
     """The Schur fallback gives scipy's solution where scipy succeeds."""
-    from hssv_casadi.analysis import lqr
+    from hssv_casadi.analysis.design import lqr
 
     _, A, B = yt
     Q, Rr = np.diag([100.0, 1, 1, 10]), 0.01 * np.eye(2)
@@ -211,7 +211,7 @@ def test_lqr_hamiltonian_schur_path_matches_scipy(yt, monkeypatch):
 def test_lqr_zero_rate_weight_is_solved(yt):
     """R_rate = 0 (scipy: "Reordering of (A, B) failed"): a stabilising gain whose Riccati
     residual is at rounding level of the equation's largest term."""
-    from hssv_casadi.analysis import lqr
+    from hssv_casadi.analysis.design import lqr
 
     _, A, B = yt
     Q = np.diag([1e4, 1, 1, 100])

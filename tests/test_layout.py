@@ -17,29 +17,22 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "hssv_casadi"
 
-#: The layers, lowest first (docs/architecture.md, "Layers"). A module may import modules of
-#: its own layer or of a lower one, never of a higher one. Keys are the first name under
-#: hssv_casadi (a module or a subpackage); "hssv_casadi" itself is the public API on top.
-LAYERS: list[tuple[str, ...]] = [
-    ("errors",),
-    ("layout", "files", "paper", "validation"),
-    ("model",),
-    ("params", "metrics", "reference_python", "profiles"),
-    ("functions",),
-    ("runtime",),
-    ("analysis",),
-    ("controllers", "gains"),
-    ("scheduling", "mpc"),
-    ("scenarios", "scenario_files"),
-    ("plots", "run_plots"),
-    ("studies",),
-    ("report",),
-    ("jobs",),
-    ("cli",),
-    ("__main__", "hssv_casadi"),
-]
-LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
+#: The layers, lowest first, read from the table of docs/architecture.md ("Layers"): each row
+#: names one folder of the package (a sub-package). A module may import modules of its own
+#: layer or of a lower one, never of a higher one. The top-level modules (``__init__``,
+#: ``__main__``) are the public API, above every layer.
+ARCHITECTURE = ROOT / "docs" / "architecture.md"
 
+
+def _layers_from_docs() -> list[str]:
+    text = ARCHITECTURE.read_text()
+    table = text[text.index("## Layers"):]
+    return re.findall(r"^\| *\d+ *\| *`([a-z_]+)/`", table, flags=re.M)
+
+
+LAYERS: list[str] = _layers_from_docs()
+LAYER = {name: i for i, name in enumerate(LAYERS)}
+TOP = len(LAYERS)  # hssv_casadi/__init__.py and __main__.py
 
 def _module_name(path: Path) -> str:
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
@@ -93,10 +86,12 @@ def _imports(mod: str):
 
 def _layer(mod: str) -> int:
     parts = mod.split(".")
-    key = parts[1] if len(parts) > 1 else parts[0]
+    if mod in ("hssv_casadi", "hssv_casadi.__main__", "hssv_casadi.moved"):
+        return TOP
+    key = parts[1]
     if key not in LAYER:
-        raise AssertionError(f"{mod}: not in any layer of tests/test_layout.py (add it there "
-                             f"and in docs/architecture.md)")
+        raise AssertionError(f"{mod}: its folder is not a row of the layer table of "
+                             f"docs/architecture.md (add hssv_casadi/{key}/ there)")
     return LAYER[key]
 
 
@@ -107,6 +102,17 @@ GRAPH = {mod: sorted({t for _, ts, _, _ in _imports(mod) for t in ts if t != mod
 def test_every_module_has_a_layer():
     for mod in MODULES:
         _layer(mod)
+
+
+def test_the_layer_table_and_the_folders_agree():
+    """Every folder of the package is a row of the table, every row a folder, each once; no
+    module sits at the top level but the public API."""
+    folders = sorted(p.name for p in PKG.iterdir()
+                     if p.is_dir() and (p / "__init__.py").exists())
+    assert len(LAYERS) == len(set(LAYERS)), LAYERS
+    assert sorted(LAYERS) == folders, (LAYERS, folders)
+    loose = sorted(p.name for p in PKG.glob("*.py"))
+    assert loose == ["__init__.py", "__main__.py", "moved.py"], loose
 
 
 def test_no_import_points_up_the_layers():
@@ -200,7 +206,7 @@ def test_codegen_imports_the_installed_package():
 # --- reports render from data ----------------------------------------------------------------
 #: The layers that run the compiled model. A report module imports nothing from runtime/ and,
 #: from scenarios and studies/, only result types and constants: never a function that runs.
-RUNNING_LAYERS = ("runtime", "scenarios", "studies")
+RUNNING_LAYERS = ("runtime", "scenarios", "sweeps", "studies", "reproduction")
 #: The functions of those layers a report may still call, each with why it runs nothing.
 REPORT_MAY_CALL = {
     ("hssv_casadi.studies.roa_maps", "attracted"):
@@ -211,7 +217,7 @@ REPORT_MAY_CALL = {
         "formats attracted_interval's dict (a dict in, a line out)",
     ("hssv_casadi.studies.roa_maps", "varying_names"):
         "the names of a finished sweep that take more than one value (arrays in, names out)",
-    ("hssv_casadi.studies.reproduction", "compute_all"):
+    ("hssv_casadi.reproduction.compute", "compute_all"):
         "report.reproduce's one compute step, before any section renders (see the next test)",
 }
 
@@ -258,22 +264,22 @@ def test_reports_render_from_data_and_run_nothing():
 
 
 def test_the_report_rule_catches_a_renderer_that_runs():
-    mod = "hssv_casadi.report.reproduction"
+    mod = "hssv_casadi.report.markdown_report"
     assert _report_imports_that_run(mod, "from ..runtime import load_compiled\n")
-    assert _report_imports_that_run(mod, "from ..studies.shipped import run_shipped_studies\n")
+    assert _report_imports_that_run(mod, "from ..reproduction.shipped_sweeps import run_shipped_studies\n")
     assert _report_imports_that_run(mod, "from .. import scenarios\n")
-    assert _report_imports_that_run(mod, "from ..scenarios import run\n")
-    assert _report_imports_that_run(mod, "import hssv_casadi.studies.roa\n")
-    assert _report_imports_that_run(mod, "from ..studies import roa, shipped\n")
-    assert _report_imports_that_run(mod, "from ..studies.roa import RoaStudy, study\n")
+    assert _report_imports_that_run(mod, "from ..scenarios.paper_runs import run\n")
+    assert _report_imports_that_run(mod, "import hssv_casadi.studies.roa_study\n")
+    assert _report_imports_that_run(mod, "from ..studies import roa_study, saturation_checks\n")
+    assert _report_imports_that_run(mod, "from ..studies.roa_study import RoaStudy, study\n")
     assert not _report_imports_that_run(
-        mod, "from ..scenarios import DISTURBANCE\nfrom ..studies.roa import RoaStudy\n")
+        mod, "from ..scenarios.paper_runs import DISTURBANCE\nfrom ..studies.roa_study import RoaStudy\n")
 
 
 def test_reproduce_computes_once_before_it_renders():
     """The one compute step of the report is called once, in reproduce, before the first
     section renders; no other report function calls it."""
-    src = MODULES["hssv_casadi.report.reproduction"].read_text()
+    src = MODULES["hssv_casadi.report.markdown_report"].read_text()
     calls = [(fn.name, node.lineno) for fn in ast.walk(ast.parse(src))
              if isinstance(fn, ast.FunctionDef)
              for node in ast.walk(fn) if isinstance(node, ast.Call)
@@ -281,3 +287,33 @@ def test_reproduce_computes_once_before_it_renders():
     assert [name for name, _ in calls] == ["reproduce"]
     first_render = src.index('headline_section(studies["headline"]')
     assert calls[0][1] < src[:first_render].count("\n") + 1
+
+
+# --- old import paths ------------------------------------------------------------------------
+def test_every_moved_module_exists_under_its_new_name():
+    from hssv_casadi.moved import MOVED
+    assert MOVED, "the table of moved modules is empty"
+    for old, new in MOVED.items():
+        assert new in MODULES, f"{old} -> {new}: no such module"
+        assert old not in MODULES or _is_package(old), f"{old}: still a module of its own"
+
+
+def test_an_old_import_path_gives_the_new_module_with_a_warning():
+    import subprocess
+    import sys
+    code = ("import warnings, hssv_casadi\n"
+            "with warnings.catch_warnings(record=True) as w:\n"
+            "    warnings.simplefilter('always')\n"
+            "    from hssv_casadi import controllers\n"
+            "    import hssv_casadi.studies.shipped as shipped\n"
+            "    from hssv_casadi.mpc.loop import MpcOptions\n"
+            "import hssv_casadi.control.controllers as new\n"
+            "assert controllers is new, controllers\n"
+            "assert shipped.__name__ == 'hssv_casadi.reproduction.shipped_sweeps'\n"
+            "assert MpcOptions.__module__ == 'hssv_casadi.control.mpc.mpc_loop'\n"
+            "msgs = [str(x.message) for x in w if x.category is DeprecationWarning]\n"
+            "assert any('hssv_casadi.controllers has moved to hssv_casadi.control.controllers'"
+            " in m for m in msgs), msgs\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr

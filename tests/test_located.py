@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
-from hssv_casadi.scenarios import DISTURBANCE
+from hssv_casadi.control import controllers
+from hssv_casadi.scenarios.paper_runs import DISTURBANCE
 
 
 def _order(model, params, x0, dts, located):
@@ -29,7 +29,7 @@ def test_located_equals_plain_when_nothing_is_crossed(model, pp_gain):
 
 
 def test_located_restores_the_order_across_planing(model):
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.control.controllers import pole_placement_gain
 
     # the robust design leaves planing contact at 0.25 s (the YT one stays in it)
     p = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))

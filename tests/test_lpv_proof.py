@@ -9,12 +9,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.interval import enclose
-from hssv_casadi.analysis.lpv_stability import (family_from_expression, loop_family,
-                                                prove_rate_bounded, rate_bounded_lyapunov)
-from hssv_casadi.errors import NoEnclosure, ParameterError
-from hssv_casadi.profiles import Profile
-from hssv_casadi.scheduling import design_grid, design_params_at
+from hssv_casadi.analysis.lpv.interval import enclose
+from hssv_casadi.analysis.lpv.lpv_stability import (family_from_expression, loop_family,
+                                                    prove_rate_bounded, rate_bounded_lyapunov)
+from hssv_casadi.base.errors import NoEnclosure, ParameterError
+from hssv_casadi.model.profiles import Profile
+from hssv_casadi.control.scheduling import design_grid, design_params_at
 
 
 # --- interval arithmetic ------------------------------------------------------------------
@@ -183,7 +183,7 @@ def test_scheduled_pp_proved_on_the_interval_and_holds_along_the_loop(pp_family)
 
 
 def test_report_states_proved_or_where_not():
-    from hssv_casadi.report.envelope import lmi_markdown
+    from hssv_casadi.report.envelope_section import lmi_markdown
     base = {"max_frozen_real_part": -3.0, "decay_pdlf_rate10": 2.5, "decay_common_P": 1.0,
             "proved_on": [50.0, 100.0], "proof_cells": 40}
     md = lmi_markdown({("pp", "grid"): {**base, "decay_proved_rate10": 2.4,

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
-from hssv_casadi.metrics import depth_setpoint
-from hssv_casadi.params import Reference
-from hssv_casadi.profiles import Profile
+from hssv_casadi.control import controllers
+from hssv_casadi.runtime.metrics import depth_setpoint
+from hssv_casadi.model.params import Reference
+from hssv_casadi.model.profiles import Profile
 from hssv_casadi.runtime.batch import load_batch
-from hssv_casadi.scenarios import STEP_REFERENCE
-from hssv_casadi.scheduling import schedule_table, trim_x0
+from hssv_casadi.scenarios.paper_runs import STEP_REFERENCE
+from hssv_casadi.control.scheduling import schedule_table, trim_x0
 
 
 def test_ladrc_depth_step_error_is_against_its_reference():

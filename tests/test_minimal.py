@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.linearize import linearize
-from hssv_casadi.analysis.minimal import dc_gain, kalman_reduce, plant_transfer
+from hssv_casadi.analysis.linear.linearize import linearize
+from hssv_casadi.analysis.linear.minimal import dc_gain, kalman_reduce, plant_transfer
 
 
 def _freq(sys, w):

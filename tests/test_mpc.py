@@ -1,4 +1,4 @@
-"""The MPC (hssv_casadi.mpc): the OCP's constraints, RTI vs the full NLP, the compiled
+"""The MPC (hssv_casadi.control.mpc): the OCP's constraints, RTI vs the full NLP, the compiled
 functions, the closed loop at the limits, failed solves, bad options, stale libraries."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import mpc
-from hssv_casadi.errors import LibraryError, ParameterError
-from hssv_casadi.mpc import compiled, ocp as O
-from hssv_casadi.mpc.solvers import NlpSolver, RtiSolver
+from hssv_casadi.control import mpc
+from hssv_casadi.base.errors import LibraryError, ParameterError
+from hssv_casadi.control.mpc import mpc_compiled as compiled, mpc_ocp as O
+from hssv_casadi.control.mpc.mpc_solvers import NlpSolver, RtiSolver
 
 
 @pytest.fixture(scope="module")

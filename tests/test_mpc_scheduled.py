@@ -1,4 +1,4 @@
-"""The MPC along a profile (hssv_casadi.mpc.scheduled, docs/envelope.md §2): a constant
+"""The MPC along a profile (hssv_casadi.control.mpc.mpc_scheduled, docs/envelope.md §2): a constant
 profile is the plain MPC; along a speed change the scheduled prediction model is the plant's
 (nothing for the disturbance estimate to absorb) while the first point's is not; refusals."""
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import mpc
-from hssv_casadi.mpc.scheduled import make_scheduled_controller, simulate_mpc_profile
-from hssv_casadi.profiles import Profile
+from hssv_casadi.control import mpc
+from hssv_casadi.control.mpc.mpc_scheduled import make_scheduled_controller, simulate_mpc_profile
+from hssv_casadi.model.profiles import Profile
 
 LIMITED = hc.Params(actuators=hc.Actuators(mode="limited"))
 
@@ -79,7 +79,7 @@ def test_cli_mpc_along_a_profile(capsys):
 
 
 def test_mpc_frozen_at_75():
-    from hssv_casadi.mpc import scheduled as ms
+    from hssv_casadi.control.mpc import mpc_scheduled as ms
     prof = Profile(speed="0:50,5:100")
     ctl = make_scheduled_controller(LIMITED, prof, schedule="none", frozen_at=75.0)
     d0, d1 = ctl.at(0.0), ctl.at(4.0)

@@ -12,9 +12,9 @@ import pytest
 
 import hssv_casadi as hc
 from hssv_casadi.runtime.batch import load_batch
-from hssv_casadi.errors import ParameterError
-from hssv_casadi.functions import build
-from hssv_casadi.profiles import MAX_PROFILE_KNOTS, KnotTable, Profile, interp, knot_table
+from hssv_casadi.base.errors import ParameterError
+from hssv_casadi.model.functions import build
+from hssv_casadi.model.profiles import MAX_PROFILE_KNOTS, KnotTable, Profile, interp, knot_table
 
 ACCEL = Profile(speed="0:50,0.15:100,0.3:100", sigma="0:0.03,0.2:0.035")
 
@@ -23,7 +23,7 @@ def _params(pp_gain, mode="limited", ladrc=False):
     """The pole-placement loop, or the LADRC-depth design (LADRC on, inner 2x6 gain)."""
     K, lad = pp_gain, hc.Ladrc()
     if ladrc:
-        from hssv_casadi import controllers
+        from hssv_casadi.control import controllers
 
         c = controllers.ladrc()
         K, lad = c.K, c.ladrc
@@ -90,8 +90,8 @@ def test_profile_follows_the_time_varying_model(model, pp_gain):
     vehicle at each stage time (reference_python, no CasADi): the knots interpolate V and
     sigma linearly, so the two models agree to the RK4 error (the coefficient derivation is
     the same function of V and sigma)."""
-    from hssv_casadi.profiles import params_at
-    from hssv_casadi.reference_python import PythonClosedLoop
+    from hssv_casadi.model.profiles import params_at
+    from hssv_casadi.model.reference_python import PythonClosedLoop
 
     params = _params(pp_gain, "ideal")
     prof = Profile(speed="0:60,0.05:95", sigma="0:0.03,0.05:0.034")

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import hssv_casadi as hc
-from hssv_casadi import errors, validation
+from hssv_casadi.base import errors, validation
 
 OWN = getattr(errors, "HssvError", (errors.ParameterError, errors.LibraryError,
                                      errors.SimulationDiverged))
@@ -232,7 +232,7 @@ def test_named_refusals():
 def test_raw_vectors_follow_the_constructors(vkw, akw, j, value):
     """params.check_vectors accepts every Params.to_vector row, and refuses by row and entry
     (a ParameterError, nothing else) any edit of one entry that it does not accept."""
-    from hssv_casadi.params import check_vectors
+    from hssv_casadi.model.params import check_vectors
 
     try:
         p = hc.Params(vehicle=hc.Vehicle(**vkw), actuators=hc.Actuators(**akw))

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.linearize import linearize, plant_jacobians
-from hssv_casadi.analysis.trim import level_trim
-from hssv_casadi.functions import build
+from hssv_casadi.analysis.linear.linearize import linearize, plant_jacobians
+from hssv_casadi.analysis.linear.trim import level_trim
+from hssv_casadi.model.functions import build
 
 REL = 1e-6
 
@@ -116,7 +116,7 @@ def test_statespace_has_names():
 
 
 def test_benchmark_order_roundtrip():
-    from hssv_casadi import layout
+    from hssv_casadi.base import vectors as layout
 
     A, B = plant_jacobians(hc.Params())
     Ab, Bb = layout.to_benchmark_order(A, B)

@@ -19,11 +19,12 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import cli, files
-from hssv_casadi.errors import ParameterError, SimulationDiverged
+from hssv_casadi import cli
+from hssv_casadi.base import files
+from hssv_casadi.base.errors import ParameterError, SimulationDiverged
 from hssv_casadi.runtime import library
-from hssv_casadi.studies import RandomUniform, Sweep, chunk_path, collect, run_sweep
-from hssv_casadi.studies.npz import checksum_path
+from hssv_casadi.sweeps import RandomUniform, Sweep, chunk_path, collect, run_sweep
+from hssv_casadi.sweeps.chunk_files import checksum_path
 from conftest import sigint_as_a_terminal_sends_it
 
 CONFIG = """
@@ -152,7 +153,7 @@ def test_workers_zero_and_unreachable_dask_fail_fast(tmp_path, capsys, toml, mon
     path = toml(CONFIG)
     _one_line_refusal(*_cli(["sweep", path, "--out", str(tmp_path / "o"), "--workers", "0"],
                             capsys), "--workers")
-    from hssv_casadi.cli import sweep as cli_sweep
+    from hssv_casadi.cli import sweep_command as cli_sweep
     monkeypatch.setattr(cli_sweep, "DASK_CONNECT_TIMEOUT_S", 1)
     t = time.perf_counter()
     _one_line_refusal(*_cli(["sweep", path, "--out", str(tmp_path / "d"), "--dask",

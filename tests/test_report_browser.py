@@ -1,6 +1,6 @@
 """report.html in a real browser: Debian's chromium driven by Playwright, offline.
 
-The page is rendered by the real renderer (hssv_casadi.report.html) from a small fixture:
+The page is rendered by the real renderer (hssv_casadi.report.html_report) from a small fixture:
 a few short simulations of the compiled library for the time histories and summaries, and
 small synthetic ROA / Monte Carlo / MPC arrays for the other sections. Every request that is
 not ``file:`` is aborted (and counted: the page must make none). Playwright never downloads a
@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
-from hssv_casadi.errors import SimulationDiverged
-from hssv_casadi.files import atomic_write_json
-from hssv_casadi.report import data as report_data
-from hssv_casadi.report import html as report_html
-from hssv_casadi.report.summary import DESIGNS
+from hssv_casadi.control import controllers
+from hssv_casadi.base.errors import SimulationDiverged
+from hssv_casadi.base.files import atomic_write_json
+from hssv_casadi.report import report_data
+from hssv_casadi.report import html_report as report_html
+from hssv_casadi.report.summary_section import DESIGNS
 
 #: the browser (HSSV_CHROMIUM overrides: another chromium build, or a missing path to see the skip)
 CHROMIUM = os.environ.get("HSSV_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"

@@ -1,6 +1,6 @@
 """The headline table shows where the servo limits change something."""
 
-from hssv_casadi.report.reproduction import merged_actuator_rows
+from hssv_casadi.report.markdown_report import merged_actuator_rows
 
 
 def test_identical_ideal_and_limited_runs_are_one_row():

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis import roa
+from hssv_casadi.analysis.lure.lure import riccati_roa as roa
 from hssv_casadi.studies import roa_checks
-from hssv_casadi.analysis.circle import (SectorError, circle_criterion, largest_interval,
-                                         nyquist, sector)
-from hssv_casadi.analysis.linearize import plant_jacobians
-from hssv_casadi.analysis.lure import LureSystem, lure_system, planing_column, transfer
-from hssv_casadi.functions import build
-from hssv_casadi.reference_python import PythonClosedLoop
-from hssv_casadi.controllers import pole_placement_gain
+from hssv_casadi.analysis.lure.lure.circle import (SectorError, circle_criterion, largest_interval,
+                                              nyquist, sector)
+from hssv_casadi.analysis.linear.linearize import plant_jacobians
+from hssv_casadi.analysis.lure.lure.lure import LureSystem, lure_system, planing_column, transfer
+from hssv_casadi.model.functions import build
+from hssv_casadi.model.reference_python import PythonClosedLoop
+from hssv_casadi.control.controllers import pole_placement_gain
 
 # Rounding of an evaluation of O(1e3 .. 1e5)-sized terms in double precision: the
 # "exact" identities below hold to this relative level (a few hundred ulps).
@@ -277,8 +277,8 @@ def test_paper_interval_has_no_solution(lure4):
 
 
 def test_paper_numbers_own_c3():
-    from hssv_casadi.paper import PAPER_ROA as PAPER
-    from hssv_casadi.studies.roa import paper_comparison as _paper_comparison
+    from hssv_casadi.base.paper import PAPER_ROA as PAPER
+    from hssv_casadi.studies.roa_study import paper_comparison as _paper_comparison
 
     cmp = _paper_comparison(hc.Vehicle())
     assert cmp["c3_from_P_on_abs_w_3_5"] == pytest.approx(7.786, abs=5e-4)   # docs/model.md §7
@@ -348,7 +348,7 @@ def test_simulation_check_is_the_single_run_simulator_run_by_run(model, gain, rn
     """The batch check (one call, a bound a start) classifies each start as one single run
     with that start's bounds does: same final state bitwise, and a divergence where the
     single run raises."""
-    from hssv_casadi.errors import SimulationDiverged
+    from hssv_casadi.base.errors import SimulationDiverged
     from hssv_casadi.runtime import DEFAULT_BOUNDS
 
     lure4 = lure_system(hc.Params(K=gain), injection="transom", servos=False)
@@ -407,13 +407,13 @@ def test_bad_inputs(lure4):
         roa.roa_estimate("not a system", 1.0)
     with pytest.raises(roa.NoStabilisingSolution, match="\\[0, 0\\]"):
         roa.roa_estimate(lure4, 1.0)                  # no planing on |y| <= 1: beta = 0
-    from hssv_casadi.studies.roa import study
+    from hssv_casadi.studies.roa_study import study
     with pytest.raises(hc.ParameterError, match="y_max"):
         study(None, y_max=-2.0, simulate=False)
 
 
 def test_unstable_gain_is_refused_with_the_reason():
-    from hssv_casadi.paper import PAPER_ROA as PAPER
+    from hssv_casadi.base.paper import PAPER_ROA as PAPER
 
     sys = lure_system(hc.Params(K=PAPER["K"]))
     assert isinstance(sys, LureSystem) and not sys.hurwitz

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
+from hssv_casadi.control import controllers
 from hssv_casadi.cli import main
-from hssv_casadi.errors import ParameterError
-from hssv_casadi.gains import GainOperatingPointWarning, read_gain_file
-from hssv_casadi.files import jsonable
-from hssv_casadi.params import params_from_dict, params_to_dict
-from hssv_casadi.runtime import runs
+from hssv_casadi.base.errors import ParameterError
+from hssv_casadi.control.gain_files import GainOperatingPointWarning, read_gain_file
+from hssv_casadi.base.files import jsonable
+from hssv_casadi.model.params import params_from_dict, params_to_dict
+from hssv_casadi.runtime import saved_runs as runs
 
 
 def _params():

@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
-from hssv_casadi.analysis import saturation as sat
-from hssv_casadi.analysis import saturation_synthesis as syn
-from hssv_casadi.analysis.trim import trim
+from hssv_casadi.control import controllers
+from hssv_casadi.analysis.saturation.saturation_lmi import saturation_lmi as sat
+from hssv_casadi.analysis.saturation.saturation_lmi import saturation_synthesis as syn
+from hssv_casadi.analysis.linear.trim import trim
 from hssv_casadi.cli import main
-from hssv_casadi.studies import saturation as chk
-from hssv_casadi.errors import (CertificateBug, LmiInfeasible, LmiSolverFailure, NotStabilising,
-                                ParameterError)
+from hssv_casadi.studies import saturation_checks as chk
+from hssv_casadi.base.errors import (CertificateBug, LmiInfeasible, LmiSolverFailure,
+                                     NotStabilising, ParameterError)
 
 
 def scalar_loop(a, b, k, u0=1.0):

@@ -11,12 +11,13 @@ import math
 import numpy as np
 import pytest
 
-from hssv_casadi import controllers
-from hssv_casadi.analysis import saturation as sat
-from hssv_casadi.analysis import saturation_hull as sh
+from hssv_casadi.control import controllers
+from hssv_casadi.analysis.saturation.saturation_lmi import saturation_lmi as sat
+from hssv_casadi.analysis.saturation.saturation_lmi import saturation_hull as sh
 from hssv_casadi.cli import main
-from hssv_casadi.errors import CertificateBug, LmiSolverFailure, NotStabilising, ParameterError
-from hssv_casadi.studies import saturation as chk
+from hssv_casadi.base.errors import (CertificateBug, LmiSolverFailure, NotStabilising,
+                                     ParameterError)
+from hssv_casadi.studies import saturation_checks as chk
 from test_saturation import scalar_loop
 
 TARGETS = {"z": 3.0, "w": 1.5, "theta": math.radians(5.0)}

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import cli, controllers
-from hssv_casadi.scenario_files import load_scenario, parse_scenario, scenario_dir
+from hssv_casadi import cli
+from hssv_casadi.control import controllers
+from hssv_casadi.scenarios.scenario_files import load_scenario, parse_scenario, scenario_dir
 
 
 def test_all_scenario_files_load():
@@ -84,14 +85,14 @@ def test_cli_simulate_ladrc_options(tmp_path, capsys):
 
 def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys, monkeypatch):
     from hssv_casadi.report import reproduce
-    from hssv_casadi.studies import mpc as mpc_studies
-    from hssv_casadi.report.reproduction import SECTIONS
+    from hssv_casadi.reproduction import mpc_study as mpc_studies
+    from hssv_casadi.report.markdown_report import SECTIONS
 
     # the MPC's Monte Carlo is 200 runs of 400 solves in `make reproduce`; a few suffice here
     monkeypatch.setattr(mpc_studies, "MC_RUNS", 6)
     # the quartic certificates (docs/saturation.md §8) take minutes with their alternations;
     # one round at 2 1/s renders and checks the same table
-    from hssv_casadi.studies import saturation as sat_studies
+    from hssv_casadi.studies import saturation_checks as sat_studies
     monkeypatch.setattr(sat_studies, "SOS_CASES", ((2.0, 0),))
     report = reproduce(tmp_path, model, progress=True).read_text()
     err = capsys.readouterr().err  # the progress bar names each section as it runs
@@ -144,7 +145,7 @@ def test_reproduce_sweeps_discard_an_earlier_runs_chunks(tmp_path):
     and keep every other file."""
     import json
 
-    from hssv_casadi.studies.shipped import discard_stale_sweeps
+    from hssv_casadi.reproduction.shipped_sweeps import discard_stale_sweeps
 
     stale = tmp_path / "sweeps" / "roa_c0"
     stale.mkdir(parents=True)
@@ -157,8 +158,8 @@ def test_reproduce_sweeps_discard_an_earlier_runs_chunks(tmp_path):
 
 def test_reproduce_sweeps_run_on_the_given_model(tmp_path, monkeypatch, model):
     """reproduce(out, model=m): the sweep section runs on m's library, from fresh folders."""
-    from hssv_casadi.studies import reproduction
-    from hssv_casadi.studies.shipped import ShippedStudies
+    from hssv_casadi.reproduction import compute as reproduction
+    from hssv_casadi.reproduction.shipped_sweeps import ShippedStudies
 
     seen = {}
 

@@ -9,9 +9,9 @@ import pytest
 
 import hssv_casadi as hc
 from hssv_casadi import cli
-from hssv_casadi.profiles import Profile
-from hssv_casadi.scenario_files import load_scenario, parse_scenario, scenario_dir
-from hssv_casadi.scheduling import design_at, design_grid, schedule_table, trim_x0
+from hssv_casadi.model.profiles import Profile
+from hssv_casadi.scenarios.scenario_files import load_scenario, parse_scenario, scenario_dir
+from hssv_casadi.control.scheduling import design_at, design_grid, schedule_table, trim_x0
 
 DECEL = Profile(speed="0:100,5:50", depth="0:0,5:-1")
 
@@ -100,8 +100,8 @@ def test_profile_scenario_files():
 
 
 def test_sweep_with_a_profile(tmp_path):
-    from hssv_casadi.studies.configs import load_config
-    from hssv_casadi.studies.sweep import run_sweep
+    from hssv_casadi.sweeps.sweep_files import load_config
+    from hssv_casadi.sweeps.sweep import run_sweep
 
     cfg = tmp_path / "s.toml"
     cfg.write_text('[sweep]\nstudy = "custom"\nt_final = 0.2\nchunk_size = 4\n'
@@ -137,8 +137,8 @@ def test_sat_lmi_is_scheduled_on_its_node_syntheses(model):
     holds that node's own LMI synthesis (K about that node's trim, delta_ff = the trim) and
     the trim; decelerating, the design of 100 m/s flown unchanged is left metres off (its
     depth gain is small, the 50 m/s trim far from the 100 m/s one), the scheduled one not."""
-    from hssv_casadi.analysis.saturation_synthesis import synthesize
-    from hssv_casadi.analysis.trim import trim
+    from hssv_casadi.analysis.saturation.saturation_lmi.saturation_synthesis import synthesize
+    from hssv_casadi.analysis.linear.trim import trim
 
     base = hc.Params(actuators=hc.Actuators(mode="limited"))
     table = schedule_table("sat-lmi", DECEL, base, schedule="grid")
@@ -165,9 +165,9 @@ def test_sat_lmi_scheduled_loop_passes_the_rate_bounded_lmi():
     interpolated K) has a parameter-dependent Lyapunov function for |dV/dt| <= 10 m/s^2 with
     decay 1.5 1/s over 50..100 m/s but not for 1000 m/s^2; no single P for all speeds exists
     for it even without decay (a rate-free quadratic test would not certify it)."""
-    from hssv_casadi.analysis.lpv_stability import (loop_jacobians, max_certified_decay,
-                                                    rate_bounded_lyapunov)
-    from hssv_casadi.scheduling import design_params_at
+    from hssv_casadi.analysis.lpv.lpv_stability import (loop_jacobians, max_certified_decay,
+                                                        rate_bounded_lyapunov)
+    from hssv_casadi.control.scheduling import design_params_at
 
     veh = hc.Vehicle()
     speeds = np.linspace(50.0, 100.0, 5)
@@ -184,8 +184,8 @@ def test_sweep_with_a_scheduled_profile(tmp_path):
     ``schedule_table``), each sample's change applied at every knot; "none" flies the
     first point's design; the trim moves with V, so decelerating the first point's design
     ends off the depth target where the scheduled one does not."""
-    from hssv_casadi.studies.configs import load_config
-    from hssv_casadi.studies.sweep import run_sweep
+    from hssv_casadi.sweeps.sweep_files import load_config
+    from hssv_casadi.sweeps.sweep import run_sweep
 
     text = ('[sweep]\nstudy = "custom"\nt_final = 3.0\nchunk_size = 4\nsettling = false\n'
             'x0 = [0.0, 0.0, 0.0, 0.0]\n'
@@ -219,7 +219,7 @@ def test_sweep_with_a_scheduled_profile(tmp_path):
     ('speed = "0:70,1:80"\nschedule = 1', 'kind = "pp"', "[profile] schedule"),
 ])
 def test_sweep_schedule_refusals(tmp_path, profile, controller, word):
-    from hssv_casadi.studies.configs import load_config
+    from hssv_casadi.sweeps.sweep_files import load_config
 
     cfg = tmp_path / "s.toml"
     cfg.write_text(f'[sweep]\nt_final = 0.2\n[controller]\n{controller}\n[profile]\n{profile}\n'

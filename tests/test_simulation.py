@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hssv_casadi as hc
-from hssv_casadi.functions import build
+from hssv_casadi.model.functions import build
 
 
 def reference_solution(params, x0, t_final):

@@ -11,17 +11,17 @@ import pytest
 
 import hssv_casadi as hc
 from hssv_casadi import cli
-from hssv_casadi.report import sweeps as sweep_report
+from hssv_casadi.report import sweeps_section as sweep_report
 from hssv_casadi.studies import monte_carlo, roa_maps
-from hssv_casadi.studies.configs import load_config
-from hssv_casadi.errors import ParameterError
-from hssv_casadi.studies import (Grid, LatinHypercube, RandomUniform, SerialExecutor, Sweep,
-                               chunk_path, collect, run_sweep)
+from hssv_casadi.sweeps.sweep_files import load_config
+from hssv_casadi.base.errors import ParameterError
+from hssv_casadi.sweeps import (Grid, LatinHypercube, RandomUniform, SerialExecutor, Sweep,
+                                 chunk_path, collect, run_sweep)
 
 
 @pytest.fixture(scope="module")
 def small_sweep():
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.control.controllers import pole_placement_gain
 
     base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="limited"))
     return Sweep(base=base, samples=RandomUniform({"vehicle.V": (67.5, 82.5),
@@ -283,7 +283,7 @@ def test_roa_and_monte_carlo_studies(small_sweep, tmp_path):
 def test_monte_carlo_failures_name_the_sample_and_its_clearance(tmp_path):
     """Limited servos with pole placement diverge from z0 = 5 cm: the failure table lists the
     earliest ones with their own parameter deviations and the transom clearance Rc - R."""
-    from hssv_casadi.controllers import pole_placement_gain
+    from hssv_casadi.control.controllers import pole_placement_gain
 
     base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="limited"))
     mc = monte_carlo.monte_carlo_sweep(base, n=12, seed=3, t_final=0.4, chunk_size=6)

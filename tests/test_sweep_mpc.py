@@ -9,12 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hssv_casadi import cli, mpc
-from hssv_casadi.errors import ParameterError
-from hssv_casadi.params import Actuators, Params
-from hssv_casadi.studies.collect import collect
-from hssv_casadi.studies.configs import load_config
-from hssv_casadi.studies.editing import apply_sample
+from hssv_casadi import cli
+from hssv_casadi.control import mpc
+from hssv_casadi.base.errors import ParameterError
+from hssv_casadi.model.params import Actuators, Params
+from hssv_casadi.sweeps.collect import collect
+from hssv_casadi.sweeps.sweep_files import load_config
+from hssv_casadi.sweeps.editing import apply_sample
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import cli, controllers
-from hssv_casadi.errors import ParameterError
-from hssv_casadi.report import sweeps as sweep_report
-from hssv_casadi.studies import Grid, Sweep, run_sweep
+from hssv_casadi import cli
+from hssv_casadi.control import controllers
+from hssv_casadi.base.errors import ParameterError
+from hssv_casadi.report import sweeps_section as sweep_report
+from hssv_casadi.sweeps import Grid, Sweep, run_sweep
 from hssv_casadi.studies import roa_maps
-from hssv_casadi.studies.configs import CONTROLLER_KINDS, load_config
-from hssv_casadi.studies.export import export_csv
+from hssv_casadi.sweeps.sweep_files import CONTROLLER_KINDS, load_config
+from hssv_casadi.sweeps.export import export_csv
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -101,7 +102,7 @@ def test_bad_controller_tables_refused_by_name(tmp_path, controller, name):
 
 
 def test_every_kind_is_documented_in_the_module():
-    from hssv_casadi.studies import configs
+    from hssv_casadi.sweeps import sweep_files as configs
 
     for kind in CONTROLLER_KINDS:
         assert f'"{kind}"' in configs.__doc__
@@ -270,7 +271,7 @@ def test_csv_one_row_per_run_with_units(one_d, tmp_path):
 
 
 def test_parameter_units_come_from_params():
-    from hssv_casadi.studies.export import name_unit
+    from hssv_casadi.sweeps.export import name_unit
 
     assert name_unit("vehicle.V") == "m/s" and name_unit("actuators.rate_max") == "rad/s"
     assert name_unit("vehicle.sigma") == "-" and name_unit("x0.q") == "rad/s"
@@ -280,7 +281,7 @@ def test_parameter_units_come_from_params():
 
 SCRIPT = """
 import hssv_casadi as hc
-from hssv_casadi.studies import RandomUniform, Sweep, run_sweep
+from hssv_casadi.sweeps import RandomUniform, Sweep, run_sweep
 
 def main():
     base = hc.Params(K=hc.pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
@@ -309,13 +310,13 @@ def test_unguarded_script_gets_one_error_naming_the_guard(tmp_path, tail, ok):
         assert r.returncode == 1
         assert "BrokenProcessPool" not in r.stderr
         last = r.stderr.strip().splitlines()[-1]
-        assert last.startswith("hssv_casadi.errors.ParameterError: workers = 2")
+        assert last.startswith("hssv_casadi.base.errors.ParameterError: workers = 2")
         assert 'if __name__ == "__main__":' in last and f"{script} (line" in last
         assert not (tmp_path / "out").exists()  # refused before any work
 
 
 def test_gain_file_from_another_operating_point_warns(tmp_path, capsys):
-    from hssv_casadi.gains import GainOperatingPointWarning
+    from hssv_casadi.control.gain_files import GainOperatingPointWarning
 
     assert cli.main(["design", "--speed", "60", "--out", str(tmp_path / "K.json")]) == 0
     path = _config(tmp_path, 'kind = "gain"\ngain_file = "K.json"')
@@ -351,7 +352,7 @@ def test_cli_controller_replaces_the_files_kind(tmp_path, capsys):
 def test_the_guard_is_recognised_in_either_order():
     import ast
 
-    from hssv_casadi.studies.executor import _is_main_guard
+    from hssv_casadi.sweeps.executor import _is_main_guard
 
     for text, ok in (('if __name__ == "__main__": pass', True),
                      ('if "__main__" == __name__: pass', True),

@@ -9,8 +9,9 @@ import sys
 
 import matplotlib
 
-from ..errors import HssvError
-from . import design, plot, roa, run, sweep
+from ..base.errors import HssvError
+from . import (design_command as design, plot_command as plot, roa_command as roa,
+               run_commands as run, sweep_command as sweep)
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):

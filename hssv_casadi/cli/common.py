@@ -11,11 +11,11 @@ import warnings
 
 import numpy as np
 
-from .. import layout, validation
-from ..analysis.trim import trim
-from ..errors import ParameterError
-from ..gains import read_gain_file
-from ..params import CONVENTIONS, Params, Vehicle
+from ..base import vectors as layout, validation
+from ..analysis.linear.trim import trim
+from ..base.errors import ParameterError
+from ..control.gain_files import read_gain_file
+from ..model.params import CONVENTIONS, Params, Vehicle
 
 
 def vehicle_args(ap: argparse.ArgumentParser) -> None:

@@ -1,16 +1,16 @@
 """The closed loop: plant, servos, state feedback, LESO/LADRC, reference and disturbance.
 
 State ``x_cl = [z, w, q, theta, delta_c, delta_f, zhat_1 .. zhat_{p+1}]``
-(:func:`hssv_casadi.layout.cl_states`); exogenous input ``v = [d_w, r, r_dot]`` added to the
-internal disturbance pulse and reference (:data:`hssv_casadi.layout.CL_INPUTS`).
+(:func:`hssv_casadi.base.vectors.cl_states`); exogenous input ``v = [d_w, r, r_dot]`` added to the
+internal disturbance pulse and reference (:data:`hssv_casadi.base.vectors.CL_INPUTS`).
 """
 
 from __future__ import annotations
 
 import casadi as ca
 
-from .. import layout
-from . import actuators, ladrc, vehicle
+from ..base import vectors as layout
+from . import actuators, leso_ladrc as ladrc, vehicle
 from .coefficients import Coefficients
 
 
@@ -43,7 +43,7 @@ def disturbance(t: ca.SX, c: Coefficients) -> ca.SX:
 
 def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, phase=None,
                 z_delayed=None):
-    """(x_cl', signals) with signals in :data:`hssv_casadi.layout.SIGNALS` order.
+    """(x_cl', signals) with signals in :data:`hssv_casadi.base.vectors.SIGNALS` order.
 
     ``phase``: optional symbols (sin(omega t), cos(omega t)) of the reference sinusoid; when
     given, time derivatives through them are taken by the chain rule. ``z_delayed``: the

@@ -1,6 +1,6 @@
 """From the raw parameter vector to the coefficients the dynamics use (once per simulation).
 
-The raw vector ``p`` (order: :func:`hssv_casadi.layout.param_names`) holds physical values;
+The raw vector ``p`` (order: :func:`hssv_casadi.base.vectors.param_names`) holds physical values;
 :func:`derive` turns it into ``pd``, the vector the closed-loop step reads. Doing this once per
 run keeps the cavity's powers and square roots and the 2x2 mass-matrix inverse out of the
 integration loop.
@@ -13,7 +13,7 @@ from math import comb
 
 import casadi as ca
 
-from .. import layout
+from ..base import vectors as layout
 from . import cavity
 
 

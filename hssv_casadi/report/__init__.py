@@ -1,6 +1,6 @@
 """Reports: sections that render from data (result objects or summary dicts), after the
 studies computed them; :func:`reproduce` is the ``make reproduce`` entry point."""
 
-from .reproduction import reproduce
+from .markdown_report import reproduce
 
 __all__ = ["reproduce"]

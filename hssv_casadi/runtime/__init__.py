@@ -6,7 +6,7 @@ from .batch import BatchModel, BatchResult, load_batch
 from .checks import DEFAULT_BOUNDS, check_run
 from .library import CompiledModel, load_compiled
 from .results import SimResult
-from .simulate import simulate
+from .single_run import simulate
 
 __all__ = ["BatchModel", "BatchResult", "CompiledModel", "DEFAULT_BOUNDS", "SimResult",
            "check_run", "load_batch", "load_compiled", "simulate"]

@@ -3,7 +3,7 @@
 :mod:`hssv_casadi.runtime.library` calls these before it opens a library:
 
 * :func:`read_manifest`: ``manifest.json`` is a JSON object with every key the loader reads,
-  of the right type; anything else is a :class:`~hssv_casadi.errors.LibraryError` naming the
+  of the right type; anything else is a :class:`~hssv_casadi.base.errors.LibraryError` naming the
   file and ``make build`` (never an AttributeError or KeyError);
 * :func:`check_inputs`: the hashes of every input of the libraries recorded by
   ``codegen/generate.py`` (the generated C and headers, the hand-written sources under
@@ -21,8 +21,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..errors import LibraryError
-from . import identity
+from ..base.errors import LibraryError
+from ..codegen import identity
 
 REBUILD = "make build"
 

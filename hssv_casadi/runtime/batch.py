@@ -7,7 +7,7 @@
 (100, False, (100,))
 
 The C side (``codegen/batch_driver.c``, ``codegen/batch_block.c``) accumulates, per trajectory,
-the metrics of :func:`hssv_casadi.metrics.summarize` while it steps, so memory does not grow
+the metrics of :func:`hssv_casadi.runtime.metrics.summarize` while it steps, so memory does not grow
 with the horizon. Two engines give bitwise equal results: ``scalar`` (one trajectory at a time
 through the generated ``hssv_step_pd``) and ``simd`` (blocks of 8 or 4 trajectories in
 lock-step through the same step translated to vector C). The settling time needs the final
@@ -26,15 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import layout, validation
-from ..metrics import depth_setpoint
-from ..errors import ParameterError
-from ..params import Params, check_vectors
-from ..profiles import KnotTable, Profile, as_knot_table
+from ..base import vectors as layout, validation
+from .metrics import depth_setpoint
+from ..base.errors import ParameterError
+from ..model.params import Params, check_vectors
+from ..model.profiles import KnotTable, Profile, as_knot_table
 from .checks import bound_vector, check_cavity_memory, check_run
 from .interrupt import call_interruptible
 from .library import open_batch_library
-from .simulate import simulate
+from .single_run import simulate
 
 #: Columns of the raw metrics array, in the order of codegen/batch_common.h.
 METRIC_FIELDS: tuple[str, ...] = (
@@ -115,7 +115,7 @@ class BatchResult:
 
     @cached_property
     def settling_time_s(self) -> np.ndarray:
-        """(n,) 2 % settling time of z as :func:`hssv_casadi.metrics.settling_time` defines it
+        """(n,) 2 % settling time of z as :func:`hssv_casadi.runtime.metrics.settling_time` defines it
         on the (partial) trajectory; NaN if not settled, not computed, or < 2 rows."""
         out = np.full(len(self), np.nan)
         rows = self.metric("n_rows").astype(np.int64)
@@ -158,7 +158,7 @@ class BatchResult:
     @cached_property
     def depth_setpoints(self) -> np.ndarray:
         """(n,) each run's depth set point at its last kept row [m]
-        (:func:`hssv_casadi.metrics.depth_setpoint`), NaN where the loop has none."""
+        (:func:`hssv_casadi.runtime.metrics.depth_setpoint`), NaN where the loop has none."""
         rows = self.metric("n_rows")
         out = np.empty(len(self))
         for i in range(len(self)):
@@ -169,7 +169,7 @@ class BatchResult:
         return out
 
     def summary(self, i: int) -> dict:
-        """Trajectory i's metrics in the layout of :func:`hssv_casadi.metrics.summarize`
+        """Trajectory i's metrics in the layout of :func:`hssv_casadi.runtime.metrics.summarize`
         (plus ``diverged_at_s``); empty but for that key when fewer than 2 rows were kept."""
         m = dict(zip(METRIC_FIELDS, (float(v) for v in self.raw[i])))
         fail = int(m["fail_step"])
@@ -304,9 +304,9 @@ class BatchModel:
         engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
             (the widest vector engine, refused without one), "simd4"/"simd8" (that width)
         settling : also compute the settling time (a second pass over every trajectory)
-        profile : None; a :class:`hssv_casadi.profiles.Profile` (or dict of its tables) that
+        profile : None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables) that
             every run flies with its own controller unchanged (needs Params); or one
-            :class:`hssv_casadi.profiles.KnotTable` a run (a sequence, same knot times),
+            :class:`hssv_casadi.model.profiles.KnotTable` a run (a sequence, same knot times),
             e.g. scheduled controllers (docs/envelope.md)
         cavity_memory : the immersion from the cavity laid down one delay earlier
             (docs/envelope.md §5): L/V at constant parameters; along a varying profile the

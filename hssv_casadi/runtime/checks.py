@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import layout, validation
-from ..errors import ParameterError
-from ..functions import MAX_HALF_PHASE_STEP
-from ..params import check_positive  # one check of "finite and > 0"
+from ..base import vectors as layout, validation
+from ..base.errors import ParameterError
+from ..model.functions import MAX_HALF_PHASE_STEP
+from ..model.params import check_positive  # one check of "finite and > 0"
 
 #: Default sane bound on |state| per closed-loop state; beyond it a run is called diverged.
 DEFAULT_BOUNDS = {"z": 1.0e3, "w": 1.0e3, "q": 1.0e3, "theta": 1.0e2,
@@ -91,7 +91,7 @@ def check_run(p: np.ndarray, *, dt, t_final, t0, ladrc_order: int) -> tuple[floa
     rows); ``ladrc_order`` is the order the library was built for. Refuses a dt that does
     not divide the horizon, that comes near RK4's stability limit for the fastest mode of any
     run (servo omega_a or observer (order + 1) omega_o), or whose half phase step of any run's
-    reference sinusoid exceeds :data:`~hssv_casadi.functions.MAX_HALF_PHASE_STEP`.
+    reference sinusoid exceeds :data:`~hssv_casadi.model.functions.MAX_HALF_PHASE_STEP`.
 
     >>> import hssv_casadi as hc
     >>> check_run(hc.Params().to_vector(), dt=1e-4, t_final=2.0, t0=0.0, ladrc_order=2)

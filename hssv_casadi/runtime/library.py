@@ -17,13 +17,14 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .. import layout
-from ..errors import LibraryError, ParameterError, SimulationDiverged
-from ..files import repository_root
-from ..functions import BuildOptions, build
-from ..params import Params
-from ..profiles import as_knot_table, check_table
-from . import artifacts, identity
+from ..base import vectors as layout
+from ..base.errors import LibraryError, ParameterError, SimulationDiverged
+from ..base.files import repository_root
+from ..model.functions import BuildOptions, build
+from ..model.params import Params
+from ..model.profiles import as_knot_table, check_table
+from . import artifacts
+from ..codegen import identity
 from .checks import bound_vector, check_cavity_memory, check_run, prepare_x0, record_count
 from .interrupt import call_interruptible
 from .results import SimResult

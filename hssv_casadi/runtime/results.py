@@ -7,9 +7,9 @@ from functools import cached_property
 
 import numpy as np
 
-from .. import layout
-from ..metrics import summarize
-from ..params import Params
+from ..base import vectors as layout
+from .metrics import summarize
+from ..model.params import Params
 
 
 @dataclass(frozen=True)
@@ -54,5 +54,5 @@ class SimResult:
 
     @cached_property
     def summary(self) -> dict:
-        """The metrics of docs/model.md §9 (see :func:`hssv_casadi.metrics.summarize`)."""
+        """The metrics of docs/model.md §9 (see :func:`hssv_casadi.runtime.metrics.summarize`)."""
         return summarize(self)

@@ -1,15 +1,5 @@
-"""Everything that runs many simulations: sweeps (names, samplers, Params editing, the build
-lock, chunk files, executors, collection), ROA maps, the Monte Carlo, the ROA study and its
-checks by simulation, and the shipped studies of ``make reproduce``."""
-
-from .collect import SweepResult, collect
-from .editing import apply_sample, with_fields
-from .executor import SerialExecutor
-from .names import base_value, check_name, parameter_names, relative_range
-from .npz import chunk_path
-from .samplers import Grid, LatinHypercube, RandomUniform
-from .sweep import ChunkTask, Sweep, run_chunk, run_sweep
-
-__all__ = ["ChunkTask", "Grid", "LatinHypercube", "RandomUniform", "SerialExecutor", "Sweep",
-           "SweepResult", "apply_sample", "base_value", "check_name", "chunk_path", "collect",
-           "parameter_names", "relative_range", "run_chunk", "run_sweep", "with_fields"]
+"""Analysis checked by simulation: a certificate is never trusted alone. The ROA checks and
+empirical maps (``roa_checks``, ``roa_maps``), the circle-criterion ROA study (``roa_study``),
+the checks of the certificates with the servo limits (``saturation_checks``, ``limited_runs``),
+the necessary condition on strict regions (``contraction``) and the +-10 % Monte Carlo
+(``monte_carlo``)."""

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis import saturation as sat
-from ..errors import ParameterError
+from ..analysis.saturation import saturation_lmi as sat
+from ..base.errors import ParameterError
 from ..runtime.batch import BatchModel, load_batch
 from .limited_runs import simulate
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import layout
-from ..analysis.saturation import SaturatedLoop
-from ..errors import ParameterError
+from ..base import vectors as layout
+from ..analysis.saturation.saturation_lmi import SaturatedLoop
+from ..base.errors import ParameterError
 from ..runtime.batch import BatchModel, load_batch
 from ..runtime.checks import DEFAULT_BOUNDS
 from .roa_checks import CONVERGED_TOL, DIVERGE_FACTOR

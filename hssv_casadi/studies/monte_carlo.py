@@ -7,14 +7,14 @@ import math
 
 import numpy as np
 
-from .. import layout
-from ..errors import ParameterError
-from ..params import Params
-from .collect import SweepResult
-from .editing import apply_sample
-from .names import base_value, relative_range
-from .samplers import LatinHypercube, RandomUniform
-from .sweep import Sweep
+from ..base import vectors as layout
+from ..base.errors import ParameterError
+from ..model.params import Params
+from ..sweeps.collect import SweepResult
+from ..sweeps.editing import apply_sample
+from ..sweeps.names import base_value, relative_range
+from ..sweeps.samplers import LatinHypercube, RandomUniform
+from ..sweeps.sweep import Sweep
 
 #: Plant parameters perturbed by the Monte Carlo (the gain stays the nominal design).
 MC_PARAMETERS: tuple[str, ...] = ("vehicle.m", "vehicle.L", "vehicle.n", "vehicle.V",

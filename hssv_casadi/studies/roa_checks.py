@@ -1,8 +1,8 @@
 """A certificate is checked by simulation: the nonlinear closed loop from many starts, in one
 call of the batch engine, each start classified as converged, diverged or other.
 
-Analysis (:mod:`hssv_casadi.analysis.roa`) gives the estimate and the starts
-(:func:`~hssv_casadi.analysis.roa.grid_starts`); this module runs them.
+Analysis (:mod:`hssv_casadi.analysis.lure.riccati_roa`) gives the estimate and the starts
+(:func:`~hssv_casadi.analysis.lure.riccati_roa.grid_starts`); this module runs them.
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import layout
-from ..analysis.lure import LureSystem
-from ..errors import ParameterError
-from ..params import Actuators
+from ..base import vectors as layout
+from ..analysis.lure.lure import LureSystem
+from ..base.errors import ParameterError
+from ..model.params import Actuators
 from ..runtime.batch import BatchModel, load_batch
 from ..runtime.checks import DEFAULT_BOUNDS
 
@@ -75,7 +75,7 @@ def simulate_starts(lure: LureSystem, x0s, model=None, *, mode: str | None = Non
     diverged when some state grew to DIVERGE_FACTOR times the start's offset from the
     equilibrium (at least the simulator's default bounds): a large start is not a blow-up by
     itself. The batch engine is bitwise equal to the single-run simulator, so the outcome is
-    the one :func:`hssv_casadi.runtime.simulate.simulate` gives, run by run.
+    the one :func:`hssv_casadi.runtime.single_run.simulate` gives, run by run.
     """
     x0s = np.atleast_2d(np.asarray(x0s, float))
     n = lure.n

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import layout
-from ..errors import ParameterError
-from ..params import Params
-from .collect import SweepResult
-from .samplers import Grid
-from .sweep import Sweep, reference_run
+from ..base import vectors as layout
+from ..base.errors import ParameterError
+from ..model.params import Params
+from ..sweeps.collect import SweepResult
+from ..sweeps.samplers import Grid
+from ..sweeps.sweep import Sweep, reference_run
 
 #: A run counts as attracted when it did not diverge, z settled (finite 2 % settling time)
 #: and its final depth and body-normal velocity are within these of the final state of the run

@@ -1,0 +1,34 @@
+"""The MPC's part of ``hssv simulate``: ``--controller mpc|mpc-cascade`` and ``--mpc-*``."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..control.mpc.mpc_loop import MpcOptions
+from ..control.mpc.mpc_solvers import QP_SOLVERS, SOLVERS
+
+MPC_CONTROLLERS = ("mpc", "mpc-cascade")
+HELP = ("mpc: constrained nonlinear MPC, its command held over each period (K = 0); "
+        "mpc-cascade: the MPC choosing the feed-forward of the lqr-rate inner loop (docs/mpc.md)")
+
+
+def add_arguments(s: argparse.ArgumentParser) -> None:
+    d = MpcOptions()
+    s.add_argument("--mpc-horizon", type=int, default=d.horizon, metavar="N",
+                   help=f"MPC horizon, shooting intervals (default {d.horizon})")
+    s.add_argument("--mpc-period", type=float, default=d.period, metavar="TS",
+                   help=f"MPC period [s] (default {d.period:g})")
+    s.add_argument("--mpc-solver", choices=SOLVERS, default=d.solver,
+                   help="rti: one real-time iteration a period (default); fatrop, ipopt: the "
+                        "full NLP a period")
+    s.add_argument("--mpc-qp", choices=QP_SOLVERS, default=d.qp,
+                   help=f"QP solver of the real-time iteration (default {d.qp})")
+    s.add_argument("--mpc-depth", type=float, default=d.z_ref, metavar="Z",
+                   help="MPC depth target [m] (default 0)")
+
+
+def options(args) -> MpcOptions:
+    """The MpcOptions of the ``--mpc-*`` options and ``--controller mpc|mpc-cascade``."""
+    return MpcOptions(horizon=args.mpc_horizon, period=args.mpc_period, solver=args.mpc_solver,
+                      qp=args.mpc_qp, cascade=args.controller == "mpc-cascade",
+                      z_ref=args.mpc_depth)

@@ -1,0 +1,23 @@
+"""``hssv plot DIR [DIR ...]``: saved runs (``hssv simulate --out DIR``) side by side."""
+
+from __future__ import annotations
+
+from ..jobs.plot_job import plot_saved_runs
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("plot", help="draw saved runs (folders of `hssv simulate "
+                                           "--out`) side by side into a PNG")
+    p.add_argument("runs", nargs="+", metavar="DIR", help="run folders")
+    p.add_argument("--out", default="runs.png", help="the PNG to write")
+    p.add_argument("--title", default="Saved runs", help="figure title")
+    p.set_defaults(func=cmd_plot)
+
+
+def cmd_plot(args) -> int:
+    saved = plot_saved_runs(args.runs, args.out, args.title)
+    print(f"wrote {args.out} ({len(saved)} run{'s' if len(saved) > 1 else ''})")
+    return 0
+
+
+__all__ = ["register", "cmd_plot"]

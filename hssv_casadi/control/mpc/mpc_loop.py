@@ -1,0 +1,353 @@
+"""The MPC in the closed loop over the compiled plant (docs/mpc.md).
+
+Every period Ts the MPC measures the full state [x; delta] of the compiled loop, solves (by
+default one real-time iteration warm-started by the shifted plan), and holds its command over
+the period through the runtime ``delta_ff`` parameter of the compiled command law
+``delta_cmd = delta_ff + K (x_f - x_ref)``: K = 0 for pure MPC, the rate-penalised LQR
+(``controllers.lqr_rate``) for the cascade, whose set point x_ref is the trim. The compiled
+library integrates the period (RK4 at dt, servos with their clips): the trajectory is the
+compiled model's. A failed solve (QP infeasible or not converged, NaN) keeps the shifted
+previous plan, projected onto the limits at the measured state, and is counted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import controllers
+from ...base import vectors as layout
+from ...base.errors import ParameterError, SimulationDiverged
+from ...model.params import Ladrc, Params
+from ...runtime import SimResult, load_compiled
+from ...runtime.checks import bound_vector, prepare_x0, step_count
+from . import mpc_ocp as O
+from .mpc_compiled import load_mpc_functions
+from .mpc_solvers import QP_SOLVERS, SOLVERS, NlpSolver, RtiSolver, cpu_and_clock, timing_stats
+
+FUNCTIONS = ("compiled", "symbolic")
+#: The cascade's limits are backed off further: its command c = v + K (x - x_ref) moves within
+#: a period (the inner loop runs at dt) while the OCP constrains it at the samples only.
+CASCADE_BACKOFF = 0.05
+
+
+@dataclass(frozen=True, kw_only=True)
+class MpcOptions:
+    """How the MPC runs. Every field is checked at construction (ParameterError by name)."""
+
+    horizon: int = 20
+    """N, the number of shooting intervals."""
+    period: float = 5.0e-3
+    """Ts [s]: the sampling period and the length of a shooting interval."""
+    solver: str = "rti"
+    """"rti" (one Gauss-Newton SQP step a period, the default), "fatrop" or "ipopt" (full
+    NLP a period)."""
+    qp: str = "piqp"
+    """QP solver of the real-time iteration: "piqp", "osqp" or "hpipm"."""
+    cascade: bool = False
+    """False: pure MPC (K = 0); True: MPC over the rate-penalised LQR inner loop."""
+    z_ref: float = 0.0
+    """Depth target [m]."""
+    weights: O.Weights = field(default_factory=O.Weights)
+    functions: str = "compiled"
+    """"compiled": the stage Jacobians from libhssv_mpc.so (refused when missing or stale);
+    "symbolic": the same graph evaluated by CasADi's virtual machine (no compiler needed)."""
+    model: Params | None = None
+    """The prediction model's parameters (default: the flown plant's own)."""
+    offset_free: bool = True
+    """Estimate a constant disturbance on [w', q'] from each period's prediction error and
+    add it to the prediction, with the steady-state target moved accordingly (offset-free
+    MPC: no steady depth error under model mismatch). False: the nominal model only."""
+    estimator_gain: float = 0.5
+    """Fraction of each period's prediction error taken into the disturbance estimate."""
+    transom_w_max: float | None = None
+    """The soft bound on |w| [m/s] keeping the transom off the cavity wall (default: 90 % of
+    the model's planing onset, Vehicle.planing_onset_w)."""
+    max_depth_error: float = 0.1
+    """The depth error the OCP sees is clipped to +- this [m] (a reference governor: the
+    horizon N Ts = 0.1 s cannot plan a large depth change; docs/mpc.md). inf: no clip."""
+
+    def __post_init__(self) -> None:
+        O._check_int("mpc horizon", self.horizon, 2, 200)
+        O._check_period(self.period)
+        if self.solver not in SOLVERS:
+            raise ParameterError("mpc solver", self.solver, f"one of {SOLVERS}")
+        if self.qp not in QP_SOLVERS:
+            raise ParameterError("mpc qp solver", self.qp, f"one of {QP_SOLVERS}")
+        if not isinstance(self.cascade, (bool, np.bool_)):
+            raise ParameterError("mpc cascade", self.cascade, "True or False")
+        if self.functions not in FUNCTIONS:
+            raise ParameterError("mpc functions", self.functions, f"one of {FUNCTIONS}")
+        if not isinstance(self.weights, O.Weights):
+            raise ParameterError("mpc weights", self.weights, "a hssv_casadi.control.mpc.Weights")
+        if self.model is not None and not isinstance(self.model, Params):
+            raise ParameterError("mpc model", self.model, "a hssv_casadi.Params or None")
+        if not isinstance(self.offset_free, (bool, np.bool_)):
+            raise ParameterError("mpc offset_free", self.offset_free, "True or False")
+        g = self.estimator_gain
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 < g <= 1.0:
+            raise ParameterError("mpc estimator_gain", g, "a number in (0, 1]")
+        m = self.max_depth_error
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not m > 0:
+            raise ParameterError("mpc max_depth_error", m, "a number > 0 [m] (inf: no clip)")
+        z = self.z_ref
+        if isinstance(z, bool) or not isinstance(z, (int, float)) or not math.isfinite(z):
+            raise ParameterError("mpc z_ref", z, "a finite depth [m]")
+
+
+@dataclass
+class Controller:
+    """An MPC ready to run: its OCP, its solver and the loop's parameters."""
+
+    options: MpcOptions
+    ocp: O.OcpData
+    solver: object
+    loop_params: Params
+    K_in: np.ndarray
+    x_t: np.ndarray = None
+    d_hat: np.ndarray = None
+
+    def __post_init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the undisturbed trim (before a new run)."""
+        self.d_hat = np.zeros(2)
+        self.x_t, v_t = self.ocp.target(self.d_hat)
+        self.solver.set_target(self.x_t, v_t, self.d_hat)
+
+    def estimate(self, x6, x1_pred) -> None:
+        """Update the disturbance estimate from the prediction error of the last period
+        (its w and q rows) and move the target."""
+        if not self.options.offset_free or x1_pred is None:
+            return
+        e = np.asarray(x6, float)[1:3] - np.asarray(x1_pred, float)[1:3]
+        if not np.all(np.isfinite(e)):
+            return
+        self.d_hat = self.d_hat + self.options.estimator_gain * e / self.ocp.Ts
+        self.retarget()
+
+    def retarget(self) -> None:
+        """Move the target to the current disturbance estimate."""
+        self.x_t, v_t = self.ocp.target(self.d_hat)
+        self.solver.set_target(self.x_t, v_t, self.d_hat)
+
+    def depth_target(self) -> float:
+        """The depth the OCP regulates to now [m] (the trim's)."""
+        return float(self.ocp.x_trim[0])
+
+    def first_plan(self, x6) -> np.ndarray:
+        return O.initial_guess(self.ocp, x6)
+
+    def governed(self, x6) -> tuple[np.ndarray, float]:
+        """(the state the OCP sees, its depth offset): the depth error to
+        :meth:`depth_target` clipped to +-max_depth_error. The plant does not depend on z
+        (only z' does), so this is the same as moving the depth target towards the vehicle."""
+        zr, m = self.depth_target(), self.options.max_depth_error
+        xs = np.array(x6, float)
+        xs[0] = zr + min(max(xs[0] - zr, -m), m)
+        return xs, float(x6[0] - xs[0])
+
+    def step(self, x6, plan, first: bool):
+        """(plan, command v, Solve) for the (governed) state x6, from the previous plan."""
+        s = self.solver
+        if isinstance(s, RtiSolver):
+            sol = s.solve(x6, plan) if first else s.solve_shifted(x6, plan)
+        else:
+            guess = plan if first else O.shift(self.ocp, plan)
+            sol = s.solve(x6, guess)
+            sol.guess = guess
+        if sol.ok:
+            new = sol.w
+        else:
+            new = np.array(sol.guess, float)
+            new[:O.NX] = x6
+        v = O.command(self.ocp, new)
+        if not sol.ok:
+            v = self.project(x6, v)
+        return new, v, sol
+
+    def project(self, x6, v) -> np.ndarray:
+        """The command moved onto the OCP's angle and rate limits at the measured state (a
+        fallback plan was feasible for its predicted state, not necessarily for this one)."""
+        a = self.loop_params.actuators
+        b = self.ocp.extra["backoff"]
+        dmax = a.delta_max * (1 - b)
+        rstep = a.rate_max * (1 - b) / a.omega
+        fb = self.K_in @ (x6 - self.x_t)
+        c = v + fb
+        delta = x6[4:6]
+        c = np.clip(c, delta - rstep, delta + rstep)
+        c = np.clip(c, -dmax, dmax)
+        return c - fb
+
+
+def make_controller(params: Params, options: MpcOptions | None = None,
+                    library_dir=None) -> Controller:
+    """The MPC for flying ``params`` (its vehicle, actuators, disturbance; its K and LADRC
+    are replaced by the MPC's loop)."""
+    options = options or MpcOptions()
+    if not isinstance(options, MpcOptions):
+        raise ParameterError("mpc options", options, "a hssv_casadi.control.mpc.MpcOptions")
+    if not isinstance(params, Params):
+        raise ParameterError("params", params, "a hssv_casadi.Params")
+    if params.actuators.mode == "no_lag":
+        raise ParameterError("Actuators.mode", "no_lag",
+                             "'limited' or 'ideal' (the MPC's prediction has the servo lag)")
+    model = options.model or params
+    K_in = controllers.lqr_rate(model.vehicle).K if options.cascade else np.zeros((2, 6))
+    ocp = O.build_ocp(model, N=options.horizon, Ts=options.period, K_in=K_in,
+                      z_ref=options.z_ref, weights=options.weights,
+                      backoff=CASCADE_BACKOFF if options.cascade else O.LIMIT_BACKOFF,
+                      w_soft=options.transom_w_max)
+    if options.solver == "rti":
+        jac = None
+        if options.functions == "compiled":
+            jac = load_mpc_functions(library_dir)["hssv_mpc_stage_jac"]
+        solver = RtiSolver(ocp, qp=options.qp, stage_jac=jac)
+    else:
+        solver = NlpSolver(ocp, solver=options.solver)
+    loop_params = dataclasses.replace(params, K=K_in, ladrc=Ladrc(order=params.ladrc.order),
+                                      x_ref=tuple(ocp.x_trim), delta_ff=(0.0, 0.0))
+    return Controller(options, ocp, solver, loop_params, K_in)
+
+
+def period_steps(Ts: float, dt: float, t_final: float, record_every) -> tuple:
+    """(dt, n_steps, steps a period) of an MPC run with period ``Ts``, checked before any
+    work: the period a multiple of dt, t_final a multiple of the period, ``record_every`` a
+    positive integer dividing the steps (ParameterError naming the field otherwise)."""
+    dt, n_steps = step_count(dt, t_final, 0.0)
+    spp = Ts / dt
+    if abs(spp - round(spp)) > 1e-9 * spp or round(spp) < 1:
+        raise ParameterError("mpc period", Ts, f"a multiple of dt = {dt:g} s")
+    spp = int(round(spp))
+    if n_steps % spp:
+        raise ParameterError("t_final", t_final, f"a multiple of the MPC period {Ts:g} s")
+    if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) \
+            or record_every < 1 or n_steps % record_every:
+        raise ParameterError("record_every", record_every,
+                             f"a positive integer that divides the {n_steps} steps")
+    return dt, n_steps, spp
+
+
+def simulate_mpc(params: Params, options: MpcOptions | None = None, *, model=None,
+                 x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0, dt: float = 1.0e-4,
+                 record_every: int = 1, bounds: dict | None = None,
+                 controller: Controller | None = None) -> SimResult:
+    """The MPC in closed loop with the compiled plant; a :class:`SimResult` like every run,
+    with ``extra["mpc"]`` (solver, timing, failed solves) and ``extra["mpc_commands"]`` (the
+    held decisions, one row a period).
+
+    Raises
+    ------
+    ParameterError
+        Bad options or inputs (before any work), e.g. a period that dt does not divide.
+    SimulationDiverged
+        The compiled plant left its bounds (``partial`` holds the run so far).
+    """
+    if model is None:
+        model = load_compiled()
+    ctl = controller or make_controller(params, options)
+    dt, n_steps, spp = period_steps(ctl.options.period, dt, t_final, record_every)
+    names = model.cl_states
+    x = prepare_x0(x0, names)
+    bound = bound_vector(names, bounds)
+    p = ctl.loop_params.to_vector()
+    i_ff = layout.param_names().index(f"delta_ff[{layout.INPUTS[0]}]")
+    i_xref = layout.param_names().index(f"x_ref[{layout.FEEDBACK_STATES[0]}]")
+
+    def plant(x, t, v, z_off):
+        # the inner loop (cascade) is set to the target, with the governed depth error
+        p[i_xref:i_xref + O.NX] = ctl.x_t
+        p[i_xref] = ctl.x_t[0] + z_off
+        p[i_ff:i_ff + 2] = v
+        return model.run_raw(x, p, t0=t, dt=dt, n_steps=spp, record_every=1, bound=bound)
+
+    ctl.reset()
+    return run_periods(ctl, model, x, dt=dt, n_periods=n_steps // spp, spp=spp,
+                       record_every=record_every, plant=plant,
+                       plan=ctl.first_plan(x[:O.NX]), what="under MPC")
+
+
+def run_periods(ctl: Controller, model, x, *, dt: float, n_periods: int, spp: int,
+                record_every: int, plant, plan=None, before=None,
+                what: str = "under MPC") -> SimResult:
+    """The MPC's loop over the compiled plant, shared by :func:`simulate_mpc` and
+    :func:`hssv_casadi.control.mpc.mpc_scheduled.simulate_mpc_profile`: at each period ``before(t)`` (if
+    given), the governed state, the disturbance estimate, one solve (from ``plan``, or a first
+    guess from the first governed state), then ``plant(x, t, v, z_off)`` runs the compiled
+    plant ``spp`` steps with the held command and returns its raw run. Refuses (before any
+    step) a LADRC order other than the library's and a dt that does not resolve the servo.
+
+    Raises SimulationDiverged (``partial`` the run so far) when the plant leaves its bounds."""
+    lp = ctl.loop_params
+    if lp.ladrc.order != model.options.ladrc_order:
+        raise ParameterError("Ladrc.order", lp.ladrc.order,
+                             f"{model.options.ladrc_order}, the library's")
+    if max(lp.actuators.omega, lp.ladrc.omega_o * (lp.ladrc.order + 1)) * dt > 1.0:
+        raise ParameterError("dt", dt, "a step that resolves the servo (omega dt <= 1)")
+    names = model.cl_states
+    x1_pred = None
+    xs, sigs, cmds, times, ok_flags, statuses = [], [], [], [], [], []
+    t = 0.0
+    for j in range(n_periods):
+        if before is not None:
+            before(t)
+        x6, z_off = ctl.governed(x[:O.NX])
+        ctl.estimate(x6, x1_pred)
+        if plan is None:
+            plan = ctl.first_plan(x6)
+        plan, v, sol = ctl.step(x6, plan, first=(j == 0))
+        x1_pred = getattr(sol, "x1_pred", None) if sol.ok else None
+        times.append(sol.seconds)
+        ok_flags.append(sol.ok)
+        if not sol.ok:
+            statuses.append((t, sol.status))
+        cmds.append(v)
+        raw = plant(x, t, v, z_off)
+        if raw.status != 0:
+            n_ok = max(raw.fail_step - 1, 0)
+            xs.append(raw.x[:n_ok + 1])
+            sigs.append(raw.signals[:n_ok + 1])
+            res = _result(xs, sigs, lp, names, dt, 1, cmds, times, ok_flags, statuses, ctl)
+            t_fail = t + raw.fail_step * dt
+            state = dict(zip(names, (float(v_) for v_ in raw.x_fail)))
+            raise SimulationDiverged(t_fail, state, f"the compiled plant left its bounds {what}",
+                                     partial=res if res.time.size > 1 else None)
+        last = j == n_periods - 1
+        xs.append(raw.x if last else raw.x[:-1])
+        sigs.append(raw.signals if last else raw.signals[:-1])
+        x = raw.x[-1].copy()
+        t = (j + 1) * spp * dt
+    return _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, statuses, ctl)
+
+
+def _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, statuses, ctl):
+    """The SimResult of an MPC run from its periods' records."""
+    X = np.concatenate(xs)[::record_every]
+    S = np.concatenate(sigs)[::record_every]
+    time = dt * record_every * np.arange(X.shape[0])
+    o = ctl.options
+    stats = timing_stats(times, o.period)
+    mpc = {"controller": "mpc-cascade" if o.cascade else "mpc", "solver": o.solver,
+           "qp": o.qp if o.solver == "rti" else None, "horizon": o.horizon,
+           "period_s": o.period, "functions": o.functions if o.solver == "rti" else "symbolic",
+           "z_ref_m": o.z_ref, "solves": len(times),
+           "failed_solves": int(len(ok_flags) - sum(ok_flags)),
+           "failures": [{"t_s": t, "status": s} for t, s in statuses[:20]],
+           "solve_time_ms": {k: stats.get(k) for k in ("p50", "p95", "p99", "max")},
+           "deadline_misses": stats.get("deadline_misses", 0),
+           "deadline_miss_rate": stats.get("deadline_miss_rate", 0.0),
+           "trim_deg": [math.degrees(v) for v in ctl.ocp.c_trim],
+           "offset_free": o.offset_free,
+           "final_disturbance_estimate": [float(v) for v in ctl.d_hat],
+           **cpu_and_clock()}
+    commands = np.array(cmds).reshape(-1, 2)
+    return SimResult(time=time, states=X, signals=S, state_names=tuple(names), params=lp, dt=dt,
+                     record_every=record_every,
+                     extra={"mpc": mpc, "mpc_commands": commands,
+                            "mpc_command_times": o.period * np.arange(commands.shape[0]),
+                            "mpc_solve_seconds": np.array(times)})

@@ -1,0 +1,182 @@
+"""``hssv simulate``'s work: one closed-loop run of a scenario, its summary, and with an output
+folder the trajectory, the figure and the summary written there."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..base.errors import ParameterError, SimulationDiverged
+from ..model.profiles import Profile
+from ..control.scheduling import profile_run
+from ..base.files import atomic_write_csv
+from ..control.mpc.mpc_loop import MpcOptions, simulate_mpc
+from ..control.mpc.mpc_scheduled import make_scheduled_controller, simulate_mpc_profile
+from ..plotting.figures import overview_figure, save
+from ..runtime import load_compiled
+from ..runtime.results import SimResult
+from ..runtime.saved_runs import provenance, run_summary, save_run
+from ..scenarios.paper_runs import Scenario
+
+
+@dataclass(frozen=True)
+class SimulateRun:
+    """What ``simulate_scenario`` did: the run (None if it diverged before its first step),
+    its summary, the divergence if any, and the files written into ``out`` (in order)."""
+    result: SimResult | None
+    summary: dict
+    diverged: SimulationDiverged | None = None
+    written: list[str] = field(default_factory=list)
+
+
+def mpc_command_table(res: SimResult):
+    """Header and columns of the held decisions (one row a period) for ``mpc_commands.csv``."""
+    t = res.extra["mpc_command_times"]
+    c = res.extra["mpc_commands"]
+    sec = res.extra["mpc_solve_seconds"]
+    return (["t", "v_delta_c", "v_delta_f", "solve_ms"],
+            [t, c[:, 0], c[:, 1], sec[:t.size] * 1e3])
+
+
+def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
+                      mpc: MpcOptions | None = None, record_every: int | None = None,
+                      out: str | Path | None = None, cavity_memory: bool = False,
+                      locate_switches: bool = False,
+                      profile_spec: dict | None = None) -> SimulateRun:
+    """Run ``sc`` on the default compiled library (or, with ``mpc``, the MPC's loop over it),
+    summarise it under ``label``, and with ``out`` write trajectory.npz/.csv, simulation.png
+    (and mpc_commands.csv for the MPC) and summary.json there.
+
+    ``record_every`` None records every step for the metrics and the npz, and the CSV every
+    1 ms; given, every K-th step everywhere. ``sc.profile``, ``cavity_memory`` and
+    ``locate_switches``: docs/envelope.md (not with the MPC).
+    """
+    if mpc is not None and profile_spec is not None:
+        return _mpc_profile_scenario(sc, label, gain_info, mpc, dict(profile_spec),
+                                     record_every=record_every, out=out,
+                                     cavity_memory=cavity_memory,
+                                     locate_switches=locate_switches)
+    if profile_spec is not None:
+        spec = dict(profile_spec)
+        schedule = spec.pop("schedule", "none")
+        p0, table, x0 = profile_scenario(label, sc.params, list(sc.x0), schedule=schedule,
+                                         **spec)
+        how = "scheduled on a (V, sigma) grid" if schedule == "grid" else \
+            "designed at its first point"
+        sc = dataclasses.replace(sc, params=p0, x0=x0, profile=table,
+                                 description=f"{sc.description}, flown along a profile ({how})")
+        gain_info = {**(gain_info or {}), "designed_at": how, "description": sc.description}
+    params = sc.params
+    veh = params.vehicle
+    model = load_compiled()
+    diverged, mpc_extra = None, {}
+    if mpc is not None and (cavity_memory or locate_switches or sc.profile is not None):
+        raise ParameterError("--cavity-memory" if cavity_memory else
+                             "--locate-switches" if locate_switches else "profile", True,
+                             "not with an MPC controller (its loop is its own)")
+    if mpc is not None:
+        # the MPC's loop over the compiled plant (hssv_casadi.control.mpc.mpc_loop)
+        try:
+            res = simulate_mpc(sc.params, mpc, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
+                               record_every=record_every or 1)
+        except SimulationDiverged as exc:
+            diverged, res = exc, exc.partial
+        mpc_extra = {"mpc": res.extra["mpc"]} if res is not None else {}
+        if res is not None:
+            params = res.params
+    else:
+        try:
+            res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
+                                 record_every=1 if record_every is None else record_every,
+                                 profile=sc.profile, cavity_memory=cavity_memory,
+                                 locate_switches=locate_switches)
+        except SimulationDiverged as exc:
+            diverged, res = exc, exc.partial
+    lad = params.ladrc
+    extra = {
+        "controller": label, "description": sc.description, "K": params.gain.tolist(),
+        "ladrc": {"enabled": lad.enabled, "order": lad.order, "b": lad.b,
+                  "omega_c": lad.omega_c, "omega_o": lad.omega_o,
+                  "output_row": list(lad.output_row), "input_row": list(lad.input_row)},
+        "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention},
+        "cavity_memory": bool(cavity_memory), "locate_switches": bool(locate_switches),
+        **mpc_extra}
+    if sc.profile is not None:
+        extra["profile"] = sc.profile.describe()
+        extra["profile"]["knot_times_s"] = list(sc.profile.times)
+    return _finish(res, diverged, model, sc.t_final, label, sc.description, gain_info, extra,
+                   out=out, record_every=record_every, mpc_commands=bool(mpc_extra),
+                   title=f"HSSV, {label}, {params.actuators.mode} actuators")
+
+
+def _finish(res, diverged, model, t_final, label, description, gain_info, extra, *, out,
+            record_every, mpc_commands: bool, title: str) -> SimulateRun:
+    """The run's summary (metrics, extra, provenance) and, with ``out``, its files."""
+    prov = provenance(res, model=model, t_final=t_final, controller=label,
+                      description=description, gain=gain_info) if res is not None else None
+    summary = run_summary(res, diverged_at_s=diverged.time_s if diverged else None,
+                          extra=extra, provenance_info=prov)
+    written: list[str] = []
+    if out:
+        out = Path(out)
+        # the CSV: every 1 ms by default (metrics and the npz keep every recorded step);
+        # every recorded row when record_every is given
+        save_run(out, res, summary, csv_every_rows=1 if record_every is not None else None)
+        if res is not None:
+            written += ["trajectory.npz", "trajectory.csv"]
+            if mpc_commands:
+                atomic_write_csv(out / "mpc_commands.csv", *mpc_command_table(res))
+                written.append("mpc_commands.csv")
+            save(overview_figure(res, title), out / "simulation.png")
+            written.append("simulation.png")
+        written.append("summary.json")
+    return SimulateRun(result=res, summary=summary, diverged=diverged, written=written)
+
+
+def _mpc_profile_scenario(sc: Scenario, label: str, gain_info, mpc: MpcOptions, spec: dict, *,
+                          record_every, out, cavity_memory, locate_switches) -> SimulateRun:
+    """The MPC along a profile (mpc/scheduled.py): its prediction model, trim and bounds
+    following the profile ("grid") or built at the first point ("none"), written like
+    :func:`simulate_scenario`'s runs."""
+    if cavity_memory or locate_switches:
+        raise ParameterError("--cavity-memory" if cavity_memory else "--locate-switches", True,
+                             "not with an MPC controller along a profile (its loop is its own)")
+    schedule = spec.pop("schedule", "none")
+    profile = Profile(**spec)
+    ctl = make_scheduled_controller(sc.params, profile, mpc, schedule=schedule)
+    model = load_compiled()
+    x0 = np.zeros(len(model.cl_states))
+    x0[:4] = np.asarray(sc.x0, float)[:4]
+    x0[4:6] = ctl.x_t[4:6]
+    how = "scheduled on a (V, sigma) grid" if schedule == "grid" else \
+        "built at its first point"
+    description = f"{sc.description}, flown along a profile (the MPC {how})"
+    diverged = None
+    try:
+        res = simulate_mpc_profile(ctl, x0=x0, t_final=sc.t_final, dt=sc.dt,
+                                   record_every=record_every or 1, model=model)
+    except SimulationDiverged as exc:
+        diverged, res = exc, exc.partial
+    params = res.params if res is not None else sc.params
+    veh = params.vehicle
+    extra = {"controller": label, "description": description, "K": params.gain.tolist(),
+             "vehicle": {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention},
+             "cavity_memory": False, "locate_switches": False,
+             "profile": {**profile.as_dict(), "schedule": schedule}}
+    if res is not None:
+        extra["mpc"] = res.extra["mpc"]
+    return _finish(res, diverged, model, sc.t_final, label, description,
+                   {**(gain_info or {}), "designed_at": how}, extra, out=out,
+                   record_every=record_every, mpc_commands=True,
+                   title=f"HSSV, {label} along a profile, {params.actuators.mode} actuators")
+
+
+def profile_scenario(controller: str, params, x0, *, speed=None, sigma=None, depth=None,
+                     schedule: str = "none"):
+    """(params at the first knot, KnotTable, closed-loop x0) of ``controller`` flying the
+    profile given as "T:V,..." tables (docs/envelope.md), for ``hssv simulate``."""
+    return profile_run(controller, Profile(speed=speed, sigma=sigma, depth=depth), params,
+                       schedule, x0)

@@ -1,0 +1,56 @@
+"""Closed-loop simulation with the compiled library: inputs checked, results as frozen objects.
+
+>>> import hssv_casadi as hc
+>>> res = hc.simulate(hc.Params(K=hc.pole_placement_gain()), t_final=0.1)
+>>> res.state("z").shape
+(1001,)
+"""
+
+from __future__ import annotations
+
+from ..model.params import Params
+from .library import load_compiled
+from .results import SimResult
+
+
+def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
+             dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
+             bounds: dict | None = None, profile=None, locate_switches: bool = False,
+             cavity_memory: bool = False) -> SimResult:
+    """Simulate the closed loop with fixed-step RK4 in the compiled library (one C call).
+
+    Parameters
+    ----------
+    params : Params
+    model : CompiledModel, optional (default: :func:`hssv_casadi.load_compiled`)
+    x0 : 4 plant states [z, w, q, theta] (actuators and observer start at zero) or the full
+        closed-loop state
+    t_final : end time [s], > t0
+    dt : RK4 step [s], > 0; must divide t_final - t0 and resolve the fastest mode
+    record_every : keep every k-th step (k divides the number of steps)
+    bounds : per-state sane bound on |x|, overriding :data:`DEFAULT_BOUNDS`
+    profile : None, a :class:`hssv_casadi.model.profiles.Profile` (V, sigma, depth set point
+        along the run, the controller of ``params`` flown unchanged), a dict of its tables,
+        or a :class:`hssv_casadi.model.profiles.KnotTable` (e.g. a scheduled controller from
+        :mod:`hssv_casadi.control.scheduling`); docs/envelope.md. A constant one runs the
+        constant-parameter loop (bit for bit the run without a profile).
+    locate_switches : split a step where the right-hand side has a jump (reference step,
+        pulse edges) or a corner (planing onset, angle and rate clips), so that RK4 keeps its
+        order across them (docs/envelope.md §4); constant parameters only, with or without
+        ``cavity_memory`` (then the memory's own immersion corner, §5). Off by default.
+    cavity_memory : the immersion uses the cavity centreline the cavitator laid down one
+        delay L/V earlier (docs/envelope.md §5); constant parameters, dt below the delay. Off
+        by default (the memoryless immersion of docs/model.md §4).
+
+    Raises
+    ------
+    ParameterError
+        Bad input, before any work.
+    SimulationDiverged
+        A state left its bound or became NaN/Inf: names the time and the state.
+    """
+    if model is None:
+        model = load_compiled()
+    return model.simulate(params, x0=x0, t_final=t_final, dt=dt, t0=t0,
+                          record_every=record_every, bounds=bounds, profile=profile,
+                          locate_switches=locate_switches, cavity_memory=cavity_memory)

@@ -1,0 +1,318 @@
+"""A sweep from a TOML file (``hssv sweep CONFIG.toml``; examples in sweeps/).
+
+Tables and keys (every unknown key is refused by name)::
+
+    [sweep]        study = "roa" | "monte_carlo" | "custom"; t_final, dt, chunk_size,
+                   threads (C threads a chunk), engine, settling, workers, x0 = [z, w, q, theta]
+    [controller]   kind = one of CONTROLLER_KINDS: "ladrc" | "pp" (= "pole_placement") |
+                   "pp-slow" | "lqr-rate" | "sat-lmi" | "paper-k" | "open-loop" (= "open_loop") |
+                   "gain";
+                   actuators = "limited" | "ideal" | "no_lag";
+                   K = [[...], [...]] (2x4 or 2x6; kind = "gain", or to replace a kind's K);
+                   gain_file = "K.json" (a JSON list or an object with key K, relative to the
+                   TOML file; the same role as K);
+                   kind = "ladrc" only: preset = "depth" | "paper" | "paper-model-b",
+                   b, omega_c, omega_o (each overrides the preset; also written
+                   ladrc.preset, ladrc.b, ... or as a [controller.ladrc] table);
+                   kind = "mpc" | "mpc-cascade" only: a [controller.mpc] table of horizon,
+                   period [s], solver (the options of `hssv simulate --mpc-*`); every
+                   sample is flown by the MPC predicting with the base Params
+                   (docs/batch.md "MPC sweeps")
+    [base]         "group.field" = value: fixed changes to the default Params
+    [samples]      kind = "grid" | "random" | "lhs"; n, seed (random, lhs)
+    [profile]      speed, sigma, depth: "T:V,T:V,..." or [[t, v], ...] (docs/envelope.md);
+                   every sample flies it with its controller unchanged; schedule = "none" |
+                   "grid" (as `hssv simulate --schedule`: the kind, one of pp, lqr-rate,
+                   ladrc, sat-lmi with its default settings, designed at the profile's first
+                   point or scheduled on the (V, sigma) grid, docs/envelope.md §2)
+    [samples.parameters]
+                   "name" = {low, high, n} (grid), {values = [...]} (grid),
+                            {low, high} or {rel = 0.1} (random, lhs: value * (1 +- rel))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ..control import controllers
+from ..base import validation
+from ..base.errors import ParameterError
+from ..control.gain_files import read_gain_file
+from ..model.params import ACTUATOR_MODES, Actuators, Params
+from ..model.profiles import Profile
+from ..control.scheduling import SCHEDULES
+from .editing import with_fields
+from .names import check_name, relative_range
+from .mpc_chunks import MPC_KINDS, mpc_options
+from .samplers import Grid, LatinHypercube, RandomUniform
+from .sweep import Sweep
+
+_KEYS = {
+    "": {"sweep", "controller", "base", "samples", "profile"},
+    "sweep": {"study", "t_final", "dt", "chunk_size", "threads", "engine", "settling",
+              "workers", "x0"},
+    "controller": {"kind", "K", "gain_file", "actuators", "preset", "b", "omega_c", "omega_o",
+                   "ladrc", "mpc"},
+    "controller.ladrc": {"preset", "b", "omega_c", "omega_o"},
+    "samples": {"kind", "n", "seed", "parameters"},
+}
+STUDIES = ("roa", "monte_carlo", "custom")
+
+
+def _table(parent: dict, key: str, where: str) -> dict:
+    """``parent[key]`` (default empty) if it is a table; a ParameterError naming it if the
+    file gives a scalar or a list where a table belongs."""
+    t = parent.get(key, {})
+    if not isinstance(t, dict):
+        raise ParameterError(where, t, "a table ([...] or {...}), not a "
+                                       f"{type(t).__name__}")
+    return t
+
+
+def _check_keys(table: dict, where: str) -> None:
+    allowed = _KEYS[where]
+    for k in table:
+        if k not in allowed:
+            raise ParameterError(f"[{where}] key {k!r}" if where else f"table [{k}]", k,
+                                 f"one of {sorted(allowed)}")
+
+
+def _apply_base(params: Params, base: dict) -> Params:
+    for name, v in base.items():
+        if name != "actuators.mode":
+            check_name(name, "[base] key")
+        if name.startswith("x0."):
+            raise ParameterError(f"[base] key {name!r}", v, "a Params field; set x0 in [sweep]")
+        if name.startswith("ladrc."):
+            # the controller sets the whole LADRC after [base]: a base value would be lost
+            raise ParameterError(f"[base] key {name!r}", v, "LADRC settings in [controller] "
+                                 "(kind = \"ladrc\" with preset, b, omega_c, omega_o): they "
+                                 "shape the design")
+    return with_fields(params, base)
+
+
+def _read_gain_file(path: Path, vehicle) -> np.ndarray:
+    """K from a gain file (:func:`hssv_casadi.control.gain_files.read_gain_file`: a JSON list, or what
+    ``hssv design --out`` writes); a gain designed at another operating point than the
+    sweep's base vehicle is used as it is, with the GainOperatingPointWarning of gains."""
+    try:
+        return read_gain_file(path, vehicle).K
+    except ParameterError as exc:
+        raise ParameterError("[controller] gain_file", str(path), exc.allowed) from None
+
+
+def _ladrc_options(ctl: dict) -> dict:
+    """preset, b, omega_c, omega_o of a kind = "ladrc" table (flat or under ``ladrc``)."""
+    nested = ctl.get("ladrc", {})
+    if not isinstance(nested, dict):
+        raise ParameterError("[controller] ladrc", nested, "a table of preset, b, omega_c, "
+                             "omega_o")
+    _check_keys(nested, "controller.ladrc")
+    opts = {}
+    for key in ("preset", "b", "omega_c", "omega_o"):
+        if key in ctl and key in nested:
+            raise ParameterError(f"[controller] {key}", ctl[key], f"given once (also "
+                                 f"ladrc.{key} = {nested[key]!r})")
+        if key in ctl or key in nested:
+            opts[key] = ctl.get(key, nested.get(key))
+    for key in ("b", "omega_c", "omega_o"):
+        v = opts.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise ParameterError(f"[controller] {key}", v, "a number")
+    return opts
+
+
+def _named(name: str):
+    def build(params: Params, ctl: dict, K) -> Params:
+        c = controllers.by_name(name, params.vehicle)
+        return c.params(params) if K is None else dataclasses.replace(c.params(params), K=K)
+    return build
+
+
+def _ladrc(params: Params, ctl: dict, K) -> Params:
+    return controllers.ladrc(params.vehicle, K=K, **_ladrc_options(ctl)).params(params)
+
+
+def _gain(params: Params, ctl: dict, K) -> Params:
+    if K is None:
+        raise ParameterError("[controller] K", None, "a 2x4 or 2x6 gain (K or gain_file) "
+                             "with kind = 'gain'")
+    return dataclasses.replace(params, K=K)
+
+
+#: The controllers a sweep TOML names: kind -> builder(params with [base] applied, the
+#: [controller] table, K from K/gain_file or None) -> Params with the controller's K and
+#: LADRC, designed at the base vehicle (the operating point of the sweep).
+#: The extension point for another controller: add its kind here, and its own keys to
+#: _KEYS["controller"]. The MPC kinds keep the base Params (the MPC replaces K and LADRC
+#: in its own loop); load_config gives the Sweep their MpcOptions (studies/mpc_sweeps.py).
+CONTROLLER_KINDS = {
+    "ladrc": _ladrc,
+    "pp": _named("pp"), "pole_placement": _named("pp"),
+    "pp-slow": _named("pp-slow"),
+    "lqr-rate": _named("lqr-rate"),
+    "paper-k": _named("paper-k"),
+    "sat-lmi": _named("sat-lmi"),
+    "open-loop": _named("open-loop"), "open_loop": _named("open-loop"),
+    "gain": _gain,
+    "mpc": lambda params, ctl, K: params,
+    "mpc-cascade": lambda params, ctl, K: params,
+}
+_LADRC_KEYS = ("preset", "b", "omega_c", "omega_o", "ladrc")
+
+
+def _controller(params: Params, ctl: dict, folder: Path) -> Params:
+    """The base Params with the [controller]'s K and LADRC (every key checked first)."""
+    kind = ctl.get("kind", "pp")
+    if kind not in CONTROLLER_KINDS:
+        raise ParameterError("[controller] kind", kind, f"one of {tuple(CONTROLLER_KINDS)}")
+    if kind != "ladrc":
+        for key in _LADRC_KEYS:
+            if key in ctl:
+                raise ParameterError(f"[controller] {key}", ctl[key],
+                                     "kind = 'ladrc' (the LADRC settings belong to it)")
+    if kind not in MPC_KINDS and "mpc" in ctl:
+        raise ParameterError("[controller] mpc", ctl["mpc"],
+                             "kind = 'mpc' or 'mpc-cascade' (the MPC settings belong to them)")
+    if kind in MPC_KINDS:
+        for key in ("K", "gain_file"):
+            if key in ctl:
+                raise ParameterError(f"[controller] {key}", ctl[key], f"no {key} with kind = "
+                                     f"{kind!r} (the MPC is the controller)")
+    if "K" in ctl and "gain_file" in ctl:
+        raise ParameterError("[controller] gain_file", ctl["gain_file"], "K or gain_file, "
+                             "not both")
+    K = None
+    if "gain_file" in ctl:
+        K = _read_gain_file(folder / str(ctl["gain_file"]), params.vehicle)
+    elif "K" in ctl:
+        K = ctl["K"]
+    if K is not None and kind in ("open-loop", "open_loop", "paper-k"):
+        raise ParameterError("[controller] K", "given", f"no K with kind = {kind!r} (it is "
+                             "the kind's own); use kind = 'gain'")
+    return CONTROLLER_KINDS[kind](params, ctl, K)
+
+
+def _samples(spec: dict, base: Params):
+    _check_keys(spec, "samples")
+    kind = spec.get("kind", "grid")
+    params = spec.get("parameters")
+    if not isinstance(params, dict) or not params:
+        raise ParameterError("[samples.parameters]", params, "a table of at least one name")
+    if kind == "grid":
+        axes = {}
+        for name, r in params.items():
+            check_name(name, "[samples.parameters] name")
+            r = _table(params, name, f"[samples.parameters] {name!r}")
+            extra = set(r) - {"low", "high", "n", "values"}
+            if extra:
+                raise ParameterError(f"[samples.parameters] {name!r} key {sorted(extra)[0]!r}",
+                                     r, "keys low, high, n or values")
+            if "values" in r:
+                axes[name] = r["values"]
+            else:
+                axes[name] = Grid.linspace(name, r.get("low"), r.get("high"), r.get("n"))[1]
+        return Grid(axes)
+    if kind in ("random", "lhs"):
+        ranges = {}
+        for name, r in params.items():
+            check_name(name, "[samples.parameters] name")
+            r = _table(params, name, f"[samples.parameters] {name!r}")
+            extra = set(r) - {"low", "high", "rel"}
+            if extra:
+                raise ParameterError(f"[samples.parameters] {name!r} key {sorted(extra)[0]!r}",
+                                     r, "keys low, high or rel")
+            if "rel" in r:
+                if name.startswith("x0."):
+                    raise ParameterError(f"{name!r} rel", r["rel"], "low and high for x0")
+                rel = validation.real(f"[samples.parameters] {name!r} rel", r["rel"])
+                if not 0.0 < rel < 1.0:
+                    raise ParameterError(f"[samples.parameters] {name!r} rel", r["rel"],
+                                         "a fraction in (0, 1)")
+                ranges[name] = relative_range(base, name, rel)
+            else:
+                ranges[name] = (r.get("low"), r.get("high"))
+        cls = LatinHypercube if kind == "lhs" else RandomUniform
+        return cls(ranges, n=spec.get("n", 0), seed=spec.get("seed", 0))
+    raise ParameterError("[samples] kind", kind, "one of ('grid', 'random', 'lhs')")
+
+
+#: [controller] kind -> the scheduled design it names (scheduling.DESIGNS).
+SCHEDULED_KINDS = {"pp": "pp", "pole_placement": "pp", "lqr-rate": "lqr-rate",
+                   "ladrc": "ladrc", "sat-lmi": "sat-lmi"}
+
+
+def _schedule(value, kind: str, ctl: dict) -> tuple[str, str]:
+    """(schedule, design) of ``[profile] schedule``: "none" or "grid" (as ``hssv simulate
+    --schedule``), for a [controller] kind that is a scheduled design, with its default
+    settings (the schedule redesigns it at every grid node)."""
+    if value not in SCHEDULES:
+        raise ParameterError("[profile] schedule", value, f"one of {SCHEDULES}")
+    if kind not in SCHEDULED_KINDS:
+        raise ParameterError("[controller] kind", kind, f"one of {tuple(SCHEDULED_KINDS)} "
+                             f"with a [profile] schedule (the scheduled designs)")
+    for key in ("K", "gain_file", *_LADRC_KEYS):
+        if key in ctl:
+            raise ParameterError(f"[controller] {key}", ctl[key], "not given with a [profile] "
+                                 "schedule (the scheduled designs are the defaults)")
+    return value, SCHEDULED_KINDS[kind]
+
+
+def load_config(path: str | Path, controller: str | None = None) -> tuple[str, Sweep, int]:
+    """(study, Sweep, workers) from a TOML file; every key checked before any work.
+    ``controller``: a kind of :data:`CONTROLLER_KINDS` replacing the file's ``[controller]
+    kind`` (``hssv sweep --controller``; the table's other keys still apply, and are refused
+    where that kind has no use for them)."""
+    path = Path(path)
+    try:
+        cfg = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ParameterError("CONFIG", str(path), f"a readable TOML file ({exc})") from None
+    _check_keys(cfg, "")
+    sw = _table(cfg, "sweep", "[sweep]")
+    _check_keys(sw, "sweep")
+    ctl = _table(cfg, "controller", "[controller]")
+    _check_keys(ctl, "controller")
+    base = _table(cfg, "base", "[base]")
+    samples_spec = _table(cfg, "samples", "[samples]")
+    # the [sweep] values, checked here so that a refusal names the key of the file
+    for k in ("t_final", "dt"):
+        if k in sw:
+            validation.positive(f"[sweep] {k}", sw[k])
+    for k in ("chunk_size", "threads"):
+        if k in sw:
+            validation.integer(f"[sweep] {k}", sw[k], lo=1)
+    if "settling" in sw:
+        validation.flag("[sweep] settling", sw["settling"])
+    if "x0" in sw:
+        validation.real_array("[sweep] x0", sw["x0"], ((4,),), "[z, w, q, theta]")
+    if controller is not None:
+        ctl = {**ctl, "kind": controller}
+    study = sw.get("study", "custom")
+    if study not in STUDIES:
+        raise ParameterError("[sweep] study", study, f"one of {STUDIES}")
+    mode = ctl.get("actuators", "limited")
+    if mode not in ACTUATOR_MODES:
+        raise ParameterError("[controller] actuators", mode, f"one of {ACTUATOR_MODES}")
+    params = _apply_base(Params(actuators=Actuators(mode=mode)), base)
+    params = _controller(params, ctl, path.parent)
+    samples = _samples(samples_spec, params)
+    kw = {k: sw[k] for k in ("t_final", "dt", "chunk_size", "threads", "engine", "settling",
+                             "x0") if k in sw}
+    kind = ctl.get("kind", "pp")
+    if kind in MPC_KINDS:
+        kw["mpc"] = mpc_options(kind, ctl.get("mpc", {}))
+    if "profile" in cfg:
+        prof = _table(cfg, "profile", "[profile]")
+        prof = dict(prof)
+        if "schedule" in prof:
+            kw["schedule"], kw["design"] = _schedule(prof.pop("schedule"), kind, ctl)
+        kw["profile"] = Profile.from_dict(prof, "[profile]")
+    workers = sw.get("workers", 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ParameterError("[sweep] workers", workers, "an integer >= 1")
+    return study, Sweep(base=params, samples=samples, **kw), workers
