@@ -24,7 +24,7 @@ BATCH_SRC := codegen/batch_driver.c codegen/batch_block.c codegen/batch_simd.h \
              codegen/batch_common.h codegen/simd_translate.py codegen/scalar_loop.h
 CFLAGS_BATCH := $(CFLAGS_DRIVER) -I$(GEN) -Icodegen
 
-.PHONY: all setup codegen build test reproduce figures bench fuzz clean distclean
+.PHONY: all setup codegen build test test-fast reproduce figures bench fuzz docs clean distclean
 
 all: build
 
@@ -88,8 +88,13 @@ $(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
 
 build: $(LIB) $(BLIB) $(MLIB)
 
+# Every tier (tests/unit, tests/integration, tests/system; docs/architecture.md "Tests").
 test: build
 	$(PY) -m pytest -q tests
+
+# The edit-test loop: the unit tier only (under a minute on 2 cores).
+test-fast: build
+	$(PY) -m pytest -q -m unit tests
 
 reproduce: build
 	$(VENV)/bin/hssv reproduce --out $(OUT)

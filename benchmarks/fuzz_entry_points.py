@@ -12,7 +12,7 @@ a CLI refusal (exit 2) without a one-line "error:" message, and one that takes o
     python benchmarks/fuzz_entry_points.py [--examples N] [--seed S] [--json OUT]
     make fuzz [FUZZ_EXAMPLES=N]
 
-`make test` runs the short, permanent version (tests/test_properties.py); this is the long run
+`make test` runs the short, permanent version (tests/unit/test_properties.py); this is the long run
 whose counts docs/reliability.md reports.
 """
 

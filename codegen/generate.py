@@ -105,13 +105,12 @@ def batch_config(manifest: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(repository_root() / "generated"), help="output folder")
-    ap.add_argument("--ladrc-order", type=int, default=BuildOptions().ladrc_order)
     ap.add_argument("--sim-chunk", type=int, default=BuildOptions().sim_chunk)
     ap.add_argument("--cflags", action="append", default=[], metavar="NAME=FLAGS",
                     help="compiler flags of one object kind (gen, driver, batch), recorded in "
                          "the manifest and checked against the libraries' build records")
     args = ap.parse_args(argv)
-    options = BuildOptions(ladrc_order=args.ladrc_order, sim_chunk=args.sim_chunk)
+    options = BuildOptions(sim_chunk=args.sim_chunk)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fns = build(options)

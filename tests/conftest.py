@@ -1,9 +1,28 @@
+"""Shared fixtures, and the tiers of the suite (docs/architecture.md, "Tests"): a test is
+``unit``, ``integration`` or ``system`` by the folder it sits in (tests/unit, ...), unless it
+carries one of those markers itself (a slow end-to-end test in an integration file is
+``system``). ``make test`` runs every tier; ``make test-fast`` the unit tier;
+``pytest -m integration`` one tier."""
+
 import signal
 
 import numpy as np
 import pytest
 
 import hssv_casadi as hc
+
+TIERS = ("unit", "integration", "system")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if any(item.get_closest_marker(t) for t in TIERS):
+            continue
+        folder = item.path.parent.name
+        if folder not in TIERS:
+            raise pytest.UsageError(f"{item.nodeid}: a test sits in tests/unit, "
+                                    f"tests/integration or tests/system")
+        item.add_marker(getattr(pytest.mark, folder))
 
 
 @pytest.fixture(scope="session")

@@ -30,7 +30,7 @@ from ..base import vectors as layout
 from ..analysis.linear.trim import trim
 from ..base.errors import ParameterError
 from ..model.params import Ladrc, Params, Vehicle
-from ..model.profiles import MAX_TABLE_KNOTS, KnotTable, Profile, interp, params_at
+from ..model.profiles import MAX_TABLE_KNOTS, KnotTable, Profile, params_at
 
 #: The scheduled designs: name for controllers.by_name.
 DESIGNS = ("pp", "lqr-rate", "ladrc", "sat-lmi")
@@ -219,13 +219,6 @@ def trim_x0(table: KnotTable, z0: float = 0.0, order: int = 2) -> np.ndarray:
     return x
 
 
-def interp_table_column(table: KnotTable, field: str, t: np.ndarray) -> np.ndarray:
-    """A raw-parameter column (by :func:`layout.param_names` name) of the table at times t."""
-    j = layout.param_names().index(field)
-    col = list(zip(table.times, table.vectors()[:, j]))
-    return np.array([interp(col, float(tt)) for tt in np.atleast_1d(t)])
-
-
 def profile_run(controller: str, profile, base: Params, schedule: str = "none", x0=None):
     """(params at the first knot, KnotTable, closed-loop x0) of ``controller`` flying
     ``profile`` (a Profile or a dict of its tables) on ``base``, for the CLI and scenario files.
@@ -244,7 +237,7 @@ def profile_run(controller: str, profile, base: Params, schedule: str = "none", 
 
 def design_params_at(design: str, vehicle: Vehicle, grid: DesignGrid | None = None,
                      frozen_at: float | None = None):
-    """``V -> Params`` of a design, for the rate-bounded check (analysis/lpv_stability.py):
+    """``V -> Params`` of a design, for the rate-bounded check (analysis/lpv/lpv_stability.py):
     interpolated on ``grid`` (scheduled) or the design of ``frozen_at`` [m/s] (frozen), at
     ``vehicle`` with speed V."""
     if grid is None and frozen_at is None:

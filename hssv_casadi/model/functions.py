@@ -20,20 +20,26 @@ from . import cavity, closed_loop, vehicle
 from .coefficients import derive, derived_size, unpack
 
 
+#: The LADRC orders the compiled library is built for (BuildOptions.ladrc_order).
+BUILT_LADRC_ORDERS = (2,)
+
+
 @dataclass(frozen=True, kw_only=True)
 class BuildOptions:
     """Structural options: these, and only these, change the generated code."""
 
     ladrc_order: int = 2
-    """Relative order p of the LADRC (the LESO has p + 1 states)."""
+    """Relative order p of the LADRC (the LESO has p + 1 states). Only 2 is built: it is the
+    order of every shipped design and the only one the compiled loops are tested at (other
+    orders were once accepted here but never built or tested)."""
     sim_chunk: int = 100
     """Number of RK4 steps of the exported ``hssv_sim`` Function."""
 
     def __post_init__(self) -> None:
-        if isinstance(self.ladrc_order, bool) or not isinstance(self.ladrc_order, int) \
-                or not 1 <= self.ladrc_order <= 6:
+        if isinstance(self.ladrc_order, bool) or self.ladrc_order not in BUILT_LADRC_ORDERS:
             raise ParameterError("BuildOptions.ladrc_order", self.ladrc_order,
-                                 "an integer from 1 to 6")
+                                 f"one of {BUILT_LADRC_ORDERS} (the orders the library is "
+                                 f"built and tested for)")
         if isinstance(self.sim_chunk, bool) or not isinstance(self.sim_chunk, int) \
                 or self.sim_chunk < 1:
             raise ParameterError("BuildOptions.sim_chunk", self.sim_chunk, "an integer >= 1")

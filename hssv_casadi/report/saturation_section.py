@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
 
 from ..plotting import figures as plots
 from ..studies.saturation_checks import PROTOTYPE, TARGETS, SaturationStudy

@@ -21,11 +21,10 @@ import math
 
 import numpy as np
 
-from ..analysis.lpv.lpv_stability import (loop_family, loop_jacobians, max_certified_decay,
-                                          max_proved_decay)
+from ..analysis.lpv.lpv_stability import loop_jacobians, max_certified_decay
+from ..analysis.lpv.lpv_proof import loop_family, max_proved_decay
 from ..base.errors import ParameterError, SimulationDiverged
-from ..control.mpc.mpc_scheduled import (make_scheduled_controller, plant_table,
-                                         simulate_mpc_profile)
+from ..control.mpc.mpc_scheduled import make_scheduled_controller, simulate_mpc_profile
 from ..model.params import Actuators, Params, Reference, Vehicle
 from ..model.profiles import KnotTable, Profile
 from ..control.scheduling import DESIGNS, design_grid, design_params_at, schedule_table, trim_x0
@@ -123,7 +122,7 @@ def comparison(model, designs=DESIGNS, record_every: int = 10):
 MPC_WAYS = ("grid", "first", "frozen75")
 
 
-def _mpc_controller(prof, way: str):
+def mpc_controller(prof, way: str):
     return make_scheduled_controller(Params(actuators=Actuators(mode="limited")), prof,
                                      schedule="grid" if way == "grid" else "none",
                                      frozen_at=FROZEN_V if way == "frozen75" else None)
@@ -140,7 +139,7 @@ def mpc_run(model, scenario: str, way: str, record_every: int = 10):
     if way not in MPC_WAYS:
         raise ParameterError("way", way, f"one of {MPC_WAYS}")
     prof, _ = SCENARIOS[scenario]
-    ctl = _mpc_controller(prof, way)
+    ctl = mpc_controller(prof, way)
     div = None
     try:
         res = simulate_mpc_profile(ctl, t_final=T_FINAL, dt=DT, record_every=record_every,
@@ -162,37 +161,7 @@ def mpc_comparison(model, record_every: int = 10) -> dict:
             for sc in SCENARIOS for way in MPC_WAYS}
 
 
-def mpc_monte_carlo(model, n: int = 16, seed: int = 0) -> dict:
-    """{("mpc", scenario, way): summary} of the MPC's Monte Carlo: the plants of
-    :func:`mc_samples` (same seed: the first n of the state feedbacks' samples are not the
-    same draw unless n is theirs) flown by the nominal MPC, one run at a time on the compiled
-    loop (the MPC is not in the batch engine). Not in the report (about 2 s a run on a quiet
-    host); docs/envelope.md §3 gives its numbers."""
-    samples, rejected = mc_samples(n, seed)
-    out = {"n": n, "rejected_samples": rejected}
-    for sc in SCENARIOS:
-        prof, _ = SCENARIOS[sc]
-        for way in MPC_WAYS:
-            ctl = _mpc_controller(prof, way)
-            nominal = plant_table(ctl)
-            zf, div = [], 0
-            for f, fs in samples:
-                try:
-                    r = simulate_mpc_profile(ctl, table=_perturbed(nominal, f, fs),
-                                             t_final=T_FINAL, dt=DT, record_every=100,
-                                             model=model)
-                except SimulationDiverged:
-                    div += 1
-                    continue
-                zf.append(r.summary["final_depth_error_m"])   # against the profile's depth
-            out[("mpc", sc, way)] = {
-                "fraction_diverged": div / n,
-                "final_depth_error_p95_m": float(np.percentile(np.abs(zf), 95))
-                if zf else math.nan}
-    return out
-
-
-def _perturbed(table: KnotTable, factors: dict, sigma_factor: float) -> KnotTable:
+def perturbed_table(table: KnotTable, factors: dict, sigma_factor: float) -> KnotTable:
     rows = []
     for p in table.params:
         v = p.vehicle
@@ -235,7 +204,7 @@ def monte_carlo(batch, n: int = 200, seed: int = 0, designs=DESIGNS, threads: in
         for sc in SCENARIOS:
             for way in WAYS:
                 nominal = scenario_table(d, sc, way)
-                tables = [_perturbed(nominal, f, fs) for f, fs in samples]
+                tables = [perturbed_table(nominal, f, fs) for f, fs in samples]
                 x0 = np.array([trim_x0(t) for t in tables])
                 res = batch.run([t.params[0] for t in tables], x0=x0, t_final=T_FINAL, dt=DT,
                                 profile=tables, threads=threads, settling=False)
@@ -311,7 +280,7 @@ def lmi_rows() -> dict:
 
 
 def proved_row(at, breaks, gridded: float) -> dict:
-    """The decay proved on the whole interval for |V'| <= RATE (analysis/lpv_stability.py's
+    """The decay proved on the whole interval for |V'| <= RATE (analysis/lpv/lpv_proof.py's
     proof), bisected below the gridded one (a proof imposes the gridded LMI and more)."""
     r = max_proved_decay(loop_family(at, breaks), RATE, hi=gridded + PROOF_STEP, iters=6,
                          speeds=LMI_SPEEDS, max_cells=PROOF_MAX_CELLS)

@@ -8,7 +8,6 @@ when the generated C was edited, or when the library was compiled from other sou
 from __future__ import annotations
 
 import ctypes
-import json
 import os
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -34,7 +33,7 @@ _DEFAULT_DIR = repository_root() / "generated"
 
 _HSSV_OK, _HSSV_DIVERGED, _HSSV_STOPPED = 0, 1, 3
 #: Steps of one call of the C loop: a long run is cut into slices of this many steps (bitwise
-#: the results of one call, tests/test_interrupt.py), so that Ctrl-C (KeyboardInterrupt) is
+#: the results of one call, tests/system/test_interrupt.py), so that Ctrl-C (KeyboardInterrupt) is
 #: seen between two slices, within a bounded time (about 0.1 s), never only at the end.
 SLICE_STEPS = 1 << 18
 
@@ -235,9 +234,7 @@ class CompiledModel:
         if params.ladrc.order != self.options.ladrc_order:
             raise ParameterError("Ladrc.order", params.ladrc.order,
                                  f"{self.options.ladrc_order}, the order the library was built "
-                                 f"for "
-                                 f"(rebuild with `python codegen/generate.py --ladrc-order "
-                                 f"{params.ladrc.order}` and `make build`)")
+                                 f"for (the only order the compiled loops support)")
         p = params.to_vector()
         dt, n_steps = check_run(p, dt=dt, t_final=t_final, t0=t0,
                                 ladrc_order=self.options.ladrc_order)

@@ -41,7 +41,7 @@ from tqdm import tqdm
 from ..base import vectors as layout
 from ..control import scheduling
 from ..base.errors import ParameterError
-from ..base.files import atomic_write_bytes, atomic_write_json, jsonable
+from ..base.files import atomic_write_json, jsonable
 from ..model.params import Params
 from ..base import validation
 from ..model.profiles import KnotTable, Profile
@@ -53,7 +53,7 @@ from .editing import apply_sample, with_fields
 from ..control.mpc.mpc_loop import MpcOptions
 from .mpc_chunks import reference_mpc, run_mpc_chunk
 from .executor import check_main_guard, local_executor, retryable, shutdown_pool
-from .chunk_files import chunk_is_valid, chunk_path, npz_bytes, write_chunk
+from .chunk_files import chunk_is_valid, npz_bytes, write_chunk
 from .samplers import Grid, LatinHypercube, RandomUniform, check_count
 
 

@@ -30,15 +30,13 @@ corrected to make its polynomial identity exact and its smallest eigenvalue must
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import time
 from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
 
-from ...base.errors import LmiInfeasible, LmiSolverFailure, NotStabilising, ParameterError
+from ...base.errors import LmiInfeasible, LmiSolverFailure, ParameterError
 from . import saturation_lmi as sat
 from .sos import QuarticForms, certified_min_eig
 

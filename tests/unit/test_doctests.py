@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-PKG = Path(__file__).resolve().parent.parent / "hssv_casadi"
+PKG = Path(__file__).resolve().parents[2] / "hssv_casadi"
 MODULES = sorted(
     ".".join(p.relative_to(PKG.parent).with_suffix("").parts).removesuffix(".__init__")
     for p in PKG.rglob("*.py") if p.name != "__main__.py")  # __main__ runs the CLI on import

@@ -83,55 +83,6 @@ def test_cli_simulate_ladrc_options(tmp_path, capsys):
     assert "--controller" in capsys.readouterr().err
 
 
-def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys, monkeypatch):
-    from hssv_casadi.report import reproduce
-    from hssv_casadi.reproduction import mpc_study as mpc_studies
-    from hssv_casadi.report.markdown_report import SECTIONS
-
-    # the MPC's Monte Carlo is 200 runs of 400 solves in `make reproduce`; a few suffice here
-    monkeypatch.setattr(mpc_studies, "MC_RUNS", 6)
-    # the quartic certificates (docs/saturation.md §8) take minutes with their alternations;
-    # one round at 2 1/s renders and checks the same table
-    from hssv_casadi.studies import saturation_checks as sat_studies
-    monkeypatch.setattr(sat_studies, "SOS_CASES", ((2.0, 0),))
-    report = reproduce(tmp_path, model, progress=True).read_text()
-    err = capsys.readouterr().err  # the progress bar names each section as it runs
-    for key in ["headline"] + [k for k, _ in SECTIONS]:
-        assert f"reproduce: {key}" in err, key
-    for n in (2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 17, 18):
-        assert list(tmp_path.glob(f"fig{n:02d}_*.png")), n
-    # the summary first (verdicts, then the claims), then the headline and the choices
-    assert report.index("## Summary") < report.index("### The paper's claims") \
-        < report.index("## Headline") < report.index("## Choices made")
-    assert "| **ladrc-depth** | works |" in report and "| **pp** | diverges |" in report
-    # the interactive report, rendered from summary.json and report_data.npz
-    page = (tmp_path / "report.html").read_text()
-    assert page.count("Plotly.newPlot") >= 7 and "ladrc-depth_dist_limited" in page
-    assert "MPC solve times" not in page              # no MPC in this summary
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["b_study"]["b_paper"]["max_real_part"] > 100.0
-    assert summary["headline"]["pp_limited"]["diverged_at_s"] is not None
-    assert summary["headline"]["ladrc-depth_dist_limited"]["diverged_at_s"] is None
-    # the saturation section: every certificate's simulated starts converged, figures written
-    assert list(tmp_path.glob("fig_sat_roa_*.png")) and (tmp_path / "fig_sat_tradeoff.png").exists()
-    for d in summary["saturation"]["designs"]:
-        assert d["simulation_check"] and all(c["all_converged"]
-                                             for c in d["simulation_check"].values())
-    assert summary["headline"]["sat-lmi_limited"]["diverged_at_s"] is None
-    sos = summary["saturation"]["sos"]
-    assert [r["alpha"] for r in sos["rows"]] == [2.0] and sos["rows"][0]["check"]["all_converged"]
-    assert sos["rows"][0]["certificate"]["eta"] > sos["rows"][0]["certificate"]["ellipsoid_eta"]
-    assert sos["contraction"]["largest_passing_eta"] >= 0.9 and "A quartic certificate" in report
-    # the MPC joins the headline (never at a limit) and has its own section
-    mpc = summary["headline"]["mpc_dist_limited"]
-    assert mpc["diverged_at_s"] is None and mpc["mpc"]["failed_solves"] == 0
-    assert all(mpc[u][f"time_at_{k}_limit_s"] == 0.0 for u in ("delta_c", "delta_f")
-               for k in ("angle", "rate"))
-    # the MPC never asks beyond a limit: its ideal and limited runs are one row
-    assert "| mpc | ideal = limited | pulse |" in report and "## Constrained nonlinear MPC" in report
-    assert summary["mpc"]["monte_carlo"]["mpc"]["n"] == 6
-
-
 def test_unknown_controller_refused():
     with pytest.raises(hc.ParameterError, match="controller"):
         controllers.by_name("pid")

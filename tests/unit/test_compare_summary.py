@@ -6,7 +6,7 @@ import importlib.util
 from pathlib import Path
 
 _spec = importlib.util.spec_from_file_location(
-    "compare_summary", Path(__file__).resolve().parent.parent / "benchmarks" / "compare_summary.py")
+    "compare_summary", Path(__file__).resolve().parents[2] / "benchmarks" / "compare_summary.py")
 cs = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(cs)
 

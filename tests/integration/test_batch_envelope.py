@@ -4,7 +4,7 @@ and metrics are bit for bit those of the single run (``simulate`` with the same 
 ``summarize``), the vector widths bit for bit the scalar engine, threads change nothing, and
 the combinations that are not built are refused by name before any work.
 
-Tolerance: none (as tests/test_batch.py): the batch calls the same generated steps with the
+Tolerance: none (as tests/integration/test_batch.py): the batch calls the same generated steps with the
 same arguments in the same order as the single-run loops, so a difference is a bug.
 """
 

@@ -17,7 +17,7 @@ from hssv_casadi.sweeps.collect import collect
 from hssv_casadi.sweeps.sweep_files import load_config
 from hssv_casadi.sweeps.editing import apply_sample
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _small(tmp_path, kind="mpc", extra_mpc="") -> Path:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CLI = ROOT / "hssv_casadi" / "cli"
 
 #: (module under hssv_casadi, names cli/ may import from it; "*" any) and why.
@@ -97,7 +97,7 @@ def _is_work(mod: str, name: str) -> bool:
 
 def bad_imports(src: str, path: Path) -> list[str]:
     return [f"{path.name}: imports {name} from hssv_casadi.{mod} (not in ALLOWED of "
-            f"tests/test_cli_thin.py: work goes through jobs/)"
+            f"tests/unit/test_cli_thin.py: work goes through jobs/)"
             for mod, name, _ in _imports(src, path) if not _allowed(mod, name)]
 
 

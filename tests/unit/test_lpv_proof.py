@@ -10,8 +10,8 @@ from scipy.integrate import solve_ivp
 
 import hssv_casadi as hc
 from hssv_casadi.analysis.lpv.interval import enclose
-from hssv_casadi.analysis.lpv.lpv_stability import (family_from_expression, loop_family,
-                                                    prove_rate_bounded, rate_bounded_lyapunov)
+from hssv_casadi.analysis.lpv.lpv_stability import rate_bounded_lyapunov
+from hssv_casadi.analysis.lpv.lpv_proof import family_from_expression, loop_family, prove_rate_bounded
 from hssv_casadi.base.errors import NoEnclosure, ParameterError
 from hssv_casadi.model.profiles import Profile
 from hssv_casadi.control.scheduling import design_grid, design_params_at

@@ -141,7 +141,7 @@ def test_located_memory_across_a_pulse_in_contact(model):
 
 def test_located_memory_against_method_of_steps(model, method_of_steps):
     """The located memory loop converges to the independent solution of the delay equation
-    (tests/test_cavity_memory.py) at fourth order: 5.4e-9 and 3.7e-10 of max |z| at
+    (tests/integration/test_cavity_memory.py) at fourth order: 5.4e-9 and 3.7e-10 of max |z| at
     dt = 2.5e-4 and 1.25e-4, where the plain memory loop is at 6.8e-7 and 9.6e-8."""
     p = hc.Params(K=controllers.pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
     x0 = np.zeros(9)

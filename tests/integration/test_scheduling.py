@@ -165,8 +165,7 @@ def test_sat_lmi_scheduled_loop_passes_the_rate_bounded_lmi():
     interpolated K) has a parameter-dependent Lyapunov function for |dV/dt| <= 10 m/s^2 with
     decay 1.5 1/s over 50..100 m/s but not for 1000 m/s^2; no single P for all speeds exists
     for it even without decay (a rate-free quadratic test would not certify it)."""
-    from hssv_casadi.analysis.lpv.lpv_stability import (loop_jacobians, max_certified_decay,
-                                                        rate_bounded_lyapunov)
+    from hssv_casadi.analysis.lpv.lpv_stability import loop_jacobians, max_certified_decay, rate_bounded_lyapunov
     from hssv_casadi.control.scheduling import design_params_at
 
     veh = hc.Vehicle()

@@ -168,7 +168,7 @@ def test_build_options_builds_or_refuses_cleanly(order, chunk):
     except Exception as exc:  # noqa: BLE001
         assert isinstance(exc, (OWN, ValueError)), f"{type(exc).__name__}: {exc}"
         return
-    assert isinstance(o.ladrc_order, int) and 1 <= o.ladrc_order <= 6
+    assert o.ladrc_order == 2 and not isinstance(o.ladrc_order, bool)
     assert isinstance(o.sim_chunk, int) and o.sim_chunk >= 1
 
 

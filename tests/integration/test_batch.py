@@ -196,7 +196,7 @@ def test_translator_refuses_unknown_statements():
     import sys
     from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "codegen"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "codegen"))
     import simd_translate as tr
 
     c = ("CASADI_SYMBOL_EXPORT int f(const casadi_real** arg, casadi_real** res, casadi_int* iw,"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 PKG = ROOT / "hssv_casadi"
 
 #: The layers, lowest first, read from the table of docs/architecture.md ("Layers"): each row

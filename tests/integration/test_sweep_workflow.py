@@ -20,7 +20,7 @@ from hssv_casadi.studies import roa_maps
 from hssv_casadi.sweeps.sweep_files import CONTROLLER_KINDS, load_config
 from hssv_casadi.sweeps.export import export_csv
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 HEAD = """
 [sweep]

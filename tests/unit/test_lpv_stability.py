@@ -9,8 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.lpv.lpv_stability import (loop_jacobians, max_certified_decay,
-                                                    rate_bounded_lyapunov)
+from hssv_casadi.analysis.lpv.lpv_stability import loop_jacobians, max_certified_decay, rate_bounded_lyapunov
 from hssv_casadi.model.profiles import Profile
 from hssv_casadi.control.scheduling import design_grid, design_params_at
 
