@@ -32,7 +32,7 @@ def lyapunov_baseline(loop):
     """The plain Lyapunov LMI of the same loop, same scaling as the certificate's."""
     import cvxpy as cp
 
-    from hssv_casadi.analysis.saturation.saturation_lmi.saturation_lmi import state_scales
+    from hssv_casadi.analysis.saturation.saturation_lmi import state_scales
 
     D = state_scales(loop.state_names)
     A = loop.A * D[None, :] / D[:, None]
@@ -52,8 +52,8 @@ def main() -> int:
     a = ap.parse_args()
     warnings.filterwarnings("ignore")
     from hssv_casadi.studies import saturation_checks as sc
-    from hssv_casadi.analysis.saturation.saturation_lmi import saturation_lmi as sat
-    from hssv_casadi.analysis.saturation.saturation_lmi.saturation_synthesis import synthesize
+    from hssv_casadi.analysis.saturation import saturation_lmi as sat
+    from hssv_casadi.analysis.saturation.saturation_synthesis import synthesize
 
     print(f"{'case':26s} {'solve p50':>9s} {'p95':>7s} {'max':>7s} {'call p50':>9s} "
           f"{'baseline':>9s} {'ratio':>6s}  [s]")
@@ -81,7 +81,7 @@ def main() -> int:
     # the quartic SOS certificate (docs/saturation.md §8), one round (no alternation), against
     # the quadratic axes certificate of the same loop (its start) in turn
     from hssv_casadi.control import controllers
-    from hssv_casadi.analysis.saturation.saturation_lmi.saturation_sos import certify_sos
+    from hssv_casadi.analysis.saturation.saturation_sos import certify_sos
     loop = sat.saturated_loop(controllers.saturation_lmi().params(), name="sat-lmi")
     solve, call, base = [], [], []
     for _ in range(max(2, a.reps // 5)):

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.lure.lure import riccati_roa as roa
+from hssv_casadi.analysis.lure import riccati_roa as roa
 from hssv_casadi.studies import roa_checks
-from hssv_casadi.analysis.lure.lure.circle import (SectorError, circle_criterion, largest_interval,
+from hssv_casadi.analysis.lure.circle import (SectorError, circle_criterion, largest_interval,
                                               nyquist, sector)
 from hssv_casadi.analysis.linear.linearize import plant_jacobians
-from hssv_casadi.analysis.lure.lure.lure import LureSystem, lure_system, planing_column, transfer
+from hssv_casadi.analysis.lure.lure import LureSystem, lure_system, planing_column, transfer
 from hssv_casadi.model.functions import build
 from hssv_casadi.model.reference_python import PythonClosedLoop
 from hssv_casadi.control.controllers import pole_placement_gain

@@ -13,8 +13,8 @@ import pytest
 
 import hssv_casadi as hc
 from hssv_casadi.control import controllers
-from hssv_casadi.analysis.saturation.saturation_lmi import saturation_lmi as sat
-from hssv_casadi.analysis.saturation.saturation_lmi import saturation_synthesis as syn
+from hssv_casadi.analysis.saturation import saturation_lmi as sat
+from hssv_casadi.analysis.saturation import saturation_synthesis as syn
 from hssv_casadi.analysis.linear.trim import trim
 from hssv_casadi.cli import main
 from hssv_casadi.studies import saturation_checks as chk

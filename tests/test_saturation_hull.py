@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from hssv_casadi.control import controllers
-from hssv_casadi.analysis.saturation.saturation_lmi import saturation_lmi as sat
-from hssv_casadi.analysis.saturation.saturation_lmi import saturation_hull as sh
+from hssv_casadi.analysis.saturation import saturation_lmi as sat
+from hssv_casadi.analysis.saturation import saturation_hull as sh
 from hssv_casadi.cli import main
 from hssv_casadi.base.errors import (CertificateBug, LmiSolverFailure, NotStabilising,
                                      ParameterError)

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from hssv_casadi.control import controllers
-from hssv_casadi.analysis.saturation.saturation_lmi import saturation_lmi as sat
-from hssv_casadi.analysis.saturation.saturation_lmi import saturation_sos as ss
-from hssv_casadi.analysis.saturation.saturation_lmi.sos import QuarticForms, certified_min_eig
+from hssv_casadi.analysis.saturation import saturation_lmi as sat
+from hssv_casadi.analysis.saturation import saturation_sos as ss
+from hssv_casadi.analysis.saturation.sos import QuarticForms, certified_min_eig
 from hssv_casadi.cli import main
 from hssv_casadi.base.errors import CertificateBug, LmiSolverFailure, ParameterError
 from hssv_casadi.studies import saturation_checks as chk

@@ -137,7 +137,7 @@ def test_sat_lmi_is_scheduled_on_its_node_syntheses(model):
     holds that node's own LMI synthesis (K about that node's trim, delta_ff = the trim) and
     the trim; decelerating, the design of 100 m/s flown unchanged is left metres off (its
     depth gain is small, the 50 m/s trim far from the 100 m/s one), the scheduled one not."""
-    from hssv_casadi.analysis.saturation.saturation_lmi.saturation_synthesis import synthesize
+    from hssv_casadi.analysis.saturation.saturation_synthesis import synthesize
     from hssv_casadi.analysis.linear.trim import trim
 
     base = hc.Params(actuators=hc.Actuators(mode="limited"))

@@ -457,7 +457,7 @@ def saturation_slice_figure(study, title: str):
 
 def saturation_tradeoff_figure(rows_, title="Certified region vs decay rate (synthesis)"):
     """Certified intercepts against the decay-rate floor (rows of
-    :func:`hssv_casadi.analysis.saturation.saturation_lmi.saturation_synthesis.tradeoff`), the targets dashed."""
+    :func:`hssv_casadi.analysis.saturation.saturation_synthesis.tradeoff`), the targets dashed."""
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     ok = [r for r in rows_ if "intercepts" in r]
     al = [r["alpha"] for r in ok]

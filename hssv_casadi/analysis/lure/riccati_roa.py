@@ -350,7 +350,7 @@ def roa_estimate(lure: LureSystem, y_max: float, *, beta: float | None = None,
     lure : LureSystem (its A Hurwitz)
     y_max : half-width of the interval of y = w - w_eq where the sector is used [m/s]
     beta : sector bound; default the smallest valid one on |y| <= y_max
-        (:func:`hssv_casadi.analysis.lure.lure.circle.sector`); a given beta must be at least that
+        (:func:`hssv_casadi.analysis.lure.circle.sector`); a given beta must be at least that
     eps : decay rate of Eq. 36; default: the one maximising the ellipsoid's volume over
         (0, eps_limit) (``n_eps`` log-spaced trials, then bounded Brent around the best)
 
