@@ -101,11 +101,14 @@ reproduce: build
 
 figures: reproduce
 
+# Every benchmark runs, even after one misses a target (its exit status); the missed ones are
+# named at the end and make bench fails then. tests/integration/test_benchmarks.py runs each
+# script with --smoke (a tiny size, numbers unchecked) so that none can rot.
+BENCHES := benchmarks/bench_step.py benchmarks/bench_batch.py benchmarks/bench_work_precision.py \
+           benchmarks/bench_mpc.py benchmarks/bench_lmi.py
 bench: build
-	$(PY) benchmarks/bench_step.py
-	$(PY) benchmarks/bench_batch.py
-	$(PY) benchmarks/bench_work_precision.py
-	$(PY) benchmarks/bench_mpc.py
+	@missed=""; for b in $(BENCHES); do echo "== $$b"; $(PY) $$b || missed="$$missed $$b"; done; \
+	if [ -n "$$missed" ]; then echo "make bench: missed a target or failed:$$missed"; exit 1; fi
 
 # The long fuzz run (make test runs the short property tests): hypothesis over every public
 # entry point, each input counted as ran / refused / bad (benchmarks/fuzz_entry_points.py).

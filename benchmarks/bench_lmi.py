@@ -49,7 +49,10 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--reps", type=int, default=10)
     ap.add_argument("--no-cli", action="store_true")
+    ap.add_argument("--smoke", action="store_true", help="a tiny size, every row once, targets unchecked (the test suite runs this); the quartic SOS row, 26 s a solve, is skipped: tests/integration/test_saturation_sos.py runs it)")
     a = ap.parse_args()
+    if a.smoke:
+        a.reps, a.no_cli = 1, True
     warnings.filterwarnings("ignore")
     from hssv_casadi.studies import saturation_checks as sc
     from hssv_casadi.analysis.saturation import saturation_lmi as sat
@@ -70,7 +73,7 @@ def main() -> int:
               f"{_pct(solve, .95):7.3f} {max(solve):7.3f} {statistics.median(call):9.3f} "
               f"{statistics.median(base):9.3f} {statistics.median(ratios):6.2f}")
     solve, call = [], []
-    for _ in range(max(3, a.reps // 2)):
+    for _ in range(1 if a.smoke else max(3, a.reps // 2)):
         t = time.perf_counter()
         r = synthesize(alpha=2.0, objective="box")
         call.append(time.perf_counter() - t)
@@ -84,13 +87,16 @@ def main() -> int:
     from hssv_casadi.analysis.saturation.saturation_sos import certify_sos
     loop = sat.saturated_loop(controllers.saturation_lmi().params(), name="sat-lmi")
     solve, call, base = [], [], []
-    for _ in range(max(2, a.reps // 5)):
+    for _ in range(0 if a.smoke else max(2, a.reps // 5)):
         t = time.perf_counter()
         q = certify_sos(loop, alpha=2.0, iterations=0)
         call.append(time.perf_counter() - t)
         solve.append(q.solve_time_s)
         base.append(sat.certify(loop, objective="axes", alpha=2.0).solve_time_s)
     ratios = [s / b for s, b in zip(solve, base)]
+    if a.smoke:
+        print("sos quartic: skipped (--smoke)")
+        return 0
     print(f"{'sos quartic, sat-lmi':26s} {statistics.median(solve):9.3f} "
           f"{_pct(solve, .95):7.3f} {max(solve):7.3f} {statistics.median(call):9.3f} "
           f"{statistics.median(base):9.3f} {statistics.median(ratios):6.1f}"

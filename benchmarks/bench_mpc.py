@@ -132,7 +132,10 @@ def main(argv=None) -> int:
     ap.add_argument("--horizon", type=int, default=20)
     ap.add_argument("--t-final", type=float, default=2.0)
     ap.add_argument("--json", help="write the numbers here")
+    ap.add_argument("--smoke", action="store_true", help="a tiny size, every row once, targets unchecked (the test suite runs this)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.rounds, args.horizon, args.t_final = 1, 5, 0.02
     model = hc.load_compiled()
     ctls, have_dompc = approaches(args.horizon)
     times = {k: [] for k in ctls}

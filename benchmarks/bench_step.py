@@ -37,7 +37,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=9, help="rounds (every approach once a "
                     "round, the compiled loop best of 5)")
     ap.add_argument("--json", help="also write the table as JSON here")
+    ap.add_argument("--smoke", action="store_true", help="a tiny size, every row once, targets unchecked (the test suite runs this)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.repeat = 1
 
     model = hc.load_compiled()
     params = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
@@ -124,7 +127,7 @@ def main(argv=None) -> int:
 
         atomic_write_json(args.json, {"rows": table, "targets": dict(checks),
                                       "clock_ghz": ghz})
-    return 0 if all(ok for _, ok in checks) else 1
+    return 0 if args.smoke or all(ok for _, ok in checks) else 1
 
 
 if __name__ == "__main__":

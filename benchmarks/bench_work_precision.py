@@ -41,13 +41,19 @@ def main(argv=None) -> int:
     ap.add_argument("--memory-only", action="store_true",
                     help="only the case with the cavity memory")
     ap.add_argument("--json", help="write the measurements to this file")
+    ap.add_argument("--smoke", action="store_true", help="a tiny size, every row once, targets unchecked (the test suite runs this)")
     args = ap.parse_args(argv)
     model = hc.load_compiled()
-    repeat = 1 if args.quick else 3
+    repeat = 1 if args.quick or args.smoke else 3
     dts = RK4_DTS[::2] if args.quick else RK4_DTS
     tols = TOLS[::2] if args.quick else TOLS
+    if args.smoke:
+        dts, tols = [d for d in RK4_DTS if d <= 1e-3][:1], TOLS[:2]
     result = {}
-    for name, (params, x0) in ({} if args.memory_only else cases()).items():
+    all_cases = {} if args.memory_only else cases()
+    if args.smoke:
+        all_cases = dict(list(all_cases.items())[:1])
+    for name, (params, x0) in all_cases.items():
         zref = reference(params, x0)
         _, zfine = compiled_rk4(model, params, x0, 1e-6, 1)
         rows = {"compiled RK4": [], "compiled RK4 located": [], "scipy RK45": [], "scipy DOP853": [], "scipy LSODA": [],

@@ -20,7 +20,8 @@ from hssv_casadi.reproduction import envelope_study as E
 from hssv_casadi.base.errors import SimulationDiverged
 
 
-def mpc_monte_carlo(model, n: int = 16, seed: int = 0) -> dict:
+def mpc_monte_carlo(model, n: int = 16, seed: int = 0, scenarios=None, ways=None,
+                    t_final: float = E.T_FINAL) -> dict:
     """{("mpc", scenario, way): summary} of the MPC's Monte Carlo: the plants of
     :func:`mc_samples` (same seed: the first n of the state feedbacks' samples are not the
     same draw unless n is theirs) flown by the nominal MPC, one run at a time on the compiled
@@ -28,16 +29,16 @@ def mpc_monte_carlo(model, n: int = 16, seed: int = 0) -> dict:
     host); docs/envelope.md §3 gives its numbers."""
     samples, rejected = E.mc_samples(n, seed)
     out = {"n": n, "rejected_samples": rejected}
-    for sc in E.SCENARIOS:
+    for sc in scenarios or E.SCENARIOS:
         prof, _ = E.SCENARIOS[sc]
-        for way in E.MPC_WAYS:
+        for way in ways or E.MPC_WAYS:
             ctl = E.mpc_controller(prof, way)
             nominal = plant_table(ctl)
             zf, div = [], 0
             for f, fs in samples:
                 try:
                     r = simulate_mpc_profile(ctl, table=E.perturbed_table(nominal, f, fs),
-                                             t_final=E.T_FINAL, dt=E.DT, record_every=100,
+                                             t_final=t_final, dt=E.DT, record_every=100,
                                              model=model)
                 except SimulationDiverged:
                     div += 1
@@ -55,8 +56,13 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=16)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--smoke", action="store_true", help="a tiny size, every row once, targets unchecked (the test suite runs this): one plant, one scenario and way, 0.2 s)")
     args = ap.parse_args(argv)
-    out = mpc_monte_carlo(hc.load_compiled(), n=args.n, seed=args.seed)
+    kw = {}
+    if args.smoke:
+        args.n = 1
+        kw = {"scenarios": list(E.SCENARIOS)[:1], "ways": E.MPC_WAYS[:1], "t_final": 0.2}
+    out = mpc_monte_carlo(hc.load_compiled(), n=args.n, seed=args.seed, **kw)
     rows = {" ".join(k) if isinstance(k, tuple) else k: v for k, v in out.items()}
     print(json.dumps(jsonable(rows), indent=1))
     if args.json:

@@ -18,6 +18,7 @@ from ..jobs.linearize_job import linearize_at
 from ..jobs.simulate_job import simulate_scenario
 from ..model.params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
 from ..report import reproduce
+from ..reproduction.sizes import SIZES
 from ..scenarios.scenario_files import load_scenario
 from ..scenarios.paper_runs import Scenario
 from . import mpc_options as mpc_cli
@@ -155,7 +156,7 @@ def cmd_linearize(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    folder = reproduce(args.out).parent
+    folder = reproduce(args.out, size=SIZES[args.size]).parent
     files = [f for f in ("report.md", "report.html", "summary.json", "report_data.npz")
              if (folder / f).is_file()]
     n_png = len(list(folder.glob("*.png")))
@@ -242,4 +243,7 @@ def register(sub) -> None:
     r = sub.add_parser("reproduce", help="the paper's scenarios: figures, tables, report")
     r.add_argument("--out", default="results", help="folder for report.md, summary.json, "
                                                      "the figures and the sweeps")
+    r.add_argument("--size", choices=sorted(SIZES), default="full",
+                   help="full: the report's studies; quick: the same code on a few cases and "
+                        "samples (minutes), its numbers not the report's")
     r.set_defaults(func=cmd_reproduce)

@@ -24,6 +24,7 @@ from ..scenarios.paper_runs import DISTURBANCE, SIN_REFERENCE, STEP_REFERENCE
 from ..reproduction.paper_scenarios import (BStudy, HeadlineStudy, LadrcFiguresStudy, LesoStudy,
                                             PolePlacementStudy)
 from ..reproduction.compute import SweepsStudy, compute_all
+from ..reproduction.sizes import FULL, StudySize
 from ..studies.roa_study import RoaStudy
 from ..studies.roa_maps import attracted
 from .report_data import MC_PEAK_COLUMNS, ReportData
@@ -474,16 +475,19 @@ SECTIONS = [
 _KEEPS_DATA = ("roa", "sweeps")
 
 
-def reproduce(out: str | Path, model=None, progress: bool | None = None) -> Path:
+def reproduce(out: str | Path, model=None, progress: bool | None = None,
+              size: StudySize = FULL) -> Path:
     """Compute every study (studies/), then render every section from its result object
     (report/); write figures, ``summary.json``, ``report_data.npz``, ``report.md`` and the
     interactive ``report.html`` (rendered from the two data files alone). ``progress``: a bar
-    on stderr naming the step that runs (default: when stderr is a terminal)."""
+    on stderr naming the step that runs (default: when stderr is a terminal). ``size``: the
+    studies' size (:data:`hssv_casadi.reproduction.sizes.FULL`, the report's, or ``QUICK``),
+    recorded as ``summary["study_size"]``."""
     matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     shown = sys.stderr.isatty() if progress is None else bool(progress)
-    studies = compute_all(out, model, progress=shown)  # every simulation, before rendering
+    studies = compute_all(out, model, progress=shown, size=size)  # every simulation, before rendering
     missing = [key for key, _ in SECTIONS if key not in studies]
     if missing:
         raise HssvError(f"report sections {missing} have no computed study: add their compute "
@@ -504,9 +508,15 @@ def reproduce(out: str | Path, model=None, progress: bool | None = None) -> Path
         summary[key] = s
         bar.update()
     bar.set_description("reproduce: report files")
+    summary["study_size"] = size.name
+    quick = [] if size.name == "full" else [
+        f"**Study size: {size.name}.** Every study ran on a few cases, starts and samples "
+        f"(`hssv reproduce --size {size.name}`): the numbers below check the code, they are "
+        f"not the report's (`make reproduce`).", ""]
     report = "\n".join([
         "# hssv_casadi: the paper's simulations (Bai & Song 2022)",
         "",
+        *quick,
         "An interactive version of this report, with zoomable time histories, is "
         "[report.html](report.html) (one self-contained file).",
         "",

@@ -15,7 +15,7 @@ from tqdm import tqdm
 from ..analysis.lure.circle import circle_criterion, largest_interval, sector
 from ..analysis.lure.lure import lure_system
 from ..analysis.lure.riccati_roa import roa_estimate
-from ..base.errors import NoStabilisingSolution
+from ..base.errors import NoStabilisingSolution, ParameterError
 from ..runtime import load_compiled
 from ..runtime.batch import load_batch
 from .design_study import design_study
@@ -27,6 +27,7 @@ from ..studies.roa_study import WIDE_FRACTION
 from ..studies.roa_study import study as roa_study
 from ..studies.saturation_checks import saturation_study
 from .shipped_sweeps import ShippedStudies, default_controllers, run_shipped_studies
+from .sizes import FULL, StudySize
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,7 @@ class SweepsStudy:
     ellipses: dict               # label -> (P2, level, centre) in the (z, w) plane
 
 
-def sweeps_study(model, out) -> SweepsStudy:
+def sweeps_study(model, out, size: StudySize = FULL) -> SweepsStudy:
     """The batch studies (ROA maps, Monte Carlo) into ``out/sweeps``, with a cut through the
     Riccati estimate of the pole-placement loop (6 states: plant + servos, transom injection,
     the "wide" y_max) for its ideal-servo map."""
@@ -61,37 +62,44 @@ def sweeps_study(model, out) -> SweepsStudy:
     # output, so the studies start them afresh rather than resume them. They run on the
     # batch library next to ``model`` (the same build).
     studies = run_shipped_studies(folder, default_controllers(), library_dir=model.directory,
-                                  fresh=True)
+                                  fresh=True, n_mc=size.sweep_mc, grid=size.sweep_grid)
     return SweepsStudy(studies, folder, ellipses)
 
 
-#: The report's studies in the order they run: (section key, compute(model, out)). The
+#: The report's studies in the order they run: (section key, compute(model, out, size)). The
 #: headline first, then the sections in the paper's order (report.reproduction.SECTIONS
 #: renders them in the same order, under the same keys).
 STUDIES = [
-    ("headline", lambda model, out: headline_study(model)),
-    ("design", lambda model, out: design_study(model)),
-    ("pole_placement", lambda model, out: pole_placement_study(model)),
-    ("roa", lambda model, out: roa_study(model)),
-    ("saturation", lambda model, out: saturation_study(model)),
-    ("b_study", lambda model, out: b_study(model)),
-    ("leso", lambda model, out: leso_study(model)),
-    ("ladrc_figures", lambda model, out: ladrc_figures_study(model)),
+    ("headline", lambda model, out, size: headline_study(model)),
+    ("design", lambda model, out, size: design_study(model, n_samples=size.robustness_samples)),
+    ("pole_placement", lambda model, out, size: pole_placement_study(model)),
+    ("roa", lambda model, out, size: roa_study(model, n_inside=size.roa_samples,
+                                               n_boundary=size.roa_samples,
+                                               grid_n=size.roa_grid)),
+    ("saturation", lambda model, out, size: saturation_study(model, size.saturation)),
+    ("b_study", lambda model, out, size: b_study(model)),
+    ("leso", lambda model, out, size: leso_study(model)),
+    ("ladrc_figures", lambda model, out, size: ladrc_figures_study(model)),
     ("sweeps", sweeps_study),
-    ("envelope", lambda model, out: envelope_all(model, load_batch(model.directory))),
-    ("mpc", lambda model, out: mpc_study(model)),
+    ("envelope", lambda model, out, size: envelope_all(
+        model, load_batch(model.directory), n_mc=size.envelope_mc,
+        n_mc_sat_lmi=size.envelope_mc_sat_lmi, n_memory_mc=size.sweep_mc)),
+    ("mpc", lambda model, out, size: mpc_study(model, mc_runs=size.mpc_mc_runs)),
 ]
 
 
-def compute_all(out, model=None, progress: bool = False) -> dict:
+def compute_all(out, model=None, progress: bool = False, size: StudySize = FULL) -> dict:
     """{section key: result object} of every study of the report, on ``model`` (the default
-    library if None; the sweeps on its batch library); the sweeps' chunk files go into
-    ``out/sweeps``. ``progress``: a bar on stderr naming the study that runs."""
+    library if None; the sweeps on its batch library), each of ``size`` (:data:`.sizes.FULL`
+    or :data:`.sizes.QUICK`); the sweeps' chunk files go into ``out/sweeps``. ``progress``:
+    a bar on stderr naming the study that runs."""
+    if not isinstance(size, StudySize):
+        raise ParameterError("size", size, "a StudySize (reproduction.sizes.FULL or QUICK)")
     model = model or load_compiled()
     done = {}
     with tqdm(total=len(STUDIES), unit="study", disable=not progress, file=sys.stderr) as bar:
         for key, compute in STUDIES:
             bar.set_description(f"reproduce: {key}")
-            done[key] = compute(model, out)
+            done[key] = compute(model, out, size)
             bar.update()
     return done

@@ -309,25 +309,27 @@ def work_precision_small(model) -> tuple[str, dict]:
     return name, pts
 
 
-def memory_rows(model, batch) -> dict:
+def memory_rows(model, batch, n_mc: int = 1000) -> dict:
     """The cavity memory on and off for the shipped controllers (studies.memory)."""
     margins, mc = {}, {}
     for name, p in default_controllers().items():
         margins[name] = M.pulse_margins(model, p)
-        mc[name] = M.monte_carlo(batch, p)
+        mc[name] = M.monte_carlo(batch, p, n=n_mc)
     return {"pulse": margins, "monte_carlo": mc}
 
 
-def run_all(model, batch) -> dict:
+def run_all(model, batch, *, n_mc: int = N_MC, n_mc_sat_lmi: int = N_MC_SAT_LMI,
+            n_memory_mc: int = 1000) -> dict:
     """Every envelope study of the report: comparison (and its runs; the MPC's rows too),
-    Monte Carlo, LMI, work-precision, cavity memory."""
+    Monte Carlo (``n_mc`` plants, ``n_mc_sat_lmi`` for sat-lmi), LMI, work-precision, cavity
+    memory (its Monte Carlo ``n_memory_mc`` plants)."""
     table, runs = comparison(model)
     table.update(mpc_comparison(model))
     figures = {(d, sc): figure_data(runs, d, sc) for d in DESIGNS for sc in SCENARIOS}
-    mc = monte_carlo(batch, n=N_MC, designs=tuple(d for d in DESIGNS if d != "sat-lmi"))
-    sat = monte_carlo(batch, n=N_MC_SAT_LMI, designs=("sat-lmi",))
+    mc = monte_carlo(batch, n=n_mc, designs=tuple(d for d in DESIGNS if d != "sat-lmi"))
+    sat = monte_carlo(batch, n=n_mc_sat_lmi, designs=("sat-lmi",))
     mc.update({k: v for k, v in sat.items() if isinstance(k, tuple)})
     mc["rejected_samples"] += sat["rejected_samples"]
     return {"table": table, "figures": figures, "mc": mc,
             "lmi": lmi_rows(), "wp": work_precision_small(model),
-            "memory": memory_rows(model, batch)}
+            "memory": memory_rows(model, batch, n_mc=n_memory_mc)}

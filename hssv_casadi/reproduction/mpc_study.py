@@ -289,11 +289,12 @@ class MpcStudy:
     variants: tuple
 
 
-def mpc_study(model, speeds=(60.0, 90.0)) -> MpcStudy:
+def mpc_study(model, speeds=(60.0, 90.0), mc_runs: int = MC_RUNS) -> MpcStudy:
+    """Every MPC study of the report; ``mc_runs`` plants in its Monte Carlo."""
     table = scenario_table(model)
     return MpcStudy(headline=headline_runs(model), robustness=robustness_runs(model, speeds),
                     speeds=tuple(speeds), scenarios=table, comparison=comparison(table),
-                    monte_carlo=monte_carlo(model), timing=timing_summary(table),
+                    monte_carlo=monte_carlo(model, n=mc_runs), timing=timing_summary(table),
                     shipped=tuple(c.name for c in shipped_designs()),
                     variants=tuple(VARIANTS))
 

@@ -376,6 +376,34 @@ SOS_CASES = ((2.0, 3), (1.6, 0))
 AW_DEPTH_OFFSETS = (0.2, 0.5, 1.0, 2.0, 3.0, 4.0)
 
 
+@dataclass(frozen=True, kw_only=True)
+class SaturationSize:
+    """How large :func:`saturation_study` is: the defaults are ``make reproduce``'s; a quick
+    size (tests) runs the same code on fewer cases, starts and grid points. Every case list
+    keeps its first entries, which the report's rows refer to."""
+
+    n_samples: int = 100
+    """Simulated starts inside each certificate, and again on 0.99 x its boundary."""
+    grid: int = REPORT_GRID
+    scan: int = REPORT_SCAN
+    synthesis_cases: tuple = SYNTHESIS_CASES
+    tradeoff_alphas: tuple = TRADEOFF_ALPHAS
+    hull_cases: tuple = HULL_CASES
+    sos_cases: tuple = SOS_CASES
+    contraction_etas: tuple = CONTRACTION_ETAS
+
+    def __post_init__(self) -> None:
+        for name in ("n_samples", "grid", "scan"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ParameterError(f"SaturationSize.{name}", v, "an integer >= 1")
+        labels = [c[0] for c in self.synthesis_cases]
+        need = [c[0] for c in SYNTHESIS_CASES[:4]]
+        if labels[:4] != need:
+            raise ParameterError("SaturationSize.synthesis_cases", labels,
+                                 f"starting with {need} (the report's rows)")
+
+
 @dataclass
 class SaturationStudy:
     """Everything the report's saturation section shows."""
@@ -389,17 +417,19 @@ class SaturationStudy:
     sos: dict | None = None    # {rows: [{alpha, certificate, check}], contraction (alpha 2)}
 
 
-def saturation_study(model=None) -> SaturationStudy:
+def saturation_study(model=None, size: SaturationSize | None = None) -> SaturationStudy:
     """Certificates of every shipped design, the synthesised ones and the LADRC with and
     without anti-windup, each checked by simulation (a failure raises CertificateBug), their
-    empirical regions, the syntheses against the targets and the trade-off curve."""
+    empirical regions, the syntheses against the targets and the trade-off curve; ``size``
+    (default ``make reproduce``'s) how many cases, starts and grid points."""
+    size = size or SaturationSize()
     t0 = time.perf_counter()
     bm = model if isinstance(model, BatchModel) else \
         load_batch(None if model is None else getattr(model, "directory", model))
-    kw = {"model": bm, "grid": REPORT_GRID, "scan": REPORT_SCAN}
+    kw = {"model": bm, "grid": size.grid, "scan": size.scan, "n_samples": size.n_samples}
     studies = [design_study(n, lp, **kw) for n, lp in shipped_loops()]
     syn = []
-    for label, opts in SYNTHESIS_CASES:
+    for label, opts in size.synthesis_cases:
         r = synthesize(alpha=2.0, **opts)
         syn.append({"case": label, "intercepts": r.certificate.intercepts(),
                     "alpha_region": r.alpha_region,
@@ -423,26 +453,28 @@ def saturation_study(model=None) -> SaturationStudy:
         res = bm.run(p, x0, t_final=10.0, settling=False)
         ok = (~res.diverged) & (np.abs(res.x_final[:, 0]) < 1e-3)
         rec[name] = [bool(v) for v in ok]
-    trade = tradeoff(alphas=TRADEOFF_ALPHAS, objective="box")
+    trade = tradeoff(alphas=size.tradeoff_alphas, objective="box")
     hull = []
-    for label, a_reg in HULL_CASES:
+    for label, a_reg in size.hull_cases:
         h = synthesize_hull(alpha=2.0, alpha_region=a_reg)
-        ck = check(h.certificate, h.result.loop, model=bm).require(f"the hull certificate "
+        ck = check(h.certificate, h.result.loop, model=bm, n_inside=size.n_samples,
+                   n_boundary=size.n_samples).require(f"the hull certificate "
                                                                     f"({label})")
         hull.append({"case": label, "result": h, "check": ck})
     strict_loop = syn[0]["result"].loop
     sos_rows = []
-    for a, its in SOS_CASES:
+    for a, its in size.sos_cases:
         lp = strict_loop if a == 2.0 else synthesize(alpha=a, objective="box").loop
         q = certify_sos(lp, alpha=a, iterations=its)
-        sos_rows.append({"alpha": a, "certificate": q, "check": check(q, lp, model=bm).require(
+        sos_rows.append({"alpha": a, "certificate": q, "check": check(q, lp, model=bm, n_inside=size.n_samples,
+                                                    n_boundary=size.n_samples).require(
             f"the quartic certificate (strict, alpha {a:g})")})
     sos = {"rows": sos_rows,
-           "contraction": contraction_test(strict_loop, alpha=2.0, etas=CONTRACTION_ETAS,
+           "contraction": contraction_test(strict_loop, alpha=2.0, etas=size.contraction_etas,
                                            model=bm)}
     return SaturationStudy(studies, syn, trade,
                            {"result": aw, "recovery": rec, "depth_offsets_m": AW_DEPTH_OFFSETS},
                            time.perf_counter() - t0, hull, sos)
 
 
-__all__ += ["saturation_study", "SaturationStudy", "TARGETS", "PROTOTYPE", "AW_DEPTH_OFFSETS"]
+__all__ += ["saturation_study", "SaturationStudy", "SaturationSize", "TARGETS", "PROTOTYPE", "AW_DEPTH_OFFSETS"]

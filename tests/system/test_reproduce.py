@@ -2,18 +2,12 @@
 
 import json
 
-def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys, monkeypatch):
+def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys):
     from hssv_casadi.report import reproduce
-    from hssv_casadi.reproduction import mpc_study as mpc_studies
     from hssv_casadi.report.markdown_report import SECTIONS
+    from hssv_casadi.reproduction.sizes import QUICK
 
-    # the MPC's Monte Carlo is 200 runs of 400 solves in `make reproduce`; a few suffice here
-    monkeypatch.setattr(mpc_studies, "MC_RUNS", 6)
-    # the quartic certificates (docs/saturation.md §8) take minutes with their alternations;
-    # one round at 2 1/s renders and checks the same table
-    from hssv_casadi.studies import saturation_checks as sat_studies
-    monkeypatch.setattr(sat_studies, "SOS_CASES", ((2.0, 0),))
-    report = reproduce(tmp_path, model, progress=True).read_text()
+    report = reproduce(tmp_path, model, progress=True, size=QUICK).read_text()
     err = capsys.readouterr().err  # the progress bar names each section as it runs
     for key in ["headline"] + [k for k, _ in SECTIONS]:
         assert f"reproduce: {key}" in err, key
@@ -48,4 +42,5 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys,
                for k in ("angle", "rate"))
     # the MPC never asks beyond a limit: its ideal and limited runs are one row
     assert "| mpc | ideal = limited | pulse |" in report and "## Constrained nonlinear MPC" in report
-    assert summary["mpc"]["monte_carlo"]["mpc"]["n"] == 6
+    assert summary["mpc"]["monte_carlo"]["mpc"]["n"] == QUICK.mpc_mc_runs
+    assert summary["study_size"] == "quick" and "**Study size: quick.**" in report

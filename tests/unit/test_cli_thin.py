@@ -41,6 +41,7 @@ ALLOWED: dict[str, tuple[set[str] | str, str]] = {
     "base.paper": ({"PAPER_POLES"}, "the default of --poles"),
     "base.files": ({"jsonable"}, "printing a result as JSON"),
     "report": ({"reproduce"}, "hssv reproduce: the report's one entry point"),
+    "reproduction.sizes": ({"SIZES"}, "choices of hssv reproduce --size"),
     "jobs": ("*", "the work of each command"),
 }
 #: A work entry point: a function from one of these (module prefix, names).

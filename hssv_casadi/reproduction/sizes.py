@@ -1,0 +1,74 @@
+"""How large each study of ``make reproduce`` is, as one options object passed in (not module
+globals a test patches): :data:`FULL` is the report's size, :data:`QUICK` runs every study's
+code on a few cases, starts and samples (the reproduce test, ``hssv reproduce --size quick``).
+The numbers of a quick report are not the report's: its summary says which size it is."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..base.errors import ParameterError
+from ..studies.saturation_checks import SaturationSize
+
+
+@dataclass(frozen=True, kw_only=True)
+class StudySize:
+    """The sizes of every study of :data:`hssv_casadi.reproduction.compute.STUDIES`.
+
+    Parameters
+    ----------
+    name : str
+        "full" or "quick" (recorded in ``summary.json`` as ``study_size``).
+    saturation : SaturationSize
+        The saturation study's cases, simulated starts and grids.
+    roa_samples : int
+        Simulated starts inside, and again on the boundary of, each Riccati ROA estimate.
+    roa_grid : int
+        Points per axis of the ROA study's empirical slices.
+    robustness_samples : int
+        Plants of the robust-design section's +-10 % sampling.
+    sweep_grid : int
+        Points per axis of the shipped ROA maps.
+    sweep_mc : int
+        Plants of each shipped Monte Carlo (and of the memory on/off Monte Carlo).
+    envelope_mc, envelope_mc_sat_lmi : int
+        Plants of the envelope Monte Carlo (sat-lmi apart).
+    mpc_mc_runs : int
+        Plants of the MPC's Monte Carlo (one closed loop of 400 solves each).
+    """
+
+    name: str
+    saturation: SaturationSize = field(default_factory=SaturationSize)
+    roa_samples: int = 100
+    roa_grid: int = 17
+    robustness_samples: int = 2000
+    sweep_grid: int = 41
+    sweep_mc: int = 1000
+    envelope_mc: int = 64
+    envelope_mc_sat_lmi: int = 32
+    mpc_mc_runs: int = 200
+
+    def __post_init__(self) -> None:
+        if self.name not in ("full", "quick"):
+            raise ParameterError("StudySize.name", self.name, "'full' or 'quick'")
+        if not isinstance(self.saturation, SaturationSize):
+            raise ParameterError("StudySize.saturation", self.saturation, "a SaturationSize")
+        for f in ("roa_samples", "roa_grid", "robustness_samples", "sweep_grid", "sweep_mc",
+                  "envelope_mc", "envelope_mc_sat_lmi", "mpc_mc_runs"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 2:
+                raise ParameterError(f"StudySize.{f}", v, "an integer >= 2")
+
+
+#: ``make reproduce``'s sizes: the numbers of report.md, docs/ and the README.
+FULL = StudySize(name="full")
+#: The same code on a few of everything (minutes, not tens of minutes).
+QUICK = StudySize(
+    name="quick",
+    saturation=SaturationSize(n_samples=16, grid=5, scan=6, tradeoff_alphas=(1.0, 2.0),
+                              sos_cases=((2.0, 0),), contraction_etas=(0.9, 1.05)),
+    roa_samples=16, roa_grid=5, robustness_samples=100, sweep_grid=7, sweep_mc=40,
+    envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6)
+SIZES = {"full": FULL, "quick": QUICK}
+
+__all__ = ["StudySize", "FULL", "QUICK", "SIZES"]
