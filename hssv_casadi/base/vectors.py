@@ -69,15 +69,47 @@ def cl_states(order: int) -> tuple[str, ...]:
     return PLANT_STATES + INPUTS + leso_states(order)
 
 
-def units(name: str) -> str:
-    """The unit of a closed-loop state or a signal, by name (LESO states z_hat_i: the units
-    of Y and its derivatives, "-" here, as Y is the user's choice of output)."""
+def output_unit(output_row) -> str:
+    """The unit of the LESO's output Y = output_row . [x, delta]: the unit of the one state
+    it weighs when it weighs one (the depth presets: Y = z, metres), else "-" (a mixture of
+    states, as the paper's Y = 3 K x, has no unit of its own)."""
+    nonzero = [i for i, v in enumerate(output_row or ()) if v != 0.0]
+    if len(nonzero) == 1:
+        return (PLANT_STATE_UNITS + INPUT_UNITS)[nonzero[0]]
+    return "-"
+
+
+def _per_second(unit: str, k: int) -> str:
+    if unit == "-" or k == 0:
+        return unit
+    return f"{unit}/s" if k == 1 else f"{unit}/s^{k}"
+
+
+def units(name: str, output_row=None) -> str:
+    """The unit of a closed-loop state or a signal, by name.
+
+    Parameters
+    ----------
+    name : str
+        A closed-loop state or a signal (:data:`SIGNALS`).
+    output_row : sequence of float, optional
+        The LADRC's output row: the LESO states z_hat_i, Y, the reference and u then carry
+        the units of Y and its derivatives (:func:`output_unit`); without it "-".
+
+    Returns
+    -------
+    str
+        The unit ("-": dimensionless, or the LADRC's Y of no unit of its own).
+    """
+    y = output_unit(output_row)
+    if name.startswith("zhat") and name[4:].isdigit():
+        return _per_second(y, int(name[4:]) - 1)
+    if name in ("ladrc_y", "reference"):
+        return y
     table = dict(zip(PLANT_STATES + INPUTS, PLANT_STATE_UNITS + INPUT_UNITS))
     table.update(zip(SIGNALS, SIGNAL_UNITS))
     if name in table:
         return table[name]
-    if name.startswith("zhat"):
-        return "-"
     raise KeyError(f"{name!r} is not a closed-loop state or a signal")
 
 

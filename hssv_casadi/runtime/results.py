@@ -50,7 +50,21 @@ class SimResult:
             return self.signal(name)
         if name in self.state_names:
             return self.state(name)
-        raise AttributeError(f"SimResult has no attribute or named array {name!r}")
+        raise AttributeError(f"SimResult has no attribute or named array {name!r}; its named "
+                             f"arrays: {', '.join(self.names())} (and time, states, signals, "
+                             f"params, dt, record_every, summary, extra)")
+
+    def names(self) -> tuple[str, ...]:
+        """The named arrays of this result: its closed-loop states, then the signals that
+        are not states (``res.z``, ``res.delta_f_rate``, ...)."""
+        return tuple(self.state_names) + tuple(s for s in layout.SIGNALS
+                                               if s not in self.state_names)
+
+    def __repr__(self) -> str:
+        t = self.time
+        span = f"t = {t[0]:g}..{t[-1]:g} s" if t.size else "no samples"
+        return (f"SimResult({t.size} samples, {span}, dt = {self.dt:g} s, record_every = "
+                f"{self.record_every}, named arrays: {', '.join(self.names())})")
 
     @cached_property
     def summary(self) -> dict:

@@ -85,13 +85,14 @@ def csv_columns(result, every: int = 1) -> tuple[list[str], list[np.ndarray]]:
     """Header (``name [unit]``) and columns of the trajectory CSV: t, every closed-loop state,
     then the signals that are not states (the applied angles are the servo states)."""
     header, cols = ["t [s]"], [result.time[::every]]
+    row = result.params.ladrc.output_row if result.params.ladrc.enabled else None
     for i, name in enumerate(result.state_names):
-        header.append(f"{name} [{layout.units(name)}]")
+        header.append(f"{name} [{layout.units(name, row)}]")
         cols.append(result.states[::every, i])
     for i, name in enumerate(layout.SIGNALS):
         if name in result.state_names:
             continue
-        header.append(f"{name} [{layout.units(name)}]")
+        header.append(f"{name} [{layout.units(name, row)}]")
         cols.append(result.signals[::every, i])
     return header, cols
 
