@@ -79,9 +79,30 @@ def pole_placement_gain(vehicle: Vehicle | None = None, poles=PAPER_POLES,
                         method: str = "robust") -> np.ndarray:
     """K (2x4, delta = +K x) placing ``poles`` on the plant linearised at level flight.
 
-    ``method``: "robust" (the minimum-kappa_F design of
-    :func:`hssv_casadi.analysis.design.placement.robust_place`, the default), or scipy's "YT" or
-    "KNV0" (the baselines).
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        The vehicle (speed, cavitation number, convention) to linearise; default
+        ``Vehicle()``, the paper's nominal point.
+    poles : sequence of complex, optional
+        The four closed-loop poles [1/s]; default the paper's (-5, -15, -58, -178).
+    method : {"robust", "YT", "KNV0"}, optional
+        "robust" (the minimum-kappa_F design of
+        :func:`hssv_casadi.analysis.design.placement.robust_place`, the default), or scipy's
+        "YT" or "KNV0" (the baselines).
+
+    Returns
+    -------
+    numpy.ndarray
+        (2, 4) gain from [z [m], w [m/s], q [rad/s], theta [rad]] to [delta_c, delta_f]
+        [rad].
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``method``, or poles that cannot be placed (a PlacementError).
+    DesignNotAccepted
+        The robust design fails its acceptance test.
     """
     if method not in PLACEMENT_METHODS:
         raise ParameterError("method", method, f"one of {PLACEMENT_METHODS}")
@@ -105,6 +126,7 @@ def pole_placement(vehicle: Vehicle | None = None, poles=PAPER_POLES, K=None) ->
 
 
 def pole_placement_slow(vehicle: Vehicle | None = None) -> Controller:
+    """Pole placement of the slower poles :data:`SLOW_POLES` (``pp-slow``), LESO not applied."""
     return pole_placement(vehicle, SLOW_POLES)
 
 

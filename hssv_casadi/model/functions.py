@@ -231,8 +231,22 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
 
 
 def plant_rhs(params) -> ca.Function:
-    """``hssv_plant_rhs`` with the numeric parameters of ``params`` embedded:
-    (x[4], u[2]) -> x'[4] in :data:`layout.PLANT_STATES` / :data:`layout.INPUTS` order.
+    """``hssv_plant_rhs`` with the numeric parameters of ``params`` embedded.
+
+    The plant's right-hand side (x[4], u[2]) -> x'[4], in
+    :data:`~hssv_casadi.base.vectors.PLANT_STATES` / :data:`~hssv_casadi.base.vectors.INPUTS`
+    order: x = [z [m], w [m/s], q [rad/s], theta [rad]], u = [delta_c, delta_f] [rad].
+
+    Parameters
+    ----------
+    params : Params
+        The parameters whose numeric vector (:meth:`Params.to_vector`) is embedded.
+
+    Returns
+    -------
+    casadi.Function
+        ``hssv_plant_rhs`` with inputs ``x``, ``u`` and output ``x_dot``
+        ([m/s, m/s^2, rad/s^2, rad/s]).
 
     Examples
     --------

@@ -442,8 +442,26 @@ _CACHE: dict[str, BatchModel] = {}
 
 
 def load_batch(directory: str | os.PathLike | None = None) -> BatchModel:
-    """Load and verify the batch library in ``directory`` (default: ``generated/``); cached
-    per process (each worker process opens its own, never a pickled handle)."""
+    """Load and verify the batch library in ``directory`` (default: ``generated/``).
+
+    Cached per process (each worker process opens its own, never a pickled handle).
+
+    Parameters
+    ----------
+    directory : str or os.PathLike, optional
+        The folder holding ``manifest.json`` and ``libhssv_batch.so``; default the
+        repository's ``generated/`` (written by ``make build``).
+
+    Returns
+    -------
+    BatchModel
+        The loaded batch library (many closed-loop runs in one C call).
+
+    Raises
+    ------
+    LibraryError
+        Missing, stale or foreign library, with the file and the command that rebuilds it.
+    """
     d, manifest, lib = open_batch_library(directory)
     key = str(d.resolve()) + manifest["batch_build_id"]
     if key not in _CACHE:

@@ -346,6 +346,20 @@ def check_manifest(directory: Path) -> dict:
 def load_compiled(directory: str | os.PathLike | None = None) -> CompiledModel:
     """Load and verify the compiled library in ``directory`` (default: ``generated/``).
 
+    The manifest, the generated C, the inputs it was generated from and the library's own
+    build id are checked before the library is used.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike, optional
+        The folder holding ``manifest.json`` and ``libhssv.so``; default the repository's
+        ``generated/`` (written by ``make build``).
+
+    Returns
+    -------
+    CompiledModel
+        The loaded library; its :meth:`CompiledModel.simulate` runs the closed loop.
+
     Raises
     ------
     LibraryError

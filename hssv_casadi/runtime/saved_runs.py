@@ -52,22 +52,33 @@ class SavedRun:
 
     @property
     def provenance(self) -> dict:
+        """The ``provenance`` dict of summary.json (Params, x0, times, controller, library)."""
         return self.summary["provenance"]
 
     @property
     def params(self):
+        """The saved :class:`~hssv_casadi.model.params.Params`, rebuilt from the provenance.
+
+        Raises
+        ------
+        ParameterError
+            The saved parameters are not valid Params (the message names the folder).
+        """
         return params_from_dict(self.provenance["params"], f"{self.folder}: params")
 
     @property
     def x0(self) -> np.ndarray:
+        """The full closed-loop initial state (SI units, radians), in ``x0_states`` order."""
         return np.asarray(self.provenance["x0"], dtype=float)
 
     @property
     def diverged_at_s(self) -> float | None:
+        """The time the run diverged at [s], or None for a run that finished."""
         return self.summary.get("diverged_at_s")
 
     @property
     def label(self) -> str:
+        """A name for legends: the controller's name, else the folder's name."""
         return self.provenance.get("controller", {}).get("name") or self.folder.name
 
 
@@ -159,13 +170,40 @@ def run_summary(result, *, diverged_at_s: float | None = None, extra: dict | Non
 
 def save_run(folder, result, summary: dict | None = None, *, controller=None, model=None,
              csv_step_s: float = CSV_STEP_S, csv_every_rows: int | None = None) -> Path:
-    """Write a run folder (see the module docstring); returns the folder.
+    """Write a run folder (see the module docstring): summary.json and the trajectory files.
 
-    ``result``: the SimResult (a diverged run's partial one, or None when nothing was
-    recorded); ``summary``: :func:`run_summary`'s dict, or None: made here, with the
-    provenance of ``controller`` (a name or a Controller) and ``model`` (see
-    :func:`provenance`); the CSV keeps about every ``csv_step_s`` of the trajectory, or every
-    ``csv_every_rows``-th recorded row when given.
+    Each file is written atomically; the folder is created when missing.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The run folder to write.
+    result : SimResult or None
+        The run (a diverged run's partial one), or None when nothing was recorded (then
+        only summary.json is written).
+    summary : dict, optional
+        :func:`run_summary`'s dict; default made here, with the provenance of
+        ``controller`` and ``model`` (see :func:`provenance`).
+    controller : str or Controller, optional
+        The controller's name or the :class:`~hssv_casadi.control.controllers.Controller`
+        that made the gain, recorded in the provenance when ``summary`` is None.
+    model : CompiledModel, optional
+        The library that ran ``result`` (its build id is recorded); default the one
+        :func:`hssv_casadi.load_compiled` finds.
+    csv_step_s : float, optional
+        The CSV keeps about every ``csv_step_s`` [s] of the trajectory (default 1 ms).
+    csv_every_rows : int, optional
+        Keep every ``csv_every_rows``-th recorded row in the CSV instead.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder written.
+
+    Raises
+    ------
+    LibraryError
+        ``summary`` and ``model`` are None and no compiled library is found.
     """
     folder = Path(folder)
     if summary is None:
@@ -196,7 +234,24 @@ def load_run(folder) -> SavedRun:
 
     The trajectory is rebuilt as a SimResult with the saved Params, dt and record_every, and
     its metrics are recomputed and compared with the saved ones: a folder whose files do not
-    agree is refused (ParameterError naming the folder and what differs).
+    agree is refused.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The run folder (holding summary.json and, unless nothing was recorded,
+        trajectory.npz).
+
+    Returns
+    -------
+    SavedRun
+        The folder, the rebuilt result (None when no trajectory was saved) and the summary.
+
+    Raises
+    ------
+    ParameterError
+        No or unreadable summary.json, another format, or files that do not agree (the
+        message names the file and what differs).
     """
     folder = Path(folder)
     spath = folder / "summary.json"

@@ -22,25 +22,44 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
     Parameters
     ----------
     params : Params
-    model : CompiledModel, optional (default: :func:`hssv_casadi.load_compiled`)
-    x0 : 4 plant states [z, w, q, theta] (actuators and observer start at zero) or the full
-        closed-loop state
-    t_final : end time [s], > t0
-    dt : RK4 step [s], > 0; must divide t_final - t0 and resolve the fastest mode
-    record_every : keep every k-th step (k divides the number of steps)
-    bounds : per-state sane bound on |x|, overriding :data:`DEFAULT_BOUNDS`
-    profile : None, a :class:`hssv_casadi.model.profiles.Profile` (V, sigma, depth set point
+        Vehicle, actuators, controller, reference and disturbance of the run.
+    model : CompiledModel, optional
+        The library to run on; default :func:`hssv_casadi.load_compiled` of ``generated/``.
+    x0 : sequence of float, optional
+        The 4 plant states [z [m], w [m/s], q [rad/s], theta [rad]] (actuators and observer
+        start at zero) or the full closed-loop state (``CompiledModel.cl_states`` order).
+    t_final : float, optional
+        End time [s], > ``t0``.
+    dt : float, optional
+        RK4 step [s], > 0; must divide ``t_final - t0`` and resolve the fastest mode.
+    t0 : float, optional
+        Start time [s] (the reference and disturbance are functions of absolute time).
+    record_every : int, optional
+        Keep every k-th step (k divides the number of steps).
+    bounds : dict, optional
+        Per-state sane bound on |x| (state name -> bound, in the state's SI unit),
+        overriding :data:`~hssv_casadi.runtime.DEFAULT_BOUNDS`.
+    profile : Profile, dict or KnotTable, optional
+        None, a :class:`hssv_casadi.model.profiles.Profile` (V, sigma, depth set point
         along the run, the controller of ``params`` flown unchanged), a dict of its tables,
         or a :class:`hssv_casadi.model.profiles.KnotTable` (e.g. a scheduled controller from
         :mod:`hssv_casadi.control.scheduling`); docs/envelope.md. A constant one runs the
         constant-parameter loop (bit for bit the run without a profile).
-    locate_switches : split a step where the right-hand side has a jump (reference step,
-        pulse edges) or a corner (planing onset, angle and rate clips), so that RK4 keeps its
-        order across them (docs/envelope.md §4); constant parameters only, with or without
+    locate_switches : bool, optional
+        Split a step where the right-hand side has a jump (reference step, pulse edges) or
+        a corner (planing onset, angle and rate clips), so that RK4 keeps its order across
+        them (docs/envelope.md §4); constant parameters only, with or without
         ``cavity_memory`` (then the memory's own immersion corner, §5). Off by default.
-    cavity_memory : the immersion uses the cavity centreline the cavitator laid down one
-        delay L/V earlier (docs/envelope.md §5); constant parameters, dt below the delay. Off
-        by default (the memoryless immersion of docs/model.md §4).
+    cavity_memory : bool, optional
+        The immersion uses the cavity centreline the cavitator laid down one delay L/V
+        earlier (docs/envelope.md §5); constant parameters, ``dt`` below the delay. Off by
+        default (the memoryless immersion of docs/model.md §4).
+
+    Returns
+    -------
+    SimResult
+        The recorded trajectory (time [s], states, signals in SI units and radians) with
+        its metrics (``summary``).
 
     Raises
     ------

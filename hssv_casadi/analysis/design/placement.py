@@ -332,6 +332,7 @@ class Baseline:
 
     @property
     def places_poles(self) -> bool:
+        """Whether the method gave a gain whose poles are within ``POLE_RTOL`` relative."""
         return self.K is not None and self.pole_error_rel <= POLE_RTOL
 
 
@@ -452,22 +453,39 @@ def _gain(prob: _Problem, X: np.ndarray) -> np.ndarray:
 def robust_place(A, B, poles, *, n_random_starts: int = 8, seed: int = 0,
                  gtol: float = 1e-10, max_iter: int = 500, strict: bool = True
                  ) -> PlacementResult:
-    """Robust pole assignment: K with A + B K having ``poles`` and the smallest condition
-    number kappa_F of its eigenvector matrix that the search finds (steps 1-4 above).
+    """Robust pole assignment: K with A + B K having ``poles`` and the smallest kappa_F.
 
-    Multi-start: from the scipy YT and KNV0 solutions (optimally rescaled) and from
+    kappa_F is the condition number of the closed loop's eigenvector matrix, the smallest
+    that the search finds (steps 1-4 of the module docstring). Multi-start: from the scipy YT and KNV0 solutions (optimally rescaled) and from
     ``n_random_starts`` random zeta (``numpy.random.default_rng(seed)``); the best wins.
 
     Parameters
     ----------
-    A : (n, n) array
-    B : (n, m) array
-    poles : n real or complex numbers, closed under conjugation, none repeated more than
-        rank(B) times
-    n_random_starts, seed : random starts and their seed (reproducible)
-    gtol, max_iter : BFGS stopping rule (see :func:`bfgs_minimise`)
-    strict : raise :class:`DesignNotAccepted` if the design fails its acceptance test
-        (else return it with ``accepted=False`` and the reason)
+    A : array_like
+        (n, n) state matrix (continuous time, [1/s] for SI states).
+    B : array_like
+        (n, m) input matrix.
+    poles : sequence of complex
+        n real or complex closed-loop poles [1/s], closed under conjugation, none repeated
+        more than rank(B) times.
+    n_random_starts : int, optional
+        Random starts besides the scipy ones (>= 0).
+    seed : int, optional
+        The seed of the random starts (reproducible).
+    gtol : float, optional
+        BFGS gradient tolerance (see
+        :func:`~hssv_casadi.analysis.design.optimise.bfgs_minimise`).
+    max_iter : int, optional
+        BFGS iteration limit of each start.
+    strict : bool, optional
+        Raise :class:`~hssv_casadi.base.errors.DesignNotAccepted` if the design fails its
+        acceptance test (else return it with ``accepted=False`` and the reason).
+
+    Returns
+    -------
+    PlacementResult
+        The gain ``K`` ((m, n), +K convention: A + B K has the poles), its eigenvector
+        matrix and conditioning, the baselines and the acceptance verdict.
 
     Raises
     ------

@@ -22,9 +22,32 @@ def _vec(name: str, value, n: int) -> np.ndarray:
 
 
 def plant_jacobians(params: Params, x=None, u=None) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) = (df/dx, df/du) of the plant at (x, u) [default 0], orders of :mod:`layout`.
+    """(A, B) = (df/dx, df/du) of the plant at (x, u), the exact CasADi Jacobians.
 
     One-sided at the planing kink and the w = 0 switch (the graph's if_else branch at x).
+
+    Parameters
+    ----------
+    params : Params
+        The parameters (vehicle, speed, cavitation number, convention) to linearise with.
+    x : sequence of float, optional
+        Plant state [z [m], w [m/s], q [rad/s], theta [rad]]
+        (:data:`~hssv_casadi.base.vectors.PLANT_STATES` order); default 0.
+    u : sequence of float, optional
+        Inputs [delta_c, delta_f] [rad] (:data:`~hssv_casadi.base.vectors.INPUTS` order);
+        default 0.
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (4, 4) df/dx, SI units (rows x' [m/s, m/s^2, rad/s^2, rad/s]).
+    B : numpy.ndarray
+        (4, 2) df/du, per radian of deflection.
+
+    Raises
+    ------
+    ParameterError
+        ``x`` or ``u`` is not 4 (2) finite numbers.
     """
     x = _vec("x", x, len(layout.PLANT_STATES))
     u = _vec("u", u, len(layout.INPUTS))
@@ -33,7 +56,8 @@ def plant_jacobians(params: Params, x=None, u=None) -> tuple[np.ndarray, np.ndar
 
 
 def plant_rhs_value(params: Params, x=None, u=None) -> np.ndarray:
-    """f(x, u) of the plant."""
+    """f(x, u) of the plant: x' [m/s, m/s^2, rad/s^2, rad/s] at state x and inputs u [rad]
+    (default 0 each, orders of :mod:`hssv_casadi.base.vectors`)."""
     x = _vec("x", x, len(layout.PLANT_STATES))
     u = _vec("u", u, len(layout.INPUTS))
     return np.array(build()["hssv_plant_rhs"](x, u, params.to_vector())).ravel()
@@ -49,9 +73,25 @@ def linearize(params: Params, x=None, u=None, *, order: str = "paper") -> contro
     Parameters
     ----------
     params : Params
-    x, u : operating point (default 0), orders of :mod:`hssv_casadi.base.vectors`
-    order : "paper" ([z, w, q, theta] / [delta_c, delta_f]) or "benchmark"
-        ([z, theta, w, q] / [delta_f, delta_c])
+        The parameters (vehicle, speed, cavitation number, convention) to linearise with.
+    x, u : sequence of float, optional
+        Operating point (default 0): plant state [z [m], w [m/s], q [rad/s], theta [rad]]
+        and inputs [delta_c, delta_f] [rad], in the paper's order of
+        :mod:`hssv_casadi.base.vectors` whatever ``order`` is.
+    order : {"paper", "benchmark"}, optional
+        The order of the result: "paper" ([z, w, q, theta] / [delta_c, delta_f]) or
+        "benchmark" ([z, theta, w, q] / [delta_f, delta_c]).
+
+    Returns
+    -------
+    control.StateSpace
+        ``hssv_plant``: A, B the Jacobians (SI units, radians), C the identity, D zero,
+        with named states, inputs and outputs.
+
+    Raises
+    ------
+    ParameterError
+        ``order`` is neither "paper" nor "benchmark", or ``x``/``u`` are malformed.
 
     Examples
     --------

@@ -140,10 +140,39 @@ def minimal_realization(sys: control.StateSpace) -> Reduction:
 
 
 def plant_transfer(params: Params, inputs="delta_f", outputs="z", x=None, u=None) -> Reduction:
-    """The minimal realisation of the plant linearised at (x, u) [default level flight,
-    zero deflections], from ``inputs`` to ``outputs`` (names of :mod:`hssv_casadi.base.vectors`:
-    one or a list each), ready for python-control (``control.tf``, ``control.dcgain``).
+    """The minimal realisation of the plant linearised at (x, u), from inputs to outputs.
 
+    Ready for python-control (``control.tf``, ``control.dcgain``): the uncontrollable and
+    unobservable parts (e.g. the cancelled integrators from the fin to the depth) are removed
+    by :func:`minimal_realization`.
+
+    Parameters
+    ----------
+    params : Params
+        The parameters to linearise with.
+    inputs : str or list of str, optional
+        Input name(s) of :data:`~hssv_casadi.base.vectors.INPUTS` (``"delta_c"``,
+        ``"delta_f"``, [rad]); default the fin.
+    outputs : str or list of str, optional
+        Plant state name(s) of :data:`~hssv_casadi.base.vectors.PLANT_STATES` (z [m],
+        w [m/s], q [rad/s], theta [rad]); default the depth.
+    x, u : sequence of float, optional
+        Operating point (plant state and inputs, SI units and radians); default level
+        flight with zero deflections (0).
+
+    Returns
+    -------
+    Reduction
+        The minimal ``control.StateSpace`` (``.system``) and how the rank decisions were
+        made.
+
+    Raises
+    ------
+    ParameterError
+        An unknown input or output name, or a malformed operating point.
+
+    Examples
+    --------
     >>> import control, hssv_casadi as hc
     >>> from hssv_casadi.analysis.linear.minimal import plant_transfer
     >>> g = plant_transfer(hc.Params(), "delta_f", "z").system

@@ -36,15 +36,25 @@ class TrimPoint:
 
     Attributes
     ----------
-    params : the parameters it was computed for
-    x : plant state [z, w, q, theta] (z = 0: the depth is arbitrary in level flight)
-    u : inputs [delta_c, delta_f] [rad]
-    planing_force : Fp at the trim [N] (positive down)
-    immersion : h' at the trim [body radii]
-    planing_contact : whether the transom touches the cavity wall (h' > 0)
-    within_limits : |delta| <= Actuators.delta_max for both surfaces
-    limit_margin : delta_max - max |delta| [rad] (negative: beyond the limit)
-    residual : ||f(x, u)||_inf, the trim's own check [SI]
+    params : Params
+        The parameters it was computed for.
+    x : numpy.ndarray
+        Plant state [z [m], w [m/s], q [rad/s], theta [rad]] (z = 0: the depth is
+        arbitrary in level flight).
+    u : numpy.ndarray
+        Inputs [delta_c, delta_f] [rad].
+    planing_force : float
+        Fp at the trim [N] (positive down).
+    immersion : float
+        h' at the trim [body radii].
+    planing_contact : bool
+        Whether the transom touches the cavity wall (h' > 0).
+    within_limits : bool
+        |delta| <= Actuators.delta_max for both surfaces.
+    limit_margin : float
+        delta_max - max |delta| [rad] (negative: beyond the limit).
+    residual : float
+        ||f(x, u)||_inf, the trim's own check [SI].
     """
 
     params: Params
@@ -59,10 +69,12 @@ class TrimPoint:
 
     @property
     def delta_c(self) -> float:
+        """The cavitator deflection at the trim [rad]."""
         return float(self.u[0])
 
     @property
     def delta_f(self) -> float:
+        """The fin deflection at the trim [rad]."""
         return float(self.u[1])
 
     def as_dict(self) -> dict:
@@ -84,9 +96,18 @@ def trim(params: Params | None = None, w: float = 0.0) -> TrimPoint:
 
     Parameters
     ----------
-    params : Params (its vehicle gives V, sigma, the convention; its actuators the limits)
-    w : body-normal velocity of the cavitator [m/s]; 0 gives the no-planing trim of docs/model.md
-        section 3; |w| > ``Vehicle.planing_onset_w`` a trim in planing contact
+    params : Params, optional
+        Its vehicle gives V, sigma, the convention; its actuators the limits. Default
+        ``Params()``.
+    w : float, optional
+        Body-normal velocity of the cavitator [m/s]; 0 gives the no-planing trim of
+        docs/model.md section 3; |w| > ``Vehicle.planing_onset_w`` a trim in planing contact.
+
+    Returns
+    -------
+    TrimPoint
+        The state, the deflections [rad], the planing force [N], the immersion, whether
+        the deflections are within the servo limits, and the residual of f(x, u).
 
     Raises
     ------
