@@ -146,6 +146,7 @@ class RobustnessResult:
 
     @property
     def n_valid(self) -> int:
+        """The number of perturbed samples kept (those with a valid linearisation)."""
         return int(self.shift.size)
 
     @property
@@ -350,6 +351,7 @@ class SweepResult:
     failures: tuple
 
     def rows(self) -> list[dict]:
+        """One flat dict a design (its ``row()``), in the grid's row-major order, for tables."""
         return [d.row() for d in self.designs]
 
 

@@ -49,6 +49,23 @@ class LpvFamily:
     _points: dict = field(default_factory=dict, compare=False, repr=False)
 
     def piece_of(self, a: float, b: float) -> int:
+        """The index k of the piece [breaks[k], breaks[k+1]] that holds the cell [a, b] of V [m/s].
+
+        Parameters
+        ----------
+        a, b : float
+            The cell's ends [m/s], a < b.
+
+        Returns
+        -------
+        int
+            The piece's index in ``pieces``.
+
+        Raises
+        ------
+        ParameterError
+            The cell is not inside one piece (it straddles a break or lies outside).
+        """
         k = int(np.searchsorted(self.breaks, a, side="right") - 1)
         k = min(max(k, 0), len(self.pieces) - 1)
         if not (self.breaks[k] <= a < b <= self.breaks[k + 1]):

@@ -259,6 +259,7 @@ class CircleResult:
 
     @property
     def margin(self) -> float:
+        """beta_max / beta_sector: > 1 when the criterion holds (inf for an empty sector)."""
         return self.beta_max / self.beta_sector if self.beta_sector > 0 else math.inf
 
 

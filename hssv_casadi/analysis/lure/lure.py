@@ -100,6 +100,7 @@ class LureSystem:
 
     @property
     def n(self) -> int:
+        """The number of states of the linear part."""
         return self.A.shape[0]
 
     @property
@@ -109,10 +110,12 @@ class LureSystem:
 
     @property
     def poles(self) -> np.ndarray:
+        """The eigenvalues of the linear part's A [1/s]."""
         return np.linalg.eigvals(self.A)
 
     @property
     def hurwitz(self) -> bool:
+        """Whether every pole of the linear part has a negative real part."""
         return bool(np.all(self.poles.real < 0.0))
 
     def psi(self, y) -> np.ndarray:

@@ -68,10 +68,12 @@ class RiccatiSolution:
 
     @property
     def hurwitz_shift(self) -> bool:
+        """Whether eps/2 I + A is Hurwitz (the first condition on the solution)."""
         return bool(np.all(self.a_shift_poles.real < 0))
 
     @property
     def hurwitz_z(self) -> bool:
+        """Whether the zeros of 1 + beta G(s - eps/2) are in the open left half-plane."""
         return bool(np.all(self.z_zeros.real < 0))
 
 
@@ -278,6 +280,18 @@ class RoaEstimate:
         return np.einsum("...i,ij,...j->...", d, self.P, d)
 
     def contains(self, x) -> np.ndarray:
+        """Whether each state lies in the ellipsoid V(x) <= c3.
+
+        Parameters
+        ----------
+        x : array_like
+            States of shape (..., n), in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            Booleans of shape (...).
+        """
         return self.V(x) <= self.c3
 
     def slice(self, axes: tuple[str, str], point) -> tuple[np.ndarray, float, np.ndarray]:

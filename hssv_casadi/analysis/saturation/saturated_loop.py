@@ -113,6 +113,7 @@ class SaturatedLoop:
 
     @property
     def n(self) -> int:
+        """The number of the loop's states."""
         return self.A.shape[0]
 
     @property
@@ -122,6 +123,7 @@ class SaturatedLoop:
 
     @property
     def B2(self) -> np.ndarray:
+        """Column of phi2, the rate dead-zone: -E^T, plus the LESO anti-windup if any."""
         return -self.E.T + self._aw(1)
 
     def _aw(self, k: int) -> np.ndarray:
@@ -137,6 +139,7 @@ class SaturatedLoop:
 
     @property
     def poles(self) -> np.ndarray:
+        """The eigenvalues of the linear part A (unlimited servos) [1/s]."""
         return np.linalg.eigvals(self.A)
 
     def psi(self, y) -> np.ndarray:

@@ -77,6 +77,7 @@ class HullCertificate:
 
     @property
     def n(self) -> int:
+        """The number of the loop's states."""
         return self.P.shape[1]
 
     def gauge(self, x) -> np.ndarray:
@@ -102,9 +103,43 @@ class HullCertificate:
         return out
 
     def V(self, x) -> np.ndarray:
+        """V_c(x), the square of the hull's gauge, at rows x (states, not deviations).
+
+        Parameters
+        ----------
+        x : array_like
+            (n,) or (k, n) states in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            (k,) values; <= 1 inside the certified region.
+
+        Raises
+        ------
+        LmiSolverFailure
+            The gauge's cone programme did not solve.
+        """
         return self.gauge(x) ** 2
 
     def contains(self, x) -> np.ndarray:
+        """Whether each row of x lies in the hull (gauge <= 1).
+
+        Parameters
+        ----------
+        x : array_like
+            (n,) or (k, n) states in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            (k,) booleans.
+
+        Raises
+        ------
+        LmiSolverFailure
+            The gauge's cone programme did not solve.
+        """
         return self.gauge(x) <= 1.0
 
     def intercepts(self) -> dict:
@@ -113,6 +148,10 @@ class HullCertificate:
         return dict(self.axis_intercepts) if self.axis_intercepts else self.axis_intercepts_now()
 
     def axis_intercepts_now(self) -> dict:
+        """Half-width of the hull along each state axis through x_eq (the smaller sign) [SI, rad].
+
+        Computed now, by the gauge (:meth:`intercepts` returns the ones stored at creation).
+        """
         out = {}
         for i, s in enumerate(self.state_names):
             e = np.zeros(self.n)
@@ -132,6 +171,7 @@ class HullCertificate:
         return sat.star_samples(self.gauge, self.x_eq, n, rng, boundary=boundary, scale=scale)
 
     def as_dict(self) -> dict:
+        """JSON-ready dict: the ellipsoids, intercepts, decay rate [1/s], solver outcome."""
         return {"certificate": "convex hull of ellipsoids (composite quadratic)",
                 "state_names": list(self.state_names), "x_eq": self.x_eq.tolist(),
                 "P": self.P.tolist(), "directions": self.directions, "eta": self.eta,
@@ -336,9 +376,11 @@ class HullSynthesis:
 
     @property
     def K(self) -> np.ndarray:
+        """The synthesised (2, 6) gain over [z, w, q, theta, delta_c, delta_f]."""
         return self.result.K
 
     def law(self) -> dict:
+        """The law as a JSON-ready dict (K, delta_ff, x_ref, the sign convention)."""
         return self.result.law()
 
 

@@ -99,6 +99,7 @@ class SaturationCertificate:
 
     @property
     def n(self) -> int:
+        """The number of the loop's states."""
         return self.P.shape[0]
 
     def intercepts(self) -> dict:
@@ -111,10 +112,34 @@ class SaturationCertificate:
         return {s: float(math.sqrt(d[i])) for i, s in enumerate(self.state_names)}
 
     def V(self, x) -> np.ndarray:
+        """V(x) = (x - x_eq)^T P (x - x_eq) for states x of shape (..., n).
+
+        Parameters
+        ----------
+        x : array_like
+            States of shape (..., n) in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            Values of shape (...); <= 1 inside the certified ellipsoid.
+        """
         d = np.asarray(x, float) - self.x_eq
         return np.einsum("...i,ij,...j->...", d, self.P, d)
 
     def contains(self, x) -> np.ndarray:
+        """Whether each state lies in the certified ellipsoid V(x) <= 1.
+
+        Parameters
+        ----------
+        x : array_like
+            States of shape (..., n) in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            Booleans of shape (...).
+        """
         return self.V(x) <= 1.0
 
     def sample(self, n: int, rng, *, boundary: bool = False, scale: float = 1.0) -> np.ndarray:
@@ -142,6 +167,7 @@ class SaturationCertificate:
         return P11, 1.0 - float(v @ schur @ v), self.x_eq[i] + u0
 
     def as_dict(self) -> dict:
+        """JSON-ready dict: P, intercepts, semi-axes, multipliers, decay rate [1/s], solver."""
         return {
             "state_names": list(self.state_names), "x_eq": self.x_eq.tolist(),
             "P": self.P.tolist(), "intercepts": self.intercepts(),

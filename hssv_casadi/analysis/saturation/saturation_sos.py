@@ -97,6 +97,7 @@ class SosCertificate:
 
     @property
     def n(self) -> int:
+        """The number of the loop's states."""
         return self.T.shape[0]
 
     def form(self, x) -> np.ndarray:
@@ -114,6 +115,18 @@ class SosCertificate:
         return self.gauge(x) ** 2
 
     def contains(self, x) -> np.ndarray:
+        """Whether each row of x lies in the certified region (gauge p^(1/4) <= 1).
+
+        Parameters
+        ----------
+        x : array_like
+            (n,) or (k, n) states in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            (k,) booleans.
+        """
         return self.gauge(x) <= 1.0
 
     def intercepts(self) -> dict:
@@ -132,6 +145,7 @@ class SosCertificate:
                                 basis=self.T)
 
     def as_dict(self) -> dict:
+        """JSON-ready dict: the quartic form, multipliers, intercepts, decay rate [1/s], solver."""
         return {"certificate": "quartic form (sum of squares), gauge p^(1/4)",
                 "state_names": list(self.state_names), "x_eq": self.x_eq.tolist(),
                 "T": self.T.tolist(), "exponents": [list(e) for e in self.exponents],

@@ -59,6 +59,7 @@ class SynthesisResult:
                                    x_ref=tuple(self.x_ref))
 
     def law(self) -> dict:
+        """The law as a JSON-ready dict (K, delta_ff, x_ref [SI, rad], the sign convention)."""
         return {"K": self.K.tolist(), "K_rows": list(layout.INPUTS),
                 "K_columns": list(layout.FEEDBACK_STATES), "delta_ff": self.delta_ff.tolist(),
                 "x_ref": self.x_ref.tolist(),
@@ -188,6 +189,18 @@ class AntiWindupResult:
     loop_without: sat.SaturatedLoop
 
     def params(self, base: Params) -> Params:
+        """``base`` with this anti-windup gain set (``Params.anti_windup``).
+
+        Parameters
+        ----------
+        base : Params
+            The loop's parameters (its LADRC, servos, K are kept).
+
+        Returns
+        -------
+        Params
+            A copy of ``base`` with ``anti_windup = aw``.
+        """
         return dataclasses.replace(base, anti_windup=tuple(map(tuple, self.aw)))
 
 

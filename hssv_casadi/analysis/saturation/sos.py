@@ -63,6 +63,7 @@ class QuarticForms:
 
     @property
     def size(self) -> int:
+        """The number of degree-4 monomials in N variables (the length of a coefficient vector)."""
         return len(self.m4)
 
     def gram_map(self) -> sp.csr_matrix:
