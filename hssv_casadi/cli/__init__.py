@@ -25,6 +25,16 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``hssv`` parser: every command's subparser, one help formatter.
+
+    Each command's defaults are recorded (``option_defaults``), so that a command can tell
+    an option given from one left alone.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser; each command sets ``func`` to its ``cmd_*`` function.
+    """
     ap = argparse.ArgumentParser(prog="hssv", description="HSSV models, controllers and the "
                                  "simulations of Bai & Song 2022, compiled with CasADi.",
                                  formatter_class=HelpFormatter)
@@ -40,6 +50,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``hssv`` command line: parse, call the command, turn errors into exit codes.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``hssv``; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: the command's (0 success; 3 a diverged run or a certificate that
+        failed its check; 4 a robust design not accepted), 2 for an
+        :class:`~hssv_casadi.base.errors.HssvError` or an ``OSError`` (one line on stderr,
+        no traceback), 0 when the reader of stdout left, 130 on Ctrl-C.
+    """
     matplotlib.use("Agg")  # an entry point: figures go to files, never a window
     args = build_parser().parse_args(argv)
     try:

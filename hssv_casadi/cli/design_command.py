@@ -95,6 +95,21 @@ def _print_text(out: dict) -> None:
 
 
 def cmd_design(args) -> int:
+    """``hssv design``: the pole-placement gain, printed and written to ``--out``.
+
+    Optionally with its robustness study and a (V, sigma) sweep; ``--saturation`` goes to
+    :func:`cmd_design_saturation`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv design``.
+
+    Returns
+    -------
+    int
+        0, or 4 when a robust design was not accepted.
+    """
     if args.saturation:
         return cmd_design_saturation(args)
     check_trim(Params(vehicle=vehicle(args)))
@@ -148,6 +163,20 @@ def _register_saturation(d) -> None:
 
 
 def cmd_design_saturation(args) -> int:
+    """``hssv design --saturation``: an LMI-synthesised law for the loop with both servo limits.
+
+    Prints its gain, its certified region and (optionally) its simulation check.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv design --saturation``.
+
+    Returns
+    -------
+    int
+        0, or 3 when certified starts did not converge in the simulation check.
+    """
     out = saturation_design(vehicle(args), decay=args.decay, region_decay=args.region_decay,
                             objective=args.objective, planing=args.planing, y_max=args.y_max,
                             check_samples=args.check_samples, with_tradeoff=args.tradeoff,

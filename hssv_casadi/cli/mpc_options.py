@@ -13,6 +13,16 @@ HELP = ("mpc: constrained nonlinear MPC, its command held over each period (K = 
 
 
 def add_arguments(s: argparse.ArgumentParser) -> None:
+    """Add the MPC options to a command's parser, defaults from :class:`MpcOptions`.
+
+    ``--mpc-horizon``, ``--mpc-period`` [s], ``--mpc-solver``, ``--mpc-qp``,
+    ``--mpc-depth`` [m] and the rest of the MPC's settings.
+
+    Parameters
+    ----------
+    s : argparse.ArgumentParser
+        The command's parser.
+    """
     d = MpcOptions()
     s.add_argument("--mpc-horizon", type=int, default=d.horizon, metavar="N",
                    help=f"MPC horizon, shooting intervals (default {d.horizon})")

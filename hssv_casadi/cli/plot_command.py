@@ -6,6 +6,7 @@ from ..jobs.plot_job import plot_saved_runs
 
 
 def register(subparsers) -> None:
+    """Add ``hssv plot`` to the ``hssv`` command."""
     p = subparsers.add_parser("plot", help="draw saved runs (folders of `hssv simulate "
                                            "--out`) side by side into a PNG")
     p.add_argument("runs", nargs="+", metavar="DIR", help="run folders")
@@ -15,6 +16,18 @@ def register(subparsers) -> None:
 
 
 def cmd_plot(args) -> int:
+    """``hssv plot``: draw saved run folders side by side into one PNG.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv plot``.
+
+    Returns
+    -------
+    int
+        0.
+    """
     saved = plot_saved_runs(args.runs, args.out, args.title)
     print(f"wrote {args.out} ({len(saved)} run{'s' if len(saved) > 1 else ''})")
     return 0

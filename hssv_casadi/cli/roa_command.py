@@ -14,6 +14,26 @@ from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehic
 
 
 def cmd_roa(args) -> int:
+    """``hssv roa``: the region of attraction of a gain, checked by simulation.
+
+    The circle-criterion and Riccati estimates, written to ``--out`` or printed as JSON;
+    ``--limits`` goes to :func:`cmd_roa_limits`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv roa``.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    ParameterError
+        An option of the servo-limit certificates given without ``--limits``.
+    """
     if args.limits:
         return cmd_roa_limits(args)
     if args.controller or args.objective or args.planing or args.hull or args.sos \
@@ -92,6 +112,25 @@ def _register_limits(r) -> None:
 
 
 def cmd_roa_limits(args) -> int:
+    """``hssv roa --limits``: certified regions of the loop with both servo limits.
+
+    The LMI, hull and SOS certificates, each checked by simulation.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv roa --limits``.
+
+    Returns
+    -------
+    int
+        0, or 3 when certified starts did not converge.
+
+    Raises
+    ------
+    ParameterError
+        ``--gain`` given (only ``--gain-file`` with ``--limits``), or negative counts.
+    """
     if args.gain is not None:
         raise ParameterError("--gain", args.gain, "--gain-file with --limits")
     if args.samples < 0 or args.grid < 0:

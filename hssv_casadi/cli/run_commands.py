@@ -118,6 +118,20 @@ def _simulate_scenario(args):
 
 
 def cmd_simulate(args) -> int:
+    """``hssv simulate``: fly a scenario and print its summary; ``--out`` writes the run folder.
+
+    The scenario comes from a file or from the options.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv simulate``.
+
+    Returns
+    -------
+    int
+        0, or 3 when the run diverged.
+    """
     sc, label, gain_info = _simulate_scenario(args)
     check_trim(sc.params)
     mpc = (mpc_cli.options(args)
@@ -141,6 +155,20 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_linearize(args) -> int:
+    """``hssv linearize``: the plant's A and B at the level trim, and the trim deflections.
+
+    Printed as text (deflections in degrees) or JSON.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv linearize``.
+
+    Returns
+    -------
+    int
+        0.
+    """
     params = Params(vehicle=vehicle(args))
     check_trim(params)
     lin = linearize_at(params, args.order)
@@ -156,6 +184,20 @@ def cmd_linearize(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
+    """``hssv reproduce``: the paper report into ``--out``, at ``--size``.
+
+    Calls :func:`hssv_casadi.report.reproduce` and prints a line naming the files written.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv reproduce``.
+
+    Returns
+    -------
+    int
+        0.
+    """
     folder = reproduce(args.out, size=SIZES[args.size]).parent
     files = [f for f in ("report.md", "report.html", "summary.json", "report_data.npz")
              if (folder / f).is_file()]

@@ -31,6 +31,20 @@ def _config(args):
 
 
 def cmd_sweep(args) -> int:
+    """``hssv sweep``: run the sweep of a TOML file, export it and print its summary.
+
+    Locally or on ``--dask``; the summary as lines, or JSON with ``--json``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv sweep``.
+
+    Returns
+    -------
+    int
+        0.
+    """
     study, sweep, workers = _config(args)
     client = _dask_client(args.dask) if args.dask else None
     try:
@@ -70,6 +84,7 @@ def _first_line(exc: BaseException) -> str:
 
 
 def register(subparsers) -> None:
+    """Add ``hssv sweep`` to the ``hssv`` command."""
     s = subparsers.add_parser("sweep", help="run a sweep (ROA map, Monte Carlo, custom) from "
                                             "a TOML file")
     s.add_argument("config", help="TOML file (examples in sweeps/)")
