@@ -45,10 +45,12 @@ PROFILE_STEP = "hssv_step_prof"
 
 
 def sha256(text: str) -> str:
+    """The SHA-256 hex digest of ``text`` encoded as UTF-8."""
     return hashlib.sha256(text.encode()).hexdigest()
 
 
 def sha256_bytes(data: bytes) -> str:
+    """The SHA-256 hex digest of ``data``."""
     return hashlib.sha256(data).hexdigest()
 
 
@@ -77,6 +79,7 @@ def batch_build_id(c_src: str, driver_src: str, step_simd_src: str,
 
 
 def describe(f: ca.Function) -> dict:
+    """A Function's interface for the manifest: each input's and output's name and shape."""
     return {
         "inputs": [{"name": f.name_in(i), "shape": list(f.size_in(i))} for i in range(f.n_in())],
         "outputs": [{"name": f.name_out(i), "shape": list(f.size_out(i))}
@@ -87,6 +90,31 @@ def describe(f: ca.Function) -> dict:
 def make_manifest(fns: dict[str, ca.Function], options: BuildOptions, c_src: str,
                   driver_src: str, step_simd_src: str | None = None,
                   batch_sources: dict[str, str] | None = None) -> dict:
+    """The manifest of a generated library: what the loader checks before it opens it.
+
+    Parameters
+    ----------
+    fns : dict of str to casadi.Function
+        The Functions built (:func:`hssv_casadi.model.functions.build`); the
+        :data:`EXPORTED` ones are hashed and described.
+    options : BuildOptions
+        The structural options the code was generated with (LADRC order, chunk size).
+    c_src : str
+        The generated C.
+    driver_src : str
+        The hand-written single-trajectory C loop.
+    step_simd_src : str, optional
+        The translated vector step; given, the batch library's hash and build id are
+        recorded too.
+    batch_sources : dict of str to str, optional
+        The hand-written batch sources by file name, part of the batch build id.
+
+    Returns
+    -------
+    dict
+        JSON-ready: versions, options, graph and source hashes, build ids, parameter,
+        state and signal order, the exported Functions' interfaces.
+    """
     batch = {}
     if step_simd_src is not None:
         batch = {"batch_step_simd_sha256": sha256(step_simd_src),
@@ -108,4 +136,5 @@ def make_manifest(fns: dict[str, ca.Function], options: BuildOptions, c_src: str
 
 
 def dump_manifest(manifest: dict) -> str:
+    """The manifest as the JSON text of ``manifest.json`` (sorted keys, a final newline)."""
     return json.dumps(manifest, indent=1, sort_keys=True) + "\n"

@@ -59,6 +59,7 @@ class GainFile:
         return "; ".join(parts)
 
     def as_dict(self) -> dict:
+        """How the gain was made, for a run's provenance: the file, the design and its point."""
         return {"source": "file", "path": self.path, "designed_at": self.designed_at,
                 "method": self.method, "requested_poles": self.poles}
 

@@ -88,6 +88,24 @@ def _refuse(path: Path, why: str) -> LibraryError:
 
 
 def check_manifest(directory: Path) -> dict:
+    """Read and check the MPC library's manifest in ``directory``.
+
+    Parameters
+    ----------
+    directory : pathlib.Path
+        The folder of the generated MPC code (``mpc_manifest.json``, the C).
+
+    Returns
+    -------
+    dict
+        The manifest.
+
+    Raises
+    ------
+    LibraryError
+        Missing or unreadable manifest, another manifest version or CasADi version, a
+        stale graph, or generated C that does not match (with the command that rebuilds it).
+    """
     mpath = directory / MANIFEST
     if not mpath.is_file():
         raise _refuse(mpath, "no generated MPC code (manifest missing)")

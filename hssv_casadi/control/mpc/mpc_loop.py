@@ -140,6 +140,7 @@ class Controller:
         return float(self.ocp.x_trim[0])
 
     def first_plan(self, x6) -> np.ndarray:
+        """A cold start: the trim everywhere, x_0 = the measurement ``x6`` (6,) [SI, rad]."""
         return O.initial_guess(self.ocp, x6)
 
     def governed(self, x6) -> tuple[np.ndarray, float]:

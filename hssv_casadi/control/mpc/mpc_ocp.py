@@ -193,6 +193,7 @@ class OcpData:
         return np.concatenate([[self.x_trim[0], 0.0, 0.0, 0.0], c_t]), c_t.copy()
 
     def theta_for(self, x_t, d) -> np.ndarray:
+        """The stage parameters with target ``x_t`` (6,) and disturbance estimate ``d`` (2,)."""
         return np.concatenate([self.theta[:N_THETA_CONST], x_t, d])
 
     @property
@@ -202,13 +203,16 @@ class OcpData:
 
     @property
     def nw(self) -> int:
+        """The number of decision variables: (N + 1) states and N inputs (with the slack)."""
         return (self.N + 1) * NX + self.N * NU
 
     def x_index(self, k: int) -> slice:
+        """The slice of the decision vector holding the state x_k (k = 0 .. N)."""
         s = k * (NX + NU)
         return slice(s, s + NX)
 
     def u_index(self, k: int) -> slice:
+        """The slice of the decision vector holding the input u_k (k = 0 .. N - 1)."""
         s = k * (NX + NU) + NX
         return slice(s, s + NU)
 

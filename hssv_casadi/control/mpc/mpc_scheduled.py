@@ -132,6 +132,7 @@ class ScheduledMpc(Controller):
 
     # --- the loop's hooks (loop.Controller) ---------------------------------------------
     def reset(self) -> None:
+        """Back to a zero disturbance estimate at the operating point of t = 0 (a new run)."""
         self.d_hat = np.zeros(2)
         self.update(0.0)
 
@@ -141,6 +142,7 @@ class ScheduledMpc(Controller):
         self._target_and_problem(hessian=False)
 
     def depth_target(self) -> float:
+        """The depth the OCP regulates to now [m]: the profile's depth at the current time."""
         return float(self.z_ref)       # the profile's depth now
 
     def first_plan(self, x6) -> np.ndarray:

@@ -352,6 +352,23 @@ class NlpSolver:
         self._lam_g = np.zeros(len(lbg))
 
     def solve(self, x0, guess) -> Solve:
+        """Solve the full NLP from the measured state ``x0``, warm-started at ``guess``.
+
+        Parameters
+        ----------
+        x0 : array_like
+            The measured state (6,) [z [m], w [m/s], q [rad/s], theta [rad], delta_c,
+            delta_f [rad]], fixed as x_0.
+        guess : array_like
+            (nw,) decision vector to start from (its x_0 replaced by ``x0``); the multipliers
+            of the last successful solve are reused.
+
+        Returns
+        -------
+        Solve
+            The plan, whether it is usable (solver success and finite), the wall time [s], the
+            solver's status and iteration count, and the predicted next state.
+        """
         t0 = time.perf_counter()
         ocp = self.ocp
         lbx, ubx = ocp.lbw.copy(), ocp.ubw.copy()
@@ -373,6 +390,7 @@ class NlpSolver:
         return s
 
     def set_target(self, x_t, v_t, d) -> None:
+        """The steady state ``x_t``, its decision ``v_t`` and the disturbance estimate ``d``."""
         self._par = np.concatenate([x_t, v_t, d])
 
 
