@@ -122,6 +122,7 @@ class MovedFinder(importlib.abc.MetaPathFinder):
     """Finds an old module path (after the ordinary finders found nothing)."""
 
     def find_spec(self, name, path=None, target=None):
+        """A spec whose loader imports the new module for an old module path, else None."""
         new = MOVED.get(name)
         if new is None:
             return None

@@ -126,6 +126,7 @@ class Profile:
 
     @property
     def active(self) -> bool:
+        """Whether any of the three tables (speed, sigma, depth) has knots."""
         return bool(self.speed or self.sigma or self.depth)
 
     def times(self) -> tuple[float, ...]:
@@ -133,12 +134,54 @@ class Profile:
         return tuple(sorted({t for name in TABLES for t, _ in getattr(self, name)}))
 
     def speed_at(self, t: float, default: float) -> float:
+        """The speed at time ``t`` [s]: the table's piecewise-linear value, else ``default``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (the value is held outside the knots).
+        default : float
+            The speed [m/s] when the profile has no speed table.
+
+        Returns
+        -------
+        float
+            V [m/s].
+        """
         return interp(self.speed, t) if self.speed else default
 
     def sigma_at(self, t: float, default: float) -> float:
+        """The cavitation number at time ``t`` [s]: the table's value, else ``default``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (the value is held outside the knots).
+        default : float
+            The cavitation number [-] when the profile has no sigma table.
+
+        Returns
+        -------
+        float
+            sigma [-].
+        """
         return interp(self.sigma, t) if self.sigma else default
 
     def depth_at(self, t: float, default: float) -> float:
+        """The depth set point at time ``t`` [s]: the table's value, else ``default``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (the value is held outside the knots).
+        default : float
+            The depth set point [m] when the profile has no depth table.
+
+        Returns
+        -------
+        float
+            The depth set point [m], positive down.
+        """
         return interp(self.depth, t) if self.depth else default
 
     def start(self, vehicle: Vehicle) -> Vehicle:
@@ -245,9 +288,11 @@ class KnotTable:
         return bool(np.all(v == v[0]))
 
     def speed(self) -> np.ndarray:
+        """The speed V [m/s] at each knot, (n,)."""
         return np.array([p.vehicle.V for p in self.params])
 
     def sigma(self) -> np.ndarray:
+        """The cavitation number sigma [-] at each knot, (n,)."""
         return np.array([p.vehicle.sigma for p in self.params])
 
     def describe(self) -> dict:

@@ -62,6 +62,7 @@ class PythonClosedLoop:
         self.dist = params.disturbance
 
     def planing(self, w: float) -> float:
+        """The planing force Fp [N], positive down, at body-normal velocity ``w`` [m/s]."""
         h = max(self.ipw * abs(w) - self.gap, 0.0)
         if h == 0.0:
             return 0.0
@@ -70,6 +71,21 @@ class PythonClosedLoop:
         return -self.fscale * shape * alpha
 
     def rhs(self, x, t: float):
+        """The closed loop's x' at state ``x`` and time ``t`` [s], in plain Python.
+
+        Parameters
+        ----------
+        x : sequence of float
+            The closed-loop state: plant [z, w, q, theta], servo angles [delta_c, delta_f]
+            [rad], then the LESO states.
+        t : float
+            Time [s] (for the reference and the disturbance).
+
+        Returns
+        -------
+        list of float
+            x', in the order of ``x``.
+        """
         z, w, q, th, dc, df = x[:6]
         zh = x[6:]
         r = self.ref
@@ -135,6 +151,7 @@ class PythonDelayedLoop(PythonClosedLoop):
         self._x, self._t = None, 0.0
 
     def planing(self, w):
+        """The planing force Fp [N], the immersion against the delayed cavity centreline."""
         off = (self._x[0] + self.L * self._x[3] - self.history(self._t - self.tau)) / self.R
         h = max(abs(off) - self.gap, 0.0)
         if h == 0.0:
@@ -144,6 +161,7 @@ class PythonDelayedLoop(PythonClosedLoop):
         return -self.fscale * shape * alpha
 
     def rhs(self, x, t):
+        """The closed loop's x' at ``x`` and ``t`` [s], with the delayed centreline."""
         self._x, self._t = x, t
         return super().rhs(x, t)
 

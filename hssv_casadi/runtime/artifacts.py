@@ -38,6 +38,7 @@ _RECORD_KEYS: dict[str, type] = {"library": str, "sha256": str, "size": int, "bu
 
 
 def refuse(path: Path, why: str) -> LibraryError:
+    """The LibraryError for an artifact at ``path``: ``why``, and the command that rebuilds it."""
     return LibraryError(f"{path}: {why}. Rebuild it with `{REBUILD}` (in the repository root).")
 
 

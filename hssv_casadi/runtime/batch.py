@@ -228,6 +228,7 @@ class BatchModel:
 
     @property
     def cl_states(self) -> tuple[str, ...]:
+        """The closed-loop state names of the library, in its order (from the manifest)."""
         return tuple(self.manifest["cl_states"])
 
     def _call_interruptible(self, *args) -> int:

@@ -101,10 +101,12 @@ class CompiledModel:
 
     @property
     def library_path(self) -> Path:
+        """The path of the loaded shared library (``libhssv.so`` in ``directory``)."""
         return self.directory / identity.LIB_NAME
 
     @property
     def cl_states(self) -> tuple[str, ...]:
+        """The closed-loop state names of the library, in its order (from the manifest)."""
         return tuple(self.manifest["cl_states"])
 
     @cached_property
