@@ -118,6 +118,22 @@ def comparison_markdown(table: dict, mc: dict | None = None) -> str:
 
 
 def memory_markdown(margins: dict, mc: dict) -> str:
+    """The Markdown tables of the cavity-memory study: pulse margins, then the Monte Carlo.
+
+    Parameters
+    ----------
+    margins : dict
+        Controller name -> {"memoryless", "memory"} -> the first contact pulse [m/s^2] and
+        its time [s], and the largest pulse survived [m/s^2].
+    mc : dict
+        Controller name -> the Monte Carlo's counts (runs, diverged and in contact with and
+        without memory, saved and lost by it).
+
+    Returns
+    -------
+    str
+        Two Markdown tables, ending with a newline.
+    """
     lines = ["| controller | memory | first contact pulse [m/s^2] (at [s]) | largest pulse "
              "survived [m/s^2] |", "|---|---|---|---|"]
     for name, m in margins.items():

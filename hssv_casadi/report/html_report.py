@@ -290,6 +290,18 @@ def mpc_timings(summary: dict, arrays: dict) -> dict[str, np.ndarray]:
 
 
 def mpc_figure(timings: dict):
+    """Histograms of the MPC solve times [ms], one a solver, with their percentiles.
+
+    Parameters
+    ----------
+    timings : dict of str to numpy.ndarray
+        Solver name -> solve times [s].
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+        The overlaid histograms (p50, p95, p99 and the maximum in the legend).
+    """
     fig = go.Figure()
     for k, (name, t) in enumerate(timings.items()):
         p50, p95, p99 = np.percentile(t * 1e3, [50, 95, 99])

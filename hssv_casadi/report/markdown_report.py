@@ -415,6 +415,7 @@ CHOICES = """## Choices made where the paper is silent
 
 
 def choices_section() -> str:
+    """The report's section on the choices made where the paper is silent (pulse, references)."""
     d, s1, s2 = DISTURBANCE, STEP_REFERENCE, SIN_REFERENCE
     return CHOICES.format(amp=d.amplitude, start=d.start, end=d.start + d.width,
                           dw=d.amplitude * d.width, step=s1.step, step_t=s1.step_time,

@@ -43,6 +43,19 @@ def headline_rows(st: MpcStudy) -> list[tuple[str, str, str, str]]:
 
 
 def robustness_rows(st: MpcStudy) -> list[str]:
+    """The Markdown rows of the MPC robustness table, one a controller.
+
+    Parameters
+    ----------
+    st : MpcStudy
+        The computed MPC study (its ``robustness`` runs at each speed of ``speeds``).
+
+    Returns
+    -------
+    list of str
+        Table rows: the largest pulse survived [m/s^2], then at each speed the fin's peak
+        angle [deg] and rate [deg/s] and the final depth error [cm], or when it diverged.
+    """
     lines = []
     for name, row in st.robustness.items():
         cells = []

@@ -59,6 +59,15 @@ class ReportData:
         self.arrays: dict[str, np.ndarray] = {}
 
     def add_history(self, name: str, result) -> None:
+        """Store the decimated time history of run ``name`` (nothing for None or a single sample).
+
+        Parameters
+        ----------
+        name : str
+            The run's key (``hist:<name>``).
+        result : SimResult or None
+            The run (SI units, radians).
+        """
         if result is None or result.time.size < 2:
             return
         h = history(result)
@@ -78,17 +87,57 @@ class ReportData:
         self.arrays[f"roa:{plane}:names"] = np.array(list(names))
 
     def add_map(self, controller: str, names, x: np.ndarray, outcome: np.ndarray) -> None:
+        """Store an empirical ROA map of the sweeps for ``controller``.
+
+        Parameters
+        ----------
+        controller : str
+            The controller's key (``map:<controller>:*``).
+        names : sequence of str
+            The two state names of the plane.
+        x : numpy.ndarray
+            (m, 2) starts over ``names`` (SI units, radians).
+        outcome : numpy.ndarray
+            (m,) outcome codes (:data:`OUTCOME_CODES`; 2 = attracted).
+        """
         self.arrays[f"map:{controller}:x"] = np.asarray(x, np.float32)
         self.arrays[f"map:{controller}:outcome"] = np.asarray(outcome, np.int8)
         self.arrays[f"map:{controller}:names"] = np.array(list(names))
 
     def add_monte_carlo(self, controller: str, names, values, diverged, peaks) -> None:
+        """Store a Monte Carlo of the sweeps for ``controller``.
+
+        Parameters
+        ----------
+        controller : str
+            The controller's key (``mc:<controller>:*``).
+        names : sequence of str
+            The k sampled parameters.
+        values : numpy.ndarray
+            (n, k) sampled values over ``names``.
+        diverged : numpy.ndarray
+            (n,) whether each run diverged.
+        peaks : numpy.ndarray
+            (n, 4) peaks over :data:`MC_PEAK_COLUMNS` [deg, deg/s] (NaN where diverged).
+        """
         self.arrays[f"mc:{controller}:values"] = np.asarray(values, np.float32)
         self.arrays[f"mc:{controller}:names"] = np.array(list(names))
         self.arrays[f"mc:{controller}:diverged"] = np.asarray(diverged, bool)
         self.arrays[f"mc:{controller}:peaks"] = np.asarray(peaks, np.float32)
 
     def write(self, path) -> Path:
+        """Write the arrays collected to ``path`` (``report_data.npz``, compressed, atomically).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+        """
         buf = io.BytesIO()
         np.savez_compressed(buf, **self.arrays)
         return atomic_write_bytes(Path(path), buf.getvalue())

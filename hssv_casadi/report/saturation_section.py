@@ -23,6 +23,19 @@ def _fmt3(t):
 
 
 def rows(studies) -> list[dict]:
+    """One row a design of the saturation study: certified intercepts, checks, solve times.
+
+    Parameters
+    ----------
+    studies : sequence of DesignStudy
+        The designs' certificates, simulation checks and empirical regions.
+
+    Returns
+    -------
+    list of dict
+        Per design: each certificate's intercepts (SI units, radians), its solve time [s],
+        its check (converged, total), the sector's y_max [m/s] and the conservatism ratios.
+    """
     out = []
     for s in studies:
         r = {"design": s.name}
@@ -44,6 +57,18 @@ def rows(studies) -> list[dict]:
 
 
 def markdown_table(studies) -> str:
+    """The Markdown table of the saturation study, one row a design (see :func:`rows`).
+
+    Parameters
+    ----------
+    studies : sequence of DesignStudy
+        The designs to tabulate.
+
+    Returns
+    -------
+    str
+        The table, hull and SOS columns only when some design has them.
+    """
     lines = ["| design | slab: z, w, theta intercepts | sector: z, w, theta (y_max) | "
              "starts converged (slab / sector) | conservatism z, w, theta | LMI solve [s] |",
              "|---|---|---|---|---|---|"]
@@ -92,6 +117,20 @@ def text_table(studies) -> str:
 
 
 def markdown(studies, figs: dict | None = None) -> str:
+    """The saturation section of the report: title, what the numbers mean, the table, figures.
+
+    Parameters
+    ----------
+    studies : sequence of DesignStudy
+        The designs to tabulate.
+    figs : dict, optional
+        Figure key -> PNG path, linked by file name.
+
+    Returns
+    -------
+    str
+        The section's Markdown.
+    """
     md = ["# Certified regions of attraction with the servo limits", "",
           "About the level trim (delta_ff = trim deflections, x_ref = trim), limited servos "
           "(20 deg, 600 deg/s), full model. Intercepts are the ellipsoid's half-widths along "
@@ -103,6 +142,20 @@ def markdown(studies, figs: dict | None = None) -> str:
 
 
 def write_figures(studies, out_dir) -> dict:
+    """Draw each design's certified region with the servo limits into ``out_dir``.
+
+    Parameters
+    ----------
+    studies : sequence of DesignStudy
+        The designs to draw.
+    out_dir : str or os.PathLike
+        The folder (created when missing) for ``fig_sat_roa_<design>.png``.
+
+    Returns
+    -------
+    dict
+        Figure key (``sat_roa_<design>``) -> the PNG's path.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
