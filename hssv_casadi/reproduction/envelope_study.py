@@ -123,6 +123,21 @@ MPC_WAYS = ("grid", "first", "frozen75")
 
 
 def mpc_controller(prof, way: str):
+    """The scheduled MPC that flies profile ``prof`` one of the :data:`MPC_WAYS`, limited servos.
+
+    Parameters
+    ----------
+    prof : Profile
+        The speed, sigma and depth profile flown.
+    way : {"grid", "first", "frozen75"}
+        "grid": the OCP follows the profile; "first": the first point's OCP flown
+        unchanged; "frozen75": the one of :data:`FROZEN_V` (75 m/s) flown unchanged.
+
+    Returns
+    -------
+    ScheduledMpc
+        The controller, ready for a run.
+    """
     return make_scheduled_controller(Params(actuators=Actuators(mode="limited")), prof,
                                      schedule="grid" if way == "grid" else "none",
                                      frozen_at=FROZEN_V if way == "frozen75" else None)
@@ -162,6 +177,22 @@ def mpc_comparison(model, record_every: int = 10) -> dict:
 
 
 def perturbed_table(table: KnotTable, factors: dict, sigma_factor: float) -> KnotTable:
+    """``table`` with every knot's vehicle perturbed: fields scaled by ``factors``, sigma too.
+
+    Parameters
+    ----------
+    table : KnotTable
+        The scheduled controller's knots (times [s], Params).
+    factors : dict of str to float
+        Vehicle field name -> the factor it is multiplied by.
+    sigma_factor : float
+        The factor on the cavitation number.
+
+    Returns
+    -------
+    KnotTable
+        The same times, profile and schedule, with the perturbed vehicles.
+    """
     rows = []
     for p in table.params:
         v = p.vehicle

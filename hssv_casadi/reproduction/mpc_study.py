@@ -77,6 +77,24 @@ def run_mpc(variant: str, plant: Params, x0, model) -> dict:
 
 
 def run_design(ctrl, plant: Params, x0, model) -> dict:
+    """The summary of a state-feedback design flown on ``plant`` for 2 s (dt = 1e-4 s).
+
+    Parameters
+    ----------
+    ctrl : Controller
+        The design (its K and LADRC are flown).
+    plant : Params
+        The plant (vehicle, servos, disturbance) flown.
+    x0 : sequence of float
+        The initial state (SI units, radians).
+    model : CompiledModel
+        The library to run on.
+
+    Returns
+    -------
+    dict
+        The run's metrics, with ``diverged_at_s`` [s] when it diverged (not raised).
+    """
     params = dataclasses.replace(plant, K=ctrl.K, ladrc=ctrl.ladrc)
     return _summary_of(lambda: model.simulate(params, x0=x0, t_final=2.0, dt=1e-4))
 
@@ -98,6 +116,7 @@ def _ok(s: dict) -> bool:
 
 
 def time_at_limits(s: dict) -> float:
+    """The total time [s] the two servos spent at their angle and rate limits in a summary."""
     return sum(s[u][f"time_at_{k}_limit_s"] for u in ("delta_c", "delta_f")
                for k in ("angle", "rate"))
 

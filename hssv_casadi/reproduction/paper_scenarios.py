@@ -80,6 +80,18 @@ class PolePlacementStudy:
 
 
 def pole_placement_study(model) -> PolePlacementStudy:
+    """Figures 2-4: the pole-placement loop alone, robust and YT gain, ideal and limited servos.
+
+    Parameters
+    ----------
+    model : CompiledModel
+        The library to run on.
+
+    Returns
+    -------
+    PolePlacementStudy
+        (method, mode) -> Outcome.
+    """
     return PolePlacementStudy({(method, mode): scenarios.run(
         scenarios.pole_placement(mode, method=method), model)
         for method in ("robust", "YT") for mode in ("ideal", "limited")})
@@ -99,6 +111,20 @@ class BStudy:
 
 def b_study(model) -> BStudy:
     # YT: the gain of docs/model.md's independent numbers
+    """The paper's LADRC wiring around the YT gain, for b = 10 and the model's b.
+
+    Its eigenvalues and runs, and the paper's printed K on this model: the eigenvalues of A + B K_paper and its run.
+
+    Parameters
+    ----------
+    model : CompiledModel
+        The library to run on.
+
+    Returns
+    -------
+    BStudy
+        The eigenvalue study, its runs (ideal servos) and the paper's K's eigenvalues and run.
+    """
     K = controllers.pole_placement_gain(method="YT")
     A, B = plant_jacobians(Params())
     base = Params(actuators=Actuators(mode="ideal"), K=K)
@@ -131,6 +157,7 @@ class LesoCase:
 
 @dataclass(frozen=True)
 class LesoStudy:
+    """Figures 10-12: the LESO of the default LADRC with r = 0, a step and a sinusoid."""
     cases: tuple                 # LesoCase per figure
 
 
@@ -173,6 +200,7 @@ class LadrcFiguresCase:
 
 @dataclass(frozen=True)
 class LadrcFiguresStudy:
+    """Figures 13-18: the default LADRC and pole placement, r = 0 then the pulse."""
     cases: tuple                 # LadrcFiguresCase, r = 0 then the pulse
 
 

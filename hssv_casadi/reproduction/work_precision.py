@@ -50,6 +50,20 @@ def cases():
 
 
 def best_time(fn, repeat: int) -> tuple[float, object]:
+    """The best wall time [s] of ``repeat`` calls of ``fn``, and the last call's result.
+
+    Parameters
+    ----------
+    fn : callable
+        Called with no arguments.
+    repeat : int
+        How many calls (>= 1 for a finite time).
+
+    Returns
+    -------
+    tuple of (float, object)
+        The smallest time [s] and the result of the last call.
+    """
     best, out = math.inf, None
     for _ in range(repeat):
         t = time.perf_counter()
@@ -59,10 +73,33 @@ def best_time(fn, repeat: int) -> tuple[float, object]:
 
 
 def rel_err(z, zref) -> float:
+    """``max |z - zref| / max |zref|``: the relative error of a depth history."""
     return float(np.max(np.abs(np.asarray(z) - zref)) / np.max(np.abs(zref)))
 
 
 def compiled_rk4(model, params, x0, dt, repeat, located=False):
+    """The compiled library's RK4 over [0, T_END] at step ``dt``: best wall time and depth.
+
+    Parameters
+    ----------
+    model : CompiledModel
+        The library to run on.
+    params : Params
+        The closed loop.
+    x0 : array_like
+        The closed-loop initial state (SI units, radians).
+    dt : float
+        The RK4 step [s]; recorded every 0.01 s (every step when dt > 0.01 s).
+    repeat : int
+        Timed calls (the best is kept).
+    located : bool, optional
+        Split the steps at the switches (``run_raw_located``).
+
+    Returns
+    -------
+    tuple of (float, numpy.ndarray)
+        The best wall time [s] and the recorded depth z [m].
+    """
     p = params.to_vector()
     n = int(round(T_END / dt))
     every = int(round(0.01 / dt)) if dt <= 0.01 else 1
@@ -79,6 +116,27 @@ def compiled_rk4(model, params, x0, dt, repeat, located=False):
 
 
 def scipy_run(params, x0, method, tol, repeat):
+    """SciPy's ``solve_ivp`` on the plain-Python loop: best wall time and depth at SAMPLES.
+
+    Parameters
+    ----------
+    params : Params
+        The closed loop.
+    x0 : array_like
+        The closed-loop initial state (SI units, radians).
+    method : str
+        The ``solve_ivp`` method ("RK45", "LSODA", ...).
+    tol : float
+        Relative tolerance (the absolute one is 1 % of it).
+    repeat : int
+        Timed calls (the best is kept).
+
+    Returns
+    -------
+    tuple of (float, numpy.ndarray or None)
+        The best wall time [s] and the depth z [m] at :data:`SAMPLES` (None when the
+        solver failed).
+    """
     py = PythonClosedLoop(params)
 
     def go():
@@ -92,6 +150,26 @@ def scipy_run(params, x0, method, tol, repeat):
 
 
 def casadi_integrator(params, x0, plugin, tol, repeat):
+    """A CasADi integrator on the symbolic closed loop: best wall time and depth at SAMPLES.
+
+    Parameters
+    ----------
+    params : Params
+        The closed loop.
+    x0 : array_like
+        The 9 closed-loop initial states (SI units, radians).
+    plugin : str
+        The CasADi integrator plugin ("cvodes", "idas", ...).
+    tol : float
+        Relative tolerance (the absolute one is 1 % of it).
+    repeat : int
+        Timed calls (the best is kept).
+
+    Returns
+    -------
+    tuple of (float, numpy.ndarray)
+        The best wall time [s] and the depth z [m] at :data:`SAMPLES`.
+    """
     f = build()["hssv_cl_rhs"]
     x = ca.SX.sym("x", 9)
     t = ca.SX.sym("t")
