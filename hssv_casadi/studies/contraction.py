@@ -58,10 +58,12 @@ class ContractionTest:
 
     @property
     def smallest_failing(self) -> float:
+        """The smallest eta whose points did not all converge (nan if every eta passed)."""
         bad = [r["eta"] for r in self.rows if not r["passed"]]
         return min(bad) if bad else math.nan
 
     def as_dict(self) -> dict:
+        """JSON-ready: decay rate [1/s], directions, times [s], rows, passing and failing eta."""
         return {"alpha": self.alpha, "directions": self.directions, "taus_s": list(self.taus),
                 "rows": self.rows, "largest_passing_eta": self.largest_passing,
                 "smallest_failing_eta": self.smallest_failing}

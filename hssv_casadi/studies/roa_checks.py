@@ -56,9 +56,11 @@ class SimCheck:
 
     @property
     def fraction_converged(self) -> float:
+        """The fraction of the starts that converged (nan when there are none)."""
         return float(np.mean(self.outcome == "converged")) if self.outcome.size else math.nan
 
     def counts(self) -> dict:
+        """How many starts converged, diverged, or neither (``other``)."""
         return {k: int(np.sum(self.outcome == k)) for k in ("converged", "diverged", "other")}
 
 

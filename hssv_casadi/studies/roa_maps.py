@@ -145,6 +145,28 @@ def interval_text(iv: dict, short: bool = False) -> str:
 
 
 def roa_summary(res: SweepResult, x_ref=None) -> dict:
+    """The summary of an empirical ROA map: fractions attracted and diverged, axes, interval.
+
+    Parameters
+    ----------
+    res : SweepResult
+        The map's sweep (starts over its named axes).
+    x_ref : array_like, optional
+        The loop's steady state the runs must end near; default the sweep's reference run's
+        final state (``res.x_ref``).
+
+    Returns
+    -------
+    dict
+        ``n``, ``fraction_attracted``, ``fraction_diverged``, the reference's final z [m]
+        and w [m/s], each axis's range, and the attracted interval (with its text) when
+        there is one.
+
+    Raises
+    ------
+    ParameterError
+        ``x_ref`` is None and the sweep folder recorded no reference run.
+    """
     x_ref = _reference(res, x_ref)
     a = attracted(res, x_ref)
     out = {"n": len(res), "fraction_attracted": float(a.mean()),

@@ -74,6 +74,20 @@ class RoaStudy:
 
 
 def paper_comparison(vehicle: Vehicle) -> dict:
+    """The paper's printed ROA numbers on this model: P, c3, its K's poles, the residual.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle the paper's K is linearised with.
+
+    Returns
+    -------
+    dict
+        c3 recomputed from the paper's P on ``|w| <= y_max`` (3.5 m/s), P's eigenvalues, the
+        poles of A + B K_paper [1/s] (real and imaginary parts) and the Riccati residual of
+        the paper's P with its K.
+    """
     P = np.array(PAPER_ROA["P"])
     sub = P[1:, 1:]
     c = np.array([1.0, 0.0, 0.0])

@@ -47,6 +47,7 @@ class SimulationCheck:
     t_final: float
 
     def counts(self) -> dict:
+        """Outcome counts inside and on the boundary, sizes, seed, t_final [s], the verdict."""
         def c(o):
             return {k: int(np.sum(o == k)) for k in ("converged", "diverged", "other")}
         return {"inside": c(self.outcome_inside), "boundary": c(self.outcome_boundary),
@@ -56,6 +57,7 @@ class SimulationCheck:
 
     @property
     def passed(self) -> bool:
+        """Whether every start inside and on the scaled boundary converged."""
         return bool(np.all(self.outcome_inside == "converged")
                     and np.all(self.outcome_boundary == "converged"))
 
@@ -102,9 +104,11 @@ class EmpiricalRegion:
     axes: dict
 
     def ratios(self) -> dict:
+        """The conservatism per state axis: empirical / certified intercept."""
         return {k: v["ratio"] for k, v in self.axes.items()}
 
     def as_dict(self) -> dict:
+        """JSON-ready: the axis scans and the slices (grids [SI, rad], converged flags)."""
         return {"axes": self.axes,
                 "slices": {k: {"x": v[0].tolist(), "y": v[1].tolist(),
                                "converged": (v[2] == "converged").tolist()}
@@ -190,6 +194,20 @@ class DesignStudy:
     timing: dict
 
     def as_dict(self, with_slices: bool = False) -> dict:
+        """JSON-ready summary of the design: law, equilibrium, certificates, checks, conservatism.
+
+        Parameters
+        ----------
+        with_slices : bool, optional
+            Also the empirical slices (the grids, large); off by default.
+
+        Returns
+        -------
+        dict
+            The law, states, x_eq, trim deflections and angle margins [deg], the linear part's
+            largest real pole [1/s], each certificate, the simulation checks, errors and timing
+            [s], the empirical region and its ratios when computed.
+        """
         out = {"name": self.name, "law": law_dict(self.loop),
                "state_names": list(self.loop.state_names), "x_eq": self.loop.x_eq.tolist(),
                "trim_deflections_deg": np.degrees(self.loop.trim_u).tolist(),

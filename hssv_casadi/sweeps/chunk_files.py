@@ -25,6 +25,7 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
 
 
 def chunk_path(out: Path, c: int) -> Path:
+    """The file of chunk ``c`` in the sweep folder ``out``: ``chunks/chunk_NNNNN.npz``."""
     return Path(out) / "chunks" / f"chunk_{c:05d}.npz"
 
 

@@ -64,6 +64,23 @@ class SweepResult:
         return self.values.shape[0]
 
     def value(self, name: str) -> np.ndarray:
+        """The sampled values of parameter ``name``, one a run.
+
+        Parameters
+        ----------
+        name : str
+            One of ``names`` (e.g. ``"vehicle.V"``, ``"x0.z"``).
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) values, in the parameter's SI unit.
+
+        Raises
+        ------
+        ParameterError
+            ``name`` is not a swept parameter.
+        """
         return self.values[:, layout.index(self.names, name)]
 
 

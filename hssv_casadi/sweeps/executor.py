@@ -20,6 +20,7 @@ class SerialExecutor(cf.Executor):
     """Runs each task at submit, in this process (the default executor)."""
 
     def submit(self, fn, /, *args, **kwargs):
+        """Run ``fn(*args, **kwargs)`` now: a done Future holding its result or exception."""
         f: cf.Future = cf.Future()
         try:
             f.set_result(fn(*args, **kwargs))

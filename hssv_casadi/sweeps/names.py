@@ -27,6 +27,25 @@ def parameter_names(ladrc_order: int = 2) -> tuple[str, ...]:
 
 
 def check_name(name: str, where: str = "parameter") -> str:
+    """``name`` if it is a parameter a sweep can vary, else a ParameterError.
+
+    Parameters
+    ----------
+    name : str
+        A dotted name of :func:`parameter_names` (``"vehicle.V"``, ``"x0.z"``, ...).
+    where : str, optional
+        What names it, for the message.
+
+    Returns
+    -------
+    str
+        ``name``.
+
+    Raises
+    ------
+    ParameterError
+        ``name`` is not one of :func:`parameter_names`.
+    """
     allowed = parameter_names()
     if name not in allowed:
         raise ParameterError(f"{where} {name!r}", name, f"one of {allowed}")

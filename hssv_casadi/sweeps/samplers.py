@@ -50,16 +50,39 @@ class Grid:
 
     @staticmethod
     def linspace(name: str, lo: float, hi: float, n: int) -> tuple[str, tuple[float, ...]]:
+        """A grid axis: ``n`` equally spaced values from ``lo`` to ``hi``, for ``Grid(dict(...))``.
+
+        Parameters
+        ----------
+        name : str
+            The parameter's name.
+        lo, hi : float
+            The ends, in the parameter's SI unit.
+        n : int
+            The number of values (>= 1).
+
+        Returns
+        -------
+        tuple of (str, tuple of float)
+            ``(name, values)``.
+
+        Raises
+        ------
+        ParameterError
+            Non-finite or reversed ends, or ``n`` not an integer >= 1.
+        """
         lo, hi = _range(f"grid {name!r}", (lo, hi))
         n = check_count(f"grid {name!r} n", n)
         return name, tuple(float(v) for v in np.linspace(lo, hi, n))
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The names of the grid's axes, in order."""
         return tuple(self.axes)
 
     @property
     def n(self) -> int:
+        """The number of grid points (the product of the axes' lengths)."""
         return int(np.prod([len(v) for v in self.axes.values()]))
 
     def values(self) -> np.ndarray:
@@ -88,6 +111,7 @@ class RandomUniform:
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The names of the sampled parameters, in order."""
         return tuple(self.ranges)
 
     def values(self, chunk_size: int) -> np.ndarray:

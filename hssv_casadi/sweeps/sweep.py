@@ -232,10 +232,12 @@ class Sweep:
 
     @property
     def n(self) -> int:
+        """The number of runs (the sampler's points)."""
         return self.samples.n
 
     @property
     def n_chunks(self) -> int:
+        """The number of chunks of ``chunk_size`` runs (the last one may hold fewer)."""
         return -(-self.n // self.chunk_size)
 
     def sample_values(self) -> np.ndarray:
