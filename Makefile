@@ -117,6 +117,23 @@ fuzz: build
 	mkdir -p $(OUT)
 	$(PY) benchmarks/fuzz_entry_points.py --examples $(FUZZ_EXAMPLES) --json $(OUT)/fuzz.json
 
+# The API reference: Sphinx + numpydoc over the public faces (docs/api/index.rst) into
+# docs/_build/html; a warning fails the build. The stamp installs the pinned `docs` extra's
+# packages alone (read from pyproject.toml): the package itself is already installed by setup,
+# and `pip install -e '.[docs]'` would only reinstall it. The stubs autosummary writes to
+# docs/api/generated/ are made afresh each build, so that a name removed from an __all__
+# leaves no stale page behind.
+DOCS_REQS = $(PY) -c "import tomllib; print(' '.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['docs']))"
+
+$(VENV)/.docs-installed: pyproject.toml $(VENV)/.installed
+	$(PY) -m pip install --quiet $$($(DOCS_REQS))
+	touch $@
+
+docs: $(VENV)/.docs-installed
+	rm -rf docs/api/generated
+	$(PY) -m sphinx -b html -W --keep-going -q docs/api docs/_build/html
+	@echo "API reference: docs/_build/html/index.html"
+
 clean:
 	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(MLIB) $(LIB).build.json $(BLIB).build.json \
 	      $(MLIB).build.json

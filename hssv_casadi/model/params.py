@@ -173,7 +173,7 @@ class Vehicle:
 
     @property
     def planing_onset_w(self) -> float:
-        """|w| above which the transom touches the cavity wall [m/s]."""
+        """``|w|`` above which the transom touches the cavity wall [m/s]."""
         gap = (self.cavity_radius - self.R) / self.R
         return gap * self.R * self.V / self.L
 

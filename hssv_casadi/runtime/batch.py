@@ -300,7 +300,7 @@ class BatchModel:
         x0 : one initial state for all, or (n, 4) plant / (n, nx) closed-loop states
         t_final, dt, t0 : as :func:`hssv_casadi.simulate.simulate`
         bounds : as :func:`hssv_casadi.simulate.simulate` (a dict: state name -> bound on
-            |state|), for every run; or a sequence of n such dicts, one per run
+            ``|state|``), for every run; or a sequence of n such dicts, one per run
         threads : worker threads (>= 1)
         engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
             (the widest vector engine, refused without one), "simd4"/"simd8" (that width)

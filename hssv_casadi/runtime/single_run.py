@@ -37,7 +37,7 @@ def simulate(params: Params, *, model=None, x0=(0.05, 0.0, 0.0, 0.0), t_final: f
     record_every : int, optional
         Keep every k-th step (k divides the number of steps).
     bounds : dict, optional
-        Per-state sane bound on |x| (state name -> bound, in the state's SI unit),
+        Per-state sane bound on ``|x|`` (state name -> bound, in the state's SI unit),
         overriding :data:`~hssv_casadi.runtime.DEFAULT_BOUNDS`.
     profile : Profile, dict or KnotTable, optional
         None, a :class:`hssv_casadi.model.profiles.Profile` (V, sigma, depth set point

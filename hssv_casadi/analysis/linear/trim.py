@@ -50,11 +50,11 @@ class TrimPoint:
     planing_contact : bool
         Whether the transom touches the cavity wall (h' > 0).
     within_limits : bool
-        |delta| <= Actuators.delta_max for both surfaces.
+        ``|delta| <= Actuators.delta_max`` for both surfaces.
     limit_margin : float
-        delta_max - max |delta| [rad] (negative: beyond the limit).
+        ``delta_max - max |delta|`` [rad] (negative: beyond the limit).
     residual : float
-        ||f(x, u)||_inf, the trim's own check [SI].
+        ``||f(x, u)||_inf``, the trim's own check [SI].
     """
 
     params: Params
@@ -101,7 +101,7 @@ def trim(params: Params | None = None, w: float = 0.0) -> TrimPoint:
         ``Params()``.
     w : float, optional
         Body-normal velocity of the cavitator [m/s]; 0 gives the no-planing trim of
-        docs/model.md section 3; |w| > ``Vehicle.planing_onset_w`` a trim in planing contact.
+        docs/model.md section 3; ``|w| > Vehicle.planing_onset_w`` a trim in planing contact.
 
     Returns
     -------

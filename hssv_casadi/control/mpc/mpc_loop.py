@@ -64,7 +64,7 @@ class MpcOptions:
     estimator_gain: float = 0.5
     """Fraction of each period's prediction error taken into the disturbance estimate."""
     transom_w_max: float | None = None
-    """The soft bound on |w| [m/s] keeping the transom off the cavity wall (default: 90 % of
+    """The soft bound on ``|w|`` [m/s] keeping the transom off the cavity wall (default: 90 % of
     the model's planing onset, Vehicle.planing_onset_w)."""
     max_depth_error: float = 0.1
     """The depth error the OCP sees is clipped to +- this [m] (a reference governor: the

@@ -76,7 +76,7 @@ class Weights:
     cmd: float = 1.0
     """On (c - c_trim)^2 [per rad^2]."""
     slack_l1: float = 1.0e4
-    """Exact L1 penalty on the slack of the soft |w| constraint [per m/s]."""
+    """Exact L1 penalty on the slack of the soft ``|w|`` constraint [per m/s]."""
     slack_l2: float = 1.0e-2
     """A small quadratic weight on the slack (keeps the QP Hessian positive definite)."""
 
