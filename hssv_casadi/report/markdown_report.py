@@ -478,12 +478,38 @@ _KEEPS_DATA = ("roa", "sweeps")
 
 def reproduce(out: str | Path, model=None, progress: bool | None = None,
               size: StudySize = FULL) -> Path:
-    """Compute every study (studies/), then render every section from its result object
-    (report/); write figures, ``summary.json``, ``report_data.npz``, ``report.md`` and the
-    interactive ``report.html`` (rendered from the two data files alone). ``progress``: a bar
-    on stderr naming the step that runs (default: when stderr is a terminal). ``size``: the
-    studies' size (:data:`hssv_casadi.reproduction.sizes.FULL`, the report's, or ``QUICK``),
-    recorded as ``summary["study_size"]``."""
+    """Compute every study, then render every section of the paper report from its result.
+
+    The studies (studies/, reproduction/) run first, then the sections (report/) render from
+    their result objects; written: the figures, ``summary.json``, ``report_data.npz``,
+    ``report.md`` and the interactive ``report.html`` (rendered from the two data files
+    alone).
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The report's folder (created when missing).
+    model : CompiledModel, optional
+        The library every study runs on (the sweeps on its batch library); default the
+        one :func:`hssv_casadi.load_compiled` finds.
+    progress : bool, optional
+        A bar on stderr naming the step that runs (default: when stderr is a terminal).
+    size : StudySize, optional
+        The studies' size (:data:`hssv_casadi.reproduction.sizes.FULL`, the report's, or
+        ``QUICK``), recorded as ``summary["study_size"]``.
+
+    Returns
+    -------
+    pathlib.Path
+        The path of ``report.md`` in ``out``.
+
+    Raises
+    ------
+    LibraryError
+        No valid compiled library.
+    HssvError
+        A section of the report has no computed study.
+    """
     matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

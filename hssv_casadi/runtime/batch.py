@@ -295,29 +295,51 @@ class BatchModel:
 
         Parameters
         ----------
-        params : Params, sequence of Params, or (n, N_PARAMS) raw vectors (one set is used
-            for every initial state)
-        x0 : one initial state for all, or (n, 4) plant / (n, nx) closed-loop states
-        t_final, dt, t0 : as :func:`hssv_casadi.simulate.simulate`
-        bounds : as :func:`hssv_casadi.simulate.simulate` (a dict: state name -> bound on
-            ``|state|``), for every run; or a sequence of n such dicts, one per run
-        threads : worker threads (>= 1)
-        engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
-            (the widest vector engine, refused without one), "simd4"/"simd8" (that width)
-        settling : also compute the settling time (a second pass over every trajectory)
-        profile : None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables) that
-            every run flies with its own controller unchanged (needs Params); or one
-            :class:`hssv_casadi.model.profiles.KnotTable` a run (a sequence, same knot times),
-            e.g. scheduled controllers (docs/envelope.md)
-        cavity_memory : the immersion from the cavity laid down one delay earlier
-            (docs/envelope.md §5): L/V at constant parameters; along a varying profile the
-            delay follows the distance travelled (one body length a run's table). dt below
-            every run's shortest delay.
-        locate_switches : the switch-located steps of :func:`hssv_casadi.simulate.simulate`
-            (docs/envelope.md §4): constant parameters (a constant profile is), without
-            ``cavity_memory``. In the vector engines the one full step every located step
-            takes is the vector step, and a lane that crosses a switch takes its split pieces
-            with the scalar step (docs/batch.md)
+        params : Params, sequence of Params, or numpy.ndarray
+            One Params for every initial state, one a run, or (n, N_PARAMS) raw vectors
+            (:meth:`Params.to_vector`).
+        x0 : array_like, optional
+            One initial state for all, or (n, 4) plant states [z [m], w [m/s], q [rad/s],
+            theta [rad]] / (n, nx) closed-loop states (``cl_states`` order).
+        t_final, dt, t0 : float, optional
+            End time, RK4 step and start time [s], as in :func:`hssv_casadi.simulate`.
+        bounds : dict or sequence of dict, optional
+            As in :func:`hssv_casadi.simulate` (state name -> bound on ``|state|``, SI),
+            for every run; or a sequence of n such dicts, one per run.
+        threads : int, optional
+            Worker threads, 1 to 64.
+        engine : {"auto", "scalar", "simd", "simd4", "simd8"}, optional
+            "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd" (the
+            widest vector engine, refused without one), "simd4"/"simd8" (that width).
+        settling : bool, optional
+            Also compute the settling time (a second pass over every trajectory).
+        profile : Profile, dict, KnotTable or sequence of KnotTable, optional
+            None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables)
+            that every run flies with its own controller unchanged (needs Params); or one
+            :class:`hssv_casadi.model.profiles.KnotTable` a run (a sequence, same knot
+            times), e.g. scheduled controllers (docs/envelope.md).
+        cavity_memory : bool, optional
+            The immersion from the cavity laid down one delay earlier (docs/envelope.md
+            §5): L/V at constant parameters; along a varying profile the delay follows the
+            distance travelled (one body length a run's table). ``dt`` below every run's
+            shortest delay.
+        locate_switches : bool, optional
+            The switch-located steps of :func:`hssv_casadi.simulate` (docs/envelope.md
+            §4): constant parameters (a constant profile is), without ``cavity_memory``. In
+            the vector engines the one full step every located step takes is the vector
+            step, and a lane that crosses a switch takes its split pieces with the scalar
+            step (docs/batch.md).
+
+        Returns
+        -------
+        BatchResult
+            Final states and metrics of the n runs (a diverged run is recorded, not
+            raised); :meth:`BatchResult.trajectory` re-runs one to get its trajectory.
+
+        Raises
+        ------
+        ParameterError
+            Bad input (shapes, counts, engine, threads, step, horizon), before any work.
         """
         if engine not in ENGINES:
             raise ParameterError("engine", engine, f"one of {ENGINES}")

@@ -333,25 +333,44 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
 
     Parameters
     ----------
-    executor : any concurrent.futures.Executor (e.g. a Dask ``client.get_executor()``);
-        default: serial in this process, or a ProcessPoolExecutor when ``workers`` > 1
-    workers : local worker processes when no executor is given
-    progress : progress bar on stderr (default: when stderr is a terminal)
-    library_dir : the generated/ folder the workers load (default: theirs)
-    max_chunks : stop after submitting this many unfinished chunks (returns None): for tests
-        and for splitting a long sweep over several sessions
-    retries : times a chunk is resubmitted after its future failed for a reason outside the
-        model (a lost worker, a result lost in transit: Dask's executor can report a finished
-        task as a ``ValueError`` when the worker holding its result dies). Chunks are pure and
+    sweep : Sweep
+        The base Params, the samples, the chunk size and what each run records.
+    out : str or os.PathLike
+        The sweep folder: ``sweep.json``, ``chunks/``; created when missing, resumed when
+        it holds this sweep's finished chunks.
+    executor : concurrent.futures.Executor, optional
+        Any Executor (e.g. a Dask ``client.get_executor()``); default serial in this
+        process, or a ProcessPoolExecutor when ``workers`` > 1.
+    workers : int, optional
+        Local worker processes when no executor is given.
+    progress : bool, optional
+        Progress bar on stderr (default: when stderr is a terminal).
+    library_dir : str or os.PathLike, optional
+        The generated/ folder the workers load (default: theirs).
+    max_chunks : int, optional
+        Stop after submitting this many unfinished chunks (returns None): for tests and for
+        splitting a long sweep over several sessions.
+    retries : int, optional
+        Times a chunk is resubmitted after its future failed for a reason outside the model
+        (a lost worker, a result lost in transit: Dask's executor can report a finished task
+        as a ``ValueError`` when the worker holding its result dies). Chunks are pure and
         deterministic, so a retried chunk writes the same bytes. hssv_casadi's own errors
         (bad parameters, a foreign library, a divergence) and interrupts are not retried.
+
+    Returns
+    -------
+    SweepResult or None
+        Every run's samples, final state and metrics in sample order; None when
+        ``max_chunks`` stopped it before every chunk was done.
 
     Raises
     ------
     ParameterError
-        ``out`` holds another sweep's chunks; ``workers`` > 1 asked for from the top level of
-        a script without ``if __name__ == "__main__":`` (the worker processes import the
-        script again; the error names the line).
+        ``out`` is a file or holds another sweep's chunks; ``workers`` > 1 asked for from the
+        top level of a script without ``if __name__ == "__main__":`` (the worker processes
+        import the script again; the error names the line); a run the run check refuses.
+    LibraryError
+        No valid batch library in ``library_dir``.
     """
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ParameterError("retries", retries, "an integer >= 0")

@@ -188,8 +188,33 @@ class Controller:
 
 def make_controller(params: Params, options: MpcOptions | None = None,
                     library_dir=None) -> Controller:
-    """The MPC for flying ``params`` (its vehicle, actuators, disturbance; its K and LADRC
-    are replaced by the MPC's loop)."""
+    """The MPC for flying ``params``: its OCP, its solver and the loop's parameters.
+
+    Its vehicle, actuators and disturbance are flown; its K and LADRC are replaced by the
+    MPC's loop.
+
+    Parameters
+    ----------
+    params : Params
+        The plant flown (servos ``"limited"`` or ``"ideal"``: the prediction has the lag).
+    options : MpcOptions, optional
+        Horizon, period [s], solver, QP, weights, depth target [m]; default ``MpcOptions()``.
+    library_dir : str or os.PathLike, optional
+        The folder of the compiled MPC functions (``options.functions == "compiled"``);
+        default ``generated/``.
+
+    Returns
+    -------
+    Controller
+        The MPC, ready for :func:`simulate_mpc`.
+
+    Raises
+    ------
+    ParameterError
+        Options that are not MpcOptions, params that are not Params, or servos without lag.
+    LibraryError
+        The compiled MPC functions asked for are missing or stale.
+    """
     options = options or MpcOptions()
     if not isinstance(options, MpcOptions):
         raise ParameterError("mpc options", options, "a hssv_casadi.control.mpc.MpcOptions")
@@ -238,9 +263,35 @@ def simulate_mpc(params: Params, options: MpcOptions | None = None, *, model=Non
                  x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0, dt: float = 1.0e-4,
                  record_every: int = 1, bounds: dict | None = None,
                  controller: Controller | None = None) -> SimResult:
-    """The MPC in closed loop with the compiled plant; a :class:`SimResult` like every run,
-    with ``extra["mpc"]`` (solver, timing, failed solves) and ``extra["mpc_commands"]`` (the
-    held decisions, one row a period).
+    """The MPC in closed loop with the compiled plant, one solve a period.
+
+    Parameters
+    ----------
+    params : Params
+        The plant flown (see :func:`make_controller`).
+    options : MpcOptions, optional
+        The MPC's settings; default ``MpcOptions()`` (ignored when ``controller`` is given).
+    model : CompiledModel, optional
+        The compiled plant; default :func:`hssv_casadi.load_compiled`.
+    x0 : sequence of float, optional
+        The 4 plant states [z [m], w [m/s], q [rad/s], theta [rad]] or the full closed-loop
+        state.
+    t_final : float, optional
+        End time [s], a multiple of the MPC period.
+    dt : float, optional
+        The plant's RK4 step [s]; the period must be a multiple of it.
+    record_every : int, optional
+        Keep every k-th step (k divides the number of steps).
+    bounds : dict, optional
+        Per-state sane bound on ``|x|``, as in :func:`hssv_casadi.simulate`.
+    controller : Controller, optional
+        A controller made by :func:`make_controller` (reused across runs); default made here.
+
+    Returns
+    -------
+    SimResult
+        The run like every run, with ``extra["mpc"]`` (solver, timing, failed solves) and
+        ``extra["mpc_commands"]`` (the held decisions, one row a period).
 
     Raises
     ------
