@@ -56,10 +56,14 @@ class BatchResult:
 
     Attributes
     ----------
-    x_final : (n, nx) final closed-loop state, or the state that left the bounds
-    raw : (n, len(METRIC_FIELDS)) metrics as the C accumulated them (SI, counts of rows)
-    p : (n, N_PARAMS) raw parameter vectors simulated
-    x0 : (n, nx) initial states
+    x_final : numpy.ndarray
+        (n, nx) final closed-loop state, or the state that left the bounds (SI, radians).
+    raw : numpy.ndarray
+        (n, len(METRIC_FIELDS)) metrics as the C accumulated them (SI, counts of rows).
+    p : numpy.ndarray
+        (n, N_PARAMS) raw parameter vectors simulated.
+    x0 : numpy.ndarray
+        (n, nx) initial states.
     """
 
     x_final: np.ndarray
@@ -82,9 +86,32 @@ class BatchResult:
         return self.x_final.shape[0]
 
     def trajectory(self, i: int, record_every: int = 1, model=None):
-        """Trajectory i, materialised on request: re-simulated with the single-run path
-        (:func:`hssv_casadi.simulate.simulate`, the same compiled step, so the same numbers).
-        Raises SimulationDiverged (with the partial trajectory) if it diverged."""
+        """Trajectory i, materialised on request by re-simulating it.
+
+        The single-run path (:func:`hssv_casadi.simulate`) takes the same compiled step, so
+        it gives the same numbers.
+
+        Parameters
+        ----------
+        i : int
+            The run's index (negative counts from the end).
+        record_every : int, optional
+            Keep every k-th step.
+        model : CompiledModel, optional
+            The single-run library; default :func:`hssv_casadi.load_compiled`.
+
+        Returns
+        -------
+        SimResult
+            The run's trajectory.
+
+        Raises
+        ------
+        ParameterError
+            The batch was run on raw vectors (no Params to re-simulate), or a bad ``i``.
+        SimulationDiverged
+            The run diverged (with the partial trajectory).
+        """
         if self.params is None:
             raise ParameterError("params", "raw vectors", "Params objects in the batch call "
                                                           "to re-simulate a trajectory")
@@ -99,7 +126,7 @@ class BatchResult:
                         locate_switches=self.locate_switches)
 
     def metric(self, name: str) -> np.ndarray:
-        """A raw metric column by name (:data:`METRIC_FIELDS`)."""
+        """A raw metric column by name (:data:`METRIC_FIELDS`), one value a run."""
         return self.raw[:, layout.index(METRIC_FIELDS, name)]
 
     @property

@@ -87,12 +87,34 @@ _I_SIN_OMEGA = layout.index(layout.param_names(), "r_sin_omega")
 def check_run(p: np.ndarray, *, dt, t_final, t0, ladrc_order: int) -> tuple[float, int]:
     """Check a run (or a batch of runs) before any work; return (dt, number of RK4 steps).
 
-    ``p`` is one parameter vector or an (n, N_PARAMS) matrix (:meth:`Params.to_vector`
-    rows); ``ladrc_order`` is the order the library was built for. Refuses a dt that does
-    not divide the horizon, that comes near RK4's stability limit for the fastest mode of any
-    run (servo omega_a or observer (order + 1) omega_o), or whose half phase step of any run's
-    reference sinusoid exceeds :data:`~hssv_casadi.model.functions.MAX_HALF_PHASE_STEP`.
+    Parameters
+    ----------
+    p : numpy.ndarray
+        One parameter vector or an (n, N_PARAMS) matrix (:meth:`Params.to_vector` rows).
+    dt : float
+        The RK4 step [s].
+    t_final, t0 : float
+        End and start time [s].
+    ladrc_order : int
+        The LADRC order the library was built for.
 
+    Returns
+    -------
+    dt : float
+        The step [s], as a float.
+    n_steps : int
+        The number of RK4 steps, (t_final - t0) / dt.
+
+    Raises
+    ------
+    ParameterError
+        A dt that does not divide the horizon, that comes near RK4's stability limit for
+        the fastest mode of any run (servo omega_a or observer (order + 1) omega_o), or
+        whose half phase step of any run's reference sinusoid exceeds
+        :data:`~hssv_casadi.model.functions.MAX_HALF_PHASE_STEP`.
+
+    Examples
+    --------
     >>> import hssv_casadi as hc
     >>> check_run(hc.Params().to_vector(), dt=1e-4, t_final=2.0, t0=0.0, ladrc_order=2)
     (0.0001, 20000)

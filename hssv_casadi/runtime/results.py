@@ -18,11 +18,24 @@ class SimResult:
 
     Attributes
     ----------
-    time : (n,) [s]
-    states : (n, nx_cl) closed-loop states, columns :attr:`state_names`
-    signals : (n, ns) signals at the same times, columns :data:`layout.SIGNALS`
-    params : the :class:`Params` simulated
-    dt : integration step [s]
+    time : numpy.ndarray
+        (n,) recorded times [s].
+    states : numpy.ndarray
+        (n, nx_cl) closed-loop states (SI units, radians), columns ``state_names``.
+    signals : numpy.ndarray
+        (n, ns) signals at the same times, columns
+        :data:`~hssv_casadi.base.vectors.SIGNALS` (units
+        :data:`~hssv_casadi.base.vectors.SIGNAL_UNITS`).
+    state_names : tuple of str
+        The closed-loop states' names: plant, servo angles, LESO states.
+    params : Params
+        The parameters simulated.
+    dt : float
+        Integration step [s].
+    record_every : int
+        Steps between two recorded rows.
+    extra : dict
+        What a run adds (e.g. the MPC's ``extra["mpc"]``).
     """
 
     time: np.ndarray
@@ -35,11 +48,44 @@ class SimResult:
     extra: dict = field(default_factory=dict)
 
     def state(self, name: str) -> np.ndarray:
-        """Column of a closed-loop state by name (e.g. ``"z"``, ``"zhat1"``)."""
+        """Column of a closed-loop state by name (e.g. ``"z"``, ``"zhat1"``), in its SI unit.
+
+        Parameters
+        ----------
+        name : str
+            One of ``state_names``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The state at each recorded time.
+
+        Raises
+        ------
+        ParameterError
+            ``name`` is not one of ``state_names``.
+        """
         return self.states[:, layout.index(self.state_names, name)]
 
     def signal(self, name: str) -> np.ndarray:
-        """Column of a signal by name (:data:`layout.SIGNALS`)."""
+        """Column of a signal by name, in its unit (``vectors.SIGNAL_UNITS``).
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`~hssv_casadi.base.vectors.SIGNALS` (``"delta_c"`` [rad],
+            ``"planing_force"`` [N], ...).
+
+        Returns
+        -------
+        numpy.ndarray
+            The signal at the start of each recorded step.
+
+        Raises
+        ------
+        ParameterError
+            ``name`` is not a signal.
+        """
         return self.signals[:, layout.index(layout.SIGNALS, name)]
 
     def __getattr__(self, name: str) -> np.ndarray:

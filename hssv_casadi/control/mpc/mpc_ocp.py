@@ -242,8 +242,38 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
               w_soft: float | None = None) -> OcpData:
     """The OCP's numbers for ``params`` (the prediction model) and a depth target ``z_ref``.
 
-    Raises ParameterError for a bad horizon, period or weight, and when the trim is beyond
-    the angle limits (no feasible steady state).
+    Parameters
+    ----------
+    params : Params
+        The prediction model (vehicle, servos and their limits).
+    N : int, optional
+        Horizon, shooting intervals (2 to 200).
+    Ts : float, optional
+        Period [s] (1e-4 to 0.05 s).
+    K_in : array_like, optional
+        (2, 6) inner gain of the command ``c = v + K_in (x - x_t)``; default zero (pure MPC).
+    z_ref : float, optional
+        Depth target [m], positive down.
+    weights : Weights, optional
+        The cost's weights; default ``Weights()``.
+    substeps : int, optional
+        RK4 sub-steps a period.
+    backoff : float, optional
+        Fraction in [0, 0.5) the angle and rate limits are backed off by.
+    w_soft : float, optional
+        The soft bound on ``|w|`` [m/s]; default a fraction of the planing onset.
+
+    Returns
+    -------
+    OcpData
+        The decision layout, bounds, path rows, cost (H, c), terminal weight, trim and
+        target of the OCP.
+
+    Raises
+    ------
+    ParameterError
+        A bad horizon, period, gain or weight, or a trim beyond the angle limits (no
+        feasible steady state).
     """
     N = _check_int("mpc horizon", N, 2, 200)
     Ts = _check_period(Ts)
