@@ -85,7 +85,27 @@ class SweepResult:
 
 
 def collect(out: str | os.PathLike, names=None, n_chunks: int | None = None) -> SweepResult:
-    """Read every chunk file of a finished sweep folder into one :class:`SweepResult`."""
+    """Read every chunk file of a finished sweep folder into one :class:`SweepResult`.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The sweep folder (``sweep.json``, ``chunks/``).
+    names : sequence of str, optional
+        The sampled names; default those of the sweep's plan.
+    n_chunks : int, optional
+        The number of chunks; default the plan's.
+
+    Returns
+    -------
+    SweepResult
+        Every run in sample order.
+
+    Raises
+    ------
+    ParameterError
+        A chunk missing (the sweep is not finished: run it again to resume) or corrupt.
+    """
     out = Path(out)
     plan = read_plan(out)["plan"]
     n_chunks = plan["n_chunks"] if n_chunks is None else n_chunks

@@ -13,7 +13,19 @@ _GROUPS = ("vehicle", "actuators", "ladrc", "reference", "disturbance")
 
 
 def parameter_names(ladrc_order: int = 2) -> tuple[str, ...]:
-    """Every name a sample set may use."""
+    """Every name a sample set may use: the numeric Params fields and the initial states.
+
+    Parameters
+    ----------
+    ladrc_order : int, optional
+        The LADRC order (the number of LESO states among the ``x0.*`` names).
+
+    Returns
+    -------
+    tuple of str
+        ``"group.field"`` for every numeric field of the Params groups, then ``"x0.<state>"``
+        for every closed-loop state.
+    """
     base = Params()
     names = []
     for g in _GROUPS:
@@ -53,7 +65,25 @@ def check_name(name: str, where: str = "parameter") -> str:
 
 
 def base_value(base: Params, name: str) -> float:
-    """The value of parameter ``name`` ("group.field") in ``base`` (not an initial state)."""
+    """The value of parameter ``name`` (``"group.field"``) in ``base``.
+
+    Parameters
+    ----------
+    base : Params
+        The parameters to read.
+    name : str
+        A Params field of :func:`parameter_names` (not an initial state ``x0.*``).
+
+    Returns
+    -------
+    float
+        The value, in the field's SI unit.
+
+    Raises
+    ------
+    ParameterError
+        An unknown name, or an initial state.
+    """
     g, f = check_name(name).split(".", 1)
     if g == "x0":
         raise ParameterError(name, "an initial state", "a Params field (group.field)")
@@ -61,8 +91,29 @@ def base_value(base: Params, name: str) -> float:
 
 
 def relative_range(base: Params, name: str, rel: float) -> tuple[float, float]:
-    """(low, high): the value of ``name`` in ``base`` times 1 -+ ``rel``, ordered (so a
-    negative value works too)."""
+    """(low, high): the value of ``name`` in ``base`` times 1 -+ ``rel``, ordered.
+
+    Ordered, so a negative value works too.
+
+    Parameters
+    ----------
+    base : Params
+        The parameters to read.
+    name : str
+        A Params field (``"group.field"``).
+    rel : float
+        The relative half-width (0.1 for +-10 %).
+
+    Returns
+    -------
+    tuple of float
+        (low, high), in the field's SI unit.
+
+    Raises
+    ------
+    ParameterError
+        An unknown name, or an initial state.
+    """
     v = base_value(base, name)
     lo, hi = sorted((v * (1.0 - rel), v * (1.0 + rel)))
     return lo, hi

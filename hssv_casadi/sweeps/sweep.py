@@ -281,7 +281,23 @@ def _has_chunks(out: Path) -> bool:
 
 
 def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
-    """Run one chunk (in a worker): returns the arrays its file holds."""
+    """Run one chunk (in a worker): returns the arrays its file holds.
+
+    Parameters
+    ----------
+    task : ChunkTask
+        The sweep, the chunk's index and sample rows, the batch library's build id.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        The chunk's index, sampled values, initial and final states and metrics.
+
+    Raises
+    ------
+    LibraryError
+        The worker's batch library is not the build the sweep was planned with.
+    """
     sw = task.sweep
     model = ensure_batch_library(task.build_id, task.source_root, task.library_dir)
     base_x = np.zeros(len(model.cl_states))
