@@ -218,7 +218,7 @@ class CompiledModel:
                         bound: np.ndarray, interruptible: bool = True) -> RawRun:
         """One call of ``hssv_run_profile``: the raw parameters interpolated in the knot table
         (``knot_t`` (n,), ``knot_p`` (n, N_PARAMS)) at every RK4 stage (docs/envelope.md §1).
-        Inputs already validated (see :mod:`hssv_casadi.simulate`). ``interruptible``: as
+        Inputs already validated (see :func:`hssv_casadi.simulate`). ``interruptible``: as
         :meth:`_run_whole` (False for the MPC's short period runs)."""
         middle, _keep = self._knots(knot_t, knot_p)
         return self._run_whole("hssv_run_profile", x0, middle, t0=t0, dt=dt,
@@ -229,8 +229,33 @@ class CompiledModel:
                  dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
                  bounds: dict | None = None, profile=None, locate_switches: bool = False,
                  cavity_memory: bool = False) -> SimResult:
-        """Simulate the closed loop on this library; see :func:`hssv_casadi.simulate`
-        (``profile``, ``locate_switches``, ``cavity_memory``: docs/envelope.md)."""
+        """Simulate the closed loop on this library, with fixed-step RK4 in one C call.
+
+        :func:`hssv_casadi.simulate` is this method on the default library.
+
+        Parameters
+        ----------
+        params : Params
+            Vehicle, actuators, controller, reference and disturbance of the run.
+        x0, t_final, dt, t0, record_every, bounds : optional
+            Initial state (SI units, radians), end time, RK4 step and start time [s], the
+            recording step, the per-state bounds: as in :func:`hssv_casadi.simulate`.
+        profile, locate_switches, cavity_memory : optional
+            A speed/sigma/depth profile or knot table, switch-located steps, the cavity's
+            memory: as in :func:`hssv_casadi.simulate` (docs/envelope.md).
+
+        Returns
+        -------
+        SimResult
+            The recorded trajectory and its metrics.
+
+        Raises
+        ------
+        ParameterError
+            Bad input, before any work (e.g. a LADRC order the library was not built for).
+        SimulationDiverged
+            A state left its bound or became NaN/Inf: names the time and the state.
+        """
         if not isinstance(params, Params):
             raise ParameterError("params", params, "a hssv_casadi.Params")
         if params.ladrc.order != self.options.ladrc_order:

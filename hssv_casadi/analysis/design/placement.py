@@ -368,27 +368,43 @@ PLACEMENT_METHODS = ("robust", "YT", "KNV0")
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PlacementResult:
-    """A robust pole assignment and its baselines (all gains in the +K convention:
-    A + B K has the poles).
+    """A robust pole assignment and its baselines (+K convention: A + B K has the poles).
 
     Attributes
     ----------
-    K : (m, n) gain
-    X : (n, n) real eigenvector matrix of A + B K found by the optimiser (a complex pair as
-        its real and imaginary parts), columns ordered as ``requested_poles``
-    kappa_F : kappa_F(X) of the optimum (= the smallest over column scalings)
-    kappa_F_unit : kappa_F of the unit-column (complex) eigenvector matrix of A + B K
-    kappa_2 : kappa_2(X) of the returned X; kappa_2_unit that of the unit-column one
-    requested_poles, achieved_poles : complex, achieved ordered as requested
-    pole_error_rel : max |achieved - requested| / |requested|
-    iterations : BFGS iterations of the winning start; total_iterations over all starts
-    start : which start won ("scipy YT", "scipy KNV0", "random 3", ...)
-    n_starts : how many starts were run; seed : the seed of the random starts
-    converged : the winning run met its stopping rule; gradient_norm its final value
-    baselines : the scipy YT, KNV0 and python-control place designs
-    best_baseline : the method with the smallest kappa_F among baselines placing the poles
-    accepted : kappa_F <= the best baseline's (to rounding) and the poles within 1e-8
-    reason : why (not) accepted
+    K : numpy.ndarray
+        (m, n) gain.
+    X : numpy.ndarray
+        (n, n) real eigenvector matrix of A + B K found by the optimiser (a complex pair as
+        its real and imaginary parts), columns ordered as ``requested_poles``.
+    kappa_F : float
+        kappa_F(X) of the optimum (= the smallest over column scalings).
+    kappa_F_unit : float
+        kappa_F of the unit-column (complex) eigenvector matrix of A + B K.
+    kappa_2, kappa_2_unit : float
+        kappa_2(X) of the returned X, and that of the unit-column one.
+    requested_poles, achieved_poles : numpy.ndarray
+        Complex poles [1/s], achieved ordered as requested.
+    pole_error_rel : float
+        ``max |achieved - requested| / |requested|``.
+    iterations, total_iterations : int
+        BFGS iterations of the winning start, and over all starts.
+    start : str
+        Which start won ("scipy YT", "scipy KNV0", "random 3", ...).
+    n_starts, seed : int
+        How many starts were run, and the seed of the random starts.
+    converged : bool
+        The winning run met its stopping rule.
+    gradient_norm : float
+        Its final gradient norm.
+    baselines : tuple of Baseline
+        The scipy YT, KNV0 and python-control place designs.
+    best_baseline : str or None
+        The method with the smallest kappa_F among baselines placing the poles.
+    accepted : bool
+        kappa_F <= the best baseline's (to rounding) and the poles within 1e-8 relative.
+    reason : str
+        Why (not) accepted.
     """
 
     K: np.ndarray

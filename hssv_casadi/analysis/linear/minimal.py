@@ -38,7 +38,22 @@ TOL_FACTOR = 10.0
 
 @dataclass(frozen=True)
 class Reduction:
-    """A minimal realisation and how it was decided."""
+    """A minimal realisation and how it was decided.
+
+    Attributes
+    ----------
+    system : control.StateSpace
+        The minimal realisation (same inputs and outputs, states ``m0``, ``m1``, ...).
+    removed_eigenvalues : numpy.ndarray
+        Eigenvalues [1/s] of the removed (uncontrollable or unobservable) parts.
+    tolerances : dict
+        The rank tolerances: {"controllable": (tol B, tol A), "observable": ...}.
+    smallest_kept : float
+        Min over the rank decisions of a kept singular value / its tolerance.
+    largest_dropped : float
+        Max over the decisions of a dropped singular value / its tolerance (0 if nothing
+        was dropped by a rank decision).
+    """
 
     system: control.StateSpace
     removed_eigenvalues: np.ndarray     # eigenvalues of the removed (uncontrollable or
