@@ -15,8 +15,8 @@ HELP = ("mpc: constrained nonlinear MPC, its command held over each period (K = 
 def add_arguments(s: argparse.ArgumentParser) -> None:
     """Add the MPC options to a command's parser, defaults from :class:`MpcOptions`.
 
-    ``--mpc-horizon``, ``--mpc-period`` [s], ``--mpc-solver``, ``--mpc-qp``,
-    ``--mpc-depth`` [m] and the rest of the MPC's settings.
+    ``--mpc-horizon`` (shooting intervals), ``--mpc-period`` [s], ``--mpc-solver``,
+    ``--mpc-qp`` and ``--mpc-depth`` (the depth target [m]).
 
     Parameters
     ----------

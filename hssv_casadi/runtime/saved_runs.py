@@ -203,7 +203,8 @@ def save_run(folder, result, summary: dict | None = None, *, controller=None, mo
     Raises
     ------
     LibraryError
-        ``summary`` and ``model`` are None and no compiled library is found.
+        ``summary`` and ``model`` are None, ``result`` is given, and no compiled library
+        is found (the provenance records its build id).
     """
     folder = Path(folder)
     if summary is None:
