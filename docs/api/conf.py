@@ -8,17 +8,18 @@ Warnings fail the build (``make docs`` runs ``sphinx-build -W --keep-going``).
 from __future__ import annotations
 
 import sys
+import tomllib
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[2]
 # The package of this checkout, whatever the environment's installed copy points at.
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+sys.path.insert(0, str(ROOT))
 
-import hssv_casadi  # noqa: E402
-
-project = "hssv_casadi"
+_project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+project = _project["name"]
 author = "hssv_casadi developers"
 copyright = "hssv_casadi developers"
-version = release = "0.1.0"
+version = release = _project["version"]
 
 extensions = [
     "sphinx.ext.autodoc",
