@@ -44,5 +44,5 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 
 html_theme = "alabaster"
-html_title = "hssv_casadi API reference"
+html_title = f"{project} {version} API reference"
 html_static_path: list[str] = []
