@@ -38,11 +38,27 @@ def lqr_rate_penalty(A, B, Q, R_rate, R_cmd=1.0e-6, omega: float = 300.0) -> np.
 
     Parameters
     ----------
-    A, B : plant Jacobians (4x4, 4x2) over [z, w, q, theta] / [delta_c, delta_f].
-    Q : (4, 4) or (4,) state weight [SI].
-    R_rate : (2, 2) or (2,) weight on the actuator rates [per (rad/s)^2].
-    R_cmd : scalar or (2,) small weight on the command itself (keeps R > 0).
-    omega : servo bandwidth [rad/s].
+    A, B : array_like
+        Plant Jacobians (4x4, 4x2) over [z, w, q, theta] / [delta_c, delta_f].
+    Q : array_like
+        (4, 4) or (4,) state weight [SI], symmetric positive semidefinite.
+    R_rate : array_like
+        (2, 2) or (2,) weight on the actuator rates [per (rad/s)^2], positive semidefinite.
+    R_cmd : float or array_like, optional
+        Scalar or (2,) small weight on the command itself (keeps R > 0), > 0.
+    omega : float, optional
+        Servo bandwidth [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        (2, 6) gain over [z, w, q, theta, delta_c, delta_f], delta_cmd = +K [x; delta].
+
+    Raises
+    ------
+    ParameterError
+        Weights of the wrong shape or sign, or weights for which the LQR problem has no
+        stabilising solution (the message lists the closed-loop eigenvalues).
     """
     A = np.asarray(A, float)
     B = np.asarray(B, float)

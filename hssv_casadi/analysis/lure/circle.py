@@ -73,8 +73,27 @@ def sector(psi_or_system, y_max: float | None = None, *, n_samples: int = 20000)
 
     Parameters
     ----------
-    psi_or_system : LureSystem or callable psi(y) (numpy in, numpy out)
-    y_max : half-width of the interval [m/s] (> 0), or None for |y| <= :data:`GLOBAL_Y`
+    psi_or_system : LureSystem or callable
+        The Lur'e system (its ``psi``) or a callable psi(y) (numpy in, numpy out).
+    y_max : float, optional
+        Half-width of the interval [m/s] (> 0), or None for ``|y| <= GLOBAL_Y``
+        (:data:`GLOBAL_Y`).
+    n_samples : int, optional
+        Dense samples on each side (>= 100).
+
+    Returns
+    -------
+    SectorResult
+        beta [unit of psi per m/s], where it is attained, the infimum of psi(y)/y and
+        whether the supremum lies inside the interval.
+
+    Raises
+    ------
+    ParameterError
+        Not a LureSystem or callable, a bad ``y_max`` or ``n_samples``.
+    SectorError
+        psi(y)/y not finite on the interval, or psi(y) y < 0 somewhere (not in a sector
+        [0, beta]).
     """
     psi = psi_or_system.psi if isinstance(psi_or_system, LureSystem) else psi_or_system
     if not callable(psi):

@@ -239,9 +239,26 @@ def lure_system(params: Params | None = None, K=None, *, injection: str = "trans
     K : (2, 4) or (2, 6) array, optional
         delta_cmd = +K [x; delta]. Default: ``params.K`` if ``params`` is given, else
         :func:`hssv_casadi.control.controllers.pole_placement_gain` for ``vehicle``.
-    injection : ``"transom"`` (direct) or ``"delta_c"`` (the paper's)
-    servos : include the two servo states in the linear part (6 states) or not (4 states)
-    vehicle : Vehicle, used when ``params`` is not given
+    injection : {"transom", "delta_c"}, optional
+        Where the planing force enters: ``"transom"`` (direct) or ``"delta_c"`` (the
+        paper's, through the cavitator column).
+    servos : bool, optional
+        Include the two servo states in the linear part (6 states) or not (4 states).
+    vehicle : Vehicle, optional
+        Used when ``params`` is not given.
+
+    Returns
+    -------
+    LureSystem
+        (A, B, C) of the linear part, the nonlinearity psi of y = w - w_eq and its gain and
+        unit, the states and the equilibrium.
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``injection``, a non-boolean ``servos``, or ``params`` not Params.
+    LureError
+        No Lur'e form for the injection asked (e.g. the cavitator column has no w entry).
 
     Examples
     --------

@@ -361,15 +361,29 @@ def roa_estimate(lure: LureSystem, y_max: float, *, beta: float | None = None,
 
     Parameters
     ----------
-    lure : LureSystem (its A Hurwitz)
-    y_max : half-width of the interval of y = w - w_eq where the sector is used [m/s]
-    beta : sector bound; default the smallest valid one on |y| <= y_max
-        (:func:`hssv_casadi.analysis.lure.circle.sector`); a given beta must be at least that
-    eps : decay rate of Eq. 36; default: the one maximising the ellipsoid's volume over
-        (0, eps_limit) (``n_eps`` log-spaced trials, then bounded Brent around the best)
+    lure : LureSystem
+        The Lur'e system (its A Hurwitz).
+    y_max : float
+        Half-width of the interval of y = w - w_eq where the sector is used [m/s].
+    beta : float, optional
+        Sector bound [unit of psi per m/s]; default the smallest valid one on
+        ``|y| <= y_max`` (:func:`hssv_casadi.analysis.lure.circle.sector`); a given beta must
+        be at least that.
+    eps : float, optional
+        Decay rate of Eq. 36; default the one maximising the ellipsoid's volume over
+        (0, eps_limit) (``n_eps`` log-spaced trials, then bounded Brent around the best).
+    n_eps : int, optional
+        The number of log-spaced trials of eps.
+
+    Returns
+    -------
+    RoaEstimate
+        The ellipsoid V(x) = dx^T P dx <= c3 about x_eq, its Riccati solution and volume.
 
     Raises
     ------
+    ParameterError
+        ``lure`` not a LureSystem, or a beta below the sector of psi on the interval.
     NoStabilisingSolution
         No admissible eps (the circle criterion fails for this beta), the sector is zero on
         the interval (P would be singular: pass a beta > 0), or the Riccati checks fail.

@@ -491,18 +491,39 @@ def certify(loop: SaturatedLoop, *, planing: str = "slab", y_max: float | None =
 
     Parameters
     ----------
-    planing : "slab" (kept below the planing onset, Fp = 0 there) or "sector" (psi in
-        [0, beta] on |w - w_eq| <= y_max, y_max required)
-    objective : "logdet" (volume), "axes" (scale of each half-width in ``directions``),
-        "box" (scale of the box they span)
-    directions : {state: half-width} (default :data:`DEFAULT_DIRECTIONS`)
-    alpha : decay-rate floor [1/s] (>= 0)
+    loop : SaturatedLoop
+        The loop with both servo limits (:func:`~.saturated_loop.saturated_loop`).
+    planing : {"slab", "sector"}, optional
+        "slab" (kept below the planing onset, Fp = 0 there) or "sector" (psi in [0, beta]
+        on ``|w - w_eq| <= y_max``, ``y_max`` required).
+    y_max : float, optional
+        The sector's half-width [m/s] (with ``planing="sector"``).
+    objective : {"logdet", "axes", "box"}, optional
+        "logdet" (volume), "axes" (scale of each half-width in ``directions``), "box"
+        (scale of the box they span).
+    directions : dict, optional
+        {state: half-width} (SI, rad); default :data:`DEFAULT_DIRECTIONS`.
+    alpha : float, optional
+        Decay-rate floor [1/s] (>= 0).
+    solver : {"CLARABEL", "SCS"}, optional
+        The SDP solver; default Clarabel, then SCS if it fails.
+
+    Returns
+    -------
+    SaturationCertificate
+        The ellipsoid {(x - x_eq)^T P (x - x_eq) <= 1}, its multipliers, the numpy
+        re-check and the solver's outcome.
 
     Raises
     ------
-    NotStabilising : the linear part is not Hurwitz (with margin alpha)
-    LmiInfeasible : no ellipsoid satisfies the conditions
-    LmiSolverFailure : the solver failed or its solution failed the numpy check
+    ParameterError
+        Not a SaturatedLoop, an unknown objective or solver, a negative ``alpha``.
+    NotStabilising
+        The linear part is not Hurwitz (with margin alpha).
+    LmiInfeasible
+        No ellipsoid satisfies the conditions.
+    LmiSolverFailure
+        The solver failed or its solution failed the numpy check.
     """
     if not isinstance(loop, SaturatedLoop):
         raise ParameterError("loop", loop, "a SaturatedLoop (saturated_loop())")
