@@ -108,17 +108,45 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
           n_inside: int = 100, n_boundary: int = 100, grid_n: int = 17, seed: int = 20221115,
           t_final: float = 4.0, simulate: bool = True,
           progress: bool | None = None) -> RoaStudy:
-    """The whole study: Lur'e forms (both injections, 4- and 6-state linear parts), sectors,
-    circle criterion, Riccati estimates and (if ``simulate``) their check by simulation.
+    """The whole ROA study: Lur'e forms, sectors, circle criterion, Riccati estimates, checks.
+
+    Both injections, 4- and 6-state linear parts; the estimates are checked by simulation
+    when ``simulate``.
 
     Parameters
     ----------
-    model : BatchModel or CompiledModel (used only if ``simulate``; default: the built library)
-    K : gain (default :func:`hssv_casadi.control.controllers.pole_placement_gain`)
-    y_max : interval of y for the estimates [m/s]; None: the volume-optimal one of the transom
-        injection (:func:`hssv_casadi.analysis.lure.riccati_roa.best_estimate`), used for both injections
-    n_inside, n_boundary : seeded samples inside / on the boundary of each estimate
-    grid_n : grid points per axis in each plane of :data:`GRID_PAIRS`
+    model : BatchModel or CompiledModel, optional
+        Used only if ``simulate``; default the built library.
+    K : array_like, optional
+        (2, 4) gain; default :func:`hssv_casadi.control.controllers.pole_placement_gain`.
+    vehicle : Vehicle, optional
+        The vehicle; default ``Vehicle()``.
+    y_max : float, optional
+        Interval of y for the estimates [m/s]; None: the volume-optimal one of the transom
+        injection (:func:`hssv_casadi.analysis.lure.riccati_roa.best_estimate`), used for
+        both injections.
+    n_inside, n_boundary : int, optional
+        Seeded samples inside / on the boundary of each estimate (>= 0).
+    grid_n : int, optional
+        Grid points per axis in each plane of :data:`GRID_PAIRS` (0: no grid, else >= 2).
+    seed : int, optional
+        The seed of the samples.
+    t_final : float, optional
+        Horizon of each simulated start [s].
+    simulate : bool, optional
+        Check the estimates by simulation.
+    progress : bool, optional
+        A bar on stderr (default: when stderr is a terminal).
+
+    Returns
+    -------
+    RoaStudy
+        The cases, checks, grids, the paper's comparison, timings and settings.
+
+    Raises
+    ------
+    ParameterError
+        Bad counts, ``y_max``, ``t_final`` or vehicle, or a 2x6 gain.
     """
     if y_max is not None:
         check_positive("y_max", y_max)
