@@ -110,10 +110,10 @@ class BStudy:
 
 
 def b_study(model) -> BStudy:
-    # YT: the gain of docs/model.md's independent numbers
     """The paper's LADRC wiring around the YT gain, for b = 10 and the model's b.
 
-    Its eigenvalues and runs, and the paper's printed K on this model: the eigenvalues of A + B K_paper and its run.
+    Its eigenvalues and runs, and the paper's printed K on this model: the eigenvalues of
+    A + B K_paper and its run.
 
     Parameters
     ----------
@@ -125,6 +125,7 @@ def b_study(model) -> BStudy:
     BStudy
         The eigenvalue study, its runs (ideal servos) and the paper's K's eigenvalues and run.
     """
+    # YT: the gain of docs/model.md's independent numbers
     K = controllers.pole_placement_gain(method="YT")
     A, B = plant_jacobians(Params())
     base = Params(actuators=Actuators(mode="ideal"), K=K)
@@ -158,6 +159,7 @@ class LesoCase:
 @dataclass(frozen=True)
 class LesoStudy:
     """Figures 10-12: the LESO of the default LADRC with r = 0, a step and a sinusoid."""
+
     cases: tuple                 # LesoCase per figure
 
 
@@ -201,6 +203,7 @@ class LadrcFiguresCase:
 @dataclass(frozen=True)
 class LadrcFiguresStudy:
     """Figures 13-18: the default LADRC and pole placement, r = 0 then the pulse."""
+
     cases: tuple                 # LadrcFiguresCase, r = 0 then the pulse
 
 

@@ -472,8 +472,9 @@ def robust_place(A, B, poles, *, n_random_starts: int = 8, seed: int = 0,
     """Robust pole assignment: K with A + B K having ``poles`` and the smallest kappa_F.
 
     kappa_F is the condition number of the closed loop's eigenvector matrix, the smallest
-    that the search finds (steps 1-4 of the module docstring). Multi-start: from the scipy YT and KNV0 solutions (optimally rescaled) and from
-    ``n_random_starts`` random zeta (``numpy.random.default_rng(seed)``); the best wins.
+    that the search finds (steps 1-4 of the module docstring). Multi-start: from the scipy
+    YT and KNV0 solutions (optimally rescaled) and from ``n_random_starts`` random zeta
+    (``numpy.random.default_rng(seed)``); the best wins.
 
     Parameters
     ----------
