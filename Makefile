@@ -123,7 +123,8 @@ fuzz: build
 # and `pip install -e '.[docs]'` would only reinstall it. The stubs autosummary writes to
 # docs/api/generated/ are made afresh each build, so that a name removed from an __all__
 # leaves no stale page behind.
-DOCS_REQS = $(PY) -c "import tomllib; print(' '.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['docs']))"
+DOCS_REQS = $(PY) -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb')); \
+                      print(' '.join(p['project']['optional-dependencies']['docs']))"
 
 $(VENV)/.docs-installed: pyproject.toml $(VENV)/.installed
 	$(PY) -m pip install --quiet $$($(DOCS_REQS))
