@@ -56,10 +56,14 @@ class BatchResult:
 
     Attributes
     ----------
-    x_final : (n, nx) final closed-loop state, or the state that left the bounds
-    raw : (n, len(METRIC_FIELDS)) metrics as the C accumulated them (SI, counts of rows)
-    p : (n, N_PARAMS) raw parameter vectors simulated
-    x0 : (n, nx) initial states
+    x_final : numpy.ndarray
+        (n, nx) final closed-loop state, or the state that left the bounds (SI, radians).
+    raw : numpy.ndarray
+        (n, len(METRIC_FIELDS)) metrics as the C accumulated them (SI, counts of rows).
+    p : numpy.ndarray
+        (n, N_PARAMS) raw parameter vectors simulated.
+    x0 : numpy.ndarray
+        (n, nx) initial states.
     """
 
     x_final: np.ndarray
@@ -82,9 +86,32 @@ class BatchResult:
         return self.x_final.shape[0]
 
     def trajectory(self, i: int, record_every: int = 1, model=None):
-        """Trajectory i, materialised on request: re-simulated with the single-run path
-        (:func:`hssv_casadi.simulate.simulate`, the same compiled step, so the same numbers).
-        Raises SimulationDiverged (with the partial trajectory) if it diverged."""
+        """Trajectory i, materialised on request by re-simulating it.
+
+        The single-run path (:func:`hssv_casadi.simulate`) takes the same compiled step, so
+        it gives the same numbers.
+
+        Parameters
+        ----------
+        i : int
+            The run's index (negative counts from the end).
+        record_every : int, optional
+            Keep every k-th step.
+        model : CompiledModel, optional
+            The single-run library; default :func:`hssv_casadi.load_compiled`.
+
+        Returns
+        -------
+        SimResult
+            The run's trajectory.
+
+        Raises
+        ------
+        ParameterError
+            The batch was run on raw vectors (no Params to re-simulate), or a bad ``i``.
+        SimulationDiverged
+            The run diverged (with the partial trajectory).
+        """
         if self.params is None:
             raise ParameterError("params", "raw vectors", "Params objects in the batch call "
                                                           "to re-simulate a trajectory")
@@ -99,7 +126,7 @@ class BatchResult:
                         locate_switches=self.locate_switches)
 
     def metric(self, name: str) -> np.ndarray:
-        """A raw metric column by name (:data:`METRIC_FIELDS`)."""
+        """A raw metric column by name (:data:`METRIC_FIELDS`), one value a run."""
         return self.raw[:, layout.index(METRIC_FIELDS, name)]
 
     @property
@@ -228,6 +255,7 @@ class BatchModel:
 
     @property
     def cl_states(self) -> tuple[str, ...]:
+        """The closed-loop state names of the library, in its order (from the manifest)."""
         return tuple(self.manifest["cl_states"])
 
     def _call_interruptible(self, *args) -> int:
@@ -294,29 +322,51 @@ class BatchModel:
 
         Parameters
         ----------
-        params : Params, sequence of Params, or (n, N_PARAMS) raw vectors (one set is used
-            for every initial state)
-        x0 : one initial state for all, or (n, 4) plant / (n, nx) closed-loop states
-        t_final, dt, t0 : as :func:`hssv_casadi.simulate.simulate`
-        bounds : as :func:`hssv_casadi.simulate.simulate` (a dict: state name -> bound on
-            |state|), for every run; or a sequence of n such dicts, one per run
-        threads : worker threads (>= 1)
-        engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
-            (the widest vector engine, refused without one), "simd4"/"simd8" (that width)
-        settling : also compute the settling time (a second pass over every trajectory)
-        profile : None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables) that
-            every run flies with its own controller unchanged (needs Params); or one
-            :class:`hssv_casadi.model.profiles.KnotTable` a run (a sequence, same knot times),
-            e.g. scheduled controllers (docs/envelope.md)
-        cavity_memory : the immersion from the cavity laid down one delay earlier
-            (docs/envelope.md §5): L/V at constant parameters; along a varying profile the
-            delay follows the distance travelled (one body length a run's table). dt below
-            every run's shortest delay.
-        locate_switches : the switch-located steps of :func:`hssv_casadi.simulate.simulate`
-            (docs/envelope.md §4): constant parameters (a constant profile is), without
-            ``cavity_memory``. In the vector engines the one full step every located step
-            takes is the vector step, and a lane that crosses a switch takes its split pieces
-            with the scalar step (docs/batch.md)
+        params : Params, sequence of Params, or numpy.ndarray
+            One Params for every initial state, one a run, or (n, N_PARAMS) raw vectors
+            (:meth:`Params.to_vector`).
+        x0 : array_like, optional
+            One initial state for all, or (n, 4) plant states [z [m], w [m/s], q [rad/s],
+            theta [rad]] / (n, nx) closed-loop states (``cl_states`` order).
+        t_final, dt, t0 : float, optional
+            End time, RK4 step and start time [s], as in :func:`hssv_casadi.simulate`.
+        bounds : dict or sequence of dict, optional
+            As in :func:`hssv_casadi.simulate` (state name -> bound on ``|state|``, SI),
+            for every run; or a sequence of n such dicts, one per run.
+        threads : int, optional
+            Worker threads, 1 to 64.
+        engine : {"auto", "scalar", "simd", "simd4", "simd8"}, optional
+            "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd" (the
+            widest vector engine, refused without one), "simd4"/"simd8" (that width).
+        settling : bool, optional
+            Also compute the settling time (a second pass over every trajectory).
+        profile : Profile, dict, KnotTable or sequence of KnotTable, optional
+            None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables)
+            that every run flies with its own controller unchanged (needs Params); or one
+            :class:`hssv_casadi.model.profiles.KnotTable` a run (a sequence, same knot
+            times), e.g. scheduled controllers (docs/envelope.md).
+        cavity_memory : bool, optional
+            The immersion from the cavity laid down one delay earlier (docs/envelope.md
+            §5): L/V at constant parameters; along a varying profile the delay follows the
+            distance travelled (one body length a run's table). ``dt`` below every run's
+            shortest delay.
+        locate_switches : bool, optional
+            The switch-located steps of :func:`hssv_casadi.simulate` (docs/envelope.md
+            §4): constant parameters (a constant profile is), without ``cavity_memory``. In
+            the vector engines the one full step every located step takes is the vector
+            step, and a lane that crosses a switch takes its split pieces with the scalar
+            step (docs/batch.md).
+
+        Returns
+        -------
+        BatchResult
+            Final states and metrics of the n runs (a diverged run is recorded, not
+            raised); :meth:`BatchResult.trajectory` re-runs one to get its trajectory.
+
+        Raises
+        ------
+        ParameterError
+            Bad input (shapes, counts, engine, threads, step, horizon), before any work.
         """
         if engine not in ENGINES:
             raise ParameterError("engine", engine, f"one of {ENGINES}")
@@ -442,8 +492,26 @@ _CACHE: dict[str, BatchModel] = {}
 
 
 def load_batch(directory: str | os.PathLike | None = None) -> BatchModel:
-    """Load and verify the batch library in ``directory`` (default: ``generated/``); cached
-    per process (each worker process opens its own, never a pickled handle)."""
+    """Load and verify the batch library in ``directory`` (default: ``generated/``).
+
+    Cached per process (each worker process opens its own, never a pickled handle).
+
+    Parameters
+    ----------
+    directory : str or os.PathLike, optional
+        The folder holding ``manifest.json`` and ``libhssv_batch.so``; default the
+        repository's ``generated/`` (written by ``make build``).
+
+    Returns
+    -------
+    BatchModel
+        The loaded batch library (many closed-loop runs in one C call).
+
+    Raises
+    ------
+    LibraryError
+        Missing, stale or foreign library, with the file and the command that rebuilds it.
+    """
     d, manifest, lib = open_batch_library(directory)
     key = str(d.resolve()) + manifest["batch_build_id"]
     if key not in _CACHE:

@@ -332,6 +332,7 @@ class Baseline:
 
     @property
     def places_poles(self) -> bool:
+        """Whether the method gave a gain whose poles are within ``POLE_RTOL`` relative."""
         return self.K is not None and self.pole_error_rel <= POLE_RTOL
 
 
@@ -367,27 +368,43 @@ PLACEMENT_METHODS = ("robust", "YT", "KNV0")
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PlacementResult:
-    """A robust pole assignment and its baselines (all gains in the +K convention:
-    A + B K has the poles).
+    """A robust pole assignment and its baselines (+K convention: A + B K has the poles).
 
     Attributes
     ----------
-    K : (m, n) gain
-    X : (n, n) real eigenvector matrix of A + B K found by the optimiser (a complex pair as
-        its real and imaginary parts), columns ordered as ``requested_poles``
-    kappa_F : kappa_F(X) of the optimum (= the smallest over column scalings)
-    kappa_F_unit : kappa_F of the unit-column (complex) eigenvector matrix of A + B K
-    kappa_2 : kappa_2(X) of the returned X; kappa_2_unit that of the unit-column one
-    requested_poles, achieved_poles : complex, achieved ordered as requested
-    pole_error_rel : max |achieved - requested| / |requested|
-    iterations : BFGS iterations of the winning start; total_iterations over all starts
-    start : which start won ("scipy YT", "scipy KNV0", "random 3", ...)
-    n_starts : how many starts were run; seed : the seed of the random starts
-    converged : the winning run met its stopping rule; gradient_norm its final value
-    baselines : the scipy YT, KNV0 and python-control place designs
-    best_baseline : the method with the smallest kappa_F among baselines placing the poles
-    accepted : kappa_F <= the best baseline's (to rounding) and the poles within 1e-8
-    reason : why (not) accepted
+    K : numpy.ndarray
+        (m, n) gain.
+    X : numpy.ndarray
+        (n, n) real eigenvector matrix of A + B K found by the optimiser (a complex pair as
+        its real and imaginary parts), columns ordered as ``requested_poles``.
+    kappa_F : float
+        kappa_F(X) of the optimum (= the smallest over column scalings).
+    kappa_F_unit : float
+        kappa_F of the unit-column (complex) eigenvector matrix of A + B K.
+    kappa_2, kappa_2_unit : float
+        kappa_2(X) of the returned X, and that of the unit-column one.
+    requested_poles, achieved_poles : numpy.ndarray
+        Complex poles [1/s], achieved ordered as requested.
+    pole_error_rel : float
+        ``max |achieved - requested| / |requested|``.
+    iterations, total_iterations : int
+        BFGS iterations of the winning start, and over all starts.
+    start : str
+        Which start won ("scipy YT", "scipy KNV0", "random 3", ...).
+    n_starts, seed : int
+        How many starts were run, and the seed of the random starts.
+    converged : bool
+        The winning run met its stopping rule.
+    gradient_norm : float
+        Its final gradient norm.
+    baselines : tuple of Baseline
+        The scipy YT, KNV0 and python-control place designs.
+    best_baseline : str or None
+        The method with the smallest kappa_F among baselines placing the poles.
+    accepted : bool
+        kappa_F <= the best baseline's (to rounding) and the poles within 1e-8 relative.
+    reason : str
+        Why (not) accepted.
     """
 
     K: np.ndarray
@@ -452,22 +469,40 @@ def _gain(prob: _Problem, X: np.ndarray) -> np.ndarray:
 def robust_place(A, B, poles, *, n_random_starts: int = 8, seed: int = 0,
                  gtol: float = 1e-10, max_iter: int = 500, strict: bool = True
                  ) -> PlacementResult:
-    """Robust pole assignment: K with A + B K having ``poles`` and the smallest condition
-    number kappa_F of its eigenvector matrix that the search finds (steps 1-4 above).
+    """Robust pole assignment: K with A + B K having ``poles`` and the smallest kappa_F.
 
-    Multi-start: from the scipy YT and KNV0 solutions (optimally rescaled) and from
-    ``n_random_starts`` random zeta (``numpy.random.default_rng(seed)``); the best wins.
+    kappa_F is the condition number of the closed loop's eigenvector matrix, the smallest
+    that the search finds (steps 1-4 of the module docstring). Multi-start: from the scipy
+    YT and KNV0 solutions (optimally rescaled) and from ``n_random_starts`` random zeta
+    (``numpy.random.default_rng(seed)``); the best wins.
 
     Parameters
     ----------
-    A : (n, n) array
-    B : (n, m) array
-    poles : n real or complex numbers, closed under conjugation, none repeated more than
-        rank(B) times
-    n_random_starts, seed : random starts and their seed (reproducible)
-    gtol, max_iter : BFGS stopping rule (see :func:`bfgs_minimise`)
-    strict : raise :class:`DesignNotAccepted` if the design fails its acceptance test
-        (else return it with ``accepted=False`` and the reason)
+    A : array_like
+        (n, n) state matrix (continuous time, [1/s] for SI states).
+    B : array_like
+        (n, m) input matrix.
+    poles : sequence of complex
+        n real or complex closed-loop poles [1/s], closed under conjugation, none repeated
+        more than rank(B) times.
+    n_random_starts : int, optional
+        Random starts besides the scipy ones (>= 0).
+    seed : int, optional
+        The seed of the random starts (reproducible).
+    gtol : float, optional
+        BFGS gradient tolerance (see
+        :func:`~hssv_casadi.analysis.design.optimise.bfgs_minimise`).
+    max_iter : int, optional
+        BFGS iteration limit of each start.
+    strict : bool, optional
+        Raise :class:`~hssv_casadi.base.errors.DesignNotAccepted` if the design fails its
+        acceptance test (else return it with ``accepted=False`` and the reason).
+
+    Returns
+    -------
+    PlacementResult
+        The gain ``K`` ((m, n), +K convention: A + B K has the poles), its eigenvector
+        matrix and conditioning, the baselines and the acceptance verdict.
 
     Raises
     ------

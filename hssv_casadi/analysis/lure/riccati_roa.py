@@ -68,10 +68,12 @@ class RiccatiSolution:
 
     @property
     def hurwitz_shift(self) -> bool:
+        """Whether eps/2 I + A is Hurwitz (the first condition on the solution)."""
         return bool(np.all(self.a_shift_poles.real < 0))
 
     @property
     def hurwitz_z(self) -> bool:
+        """Whether the zeros of 1 + beta G(s - eps/2) are in the open left half-plane."""
         return bool(np.all(self.z_zeros.real < 0))
 
 
@@ -278,6 +280,18 @@ class RoaEstimate:
         return np.einsum("...i,ij,...j->...", d, self.P, d)
 
     def contains(self, x) -> np.ndarray:
+        """Whether each state lies in the ellipsoid V(x) <= c3.
+
+        Parameters
+        ----------
+        x : array_like
+            States of shape (..., n), in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            Booleans of shape (...).
+        """
         return self.V(x) <= self.c3
 
     def slice(self, axes: tuple[str, str], point) -> tuple[np.ndarray, float, np.ndarray]:
@@ -347,15 +361,29 @@ def roa_estimate(lure: LureSystem, y_max: float, *, beta: float | None = None,
 
     Parameters
     ----------
-    lure : LureSystem (its A Hurwitz)
-    y_max : half-width of the interval of y = w - w_eq where the sector is used [m/s]
-    beta : sector bound; default the smallest valid one on |y| <= y_max
-        (:func:`hssv_casadi.analysis.lure.circle.sector`); a given beta must be at least that
-    eps : decay rate of Eq. 36; default: the one maximising the ellipsoid's volume over
-        (0, eps_limit) (``n_eps`` log-spaced trials, then bounded Brent around the best)
+    lure : LureSystem
+        The Lur'e system (its A Hurwitz).
+    y_max : float
+        Half-width of the interval of y = w - w_eq where the sector is used [m/s].
+    beta : float, optional
+        Sector bound [unit of psi per m/s]; default the smallest valid one on
+        ``|y| <= y_max`` (:func:`hssv_casadi.analysis.lure.circle.sector`); a given beta must
+        be at least that.
+    eps : float, optional
+        Decay rate of Eq. 36; default the one maximising the ellipsoid's volume over
+        (0, eps_limit) (``n_eps`` log-spaced trials, then bounded Brent around the best).
+    n_eps : int, optional
+        The number of log-spaced trials of eps.
+
+    Returns
+    -------
+    RoaEstimate
+        The ellipsoid V(x) = dx^T P dx <= c3 about x_eq, its Riccati solution and volume.
 
     Raises
     ------
+    ParameterError
+        ``lure`` not a LureSystem, or a beta below the sector of psi on the interval.
     NoStabilisingSolution
         No admissible eps (the circle criterion fails for this beta), the sector is zero on
         the interval (P would be singular: pass a beta > 0), or the Riccati checks fail.

@@ -99,6 +99,7 @@ class SaturationCertificate:
 
     @property
     def n(self) -> int:
+        """The number of the loop's states."""
         return self.P.shape[0]
 
     def intercepts(self) -> dict:
@@ -111,10 +112,34 @@ class SaturationCertificate:
         return {s: float(math.sqrt(d[i])) for i, s in enumerate(self.state_names)}
 
     def V(self, x) -> np.ndarray:
+        """V(x) = (x - x_eq)^T P (x - x_eq) for states x of shape (..., n).
+
+        Parameters
+        ----------
+        x : array_like
+            States of shape (..., n) in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            Values of shape (...); <= 1 inside the certified ellipsoid.
+        """
         d = np.asarray(x, float) - self.x_eq
         return np.einsum("...i,ij,...j->...", d, self.P, d)
 
     def contains(self, x) -> np.ndarray:
+        """Whether each state lies in the certified ellipsoid V(x) <= 1.
+
+        Parameters
+        ----------
+        x : array_like
+            States of shape (..., n) in ``state_names`` order (SI units, radians).
+
+        Returns
+        -------
+        numpy.ndarray
+            Booleans of shape (...).
+        """
         return self.V(x) <= 1.0
 
     def sample(self, n: int, rng, *, boundary: bool = False, scale: float = 1.0) -> np.ndarray:
@@ -142,6 +167,7 @@ class SaturationCertificate:
         return P11, 1.0 - float(v @ schur @ v), self.x_eq[i] + u0
 
     def as_dict(self) -> dict:
+        """JSON-ready dict: P, intercepts, semi-axes, multipliers, decay rate [1/s], solver."""
         return {
             "state_names": list(self.state_names), "x_eq": self.x_eq.tolist(),
             "P": self.P.tolist(), "intercepts": self.intercepts(),
@@ -465,18 +491,39 @@ def certify(loop: SaturatedLoop, *, planing: str = "slab", y_max: float | None =
 
     Parameters
     ----------
-    planing : "slab" (kept below the planing onset, Fp = 0 there) or "sector" (psi in
-        [0, beta] on |w - w_eq| <= y_max, y_max required)
-    objective : "logdet" (volume), "axes" (scale of each half-width in ``directions``),
-        "box" (scale of the box they span)
-    directions : {state: half-width} (default :data:`DEFAULT_DIRECTIONS`)
-    alpha : decay-rate floor [1/s] (>= 0)
+    loop : SaturatedLoop
+        The loop with both servo limits (:func:`~.saturated_loop.saturated_loop`).
+    planing : {"slab", "sector"}, optional
+        "slab" (kept below the planing onset, Fp = 0 there) or "sector" (psi in [0, beta]
+        on ``|w - w_eq| <= y_max``, ``y_max`` required).
+    y_max : float, optional
+        The sector's half-width [m/s] (with ``planing="sector"``).
+    objective : {"logdet", "axes", "box"}, optional
+        "logdet" (volume), "axes" (scale of each half-width in ``directions``), "box"
+        (scale of the box they span).
+    directions : dict, optional
+        {state: half-width} (SI, rad); default :data:`DEFAULT_DIRECTIONS`.
+    alpha : float, optional
+        Decay-rate floor [1/s] (>= 0).
+    solver : {"CLARABEL", "SCS"}, optional
+        The SDP solver; default Clarabel, then SCS if it fails.
+
+    Returns
+    -------
+    SaturationCertificate
+        The ellipsoid {(x - x_eq)^T P (x - x_eq) <= 1}, its multipliers, the numpy
+        re-check and the solver's outcome.
 
     Raises
     ------
-    NotStabilising : the linear part is not Hurwitz (with margin alpha)
-    LmiInfeasible : no ellipsoid satisfies the conditions
-    LmiSolverFailure : the solver failed or its solution failed the numpy check
+    ParameterError
+        Not a SaturatedLoop, an unknown objective or solver, a negative ``alpha``.
+    NotStabilising
+        The linear part is not Hurwitz (with margin alpha).
+    LmiInfeasible
+        No ellipsoid satisfies the conditions.
+    LmiSolverFailure
+        The solver failed or its solution failed the numpy check.
     """
     if not isinstance(loop, SaturatedLoop):
         raise ParameterError("loop", loop, "a SaturatedLoop (saturated_loop())")
