@@ -31,6 +31,11 @@ def model():
 
 
 @pytest.fixture(scope="session")
+def batch_model():
+    return hc.load_batch()
+
+
+@pytest.fixture(scope="session")
 def pp_gain():
     # YT explicitly: docs/model.md's independent numbers (section 9) are for the YT gain.
     from hssv_casadi.control.controllers import pole_placement_gain

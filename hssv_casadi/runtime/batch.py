@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .run_config import RunConfig
 from ..base import vectors as layout, validation
 from .metrics import depth_setpoint
 from ..base.errors import ParameterError
@@ -265,6 +266,16 @@ class BatchModel:
         return call_interruptible(self._lib, "hssv_batch_stop",
                                   lambda: self._lib.hssv_batch(*args))
 
+    @staticmethod
+    def _with_servos(params, cfg: RunConfig):
+        """Params (one or a sequence) with the config's servo mode; raw vectors refused."""
+        if isinstance(params, Params):
+            return cfg.params_for(params)
+        if isinstance(params, (list, tuple)) and all(isinstance(p, Params) for p in params):
+            return [cfg.params_for(p) for p in params]
+        raise ParameterError("servos", cfg.servos, "None with raw parameter vectors (the "
+                                                   "servo mode is a field of Params)")
+
     def _params_matrix(self, params) -> np.ndarray:
         names = layout.param_names()
         what = (f"a hssv_casadi.Params, a sequence of them, or an (n, {layout.N_PARAMS}) "
@@ -314,10 +325,9 @@ class BatchModel:
             raise ParameterError("x0", "non-finite entries", "finite numbers")
         return np.ascontiguousarray(a)
 
-    def run(self, params, x0=(0.05, 0.0, 0.0, 0.0), *, t_final: float = 2.0, dt: float = 1e-4,
-            t0: float = 0.0, bounds=None, threads: int = 1,
-            engine: str = "auto", settling: bool = True, profile=None,
-            cavity_memory: bool = False, locate_switches: bool = False) -> BatchResult:
+    def run(self, params, x0=None, config: RunConfig | None = None, *, bounds=None,
+            threads: int = 1, engine: str = "auto", settling: bool = True,
+            **options) -> BatchResult:
         """Simulate every (params[i], x0[i]) with RK4 for the horizon, in one C call.
 
         Parameters
@@ -327,12 +337,15 @@ class BatchModel:
             (:meth:`Params.to_vector`).
         x0 : array_like, optional
             One initial state for all, or (n, 4) plant states [z [m], w [m/s], q [rad/s],
-            theta [rad]] / (n, nx) closed-loop states (``cl_states`` order).
-        t_final, dt, t0 : float, optional
-            End time, RK4 step and start time [s], as in :func:`hssv_casadi.simulate`.
+            theta [rad]] / (n, nx) closed-loop states (``cl_states`` order); default the
+            config's ``x0`` for every run.
+        config : RunConfig, optional
+            What every run does (t_final, dt, t0, profile, cavity_memory, locate_switches,
+            servos; bounds and x0 as defaults), as in :func:`hssv_casadi.simulate`. A batch
+            keeps no trajectory: ``record_every`` other than 1 is refused.
         bounds : dict or sequence of dict, optional
             As in :func:`hssv_casadi.simulate` (state name -> bound on ``|state|``, SI),
-            for every run; or a sequence of n such dicts, one per run.
+            for every run; or a sequence of n such dicts, one per run; default the config's.
         threads : int, optional
             Worker threads, 1 to 64.
         engine : {"auto", "scalar", "simd", "simd4", "simd8"}, optional
@@ -340,18 +353,21 @@ class BatchModel:
             widest vector engine, refused without one), "simd4"/"simd8" (that width).
         settling : bool, optional
             Also compute the settling time (a second pass over every trajectory).
+        **options
+            Fields of :class:`~hssv_casadi.runtime.run_config.RunConfig` overriding
+            ``config``'s: ``t_final``, ``dt``, ``t0`` [s] and the three below.
         profile : Profile, dict, KnotTable or sequence of KnotTable, optional
-            None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables)
+            (a RunConfig field) None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables)
             that every run flies with its own controller unchanged (needs Params); or one
             :class:`hssv_casadi.model.profiles.KnotTable` a run (a sequence, same knot
             times), e.g. scheduled controllers (docs/envelope.md).
         cavity_memory : bool, optional
-            The immersion from the cavity laid down one delay earlier (docs/envelope.md
+            (a RunConfig field) The immersion from the cavity laid down one delay earlier (docs/envelope.md
             §5): L/V at constant parameters; along a varying profile the delay follows the
             distance travelled (one body length a run's table). ``dt`` below every run's
             shortest delay.
         locate_switches : bool, optional
-            The switch-located steps of :func:`hssv_casadi.simulate` (docs/envelope.md
+            (a RunConfig field) The switch-located steps of :func:`hssv_casadi.simulate` (docs/envelope.md
             §4): constant parameters (a constant profile is), without ``cavity_memory``. In
             the vector engines the one full step every located step takes is the vector
             step, and a lane that crosses a switch takes its split pieces with the scalar
@@ -368,6 +384,16 @@ class BatchModel:
         ParameterError
             Bad input (shapes, counts, engine, threads, step, horizon), before any work.
         """
+        cfg = RunConfig.of(config, **options)
+        if cfg.record_every != 1:
+            raise ParameterError("record_every", cfg.record_every,
+                                 "1 (a batch keeps final states and metrics, no trajectory)")
+        x0 = cfg.x0 if x0 is None else x0
+        bounds = cfg.bounds if bounds is None else bounds
+        t_final, dt, t0, profile = cfg.t_final, cfg.dt, cfg.t0, cfg.profile
+        cavity_memory, locate_switches = cfg.cavity_memory, cfg.locate_switches
+        if cfg.servos is not None:
+            params = self._with_servos(params, cfg)
         if engine not in ENGINES:
             raise ParameterError("engine", engine, f"one of {ENGINES}")
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \

@@ -16,6 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .run_config import RunConfig
 from ..base import vectors as layout
 from ..base.errors import LibraryError, ParameterError, SimulationDiverged
 from ..base.files import repository_root
@@ -225,10 +226,8 @@ class CompiledModel:
                                n_steps=n_steps, record_every=record_every, bound=bound,
                                interruptible=interruptible)
 
-    def simulate(self, params: Params, *, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
-                 dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
-                 bounds: dict | None = None, profile=None, locate_switches: bool = False,
-                 cavity_memory: bool = False) -> SimResult:
+    def simulate(self, params: Params, config: RunConfig | None = None,
+                 **options) -> SimResult:
         """Simulate the closed loop on this library, with fixed-step RK4 in one C call.
 
         :func:`hssv_casadi.simulate` is this method on the default library.
@@ -237,12 +236,12 @@ class CompiledModel:
         ----------
         params : Params
             Vehicle, actuators, controller, reference and disturbance of the run.
-        x0, t_final, dt, t0, record_every, bounds : optional
-            Initial state (SI units, radians), end time, RK4 step and start time [s], the
-            recording step, the per-state bounds: as in :func:`hssv_casadi.simulate`.
-        profile, locate_switches, cavity_memory : optional
-            A speed/sigma/depth profile or knot table, switch-located steps, the cavity's
-            memory: as in :func:`hssv_casadi.simulate` (docs/envelope.md).
+        config : RunConfig, optional
+            What the run does (x0, t_final, dt, t0, record_every, bounds, profile,
+            locate_switches, cavity_memory, servos), as in :func:`hssv_casadi.simulate`.
+        **options
+            Fields of :class:`~hssv_casadi.runtime.run_config.RunConfig` overriding
+            ``config``'s.
 
         Returns
         -------
@@ -256,8 +255,13 @@ class CompiledModel:
         SimulationDiverged
             A state left its bound or became NaN/Inf: names the time and the state.
         """
+        cfg = RunConfig.of(config, **options)
         if not isinstance(params, Params):
             raise ParameterError("params", params, "a hssv_casadi.Params")
+        params = cfg.params_for(params)
+        x0, t_final, dt, t0 = cfg.x0, cfg.t_final, cfg.dt, cfg.t0
+        record_every, bounds, profile = cfg.record_every, cfg.bounds, cfg.profile
+        locate_switches, cavity_memory = cfg.locate_switches, cfg.cavity_memory
         if params.ladrc.order != self.options.ladrc_order:
             raise ParameterError("Ladrc.order", params.ladrc.order,
                                  f"{self.options.ladrc_order}, the order the library was built "

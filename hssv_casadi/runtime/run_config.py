@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from ..base import validation
 from ..base.errors import ParameterError
 from ..model.params import ACTUATOR_MODES, Params
+from .checks import step_count
 
 #: The paper's start: 5 cm of depth offset, the rest at zero [z, w, q, theta].
 DEFAULT_X0 = (0.05, 0.0, 0.0, 0.0)
@@ -59,21 +60,18 @@ class RunConfig:
     servos: str | None = None
 
     def __post_init__(self) -> None:
-        validation.real("RunConfig.t_final", self.t_final)
-        validation.positive("RunConfig.dt", self.dt)
-        validation.real("RunConfig.t0", self.t0)
-        if not float(self.t_final) > float(self.t0):
-            raise ParameterError("RunConfig.t_final", self.t_final, f"> t0 = {self.t0}")
-        validation.integer("RunConfig.record_every", self.record_every, lo=1)
-        validation.flag("RunConfig.locate_switches", self.locate_switches)
-        validation.flag("RunConfig.cavity_memory", self.cavity_memory)
+        # the same checks, and messages, as every run path (runtime.checks); x0 and the
+        # bounds' names are checked against the loop's states when it runs
+        step_count(self.dt, self.t_final, self.t0)
+        validation.integer("record_every", self.record_every, lo=1)
+        validation.flag("locate_switches", self.locate_switches)
+        validation.flag("cavity_memory", self.cavity_memory)
         if self.bounds is not None and not isinstance(self.bounds, dict):
-            raise ParameterError("RunConfig.bounds", self.bounds, "a dict of state name -> bound")
+            raise ParameterError("bounds", self.bounds, "a dict of state name -> bound")
         if self.servos is not None and self.servos not in ACTUATOR_MODES:
-            raise ParameterError("RunConfig.servos", self.servos,
-                                 f"None or one of {ACTUATOR_MODES}")
-        if isinstance(self.x0, (str, bytes)) or not hasattr(self.x0, "__len__"):
-            raise ParameterError("RunConfig.x0", self.x0, "a sequence of initial states")
+            raise ParameterError("servos", self.servos, f"None or one of {ACTUATOR_MODES}")
+        if isinstance(self.x0, (str, bytes)):
+            raise ParameterError("x0", self.x0, "a sequence of initial states")
 
     @classmethod
     def of(cls, config: "RunConfig | None" = None, **overrides) -> "RunConfig":
