@@ -14,10 +14,10 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
-from tqdm import tqdm
 
 from ..plotting import figures as plots
 from ..base.errors import HssvError
+from ..base.progress import Stages, solver_note_lines
 from ..base.files import atomic_write_json, atomic_write_text
 from ..base.paper import PAPER_POLES
 from ..scenarios.paper_runs import DISTURBANCE, SIN_REFERENCE, STEP_REFERENCE
@@ -493,7 +493,9 @@ def reproduce(out: str | Path, model=None, progress: bool | None = None,
         The library every study runs on (the sweeps on its batch library); default the
         one :func:`hssv_casadi.load_compiled` finds.
     progress : bool, optional
-        A bar on stderr naming the step that runs (default: when stderr is a terminal).
+        Say each step on stderr as it runs (default True): a bar on a terminal, one line a
+        step with the elapsed time and an estimate otherwise (a log); then, once, the
+        solver warnings that the numpy checks made harmless.
     size : StudySize, optional
         The studies' size (:data:`hssv_casadi.reproduction.sizes.FULL`, the report's, or
         ``QUICK``), recorded as ``summary["study_size"]``.
@@ -513,7 +515,7 @@ def reproduce(out: str | Path, model=None, progress: bool | None = None,
     matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    shown = sys.stderr.isatty() if progress is None else bool(progress)
+    shown = True if progress is None else bool(progress)  # a bar on a terminal, else lines
     studies = compute_all(out, model, progress=shown, size=size)  # every simulation, before rendering
     missing = [key for key, _ in SECTIONS if key not in studies]
     if missing:
@@ -521,20 +523,20 @@ def reproduce(out: str | Path, model=None, progress: bool | None = None,
                         f"step to hssv_casadi.reproduction.compute.STUDIES")
     data = ReportData()
     summary = {}
-    bar = tqdm(total=2 + len(SECTIONS), desc="reproduce: render headline", unit="section",
-               disable=not shown, file=sys.stderr)
+    stages = Stages("reproduce: render", 2 + len(SECTIONS), show=shown)
+    stages.start("headline")
     head_md, summary["headline"] = headline_section(studies["headline"], out, data,
                                                     mpc=studies.get("mpc"))
-    bar.update()
+    stages.end("headline")
     bodies = []
     for key, section in SECTIONS:
-        bar.set_description(f"reproduce: render {key}")
+        stages.start(key)
         st = studies[key]
         md, s = section(st, out, data) if key in _KEEPS_DATA else section(st, out)
         bodies.append(md)
         summary[key] = s
-        bar.update()
-    bar.set_description("reproduce: report files")
+        stages.end(key)
+    stages.start("report files")
     summary["study_size"] = size.name
     quick = [] if size.name == "full" else [
         f"**Study size: {size.name}.** Every study ran on a few cases, starts and samples "
@@ -562,6 +564,9 @@ def reproduce(out: str | Path, model=None, progress: bool | None = None,
     data.write(out / "report_data.npz")
     atomic_write_text(out / "report.md", report + "\n")
     write_report(out)
-    bar.update()
-    bar.close()
+    stages.end("report files")
+    stages.close()
+    if shown:
+        for line in solver_note_lines():
+            print(f"reproduce: note: {line}", file=sys.stderr, flush=True)
     return out / "report.md"

@@ -5,17 +5,16 @@ and writes the files."""
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from ..analysis.lure.circle import circle_criterion, largest_interval, sector
 from ..analysis.lure.lure import lure_system
 from ..analysis.lure.riccati_roa import roa_estimate
 from ..base.errors import NoStabilisingSolution, ParameterError
+from ..base.progress import Stages
 from ..runtime import load_compiled
 from ..runtime.batch import load_batch
 from .design_study import design_study
@@ -97,9 +96,10 @@ def compute_all(out, model=None, progress: bool = False, size: StudySize = FULL)
         raise ParameterError("size", size, "a StudySize (reproduction.sizes.FULL or QUICK)")
     model = model or load_compiled()
     done = {}
-    with tqdm(total=len(STUDIES), unit="study", disable=not progress, file=sys.stderr) as bar:
-        for key, compute in STUDIES:
-            bar.set_description(f"reproduce: {key}")
-            done[key] = compute(model, out, size)
-            bar.update()
+    stages = Stages("reproduce", len(STUDIES), show=progress)
+    for key, compute in STUDIES:
+        stages.start(key)
+        done[key] = compute(model, out, size)
+        stages.end(key)
+    stages.close()
     return done

@@ -8,7 +8,6 @@ refined.
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -16,6 +15,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.linalg
 
+from ...base.progress import solver_warnings_rechecked
 from ...base import vectors as layout
 from ...base.errors import NoEnclosure, ParameterError
 from ...model.functions import build
@@ -485,8 +485,7 @@ def _solve_points(points, td: float, decay: float, solver: str) -> dict:
         prob = cp.Problem(cp.Minimize(objective),
                           cons if objective is tt else cons[:2] + cons[4:])
         try:
-            with warnings.catch_warnings():   # "inaccurate": the numpy proof decides
-                warnings.simplefilter("ignore", UserWarning)
+            with solver_warnings_rechecked("LPV proof LMI"):   # the numpy proof decides
                 prob.solve(solver=slv)
         except cp.SolverError as exc:
             status = f"{slv}: solver error ({str(exc).split('.')[0]})"

@@ -33,6 +33,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.linalg
 
+from ...base.progress import solver_warnings_rechecked
 from ...base.errors import ParameterError
 from ..design.ladrc_design import closed_loop_jacobian
 
@@ -75,7 +76,8 @@ def rate_bounded_lyapunov(As, speeds, rate: float, solver: str = "CLARABEL",
             cons.append(0.5 * (M + M.T) << -eye)
     prob = cp.Problem(cp.Minimize(0), cons)
     try:
-        prob.solve(solver=solver)
+        with solver_warnings_rechecked("gridded LPV LMI"):
+            prob.solve(solver=solver)
     except cp.SolverError as exc:
         return {"feasible": False, "status": f"solver error: {exc}", "P0": None, "P1": None}
     ok = prob.status == cp.OPTIMAL
@@ -133,7 +135,8 @@ def _common_lyapunov(As, decay: float, solver: str) -> bool:
         cons.append(0.5 * (M + M.T) << -eye)
     prob = cp.Problem(cp.Minimize(0), cons)
     try:
-        prob.solve(solver=solver)
+        with solver_warnings_rechecked("common-Lyapunov LMI"):
+            prob.solve(solver=solver)
     except cp.SolverError:
         return False
     return prob.status == cp.OPTIMAL

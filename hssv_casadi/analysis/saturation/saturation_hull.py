@@ -32,6 +32,7 @@ import cvxpy as cp
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
+from ...base.progress import solver_warnings_rechecked
 from ...base.errors import LmiInfeasible, LmiSolverFailure, NotStabilising, ParameterError
 from ...model.params import Params
 from . import saturation_lmi as sat
@@ -96,7 +97,8 @@ class HullCertificate:
                 out[k] = 0.0
                 continue
             target.value = row / nr               # homogeneous: solve at unit length
-            prob.solve(solver="CLARABEL")
+            with solver_warnings_rechecked("hull gauge"):   # only "optimal" is kept
+                prob.solve(solver="CLARABEL")
             if prob.status != "optimal" or prob.value is None:
                 raise LmiSolverFailure(f"the hull's gauge did not solve ({prob.status})")
             out[k] = nr * float(prob.value)

@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 import cvxpy as cp
 import numpy as np
 
+from ...base.progress import solver_warnings_rechecked
 from ...base.errors import LmiInfeasible, LmiSolverFailure, NotStabilising, ParameterError
 from ..lure.circle import sector
 from ..lure.lure import transfer_function
@@ -469,8 +469,7 @@ def solve_problem(prob, solver=None):
         t0 = time.perf_counter()
         opts = {"max_iters": SCS_MAX_ITERS} if s == "SCS" else {}
         try:
-            with warnings.catch_warnings():   # "inaccurate": the numpy check decides
-                warnings.simplefilter("ignore", UserWarning)
+            with solver_warnings_rechecked("saturation LMI"):   # the numpy check decides
                 prob.solve(solver=s, **opts)
         except cp.error.SolverError as exc:
             last = f"{s}: {exc}"
