@@ -24,7 +24,7 @@ BATCH_SRC := codegen/batch_driver.c codegen/batch_block.c codegen/batch_simd.h \
              codegen/batch_common.h codegen/simd_translate.py codegen/scalar_loop.h
 CFLAGS_BATCH := $(CFLAGS_DRIVER) -I$(GEN) -Icodegen
 
-.PHONY: all setup codegen build test reproduce figures bench fuzz clean distclean
+.PHONY: all setup codegen build test test-fast reproduce figures bench fuzz docs clean distclean
 
 all: build
 
@@ -88,19 +88,27 @@ $(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
 
 build: $(LIB) $(BLIB) $(MLIB)
 
+# Every tier (tests/unit, tests/integration, tests/system; docs/architecture.md "Tests").
 test: build
 	$(PY) -m pytest -q tests
+
+# The edit-test loop: the unit tier only (under a minute on 2 cores).
+test-fast: build
+	$(PY) -m pytest -q -m unit tests
 
 reproduce: build
 	$(VENV)/bin/hssv reproduce --out $(OUT)
 
 figures: reproduce
 
+# Every benchmark runs, even after one misses a target (its exit status); the missed ones are
+# named at the end and make bench fails then. tests/integration/test_benchmarks.py runs each
+# script with --smoke (a tiny size, numbers unchecked) so that none can rot.
+BENCHES := benchmarks/bench_step.py benchmarks/bench_batch.py benchmarks/bench_work_precision.py \
+           benchmarks/bench_mpc.py benchmarks/bench_lmi.py
 bench: build
-	$(PY) benchmarks/bench_step.py
-	$(PY) benchmarks/bench_batch.py
-	$(PY) benchmarks/bench_work_precision.py
-	$(PY) benchmarks/bench_mpc.py
+	@missed=""; for b in $(BENCHES); do echo "== $$b"; $(PY) $$b || missed="$$missed $$b"; done; \
+	if [ -n "$$missed" ]; then echo "make bench: missed a target or failed:$$missed"; exit 1; fi
 
 # The long fuzz run (make test runs the short property tests): hypothesis over every public
 # entry point, each input counted as ran / refused / bad (benchmarks/fuzz_entry_points.py).
@@ -108,6 +116,24 @@ FUZZ_EXAMPLES ?= 300
 fuzz: build
 	mkdir -p $(OUT)
 	$(PY) benchmarks/fuzz_entry_points.py --examples $(FUZZ_EXAMPLES) --json $(OUT)/fuzz.json
+
+# The API reference: Sphinx + numpydoc over the public faces (docs/api/index.rst) into
+# docs/_build/html; a warning fails the build. The stamp installs the pinned `docs` extra's
+# packages alone (read from pyproject.toml): the package itself is already installed by setup,
+# and `pip install -e '.[docs]'` would only reinstall it. The stubs autosummary writes to
+# docs/api/generated/ are made afresh each build, so that a name removed from an __all__
+# leaves no stale page behind.
+DOCS_REQS = $(PY) -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb')); \
+                      print(' '.join(p['project']['optional-dependencies']['docs']))"
+
+$(VENV)/.docs-installed: pyproject.toml $(VENV)/.installed
+	$(PY) -m pip install --quiet $$($(DOCS_REQS))
+	touch $@
+
+docs: $(VENV)/.docs-installed
+	rm -rf docs/api/generated
+	$(PY) -m sphinx -b html -W --keep-going -q docs/api docs/_build/html
+	@echo "API reference: docs/_build/html/index.html"
 
 clean:
 	rm -f $(GEN)/*.o $(GEN)/*.tmp $(LIB) $(BLIB) $(MLIB) $(LIB).build.json $(BLIB).build.json \

@@ -12,6 +12,7 @@ The public API (everything else is reachable through its module, but may move):
 ((4, 4), (4, 2))
 """
 
+from . import moved
 from .analysis.linear.linearize import linearize, plant_jacobians
 from .analysis.linear.minimal import plant_transfer
 from .analysis.design.placement import robust_place
@@ -24,6 +25,8 @@ from .model.functions import BuildOptions, plant_rhs
 from .model.params import Actuators, Disturbance, Ladrc, Params, Reference, Vehicle
 from .runtime import load_batch, load_compiled, simulate
 from .runtime.saved_runs import load_run, save_run
+
+moved.install()
 
 __all__ = [
     # parameters

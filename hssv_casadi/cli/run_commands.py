@@ -18,6 +18,7 @@ from ..jobs.linearize_job import linearize_at
 from ..jobs.simulate_job import simulate_scenario
 from ..model.params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
 from ..report import reproduce
+from ..reproduction.sizes import SIZES
 from ..scenarios.scenario_files import load_scenario
 from ..scenarios.paper_runs import Scenario
 from . import mpc_options as mpc_cli
@@ -117,6 +118,20 @@ def _simulate_scenario(args):
 
 
 def cmd_simulate(args) -> int:
+    """``hssv simulate``: fly a scenario and print its summary; ``--out`` writes the run folder.
+
+    The scenario comes from a file or from the options.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv simulate``.
+
+    Returns
+    -------
+    int
+        0, or 3 when the run diverged.
+    """
     sc, label, gain_info = _simulate_scenario(args)
     check_trim(sc.params)
     mpc = (mpc_cli.options(args)
@@ -140,6 +155,20 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_linearize(args) -> int:
+    """``hssv linearize``: the plant's A and B at the level trim, and the trim deflections.
+
+    Printed as text (deflections in degrees) or JSON.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv linearize``.
+
+    Returns
+    -------
+    int
+        0.
+    """
     params = Params(vehicle=vehicle(args))
     check_trim(params)
     lin = linearize_at(params, args.order)
@@ -155,7 +184,21 @@ def cmd_linearize(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    folder = reproduce(args.out).parent
+    """``hssv reproduce``: the paper report into ``--out``, at ``--size``.
+
+    Calls :func:`hssv_casadi.report.reproduce` and prints a line naming the files written.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``hssv reproduce``.
+
+    Returns
+    -------
+    int
+        0.
+    """
+    folder = reproduce(args.out, size=SIZES[args.size]).parent
     files = [f for f in ("report.md", "report.html", "summary.json", "report_data.npz")
              if (folder / f).is_file()]
     n_png = len(list(folder.glob("*.png")))
@@ -242,4 +285,7 @@ def register(sub) -> None:
     r = sub.add_parser("reproduce", help="the paper's scenarios: figures, tables, report")
     r.add_argument("--out", default="results", help="folder for report.md, summary.json, "
                                                      "the figures and the sweeps")
+    r.add_argument("--size", choices=sorted(SIZES), default="full",
+                   help="full: the report's studies; quick: the same code on a few cases and "
+                        "samples (minutes), its numbers not the report's")
     r.set_defaults(func=cmd_reproduce)

@@ -14,16 +14,17 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
-from tqdm import tqdm
 
 from ..plotting import figures as plots
 from ..base.errors import HssvError
+from ..base.progress import Stages, solver_note_lines
 from ..base.files import atomic_write_json, atomic_write_text
 from ..base.paper import PAPER_POLES
 from ..scenarios.paper_runs import DISTURBANCE, SIN_REFERENCE, STEP_REFERENCE
 from ..reproduction.paper_scenarios import (BStudy, HeadlineStudy, LadrcFiguresStudy, LesoStudy,
                                             PolePlacementStudy)
 from ..reproduction.compute import SweepsStudy, compute_all
+from ..reproduction.sizes import FULL, StudySize
 from ..studies.roa_study import RoaStudy
 from ..studies.roa_maps import attracted
 from .report_data import MC_PEAK_COLUMNS, ReportData
@@ -414,6 +415,7 @@ CHOICES = """## Choices made where the paper is silent
 
 
 def choices_section() -> str:
+    """The report's section on the choices made where the paper is silent (pulse, references)."""
     d, s1, s2 = DISTURBANCE, STEP_REFERENCE, SIN_REFERENCE
     return CHOICES.format(amp=d.amplitude, start=d.start, end=d.start + d.width,
                           dw=d.amplitude * d.width, step=s1.step, step_t=s1.step_time,
@@ -474,39 +476,76 @@ SECTIONS = [
 _KEEPS_DATA = ("roa", "sweeps")
 
 
-def reproduce(out: str | Path, model=None, progress: bool | None = None) -> Path:
-    """Compute every study (studies/), then render every section from its result object
-    (report/); write figures, ``summary.json``, ``report_data.npz``, ``report.md`` and the
-    interactive ``report.html`` (rendered from the two data files alone). ``progress``: a bar
-    on stderr naming the step that runs (default: when stderr is a terminal)."""
+def reproduce(out: str | Path, model=None, progress: bool | None = None,
+              size: StudySize = FULL) -> Path:
+    """Compute every study, then render every section of the paper report from its result.
+
+    The studies (studies/, reproduction/) run first, then the sections (report/) render from
+    their result objects; written: the figures, ``summary.json``, ``report_data.npz``,
+    ``report.md`` and the interactive ``report.html`` (rendered from the two data files
+    alone).
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The report's folder (created when missing).
+    model : CompiledModel, optional
+        The library every study runs on (the sweeps on its batch library); default the
+        one :func:`hssv_casadi.load_compiled` finds.
+    progress : bool, optional
+        Say each step on stderr as it runs (default True): a bar on a terminal, one line a
+        step with the elapsed time and an estimate otherwise (a log); then, once, the
+        solver warnings that the numpy checks made harmless.
+    size : StudySize, optional
+        The studies' size (:data:`hssv_casadi.reproduction.sizes.FULL`, the report's, or
+        ``QUICK``), recorded as ``summary["study_size"]``.
+
+    Returns
+    -------
+    pathlib.Path
+        The path of ``report.md`` in ``out``.
+
+    Raises
+    ------
+    LibraryError
+        No valid compiled library.
+    HssvError
+        A section of the report has no computed study.
+    """
     matplotlib.use("Agg")  # an entry point: files only, never a window
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    shown = sys.stderr.isatty() if progress is None else bool(progress)
-    studies = compute_all(out, model, progress=shown)  # every simulation, before rendering
+    shown = True if progress is None else bool(progress)  # a bar on a terminal, else lines
+    studies = compute_all(out, model, progress=shown, size=size)  # every simulation, before rendering
     missing = [key for key, _ in SECTIONS if key not in studies]
     if missing:
         raise HssvError(f"report sections {missing} have no computed study: add their compute "
                         f"step to hssv_casadi.reproduction.compute.STUDIES")
     data = ReportData()
     summary = {}
-    bar = tqdm(total=2 + len(SECTIONS), desc="reproduce: render headline", unit="section",
-               disable=not shown, file=sys.stderr)
+    stages = Stages("reproduce: render", 2 + len(SECTIONS), show=shown)
+    stages.start("headline")
     head_md, summary["headline"] = headline_section(studies["headline"], out, data,
                                                     mpc=studies.get("mpc"))
-    bar.update()
+    stages.end("headline")
     bodies = []
     for key, section in SECTIONS:
-        bar.set_description(f"reproduce: render {key}")
+        stages.start(key)
         st = studies[key]
         md, s = section(st, out, data) if key in _KEEPS_DATA else section(st, out)
         bodies.append(md)
         summary[key] = s
-        bar.update()
-    bar.set_description("reproduce: report files")
+        stages.end(key)
+    stages.start("report files")
+    summary["study_size"] = size.name
+    quick = [] if size.name == "full" else [
+        f"**Study size: {size.name}.** Every study ran on a few cases, starts and samples "
+        f"(`hssv reproduce --size {size.name}`): the numbers below check the code, they are "
+        f"not the report's (`make reproduce`).", ""]
     report = "\n".join([
         "# hssv_casadi: the paper's simulations (Bai & Song 2022)",
         "",
+        *quick,
         "An interactive version of this report, with zoomable time histories, is "
         "[report.html](report.html) (one self-contained file).",
         "",
@@ -525,6 +564,9 @@ def reproduce(out: str | Path, model=None, progress: bool | None = None) -> Path
     data.write(out / "report_data.npz")
     atomic_write_text(out / "report.md", report + "\n")
     write_report(out)
-    bar.update()
-    bar.close()
+    stages.end("report files")
+    stages.close()
+    if shown:
+        for line in solver_note_lines():
+            print(f"reproduce: note: {line}", file=sys.stderr, flush=True)
     return out / "report.md"

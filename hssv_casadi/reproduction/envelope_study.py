@@ -21,11 +21,10 @@ import math
 
 import numpy as np
 
-from ..analysis.lpv.lpv_stability import (loop_family, loop_jacobians, max_certified_decay,
-                                          max_proved_decay)
+from ..analysis.lpv.lpv_stability import loop_jacobians, max_certified_decay
+from ..analysis.lpv.lpv_proof import loop_family, max_proved_decay
 from ..base.errors import ParameterError, SimulationDiverged
-from ..control.mpc.mpc_scheduled import (make_scheduled_controller, plant_table,
-                                         simulate_mpc_profile)
+from ..control.mpc.mpc_scheduled import make_scheduled_controller, simulate_mpc_profile
 from ..model.params import Actuators, Params, Reference, Vehicle
 from ..model.profiles import KnotTable, Profile
 from ..control.scheduling import DESIGNS, design_grid, design_params_at, schedule_table, trim_x0
@@ -123,7 +122,22 @@ def comparison(model, designs=DESIGNS, record_every: int = 10):
 MPC_WAYS = ("grid", "first", "frozen75")
 
 
-def _mpc_controller(prof, way: str):
+def mpc_controller(prof, way: str):
+    """The scheduled MPC that flies profile ``prof`` one of the :data:`MPC_WAYS`, limited servos.
+
+    Parameters
+    ----------
+    prof : Profile
+        The speed, sigma and depth profile flown.
+    way : {"grid", "first", "frozen75"}
+        "grid": the OCP follows the profile; "first": the first point's OCP flown
+        unchanged; "frozen75": the one of :data:`FROZEN_V` (75 m/s) flown unchanged.
+
+    Returns
+    -------
+    ScheduledMpc
+        The controller, ready for a run.
+    """
     return make_scheduled_controller(Params(actuators=Actuators(mode="limited")), prof,
                                      schedule="grid" if way == "grid" else "none",
                                      frozen_at=FROZEN_V if way == "frozen75" else None)
@@ -140,7 +154,7 @@ def mpc_run(model, scenario: str, way: str, record_every: int = 10):
     if way not in MPC_WAYS:
         raise ParameterError("way", way, f"one of {MPC_WAYS}")
     prof, _ = SCENARIOS[scenario]
-    ctl = _mpc_controller(prof, way)
+    ctl = mpc_controller(prof, way)
     div = None
     try:
         res = simulate_mpc_profile(ctl, t_final=T_FINAL, dt=DT, record_every=record_every,
@@ -162,37 +176,23 @@ def mpc_comparison(model, record_every: int = 10) -> dict:
             for sc in SCENARIOS for way in MPC_WAYS}
 
 
-def mpc_monte_carlo(model, n: int = 16, seed: int = 0) -> dict:
-    """{("mpc", scenario, way): summary} of the MPC's Monte Carlo: the plants of
-    :func:`mc_samples` (same seed: the first n of the state feedbacks' samples are not the
-    same draw unless n is theirs) flown by the nominal MPC, one run at a time on the compiled
-    loop (the MPC is not in the batch engine). Not in the report (about 2 s a run on a quiet
-    host); docs/envelope.md §3 gives its numbers."""
-    samples, rejected = mc_samples(n, seed)
-    out = {"n": n, "rejected_samples": rejected}
-    for sc in SCENARIOS:
-        prof, _ = SCENARIOS[sc]
-        for way in MPC_WAYS:
-            ctl = _mpc_controller(prof, way)
-            nominal = plant_table(ctl)
-            zf, div = [], 0
-            for f, fs in samples:
-                try:
-                    r = simulate_mpc_profile(ctl, table=_perturbed(nominal, f, fs),
-                                             t_final=T_FINAL, dt=DT, record_every=100,
-                                             model=model)
-                except SimulationDiverged:
-                    div += 1
-                    continue
-                zf.append(r.summary["final_depth_error_m"])   # against the profile's depth
-            out[("mpc", sc, way)] = {
-                "fraction_diverged": div / n,
-                "final_depth_error_p95_m": float(np.percentile(np.abs(zf), 95))
-                if zf else math.nan}
-    return out
+def perturbed_table(table: KnotTable, factors: dict, sigma_factor: float) -> KnotTable:
+    """``table`` with every knot's vehicle perturbed: fields scaled by ``factors``, sigma too.
 
+    Parameters
+    ----------
+    table : KnotTable
+        The scheduled controller's knots (times [s], Params).
+    factors : dict of str to float
+        Vehicle field name -> the factor it is multiplied by.
+    sigma_factor : float
+        The factor on the cavitation number.
 
-def _perturbed(table: KnotTable, factors: dict, sigma_factor: float) -> KnotTable:
+    Returns
+    -------
+    KnotTable
+        The same times, profile and schedule, with the perturbed vehicles.
+    """
     rows = []
     for p in table.params:
         v = p.vehicle
@@ -235,7 +235,7 @@ def monte_carlo(batch, n: int = 200, seed: int = 0, designs=DESIGNS, threads: in
         for sc in SCENARIOS:
             for way in WAYS:
                 nominal = scenario_table(d, sc, way)
-                tables = [_perturbed(nominal, f, fs) for f, fs in samples]
+                tables = [perturbed_table(nominal, f, fs) for f, fs in samples]
                 x0 = np.array([trim_x0(t) for t in tables])
                 res = batch.run([t.params[0] for t in tables], x0=x0, t_final=T_FINAL, dt=DT,
                                 profile=tables, threads=threads, settling=False)
@@ -311,7 +311,7 @@ def lmi_rows() -> dict:
 
 
 def proved_row(at, breaks, gridded: float) -> dict:
-    """The decay proved on the whole interval for |V'| <= RATE (analysis/lpv_stability.py's
+    """The decay proved on the whole interval for |V'| <= RATE (analysis/lpv/lpv_proof.py's
     proof), bisected below the gridded one (a proof imposes the gridded LMI and more)."""
     r = max_proved_decay(loop_family(at, breaks), RATE, hi=gridded + PROOF_STEP, iters=6,
                          speeds=LMI_SPEEDS, max_cells=PROOF_MAX_CELLS)
@@ -340,25 +340,27 @@ def work_precision_small(model) -> tuple[str, dict]:
     return name, pts
 
 
-def memory_rows(model, batch) -> dict:
+def memory_rows(model, batch, n_mc: int = 1000) -> dict:
     """The cavity memory on and off for the shipped controllers (studies.memory)."""
     margins, mc = {}, {}
     for name, p in default_controllers().items():
         margins[name] = M.pulse_margins(model, p)
-        mc[name] = M.monte_carlo(batch, p)
+        mc[name] = M.monte_carlo(batch, p, n=n_mc)
     return {"pulse": margins, "monte_carlo": mc}
 
 
-def run_all(model, batch) -> dict:
+def run_all(model, batch, *, n_mc: int = N_MC, n_mc_sat_lmi: int = N_MC_SAT_LMI,
+            n_memory_mc: int = 1000) -> dict:
     """Every envelope study of the report: comparison (and its runs; the MPC's rows too),
-    Monte Carlo, LMI, work-precision, cavity memory."""
+    Monte Carlo (``n_mc`` plants, ``n_mc_sat_lmi`` for sat-lmi), LMI, work-precision, cavity
+    memory (its Monte Carlo ``n_memory_mc`` plants)."""
     table, runs = comparison(model)
     table.update(mpc_comparison(model))
     figures = {(d, sc): figure_data(runs, d, sc) for d in DESIGNS for sc in SCENARIOS}
-    mc = monte_carlo(batch, n=N_MC, designs=tuple(d for d in DESIGNS if d != "sat-lmi"))
-    sat = monte_carlo(batch, n=N_MC_SAT_LMI, designs=("sat-lmi",))
+    mc = monte_carlo(batch, n=n_mc, designs=tuple(d for d in DESIGNS if d != "sat-lmi"))
+    sat = monte_carlo(batch, n=n_mc_sat_lmi, designs=("sat-lmi",))
     mc.update({k: v for k, v in sat.items() if isinstance(k, tuple)})
     mc["rejected_samples"] += sat["rejected_samples"]
     return {"table": table, "figures": figures, "mc": mc,
             "lmi": lmi_rows(), "wp": work_precision_small(model),
-            "memory": memory_rows(model, batch)}
+            "memory": memory_rows(model, batch, n_mc=n_memory_mc)}

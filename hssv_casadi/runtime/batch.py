@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .run_config import RunConfig
 from ..base import vectors as layout, validation
 from .metrics import depth_setpoint
 from ..base.errors import ParameterError
@@ -56,10 +57,14 @@ class BatchResult:
 
     Attributes
     ----------
-    x_final : (n, nx) final closed-loop state, or the state that left the bounds
-    raw : (n, len(METRIC_FIELDS)) metrics as the C accumulated them (SI, counts of rows)
-    p : (n, N_PARAMS) raw parameter vectors simulated
-    x0 : (n, nx) initial states
+    x_final : numpy.ndarray
+        (n, nx) final closed-loop state, or the state that left the bounds (SI, radians).
+    raw : numpy.ndarray
+        (n, len(METRIC_FIELDS)) metrics as the C accumulated them (SI, counts of rows).
+    p : numpy.ndarray
+        (n, N_PARAMS) raw parameter vectors simulated.
+    x0 : numpy.ndarray
+        (n, nx) initial states.
     """
 
     x_final: np.ndarray
@@ -82,9 +87,32 @@ class BatchResult:
         return self.x_final.shape[0]
 
     def trajectory(self, i: int, record_every: int = 1, model=None):
-        """Trajectory i, materialised on request: re-simulated with the single-run path
-        (:func:`hssv_casadi.simulate.simulate`, the same compiled step, so the same numbers).
-        Raises SimulationDiverged (with the partial trajectory) if it diverged."""
+        """Trajectory i, materialised on request by re-simulating it.
+
+        The single-run path (:func:`hssv_casadi.simulate`) takes the same compiled step, so
+        it gives the same numbers.
+
+        Parameters
+        ----------
+        i : int
+            The run's index (negative counts from the end).
+        record_every : int, optional
+            Keep every k-th step.
+        model : CompiledModel, optional
+            The single-run library; default :func:`hssv_casadi.load_compiled`.
+
+        Returns
+        -------
+        SimResult
+            The run's trajectory.
+
+        Raises
+        ------
+        ParameterError
+            The batch was run on raw vectors (no Params to re-simulate), or a bad ``i``.
+        SimulationDiverged
+            The run diverged (with the partial trajectory).
+        """
         if self.params is None:
             raise ParameterError("params", "raw vectors", "Params objects in the batch call "
                                                           "to re-simulate a trajectory")
@@ -99,7 +127,7 @@ class BatchResult:
                         locate_switches=self.locate_switches)
 
     def metric(self, name: str) -> np.ndarray:
-        """A raw metric column by name (:data:`METRIC_FIELDS`)."""
+        """A raw metric column by name (:data:`METRIC_FIELDS`), one value a run."""
         return self.raw[:, layout.index(METRIC_FIELDS, name)]
 
     @property
@@ -228,6 +256,7 @@ class BatchModel:
 
     @property
     def cl_states(self) -> tuple[str, ...]:
+        """The closed-loop state names of the library, in its order (from the manifest)."""
         return tuple(self.manifest["cl_states"])
 
     def _call_interruptible(self, *args) -> int:
@@ -236,6 +265,16 @@ class BatchModel:
         KeyboardInterrupt (:func:`.interrupt.call_interruptible`)."""
         return call_interruptible(self._lib, "hssv_batch_stop",
                                   lambda: self._lib.hssv_batch(*args))
+
+    @staticmethod
+    def _with_servos(params, cfg: RunConfig):
+        """Params (one or a sequence) with the config's servo mode; raw vectors refused."""
+        if isinstance(params, Params):
+            return cfg.params_for(params)
+        if isinstance(params, (list, tuple)) and all(isinstance(p, Params) for p in params):
+            return [cfg.params_for(p) for p in params]
+        raise ParameterError("servos", cfg.servos, "None with raw parameter vectors (the "
+                                                   "servo mode is a field of Params)")
 
     def _params_matrix(self, params) -> np.ndarray:
         names = layout.param_names()
@@ -286,38 +325,75 @@ class BatchModel:
             raise ParameterError("x0", "non-finite entries", "finite numbers")
         return np.ascontiguousarray(a)
 
-    def run(self, params, x0=(0.05, 0.0, 0.0, 0.0), *, t_final: float = 2.0, dt: float = 1e-4,
-            t0: float = 0.0, bounds=None, threads: int = 1,
-            engine: str = "auto", settling: bool = True, profile=None,
-            cavity_memory: bool = False, locate_switches: bool = False) -> BatchResult:
+    def run(self, params, x0=None, config: RunConfig | None = None, *, bounds=None,
+            threads: int = 1, engine: str = "auto", settling: bool = True,
+            **options) -> BatchResult:
         """Simulate every (params[i], x0[i]) with RK4 for the horizon, in one C call.
 
         Parameters
         ----------
-        params : Params, sequence of Params, or (n, N_PARAMS) raw vectors (one set is used
-            for every initial state)
-        x0 : one initial state for all, or (n, 4) plant / (n, nx) closed-loop states
-        t_final, dt, t0 : as :func:`hssv_casadi.simulate.simulate`
-        bounds : as :func:`hssv_casadi.simulate.simulate` (a dict: state name -> bound on
-            |state|), for every run; or a sequence of n such dicts, one per run
-        threads : worker threads (>= 1)
-        engine : "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd"
-            (the widest vector engine, refused without one), "simd4"/"simd8" (that width)
-        settling : also compute the settling time (a second pass over every trajectory)
-        profile : None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables) that
-            every run flies with its own controller unchanged (needs Params); or one
-            :class:`hssv_casadi.model.profiles.KnotTable` a run (a sequence, same knot times),
-            e.g. scheduled controllers (docs/envelope.md)
-        cavity_memory : the immersion from the cavity laid down one delay earlier
-            (docs/envelope.md §5): L/V at constant parameters; along a varying profile the
-            delay follows the distance travelled (one body length a run's table). dt below
-            every run's shortest delay.
-        locate_switches : the switch-located steps of :func:`hssv_casadi.simulate.simulate`
-            (docs/envelope.md §4): constant parameters (a constant profile is), without
-            ``cavity_memory``. In the vector engines the one full step every located step
-            takes is the vector step, and a lane that crosses a switch takes its split pieces
-            with the scalar step (docs/batch.md)
+        params : Params, sequence of Params, or numpy.ndarray
+            One Params for every initial state, one a run, or (n, N_PARAMS) raw vectors
+            (:meth:`Params.to_vector`).
+        x0 : array_like, optional
+            One initial state for all, or (n, 4) plant states [z [m], w [m/s], q [rad/s],
+            theta [rad]] / (n, nx) closed-loop states (``cl_states`` order); default the
+            config's ``x0`` for every run.
+        config : RunConfig, optional
+            What every run does (t_final, dt, t0, profile, cavity_memory, locate_switches,
+            servos; bounds and x0 as defaults), as in :func:`hssv_casadi.simulate`. A batch
+            keeps no trajectory: ``record_every`` other than 1 is refused.
+        bounds : dict or sequence of dict, optional
+            As in :func:`hssv_casadi.simulate` (state name -> bound on ``|state|``, SI),
+            for every run; or a sequence of n such dicts, one per run; default the config's.
+        threads : int, optional
+            Worker threads, 1 to 64.
+        engine : {"auto", "scalar", "simd", "simd4", "simd8"}, optional
+            "auto" (widest vector engine this CPU runs, else scalar), "scalar", "simd" (the
+            widest vector engine, refused without one), "simd4"/"simd8" (that width).
+        settling : bool, optional
+            Also compute the settling time (a second pass over every trajectory).
+        **options
+            Fields of :class:`~hssv_casadi.runtime.run_config.RunConfig` overriding
+            ``config``'s: ``t_final``, ``dt``, ``t0`` [s] and the three below.
+        profile : Profile, dict, KnotTable or sequence of KnotTable, optional
+            (a RunConfig field) None; a :class:`hssv_casadi.model.profiles.Profile` (or dict of its tables)
+            that every run flies with its own controller unchanged (needs Params); or one
+            :class:`hssv_casadi.model.profiles.KnotTable` a run (a sequence, same knot
+            times), e.g. scheduled controllers (docs/envelope.md).
+        cavity_memory : bool, optional
+            (a RunConfig field) The immersion from the cavity laid down one delay earlier (docs/envelope.md
+            §5): L/V at constant parameters; along a varying profile the delay follows the
+            distance travelled (one body length a run's table). ``dt`` below every run's
+            shortest delay.
+        locate_switches : bool, optional
+            (a RunConfig field) The switch-located steps of :func:`hssv_casadi.simulate` (docs/envelope.md
+            §4): constant parameters (a constant profile is), without ``cavity_memory``. In
+            the vector engines the one full step every located step takes is the vector
+            step, and a lane that crosses a switch takes its split pieces with the scalar
+            step (docs/batch.md).
+
+        Returns
+        -------
+        BatchResult
+            Final states and metrics of the n runs (a diverged run is recorded, not
+            raised); :meth:`BatchResult.trajectory` re-runs one to get its trajectory.
+
+        Raises
+        ------
+        ParameterError
+            Bad input (shapes, counts, engine, threads, step, horizon), before any work.
         """
+        cfg = RunConfig.of(config, **options)
+        if cfg.record_every != 1:
+            raise ParameterError("record_every", cfg.record_every,
+                                 "1 (a batch keeps final states and metrics, no trajectory)")
+        x0 = cfg.x0 if x0 is None else x0
+        bounds = cfg.bounds if bounds is None else bounds
+        t_final, dt, t0, profile = cfg.t_final, cfg.dt, cfg.t0, cfg.profile
+        cavity_memory, locate_switches = cfg.cavity_memory, cfg.locate_switches
+        if cfg.servos is not None:
+            params = self._with_servos(params, cfg)
         if engine not in ENGINES:
             raise ParameterError("engine", engine, f"one of {ENGINES}")
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
@@ -442,8 +518,26 @@ _CACHE: dict[str, BatchModel] = {}
 
 
 def load_batch(directory: str | os.PathLike | None = None) -> BatchModel:
-    """Load and verify the batch library in ``directory`` (default: ``generated/``); cached
-    per process (each worker process opens its own, never a pickled handle)."""
+    """Load and verify the batch library in ``directory`` (default: ``generated/``).
+
+    Cached per process (each worker process opens its own, never a pickled handle).
+
+    Parameters
+    ----------
+    directory : str or os.PathLike, optional
+        The folder holding ``manifest.json`` and ``libhssv_batch.so``; default the
+        repository's ``generated/`` (written by ``make build``).
+
+    Returns
+    -------
+    BatchModel
+        The loaded batch library (many closed-loop runs in one C call).
+
+    Raises
+    ------
+    LibraryError
+        Missing, stale or foreign library, with the file and the command that rebuilds it.
+    """
     d, manifest, lib = open_batch_library(directory)
     key = str(d.resolve()) + manifest["batch_build_id"]
     if key not in _CACHE:

@@ -8,7 +8,6 @@ when the generated C was edited, or when the library was compiled from other sou
 from __future__ import annotations
 
 import ctypes
-import json
 import os
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -17,6 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .run_config import RunConfig
 from ..base import vectors as layout
 from ..base.errors import LibraryError, ParameterError, SimulationDiverged
 from ..base.files import repository_root
@@ -102,10 +102,12 @@ class CompiledModel:
 
     @property
     def library_path(self) -> Path:
+        """The path of the loaded shared library (``libhssv.so`` in ``directory``)."""
         return self.directory / identity.LIB_NAME
 
     @property
     def cl_states(self) -> tuple[str, ...]:
+        """The closed-loop state names of the library, in its order (from the manifest)."""
         return tuple(self.manifest["cl_states"])
 
     @cached_property
@@ -217,27 +219,53 @@ class CompiledModel:
                         bound: np.ndarray, interruptible: bool = True) -> RawRun:
         """One call of ``hssv_run_profile``: the raw parameters interpolated in the knot table
         (``knot_t`` (n,), ``knot_p`` (n, N_PARAMS)) at every RK4 stage (docs/envelope.md §1).
-        Inputs already validated (see :mod:`hssv_casadi.simulate`). ``interruptible``: as
+        Inputs already validated (see :func:`hssv_casadi.simulate`). ``interruptible``: as
         :meth:`_run_whole` (False for the MPC's short period runs)."""
         middle, _keep = self._knots(knot_t, knot_p)
         return self._run_whole("hssv_run_profile", x0, middle, t0=t0, dt=dt,
                                n_steps=n_steps, record_every=record_every, bound=bound,
                                interruptible=interruptible)
 
-    def simulate(self, params: Params, *, x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0,
-                 dt: float = 1.0e-4, t0: float = 0.0, record_every: int = 1,
-                 bounds: dict | None = None, profile=None, locate_switches: bool = False,
-                 cavity_memory: bool = False) -> SimResult:
-        """Simulate the closed loop on this library; see :func:`hssv_casadi.simulate`
-        (``profile``, ``locate_switches``, ``cavity_memory``: docs/envelope.md)."""
+    def simulate(self, params: Params, config: RunConfig | None = None,
+                 **options) -> SimResult:
+        """Simulate the closed loop on this library, with fixed-step RK4 in one C call.
+
+        :func:`hssv_casadi.simulate` is this method on the default library.
+
+        Parameters
+        ----------
+        params : Params
+            Vehicle, actuators, controller, reference and disturbance of the run.
+        config : RunConfig, optional
+            What the run does (x0, t_final, dt, t0, record_every, bounds, profile,
+            locate_switches, cavity_memory, servos), as in :func:`hssv_casadi.simulate`.
+        **options
+            Fields of :class:`~hssv_casadi.runtime.run_config.RunConfig` overriding
+            ``config``'s.
+
+        Returns
+        -------
+        SimResult
+            The recorded trajectory and its metrics.
+
+        Raises
+        ------
+        ParameterError
+            Bad input, before any work (e.g. a LADRC order the library was not built for).
+        SimulationDiverged
+            A state left its bound or became NaN/Inf: names the time and the state.
+        """
+        cfg = RunConfig.of(config, **options)
         if not isinstance(params, Params):
             raise ParameterError("params", params, "a hssv_casadi.Params")
+        params = cfg.params_for(params)
+        x0, t_final, dt, t0 = cfg.x0, cfg.t_final, cfg.dt, cfg.t0
+        record_every, bounds, profile = cfg.record_every, cfg.bounds, cfg.profile
+        locate_switches, cavity_memory = cfg.locate_switches, cfg.cavity_memory
         if params.ladrc.order != self.options.ladrc_order:
             raise ParameterError("Ladrc.order", params.ladrc.order,
                                  f"{self.options.ladrc_order}, the order the library was built "
-                                 f"for "
-                                 f"(rebuild with `python codegen/generate.py --ladrc-order "
-                                 f"{params.ladrc.order}` and `make build`)")
+                                 f"for (the only order the compiled loops support)")
         p = params.to_vector()
         dt, n_steps = check_run(p, dt=dt, t_final=t_final, t0=t0,
                                 ladrc_order=self.options.ladrc_order)
@@ -348,6 +376,20 @@ def check_manifest(directory: Path) -> dict:
 
 def load_compiled(directory: str | os.PathLike | None = None) -> CompiledModel:
     """Load and verify the compiled library in ``directory`` (default: ``generated/``).
+
+    The manifest, the generated C, the inputs it was generated from and the library's own
+    build id are checked before the library is used.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike, optional
+        The folder holding ``manifest.json`` and ``libhssv.so``; default the repository's
+        ``generated/`` (written by ``make build``).
+
+    Returns
+    -------
+    CompiledModel
+        The loaded library; its :meth:`CompiledModel.simulate` runs the closed loop.
 
     Raises
     ------

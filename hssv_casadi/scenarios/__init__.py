@@ -1,1 +1,2 @@
-"""TODO"""
+"""The paper's simulation scenarios (``paper_runs``) and scenario files in TOML
+(``scenario_files``)."""

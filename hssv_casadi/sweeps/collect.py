@@ -64,11 +64,48 @@ class SweepResult:
         return self.values.shape[0]
 
     def value(self, name: str) -> np.ndarray:
+        """The sampled values of parameter ``name``, one a run.
+
+        Parameters
+        ----------
+        name : str
+            One of ``names`` (e.g. ``"vehicle.V"``, ``"x0.z"``).
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) values, in the parameter's SI unit.
+
+        Raises
+        ------
+        ParameterError
+            ``name`` is not a swept parameter.
+        """
         return self.values[:, layout.index(self.names, name)]
 
 
 def collect(out: str | os.PathLike, names=None, n_chunks: int | None = None) -> SweepResult:
-    """Read every chunk file of a finished sweep folder into one :class:`SweepResult`."""
+    """Read every chunk file of a finished sweep folder into one :class:`SweepResult`.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The sweep folder (``sweep.json``, ``chunks/``).
+    names : sequence of str, optional
+        The sampled names; default those of the sweep's plan.
+    n_chunks : int, optional
+        The number of chunks; default the plan's.
+
+    Returns
+    -------
+    SweepResult
+        Every run in sample order.
+
+    Raises
+    ------
+    ParameterError
+        A chunk missing (the sweep is not finished: run it again to resume) or corrupt.
+    """
     out = Path(out)
     plan = read_plan(out)["plan"]
     n_chunks = plan["n_chunks"] if n_chunks is None else n_chunks

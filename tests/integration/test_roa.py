@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi.analysis.lure.lure import riccati_roa as roa
+from hssv_casadi.analysis.lure import riccati_roa as roa
 from hssv_casadi.studies import roa_checks
 from hssv_casadi.analysis.lure.circle import (SectorError, circle_criterion, largest_interval,
                                               nyquist, sector)

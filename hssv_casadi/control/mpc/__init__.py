@@ -1,7 +1,7 @@
 """Constrained nonlinear MPC on the project's CasADi graphs (docs/mpc.md).
 
 >>> import hssv_casadi as hc
->>> from hssv_casadi import mpc
+>>> from hssv_casadi.control import mpc
 >>> res = mpc.simulate_mpc(hc.Params(), mpc.MpcOptions(horizon=20))   # doctest: +SKIP
 >>> res.extra["mpc"]["solve_time_ms"]["p95"], res.summary["final_depth_error_m"]  # doctest: +SKIP
 """
