@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import os
 import platform
@@ -139,7 +140,9 @@ def main(argv=None) -> int:
         add("SIMD, 2 threads, with the settling pass", args.n, ws)
 
     # the sweep machinery against the direct call of the same work (Params built per sample)
-    task = ChunkTask(0, Sweep(**{**sw.__dict__, "threads": 2}), sw.samples.names, vals,
+    # dataclasses.replace, not Sweep(**sw.__dict__): the dict also holds the private fields
+    # __post_init__ sets (the schedule's knot table), which are no arguments
+    task = ChunkTask(0, dataclasses.replace(sw, threads=2), sw.samples.names, vals,
                      batch.manifest["batch_build_id"], str(repository_root()), None)
     import concurrent.futures as cf
     import multiprocessing as mp
@@ -193,8 +196,6 @@ def main(argv=None) -> int:
 def envelope(batch, base, V, X, n: int, add) -> None:
     """The batch's profile, memory and located loops against its plain engines, in the same
     rounds (interleaved), on the first n runs; and the located runs as n single-run calls."""
-    import dataclasses
-
     from hssv_casadi.profiles import Profile, as_knot_table
 
     params = [dataclasses.replace(base, vehicle=dataclasses.replace(base.vehicle, V=float(v)))
