@@ -30,8 +30,38 @@ from hssv_casadi.model.coefficients import PD_INDEX
 
 HERE = Path(__file__).resolve().parent  # the hand-written C sources
 
+#: The derivation split for a profile whose table moves only some entries (docs/envelope.md
+#: §1): the raw entries each split holds fixed along the table (the vehicle's constants; and
+#: sigma in "speed"). ``hssv_derive_pre_<split>(p) -> aux`` computes, once a run, every
+#: subexpression of hssv_derive that depends on those entries only (CasADi's
+#: extract_parametric on the derive graph); ``hssv_derive_at_<split>(p, aux) -> pd`` the rest,
+#: at every stage time (it still reads fixed entries that enter bare, e.g. L). The same operations on the same values as hssv_derive, hence the same
+#: bits, while the entries held fixed are bitwise those the pre-step saw (the C loop checks
+#: the table before it picks a split, and derives in full otherwise).
+DERIVE_SPLITS: dict[str, tuple[str, ...]] = {
+    "speed": ("g", "m", "L", "n", "Rn", "R", "sigma", "Cx0", "rho", "s"),
+    "flow": ("g", "m", "L", "n", "Rn", "R", "Cx0", "rho", "s"),
+}
 
-def batch_step_simd(c_src: str) -> str:
+
+def derive_splits(fns: dict) -> dict[str, tuple[ca.Function, ca.Function, list[int]]]:
+    """split -> (pre, at, indices of the fixed entries), from the graph of hssv_derive."""
+    derive = fns["hssv_derive"]
+    names = layout.param_names()
+    p = ca.SX.sym("p", derive.size1_in(0))
+    pd = derive(p)
+    out = {}
+    for split, fixed in DERIVE_SPLITS.items():
+        idx = [names.index(n) for n in fixed]
+        expr, syms, pars = ca.extract_parametric(pd, ca.vertcat(*[p[i] for i in idx]))
+        aux, vals = ca.vertcat(*syms), ca.vertcat(*pars)
+        pre = ca.Function(f"hssv_derive_pre_{split}", [p], [vals], ["p"], ["aux"])
+        at = ca.Function(f"hssv_derive_at_{split}", [p, aux], [expr], ["p", "aux"], ["pd"])
+        out[split] = (pre, at, idx)
+    return out
+
+
+def batch_step_simd(c_src: str, splits: dict) -> str:
     """The batch step as GCC vector C, translated from the generated scalar C (every build)."""
     # the general step, and the steps specialised for each servo mode (batch_block.c picks
     # one when every lane of a block has that mode)
@@ -59,6 +89,13 @@ def batch_step_simd(c_src: str) -> str:
         params="const vd *P, vd *PD")
     parts.append(code)
     n_cache.append(n)
+    # the derivation along a profile that moves only the split's entries: aux once a run
+    for split, (_, at, _) in splits.items():
+        code, n = simd_translate.translate(
+            c_src, at.name(), f"{at.name()}_v", inputs={0: "P[{j}]", 1: "AUX[{j}]"},
+            outputs={0: "PD[{j}]"}, params="const vd *P, const vd *AUX, vd *PD")
+        parts.append(code)
+        n_cache.append(n)
     # the step with the cavity's memory: the delayed depths are lane vectors
     code, n = simd_translate.translate(
         c_src, "hssv_step_mem", "hssv_step_v_mem",
@@ -114,6 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fns = build(options)
+    splits = derive_splits(fns)
 
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
@@ -123,6 +161,9 @@ def main(argv: list[str] | None = None) -> int:
                                    {"with_header": True, "verbose": False})
             for name in codegen_info.EXPORTED:
                 gen.add(fns[name])
+            for pre, at, _ in splits.values():   # after the exported ones: their C unchanged
+                gen.add(pre)
+                gen.add(at)
             gen.generate()
             c_src = Path(codegen_info.C_BASENAME + ".c").read_text()
             h_src = Path(codegen_info.C_BASENAME + ".h").read_text()
@@ -131,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # the C loop's identity: its source and the header it shares with the batch driver
     driver_src = "".join((HERE / n).read_text() for n in codegen_info.DRIVER_SOURCES)
-    step_simd_src = batch_step_simd(c_src)
+    step_simd_src = batch_step_simd(c_src, splits)
     batch_sources = {n: (HERE / n).read_text() for n in codegen_info.BATCH_SOURCES}
     manifest = codegen_info.make_manifest(fns, options, c_src, driver_src, step_simd_src,
                                           batch_sources)
@@ -139,7 +180,15 @@ def main(argv: list[str] | None = None) -> int:
     derive = fns["hssv_derive"]
     loop_fns = [derive, step, fns[codegen_info.PROFILE_STEP], fns["hssv_step_mem"],
                               fns["hssv_step_prof_mem"]] + \
-        [fns[f"hssv_step_pd_{m}"] for m in STEP_MODES]
+        [fns[f"hssv_step_pd_{m}"] for m in STEP_MODES] + \
+        [f for pre, at, _ in splits.values() for f in (pre, at)]
+    split_defs = []
+    for split, (pre, _, idx) in splits.items():
+        split_defs += [f"#define HSSV_SPLIT_{split.upper()}_NAUX {pre.size1_out(0)}",
+                       f"#define HSSV_SPLIT_{split.upper()}_NFIXED {len(idx)}",
+                       f"#define HSSV_SPLIT_{split.upper()}_FIXED {{{', '.join(map(str, idx))}}}"]
+    split_defs.append(f"#define HSSV_SPLIT_MAX_NAUX "
+                      f"{max(pre.size1_out(0) for pre, _, _ in splits.values())}")
     names = layout.param_names()
     config = "\n".join([
         "/* Generated by codegen/generate.py: sizes and identity for sim_driver.c. */",
@@ -170,6 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         f"#define HSSV_SIG_CMD_F {layout.SIGNALS.index('delta_f_cmd')}",
         f"#define HSSV_SIG_RATE_DEMAND_C {layout.SIGNALS.index('delta_c_rate_demand')}",
         f"#define HSSV_SIG_RATE_DEMAND_F {layout.SIGNALS.index('delta_f_rate_demand')}",
+        *split_defs,
         f"#define HSSV_SZ_ARG {max(f.sz_arg() for f in loop_fns)}",
         f"#define HSSV_SZ_RES {max(f.sz_res() for f in loop_fns)}",
         f"#define HSSV_SZ_IW {max(f.sz_iw() for f in loop_fns) + 1}",
