@@ -52,76 +52,142 @@ static vstep_fn vstep_for(int n_lanes, const double *p) {
     return hssv_step_v;
 }
 
-/* Profiles (docs/envelope.md §1): every lane's raw parameters interpolated in its own table at
- * time t and derived, scalar lane by lane (the same calls as batch_driver.c's scalar engine),
- * into the vector coefficients PD. Returns 1 if a derivation failed. */
+/* ---- a block's trajectories, whatever they fly: scalar_loop.h's hssv_traj_t, lane-wise ----
+ * prof: every lane's coefficients along its own table (the knot times are shared): the
+ * entries that move in some lane's table interpolated as hssv_coef_p does, all lanes at once
+ * (the segment and the fraction are the same for every lane), and derived with the vector
+ * translation of the split derivation (hssv_derive_at_*_v; its fixed part once a block, lane
+ * by lane with the scalar pre-step) or of hssv_derive, bitwise the scalar engine's.
+ * mem: one history a lane (padding lanes repeat lane 0), its delayed depths with the scalar
+ * engine's calls. The located steps are below (vloc_t). */
 typedef struct {
     hssv_profile_t tab;
-    int n_lanes, seg[HSSV_W];
-    /* the cavity's memory: one history a lane (padding lanes repeat lane 0), V and tau */
+    int n_lanes, prof, mem;
+    /* the profile */
+    int seg, seg_ab, split, nvar, var[HSSV_NP];
+    vd PV[HSSV_NP], AUX[HSSV_SPLIT_MAX_NAUX];
+    vd A[HSSV_NP], D[HSSV_NP];
+    vl EQ[HSSV_NP];                /* segment seg_ab's ends and differences, entries var[] */
+    /* the cavity's memory */
     hist_t H[HSSV_W];
-    double V[HSSV_W], tau[HSSV_W];
-    double L[HSSV_W];   /* along a profile: each lane's body length */
-} vprof_t;
+    hssv_path_t path[HSSV_W];
+    double V[HSSV_W], tau[HSSV_W], L[HSSV_W];
+} vtraj_t;
 
-static int vprof_pd(vprof_t *P, double t, vd *PD) {
-    double p[HSSV_NP];
-    vd PV[HSSV_NP];
+static inline const double *vtraj_kp(const vtraj_t *P, int i) {
+    const int l = i < P->n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
+    return P->tab.kp + (long)l * P->tab.n_knots * HSSV_NP;
+}
+
+/* the profile's coefficients: which entries move (in any lane), the split, the fixed part */
+static int vtraj_coef_init(vtraj_t *P) {
+    const int nk = P->tab.n_knots;
+    unsigned char moving[HSSV_NP] = {0};
+    for (int i = 0; i < P->n_lanes; ++i) hssv_table_moving(nk, vtraj_kp(P, i), moving);
+    P->seg = 0;
+    P->seg_ab = -1;
+    P->nvar = 0;
+    for (int j = 0; j < HSSV_NP; ++j)
+        if (moving[j]) P->var[P->nvar++] = j;
+    P->split = hssv_split_for(moving);
     for (int i = 0; i < HSSV_W; ++i) {
-        int l = i < P->n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
-        hssv_profile_p(P->tab.n_knots, P->tab.kt, P->tab.kp + (long)l * P->tab.n_knots * HSSV_NP,
-                       t, &P->seg[i], p);
-        for (int j = 0; j < HSSV_NP; ++j) PV[j][i] = p[j];
+        const double *kp = vtraj_kp(P, i);
+        double aux[HSSV_SPLIT_MAX_NAUX];
+        for (int j = 0; j < HSSV_NP; ++j) P->PV[j][i] = kp[j];
+        if (P->split == HSSV_SPLIT_NONE) continue;
+        if (hssv_call(P->split == HSSV_SPLIT_SPEED ? hssv_derive_pre_speed : hssv_derive_pre_flow,
+                      kp, 0, aux))
+            return 1;
+        const int naux = P->split == HSSV_SPLIT_SPEED ? HSSV_SPLIT_SPEED_NAUX
+                                                      : HSSV_SPLIT_FLOW_NAUX;
+        for (int j = 0; j < naux; ++j) P->AUX[j][i] = aux[j];
     }
-    /* the derivation translated lane-wise from the generated C: bitwise the scalar one */
-    hssv_derive_v(PV, PD);
     return 0;
 }
 
-/* one step of the block: the constant-coefficient step, or the profile step with PD (the
- * coefficients at t_k) advanced to t_{k+1} */
-static inline void vstep(vstep_fn fn, vprof_t *P, const vd *X, long k, double t0, double dt,
-                         vd *PD, vd *PDH, vd *PD1, vd *XN, vd *SIG, hssv_vcache *cache) {
-    const vd T = vb(t0 + (double)k * dt), DT = vb(dt);
-    if (P->tab.memory) {
-        /* the delayed depths lane by lane, with the scalar engine's calls (bitwise) */
-        vd ZD0, ZDH, ZD1;
-        const double t = t0 + (double)k * dt;
-        const int nk = P->tab.n_knots;
-        if (nk > 0) {   /* along the profile: the coefficients at the stage times first */
-            vprof_pd(P, t + 0.5 * dt, PDH);
-            vprof_pd(P, t0 + (double)(k + 1) * dt, PD1);
+/* PD at time t: bitwise, lane by lane, hssv_coef_at of the lane's table */
+static inline void vtraj_coef_at(vtraj_t *P, double t, vd *PD) {
+    const int nk = P->tab.n_knots;
+    int row;
+    double f = 0.0;
+    hssv_profile_where(nk, P->tab.kt, t, &P->seg, &row, &f);
+    if (row >= 0) {
+        for (int v = 0; v < P->nvar; ++v)
+            for (int i = 0; i < HSSV_W; ++i)
+                P->PV[P->var[v]][i] = vtraj_kp(P, i)[(long)row * HSSV_NP + P->var[v]];
+    } else {
+        if (P->seg_ab != P->seg) {   /* the segment's ends, once a segment */
+            for (int v = 0; v < P->nvar; ++v) {
+                const int j = P->var[v];
+                vd a, b;
+                for (int i = 0; i < HSSV_W; ++i) {
+                    const double *r = vtraj_kp(P, i) + (long)P->seg * HSSV_NP;
+                    a[i] = r[j];
+                    b[i] = r[HSSV_NP + j];
+                }
+                P->A[v] = a;
+                P->D[v] = b - a;
+                P->EQ[v] = a == b;
+            }
+            P->seg_ab = P->seg;
         }
+        const vd F = vb(f);
+        for (int v = 0; v < P->nvar; ++v)   /* a == b ? a : a + (b - a) f */
+            P->PV[P->var[v]] = vselm(P->EQ[v], P->A[v], P->A[v] + P->D[v] * F);
+    }
+    if (P->split == HSSV_SPLIT_SPEED) hssv_derive_at_speed_v(P->PV, P->AUX, PD);
+    else if (P->split == HSSV_SPLIT_FLOW) hssv_derive_at_flow_v(P->PV, P->AUX, PD);
+    else hssv_derive_v(P->PV, PD);
+}
+
+/* before row 0 (again for a second pass): the coefficients at t0 */
+static inline void vtraj_begin(vtraj_t *P, double t0, vd *PD) {
+    if (!P->prof) return;
+    P->seg = 0;
+    for (int i = 0; i < HSSV_W; ++i) if (P->mem) P->path[i].seg_t = P->path[i].seg_d = 0;
+    vtraj_coef_at(P, t0, PD);
+}
+
+/* one step of the block: the constant-coefficient step, or along the profile with PD (the
+ * coefficients at t_k) advanced to t_{k+1}; with the memory, the delayed depths lane by lane
+ * with the scalar engine's calls (hssv_traj_step's) */
+static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0, double dt,
+                         vd *PD, vd *PDH, vd *PD1, vd *XN, vd *SIG, hssv_vcache *cache) {
+    const double t = t0 + (double)k * dt;
+    const vd T = vb(t), DT = vb(dt);
+    if (P->prof) {
+        vtraj_coef_at(P, t + 0.5 * dt, PDH);
+        vtraj_coef_at(P, t0 + (double)(k + 1) * dt, PD1);
+    }
+    if (!P->mem) {
+        if (P->prof) hssv_step_v_prof(X, T, DT, PD, PDH, PD1, XN, SIG, cache);
+        else fn(X, T, DT, PD, XN, SIG, cache);
+    } else {
+        vd ZD0, ZDH, ZD1;
         for (int i = 0; i < HSSV_W; ++i) {
             double x[HSSV_NX], zq[3];
             for (int j = 0; j < HSSV_NX; ++j) x[j] = X[j][i];
-            if (nk > 0) {   /* t_q at a body length behind, per lane's own table */
-                const int l = i < P->n_lanes ? i : 0;
-                const double *kp = P->tab.kp + (long)l * nk * HSSV_NP;
+            if (P->prof) {   /* t_q a body length behind, along the lane's own table */
                 double tq[3];
-                hssv_delayed_times(nk, P->tab.kt, kp, t0, k, dt, P->L[i], tq);
+                hssv_delayed_times(&P->path[i], t0, k, dt, P->L[i], tq);
                 hssv_hist_delayed_at(&P->H[i], k, x, PD[HSSV_PD_V][i], tq, zq);
             } else {
                 hssv_hist_delayed(&P->H[i], k, x, P->V[i], t, dt, P->tau[i], zq);
             }
             ZD0[i] = zq[0]; ZDH[i] = zq[1]; ZD1[i] = zq[2];
         }
-        if (nk > 0) {
-            hssv_step_v_prof_mem(X, T, DT, PD, PDH, PD1, ZD0, ZDH, ZD1, XN, SIG, cache);
-            for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
-        } else {
-            hssv_step_v_mem(X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
-        }
-        return;
+        if (P->prof) hssv_step_v_prof_mem(X, T, DT, PD, PDH, PD1, ZD0, ZDH, ZD1, XN, SIG, cache);
+        else hssv_step_v_mem(X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
     }
-    if (P->tab.n_knots == 0) {
-        fn(X, T, DT, PD, XN, SIG, cache);
-        return;
+    if (P->prof)
+        for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
+}
+
+static void vtraj_free(vtraj_t *P) {
+    for (int i = 0; i < HSSV_W; ++i) {
+        hssv_hist_free(&P->H[i]);
+        hssv_path_free(&P->path[i]);
     }
-    vprof_pd(P, (t0 + (double)k * dt) + 0.5 * dt, PDH);
-    vprof_pd(P, t0 + (double)(k + 1) * dt, PD1);
-    hssv_step_v_prof(X, T, DT, PD, PDH, PD1, XN, SIG, cache);
-    for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
 }
 
 /* ---- the switch-located steps (docs/envelope.md §4), a block in lock-step ------------------
@@ -259,36 +325,36 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
              hssv_profile_t prof, double t0, double dt, long n_steps, const double *bound,
              int settle, double *xf, double *met) {
     vd X0[HSSV_NX], X[HSSV_NX], XN[HSSV_NX], XF[HSSV_NX], SIG[HSSV_NS], PD[HSSV_NPD];
-    vd PD_START[HSSV_NPD], PDH[HSSV_NPD], PD1[HSSV_NPD];
-    vprof_t P = {.tab = prof, .n_lanes = n_lanes};
-    for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
+    vd PDH[HSSV_NPD], PD1[HSSV_NPD];
+    vtraj_t P = {.tab = prof, .n_lanes = n_lanes, .prof = prof.n_knots > 0,
+                 .mem = prof.memory};
     int hist_ok = 1;
-    if (prof.memory) {
+    for (int i = 0; i < HSSV_W; ++i) { P.H[i].z = P.H[i].zd = 0; P.path[i].cum = 0; }
+    if (P.prof && vtraj_coef_init(&P)) return 2;
+    if (prof.memory) {   /* as hssv_traj_init, lane by lane */
         for (int i = 0; i < HSSV_W; ++i) {
             int l = i < n_lanes ? i : 0;
             double xl[HSSV_NX];
             for (int j = 0; j < HSSV_NX; ++j) xl[j] = x0[l * HSSV_NX + j];
             P.V[i] = p[l * HSSV_NP + HSSV_P_V];
             P.tau[i] = p[l * HSSV_NP + HSSV_P_L] / P.V[i];
-            if (prof.n_knots > 0) {
-                /* as hssv_run_profile_memory: V at t0, the ring for the longest delay
-                 * L / min V of the lane's table */
+            if (P.prof) {
+                /* V at t0, the ring for the longest delay L / min V of the lane's table */
                 const int nk = prof.n_knots;
-                const double *kp = prof.kp + (long)l * nk * HSSV_NP;
-                double p0[HSSV_NP], vmin = hssv_knot_V(kp, 0);
+                const double *kp = vtraj_kp(&P, i);
+                double p0[HSSV_NP], vmin, vmax;
                 int seg = 0;
-                for (int q = 1; q < nk; ++q)
-                    if (hssv_knot_V(kp, q) < vmin) vmin = hssv_knot_V(kp, q);
+                P.L[i] = hssv_table_speeds(nk, kp, &vmin, &vmax);
                 hssv_profile_p(nk, prof.kt, kp, t0, &seg, p0);
-                P.L[i] = kp[HSSV_P_L];
                 P.V[i] = p0[HSSV_P_V];
                 P.tau[i] = P.L[i] / vmin;
+                if (hssv_path_init(&P.path[i], nk, prof.kt, kp)) hist_ok = 0;
             }
             if (hssv_hist_init(&P.H[i], xl, t0, dt, P.V[i], P.tau[i])) hist_ok = 0;
         }
     }
     if (!hist_ok) {  /* no memory for the history: every metric NaN, which Python refuses */
-        for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+        vtraj_free(&P);
         for (int i = 0; i < n_lanes * HSSV_NM; ++i) met[i] = NAN;
         return 0;
     }
@@ -304,8 +370,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         dmax[i] = p[l * HSSV_NP + HSSV_P_DELTA_MAX];
         rmax[i] = p[l * HSSV_NP + HSSV_P_RATE_MAX];
     }
-    if (prof.n_knots > 0) vprof_pd(&P, t0, PD);
-    for (int j = 0; j < HSSV_NPD; ++j) PD_START[j] = PD[j];
+    vtraj_begin(&P, t0, PD);
     const int loc = prof.located;   /* constant parameters, no memory (batch_driver.c) */
     vloc_t Lc;
     if (loc) {
@@ -323,8 +388,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
 
     for (long k = 0; k <= n_steps && vany(alive); ++k) {
         if (hssv_stop_requested(k)) {
-            if (prof.memory)
-                for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+            vtraj_free(&P);
             return 3;
         }
         if (loc) {
@@ -373,13 +437,11 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         double max_rows = 0.0;
         for (int i = 0; i < HSSV_W; ++i) if (want[i] && n_rows[i] > max_rows) max_rows = n_rows[i];
         for (int j = 0; j < HSSV_NX; ++j) X[j] = X0[j];
-        for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD_START[j];
-        for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
+        vtraj_begin(&P, t0, PD);
         if (loc) vloc_begin(&Lc, hssv_step_sel, X0, t0, dt, PD, cache);
         for (long k = 0; (double)k < max_rows; ++k) {
             if (hssv_stop_requested(k)) {
-                if (prof.memory)
-                    for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+                vtraj_free(&P);
                 return 3;
             }
             vd kk = vb((double)k);
@@ -398,8 +460,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         }
     }
 
-    if (prof.memory)
-        for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+    vtraj_free(&P);
     for (int i = 0; i < n_lanes; ++i) {
         double *m = met + (long)i * HSSV_NM;
         for (int j = 0; j < HSSV_NX; ++j) xf[(long)i * HSSV_NX + j] = XF[j][i];

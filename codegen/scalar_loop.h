@@ -10,6 +10,7 @@
 
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "hssv_gen.h"
 #include "hssv_config.h"
@@ -72,19 +73,40 @@ static inline void hssv_profile_p(int n_knots, const double *kt, const double *k
 /* ---- the cavity's memory (docs/envelope.md §5), shared by sim_driver.c and the batch ----
  * The history of the cavitator's depth z_k and rate z'_k = w_k - V theta_k at the grid times,
  * in a ring buffer, interpolated with cubic Hermite polynomials (O(dt^4)); before t0 the
- * vehicle is taken in steady flight on its initial state (z(t0 - s) = z_0 - s z'_0). */
+ * vehicle is taken in steady flight on its initial state (z(t0 - s) = z_0 - s z'_0).
+ * The ring's slot of step j is j % cap; it is found from the last stored step's slot when j
+ * is within the ring behind it (the same integer without a division a lookup: the divisions
+ * were most of the memory's cost). */
 typedef struct {
     long cap;
     double *z, *zd;
     double t0, dt, z0, zd0;
+    long k, m;   /* the last step stored with hssv_hist_store and its slot (-1: none) */
 } hist_t;
+
+static inline long hssv_hist_slot(const hist_t *H, long j) {
+    const long back = H->k - j;
+    if (back >= 0 && back < H->cap) {
+        const long a = H->m - back;
+        return a < 0 ? a + H->cap : a;
+    }
+    return j % H->cap;
+}
+
+static inline void hssv_hist_store(hist_t *H, long k, double z, double zd) {
+    const long m = k == H->k + 1 ? (H->m + 1 == H->cap ? 0 : H->m + 1) : k % H->cap;
+    H->k = k;
+    H->m = m;
+    H->z[m] = z;
+    H->zd[m] = zd;
+}
 
 static inline double hssv_hist_at(const hist_t *H, double tq) {
     if (tq <= H->t0) return H->z0 + (tq - H->t0) * H->zd0;
     double u = (tq - H->t0) / H->dt;
     long j = (long)floor(u);
     double s = u - (double)j, h = H->dt;
-    long a = j % H->cap, b = (j + 1) % H->cap;
+    long a = hssv_hist_slot(H, j), b = a + 1 == H->cap ? 0 : a + 1;
     double s2 = s * s, s3 = s2 * s;
     double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s;
     double h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
@@ -98,6 +120,7 @@ static inline int hssv_hist_init(hist_t *H, const double *x0, double t0, double 
     H->zd = malloc(sizeof(double) * (size_t)H->cap);
     if (!H->z || !H->zd) { free(H->z); free(H->zd); H->z = H->zd = 0; return 1; }
     H->t0 = t0; H->dt = dt; H->z0 = x0[0]; H->zd0 = x0[1] - V * x0[3];
+    H->k = H->m = -1;
     return 0;
 }
 
@@ -105,53 +128,77 @@ static inline void hssv_hist_free(hist_t *H) { free(H->z); free(H->zd); H->z = H
 
 /* The distance travelled along the knot table's piecewise-linear V(t), from kt[0] (negative
  * before it; V held outside the knots), and its inverse: the time t_q < t at which the
- * cavitator was a body length L behind, distance(t) - distance(t_q) = L (docs/envelope.md §5). */
+ * cavitator was a body length L behind, distance(t) - distance(t_q) = L (docs/envelope.md §5).
+ * cum[i] is the distance at knot i, the running sum 0.5 (V_i + V_{i+1}) h_i from knot 0 in
+ * knot order (the sum a scan of the knots would form), computed once a run; seg_t, seg_d are
+ * search hints (times only grow along a run), which change no result. */
 static inline double hssv_knot_V(const double *kp, int i) { return kp[(long)i * HSSV_NP + HSSV_P_V]; }
 
-static inline double hssv_distance(int nk, const double *kt, const double *kp, double t) {
-    if (nk == 1 || t <= kt[0]) return hssv_knot_V(kp, 0) * (t - kt[0]);
+typedef struct {
+    int nk;
+    const double *kt, *kp;
+    double *cum;
+    int seg_t, seg_d;
+} hssv_path_t;
+
+static inline int hssv_path_init(hssv_path_t *P, int nk, const double *kt, const double *kp) {
+    P->nk = nk; P->kt = kt; P->kp = kp; P->seg_t = P->seg_d = 0;
+    P->cum = malloc(sizeof(double) * (size_t)nk);
+    if (!P->cum) return 1;
     double D = 0.0;
+    P->cum[0] = D;
     for (int i = 0; i + 1 < nk; ++i) {
         const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
-        if (t < kt[i + 1]) {
-            const double s = t - kt[i];
-            return D + a * s + 0.5 * ((b - a) / h) * s * s;
-        }
         D += 0.5 * (a + b) * h;
+        P->cum[i + 1] = D;
     }
-    return D + hssv_knot_V(kp, nk - 1) * (t - kt[nk - 1]);
+    return 0;
 }
 
-static inline double hssv_delayed_time(int nk, const double *kt, const double *kp, double t,
-                                       double L) {
-    const double Dq = hssv_distance(nk, kt, kp, t) - L;
+static inline void hssv_path_free(hssv_path_t *P) { free(P->cum); P->cum = 0; }
+
+static inline double hssv_path_distance(hssv_path_t *P, double t) {
+    const int nk = P->nk;
+    const double *kt = P->kt, *kp = P->kp;
+    if (nk == 1 || t <= kt[0]) return hssv_knot_V(kp, 0) * (t - kt[0]);
+    if (!(t < kt[nk - 1])) return P->cum[nk - 1] + hssv_knot_V(kp, nk - 1) * (t - kt[nk - 1]);
+    int i = P->seg_t;   /* the first i with t < kt[i + 1] */
+    while (i > 0 && t < kt[i]) --i;
+    while (!(t < kt[i + 1])) ++i;
+    P->seg_t = i;
+    const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
+    const double s = t - kt[i];
+    return P->cum[i] + a * s + 0.5 * ((b - a) / h) * s * s;
+}
+
+static inline double hssv_path_delayed_time(hssv_path_t *P, double t, double L) {
+    const int nk = P->nk;
+    const double *kt = P->kt, *kp = P->kp;
+    const double Dq = hssv_path_distance(P, t) - L;
     if (nk == 1 || Dq <= 0.0) return kt[0] + Dq / hssv_knot_V(kp, 0);
-    double D = 0.0;
-    for (int i = 0; i + 1 < nk; ++i) {
-        const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
-        const double Dn = D + 0.5 * (a + b) * h;
-        if (Dq < Dn) {   /* 0.5 slope s^2 + a s = Dq - D, the root of the stable form */
-            const double c = Dq - D, slope = (b - a) / h;
-            return kt[i] + 2.0 * c / (a + sqrt(a * a + 2.0 * slope * c));
-        }
-        D = Dn;
-    }
-    return kt[nk - 1] + (Dq - D) / hssv_knot_V(kp, nk - 1);
+    if (!(Dq < P->cum[nk - 1]))
+        return kt[nk - 1] + (Dq - P->cum[nk - 1]) / hssv_knot_V(kp, nk - 1);
+    int i = P->seg_d;   /* the first i with Dq < cum[i + 1] */
+    while (i > 0 && Dq < P->cum[i]) --i;
+    while (!(Dq < P->cum[i + 1])) ++i;
+    P->seg_d = i;
+    /* 0.5 slope s^2 + a s = Dq - D, the root of the stable form */
+    const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
+    const double c = Dq - P->cum[i], slope = (b - a) / h;
+    return kt[i] + 2.0 * c / (a + sqrt(a * a + 2.0 * slope * c));
 }
 
 /* store step k's state (V_k the speed at t_k), then the depths at the given delayed times */
 static inline void hssv_hist_delayed_at(hist_t *H, long k, const double *x, double V_k,
                                         const double *tq, double *zq) {
-    H->z[k % H->cap] = x[0];
-    H->zd[k % H->cap] = x[1] - V_k * x[3];
+    hssv_hist_store(H, k, x[0], x[1] - V_k * x[3]);
     for (int i = 0; i < 3; ++i) zq[i] = hssv_hist_at(H, tq[i]);
 }
 
 /* store step k's state, then the delayed depths at the step's three stage times */
 static inline void hssv_hist_delayed(hist_t *H, long k, const double *x, double V, double t,
                                      double dt, double tau, double *zq) {
-    H->z[k % H->cap] = x[0];
-    H->zd[k % H->cap] = x[1] - V * x[3];
+    hssv_hist_store(H, k, x[0], x[1] - V * x[3]);
     zq[0] = hssv_hist_at(H, t - tau);
     zq[1] = hssv_hist_at(H, (t + 0.5 * dt) - tau);
     zq[2] = hssv_hist_at(H, (t + dt) - tau);
@@ -245,39 +292,375 @@ static inline double hssv_table_speeds(int nk, const double *kp, double *vmin, d
 }
 
 /* The delayed times of the step k's three stage times t_k, t_k + dt/2, t_{k+1} (t_k = t0 +
- * k dt): when the cavitator was a body length L behind (hssv_delayed_time). */
-static inline void hssv_delayed_times(int nk, const double *kt, const double *kp, double t0,
-                                      long k, double dt, double L, double *tq) {
+ * k dt): when the cavitator was a body length L behind (hssv_path_delayed_time). */
+static inline void hssv_delayed_times(hssv_path_t *P, double t0, long k, double dt, double L,
+                                      double *tq) {
     const double t = t0 + (double)k * dt;
-    tq[0] = hssv_delayed_time(nk, kt, kp, t, L);
-    tq[1] = hssv_delayed_time(nk, kt, kp, t + 0.5 * dt, L);
-    tq[2] = hssv_delayed_time(nk, kt, kp, t0 + (double)(k + 1) * dt, L);
+    tq[0] = hssv_path_delayed_time(P, t, L);
+    tq[1] = hssv_path_delayed_time(P, t + 0.5 * dt, L);
+    tq[2] = hssv_path_delayed_time(P, t0 + (double)(k + 1) * dt, L);
 }
 
-/* One RK4 step with the cavity's memory along a profile (docs/envelope.md §5), for the single
- * run (hssv_run_profile_memory) and the batch's scalar engine: the coefficients pdh, pd1 at
- * the step's middle and end (pd0 holds its start's on entry, its end's on return), the
- * delayed depths at the times t_q the cavitator was a body length L behind (found exactly per
- * knot segment), the history taking z'_k with the speed of pd0. 0 on success. */
-static inline int hssv_prof_mem_step(const casadi_real **arg, casadi_real **res,
-                                     casadi_int *iw, casadi_real *w, int nk, const double *kt,
-                                     const double *kp, int *seg, double *p, double *pd0,
-                                     double *pdh, double *pd1, hist_t *H, double L,
-                                     const double *x, long k, double t0, double dt,
-                                     double *xn, double *sig) {
-    double t = t0 + (double)k * dt, th = t + 0.5 * dt, tq[3], zq[3];
-    const double t1 = t0 + (double)(k + 1) * dt;
-    hssv_profile_p(nk, kt, kp, th, seg, p);
-    if (hssv_derive_vec(p, pdh)) return 1;
-    hssv_profile_p(nk, kt, kp, t1, seg, p);
-    if (hssv_derive_vec(p, pd1)) return 1;
-    hssv_delayed_times(nk, kt, kp, t0, k, dt, L, tq);
-    hssv_hist_delayed_at(H, k, x, pd0[HSSV_PD_V], tq, zq);
-    arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd0; arg[4] = pdh; arg[5] = pd1;
-    arg[6] = &zq[0]; arg[7] = &zq[1]; arg[8] = &zq[2];
-    res[0] = xn; res[1] = sig;
-    if (hssv_step_prof_mem(arg, res, iw, w, 0)) return 1;
-    for (int i = 0; i < HSSV_NPD; ++i) pd0[i] = pd1[i];
+/* ---- the coefficients along a profile (docs/envelope.md §1) ------------------------------
+ * pd(t) = hssv_derive(p(t)), p(t) the table interpolated as hssv_profile_p does. Only the
+ * entries that move along the table (some knot's differs bitwise from the first knot's) are
+ * interpolated: the others are the first knot's, bitwise what hssv_profile_p copies. When none
+ * of the vehicle's constants move (a speed profile, with or without its schedule: K, b, trim),
+ * the derivation is split (codegen/generate.py, DERIVE_SPLITS): what depends on the fixed
+ * entries only (the mass matrix's inverse, the cavity's powers and roots) once a run, the rest
+ * at every stage time, with the same operations on the same values as hssv_derive. */
+enum { HSSV_SPLIT_NONE = 0, HSSV_SPLIT_SPEED = 1, HSSV_SPLIT_FLOW = 2 };
+
+/* moving[j] |= 1 if entry j of the table (nk rows of NP) differs bitwise from its first row */
+static inline void hssv_table_moving(int nk, const double *kp, unsigned char *moving) {
+    for (int i = 1; i < nk; ++i)
+        for (int j = 0; j < HSSV_NP; ++j)
+            if (memcmp(&kp[(long)i * HSSV_NP + j], &kp[j], sizeof(double))) moving[j] = 1;
+}
+
+/* the split whose fixed entries do not move, or HSSV_SPLIT_NONE */
+static inline int hssv_split_for(const unsigned char *moving) {
+    static const int speed[] = HSSV_SPLIT_SPEED_FIXED, flow[] = HSSV_SPLIT_FLOW_FIXED;
+    int ok = 1;
+    for (int i = 0; i < HSSV_SPLIT_SPEED_NFIXED; ++i) ok &= !moving[speed[i]];
+    if (ok) return HSSV_SPLIT_SPEED;
+    ok = 1;
+    for (int i = 0; i < HSSV_SPLIT_FLOW_NFIXED; ++i) ok &= !moving[flow[i]];
+    return ok ? HSSV_SPLIT_FLOW : HSSV_SPLIT_NONE;
+}
+
+/* call one of the generated functions with inputs in[] and outputs out[] (0 on success) */
+typedef int (*hssv_gen_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
+                           casadi_real *w, int mem);
+static inline int hssv_call(hssv_gen_fn f, const double *in0, const double *in1, double *out) {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+    arg[0] = in0;
+    arg[1] = in1;
+    res[0] = out;
+    return f(arg, res, iw, w, 0);
+}
+
+/* The segment of t (kt[i] <= t < kt[i+1]) and the interpolation fraction, or the row held
+ * (before the first knot, after the last): *row >= 0. Exactly hssv_profile_p's choice. */
+static inline void hssv_profile_where(int nk, const double *kt, double t, int *seg, int *row,
+                                      double *f) {
+    if (nk == 1 || t <= kt[0]) { *row = 0; return; }
+    if (t >= kt[nk - 1]) { *row = nk - 1; return; }
+    int i = *seg;
+    if (i < 0 || i > nk - 2 || t < kt[i]) i = 0;
+    while (t >= kt[i + 1]) ++i;
+    *seg = i;
+    *row = -1;
+    *f = (t - kt[i]) / (kt[i + 1] - kt[i]);
+}
+
+typedef struct {
+    int nk;
+    const double *kt, *kp;
+    int seg, split, nvar;
+    int var[HSSV_NP];                   /* the entries that move */
+    double p[HSSV_NP];                  /* p(t): the first knot's row, moving entries set */
+    double aux[HSSV_SPLIT_MAX_NAUX];    /* the split's fixed part (hssv_derive_pre_*) */
+} hssv_coef_t;
+
+/* moving: the entries that move (a block's lanes share them: their union), or 0 for this
+ * table's own */
+static inline int hssv_coef_init(hssv_coef_t *C, int nk, const double *kt, const double *kp,
+                                 const unsigned char *moving) {
+    unsigned char own[HSSV_NP] = {0};
+    if (!moving) { hssv_table_moving(nk, kp, own); moving = own; }
+    C->nk = nk; C->kt = kt; C->kp = kp; C->seg = 0; C->nvar = 0;
+    for (int j = 0; j < HSSV_NP; ++j) {
+        C->p[j] = kp[j];
+        if (moving[j]) C->var[C->nvar++] = j;
+    }
+    C->split = hssv_split_for(moving);
+    if (C->split == HSSV_SPLIT_SPEED) return hssv_call(hssv_derive_pre_speed, C->p, 0, C->aux);
+    if (C->split == HSSV_SPLIT_FLOW) return hssv_call(hssv_derive_pre_flow, C->p, 0, C->aux);
+    return 0;
+}
+
+/* p(t) into C->p (the moving entries as hssv_profile_p computes them) */
+static inline void hssv_coef_p(hssv_coef_t *C, double t) {
+    int row;
+    double f = 0.0;
+    hssv_profile_where(C->nk, C->kt, t, &C->seg, &row, &f);
+    if (row >= 0) {
+        const double *r = C->kp + (long)row * HSSV_NP;
+        for (int v = 0; v < C->nvar; ++v) C->p[C->var[v]] = r[C->var[v]];
+        return;
+    }
+    const double *a = C->kp + (long)C->seg * HSSV_NP, *b = a + HSSV_NP;
+    for (int v = 0; v < C->nvar; ++v) {
+        const int j = C->var[v];
+        C->p[j] = a[j] == b[j] ? a[j] : a[j] + (b[j] - a[j]) * f;
+    }
+}
+
+/* pd(t), bitwise hssv_derive(hssv_profile_p(t)); 0 on success */
+static inline int hssv_coef_at(hssv_coef_t *C, double t, double *pd) {
+    hssv_coef_p(C, t);
+    if (C->split == HSSV_SPLIT_SPEED) return hssv_call(hssv_derive_at_speed, C->p, C->aux, pd);
+    if (C->split == HSSV_SPLIT_FLOW) return hssv_call(hssv_derive_at_flow, C->p, C->aux, pd);
+    return hssv_call(hssv_derive, C->p, 0, pd);
+}
+
+/* ---- the switch-located steps (docs/envelope.md §4), one call a row -----------------------
+ * A step is split a hair before and after a jump time (reference step, pulse edges) in
+ * (t_k, t_{k+1}], or where a switching function (immersion argument, angle and rate clips)
+ * interpolated between the step's ends and refined by one secant iteration crosses zero.
+ * Constant parameters. The single run (hssv_run_located) and the batch's scalar engine both
+ * step this; batch_block.c's vector engine does the same calls lane by lane. */
+#define HSSV_LOC_MAX_SW 5
+
+typedef struct {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+} hssv_work_t;
+
+static inline int hssv_work_step(hssv_work_t *wk, hssv_step_fn fn, const double *x, double t,
+                                 double dt, const double *pd, double *xn, double *sig) {
+    wk->arg[0] = x; wk->arg[1] = &t; wk->arg[2] = &dt; wk->arg[3] = pd;
+    wk->res[0] = xn; wk->res[1] = sig;
+    return fn(wk->arg, wk->res, wk->iw, wk->w, 0);
+}
+
+typedef struct {
+    hssv_work_t *wk;
+    hssv_step_fn fn;
+    const double *p, *pd;
+    double te[3];
+    int nte;
+    double sig[HSSV_NS];                  /* the signals of the current row (x at t_k) */
+    double xn[HSSV_NX];                   /* the unsplit candidate for x_{k+1} */
+    double xnn[HSSV_NX], sig1[HSSV_NS];
+    long splits;
+} hssv_loc_t;
+
+static inline int hssv_loc_step(hssv_loc_t *L, const double *x, double t, double h,
+                                double *xn, double *sig) {
+    return hssv_work_step(L->wk, L->fn, x, t, h, L->pd, xn, sig);
+}
+
+/* x at t advanced to tn with the step split at tau (t < tau < tn) */
+static inline int hssv_loc_split(hssv_loc_t *L, const double *x, double t, double tau,
+                                 double tn, double *xn) {
+    double xm[HSSV_NX], sg[HSSV_NS];
+    if (hssv_loc_step(L, x, t, tau - t, xm, sg)) return 1;
+    return hssv_loc_step(L, xm, tau, tn - tau, xn, sg);
+}
+
+/* before row 0: the jump times, and the first full step from x0 (its signals are row 0's) */
+static inline int hssv_loc_begin(hssv_loc_t *L, const double *x0, double t0, double dt) {
+    L->nte = hssv_jump_times(L->p, L->te);
+    L->splits = 0;
+    return hssv_loc_step(L, x0, t0, dt, L->xn, L->sig);
+}
+
+/* row k (state x): its signals into sig_out and, for k < n_steps, x_{k+1} into xn_out */
+static inline int hssv_loc_row(hssv_loc_t *L, const double *x, long k, double t0, double dt,
+                               long n_steps, double *xn_out, double *sig_out) {
+    memcpy(sig_out, L->sig, sizeof L->sig);
+    if (k == n_steps) return 0;
+    double s0[HSSV_LOC_MAX_SW], s1[HSSV_LOC_MAX_SW], sm[HSSV_LOC_MAX_SW];
+    double *xn = L->xn, *xnn = L->xnn, *sig = L->sig, *sig1 = L->sig1;
+    const double t = t0 + (double)k * dt, tn = t0 + (double)(k + 1) * dt;
+    double tau = tn, tb = tn;
+    int state_ev = -1;
+    /* a jump in the step: split a hair before and after it */
+    for (int i = 0; i < L->nte; ++i) hssv_jump_pieces(L->te[i], t, dt, tn, &tau, &tb);
+    if (tau < tn) {
+        if (tb < tn) {
+            double xb[HSSV_NX], sg[HSSV_NS];
+            if (hssv_loc_split(L, x, t, tau, tb, xb) || hssv_loc_step(L, xb, tb, tn - tb, xn, sg))
+                return 1;
+        } else if (hssv_loc_split(L, x, t, tau, tn, xn)) {
+            return 1;
+        }
+        ++L->splits;
+    }
+    if (hssv_loc_step(L, xn, tn, dt, xnn, sig1)) return 1;
+    if (tau == tn) {  /* a corner crossed: locate it */
+        int n = hssv_switches(x, sig, L->p, L->pd, s0);
+        hssv_switches(xn, sig1, L->p, L->pd, s1);
+        double best = hssv_first_crossing(s0, s1, n, t, dt, tn, &state_ev);
+        if (state_ev >= 0 && best > t && best < tn) {
+            double xm[HSSV_NX], xm2[HSSV_NX], sgm[HSSV_NS];
+            if (hssv_loc_step(L, x, t, best - t, xm, sgm)) return 1;
+            if (hssv_loc_step(L, xm, best, dt, xm2, sgm)) return 1;
+            hssv_switches(xm, sgm, L->p, L->pd, sm);
+            best = hssv_secant_crossing(s0, sm, s1, state_ev, t, best, tn);
+            if (hssv_loc_split(L, x, t, best, tn, xn)) return 1;
+            if (hssv_loc_step(L, xn, tn, dt, xnn, sig1)) return 1;
+            ++L->splits;
+        }
+    }
+    memcpy(xn_out, xn, sizeof L->xn);
+    /* the next row's signals and candidate (a run that leaves its bounds stops at this row,
+     * so shifting before the bound check is the same) */
+    memcpy(L->sig, sig1, sizeof L->sig);
+    memcpy(L->xn, xnn, sizeof L->xn);
+    return 0;
+}
+
+/* ---- one trajectory, whatever it flies: the options compose in one stepper ----------------
+ * prof: the coefficients along a knot table (hssv_coef_t) at the step's three stage times;
+ * mem: the cavity's memory, the delayed depths of the history (at constant speed t - L/V,
+ * along a profile the distance's inverse); loc: the switch-located steps (constant
+ * parameters, no memory). The generated step is the one for the options (and, at constant
+ * parameters, for the servo mode), all with the arguments x, t, dt, pd [, pd_half, pd1]
+ * [, z_d0, z_dh, z_d1]. The single run (sim_driver.c) and the batch's scalar engine
+ * (batch_driver.c) both fly it, so that they are bitwise equal by construction. */
+typedef struct {
+    int prof, mem, loc;
+    double t0, dt;
+    hssv_step_fn fn;
+    const double *p;                    /* constant parameters (no profile) */
+    double pd0[HSSV_NPD], pdh[HSSV_NPD], pd1[HSSV_NPD];   /* at t_k, t_k + dt/2, t_{k+1} */
+    hssv_coef_t C;
+    hist_t H;
+    hssv_path_t path;
+    double V, tau, L;                   /* the memory at constant speed; L along a profile */
+    hssv_work_t wk;
+    hssv_loc_t B;
+} hssv_traj_t;
+
+enum { HSSV_TRAJ_OK = 0, HSSV_TRAJ_FAILED = 1, HSSV_TRAJ_NO_MEMORY = 2 };
+
+/* Set up a trajectory from x0 at t0: p (constant parameters) or the table (nk > 0 rows kt,
+ * kp; moving: see hssv_coef_init), the options mem and loc. HSSV_TRAJ_FAILED: a derivation
+ * failed, a delay not above dt, or options not built together (loc with mem or a profile);
+ * HSSV_TRAJ_NO_MEMORY: no memory for the history. Free with hssv_traj_free (also after a
+ * failure). */
+static inline int hssv_traj_init(hssv_traj_t *T, const double *x0, double t0, double dt,
+                                 const double *p, int nk, const double *kt, const double *kp,
+                                 const unsigned char *moving, int mem, int loc) {
+    T->prof = nk > 0; T->mem = mem; T->loc = loc; T->t0 = t0; T->dt = dt; T->p = p;
+    T->H.z = T->H.zd = 0;
+    T->path.cum = 0;
+    if (loc && (mem || T->prof)) return HSSV_TRAJ_FAILED;
+    if (T->prof) {
+        if (hssv_coef_init(&T->C, nk, kt, kp, moving)) return HSSV_TRAJ_FAILED;
+        if (hssv_coef_at(&T->C, t0, T->pd0)) return HSSV_TRAJ_FAILED;
+        T->fn = mem ? hssv_step_prof_mem : hssv_step_prof;
+    } else {
+        if (hssv_derive_vec(p, T->pd0)) return HSSV_TRAJ_FAILED;
+        T->fn = mem ? hssv_step_mem : hssv_step_for(p);
+    }
+    if (mem) {
+        if (T->prof) {   /* the ring for the longest delay L / min V; V at t0 */
+            double vmin, vmax;
+            T->L = hssv_table_speeds(nk, kp, &vmin, &vmax);
+            if (!(T->L / vmax > dt)) return HSSV_TRAJ_FAILED;
+            if (hssv_path_init(&T->path, nk, kt, kp)) return HSSV_TRAJ_NO_MEMORY;
+            if (hssv_hist_init(&T->H, x0, t0, dt, T->C.p[HSSV_P_V], T->L / vmin))
+                return HSSV_TRAJ_NO_MEMORY;
+        } else {
+            T->V = p[HSSV_P_V];
+            T->tau = p[HSSV_P_L] / T->V;
+            if (!(T->tau > dt)) return HSSV_TRAJ_FAILED;
+            if (hssv_hist_init(&T->H, x0, t0, dt, T->V, T->tau)) return HSSV_TRAJ_NO_MEMORY;
+        }
+    }
+    if (loc) {
+        T->B.wk = &T->wk; T->B.fn = T->fn; T->B.p = p; T->B.pd = T->pd0;
+    }
+    return HSSV_TRAJ_OK;
+}
+
+static inline void hssv_traj_free(hssv_traj_t *T) {
+    hssv_hist_free(&T->H);
+    hssv_path_free(&T->path);
+}
+
+/* before row 0 (again for a second pass): the profile's coefficients at t0 and, located, the
+ * first full step. The history is not reset: step k stores z_k before it reads, and reads only
+ * the delay's span behind, so the ring's older entries are never seen. 0 on success. */
+static inline int hssv_traj_begin(hssv_traj_t *T, const double *x0) {
+    if (T->prof) {
+        T->C.seg = 0;
+        T->path.seg_t = T->path.seg_d = 0;
+        if (hssv_coef_at(&T->C, T->t0, T->pd0)) return 1;
+    }
+    if (T->loc) return hssv_loc_begin(&T->B, x0, T->t0, T->dt);
+    return 0;
+}
+
+/* row k (state x): its signals into sig and x_{k+1} into xn (located: only for k < n_steps) */
+static inline int hssv_traj_step(hssv_traj_t *T, const double *x, long k, long n_steps,
+                                 double *xn, double *sig) {
+    if (T->loc) return hssv_loc_row(&T->B, x, k, T->t0, T->dt, n_steps, xn, sig);
+    const double t0 = T->t0;
+    double t = t0 + (double)k * T->dt, dt = T->dt, zq[3];
+    hssv_work_t *W = &T->wk;
+    int n = 4;
+    W->arg[0] = x; W->arg[1] = &t; W->arg[2] = &dt; W->arg[3] = T->pd0;
+    if (T->prof) {
+        if (hssv_coef_at(&T->C, t + 0.5 * dt, T->pdh)) return 1;
+        if (hssv_coef_at(&T->C, t0 + (double)(k + 1) * dt, T->pd1)) return 1;
+        W->arg[4] = T->pdh; W->arg[5] = T->pd1;
+        n = 6;
+    }
+    if (T->mem) {
+        if (T->prof) {   /* t_q a body length behind; z'_k with the speed of pd0 */
+            double tq[3];
+            hssv_delayed_times(&T->path, t0, k, dt, T->L, tq);
+            hssv_hist_delayed_at(&T->H, k, x, T->pd0[HSSV_PD_V], tq, zq);
+        } else {
+            hssv_hist_delayed(&T->H, k, x, T->V, t, dt, T->tau, zq);
+        }
+        W->arg[n] = &zq[0]; W->arg[n + 1] = &zq[1]; W->arg[n + 2] = &zq[2];
+    }
+    W->res[0] = xn; W->res[1] = sig;
+    if (T->fn(W->arg, W->res, W->iw, W->w, 0)) return 1;
+    if (T->prof) memcpy(T->pd0, T->pd1, sizeof T->pd0);
+    return 0;
+}
+
+/* ---- the row loop every scalar run shares ------------------------------------------------
+ * Rows k = k_first .. k_last from x at k_first (hssv_traj_begin first, once x is in its
+ * bounds): each row's state and signals go to the hook
+ * row(ctx, k, x, sig); the last row's step is taken only if last_sig (its signals wanted).
+ * bound (0: none) is checked on every x_{k+1}; stop (0: none) is polled every 4096 steps.
+ * Returns 0 with x_end the state of row k_last, 1 diverged (*fail the step, x_end the state
+ * that left the bounds; also for x at k_first), 2 a step failed, 3 stopped. Inlined with its
+ * hook, so the flags of T are the only branches a step adds. */
+#define HSSV_LOOP_STOP_POLL 4096
+typedef void (*hssv_row_fn)(void *ctx, long k, const double *x, const double *sig);
+
+static inline __attribute__((always_inline)) int
+hssv_traj_loop(hssv_traj_t *T, const double *x0, long k_first, long k_last, long n_steps,
+               int last_sig, const double *bound, const int *stop, hssv_row_fn row, void *ctx,
+               long *fail, double *x_end) {
+    double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS];
+    memcpy(x, x0, sizeof x);
+    *fail = -1;
+    if (bound && hssv_out_of_bound(x, bound)) {
+        *fail = k_first;
+        memcpy(x_end, x, sizeof x);
+        return 1;
+    }
+    if (hssv_traj_begin(T, x)) return 2;
+    for (long k = k_first; k <= k_last; ++k) {
+        if (stop && (k % HSSV_LOOP_STOP_POLL) == 0 && __atomic_load_n(stop, __ATOMIC_RELAXED))
+            return 3;
+        if (k == k_last && !last_sig) break;
+        if (hssv_traj_step(T, x, k, n_steps, xn, sig)) return 2;
+        row(ctx, k, x, sig);
+        if (k == k_last) break;
+        if (bound && hssv_out_of_bound(xn, bound)) {
+            *fail = k + 1;
+            memcpy(x_end, xn, sizeof xn);
+            return 1;
+        }
+        memcpy(x, xn, sizeof x);
+    }
+    memcpy(x_end, x, sizeof x);
     return 0;
 }
 

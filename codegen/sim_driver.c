@@ -33,61 +33,72 @@ static inline int run_stop_requested(long k) {
     return (k % HSSV_RUN_STOP_POLL) == 0 && __atomic_load_n(&hssv_run_stop, __ATOMIC_RELAXED);
 }
 
-/*
- * Steps k = k_first .. k_last of a run of RK4 steps of size dt from t0 (time t0 + k dt, so a
- * run cut into slices gives bitwise the results of one call) with raw parameters p, from the
- * state x0 at step k_first. Records rows k = 0, r, 2r, ... (r = record_every) that fall in
- * the slice, at row index k / r of the whole run's arrays:
+/* ---- every loop but the located one with the memory: one row loop (scalar_loop.h) --------
+ * hssv_traj_loop flies whatever the options ask (constant parameters or a profile, the
+ * cavity's memory, the located steps) and hands each row to a hook; here the hook records the
+ * rows k = 0, r, 2r, ... (r = record_every) at row index k / r of the whole run's arrays:
  *   x_out   [rows * HSSV_NX]  states at t0 + k dt
  *   sig_out [rows * HSSV_NS]  signals at t0 + k dt
- * On HSSV_OK, x_end holds the state at step k_last (the next slice's x0). Returns HSSV_OK, or
- * HSSV_DIVERGED with *fail_step = k and x_fail = the state at step k (the first one that left
- * |x_i| <= bound_i or was not finite).
+ * The batch's scalar engine (batch_driver.c) flies the same loop with a hook that accumulates
+ * the metrics instead, so that a batch run is bit for bit its single run. */
+typedef struct {
+    long every;
+    double *x_out, *sig_out;
+} rec_t;
+
+static inline void rec_row(void *ctx, long k, const double *x, const double *sig) {
+    const rec_t *R = (const rec_t *)ctx;
+    if (k % R->every) return;
+    const long row = k / R->every;
+    memcpy(R->x_out + row * HSSV_NX, x, sizeof(double) * HSSV_NX);
+    memcpy(R->sig_out + row * HSSV_NS, sig, sizeof(double) * HSSV_NS);
+}
+
+/* Rows k_first .. k_last of a run of RK4 steps of size dt from t0 (time t0 + k dt, so a run
+ * cut into slices gives bitwise the results of one call), from the state x0 at k_first, with
+ * the raw parameters p or the knot table (n_knots > 0), the memory and the located steps.
+ * On HSSV_OK, x_end (if given) holds the state at k_last; HSSV_DIVERGED with *fail_step = k
+ * and x_fail = the state at step k (the first one that left |x_i| <= bound_i or was not
+ * finite). stop: the flag polled every 4096 steps (0: none). */
+static int run_rows(const double *x0, double t0, double dt, long k_first, long k_last,
+                    long n_steps, long record_every, const double *p, int n_knots,
+                    const double *knot_t, const double *knot_p, int memory, int located,
+                    const double *bound, const int *stop, double *x_out, double *sig_out,
+                    long *fail_step, double *x_fail, double *x_end, long *n_splits) {
+    hssv_traj_t T;
+    double xe[HSSV_NX];
+    rec_t R = {record_every, x_out, sig_out};
+    int rc = hssv_traj_init(&T, x0, t0, dt, p, n_knots, knot_t, knot_p, 0, memory, located);
+    if (rc == HSSV_TRAJ_OK)
+        rc = hssv_traj_loop(&T, x0, k_first, k_last, n_steps, k_last % record_every == 0,
+                            bound, stop, rec_row, &R, fail_step, xe);
+    else
+        rc = 2;
+    if (n_splits) *n_splits = T.B.splits;
+    hssv_traj_free(&T);
+    if (rc == 0) {
+        if (x_end) memcpy(x_end, xe, sizeof xe);
+        return HSSV_OK;
+    }
+    if (rc == 1) {
+        memcpy(x_fail, xe, sizeof xe);
+        return HSSV_DIVERGED;
+    }
+    return rc == 3 ? HSSV_STOPPED : HSSV_EVAL_FAILED;
+}
+
+/*
+ * Steps k = k_first .. k_last of a run with constant raw parameters p, from the state x0 at
+ * step k_first (run_rows). The plain loop is cut into slices by the caller (so it needs no stop
+ * flag); on HSSV_OK, x_end holds the state at step k_last (the next slice's x0).
  */
 HSSV_EXPORT int hssv_run_slice(const double *x0, double t0, double dt, long k_first,
                                long k_last, long record_every, const double *p,
                                const double *bound, double *x_out, double *sig_out,
                                long *fail_step, double *x_fail, double *x_end) {
-    const casadi_real *arg[HSSV_SZ_ARG];
-    casadi_real *res[HSSV_SZ_RES];
-    casadi_int iw[HSSV_SZ_IW];
-    casadi_real w[HSSV_SZ_W];
-    double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t;
-    hssv_step_fn step = hssv_step_for(p);
-
     if (k_first < 0 || k_last < k_first || record_every < 1) return HSSV_EVAL_FAILED;
-    arg[0] = p;
-    res[0] = pd;
-    if (hssv_derive(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
-    memcpy(x, x0, sizeof x);
-    *fail_step = -1;
-    if (hssv_out_of_bound(x, bound)) {
-        *fail_step = k_first;
-        memcpy(x_fail, x, sizeof x);
-        return HSSV_DIVERGED;
-    }
-    for (long k = k_first; k <= k_last; ++k) {
-        int record = k % record_every == 0;
-        if (k == k_last && !record) break;  /* the slice's end: its state is all we need */
-        t = t0 + (double)k * dt;
-        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd;
-        res[0] = xn; res[1] = sig;
-        if (step(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
-        if (record) {
-            long row = k / record_every;
-            memcpy(x_out + row * HSSV_NX, x, sizeof x);
-            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
-        }
-        if (k == k_last) break;  /* the last call only gave the final signals */
-        if (hssv_out_of_bound(xn, bound)) {
-            *fail_step = k + 1;
-            memcpy(x_fail, xn, sizeof xn);
-            return HSSV_DIVERGED;
-        }
-        memcpy(x, xn, sizeof x);
-    }
-    memcpy(x_end, x, sizeof x);
-    return HSSV_OK;
+    return run_rows(x0, t0, dt, k_first, k_last, k_last, record_every, p, 0, 0, 0, 0, 0, bound,
+                    0, x_out, sig_out, fail_step, x_fail, x_end, 0);
 }
 
 /*
@@ -105,7 +116,6 @@ HSSV_EXPORT int hssv_run(const double *x0, double t0, double dt, long n_steps,
                           fail_step, x_fail, x_end);
 }
 
-
 /*
  * hssv_run along a profile (docs/envelope.md §1): the raw parameters are the piecewise-linear
  * table (knot_t[n_knots], knot_p[n_knots*NP]), derived at t_k, t_k + dt/2 and t_{k+1} of
@@ -116,51 +126,9 @@ HSSV_EXPORT int hssv_run_profile(const double *x0, double t0, double dt, long n_
                                  long record_every, int n_knots, const double *knot_t,
                                  const double *knot_p, const double *bound, double *x_out,
                                  double *sig_out, long *fail_step, double *x_fail) {
-    const casadi_real *arg[HSSV_SZ_ARG];
-    casadi_real *res[HSSV_SZ_RES];
-    casadi_int iw[HSSV_SZ_IW];
-    casadi_real w[HSSV_SZ_W];
-    double p[HSSV_NP], pd0[HSSV_NPD], pdh[HSSV_NPD], pd1[HSSV_NPD];
-    double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t, th;
-    long row = 0;
-    int seg = 0;
-
-    if (n_knots < 1) return HSSV_EVAL_FAILED;
-    hssv_profile_p(n_knots, knot_t, knot_p, t0, &seg, p);
-    if (hssv_derive_vec(p, pd0)) return HSSV_EVAL_FAILED;
-    memcpy(x, x0, sizeof x);
-    *fail_step = -1;
-    if (hssv_out_of_bound(x, bound)) {
-        *fail_step = 0;
-        memcpy(x_fail, x, sizeof x);
-        return HSSV_DIVERGED;
-    }
-    for (long k = 0; k <= n_steps; ++k) {
-        if (run_stop_requested(k)) return HSSV_STOPPED;
-        t = t0 + (double)k * dt;
-        th = t + 0.5 * dt;
-        hssv_profile_p(n_knots, knot_t, knot_p, th, &seg, p);
-        if (hssv_derive_vec(p, pdh)) return HSSV_EVAL_FAILED;
-        hssv_profile_p(n_knots, knot_t, knot_p, t0 + (double)(k + 1) * dt, &seg, p);
-        if (hssv_derive_vec(p, pd1)) return HSSV_EVAL_FAILED;
-        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd0; arg[4] = pdh; arg[5] = pd1;
-        res[0] = xn; res[1] = sig;
-        if (hssv_step_prof(arg, res, iw, w, 0)) return HSSV_EVAL_FAILED;
-        if (k % record_every == 0) {
-            memcpy(x_out + row * HSSV_NX, x, sizeof x);
-            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
-            ++row;
-        }
-        if (k == n_steps) break;
-        if (hssv_out_of_bound(xn, bound)) {
-            *fail_step = k + 1;
-            memcpy(x_fail, xn, sizeof xn);
-            return HSSV_DIVERGED;
-        }
-        memcpy(x, xn, sizeof x);
-        memcpy(pd0, pd1, sizeof pd0);
-    }
-    return HSSV_OK;
+    if (n_knots < 1 || record_every < 1) return HSSV_EVAL_FAILED;
+    return run_rows(x0, t0, dt, 0, n_steps, n_steps, record_every, 0, n_knots, knot_t, knot_p,
+                    0, 0, bound, &hssv_run_stop, x_out, sig_out, fail_step, x_fail, 0, 0);
 }
 
 /* ---- the switch-located loop (docs/envelope.md §4) ------------------------------------
@@ -168,47 +136,12 @@ HSSV_EXPORT int hssv_run_profile(const double *x0, double t0, double dt, long n_
  * max), and with limits the angle and rate clips; and jumps in time: the reference step and
  * the disturbance pulse's edges. A fixed step across a corner loses the method's order (the
  * error of one step is O(dt^2) there), so this loop, an option, splits a step where one is
- * crossed: at a jump time, a hair before and a hair after it (hssv_jump_pieces in
- * scalar_loop.h, shared with the batch engines), so that no stage of a piece is on the wrong
- * side of the jump; at a corner where the switching function, interpolated linearly from the
- * step's two ends and refined by one secant iteration, crosses zero. The records stay
- * on the grid t0 + k dt. */
-#define HSSV_MAX_SW 5
-
-typedef struct {
-    const casadi_real *arg[HSSV_SZ_ARG];
-    casadi_real *res[HSSV_SZ_RES];
-    casadi_int iw[HSSV_SZ_IW];
-    casadi_real w[HSSV_SZ_W];
-    hssv_step_fn fn;
-    const double *pd;
-} loc_work_t;
-
-static int loc_step(loc_work_t *W, const double *x, double t, double h, double *xn,
-                    double *sig) {
-    W->arg[0] = x; W->arg[1] = &t; W->arg[2] = &h; W->arg[3] = W->pd;
-    W->res[0] = xn; W->res[1] = sig;
-    return W->fn(W->arg, W->res, W->iw, W->w, 0);
-}
-
-/* x at t advanced by h with the step split at tau (t < tau < t + h) */
-static int split_step(loc_work_t *W, const double *x, double t, double tau, double tn,
-                      double *xn) {
-    double xm[HSSV_NX], sg[HSSV_NS];
-    if (loc_step(W, x, t, tau - t, xm, sg)) return 1;
-    return loc_step(W, xm, tau, tn - tau, xn, sg);
-}
-
-/* x at t advanced to tn across a jump at te, ta = te - hair, tb = te + hair: pieces
- * [t, ta], [ta, tb], [tb, tn], so that the last piece's first stage sees the jump's far side
- * (only [t, ta] and [ta, tn] when tb >= tn: the jump is on the grid, within a hair of tn) */
-static int jump_step(loc_work_t *W, const double *x, double t, double ta, double tb,
-                     double tn, double *xn) {
-    double xm[HSSV_NX], sg[HSSV_NS];
-    if (!(tb < tn)) return split_step(W, x, t, ta, tn, xn);
-    if (split_step(W, x, t, ta, tb, xm)) return 1;
-    return loc_step(W, xm, tb, tn - tb, xn, sg);
-}
+ * crossed (hssv_loc_row in scalar_loop.h, shared with the batch engines): at a jump time, a
+ * hair before and a hair after it, so that no stage of a piece is on the wrong side of the
+ * jump; at a corner where the switching function, interpolated linearly from the step's two
+ * ends and refined by one secant iteration, crosses zero. The records stay on the grid
+ * t0 + k dt. */
+#define HSSV_MAX_SW HSSV_LOC_MAX_SW
 
 /*
  * hssv_run with the switch-located steps (same arguments, outputs and statuses; constant
@@ -218,71 +151,10 @@ HSSV_EXPORT int hssv_run_located(const double *x0, double t0, double dt, long n_
                                  long record_every, const double *p, const double *bound,
                                  double *x_out, double *sig_out, long *fail_step, double *x_fail,
                                  long *n_splits) {
-    loc_work_t W;
-    double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], xnn[HSSV_NX], sig[HSSV_NS], sig1[HSSV_NS];
-    double s0[HSSV_MAX_SW], s1[HSSV_MAX_SW], sm[HSSV_MAX_SW], te[3];
-    int nte = 0;
-    long row = 0;
-
-    W.fn = hssv_step_for(p);
-    W.pd = pd;
-    if (hssv_derive_vec(p, pd)) return HSSV_EVAL_FAILED;
-    nte = hssv_jump_times(p, te);
     *n_splits = 0;
-    memcpy(x, x0, sizeof x);
-    *fail_step = -1;
-    if (hssv_out_of_bound(x, bound)) {
-        *fail_step = 0;
-        memcpy(x_fail, x, sizeof x);
-        return HSSV_DIVERGED;
-    }
-    double t = t0;
-    if (loc_step(&W, x, t, dt, xn, sig)) return HSSV_EVAL_FAILED;
-    for (long k = 0; k <= n_steps; ++k) {
-        if (run_stop_requested(k)) return HSSV_STOPPED;
-        t = t0 + (double)k * dt;
-        if (k % record_every == 0) {
-            memcpy(x_out + row * HSSV_NX, x, sizeof x);
-            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
-            ++row;
-        }
-        if (k == n_steps) break;
-        const double tn = t0 + (double)(k + 1) * dt;
-        /* a jump in (t, tn]: split a hair before and after it */
-        double tau = tn, tb = tn;
-        int state_ev = -1;
-        for (int i = 0; i < nte; ++i) hssv_jump_pieces(te[i], t, dt, tn, &tau, &tb);
-        if (tau < tn) {
-            if (jump_step(&W, x, t, tau, tb, tn, xn)) return HSSV_EVAL_FAILED;
-            ++*n_splits;
-        }
-        if (loc_step(&W, xn, tn, dt, xnn, sig1)) return HSSV_EVAL_FAILED;
-        if (tau == tn) {  /* a corner crossed: locate it */
-            int n = hssv_switches(x, sig, p, pd, s0);
-            hssv_switches(xn, sig1, p, pd, s1);
-            double best = hssv_first_crossing(s0, s1, n, t, dt, tn, &state_ev);
-            if (state_ev >= 0 && best > t && best < tn) {
-                /* one secant iteration on the crossing component */
-                double xm[HSSV_NX], xm2[HSSV_NX], sgm[HSSV_NS];
-                if (loc_step(&W, x, t, best - t, xm, sgm)) return HSSV_EVAL_FAILED;
-                if (loc_step(&W, xm, best, dt, xm2, sgm)) return HSSV_EVAL_FAILED;
-                hssv_switches(xm, sgm, p, pd, sm);
-                best = hssv_secant_crossing(s0, sm, s1, state_ev, t, best, tn);
-                if (split_step(&W, x, t, best, tn, xn)) return HSSV_EVAL_FAILED;
-                if (loc_step(&W, xn, tn, dt, xnn, sig1)) return HSSV_EVAL_FAILED;
-                ++*n_splits;
-            }
-        }
-        if (hssv_out_of_bound(xn, bound)) {
-            *fail_step = k + 1;
-            memcpy(x_fail, xn, sizeof xn);
-            return HSSV_DIVERGED;
-        }
-        memcpy(x, xn, sizeof x);
-        memcpy(sig, sig1, sizeof sig);
-        memcpy(xn, xnn, sizeof xn);
-    }
-    return HSSV_OK;
+    if (record_every < 1) return HSSV_EVAL_FAILED;
+    return run_rows(x0, t0, dt, 0, n_steps, n_steps, record_every, p, 0, 0, 0, 0, 1, bound,
+                    &hssv_run_stop, x_out, sig_out, fail_step, x_fail, 0, n_splits);
 }
 
 /* ---- the cavity's memory (docs/envelope.md §5) ------------------------------------------
@@ -297,52 +169,9 @@ HSSV_EXPORT int hssv_run_memory(const double *x0, double t0, double dt, long n_s
                                 long record_every, const double *p, const double *bound,
                                 double *x_out, double *sig_out, long *fail_step,
                                 double *x_fail) {
-    const casadi_real *arg[HSSV_SZ_ARG];
-    casadi_real *res[HSSV_SZ_RES];
-    casadi_int iw[HSSV_SZ_IW];
-    casadi_real w[HSSV_SZ_W];
-    double pd[HSSV_NPD], x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], t, zq[3];
-    long row = 0;
-    const double V = p[HSSV_P_V], tau = p[HSSV_P_L] / V;
-    if (!(tau > dt)) return HSSV_EVAL_FAILED;
-    hist_t H;
-    if (hssv_hist_init(&H, x0, t0, dt, V, tau)) return HSSV_EVAL_FAILED;
-    int status = HSSV_OK;
-
-    if (hssv_derive_vec(p, pd)) { status = HSSV_EVAL_FAILED; goto done; }
-    memcpy(x, x0, sizeof x);
-    *fail_step = -1;
-    if (hssv_out_of_bound(x, bound)) {
-        *fail_step = 0;
-        memcpy(x_fail, x, sizeof x);
-        status = HSSV_DIVERGED;
-        goto done;
-    }
-    for (long k = 0; k <= n_steps; ++k) {
-        if (run_stop_requested(k)) { status = HSSV_STOPPED; goto done; }
-        t = t0 + (double)k * dt;
-        hssv_hist_delayed(&H, k, x, V, t, dt, tau, zq);
-        arg[0] = x; arg[1] = &t; arg[2] = &dt; arg[3] = pd;
-        arg[4] = &zq[0]; arg[5] = &zq[1]; arg[6] = &zq[2];
-        res[0] = xn; res[1] = sig;
-        if (hssv_step_mem(arg, res, iw, w, 0)) { status = HSSV_EVAL_FAILED; goto done; }
-        if (k % record_every == 0) {
-            memcpy(x_out + row * HSSV_NX, x, sizeof x);
-            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
-            ++row;
-        }
-        if (k == n_steps) break;
-        if (hssv_out_of_bound(xn, bound)) {
-            *fail_step = k + 1;
-            memcpy(x_fail, xn, sizeof xn);
-            status = HSSV_DIVERGED;
-            goto done;
-        }
-        memcpy(x, xn, sizeof x);
-    }
-done:
-    hssv_hist_free(&H);
-    return status;
+    if (record_every < 1) return HSSV_EVAL_FAILED;
+    return run_rows(x0, t0, dt, 0, n_steps, n_steps, record_every, p, 0, 0, 0, 1, 0, bound,
+                    &hssv_run_stop, x_out, sig_out, fail_step, x_fail, 0, 0);
 }
 
 /*
@@ -356,55 +185,9 @@ HSSV_EXPORT int hssv_run_profile_memory(const double *x0, double t0, double dt, 
                                         const double *knot_p, const double *bound,
                                         double *x_out, double *sig_out, long *fail_step,
                                         double *x_fail) {
-    const casadi_real *arg[HSSV_SZ_ARG];
-    casadi_real *res[HSSV_SZ_RES];
-    casadi_int iw[HSSV_SZ_IW];
-    casadi_real w[HSSV_SZ_W];
-    double p[HSSV_NP], pd0[HSSV_NPD], pdh[HSSV_NPD], pd1[HSSV_NPD];
-    double x[HSSV_NX], xn[HSSV_NX], sig[HSSV_NS], vmin, vmax;
-    long row = 0;
-    int seg = 0, status = HSSV_OK;
-    hist_t H;
-
-    if (n_knots < 1) return HSSV_EVAL_FAILED;
-    const double L = hssv_table_speeds(n_knots, knot_p, &vmin, &vmax);
-    if (!(L / vmax > dt)) return HSSV_EVAL_FAILED;   /* the shortest delay must exceed dt */
-    hssv_profile_p(n_knots, knot_t, knot_p, t0, &seg, p);
-    if (hssv_derive_vec(p, pd0)) return HSSV_EVAL_FAILED;
-    /* the ring holds the longest delay, L / min V */
-    if (hssv_hist_init(&H, x0, t0, dt, p[HSSV_P_V], L / vmin)) return HSSV_EVAL_FAILED;
-    memcpy(x, x0, sizeof x);
-    *fail_step = -1;
-    if (hssv_out_of_bound(x, bound)) {
-        *fail_step = 0;
-        memcpy(x_fail, x, sizeof x);
-        status = HSSV_DIVERGED;
-        goto done;
-    }
-    for (long k = 0; k <= n_steps; ++k) {
-        if (run_stop_requested(k)) { status = HSSV_STOPPED; goto done; }
-        if (hssv_prof_mem_step(arg, res, iw, w, n_knots, knot_t, knot_p, &seg, p, pd0, pdh,
-                               pd1, &H, L, x, k, t0, dt, xn, sig)) {
-            status = HSSV_EVAL_FAILED;
-            goto done;
-        }
-        if (k % record_every == 0) {
-            memcpy(x_out + row * HSSV_NX, x, sizeof x);
-            memcpy(sig_out + row * HSSV_NS, sig, sizeof sig);
-            ++row;
-        }
-        if (k == n_steps) break;
-        if (hssv_out_of_bound(xn, bound)) {
-            *fail_step = k + 1;
-            memcpy(x_fail, xn, sizeof xn);
-            status = HSSV_DIVERGED;
-            goto done;
-        }
-        memcpy(x, xn, sizeof x);
-    }
-done:
-    hssv_hist_free(&H);
-    return status;
+    if (n_knots < 1 || record_every < 1) return HSSV_EVAL_FAILED;
+    return run_rows(x0, t0, dt, 0, n_steps, n_steps, record_every, 0, n_knots, knot_t, knot_p,
+                    1, 0, bound, &hssv_run_stop, x_out, sig_out, fail_step, x_fail, 0, 0);
 }
 
 /* ---- the switch-located loop with the cavity's memory (docs/envelope.md §4-§5) ----------
@@ -487,7 +270,7 @@ static int lm_step(lm_work_t *W, const double *x, double t, double h, double *xn
 }
 
 /* the step k from x at t to tn split at ts (t < ts < tn), and again at tb if ts < tb < tn (a
- * jump at (ts + tb) / 2: see jump_step); the first split point is step k's knot */
+ * jump at (ts + tb) / 2, as hssv_loc_row splits it); the first split point is step k's knot */
 static int lm_split(lm_work_t *W, long k, const double *x, double t, double ts, double tb,
                     double tn, double *xn) {
     double xm[HSSV_NX], xb[HSSV_NX], sg[HSSV_NS];
