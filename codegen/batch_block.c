@@ -38,19 +38,32 @@ static inline vd peak(vd pk, vd v, vl alive) {
 
 typedef void (*vstep_fn)(const vd *X, vd T, vd DT, const vd *PD, vd *XN, vd *SIG,
                          hssv_vcache *cache);
+typedef void (*vprof_fn)(const vd *X, vd T, vd DT, const vd *PD, const vd *PDH, const vd *PD1,
+                         vd *XN, vd *SIG, hssv_vcache *cache);
+typedef void (*vmem_fn)(const vd *X, vd T, vd DT, const vd *PD, vd ZD0, vd ZDH, vd ZD1,
+                        vd *XN, vd *SIG, hssv_vcache *cache);
+typedef void (*vprofmem_fn)(const vd *X, vd T, vd DT, const vd *PD, const vd *PDH,
+                            const vd *PD1, vd ZD0, vd ZDH, vd ZD1, vd *XN, vd *SIG,
+                            hssv_vcache *cache);
 
-/* The step specialised for the servo mode when every lane has the same one (the same
- * results, fewer instructions), else the general step. */
-static vstep_fn vstep_for(int n_lanes, const double *p) {
-    int lim = p[HSSV_P_LIMITS_ON] > 0.5, lag = p[HSSV_P_LAG_ON] > 0.5;
+/* The servo mode (hssv_mode_of) every lane has, or 0 (the general step): each step is also
+ * specialised for the mode (the same results, fewer instructions). */
+static int vmode_for(int n_lanes, const double *p, long stride) {
+    int m = hssv_mode_of(p);
     for (int i = 1; i < n_lanes; ++i)
-        if ((p[i * HSSV_NP + HSSV_P_LIMITS_ON] > 0.5) != lim ||
-            (p[i * HSSV_NP + HSSV_P_LAG_ON] > 0.5) != lag) return hssv_step_v;
-    if (lim && lag) return hssv_step_v_limited;
-    if (lag) return hssv_step_v_ideal;
-    if (!lim) return hssv_step_v_no_lag;
-    return hssv_step_v;
+        if (hssv_mode_of(p + i * stride) != m) return 0;
+    return m;
 }
+
+static const vstep_fn vstep_by_mode[4] = {hssv_step_v, hssv_step_v_limited, hssv_step_v_ideal,
+                                          hssv_step_v_no_lag};
+static const vprof_fn vprof_by_mode[4] = {hssv_step_v_prof, hssv_step_v_prof_limited,
+                                          hssv_step_v_prof_ideal, hssv_step_v_prof_no_lag};
+static const vmem_fn vmem_by_mode[4] = {hssv_step_v_mem, hssv_step_v_mem_limited,
+                                        hssv_step_v_mem_ideal, hssv_step_v_mem_no_lag};
+static const vprofmem_fn vprofmem_by_mode[4] = {
+    hssv_step_v_prof_mem, hssv_step_v_prof_mem_limited, hssv_step_v_prof_mem_ideal,
+    hssv_step_v_prof_mem_no_lag};
 
 /* ---- a block's trajectories, whatever they fly: scalar_loop.h's hssv_traj_t, lane-wise ----
  * prof: every lane's coefficients along its own table (the knot times are shared): the
@@ -63,6 +76,7 @@ static vstep_fn vstep_for(int n_lanes, const double *p) {
 typedef struct {
     hssv_profile_t tab;
     int n_lanes, prof, mem;
+    int mode;                      /* the steps' servo mode (0: general) */
     /* the profile */
     int seg, seg_ab, split, nvar, var[HSSV_NP];
     vd PV[HSSV_NP], AUX[HSSV_SPLIT_MAX_NAUX];
@@ -90,6 +104,8 @@ static int vtraj_coef_init(vtraj_t *P) {
     for (int j = 0; j < HSSV_NP; ++j)
         if (moving[j]) P->var[P->nvar++] = j;
     P->split = hssv_split_for(moving);
+    if (moving[HSSV_P_LIMITS_ON] || moving[HSSV_P_LAG_ON]) P->mode = 0;
+    else P->mode = vmode_for(P->n_lanes, P->tab.kp, (long)nk * HSSV_NP);
     for (int i = 0; i < HSSV_W; ++i) {
         const double *kp = vtraj_kp(P, i);
         double aux[HSSV_SPLIT_MAX_NAUX];
@@ -160,7 +176,7 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
         vtraj_coef_at(P, t0 + (double)(k + 1) * dt, PD1);
     }
     if (!P->mem) {
-        if (P->prof) hssv_step_v_prof(X, T, DT, PD, PDH, PD1, XN, SIG, cache);
+        if (P->prof) vprof_by_mode[P->mode](X, T, DT, PD, PDH, PD1, XN, SIG, cache);
         else fn(X, T, DT, PD, XN, SIG, cache);
     } else {
         vd ZD0, ZDH, ZD1;
@@ -176,8 +192,10 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
             }
             ZD0[i] = zq[0]; ZDH[i] = zq[1]; ZD1[i] = zq[2];
         }
-        if (P->prof) hssv_step_v_prof_mem(X, T, DT, PD, PDH, PD1, ZD0, ZDH, ZD1, XN, SIG, cache);
-        else hssv_step_v_mem(X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
+        if (P->prof)
+            vprofmem_by_mode[P->mode](X, T, DT, PD, PDH, PD1, ZD0, ZDH, ZD1, XN, SIG, cache);
+        else
+            vmem_by_mode[P->mode](X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
     }
     if (P->prof)
         for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
@@ -361,7 +379,8 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
     vd B[HSSV_NX], dmax, rmax;
     hssv_vcache cache[HSSV_STEP_V_MAX_NCACHE];
     hssv_vcache_init(cache, HSSV_STEP_V_MAX_NCACHE);
-    const vstep_fn hssv_step_sel = vstep_for(n_lanes, p);
+    if (!P.prof) P.mode = vmode_for(n_lanes, p, HSSV_NP);
+    const vstep_fn hssv_step_sel = vstep_by_mode[P.mode];
     for (int i = 0; i < HSSV_W; ++i) {
         int l = i < n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
         for (int j = 0; j < HSSV_NX; ++j) X0[j][i] = x0[l * HSSV_NX + j];

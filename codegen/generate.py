@@ -26,7 +26,7 @@ from hssv_casadi.files import atomic_write_text, repository_root
 from hssv_casadi.functions import STEP_MODES, BuildOptions, build
 from hssv_casadi.mpc.compiled import write_generated as write_mpc
 
-from hssv_casadi.model.coefficients import PD_INDEX
+from hssv_casadi.model.coefficients import PD_INDEX, unpack
 
 HERE = Path(__file__).resolve().parent  # the hand-written C sources
 
@@ -61,6 +61,41 @@ def derive_splits(fns: dict) -> dict[str, tuple[ca.Function, ca.Function, list[i
     return out
 
 
+#: The steps along a profile and with the memory, and their stage coefficient inputs: each also
+#: specialised for the servo modes of STEP_MODES, as hssv_step_pd is (hssv_step_pd_<mode>).
+MODE_FAMILIES: dict[str, tuple[int, ...]] = {
+    "hssv_step_prof": (3, 4, 5), "hssv_step_mem": (3,), "hssv_step_prof_mem": (3, 4, 5),
+}
+
+
+def mode_steps(fns: dict, order: int) -> dict[str, ca.Function]:
+    """``<family>_<mode>``: the family's step called with the servo mode's flags as constants
+    in its coefficient inputs (CasADi folds the other modes' selects away, as for
+    hssv_step_pd_<mode>): same signature, same results for a run of that mode, fewer
+    instructions. The C loops pick one when the mode does not move along the table."""
+    npd = fns["hssv_step_pd"].size1_in(3)
+    pd = ca.SX.sym("pd", npd)
+    c = unpack(pd, order)
+    where = {name: [i for i in range(npd) if ca.is_equal(pd[i], getattr(c, name))]
+             for name in ("limits_on", "lag_on")}
+    if any(len(v) != 1 for v in where.values()):
+        raise RuntimeError(f"internal: the servo flags in pd: {where}")
+    i_lim, i_lag = where["limits_on"][0], where["lag_on"][0]
+    out = {}
+    for family, stage_args in MODE_FAMILIES.items():
+        f = fns[family]
+        for mode, (lim, lag) in STEP_MODES.items():
+            args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+            call = list(args)
+            for a in stage_args:
+                v = [args[a][j] for j in range(npd)]
+                v[i_lim], v[i_lag] = ca.SX(lim), ca.SX(lag)
+                call[a] = ca.vertcat(*v)
+            name = f"{family}_{mode}"
+            out[name] = ca.Function(name, args, f(*call), f.name_in(), f.name_out())
+    return out
+
+
 def batch_step_simd(c_src: str, splits: dict) -> str:
     """The batch step as GCC vector C, translated from the generated scalar C (every build)."""
     # the general step, and the steps specialised for each servo mode (batch_block.c picks
@@ -75,14 +110,15 @@ def batch_step_simd(c_src: str, splits: dict) -> str:
         parts.append(code)
         n_cache.append(n)
     # the profile step: coefficients at the three stage times (docs/envelope.md §1)
-    code, n = simd_translate.translate(
-        c_src, codegen_info.PROFILE_STEP, "hssv_step_v_prof",
-        inputs={0: "X[{j}]", 1: "T", 2: "DT", 3: "PD[{j}]", 4: "PDH[{j}]", 5: "PD1[{j}]"},
-        outputs={0: "XN[{j}]", 1: "SIG[{j}]"},
-        params="const vd *X, vd T, vd DT, const vd *PD, const vd *PDH, const vd *PD1, "
-               "vd *XN, vd *SIG, hssv_vcache *cache")
-    parts.append(code)
-    n_cache.append(n)
+    for suffix in [""] + [f"_{m}" for m in STEP_MODES]:
+        code, n = simd_translate.translate(
+            c_src, codegen_info.PROFILE_STEP + suffix, "hssv_step_v_prof" + suffix,
+            inputs={0: "X[{j}]", 1: "T", 2: "DT", 3: "PD[{j}]", 4: "PDH[{j}]", 5: "PD1[{j}]"},
+            outputs={0: "XN[{j}]", 1: "SIG[{j}]"},
+            params="const vd *X, vd T, vd DT, const vd *PD, const vd *PDH, const vd *PD1, "
+                   "vd *XN, vd *SIG, hssv_vcache *cache")
+        parts.append(code)
+        n_cache.append(n)
     # the derivation, for the coefficients along a profile (docs/envelope.md §1)
     code, n = simd_translate.translate(
         c_src, "hssv_derive", "hssv_derive_v", inputs={0: "P[{j}]"}, outputs={0: "PD[{j}]"},
@@ -97,24 +133,26 @@ def batch_step_simd(c_src: str, splits: dict) -> str:
         parts.append(code)
         n_cache.append(n)
     # the step with the cavity's memory: the delayed depths are lane vectors
-    code, n = simd_translate.translate(
-        c_src, "hssv_step_mem", "hssv_step_v_mem",
-        inputs={0: "X[{j}]", 1: "T", 2: "DT", 3: "PD[{j}]", 4: "ZD0", 5: "ZDH", 6: "ZD1"},
-        outputs={0: "XN[{j}]", 1: "SIG[{j}]"},
-        params="const vd *X, vd T, vd DT, const vd *PD, vd ZD0, vd ZDH, vd ZD1, vd *XN, "
-               "vd *SIG, hssv_vcache *cache")
-    parts.append(code)
-    n_cache.append(n)
+    for suffix in [""] + [f"_{m}" for m in STEP_MODES]:
+        code, n = simd_translate.translate(
+            c_src, "hssv_step_mem" + suffix, "hssv_step_v_mem" + suffix,
+            inputs={0: "X[{j}]", 1: "T", 2: "DT", 3: "PD[{j}]", 4: "ZD0", 5: "ZDH", 6: "ZD1"},
+            outputs={0: "XN[{j}]", 1: "SIG[{j}]"},
+            params="const vd *X, vd T, vd DT, const vd *PD, vd ZD0, vd ZDH, vd ZD1, vd *XN, "
+                   "vd *SIG, hssv_vcache *cache")
+        parts.append(code)
+        n_cache.append(n)
     # the memory along a profile: the profile step's coefficients and the delayed depths
-    code, n = simd_translate.translate(
-        c_src, "hssv_step_prof_mem", "hssv_step_v_prof_mem",
-        inputs={0: "X[{j}]", 1: "T", 2: "DT", 3: "PD[{j}]", 4: "PDH[{j}]", 5: "PD1[{j}]",
-                6: "ZD0", 7: "ZDH", 8: "ZD1"},
-        outputs={0: "XN[{j}]", 1: "SIG[{j}]"},
-        params="const vd *X, vd T, vd DT, const vd *PD, const vd *PDH, const vd *PD1, "
-               "vd ZD0, vd ZDH, vd ZD1, vd *XN, vd *SIG, hssv_vcache *cache")
-    parts.append(code)
-    n_cache.append(n)
+    for suffix in [""] + [f"_{m}" for m in STEP_MODES]:
+        code, n = simd_translate.translate(
+            c_src, "hssv_step_prof_mem" + suffix, "hssv_step_v_prof_mem" + suffix,
+            inputs={0: "X[{j}]", 1: "T", 2: "DT", 3: "PD[{j}]", 4: "PDH[{j}]", 5: "PD1[{j}]",
+                    6: "ZD0", 7: "ZDH", 8: "ZD1"},
+            outputs={0: "XN[{j}]", 1: "SIG[{j}]"},
+            params="const vd *X, vd T, vd DT, const vd *PD, const vd *PDH, const vd *PD1, "
+                   "vd ZD0, vd ZDH, vd ZD1, vd *XN, vd *SIG, hssv_vcache *cache")
+        parts.append(code)
+        n_cache.append(n)
     return ("/* Generated by codegen/generate.py from hssv_gen.c: do not edit. */\n"
             + "\n".join(parts) + f"#define HSSV_STEP_V_MAX_NCACHE {max(n_cache)}\n")
 
@@ -152,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     fns = build(options)
     splits = derive_splits(fns)
+    modes = mode_steps(fns, options.ladrc_order)
 
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
@@ -164,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
             for pre, at, _ in splits.values():   # after the exported ones: their C unchanged
                 gen.add(pre)
                 gen.add(at)
+            for f in modes.values():
+                gen.add(f)
             gen.generate()
             c_src = Path(codegen_info.C_BASENAME + ".c").read_text()
             h_src = Path(codegen_info.C_BASENAME + ".h").read_text()
@@ -181,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     loop_fns = [derive, step, fns[codegen_info.PROFILE_STEP], fns["hssv_step_mem"],
                               fns["hssv_step_prof_mem"]] + \
         [fns[f"hssv_step_pd_{m}"] for m in STEP_MODES] + \
-        [f for pre, at, _ in splits.values() for f in (pre, at)]
+        [f for pre, at, _ in splits.values() for f in (pre, at)] + list(modes.values())
     split_defs = []
     for split, (pre, _, idx) in splits.items():
         split_defs += [f"#define HSSV_SPLIT_{split.upper()}_NAUX {pre.size1_out(0)}",

@@ -21,12 +21,31 @@
 typedef int (*hssv_step_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
                             casadi_real *w, int mem);
 
-static inline hssv_step_fn hssv_step_for(const double *p) {
+/* The servo mode of p: 1 limited, 2 ideal, 3 no_lag, 0 none of them (the general step). */
+static inline int hssv_mode_of(const double *p) {
     int limits_on = p[HSSV_P_LIMITS_ON] > 0.5, lag_on = p[HSSV_P_LAG_ON] > 0.5;
-    if (limits_on && lag_on) return hssv_step_pd_limited;
-    if (lag_on) return hssv_step_pd_ideal;
-    if (!limits_on) return hssv_step_pd_no_lag;
-    return hssv_step_pd;  /* limits without lag: not a mode of Params, kept general */
+    if (limits_on && lag_on) return 1;
+    if (lag_on) return 2;
+    if (!limits_on) return 3;
+    return 0;  /* limits without lag: not a mode of Params, kept general */
+}
+
+static inline hssv_step_fn hssv_step_for(const double *p) {
+    static const hssv_step_fn by_mode[4] = {hssv_step_pd, hssv_step_pd_limited,
+                                            hssv_step_pd_ideal, hssv_step_pd_no_lag};
+    return by_mode[hssv_mode_of(p)];
+}
+
+/* The step for the options (a profile's coefficients, the memory) in servo mode `mode`
+ * (hssv_mode_of; 0: the general step, e.g. when the mode moves along a table). */
+static inline hssv_step_fn hssv_step_of(int prof, int mem, int mode) {
+    static const hssv_step_fn by[4][4] = {
+        {hssv_step_pd, hssv_step_pd_limited, hssv_step_pd_ideal, hssv_step_pd_no_lag},
+        {hssv_step_prof, hssv_step_prof_limited, hssv_step_prof_ideal, hssv_step_prof_no_lag},
+        {hssv_step_mem, hssv_step_mem_limited, hssv_step_mem_ideal, hssv_step_mem_no_lag},
+        {hssv_step_prof_mem, hssv_step_prof_mem_limited, hssv_step_prof_mem_ideal,
+         hssv_step_prof_mem_no_lag}};
+    return by[(prof ? 1 : 0) + (mem ? 2 : 0)][mode];
 }
 
 /* hssv_derive on a raw vector p into pd (0 on success). */
@@ -361,6 +380,7 @@ typedef struct {
     int nk;
     const double *kt, *kp;
     int seg, split, nvar;
+    int mode;                           /* hssv_mode_of the table, 0 if the mode moves */
     int var[HSSV_NP];                   /* the entries that move */
     double p[HSSV_NP];                  /* p(t): the first knot's row, moving entries set */
     double aux[HSSV_SPLIT_MAX_NAUX];    /* the split's fixed part (hssv_derive_pre_*) */
@@ -378,6 +398,7 @@ static inline int hssv_coef_init(hssv_coef_t *C, int nk, const double *kt, const
         if (moving[j]) C->var[C->nvar++] = j;
     }
     C->split = hssv_split_for(moving);
+    C->mode = moving[HSSV_P_LIMITS_ON] || moving[HSSV_P_LAG_ON] ? 0 : hssv_mode_of(C->p);
     if (C->split == HSSV_SPLIT_SPEED) return hssv_call(hssv_derive_pre_speed, C->p, 0, C->aux);
     if (C->split == HSSV_SPLIT_FLOW) return hssv_call(hssv_derive_pre_flow, C->p, 0, C->aux);
     return 0;
@@ -512,8 +533,8 @@ static inline int hssv_loc_row(hssv_loc_t *L, const double *x, long k, double t0
  * prof: the coefficients along a knot table (hssv_coef_t) at the step's three stage times;
  * mem: the cavity's memory, the delayed depths of the history (at constant speed t - L/V,
  * along a profile the distance's inverse); loc: the switch-located steps (constant
- * parameters, no memory). The generated step is the one for the options (and, at constant
- * parameters, for the servo mode), all with the arguments x, t, dt, pd [, pd_half, pd1]
+ * parameters, no memory). The generated step is the one for the options and the servo mode
+ * (hssv_step_of; codegen/generate.py specialises every step for the modes), all with the arguments x, t, dt, pd [, pd_half, pd1]
  * [, z_d0, z_dh, z_d1]. The single run (sim_driver.c) and the batch's scalar engine
  * (batch_driver.c) both fly it, so that they are bitwise equal by construction. */
 typedef struct {
@@ -547,10 +568,10 @@ static inline int hssv_traj_init(hssv_traj_t *T, const double *x0, double t0, do
     if (T->prof) {
         if (hssv_coef_init(&T->C, nk, kt, kp, moving)) return HSSV_TRAJ_FAILED;
         if (hssv_coef_at(&T->C, t0, T->pd0)) return HSSV_TRAJ_FAILED;
-        T->fn = mem ? hssv_step_prof_mem : hssv_step_prof;
+        T->fn = hssv_step_of(1, mem, T->C.mode);
     } else {
         if (hssv_derive_vec(p, T->pd0)) return HSSV_TRAJ_FAILED;
-        T->fn = mem ? hssv_step_mem : hssv_step_for(p);
+        T->fn = hssv_step_of(0, mem, hssv_mode_of(p));
     }
     if (mem) {
         if (T->prof) {   /* the ring for the longest delay L / min V; V at t0 */
