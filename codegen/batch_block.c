@@ -86,6 +86,7 @@ typedef struct {
     hist_t H[HSSV_W];
     hssv_path_t path[HSSV_W];
     double V[HSSV_W], tau[HSSV_W], L[HSSV_W];
+    vd TAU, Z0, ZDT0;              /* the lanes' delays (constant speed), z and z' before t0 */
 } vtraj_t;
 
 static inline const double *vtraj_kp(const vtraj_t *P, int i) {
@@ -164,6 +165,40 @@ static inline void vtraj_begin(vtraj_t *P, double t0, vd *PD) {
     vtraj_coef_at(P, t0, PD);
 }
 
+/* The delayed depth of every lane at its delayed time TQ: hssv_hist_at lane by lane, its
+ * arithmetic on vectors (the same operations on the same values, so the same bits), the ring
+ * entries gathered lane by lane (the lanes share t0 and dt). */
+static inline vd vhist_at(const vtraj_t *P, vd TQ) {
+    const vd T0 = vb(P->H[0].t0), DTV = vb(P->H[0].dt), HV = DTV;
+    const vl pre = TQ <= T0;   /* before t0: steady flight on the initial state */
+    const vd U = (TQ - T0) / DTV;
+    vd J, ZA, ZDA, ZB, ZDB;
+    for (int i = 0; i < HSSV_W; ++i) {
+        const hist_t *H = &P->H[i];
+        if (pre[i]) { J[i] = ZA[i] = ZDA[i] = ZB[i] = ZDB[i] = 0.0; continue; }
+        const long j = (long)floor(U[i]);
+        const long a = hssv_hist_slot(H, j), b = a + 1 == H->cap ? 0 : a + 1;
+        J[i] = (double)j;
+        ZA[i] = H->z[a]; ZDA[i] = H->zd[a]; ZB[i] = H->z[b]; ZDB[i] = H->zd[b];
+    }
+    const vd S = U - J, S2 = S * S, S3 = S2 * S;
+    const vd H00 = vb(2.0) * S3 - vb(3.0) * S2 + vb(1.0), H10 = S3 - vb(2.0) * S2 + S;
+    const vd H01 = vb(-2.0) * S3 + vb(3.0) * S2, H11 = S3 - S2;
+    const vd HERM = H00 * ZA + H10 * HV * ZDA + H01 * ZB + H11 * HV * ZDB;
+    return vselm(pre, P->Z0 + (TQ - T0) * P->ZDT0, HERM);
+}
+
+/* store step k's state of every lane (V_k its speed at t_k), then the delayed depths at the
+ * lanes' delayed times of the step's three stages (hssv_hist_delayed, hssv_hist_delayed_at) */
+static inline void vhist_delayed(vtraj_t *P, long k, const vd *X, vd VK, vd TQ0, vd TQH,
+                                 vd TQ1, vd *ZD0, vd *ZDH, vd *ZD1) {
+    const vd ZK = X[0], ZDK = X[1] - VK * X[3];
+    for (int i = 0; i < HSSV_W; ++i) hssv_hist_store(&P->H[i], k, ZK[i], ZDK[i]);
+    *ZD0 = vhist_at(P, TQ0);
+    *ZDH = vhist_at(P, TQH);
+    *ZD1 = vhist_at(P, TQ1);
+}
+
 /* one step of the block: the constant-coefficient step, or along the profile with PD (the
  * coefficients at t_k) advanced to t_{k+1}; with the memory, the delayed depths lane by lane
  * with the scalar engine's calls (hssv_traj_step's) */
@@ -179,19 +214,21 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
         if (P->prof) vprof_by_mode[P->mode](X, T, DT, PD, PDH, PD1, XN, SIG, cache);
         else fn(X, T, DT, PD, XN, SIG, cache);
     } else {
-        vd ZD0, ZDH, ZD1;
-        for (int i = 0; i < HSSV_W; ++i) {
-            double x[HSSV_NX], zq[3];
-            for (int j = 0; j < HSSV_NX; ++j) x[j] = X[j][i];
-            if (P->prof) {   /* t_q a body length behind, along the lane's own table */
+        vd ZD0, ZDH, ZD1, VK, TQ0, TQH, TQ1;
+        if (P->prof) {   /* t_q a body length behind, along each lane's own table */
+            for (int i = 0; i < HSSV_W; ++i) {
                 double tq[3];
                 hssv_delayed_times(&P->path[i], t0, k, dt, P->L[i], tq);
-                hssv_hist_delayed_at(&P->H[i], k, x, PD[HSSV_PD_V][i], tq, zq);
-            } else {
-                hssv_hist_delayed(&P->H[i], k, x, P->V[i], t, dt, P->tau[i], zq);
+                TQ0[i] = tq[0]; TQH[i] = tq[1]; TQ1[i] = tq[2];
             }
-            ZD0[i] = zq[0]; ZDH[i] = zq[1]; ZD1[i] = zq[2];
+            VK = PD[HSSV_PD_V];   /* z'_k with the speed of pd0 */
+        } else {   /* hssv_hist_delayed's times */
+            for (int i = 0; i < HSSV_W; ++i) { VK[i] = P->V[i]; }
+            TQ0 = vb(t) - P->TAU;
+            TQH = vb(t + 0.5 * dt) - P->TAU;
+            TQ1 = vb(t + dt) - P->TAU;
         }
+        vhist_delayed(P, k, X, VK, TQ0, TQH, TQ1, &ZD0, &ZDH, &ZD1);
         if (P->prof)
             vprofmem_by_mode[P->mode](X, T, DT, PD, PDH, PD1, ZD0, ZDH, ZD1, XN, SIG, cache);
         else
@@ -369,7 +406,10 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
                 if (hssv_path_init(&P.path[i], nk, prof.kt, kp)) hist_ok = 0;
             }
             if (hssv_hist_init(&P.H[i], xl, t0, dt, P.V[i], P.tau[i])) hist_ok = 0;
+            P.Z0[i] = P.H[i].z0;
+            P.ZDT0[i] = P.H[i].zd0;
         }
+        if (!P.prof) for (int i = 0; i < HSSV_W; ++i) P.TAU[i] = P.tau[i];
     }
     if (!hist_ok) {  /* no memory for the history: every metric NaN, which Python refuses */
         vtraj_free(&P);
