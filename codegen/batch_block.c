@@ -87,6 +87,7 @@ typedef struct {
     hssv_path_t path[HSSV_W];
     double V[HSSV_W], tau[HSSV_W], L[HSSV_W];
     vd TAU, Z0, ZDT0;              /* the lanes' delays (constant speed), z and z' before t0 */
+    vd LV;                         /* along a profile: the lanes' body lengths */
 } vtraj_t;
 
 static inline const double *vtraj_kp(const vtraj_t *P, int i) {
@@ -199,6 +200,58 @@ static inline void vhist_delayed(vtraj_t *P, long k, const vd *X, vd VK, vd TQ0,
     *ZD1 = vhist_at(P, TQ1);
 }
 
+/* lane values of a path's per-knot arrays at knot (or segment) i */
+static inline vd vpath_cum(const vtraj_t *P, int i) {
+    vd r;
+    for (int l = 0; l < HSSV_W; ++l) r[l] = P->path[l].cum[i];
+    return r;
+}
+static inline vd vpath_slope(const vtraj_t *P, int i) {
+    vd r;
+    for (int l = 0; l < HSSV_W; ++l) r[l] = P->path[l].slope[i];
+    return r;
+}
+static inline vd vpath_V(const vtraj_t *P, int i) {
+    vd r;
+    for (int l = 0; l < HSSV_W; ++l) r[l] = hssv_knot_V(P->path[l].kp, i);
+    return r;
+}
+
+/* The lanes' delayed times at t: hssv_path_delayed_time lane by lane, its arithmetic on
+ * vectors (the same operations on the same values) when the lanes' delayed distances lie in
+ * one segment, else lane by lane with the scalar code. The distance's segment is the same
+ * for every lane (the knot times are shared). */
+static inline vd vpath_delayed(vtraj_t *P, double t) {
+    const int nk = P->tab.n_knots;
+    const double *kt = P->tab.kt;
+    const int i = hssv_path_seg_t(&P->path[0], t);
+    vd D;
+    if (i < 0) {
+        D = vpath_V(P, 0) * vb(t - kt[0]);
+    } else if (i == nk - 1) {
+        D = vpath_cum(P, i) + vpath_V(P, i) * vb(t - kt[i]);
+    } else {
+        const vd S = vb(t - kt[i]);
+        D = vpath_cum(P, i) + vpath_V(P, i) * S + vb(0.5) * vpath_slope(P, i) * S * S;
+    }
+    const vd DQ = D - P->LV;
+    int seg[HSSV_W], same = 1;
+    for (int l = 0; l < HSSV_W; ++l) {
+        seg[l] = hssv_path_seg_d(&P->path[l], DQ[l]);
+        same &= seg[l] == seg[0];
+    }
+    if (!same) {
+        vd TQ;
+        for (int l = 0; l < HSSV_W; ++l) TQ[l] = hssv_path_time_at(&P->path[l], DQ[l], seg[l]);
+        return TQ;
+    }
+    const int j = seg[0];
+    if (j < 0) return vb(kt[0]) + DQ / vpath_V(P, 0);
+    if (j == nk - 1) return vb(kt[j]) + (DQ - vpath_cum(P, j)) / vpath_V(P, j);
+    const vd A = vpath_V(P, j), C = DQ - vpath_cum(P, j);
+    return vb(kt[j]) + vb(2.0) * C / (A + vsqrt(A * A + vb(2.0) * vpath_slope(P, j) * C));
+}
+
 /* one step of the block: the constant-coefficient step, or along the profile with PD (the
  * coefficients at t_k) advanced to t_{k+1}; with the memory, the delayed depths lane by lane
  * with the scalar engine's calls (hssv_traj_step's) */
@@ -216,11 +269,9 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
     } else {
         vd ZD0, ZDH, ZD1, VK, TQ0, TQH, TQ1;
         if (P->prof) {   /* t_q a body length behind, along each lane's own table */
-            for (int i = 0; i < HSSV_W; ++i) {
-                double tq[3];
-                hssv_delayed_times(&P->path[i], t0, k, dt, P->L[i], tq);
-                TQ0[i] = tq[0]; TQH[i] = tq[1]; TQ1[i] = tq[2];
-            }
+            TQ0 = vpath_delayed(P, t);   /* hssv_delayed_times' three times */
+            TQH = vpath_delayed(P, t + 0.5 * dt);
+            TQ1 = vpath_delayed(P, t0 + (double)(k + 1) * dt);
             VK = PD[HSSV_PD_V];   /* z'_k with the speed of pd0 */
         } else {   /* hssv_hist_delayed's times */
             for (int i = 0; i < HSSV_W; ++i) { VK[i] = P->V[i]; }
@@ -409,7 +460,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
             P.Z0[i] = P.H[i].z0;
             P.ZDT0[i] = P.H[i].zd0;
         }
-        if (!P.prof) for (int i = 0; i < HSSV_W; ++i) P.TAU[i] = P.tau[i];
+        for (int i = 0; i < HSSV_W; ++i) { P.TAU[i] = P.tau[i]; P.LV[i] = P.L[i]; }
     }
     if (!hist_ok) {  /* no memory for the history: every metric NaN, which Python refuses */
         vtraj_free(&P);

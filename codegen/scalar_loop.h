@@ -156,55 +156,79 @@ static inline double hssv_knot_V(const double *kp, int i) { return kp[(long)i * 
 typedef struct {
     int nk;
     const double *kt, *kp;
-    double *cum;
+    double *cum, *slope;   /* slope[i] = (V_{i+1} - V_i) / h_i, as the scan computed it */
     int seg_t, seg_d;
 } hssv_path_t;
 
 static inline int hssv_path_init(hssv_path_t *P, int nk, const double *kt, const double *kp) {
     P->nk = nk; P->kt = kt; P->kp = kp; P->seg_t = P->seg_d = 0;
-    P->cum = malloc(sizeof(double) * (size_t)nk);
+    P->cum = malloc(sizeof(double) * 2 * (size_t)nk);
     if (!P->cum) return 1;
+    P->slope = P->cum + nk;
     double D = 0.0;
     P->cum[0] = D;
+    P->slope[nk - 1] = 0.0;
     for (int i = 0; i + 1 < nk; ++i) {
         const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
         D += 0.5 * (a + b) * h;
         P->cum[i + 1] = D;
+        P->slope[i] = (b - a) / h;
     }
     return 0;
 }
 
 static inline void hssv_path_free(hssv_path_t *P) { free(P->cum); P->cum = 0; }
 
-static inline double hssv_path_distance(hssv_path_t *P, double t) {
+/* The segment of the distance at t: -1 before the first knot (or one knot), nk - 1 after the
+ * last, else the first i with t < kt[i + 1] (the knot times are shared: a block's lanes have
+ * the same). */
+static inline int hssv_path_seg_t(hssv_path_t *P, double t) {
     const int nk = P->nk;
-    const double *kt = P->kt, *kp = P->kp;
-    if (nk == 1 || t <= kt[0]) return hssv_knot_V(kp, 0) * (t - kt[0]);
-    if (!(t < kt[nk - 1])) return P->cum[nk - 1] + hssv_knot_V(kp, nk - 1) * (t - kt[nk - 1]);
-    int i = P->seg_t;   /* the first i with t < kt[i + 1] */
+    const double *kt = P->kt;
+    if (nk == 1 || t <= kt[0]) return -1;
+    if (!(t < kt[nk - 1])) return nk - 1;
+    int i = P->seg_t;
     while (i > 0 && t < kt[i]) --i;
     while (!(t < kt[i + 1])) ++i;
     P->seg_t = i;
-    const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
-    const double s = t - kt[i];
-    return P->cum[i] + a * s + 0.5 * ((b - a) / h) * s * s;
+    return i;
 }
 
-static inline double hssv_path_delayed_time(hssv_path_t *P, double t, double L) {
+/* The segment of the delayed distance Dq: -1 before the first knot (or one knot), nk - 1
+ * beyond the last, else the first i with Dq < cum[i + 1]. */
+static inline int hssv_path_seg_d(hssv_path_t *P, double Dq) {
     const int nk = P->nk;
-    const double *kt = P->kt, *kp = P->kp;
-    const double Dq = hssv_path_distance(P, t) - L;
-    if (nk == 1 || Dq <= 0.0) return kt[0] + Dq / hssv_knot_V(kp, 0);
-    if (!(Dq < P->cum[nk - 1]))
-        return kt[nk - 1] + (Dq - P->cum[nk - 1]) / hssv_knot_V(kp, nk - 1);
-    int i = P->seg_d;   /* the first i with Dq < cum[i + 1] */
+    if (nk == 1 || Dq <= 0.0) return -1;
+    if (!(Dq < P->cum[nk - 1])) return nk - 1;
+    int i = P->seg_d;
     while (i > 0 && Dq < P->cum[i]) --i;
     while (!(Dq < P->cum[i + 1])) ++i;
     P->seg_d = i;
+    return i;
+}
+
+static inline double hssv_path_distance(hssv_path_t *P, double t) {
+    const double *kt = P->kt, *kp = P->kp;
+    const int i = hssv_path_seg_t(P, t);
+    if (i < 0) return hssv_knot_V(kp, 0) * (t - kt[0]);
+    if (i == P->nk - 1) return P->cum[i] + hssv_knot_V(kp, i) * (t - kt[i]);
+    const double a = hssv_knot_V(kp, i), s = t - kt[i];
+    return P->cum[i] + a * s + 0.5 * P->slope[i] * s * s;
+}
+
+/* the time at which the distance was Dq, in its segment i (hssv_path_seg_d) */
+static inline double hssv_path_time_at(const hssv_path_t *P, double Dq, int i) {
+    const double *kt = P->kt, *kp = P->kp;
+    if (i < 0) return kt[0] + Dq / hssv_knot_V(kp, 0);
+    if (i == P->nk - 1) return kt[i] + (Dq - P->cum[i]) / hssv_knot_V(kp, i);
     /* 0.5 slope s^2 + a s = Dq - D, the root of the stable form */
-    const double a = hssv_knot_V(kp, i), b = hssv_knot_V(kp, i + 1), h = kt[i + 1] - kt[i];
-    const double c = Dq - P->cum[i], slope = (b - a) / h;
-    return kt[i] + 2.0 * c / (a + sqrt(a * a + 2.0 * slope * c));
+    const double a = hssv_knot_V(kp, i), c = Dq - P->cum[i];
+    return kt[i] + 2.0 * c / (a + sqrt(a * a + 2.0 * P->slope[i] * c));
+}
+
+static inline double hssv_path_delayed_time(hssv_path_t *P, double t, double L) {
+    const double Dq = hssv_path_distance(P, t) - L;
+    return hssv_path_time_at(P, Dq, hssv_path_seg_d(P, Dq));
 }
 
 /* store step k's state (V_k the speed at t_k), then the depths at the given delayed times */
