@@ -73,12 +73,22 @@ static const vprofmem_fn vprofmem_by_mode[4] = {
  * by lane with the scalar pre-step) or of hssv_derive, bitwise the scalar engine's.
  * mem: one history a lane (padding lanes repeat lane 0), its delayed depths with the scalar
  * engine's calls. The located steps are below (vloc_t). */
+/* A segment's lane vectors (knot i's distance and speed, the slope), cached by segment. */
+typedef struct {
+    int i;
+    vd CUM, V, SLOPE, CUM1;   /* CUM1: the next knot's distance (delayed segments) */
+} vseg_t;
+
 typedef struct {
     hssv_profile_t tab;
     int n_lanes, prof, mem;
     int mode;                      /* the steps' servo mode (0: general) */
     /* the profile */
     int seg, seg_ab, split, nvar, var[HSSV_NP];
+    int ncomp, ncopy, nchg;        /* the split's layout (hssv_split_layout) */
+    const int *comp;
+    int copy_pd[HSSV_NPD], copy_p[HSSV_NPD];
+    int chg[HSSV_NPD];             /* the pd entries that change along the table */
     vd PV[HSSV_NP], AUX[HSSV_SPLIT_MAX_NAUX];
     vd A[HSSV_NP], D[HSSV_NP];
     vl EQ[HSSV_NP];                /* segment seg_ab's ends and differences, entries var[] */
@@ -88,6 +98,7 @@ typedef struct {
     double V[HSSV_W], tau[HSSV_W], L[HSSV_W];
     vd TAU, Z0, ZDT0;              /* the lanes' delays (constant speed), z and z' before t0 */
     vd LV;                         /* along a profile: the lanes' body lengths */
+    vseg_t GT, GD;                 /* the distance's and the delayed distance's segments */
 } vtraj_t;
 
 static inline const double *vtraj_kp(const vtraj_t *P, int i) {
@@ -108,6 +119,15 @@ static int vtraj_coef_init(vtraj_t *P) {
     P->split = hssv_split_for(moving);
     if (moving[HSSV_P_LIMITS_ON] || moving[HSSV_P_LAG_ON]) P->mode = 0;
     else P->mode = vmode_for(P->n_lanes, P->tab.kp, (long)nk * HSSV_NP);
+    P->nchg = 0;
+    if (P->split == HSSV_SPLIT_NONE) {
+        for (int j = 0; j < HSSV_NPD; ++j) P->chg[P->nchg++] = j;
+    } else {
+        hssv_split_layout(P->split, moving, &P->ncomp, &P->comp, &P->ncopy, P->copy_pd,
+                          P->copy_p);
+        for (int i = 0; i < P->ncomp; ++i) P->chg[P->nchg++] = P->comp[i];
+        for (int i = 0; i < P->ncopy; ++i) P->chg[P->nchg++] = P->copy_pd[i];
+    }
     for (int i = 0; i < HSSV_W; ++i) {
         const double *kp = vtraj_kp(P, i);
         double aux[HSSV_SPLIT_MAX_NAUX];
@@ -123,8 +143,9 @@ static int vtraj_coef_init(vtraj_t *P) {
     return 0;
 }
 
-/* PD at time t: bitwise, lane by lane, hssv_coef_at of the lane's table */
-static inline void vtraj_coef_at(vtraj_t *P, double t, vd *PD) {
+/* PD at time t: bitwise, lane by lane, hssv_coef_at of the lane's table (into a PD that
+ * holds a full derivation of the tables; full: derive in full) */
+static inline void vtraj_coef_at(vtraj_t *P, double t, vd *PD, int full) {
     const int nk = P->tab.n_knots;
     int row;
     double f = 0.0;
@@ -153,17 +174,23 @@ static inline void vtraj_coef_at(vtraj_t *P, double t, vd *PD) {
         for (int v = 0; v < P->nvar; ++v)   /* a == b ? a : a + (b - a) f */
             P->PV[P->var[v]] = vselm(P->EQ[v], P->A[v], P->A[v] + P->D[v] * F);
     }
+    if (full || P->split == HSSV_SPLIT_NONE) {
+        hssv_derive_v(P->PV, PD);
+        return;
+    }
     if (P->split == HSSV_SPLIT_SPEED) hssv_derive_at_speed_v(P->PV, P->AUX, PD);
-    else if (P->split == HSSV_SPLIT_FLOW) hssv_derive_at_flow_v(P->PV, P->AUX, PD);
-    else hssv_derive_v(P->PV, PD);
+    else hssv_derive_at_flow_v(P->PV, P->AUX, PD);
+    for (int i = 0; i < P->ncopy; ++i) PD[P->copy_pd[i]] = P->PV[P->copy_p[i]];
 }
 
-/* before row 0 (again for a second pass): the coefficients at t0 */
-static inline void vtraj_begin(vtraj_t *P, double t0, vd *PD) {
+/* before row 0 (again for a second pass): the coefficients at t0, in full, also as the
+ * entries of PDH and PD1 that are fixed along the tables */
+static inline void vtraj_begin(vtraj_t *P, double t0, vd *PD, vd *PDH, vd *PD1) {
     if (!P->prof) return;
     P->seg = 0;
     for (int i = 0; i < HSSV_W; ++i) if (P->mem) P->path[i].seg_t = P->path[i].seg_d = 0;
-    vtraj_coef_at(P, t0, PD);
+    vtraj_coef_at(P, t0, PD, 1);
+    for (int j = 0; j < HSSV_NPD; ++j) PDH[j] = PD1[j] = PD[j];
 }
 
 /* The delayed depth of every lane at its delayed time TQ: hssv_hist_at lane by lane, its
@@ -217,39 +244,62 @@ static inline vd vpath_V(const vtraj_t *P, int i) {
     return r;
 }
 
+static inline void vseg_load(const vtraj_t *P, vseg_t *G, int i) {
+    if (G->i == i) return;
+    G->i = i;
+    G->CUM = vpath_cum(P, i);
+    G->V = vpath_V(P, i);
+    if (i + 1 < P->tab.n_knots) {
+        G->SLOPE = vpath_slope(P, i);
+        G->CUM1 = vpath_cum(P, i + 1);
+    }
+}
+
 /* The lanes' delayed times at t: hssv_path_delayed_time lane by lane, its arithmetic on
  * vectors (the same operations on the same values) when the lanes' delayed distances lie in
  * one segment, else lane by lane with the scalar code. The distance's segment is the same
  * for every lane (the knot times are shared). */
-static inline vd vpath_delayed(vtraj_t *P, double t) {
+static inline __attribute__((always_inline)) vd vpath_delayed(vtraj_t *P, vseg_t *GT,
+                                                               vseg_t *GD, double t) {
     const int nk = P->tab.n_knots;
     const double *kt = P->tab.kt;
     const int i = hssv_path_seg_t(&P->path[0], t);
     vd D;
     if (i < 0) {
-        D = vpath_V(P, 0) * vb(t - kt[0]);
-    } else if (i == nk - 1) {
-        D = vpath_cum(P, i) + vpath_V(P, i) * vb(t - kt[i]);
+        vseg_load(P, GT, 0);
+        D = GT->V * vb(t - kt[0]);
     } else {
-        const vd S = vb(t - kt[i]);
-        D = vpath_cum(P, i) + vpath_V(P, i) * S + vb(0.5) * vpath_slope(P, i) * S * S;
+        vseg_load(P, GT, i);
+        if (i == nk - 1) {
+            D = GT->CUM + GT->V * vb(t - kt[i]);
+        } else {
+            const vd S = vb(t - kt[i]);
+            D = GT->CUM + GT->V * S + vb(0.5) * GT->SLOPE * S * S;
+        }
     }
     const vd DQ = D - P->LV;
-    int seg[HSSV_W], same = 1;
-    for (int l = 0; l < HSSV_W; ++l) {
-        seg[l] = hssv_path_seg_d(&P->path[l], DQ[l]);
-        same &= seg[l] == seg[0];
+    int j = GD->i;
+    /* every lane in the cached interior segment j (hssv_path_seg_d's choice), else search */
+    if (!(j >= 0 && j < nk - 1 &&
+          vall((DQ > vb(0.0)) & (DQ >= GD->CUM) & (DQ < GD->CUM1)))) {
+        int seg[HSSV_W], same = 1;
+        for (int l = 0; l < HSSV_W; ++l) {
+            seg[l] = hssv_path_seg_d(&P->path[l], DQ[l]);
+            same &= seg[l] == seg[0];
+        }
+        if (!same) {
+            vd TQ;
+            for (int l = 0; l < HSSV_W; ++l)
+                TQ[l] = hssv_path_time_at(&P->path[l], DQ[l], seg[l]);
+            return TQ;
+        }
+        j = seg[0];
+        if (j < 0) return vb(kt[0]) + DQ / vpath_V(P, 0);
+        if (j == nk - 1) return vb(kt[j]) + (DQ - vpath_cum(P, j)) / vpath_V(P, j);
+        vseg_load(P, GD, j);
     }
-    if (!same) {
-        vd TQ;
-        for (int l = 0; l < HSSV_W; ++l) TQ[l] = hssv_path_time_at(&P->path[l], DQ[l], seg[l]);
-        return TQ;
-    }
-    const int j = seg[0];
-    if (j < 0) return vb(kt[0]) + DQ / vpath_V(P, 0);
-    if (j == nk - 1) return vb(kt[j]) + (DQ - vpath_cum(P, j)) / vpath_V(P, j);
-    const vd A = vpath_V(P, j), C = DQ - vpath_cum(P, j);
-    return vb(kt[j]) + vb(2.0) * C / (A + vsqrt(A * A + vb(2.0) * vpath_slope(P, j) * C));
+    const vd A = GD->V, C = DQ - GD->CUM;
+    return vb(kt[j]) + vb(2.0) * C / (A + vsqrt(A * A + vb(2.0) * GD->SLOPE * C));
 }
 
 /* one step of the block: the constant-coefficient step, or along the profile with PD (the
@@ -260,8 +310,8 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
     const double t = t0 + (double)k * dt;
     const vd T = vb(t), DT = vb(dt);
     if (P->prof) {
-        vtraj_coef_at(P, t + 0.5 * dt, PDH);
-        vtraj_coef_at(P, t0 + (double)(k + 1) * dt, PD1);
+        vtraj_coef_at(P, t + 0.5 * dt, PDH, 0);
+        vtraj_coef_at(P, t0 + (double)(k + 1) * dt, PD1, 0);
     }
     if (!P->mem) {
         if (P->prof) vprof_by_mode[P->mode](X, T, DT, PD, PDH, PD1, XN, SIG, cache);
@@ -269,9 +319,9 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
     } else {
         vd ZD0, ZDH, ZD1, VK, TQ0, TQH, TQ1;
         if (P->prof) {   /* t_q a body length behind, along each lane's own table */
-            TQ0 = vpath_delayed(P, t);   /* hssv_delayed_times' three times */
-            TQH = vpath_delayed(P, t + 0.5 * dt);
-            TQ1 = vpath_delayed(P, t0 + (double)(k + 1) * dt);
+            TQ0 = vpath_delayed(P, &P->GT, &P->GD, t);   /* hssv_delayed_times' times */
+            TQH = vpath_delayed(P, &P->GT, &P->GD, t + 0.5 * dt);
+            TQ1 = vpath_delayed(P, &P->GT, &P->GD, t0 + (double)(k + 1) * dt);
             VK = PD[HSSV_PD_V];   /* z'_k with the speed of pd0 */
         } else {   /* hssv_hist_delayed's times */
             for (int i = 0; i < HSSV_W; ++i) { VK[i] = P->V[i]; }
@@ -285,8 +335,8 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
         else
             vmem_by_mode[P->mode](X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
     }
-    if (P->prof)
-        for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
+    if (P->prof)   /* the entries that change: the others are equal in PD and PD1 */
+        for (int c = 0; c < P->nchg; ++c) PD[P->chg[c]] = PD1[P->chg[c]];
 }
 
 static void vtraj_free(vtraj_t *P) {
@@ -436,6 +486,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
                  .mem = prof.memory};
     int hist_ok = 1;
     for (int i = 0; i < HSSV_W; ++i) { P.H[i].z = P.H[i].zd = 0; P.path[i].cum = 0; }
+    P.GT.i = P.GD.i = -2;   /* no segment cached */
     if (P.prof && vtraj_coef_init(&P)) return 2;
     if (prof.memory) {   /* as hssv_traj_init, lane by lane */
         for (int i = 0; i < HSSV_W; ++i) {
@@ -480,7 +531,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         dmax[i] = p[l * HSSV_NP + HSSV_P_DELTA_MAX];
         rmax[i] = p[l * HSSV_NP + HSSV_P_RATE_MAX];
     }
-    vtraj_begin(&P, t0, PD);
+    vtraj_begin(&P, t0, PD, PDH, PD1);
     const int loc = prof.located;   /* constant parameters, no memory (batch_driver.c) */
     vloc_t Lc;
     if (loc) {
@@ -547,7 +598,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         double max_rows = 0.0;
         for (int i = 0; i < HSSV_W; ++i) if (want[i] && n_rows[i] > max_rows) max_rows = n_rows[i];
         for (int j = 0; j < HSSV_NX; ++j) X[j] = X0[j];
-        vtraj_begin(&P, t0, PD);
+        vtraj_begin(&P, t0, PD, PDH, PD1);
         if (loc) vloc_begin(&Lc, hssv_step_sel, X0, t0, dt, PD, cache);
         for (long k = 0; (double)k < max_rows; ++k) {
             if (hssv_stop_requested(k)) {

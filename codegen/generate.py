@@ -44,8 +44,13 @@ DERIVE_SPLITS: dict[str, tuple[str, ...]] = {
 }
 
 
-def derive_splits(fns: dict) -> dict[str, tuple[ca.Function, ca.Function, list[int]]]:
-    """split -> (pre, at, indices of the fixed entries), from the graph of hssv_derive."""
+def derive_splits(fns: dict) -> dict[str, tuple[ca.Function, ca.Function, list[int], dict]]:
+    """split -> (pre, at, indices of the fixed entries, layout), from the graph of hssv_derive.
+
+    ``at`` returns only the entries of pd that are computed (``layout["comp"]``: their pd
+    indices); the others are a raw entry copied (``layout["pass_pd"]`` from
+    ``layout["pass_p"]``: the C loop copies those that move) or fixed along the table (a
+    constant, or what ``pre`` computes: the loop keeps them from the derivation at t0)."""
     derive = fns["hssv_derive"]
     names = layout.param_names()
     p = ca.SX.sym("p", derive.size1_in(0))
@@ -55,10 +60,33 @@ def derive_splits(fns: dict) -> dict[str, tuple[ca.Function, ca.Function, list[i
         idx = [names.index(n) for n in fixed]
         expr, syms, pars = ca.extract_parametric(pd, ca.vertcat(*[p[i] for i in idx]))
         aux, vals = ca.vertcat(*syms), ca.vertcat(*pars)
+        comp, pass_pd, pass_p = [], [], []
+        for k in range(expr.numel()):
+            e = expr[k]
+            if e.is_constant():
+                continue
+            if e.is_symbolic():
+                hit = [j for j in range(p.numel()) if ca.is_equal(e, p[j])]
+                if hit:
+                    pass_pd.append(k)
+                    pass_p.append(hit[0])
+                continue   # an aux symbol: fixed along the table
+            comp.append(k)
         pre = ca.Function(f"hssv_derive_pre_{split}", [p], [vals], ["p"], ["aux"])
-        at = ca.Function(f"hssv_derive_at_{split}", [p, aux], [expr], ["p", "aux"], ["pd"])
-        out[split] = (pre, at, idx)
+        at = ca.Function(f"hssv_derive_at_{split}", [p, aux],
+                         [ca.vertcat(*[expr[k] for k in comp])], ["p", "aux"], ["pd"])
+        out[split] = (pre, at, idx, {"comp": comp, "pass_pd": pass_pd, "pass_p": pass_p})
     return out
+
+
+class _Scatter:
+    """An output format for simd_translate: nonzero j of the output goes to PD[index[j]]."""
+
+    def __init__(self, fmt: str, index: list[int]) -> None:
+        self.fmt, self.index = fmt, index
+
+    def format(self, j) -> str:
+        return self.fmt.format(j=self.index[int(j)])
 
 
 #: The steps along a profile and with the memory, and their stage coefficient inputs: each also
@@ -126,10 +154,11 @@ def batch_step_simd(c_src: str, splits: dict) -> str:
     parts.append(code)
     n_cache.append(n)
     # the derivation along a profile that moves only the split's entries: aux once a run
-    for split, (_, at, _) in splits.items():
+    for split, (_, at, _, lay) in splits.items():
         code, n = simd_translate.translate(
             c_src, at.name(), f"{at.name()}_v", inputs={0: "P[{j}]", 1: "AUX[{j}]"},
-            outputs={0: "PD[{j}]"}, params="const vd *P, const vd *AUX, vd *PD")
+            outputs={0: _Scatter("PD[{j}]", lay["comp"])},
+            params="const vd *P, const vd *AUX, vd *PD")
         parts.append(code)
         n_cache.append(n)
     # the step with the cavity's memory: the delayed depths are lane vectors
@@ -200,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
                                    {"with_header": True, "verbose": False})
             for name in codegen_info.EXPORTED:
                 gen.add(fns[name])
-            for pre, at, _ in splits.values():   # after the exported ones: their C unchanged
+            for pre, at, _, _ in splits.values():   # after the exported ones: their C unchanged
                 gen.add(pre)
                 gen.add(at)
             for f in modes.values():
@@ -222,14 +251,23 @@ def main(argv: list[str] | None = None) -> int:
     loop_fns = [derive, step, fns[codegen_info.PROFILE_STEP], fns["hssv_step_mem"],
                               fns["hssv_step_prof_mem"]] + \
         [fns[f"hssv_step_pd_{m}"] for m in STEP_MODES] + \
-        [f for pre, at, _ in splits.values() for f in (pre, at)] + list(modes.values())
+        [f for pre, at, _, _ in splits.values() for f in (pre, at)] + list(modes.values())
+
+    def c_list(v):
+        return "{" + ", ".join(map(str, v)) + "}"
     split_defs = []
-    for split, (pre, _, idx) in splits.items():
-        split_defs += [f"#define HSSV_SPLIT_{split.upper()}_NAUX {pre.size1_out(0)}",
-                       f"#define HSSV_SPLIT_{split.upper()}_NFIXED {len(idx)}",
-                       f"#define HSSV_SPLIT_{split.upper()}_FIXED {{{', '.join(map(str, idx))}}}"]
+    for split, (pre, _, idx, lay) in splits.items():
+        u = split.upper()
+        split_defs += [f"#define HSSV_SPLIT_{u}_NAUX {pre.size1_out(0)}",
+                       f"#define HSSV_SPLIT_{u}_NFIXED {len(idx)}",
+                       f"#define HSSV_SPLIT_{u}_FIXED {c_list(idx)}",
+                       f"#define HSSV_SPLIT_{u}_NCOMP {len(lay['comp'])}",
+                       f"#define HSSV_SPLIT_{u}_COMP {c_list(lay['comp'])}",
+                       f"#define HSSV_SPLIT_{u}_NPASS {len(lay['pass_pd'])}",
+                       f"#define HSSV_SPLIT_{u}_PASS_PD {c_list(lay['pass_pd'])}",
+                       f"#define HSSV_SPLIT_{u}_PASS_P {c_list(lay['pass_p'])}"]
     split_defs.append(f"#define HSSV_SPLIT_MAX_NAUX "
-                      f"{max(pre.size1_out(0) for pre, _, _ in splits.values())}")
+                      f"{max(pre.size1_out(0) for pre, _, _, _ in splits.values())}")
     names = layout.param_names()
     config = "\n".join([
         "/* Generated by codegen/generate.py: sizes and identity for sim_driver.c. */",

@@ -400,10 +400,36 @@ static inline void hssv_profile_where(int nk, const double *kt, double t, int *s
     *f = (t - kt[i]) / (kt[i + 1] - kt[i]);
 }
 
+#define HSSV_SPLIT_MAX_NCOMP (HSSV_SPLIT_SPEED_NCOMP > HSSV_SPLIT_FLOW_NCOMP ? \
+                              HSSV_SPLIT_SPEED_NCOMP : HSSV_SPLIT_FLOW_NCOMP)
+static const int hssv_split_speed_comp[] = HSSV_SPLIT_SPEED_COMP;
+static const int hssv_split_flow_comp[] = HSSV_SPLIT_FLOW_COMP;
+
+/* The split's layout: the pd entries hssv_derive_at_* computes (comp), and the pd entries
+ * that are a raw entry copied whose raw entry moves along the table (copy_pd from copy_p);
+ * every other entry of pd is fixed along the table (kept from the full derivation at t0). */
+static inline void hssv_split_layout(int split, const unsigned char *moving, int *ncomp,
+                                     const int **comp, int *ncopy, int *copy_pd,
+                                     int *copy_p) {
+    static const int sp_pd[] = HSSV_SPLIT_SPEED_PASS_PD, sp_p[] = HSSV_SPLIT_SPEED_PASS_P;
+    static const int fl_pd[] = HSSV_SPLIT_FLOW_PASS_PD, fl_p[] = HSSV_SPLIT_FLOW_PASS_P;
+    const int speed = split == HSSV_SPLIT_SPEED;
+    const int npass = speed ? HSSV_SPLIT_SPEED_NPASS : HSSV_SPLIT_FLOW_NPASS;
+    const int *pd = speed ? sp_pd : fl_pd, *p = speed ? sp_p : fl_p;
+    *ncomp = speed ? HSSV_SPLIT_SPEED_NCOMP : HSSV_SPLIT_FLOW_NCOMP;
+    *comp = speed ? hssv_split_speed_comp : hssv_split_flow_comp;
+    *ncopy = 0;
+    for (int i = 0; i < npass; ++i)
+        if (moving[p[i]]) { copy_pd[*ncopy] = pd[i]; copy_p[*ncopy] = p[i]; ++*ncopy; }
+}
+
 typedef struct {
     int nk;
     const double *kt, *kp;
     int seg, split, nvar;
+    int ncomp, ncopy;                   /* the split's layout (hssv_split_layout) */
+    const int *comp;
+    int copy_pd[HSSV_NPD], copy_p[HSSV_NPD];
     int mode;                           /* hssv_mode_of the table, 0 if the mode moves */
     int var[HSSV_NP];                   /* the entries that move */
     double p[HSSV_NP];                  /* p(t): the first knot's row, moving entries set */
@@ -423,6 +449,9 @@ static inline int hssv_coef_init(hssv_coef_t *C, int nk, const double *kt, const
     }
     C->split = hssv_split_for(moving);
     C->mode = moving[HSSV_P_LIMITS_ON] || moving[HSSV_P_LAG_ON] ? 0 : hssv_mode_of(C->p);
+    if (C->split != HSSV_SPLIT_NONE)
+        hssv_split_layout(C->split, moving, &C->ncomp, &C->comp, &C->ncopy, C->copy_pd,
+                          C->copy_p);
     if (C->split == HSSV_SPLIT_SPEED) return hssv_call(hssv_derive_pre_speed, C->p, 0, C->aux);
     if (C->split == HSSV_SPLIT_FLOW) return hssv_call(hssv_derive_pre_flow, C->p, 0, C->aux);
     return 0;
@@ -445,12 +474,24 @@ static inline void hssv_coef_p(hssv_coef_t *C, double t) {
     }
 }
 
-/* pd(t), bitwise hssv_derive(hssv_profile_p(t)); 0 on success */
-static inline int hssv_coef_at(hssv_coef_t *C, double t, double *pd) {
+/* pd(t) = hssv_derive(hssv_profile_p(t)), in full; 0 on success */
+static inline int hssv_coef_full(hssv_coef_t *C, double t, double *pd) {
     hssv_coef_p(C, t);
-    if (C->split == HSSV_SPLIT_SPEED) return hssv_call(hssv_derive_at_speed, C->p, C->aux, pd);
-    if (C->split == HSSV_SPLIT_FLOW) return hssv_call(hssv_derive_at_flow, C->p, C->aux, pd);
     return hssv_call(hssv_derive, C->p, 0, pd);
+}
+
+/* pd(t), bitwise hssv_coef_full, into a pd that holds a full derivation of this table: with a
+ * split only the entries that change along the table are written. 0 on success. */
+static inline int hssv_coef_at(hssv_coef_t *C, double t, double *pd) {
+    if (C->split == HSSV_SPLIT_NONE) return hssv_coef_full(C, t, pd);
+    double pdc[HSSV_SPLIT_MAX_NCOMP];
+    hssv_coef_p(C, t);
+    if (hssv_call(C->split == HSSV_SPLIT_SPEED ? hssv_derive_at_speed : hssv_derive_at_flow,
+                  C->p, C->aux, pdc))
+        return 1;
+    for (int i = 0; i < C->ncomp; ++i) pd[C->comp[i]] = pdc[i];
+    for (int i = 0; i < C->ncopy; ++i) pd[C->copy_pd[i]] = C->p[C->copy_p[i]];
+    return 0;
 }
 
 /* ---- the switch-located steps (docs/envelope.md §4), one call a row -----------------------
@@ -591,7 +632,9 @@ static inline int hssv_traj_init(hssv_traj_t *T, const double *x0, double t0, do
     if (loc && (mem || T->prof)) return HSSV_TRAJ_FAILED;
     if (T->prof) {
         if (hssv_coef_init(&T->C, nk, kt, kp, moving)) return HSSV_TRAJ_FAILED;
-        if (hssv_coef_at(&T->C, t0, T->pd0)) return HSSV_TRAJ_FAILED;
+        if (hssv_coef_full(&T->C, t0, T->pd0)) return HSSV_TRAJ_FAILED;
+        memcpy(T->pdh, T->pd0, sizeof T->pdh);   /* the entries fixed along the table */
+        memcpy(T->pd1, T->pd0, sizeof T->pd1);
         T->fn = hssv_step_of(1, mem, T->C.mode);
     } else {
         if (hssv_derive_vec(p, T->pd0)) return HSSV_TRAJ_FAILED;
@@ -630,7 +673,7 @@ static inline int hssv_traj_begin(hssv_traj_t *T, const double *x0) {
     if (T->prof) {
         T->C.seg = 0;
         T->path.seg_t = T->path.seg_d = 0;
-        if (hssv_coef_at(&T->C, T->t0, T->pd0)) return 1;
+        if (hssv_coef_full(&T->C, T->t0, T->pd0)) return 1;
     }
     if (T->loc) return hssv_loc_begin(&T->B, x0, T->t0, T->dt);
     return 0;
