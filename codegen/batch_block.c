@@ -73,6 +73,15 @@ static const vprofmem_fn vprofmem_by_mode[4] = {
  * by lane with the scalar pre-step) or of hssv_derive, bitwise the scalar engine's.
  * mem: one history a lane (padding lanes repeat lane 0), its delayed depths with the scalar
  * engine's calls. The located steps are below (vloc_t). */
+#define VLOOK 32
+/* one delayed time's data (vlook_fill_one) */
+typedef struct {
+    vd W0, W1, W2, W3, PREV;
+    vl pre;
+    long j[HSSV_W];
+    int same;   /* stage 0 only: its delayed times are bitwise the previous step's stage 2's */
+} vlook_t;
+
 /* A segment's lane vectors (knot i's distance and speed, the slope), cached by segment. */
 typedef struct {
     int i;
@@ -99,6 +108,11 @@ typedef struct {
     vd TAU, Z0, ZDT0;              /* the lanes' delays (constant speed), z and z' before t0 */
     vd LV;                         /* along a profile: the lanes' body lengths */
     vseg_t GT, GD;                 /* the distance's and the delayed distance's segments */
+    vd VV;                         /* constant speed: the lanes' V */
+    long look_k;                   /* the first step of look[] (-1: none) */
+    vd look_tq2, zd2;              /* the last filled step's last delayed times; the last
+                                    * step's last delayed depths */
+    vlook_t look[VLOOK][3];        /* the delayed times' data of the next steps */
 } vtraj_t;
 
 static inline const double *vtraj_kp(const vtraj_t *P, int i) {
@@ -186,6 +200,7 @@ static inline void vtraj_coef_at(vtraj_t *P, double t, vd *PD, int full) {
 /* before row 0 (again for a second pass): the coefficients at t0, in full, also as the
  * entries of PDH and PD1 that are fixed along the tables */
 static inline void vtraj_begin(vtraj_t *P, double t0, vd *PD, vd *PDH, vd *PD1) {
+    P->look_k = -VLOOK - 1;
     if (!P->prof) return;
     P->seg = 0;
     for (int i = 0; i < HSSV_W; ++i) if (P->mem) P->path[i].seg_t = P->path[i].seg_d = 0;
@@ -193,38 +208,43 @@ static inline void vtraj_begin(vtraj_t *P, double t0, vd *PD, vd *PDH, vd *PD1) 
     for (int j = 0; j < HSSV_NPD; ++j) PDH[j] = PD1[j] = PD[j];
 }
 
-/* The delayed depth of every lane at its delayed time TQ: hssv_hist_at lane by lane, its
+/* The delayed depth of every lane at its delayed time: hssv_hist_at lane by lane, its
  * arithmetic on vectors (the same operations on the same values, so the same bits), the ring
- * entries gathered lane by lane (the lanes share t0 and dt). */
-static inline vd vhist_at(const vtraj_t *P, vd TQ) {
+ * entries gathered lane by lane (the lanes share t0 and dt). What depends on the delayed time
+ * only (before t0 or not, the interval j, the Hermite weights, h00 and h10 h ...; the value
+ * before t0) is computed VLOOK steps ahead (vlook_fill: the delayed times do not depend on
+ * the state), so that a step only gathers and combines. */
+static inline void vlook_fill_one(const vtraj_t *P, vd TQ, vlook_t *Q) {
     const vd T0 = vb(P->H[0].t0), DTV = vb(P->H[0].dt), HV = DTV;
     const vl pre = TQ <= T0;   /* before t0: steady flight on the initial state */
     const vd U = (TQ - T0) / DTV;
-    vd J, ZA, ZDA, ZB, ZDB;
+    vd J;
     for (int i = 0; i < HSSV_W; ++i) {
-        const hist_t *H = &P->H[i];
-        if (pre[i]) { J[i] = ZA[i] = ZDA[i] = ZB[i] = ZDB[i] = 0.0; continue; }
-        const long j = (long)floor(U[i]);
-        const long a = hssv_hist_slot(H, j), b = a + 1 == H->cap ? 0 : a + 1;
-        J[i] = (double)j;
-        ZA[i] = H->z[a]; ZDA[i] = H->zd[a]; ZB[i] = H->z[b]; ZDB[i] = H->zd[b];
+        Q->j[i] = pre[i] ? 0 : (long)floor(U[i]);
+        J[i] = pre[i] ? 0.0 : (double)Q->j[i];
     }
     const vd S = U - J, S2 = S * S, S3 = S2 * S;
     const vd H00 = vb(2.0) * S3 - vb(3.0) * S2 + vb(1.0), H10 = S3 - vb(2.0) * S2 + S;
     const vd H01 = vb(-2.0) * S3 + vb(3.0) * S2, H11 = S3 - S2;
-    const vd HERM = H00 * ZA + H10 * HV * ZDA + H01 * ZB + H11 * HV * ZDB;
-    return vselm(pre, P->Z0 + (TQ - T0) * P->ZDT0, HERM);
+    Q->pre = pre;
+    Q->W0 = H00;
+    Q->W1 = H10 * HV;
+    Q->W2 = H01;
+    Q->W3 = H11 * HV;
+    Q->PREV = P->Z0 + (TQ - T0) * P->ZDT0;
 }
 
-/* store step k's state of every lane (V_k its speed at t_k), then the delayed depths at the
- * lanes' delayed times of the step's three stages (hssv_hist_delayed, hssv_hist_delayed_at) */
-static inline void vhist_delayed(vtraj_t *P, long k, const vd *X, vd VK, vd TQ0, vd TQH,
-                                 vd TQ1, vd *ZD0, vd *ZDH, vd *ZD1) {
-    const vd ZK = X[0], ZDK = X[1] - VK * X[3];
-    for (int i = 0; i < HSSV_W; ++i) hssv_hist_store(&P->H[i], k, ZK[i], ZDK[i]);
-    *ZD0 = vhist_at(P, TQ0);
-    *ZDH = vhist_at(P, TQH);
-    *ZD1 = vhist_at(P, TQ1);
+/* h00 z_a + h10 h z'_a + h01 z_b + h11 h z'_b, or the value before t0 */
+static inline vd vlook_at(const vtraj_t *P, const vlook_t *Q) {
+    vd ZA, ZDA, ZB, ZDB;
+    for (int i = 0; i < HSSV_W; ++i) {
+        const hist_t *H = &P->H[i];
+        if (Q->pre[i]) { ZA[i] = ZDA[i] = ZB[i] = ZDB[i] = 0.0; continue; }
+        const long a = hssv_hist_slot(H, Q->j[i]), b = a + 1 == H->cap ? 0 : a + 1;
+        ZA[i] = H->z[a]; ZDA[i] = H->zd[a]; ZB[i] = H->z[b]; ZDB[i] = H->zd[b];
+    }
+    const vd HERM = Q->W0 * ZA + Q->W1 * ZDA + Q->W2 * ZB + Q->W3 * ZDB;
+    return vselm(Q->pre, Q->PREV, HERM);
 }
 
 /* lane values of a path's per-knot arrays at knot (or segment) i */
@@ -288,7 +308,7 @@ static inline __attribute__((always_inline)) vd vpath_delayed(vtraj_t *P, vseg_t
             same &= seg[l] == seg[0];
         }
         if (!same) {
-            vd TQ;
+            vd TQ = DQ;   /* (every lane set below) */
             for (int l = 0; l < HSSV_W; ++l)
                 TQ[l] = hssv_path_time_at(&P->path[l], DQ[l], seg[l]);
             return TQ;
@@ -300,6 +320,35 @@ static inline __attribute__((always_inline)) vd vpath_delayed(vtraj_t *P, vseg_t
     }
     const vd A = GD->V, C = DQ - GD->CUM;
     return vb(kt[j]) + vb(2.0) * C / (A + vsqrt(A * A + vb(2.0) * GD->SLOPE * C));
+}
+
+/* the delayed-time data of steps k .. k + VLOOK - 1 (the three stage times of each: those of
+ * hssv_delayed_times along a profile, of hssv_hist_delayed at constant speed) */
+static void vlook_fill(vtraj_t *P, long k0, double t0, double dt) {
+    for (int s = 0; s < VLOOK; ++s) {
+        const long k = k0 + s;
+        const double t = t0 + (double)k * dt;
+        vd TQ0, TQH, TQ1;
+        if (P->prof) {   /* t_q a body length behind, along each lane's own table */
+            TQ0 = vpath_delayed(P, &P->GT, &P->GD, t);
+            TQH = vpath_delayed(P, &P->GT, &P->GD, t + 0.5 * dt);
+            TQ1 = vpath_delayed(P, &P->GT, &P->GD, t0 + (double)(k + 1) * dt);
+        } else {
+            TQ0 = vb(t) - P->TAU;
+            TQH = vb(t + 0.5 * dt) - P->TAU;
+            TQ1 = vb(t + dt) - P->TAU;
+        }
+        /* the step's first delayed times are often its predecessor's last (along a profile
+         * always: both t0 + k dt): the same depths, since the ring entries they read are
+         * not overwritten in between (the ring is longer than the delay by 4 steps) */
+        vlook_t *Q = P->look[s];
+        Q[0].same = s > 0 && vall((vl)TQ0 == (vl)P->look_tq2);
+        if (!Q[0].same) vlook_fill_one(P, TQ0, &Q[0]);
+        vlook_fill_one(P, TQH, &Q[1]);
+        vlook_fill_one(P, TQ1, &Q[2]);
+        P->look_tq2 = TQ1;
+    }
+    P->look_k = k0;
 }
 
 /* one step of the block: the constant-coefficient step, or along the profile with PD (the
@@ -317,19 +366,16 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
         if (P->prof) vprof_by_mode[P->mode](X, T, DT, PD, PDH, PD1, XN, SIG, cache);
         else fn(X, T, DT, PD, XN, SIG, cache);
     } else {
-        vd ZD0, ZDH, ZD1, VK, TQ0, TQH, TQ1;
-        if (P->prof) {   /* t_q a body length behind, along each lane's own table */
-            TQ0 = vpath_delayed(P, &P->GT, &P->GD, t);   /* hssv_delayed_times' times */
-            TQH = vpath_delayed(P, &P->GT, &P->GD, t + 0.5 * dt);
-            TQ1 = vpath_delayed(P, &P->GT, &P->GD, t0 + (double)(k + 1) * dt);
-            VK = PD[HSSV_PD_V];   /* z'_k with the speed of pd0 */
-        } else {   /* hssv_hist_delayed's times */
-            for (int i = 0; i < HSSV_W; ++i) { VK[i] = P->V[i]; }
-            TQ0 = vb(t) - P->TAU;
-            TQH = vb(t + 0.5 * dt) - P->TAU;
-            TQ1 = vb(t + dt) - P->TAU;
-        }
-        vhist_delayed(P, k, X, VK, TQ0, TQH, TQ1, &ZD0, &ZDH, &ZD1);
+        /* store step k's state of every lane (V_k its speed at t_k: along a profile pd0's),
+         * then the delayed depths at the step's three stage times */
+        const vd VK = P->prof ? PD[HSSV_PD_V] : P->VV;
+        const vd ZK = X[0], ZDK = X[1] - VK * X[3];
+        for (int i = 0; i < HSSV_W; ++i) hssv_hist_store(&P->H[i], k, ZK[i], ZDK[i]);
+        if (!(k >= P->look_k && k < P->look_k + VLOOK)) vlook_fill(P, k, t0, dt);
+        const vlook_t *Q = P->look[k - P->look_k];
+        const vd ZD0 = Q[0].same ? P->zd2 : vlook_at(P, &Q[0]);
+        const vd ZDH = vlook_at(P, &Q[1]), ZD1 = vlook_at(P, &Q[2]);
+        P->zd2 = ZD1;
         if (P->prof)
             vprofmem_by_mode[P->mode](X, T, DT, PD, PDH, PD1, ZD0, ZDH, ZD1, XN, SIG, cache);
         else
@@ -487,6 +533,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
     int hist_ok = 1;
     for (int i = 0; i < HSSV_W; ++i) { P.H[i].z = P.H[i].zd = 0; P.path[i].cum = 0; }
     P.GT.i = P.GD.i = -2;   /* no segment cached */
+    P.look_k = -VLOOK - 1;
     if (P.prof && vtraj_coef_init(&P)) return 2;
     if (prof.memory) {   /* as hssv_traj_init, lane by lane */
         for (int i = 0; i < HSSV_W; ++i) {
@@ -511,7 +558,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
             P.Z0[i] = P.H[i].z0;
             P.ZDT0[i] = P.H[i].zd0;
         }
-        for (int i = 0; i < HSSV_W; ++i) { P.TAU[i] = P.tau[i]; P.LV[i] = P.L[i]; }
+        for (int i = 0; i < HSSV_W; ++i) { P.TAU[i] = P.tau[i]; P.LV[i] = P.L[i]; P.VV[i] = P.V[i]; }
     }
     if (!hist_ok) {  /* no memory for the history: every metric NaN, which Python refuses */
         vtraj_free(&P);

@@ -38,7 +38,7 @@ static inline vd vsign(vd a) {
     return vselm(a < vb(0.0), vb(-1.0), vselm(a > vb(0.0), vb(1.0), a));
 }
 static inline vd vsqrt(vd a) {
-    vd r;
+    vd r = a;   /* (every lane is set below; initialised for gcc's maybe-uninitialized) */
     for (int i = 0; i < HSSV_W; ++i) r[i] = __builtin_sqrt(a[i]);
     return r;
 }
