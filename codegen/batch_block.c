@@ -323,7 +323,7 @@ static inline __attribute__((always_inline)) vd vpath_delayed(vtraj_t *P, vseg_t
 }
 
 /* the delayed-time data of steps k .. k + VLOOK - 1 (the three stage times of each: those of
- * hssv_delayed_times along a profile, of hssv_hist_delayed at constant speed) */
+ * hssv_traj_step: a body length behind along a profile, t - L/V at constant speed) */
 static void vlook_fill(vtraj_t *P, long k0, double t0, double dt) {
     for (int s = 0; s < VLOOK; ++s) {
         const long k = k0 + s;

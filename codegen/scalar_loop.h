@@ -231,22 +231,6 @@ static inline double hssv_path_delayed_time(hssv_path_t *P, double t, double L) 
     return hssv_path_time_at(P, Dq, hssv_path_seg_d(P, Dq));
 }
 
-/* store step k's state (V_k the speed at t_k), then the depths at the given delayed times */
-static inline void hssv_hist_delayed_at(hist_t *H, long k, const double *x, double V_k,
-                                        const double *tq, double *zq) {
-    hssv_hist_store(H, k, x[0], x[1] - V_k * x[3]);
-    for (int i = 0; i < 3; ++i) zq[i] = hssv_hist_at(H, tq[i]);
-}
-
-/* store step k's state, then the delayed depths at the step's three stage times */
-static inline void hssv_hist_delayed(hist_t *H, long k, const double *x, double V, double t,
-                                     double dt, double tau, double *zq) {
-    hssv_hist_store(H, k, x[0], x[1] - V * x[3]);
-    zq[0] = hssv_hist_at(H, t - tau);
-    zq[1] = hssv_hist_at(H, (t + 0.5 * dt) - tau);
-    zq[2] = hssv_hist_at(H, (t + dt) - tau);
-}
-
 /* The jump times of the right-hand side (the reference step, the disturbance pulse's two
  * edges) into te (room for 3); returns their number. */
 static inline int hssv_jump_times(const double *p, double *te) {
@@ -332,16 +316,6 @@ static inline double hssv_table_speeds(int nk, const double *kp, double *vmin, d
         if (v > *vmax) *vmax = v;
     }
     return kp[HSSV_P_L];
-}
-
-/* The delayed times of the step k's three stage times t_k, t_k + dt/2, t_{k+1} (t_k = t0 +
- * k dt): when the cavitator was a body length L behind (hssv_path_delayed_time). */
-static inline void hssv_delayed_times(hssv_path_t *P, double t0, long k, double dt, double L,
-                                      double *tq) {
-    const double t = t0 + (double)k * dt;
-    tq[0] = hssv_path_delayed_time(P, t, L);
-    tq[1] = hssv_path_delayed_time(P, t + 0.5 * dt, L);
-    tq[2] = hssv_path_delayed_time(P, t0 + (double)(k + 1) * dt, L);
 }
 
 /* ---- the coefficients along a profile (docs/envelope.md §1) ------------------------------
@@ -612,6 +586,8 @@ typedef struct {
     hist_t H;
     hssv_path_t path;
     double V, tau, L;                   /* the memory at constant speed; L along a profile */
+    long zq_k;                          /* the last step's last delayed time and depth */
+    double tq2, zq2;
     hssv_work_t wk;
     hssv_loc_t B;
 } hssv_traj_t;
@@ -675,6 +651,7 @@ static inline int hssv_traj_begin(hssv_traj_t *T, const double *x0) {
         T->path.seg_t = T->path.seg_d = 0;
         if (hssv_coef_full(&T->C, T->t0, T->pd0)) return 1;
     }
+    T->zq_k = -2;
     if (T->loc) return hssv_loc_begin(&T->B, x0, T->t0, T->dt);
     return 0;
 }
@@ -695,13 +672,30 @@ static inline int hssv_traj_step(hssv_traj_t *T, const double *x, long k, long n
         n = 6;
     }
     if (T->mem) {
-        if (T->prof) {   /* t_q a body length behind; z'_k with the speed of pd0 */
-            double tq[3];
-            hssv_delayed_times(&T->path, t0, k, dt, T->L, tq);
-            hssv_hist_delayed_at(&T->H, k, x, T->pd0[HSSV_PD_V], tq, zq);
+        /* store step k's state (z'_k with the speed at t_k), then the delayed depths at the
+         * step's three stage times: a body length behind along a profile (hssv_path_delayed_time),
+         * t - L/V at constant speed. The first are often the previous step's last (along a
+         * profile always: both from t0 + k dt), and so are their depths: the ring entries
+         * they read are not overwritten in between (it is longer than the delay by 4 steps). */
+        double tq[3];
+        if (T->prof) {
+            hssv_hist_store(&T->H, k, x[0], x[1] - T->pd0[HSSV_PD_V] * x[3]);
+            const int reuse = T->zq_k == k - 1;
+            if (!reuse) tq[0] = hssv_path_delayed_time(&T->path, t, T->L);
+            tq[1] = hssv_path_delayed_time(&T->path, t + 0.5 * dt, T->L);
+            tq[2] = hssv_path_delayed_time(&T->path, t0 + (double)(k + 1) * dt, T->L);
+            zq[0] = reuse ? T->zq2 : hssv_hist_at(&T->H, tq[0]);
         } else {
-            hssv_hist_delayed(&T->H, k, x, T->V, t, dt, T->tau, zq);
+            hssv_hist_store(&T->H, k, x[0], x[1] - T->V * x[3]);
+            tq[0] = t - T->tau;
+            tq[1] = (t + 0.5 * dt) - T->tau;
+            tq[2] = (t + dt) - T->tau;
+            const int reuse = T->zq_k == k - 1 && !memcmp(&tq[0], &T->tq2, sizeof(double));
+            zq[0] = reuse ? T->zq2 : hssv_hist_at(&T->H, tq[0]);
         }
+        zq[1] = hssv_hist_at(&T->H, tq[1]);
+        zq[2] = hssv_hist_at(&T->H, tq[2]);
+        T->zq_k = k; T->tq2 = tq[2]; T->zq2 = zq[2];
         W->arg[n] = &zq[0]; W->arg[n + 1] = &zq[1]; W->arg[n + 2] = &zq[2];
     }
     W->res[0] = xn; W->res[1] = sig;
