@@ -15,9 +15,8 @@ batch's other loops, round-robin in the same rounds as a plain scalar and SIMD r
 speed profile (V from each run's value to 1.2 times it over the 2 s), the cavity memory at
 constant speed and along that profile, and the switch-located steps (the runs cross nothing
 but the planing check each step, so this is the located loop's overhead; and again started in
-planing contact, w0 = 2.2 m/s, where steps are split), which is also timed as one single-run
-call a run from Python (``simulate(locate_switches=True)``,
-the alternative to one batch call). --envelope-only skips the sweep, Dask and Python rows.
+planing contact, w0 = 2.2 m/s, where steps are split); and each of these loops as one
+single-run call a run from Python (``simulate(...)``, the alternative to one batch call). --envelope-only skips the sweep, Dask and Python rows.
 
 This machine is shared: the load average and a clock calibration (dependent integer adds, one
 a cycle, on thread CPU time) are printed with the table. Only ratios within one run mean much.
@@ -223,13 +222,24 @@ def envelope(batch, base, V, X, n: int, add) -> None:
             params, Xc, engine=e, locate_switches=True, **kw)
     model = hc.load_compiled()
     n_single = min(n, 32)
-    cases["located, single runs from Python"] = lambda: [
-        model.simulate(p, x0=x, t_final=2.0, record_every=N_STEPS, locate_switches=True)
-        for p, x in zip(params[:n_single], Xn[:n_single])]
-    cases["profile + memory, single runs from Python"] = lambda: [
-        model.simulate(t.params[0], x0=x, t_final=2.0, record_every=N_STEPS, profile=t,
-                       cavity_memory=True)
-        for t, x in zip(tables[:n_single], Xn[:n_single])]
+    # the single runs of each loop, one simulate() call a run (the same C loop as the scalar
+    # batch, with the rows recorded instead of the metrics accumulated)
+    single = {
+        "plain": lambda p, t, x: model.simulate(p, x0=x, t_final=2.0, record_every=N_STEPS),
+        "profile": lambda p, t, x: model.simulate(t.params[0], x0=x, t_final=2.0,
+                                                  record_every=N_STEPS, profile=t),
+        "memory": lambda p, t, x: model.simulate(p, x0=x, t_final=2.0, record_every=N_STEPS,
+                                                 cavity_memory=True),
+        "profile + memory": lambda p, t, x: model.simulate(
+            t.params[0], x0=x, t_final=2.0, record_every=N_STEPS, profile=t,
+            cavity_memory=True),
+        "located": lambda p, t, x: model.simulate(p, x0=x, t_final=2.0, record_every=N_STEPS,
+                                                  locate_switches=True),
+    }
+    for loop, run in single.items():
+        cases[f"{loop}, single runs from Python"] = lambda run=run: [
+            run(p, t, x) for p, t, x in zip(params[:n_single], tables[:n_single],
+                                            Xn[:n_single])]
     # process CPU time as well as wall time: on this shared host other processes take the
     # cores, which the wall time sees and the CPU time of these 1-thread calls much less
     walls, cpus = {k: [] for k in cases}, {k: [] for k in cases}
@@ -252,7 +262,9 @@ def envelope(batch, base, V, X, n: int, add) -> None:
                      f"{speedup([x * scale for x in c], cpus[f'scalar: {loop}'])} that of "
                      f"the scalar batch" + (
                          f", {speedup([x * scale for x in c], cpus[f'simd: {loop}'])} that "
-                         f"of the SIMD batch" if f"simd: {loop}" in cpus else ""))
+                         f"of the SIMD batch" if f"simd: {loop}" in cpus else "") + (
+                f"; CPU {speedup(c, cpus['plain, single runs from Python'])} that of the "
+                f"plain single runs" if loop != "plain" else ""))
             continue
         e, loop = name.split(": ")
         note = f"CPU {cpu_ns:.1f} ns"
