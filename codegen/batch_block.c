@@ -399,27 +399,55 @@ static void vtraj_free(vtraj_t *P) {
  * secant iteration and its repeated full step with the scalar step of its servo mode, the
  * same calls with the same arguments as the single run (the vector step is bitwise the scalar
  * one). Lanes that cross nothing cost the plain vector step and their switch tests. */
-#define VLOC_MAX_SW HSSV_LOC_MAX_SW
+#define VLOC_MAX_SW 5
+
+typedef struct {
+    const casadi_real *arg[HSSV_SZ_ARG];
+    casadi_real *res[HSSV_SZ_RES];
+    casadi_int iw[HSSV_SZ_IW];
+    casadi_real w[HSSV_SZ_W];
+} swork_t;
 
 typedef struct {
     int n_lanes;
-    hssv_loc_t lane[HSSV_W];     /* each lane's scalar located stepper (scalar_loop.h): its
-                                  * step (servo mode), parameters and jump times */
+    const double *p, *pd;        /* lane-major raw and derived parameters of the block */
+    hssv_step_fn fn[HSSV_W];     /* each lane's scalar step (its servo mode) */
+    double te[HSSV_W][3];        /* each lane's jump times */
+    int nte[HSSV_W];
     vd SIG[HSSV_NS];             /* the signals of the current row */
     vd XN[HSSV_NX];              /* the unsplit candidates for x_{k+1} */
     vd XNN[HSSV_NX], SIG1[HSSV_NS];
-    hssv_work_t wk;
+    swork_t wk;
 } vloc_t;
+
+static inline int sstep(vloc_t *L, int i, const double *x, double t, double h, double *xn,
+                        double *sig) {
+    swork_t *W = &L->wk;
+    W->arg[0] = x; W->arg[1] = &t; W->arg[2] = &h; W->arg[3] = L->pd + (long)i * HSSV_NPD;
+    W->res[0] = xn; W->res[1] = sig;
+    return L->fn[i](W->arg, W->res, W->iw, W->w, 0);
+}
+
+static inline int vloc_switches(const vloc_t *L, int i, const double *x, const double *sig,
+                                double *s) {
+    return hssv_switches(x, sig, L->p + (long)i * HSSV_NP, L->pd + (long)i * HSSV_NPD, s);
+}
+
+static int vloc_split(vloc_t *L, int i, const double *x, double t, double tau, double tn,
+                      double *xn) {
+    double xm[HSSV_NX], sg[HSSV_NS];
+    if (sstep(L, i, x, t, tau - t, xm, sg)) return 1;
+    return sstep(L, i, xm, tau, tn - tau, xn, sg);
+}
 
 static void vloc_init(vloc_t *L, int n_lanes, const double *p, const double *pd) {
     L->n_lanes = n_lanes;
+    L->p = p;
+    L->pd = pd;
     for (int i = 0; i < n_lanes; ++i) {
-        hssv_loc_t *S = &L->lane[i];
-        S->wk = &L->wk;
-        S->p = p + (long)i * HSSV_NP;
-        S->pd = pd + (long)i * HSSV_NPD;
-        S->fn = hssv_step_for(S->p);
-        S->nte = hssv_jump_times(S->p, S->te);
+        const double *q = p + (long)i * HSSV_NP;
+        L->fn[i] = hssv_step_for(q);
+        L->nte[i] = hssv_jump_times(q, L->te[i]);
     }
 }
 
@@ -444,17 +472,15 @@ static int vloc_row(vloc_t *L, vstep_fn fn, const vd *X, long k, double t0, doub
         double tb = tn;
         tau[i] = tn;
         if (!live[i]) continue;
-        for (int e = 0; e < L->lane[i].nte; ++e)
-            hssv_jump_pieces(L->lane[i].te[e], t, dt, tn, &tau[i], &tb);
+        for (int e = 0; e < L->nte[i]; ++e)
+            hssv_jump_pieces(L->te[i][e], t, dt, tn, &tau[i], &tb);
         if (tau[i] < tn) {
             double x[HSSV_NX], xn[HSSV_NX], xb[HSSV_NX], sg[HSSV_NS];
             for (int j = 0; j < HSSV_NX; ++j) x[j] = X[j][i];
-            hssv_loc_t *S = &L->lane[i];
             if (tb < tn) {
-                if (hssv_loc_split(S, x, t, tau[i], tb, xb) ||
-                    hssv_loc_step(S, xb, tb, tn - tb, xn, sg))
+                if (vloc_split(L, i, x, t, tau[i], tb, xb) || sstep(L, i, xb, tb, tn - tb, xn, sg))
                     return 1;
-            } else if (hssv_loc_split(S, x, t, tau[i], tn, xn)) {
+            } else if (vloc_split(L, i, x, t, tau[i], tn, xn)) {
                 return 1;
             }
             for (int j = 0; j < HSSV_NX; ++j) L->XN[j][i] = xn[j];
@@ -470,18 +496,17 @@ static int vloc_row(vloc_t *L, vstep_fn fn, const vd *X, long k, double t0, doub
         double s0[VLOC_MAX_SW], s1[VLOC_MAX_SW], sm[VLOC_MAX_SW];
         for (int j = 0; j < HSSV_NX; ++j) { x[j] = X[j][i]; xn[j] = L->XN[j][i]; }
         for (int j = 0; j < HSSV_NS; ++j) { sig[j] = L->SIG[j][i]; sig1[j] = L->SIG1[j][i]; }
-        hssv_loc_t *S = &L->lane[i];
-        int n = hssv_switches(x, sig, S->p, S->pd, s0), state_ev;
-        hssv_switches(xn, sig1, S->p, S->pd, s1);
+        int n = vloc_switches(L, i, x, sig, s0), state_ev;
+        vloc_switches(L, i, xn, sig1, s1);
         double best = hssv_first_crossing(s0, s1, n, t, dt, tn, &state_ev);
         if (state_ev >= 0 && best > t && best < tn) {
             double xm[HSSV_NX], xm2[HSSV_NX], sgm[HSSV_NS], xnn[HSSV_NX];
-            if (hssv_loc_step(S, x, t, best - t, xm, sgm)) return 1;
-            if (hssv_loc_step(S, xm, best, dt, xm2, sgm)) return 1;
-            hssv_switches(xm, sgm, S->p, S->pd, sm);
+            if (sstep(L, i, x, t, best - t, xm, sgm)) return 1;
+            if (sstep(L, i, xm, best, dt, xm2, sgm)) return 1;
+            vloc_switches(L, i, xm, sgm, sm);
             best = hssv_secant_crossing(s0, sm, s1, state_ev, t, best, tn);
-            if (hssv_loc_split(S, x, t, best, tn, xn)) return 1;
-            if (hssv_loc_step(S, xn, tn, dt, xnn, sig1)) return 1;
+            if (vloc_split(L, i, x, t, best, tn, xn)) return 1;
+            if (sstep(L, i, xn, tn, dt, xnn, sig1)) return 1;
             for (int j = 0; j < HSSV_NX; ++j) { L->XN[j][i] = xn[j]; L->XNN[j][i] = xnn[j]; }
             for (int j = 0; j < HSSV_NS; ++j) L->SIG1[j][i] = sig1[j];
         }
