@@ -94,8 +94,7 @@ typedef struct {
     int mode;                      /* the steps' servo mode (0: general) */
     /* the profile */
     int seg, seg_ab, split, nvar, var[HSSV_NP];
-    int ncomp, ncopy, nchg;        /* the split's layout (hssv_split_layout) */
-    const int *comp;
+    int ncopy, nchg;               /* the moving copied entries (hssv_split_copies) */
     int copy_pd[HSSV_NPD], copy_p[HSSV_NPD];
     int chg[HSSV_NPD];             /* the pd entries that change along the table */
     vd PV[HSSV_NP], AUX[HSSV_SPLIT_MAX_NAUX];
@@ -137,9 +136,9 @@ static int vtraj_coef_init(vtraj_t *P) {
     if (P->split == HSSV_SPLIT_NONE) {
         for (int j = 0; j < HSSV_NPD; ++j) P->chg[P->nchg++] = j;
     } else {
-        hssv_split_layout(P->split, moving, &P->ncomp, &P->comp, &P->ncopy, P->copy_pd,
-                          P->copy_p);
-        for (int i = 0; i < P->ncomp; ++i) P->chg[P->nchg++] = P->comp[i];
+        const hssv_split_t *S = &hssv_splits[P->split];
+        P->ncopy = hssv_split_copies(P->split, moving, P->copy_pd, P->copy_p);
+        for (int i = 0; i < S->ncomp; ++i) P->chg[P->nchg++] = S->comp[i];
         for (int i = 0; i < P->ncopy; ++i) P->chg[P->nchg++] = P->copy_pd[i];
     }
     for (int i = 0; i < HSSV_W; ++i) {
@@ -147,12 +146,9 @@ static int vtraj_coef_init(vtraj_t *P) {
         double aux[HSSV_SPLIT_MAX_NAUX];
         for (int j = 0; j < HSSV_NP; ++j) P->PV[j][i] = kp[j];
         if (P->split == HSSV_SPLIT_NONE) continue;
-        if (hssv_call(P->split == HSSV_SPLIT_SPEED ? hssv_derive_pre_speed : hssv_derive_pre_flow,
-                      kp, 0, aux))
-            return 1;
-        const int naux = P->split == HSSV_SPLIT_SPEED ? HSSV_SPLIT_SPEED_NAUX
-                                                      : HSSV_SPLIT_FLOW_NAUX;
-        for (int j = 0; j < naux; ++j) P->AUX[j][i] = aux[j];
+        static const hssv_gen_fn pre[HSSV_N_SPLITS] = HSSV_SPLIT_PRE_FNS;
+        if (hssv_call(pre[P->split], kp, 0, aux)) return 1;
+        for (int j = 0; j < hssv_splits[P->split].naux; ++j) P->AUX[j][i] = aux[j];
     }
     return 0;
 }
@@ -192,8 +188,8 @@ static inline void vtraj_coef_at(vtraj_t *P, double t, vd *PD, int full) {
         hssv_derive_v(P->PV, PD);
         return;
     }
-    if (P->split == HSSV_SPLIT_SPEED) hssv_derive_at_speed_v(P->PV, P->AUX, PD);
-    else hssv_derive_at_flow_v(P->PV, P->AUX, PD);
+    static void (*const at[HSSV_N_SPLITS])(const vd *, const vd *, vd *) = HSSV_SPLIT_AT_V_FNS;
+    at[P->split](P->PV, P->AUX, PD);
     for (int i = 0; i < P->ncopy; ++i) PD[P->copy_pd[i]] = P->PV[P->copy_p[i]];
 }
 

@@ -321,12 +321,24 @@ static inline double hssv_table_speeds(int nk, const double *kp, double *vmin, d
 /* ---- the coefficients along a profile (docs/envelope.md §1) ------------------------------
  * pd(t) = hssv_derive(p(t)), p(t) the table interpolated as hssv_profile_p does. Only the
  * entries that move along the table (some knot's differs bitwise from the first knot's) are
- * interpolated: the others are the first knot's, bitwise what hssv_profile_p copies. When none
- * of the vehicle's constants move (a speed profile, with or without its schedule: K, b, trim),
- * the derivation is split (codegen/generate.py, DERIVE_SPLITS): what depends on the fixed
- * entries only (the mass matrix's inverse, the cavity's powers and roots) once a run, the rest
- * at every stage time, with the same operations on the same values as hssv_derive. */
-enum { HSSV_SPLIT_NONE = 0, HSSV_SPLIT_SPEED = 1, HSSV_SPLIT_FLOW = 2 };
+ * interpolated: the others are the first knot's, bitwise what hssv_profile_p copies. When the
+ * entries a split holds fixed do not move (a speed profile, with or without its schedule: K,
+ * b, trim; or with sigma), the derivation is split (codegen/generate.py, DERIVE_SPLITS): what
+ * depends on the fixed entries only (the mass matrix's inverse, the cavity's powers and
+ * roots, the LADRC's gains) once a run, the rest at every stage time, with the same operations
+ * on the same values as hssv_derive. */
+/* The splits (codegen/generate.py writes them, in the order they are tried): the entries each
+ * holds fixed; its aux size; the pd entries its at-function computes (comp); the pd entries
+ * that are a raw entry copied (pass_pd from pass_p). Every other entry of pd is fixed along a
+ * table the split serves (kept from the full derivation at t0). */
+typedef struct {
+    int nfixed, fixed[HSSV_NP];
+    int naux, ncomp, comp[HSSV_NPD];
+    int npass, pass_pd[HSSV_NPD], pass_p[HSSV_NPD];
+} hssv_split_t;
+
+static const hssv_split_t hssv_splits[HSSV_N_SPLITS] = HSSV_SPLITS;
+enum { HSSV_SPLIT_NONE = -1 };
 
 /* moving[j] |= 1 if entry j of the table (nk rows of NP) differs bitwise from its first row */
 static inline void hssv_table_moving(int nk, const double *kp, unsigned char *moving) {
@@ -335,15 +347,24 @@ static inline void hssv_table_moving(int nk, const double *kp, unsigned char *mo
             if (memcmp(&kp[(long)i * HSSV_NP + j], &kp[j], sizeof(double))) moving[j] = 1;
 }
 
-/* the split whose fixed entries do not move, or HSSV_SPLIT_NONE */
+/* the first split whose fixed entries do not move, or HSSV_SPLIT_NONE */
 static inline int hssv_split_for(const unsigned char *moving) {
-    static const int speed[] = HSSV_SPLIT_SPEED_FIXED, flow[] = HSSV_SPLIT_FLOW_FIXED;
-    int ok = 1;
-    for (int i = 0; i < HSSV_SPLIT_SPEED_NFIXED; ++i) ok &= !moving[speed[i]];
-    if (ok) return HSSV_SPLIT_SPEED;
-    ok = 1;
-    for (int i = 0; i < HSSV_SPLIT_FLOW_NFIXED; ++i) ok &= !moving[flow[i]];
-    return ok ? HSSV_SPLIT_FLOW : HSSV_SPLIT_NONE;
+    for (int s = 0; s < HSSV_N_SPLITS; ++s) {
+        int ok = 1;
+        for (int i = 0; i < hssv_splits[s].nfixed; ++i) ok &= !moving[hssv_splits[s].fixed[i]];
+        if (ok) return s;
+    }
+    return HSSV_SPLIT_NONE;
+}
+
+/* the copied pd entries whose raw entry moves: copy_pd[i] = p[copy_p[i]]; their number */
+static inline int hssv_split_copies(int split, const unsigned char *moving, int *copy_pd,
+                                    int *copy_p) {
+    const hssv_split_t *S = &hssv_splits[split];
+    int n = 0;
+    for (int i = 0; i < S->npass; ++i)
+        if (moving[S->pass_p[i]]) { copy_pd[n] = S->pass_pd[i]; copy_p[n] = S->pass_p[i]; ++n; }
+    return n;
 }
 
 /* call one of the generated functions with inputs in[] and outputs out[] (0 on success) */
@@ -374,35 +395,11 @@ static inline void hssv_profile_where(int nk, const double *kt, double t, int *s
     *f = (t - kt[i]) / (kt[i + 1] - kt[i]);
 }
 
-#define HSSV_SPLIT_MAX_NCOMP (HSSV_SPLIT_SPEED_NCOMP > HSSV_SPLIT_FLOW_NCOMP ? \
-                              HSSV_SPLIT_SPEED_NCOMP : HSSV_SPLIT_FLOW_NCOMP)
-static const int hssv_split_speed_comp[] = HSSV_SPLIT_SPEED_COMP;
-static const int hssv_split_flow_comp[] = HSSV_SPLIT_FLOW_COMP;
-
-/* The split's layout: the pd entries hssv_derive_at_* computes (comp), and the pd entries
- * that are a raw entry copied whose raw entry moves along the table (copy_pd from copy_p);
- * every other entry of pd is fixed along the table (kept from the full derivation at t0). */
-static inline void hssv_split_layout(int split, const unsigned char *moving, int *ncomp,
-                                     const int **comp, int *ncopy, int *copy_pd,
-                                     int *copy_p) {
-    static const int sp_pd[] = HSSV_SPLIT_SPEED_PASS_PD, sp_p[] = HSSV_SPLIT_SPEED_PASS_P;
-    static const int fl_pd[] = HSSV_SPLIT_FLOW_PASS_PD, fl_p[] = HSSV_SPLIT_FLOW_PASS_P;
-    const int speed = split == HSSV_SPLIT_SPEED;
-    const int npass = speed ? HSSV_SPLIT_SPEED_NPASS : HSSV_SPLIT_FLOW_NPASS;
-    const int *pd = speed ? sp_pd : fl_pd, *p = speed ? sp_p : fl_p;
-    *ncomp = speed ? HSSV_SPLIT_SPEED_NCOMP : HSSV_SPLIT_FLOW_NCOMP;
-    *comp = speed ? hssv_split_speed_comp : hssv_split_flow_comp;
-    *ncopy = 0;
-    for (int i = 0; i < npass; ++i)
-        if (moving[p[i]]) { copy_pd[*ncopy] = pd[i]; copy_p[*ncopy] = p[i]; ++*ncopy; }
-}
-
 typedef struct {
     int nk;
     const double *kt, *kp;
     int seg, split, nvar;
-    int ncomp, ncopy;                   /* the split's layout (hssv_split_layout) */
-    const int *comp;
+    int ncopy;                          /* the moving copied entries (hssv_split_copies) */
     int copy_pd[HSSV_NPD], copy_p[HSSV_NPD];
     int mode;                           /* hssv_mode_of the table, 0 if the mode moves */
     int var[HSSV_NP];                   /* the entries that move */
@@ -423,12 +420,10 @@ static inline int hssv_coef_init(hssv_coef_t *C, int nk, const double *kt, const
     }
     C->split = hssv_split_for(moving);
     C->mode = moving[HSSV_P_LIMITS_ON] || moving[HSSV_P_LAG_ON] ? 0 : hssv_mode_of(C->p);
-    if (C->split != HSSV_SPLIT_NONE)
-        hssv_split_layout(C->split, moving, &C->ncomp, &C->comp, &C->ncopy, C->copy_pd,
-                          C->copy_p);
-    if (C->split == HSSV_SPLIT_SPEED) return hssv_call(hssv_derive_pre_speed, C->p, 0, C->aux);
-    if (C->split == HSSV_SPLIT_FLOW) return hssv_call(hssv_derive_pre_flow, C->p, 0, C->aux);
-    return 0;
+    if (C->split == HSSV_SPLIT_NONE) return 0;
+    static const hssv_gen_fn pre[HSSV_N_SPLITS] = HSSV_SPLIT_PRE_FNS;
+    C->ncopy = hssv_split_copies(C->split, moving, C->copy_pd, C->copy_p);
+    return hssv_call(pre[C->split], C->p, 0, C->aux);
 }
 
 /* p(t) into C->p (the moving entries as hssv_profile_p computes them) */
@@ -458,12 +453,12 @@ static inline int hssv_coef_full(hssv_coef_t *C, double t, double *pd) {
  * split only the entries that change along the table are written. 0 on success. */
 static inline int hssv_coef_at(hssv_coef_t *C, double t, double *pd) {
     if (C->split == HSSV_SPLIT_NONE) return hssv_coef_full(C, t, pd);
+    static const hssv_gen_fn at[HSSV_N_SPLITS] = HSSV_SPLIT_AT_FNS;
+    const hssv_split_t *S = &hssv_splits[C->split];
     double pdc[HSSV_SPLIT_MAX_NCOMP];
     hssv_coef_p(C, t);
-    if (hssv_call(C->split == HSSV_SPLIT_SPEED ? hssv_derive_at_speed : hssv_derive_at_flow,
-                  C->p, C->aux, pdc))
-        return 1;
-    for (int i = 0; i < C->ncomp; ++i) pd[C->comp[i]] = pdc[i];
+    if (hssv_call(at[C->split], C->p, C->aux, pdc)) return 1;
+    for (int i = 0; i < S->ncomp; ++i) pd[S->comp[i]] = pdc[i];
     for (int i = 0; i < C->ncopy; ++i) pd[C->copy_pd[i]] = C->p[C->copy_p[i]];
     return 0;
 }

@@ -61,7 +61,8 @@ def _call(lib, name, inputs, n_out):
     return out
 
 
-@pytest.mark.parametrize("split,moving", [("speed", ("V",)), ("flow", ("V", "sigma"))])
+@pytest.mark.parametrize("split,moving", [("v", ("V",)), ("speed", ("V",)),
+                                          ("flow", ("V", "sigma"))])
 def test_split_derivation_is_hssv_derive_bit_for_bit(model, split, moving):
     lib = ctypes.CDLL(str(model.directory / "libhssv.so"))
     cfg = _config(model.directory)
@@ -96,22 +97,26 @@ def _single(model, table, x0):
     return r.states[-1], s
 
 
-@pytest.mark.parametrize("moves", ["speed", "speed+sigma", "mass"])
+@pytest.mark.parametrize("moves", ["speed", "speed+b", "speed+sigma", "mass"])
 def test_each_split_and_none_batch_is_single_run(model, moves):
-    """A table that moves the speed (split "speed"), the speed and sigma ("flow"), or a vehicle
-    constant too (the mass: no split, the full derivation): the batch engines are bit for bit
-    the single run."""
+    """A table that moves the speed (split "v"), the speed and the LADRC's b ("speed"), the
+    speed and sigma ("flow"), or a vehicle constant too (the mass: no split, the full
+    derivation): the batch engines are bit for bit the single run."""
     batch = load_batch()
     base = hc.Params(K=pole_placement_gain(), actuators=hc.Actuators(mode="ideal"))
+    if moves == "speed+b":
+        base = controllers.ladrc().params()
     tables, x0 = [], []
     for i, v in enumerate(np.linspace(68.0, 82.0, 6)):
         a = dataclasses.replace(base, vehicle=dataclasses.replace(base.vehicle, V=float(v)))
         veh = dict(V=1.15 * v)
-        if moves != "speed":
+        if moves in ("speed+sigma", "mass"):
             veh["sigma"] = 1.05 * base.vehicle.sigma
         if moves == "mass":
             veh["m"] = 1.02 * base.vehicle.m
         b = dataclasses.replace(a, vehicle=dataclasses.replace(a.vehicle, **veh))
+        if moves == "speed+b":
+            b = dataclasses.replace(b, ladrc=dataclasses.replace(b.ladrc, b=1.1 * b.ladrc.b))
         tables.append(KnotTable((0.0, T_FINAL / 2), (a, b)))
         x0.append((0.01 * i, 0.0, 0.0, 0.0))
     refs = [_single(model, t, x) for t, x in zip(tables, x0)]
