@@ -8,6 +8,7 @@
  * hssv_casadi/metrics.py do on the recorded trajectory; memory is independent of the horizon.
  * Compiled without -ffinite-math-only so the divergence test sees NaN and Inf.
  */
+#include <immintrin.h>
 #include <math.h>
 #include <string.h>
 
@@ -243,6 +244,16 @@ static inline vd vlook_at(const vtraj_t *P, const vlook_t *Q) {
     return vselm(Q->pre, Q->PREV, HERM);
 }
 
+/* the correctly rounded square root of every lane (the instruction, so without libm's errno
+ * path: the same value as sqrt) */
+static inline vd vsqrt_ieee(vd a) {
+#if HSSV_W == 8
+    return (vd)_mm512_sqrt_pd((__m512d)a);
+#else
+    return (vd)_mm256_sqrt_pd((__m256d)a);
+#endif
+}
+
 /* lane values of a path's per-knot arrays at knot (or segment) i */
 static inline vd vpath_cum(const vtraj_t *P, int i) {
     vd r;
@@ -315,7 +326,7 @@ static inline __attribute__((always_inline)) vd vpath_delayed(vtraj_t *P, vseg_t
         vseg_load(P, GD, j);
     }
     const vd A = GD->V, C = DQ - GD->CUM;
-    return vb(kt[j]) + vb(2.0) * C / (A + vsqrt(A * A + vb(2.0) * GD->SLOPE * C));
+    return vb(kt[j]) + vb(2.0) * C / (A + vsqrt_ieee(A * A + vb(2.0) * GD->SLOPE * C));
 }
 
 /* the delayed-time data of steps k .. k + VLOOK - 1 (the three stage times of each: those of
@@ -325,8 +336,9 @@ static void vlook_fill(vtraj_t *P, long k0, double t0, double dt) {
         const long k = k0 + s;
         const double t = t0 + (double)k * dt;
         vd TQ0, TQH, TQ1;
-        if (P->prof) {   /* t_q a body length behind, along each lane's own table */
-            TQ0 = vpath_delayed(P, &P->GT, &P->GD, t);
+        if (P->prof) {   /* t_q a body length behind, along each lane's own table; the first
+                          * is the previous step's last (both from t0 + k dt) */
+            TQ0 = s > 0 ? P->look_tq2 : vpath_delayed(P, &P->GT, &P->GD, t);
             TQH = vpath_delayed(P, &P->GT, &P->GD, t + 0.5 * dt);
             TQ1 = vpath_delayed(P, &P->GT, &P->GD, t0 + (double)(k + 1) * dt);
         } else {
