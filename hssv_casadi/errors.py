@@ -23,6 +23,25 @@ class ParameterError(HssvError, ValueError):
         super().__init__(f"{name} = {value!r} is not allowed: expected {allowed}")
 
 
+class FileFormatError(ParameterError):
+    """A file the project reads back (a run folder, a gain file, a scenario or sweep TOML, a
+    manifest) is unreadable or does not match its schema (hssv_casadi/schema.py): ``file`` and
+    ``field`` say where, ``value`` what was found (shortened in the message), ``allowed`` what
+    is allowed. A :class:`ParameterError`, so callers that catch bad input catch it too."""
+
+    def __init__(self, file: str, field: str, value: object, allowed: str) -> None:
+        self.file = str(file)
+        self.field = field
+        self.name = f"{self.file}: {field}" if field else self.file
+        self.value = value
+        self.allowed = allowed
+        shown = repr(value)
+        if len(shown) > 120:
+            shown = shown[:100] + f"... ({len(shown)} characters)"
+        message = f"{self.name} = {shown} is not allowed: expected {allowed}"
+        Exception.__init__(self, " ".join(message.split("\n")))  # one line on the CLI
+
+
 class LibraryError(HssvError, RuntimeError):
     """The compiled library is missing, stale or foreign."""
 

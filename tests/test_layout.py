@@ -22,7 +22,7 @@ PKG = ROOT / "hssv_casadi"
 #: hssv_casadi (a module or a subpackage); "hssv_casadi" itself is the public API on top.
 LAYERS: list[tuple[str, ...]] = [
     ("errors",),
-    ("layout", "files", "paper", "validation"),
+    ("layout", "files", "paper", "validation", "schema"),
     ("model",),
     ("params", "metrics", "reference_python", "profiles"),
     ("functions",),

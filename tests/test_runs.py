@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import hssv_casadi as hc
-from hssv_casadi import controllers
+from hssv_casadi import controllers, schema
 from hssv_casadi.cli import main
 from hssv_casadi.errors import ParameterError
 from hssv_casadi.gains import GainOperatingPointWarning, read_gain_file
@@ -78,6 +78,11 @@ def test_load_refuses_a_run_whose_files_disagree(tmp_path, model):
         res, model=model)))
     s = json.loads((tmp_path / "summary.json").read_text())
     s["delta_f"]["peak_deg"] *= 1.01
+    (tmp_path / "summary.json").write_text(json.dumps(s))
+    with pytest.raises(ParameterError, match="sha256.summary"):   # edited after saving
+        hc.load_run(tmp_path)
+    # with its hash recomputed, the metrics still disagree with the trajectory
+    s["sha256"]["summary"] = schema.json_sha256({k: v for k, v in s.items() if k != "sha256"})
     (tmp_path / "summary.json").write_text(json.dumps(s))
     with pytest.raises(ParameterError, match="delta_f"):
         hc.load_run(tmp_path)

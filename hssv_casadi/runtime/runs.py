@@ -29,14 +29,15 @@ from pathlib import Path
 import casadi
 import numpy as np
 
-from .. import layout
+from .. import layout, schema
 from ..errors import ParameterError
 from ..files import atomic_write_bytes, atomic_write_csv, atomic_write_json, jsonable
 from ..params import params_from_dict, params_to_dict
 from .library import load_compiled
 from .results import SimResult
 
-RUN_FORMAT = "hssv_casadi run 1"
+#: 2: summary.json records the SHA-256 of the arrays and of the rest of the summary.
+RUN_FORMAT = "hssv_casadi run 2"
 #: Default spacing of the CSV rows [s]: 1 ms (every 10th step at the default dt = 1e-4 s),
 #: three rows a servo time constant; 2 s of flight is then 2001 rows instead of 20001.
 CSV_STEP_S = 1.0e-3
@@ -157,6 +158,15 @@ def run_summary(result, *, diverged_at_s: float | None = None, extra: dict | Non
     return out
 
 
+def _arrays(result) -> dict[str, np.ndarray]:
+    """The members of trajectory.npz (and of its hash)."""
+    return {"time": np.asarray(result.time, dtype=float),
+            "states": np.asarray(result.states, dtype=float),
+            "signals": np.asarray(result.signals, dtype=float),
+            "state_names": np.array(result.state_names, dtype=str),
+            "signal_names": np.array(layout.SIGNALS, dtype=str)}
+
+
 def save_run(folder, result, summary: dict | None = None, *, controller=None, model=None,
              csv_step_s: float = CSV_STEP_S, csv_every_rows: int | None = None) -> Path:
     """Write a run folder (see the module docstring); returns the folder.
@@ -166,24 +176,37 @@ def save_run(folder, result, summary: dict | None = None, *, controller=None, mo
     provenance of ``controller`` (a name or a Controller) and ``model`` (see
     :func:`provenance`); the CSV keeps about every ``csv_step_s`` of the trajectory, or every
     ``csv_every_rows``-th recorded row when given.
+
+    summary.json records under ``sha256`` the SHA-256 of the arrays of trajectory.npz
+    (``arrays``, None when there is no trajectory) and of the rest of summary.json
+    (``summary``: metrics, provenance, extra keys), which :func:`load_run` checks.
     """
     folder = Path(folder)
     if summary is None:
         prov = provenance(result, model=model, controller=controller or "") \
             if result is not None else None
         summary = run_summary(result, provenance_info=prov)
+    summary.pop(HASH_KEY, None)
+    arrays = None
     if result is not None:
+        arrays = _arrays(result)
         buf = _stdio.BytesIO()
-        np.savez_compressed(buf, time=result.time, states=result.states, signals=result.signals,
-                            state_names=np.array(result.state_names),
-                            signal_names=np.array(layout.SIGNALS))
+        np.savez_compressed(buf, **arrays)
         atomic_write_bytes(folder / "trajectory.npz", buf.getvalue())
         every = csv_every_rows or csv_every(result.dt, result.record_every, result.time.size,
                                             csv_step_s)
         header, cols = csv_columns(result, every)
         atomic_write_csv(folder / "trajectory.csv", header, cols)
         summary.setdefault("provenance", {})["csv_every_records"] = every
-    atomic_write_json(folder / "summary.json", summary)
+    if isinstance(summary.get("provenance"), dict):
+        summary["provenance"]["format"] = RUN_FORMAT
+    # the hash of what is written (jsonable: NaN as null), so that load_run finds it again
+    written = jsonable(summary)
+    written[HASH_KEY] = {"format": RUN_FORMAT,
+                         "arrays": None if arrays is None else schema.arrays_sha256(arrays),
+                         "summary": schema.json_sha256(written)}
+    atomic_write_json(folder / "summary.json", written)
+    summary[HASH_KEY] = written[HASH_KEY]
     return folder
 
 
@@ -191,48 +214,147 @@ def _same(a, b) -> bool:
     return json.dumps(jsonable(a), sort_keys=True) == json.dumps(jsonable(b), sort_keys=True)
 
 
+#: summary.json's key of the hashes save_run records.
+HASH_KEY = "sha256"
+#: The arrays of trajectory.npz: float64 time (n,), states (n, nx), signals (n, ns), and
+#: the names as unicode text (at most 64 characters a name).
+NPZ_MEMBERS = {"time": schema.Member("f", 1), "states": schema.Member("f", 2),
+               "signals": schema.Member("f", 2), "state_names": schema.Member("U", 1, 256),
+               "signal_names": schema.Member("U", 1, 256)}
+
+_REAL = schema.Real()
+_NAMES = schema.ListOf(schema.Text(max_chars=64), 1, 64)
+#: provenance in summary.json, as :func:`provenance` writes it.
+PROVENANCE = schema.Table({
+    "format": schema.Const(RUN_FORMAT),
+    "params": schema.Table({}, other=schema.Unread(), what="a table of Params groups"),
+    "x0": schema.ListOf(_REAL, 1, 64),
+    "x0_states": _NAMES,
+    "t0_s": _REAL, "t_final_s": _REAL, "dt_s": schema.POSITIVE,
+    "record_every": schema.Integer(1),
+    "controller": schema.Table({"name": schema.Text(), "description": schema.Text(),
+                                "gain": schema.Table({}, other=schema.Unread())},
+                               required=("name", "description", "gain")),
+    "disturbance": schema.Table({k: _REAL for k in ("amplitude_m_s2", "start_s", "width_s")}),
+    "library": schema.Table({"build_id": schema.Text(),
+                             "batch_build_id": schema.OneOf((schema.Text(), schema.Null()),
+                                                            "a string or null"),
+                             "directory": schema.Text()}),
+    "versions": schema.Table({}, other=schema.Text()),
+    "csv_every_records": schema.Integer(1),
+}, required=("format", "params", "x0", "x0_states", "t0_s", "t_final_s", "dt_s",
+             "record_every"))
+_HASHES = schema.Table({"format": schema.Const(RUN_FORMAT), "arrays": schema.OneOf((schema.Text(max_chars=64), schema.Null()),
+                                               "a SHA-256 or null"),
+                        "summary": schema.Text(max_chars=64)},
+                       required=("format", "arrays", "summary"))
+#: summary.json: the metrics (checked against the trajectory), diverged_at_s, the extra
+#: keys a job adds (unread), the provenance and the hashes.
+SUMMARY = schema.Table({"provenance": PROVENANCE, HASH_KEY: _HASHES,
+                        "diverged_at_s": schema.OneOf((_REAL, schema.Null()),
+                                                      "a time [s] or null")},
+                       required=(HASH_KEY,), other=schema.Unread(), what="a JSON object")
+OLD_FORMAT = ("a run saved by this version, with the SHA-256 of its arrays and provenance "
+              "in summary.json; runs saved before it cannot be verified: re-run and re-save "
+              "them (`hssv simulate ... --out DIR`)")
+
+
+def _check_trajectory(arrays: dict, prov: dict, npz: Path) -> None:
+    """Shapes, names and values of trajectory.npz against each other and the provenance."""
+    time, states, signals = arrays["time"], arrays["states"], arrays["signals"]
+    names = tuple(str(s) for s in arrays["state_names"])
+    n = time.shape[0]
+    nx = len(names)
+    plant = layout.PLANT_STATES + layout.INPUTS
+    if names[:len(plant)] != plant or names != layout.cl_states(nx - len(plant) - 1):
+        raise schema.refuse(npz, "state_names", list(names), "the closed-loop states "
+                            f"{plant} then zhat1, zhat2, ...")
+    if tuple(str(s) for s in arrays["signal_names"]) != layout.SIGNALS:
+        raise schema.refuse(npz, "signal_names", [str(s) for s in arrays["signal_names"]],
+                            f"the signals of this version {layout.SIGNALS}")
+    if n < 1:
+        raise schema.refuse(npz, "time shape", time.shape, "at least one recorded row")
+    for key, arr, want in (("states", states, (n, nx)), ("signals", signals,
+                                                         (n, len(layout.SIGNALS)))):
+        if arr.shape != want:
+            raise schema.refuse(npz, f"{key} shape", arr.shape,
+                                f"{want}: one row a recorded time, one column a name")
+    for key, arr in (("time", time), ("states", states), ("signals", signals)):
+        if not np.all(np.isfinite(arr)):
+            row = int(np.argmin(np.isfinite(arr).reshape(n, -1).all(axis=1)))
+            raise schema.refuse(npz, f"{key}[{row}]", arr[row].tolist(),
+                                "finite numbers (a saved trajectory holds no NaN or Inf)")
+    if n > 1 and not np.all(np.diff(time) > 0):
+        row = int(np.argmin(np.diff(time) > 0)) + 1
+        raise schema.refuse(npz, f"time[{row}]", float(time[row]), "increasing times")
+    if names != tuple(prov["x0_states"]):
+        raise schema.refuse(npz, "state_names", list(names),
+                            f"the x0_states of summary.json {prov['x0_states']}")
+    if not np.array_equal(states[0], np.asarray(prov["x0"], dtype=float)):
+        raise schema.refuse(npz, "states[0]", states[0].tolist(),
+                            f"the x0 of summary.json {prov['x0']}")
+    if time[0] != prov["t0_s"]:
+        raise schema.refuse(npz, "time[0]", float(time[0]),
+                            f"the t0_s of summary.json {prov['t0_s']!r}")
+
+
 def load_run(folder) -> SavedRun:
     """Read a run folder written by :func:`save_run` (or ``hssv simulate --out``).
 
-    The trajectory is rebuilt as a SimResult with the saved Params, dt and record_every, and
-    its metrics are recomputed and compared with the saved ones: a folder whose files do not
-    agree is refused (ParameterError naming the folder and what differs).
+    summary.json is checked against its schema (:data:`SUMMARY`) and its hash, the arrays
+    of trajectory.npz are read safely (only the members of :data:`NPZ_MEMBERS`, each
+    member's dtype and shape checked before it is read, the size within the memory budget)
+    and checked against their hash and against each other; the trajectory is rebuilt as a
+    SimResult with the saved Params, dt and record_every, and its metrics are recomputed and
+    compared with the saved ones. A folder whose files do not agree is refused
+    (FileFormatError, a ParameterError, naming the file, the field and what differs).
     """
     folder = Path(folder)
     spath = folder / "summary.json"
     if not spath.is_file():
         raise ParameterError("run folder", str(folder), "a folder with summary.json (written "
                                                         "by `hssv simulate --out` or save_run)")
-    try:
-        summary = json.loads(spath.read_text())
-    except json.JSONDecodeError as exc:
-        raise ParameterError("run folder", str(spath), f"readable JSON ({exc})") from None
-    prov = summary.get("provenance")
-    if not isinstance(prov, dict) or prov.get("format") != RUN_FORMAT:
-        raise ParameterError(f"{spath}: provenance.format",
-                             None if not isinstance(prov, dict) else prov.get("format"),
-                             f"{RUN_FORMAT!r} (a run saved by this version)")
+    summary = schema.load_json(spath, "run summary (summary.json)")
+    if not isinstance(summary, dict):
+        raise schema.refuse(spath, "", summary, "a JSON object (a run's summary)")
+    hashes = summary.get(HASH_KEY)
+    fmt = hashes.get("format") if isinstance(hashes, dict) else None
+    if fmt != RUN_FORMAT:
+        raise schema.refuse(spath, f"{HASH_KEY}.format", fmt, OLD_FORMAT)
+    checked = schema.check(SUMMARY, summary, spath)
+    prov = checked.get("provenance")
+    hashes = checked[HASH_KEY]
+    rest = {k: v for k, v in summary.items() if k != HASH_KEY}
+    if schema.json_sha256(rest) != hashes["summary"]:
+        raise schema.refuse(spath, f"{HASH_KEY}.summary", hashes["summary"],
+                            "the SHA-256 of the rest of summary.json (its metrics or "
+                            "provenance were edited after the run was saved)")
     npz = folder / "trajectory.npz"
-    if not npz.is_file():
+    if hashes["arrays"] is None:
+        if npz.exists():
+            raise schema.refuse(npz, "", str(npz), "no trajectory (summary.json records "
+                                                   "none: a run that recorded nothing)")
         return SavedRun(folder, None, summary)
-    with np.load(npz, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    params = params_from_dict(prov["params"], f"{spath}: provenance.params")
-    names = tuple(str(s) for s in arrays["state_names"])
-    if tuple(str(s) for s in arrays["signal_names"]) != layout.SIGNALS:
-        raise ParameterError(f"{npz}: signal_names", list(arrays["signal_names"]),
-                             f"the signals of this version {layout.SIGNALS}")
-    if names != tuple(prov["x0_states"]) or not np.array_equal(arrays["states"][0], prov["x0"]):
-        raise ParameterError(f"{npz}: states[0]", arrays["states"][0].tolist(),
-                             f"the x0 of summary.json {prov['x0']}")
+    if not npz.is_file():
+        raise schema.refuse(npz, "", str(npz), "the trajectory.npz whose hash summary.json "
+                                               "records (missing)")
+    if "provenance" not in checked:
+        raise schema.refuse(spath, "provenance", None, "the provenance of the trajectory")
+    arrays = schema.read_npz(npz, NPZ_MEMBERS, required=tuple(NPZ_MEMBERS))
+    if schema.arrays_sha256(arrays) != hashes["arrays"]:
+        raise schema.refuse(npz, "", "arrays whose SHA-256 differs from summary.json's",
+                            "the arrays saved with the run (edited or corrupted since)")
+    _check_trajectory(arrays, prov, npz)
+    with schema.in_file(spath, "provenance.params"):
+        params = params_from_dict(prov["params"], "params")
     res = SimResult(time=arrays["time"], states=arrays["states"], signals=arrays["signals"],
-                    state_names=names, params=params, dt=float(prov["dt_s"]),
-                    record_every=int(prov["record_every"]))
+                    state_names=tuple(str(s) for s in arrays["state_names"]), params=params,
+                    dt=float(prov["dt_s"]), record_every=int(prov["record_every"]))
     metrics = res.summary
     bad = [k for k, v in metrics.items() if not _same(v, summary.get(k))]
     if bad:
-        raise ParameterError(f"{spath}: {bad[0]}", summary.get(bad[0]),
-                             f"the value its trajectory gives, {jsonable(metrics[bad[0]])!r}")
+        raise schema.refuse(spath, bad[0], summary.get(bad[0]),
+                            f"the value its trajectory gives, {jsonable(metrics[bad[0]])!r}")
     return SavedRun(folder, res, summary)
 
 
