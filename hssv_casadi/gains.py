@@ -10,15 +10,14 @@ at 60 m/s does not place the same poles at 75 m/s.
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
+import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
+from . import layout, schema
 from .params import CONVENTIONS, Params, Vehicle
 
 #: Relative difference of V or sigma below which two operating points are the same.
@@ -40,6 +39,10 @@ class GainFile:
     method: str | None = None
     poles: list | None = None
     extra: dict = field(default_factory=dict)
+    #: the law's offsets when the file has them (``hssv design --saturation`` writes the law
+    #: about the trim), else None
+    delta_ff: tuple | None = None
+    x_ref: tuple | None = None
 
     def describe(self) -> str:
         """One line for summaries: the file, the design method and the operating point."""
@@ -69,19 +72,6 @@ def operating_point(vehicle: Vehicle) -> dict:
             "convention": vehicle.convention}
 
 
-def _designed_at(data: dict, path: str) -> dict | None:
-    v = data.get("vehicle")
-    if v is None:
-        return None
-    if not isinstance(v, dict) or not {"V", "sigma", "convention"} <= set(v):
-        raise ParameterError(f"{path}: vehicle", v, "an object with V, sigma and convention "
-                                                    "(the operating point of the design)")
-    if v["convention"] not in CONVENTIONS:
-        raise ParameterError(f"{path}: vehicle.convention", v["convention"],
-                             f"one of {tuple(CONVENTIONS)}")
-    return {"V": float(v["V"]), "sigma": float(v["sigma"]), "convention": v["convention"]}
-
-
 def differences(designed_at: dict, vehicle: Vehicle) -> list[str]:
     """What differs between a gain's operating point and ``vehicle`` (empty: the same)."""
     here = operating_point(vehicle)
@@ -96,36 +86,84 @@ def differences(designed_at: dict, vehicle: Vehicle) -> list[str]:
     return out
 
 
+_NU, _NX, _NF = len(layout.INPUTS), len(layout.PLANT_STATES), len(layout.FEEDBACK_STATES)
+_K = schema.Array(((_NU, _NX), (_NU, _NF)))
+#: The keys of a gain file that are read, with their schema.
+GAIN_FIELDS = {
+    "K": _K,
+    "vehicle": schema.Table({"V": schema.POSITIVE, "sigma": schema.POSITIVE,
+                             "convention": schema.Text(tuple(CONVENTIONS))},
+                            required=("V", "sigma", "convention"),
+                            what="a table of V, sigma and convention (the operating point of "
+                                 "the design)"),
+    "method": schema.Text(max_chars=200),
+    "requested_poles": schema.OneOf((schema.Null(), schema.Array(tuple((n, 2) for n in
+                                                                      range(1, 13)))),
+                                    "a list of [re, im] pairs or null"),
+    "delta_ff": schema.Array(((_NU,),)),
+    "x_ref": schema.Array(((_NX,), (_NF,))),
+    "K_rows": schema.ListOf(schema.Text(), _NU, _NU),
+    "K_columns": schema.ListOf(schema.Text(), _NX, _NF),
+    "sign_convention": schema.Text(max_chars=200),
+    # free text for the user's own annotations (not read)
+    "note": schema.Text(), "description": schema.Text(),
+}
+#: The keys `hssv design` (and `--saturation`) write besides those: their report, not read
+#: back, accepted as they are; any other key is refused by name.
+REPORT_KEYS = (
+    "robust_K", "kappa_F", "kappa_F_unit", "kappa_2", "kappa_2_unit", "achieved_poles",
+    "pole_error_rel", "iterations", "total_iterations", "start", "n_starts", "seed",
+    "converged", "gradient_norm", "accepted", "reason", "best_baseline", "baselines", "trim",
+    "robustness", "sweep", "design", "certificate", "synthesis_certificate", "targets",
+    "simulation_check", "tradeoff")
+GAIN_OBJECT = schema.Table({**GAIN_FIELDS, **{k: schema.Unread() for k in REPORT_KEYS}},
+                           required=("K",), what="a 2x4 or 2x6 list, or an object with key K",
+                           keys=f"one of the keys {sorted(GAIN_FIELDS)} or a key of the report "
+                                f"`hssv design` writes")
+GAIN_FORM = ("JSON: a matrix M or an object {\"K\": M}, M a 2x4 (over z, w, q, theta) or "
+             "2x6 matrix")
+
+
+def parse_gain(data, source: str) -> GainFile:
+    """A :class:`GainFile` from a parsed gain document (a 2x4/2x6 list, or an object: the
+    keys of :data:`GAIN_FIELDS` checked, those of :data:`REPORT_KEYS` accepted unread, any
+    other refused by name); ``source`` names the file (or option) in a refusal."""
+    if isinstance(data, list):
+        K = schema.check(_K, data, source, "K")
+        return GainFile(K=K, path=source)
+    g = schema.check(GAIN_OBJECT, data, source)
+    K = g["K"]
+    if "K_rows" in g and tuple(g["K_rows"]) != layout.INPUTS:
+        raise schema.refuse(source, "K_rows", g["K_rows"], f"{list(layout.INPUTS)}")
+    columns = layout.PLANT_STATES if K.shape[1] == _NX else layout.FEEDBACK_STATES
+    if "K_columns" in g and tuple(g["K_columns"]) != columns:
+        raise schema.refuse(source, "K_columns", g["K_columns"],
+                            f"{list(columns)} (the columns of the {K.shape[0]}x{K.shape[1]} K)")
+    with schema.in_file(source):
+        Params(K=K, delta_ff=g.get("delta_ff", (0.0, 0.0)),
+               x_ref=g.get("x_ref", (0.0,) * _NF))      # the one check of the law's values
+    poles = g.get("requested_poles")
+    return GainFile(K=K, path=source, designed_at=g.get("vehicle"), method=g.get("method"),
+                    poles=None if poles is None else poles.tolist(),
+                    delta_ff=None if "delta_ff" not in g else tuple(g["delta_ff"].tolist()),
+                    x_ref=None if "x_ref" not in g else tuple(g["x_ref"].tolist()))
+
+
 def read_gain_file(path, vehicle: Vehicle | None = None) -> GainFile:
-    """Read a gain file; with ``vehicle``, warn if the gain was designed elsewhere.
+    """Read a gain file (the one reader of gain files: ``--gain-file``, a sweep's
+    ``gain_file``, ``hssv roa --limits``); with ``vehicle``, warn if the gain was designed
+    elsewhere.
 
     Raises
     ------
-    ParameterError
-        Unreadable file, no K, or a K that is not a finite 2x4 / 2x6 matrix.
+    FileFormatError
+        (a ParameterError) Unreadable file, not UTF-8 JSON, no K, a K that is not a finite
+        2x4 / 2x6 matrix, a key of the wrong type or an unknown key.
     """
     path = str(path)
-    try:
-        data = json.loads(Path(path).read_text())
-    except OSError as exc:
-        raise ParameterError("gain file", path, f"a readable file ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise ParameterError("gain file", path, f"a text (JSON) file ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise ParameterError("gain file", path, f"JSON ({exc})") from None
-    if isinstance(data, dict):
-        if "K" not in data:
-            raise ParameterError(f"gain file {path}", sorted(data)[:8], "an object with key K")
-        K, designed_at = data["K"], _designed_at(data, path)
-        method, poles = data.get("method"), data.get("requested_poles")
-    else:
-        K, designed_at, method, poles = data, None, None, None
-    try:
-        Params(K=K)                               # the one check of K's shape and values
-    except ParameterError as exc:
-        raise ParameterError(f"gain file {path}: K", exc.value, exc.allowed) from None
-    gf = GainFile(K=np.asarray(K, dtype=float), path=path, designed_at=designed_at,
-                  method=method, poles=poles)
+    gf = parse_gain(schema.load_json(path, "gain file (JSON)"), f"gain file {path}")
+    gf = dataclasses.replace(gf, path=path)
+    designed_at = gf.designed_at
     if vehicle is not None and designed_at is not None:
         diff = differences(designed_at, vehicle)
         if diff:

@@ -296,6 +296,8 @@ class Table(Spec):
     exclusive: tuple = ()
     other: Spec | None = None
     what: str = "a table"
+    #: how the allowed keys are named in a refusal (default: the sorted keys of ``fields``)
+    keys: str | None = None
 
     def check(self, value, file, field):
         if not isinstance(value, dict):
@@ -304,9 +306,9 @@ class Table(Spec):
         for key, v in value.items():
             spec = self.fields.get(key, self.other)
             if spec is None:
+                keys = self.keys or f"one of the keys {sorted(self.fields)}"
                 raise refuse(file, _join(field, key), v,
-                             f"one of the keys {sorted(self.fields)} of {field or 'the file'}"
-                             f" (unknown key {key!r})")
+                             f"{keys} in {field or 'the file'} (unknown key {key!r})")
             out[key] = spec.check(v, file, _join(field, key))
         for key in self.required:
             if key not in value:

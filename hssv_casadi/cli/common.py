@@ -4,17 +4,16 @@ and warnings a command prints on stderr (``hssv: note: ...``, ``hssv: warning: .
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import warnings
 
 import numpy as np
 
-from .. import layout, validation
+from ..schema import parse_json
 from ..analysis.trim import trim
 from ..errors import ParameterError
-from ..gains import read_gain_file
+from ..gains import GAIN_FORM, parse_gain, read_gain_file
 from ..params import CONVENTIONS, Params, Vehicle
 
 
@@ -35,22 +34,9 @@ def vehicle(args) -> Vehicle:
     return Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
 
 
-GAIN_FORM = ("JSON: a matrix M or an object {\"K\": M}, M a 2x4 (over z, w, q, theta) or "
-             "2x6 matrix")
-
-
 def _gain_json(option: str, shown: str, text: str) -> np.ndarray:
-    try:
-        data = json.loads(text)
-    except (json.JSONDecodeError, RecursionError) as exc:
-        raise ParameterError(option.split()[0], shown, f"{GAIN_FORM} (not JSON: {exc})") from None
-    if isinstance(data, dict):
-        if "K" not in data:
-            raise ParameterError(option.split()[0], shown,
-                                 f"{GAIN_FORM} (the object has no key \"K\")")
-        data = data["K"]
-    nu, nx, nf = len(layout.INPUTS), len(layout.PLANT_STATES), len(layout.FEEDBACK_STATES)
-    return validation.real_array(option, data, ((nu, nx), (nu, nf)), f"{GAIN_FORM} of numbers")
+    """K of --gain's JSON text, read as a gain file is (gains.parse_gain)."""
+    return parse_gain(parse_json(text, option, f"gain ({GAIN_FORM})"), option).K
 
 
 def nonnegative_int(text: str) -> int:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -13,7 +12,7 @@ from .. import controllers
 from ..controllers import CONTROLLERS, DEFAULT_LADRC_PRESET, LADRC_PRESETS
 from ..errors import ParameterError
 from ..files import jsonable
-from ..gains import operating_point
+from ..gains import operating_point, read_gain_file
 from ..jobs.linearize import linearize_at
 from ..jobs.simulate import simulate_scenario
 from ..params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
@@ -37,11 +36,8 @@ def _law_offsets(args) -> dict:
     writes the law about the trim), else {} (zero: the paper's law)."""
     if not args.gain_file:
         return {}
-    data = json.loads(Path(args.gain_file).read_text())
-    if not isinstance(data, dict):
-        return {}
-    return {k: tuple(np.asarray(data[k], float).ravel()) for k in ("delta_ff", "x_ref")
-            if k in data}
+    gf = read_gain_file(args.gain_file)          # the one reader of gain files
+    return {k: getattr(gf, k) for k in ("delta_ff", "x_ref") if getattr(gf, k) is not None}
 
 
 def _simulate_scenario(args):

@@ -101,7 +101,8 @@ def _read_gain_file(path: Path, vehicle) -> np.ndarray:
     try:
         return read_gain_file(path, vehicle).K
     except ParameterError as exc:
-        raise ParameterError("[controller] gain_file", str(path), exc.allowed) from None
+        raise ParameterError("[controller] gain_file", str(path),
+                             f"a valid gain file ({exc})") from None
 
 
 def _ladrc_options(ctl: dict) -> dict:

@@ -9,11 +9,9 @@ A start inside a certified region that does not converge is a bug in the certifi
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -24,6 +22,7 @@ from ..analysis.saturation_hull import certify_hull, synthesize_hull
 from ..analysis.saturation_sos import DEFAULT_ITERATIONS, certify_sos
 from ..analysis.saturation_synthesis import synthesize, synthesize_anti_windup, tradeoff
 from ..errors import CertificateBug, CertificateError, ParameterError
+from ..gains import read_gain_file
 from ..params import Params
 from ..runtime.batch import BatchModel, load_batch
 from .contraction import contraction_test
@@ -282,24 +281,15 @@ def shipped_loops(vehicle=None, names=SHIPPED) -> list:
 
 
 def gain_file_law(path) -> dict:
-    """K (and delta_ff, x_ref if present) from a gain file (a list, or an object with key K),
-    refused by name when malformed."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise ParameterError("--gain-file", str(path), f"a readable JSON file ({exc})") from None
-    law = {"K": data["K"] if isinstance(data, dict) and "K" in data else data}
-    if isinstance(data, dict):
-        for k in ("delta_ff", "x_ref", "vehicle"):
-            if k in data:
-                law[k] = data[k]
-    try:
-        K = np.asarray(law["K"], float)
-    except (TypeError, ValueError):
-        raise ParameterError("K", law["K"], "a 2x4 or 2x6 matrix of numbers") from None
-    if K.shape not in ((2, 4), (2, 6)) or not np.all(np.isfinite(K)):
-        raise ParameterError("K", K.tolist(), "a finite 2x4 or 2x6 matrix")
-    law["K"] = K
+    """K (and delta_ff, x_ref, the operating point ``vehicle`` if present) from a gain file,
+    read by the one reader of gain files (:func:`hssv_casadi.gains.read_gain_file`)."""
+    gf = read_gain_file(path)
+    law = {"K": gf.K}
+    for k in ("delta_ff", "x_ref"):
+        if getattr(gf, k) is not None:
+            law[k] = getattr(gf, k)
+    if gf.designed_at is not None:
+        law["vehicle"] = gf.designed_at
     return law
 
 
