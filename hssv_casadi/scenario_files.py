@@ -18,102 +18,97 @@ Format (every key optional except ``name``; angles in the file are in degrees, a
                    ladrc) is designed at the profile's first point (none) or on a (V, sigma) grid
                    (grid), with its trim feed-forward, and the run starts at that trim
 
-A key not listed raises :class:`~hssv_casadi.errors.ParameterError` naming the key and the
-allowed keys, before any work starts.
+Every key is checked against :data:`SCENARIO` (hssv_casadi/schema.py) before any work
+starts: a key not listed, a value of the wrong type (``t_final = true``, ``x0 = "0"``), out
+of range (``delta_max_deg = 0``) raises :class:`~hssv_casadi.errors.FileFormatError` (a
+ParameterError) naming the file, the key, the value and what is allowed.
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 
-from . import controllers
-from .errors import ParameterError
+from . import controllers, schema
 from .files import repository_root
-from .params import Actuators, Disturbance, Params, Reference, Vehicle
+from .params import ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Reference, \
+    Vehicle
 from .scenarios import DT, T_FINAL, X0, Scenario
-from .scheduling import profile_run
+from .scheduling import SCHEDULES, profile_run
 
-TOP_KEYS = ("name", "description", "controller", "x0", "t_final", "dt", "vehicle",
-            "actuators", "ladrc", "reference", "disturbance", "profile")
-TABLE_KEYS = {
-    "vehicle": ("V", "sigma", "convention"),
-    "actuators": ("mode", "omega", "delta_max_deg", "rate_max_deg_s"),
-    "ladrc": ("preset", "b", "omega_c", "omega_o"),
-    "reference": ("step", "step_time", "sin_amp", "sin_omega"),
-    "disturbance": ("amplitude", "start", "width"),
-    "profile": ("speed", "sigma", "depth", "schedule"),
-}
-
-
-def _check_keys(where: str, table: dict, allowed: tuple[str, ...]) -> None:
-    if not isinstance(table, dict):
-        raise ParameterError(where, table, f"a TOML table with keys {allowed}")
-    for key in table:
-        if key not in allowed:
-            name = f"{where}.{key}" if where else key
-            raise ParameterError(name, table[key], f"one of the keys {allowed}")
+_R = schema.Real()
+#: A profile table: "T:V,T:V,..." or [[t, v], ...] (docs/envelope.md).
+KNOTS = schema.OneOf((schema.Text(max_chars=10_000),
+                      schema.ListOf(schema.Array(((2,),)), 1, 10_000)),
+                     "a string \"T:V,T:V,...\" or a list of [t, v] pairs of numbers")
+#: The schema of a scenario file: every key, its type and range; unknown keys refused.
+SCENARIO = schema.Table({
+    "name": schema.Text(max_chars=200), "description": schema.Text(),
+    "controller": schema.Text(controllers.CONTROLLERS),
+    "x0": schema.Array(((4,),)),
+    "t_final": schema.POSITIVE, "dt": schema.POSITIVE,
+    "vehicle": schema.Table({"V": _R, "sigma": _R,
+                             "convention": schema.Text(tuple(CONVENTIONS))}),
+    "actuators": schema.Table({"mode": schema.Text(ACTUATOR_MODES), "omega": _R,
+                               "delta_max_deg": schema.Real(0.0, 90.0, lo_open=True),
+                               "rate_max_deg_s": schema.POSITIVE}),
+    "ladrc": schema.Table({"preset": schema.Text(controllers.LADRC_PRESETS), "b": _R,
+                           "omega_c": _R, "omega_o": _R}),
+    "reference": schema.Table({k: _R for k in ("step", "step_time", "sin_amp", "sin_omega")}),
+    "disturbance": schema.Table({k: _R for k in ("amplitude", "start", "width")}),
+    "profile": schema.Table({"speed": KNOTS, "sigma": KNOTS, "depth": KNOTS,
+                             "schedule": schema.Text(SCHEDULES)}),
+}, required=("name",), what="a TOML document")
+TOP_KEYS = tuple(SCENARIO.fields)
+TABLE_KEYS = {k: tuple(v.fields) for k, v in SCENARIO.fields.items()
+              if isinstance(v, schema.Table)}
 
 
 def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
-    """A :class:`~hssv_casadi.scenarios.Scenario` from a parsed TOML document."""
-    _check_keys("", data, TOP_KEYS)
-    for tab, allowed in TABLE_KEYS.items():
-        if tab in data:
-            _check_keys(tab, data[tab], allowed)
-    if "name" not in data or not isinstance(data["name"], str):
-        raise ParameterError("name", data.get("name"), f"a string (in {source})")
-    vehicle = Vehicle(**data.get("vehicle", {}))
-    act = dict(data.get("actuators", {}))
+    """A :class:`~hssv_casadi.scenarios.Scenario` from a parsed TOML document: every key
+    checked against :data:`SCENARIO` (exact types: ``t_final = true`` is not a horizon), then
+    the constructors' checks, each refusal naming ``source`` and the key."""
+    d = schema.check(SCENARIO, data, source)
+    with schema.in_file(source):
+        return _build(d, data, source)
+
+
+def _build(d: dict, raw: dict, source: str) -> Scenario:
+    vehicle = Vehicle(**d.get("vehicle", {}))
+    act = dict(d.get("actuators", {}))
     if "delta_max_deg" in act:
-        act["delta_max"] = math.radians(float(act.pop("delta_max_deg")))
+        act["delta_max"] = math.radians(act.pop("delta_max_deg"))
     if "rate_max_deg_s" in act:
-        act["rate_max"] = math.radians(float(act.pop("rate_max_deg_s")))
+        act["rate_max"] = math.radians(act.pop("rate_max_deg_s"))
     actuators = Actuators(**act)
-    ctrl_name = data.get("controller", "pp")
-    lad_opts = dict(data.get("ladrc", {}))
+    ctrl_name = d.get("controller", "pp")
+    lad_opts = dict(d.get("ladrc", {}))
     if lad_opts and ctrl_name != "ladrc":
-        raise ParameterError("ladrc", lad_opts, "a [ladrc] table only with controller = "
-                                                "\"ladrc\"")
-    if "preset" in lad_opts:
-        lad_opts["preset"] = str(lad_opts["preset"])
+        raise schema.refuse(source, "ladrc", lad_opts, "a [ladrc] table only with controller "
+                                                       "= \"ladrc\"")
     ctrl = controllers.by_name(ctrl_name, vehicle, **lad_opts)
+    reference = Reference(**d.get("reference", {}))
+    disturbance = Disturbance(**d.get("disturbance", {}))
     params = Params(vehicle=vehicle, actuators=actuators, K=ctrl.K, ladrc=ctrl.ladrc,
-                    reference=Reference(**data.get("reference", {})),
-                    disturbance=Disturbance(**data.get("disturbance", {})))
-    x0 = data.get("x0", list(X0))
-    if not isinstance(x0, list) or len(x0) != 4:
-        raise ParameterError("x0", x0, "a list of 4 numbers [z, w, q, theta]")
-    t_final = float(data.get("t_final", T_FINAL))
-    dt = float(data.get("dt", DT))
-    for name, v in (("t_final", t_final), ("dt", dt)):
-        if not v > 0:
-            raise ParameterError(name, v, "a number > 0")
-    x0 = tuple(float(v) for v in x0)
+                    reference=reference, disturbance=disturbance)
+    x0 = tuple(float(v) for v in d.get("x0", X0))
+    t_final, dt = d.get("t_final", T_FINAL), d.get("dt", DT)
     table = None
-    if "profile" in data:
-        prof = dict(data["profile"])
+    if "profile" in d:
+        prof = dict(raw["profile"])           # the knots as written (types checked above)
         schedule = prof.pop("schedule", "none")
         if lad_opts:
-            raise ParameterError("ladrc", lad_opts, "no [ladrc] options with a [profile] (the "
-                                                    "scheduled LADRC is the default design)")
+            raise schema.refuse(source, "ladrc", lad_opts, "no [ladrc] options with a "
+                                "[profile] (the scheduled LADRC is the default design)")
         params, table, x0 = profile_run(ctrl_name, prof, params, schedule, x0)
-    return Scenario(name=data["name"], params=params, x0=x0, t_final=t_final, dt=dt,
-                    description=str(data.get("description", ctrl.description)),
-                    profile=table)
+    return Scenario(name=d["name"], params=params, x0=x0, t_final=t_final, dt=dt,
+                    description=d.get("description", ctrl.description), profile=table)
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate one scenario file."""
+    """Read and validate one scenario file (UTF-8 TOML, size and depth bounded)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError("scenario file", str(path), "an existing TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError("scenario file", str(path), f"valid TOML ({exc})") from None
-    return parse_scenario(data, str(path))
+    return parse_scenario(schema.load_toml(path, "scenario file (TOML)"), str(path))
 
 
 def scenario_dir() -> Path:
