@@ -9,7 +9,7 @@ refused (a raw batch vector with V < 0 or a negative rate limit, a reference sin
 cannot resolve, which the single run refuses; a CLI case marked "must-refuse" that exits 0),
 a CLI refusal (exit 2) without a one-line "error:" message, and one that takes over 10 s.
 
-    python benchmarks/fuzz_entry_points.py [--examples N] [--seed S] [--json OUT]
+    python benchmarks/fuzz_entry_points.py [--examples N] [--seed S] [--json OUT] [--files-only]
     make fuzz [FUZZ_EXAMPLES=N]
 
 `make test` runs the short, permanent version (tests/test_properties.py); this is the long run
@@ -345,6 +345,334 @@ def run(examples: int, seed: int) -> None:
         else:
             record("cli", "bad", f"exit code {code!r} argv={argv}")
     t_cli()
+    run_files(cfg, model)
+
+
+# --- the files the project reads back (issue 20): run folders, gain files, both TOML kinds,
+# the manifests ------------------------------------------------------------------------------
+JSONISH = st.recursive(
+    st.one_of(st.none(), st.booleans(), st.integers(-10**30, 10**30),
+              st.floats(allow_nan=False), st.text(st.characters(blacklist_categories=("Cs",)),
+                                                  max_size=6)),
+    lambda kids: st.one_of(st.lists(kids, max_size=4),
+                           st.dictionaries(st.text(max_size=6), kids, max_size=4)),
+    max_leaves=10)
+#: Values that are not numbers of any kind (a number where one of these is found must be
+#: refused: the readers never coerce).
+NOT_A_NUMBER = st.one_of(st.booleans(), st.text(max_size=4).map(lambda t: "s" + t),
+                         st.just([1.0]), st.just({"a": 1}))
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if v is None:
+        return '"null"'
+    if isinstance(v, str):
+        return '"' + "".join(c if 0x20 <= ord(c) != 0x7f and c not in '"\\' else
+                             f"\\u{ord(c):04x}" for c in v) + '"'
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_toml_value(str(k))} = {_toml_value(x)}"
+                               for k, x in v.items()) + "}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "nan" if v != v else ("inf" if v > 0 else "-inf")
+    return repr(v)
+
+
+def to_toml(doc: dict) -> str:
+    """A TOML text of ``doc`` (top-level scalars, then one [table] a dict)."""
+    lines = [f"{_toml_value(k)} = {_toml_value(v)}" for k, v in doc.items()
+             if not isinstance(v, dict)]
+    for k, v in doc.items():
+        if isinstance(v, dict):
+            lines.append(f"[{_toml_value(k)}]")
+            lines += [f"{_toml_value(str(kk))} = {_toml_value(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _outcome(entry: str, fn, must_refuse: bool, same=None) -> None:
+    """Call a reader: refused (HssvError), ran, or bad (another exception, a run of a file
+    that must be refused, or a result that differs from what was saved)."""
+    try:
+        out = fn()
+    except OWN:
+        record(entry, "refused")
+        return
+    except Exception as exc:  # noqa: BLE001
+        record(entry, "bad", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
+        return
+    if must_refuse:
+        record(entry, "bad", "a file that must be refused was accepted")
+    elif same is not None and not same(out):
+        record(entry, "bad", "accepted, but not what was saved")
+    else:
+        record(entry, "ran")
+
+
+def run_files(cfg, model) -> None:
+    import shutil
+    import tempfile
+    import zipfile
+    from pathlib import Path
+
+    from hssv_casadi import schema
+    from hssv_casadi.gains import read_gain_file
+    from hssv_casadi.scenario_files import load_scenario
+    from hssv_casadi.studies.configs import load_config
+
+    tmp = Path(tempfile.mkdtemp(prefix="hssv-fuzz-files-"))
+    import atexit
+    atexit.register(shutil.rmtree, tmp, True)
+
+    # run folders: one saved run, tampered in every way the issue lists
+    res = model.simulate(hc.Params(K=hc.controllers.lqr_rate().K), x0=(0.05, 0, 0, 0),
+                         t_final=0.05)
+    saved = tmp / "saved"
+    hc.save_run(saved, res, controller="lqr-rate", model=model)
+    with np.load(saved / "trajectory.npz") as z:
+        orig = {k: z[k] for k in z.files}
+
+    def same_run(back):
+        return all(np.array_equal(getattr(back.result, k), orig[k])
+                   for k in ("time", "states", "signals"))
+
+    def write_npz(folder, arrays, rehash):
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        (folder / "trajectory.npz").write_bytes(buf.getvalue())
+        if rehash:
+            sj = json.loads((folder / "summary.json").read_text())
+            sj["sha256"]["arrays"] = schema.arrays_sha256(
+                {k: v for k, v in arrays.items() if k in orig})
+            (folder / "summary.json").write_text(json.dumps(sj))
+
+    tampers = st.one_of(
+        st.tuples(st.just("value"), st.sampled_from(["time", "states", "signals"]),
+                  st.integers(0, 10**6), st.sampled_from([math.nan, math.inf, 0.5]),
+                  st.booleans()),
+        st.tuples(st.just("shape"), st.sampled_from(["time", "states", "signals"]),
+                  st.integers(1, 5), st.booleans()),
+        st.tuples(st.just("dtype"), st.sampled_from(["time", "states", "signals",
+                                                     "state_names"]),
+                  st.sampled_from(["complex128", "float32", "int64", "object", ">f8"]),
+                  st.booleans()),
+        st.tuples(st.just("member"), st.sampled_from(["extra", "time", "signal_names"]),
+                  st.booleans()),
+        st.tuples(st.just("flip"), st.sampled_from(["trajectory.npz", "summary.json"]),
+                  st.integers(0, 10**7), st.integers(1, 255)),
+        st.tuples(st.just("summary"), st.sampled_from(
+            ["provenance.params.K", "provenance.params.vehicle.V", "provenance.x0",
+             "provenance.dt_s", "provenance.record_every", "provenance.format", "sha256",
+             "sha256.arrays", "diverged_at_s", "provenance", "provenance.params"]),
+            JSONISH, st.booleans()),
+        st.tuples(st.just("file"), st.sampled_from(["trajectory.npz", "summary.json"]),
+                  st.sampled_from(["missing", "empty", "folder", "garbage", "deep"])),
+    )
+
+    @cfg
+    @given(tampers)
+    def t_runs(t):
+        d = tmp / "run"
+        shutil.rmtree(d, ignore_errors=True)
+        shutil.copytree(saved, d)
+        a = {k: v.copy() for k, v in orig.items()}
+        kind, must = t[0], True
+        if kind == "value":
+            _, key, where, value, rehash = t
+            flat = a[key].reshape(-1)
+            flat[where % flat.size] = value if not np.isfinite(value) else \
+                flat[where % flat.size] + value
+            # a finite edit with the hash recomputed is a forgery the checks may not see
+            must = not (rehash and np.isfinite(value) and key != "time")
+            write_npz(d, a, rehash)
+        elif kind == "shape":
+            _, key, cut, rehash = t
+            a[key] = a[key][:-cut]
+            write_npz(d, a, rehash)
+        elif kind == "dtype":
+            _, key, dt, rehash = t
+            try:
+                a[key] = a[key].astype(dt)
+            except (ValueError, TypeError):     # names as numbers: as bytes instead
+                a[key] = a[key].astype("S16")
+            write_npz(d, a, rehash)
+        elif kind == "member":
+            _, key, rehash = t
+            if key == "extra":
+                a["extra"] = np.zeros(10)
+            else:
+                a.pop(key)
+            write_npz(d, a, rehash)
+        elif kind == "flip":
+            _, name, where, xor = t
+            b = bytearray((d / name).read_bytes())
+            b[where % len(b)] ^= xor
+            (d / name).write_bytes(bytes(b))
+            must = False                        # zip metadata or JSON layout: may be harmless
+        elif kind == "summary":
+            _, path, value, rehash = t
+            sj = json.loads((d / "summary.json").read_text())
+            node, keys = sj, path.split(".")
+            for k in keys[:-1]:
+                node = node[k]
+            if node.get(keys[-1], object()) == value:
+                must = False
+            node[keys[-1]] = value
+            if rehash and isinstance(sj.get("sha256"), dict):
+                sj["sha256"]["summary"] = schema.json_sha256(
+                    {k: v for k, v in sj.items() if k != "sha256"})
+            (d / "summary.json").write_text(json.dumps(sj))
+        else:
+            _, name, how = t
+            p = d / name
+            p.unlink()
+            if how == "empty":
+                p.write_bytes(b"")
+            elif how == "folder":
+                p.mkdir()
+            elif how == "garbage":
+                p.write_bytes(bytes(range(256)) * 4)
+            elif how == "deep":
+                p.write_text("[" * 200_000)
+        _outcome("run folders", lambda: hc.load_run(d), must, same_run)
+    t_runs()
+
+    # gain files: any JSON document, and the design's file with one key replaced
+    design = {"K": [[0.1, 0.2, 0.3, 0.4], [0.0, 0.1, 0.0, 0.2]], "method": "robust",
+              "vehicle": {"V": 75.0, "sigma": 0.03, "convention": "consistent"},
+              "requested_poles": [[-5.0, 0.0], [-15.0, 0.0]], "kappa_F": 3.0}
+
+    @cfg
+    @given(st.one_of(
+        JSONISH.map(lambda v: ("any", v)),
+        st.tuples(st.just("key"), st.sampled_from(["K", "vehicle", "method", "delta_ff",
+                                                   "x_ref", "K_columns", "K_rows", "dleta_ff",
+                                                   "requested_poles"]), JSONISH),
+        st.tuples(st.just("entry"), st.integers(0, 1), st.integers(0, 3), NOT_A_NUMBER)))
+    def t_gains(c):
+        p = tmp / "K.json"
+        must = False
+        if c[0] == "any":
+            doc = c[1]
+        elif c[0] == "key":
+            doc = {**design, c[1]: c[2]}
+            must = c[1] == "dleta_ff"           # an unknown key
+        else:
+            doc = json.loads(json.dumps(design))
+            doc["K"][c[1]][c[2]] = c[3]
+            must = True                         # a bool, string or list in K
+        p.write_text(json.dumps(doc))
+
+        def same(gf):
+            return gf.K.shape in ((2, 4), (2, 6)) and bool(np.all(np.isfinite(gf.K)))
+        _outcome("gain files", lambda: read_gain_file(p), must, same)
+    t_gains()
+
+    # scenario TOML: a valid file with one key set to anything
+    scenario = {"name": "s", "controller": "lqr-rate", "t_final": 0.05,
+                "x0": [0.05, 0.0, 0.0, 0.0], "vehicle": {"V": 75.0},
+                "actuators": {"mode": "limited", "delta_max_deg": 20.0}}
+    numbers = ["t_final", "dt", "vehicle.V", "vehicle.sigma", "actuators.delta_max_deg",
+               "actuators.rate_max_deg_s", "actuators.omega", "reference.step",
+               "disturbance.amplitude"]
+
+    @cfg
+    @given(st.sampled_from(numbers + ["x0", "controller", "name", "vehicle.convention",
+                                      "profile.speed", "vehicle.speeed", "tfinal"]),
+           st.one_of(JSONISH, NOT_A_NUMBER))
+    def t_scenarios(key, value):
+        doc = json.loads(json.dumps(scenario))
+        node, parts = doc, key.split(".")
+        for k in parts[:-1]:
+            node = node.setdefault(k, {})
+        node[parts[-1]] = value
+        p = tmp / "s.toml"
+        p.write_text(to_toml(doc))
+        wrong = (key in numbers and (isinstance(value, (bool, str, list, dict))
+                                     or value is None)) or key in ("vehicle.speeed", "tfinal")
+        _outcome("scenario TOML", lambda: load_scenario(p), wrong)
+    t_scenarios()
+
+    # sweep TOML: a valid file with one key set to anything, or a range with two forms
+    sweep = ('[sweep]\nt_final = 0.02\ndt = 1e-3\n[controller]\nkind = "open_loop"\n'
+             '[samples]\nkind = "grid"\n[samples.parameters]\n')
+    sweep_numbers = ["t_final", "dt", "chunk_size", "threads", "workers"]
+
+    @cfg
+    @given(st.one_of(
+        st.tuples(st.just("sweep"), st.sampled_from(sweep_numbers + ["settling", "x0",
+                                                                     "study", "tfinal"]),
+                  st.one_of(JSONISH, NOT_A_NUMBER)),
+        st.tuples(st.just("range"), st.fixed_dictionaries(
+            {}, optional={"low": st.one_of(st.floats(60, 70), NOT_A_NUMBER),
+                          "high": st.one_of(st.floats(80, 90), NOT_A_NUMBER),
+                          "n": st.one_of(st.integers(-2, 4), NOT_A_NUMBER),
+                          "values": st.one_of(st.lists(st.floats(60, 90), max_size=3),
+                                              NOT_A_NUMBER),
+                          "rel": st.one_of(st.floats(0, 1), NOT_A_NUMBER)}))))
+    def t_sweeps(c):
+        if c[0] == "sweep":
+            _, key, value = c
+            text = sweep.replace("dt = 1e-3\n", f"dt = 1e-3\n{key} = {_toml_value(value)}\n") \
+                if key not in ("t_final", "dt") else \
+                sweep.replace(f"{key} = ", f"{key} = {_toml_value(value)}\n#", 1)
+            text += '"vehicle.V" = {values = [70.0, 80.0]}\n'
+            wrong = (key in sweep_numbers and (isinstance(value, (bool, str, list, dict))
+                                               or value is None or isinstance(value, float)
+                                               and key not in ("t_final", "dt"))) \
+                or (key == "settling" and not isinstance(value, bool)) or key == "tfinal"
+        else:
+            r = c[1]
+            text = sweep + f'"vehicle.V" = {_toml_value(r)}\n'
+            forms = [bool(set(r) & {"values"}), bool(set(r) & {"low", "high", "n"}),
+                     "rel" in r]
+            wrong = sum(forms) > 1 or any(isinstance(v, (bool, str, dict)) for v in r.values())
+        p = tmp / "c.toml"
+        p.write_text(text)
+        _outcome("sweep TOML", lambda: load_config(p), wrong)
+    t_sweeps()
+
+    # the manifests: generated/manifest.json and the MPC's, one key replaced or removed
+    from hssv_casadi.mpc import compiled
+    from hssv_casadi.runtime import artifacts
+    from hssv_casadi.runtime.library import default_library_dir
+
+    src = default_library_dir()
+    gen = tmp / "gen"
+    gen.mkdir()
+    for n in ("manifest.json", compiled.MANIFEST, compiled.C_BASENAME + ".c"):
+        shutil.copy(src / n, gen / n)
+    manifest = json.loads((src / "manifest.json").read_text())
+    mpc_manifest = json.loads((src / compiled.MANIFEST).read_text())
+
+    @cfg
+    @given(st.sampled_from(["manifest.json", compiled.MANIFEST]),
+           st.one_of(st.tuples(st.just("set"), st.text(max_size=3) | st.sampled_from(
+               sorted(manifest) + sorted(mpc_manifest)), JSONISH),
+               st.tuples(st.just("drop"), st.sampled_from(sorted(manifest))),
+               st.tuples(st.just("bytes"), st.binary(max_size=40))))
+    def t_manifests(name, change):
+        m = json.loads(json.dumps(manifest if name == "manifest.json" else mpc_manifest))
+        must = True
+        if change[0] == "set":
+            # an unknown key or a value of another type must be refused (a changed hash is
+            # refused when the library is opened, not by this reader)
+            must = change[1] not in m or type(m[change[1]]) is not type(change[2])
+            m[change[1]] = change[2]
+            (gen / name).write_text(json.dumps(m))
+        elif change[0] == "drop":
+            must = change[1] in m
+            m.pop(change[1], None)
+            (gen / name).write_text(json.dumps(m))
+        else:
+            (gen / name).write_bytes(change[1])
+        read = (lambda: artifacts.read_manifest(gen)) if name == "manifest.json" else \
+            (lambda: compiled.check_manifest(gen))
+        _outcome("manifests", read, must)
+        shutil.copy(src / name, gen / name)
+    t_manifests()
 
 
 def _file_cases() -> list[list[str]]:
@@ -415,9 +743,16 @@ def main() -> int:
     ap.add_argument("--examples", type=int, default=300, help="inputs per entry point")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="write the counts here")
+    ap.add_argument("--files-only", action="store_true",
+                    help="only the readers of files (run folders, gain files, TOML, manifests)")
     a = ap.parse_args()
     np.random.seed(a.seed)
-    run(a.examples, a.seed)
+    if a.files_only:
+        run_files(settings(max_examples=a.examples, deadline=None, database=None,
+                           derandomize=True, suppress_health_check=list(HealthCheck)),
+                  hc.load_compiled())
+    else:
+        run(a.examples, a.seed)
     total = Counter()
     print(f"{'entry point':14s} {'inputs':>7s} {'refused':>8s} {'ran':>6s} {'bad':>5s}")
     for entry, c in COUNTS.items():

@@ -37,10 +37,6 @@ from .scenarios import DT, T_FINAL, X0, Scenario
 from .scheduling import SCHEDULES, profile_run
 
 _R = schema.Real()
-#: A profile table: "T:V,T:V,..." or [[t, v], ...] (docs/envelope.md).
-KNOTS = schema.OneOf((schema.Text(max_chars=10_000),
-                      schema.ListOf(schema.Array(((2,),)), 1, 10_000)),
-                     "a string \"T:V,T:V,...\" or a list of [t, v] pairs of numbers")
 #: The schema of a scenario file: every key, its type and range; unknown keys refused.
 SCENARIO = schema.Table({
     "name": schema.Text(max_chars=200), "description": schema.Text(),
@@ -56,7 +52,7 @@ SCENARIO = schema.Table({
                            "omega_c": _R, "omega_o": _R}),
     "reference": schema.Table({k: _R for k in ("step", "step_time", "sin_amp", "sin_omega")}),
     "disturbance": schema.Table({k: _R for k in ("amplitude", "start", "width")}),
-    "profile": schema.Table({"speed": KNOTS, "sigma": KNOTS, "depth": KNOTS,
+    "profile": schema.Table({"speed": schema.KNOTS, "sigma": schema.KNOTS, "depth": schema.KNOTS,
                              "schedule": schema.Text(SCHEDULES)}),
 }, required=("name",), what="a TOML document")
 TOP_KEYS = tuple(SCENARIO.fields)

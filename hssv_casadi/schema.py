@@ -61,7 +61,11 @@ def refuse(file, field: str, value: object, allowed: str) -> FileFormatError:
 
 
 def _join(field: str, key: str) -> str:
-    return f"{field}.{key}" if field else str(key)
+    """``field.key``; a key that is not a bare TOML key (``"x0.z"``) in quotes."""
+    key = str(key)
+    if not key or any(not (c.isalnum() or c in "_-") for c in key):
+        key = json.dumps(key)
+    return f"{field}.{key}" if field else key
 
 
 def _type_name(value: object) -> str:
@@ -135,7 +139,8 @@ class Integer(Spec):
     hi: int = 2**63 - 1
 
     def check(self, value, file, field):
-        what = f"an integer in [{self.lo}, {self.hi}]"
+        what = f"an integer in [{self.lo}, {self.hi}]" if self.hi < 2**63 - 1 else \
+            f"an integer >= {self.lo}"
         if isinstance(value, bool) or not isinstance(value, int):
             raise refuse(file, field, value, f"{what} (found a {_type_name(value)})")
         if not self.lo <= value <= self.hi:
@@ -325,6 +330,12 @@ class Table(Spec):
         return out
 
 
+#: A profile table's knots (docs/envelope.md), in scenario and sweep files alike:
+#: "T:V,T:V,..." or [[t, v], ...].
+KNOTS = OneOf((Text(max_chars=10_000), ListOf(Array(((2,),)), 1, 10_000)),
+              "a string \"T:V,T:V,...\" or a list of [t, v] pairs of numbers")
+
+
 def check(spec: Spec, value, file, field: str = ""):
     """``value`` (a parsed document or part of one) checked with ``spec``."""
     return spec.check(value, str(file), field)
@@ -344,8 +355,10 @@ def read_bytes(path, what: str, max_bytes: int = MAX_TEXT_BYTES) -> bytes:
         size = path.stat().st_size
         if size > max_bytes:
             raise refuse(path, "size", size, f"a {what} of at most {max_bytes} bytes")
-        with open(path, "rb") as fh:
-            data = fh.read(max_bytes + 1)
+        with open(path, "rb") as fh:        # (read(n) allocates n bytes: ask for the size)
+            data = fh.read(size + 1)
+            if len(data) > size:            # grew since stat: read on, to the bound
+                data += fh.read(max_bytes + 1 - len(data))
     except OSError as exc:
         raise refuse(path, "", str(path), f"a readable {what} ({exc.strerror or exc})") from None
     if len(data) > max_bytes:
@@ -454,7 +467,8 @@ def in_file(file, field: str = ""):
     except FileFormatError:
         raise
     except ParameterError as exc:
-        raise refuse(file, _join(field, exc.name), exc.value, exc.allowed) from None
+        name = f"{field}.{exc.name}" if field else exc.name   # the constructor's own name
+        raise refuse(file, name, exc.value, exc.allowed) from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -577,7 +591,7 @@ def sha256_text(value, file, field) -> str:
     return v
 
 
-__all__ = ["Array", "Const", "Flag", "Integer", "ListOf", "MAX_DEPTH", "MAX_TEXT_BYTES",
+__all__ = ["Array", "Const", "Flag", "Integer", "KNOTS", "ListOf", "MAX_DEPTH", "MAX_TEXT_BYTES",
            "Member", "Null", "OneOf", "POSITIVE", "Real", "Spec", "Table", "Text", "Unread",
            "arrays_sha256", "check", "decode", "depth", "in_file", "json_sha256", "load_json",
            "load_toml", "parse_json", "parse_toml", "read_bytes", "read_npz", "read_text",

@@ -83,7 +83,7 @@ def test_gain_file_relative_to_the_toml_and_beside_a_kind(tmp_path):
 @pytest.mark.parametrize("controller, name", [
     ('kind = "pp"\nomega_o = 3.0', "omega_o"),
     ('kind = "ladrc"\nladrc.omega = 3.0', "omega"),
-    ('kind = "ladrc"\npreset = "fast"', "ladrc preset"),
+    ('kind = "ladrc"\npreset = "fast"', "controller.preset"),
     ('kind = "ladrc"\nomega_c = -1.0', "omega_c"),
     ('kind = "ladrc"\nb = "big"', "b"),
     ('kind = "ladrc"\nb = 1.0\nladrc.b = 2.0', "b"),

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from .. import schema
 from ..errors import LibraryError
 from ..files import atomic_write_text
 from ..runtime import artifacts
@@ -83,6 +84,18 @@ def write_generated(out: Path, substeps: int = ocp.SUBSTEPS) -> dict:
     return manifest
 
 
+_SHA = schema.Text(max_chars=64)
+#: mpc_manifest.json as :func:`write_generated` writes it (checked after its version and
+#: CasADi version, which have their own messages).
+MPC_MANIFEST = schema.Table({
+    "manifest_version": schema.Const(MANIFEST_VERSION),
+    "casadi_version": schema.Text(max_chars=64), "substeps": schema.Integer(1, 1000),
+    "graph_sha256": _SHA, "c_sha256": _SHA, "build_id": _SHA,
+    "functions": schema.Table({}, other=schema.Unread())},
+    required=("manifest_version", "casadi_version", "substeps", "graph_sha256", "c_sha256",
+              "build_id", "functions"), what="a JSON object")
+
+
 def _refuse(path: Path, why: str) -> LibraryError:
     return LibraryError(f"{path}: {why}. Rebuild it with `{REBUILD}` (in the repository root).")
 
@@ -91,20 +104,23 @@ def check_manifest(directory: Path) -> dict:
     mpath = directory / MANIFEST
     if not mpath.is_file():
         raise _refuse(mpath, "no generated MPC code (manifest missing)")
-    try:
-        m = json.loads(mpath.read_text())
-    except json.JSONDecodeError as exc:
-        raise _refuse(mpath, f"unreadable manifest ({exc})") from None
-    if m.get("manifest_version") != MANIFEST_VERSION:
+    m = artifacts.read_json_object(mpath, "MPC manifest")     # the schema layer's reading
+    if m.get("manifest_version") != MANIFEST_VERSION or isinstance(m.get("manifest_version"),
+                                                                   bool):
         raise _refuse(mpath, f"manifest version {m.get('manifest_version')!r}, expected "
                              f"{MANIFEST_VERSION}")
     if m.get("casadi_version") != ca.__version__:
         raise _refuse(mpath, f"generated with CasADi {m.get('casadi_version')}, this "
                              f"environment has {ca.__version__}")
-    if m.get("graph_sha256") != _graph_hash_cached(int(m.get("substeps", ocp.SUBSTEPS))):
+    artifacts.check_schema(mpath, m, MPC_MANIFEST, "MPC manifest")
+    if m["graph_sha256"] != _graph_hash_cached(m["substeps"]):
         raise _refuse(mpath, "stale: the MPC's graph changed since the code was generated")
     c_path = directory / (C_BASENAME + ".c")
-    if not c_path.is_file() or codegen_info.sha256(c_path.read_text()) != m.get("c_sha256"):
+    try:
+        c_sha = codegen_info.sha256(c_path.read_text())
+    except (OSError, UnicodeDecodeError):      # missing, a folder, not text: not the C
+        c_sha = None
+    if c_sha != m["c_sha256"]:
         raise _refuse(c_path, "the generated C does not match its manifest (missing or edited)")
     return m
 

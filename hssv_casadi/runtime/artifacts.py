@@ -3,7 +3,7 @@
 :mod:`hssv_casadi.runtime.library` calls these before it opens a library:
 
 * :func:`read_manifest`: ``manifest.json`` is a JSON object with every key the loader reads,
-  of the right type; anything else is a :class:`~hssv_casadi.errors.LibraryError` naming the
+  of the right type, and no other (:data:`MANIFEST`, read with hssv_casadi/schema.py); anything else is a :class:`~hssv_casadi.errors.LibraryError` naming the
   file and ``make build`` (never an AttributeError or KeyError);
 * :func:`check_inputs`: the hashes of every input of the libraries recorded by
   ``codegen/generate.py`` (the generated C and headers, the hand-written sources under
@@ -18,67 +18,89 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from ..errors import LibraryError
+from .. import schema
+from ..errors import FileFormatError, LibraryError
 from . import identity
 
 REBUILD = "make build"
 
-#: The keys of manifest.json the loader reads, with their types.
-_MANIFEST_KEYS: dict[str, type | tuple[type, ...]] = {
-    "manifest_version": int, "casadi_version": str, "options": dict, "graph_sha256": str,
-    "c_sha256": str, "driver_sha256": str, "build_id": str, "param_names": list,
-    "cl_states": list, "signals": list, "functions": dict, "generated": dict, "sources": dict,
-    "cflags": dict,
-}
-_RECORD_KEYS: dict[str, type] = {"library": str, "sha256": str, "size": int, "build_id": str,
-                                 "cflags": dict}
+_SHA = schema.Text(max_chars=64)
+_NAMES = schema.ListOf(schema.Text(max_chars=64), 1, 4096)
+_TEXTS = schema.Table({}, other=schema.Text(max_chars=4096), what="a table of strings")
+_IO = schema.ListOf(schema.Table({"name": schema.Text(max_chars=64),
+                                  "shape": schema.ListOf(schema.Integer(0, 2**31), 2, 2)},
+                                 required=("name", "shape")), 0, 64)
+#: manifest.json as codegen/generate.py writes it (identity.make_manifest plus the hashes of
+#: the generated files, the sources and the flags): every key, its type; unknown refused.
+MANIFEST = schema.Table({
+    "manifest_version": schema.Const(identity.MANIFEST_VERSION),
+    "casadi_version": schema.Text(max_chars=64),
+    "options": schema.Table({"ladrc_order": schema.Integer(1, 6),
+                             "sim_chunk": schema.Integer(1, 2**31)},
+                            required=("ladrc_order", "sim_chunk")),
+    "graph_sha256": _SHA, "c_sha256": _SHA, "driver_sha256": _SHA, "build_id": _SHA,
+    "batch_build_id": _SHA, "batch_step_simd_sha256": _SHA,
+    "param_names": _NAMES, "cl_states": _NAMES, "signals": _NAMES,
+    "functions": schema.Table({}, other=schema.Table({"inputs": _IO, "outputs": _IO},
+                                                     required=("inputs", "outputs"))),
+    "generated": _TEXTS, "sources": _TEXTS, "cflags": _TEXTS,
+}, required=("manifest_version", "casadi_version", "options", "graph_sha256", "c_sha256",
+             "driver_sha256", "build_id", "batch_build_id", "batch_step_simd_sha256",
+             "param_names", "cl_states", "signals", "functions", "generated", "sources",
+             "cflags"), what="a JSON object")    # the batch keys: the batch loader reads them
+#: <lib>.build.json as codegen/record_build.py writes it.
+BUILD_RECORD = schema.Table({"library": schema.Text(max_chars=256), "sha256": _SHA,
+                             "size": schema.Integer(0), "build_id": _SHA, "cflags": _TEXTS},
+                            required=("library", "sha256", "size", "build_id", "cflags"),
+                            what="a JSON object")
 
 
 def refuse(path: Path, why: str) -> LibraryError:
     return LibraryError(f"{path}: {why}. Rebuild it with `{REBUILD}` (in the repository root).")
 
 
-def _read_json_object(path: Path, what: str) -> dict:
+def read_json_object(path: Path, what: str) -> dict:
+    """A JSON object read with the schema layer (size, UTF-8, depth, no NaN or duplicate
+    key); a LibraryError naming the file and ``make build`` otherwise."""
+    if not path.exists():
+        raise refuse(path, f"no {what}")
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise refuse(path, f"no {what}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise refuse(path, f"unreadable {what} ({exc})") from None
+        text = schema.read_text(path, what)
+    except FileFormatError as exc:
+        raise refuse(path, f"unreadable {what} ({exc.allowed}: {exc.value})") from None
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise refuse(path, f"malformed {what} (not JSON: {exc})") from None
+        data = schema.parse_json(text, path, what)
+    except FileFormatError as exc:
+        raise refuse(path, f"malformed {what} (not JSON: {exc.value})") from None
     if not isinstance(data, dict):
         raise refuse(path, f"malformed {what} (a JSON {type(data).__name__}, not an object)")
     return data
 
 
-def _check_keys(path: Path, data: dict, keys: dict, what: str) -> None:
-    for key, typ in keys.items():
-        if key not in data:
-            raise refuse(path, f"malformed {what}: no {key!r}")
-        if not isinstance(data[key], typ) or isinstance(data[key], bool):
-            raise refuse(path, f"malformed {what}: {key!r} is a {type(data[key]).__name__}")
+def check_schema(path: Path, data: dict, spec: schema.Table, what: str) -> dict:
+    """``data`` checked with ``spec``; a LibraryError naming the file, the key and
+    ``make build`` otherwise."""
+    try:
+        return schema.check(spec, data, path)
+    except FileFormatError as exc:
+        shown = repr(exc.value)
+        shown = shown if len(shown) <= 80 else shown[:70] + "..."
+        raise refuse(path, f"malformed {what}: {exc.field} = {shown}, expected "
+                           f"{exc.allowed}") from None
 
 
 def read_manifest(directory: Path) -> dict:
-    """``manifest.json`` of ``directory`` as a dict, every key the loader reads present and of
-    its type; a LibraryError naming the file otherwise."""
+    """``manifest.json`` of ``directory`` as a dict, checked against :data:`MANIFEST`; a
+    LibraryError naming the file otherwise."""
     mpath = directory / "manifest.json"
-    data = _read_json_object(mpath, "generated code (manifest.json)")
+    data = read_json_object(mpath, "generated code (manifest.json)")
     version = data.get("manifest_version")
-    if version != identity.MANIFEST_VERSION:
+    if version != identity.MANIFEST_VERSION or isinstance(version, bool):
         raise refuse(mpath, f"manifest version {version!r}, expected "
                             f"{identity.MANIFEST_VERSION}")
-    _check_keys(mpath, data, _MANIFEST_KEYS, "manifest")
-    opts = data["options"]
-    if set(opts) != {"ladrc_order", "sim_chunk"} or not all(
-            isinstance(v, int) and not isinstance(v, bool) for v in opts.values()):
-        raise refuse(mpath, f"malformed manifest: options {opts!r}")
+    check_schema(mpath, data, MANIFEST, "manifest")
     return data
 
 
@@ -130,9 +152,9 @@ def check_library_file(lib_path: Path, manifest: dict, id_key: str,
     (``<lib>.build.json``) names this manifest's build id and flags, and the file has the
     recorded size and SHA-256. Call before ``dlopen``."""
     rpath = lib_path.with_name(lib_path.name + identity.BUILD_RECORD_SUFFIX)
-    record = _read_json_object(rpath, f"build record of the {kind} (written by `make build` "
-                                      f"after linking)")
-    _check_keys(rpath, record, _RECORD_KEYS, "build record")
+    record = read_json_object(rpath, f"build record of the {kind} (written by `make build` "
+                                     f"after linking)")
+    check_schema(rpath, record, BUILD_RECORD, "build record")
     if record["build_id"] != manifest[id_key]:
         raise refuse(lib_path, f"stale {kind}: built from {record['build_id'][:16]}, the "
                                f"generated code is {manifest[id_key][:16]}")

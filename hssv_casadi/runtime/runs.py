@@ -296,6 +296,13 @@ def _check_trajectory(arrays: dict, prov: dict, npz: Path) -> None:
     if time[0] != prov["t0_s"]:
         raise schema.refuse(npz, "time[0]", float(time[0]),
                             f"the t0_s of summary.json {prov['t0_s']!r}")
+    # the recorded grid t0 + k dt record_every (to 1e-9 s: the loops compute it that way)
+    grid = prov["t0_s"] + prov["dt_s"] * prov["record_every"] * np.arange(n)
+    off = np.abs(time - grid) > 1e-9 * (1.0 + np.abs(grid))
+    if off.any():
+        row = int(np.argmax(off))
+        raise schema.refuse(npz, f"time[{row}]", float(time[row]),
+                            f"the recorded time t0 + {row} dt record_every = {grid[row]!r} s")
 
 
 def load_run(folder) -> SavedRun:

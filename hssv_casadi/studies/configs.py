@@ -33,20 +33,20 @@ Tables and keys (every unknown key is refused by name)::
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from .. import controllers, validation
+from .. import controllers, schema, validation
 from ..errors import ParameterError
 from ..gains import read_gain_file
 from ..params import ACTUATOR_MODES, Actuators, Params
+from ..runtime.batch import ENGINES
 from ..profiles import Profile
 from ..scheduling import SCHEDULES
 from .editing import with_fields
 from .names import check_name, relative_range
-from .mpc_sweeps import MPC_KINDS, mpc_options
+from .mpc_sweeps import MPC_KEYS, MPC_KINDS, mpc_options
 from .samplers import Grid, LatinHypercube, RandomUniform
 from .sweep import Sweep
 
@@ -241,6 +241,41 @@ def _samples(spec: dict, base: Params):
     raise ParameterError("[samples] kind", kind, "one of ('grid', 'random', 'lhs')")
 
 
+_R = schema.Real()
+_LADRC_TABLE = {"preset": schema.Text(controllers.LADRC_PRESETS), "b": _R, "omega_c": _R,
+                "omega_o": _R}
+#: One name of [samples.parameters]: a grid axis {low, high, n} or {values = [...]}, or a
+#: random/lhs range {low, high} or {rel = r}; the keys of two forms are not mixed.
+RANGE = schema.Table({"low": _R, "high": _R, "n": schema.Integer(1),
+                      "values": schema.ListOf(_R, 1, 1_000_000),
+                      "rel": schema.Real(0.0, 1.0, lo_open=True, hi_open=True)},
+                     exclusive=((("values",), ("low", "high", "n", "rel")),
+                                (("rel",), ("low", "high", "n"))),
+                     what="a table {low, high, n}, {values = [...]} or {rel = r}")
+#: The schema of a sweep TOML: every key, its type and range; unknown keys refused.
+SWEEP = schema.Table({
+    "sweep": schema.Table({
+        "study": schema.Text(STUDIES), "t_final": schema.POSITIVE, "dt": schema.POSITIVE,
+        "chunk_size": schema.Integer(1), "threads": schema.Integer(1),
+        "engine": schema.Text(ENGINES), "settling": schema.Flag(),
+        "workers": schema.Integer(1), "x0": schema.Array(((4,),))}),
+    "controller": schema.Table({
+        "kind": schema.Text(tuple(CONTROLLER_KINDS)),
+        "K": schema.Array(((2, 4), (2, 6))), "gain_file": schema.Text(max_chars=4096),
+        "actuators": schema.Text(ACTUATOR_MODES), **_LADRC_TABLE,
+        "ladrc": schema.Table(_LADRC_TABLE),
+        "mpc": schema.Table({k: schema.Unread() for k in MPC_KEYS})},
+        exclusive=((("K",), ("gain_file",)),)),
+    "base": schema.Table({}, other=schema.OneOf((_R, schema.Text(), schema.Flag()),
+                                                "a number, a string or true/false")),
+    "samples": schema.Table({"kind": schema.Text(("grid", "random", "lhs")),
+                             "n": schema.Integer(1), "seed": schema.Integer(0),
+                             "parameters": schema.Table({}, other=RANGE)}),
+    "profile": schema.Table({"speed": schema.KNOTS, "sigma": schema.KNOTS,
+                             "depth": schema.KNOTS, "schedule": schema.Text(SCHEDULES)}),
+}, what="a TOML document")
+
+
 #: [controller] kind -> the scheduled design it names (scheduling.DESIGNS).
 SCHEDULED_KINDS = {"pp": "pp", "pole_placement": "pp", "lqr-rate": "lqr-rate",
                    "ladrc": "ladrc", "sat-lmi": "sat-lmi"}
@@ -268,15 +303,15 @@ def load_config(path: str | Path, controller: str | None = None) -> tuple[str, S
     kind`` (``hssv sweep --controller``; the table's other keys still apply, and are refused
     where that kind has no use for them)."""
     path = Path(path)
-    try:
-        cfg = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ParameterError("CONFIG", str(path), f"a readable TOML file ({exc})") from None
-    _check_keys(cfg, "")
+    cfg = schema.load_toml(path, "sweep config (TOML)")
+    schema.check(SWEEP, cfg, path)            # every key's type and range, before any work
+    with schema.in_file(path):
+        return _load(cfg, path, controller)
+
+
+def _load(cfg: dict, path: Path, controller: str | None) -> tuple[str, Sweep, int]:
     sw = _table(cfg, "sweep", "[sweep]")
-    _check_keys(sw, "sweep")
     ctl = _table(cfg, "controller", "[controller]")
-    _check_keys(ctl, "controller")
     base = _table(cfg, "base", "[base]")
     samples_spec = _table(cfg, "samples", "[samples]")
     # the [sweep] values, checked here so that a refusal names the key of the file
