@@ -83,7 +83,7 @@ def record(entry: str, outcome: str, detail: str = "") -> None:
     COUNTS[entry][outcome] += 1
     if outcome == "bad":
         key = detail.split("\n")[0][:160]
-        EXAMPLES[entry].setdefault(key, detail[:600])
+        EXAMPLES[entry].setdefault(key, detail[:1500])
 
 
 def finite_tree(obj) -> bool:
@@ -417,7 +417,10 @@ def run_files(cfg, model) -> None:
     import zipfile
     from pathlib import Path
 
-    from hssv_casadi import schema
+    try:   # the hashes a tamperer would recompute (before the schema layer: none to match)
+        from hssv_casadi import schema
+    except ImportError:
+        schema = None
     from hssv_casadi.gains import read_gain_file
     from hssv_casadi.scenario_files import load_scenario
     from hssv_casadi.studies.configs import load_config
@@ -442,7 +445,7 @@ def run_files(cfg, model) -> None:
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         (folder / "trajectory.npz").write_bytes(buf.getvalue())
-        if rehash:
+        if rehash and schema is not None:
             sj = json.loads((folder / "summary.json").read_text())
             sj["sha256"]["arrays"] = schema.arrays_sha256(
                 {k: v for k, v in arrays.items() if k in orig})
@@ -478,14 +481,15 @@ def run_files(cfg, model) -> None:
         shutil.rmtree(d, ignore_errors=True)
         shutil.copytree(saved, d)
         a = {k: v.copy() for k, v in orig.items()}
-        kind, must = t[0], True
+        kind, must, forged_ok = t[0], True, True
         if kind == "value":
             _, key, where, value, rehash = t
             flat = a[key].reshape(-1)
             flat[where % flat.size] = value if not np.isfinite(value) else \
                 flat[where % flat.size] + value
             # a finite edit with the hash recomputed is a forgery the checks may not see
-            must = not (rehash and np.isfinite(value) and key != "time")
+            # (docs/reliability.md): counted as ran when it gets through
+            must = forged_ok = not (rehash and np.isfinite(value) and key != "time")
             write_npz(d, a, rehash)
         elif kind == "shape":
             _, key, cut, rehash = t
@@ -516,11 +520,13 @@ def run_files(cfg, model) -> None:
             sj = json.loads((d / "summary.json").read_text())
             node, keys = sj, path.split(".")
             for k in keys[:-1]:
-                node = node[k]
+                node = node.setdefault(k, {}) if isinstance(node, dict) else {}
             if node.get(keys[-1], object()) == value:
                 must = False
+            if rehash and path != "sha256" and not path.startswith("sha256."):
+                must = forged_ok = False        # a forgery with its hash: may get through
             node[keys[-1]] = value
-            if rehash and isinstance(sj.get("sha256"), dict):
+            if rehash and schema is not None and isinstance(sj.get("sha256"), dict):
                 sj["sha256"]["summary"] = schema.json_sha256(
                     {k: v for k, v in sj.items() if k != "sha256"})
             (d / "summary.json").write_text(json.dumps(sj))
@@ -536,7 +542,7 @@ def run_files(cfg, model) -> None:
                 p.write_bytes(bytes(range(256)) * 4)
             elif how == "deep":
                 p.write_text("[" * 200_000)
-        _outcome("run folders", lambda: hc.load_run(d), must, same_run)
+        _outcome("run folders", lambda: hc.load_run(d), must, same_run if forged_ok else None)
     t_runs()
 
     # gain files: any JSON document, and the design's file with one key replaced
@@ -550,6 +556,9 @@ def run_files(cfg, model) -> None:
         st.tuples(st.just("key"), st.sampled_from(["K", "vehicle", "method", "delta_ff",
                                                    "x_ref", "K_columns", "K_rows", "dleta_ff",
                                                    "requested_poles"]), JSONISH),
+        st.tuples(st.just("key"), st.sampled_from(["method", "note", "kappa_F", "robustness",
+                                                   "requested_poles"]),
+                  st.one_of(st.text(max_size=5), st.none(), st.floats(-1, 1))),
         st.tuples(st.just("entry"), st.integers(0, 1), st.integers(0, 3), NOT_A_NUMBER)))
     def t_gains(c):
         p = tmp / "K.json"

@@ -536,12 +536,14 @@ def _read_member(zf, info, spec: Member, path, name, budget: int) -> np.ndarray:
     fmt = np.lib.format
     with zf.open(info) as fh:
         version = fmt.read_magic(fh)
-        if version == (1, 0):
-            shape, fortran, dtype = fmt.read_array_header_1_0(fh)
-        elif version in ((2, 0), (3, 0)):
-            shape, fortran, dtype = fmt.read_array_header_2_0(fh)
-        else:
+        if version not in ((1, 0), (2, 0), (3, 0)):
             raise refuse(path, name, f"npy format {version}", "npy format 1.0, 2.0 or 3.0")
+        try:    # numpy parses the header with tokenize and ast: any of their errors
+            shape, fortran, dtype = (fmt.read_array_header_1_0(fh) if version == (1, 0)
+                                     else fmt.read_array_header_2_0(fh))
+        except Exception as exc:  # noqa: BLE001 - a corrupted header, however it fails
+            raise refuse(path, f"{name} header", f"{type(exc).__name__}: {_short(exc)}",
+                         "a valid npy header (dtype, order, shape)") from None
         if (dtype.kind != spec.kind or dtype.hasobject or dtype.fields is not None
                 or dtype.subdtype is not None or dtype.itemsize > spec.max_itemsize
                 or (dtype.kind == "f" and dtype != np.dtype("<f8"))

@@ -477,8 +477,8 @@ def _bomb_member(zf, name, n_bytes):
 def test_an_unknown_npz_member_is_refused_unread(run):
     p = run / "trajectory.npz"
     with zipfile.ZipFile(p, "a", compression=zipfile.ZIP_DEFLATED) as zf:
-        _bomb_member(zf, "extra.npy", 64 * 2**20)
-    assert p.stat().st_size < 2 * 2**20          # 64 MiB of zeros compress to ~64 KB
+        _bomb_member(zf, "extra.npy", 32 * 2**20)
+    assert p.stat().st_size < 2**20              # 32 MiB of zeros compress to ~32 KB
     tracemalloc.start()
     try:
         with pytest.raises(FileFormatError, match=r"extra\.npy.*only the members"):
@@ -520,6 +520,24 @@ def test_a_member_with_more_data_than_its_header_is_refused(run):
             zf.writestr(k + ".npy", data.getvalue() + (b"\0" * 8 if k == "states" else b""))
     (run / "trajectory.npz").write_bytes(buf.getvalue())
     with pytest.raises(FileFormatError, match=r"states = .*as its header announces"):
+        hc.load_run(run)
+
+
+@pytest.mark.parametrize("header", [b"{'descr': '<f8', 'fortran_order': False, 'shape': (3,",
+                                    b"{'descr': '<f8', \x1a}", b"\xff\xfe", b"(1, 2)"])
+def test_a_corrupted_npy_header_is_refused(run, header):
+    a = _arrays(run)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for k, v in a.items():
+            data = io.BytesIO()
+            np.lib.format.write_array(data, v)
+            if k == "time":
+                h = header.ljust(118) + b"\n"
+                data = io.BytesIO(b"\x93NUMPY\x01\x00" + len(h).to_bytes(2, "little") + h)
+            zf.writestr(k + ".npy", data.getvalue())
+    (run / "trajectory.npz").write_bytes(buf.getvalue())
+    with pytest.raises(FileFormatError, match=r"trajectory\.npz: time header"):
         hc.load_run(run)
 
 
