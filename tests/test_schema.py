@@ -357,6 +357,16 @@ def test_a_saved_run_records_its_hashes_and_reloads(run):
     assert back.result.state_names == tuple(s["provenance"]["x0_states"])
 
 
+def test_a_run_that_recorded_nothing_reloads_and_a_planted_trajectory_is_refused(tmp_path, run):
+    d = tmp_path / "empty"
+    hc.save_run(d, None, runs.run_summary(None, diverged_at_s=0.0))
+    back = hc.load_run(d)
+    assert back.result is None and back.diverged_at_s == 0.0
+    shutil.copy(run / "trajectory.npz", d / "trajectory.npz")
+    with pytest.raises(FileFormatError, match="no trajectory"):
+        hc.load_run(d)
+
+
 @settings(FAST, max_examples=15)
 @given(st.sampled_from(["time", "states", "signals"]), st.integers(0, 10**6),
        st.sampled_from([math.nan, math.inf, 1e-3, -7.0]))

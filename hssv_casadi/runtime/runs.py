@@ -358,7 +358,10 @@ def load_run(folder) -> SavedRun:
                     state_names=tuple(str(s) for s in arrays["state_names"]), params=params,
                     dt=float(prov["dt_s"]), record_every=int(prov["record_every"]))
     metrics = res.summary
-    bad = [k for k, v in metrics.items() if not _same(v, summary.get(k))]
+    # a profile run's depth set point follows its knot table, which the folder does not
+    # hold: those two metrics are covered by the summary's hash only
+    skip = {"final_depth_setpoint_m", "final_depth_error_m"} if "profile" in summary else set()
+    bad = [k for k, v in metrics.items() if k not in skip and not _same(v, summary.get(k))]
     if bad:
         raise schema.refuse(spath, bad[0], summary.get(bad[0]),
                             f"the value its trajectory gives, {jsonable(metrics[bad[0]])!r}")

@@ -46,7 +46,7 @@ from ..profiles import Profile
 from ..scheduling import SCHEDULES
 from .editing import with_fields
 from .names import check_name, relative_range
-from .mpc_sweeps import MPC_KEYS, MPC_KINDS, mpc_options
+from .mpc_sweeps import MPC_KINDS, mpc_options
 from .samplers import Grid, LatinHypercube, RandomUniform
 from .sweep import Sweep
 
@@ -264,7 +264,8 @@ SWEEP = schema.Table({
         "K": schema.Array(((2, 4), (2, 6))), "gain_file": schema.Text(max_chars=4096),
         "actuators": schema.Text(ACTUATOR_MODES), **_LADRC_TABLE,
         "ladrc": schema.Table(_LADRC_TABLE),
-        "mpc": schema.Table({k: schema.Unread() for k in MPC_KEYS})},
+        # the [controller.mpc] keys and values are checked by mpc_options (MpcOptions)
+        "mpc": schema.Table({}, other=schema.Unread())},
         exclusive=((("K",), ("gain_file",)),)),
     "base": schema.Table({}, other=schema.OneOf((_R, schema.Text(), schema.Flag()),
                                                 "a number, a string or true/false")),
