@@ -414,7 +414,6 @@ def _outcome(entry: str, fn, must_refuse: bool, same=None) -> None:
 def run_files(cfg, model) -> None:
     import shutil
     import tempfile
-    import zipfile
     from pathlib import Path
 
     try:   # the hashes a tamperer would recompute (before the schema layer: none to match)

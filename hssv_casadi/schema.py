@@ -183,7 +183,6 @@ class Null(Spec):
     def check(self, value, file, field):
         if value is not None:
             raise refuse(file, field, value, "null")
-        return None
 
 
 @dataclass(frozen=True)
@@ -582,19 +581,8 @@ def json_sha256(obj) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-SHA256 = Text(max_chars=64)
-
-
-def sha256_text(value, file, field) -> str:
-    """A SHA-256 written as 64 lower-case hex digits."""
-    v = check(SHA256, value, file, field)
-    if len(v) != 64 or any(c not in "0123456789abcdef" for c in v):
-        raise refuse(file, field, value, "a SHA-256: 64 lower-case hex digits")
-    return v
-
-
-__all__ = ["Array", "Const", "Flag", "Integer", "KNOTS", "ListOf", "MAX_DEPTH", "MAX_TEXT_BYTES",
-           "Member", "Null", "OneOf", "POSITIVE", "Real", "Spec", "Table", "Text", "Unread",
-           "arrays_sha256", "check", "decode", "depth", "in_file", "json_sha256", "load_json",
-           "load_toml", "parse_json", "parse_toml", "read_bytes", "read_npz", "read_text",
-           "refuse", "sha256_text"]
+__all__ = ["Array", "Const", "Flag", "Integer", "KNOTS", "ListOf", "MAX_DEPTH",
+           "MAX_TEXT_BYTES", "Member", "Null", "OneOf", "POSITIVE", "Real", "Spec", "Table",
+           "Text", "Unread", "arrays_sha256", "check", "decode", "depth", "in_file",
+           "json_sha256", "load_json", "load_toml", "parse_json", "parse_toml", "read_bytes",
+           "read_npz", "read_text", "refuse"]

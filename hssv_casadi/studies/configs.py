@@ -41,8 +41,8 @@ from .. import controllers, schema, validation
 from ..errors import ParameterError
 from ..gains import read_gain_file
 from ..params import ACTUATOR_MODES, Actuators, Params
-from ..runtime.batch import ENGINES
 from ..profiles import Profile
+from ..runtime.batch import ENGINES
 from ..scheduling import SCHEDULES
 from .editing import with_fields
 from .names import check_name, relative_range
