@@ -10,9 +10,9 @@ at 60 m/s does not place the same poles at 75 m/s.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -130,6 +130,8 @@ def parse_gain(data, source: str) -> GainFile:
     other refused by name); ``source`` names the file (or option) in a refusal."""
     if isinstance(data, list):
         K = schema.check(_K, data, source, "K")
+        with schema.in_file(source):
+            Params(K=K)                                  # the one check of K's values
         return GainFile(K=K, path=source)
     g = schema.check(GAIN_OBJECT, data, source)
     K = g["K"]

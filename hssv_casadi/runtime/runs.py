@@ -12,9 +12,13 @@
                      quantity (no duplicates: the applied angles are the servo states),
                      units in the header (``z [m]``), floats written exactly
 
-:func:`load_run` gives the run back as a :class:`SavedRun` whose ``result`` equals the saved
-one (arrays, Params, dt) and whose metrics, recomputed from the arrays, are checked against
-the saved ones before it is returned.
+``summary.json`` also records, under ``sha256``, the run format and the SHA-256 of the arrays
+and of the rest of the summary. :func:`load_run` reads the folder through the schema layer
+(hssv_casadi/schema.py: only the npz members it knows, each header checked before its data,
+the size within the memory budget), checks both hashes and the arrays against each other,
+and gives the run back as a :class:`SavedRun` whose ``result`` equals the saved one (arrays,
+Params, dt) and whose metrics, recomputed from the arrays, are checked against the saved
+ones before it is returned (docs/reliability.md, "Run folders").
 """
 
 from __future__ import annotations
@@ -244,7 +248,8 @@ PROVENANCE = schema.Table({
     "csv_every_records": schema.Integer(1),
 }, required=("format", "params", "x0", "x0_states", "t0_s", "t_final_s", "dt_s",
              "record_every"))
-_HASHES = schema.Table({"format": schema.Const(RUN_FORMAT), "arrays": schema.OneOf((schema.Text(max_chars=64), schema.Null()),
+_HASHES = schema.Table({"format": schema.Const(RUN_FORMAT),
+                        "arrays": schema.OneOf((schema.Text(max_chars=64), schema.Null()),
                                                "a SHA-256 or null"),
                         "summary": schema.Text(max_chars=64)},
                        required=("format", "arrays", "summary"))

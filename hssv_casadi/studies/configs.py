@@ -1,6 +1,7 @@
 """A sweep from a TOML file (``hssv sweep CONFIG.toml``; examples in sweeps/).
 
-Tables and keys (every unknown key is refused by name)::
+Tables and keys (every key's type and range checked against :data:`SWEEP` with the schema
+layer, hssv_casadi/schema.py, before any work; every unknown key is refused by name)::
 
     [sweep]        study = "roa" | "monte_carlo" | "custom"; t_final, dt, chunk_size,
                    threads (C threads a chunk), engine, settling, workers, x0 = [z, w, q, theta]
