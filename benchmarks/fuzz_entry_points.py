@@ -715,12 +715,34 @@ def _file_cases() -> list[list[str]]:
         "must-refuse-base.toml": base + '[base]\n"vehicle.V" = "fast"\n',
         "ok.toml": base,
     }
+    tomls["must-refuse-values-and-range.toml"] = base.replace(
+        '"vehicle.V" = {values = [70.0, 80.0]}', '"vehicle.V" = {values = [70.0], low = 60.0, '
+                                                  'high = 80.0, n = 2}')
+    tomls["must-refuse-chunk-float.toml"] = base.replace("workers = 1",
+                                                         "workers = 1\nchunk_size = 2.0")
+    # issue 20's scenario classes: a bool is no horizon and no angle limit
+    scen = 'name = "s"\ncontroller = "lqr-rate"\n'
+    (d / "must-refuse-t-final-true.toml").write_text(scen + "t_final = true\n")
+    (d / "must-refuse-delta-max-true.toml").write_text(
+        scen + "t_final = 0.01\n[actuators]\ndelta_max_deg = true\n")
+    (d / "must-refuse-x0-string.toml").write_text(scen + 't_final = 0.01\nx0 = [0.1, 0, 0, "0"]\n')
+    (d / "must-refuse-bool-gain.json").write_text('{"K": [[true, 0, 0, 0], [0, 0, 0, 0]]}')
+    (d / "must-refuse-typo-gain.json").write_text('{"K": [[0, 0, 0, 0], [0, 0, 0, 0]], '
+                                                  '"delta_f": [0.1, 0]}')
+    (d / "must-refuse-run").mkdir()             # an old-format run folder (no hashes)
+    (d / "must-refuse-run" / "summary.json").write_text(
+        '{"provenance": {"format": "hssv_casadi run 1"}}')
     for name, text in tomls.items():
         (d / name).write_text(text)
     out = str(d / "out")
     cases = [["simulate", "--gain-file", str(d / n)] for n in
              ("must-refuse-not-json.json", "must-refuse-ragged.json",
-              "must-refuse-strings.json", "must-refuse-nokey.json")]
+              "must-refuse-strings.json", "must-refuse-nokey.json",
+              "must-refuse-bool-gain.json", "must-refuse-typo-gain.json")]
+    cases += [["simulate", "--scenario", str(d / n)] for n in
+              ("must-refuse-t-final-true.toml", "must-refuse-delta-max-true.toml",
+               "must-refuse-x0-string.toml")]
+    cases += [["plot", str(d / "must-refuse-run"), "--out", str(d / "must-refuse.png")]]
     cases += [["simulate", "--gain", '[[1, 2, 3, 4], [1, 2, 3, "x"]]'],
               ["simulate", "--gain", "[[1e400, 0, 0, 0], [0, 0, 0, 0]]"],
               ["simulate", "--t-final", "0.01", "--out", str(d / "a-file" / "must-refuse")],
