@@ -670,8 +670,8 @@ def run_files(cfg, model) -> None:
             must = change[1] not in m or type(m[change[1]]) is not type(change[2])
             m[change[1]] = change[2]
             (gen / name).write_text(json.dumps(m))
-        elif change[0] == "drop":
-            must = change[1] in m
+        elif change[0] == "drop":      # the batch keys are optional (the batch loader's)
+            must = change[1] in m and not change[1].startswith("batch_")
             m.pop(change[1], None)
             (gen / name).write_text(json.dumps(m))
         else:

@@ -47,9 +47,10 @@ MANIFEST = schema.Table({
                                                      required=("inputs", "outputs"))),
     "generated": _TEXTS, "sources": _TEXTS, "cflags": _TEXTS,
 }, required=("manifest_version", "casadi_version", "options", "graph_sha256", "c_sha256",
-             "driver_sha256", "build_id", "batch_build_id", "batch_step_simd_sha256",
-             "param_names", "cl_states", "signals", "functions", "generated", "sources",
-             "cflags"), what="a JSON object")    # the batch keys: the batch loader reads them
+             "driver_sha256", "build_id", "param_names", "cl_states", "signals", "functions",
+             "generated", "sources", "cflags"), what="a JSON object")
+# (the batch keys are optional here: without them the batch loader refuses the build as
+# "no batch library in this build", the simulator's loader does not need them)
 #: <lib>.build.json as codegen/record_build.py writes it.
 BUILD_RECORD = schema.Table({"library": schema.Text(max_chars=256), "sha256": _SHA,
                              "size": schema.Integer(0), "build_id": _SHA, "cflags": _TEXTS},
