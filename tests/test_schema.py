@@ -560,3 +560,52 @@ def test_the_cli_refuses_a_tampered_run_in_one_line(run, capsys):
     assert main(["plot", str(run)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("hssv: error: ") and "\n" not in err and "trajectory.npz" in err
+
+
+# ------------------------------------------------------------------------------------------
+# Manifests and generated files
+
+
+@pytest.fixture(scope="module")
+def gen(tmp_path_factory):
+    from hssv_casadi.runtime.library import default_library_dir
+
+    d = tmp_path_factory.mktemp("gen") / "generated"
+    shutil.copytree(default_library_dir(), d, ignore=shutil.ignore_patterns("*.o"))
+    return d
+
+
+@pytest.mark.parametrize("name, load", [
+    ("hssv_gen.c", "load_compiled"), ("hssv_mpc_gen.c", "load_mpc_functions")])
+def test_a_generated_file_that_is_not_text_is_a_library_error(gen, name, load):
+    from hssv_casadi.mpc import compiled
+
+    fn = hc.load_compiled if load == "load_compiled" else compiled.load_mpc_functions
+    good = (gen / name).read_bytes()
+    (gen / name).write_bytes(b"\xff\xfe" + good)
+    try:
+        with pytest.raises(hc.LibraryError, match=rf"{name}: the generated C does not match"):
+            fn(gen)
+    finally:
+        (gen / name).write_bytes(good)
+
+
+@FAST
+@given(st.sampled_from(["manifest.json", "mpc_manifest.json"]),
+       st.sampled_from(["options", "build_id", "functions", "substeps", "graph_sha256",
+                        "cflags", "new_key"]), JSONISH)
+def test_a_manifest_key_of_another_type_is_a_library_error(gen, name, key, value):
+    from hssv_casadi.mpc import compiled
+    from hssv_casadi.runtime import artifacts
+
+    good = (gen / name).read_text()
+    m = json.loads(good)
+    if key in m and type(m[key]) is type(value):
+        return                                  # the same type: other checks' business
+    m[key] = value
+    (gen / name).write_text(json.dumps(m))
+    try:
+        with pytest.raises(hc.LibraryError, match=rf"{name}: .*make build"):
+            (artifacts.read_manifest if name == "manifest.json" else compiled.check_manifest)(gen)
+    finally:
+        (gen / name).write_text(good)

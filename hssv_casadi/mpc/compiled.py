@@ -116,11 +116,7 @@ def check_manifest(directory: Path) -> dict:
     if m["graph_sha256"] != _graph_hash_cached(m["substeps"]):
         raise _refuse(mpath, "stale: the MPC's graph changed since the code was generated")
     c_path = directory / (C_BASENAME + ".c")
-    try:
-        c_sha = codegen_info.sha256(c_path.read_text())
-    except (OSError, UnicodeDecodeError):      # missing, a folder, not text: not the C
-        c_sha = None
-    if c_sha != m["c_sha256"]:
+    if artifacts.sha_text(c_path) != m["c_sha256"]:          # missing, edited, not text
         raise _refuse(c_path, "the generated C does not match its manifest (missing or edited)")
     return m
 

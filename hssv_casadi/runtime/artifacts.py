@@ -119,7 +119,7 @@ def check_inputs(directory: Path, manifest: dict, source_root: Path | None) -> N
     for name, expected in manifest["generated"].items():
         if not isinstance(name, str) or "/" in name or name.startswith("."):
             raise refuse(mpath, f"malformed manifest: generated file {name!r}")
-        if _sha_text(directory / name) != expected:
+        if sha_text(directory / name) != expected:
             what = _DESCRIBE.get(name, "a generated file")
             raise refuse(directory / name, f"{what} does not match its manifest "
                                            f"(missing or edited)")
@@ -129,7 +129,7 @@ def check_inputs(directory: Path, manifest: dict, source_root: Path | None) -> N
         if not isinstance(rel, str) or not rel.startswith("codegen/") or ".." in rel:
             raise refuse(mpath, f"malformed manifest: source {rel!r}")
         path = source_root / rel
-        if _sha_text(path) != expected:
+        if sha_text(path) != expected:
             raise LibraryError(f"{path}: changed since the libraries in {directory} were "
                                f"built from it (its hash differs from the manifest's). "
                                f"Rebuild them with `{REBUILD}` (in the repository root).")
@@ -139,8 +139,9 @@ _DESCRIBE = {"hssv_step_simd.h": "the translated vector step",
              "hssv_gen.h": "the generated header"}
 
 
-def _sha_text(path: Path) -> str | None:
-    # The manifest hashes text as written (identity.sha256 of the str).
+def sha_text(path: Path) -> str | None:
+    """identity.sha256 of the file's text (the manifest hashes text as written), None when
+    it is missing, unreadable or not UTF-8 (then it matches no recorded hash)."""
     try:
         return identity.sha256(path.read_text())
     except (OSError, UnicodeDecodeError):

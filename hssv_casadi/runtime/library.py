@@ -339,7 +339,7 @@ def check_manifest(directory: Path) -> dict:
     if list(manifest.get("param_names", [])) != list(layout.param_names()):
         raise _refuse(mpath, "stale: the parameter order changed")
     c_path = directory / (identity.C_BASENAME + ".c")
-    if not c_path.is_file() or identity.sha256(c_path.read_text()) != manifest["c_sha256"]:
+    if artifacts.sha_text(c_path) != manifest["c_sha256"]:       # missing, edited, not text
         raise _refuse(c_path, "the generated C does not match its manifest (missing or edited)")
     artifacts.check_inputs(directory, manifest, _DEFAULT_DIR.parent)
     return manifest
@@ -391,8 +391,7 @@ def open_batch_library(directory: str | os.PathLike | None = None) -> tuple[Path
             not isinstance(manifest.get("batch_step_simd_sha256"), str):
         raise _refuse(directory / "manifest.json", "no batch library in this build")
     simd = directory / "hssv_step_simd.h"
-    if not simd.is_file() or identity.sha256(simd.read_text()) != \
-            manifest["batch_step_simd_sha256"]:
+    if artifacts.sha_text(simd) != manifest["batch_step_simd_sha256"]:
         raise _refuse(simd, "the translated vector step does not match its manifest")
     lib_path = directory / identity.BATCH_LIB_NAME
     if not lib_path.is_file():
