@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import layout
-from ..errors import ParameterError
+from .. import layout, schema
+from ..errors import FileFormatError, ParameterError
 from .npz import chunk_is_valid, chunk_path
 
 
@@ -21,10 +21,10 @@ def read_plan(out: Path) -> dict:
     ParameterError naming the file otherwise."""
     pfile = Path(out) / "sweep.json"
     why = None
-    try:
-        data = json.loads(pfile.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        why = f"unreadable ({type(exc).__name__}: {exc})"
+    try:   # the schema layer's reading: size, UTF-8, depth (a deep file was a RecursionError)
+        data = schema.load_json(pfile, "sweep plan (sweep.json)")
+    except FileFormatError as exc:
+        why = f"unreadable ({exc.allowed}: {exc.value})"
     else:
         if not isinstance(data, dict) or not isinstance(data.get("plan"), dict):
             why = "not a sweep plan"
