@@ -8,6 +8,8 @@ message says what was expected and what was found.
 
 from __future__ import annotations
 
+import json
+
 
 class HssvError(Exception):
     """Base class of every exception hssv_casadi raises on purpose."""
@@ -35,7 +37,10 @@ class FileFormatError(ParameterError):
         self.name = f"{self.file}: {field}" if field else self.file
         self.value = value
         self.allowed = allowed
-        shown = repr(value)
+        try:    # as the file spells it (true, null, "text"), else Python's repr
+            shown = json.dumps(value, ensure_ascii=False, allow_nan=True)
+        except (TypeError, ValueError):
+            shown = repr(value)
         if len(shown) > 120:
             shown = shown[:100] + f"... ({len(shown)} characters)"
         message = f"{self.name} = {shown} is not allowed: expected {allowed}"

@@ -133,7 +133,7 @@ def test_full_disk_is_one_line(tmp_path, capsys, monkeypatch):
     (lambda c: c.replace("workers = 1", "workers = 0"), ["sweep.workers"]),
     (lambda c: "controller = 3\n" + c.replace('[controller]\nkind = "open_loop"\n', ""),
      ["c.toml: controller = 3"]),
-    (lambda c: 'base = "fast"\n' + c, ["c.toml: base = 'fast'"]),
+    (lambda c: 'base = "fast"\n' + c, ['c.toml: base = "fast"']),
     (lambda c: c.replace('"vehicle.V" = {values = [70.0, 80.0]}', '"vehicle.V" = 5'),
      ['samples.parameters."vehicle.V" = 5']),
     (lambda c: c.replace('kind = "open_loop"', 'kind = "gain"\nK = 3'), ["controller.K = 3"]),
