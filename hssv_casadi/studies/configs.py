@@ -34,6 +34,7 @@ layer, hssv_casadi/schema.py, before any work; every unknown key is refused by n
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -198,12 +199,35 @@ def _controller(params: Params, ctl: dict, folder: Path) -> Params:
     return CONTROLLER_KINDS[kind](params, ctl, K)
 
 
+def _sample_budget(spec: dict, kind: str, params: dict) -> None:
+    """The table of samples the file asks for (n rows of one float a name) within the
+    memory budget, refused before it is allocated (n = 10**12 raised a MemoryError from
+    numpy, or ran on for ever)."""
+    if kind == "grid":
+        sizes = [len(r["values"]) if isinstance(r, dict) and isinstance(r.get("values"), list)
+                 else r.get("n") if isinstance(r, dict) else None for r in params.values()]
+        if not all(isinstance(n, int) and not isinstance(n, bool) for n in sizes):
+            return                      # the sampler's own checks name what is missing
+        n, name, shown = math.prod(sizes), "[samples.parameters] n", sizes
+    else:
+        n, name, shown = spec.get("n", 0), "[samples] n", spec.get("n", 0)
+        if isinstance(n, bool) or not isinstance(n, int):
+            return
+    need, budget = n * 8 * len(params), validation.memory_budget()
+    if need > budget:
+        raise ParameterError(name, shown, f"fewer samples: their table alone needs "
+                             f"{need / 2**30:.3g} GiB ({n} samples of {len(params)} names), "
+                             f"beyond the memory budget of {budget / 2**30:.3g} GiB "
+                             f"($HSSV_MEMORY_BUDGET)")
+
+
 def _samples(spec: dict, base: Params):
     _check_keys(spec, "samples")
     kind = spec.get("kind", "grid")
     params = spec.get("parameters")
     if not isinstance(params, dict) or not params:
         raise ParameterError("[samples.parameters]", params, "a table of at least one name")
+    _sample_budget(spec, kind, params)
     if kind == "grid":
         axes = {}
         for name, r in params.items():
