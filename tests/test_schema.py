@@ -214,6 +214,8 @@ SWEEP_EDITS = [
     ("low = 70.0", "low = false", r'samples.parameters."vehicle.V".low'),
     ('kind = "grid"', 'kind = "grid"\nseed = 1.5', "samples.seed"),
     ('[samples]', '[base]\n"vehicle.V" = [1]\n[samples]', r'base."vehicle.V"'),
+    ('kind = "pp"', 'kind = "mpc"\n[controller.mpc]\nperiod = "0.01"', "controller.mpc.period"),
+    ('kind = "pp"', 'kind = "mpc"\n[controller.mpc]\nhorizon = 2.0', "controller.mpc.horizon"),
     # sizes bounded before allocation: 10**12 samples were a MemoryError or ran on for ever
     ("n = 3}", "n = 1000000000000}", r"\[samples\.parameters\] n"),
     ('kind = "grid"', 'kind = "random"\nn = 1000000000000', r"\[samples\] n"),

@@ -289,8 +289,9 @@ SWEEP = schema.Table({
         "K": schema.Array(((2, 4), (2, 6))), "gain_file": schema.Text(max_chars=4096),
         "actuators": schema.Text(ACTUATOR_MODES), **_LADRC_TABLE,
         "ladrc": schema.Table(_LADRC_TABLE),
-        # the [controller.mpc] keys and values are checked by mpc_options (MpcOptions)
-        "mpc": schema.Table({}, other=schema.Unread())},
+        # [controller.mpc]: the types here, the ranges and the unknown keys by mpc_options
+        "mpc": schema.Table({"horizon": schema.Integer(), "period": schema.POSITIVE,
+                             "solver": schema.Text()}, other=schema.Unread())},
         exclusive=((("K",), ("gain_file",)),)),
     "base": schema.Table({}, other=schema.OneOf((_R, schema.Text(), schema.Flag()),
                                                 "a number, a string or true/false")),
