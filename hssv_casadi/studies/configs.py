@@ -1,6 +1,7 @@
 """A sweep from a TOML file (``hssv sweep CONFIG.toml``; examples in sweeps/).
 
-Tables and keys (every unknown key is refused by name)::
+Tables and keys (every key's type and range checked against :data:`SWEEP` with the schema
+layer, hssv_casadi/schema.py, before any work; every unknown key is refused by name)::
 
     [sweep]        study = "roa" | "monte_carlo" | "custom"; t_final, dt, chunk_size,
                    threads (C threads a chunk), engine, settling, workers, x0 = [z, w, q, theta]
@@ -33,16 +34,17 @@ Tables and keys (every unknown key is refused by name)::
 from __future__ import annotations
 
 import dataclasses
-import tomllib
+import math
 from pathlib import Path
 
 import numpy as np
 
-from .. import controllers, validation
+from .. import controllers, schema, validation
 from ..errors import ParameterError
 from ..gains import read_gain_file
 from ..params import ACTUATOR_MODES, Actuators, Params
 from ..profiles import Profile
+from ..runtime.batch import ENGINES
 from ..scheduling import SCHEDULES
 from .editing import with_fields
 from .names import check_name, relative_range
@@ -101,7 +103,8 @@ def _read_gain_file(path: Path, vehicle) -> np.ndarray:
     try:
         return read_gain_file(path, vehicle).K
     except ParameterError as exc:
-        raise ParameterError("[controller] gain_file", str(path), exc.allowed) from None
+        raise ParameterError("[controller] gain_file", str(path),
+                             f"a valid gain file ({exc})") from None
 
 
 def _ladrc_options(ctl: dict) -> dict:
@@ -196,12 +199,35 @@ def _controller(params: Params, ctl: dict, folder: Path) -> Params:
     return CONTROLLER_KINDS[kind](params, ctl, K)
 
 
+def _sample_budget(spec: dict, kind: str, params: dict) -> None:
+    """The table of samples the file asks for (n rows of one float a name) within the
+    memory budget, refused before it is allocated (n = 10**12 raised a MemoryError from
+    numpy, or ran on for ever)."""
+    if kind == "grid":
+        sizes = [len(r["values"]) if isinstance(r, dict) and isinstance(r.get("values"), list)
+                 else r.get("n") if isinstance(r, dict) else None for r in params.values()]
+        if not all(isinstance(n, int) and not isinstance(n, bool) for n in sizes):
+            return                      # the sampler's own checks name what is missing
+        n, name, shown = math.prod(sizes), "[samples.parameters] n", sizes
+    else:
+        n, name, shown = spec.get("n", 0), "[samples] n", spec.get("n", 0)
+        if isinstance(n, bool) or not isinstance(n, int):
+            return
+    need, budget = n * 8 * len(params), validation.memory_budget()
+    if need > budget:
+        raise ParameterError(name, shown, f"fewer samples: their table alone needs "
+                             f"{need / 2**30:.3g} GiB ({n} samples of {len(params)} names), "
+                             f"beyond the memory budget of {budget / 2**30:.3g} GiB "
+                             f"($HSSV_MEMORY_BUDGET)")
+
+
 def _samples(spec: dict, base: Params):
     _check_keys(spec, "samples")
     kind = spec.get("kind", "grid")
     params = spec.get("parameters")
     if not isinstance(params, dict) or not params:
         raise ParameterError("[samples.parameters]", params, "a table of at least one name")
+    _sample_budget(spec, kind, params)
     if kind == "grid":
         axes = {}
         for name, r in params.items():
@@ -240,6 +266,43 @@ def _samples(spec: dict, base: Params):
     raise ParameterError("[samples] kind", kind, "one of ('grid', 'random', 'lhs')")
 
 
+_R = schema.Real()
+_LADRC_TABLE = {"preset": schema.Text(controllers.LADRC_PRESETS), "b": _R, "omega_c": _R,
+                "omega_o": _R}
+#: One name of [samples.parameters]: a grid axis {low, high, n} or {values = [...]}, or a
+#: random/lhs range {low, high} or {rel = r}; the keys of two forms are not mixed.
+RANGE = schema.Table({"low": _R, "high": _R, "n": schema.Integer(1),
+                      "values": schema.ListOf(_R, 1, 1_000_000),
+                      "rel": schema.Real(0.0, 1.0, lo_open=True, hi_open=True)},
+                     exclusive=((("values",), ("low", "high", "n", "rel")),
+                                (("rel",), ("low", "high", "n"))),
+                     what="a table {low, high, n}, {values = [...]} or {rel = r}")
+#: The schema of a sweep TOML: every key, its type and range; unknown keys refused.
+SWEEP = schema.Table({
+    "sweep": schema.Table({
+        "study": schema.Text(STUDIES), "t_final": schema.POSITIVE, "dt": schema.POSITIVE,
+        "chunk_size": schema.Integer(1), "threads": schema.Integer(1),
+        "engine": schema.Text(ENGINES), "settling": schema.Flag(),
+        "workers": schema.Integer(1), "x0": schema.Array(((4,),))}),
+    "controller": schema.Table({
+        "kind": schema.Text(tuple(CONTROLLER_KINDS)),
+        "K": schema.Array(((2, 4), (2, 6))), "gain_file": schema.Text(max_chars=4096),
+        "actuators": schema.Text(ACTUATOR_MODES), **_LADRC_TABLE,
+        "ladrc": schema.Table(_LADRC_TABLE),
+        # [controller.mpc]: the types here, the ranges and the unknown keys by mpc_options
+        "mpc": schema.Table({"horizon": schema.Integer(), "period": schema.POSITIVE,
+                             "solver": schema.Text()}, other=schema.Unread())},
+        exclusive=((("K",), ("gain_file",)),)),
+    "base": schema.Table({}, other=schema.OneOf((_R, schema.Text(), schema.Flag()),
+                                                "a number, a string or true/false")),
+    "samples": schema.Table({"kind": schema.Text(("grid", "random", "lhs")),
+                             "n": schema.Integer(1), "seed": schema.Integer(0),
+                             "parameters": schema.Table({}, other=RANGE)}),
+    "profile": schema.Table({"speed": schema.KNOTS, "sigma": schema.KNOTS,
+                             "depth": schema.KNOTS, "schedule": schema.Text(SCHEDULES)}),
+}, what="a TOML document")
+
+
 #: [controller] kind -> the scheduled design it names (scheduling.DESIGNS).
 SCHEDULED_KINDS = {"pp": "pp", "pole_placement": "pp", "lqr-rate": "lqr-rate",
                    "ladrc": "ladrc", "sat-lmi": "sat-lmi"}
@@ -267,15 +330,15 @@ def load_config(path: str | Path, controller: str | None = None) -> tuple[str, S
     kind`` (``hssv sweep --controller``; the table's other keys still apply, and are refused
     where that kind has no use for them)."""
     path = Path(path)
-    try:
-        cfg = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ParameterError("CONFIG", str(path), f"a readable TOML file ({exc})") from None
-    _check_keys(cfg, "")
+    cfg = schema.load_toml(path, "sweep config (TOML)")
+    schema.check(SWEEP, cfg, path)            # every key's type and range, before any work
+    with schema.in_file(path):
+        return _load(cfg, path, controller)
+
+
+def _load(cfg: dict, path: Path, controller: str | None) -> tuple[str, Sweep, int]:
     sw = _table(cfg, "sweep", "[sweep]")
-    _check_keys(sw, "sweep")
     ctl = _table(cfg, "controller", "[controller]")
-    _check_keys(ctl, "controller")
     base = _table(cfg, "base", "[base]")
     samples_spec = _table(cfg, "samples", "[samples]")
     # the [sweep] values, checked here so that a refusal names the key of the file
