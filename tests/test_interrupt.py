@@ -208,3 +208,23 @@ def test_ctrl_c_stops_a_long_profile_or_memory_run(kind):
     assert code == 130 and "interrupted" in out, (code, out, err[-2000:])
     print(f"{kind}: SIGINT to exit {dt:.3f} s")
     assert dt < 10.0   # a poll every 4096 steps is ~10 ms; generous for a loaded machine
+
+
+# ---- the MPC's loop: Ctrl-C within a solve of every solver (issue 20) ----------------------
+
+@pytest.mark.parametrize("solver", ["rti", "fatrop", "ipopt"])
+def test_ctrl_c_stops_the_mpc_on_every_solver(solver):
+    """IPOPT and fatrop caught the KeyboardInterrupt inside a solve (IPOPT as a failed solve,
+    fatrop as nothing at all) and the run went on to its end and exited 0 with a changed
+    result; now the interrupt is checked after every solve and ends the run."""
+    dt, code, out, err = _interrupt_after(HEADER.replace(
+        "import sys, hssv_casadi as hc",
+        "import sys, hssv_casadi as hc\n    from hssv_casadi import mpc") + f"""
+        r = mpc.simulate_mpc(hc.Params(), mpc.MpcOptions(solver={solver!r}, horizon=10),
+                             t_final=60.0, record_every=100)
+        print("failed solves", r.extra["mpc"]["failed_solves"], flush=True)
+    """ + FOOTER)
+    assert code == 130 and "interrupted" in out and "finished" not in out, \
+        (code, out, err[-2000:])
+    print(f"mpc {solver}: SIGINT to exit {dt:.3f} s")
+    assert dt < 3.0   # measured 0.3-0.45 s on this 2-core machine: one solve and the exit

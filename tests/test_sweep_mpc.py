@@ -102,3 +102,48 @@ def test_sweep_refuses_what_the_mpc_loop_would(tmp_path):
         dataclasses.replace(sw, t_final=0.2512)
     with pytest.raises(ParameterError, match="Actuators.mode"):
         dataclasses.replace(sw, base=Params(actuators=Actuators(mode="no_lag")))
+
+
+# ---- determinism: every sample starts from a freshly reset controller (issue 20) ----------
+
+def _det_sweep(tmp_path, solver, chunk_size):
+    from hssv_casadi.studies import LatinHypercube, Sweep
+    base = Params(actuators=Actuators(mode="limited"))
+    return Sweep(base=base, samples=LatinHypercube({"vehicle.V": (67.5, 82.5),
+                                                   "x0.w": (-0.2, 0.2)}, n=3, seed=4),
+                 t_final=0.04, chunk_size=chunk_size,
+                 mpc=mpc.MpcOptions(horizon=5, solver=solver))
+
+
+@pytest.mark.parametrize("solver", ["rti", "fatrop", "ipopt"])
+def test_resumed_and_rechunked_mpc_sweeps_are_byte_identical(tmp_path, solver):
+    """A chunk recomputed after the controller flew other samples (a resume, another worker's
+    order) writes the same bytes as in a clean run, and one chunk of three samples collects
+    the same numbers as three chunks of one: no warm start crosses from a sample to the next
+    (before, IPOPT's multipliers did: 1e-4 in the metrics)."""
+    from hssv_casadi.studies import run_sweep
+    from hssv_casadi.studies.npz import chunk_path, checksum_path
+    from hssv_casadi.studies import mpc_sweeps
+    sw = _det_sweep(tmp_path, solver, 1)
+    clean = tmp_path / "clean"
+    mpc_sweeps._WORKER.clear()
+    res = run_sweep(sw, clean, progress=False)
+    first = {c: chunk_path(clean, c).read_bytes() for c in range(3)}
+    # resume: chunks 0 and 1 lost; the cached controller last flew sample 2, then flies 1, 0
+    for c in (0, 1):
+        chunk_path(clean, c).unlink()
+        checksum_path(clean, c).unlink()
+    again = run_sweep(sw, clean, progress=False)
+    for c in range(3):
+        assert chunk_path(clean, c).read_bytes() == first[c], c
+    np.testing.assert_array_equal(again.raw, res.raw)
+    # re-chunked: one chunk of three, after everything above ran in this process
+    one = run_sweep(dataclasses.replace(sw, chunk_size=3), tmp_path / "one", progress=False)
+    np.testing.assert_array_equal(one.raw, res.raw)
+    np.testing.assert_array_equal(one.x_final, res.x_final)
+    # and a sample run alone, from a fresh controller, is the sweep's
+    plant, xi = apply_sample(sw.base, np.concatenate([[0.05, 0, 0, 0], np.zeros(5)]),
+                             sw.samples.names, res.values[1])
+    direct = mpc.simulate_mpc(plant, dataclasses.replace(sw.mpc, model=sw.base), x0=xi,
+                              t_final=sw.t_final)
+    np.testing.assert_array_equal(res.x_final[1], direct.states[-1])

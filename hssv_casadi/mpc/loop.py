@@ -14,23 +14,69 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import signal
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import controllers, layout
+from .. import controllers, layout, validation
 from ..errors import ParameterError, SimulationDiverged
 from ..params import Ladrc, Params
 from ..runtime import SimResult, load_compiled
-from ..runtime.checks import bound_vector, prepare_x0, step_count
+from ..runtime.checks import (bound_vector, check_run, check_servo_start, prepare_x0,
+                              record_count, step_count)
 from . import ocp as O
 from .compiled import load_mpc_functions
-from .solvers import QP_SOLVERS, SOLVERS, NlpSolver, RtiSolver, cpu_and_clock, timing_stats
+from .solvers import (INTERRUPTED_STATUSES, QP_SOLVERS, SOLVERS, NlpSolver, RtiSolver,
+                      cpu_and_clock, timing_stats)
 
 FUNCTIONS = ("compiled", "symbolic")
 #: The cascade's limits are backed off further: its command c = v + K (x - x_ref) moves within
 #: a period (the inner loop runs at dt) while the OCP constrains it at the samples only.
 CASCADE_BACKOFF = 0.05
+#: Failed solves listed by time and status in ``extra["mpc"]["failures"]`` (all are counted).
+MAX_FAILURES_KEPT = 20
+#: Bytes the loop keeps a period: the held command (2 doubles), the solve time, the ok flag.
+PERIOD_BYTES = 8 * 3 + 1
+
+
+class InterruptWatch:
+    """SIGINT seen during the MPC's loop, whoever caught it.
+
+    IPOPT and fatrop catch the KeyboardInterrupt that CasADi's signal check raises inside a
+    solve: IPOPT returns ``NonIpopt_Exception_Thrown`` (which the loop would count as a failed
+    solve), fatrop goes on and returns success, and the run carried on to its end and exited
+    0 with a changed result. In the main thread, with Python's default SIGINT handler, the
+    watch installs a handler that records the signal and then raises KeyboardInterrupt as the
+    default one does (so a solver that looks at it stops early); :meth:`check`, called after
+    every solve, raises KeyboardInterrupt when a signal was seen. Elsewhere (another thread,
+    where no signal arrives; a handler of the caller's own) it does nothing."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._old = None
+
+    def _handler(self, signum, frame) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> "InterruptWatch":
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+
+    def check(self, sol, t: float) -> None:
+        """KeyboardInterrupt if SIGINT arrived (or the solver says it was stopped)."""
+        if self.seen or sol.status in INTERRUPTED_STATUSES:
+            raise KeyboardInterrupt(f"the MPC was interrupted at t = {t:g} s (the solve's "
+                                    f"status: {sol.status})")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,7 +159,10 @@ class Controller:
         self.reset()
 
     def reset(self) -> None:
-        """Back to the undisturbed trim (before a new run)."""
+        """Back to the undisturbed trim and a cold solver (before a new run): no warm start,
+        multiplier or plan of an earlier run is kept, so a run does not depend on what the
+        controller flew before (an MPC sweep's samples, whatever chunk or worker runs them)."""
+        self.solver.reset()
         self.d_hat = np.zeros(2)
         self.x_t, v_t = self.ocp.target(self.d_hat)
         self.solver.set_target(self.x_t, v_t, self.d_hat)
@@ -214,10 +263,14 @@ def make_controller(params: Params, options: MpcOptions | None = None,
     return Controller(options, ocp, solver, loop_params, K_in)
 
 
-def period_steps(Ts: float, dt: float, t_final: float, record_every) -> tuple:
+def period_steps(Ts: float, dt: float, t_final: float, record_every,
+                 row_bytes: int | None = None) -> tuple:
     """(dt, n_steps, steps a period) of an MPC run with period ``Ts``, checked before any
-    work: the period a multiple of dt, t_final a multiple of the period, ``record_every`` a
-    positive integer dividing the steps (ParameterError naming the field otherwise)."""
+    work with the simulator's own checks (:mod:`hssv_casadi.runtime.checks`): the horizon
+    and step (``step_count``), the period a multiple of dt, t_final a multiple of the period,
+    ``record_every`` a positive integer dividing the steps and, with ``row_bytes`` (the bytes
+    of one recorded row), the rows it keeps within the memory budget (``record_count``);
+    ParameterError naming the field otherwise."""
     dt, n_steps = step_count(dt, t_final, 0.0)
     spp = Ts / dt
     if abs(spp - round(spp)) > 1e-9 * spp or round(spp) < 1:
@@ -225,10 +278,9 @@ def period_steps(Ts: float, dt: float, t_final: float, record_every) -> tuple:
     spp = int(round(spp))
     if n_steps % spp:
         raise ParameterError("t_final", t_final, f"a multiple of the MPC period {Ts:g} s")
-    if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) \
-            or record_every < 1 or n_steps % record_every:
-        raise ParameterError("record_every", record_every,
-                             f"a positive integer that divides the {n_steps} steps")
+    record_count(record_every, n_steps, 0 if row_bytes is None else row_bytes)
+    # what the loop keeps a period (held command, solve time, flag): within the budget too
+    validation.allocation("t_final", t_final, n_steps // spp, PERIOD_BYTES, "MPC command log")
     return dt, n_steps, spp
 
 
@@ -250,7 +302,8 @@ def simulate_mpc(params: Params, options: MpcOptions | None = None, *, model=Non
     if model is None:
         model = load_compiled()
     ctl = controller or make_controller(params, options)
-    dt, n_steps, spp = period_steps(ctl.options.period, dt, t_final, record_every)
+    dt, n_steps, spp = period_steps(ctl.options.period, dt, t_final, record_every,
+                                    8 * (model.nx + model.ns))
     names = model.cl_states
     x = prepare_x0(x0, names)
     bound = bound_vector(names, bounds)
@@ -279,55 +332,72 @@ def run_periods(ctl: Controller, model, x, *, dt: float, n_periods: int, spp: in
     given), the governed state, the disturbance estimate, one solve (from ``plan``, or a first
     guess from the first governed state), then ``plant(x, t, v, z_off)`` runs the compiled
     plant ``spp`` steps with the held command and returns its raw run. Refuses (before any
-    step) a LADRC order other than the library's and a dt that does not resolve the servo.
+    step) a LADRC order other than the library's, a run the simulator's own check refuses
+    (``check_run``: dt against the fastest mode and the reference sinusoid) and servo angles
+    of ``x`` beyond the angle limit. Only the rows every ``record_every`` steps are kept.
+
+    Ctrl-C: SIGINT is watched for the length of the loop (:class:`InterruptWatch`) and the
+    watch is checked after every solve, so an interrupt a solver caught and turned into a
+    status of its own (IPOPT, fatrop) still ends the run with a KeyboardInterrupt, within one
+    solve, and is never counted as a failed solve.
 
     Raises SimulationDiverged (``partial`` the run so far) when the plant leaves its bounds."""
     lp = ctl.loop_params
     if lp.ladrc.order != model.options.ladrc_order:
         raise ParameterError("Ladrc.order", lp.ladrc.order,
                              f"{model.options.ladrc_order}, the library's")
-    if max(lp.actuators.omega, lp.ladrc.omega_o * (lp.ladrc.order + 1)) * dt > 1.0:
-        raise ParameterError("dt", dt, "a step that resolves the servo (omega dt <= 1)")
+    check_run(lp.to_vector(), dt=dt, t_final=n_periods * spp * dt, t0=0.0,
+              ladrc_order=model.options.ladrc_order)
     names = model.cl_states
+    check_servo_start(x, names, lp.actuators.delta_max)
     x1_pred = None
-    xs, sigs, cmds, times, ok_flags, statuses = [], [], [], [], [], []
+    xs, sigs, statuses = [], [], []
+    cmds = np.zeros((n_periods, 2))
+    times = np.zeros(n_periods)
+    ok_flags = np.zeros(n_periods, bool)
     t = 0.0
-    for j in range(n_periods):
-        if before is not None:
-            before(t)
-        x6, z_off = ctl.governed(x[:O.NX])
-        ctl.estimate(x6, x1_pred)
-        if plan is None:
-            plan = ctl.first_plan(x6)
-        plan, v, sol = ctl.step(x6, plan, first=(j == 0))
-        x1_pred = getattr(sol, "x1_pred", None) if sol.ok else None
-        times.append(sol.seconds)
-        ok_flags.append(sol.ok)
-        if not sol.ok:
-            statuses.append((t, sol.status))
-        cmds.append(v)
-        raw = plant(x, t, v, z_off)
-        if raw.status != 0:
-            n_ok = max(raw.fail_step - 1, 0)
-            xs.append(raw.x[:n_ok + 1])
-            sigs.append(raw.signals[:n_ok + 1])
-            res = _result(xs, sigs, lp, names, dt, 1, cmds, times, ok_flags, statuses, ctl)
-            t_fail = t + raw.fail_step * dt
-            state = dict(zip(names, (float(v_) for v_ in raw.x_fail)))
-            raise SimulationDiverged(t_fail, state, f"the compiled plant left its bounds {what}",
-                                     partial=res if res.time.size > 1 else None)
-        last = j == n_periods - 1
-        xs.append(raw.x if last else raw.x[:-1])
-        sigs.append(raw.signals if last else raw.signals[:-1])
-        x = raw.x[-1].copy()
-        t = (j + 1) * spp * dt
-    return _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, statuses, ctl)
+    r = int(record_every)
+    with InterruptWatch() as watch:
+        for j in range(n_periods):
+            if before is not None:
+                before(t)
+            x6, z_off = ctl.governed(x[:O.NX])
+            ctl.estimate(x6, x1_pred)
+            if plan is None:
+                plan = ctl.first_plan(x6)
+            plan, v, sol = ctl.step(x6, plan, first=(j == 0))
+            watch.check(sol, t)
+            x1_pred = getattr(sol, "x1_pred", None) if sol.ok else None
+            times[j] = sol.seconds
+            ok_flags[j] = sol.ok
+            if not sol.ok and len(statuses) < MAX_FAILURES_KEPT:
+                statuses.append((t, sol.status))
+            cmds[j] = v
+            raw = plant(x, t, v, z_off)
+            i0 = (-j * spp) % r      # the first row of this period on the record grid
+            if raw.status != 0:
+                n_ok = max(raw.fail_step - 1, 0)
+                xs.append(raw.x[i0:n_ok + 1:r])
+                sigs.append(raw.signals[i0:n_ok + 1:r])
+                res = _result(xs, sigs, lp, names, dt, r, cmds[:j + 1], times[:j + 1],
+                              ok_flags[:j + 1], statuses, ctl)
+                t_fail = t + raw.fail_step * dt
+                state = dict(zip(names, (float(v_) for v_ in raw.x_fail)))
+                raise SimulationDiverged(t_fail, state,
+                                         f"the compiled plant left its bounds {what}",
+                                         partial=res if res.time.size > 1 else None)
+            last = j == n_periods - 1
+            xs.append(raw.x[i0::r] if last else raw.x[i0:-1:r])
+            sigs.append(raw.signals[i0::r] if last else raw.signals[i0:-1:r])
+            x = raw.x[-1].copy()
+            t = (j + 1) * spp * dt
+    return _result(xs, sigs, lp, names, dt, r, cmds, times, ok_flags, statuses, ctl)
 
 
 def _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, statuses, ctl):
     """The SimResult of an MPC run from its periods' records."""
-    X = np.concatenate(xs)[::record_every]
-    S = np.concatenate(sigs)[::record_every]
+    X = np.concatenate(xs)
+    S = np.concatenate(sigs)
     time = dt * record_every * np.arange(X.shape[0])
     o = ctl.options
     stats = timing_stats(times, o.period)
@@ -335,8 +405,8 @@ def _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, status
            "qp": o.qp if o.solver == "rti" else None, "horizon": o.horizon,
            "period_s": o.period, "functions": o.functions if o.solver == "rti" else "symbolic",
            "z_ref_m": o.z_ref, "solves": len(times),
-           "failed_solves": int(len(ok_flags) - sum(ok_flags)),
-           "failures": [{"t_s": t, "status": s} for t, s in statuses[:20]],
+           "failed_solves": int(np.count_nonzero(~np.asarray(ok_flags, bool))),
+           "failures": [{"t_s": t, "status": s} for t, s in statuses[:MAX_FAILURES_KEPT]],
            "solve_time_ms": {k: stats.get(k) for k in ("p50", "p95", "p99", "max")},
            "deadline_misses": stats.get("deadline_misses", 0),
            "deadline_miss_rate": stats.get("deadline_miss_rate", 0.0),
@@ -344,9 +414,9 @@ def _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, status
            "offset_free": o.offset_free,
            "final_disturbance_estimate": [float(v) for v in ctl.d_hat],
            **cpu_and_clock()}
-    commands = np.array(cmds).reshape(-1, 2)
+    commands = np.array(cmds, float).reshape(-1, 2)
     return SimResult(time=time, states=X, signals=S, state_names=tuple(names), params=lp, dt=dt,
                      record_every=record_every,
                      extra={"mpc": mpc, "mpc_commands": commands,
                             "mpc_command_times": o.period * np.arange(commands.shape[0]),
-                            "mpc_solve_seconds": np.array(times)})
+                            "mpc_solve_seconds": np.array(times, float)})

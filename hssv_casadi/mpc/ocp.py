@@ -38,7 +38,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from .. import layout
+from .. import layout, validation
 from ..analysis.linearize import plant_jacobians
 from ..analysis.trim import trim
 from ..errors import ParameterError
@@ -98,11 +98,9 @@ def _check_int(name, v, lo, hi):
 
 
 def _check_period(v):
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ParameterError("mpc period", v, "a number of seconds") from None
-    if not (math.isfinite(f) and 1.0e-4 <= f <= 0.05):
+    # a real number only (validation.real: a string, bool or complex is refused, not coerced)
+    f = validation.real("mpc period", v, "a period from 1e-4 s to 0.05 s")
+    if not 1.0e-4 <= f <= 0.05:
         raise ParameterError("mpc period", v, "a period from 1e-4 s to 0.05 s")
     return f
 
@@ -275,7 +273,15 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
         raise RuntimeError("internal: the trim is not a fixed point of the stage map")
     Cx, Dv = _cost_rows(params, K_in, weights)
     Qd, Rd, Sd = Ts * Cx.T @ Cx, Ts * Dv.T @ Dv, Ts * Cx.T @ Dv
-    P = scipy.linalg.solve_discrete_are(A, B, Qd, Rd, s=Sd)
+    try:
+        P = scipy.linalg.solve_discrete_are(A, B, Qd, Rd, s=Sd)
+    except (np.linalg.LinAlgError, ValueError) as exc:   # no stabilising solution
+        raise ParameterError("params", "no LQR terminal cost",
+                             f"a vehicle whose prediction linearised at the trim has a "
+                             f"stabilising discrete LQR (scipy: {exc})") from None
+    if not np.all(np.isfinite(P)):
+        raise ParameterError("params", "no LQR terminal cost", "a vehicle whose prediction "
+                             "linearised at the trim has a finite discrete LQR solution")
     P = 0.5 * (P + P.T)
 
     nw = (N + 1) * NX + N * NU
@@ -310,7 +316,12 @@ def build_ocp(params: Params, *, N: int = 20, Ts: float = 5.0e-3, K_in=None,
     cost_map[ixN, :NX] = -2 * P
     c0 = c - cost_map @ np.concatenate([x_trim, v_trim])
     _, Bp = plant_jacobians(params, tp.x, tp.u)
-    B_wq_inv = np.linalg.inv(Bp[1:3, :])
+    try:
+        B_wq_inv = np.linalg.inv(Bp[1:3, :])
+    except np.linalg.LinAlgError:
+        raise ParameterError("params", "servos without authority on w', q'",
+                             "a vehicle whose fin and cavitator move w' and q' independently "
+                             "(the offset-free target needs B_wq invertible)") from None
 
     if not (isinstance(backoff, (int, float)) and 0.0 <= backoff < 0.5):
         raise ParameterError("mpc backoff", backoff, "a fraction in [0, 0.5)")

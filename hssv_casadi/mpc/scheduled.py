@@ -131,6 +131,8 @@ class ScheduledMpc(Controller):
 
     # --- the loop's hooks (loop.Controller) ---------------------------------------------
     def reset(self) -> None:
+        """As :meth:`Controller.reset`: the first point's target, a cold solver."""
+        self.solver.reset()
         self.d_hat = np.zeros(2)
         self.update(0.0)
 
@@ -251,7 +253,8 @@ def simulate_mpc_profile(ctl: ScheduledMpc, *, table: KnotTable | None = None,
     model = model or load_compiled()
     options = ctl.options
     table = table or plant_table(ctl)
-    dt, n_steps, spp = period_steps(options.period, dt, t_final, record_every)
+    dt, n_steps, spp = period_steps(options.period, dt, t_final, record_every,
+                                    8 * (model.nx + model.ns))
     names = model.cl_states
     ctl.reset()
     if x0 is None:

@@ -18,11 +18,15 @@ import scipy.sparse
 from ..errors import ParameterError
 from .ocp import (N_THETA_CONST, NU, NV, NX, OcpData, stage_function,
                   stage_jacobian_function)
+from .ocp import shift as shift_plan
 
 QP_SOLVERS = ("piqp", "osqp", "hpipm")
 NLP_SOLVERS = ("fatrop", "ipopt")
 SOLVERS = ("rti",) + NLP_SOLVERS
 DEFAULT_QP = "piqp"
+#: Solver statuses that say the solve was stopped from outside (an interrupt), not that it
+#: failed: the loop raises KeyboardInterrupt on them instead of counting a failed solve.
+INTERRUPTED_STATUSES = ("User_Requested_Stop", "interrupted")
 
 
 @dataclass
@@ -38,6 +42,12 @@ class Solve:
 
 def _finite(a) -> bool:
     return bool(np.all(np.isfinite(a)))
+
+
+def _error_status(exc: Exception) -> str:
+    """A failed solve's status from an exception CasADi raised inside it (one line)."""
+    text = str(exc).strip().splitlines()
+    return "error: " + (text[-1][:200] if text else type(exc).__name__)
 
 
 class RtiSolver:
@@ -223,6 +233,13 @@ class RtiSolver:
         (offset-free MPC; default: the trim without disturbance)."""
         self._target = ca.DM(x_t), ca.DM(v_t), ca.DM(d)
 
+    def reset(self) -> None:
+        """Forget every warm start (the multipliers and the last plan), as after
+        construction: a run that starts with a reset does not depend on earlier runs."""
+        self._lam_x = ca.DM.zeros(self._lam_x.numel())
+        self._lam_a = ca.DM.zeros(self._lam_a.numel())
+        self._last = None
+
     def set_problem(self, theta_c, H, g, lbg_path, ubg_path) -> None:
         """A parametric solver's problem for the next solves: the constant stage parameters
         theta_c = [p, K_in, Ts], the dense cost Hessian H (its structure that of the OCP's,
@@ -275,16 +292,29 @@ class RtiSolver:
         s.x1_pred = x1.full().ravel()
         return s
 
+    def _solve(self, x0, w_prev, shift: bool) -> Solve:
+        t0 = time.perf_counter()
+        try:
+            out = self._call(x0, w_prev, shift)
+        except RuntimeError as exc:   # CasADi's own error inside the step: a failed solve
+            self._last = None
+            guess = np.array(w_prev, float)
+            if shift:
+                guess = shift_plan(self.ocp, guess)
+            guess[:NX] = np.asarray(x0, float)
+            s = Solve(guess, False, time.perf_counter() - t0, _error_status(exc))
+            s.guess, s.x1_pred = guess, None
+            return s
+        return self._result(out, t0)
+
     def solve(self, x0, guess) -> Solve:
         """One RTI step linearised at ``guess`` (its x_0 replaced by the measurement)."""
-        t0 = time.perf_counter()
-        return self._result(self._call(x0, guess, False), t0)
+        return self._solve(x0, guess, False)
 
     def solve_shifted(self, x0, previous) -> Solve:
         """One RTI step linearised at ``previous`` shifted one period (the loop's step); when
         it fails, ``Solve.guess`` is that shifted plan (what the loop falls back on)."""
-        t0 = time.perf_counter()
-        return self._result(self._call(x0, previous, True), t0)
+        return self._solve(x0, previous, True)
 
     def iterate(self, x0, guess, n: int) -> tuple[np.ndarray, list[float]]:
         """``n`` SQP iterations from ``guess`` (full steps); returns the plan and the step
@@ -360,8 +390,13 @@ class NlpSolver:
         ubx[:NX] = x0
         guess = np.array(guess, float)
         guess[:NX] = x0
-        sol = self._solver(x0=guess, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg,
-                           lam_x0=self._lam_x, lam_g0=self._lam_g, p=self._par)
+        try:
+            sol = self._solver(x0=guess, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg,
+                               lam_x0=self._lam_x, lam_g0=self._lam_g, p=self._par)
+        except RuntimeError as exc:   # CasADi's own error inside the solve: a failed solve
+            s = Solve(guess, False, time.perf_counter() - t0, _error_status(exc), 0)
+            s.x1_pred = None
+            return s
         w = np.asarray(sol["x"]).ravel()
         st = self._solver.stats()
         ok = bool(st.get("success", False)) and _finite(w)
@@ -375,6 +410,12 @@ class NlpSolver:
 
     def set_target(self, x_t, v_t, d) -> None:
         self._par = np.concatenate([x_t, v_t, d])
+
+    def reset(self) -> None:
+        """Forget the warm start (the previous solve's multipliers), as after construction:
+        a run that starts with a reset does not depend on earlier runs."""
+        self._lam_x = np.zeros(self.ocp.nw)
+        self._lam_g = np.zeros(len(self._lbg))
 
 
 def timing_stats(seconds, deadline_s: float) -> dict:

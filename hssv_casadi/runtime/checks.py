@@ -53,6 +53,20 @@ def prepare_x0(x0, names: tuple[str, ...]) -> np.ndarray:
     return a
 
 
+def check_servo_start(x: np.ndarray, names: tuple[str, ...], delta_max: float,
+                      where: str = "x0") -> None:
+    """Refuse a closed-loop initial state whose servo angles (``delta_c``, ``delta_f`` of
+    ``names``) lie beyond the angle limit ``delta_max`` [rad]: a servo cannot stand there, and
+    a loop that constrains the angle (the MPC's OCP bounds |delta| at every stage) has no
+    feasible plan from it."""
+    for s in layout.INPUTS:
+        v = float(x[layout.index(names, s, where)])
+        if not abs(v) <= delta_max:
+            raise ParameterError(f"{where}[{s}]", v,
+                                 f"a servo angle within +-{np.degrees(delta_max):g} deg (the "
+                                 f"servo angle limit; this is {np.degrees(v):.4g} deg)")
+
+
 def record_count(record_every, n_steps: int, row_bytes: int) -> int:
     """The record interval checked (an integer >= 1 within the C long that divides the steps)
     and the rows it keeps against the memory budget; returns it as an int."""
