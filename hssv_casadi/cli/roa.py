@@ -23,7 +23,9 @@ def cmd_roa(args) -> int:
                              "only with --limits (the servo-limit certificates)")
     if args.t_final is None:
         args.t_final = 4.0
-    K = read_gain(args)
+    # with the vehicle: a gain file designed at another operating point is noted, as by
+    # `hssv simulate`
+    K = read_gain(args, vehicle(args))
     check_trim(Params(vehicle=vehicle(args)))
     if K is None:
         redesign_note(args, "the pole-placement K")
@@ -96,6 +98,8 @@ def cmd_roa_limits(args) -> int:
         raise ParameterError("--gain", args.gain, "--gain-file with --limits")
     if args.samples < 0 or args.grid < 0:
         raise ParameterError("--samples/--grid", (args.samples, args.grid), "integers >= 0")
+    if args.gain_file:   # the operating-point note of `hssv simulate` (the job reads the law)
+        read_gain(args, vehicle(args))
     run = roa_limits_study_and_write(
         vehicle(args), gain_file=args.gain_file, controller=args.controller,
         objective=args.objective, decay=args.decay, planing=args.planing,

@@ -48,17 +48,28 @@ def _simulate_scenario(args):
     """(Scenario, controller label) from --scenario FILE or the command-line options."""
     if args.scenario:
         sc = load_scenario(args.scenario)
-        note_ignored(args, SCENARIO_IGNORES, f"--scenario {args.scenario} sets the vehicle, "
-                     "controller, start and horizon")
+        note_ignored(args, SCENARIO_IGNORES + mpc_cli.MPC_DESTS,
+                     f"--scenario {args.scenario} sets the vehicle, controller, start and "
+                     f"horizon")
         if args.actuators is not None:
             sc = dataclasses.replace(sc, params=dataclasses.replace(
                 sc.params, actuators=Actuators(mode=args.actuators)))
         return sc, sc.name, {"source": "scenario file", "path": str(args.scenario),
                              "description": sc.description}
     v = vehicle(args)
+    if args.controller in mpc_cli.MPC_CONTROLLERS and (args.gain or args.gain_file):
+        # the MPC's loop has no gain of the user's (K = 0, or the lqr-rate inner loop of the
+        # cascade): a gain given would be dropped, yet recorded as the run's gain
+        raise ParameterError("--gain-file" if args.gain_file else "--gain",
+                             args.gain_file or args.gain,
+                             f"no gain with --controller {args.controller} (its loop has "
+                             f"none of the user's: {mpc_cli.GAIN_NOTE})")
     K, gain_info = read_gain_with_source(args, v)
     if args.controller is None:  # a gain of one's own is state feedback unless asked otherwise
         args.controller = "pp" if K is not None else DEFAULT_CONTROLLER
+    if args.controller not in mpc_cli.MPC_CONTROLLERS:
+        note_ignored(args, mpc_cli.MPC_DESTS, f"the --mpc-* options set the MPC, and "
+                     f"--controller {args.controller} is not one")
     opts = {}
     if args.controller == "ladrc":
         opts = {"preset": args.ladrc_preset, "b": args.b, "omega_c": args.omega_c,

@@ -15,11 +15,34 @@ from ..analysis.saturation_hull import synthesize_hull
 from ..analysis.saturation_sos import certify_sos
 from ..analysis.saturation_synthesis import synthesize, tradeoff
 from ..analysis.trim import trim
+from .. import validation
 from ..errors import ParameterError
 from ..files import atomic_write_json
+from ..runtime.checks import check_budget
 from ..params import Params, Vehicle
 from ..runtime.batch import load_batch
 from ..studies import saturation as sc
+
+
+#: Most random starts of the robust search (about 15 ms each here: 10,000 is 2.5 minutes).
+MAX_STARTS = 10_000
+#: Most samples of the robustness study (about 0.5 ms each: 10^6 is 8 minutes) ...
+MAX_ROBUSTNESS_SAMPLES = 1_000_000
+#: ... and what one sample keeps until the study ends (its Vehicle, the perturbed A and B,
+#: the closed-loop matrices, eigenvalues and the matched poles of each gain; an upper
+#: estimate) against the memory budget ($HSSV_MEMORY_BUDGET).
+ROBUSTNESS_SAMPLE_BYTES = 4096
+
+
+def check_design_work(starts, samples=None) -> None:
+    """Refuse, before any work, more random starts or robustness samples (None: no study)
+    than the bounds above (counts of hours, or an allocation beyond the memory budget)."""
+    validation.integer("--starts", starts, lo=1, hi=MAX_STARTS)
+    if samples is None:
+        return
+    n = validation.integer("--samples", samples, lo=1, hi=MAX_ROBUSTNESS_SAMPLES)
+    check_budget("--samples", samples, n, ROBUSTNESS_SAMPLE_BYTES, "a robustness study",
+                 "fewer samples")
 
 
 def design_gain(v: Vehicle, poles, *, method: str = "robust", starts: int = 8, seed: int = 0,
@@ -28,7 +51,9 @@ def design_gain(v: Vehicle, poles, *, method: str = "robust", starts: int = 8, s
     """The design at ``v`` as a JSON-ready dict (``K`` is ``method``'s gain; every method is
     computed and compared), with ``robustness`` a +-``rel`` parameter study of ``samples``
     samples and with ``sweep`` the designs over the operating-point grid; with ``out_path`` the
-    dict written there as JSON (for ``hssv simulate --gain-file``)."""
+    dict written there as JSON (for ``hssv simulate --gain-file``). ``starts`` and
+    ``samples`` are bounded (:func:`check_design_work`)."""
+    check_design_work(starts, samples if robustness else None)
     params = Params(vehicle=v)
     A, B = plant_jacobians(params)
     res = robust_place(A, B, poles, n_random_starts=starts, seed=seed,

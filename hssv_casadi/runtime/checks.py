@@ -67,6 +67,21 @@ def check_servo_start(x: np.ndarray, names: tuple[str, ...], delta_max: float,
                                  f"servo angle limit; this is {np.degrees(v):.4g} deg)")
 
 
+def check_budget(name: str, value: object, n_items: int, item_bytes: int, what: str,
+                 advice: str) -> None:
+    """Refuse, before any work, ``n_items`` of ``item_bytes`` bytes each that would not fit
+    the memory budget (:func:`hssv_casadi.validation.memory_budget`, ``$HSSV_MEMORY_BUDGET``);
+    ``name``/``value`` are what the user set that asks for them, ``advice`` what to change.
+    The check of :func:`record_count` for what is not a trajectory (sweep samples, design
+    samples)."""
+    need = int(n_items) * int(item_bytes)
+    budget = validation.memory_budget()
+    if need > budget:
+        raise ParameterError(name, value, f"{what} within the memory budget of {budget} B "
+                                          f"($HSSV_MEMORY_BUDGET); this asks for {need} B "
+                                          f"({n_items} x {item_bytes} B): {advice}")
+
+
 def record_count(record_every, n_steps: int, row_bytes: int) -> int:
     """The record interval checked (an integer >= 1 within the C long that divides the steps)
     and the rows it keeps against the memory budget; returns it as an int."""
