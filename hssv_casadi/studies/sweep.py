@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -44,16 +45,28 @@ from ..files import atomic_write_bytes, atomic_write_json, jsonable
 from ..params import Params
 from .. import validation
 from ..profiles import KnotTable, Profile
-from ..runtime.batch import ENGINES, load_batch
-from ..runtime.checks import bound_vector, check_run
+from ..runtime.batch import ENGINES, METRIC_FIELDS, load_batch
+from ..runtime.checks import bound_vector, check_budget, check_run, check_servo_start
 from .build import ROOT, ensure_batch_library
 from .collect import REFERENCE_FILE, SweepResult, collect, plan_hash, read_plan
 from .editing import apply_sample, with_fields
-from ..mpc.loop import MpcOptions
+from ..mpc.loop import MpcOptions, period_steps
 from .mpc_sweeps import reference_mpc, run_mpc_chunk
 from .executor import check_main_guard, local_executor, retryable, shutdown_pool
 from .npz import chunk_is_valid, chunk_path, npz_bytes, write_chunk
 from .samplers import Grid, LatinHypercube, RandomUniform, check_count
+
+
+#: Result columns a sample keeps besides the raw metrics (the ``col_*`` arrays of a chunk).
+N_RESULT_COLUMNS = 16
+
+
+def sample_bytes(n_names: int, n_states: int) -> int:
+    """Bytes a sweep holds a sample, in doubles: its values and its raw parameter vector
+    (the pre-check), and twice its result row (x0, x_final, the raw metrics, the columns:
+    once in the chunks read back, once in the collected arrays)."""
+    row = n_names + 2 * n_states + len(METRIC_FIELDS) + N_RESULT_COLUMNS
+    return 8 * (n_names + layout.N_PARAMS + 2 * row)
 
 
 @dataclass(frozen=True)
@@ -119,6 +132,7 @@ class Sweep:
                                    f"{nx} plant states {layout.PLANT_STATES} or {ncl} "
                                    f"closed-loop states")
         object.__setattr__(self, "x0", tuple(float(v) for v in x0))
+        self._check_size(ncl)
         # Before any work: each name at each end of its range (others at base) must make
         # valid Params, so a bad range fails here, by name, and not in a worker mid-sweep.
         for name, v, p, x in self._extremes():
@@ -132,6 +146,70 @@ class Sweep:
                         raise ParameterError(f"samples {name!r}", v, f"values the model "
                                              f"accepts at the schedule's knot t = {t:g} s "
                                              f"({exc})") from None
+
+    def _check_size(self, ncl: int) -> None:
+        """The sample count (a grid's: the product of its axes, in exact integers) held to
+        the memory budget before any sample is drawn: every sample's values, raw vector
+        (the pre-check) and result row (chunks and the collected arrays) at once."""
+        if isinstance(self.samples, Grid):
+            n = math.prod(len(v) for v in self.samples.axes.values())
+            what = "a grid of " + " x ".join(str(len(v)) for v in self.samples.axes.values())
+        else:
+            n, what = self.samples.n, f"{self.samples.n} samples"
+        check_budget("samples n", n, n, sample_bytes(len(self.samples.names), ncl),
+                     f"a sweep ({what}) whose samples and results fit",
+                     "fewer samples, or split the sweep over several folders")
+
+    def check_samples(self, values: np.ndarray | None = None) -> None:
+        """Refuse, before any work, a sweep with any sample that the model does not accept:
+        every sample's Params groups are built (each distinct combination of a group's
+        sampled values once, so a grid's axes cost their own sizes), at every knot of a
+        schedule; with the MPC, each sample's servo angles of x0 within its angle limit. The
+        check of each range's ends one name at a time (``__post_init__``) misses a corner of
+        two ranges (e.g. a long body at a high sigma has no cavity past its transom), which
+        then failed in a worker after chunks were written. The refusal names the first
+        failing sample, its values and the constructor's reason."""
+        values = self.sample_values() if values is None else values
+        names = self.samples.names
+        groups: dict[str, list[int]] = {}
+        for i, n in enumerate(names):
+            if not n.startswith("x0."):
+                groups.setdefault(n.split(".", 1)[0], []).append(i)
+        bases = [self.base] if self._table is None else list(self._table.params)
+        for g, cols in groups.items():
+            uniq, first = np.unique(values[:, cols], axis=0, return_index=True)
+            order = np.argsort(first)
+            for k in order:
+                fields = {names[c].split(".", 1)[1]: float(v) for c, v in zip(cols, uniq[k])}
+                for b in bases:
+                    try:
+                        dataclasses.replace(getattr(b, g), **fields)
+                    except ParameterError as exc:
+                        i = int(first[k])
+                        shown = ", ".join(f"{names[c]} = {values[i, c]:g}"
+                                          for c in range(len(names)))
+                        at = "" if self._table is None else \
+                            f" at the schedule's knot V = {b.vehicle.V:g} m/s"
+                        raise ParameterError(f"sample {i} ({shown})", values[i].tolist(),
+                                             f"values the model accepts{at} ({exc})") from None
+        if self.mpc is not None:
+            cl = layout.cl_states(self.base.ladrc.order)
+            x = np.zeros((len(values), len(cl)))
+            x[:, :len(self.x0)] = self.x0
+            for i, n in enumerate(names):
+                if n.startswith("x0."):
+                    x[:, cl.index(n[3:])] = values[:, i]
+            dmax = np.full(len(values), self.base.actuators.delta_max)
+            if "actuators.delta_max" in names:
+                dmax = values[:, names.index("actuators.delta_max")]
+            bad = np.flatnonzero(np.any(np.abs(x[:, 4:6]) > dmax[:, None], axis=1))
+            if bad.size:
+                i = int(bad[0])
+                try:
+                    check_servo_start(x[i], cl, float(dmax[i]), where=f"sample {i} x0")
+                except ParameterError as exc:
+                    raise ParameterError(exc.name, exc.value,
+                                         f"{exc.allowed}, with the MPC") from None
 
     def _check_schedule(self) -> None:
         """A schedule needs a profile and a scheduled design; its knot table is built here
@@ -214,7 +292,7 @@ class Sweep:
                     continue
                 yield name, v, p, xs
 
-    def check_runs(self, model) -> None:
+    def check_runs(self, model, values: np.ndarray | None = None) -> None:
         """Refuse, before any work, a sweep whose runs the batch path would refuse on
         ``model`` (dt against the fastest mode or the reference sinusoid of any sample, the
         library's LADRC order, the bounds): the same check the worker does, done here, so a
@@ -225,9 +303,15 @@ class Sweep:
                 raise ParameterError("Ladrc.order", p.ladrc.order,
                                      f"{model.ladrc_order}, the order the library was built for")
             rows.append(p.to_vector())
+        # check_run's rules are maxima of one field each (servo and observer speed, the
+        # reference's frequency), so each range's ends hold the worst case of every sample
         check_run(np.vstack(rows), dt=self.dt, t_final=self.t_final, t0=0.0,
                   ladrc_order=model.ladrc_order)
         bound_vector(model.cl_states, self.bounds or None, "Sweep.bounds")
+        if self.mpc is not None:   # each sample is one MPC run recording every step
+            nx, ns = len(model.cl_states), len(layout.SIGNALS)
+            period_steps(self.mpc.period, self.dt, self.t_final, 1, 8 * (nx + ns))
+        self.check_samples(values)
 
     @property
     def n(self) -> int:
@@ -361,7 +445,9 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     p_hash = plan_hash(plan)
     model = load_batch(library_dir)
     build_id = model.manifest["batch_build_id"]
-    sweep.check_runs(model)   # every run the sweep will do passes the run check, before work
+    values = sweep.sample_values()
+    # every sample the sweep will run passes the run check, before the first write
+    sweep.check_runs(model, values)
     pfile = out / "sweep.json"
     done_before = [c for c in range(sweep.n_chunks) if chunk_is_valid(out, c)]
     new_plan = True
@@ -376,12 +462,15 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, executor: cf.Executor | N
     elif out.is_dir() and any(p.name != "chunks" for p in out.iterdir()):
         raise ParameterError("out", str(out), "a new or empty folder, or one a sweep wrote "
                              "(this one holds other files and no sweep.json)")
+    # the base run before the first write too: what it refuses (an MPC without a trim
+    # within the limits, say) leaves no folder behind
+    reference = reference_run(sweep, model) if new_plan or \
+        not (out / REFERENCE_FILE).is_file() else None
     if new_plan:
         atomic_write_json(pfile, {"plan_sha256": p_hash, "batch_build_id": build_id,
                                   "plan": plan})
-    if new_plan or not (out / REFERENCE_FILE).is_file():
-        atomic_write_json(out / REFERENCE_FILE, reference_run(sweep, model))
-    values = sweep.sample_values()
+    if reference is not None:
+        atomic_write_json(out / REFERENCE_FILE, reference)
     names = sweep.samples.names
     todo = [c for c in range(sweep.n_chunks) if c not in set(done_before)]
     if max_chunks is not None:
