@@ -314,6 +314,8 @@ def run(examples: int, seed: int) -> None:
             record("cli-fixed", "bad", f"exit 2 without a one-line error argv={argv}")
         elif "Traceback" in err.getvalue():
             record("cli-fixed", "bad", f"traceback printed argv={argv}")
+        elif code == 2 and _left_behind(argv):
+            record("cli-fixed", "bad", f"a refused run left {_left_behind(argv)} argv={argv}")
         elif code in (2, 3):
             record("cli-fixed", "refused")
         elif code in (0, None):
@@ -345,6 +347,183 @@ def run(examples: int, seed: int) -> None:
         else:
             record("cli", "bad", f"exit code {code!r} argv={argv}")
     t_cli()
+
+    run_mpc(cfg, model)
+    run_sweep_samples(cfg)
+    run_mpc_interrupts()
+
+
+# --- the MPC (issue 20): options, runs, sweeps' samples, Ctrl-C of every solver ------------
+#: Values of t_final beside a short horizon: nonsense and the huge ones the budget refuses
+#: (a long horizon that fits would only run long, not show a defect).
+MPC_T_FINAL = st.one_of(st.sampled_from([0.01, 0.02, 0.05]),
+                        st.sampled_from([0, -1, 1e6, 1e15, 1e308, float("nan"), float("inf"),
+                                         True, "0.1", None, 1j, [0.1]]))
+MPC_OPTIONS = {"horizon": st.one_of(st.integers(-1, 8), st.just(201), weird_numbers),
+               "period": st.one_of(st.sampled_from([5e-3, 2e-3, 1e-3, 5.05e-3]), weird_numbers),
+               "solver": st.one_of(st.sampled_from(["rti", "fatrop", "ipopt"]), weird_numbers),
+               "qp": st.one_of(st.sampled_from(["piqp", "osqp", "hpipm"]), weird_numbers),
+               "cascade": st.one_of(st.booleans(), weird_numbers),
+               "z_ref": near(-1, 1), "estimator_gain": near(0, 1),
+               "max_depth_error": near(0, 1), "offset_free": st.one_of(st.booleans(), weird_numbers),
+               "functions": st.one_of(st.sampled_from(["compiled", "symbolic"]), weird_numbers)}
+MPC_NUMBERS = ("horizon", "period", "z_ref", "estimator_gain", "max_depth_error")
+
+
+def run_mpc(cfg, model) -> None:
+    """MpcOptions (a non-real number accepted is bad) and simulate_mpc (a result of the
+    rows asked, finite; a start with a servo angle beyond the limit or a horizon beyond the
+    memory budget that runs is bad). Horizons of at most 8 intervals and t_final <= 0.05 s:
+    each run is a few ms of solves."""
+    from hssv_casadi import mpc
+
+    @cfg
+    @given(partial_kwargs(MPC_OPTIONS))
+    def t_options(kw):
+        def check(obj):
+            for k in MPC_NUMBERS:
+                if k in kw and isinstance(kw[k], (str, bytes, bool, type(None), complex, list,
+                                                  dict)):
+                    return f"accepted {k}={kw[k]!r} ({type(kw[k]).__name__}) as a number"
+            for k in ("cascade", "offset_free"):
+                if k in kw and not isinstance(kw[k], (bool, np.bool_)):
+                    return f"accepted {k}={kw[k]!r} as a flag"
+            return None
+        attempt("MpcOptions", lambda: mpc.MpcOptions(**kw), check)
+    t_options()
+
+    servo = st.floats(-1.2, 1.2)
+    x0s = st.one_of(st.lists(st.floats(-0.1, 0.1), min_size=4, max_size=4),
+                    st.tuples(st.floats(-0.1, 0.1), st.floats(-0.3, 0.3), st.just(0.0),
+                              st.just(0.0), servo, servo, st.just(0.0), st.just(0.0),
+                              st.just(0.0)).map(list),
+                    weird_numbers, st.lists(weird_numbers, max_size=10))
+    run_kw = {"t_final": MPC_T_FINAL,
+              "dt": st.one_of(st.sampled_from([1e-4, 5e-4, 1e-3, 5e-3]), weird_numbers),
+              "record_every": st.one_of(st.integers(1, 12), weird_numbers, st.just(10**19)),
+              "x0": x0s,
+              "bounds": st.one_of(st.just(None), st.just({"zz": 1}), st.just({"w": 0.05}),
+                                  weird_numbers)}
+
+    @cfg
+    @given(partial_kwargs(run_kw), st.sampled_from(["rti", "fatrop", "ipopt"]),
+           st.sampled_from(["limited", "ideal", "no_lag"]), st.integers(2, 8))
+    def t_run(kw, solver, mode, horizon):
+        params = hc.Params(actuators=hc.Actuators(mode=mode))
+
+        def go():
+            return mpc.simulate_mpc(params, mpc.MpcOptions(horizon=horizon, solver=solver),
+                                    model=model, **{"t_final": 0.02, **kw})
+
+        def check(res):
+            if not finite_tree([res.states, res.signals, res.time]):
+                return "non-finite values in a returned SimResult"
+            x0 = kw.get("x0")
+            if isinstance(x0, list) and len(x0) == 9 and \
+                    max(abs(x0[4]), abs(x0[5])) > params.actuators.delta_max:
+                return f"flew servo angles {x0[4:6]} beyond the limit"
+            tf, dt = kw.get("t_final", 0.02), kw.get("dt", 1e-4)
+            n = int(round(tf / dt)) // kw.get("record_every", 1) + 1
+            if res.states.shape[0] != n:
+                return f"{res.states.shape[0]} rows, expected {n}"
+            return None
+        attempt(f"simulate_mpc[{solver}]", go, check)
+    t_run()
+
+
+def run_sweep_samples(cfg) -> None:
+    """A sweep over boxes of (L, sigma, x0.z): refused before writing anything (no folder
+    left) exactly when one of its samples is not a valid vehicle; a refusal with a folder
+    left, or a sweep that starts with an invalid sample, is bad. Nothing is run (the check
+    is Sweep.check_samples, what run_sweep calls before its first write)."""
+    import tempfile
+    from pathlib import Path
+
+    from hssv_casadi.studies import Grid, LatinHypercube, Sweep
+    from hssv_casadi.studies.editing import apply_sample
+
+    base = hc.Params(actuators=hc.Actuators(mode="ideal"))
+
+    @cfg
+    @given(st.floats(1.0, 2.4), st.floats(0.0, 0.6), st.floats(0.02, 0.036),
+           st.floats(0.0, 0.01), st.sampled_from(["grid", "lhs"]), st.integers(1, 5))
+    def t_sweep(L, dL, s, ds, kind, n):
+        ranges = {"vehicle.L": (L, L + dL + 1e-6), "vehicle.sigma": (s, s + ds + 1e-6)}
+        samples = (Grid({k: list(np.linspace(*v, n)) for k, v in ranges.items()})
+                   if kind == "grid" else LatinHypercube(ranges, n=n * n, seed=1))
+
+        def go():
+            sw = Sweep(base=base, samples=samples, t_final=0.01)
+            sw.check_samples()
+            return sw
+
+        def check(sw):
+            x = np.zeros(9)
+            for row in sw.sample_values():
+                try:
+                    apply_sample(base, x, sw.samples.names, row)
+                except OWN as exc:
+                    return f"passed the pre-check with an invalid sample {row.tolist()}: {exc}"
+            return None
+        attempt("sweep samples", go, check)
+    t_sweep()
+
+
+def run_mpc_interrupts() -> None:
+    """Ctrl-C of a long MPC run, once a solver, in a child process: exit 130 with the
+    interrupt seen, within 1 s of SIGINT ("ran"); anything else is bad (the run going on, an
+    exit 0, a failed solve counted instead)."""
+    import os
+    import signal as sg
+    import subprocess
+
+    code = """
+import sys, hssv_casadi as hc
+from hssv_casadi import mpc
+print("started", flush=True)
+try:
+    r = mpc.simulate_mpc(hc.Params(), mpc.MpcOptions(solver=sys.argv[1], horizon=10),
+                         t_final=60.0, record_every=100)
+    print("finished", r.extra["mpc"]["failed_solves"], flush=True)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+    sys.exit(130)
+"""
+    for solver in ("rti", "fatrop", "ipopt"):
+        proc = subprocess.Popen([sys.executable, "-c", code, solver], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=os.environ,
+                                preexec_fn=lambda: sg.signal(sg.SIGINT, sg.SIG_DFL))
+        try:
+            proc.stdout.readline()
+            time.sleep(2.0)
+            t = time.perf_counter()
+            proc.send_signal(sg.SIGINT)
+            out, err = proc.communicate(timeout=60)
+            took = time.perf_counter() - t
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+            took = math.inf
+        MPC_INTERRUPT_S[solver] = took
+        entry = "mpc Ctrl-C"
+        if proc.returncode == 130 and "interrupted" in out and took <= 1.0:
+            record(entry, "ran")
+        else:
+            record(entry, "bad", f"{solver}: exit {proc.returncode} after {took:.2f} s "
+                                 f"({out.strip()[-80:]!r})")
+
+
+MPC_INTERRUPT_S: dict[str, float] = {}
+
+
+def _left_behind(argv) -> str | None:
+    """The --out of a refused "must-refuse" case if it exists (a refusal writes nothing)."""
+    from pathlib import Path
+    if "--out" in argv[:-1]:
+        out = Path(argv[argv.index("--out") + 1])
+        if "must-refuse" in out.name and out.exists():
+            return str(out)
+    return None
 
 
 def _file_cases() -> list[list[str]]:
@@ -407,6 +586,40 @@ def _file_cases() -> list[list[str]]:
               ["sweep", str(d / "ok.toml"), "--out", str(d / "must-refuse-dask"), "--dask",
                "tcp://127.0.0.1:9", "--no-progress"],
               ["sweep", str(d / "ok.toml"), "--out", str(d / "ok-run"), "--no-progress"]]
+    # the MPC as a first-class run (issue 20)
+    (d / "K.json").write_text('{"K": [[1, 2, 3, 4], [0, 0, 0, 0]]}')
+    mpc = ["simulate", "--controller", "mpc", "--mpc-horizon", "5"]
+    cases += [mpc + ["--t-final", "1e6", "--out", str(d / "must-refuse-mpc-horizon")],
+              mpc + ["--gain-file", str(d / "K.json"), "--t-final", "0.01",
+                     "--out", str(d / "must-refuse-mpc-gain")],
+              ["simulate", "--controller", "mpc-cascade", "--gain", "[[1,2,3,4],[0,0,0,0]]",
+               "--t-final", "0.01", "--out", str(d / "must-refuse-cascade-gain")],
+              mpc + ["--t-final", "0.01", "--record-every", "3",
+                     "--out", str(d / "must-refuse-mpc-record")],
+              mpc + ["--t-final", "0.01", "--mpc-period", "0.0051",
+                     "--out", str(d / "must-refuse-mpc-period")],
+              mpc + ["--t-final", "0.01", "--actuators", "no_lag",
+                     "--out", str(d / "must-refuse-mpc-nolag")],
+              mpc + ["--t-final", "0.01", "--mpc-solver", "ipopt"],
+              ["design", "--starts", "100000000", "--out", str(d / "must-refuse-starts.json")],
+              ["design", "--robustness", "--samples", "1000000000",
+               "--out", str(d / "must-refuse-samples.json")]]
+    corner = base.replace('"vehicle.V" = {values = [70.0, 80.0]}',
+                          '"vehicle.L" = {values = [1.8, 2.1]}\n'
+                          '"vehicle.sigma" = {values = [0.03, 0.034]}').replace(
+        'workers = 1', 'workers = 1\nchunk_size = 1')
+    (d / "corner.toml").write_text(corner)
+    mpc_servo = base.replace('kind = "open_loop"', 'kind = "mpc"').replace(
+        'workers = 1', 'workers = 1\nchunk_size = 1\nx0 = [0.05, 0, 0, 0, 0, 0, 0, 0, 0]').replace(
+        '"vehicle.V" = {values = [70.0, 80.0]}', '"x0.delta_c" = {values = [0.0, 1.0]}').replace(
+        "dt = 1e-3", "dt = 1e-4")
+    (d / "mpc-servo.toml").write_text(mpc_servo)
+    huge = base.replace('"vehicle.V" = {values = [70.0, 80.0]}',
+                        '"x0.z" = {low = -1.0, high = 1.0, n = 100000}\n'
+                        '"x0.w" = {low = -1.0, high = 1.0, n = 100000}')
+    (d / "huge.toml").write_text(huge)
+    cases += [["sweep", str(d / n), "--out", str(d / f"must-refuse-{n}"), "--no-progress"]
+              for n in ("corner.toml", "mpc-servo.toml", "huge.toml")]
     return cases
 
 
@@ -425,6 +638,9 @@ def main() -> int:
         total.update(c)
         print(f"{entry:14s} {n:7d} {c['refused']:8d} {c['ran']:6d} {c['bad']:5d}")
     print(f"{'all':14s} {sum(total.values()):7d} {total['refused']:8d} {total['ran']:6d} {total['bad']:5d}")
+    if MPC_INTERRUPT_S:
+        print("MPC Ctrl-C, SIGINT to exit: " + ", ".join(f"{k} {v:.3f} s"
+                                                        for k, v in MPC_INTERRUPT_S.items()))
     for entry, ex in EXAMPLES.items():
         print(f"\n{entry}: {len(ex)} distinct bad outcomes")
         for k in list(ex)[:12]:
@@ -432,6 +648,7 @@ def main() -> int:
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"counts": {k: dict(v) for k, v in COUNTS.items()},
+                       "mpc_interrupt_s": MPC_INTERRUPT_S,
                        "bad_examples": {k: list(v) for k, v in EXAMPLES.items()}}, f, indent=1)
     return 0
 
