@@ -109,3 +109,15 @@ def test_design_samples_are_held_to_the_memory_budget(capsys, monkeypatch):
     # without --robustness the samples are not drawn, and not checked
     assert cli.main(["design", "--starts", "1", "--json"]) == 0
     assert "K" in json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("controller", ["mpc", "mpc-cascade"])
+def test_the_mpcs_provenance_names_the_mpc(controller, capsys):
+    """The run's description and provenance said "no feedback" (the open loop the MPC is
+    flown over) and named the open-loop controller as the gain's source."""
+    assert cli.main(["simulate", "--controller", controller, "--mpc-horizon", "5",
+                     "--t-final", "0.01", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    prov = s["provenance"]["controller"]
+    assert "MPC" in s["description"] and "no feedback" not in s["description"]
+    assert prov["name"] == controller and prov["gain"]["name"] == controller

@@ -10,6 +10,10 @@ from ..mpc.solvers import QP_SOLVERS, SOLVERS
 MPC_CONTROLLERS = ("mpc", "mpc-cascade")
 #: The destinations of the --mpc-* options (noted as ignored without an MPC controller).
 MPC_DESTS = ("mpc_horizon", "mpc_period", "mpc_solver", "mpc_qp", "mpc_depth")
+#: What a run's description and provenance say of each MPC controller.
+DESCRIPTIONS = {"mpc": "constrained nonlinear MPC, its command held over each period (K = 0)",
+                "mpc-cascade": "constrained nonlinear MPC choosing the feed-forward of the "
+                               "lqr-rate inner loop"}
 #: Why a gain does not apply to the MPC (the refusal of --gain/--gain-file with it).
 GAIN_NOTE = "K = 0 for mpc, the lqr-rate inner loop for mpc-cascade"
 HELP = ("mpc: constrained nonlinear MPC, its command held over each period (K = 0); "

@@ -115,7 +115,12 @@ def _simulate_scenario(args):
                                      "description": ctrl.description}
     if args.schedule != "none":
         raise ParameterError("--schedule", args.schedule, "'none' without a profile")
-    if gain_info is None:
+    if args.controller in mpc_cli.MPC_CONTROLLERS:
+        # the run's provenance names the MPC, not the open loop it is flown over
+        description = mpc_cli.DESCRIPTIONS[args.controller]
+        gain_info = {"source": "controller", "name": args.controller,
+                     "designed_at": operating_point(v), "description": description}
+    elif gain_info is None:
         designed = None if args.controller in ("paper-k", "open-loop") else operating_point(v)
         gain_info = {"source": "controller", "name": ctrl.name, "designed_at": designed,
                      "description": ctrl.description}
