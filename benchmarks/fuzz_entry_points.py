@@ -23,6 +23,7 @@ import contextlib
 import io
 import json
 import math
+import signal
 import sys
 import time
 import traceback
@@ -297,6 +298,7 @@ def run(examples: int, seed: int) -> None:
     for argv in fixed:
         err, outb, code = io.StringIO(), io.StringIO(), None
         t_start = time.perf_counter()
+        _arm()   # a run that goes on is bad
         try:
             with contextlib.redirect_stderr(err), contextlib.redirect_stdout(outb):
                 code = cli_main(argv)
@@ -305,6 +307,8 @@ def run(examples: int, seed: int) -> None:
         except Exception as exc:  # noqa: BLE001
             record("cli-fixed", "bad", f"traceback {type(exc).__name__}: {exc} argv={argv}")
             continue
+        finally:
+            _disarm()
         took = time.perf_counter() - t_start
         lines = [ln for ln in err.getvalue().splitlines() if ln.startswith("hssv")]
         if code in (2, 3) and took > 10.0:
@@ -412,8 +416,15 @@ def run_mpc(cfg, model) -> None:
         params = hc.Params(actuators=hc.Actuators(mode=mode))
 
         def go():
-            return mpc.simulate_mpc(params, mpc.MpcOptions(horizon=horizon, solver=solver),
-                                    model=model, **{"t_final": 0.02, **kw})
+            # a run still going after MPC_RUN_LIMIT_S asked for a horizon the run checks
+            # should have refused (t_final = 1e6 ran for hours before): the timer raises
+            # _TooLong, again every second in case a solver swallows it
+            _arm()
+            try:
+                return mpc.simulate_mpc(params, mpc.MpcOptions(horizon=horizon, solver=solver),
+                                        model=model, **{"t_final": 0.02, **kw})
+            finally:
+                _disarm()
 
         def check(res):
             if not finite_tree([res.states, res.signals, res.time]):
@@ -429,6 +440,34 @@ def run_mpc(cfg, model) -> None:
             return None
         attempt(f"simulate_mpc[{solver}]", go, check)
     t_run()
+
+
+MPC_RUN_LIMIT_S = 30.0
+
+
+class _TooLong(Exception):
+    """An MPC run of the fuzz went on beyond MPC_RUN_LIMIT_S (counted as bad)."""
+
+
+_ALARM = {"armed": False}
+
+
+def _too_long(signum, frame):
+    if _ALARM["armed"]:
+        raise _TooLong(f"still running after {MPC_RUN_LIMIT_S:g} s")
+
+
+def _arm() -> None:
+    """Raise _TooLong in this thread after MPC_RUN_LIMIT_S, then every second (a solver may
+    swallow one) until :func:`_disarm`."""
+    _ALARM["armed"] = True
+    signal.signal(signal.SIGALRM, _too_long)
+    signal.setitimer(signal.ITIMER_REAL, MPC_RUN_LIMIT_S, 1.0)
+
+
+def _disarm() -> None:
+    _ALARM["armed"] = False     # first: an alarm between here and the next line is ignored
+    signal.setitimer(signal.ITIMER_REAL, 0.0)
 
 
 def run_sweep_samples(cfg) -> None:
