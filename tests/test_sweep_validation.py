@@ -126,3 +126,17 @@ def test_a_valid_sweep_still_runs(tmp_path):
                t_final=0.01, chunk_size=2)
     res = run_sweep(sw, tmp_path / "ok", progress=False)
     assert len(res) == 4 and not res.columns["diverged"].any()
+
+
+def test_a_grid_axis_beyond_the_budget_is_refused_before_it_is_made(tmp_path, capsys):
+    """`{low, high, n = 10^12}` in a sweep TOML allocated 7.3 TiB (a numpy traceback)."""
+    with pytest.raises(ParameterError, match="memory budget"):
+        Grid.linspace("x0.z", -1.0, 1.0, 10**12)
+    cfg = tmp_path / "axis.toml"
+    cfg.write_text('[sweep]\nstudy = "custom"\nt_final = 0.01\n[controller]\nkind = "pp"\n'
+                   '[samples]\nkind = "grid"\n[samples.parameters]\n'
+                   '"x0.z" = {low = -1.0, high = 1.0, n = 1000000000000}\n')
+    assert cli.main(["sweep", str(cfg), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "grid 'x0.z' n" in err[0]
+    assert not (tmp_path / "out").exists()

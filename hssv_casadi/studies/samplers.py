@@ -10,7 +10,13 @@ import numpy as np
 from scipy.stats import qmc
 
 from ..errors import ParameterError
+from ..runtime.checks import check_budget
 from .names import check_name
+
+
+#: Bytes an axis value of a Grid takes while it is made (a float64 and a Python float in a
+#: tuple).
+AXIS_VALUE_BYTES = 40
 
 
 def check_count(name: str, n) -> int:
@@ -52,6 +58,9 @@ class Grid:
     def linspace(name: str, lo: float, hi: float, n: int) -> tuple[str, tuple[float, ...]]:
         lo, hi = _range(f"grid {name!r}", (lo, hi))
         n = check_count(f"grid {name!r} n", n)
+        # before the axis is made: its values as an array and as a tuple of floats
+        check_budget(f"grid {name!r} n", n, n, AXIS_VALUE_BYTES, "a grid axis",
+                     "fewer points on this axis")
         return name, tuple(float(v) for v in np.linspace(lo, hi, n))
 
     @property
