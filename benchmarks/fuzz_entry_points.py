@@ -308,6 +308,7 @@ def run(examples: int, seed: int) -> None:
             record("cli-fixed", "bad", f"traceback {type(exc).__name__}: {exc} argv={argv}")
             continue
         finally:
+            _ALARM["armed"] = False   # inline, no call before it: an alarm from here is ignored
             _disarm()
         took = time.perf_counter() - t_start
         lines = [ln for ln in err.getvalue().splitlines() if ln.startswith("hssv")]
@@ -424,6 +425,7 @@ def run_mpc(cfg, model) -> None:
                 return mpc.simulate_mpc(params, mpc.MpcOptions(horizon=horizon, solver=solver),
                                         model=model, **{"t_final": 0.02, **kw})
             finally:
+                _ALARM["armed"] = False   # inline: see the CLI cases
                 _disarm()
 
         def check(res):
@@ -466,7 +468,9 @@ def _arm() -> None:
 
 
 def _disarm() -> None:
-    _ALARM["armed"] = False     # first: an alarm between here and the next line is ignored
+    """Stop the timer; the caller has already set ``_ALARM["armed"] = False`` inline (CPython
+    runs signal handlers at calls, so an alarm on the way in here would otherwise raise)."""
+    _ALARM["armed"] = False
     signal.setitimer(signal.ITIMER_REAL, 0.0)
 
 
