@@ -354,7 +354,7 @@ def run(examples: int, seed: int) -> None:
     t_cli()
 
     run_mpc(cfg, model)
-    run_sweep_samples(cfg)
+    run_sweep_samples(cfg, batch)
     run_mpc_interrupts()
 
 
@@ -443,6 +443,23 @@ def run_mpc(cfg, model) -> None:
         attempt(f"simulate_mpc[{solver}]", go, check)
     t_run()
 
+    @cfg
+    @given(servo, servo, st.sampled_from(["rti", "fatrop", "ipopt"]),
+           st.sampled_from(["limited", "ideal"]))
+    def t_servo(dc, df, solver, mode):
+        # only the servo angles of the start vary: a start beyond the limit must be refused
+        params = hc.Params(actuators=hc.Actuators(mode=mode))
+        x0 = [0.05, 0.0, 0.0, 0.0, dc, df, 0.0, 0.0, 0.0]
+
+        def check(res):
+            if max(abs(dc), abs(df)) > params.actuators.delta_max:
+                return f"flew servo angles ({dc:.3g}, {df:.3g}) rad beyond the limit"
+            return None if finite_tree([res.states]) else "non-finite states"
+        attempt("simulate_mpc x0 servos",
+                lambda: mpc.simulate_mpc(params, mpc.MpcOptions(horizon=4, solver=solver),
+                                         model=model, x0=x0, t_final=0.01), check)
+    t_servo()
+
 
 MPC_RUN_LIMIT_S = 30.0
 
@@ -474,13 +491,11 @@ def _disarm() -> None:
     signal.setitimer(signal.ITIMER_REAL, 0.0)
 
 
-def run_sweep_samples(cfg) -> None:
-    """A sweep over boxes of (L, sigma, x0.z): refused before writing anything (no folder
-    left) exactly when one of its samples is not a valid vehicle; a refusal with a folder
-    left, or a sweep that starts with an invalid sample, is bad. Nothing is run (the check
-    is Sweep.check_samples, what run_sweep calls before its first write)."""
-    import tempfile
-    from pathlib import Path
+def run_sweep_samples(cfg, batch) -> None:
+    """A sweep over boxes of (L, sigma): refused before writing anything exactly when one of
+    its samples is not a valid vehicle; a sweep whose pre-check passes with an invalid sample
+    (it would fail in a worker after chunks were written) is bad. Nothing is run: the check
+    is Sweep.check_runs, what run_sweep calls before its first write."""
 
     from hssv_casadi.studies import Grid, LatinHypercube, Sweep
     from hssv_casadi.studies.editing import apply_sample
@@ -497,7 +512,7 @@ def run_sweep_samples(cfg) -> None:
 
         def go():
             sw = Sweep(base=base, samples=samples, t_final=0.01)
-            sw.check_samples()
+            sw.check_runs(batch)
             return sw
 
         def check(sw):
@@ -653,7 +668,7 @@ def _file_cases() -> list[list[str]]:
         'workers = 1', 'workers = 1\nchunk_size = 1')
     (d / "corner.toml").write_text(corner)
     mpc_servo = base.replace('kind = "open_loop"', 'kind = "mpc"').replace(
-        'workers = 1', 'workers = 1\nchunk_size = 1\nx0 = [0.05, 0, 0, 0, 0, 0, 0, 0, 0]').replace(
+        'workers = 1', 'workers = 1\nchunk_size = 1').replace(
         '"vehicle.V" = {values = [70.0, 80.0]}', '"x0.delta_c" = {values = [0.0, 1.0]}').replace(
         "dt = 1e-3", "dt = 1e-4")
     (d / "mpc-servo.toml").write_text(mpc_servo)

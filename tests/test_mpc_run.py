@@ -70,10 +70,16 @@ def test_recording_every_kth_step_keeps_the_same_rows():
         assert np.array_equal(part.signals, full.signals[::r])
         # time is t0 + k r dt with the record index k, as the simulator's
         assert np.array_equal(part.time, 1e-4 * r * np.arange(part.states.shape[0]))
-    with pytest.raises(hc.SimulationDiverged) as exc:
-        mpc.simulate_mpc(hc.Params(), SHORT, t_final=0.05, record_every=5, bounds={"w": 0.03},
-                         x0=(0.05, 0.05, 0.0, 0.0))
-    assert exc.value.partial is None or exc.value.partial.record_every == 5
+    # a divergence mid-period (|w| peaks at 0.09 m/s): the partial run keeps the same rows
+    parts = {}
+    for r in (1, 5):
+        with pytest.raises(hc.SimulationDiverged) as exc:
+            mpc.simulate_mpc(hc.Params(), SHORT, t_final=0.05, record_every=r,
+                             bounds={"w": 0.05})
+        parts[r] = exc.value
+    assert parts[5].time_s == parts[1].time_s
+    assert parts[5].partial.record_every == 5
+    assert np.array_equal(parts[5].partial.states, parts[1].partial.states[::5])
 
 
 @pytest.mark.parametrize("solver", ["rti", "fatrop", "ipopt"])
@@ -125,14 +131,26 @@ def test_a_solvers_interrupted_status_is_an_interrupt(monkeypatch):
 
 
 def test_the_watch_leaves_the_callers_sigint_handler_alone():
+    """With Python's default handler the watch installs its own for the loop and restores the
+    default after it; a handler of the caller's own is never replaced."""
     import signal
-    before = signal.getsignal(signal.SIGINT)
-    mpc.simulate_mpc(hc.Params(), SHORT, t_final=0.01)
-    assert signal.getsignal(signal.SIGINT) is before
-    with loop.InterruptWatch() as w:
-        if before is signal.default_int_handler:
+    saved = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        with loop.InterruptWatch() as w:
             assert signal.getsignal(signal.SIGINT) == w._handler
-    assert signal.getsignal(signal.SIGINT) is before
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        mpc.simulate_mpc(hc.Params(), SHORT, t_final=0.01)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+        def own(signum, frame):
+            pass
+        signal.signal(signal.SIGINT, own)
+        with loop.InterruptWatch():
+            assert signal.getsignal(signal.SIGINT) is own
+        assert signal.getsignal(signal.SIGINT) is own
+    finally:
+        signal.signal(signal.SIGINT, saved)
 
 
 @pytest.mark.parametrize("solver", ["rti", "fatrop", "ipopt"])
