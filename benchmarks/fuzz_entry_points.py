@@ -25,6 +25,7 @@ import json
 import math
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections import Counter, defaultdict
@@ -549,29 +550,39 @@ except KeyboardInterrupt:
 """
     for solver in ("rti", "fatrop", "ipopt"):
         proc = subprocess.Popen([sys.executable, "-c", code, solver], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, env=os.environ,
+                                stderr=subprocess.DEVNULL, text=True, env=os.environ,
                                 preexec_fn=lambda: sg.signal(sg.SIGINT, sg.SIG_DFL))
+        seen = [math.inf]
+
+        def watch():   # the child's next line after SIGINT: "interrupted" (or "finished")
+            line = proc.stdout.readline()
+            if line.strip() == "interrupted":
+                seen[0] = time.perf_counter()
         try:
             proc.stdout.readline()
             time.sleep(2.0)
             t = time.perf_counter()
             proc.send_signal(sg.SIGINT)
-            out, err = proc.communicate(timeout=60)
-            took = time.perf_counter() - t
+            reader = threading.Thread(target=watch, daemon=True)
+            reader.start()
+            reader.join(60)
+            proc.wait(timeout=60)
+            took, out = time.perf_counter() - t, ""
+            seen_s = seen[0] - t
         except subprocess.TimeoutExpired:
             proc.kill()
-            out, err = proc.communicate()
-            took = math.inf
-        MPC_INTERRUPT_S[solver] = took
+            proc.wait()
+            took = seen_s = math.inf
+        MPC_INTERRUPT_S[solver] = {"interrupt_seen_s": seen_s, "exit_s": took}
         entry = "mpc Ctrl-C"
-        if proc.returncode == 130 and "interrupted" in out and took <= 1.0:
+        if proc.returncode == 130 and seen_s <= 1.0:
             record(entry, "ran")
         else:
-            record(entry, "bad", f"{solver}: exit {proc.returncode} after {took:.2f} s "
-                                 f"({out.strip()[-80:]!r})")
+            record(entry, "bad", f"{solver}: exit {proc.returncode}, the interrupt seen after "
+                                 f"{seen_s:.2f} s, exit after {took:.2f} s")
 
 
-MPC_INTERRUPT_S: dict[str, float] = {}
+MPC_INTERRUPT_S: dict[str, dict] = {}
 
 
 def _left_behind(argv) -> str | None:
@@ -697,8 +708,9 @@ def main() -> int:
         print(f"{entry:14s} {n:7d} {c['refused']:8d} {c['ran']:6d} {c['bad']:5d}")
     print(f"{'all':14s} {sum(total.values()):7d} {total['refused']:8d} {total['ran']:6d} {total['bad']:5d}")
     if MPC_INTERRUPT_S:
-        print("MPC Ctrl-C, SIGINT to exit: " + ", ".join(f"{k} {v:.3f} s"
-                                                        for k, v in MPC_INTERRUPT_S.items()))
+        print("MPC Ctrl-C, SIGINT to the KeyboardInterrupt handled / to the exit: " +
+              ", ".join(f"{k} {v['interrupt_seen_s']:.3f} / {v['exit_s']:.3f} s"
+                        for k, v in MPC_INTERRUPT_S.items()))
     for entry, ex in EXAMPLES.items():
         print(f"\n{entry}: {len(ex)} distinct bad outcomes")
         for k in list(ex)[:12]:

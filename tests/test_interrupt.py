@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 
 import numpy as np
@@ -216,15 +217,39 @@ def test_ctrl_c_stops_a_long_profile_or_memory_run(kind):
 def test_ctrl_c_stops_the_mpc_on_every_solver(solver):
     """IPOPT and fatrop caught the KeyboardInterrupt inside a solve (IPOPT as a failed solve,
     fatrop as nothing at all) and the run went on to its end and exited 0 with a changed
-    result; now the interrupt is checked after every solve and ends the run."""
-    dt, code, out, err = _interrupt_after(HEADER.replace(
+    result; now the interrupt is checked after every solve and ends the run within one solve:
+    the child says so within 1 s of SIGINT (measured 6-25 ms with the host at load 8.5; the
+    exit after it, the interpreter's teardown, took 1.3-1.7 s there, 0.3-0.7 s at load 2)."""
+    code = textwrap.dedent(HEADER.replace(
         "import sys, hssv_casadi as hc",
         "import sys, hssv_casadi as hc\n    from hssv_casadi import mpc") + f"""
         r = mpc.simulate_mpc(hc.Params(), mpc.MpcOptions(solver={solver!r}, horizon=10),
                              t_final=60.0, record_every=100)
         print("failed solves", r.extra["mpc"]["failed_solves"], flush=True)
     """ + FOOTER)
-    assert code == 130 and "interrupted" in out and "finished" not in out, \
-        (code, out, err[-2000:])
-    print(f"mpc {solver}: SIGINT to exit {dt:.3f} s")
-    assert dt < 3.0   # measured 0.3-0.45 s on this 2-core machine: one solve and the exit
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_as_a_terminal_sends_it)
+    try:
+        assert proc.stdout.readline().strip() == "started", proc.stderr.read()
+        time.sleep(1.5)
+        assert proc.poll() is None, "the run ended before it was interrupted"
+        t = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        got = []                                   # the child's next word, read aside
+        reader = threading.Thread(target=lambda: got.append(
+            (proc.stdout.readline().strip(), time.perf_counter())), daemon=True)
+        reader.start()
+        reader.join(10.0)          # before: the run went on for minutes (IPOPT, fatrop)
+        assert got, "no word from the child 10 s after SIGINT: the run went on"
+        line, seen = got[0][0], got[0][1] - t
+        out, err = proc.communicate(timeout=30)
+        gone = time.perf_counter() - t
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert line == "interrupted" and proc.returncode == 130, (line, out, err[-2000:])
+    print(f"mpc {solver}: SIGINT to the interrupt {seen:.3f} s, to the exit {gone:.3f} s")
+    assert seen < 1.0
+    assert gone < 10.0   # the exit, as the other Ctrl-C tests: generous for a loaded machine
