@@ -46,6 +46,11 @@ def test_the_memory_budget_holds_the_mpc(monkeypatch):
     # the same horizon recorded every 50 steps fits (21 rows)
     res = mpc.simulate_mpc(hc.Params(), SHORT, t_final=0.1, record_every=50)
     assert res.states.shape[0] == 21
+    # 2.5 s recorded every 500 steps: 51 rows fit, the 500 periods' command log (25 B each)
+    # does not
+    with pytest.raises(ParameterError, match="MPC command log") as exc:
+        mpc.simulate_mpc(hc.Params(), SHORT, t_final=2.5, record_every=500)
+    assert exc.value.name == "t_final"
 
 
 def test_a_servo_start_within_the_limit_flies(monkeypatch):

@@ -20,12 +20,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import controllers, layout, validation
+from .. import controllers, layout
 from ..errors import ParameterError, SimulationDiverged
 from ..params import Ladrc, Params
 from ..runtime import SimResult, load_compiled
-from ..runtime.checks import (bound_vector, check_run, check_servo_start, prepare_x0,
-                              record_count, step_count)
+from ..runtime.checks import (bound_vector, check_budget, check_run, check_servo_start,
+                              prepare_x0, record_count, step_count)
 from . import ocp as O
 from .compiled import load_mpc_functions
 from .solvers import (INTERRUPTED_STATUSES, QP_SOLVERS, SOLVERS, NlpSolver, RtiSolver,
@@ -280,7 +280,8 @@ def period_steps(Ts: float, dt: float, t_final: float, record_every,
         raise ParameterError("t_final", t_final, f"a multiple of the MPC period {Ts:g} s")
     record_count(record_every, n_steps, 0 if row_bytes is None else row_bytes)
     # what the loop keeps a period (held command, solve time, flag): within the budget too
-    validation.allocation("t_final", t_final, n_steps // spp, PERIOD_BYTES, "MPC command log")
+    check_budget("t_final", t_final, n_steps // spp, PERIOD_BYTES, "an MPC command log",
+                 "a shorter horizon or a longer MPC period")
     return dt, n_steps, spp
 
 
