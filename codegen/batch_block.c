@@ -8,6 +8,7 @@
  * hssv_casadi/metrics.py do on the recorded trajectory; memory is independent of the horizon.
  * Compiled without -ffinite-math-only so the divergence test sees NaN and Inf.
  */
+#include <immintrin.h>
 #include <math.h>
 #include <string.h>
 
@@ -38,90 +39,365 @@ static inline vd peak(vd pk, vd v, vl alive) {
 
 typedef void (*vstep_fn)(const vd *X, vd T, vd DT, const vd *PD, vd *XN, vd *SIG,
                          hssv_vcache *cache);
+typedef void (*vprof_fn)(const vd *X, vd T, vd DT, const vd *PD, const vd *PDH, const vd *PD1,
+                         vd *XN, vd *SIG, hssv_vcache *cache);
+typedef void (*vmem_fn)(const vd *X, vd T, vd DT, const vd *PD, vd ZD0, vd ZDH, vd ZD1,
+                        vd *XN, vd *SIG, hssv_vcache *cache);
+typedef void (*vprofmem_fn)(const vd *X, vd T, vd DT, const vd *PD, const vd *PDH,
+                            const vd *PD1, vd ZD0, vd ZDH, vd ZD1, vd *XN, vd *SIG,
+                            hssv_vcache *cache);
 
-/* The step specialised for the servo mode when every lane has the same one (the same
- * results, fewer instructions), else the general step. */
-static vstep_fn vstep_for(int n_lanes, const double *p) {
-    int lim = p[HSSV_P_LIMITS_ON] > 0.5, lag = p[HSSV_P_LAG_ON] > 0.5;
+/* The servo mode (hssv_mode_of) every lane has, or 0 (the general step): each step is also
+ * specialised for the mode (the same results, fewer instructions). */
+static int vmode_for(int n_lanes, const double *p, long stride) {
+    int m = hssv_mode_of(p);
     for (int i = 1; i < n_lanes; ++i)
-        if ((p[i * HSSV_NP + HSSV_P_LIMITS_ON] > 0.5) != lim ||
-            (p[i * HSSV_NP + HSSV_P_LAG_ON] > 0.5) != lag) return hssv_step_v;
-    if (lim && lag) return hssv_step_v_limited;
-    if (lag) return hssv_step_v_ideal;
-    if (!lim) return hssv_step_v_no_lag;
-    return hssv_step_v;
+        if (hssv_mode_of(p + i * stride) != m) return 0;
+    return m;
 }
 
-/* Profiles (docs/envelope.md §1): every lane's raw parameters interpolated in its own table at
- * time t and derived, scalar lane by lane (the same calls as batch_driver.c's scalar engine),
- * into the vector coefficients PD. Returns 1 if a derivation failed. */
+static const vstep_fn vstep_by_mode[4] = {hssv_step_v, hssv_step_v_limited, hssv_step_v_ideal,
+                                          hssv_step_v_no_lag};
+static const vprof_fn vprof_by_mode[4] = {hssv_step_v_prof, hssv_step_v_prof_limited,
+                                          hssv_step_v_prof_ideal, hssv_step_v_prof_no_lag};
+static const vmem_fn vmem_by_mode[4] = {hssv_step_v_mem, hssv_step_v_mem_limited,
+                                        hssv_step_v_mem_ideal, hssv_step_v_mem_no_lag};
+static const vprofmem_fn vprofmem_by_mode[4] = {
+    hssv_step_v_prof_mem, hssv_step_v_prof_mem_limited, hssv_step_v_prof_mem_ideal,
+    hssv_step_v_prof_mem_no_lag};
+
+/* ---- a block's trajectories, whatever they fly: scalar_loop.h's hssv_traj_t, lane-wise ----
+ * prof: every lane's coefficients along its own table (the knot times are shared): the
+ * entries that move in some lane's table interpolated as hssv_coef_p does, all lanes at once
+ * (the segment and the fraction are the same for every lane), and derived with the vector
+ * translation of the split derivation (hssv_derive_at_*_v; its fixed part once a block, lane
+ * by lane with the scalar pre-step) or of hssv_derive, bitwise the scalar engine's.
+ * mem: one history a lane (padding lanes repeat lane 0), its delayed depths with the scalar
+ * engine's calls. The located steps are below (vloc_t). */
+#define VLOOK 32
+/* one delayed time's data (vlook_fill_one) */
+typedef struct {
+    vd W0, W1, W2, W3, PREV;
+    vl pre;
+    long j[HSSV_W];
+    int same;   /* stage 0 only: its delayed times are bitwise the previous step's stage 2's */
+} vlook_t;
+
+/* A segment's lane vectors (knot i's distance and speed, the slope), cached by segment. */
+typedef struct {
+    int i;
+    vd CUM, V, SLOPE, CUM1;   /* CUM1: the next knot's distance (delayed segments) */
+} vseg_t;
+
 typedef struct {
     hssv_profile_t tab;
-    int n_lanes, seg[HSSV_W];
-    /* the cavity's memory: one history a lane (padding lanes repeat lane 0), V and tau */
+    int n_lanes, prof, mem;
+    int mode;                      /* the steps' servo mode (0: general) */
+    /* the profile */
+    int seg, seg_ab, split, nvar, var[HSSV_NP];
+    int ncopy, nchg;               /* the moving copied entries (hssv_split_copies) */
+    int copy_pd[HSSV_NPD], copy_p[HSSV_NPD];
+    int chg[HSSV_NPD];             /* the pd entries that change along the table */
+    vd PV[HSSV_NP], AUX[HSSV_SPLIT_MAX_NAUX];
+    vd A[HSSV_NP], D[HSSV_NP];
+    vl EQ[HSSV_NP];                /* segment seg_ab's ends and differences, entries var[] */
+    /* the cavity's memory */
     hist_t H[HSSV_W];
-    double V[HSSV_W], tau[HSSV_W];
-    double L[HSSV_W];   /* along a profile: each lane's body length */
-} vprof_t;
+    hssv_path_t path[HSSV_W];
+    double V[HSSV_W], tau[HSSV_W], L[HSSV_W];
+    vd TAU, Z0, ZDT0;              /* the lanes' delays (constant speed), z and z' before t0 */
+    vd LV;                         /* along a profile: the lanes' body lengths */
+    vseg_t GT, GD;                 /* the distance's and the delayed distance's segments */
+    vd VV;                         /* constant speed: the lanes' V */
+    long look_k;                   /* the first step of look[] (-1: none) */
+    vd look_tq2, zd2;              /* the last filled step's last delayed times; the last
+                                    * step's last delayed depths */
+    vlook_t look[VLOOK][3];        /* the delayed times' data of the next steps */
+} vtraj_t;
 
-static int vprof_pd(vprof_t *P, double t, vd *PD) {
-    double p[HSSV_NP];
-    vd PV[HSSV_NP];
-    for (int i = 0; i < HSSV_W; ++i) {
-        int l = i < P->n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
-        hssv_profile_p(P->tab.n_knots, P->tab.kt, P->tab.kp + (long)l * P->tab.n_knots * HSSV_NP,
-                       t, &P->seg[i], p);
-        for (int j = 0; j < HSSV_NP; ++j) PV[j][i] = p[j];
+static inline const double *vtraj_kp(const vtraj_t *P, int i) {
+    const int l = i < P->n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
+    return P->tab.kp + (long)l * P->tab.n_knots * HSSV_NP;
+}
+
+/* the profile's coefficients: which entries move (in any lane), the split, the fixed part */
+static int vtraj_coef_init(vtraj_t *P) {
+    const int nk = P->tab.n_knots;
+    unsigned char moving[HSSV_NP] = {0};
+    for (int i = 0; i < P->n_lanes; ++i) hssv_table_moving(nk, vtraj_kp(P, i), moving);
+    P->seg = 0;
+    P->seg_ab = -1;
+    P->nvar = 0;
+    for (int j = 0; j < HSSV_NP; ++j)
+        if (moving[j]) P->var[P->nvar++] = j;
+    P->split = hssv_split_for(moving);
+    if (moving[HSSV_P_LIMITS_ON] || moving[HSSV_P_LAG_ON]) P->mode = 0;
+    else P->mode = vmode_for(P->n_lanes, P->tab.kp, (long)nk * HSSV_NP);
+    P->nchg = 0;
+    if (P->split == HSSV_SPLIT_NONE) {
+        for (int j = 0; j < HSSV_NPD; ++j) P->chg[P->nchg++] = j;
+    } else {
+        const hssv_split_t *S = &hssv_splits[P->split];
+        P->ncopy = hssv_split_copies(P->split, moving, P->copy_pd, P->copy_p);
+        for (int i = 0; i < S->ncomp; ++i) P->chg[P->nchg++] = S->comp[i];
+        for (int i = 0; i < P->ncopy; ++i) P->chg[P->nchg++] = P->copy_pd[i];
     }
-    /* the derivation translated lane-wise from the generated C: bitwise the scalar one */
-    hssv_derive_v(PV, PD);
+    for (int i = 0; i < HSSV_W; ++i) {
+        const double *kp = vtraj_kp(P, i);
+        double aux[HSSV_SPLIT_MAX_NAUX];
+        for (int j = 0; j < HSSV_NP; ++j) P->PV[j][i] = kp[j];
+        if (P->split == HSSV_SPLIT_NONE) continue;
+        static const hssv_gen_fn pre[HSSV_N_SPLITS] = HSSV_SPLIT_PRE_FNS;
+        if (hssv_call(pre[P->split], kp, 0, aux)) return 1;
+        for (int j = 0; j < hssv_splits[P->split].naux; ++j) P->AUX[j][i] = aux[j];
+    }
     return 0;
 }
 
-/* one step of the block: the constant-coefficient step, or the profile step with PD (the
- * coefficients at t_k) advanced to t_{k+1} */
-static inline void vstep(vstep_fn fn, vprof_t *P, const vd *X, long k, double t0, double dt,
-                         vd *PD, vd *PDH, vd *PD1, vd *XN, vd *SIG, hssv_vcache *cache) {
-    const vd T = vb(t0 + (double)k * dt), DT = vb(dt);
-    if (P->tab.memory) {
-        /* the delayed depths lane by lane, with the scalar engine's calls (bitwise) */
-        vd ZD0, ZDH, ZD1;
-        const double t = t0 + (double)k * dt;
-        const int nk = P->tab.n_knots;
-        if (nk > 0) {   /* along the profile: the coefficients at the stage times first */
-            vprof_pd(P, t + 0.5 * dt, PDH);
-            vprof_pd(P, t0 + (double)(k + 1) * dt, PD1);
-        }
-        for (int i = 0; i < HSSV_W; ++i) {
-            double x[HSSV_NX], zq[3];
-            for (int j = 0; j < HSSV_NX; ++j) x[j] = X[j][i];
-            if (nk > 0) {   /* t_q at a body length behind, per lane's own table */
-                const int l = i < P->n_lanes ? i : 0;
-                const double *kp = P->tab.kp + (long)l * nk * HSSV_NP;
-                double tq[3];
-                hssv_delayed_times(nk, P->tab.kt, kp, t0, k, dt, P->L[i], tq);
-                hssv_hist_delayed_at(&P->H[i], k, x, PD[HSSV_PD_V][i], tq, zq);
-            } else {
-                hssv_hist_delayed(&P->H[i], k, x, P->V[i], t, dt, P->tau[i], zq);
+/* PD at time t: bitwise, lane by lane, hssv_coef_at of the lane's table (into a PD that
+ * holds a full derivation of the tables; full: derive in full) */
+static inline void vtraj_coef_at(vtraj_t *P, double t, vd *PD, int full) {
+    const int nk = P->tab.n_knots;
+    int row;
+    double f = 0.0;
+    hssv_profile_where(nk, P->tab.kt, t, &P->seg, &row, &f);
+    if (row >= 0) {
+        for (int v = 0; v < P->nvar; ++v)
+            for (int i = 0; i < HSSV_W; ++i)
+                P->PV[P->var[v]][i] = vtraj_kp(P, i)[(long)row * HSSV_NP + P->var[v]];
+    } else {
+        if (P->seg_ab != P->seg) {   /* the segment's ends, once a segment */
+            for (int v = 0; v < P->nvar; ++v) {
+                const int j = P->var[v];
+                vd a, b;
+                for (int i = 0; i < HSSV_W; ++i) {
+                    const double *r = vtraj_kp(P, i) + (long)P->seg * HSSV_NP;
+                    a[i] = r[j];
+                    b[i] = r[HSSV_NP + j];
+                }
+                P->A[v] = a;
+                P->D[v] = b - a;
+                P->EQ[v] = a == b;
             }
-            ZD0[i] = zq[0]; ZDH[i] = zq[1]; ZD1[i] = zq[2];
+            P->seg_ab = P->seg;
         }
-        if (nk > 0) {
-            hssv_step_v_prof_mem(X, T, DT, PD, PDH, PD1, ZD0, ZDH, ZD1, XN, SIG, cache);
-            for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
+        const vd F = vb(f);
+        for (int v = 0; v < P->nvar; ++v)   /* a == b ? a : a + (b - a) f */
+            P->PV[P->var[v]] = vselm(P->EQ[v], P->A[v], P->A[v] + P->D[v] * F);
+    }
+    if (full || P->split == HSSV_SPLIT_NONE) {
+        hssv_derive_v(P->PV, PD);
+        return;
+    }
+    static void (*const at[HSSV_N_SPLITS])(const vd *, const vd *, vd *) = HSSV_SPLIT_AT_V_FNS;
+    at[P->split](P->PV, P->AUX, PD);
+    for (int i = 0; i < P->ncopy; ++i) PD[P->copy_pd[i]] = P->PV[P->copy_p[i]];
+}
+
+/* before row 0 (again for a second pass): the coefficients at t0, in full, also as the
+ * entries of PDH and PD1 that are fixed along the tables */
+static inline void vtraj_begin(vtraj_t *P, double t0, vd *PD, vd *PDH, vd *PD1) {
+    P->look_k = -VLOOK - 1;
+    if (!P->prof) return;
+    P->seg = 0;
+    for (int i = 0; i < HSSV_W; ++i) if (P->mem) P->path[i].seg_t = P->path[i].seg_d = 0;
+    vtraj_coef_at(P, t0, PD, 1);
+    for (int j = 0; j < HSSV_NPD; ++j) PDH[j] = PD1[j] = PD[j];
+}
+
+/* The delayed depth of every lane at its delayed time: hssv_hist_at lane by lane, its
+ * arithmetic on vectors (the same operations on the same values, so the same bits), the ring
+ * entries gathered lane by lane (the lanes share t0 and dt). What depends on the delayed time
+ * only (before t0 or not, the interval j, the Hermite weights, h00 and h10 h ...; the value
+ * before t0) is computed VLOOK steps ahead (vlook_fill: the delayed times do not depend on
+ * the state), so that a step only gathers and combines. */
+static inline void vlook_fill_one(const vtraj_t *P, vd TQ, vlook_t *Q) {
+    const vd T0 = vb(P->H[0].t0), DTV = vb(P->H[0].dt), HV = DTV;
+    const vl pre = TQ <= T0;   /* before t0: steady flight on the initial state */
+    const vd U = (TQ - T0) / DTV;
+    vd J;
+    for (int i = 0; i < HSSV_W; ++i) {
+        Q->j[i] = pre[i] ? 0 : (long)floor(U[i]);
+        J[i] = pre[i] ? 0.0 : (double)Q->j[i];
+    }
+    const vd S = U - J, S2 = S * S, S3 = S2 * S;
+    const vd H00 = vb(2.0) * S3 - vb(3.0) * S2 + vb(1.0), H10 = S3 - vb(2.0) * S2 + S;
+    const vd H01 = vb(-2.0) * S3 + vb(3.0) * S2, H11 = S3 - S2;
+    Q->pre = pre;
+    Q->W0 = H00;
+    Q->W1 = H10 * HV;
+    Q->W2 = H01;
+    Q->W3 = H11 * HV;
+    Q->PREV = P->Z0 + (TQ - T0) * P->ZDT0;
+}
+
+/* h00 z_a + h10 h z'_a + h01 z_b + h11 h z'_b, or the value before t0 */
+static inline vd vlook_at(const vtraj_t *P, const vlook_t *Q) {
+    vd ZA, ZDA, ZB, ZDB;
+    for (int i = 0; i < HSSV_W; ++i) {
+        const hist_t *H = &P->H[i];
+        if (Q->pre[i]) { ZA[i] = ZDA[i] = ZB[i] = ZDB[i] = 0.0; continue; }
+        const long a = hssv_hist_slot(H, Q->j[i]), b = a + 1 == H->cap ? 0 : a + 1;
+        ZA[i] = H->z[a]; ZDA[i] = H->zd[a]; ZB[i] = H->z[b]; ZDB[i] = H->zd[b];
+    }
+    const vd HERM = Q->W0 * ZA + Q->W1 * ZDA + Q->W2 * ZB + Q->W3 * ZDB;
+    return vselm(Q->pre, Q->PREV, HERM);
+}
+
+/* the correctly rounded square root of every lane (the instruction, so without libm's errno
+ * path: the same value as sqrt) */
+static inline vd vsqrt_ieee(vd a) {
+#if HSSV_W == 8
+    return (vd)_mm512_sqrt_pd((__m512d)a);
+#else
+    return (vd)_mm256_sqrt_pd((__m256d)a);
+#endif
+}
+
+/* lane values of a path's per-knot arrays at knot (or segment) i */
+static inline vd vpath_cum(const vtraj_t *P, int i) {
+    vd r;
+    for (int l = 0; l < HSSV_W; ++l) r[l] = P->path[l].cum[i];
+    return r;
+}
+static inline vd vpath_slope(const vtraj_t *P, int i) {
+    vd r;
+    for (int l = 0; l < HSSV_W; ++l) r[l] = P->path[l].slope[i];
+    return r;
+}
+static inline vd vpath_V(const vtraj_t *P, int i) {
+    vd r;
+    for (int l = 0; l < HSSV_W; ++l) r[l] = hssv_knot_V(P->path[l].kp, i);
+    return r;
+}
+
+static inline void vseg_load(const vtraj_t *P, vseg_t *G, int i) {
+    if (G->i == i) return;
+    G->i = i;
+    G->CUM = vpath_cum(P, i);
+    G->V = vpath_V(P, i);
+    if (i + 1 < P->tab.n_knots) {
+        G->SLOPE = vpath_slope(P, i);
+        G->CUM1 = vpath_cum(P, i + 1);
+    }
+}
+
+/* The lanes' delayed times at t: hssv_path_delayed_time lane by lane, its arithmetic on
+ * vectors (the same operations on the same values) when the lanes' delayed distances lie in
+ * one segment, else lane by lane with the scalar code. The distance's segment is the same
+ * for every lane (the knot times are shared). */
+static inline __attribute__((always_inline)) vd vpath_delayed(vtraj_t *P, vseg_t *GT,
+                                                               vseg_t *GD, double t) {
+    const int nk = P->tab.n_knots;
+    const double *kt = P->tab.kt;
+    const int i = hssv_path_seg_t(&P->path[0], t);
+    vd D;
+    if (i < 0) {
+        vseg_load(P, GT, 0);
+        D = GT->V * vb(t - kt[0]);
+    } else {
+        vseg_load(P, GT, i);
+        if (i == nk - 1) {
+            D = GT->CUM + GT->V * vb(t - kt[i]);
         } else {
-            hssv_step_v_mem(X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
+            const vd S = vb(t - kt[i]);
+            D = GT->CUM + GT->V * S + vb(0.5) * GT->SLOPE * S * S;
         }
-        return;
     }
-    if (P->tab.n_knots == 0) {
-        fn(X, T, DT, PD, XN, SIG, cache);
-        return;
+    const vd DQ = D - P->LV;
+    int j = GD->i;
+    /* every lane in the cached interior segment j (hssv_path_seg_d's choice), else search */
+    if (!(j >= 0 && j < nk - 1 &&
+          vall((DQ > vb(0.0)) & (DQ >= GD->CUM) & (DQ < GD->CUM1)))) {
+        int seg[HSSV_W], same = 1;
+        for (int l = 0; l < HSSV_W; ++l) {
+            seg[l] = hssv_path_seg_d(&P->path[l], DQ[l]);
+            same &= seg[l] == seg[0];
+        }
+        if (!same) {
+            vd TQ = DQ;   /* (every lane set below) */
+            for (int l = 0; l < HSSV_W; ++l)
+                TQ[l] = hssv_path_time_at(&P->path[l], DQ[l], seg[l]);
+            return TQ;
+        }
+        j = seg[0];
+        if (j < 0) return vb(kt[0]) + DQ / vpath_V(P, 0);
+        if (j == nk - 1) return vb(kt[j]) + (DQ - vpath_cum(P, j)) / vpath_V(P, j);
+        vseg_load(P, GD, j);
     }
-    vprof_pd(P, (t0 + (double)k * dt) + 0.5 * dt, PDH);
-    vprof_pd(P, t0 + (double)(k + 1) * dt, PD1);
-    hssv_step_v_prof(X, T, DT, PD, PDH, PD1, XN, SIG, cache);
-    for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD1[j];
+    const vd A = GD->V, C = DQ - GD->CUM;
+    return vb(kt[j]) + vb(2.0) * C / (A + vsqrt_ieee(A * A + vb(2.0) * GD->SLOPE * C));
+}
+
+/* the delayed-time data of steps k .. k + VLOOK - 1 (the three stage times of each: those of
+ * hssv_traj_step: a body length behind along a profile, t - L/V at constant speed) */
+static void vlook_fill(vtraj_t *P, long k0, double t0, double dt) {
+    for (int s = 0; s < VLOOK; ++s) {
+        const long k = k0 + s;
+        const double t = t0 + (double)k * dt;
+        vd TQ0, TQH, TQ1;
+        if (P->prof) {   /* t_q a body length behind, along each lane's own table; the first
+                          * is the previous step's last (both from t0 + k dt) */
+            TQ0 = s > 0 ? P->look_tq2 : vpath_delayed(P, &P->GT, &P->GD, t);
+            TQH = vpath_delayed(P, &P->GT, &P->GD, t + 0.5 * dt);
+            TQ1 = vpath_delayed(P, &P->GT, &P->GD, t0 + (double)(k + 1) * dt);
+        } else {
+            TQ0 = vb(t) - P->TAU;
+            TQH = vb(t + 0.5 * dt) - P->TAU;
+            TQ1 = vb(t + dt) - P->TAU;
+        }
+        /* the step's first delayed times are often its predecessor's last (along a profile
+         * always: both t0 + k dt): the same depths, since the ring entries they read are
+         * not overwritten in between (the ring is longer than the delay by 4 steps) */
+        vlook_t *Q = P->look[s];
+        Q[0].same = s > 0 && vall((vl)TQ0 == (vl)P->look_tq2);
+        if (!Q[0].same) vlook_fill_one(P, TQ0, &Q[0]);
+        vlook_fill_one(P, TQH, &Q[1]);
+        vlook_fill_one(P, TQ1, &Q[2]);
+        P->look_tq2 = TQ1;
+    }
+    P->look_k = k0;
+}
+
+/* one step of the block: the constant-coefficient step, or along the profile with PD (the
+ * coefficients at t_k) advanced to t_{k+1}; with the memory, the delayed depths lane by lane
+ * with the scalar engine's calls (hssv_traj_step's) */
+static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0, double dt,
+                         vd *PD, vd *PDH, vd *PD1, vd *XN, vd *SIG, hssv_vcache *cache) {
+    const double t = t0 + (double)k * dt;
+    const vd T = vb(t), DT = vb(dt);
+    if (P->prof) {
+        vtraj_coef_at(P, t + 0.5 * dt, PDH, 0);
+        vtraj_coef_at(P, t0 + (double)(k + 1) * dt, PD1, 0);
+    }
+    if (!P->mem) {
+        if (P->prof) vprof_by_mode[P->mode](X, T, DT, PD, PDH, PD1, XN, SIG, cache);
+        else fn(X, T, DT, PD, XN, SIG, cache);
+    } else {
+        /* store step k's state of every lane (V_k its speed at t_k: along a profile pd0's),
+         * then the delayed depths at the step's three stage times */
+        const vd VK = P->prof ? PD[HSSV_PD_V] : P->VV;
+        const vd ZK = X[0], ZDK = X[1] - VK * X[3];
+        for (int i = 0; i < HSSV_W; ++i) hssv_hist_store(&P->H[i], k, ZK[i], ZDK[i]);
+        if (!(k >= P->look_k && k < P->look_k + VLOOK)) vlook_fill(P, k, t0, dt);
+        const vlook_t *Q = P->look[k - P->look_k];
+        const vd ZD0 = Q[0].same ? P->zd2 : vlook_at(P, &Q[0]);
+        const vd ZDH = vlook_at(P, &Q[1]), ZD1 = vlook_at(P, &Q[2]);
+        P->zd2 = ZD1;
+        if (P->prof)
+            vprofmem_by_mode[P->mode](X, T, DT, PD, PDH, PD1, ZD0, ZDH, ZD1, XN, SIG, cache);
+        else
+            vmem_by_mode[P->mode](X, T, DT, PD, ZD0, ZDH, ZD1, XN, SIG, cache);
+    }
+    if (P->prof)   /* the entries that change: the others are equal in PD and PD1 */
+        for (int c = 0; c < P->nchg; ++c) PD[P->chg[c]] = PD1[P->chg[c]];
+}
+
+static void vtraj_free(vtraj_t *P) {
+    for (int i = 0; i < HSSV_W; ++i) {
+        hssv_hist_free(&P->H[i]);
+        hssv_path_free(&P->path[i]);
+    }
 }
 
 /* ---- the switch-located steps (docs/envelope.md §4), a block in lock-step ------------------
@@ -259,43 +535,49 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
              hssv_profile_t prof, double t0, double dt, long n_steps, const double *bound,
              int settle, double *xf, double *met) {
     vd X0[HSSV_NX], X[HSSV_NX], XN[HSSV_NX], XF[HSSV_NX], SIG[HSSV_NS], PD[HSSV_NPD];
-    vd PD_START[HSSV_NPD], PDH[HSSV_NPD], PD1[HSSV_NPD];
-    vprof_t P = {.tab = prof, .n_lanes = n_lanes};
-    for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
+    vd PDH[HSSV_NPD], PD1[HSSV_NPD];
+    vtraj_t P = {.tab = prof, .n_lanes = n_lanes, .prof = prof.n_knots > 0,
+                 .mem = prof.memory};
     int hist_ok = 1;
-    if (prof.memory) {
+    for (int i = 0; i < HSSV_W; ++i) { P.H[i].z = P.H[i].zd = 0; P.path[i].cum = 0; }
+    P.GT.i = P.GD.i = -2;   /* no segment cached */
+    P.look_k = -VLOOK - 1;
+    if (P.prof && vtraj_coef_init(&P)) return 2;
+    if (prof.memory) {   /* as hssv_traj_init, lane by lane */
         for (int i = 0; i < HSSV_W; ++i) {
             int l = i < n_lanes ? i : 0;
             double xl[HSSV_NX];
             for (int j = 0; j < HSSV_NX; ++j) xl[j] = x0[l * HSSV_NX + j];
             P.V[i] = p[l * HSSV_NP + HSSV_P_V];
             P.tau[i] = p[l * HSSV_NP + HSSV_P_L] / P.V[i];
-            if (prof.n_knots > 0) {
-                /* as hssv_run_profile_memory: V at t0, the ring for the longest delay
-                 * L / min V of the lane's table */
+            if (P.prof) {
+                /* V at t0, the ring for the longest delay L / min V of the lane's table */
                 const int nk = prof.n_knots;
-                const double *kp = prof.kp + (long)l * nk * HSSV_NP;
-                double p0[HSSV_NP], vmin = hssv_knot_V(kp, 0);
+                const double *kp = vtraj_kp(&P, i);
+                double p0[HSSV_NP], vmin, vmax;
                 int seg = 0;
-                for (int q = 1; q < nk; ++q)
-                    if (hssv_knot_V(kp, q) < vmin) vmin = hssv_knot_V(kp, q);
+                P.L[i] = hssv_table_speeds(nk, kp, &vmin, &vmax);
                 hssv_profile_p(nk, prof.kt, kp, t0, &seg, p0);
-                P.L[i] = kp[HSSV_P_L];
                 P.V[i] = p0[HSSV_P_V];
                 P.tau[i] = P.L[i] / vmin;
+                if (hssv_path_init(&P.path[i], nk, prof.kt, kp)) hist_ok = 0;
             }
             if (hssv_hist_init(&P.H[i], xl, t0, dt, P.V[i], P.tau[i])) hist_ok = 0;
+            P.Z0[i] = P.H[i].z0;
+            P.ZDT0[i] = P.H[i].zd0;
         }
+        for (int i = 0; i < HSSV_W; ++i) { P.TAU[i] = P.tau[i]; P.LV[i] = P.L[i]; P.VV[i] = P.V[i]; }
     }
     if (!hist_ok) {  /* no memory for the history: every metric NaN, which Python refuses */
-        for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+        vtraj_free(&P);
         for (int i = 0; i < n_lanes * HSSV_NM; ++i) met[i] = NAN;
         return 0;
     }
     vd B[HSSV_NX], dmax, rmax;
     hssv_vcache cache[HSSV_STEP_V_MAX_NCACHE];
     hssv_vcache_init(cache, HSSV_STEP_V_MAX_NCACHE);
-    const vstep_fn hssv_step_sel = vstep_for(n_lanes, p);
+    if (!P.prof) P.mode = vmode_for(n_lanes, p, HSSV_NP);
+    const vstep_fn hssv_step_sel = vstep_by_mode[P.mode];
     for (int i = 0; i < HSSV_W; ++i) {
         int l = i < n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
         for (int j = 0; j < HSSV_NX; ++j) X0[j][i] = x0[l * HSSV_NX + j];
@@ -304,8 +586,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         dmax[i] = p[l * HSSV_NP + HSSV_P_DELTA_MAX];
         rmax[i] = p[l * HSSV_NP + HSSV_P_RATE_MAX];
     }
-    if (prof.n_knots > 0) vprof_pd(&P, t0, PD);
-    for (int j = 0; j < HSSV_NPD; ++j) PD_START[j] = PD[j];
+    vtraj_begin(&P, t0, PD, PDH, PD1);
     const int loc = prof.located;   /* constant parameters, no memory (batch_driver.c) */
     vloc_t Lc;
     if (loc) {
@@ -323,8 +604,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
 
     for (long k = 0; k <= n_steps && vany(alive); ++k) {
         if (hssv_stop_requested(k)) {
-            if (prof.memory)
-                for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+            vtraj_free(&P);
             return 3;
         }
         if (loc) {
@@ -373,13 +653,11 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         double max_rows = 0.0;
         for (int i = 0; i < HSSV_W; ++i) if (want[i] && n_rows[i] > max_rows) max_rows = n_rows[i];
         for (int j = 0; j < HSSV_NX; ++j) X[j] = X0[j];
-        for (int j = 0; j < HSSV_NPD; ++j) PD[j] = PD_START[j];
-        for (int i = 0; i < HSSV_W; ++i) P.seg[i] = 0;
+        vtraj_begin(&P, t0, PD, PDH, PD1);
         if (loc) vloc_begin(&Lc, hssv_step_sel, X0, t0, dt, PD, cache);
         for (long k = 0; (double)k < max_rows; ++k) {
             if (hssv_stop_requested(k)) {
-                if (prof.memory)
-                    for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+                vtraj_free(&P);
                 return 3;
             }
             vd kk = vb((double)k);
@@ -398,8 +676,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         }
     }
 
-    if (prof.memory)
-        for (int i = 0; i < HSSV_W; ++i) hssv_hist_free(&P.H[i]);
+    vtraj_free(&P);
     for (int i = 0; i < n_lanes; ++i) {
         double *m = met + (long)i * HSSV_NM;
         for (int j = 0; j < HSSV_NX; ++j) xf[(long)i * HSSV_NX + j] = XF[j][i];

@@ -132,7 +132,9 @@ class ScheduledMpc(Controller):
 
     # --- the loop's hooks (loop.Controller) ---------------------------------------------
     def reset(self) -> None:
-        """Back to a zero disturbance estimate at the operating point of t = 0 (a new run)."""
+        """Back to a new run, as :meth:`Controller.reset`: a zero disturbance estimate at the
+        operating point of t = 0 (the first point's target) and a cold solver."""
+        self.solver.reset()
         self.d_hat = np.zeros(2)
         self.update(0.0)
 
@@ -254,7 +256,8 @@ def simulate_mpc_profile(ctl: ScheduledMpc, *, table: KnotTable | None = None,
     model = model or load_compiled()
     options = ctl.options
     table = table or plant_table(ctl)
-    dt, n_steps, spp = period_steps(options.period, dt, t_final, record_every)
+    dt, n_steps, spp = period_steps(options.period, dt, t_final, record_every,
+                                    8 * (model.nx + model.ns))
     names = model.cl_states
     ctl.reset()
     if x0 is None:
