@@ -90,6 +90,28 @@ class Spec:
     """A node of a schema: ``check(value, file, field)`` returns the checked value."""
 
     def check(self, value, file, field):  # pragma: no cover - abstract
+        """The checked value (converted where the spec says, e.g. a list to an array).
+
+        Parameters
+        ----------
+        value : object
+            What the file holds at ``field``.
+        file : str or pathlib.Path
+            The file read, named by a refusal.
+        field : str
+            The field's path in the file (``"controller.gain_file"``), named by a refusal.
+
+        Returns
+        -------
+        object
+            The value, checked.
+
+        Raises
+        ------
+        FileFormatError
+            The value is not of this spec: names the file, the field, the value and what is
+            allowed.
+        """
         raise NotImplementedError
 
 
@@ -104,6 +126,7 @@ class Real(Spec):
     hi_open: bool = False
 
     def allowed(self) -> str:
+        """What this spec allows, in words, for a refusal's message."""
         parts = []
         if self.lo is not None:
             parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
@@ -112,6 +135,7 @@ class Real(Spec):
         return "a number" + (" " + " and ".join(parts) if parts else "")
 
     def check(self, value, file, field):
+        """A real number (never a bool or a string) within the bounds, as a float; see :meth:`Spec.check`."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise refuse(file, field, value, f"{self.allowed()} (found a {_type_name(value)})")
         try:
@@ -139,6 +163,7 @@ class Integer(Spec):
     hi: int = 2**63 - 1
 
     def check(self, value, file, field):
+        """An integer (never a bool or a float) within the bounds; see :meth:`Spec.check`."""
         what = f"an integer in [{self.lo}, {self.hi}]" if self.hi < 2**63 - 1 else \
             f"an integer >= {self.lo}"
         if isinstance(value, bool) or not isinstance(value, int):
@@ -156,6 +181,7 @@ class Text(Spec):
     max_chars: int = MAX_TEXT_CHARS
 
     def check(self, value, file, field):
+        """A string of the allowed length (and choices, if any); see :meth:`Spec.check`."""
         if not isinstance(value, str):
             what = f"one of {self.choices}" if self.choices else "a string"
             raise refuse(file, field, value, f"{what} (found a {_type_name(value)})")
@@ -171,6 +197,7 @@ class Flag(Spec):
     """``true`` or ``false``; nothing else (not 0/1, not "yes")."""
 
     def check(self, value, file, field):
+        """A boolean, exactly (never 0/1 or a string); see :meth:`Spec.check`."""
         if not isinstance(value, bool):
             raise refuse(file, field, value, f"true or false (found a {_type_name(value)})")
         return value
@@ -181,6 +208,7 @@ class Null(Spec):
     """JSON ``null`` (None)."""
 
     def check(self, value, file, field):
+        """None (JSON null) only; see :meth:`Spec.check`."""
         if value is not None:
             raise refuse(file, field, value, "null")
 
@@ -193,6 +221,7 @@ class Const(Spec):
     why: str = ""
 
     def check(self, value, file, field):
+        """The one allowed value; see :meth:`Spec.check`."""
         if type(value) is not type(self.value) or value != self.value:
             raise refuse(file, field, value, f"{self.value!r}{self.why}")
         return value
@@ -207,6 +236,7 @@ class Array(Spec):
     entry: Real = Real()
 
     def check(self, value, file, field):
+        """A nested list of real numbers of the spec's shape, as a float array; see :meth:`Spec.check`."""
         want = " or ".join("x".join(map(str, s)) if len(s) > 1 else f"{s[0]} numbers"
                            for s in self.shapes)
         shape = _shape(value)
@@ -254,6 +284,7 @@ class ListOf(Spec):
     max_len: int = 1_000_000
 
     def check(self, value, file, field):
+        """A list (never a string or a dict) of items of the item spec, within the length bounds; see :meth:`Spec.check`."""
         if not isinstance(value, list):
             raise refuse(file, field, value, f"a list (found a {_type_name(value)})")
         if not self.min_len <= len(value) <= self.max_len:
@@ -270,6 +301,7 @@ class OneOf(Spec):
     allowed: str
 
     def check(self, value, file, field):
+        """The value under the first of the alternative specs that accepts it; see :meth:`Spec.check`."""
         for opt in self.options:
             try:
                 return opt.check(value, file, field)
@@ -284,6 +316,7 @@ class Unread(Spec):
     study): any JSON/TOML value, its depth and size already bounded by the parser."""
 
     def check(self, value, file, field):
+        """Any value, kept as it is (a field the reader does not interpret); see :meth:`Spec.check`."""
         return value
 
 
@@ -304,6 +337,7 @@ class Table(Spec):
     keys: str | None = None
 
     def check(self, value, file, field):
+        """A table (dict) whose keys are the spec's (unknown and conflicting keys refused by name), each value checked by its spec; see :meth:`Spec.check`."""
         if not isinstance(value, dict):
             raise refuse(file, field, value, f"{self.what} (found a {_type_name(value)})")
         out = {}
@@ -484,6 +518,7 @@ class Member:
     max_itemsize: int = 8
 
     def describe(self) -> str:
+        """The member's dtype and shape, in words, for a refusal's message."""
         kind = {"f": "float64", "U": "unicode text"}.get(self.kind, self.kind)
         return f"a {self.ndim}-d array of {kind} (items of at most {self.max_itemsize} bytes)"
 
