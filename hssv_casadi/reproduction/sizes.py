@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..base.errors import ParameterError
-from ..studies.saturation_checks import SaturationSize
+from ..studies.saturation_checks import HULL_CASES, SaturationSize
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,7 +66,8 @@ FULL = StudySize(name="full")
 QUICK = StudySize(
     name="quick",
     saturation=SaturationSize(n_samples=16, grid=5, scan=6, tradeoff_alphas=(1.0, 2.0),
-                              sos_cases=((2.0, 0),), contraction_etas=(0.9, 1.05)),
+                              hull_cases=HULL_CASES[:1], sos_cases=((2.0, 0),),
+                              contraction_etas=(0.9, 1.05)),
     roa_samples=16, roa_grid=5, robustness_samples=100, sweep_grid=7, sweep_mc=40,
     envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6)
 SIZES = {"full": FULL, "quick": QUICK}

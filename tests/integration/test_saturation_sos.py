@@ -186,3 +186,15 @@ def test_cli_sos(capsys):
     q = d["certificates"]["sos"]
     assert q["eta"] >= q["ellipsoid_eta"] and q["intercepts"]["z"] > 0
     assert d["simulation_check"]["sos"]["all_converged"]
+
+
+def test_the_same_certificate_is_solved_once(strict):
+    """certify_sos is a pure function of its inputs: the same loop and settings give the
+    same certificate object without a second solve; any other input, a new solve."""
+    loop, c = strict
+    assert ss.certify_sos(loop, alpha=2.0, iterations=0) is c
+    assert ss._cache_key(loop, 2.0, None, 0, 20221115, None) \
+        != ss._cache_key(loop, 2.0, None, 1, 20221115, None)
+    other = dataclasses.replace(loop, u0=loop.u0 * 0.99)
+    assert ss._cache_key(other, 2.0, None, 0, 20221115, None) \
+        != ss._cache_key(loop, 2.0, None, 0, 20221115, None)

@@ -30,6 +30,8 @@ corrected to make its polynomial identity exact and its smallest eigenvalue must
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass, field
 
@@ -37,6 +39,7 @@ import cvxpy as cp
 import numpy as np
 
 from ...base.errors import LmiInfeasible, LmiSolverFailure, ParameterError
+from ...model.params import Params
 from . import saturation_lmi as sat
 from .sos import QuarticForms, certified_min_eig
 
@@ -351,6 +354,45 @@ def certify_sos(loop: sat.SaturatedLoop, *, alpha: float = 2.0, directions=None,
     Raises NotStabilising, LmiInfeasible (no quadratic start, or the SOS programme),
     LmiSolverFailure (a solution failing the numpy check).
     """
+    key = _cache_key(loop, alpha, directions, iterations, seed, solver)
+    if key is not None and key in _CERTIFIED:
+        return _CERTIFIED[key]
+    cert = _certify_sos(loop, alpha=alpha, directions=directions, iterations=iterations,
+                        seed=seed, solver=solver)
+    if key is not None:
+        _CERTIFIED[key] = cert
+    return cert
+
+
+#: certify_sos's certificates in this process, by the exact inputs (a pure function of them:
+#: the loop's matrices, limits and parameters, alpha, directions, iterations, seed, solver).
+#: One SOS solve is ~26 s on 2 cores; the report and the tests ask for the same one.
+_CERTIFIED: dict = {}
+
+
+def _cache_key(loop, alpha, directions, iterations, seed, solver):
+    """The key of :data:`_CERTIFIED`, None when an input is not of the checked kinds (the
+    uncached call then refuses it by name)."""
+    if not isinstance(loop, sat.SaturatedLoop):
+        return None
+    h = hashlib.sha256()
+    for f in dataclasses.fields(loop):              # every field of the loop, exactly
+        v = getattr(loop, f.name)
+        if isinstance(v, Params):
+            v = v.to_vector()
+        if isinstance(v, np.ndarray):
+            h.update(f"{f.name}:{v.dtype}{v.shape}".encode())
+            h.update(np.ascontiguousarray(v).tobytes())
+        else:
+            h.update(f"{f.name}:{v!r}".encode())
+    dirs = sorted(directions.items()) if isinstance(directions, dict) else directions
+    h.update(repr((alpha, dirs, iterations, seed, solver)).encode())
+    return h.hexdigest()
+
+
+def _certify_sos(loop: sat.SaturatedLoop, *, alpha: float = 2.0, directions=None,
+                 iterations: int = DEFAULT_ITERATIONS, seed: int = 20221115,
+                 solver: str | None = None) -> SosCertificate:
     if not isinstance(loop, sat.SaturatedLoop):
         raise ParameterError("loop", loop, "a SaturatedLoop (saturated_loop())")
     alpha = float(alpha)
