@@ -10,6 +10,7 @@
  */
 #include <immintrin.h>
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "hssv_gen.h"
@@ -112,7 +113,8 @@ typedef struct {
     long look_k;                   /* the first step of look[] (-1: none) */
     vd look_tq2, zd2;              /* the last filled step's last delayed times; the last
                                     * step's last delayed depths */
-    vlook_t look[VLOOK][3];        /* the delayed times' data of the next steps */
+    vlook_t (*look)[3];            /* [VLOOK][3]: the delayed times' data of the next steps
+                                    * (allocated with the histories) */
 } vtraj_t;
 
 static inline const double *vtraj_kp(const vtraj_t *P, int i) {
@@ -394,6 +396,8 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
 }
 
 static void vtraj_free(vtraj_t *P) {
+    free(P->look);
+    P->look = 0;
     for (int i = 0; i < HSSV_W; ++i) {
         hssv_hist_free(&P->H[i]);
         hssv_path_free(&P->path[i]);
@@ -544,6 +548,8 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
     P.look_k = -VLOOK - 1;
     if (P.prof && vtraj_coef_init(&P)) return 2;
     if (prof.memory) {   /* as hssv_traj_init, lane by lane */
+        P.look = aligned_alloc(_Alignof(vlook_t), sizeof(vlook_t) * 3 * VLOOK);
+        if (!P.look) hist_ok = 0;
         for (int i = 0; i < HSSV_W; ++i) {
             int l = i < n_lanes ? i : 0;
             double xl[HSSV_NX];

@@ -68,6 +68,7 @@ static int run_rows(const double *x0, double t0, double dt, long k_first, long k
     hssv_traj_t T;
     double xe[HSSV_NX];
     rec_t R = {record_every, x_out, sig_out};
+    T.B.splits = 0;   /* (set by the located loop's start, which a run that fails first skips) */
     int rc = hssv_traj_init(&T, x0, t0, dt, p, n_knots, knot_t, knot_p, 0, memory, located);
     if (rc == HSSV_TRAJ_OK)
         rc = hssv_traj_loop(&T, x0, k_first, k_last, n_steps, k_last % record_every == 0,
