@@ -619,9 +619,21 @@ def run_files(cfg, model) -> None:
                           "n": st.one_of(st.integers(-2, 4), NOT_A_NUMBER),
                           "values": st.one_of(st.lists(st.floats(60, 90), max_size=3),
                                               NOT_A_NUMBER),
-                          "rel": st.one_of(st.floats(0, 1), NOT_A_NUMBER)}))))
+                          "rel": st.one_of(st.floats(0, 1), NOT_A_NUMBER)})),
+        st.tuples(st.just("mpc"), st.sampled_from(["horizon", "period", "solver", "warm"]),
+                  st.one_of(JSONISH, NOT_A_NUMBER))))
     def t_sweeps(c):
-        if c[0] == "sweep":
+        if c[0] == "mpc":
+            _, key, value = c
+            text = sweep.replace('kind = "open_loop"\n', 'kind = "mpc"\n[controller.mpc]\n'
+                                 f'{key} = {_toml_value(value)}\n')
+            text += '"vehicle.V" = {values = [70.0, 80.0]}\n'
+            wrong = key == "warm" or (key == "horizon" and (isinstance(value, bool) or not
+                                                            isinstance(value, int))) \
+                or (key == "period" and (isinstance(value, bool) or not
+                                         isinstance(value, (int, float)))) \
+                or (key == "solver" and not isinstance(value, str))
+        elif c[0] == "sweep":
             _, key, value = c
             text = sweep.replace("dt = 1e-3\n", f"dt = 1e-3\n{key} = {_toml_value(value)}\n") \
                 if key not in ("t_final", "dt") else \
