@@ -8,6 +8,8 @@ message says what was expected and what was found.
 
 from __future__ import annotations
 
+import json
+
 
 class HssvError(Exception):
     """Base class of every exception hssv_casadi raises on purpose."""
@@ -21,6 +23,28 @@ class ParameterError(HssvError, ValueError):
         self.value = value
         self.allowed = allowed
         super().__init__(f"{name} = {value!r} is not allowed: expected {allowed}")
+
+
+class FileFormatError(ParameterError):
+    """A file the project reads back (a run folder, a gain file, a scenario or sweep TOML, a
+    manifest) is unreadable or does not match its schema (hssv_casadi/schema.py): ``file`` and
+    ``field`` say where, ``value`` what was found (shortened in the message), ``allowed`` what
+    is allowed. A :class:`ParameterError`, so callers that catch bad input catch it too."""
+
+    def __init__(self, file: str, field: str, value: object, allowed: str) -> None:
+        self.file = str(file)
+        self.field = field
+        self.name = f"{self.file}: {field}" if field else self.file
+        self.value = value
+        self.allowed = allowed
+        try:    # as the file spells it (true, null, "text"), else Python's repr
+            shown = json.dumps(value, ensure_ascii=False, allow_nan=True)
+        except (TypeError, ValueError):
+            shown = repr(value)
+        if len(shown) > 120:
+            shown = shown[:100] + f"... ({len(shown)} characters)"
+        message = f"{self.name} = {shown} is not allowed: expected {allowed}"
+        Exception.__init__(self, " ".join(message.split("\n")))  # one line on the CLI
 
 
 class LibraryError(HssvError, RuntimeError):
