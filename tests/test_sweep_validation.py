@@ -140,3 +140,20 @@ def test_a_grid_axis_beyond_the_budget_is_refused_before_it_is_made(tmp_path, ca
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "grid 'x0.z' n" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_a_sample_invalid_at_a_profiles_knot_is_refused(tmp_path):
+    """L = 2.1 m is valid at the base sigma = 0.03 but not along the profile's rise to 0.034:
+    each end passes the per-name check; the sample failed in its worker, after the first
+    chunk was written, and is now refused before the first write."""
+    from hssv_casadi.profiles import Profile
+    from hssv_casadi.params import Ladrc
+    from hssv_casadi.controllers import pole_placement_gain
+    base = Params(K=pole_placement_gain(), actuators=Actuators(mode="ideal"),
+                  ladrc=Ladrc(order=2))
+    sw = Sweep(base=base, samples=Grid({"vehicle.L": [1.8, 2.1]}), t_final=0.2,
+               profile=Profile(sigma="0:0.03,0.1:0.034"), chunk_size=1)
+    out = tmp_path / "out"
+    with pytest.raises(ParameterError, match=r"sample 1 \(vehicle\.L = 2\.1\).*profile\.sigma"):
+        run_sweep(sw, out, progress=False)
+    assert not out.exists()

@@ -175,7 +175,10 @@ class Sweep:
         for i, n in enumerate(names):
             if not n.startswith("x0."):
                 groups.setdefault(n.split(".", 1)[0], []).append(i)
+        # every knot a sample flies (a schedule's table); a profile flown unscheduled is
+        # checked as the worker checks it, along the profile (Profile.check)
         bases = [self.base] if self._table is None else list(self._table.params)
+        along = self.profile if self._table is None and self.profile is not None else None
         for g, cols in groups.items():
             uniq, first = np.unique(values[:, cols], axis=0, return_index=True)
             order = np.argsort(first)
@@ -183,13 +186,16 @@ class Sweep:
                 fields = {names[c].split(".", 1)[1]: float(v) for c, v in zip(cols, uniq[k])}
                 for b in bases:
                     try:
-                        dataclasses.replace(getattr(b, g), **fields)
+                        made = dataclasses.replace(getattr(b, g), **fields)
+                        if along is not None and g == "vehicle":
+                            along.check(made)
                     except ParameterError as exc:
                         i = int(first[k])
                         shown = ", ".join(f"{names[c]} = {values[i, c]:g}"
                                           for c in range(len(names)))
                         at = "" if self._table is None else \
-                            f" at the schedule's knot V = {b.vehicle.V:g} m/s"
+                            (f" at the schedule's knot V = {b.vehicle.V:g} m/s, sigma = "
+                             f"{b.vehicle.sigma:g}")
                         raise ParameterError(f"sample {i} ({shown})", values[i].tolist(),
                                              f"values the model accepts{at} ({exc})") from None
         if self.mpc is not None:
