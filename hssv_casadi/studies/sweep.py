@@ -164,11 +164,12 @@ class Sweep:
         """Refuse, before any work, a sweep with any sample that the model does not accept:
         every sample's Params groups are built (each distinct combination of a group's
         sampled values once, so a grid's axes cost their own sizes), at every knot of a
-        schedule; with the MPC, each sample's servo angles of x0 within its angle limit. The
-        check of each range's ends one name at a time (``__post_init__``) misses a corner of
-        two ranges (e.g. a long body at a high sigma has no cavity past its transom), which
-        then failed in a worker after chunks were written. The refusal names the first
-        failing sample, its values and the constructor's reason."""
+        schedule, along an unscheduled profile (``Profile.check``); with the MPC, each
+        sample's servo angles of x0 within its angle limit. The check of each range's ends one
+        name at a time (``__post_init__``) misses a corner of two ranges (e.g. a long body at a
+        high sigma has no cavity past its transom), which then failed in a worker after chunks
+        were written. The refusal names the first failing sample, its values and the
+        constructor's reason."""
         values = self.sample_values() if values is None else values
         names = self.samples.names
         groups: dict[str, list[int]] = {}
