@@ -165,18 +165,22 @@ class Sweep:
         """Refuse, before any work, a sweep with any sample that the model does not accept:
         every sample's Params groups are built (each distinct combination of a group's
         sampled values once, so a grid's axes cost their own sizes), at every knot of a
-        schedule; with the MPC, each sample's servo angles of x0 within its angle limit. The
-        check of each range's ends one name at a time (``__post_init__``) misses a corner of
-        two ranges (e.g. a long body at a high sigma has no cavity past its transom), which
-        then failed in a worker after chunks were written. The refusal names the first
-        failing sample, its values and the constructor's reason."""
+        schedule, along an unscheduled profile (``Profile.check``); with the MPC, each
+        sample's servo angles of x0 within its angle limit. The check of each range's ends one
+        name at a time (``__post_init__``) misses a corner of two ranges (e.g. a long body at a
+        high sigma has no cavity past its transom), which then failed in a worker after chunks
+        were written. The refusal names the first failing sample, its values and the
+        constructor's reason."""
         values = self.sample_values() if values is None else values
         names = self.samples.names
         groups: dict[str, list[int]] = {}
         for i, n in enumerate(names):
             if not n.startswith("x0."):
                 groups.setdefault(n.split(".", 1)[0], []).append(i)
+        # every knot a sample flies (a schedule's table); a profile flown unscheduled is
+        # checked as the worker checks it, along the profile (Profile.check)
         bases = [self.base] if self._table is None else list(self._table.params)
+        along = self.profile if self._table is None and self.profile is not None else None
         for g, cols in groups.items():
             uniq, first = np.unique(values[:, cols], axis=0, return_index=True)
             order = np.argsort(first)
@@ -184,13 +188,16 @@ class Sweep:
                 fields = {names[c].split(".", 1)[1]: float(v) for c, v in zip(cols, uniq[k])}
                 for b in bases:
                     try:
-                        dataclasses.replace(getattr(b, g), **fields)
+                        made = dataclasses.replace(getattr(b, g), **fields)
+                        if along is not None and g == "vehicle":
+                            along.check(made)
                     except ParameterError as exc:
                         i = int(first[k])
                         shown = ", ".join(f"{names[c]} = {values[i, c]:g}"
                                           for c in range(len(names)))
                         at = "" if self._table is None else \
-                            f" at the schedule's knot V = {b.vehicle.V:g} m/s"
+                            (f" at the schedule's knot V = {b.vehicle.V:g} m/s, sigma = "
+                             f"{b.vehicle.sigma:g}")
                         raise ParameterError(f"sample {i} ({shown})", values[i].tolist(),
                                              f"values the model accepts{at} ({exc})") from None
         if self.mpc is not None:
