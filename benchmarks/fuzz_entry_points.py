@@ -354,6 +354,9 @@ def run(examples: int, seed: int) -> None:
             record("cli", "bad", f"exit code {code!r} argv={argv}")
     t_cli()
     run_files(cfg, model)
+    run_mpc(cfg, model)
+    run_sweep_samples(cfg, batch)
+    run_mpc_interrupts()
 
 
 # --- the files the project reads back (issue 20): run folders, gain files, both TOML kinds,
@@ -701,10 +704,6 @@ def run_files(cfg, model) -> None:
         _outcome("manifests", read, must)
         shutil.copy(src / name, gen / name)
     t_manifests()
-
-    run_mpc(cfg, model)
-    run_sweep_samples(cfg, batch)
-    run_mpc_interrupts()
 
 
 # --- the MPC (issue 20): options, runs, sweeps' samples, Ctrl-C of every solver ------------

@@ -6,7 +6,7 @@ arguments, which override the given config's), so a new run option is one field 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from ..base import validation
 from ..base.errors import ParameterError

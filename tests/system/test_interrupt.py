@@ -2,7 +2,6 @@
 slices (bitwise the results of one C call); the batch and the profile, memory and located
 loops poll a stop flag (bitwise the plain call)."""
 
-import os
 import signal
 import subprocess
 import sys

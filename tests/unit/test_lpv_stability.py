@@ -5,7 +5,6 @@ it gives for a scheduled loop holds along a simulated trajectory of the time-var
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from scipy.integrate import solve_ivp
 
 import hssv_casadi as hc
