@@ -82,7 +82,8 @@ STUDIES = [
     ("sweeps", sweeps_study),
     ("envelope", lambda model, out, size: envelope_all(
         model, load_batch(model.directory), n_mc=size.envelope_mc,
-        n_mc_sat_lmi=size.envelope_mc_sat_lmi, n_memory_mc=size.sweep_mc)),
+        n_mc_sat_lmi=size.envelope_mc_sat_lmi, n_memory_mc=size.sweep_mc,
+        lmi_designs=size.envelope_lmi_designs, lmi_iterations=size.envelope_lmi_iterations)),
     ("mpc", lambda model, out, size: mpc_study(model, mc_runs=size.mpc_mc_runs)),
 ]
 

@@ -288,32 +288,38 @@ PROOF_STEP = 0.08
 PROOF_MAX_CELLS = 512
 
 
-def lmi_rows() -> dict:
-    """The rate-bounded LMI per design, scheduled and frozen at 75 m/s."""
+#: The bisections' steps of the LMI rows: the gridded decays' and the proof's.
+LMI_ITERATIONS = (8, 6)
+
+
+def lmi_rows(designs=DESIGNS, iterations=LMI_ITERATIONS) -> dict:
+    """The rate-bounded LMI per design (of ``designs``), scheduled and frozen at 75 m/s; the
+    gridded decays bisected in ``iterations[0]`` steps, the proved one in ``iterations[1]``."""
     veh = Vehicle()
     prof = SCENARIOS["accelerate"][0]
     rows = {}
-    for d in DESIGNS:
+    it_grid, it_proof = iterations
+    for d in designs:
         grid = design_grid(d, veh, prof)
         for way, at in (("grid", design_params_at(d, veh, grid=grid)),
                         ("frozen75", design_params_at(d, veh, frozen_at=FROZEN_V))):
             As = loop_jacobians(at, LMI_SPEEDS)
-            gridded = max_certified_decay(As, LMI_SPEEDS, RATE, iters=8)
+            gridded = max_certified_decay(As, LMI_SPEEDS, RATE, iters=it_grid)
             rows[(d, way)] = {
                 "max_frozen_real_part": float(max(np.linalg.eigvals(A).real.max() for A in As)),
                 "decay_pdlf_rate10": gridded,
-                "decay_common_P": max_certified_decay(As, LMI_SPEEDS, 0.0, iters=8,
+                "decay_common_P": max_certified_decay(As, LMI_SPEEDS, 0.0, iters=it_grid,
                                                       parameter_dependent=False),
                 **proved_row(at, grid.V_nodes if way == "grid" else LMI_SPEEDS[[0, -1]],
-                             gridded),
+                             gridded, iters=it_proof),
             }
     return rows
 
 
-def proved_row(at, breaks, gridded: float) -> dict:
+def proved_row(at, breaks, gridded: float, iters: int = LMI_ITERATIONS[1]) -> dict:
     """The decay proved on the whole interval for |V'| <= RATE (analysis/lpv/lpv_proof.py's
     proof), bisected below the gridded one (a proof imposes the gridded LMI and more)."""
-    r = max_proved_decay(loop_family(at, breaks), RATE, hi=gridded + PROOF_STEP, iters=6,
+    r = max_proved_decay(loop_family(at, breaks), RATE, hi=gridded + PROOF_STEP, iters=iters,
                          speeds=LMI_SPEEDS, max_cells=PROOF_MAX_CELLS)
     v = r["verdict"]
     return {"decay_proved_rate10": r["decay"], "proved_on": list(v["interval"]),
@@ -350,7 +356,8 @@ def memory_rows(model, batch, n_mc: int = 1000) -> dict:
 
 
 def run_all(model, batch, *, n_mc: int = N_MC, n_mc_sat_lmi: int = N_MC_SAT_LMI,
-            n_memory_mc: int = 1000) -> dict:
+            n_memory_mc: int = 1000, lmi_designs=DESIGNS,
+            lmi_iterations=LMI_ITERATIONS) -> dict:
     """Every envelope study of the report: comparison (and its runs; the MPC's rows too),
     Monte Carlo (``n_mc`` plants, ``n_mc_sat_lmi`` for sat-lmi), LMI, work-precision, cavity
     memory (its Monte Carlo ``n_memory_mc`` plants)."""
@@ -362,5 +369,5 @@ def run_all(model, batch, *, n_mc: int = N_MC, n_mc_sat_lmi: int = N_MC_SAT_LMI,
     mc.update({k: v for k, v in sat.items() if isinstance(k, tuple)})
     mc["rejected_samples"] += sat["rejected_samples"]
     return {"table": table, "figures": figures, "mc": mc,
-            "lmi": lmi_rows(), "wp": work_precision_small(model),
+            "lmi": lmi_rows(lmi_designs, lmi_iterations), "wp": work_precision_small(model),
             "memory": memory_rows(model, batch, n_mc=n_memory_mc)}

@@ -8,7 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..base.errors import ParameterError
+from ..control.scheduling import DESIGNS
 from ..studies.saturation_checks import HULL_CASES, SaturationSize
+from .envelope_study import LMI_ITERATIONS
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -35,6 +37,10 @@ class StudySize:
         Plants of the envelope Monte Carlo (sat-lmi apart).
     mpc_mc_runs : int
         Plants of the MPC's Monte Carlo (one closed loop of 400 solves each).
+    envelope_lmi_designs : tuple of str
+        The designs whose rate-bounded LMI is bisected and proved along the profile.
+    envelope_lmi_iterations : tuple of int
+        Bisection steps of the gridded decays and of the proved one.
     """
 
     name: str
@@ -47,10 +53,15 @@ class StudySize:
     envelope_mc: int = 64
     envelope_mc_sat_lmi: int = 32
     mpc_mc_runs: int = 200
+    envelope_lmi_designs: tuple = DESIGNS
+    envelope_lmi_iterations: tuple = LMI_ITERATIONS
 
     def __post_init__(self) -> None:
         if self.name not in ("full", "quick"):
             raise ParameterError("StudySize.name", self.name, "'full' or 'quick'")
+        if not set(self.envelope_lmi_designs) <= set(DESIGNS) or not self.envelope_lmi_designs:
+            raise ParameterError("StudySize.envelope_lmi_designs", self.envelope_lmi_designs,
+                                 f"some of {DESIGNS}")
         if not isinstance(self.saturation, SaturationSize):
             raise ParameterError("StudySize.saturation", self.saturation, "a SaturationSize")
         for f in ("roa_samples", "roa_grid", "robustness_samples", "sweep_grid", "sweep_mc",
@@ -69,7 +80,8 @@ QUICK = StudySize(
                               hull_cases=HULL_CASES[:1], sos_cases=((2.0, 0),),
                               contraction_etas=(0.9, 1.05)),
     roa_samples=16, roa_grid=5, robustness_samples=100, sweep_grid=7, sweep_mc=40,
-    envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6)
+    envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6, envelope_lmi_designs=DESIGNS[:1],
+    envelope_lmi_iterations=(2, 1))
 SIZES = {"full": FULL, "quick": QUICK}
 
 __all__ = ["StudySize", "FULL", "QUICK", "SIZES"]
