@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 import hssv_casadi as hc
+from hssv_casadi.base import vectors
 from hssv_casadi.runtime.batch import load_batch
 from hssv_casadi.model.reference_python import PythonClosedLoop
 from hssv_casadi.control.controllers import pole_placement_gain
@@ -99,7 +100,7 @@ def main(argv=None) -> int:
     vals = sw.sample_values()
     V, z0 = vals[:, 0], vals[:, 1]
     p0 = base.to_vector()
-    iv = hc.layout.param_names().index("V")
+    iv = vectors.param_names().index("V")
     P = np.tile(p0, (args.n, 1))
     P[:, iv] = V
     X = np.zeros((args.n, 4))

@@ -34,6 +34,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import hssv_casadi as hc
+from hssv_casadi.control.controllers import lqr_rate
 
 try:  # the project's own error types, whatever the layout
     from hssv_casadi.base.errors import HssvError as _BASE  # type: ignore[attr-defined]
@@ -440,7 +441,7 @@ def run_files(cfg, model) -> None:
     atexit.register(shutil.rmtree, tmp, True)
 
     # run folders: one saved run, tampered in every way the issue lists
-    res = model.simulate(hc.Params(K=hc.controllers.lqr_rate().K), x0=(0.05, 0, 0, 0),
+    res = model.simulate(hc.Params(K=lqr_rate().K), x0=(0.05, 0, 0, 0),
                          t_final=0.05)
     saved = tmp / "saved"
     hc.save_run(saved, res, controller="lqr-rate", model=model)
@@ -885,7 +886,7 @@ def run_mpc_interrupts() -> None:
 
     code = """
 import sys, hssv_casadi as hc
-from hssv_casadi import mpc
+from hssv_casadi.control import mpc
 print("started", flush=True)
 try:
     r = mpc.simulate_mpc(hc.Params(), mpc.MpcOptions(solver=sys.argv[1], horizon=10),

@@ -28,6 +28,17 @@ from .runtime.saved_runs import load_run, save_run
 
 moved.install()
 
+
+def __getattr__(name: str):
+    """An old top-level module as an attribute (``hc.controllers``): imported from its new
+    place with a DeprecationWarning, as ``import hssv_casadi.controllers`` is."""
+    if f"hssv_casadi.{name}" in moved.MOVED:
+        import importlib   # optional: only for a moved name, at first use
+
+        return importlib.import_module(f"hssv_casadi.{name}")
+    raise AttributeError(f"module 'hssv_casadi' has no attribute {name!r}")
+
+
 __all__ = [
     # parameters
     "Params", "Vehicle", "Actuators", "Ladrc", "Reference", "Disturbance",

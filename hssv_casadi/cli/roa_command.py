@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import contextlib
+import io
 import sys
 
 from ..analysis.saturation.saturation_lmi import OBJECTIVES, PLANING_MODES
@@ -137,13 +139,16 @@ def cmd_roa_limits(args) -> int:
         raise ParameterError("--gain", args.gain, "--gain-file with --limits")
     if args.samples < 0 or args.grid < 0:
         raise ParameterError("--samples/--grid", (args.samples, args.grid), "integers >= 0")
+    notes = io.StringIO()   # said once the study ran: a refused command prints one line
     if args.gain_file:   # the operating-point note of `hssv simulate` (the job reads the law)
-        read_gain(args, vehicle(args))
+        with contextlib.redirect_stderr(notes):
+            read_gain(args, vehicle(args))
     run = roa_limits_study_and_write(
         vehicle(args), gain_file=args.gain_file, controller=args.controller,
         objective=args.objective, decay=args.decay, planing=args.planing,
         samples=args.samples, grid=args.grid, seed=args.seed, t_final=args.t_final,
         out=args.out, hull=args.hull, sos=args.sos, sos_iterations=args.sos_iterations)
+    sys.stderr.write(notes.getvalue())
     studies, out = run.studies, run.data
     if args.out:
         print(f"wrote {run.markdown_path}, {run.summary_path} and {len(run.figures)} figures",

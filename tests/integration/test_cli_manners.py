@@ -151,13 +151,16 @@ def test_reproduce_names_what_it_wrote(tmp_path, monkeypatch, capsys):
     stand-ins, so that the line is checked against what is in the folder)."""
     from hssv_casadi.cli import run_commands as run
 
-    def fake(out):
+    seen = {}
+
+    def fake(out, size):
+        seen["size"] = size.name
         out = Path(out)
         for f in ("report.md", "report.html", "summary.json", "fig02_states.png", "a.png"):
             (out / f).write_text("x")
         return out / "report.md"
 
     monkeypatch.setattr(run, "reproduce", fake)
-    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0 and seen["size"] == "full"
     assert capsys.readouterr().out.strip() == (f"wrote {tmp_path}: report.md, report.html, "
                                                "summary.json, 2 figures")

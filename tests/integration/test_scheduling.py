@@ -212,10 +212,10 @@ def test_sweep_with_a_scheduled_profile(tmp_path):
 
 
 @pytest.mark.parametrize("profile, controller, word", [
-    ('speed = "0:70,1:80"\nschedule = "lpv"', 'kind = "pp"', "[profile] schedule"),
+    ('speed = "0:70,1:80"\nschedule = "lpv"', 'kind = "pp"', "profile.schedule"),
     ('speed = "0:70,1:80"\nschedule = "grid"', 'kind = "paper-k"', "[controller] kind"),
     ('speed = "0:70,1:80"\nschedule = "grid"', 'kind = "ladrc"\nb = 3.0', "[controller] b"),
-    ('speed = "0:70,1:80"\nschedule = 1', 'kind = "pp"', "[profile] schedule"),
+    ('speed = "0:70,1:80"\nschedule = 1', 'kind = "pp"', "profile.schedule"),
 ])
 def test_sweep_schedule_refusals(tmp_path, profile, controller, word):
     from hssv_casadi.sweeps.sweep_files import load_config
