@@ -221,7 +221,7 @@ def test_ctrl_c_stops_the_mpc_on_every_solver(solver):
     exit after it, the interpreter's teardown, took 1.3-1.7 s there, 0.3-0.7 s at load 2)."""
     code = textwrap.dedent(HEADER.replace(
         "import sys, hssv_casadi as hc",
-        "import sys, hssv_casadi as hc\n    from hssv_casadi import mpc") + f"""
+        "import sys, hssv_casadi as hc\n    from hssv_casadi.control import mpc") + f"""
         r = mpc.simulate_mpc(hc.Params(), mpc.MpcOptions(solver={solver!r}, horizon=10),
                              t_final=60.0, record_every=100)
         print("failed solves", r.extra["mpc"]["failed_solves"], flush=True)
