@@ -86,7 +86,13 @@ def main(argv=None) -> int:
     ap.add_argument("--envelope-only", action="store_true",
                     help="only the batch engine rows: plain and the envelope loops")
     ap.add_argument("--json", help="write the numbers to this file")
+    ap.add_argument("--smoke", action="store_true",
+                    help="a tiny size, every row once, numbers unchecked (the test suite runs "
+                         "this)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.n, args.scalar_n, args.chunk, args.repeat = 64, 16, 32, 1
+        args.envelope_n, args.no_dask = 8, True
     REPEAT = max(1, args.repeat)
 
     load_before = os.getloadavg()
