@@ -80,8 +80,7 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
     if mpc is not None:
         # the MPC's loop over the compiled plant (hssv_casadi.control.mpc.mpc_loop)
         try:
-            res = simulate_mpc(sc.params, mpc, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                               record_every=record_every or 1)
+            res = simulate_mpc(sc.params, mpc, sc.run_config(record_every=record_every or 1))
         except SimulationDiverged as exc:
             diverged, res = exc, exc.partial
         mpc_extra = {"mpc": res.extra["mpc"]} if res is not None else {}
@@ -89,10 +88,9 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
             params = res.params
     else:
         try:
-            res = model.simulate(params, x0=sc.x0, t_final=sc.t_final, dt=sc.dt,
-                                 record_every=1 if record_every is None else record_every,
-                                 profile=sc.profile, cavity_memory=cavity_memory,
-                                 locate_switches=locate_switches)
+            res = model.simulate(params, sc.run_config(
+                record_every=1 if record_every is None else record_every,
+                cavity_memory=cavity_memory, locate_switches=locate_switches))
         except SimulationDiverged as exc:
             diverged, res = exc, exc.partial
     lad = params.ladrc

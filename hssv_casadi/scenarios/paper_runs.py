@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from ..runtime.run_config import RunConfig
 from ..control import controllers as C
 from ..control.controllers import pole_placement_gain
 from ..base.errors import SimulationDiverged
@@ -37,6 +38,13 @@ class Scenario:
     profile: object = None
     """None, or the :class:`hssv_casadi.model.profiles.KnotTable` the run flies (docs/envelope.md)."""
 
+    def run_config(self, **options) -> RunConfig:
+        """The scenario's run (x0, horizon, step, profile) as a
+        :class:`~hssv_casadi.runtime.run_config.RunConfig`, with ``options`` (its other
+        fields: record_every, cavity_memory, ...) on top."""
+        return RunConfig.of(RunConfig(x0=tuple(self.x0), t_final=self.t_final, dt=self.dt,
+                                      profile=self.profile), **options)
+
 
 @dataclass(frozen=True)
 class Outcome:
@@ -51,8 +59,7 @@ class Outcome:
 def run(scenario: Scenario, model) -> Outcome:
     """Simulate a scenario; a divergence is reported in the outcome, not raised."""
     try:
-        res = model.simulate(scenario.params, x0=scenario.x0, t_final=scenario.t_final,
-                             dt=scenario.dt, profile=scenario.profile)
+        res = model.simulate(scenario.params, scenario.run_config())
     except SimulationDiverged as exc:
         res = exc.partial
         summary = dict(res.summary) if res is not None else {}

@@ -47,6 +47,7 @@ from ..model.params import Params
 from ..base import validation
 from ..model.profiles import KnotTable, Profile
 from ..runtime.batch import ENGINES, METRIC_FIELDS, load_batch
+from ..runtime.run_config import RunConfig
 from ..runtime.checks import bound_vector, check_budget, check_run, check_servo_start
 from .worker_library import ROOT, ensure_batch_library
 from .collect import REFERENCE_FILE, SweepResult, collect, plan_hash, read_plan
@@ -70,15 +71,19 @@ def sample_bytes(n_names: int, n_states: int) -> int:
     return 8 * (n_names + layout.N_PARAMS + 2 * row)
 
 
+#: The run configuration's defaults (runtime.run_config), a sweep's too.
+_RUN = RunConfig()
+
+
 @dataclass(frozen=True)
 class Sweep:
     """What to simulate: ``base`` parameters and initial state, varied by ``samples``."""
 
     base: Params
     samples: Grid | RandomUniform | LatinHypercube
-    x0: tuple = (0.05, 0.0, 0.0, 0.0)
-    t_final: float = 2.0
-    dt: float = 1.0e-4
+    x0: tuple = _RUN.x0
+    t_final: float = _RUN.t_final
+    dt: float = _RUN.dt
     chunk_size: int = 256
     threads: int = 1
     engine: str = "auto"
@@ -331,6 +336,13 @@ class Sweep:
         """The number of chunks of ``chunk_size`` runs (the last one may hold fewer)."""
         return -(-self.n // self.chunk_size)
 
+    @property
+    def run_config(self) -> RunConfig:
+        """Every sample's run as a :class:`~hssv_casadi.runtime.run_config.RunConfig` (the
+        base x0, horizon, step, bounds and profile; a sample's own x0 and tables override)."""
+        return RunConfig(x0=tuple(self.x0), t_final=self.t_final, dt=self.dt,
+                         bounds=self.bounds or None, profile=self.profile)
+
     def sample_values(self) -> np.ndarray:
         """(n, n_names) sample values (deterministic, independent of the workers)."""
         if isinstance(self.samples, RandomUniform) and \
@@ -407,8 +419,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
         return out
     tables = sw.knot_tables(task.names, task.values)
     res = model.run(params if sw.profile is not None else np.vstack(params), np.vstack(xs),
-                    t_final=sw.t_final, dt=sw.dt, bounds=sw.bounds or None,
-                    threads=sw.threads, engine=sw.engine, settling=sw.settling,
+                    sw.run_config, threads=sw.threads, engine=sw.engine, settling=sw.settling,
                     profile=sw.profile if tables is None else tables)
     out = {"chunk": np.array(task.index), "values": task.values, "x0": res.x0,
            "x_final": res.x_final, "raw": res.raw}
@@ -425,8 +436,7 @@ def reference_run(sweep: Sweep, model=None) -> dict:
     model = model or load_batch()
     x = np.zeros(len(model.cl_states))
     x[:len(sweep.x0)] = sweep.x0
-    r = model.run(sweep.base, x[None, :], t_final=sweep.t_final, dt=sweep.dt, settling=False,
-                  bounds=sweep.bounds or None)
+    r = model.run(sweep.base, x[None, :], sweep.run_config, settling=False, profile=None)
     return {"x0": x.tolist(), "x_final": r.x_final[0].tolist(),
             "diverged": bool(r.diverged[0]),
             "diverged_at_s": float(r.diverged_at_s[0]) if r.diverged[0] else None}

@@ -60,3 +60,22 @@ def test_a_batch_keeps_no_trajectory(batch_model):
         batch_model.run(hc.Params(), None, record_every=10)
     with pytest.raises(hc.ParameterError, match="config"):
         RunConfig.of({"t_final": 1.0})
+
+
+def test_the_mpc_and_the_sweep_take_the_same_config(model, batch_model):
+    from hssv_casadi.control import mpc
+    from hssv_casadi.model.profiles import Profile
+    from hssv_casadi.sweeps import Grid, Sweep
+
+    opts = mpc.MpcOptions(horizon=5)
+    cfg = RunConfig(t_final=0.02, record_every=10)
+    a = mpc.simulate_mpc(hc.Params(), opts, cfg, model=model)
+    b = mpc.simulate_mpc(hc.Params(), opts, model=model, t_final=0.02, record_every=10)
+    assert np.array_equal(a.states, b.states) and a.time.size == 21
+    for kw in ({"t0": 0.5}, {"cavity_memory": True}, {"servos": "ideal"},
+               {"profile": Profile(speed="0:75,1:80")}):
+        with pytest.raises(hc.ParameterError, match=next(iter(kw))):
+            mpc.simulate_mpc(hc.Params(), opts, cfg, model=model, **kw)
+    sw = Sweep(base=hc.Params(), samples=Grid({"x0.z": [0.05]}), t_final=0.3)
+    assert sw.run_config == RunConfig(t_final=0.3)
+    assert Sweep(base=hc.Params(), samples=Grid({"x0.z": [0.05]})).run_config == RunConfig()

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...runtime.run_config import RunConfig
 from .. import controllers
 from ...base import vectors as layout
 from ...base.errors import ParameterError, SimulationDiverged
@@ -312,10 +313,9 @@ def period_steps(Ts: float, dt: float, t_final: float, record_every,
     return dt, n_steps, spp
 
 
-def simulate_mpc(params: Params, options: MpcOptions | None = None, *, model=None,
-                 x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0, dt: float = 1.0e-4,
-                 record_every: int = 1, bounds: dict | None = None,
-                 controller: Controller | None = None) -> SimResult:
+def simulate_mpc(params: Params, options: MpcOptions | None = None,
+                 config: RunConfig | None = None, *, model=None,
+                 controller: Controller | None = None, **run_options) -> SimResult:
     """The MPC in closed loop with the compiled plant, one solve a period.
 
     Parameters
@@ -324,21 +324,21 @@ def simulate_mpc(params: Params, options: MpcOptions | None = None, *, model=Non
         The plant flown (see :func:`make_controller`).
     options : MpcOptions, optional
         The MPC's settings; default ``MpcOptions()`` (ignored when ``controller`` is given).
+    config : RunConfig, optional
+        The run, as every path's (:class:`~hssv_casadi.runtime.run_config.RunConfig`):
+        ``x0`` (the 4 plant states [z [m], w [m/s], q [rad/s], theta [rad]] or the full
+        closed-loop state), ``t_final`` [s] (a multiple of the MPC period), ``dt`` [s] (the
+        plant's RK4 step; the period a multiple of it), ``record_every``, ``bounds``. The
+        fields that do not apply to this loop are refused: ``t0`` other than 0, a
+        ``profile`` (:func:`hssv_casadi.control.mpc.mpc_scheduled.simulate_mpc_profile`
+        flies one), ``locate_switches``, ``cavity_memory``, ``servos``.
     model : CompiledModel, optional
         The compiled plant; default :func:`hssv_casadi.load_compiled`.
-    x0 : sequence of float, optional
-        The 4 plant states [z [m], w [m/s], q [rad/s], theta [rad]] or the full closed-loop
-        state.
-    t_final : float, optional
-        End time [s], a multiple of the MPC period.
-    dt : float, optional
-        The plant's RK4 step [s]; the period must be a multiple of it.
-    record_every : int, optional
-        Keep every k-th step (k divides the number of steps).
-    bounds : dict, optional
-        Per-state sane bound on ``|x|``, as in :func:`hssv_casadi.simulate`.
     controller : Controller, optional
         A controller made by :func:`make_controller` (reused across runs); default made here.
+    **run_options
+        Fields of :class:`~hssv_casadi.runtime.run_config.RunConfig` overriding
+        ``config``'s.
 
     Returns
     -------
@@ -353,6 +353,15 @@ def simulate_mpc(params: Params, options: MpcOptions | None = None, *, model=Non
     SimulationDiverged
         The compiled plant left its bounds (``partial`` holds the run so far).
     """
+    cfg = RunConfig.of(config, **run_options)
+    for name, off in (("t0", cfg.t0 == 0.0), ("profile", cfg.profile is None),
+                      ("locate_switches", not cfg.locate_switches),
+                      ("cavity_memory", not cfg.cavity_memory), ("servos", cfg.servos is None)):
+        if not off:
+            raise ParameterError(name, getattr(cfg, name), "its default with the MPC loop "
+                                 "(a profile: mpc_scheduled.simulate_mpc_profile)")
+    x0, t_final, dt = cfg.x0, cfg.t_final, cfg.dt
+    record_every, bounds = cfg.record_every, cfg.bounds
     if model is None:
         model = load_compiled()
     ctl = controller or make_controller(params, options)
