@@ -7,11 +7,14 @@ compared exactly: the runs are deterministic (seeded samples, fixed-step RK4 in 
 compiled code), so a refactoring that keeps behaviour keeps every number bitwise. A path
 present in one file only is a difference too.
 
-Excluded, because they are wall-clock measurements of this machine and not results:
-``roa.seconds.analysis`` and ``roa.seconds.simulation`` (every path with a key named
-``seconds``: the ROA study's wall time of its analysis and of its simulation checks). Nothing
-else in summary.json is timing: ``*_time_s``/``settling_time_s``/``diverged_at_s`` are
-simulated times, results like any other.
+Excluded, because they are wall-clock measurements of this machine and not results: every
+path with a key named ``seconds`` (the ROA study's analysis and simulation checks),
+``timing``, ``timing_s`` or ``elapsed_s`` (the MPC's, the certificates' and the saturation
+study's wall times), a key starting with
+``solve_time`` or ``deadline_miss`` (the MPC's solves against its period) or ending in
+``_ms_median_over_runs``/``_ms_max_over_runs``/``_solve_ms``, and the time of each work-precision point (the
+second entry of each ``work_precision`` pair: [error, seconds]). ``*_time_s``,
+``settling_time_s`` and ``diverged_at_s`` are simulated times, results like any other.
 
 Exit status: 0 identical, 1 different, 2 unreadable input.
 """
@@ -24,7 +27,21 @@ import sys
 from pathlib import Path
 
 #: Keys whose whole subtree is wall-clock timing (see the module docstring).
-EXCLUDED_KEYS = ("seconds",)
+EXCLUDED_KEYS = ("seconds", "timing", "timing_s", "elapsed_s")
+#: Key prefixes and suffixes of wall-clock leaves (see the module docstring).
+EXCLUDED_PREFIXES = ("solve_time", "deadline_miss")
+EXCLUDED_SUFFIXES = ("_ms_median_over_runs", "_ms_max_over_runs", "_solve_ms")
+
+
+def is_timing(path: tuple, excluded=EXCLUDED_KEYS) -> bool:
+    """Is the leaf at ``path`` a wall-clock measurement (see the module docstring)?"""
+    keys = [k for k in path if isinstance(k, str)]
+    if any(k in excluded for k in keys):
+        return True
+    if any(k.startswith(EXCLUDED_PREFIXES) or k.endswith(EXCLUDED_SUFFIXES) for k in keys):
+        return True
+    return "work_precision" in keys and len(path) >= 2 and path[-1] == 1 \
+        and isinstance(path[-2], int)
 
 
 def leaves(obj, path=()) -> dict[tuple, object]:
@@ -48,7 +65,7 @@ def compare(a: dict, b: dict, excluded=EXCLUDED_KEYS) -> tuple[int, int, list[st
     keys = sorted(set(la) | set(lb), key=lambda p: [str(x) for x in p])
     compared, skipped, diffs = 0, 0, []
     for p in keys:
-        if any(k in excluded for k in p if isinstance(k, str)):
+        if is_timing(p, excluded):
             skipped += 1
             continue
         name = ".".join(str(x) for x in p)
@@ -75,8 +92,8 @@ def main(argv=None) -> int:
     compared, skipped, diffs = compare(a, b)
     for d in diffs:
         print(d)
-    print(f"{compared} keys compared, {skipped} excluded ({', '.join(EXCLUDED_KEYS)}: "
-          f"wall-clock), {len(diffs)} differences: {'identical' if not diffs else 'DIFFERENT'}")
+    print(f"{compared} keys compared, {skipped} excluded (wall-clock timings), {len(diffs)} "
+          f"differences: {'identical' if not diffs else 'DIFFERENT'}")
     return 0 if not diffs else 1
 
 

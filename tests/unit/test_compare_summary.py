@@ -23,3 +23,12 @@ def test_every_kind_of_difference_is_reported():
     _, _, diffs = cs.compare(a, b)
     assert len(diffs) == 5 and any("only in before" in d for d in diffs) \
         and any("only in after" in d for d in diffs) and any(d.startswith("t:") for d in diffs)
+
+
+def test_wall_clock_leaves_are_named_not_guessed():
+    assert cs.is_timing(("headline", "mpc_ideal", "mpc", "solve_time_ms", "p50"))
+    assert cs.is_timing(("saturation", "designs", 0, "timing_s", "lmi"))
+    assert cs.is_timing(("envelope", "work_precision", "compiled RK4", 3, 1))
+    assert not cs.is_timing(("envelope", "work_precision", "compiled RK4", 3, 0))   # the error
+    assert not cs.is_timing(("headline", "pp_limited", "diverged_at_s"))
+    assert not cs.is_timing(("headline", "pp_limited", "delta_f", "time_at_rate_limit_s"))
