@@ -2,7 +2,8 @@
  * Batch evaluation: many trajectories (initial states and parameter vectors) in one call,
  * returning the final states and the per-trajectory metrics of batch_common.h, never the
  * trajectories (memory independent of the horizon). Two engines with bitwise equal results:
- *   scalar  one trajectory at a time through the generated hssv_step_pd;
+ *   scalar  one trajectory at a time through the single run's loop (scalar_loop.h,
+ *           hssv_traj_loop) with a row hook that accumulates the metrics;
  *   simd    blocks of 8 (AVX-512) or 4 (AVX2) trajectories in lock-step (batch_block.c),
  *           chosen at run time with __builtin_cpu_supports.
  * Threads (pthreads) take blocks from a shared counter; each has its own work arrays, and a

@@ -1,9 +1,13 @@
 /*
- * What the scalar C loops (sim_driver.c, batch_driver.c, and batch_block.c's scalar pieces)
- * share, so that a batch run is bit for bit its single run: the choice of the step, the
- * divergence test, the profile interpolation, the cavity's history and its memory step along a
- * profile, and the switch-located loops' arithmetic (jump times and pieces, switching
- * functions, crossings). Include it only in files compiled without -ffinite-math-only.
+ * The one scalar loop (sim_driver.c's single runs and batch_driver.c's scalar engine fly it;
+ * batch_block.c's vector engine uses its pieces lane by lane), so that a batch run is bit for
+ * bit its single run: the choice of the step (options and servo mode), the divergence test,
+ * the coefficients along a profile (the moving entries, the split derivation), the cavity's
+ * history and the inversion of the distance travelled, the switch-located row stepper and its
+ * arithmetic (jump times and pieces, switching functions, crossings), and the trajectory
+ * stepper hssv_traj_t with the row loop hssv_traj_loop, whose options compose as flags and
+ * whose rows go to a hook (records, metrics). Include it only in files compiled without
+ * -ffinite-math-only.
  */
 #ifndef HSSV_SCALAR_LOOP_H
 #define HSSV_SCALAR_LOOP_H
