@@ -139,7 +139,9 @@ def test_a_grid_axis_beyond_the_budget_is_refused_before_it_is_made(tmp_path, ca
                    '"x0.z" = {low = -1.0, high = 1.0, n = 1000000000000}\n')
     assert cli.main(["sweep", str(cfg), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "grid 'x0.z' n" in err[0]
+    # the sweep file's schema refuses the sample table first (the file, the field, the value)
+    assert len(err) == 1 and "axis.toml: [samples.parameters] n = [1000000000000]" in err[0] \
+        and "memory budget" in err[0]
     assert not (tmp_path / "out").exists()
 
 
