@@ -44,6 +44,10 @@ except ImportError:  # before one base class existed
     OWN = (ParameterError, LibraryError, SimulationDiverged)
 
 
+#: --smoke: the harness at its smallest (main sets it).
+SMOKE = False
+
+
 def _load_batch():
     for mod in ("hssv_casadi.runtime.batch", "hssv_casadi.batch"):
         try:
@@ -297,6 +301,8 @@ def run(examples: int, seed: int) -> None:
              ["sweep", "/etc/hostname"], ["simulate", "--dt", "5e-324"],
              ["simulate", "--dt", "1e-9", "--t-final", "2"]]
     fixed += _file_cases()
+    if SMOKE:   # a few of each kind: the code exercised, not the defects counted
+        fixed = fixed[:3] + fixed[-3:]
     for argv in fixed:
         err, outb, code = io.StringIO(), io.StringIO(), None
         t_start = time.perf_counter()
@@ -896,7 +902,7 @@ except KeyboardInterrupt:
     print("interrupted", flush=True)
     sys.exit(130)
 """
-    for solver in ("rti", "fatrop", "ipopt"):
+    for solver in ("rti",) if SMOKE else ("rti", "fatrop", "ipopt"):
         proc = subprocess.Popen([sys.executable, "-c", code, solver], stdout=subprocess.PIPE,
                                 stderr=subprocess.DEVNULL, text=True, env=os.environ,
                                 preexec_fn=lambda: sg.signal(sg.SIGINT, sg.SIG_DFL))
@@ -1067,9 +1073,15 @@ def main() -> int:
     ap.add_argument("--examples", type=int, default=300, help="inputs per entry point")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="write the counts here")
+    ap.add_argument("--smoke", action="store_true",
+                    help="one input an entry point, a few fixed cases, one solver's Ctrl-C: the "
+                         "harness exercised (the test suite runs this), nothing counted")
     ap.add_argument("--files-only", action="store_true",
                     help="only the readers of files (run folders, gain files, TOML, manifests)")
     a = ap.parse_args()
+    global SMOKE
+    if a.smoke:
+        SMOKE, a.examples = True, 1
     np.random.seed(a.seed)
     if a.files_only:
         run_files(settings(max_examples=a.examples, deadline=None, database=None,

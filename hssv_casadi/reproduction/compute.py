@@ -84,7 +84,9 @@ STUDIES = [
         model, load_batch(model.directory), n_mc=size.envelope_mc,
         n_mc_sat_lmi=size.envelope_mc_sat_lmi, n_memory_mc=size.sweep_mc,
         lmi_designs=size.envelope_lmi_designs, lmi_iterations=size.envelope_lmi_iterations)),
-    ("mpc", lambda model, out, size: mpc_study(model, mc_runs=size.mpc_mc_runs)),
+    ("mpc", lambda model, out, size: mpc_study(model, speeds=size.mpc_speeds,
+                                               mc_runs=size.mpc_mc_runs,
+                                               pulse_grid=size.mpc_pulse_grid)),
 ]
 
 

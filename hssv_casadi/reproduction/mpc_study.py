@@ -281,11 +281,12 @@ HEADLINE_CASES: dict[str, tuple[str, str, str]] = {
     for v in VARIANTS for dist in ("-", "pulse") for mode in ("ideal", "limited")}
 
 
-def robustness_runs(model, speeds=(60.0, 90.0)) -> dict:
-    """{variant: {"largest_pulse_m_s2", "V60": summary, "V90": summary}}."""
+def robustness_runs(model, speeds=(60.0, 90.0), pulse_grid=scenarios.PULSE_GRID) -> dict:
+    """{variant: {"largest_pulse_m_s2", "V60": summary, "V90": summary}}; the pulses tried in
+    the order of ``pulse_grid`` [m/s^2]."""
     out = {}
     for v in VARIANTS:
-        row = {"largest_pulse_m_s2": largest_pulse(v, model)}
+        row = {"largest_pulse_m_s2": largest_pulse(v, model, pulse_grid)}
         for V in speeds:
             plant, x0 = SCENARIOS[f"V = {V:g} m/s (model 75)"]
             row[f"V{V:g}"] = run_mpc(v, plant, x0, model)
@@ -308,10 +309,13 @@ class MpcStudy:
     variants: tuple
 
 
-def mpc_study(model, speeds=(60.0, 90.0), mc_runs: int = MC_RUNS) -> MpcStudy:
-    """Every MPC study of the report; ``mc_runs`` plants in its Monte Carlo."""
+def mpc_study(model, speeds=(60.0, 90.0), mc_runs: int = MC_RUNS,
+              pulse_grid=scenarios.PULSE_GRID) -> MpcStudy:
+    """Every MPC study of the report; ``mc_runs`` plants in its Monte Carlo, the robustness
+    runs at ``speeds`` [m/s] and the pulses of ``pulse_grid`` [m/s^2]."""
     table = scenario_table(model)
-    return MpcStudy(headline=headline_runs(model), robustness=robustness_runs(model, speeds),
+    return MpcStudy(headline=headline_runs(model),
+                    robustness=robustness_runs(model, speeds, pulse_grid),
                     speeds=tuple(speeds), scenarios=table, comparison=comparison(table),
                     monte_carlo=monte_carlo(model, n=mc_runs), timing=timing_summary(table),
                     shipped=tuple(c.name for c in shipped_designs()),

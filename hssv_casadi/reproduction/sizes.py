@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 from ..base.errors import ParameterError
 from ..control.scheduling import DESIGNS
+from ..scenarios.paper_runs import PULSE_GRID
 from ..studies.saturation_checks import HULL_CASES, SaturationSize
 from .envelope_study import LMI_ITERATIONS
 
@@ -37,6 +38,12 @@ class StudySize:
         Plants of the envelope Monte Carlo (sat-lmi apart).
     mpc_mc_runs : int
         Plants of the MPC's Monte Carlo (one closed loop of 400 solves each).
+    mpc_speeds : tuple of float
+        The speeds [m/s] of the MPC's off-design runs (its model stays at 75 m/s); the
+        headline's table has a column a speed of the state feedbacks' (60 and 90 m/s), so
+        both sizes keep these.
+    mpc_pulse_grid : tuple of float
+        The pulse amplitudes [m/s^2] the MPC's largest survived pulse walks through.
     envelope_lmi_designs : tuple of str
         The designs whose rate-bounded LMI is bisected and proved along the profile.
     envelope_lmi_iterations : tuple of int
@@ -53,6 +60,8 @@ class StudySize:
     envelope_mc: int = 64
     envelope_mc_sat_lmi: int = 32
     mpc_mc_runs: int = 200
+    mpc_speeds: tuple = (60.0, 90.0)
+    mpc_pulse_grid: tuple = PULSE_GRID
     envelope_lmi_designs: tuple = DESIGNS
     envelope_lmi_iterations: tuple = LMI_ITERATIONS
 
@@ -80,7 +89,8 @@ QUICK = StudySize(
                               hull_cases=HULL_CASES[:1], sos_cases=((2.0, 0),),
                               contraction_etas=(0.9, 1.05)),
     roa_samples=16, roa_grid=5, robustness_samples=100, sweep_grid=7, sweep_mc=40,
-    envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6, envelope_lmi_designs=DESIGNS[:1],
+    envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6,
+    mpc_pulse_grid=PULSE_GRID[::3], envelope_lmi_designs=DESIGNS[:1],
     envelope_lmi_iterations=(2, 1))
 SIZES = {"full": FULL, "quick": QUICK}
 

@@ -17,7 +17,7 @@ SMOKE = {
     "bench_mpc.py": ["--smoke"],
     "bench_lmi.py": ["--smoke"],
     "study_mpc_envelope_mc.py": ["--smoke"],
-    "fuzz_entry_points.py": ["--examples", "2"],
+    "fuzz_entry_points.py": ["--smoke"],
 }
 #: modules of benchmarks/ that are not scripts, with what runs them
 NOT_SCRIPTS = {"timing.py": "imported by the benchmarks above",
