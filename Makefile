@@ -89,8 +89,10 @@ $(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
 build: $(LIB) $(BLIB) $(MLIB)
 
 # Every tier (tests/unit, tests/integration, tests/system; docs/architecture.md "Tests").
+# Two workers (pytest-xdist), a file's tests on one of them (--dist loadfile: they share its
+# fixtures): the 2 cores of the project's machines.
 test: build
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n 2 --dist loadfile tests
 
 # The edit-test loop: the unit tier only (under a minute on 2 cores).
 test-fast: build
