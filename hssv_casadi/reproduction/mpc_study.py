@@ -16,6 +16,7 @@ import numpy as np
 
 from ..control import controllers as C
 from ..scenarios import paper_runs as scenarios
+from .paper_scenarios import OFF_DESIGN_SPEEDS
 from ..base.errors import SimulationDiverged
 from ..control.mpc.mpc_loop import MpcOptions, make_controller, simulate_mpc
 from ..control.mpc.mpc_solvers import cpu_and_clock, timing_stats
@@ -281,7 +282,7 @@ HEADLINE_CASES: dict[str, tuple[str, str, str]] = {
     for v in VARIANTS for dist in ("-", "pulse") for mode in ("ideal", "limited")}
 
 
-def robustness_runs(model, speeds=(60.0, 90.0), pulse_grid=scenarios.PULSE_GRID) -> dict:
+def robustness_runs(model, speeds=OFF_DESIGN_SPEEDS, pulse_grid=scenarios.PULSE_GRID) -> dict:
     """{variant: {"largest_pulse_m_s2", "V60": summary, "V90": summary}}; the pulses tried in
     the order of ``pulse_grid`` [m/s^2]."""
     out = {}
@@ -309,7 +310,7 @@ class MpcStudy:
     variants: tuple
 
 
-def mpc_study(model, speeds=(60.0, 90.0), mc_runs: int = MC_RUNS,
+def mpc_study(model, speeds=OFF_DESIGN_SPEEDS, mc_runs: int = MC_RUNS,
               pulse_grid=scenarios.PULSE_GRID) -> MpcStudy:
     """Every MPC study of the report; ``mc_runs`` plants in its Monte Carlo, the robustness
     runs at ``speeds`` [m/s] and the pulses of ``pulse_grid`` [m/s^2]."""

@@ -66,8 +66,13 @@ def discard_stale_sweeps(folder: Path) -> None:
                 shutil.rmtree(sub)
 
 
+#: The shipped studies' Monte Carlo plants and ROA-map points per axis.
+SHIPPED_MC = 1000
+SHIPPED_GRID = 41
+
+
 def run_shipped_studies(out, controllers: dict[str, Params] | None = None, *,
-                        n_mc: int = 1000, grid: int = 41, workers: int = 1, threads: int = 2,
+                        n_mc: int = SHIPPED_MC, grid: int = SHIPPED_GRID, workers: int = 1, threads: int = 2,
                         seed: int = 20221, library_dir=None,
                         fresh: bool = False) -> ShippedStudies:
     """Run the shipped studies into ``out`` (resumable; ``fresh``: start every sweep folder

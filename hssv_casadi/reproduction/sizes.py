@@ -11,7 +11,12 @@ from ..base.errors import ParameterError
 from ..control.scheduling import DESIGNS
 from ..scenarios.paper_runs import PULSE_GRID
 from ..studies.saturation_checks import HULL_CASES, SaturationSize
-from .envelope_study import LMI_ITERATIONS
+from ..studies.roa_study import ROA_CHECK_SAMPLES, ROA_GRID
+from .design_study import ROBUSTNESS_SAMPLES
+from .envelope_study import LMI_ITERATIONS, N_MC, N_MC_SAT_LMI
+from .mpc_study import MC_RUNS
+from .paper_scenarios import OFF_DESIGN_SPEEDS
+from .shipped_sweeps import SHIPPED_GRID, SHIPPED_MC
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -52,15 +57,15 @@ class StudySize:
 
     name: str
     saturation: SaturationSize = field(default_factory=SaturationSize)
-    roa_samples: int = 100
-    roa_grid: int = 17
-    robustness_samples: int = 2000
-    sweep_grid: int = 41
-    sweep_mc: int = 1000
-    envelope_mc: int = 64
-    envelope_mc_sat_lmi: int = 32
-    mpc_mc_runs: int = 200
-    mpc_speeds: tuple = (60.0, 90.0)
+    roa_samples: int = ROA_CHECK_SAMPLES
+    roa_grid: int = ROA_GRID
+    robustness_samples: int = ROBUSTNESS_SAMPLES
+    sweep_grid: int = SHIPPED_GRID
+    sweep_mc: int = SHIPPED_MC
+    envelope_mc: int = N_MC
+    envelope_mc_sat_lmi: int = N_MC_SAT_LMI
+    mpc_mc_runs: int = MC_RUNS
+    mpc_speeds: tuple = OFF_DESIGN_SPEEDS
     mpc_pulse_grid: tuple = PULSE_GRID
     envelope_lmi_designs: tuple = DESIGNS
     envelope_lmi_iterations: tuple = LMI_ITERATIONS

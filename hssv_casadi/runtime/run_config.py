@@ -93,12 +93,5 @@ class RunConfig:
         return dataclasses.replace(params, actuators=dataclasses.replace(params.actuators,
                                                                          mode=self.servos))
 
-    def run_kwargs(self) -> dict:
-        """The fields the compiled loops take, as keyword arguments."""
-        return {"x0": self.x0, "t_final": self.t_final, "dt": self.dt, "t0": self.t0,
-                "record_every": self.record_every, "bounds": self.bounds,
-                "profile": self.profile, "locate_switches": self.locate_switches,
-                "cavity_memory": self.cavity_memory}
-
 
 __all__ = ["RunConfig", "DEFAULT_X0"]

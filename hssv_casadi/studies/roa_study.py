@@ -104,8 +104,14 @@ def paper_comparison(vehicle: Vehicle) -> dict:
             "riccati_residual_paper_P_paper_K": res}
 
 
+#: The report's simulated starts inside and on each estimate, and its slices' grid points.
+ROA_CHECK_SAMPLES = 100
+ROA_GRID = 17
+
+
 def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | None = None,
-          n_inside: int = 100, n_boundary: int = 100, grid_n: int = 17, seed: int = 20221115,
+          n_inside: int = ROA_CHECK_SAMPLES, n_boundary: int = ROA_CHECK_SAMPLES,
+          grid_n: int = ROA_GRID, seed: int = 20221115,
           t_final: float = 4.0, simulate: bool = True,
           progress: bool | None = None) -> RoaStudy:
     """The whole ROA study: Lur'e forms, sectors, circle criterion, Riccati estimates, checks.
