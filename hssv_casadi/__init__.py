@@ -13,30 +13,46 @@ The public API (everything else is reachable through its module, but may move):
 """
 
 from . import moved
-from .analysis.linear.linearize import linearize, plant_jacobians
-from .analysis.linear.minimal import plant_transfer
-from .analysis.design.placement import robust_place
-from .analysis.linear.trim import trim
-from .control.controllers import pole_placement_gain
-from .base.errors import (DesignNotAccepted, HssvError, LibraryError, LureError,
-                          NoStabilisingSolution, ParameterError, PlacementError, SectorError,
-                          SimulationDiverged)
-from .model.functions import BuildOptions, plant_rhs
-from .model.params import Actuators, Disturbance, Ladrc, Params, Reference, Vehicle
-from .runtime import load_batch, load_compiled, simulate
-from .runtime.saved_runs import load_run, save_run
+
+#: public name -> the module that defines it. The names are imported at first use (PEP 562),
+#: so that ``import hssv_casadi`` (and the ``hssv`` command's start, docs/architecture.md
+#: "A CLI that starts at once") does not pay for python-control, scipy.signal, cvxpy or
+#: matplotlib; ``from hssv_casadi import Params`` and ``hc.Params`` work as before.
+_PUBLIC: dict[str, str] = {
+    "linearize": "analysis.linear.linearize", "plant_jacobians": "analysis.linear.linearize",
+    "plant_transfer": "analysis.linear.minimal", "robust_place": "analysis.design.placement",
+    "trim": "analysis.linear.trim", "pole_placement_gain": "control.controllers",
+    **{name: "base.errors" for name in (
+        "DesignNotAccepted", "HssvError", "LibraryError", "LureError", "NoStabilisingSolution",
+        "ParameterError", "PlacementError", "SectorError", "SimulationDiverged")},
+    "BuildOptions": "model.functions", "plant_rhs": "model.functions",
+    **{name: "model.params" for name in (
+        "Actuators", "Disturbance", "Ladrc", "Params", "Reference", "Vehicle")},
+    "load_batch": "runtime", "load_compiled": "runtime", "simulate": "runtime",
+    "load_run": "runtime.saved_runs", "save_run": "runtime.saved_runs",
+}
 
 moved.install()
 
 
 def __getattr__(name: str):
-    """An old top-level module as an attribute (``hc.controllers``): imported from its new
-    place with a DeprecationWarning, as ``import hssv_casadi.controllers`` is."""
-    if f"hssv_casadi.{name}" in moved.MOVED:
-        import importlib   # optional: only for a moved name, at first use
+    """A public name, imported from its module at first use; an old top-level module as an
+    attribute (``hc.controllers``): imported from its new place with a DeprecationWarning, as
+    ``import hssv_casadi.controllers`` is."""
+    import importlib   # optional: at first use of a public or moved name
 
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(f"hssv_casadi.{_PUBLIC[name]}"), name)
+        globals()[name] = value   # once: later lookups do not come here
+        return value
+    if f"hssv_casadi.{name}" in moved.MOVED:
         return importlib.import_module(f"hssv_casadi.{name}")
     raise AttributeError(f"module 'hssv_casadi' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The module's names with the public ones not yet imported."""
+    return sorted(set(globals()) | set(_PUBLIC))
 
 
 __all__ = [
@@ -53,3 +69,8 @@ __all__ = [
     "HssvError", "ParameterError", "LibraryError", "SimulationDiverged", "LureError",
     "SectorError", "PlacementError", "DesignNotAccepted", "NoStabilisingSolution",
 ]
+
+if set(__all__) != set(_PUBLIC):   # one list of the public names, checked at import
+    raise RuntimeError("internal: hssv_casadi.__all__ and _PUBLIC differ: "
+                       f"{sorted(set(__all__) ^ set(_PUBLIC))}")
+

@@ -4,14 +4,12 @@ one library call; bad input is one line on stderr and exit status 2, never a tra
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 
-import matplotlib
-
 from ..base.errors import HssvError
-from . import (design_command as design, plot_command as plot, roa_command as roa,
-               run_commands as run, sweep_command as sweep)
+from .commands import COMMANDS, command_of
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -24,11 +22,20 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None, *, lazy: bool = False) -> argparse.ArgumentParser:
     """The ``hssv`` parser: every command's subparser, one help formatter.
 
     Each command's defaults are recorded (``option_defaults``), so that a command can tell
     an option given from one left alone.
+
+    Parameters
+    ----------
+    command : str, optional
+        With ``lazy``: the command about to run, whose module is loaded.
+    lazy : bool, optional
+        Load only ``command``'s module (none when it is None); the other commands are listed
+        with their one-line help (:data:`~hssv_casadi.cli.commands.COMMANDS`) and no options,
+        so that ``hssv --help`` and each command start without importing the others' work.
 
     Returns
     -------
@@ -39,13 +46,25 @@ def build_parser() -> argparse.ArgumentParser:
                                  "simulations of Bai & Song 2022, compiled with CasADi.",
                                  formatter_class=HelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in (run, roa, design, sweep, plot):
-        module.register(sub)
-    for command in sub.choices.values():  # one formatter for every command's --help
-        command.formatter_class = HelpFormatter
+    wanted = COMMANDS[command][0] if command in COMMANDS else None
+    loaded: set[str] = set()
+    for name, (module, one_line) in COMMANDS.items():
+        if not lazy or module == wanted:
+            if module not in loaded:
+                importlib.import_module(f"{__name__}.{module}").register(sub)
+                loaded.add(module)
+        else:
+            sub.add_parser(name, help=one_line)
+    missing = set(COMMANDS) ^ set(sub.choices)
+    if missing:
+        raise RuntimeError(f"internal: cli.commands.COMMANDS and the registered commands differ: "
+                           f"{sorted(missing)}")
+    for command_parser in sub.choices.values():  # one formatter for every command's --help
+        command_parser.formatter_class = HelpFormatter
         # each command's defaults, so that it can tell an option given from one left alone
-        command.set_defaults(option_defaults={a.dest: a.default for a in command._actions
-                                              if a.dest != "help"})
+        command_parser.set_defaults(option_defaults={a.dest: a.default
+                                                     for a in command_parser._actions
+                                                     if a.dest != "help"})
     return ap
 
 
@@ -65,8 +84,13 @@ def main(argv: list[str] | None = None) -> int:
         :class:`~hssv_casadi.base.errors.HssvError` or an ``OSError`` (one line on stderr,
         no traceback), 0 when the reader of stdout left, 130 on Ctrl-C.
     """
-    matplotlib.use("Agg")  # an entry point: figures go to files, never a window
-    args = build_parser().parse_args(argv)
+    # an entry point: figures go to files, never a window (matplotlib is imported later, by the
+    # commands that draw; one already imported, as under a test, is switched)
+    os.environ["MPLBACKEND"] = "Agg"
+    if "matplotlib" in sys.modules:
+        sys.modules["matplotlib"].use("Agg")
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(command_of(argv), lazy=True).parse_args(argv)
     try:
         return args.func(args)
     except HssvError as exc:

@@ -24,6 +24,7 @@ from ..jobs.design_job import CERTIFICATES, design_gain, saturation_design
 from ..base.paper import PAPER_POLES
 from ..model.params import Params
 from .common import check_trim, nonnegative_int, note_ignored, positive_int, vehicle, vehicle_args
+from .commands import help_of
 
 
 def _pole(text: str) -> complex:
@@ -36,9 +37,7 @@ def _pole(text: str) -> complex:
 
 def register(subparsers) -> None:
     """Add the ``design`` subcommand."""
-    d = subparsers.add_parser(
-        "design", help="state-feedback gain placing poles (robust minimum-kappa_F design, "
-                       "with scipy YT/KNV0 and python-control place beside it)")
+    d = subparsers.add_parser("design", help=help_of("design"))
     d.add_argument("--poles", type=_pole, nargs="+", default=list(PAPER_POLES),
                    help="closed-loop poles [1/s] (default: the paper's -5 -15 -58 -178); "
                         "complex ones quoted with a leading space: ' -2+3j'")

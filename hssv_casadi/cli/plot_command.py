@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from ..jobs.plot_job import plot_saved_runs
+from .commands import help_of
 
 
 def register(subparsers) -> None:
     """Add ``hssv plot`` to the ``hssv`` command."""
-    p = subparsers.add_parser("plot", help="draw saved runs (folders of `hssv simulate "
-                                           "--out`) side by side into a PNG")
+    p = subparsers.add_parser("plot", help=help_of("plot"))
     p.add_argument("runs", nargs="+", metavar="DIR", help="run folders")
     p.add_argument("--out", default="runs.png", help="the PNG to write")
     p.add_argument("--title", default="Saved runs", help="figure title")

@@ -13,6 +13,7 @@ from ..base.files import jsonable
 from ..jobs.roa_job import roa_limits_study_and_write, roa_study_and_write
 from ..model.params import Params
 from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehicle, vehicle_args
+from .commands import help_of
 
 
 def cmd_roa(args) -> int:
@@ -64,9 +65,7 @@ def cmd_roa(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``hssv roa`` to the ``hssv`` command."""
-    r = subparsers.add_parser(
-        "roa", help="circle criterion, Riccati ROA estimate (paper Eqs. 33-38) and its check "
-                    "by simulation")
+    r = subparsers.add_parser("roa", help=help_of("roa"))
     vehicle_args(r)
     r.add_argument("--gain", help="K as JSON, 2x4 or 2x6 (default: the project's "
                                   "pole-placement gain)")

@@ -16,13 +16,12 @@ from ..control.gain_files import operating_point, read_gain_file
 from ..jobs.linearize_job import linearize_at
 from ..jobs.simulate_job import simulate_scenario
 from ..model.params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
-from ..report import reproduce
-from ..reproduction.sizes import SIZES
 from ..scenarios.scenario_files import load_scenario
 from ..scenarios.paper_runs import Scenario
 from . import mpc_options as mpc_cli
 from .common import (check_trim, note_ignored, read_gain_with_source, redesign_note, vehicle,
                      vehicle_args)
+from .commands import help_of
 
 #: The options --scenario replaces with the scenario file's (each named in a note when given).
 SCENARIO_IGNORES = ("speed", "sigma", "convention", "controller", "ladrc_preset", "b",
@@ -195,34 +194,9 @@ def cmd_linearize(args) -> int:
     return 0
 
 
-def cmd_reproduce(args) -> int:
-    """``hssv reproduce``: the paper report into ``--out``, at ``--size``.
-
-    Calls :func:`hssv_casadi.report.reproduce` and prints a line naming the files written.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed options of ``hssv reproduce``.
-
-    Returns
-    -------
-    int
-        0.
-    """
-    folder = reproduce(args.out, size=SIZES[args.size]).parent
-    files = [f for f in ("report.md", "report.html", "summary.json", "report_data.npz")
-             if (folder / f).is_file()]
-    n_png = len(list(folder.glob("*.png")))
-    print(f"wrote {folder}: {', '.join(files)}, {n_png} figures"
-          + (", sweeps/" if (folder / "sweeps").is_dir() else ""))
-    return 0
-
-
 def register(sub) -> None:
-    """Add ``simulate``, ``linearize`` and ``reproduce``."""
-    s = sub.add_parser("simulate", help="simulate the closed loop; write trajectory, figure, "
-                                        "summary")
+    """Add ``simulate`` and ``linearize``."""
+    s = sub.add_parser("simulate", help=help_of("simulate"))
     vehicle_args(s)
     s.add_argument("--scenario", metavar="FILE",
                    help="a scenario TOML file (scenarios/*.toml); other options except "
@@ -285,7 +259,7 @@ def register(sub) -> None:
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.set_defaults(func=cmd_simulate)
 
-    lin = sub.add_parser("linearize", help="A, B and level-flight trim at an operating point")
+    lin = sub.add_parser("linearize", help=help_of("linearize"))
     vehicle_args(lin)
     lin.add_argument("--order", choices=("paper", "benchmark"), default="paper",
                      help="paper: [z, w, q, theta]/[delta_c, delta_f]; benchmark: "
@@ -293,11 +267,3 @@ def register(sub) -> None:
     lin.add_argument("--json", action="store_true", help="print A, B, eigenvalues and trim "
                                                           "as JSON")
     lin.set_defaults(func=cmd_linearize)
-
-    r = sub.add_parser("reproduce", help="the paper's scenarios: figures, tables, report")
-    r.add_argument("--out", default="results", help="folder for report.md, summary.json, "
-                                                     "the figures and the sweeps")
-    r.add_argument("--size", choices=sorted(SIZES), default="full",
-                   help="full: the report's studies; quick: the same code on a few cases and "
-                        "samples (minutes), its numbers not the report's")
-    r.set_defaults(func=cmd_reproduce)

@@ -13,6 +13,7 @@ from ..base.files import jsonable
 from ..jobs.sweep_job import sweep_and_write
 from ..sweeps.sweep_files import CONTROLLER_KINDS, load_config
 from .common import note, note_ignored, positive_int
+from .commands import help_of
 
 
 def _config(args):
@@ -85,8 +86,7 @@ def _first_line(exc: BaseException) -> str:
 
 def register(subparsers) -> None:
     """Add ``hssv sweep`` to the ``hssv`` command."""
-    s = subparsers.add_parser("sweep", help="run a sweep (ROA map, Monte Carlo, custom) from "
-                                            "a TOML file")
+    s = subparsers.add_parser("sweep", help=help_of("sweep"))
     s.add_argument("config", help="TOML file (examples in sweeps/)")
     s.add_argument("--out", required=True, help="folder: chunks/, results.npz, results.csv, "
                                                 "summary.json, figures; re-run to resume")

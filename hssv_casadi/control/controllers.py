@@ -30,7 +30,6 @@ from ..analysis.design import ladrc_design
 from ..analysis.linear.linearize import plant_jacobians
 from ..analysis.design.lqr import lqr_rate_penalty
 from ..analysis.design.placement import PLACEMENT_METHODS, place_scipy, robust_place
-from ..analysis.saturation.saturation_synthesis import synthesize, synthesize_anti_windup
 from ..base.errors import ParameterError
 from ..base import paper
 from ..base.paper import PAPER_K as _PAPER_K_PRINTED
@@ -142,6 +141,8 @@ def saturation_lmi(vehicle: Vehicle | None = None, alpha: float = SAT_LMI_DECAY)
     """The LMI synthesis of docs/saturation.md: K on [x; delta] maximising the box
     (z 3 m, w 1.5 m/s, theta 5 deg) certified with both servo limits, V' <= -2 alpha V on it,
     flown about the level trim (delta_ff, x_ref)."""
+    from ..analysis.saturation.saturation_synthesis import synthesize  # deferred: cvxpy
+
     r = synthesize(Params(vehicle=vehicle or Vehicle()), alpha=alpha, objective="box")
     return Controller("sat-lmi", r.K, Ladrc(),
                       f"LMI synthesis with the servo limits, decay >= {alpha:g} 1/s, about the "
@@ -153,6 +154,9 @@ def ladrc_anti_windup(vehicle: Vehicle | None = None) -> Controller:
     certified box (z 3 m, w 1.5 m/s, theta 5 deg) with both servo limits (docs/saturation.md
     §6); K and the LESO are the depth design's."""
     c = ladrc(vehicle)
+    from ..analysis.saturation.saturation_synthesis import (  # deferred: cvxpy
+        synthesize_anti_windup)
+
     r = synthesize_anti_windup(c.params(Params(vehicle=vehicle or Vehicle())), objective="box")
     return dataclasses.replace(c, name="ladrc-depth-aw",
                                description=c.description + ", LMI static anti-windup on the LESO",

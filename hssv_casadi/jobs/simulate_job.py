@@ -15,7 +15,6 @@ from ..control.scheduling import profile_run
 from ..base.files import atomic_write_csv
 from ..control.mpc.mpc_loop import MpcOptions, simulate_mpc
 from ..control.mpc.mpc_scheduled import make_scheduled_controller, simulate_mpc_profile
-from ..plotting.figures import overview_figure, save
 from ..runtime import load_compiled
 from ..runtime.results import SimResult
 from ..runtime.saved_runs import provenance, run_summary, save_run
@@ -128,6 +127,8 @@ def _finish(res, diverged, model, t_final, label, description, gain_info, extra,
             if mpc_commands:
                 atomic_write_csv(out / "mpc_commands.csv", *mpc_command_table(res))
                 written.append("mpc_commands.csv")
+            from ..plotting.figures import overview_figure, save  # deferred: matplotlib
+
             save(overview_figure(res, title), out / "simulation.png")
             written.append("simulation.png")
         written.append("summary.json")

@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,8 @@ import pytest
 import hssv_casadi as hc
 from hssv_casadi.control import controllers
 from hssv_casadi.cli import build_parser, main
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _commands():
@@ -149,7 +153,7 @@ def test_no_note_when_the_options_are_used(capsys):
 def test_reproduce_names_what_it_wrote(tmp_path, monkeypatch, capsys):
     """The line itself (the reproduction is tested in test_scenarios; here its files are
     stand-ins, so that the line is checked against what is in the folder)."""
-    from hssv_casadi.cli import run_commands as run
+    from hssv_casadi.cli import reproduce_command as run
 
     seen = {}
 
@@ -164,3 +168,17 @@ def test_reproduce_names_what_it_wrote(tmp_path, monkeypatch, capsys):
     assert main(["reproduce", "--out", str(tmp_path)]) == 0 and seen["size"] == "full"
     assert capsys.readouterr().out.strip() == (f"wrote {tmp_path}: report.md, report.html, "
                                                "summary.json, 2 figures")
+
+
+
+def test_the_default_simulation_imports_no_heavy_dependency():
+    # docs/architecture.md, "A CLI that starts at once": the default run needs none of these
+    # (tests/unit/test_cli_start.py: nor --help; benchmarks/bench_cli_start.py: the times)
+    heavy = ("control", "cvxpy", "matplotlib", "scipy.signal", "scipy.optimize", "plotly")
+    probe = ("import contextlib, io, json, sys\nfrom hssv_casadi.cli import main\n"
+             "with contextlib.redirect_stdout(io.StringIO()):\n"
+             "    assert main(['simulate']) == 0\n"
+             f"print(json.dumps([m for m in {heavy!r} if m in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         cwd=ROOT, check=True)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []

@@ -1,6 +1,6 @@
 """The package's layout (docs/architecture.md): no import circles, no import from a lower layer
-to a higher one, imports at module top unless a dependency is optional (said on the line),
-and no reference to specification files outside the repository.
+to a higher one, imports at module top unless a dependency is optional or deferred for the
+start-up time (said on the line), and no reference to specification files outside the repository.
 
 The imports are read from the source (ast), so the test sees every import, run or not.
 """
@@ -165,12 +165,15 @@ def test_the_cycle_finder_finds_a_cycle():
     assert _cycles({"a": ["b"], "b": ["c"], "c": ["a"], "d": ["a"]}) == [["a", "b", "c"]]
 
 
-def test_imports_at_module_top_unless_optional_with_a_reason():
+def test_imports_at_module_top_unless_optional_or_deferred_with_a_reason():
+    # deferred: a heavy dependency (python-control, scipy.signal, cvxpy, matplotlib) imported
+    # where it is used, so that the commands that do not use it start at once
+    # (benchmarks/bench_cli_start.py)
     bad = [f"{MODULES[mod].relative_to(ROOT)}:{line}: {text.strip()}"
            for mod in MODULES for line, _, in_function, text in _imports(mod)
-           if in_function and not re.search(r"#\s*optional:\s*\S", text)]
-    assert not bad, ("imports inside functions without a '# optional: <reason>' comment:\n"
-                     + "\n".join(bad))
+           if in_function and not re.search(r"#\s*(optional|deferred):\s*\S", text)]
+    assert not bad, ("imports inside functions without a '# optional: <reason>' or "
+                     "'# deferred: <reason>' comment:\n" + "\n".join(bad))
 
 
 def test_no_private_name_imported_across_modules():

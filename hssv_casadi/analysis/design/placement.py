@@ -37,9 +37,7 @@ import math
 import warnings
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
-import scipy.signal
 
 from ...base.errors import DesignNotAccepted, PlacementError
 from ..linear.conditioning import (condition_number_2, condition_number_fro, conditioning,
@@ -310,6 +308,8 @@ def _theta_from_gain(prob: _Problem, A: np.ndarray, B: np.ndarray, K: np.ndarray
 def place_scipy(A, B, poles, method: str = "YT") -> tuple[np.ndarray, np.ndarray]:
     """(K, X) from ``scipy.signal.place_poles`` with A + B K having the requested poles and
     eigenvector matrix X (columns normalised to unit length)."""
+    import scipy.signal   # deferred: scipy.signal is 0.6 s of a start (docs/architecture.md)
+
     res = scipy.signal.place_poles(np.asarray(A, float), np.asarray(B, float), poles,
                                    method=method)
     K = -np.asarray(res.gain_matrix)
@@ -345,6 +345,8 @@ def _baseline(method: str, A, B, poles) -> Baseline:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             if method == "control.place":
+                import control   # deferred: python-control is 1 s of a start
+
                 K = -np.asarray(control.place(A, B, poles))
             else:
                 K, _ = place_scipy(A, B, poles, method=method.split()[-1])

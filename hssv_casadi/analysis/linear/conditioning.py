@@ -15,7 +15,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 
 
 # --------------------------------------------------------------------------------------
@@ -93,6 +92,8 @@ def match_poles(achieved, requested) -> tuple[np.ndarray, float]:
     achieved = np.asarray(achieved, dtype=complex)
     requested = np.asarray(requested, dtype=complex)
     cost = np.abs(achieved[None, :] - requested[:, None])
+    import scipy.optimize   # deferred: scipy.optimize is 0.3 s of a start
+
     rows, cols = scipy.optimize.linear_sum_assignment(cost)
     ordered = achieved[cols[np.argsort(rows)]]
     scale = np.abs(requested)

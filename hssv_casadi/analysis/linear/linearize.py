@@ -5,13 +5,17 @@ Works without a C compiler: the Jacobians are evaluated from the graph in memory
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import control
 
 from ...base import vectors as layout
 from ...base.errors import ParameterError
 from ...model.functions import build
 from ...model.params import Params
+
+if TYPE_CHECKING:   # the return type's module, imported where linearize builds it
+    import control
 
 
 def _vec(name: str, value, n: int) -> np.ndarray:
@@ -109,6 +113,8 @@ def linearize(params: Params, x=None, u=None, *, order: str = "paper") -> contro
         A, B = layout.to_benchmark_order(A, B)
         states, inputs = layout.BENCHMARK_STATES, layout.BENCHMARK_INPUTS
     n = A.shape[0]
+    import control   # deferred: python-control is 1 s of a start (docs/architecture.md)
+
     return control.ss(A, B, np.eye(n), np.zeros((n, B.shape[1])),
                       states=list(states), inputs=list(inputs),
                       outputs=list(states), name="hssv_plant")
