@@ -14,7 +14,7 @@ from ..base.errors import ParameterError
 from ..base.files import jsonable
 from ..control.gain_files import operating_point, read_gain_file
 from ..jobs.linearize_job import linearize_at
-from ..jobs.simulate_job import simulate_scenario
+from ..jobs.simulate_job import human_summary, simulate_scenario
 from ..model.params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
 from ..scenarios.scenario_files import load_scenario
 from ..scenarios.paper_runs import Scenario
@@ -154,8 +154,10 @@ def cmd_simulate(args) -> int:
                                                       or args.depth_profile) else
                             {"speed": args.speed_profile, "sigma": args.sigma_profile,
                              "depth": args.depth_profile, "schedule": args.schedule})
-    if args.json or not args.out:
+    if args.json:
         print(json.dumps(jsonable(run.summary), indent=2))
+    else:
+        print(human_summary(run.summary))
     if run.written:
         print(f"wrote {args.out}: {', '.join(run.written)}",
               file=sys.stderr if args.json else sys.stdout)
@@ -256,7 +258,8 @@ def register(sub) -> None:
                         "Default: every step for the metrics and the npz, trajectory.csv "
                         "every 1 ms")
     s.add_argument("--out", help="folder for trajectory.npz/.csv, simulation.png, summary.json")
-    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON (default: a "
+                   "few lines for people; the JSON is summary.json with --out)")
     s.set_defaults(func=cmd_simulate)
 
     lin = sub.add_parser("linearize", help=help_of("linearize"))

@@ -4,6 +4,7 @@ folder the trajectory, the figure and the summary written there."""
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -179,3 +180,58 @@ def profile_scenario(controller: str, params, x0, *, speed=None, sigma=None, dep
     profile given as "T:V,..." tables (docs/envelope.md), for ``hssv simulate``."""
     return profile_run(controller, Profile(speed=speed, sigma=sigma, depth=depth), params,
                        schedule, x0)
+
+
+def _fmt(value, spec: str, unit: str = "") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    return f"{value:{spec}}{unit}"
+
+
+def human_summary(summary: dict) -> str:
+    """The few lines a person reads of a run's summary (``hssv simulate`` without ``--json``):
+    the verdict, each servo's peaks against its limits, the planing, the final depth error
+    and the settling time. Degrees in the text, as labelled; the summary itself is SI.
+
+    Parameters
+    ----------
+    summary : dict
+        A run's summary (:attr:`SimulateRun.summary`).
+
+    Returns
+    -------
+    str
+        Lines without a trailing newline.
+    """
+    s = summary
+    veh = s.get("vehicle") or {}
+    mode = s.get("actuator_mode", "?")
+    limits = (f"{mode} servos, limits {s['delta_max_deg']:g} deg and {s['rate_max_deg_s']:g} "
+              f"deg/s" if mode == "limited" else f"{mode} servos (no limits flown; metrics "
+              f"against {s['delta_max_deg']:g} deg and {s['rate_max_deg_s']:g} deg/s)")
+    lines = [f"{s.get('controller', '?')}: V {_fmt(veh.get('V'), 'g', ' m/s')}, sigma "
+             f"{_fmt(veh.get('sigma'), 'g')}, {limits}; {s['t_final_s']:g} s at dt "
+             f"{s['dt_s']:g} s"]
+    if s.get("diverged_at_s") is not None:
+        lines.append(f"verdict: DIVERGED at t = {s['diverged_at_s']:g} s")
+    else:
+        settle = s.get("settling_time_s")
+        settled = (f"settled (2 %) at {settle:.3g} s" if settle is not None
+                   and not math.isnan(settle) else "not settled by the end of the run")
+        lines.append(f"verdict: bounded, {settled}; final depth error "
+                     f"{_fmt(s.get('final_depth_error_m'), '.3g', ' m')} (set point "
+                     f"{_fmt(s.get('final_depth_setpoint_m'), 'g', ' m')})")
+    for key, name in (("delta_c", "cavitator"), ("delta_f", "fin")):
+        d = s.get(key) or {}
+        lines.append(f"{name}: peak {_fmt(d.get('peak_deg'), '.3g', ' deg')}, peak rate "
+                     f"{_fmt(d.get('peak_rate_deg_s'), '.3g', ' deg/s')}; at the angle limit "
+                     f"{_fmt(d.get('time_at_angle_limit_s'), '.3g', ' s')}, at the rate "
+                     f"limit {_fmt(d.get('time_at_rate_limit_s'), '.3g', ' s')}")
+    if s.get("time_in_planing_s"):
+        lines.append(f"planing: {s['time_in_planing_s']:.3g} s in contact, peak force "
+                     f"{s['peak_planing_force_N']:.4g} N, peak |w| {s['peak_abs_w_m_s']:.3g} m/s")
+    else:
+        lines.append(f"planing: no contact (peak |w| {_fmt(s.get('peak_abs_w_m_s'), '.3g')} "
+                     f"m/s)")
+    return "\n".join(lines)
+

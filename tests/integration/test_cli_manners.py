@@ -52,6 +52,10 @@ def test_help_shows_defaults_and_says_why_ladrc(capsys):
 
 def test_first_run_with_no_options_is_the_recommended_design(capsys):
     assert main(["simulate"]) == 0
+    text = capsys.readouterr().out           # for people: a few lines, no JSON
+    assert text.startswith("ladrc: V 75 m/s") and "verdict: bounded" in text
+    assert len(text.splitlines()) <= 6 and "{" not in text
+    assert main(["simulate", "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["controller"] == "ladrc" and s["diverged_at_s"] is None
     expect = controllers.ladrc()
