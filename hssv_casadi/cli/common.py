@@ -4,6 +4,7 @@ and warnings a command prints on stderr (``hssv: note: ...``, ``hssv: warning: .
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import warnings
@@ -13,8 +14,9 @@ import numpy as np
 from ..base.schema import parse_json
 from ..analysis.linear.trim import trim
 from ..base.errors import ParameterError
-from ..control.gain_files import GAIN_FORM, parse_gain, read_gain_file
-from ..model.params import CONVENTIONS, Params, Vehicle
+from ..control.gain_files import (GAIN_FORM, limits_actuators, parse_gain, read_gain_file,
+                                  servo_limits)
+from ..model.params import CONVENTIONS, Actuators, Params, Vehicle
 
 
 def vehicle_args(ap: argparse.ArgumentParser) -> None:
@@ -32,6 +34,59 @@ def vehicle_args(ap: argparse.ArgumentParser) -> None:
 def vehicle(args) -> Vehicle:
     """The Vehicle of --speed, --sigma, --convention."""
     return Vehicle(V=args.speed, sigma=args.sigma, convention=args.convention)
+
+
+#: The servo options' destinations (noted as ignored where a command flies no servos).
+SERVO_DESTS = ("delta_max_deg", "rate_max_deg_s", "servo_omega")
+#: Largest servo angle limit the options take [deg] (the scenario TOML's bound).
+MAX_ANGLE_LIMIT_DEG = 90.0
+
+
+def servo_args(ap: argparse.ArgumentParser) -> None:
+    """--delta-max-deg, --rate-max-deg-s, --servo-omega: the servo limits and bandwidth.
+
+    One value for both servos: the model has one angle limit, one rate limit and one bandwidth
+    for the cavitator and the fin (:class:`~hssv_casadi.model.params.Actuators`).
+    """
+    d = Actuators()
+    ap.add_argument("--delta-max-deg", type=float, default=None, metavar="DEG",
+                    help=f"servo angle limit [deg], both servos (default "
+                         f"{math.degrees(d.delta_max):g}, or the scenario file's)")
+    ap.add_argument("--rate-max-deg-s", type=float, default=None, metavar="DEG_S",
+                    help=f"servo rate limit [deg/s], both servos (default "
+                         f"{math.degrees(d.rate_max):g}, or the scenario file's)")
+    ap.add_argument("--servo-omega", type=float, default=None, metavar="RAD_S",
+                    help=f"servo bandwidth omega [rad/s] of omega/(s + omega), both servos "
+                         f"(default {d.omega:g}, or the scenario file's)")
+
+
+def actuators(args, mode: str | None = None, base: Actuators | None = None) -> Actuators:
+    """``base`` (default ``Actuators()``) with ``mode`` (when given) and the servo options
+    given; each option checked by name, in its own unit (degrees as typed)."""
+    a = base if base is not None else Actuators()
+    changes = {} if mode is None else {"mode": mode}
+    deg = getattr(args, "delta_max_deg", None)
+    if deg is not None:
+        if not (math.isfinite(deg) and 0.0 < deg <= MAX_ANGLE_LIMIT_DEG):
+            raise ParameterError("--delta-max-deg", deg,
+                                 f"an angle limit in (0, {MAX_ANGLE_LIMIT_DEG:g}] deg")
+        changes["delta_max"] = math.radians(deg)
+    rate = getattr(args, "rate_max_deg_s", None)
+    if rate is not None:
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ParameterError("--rate-max-deg-s", rate, "a finite rate limit > 0 deg/s")
+        changes["rate_max"] = math.radians(rate)
+    omega = getattr(args, "servo_omega", None)
+    if omega is not None:
+        if not (math.isfinite(omega) and omega > 0.0):
+            raise ParameterError("--servo-omega", omega, "a finite bandwidth > 0 rad/s")
+        changes["omega"] = float(omega)
+    return dataclasses.replace(a, **changes) if changes else a
+
+
+def servo_given(args) -> bool:
+    """Whether any servo option was given."""
+    return any(getattr(args, d, None) is not None for d in SERVO_DESTS)
 
 
 def _gain_json(option: str, shown: str, text: str) -> np.ndarray:
@@ -70,6 +125,28 @@ def read_gain_with_source(args, v: Vehicle | None = None):
             "source": "command line (--gain)", "designed_at": None,
             "description": "gain given with --gain"}
     return None, None
+
+
+def servos(args, mode: str | None = None, base: Actuators | None = None) -> Actuators:
+    """The servos a command flies or certifies: ``base`` (default ``Actuators()``) with
+    ``mode``; a gain file's recorded ``limits`` (the servos its law was designed for) when
+    --gain-file has them; then the servo options given. A gain file flown with other limits
+    than its own is said in a note (the loop is then not the one its design certified)."""
+    gf_limits = None
+    if getattr(args, "gain_file", None):
+        gf_limits = read_gain_file(args.gain_file).limits
+    if gf_limits is not None:
+        base = limits_actuators(gf_limits, base)
+    a = actuators(args, mode, base)
+    if gf_limits is not None:
+        flown = servo_limits(a)
+        if any(not math.isclose(flown[k], gf_limits[k], rel_tol=1e-12) for k in gf_limits):
+            note(f"{args.gain_file} was designed for servo limits "
+                 f"{gf_limits['delta_max_deg']:g} deg, {gf_limits['rate_max_deg_s']:g} deg/s, "
+                 f"{gf_limits['servo_omega_rad_s']:g} rad/s; flown with "
+                 f"{flown['delta_max_deg']:g} deg, {flown['rate_max_deg_s']:g} deg/s, "
+                 f"{flown['servo_omega_rad_s']:g} rad/s")
+    return a
 
 
 def read_gain(args, v: Vehicle | None = None):

@@ -23,7 +23,8 @@ from ..base.files import jsonable
 from ..jobs.design_job import CERTIFICATES, design_gain, saturation_design
 from ..base.paper import PAPER_POLES
 from ..model.params import Params
-from .common import check_trim, nonnegative_int, note_ignored, positive_int, vehicle, vehicle_args
+from .common import (SERVO_DESTS, actuators, check_trim, nonnegative_int, note_ignored,
+                     positive_int, servo_args, vehicle, vehicle_args)
 from .commands import help_of
 
 
@@ -114,6 +115,7 @@ def cmd_design(args) -> int:
     check_trim(Params(vehicle=vehicle(args)))
     if not args.robustness:
         note_ignored(args, ("samples", "rel"), "they set the --robustness study, not asked for")
+    note_ignored(args, SERVO_DESTS, "pole placement has no servo limits (--saturation does)")
     out = design_gain(vehicle(args), args.poles, method=args.method, starts=args.starts,
                       seed=args.seed, robustness=args.robustness, rel=args.rel,
                       samples=args.samples, sweep=args.sweep, out_path=args.out)
@@ -133,6 +135,7 @@ def cmd_design(args) -> int:
 # --- hssv design --saturation: a state feedback maximising the certified region with the
 # servo limits (docs/saturation.md §3) ------------------------------------------------------
 def _register_saturation(d) -> None:
+    servo_args(d)
     g = d.add_argument_group("with the servo limits (--saturation, docs/saturation.md)")
     g.add_argument("--saturation", action="store_true",
                    help="synthesise K on [x; delta] maximising the certified region with the "
@@ -179,7 +182,8 @@ def cmd_design_saturation(args) -> int:
     out = saturation_design(vehicle(args), decay=args.decay, region_decay=args.region_decay,
                             objective=args.objective, planing=args.planing, y_max=args.y_max,
                             check_samples=args.check_samples, with_tradeoff=args.tradeoff,
-                            out_path=args.out, certificate=args.certificate)
+                            out_path=args.out, certificate=args.certificate,
+                            actuators=actuators(args))
     if args.json:
         print(json.dumps(jsonable(out), indent=2))
     else:
@@ -203,4 +207,4 @@ def cmd_design_saturation(args) -> int:
     return 0
 
 
-__all__ = ["register", "cmd_design", "saturation_payload"]
+__all__ = ["register", "cmd_design", "cmd_design_saturation"]

@@ -12,7 +12,8 @@ from ..base.errors import ParameterError
 from ..base.files import jsonable
 from ..jobs.roa_job import roa_limits_study_and_write, roa_study_and_write
 from ..model.params import Params
-from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehicle, vehicle_args
+from .common import (check_trim, nonnegative_int, read_gain, redesign_note, servo_args, servos,
+                     vehicle, vehicle_args)
 from .commands import help_of
 
 
@@ -54,7 +55,7 @@ def cmd_roa(args) -> int:
         redesign_note(args, "the pole-placement K")
     run = roa_study_and_write(K, vehicle(args), y_max=args.y_max, samples=args.samples,
                               grid=args.grid, seed=args.seed, t_final=args.t_final,
-                              out=args.out)
+                              out=args.out, actuators=servos(args))
     if args.out:
         print(f"wrote {run.markdown_path}, {run.summary_path} and {len(run.figures)} figures",
               file=sys.stderr if args.json else sys.stdout)
@@ -82,6 +83,7 @@ def register(subparsers) -> None:
                    help="seed of the simulated starts (reproducible)")
     r.add_argument("--t-final", type=float, default=None,
                    help="simulated horizon [s] (default 4; 10 with --limits)")
+    servo_args(r)
     r.add_argument("--out", help="folder for fig06/fig07 PNGs, roa.md, roa_summary.json")
     r.add_argument("--json", action="store_true", help="print the numbers as JSON")
     _register_limits(r)
@@ -139,14 +141,16 @@ def cmd_roa_limits(args) -> int:
     if args.samples < 0 or args.grid < 0:
         raise ParameterError("--samples/--grid", (args.samples, args.grid), "integers >= 0")
     notes = io.StringIO()   # said once the study ran: a refused command prints one line
-    if args.gain_file:   # the operating-point note of `hssv simulate` (the job reads the law)
-        with contextlib.redirect_stderr(notes):
+    with contextlib.redirect_stderr(notes):
+        if args.gain_file:   # the operating-point note of `hssv simulate` (the job reads the law)
             read_gain(args, vehicle(args))
+        flown = servos(args)   # the gain file's limits unless the servo options say others
     run = roa_limits_study_and_write(
         vehicle(args), gain_file=args.gain_file, controller=args.controller,
         objective=args.objective, decay=args.decay, planing=args.planing,
         samples=args.samples, grid=args.grid, seed=args.seed, t_final=args.t_final,
-        out=args.out, hull=args.hull, sos=args.sos, sos_iterations=args.sos_iterations)
+        out=args.out, hull=args.hull, sos=args.sos, sos_iterations=args.sos_iterations,
+        actuators=flown)
     sys.stderr.write(notes.getvalue())
     studies, out = run.studies, run.data
     if args.out:

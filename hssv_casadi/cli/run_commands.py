@@ -14,13 +14,13 @@ from ..base.errors import ParameterError
 from ..base.files import jsonable
 from ..control.gain_files import operating_point, read_gain_file
 from ..jobs.linearize_job import linearize_at
-from ..jobs.simulate_job import human_summary, simulate_scenario
-from ..model.params import ACTUATOR_MODES, Actuators, Disturbance, Params, Reference
+from ..jobs.simulate_job import simulate_scenario
+from ..model.params import ACTUATOR_MODES, Disturbance, Params, Reference
 from ..scenarios.scenario_files import load_scenario
 from ..scenarios.paper_runs import Scenario
 from . import mpc_options as mpc_cli
-from .common import (check_trim, note_ignored, read_gain_with_source, redesign_note, vehicle,
-                     vehicle_args)
+from .common import (actuators, check_trim, note_ignored, read_gain_with_source, redesign_note,
+                     servo_args, servo_given, servos, vehicle, vehicle_args)
 from .commands import help_of
 
 #: The options --scenario replaces with the scenario file's (each named in a note when given).
@@ -47,9 +47,10 @@ def _simulate_scenario(args):
         note_ignored(args, SCENARIO_IGNORES + mpc_cli.MPC_DESTS,
                      f"--scenario {args.scenario} sets the vehicle, controller, start and "
                      f"horizon")
-        if args.actuators is not None:
+        if args.actuators is not None or servo_given(args):
+            # the servo options apply over the file's [actuators] (its limits kept otherwise)
             sc = dataclasses.replace(sc, params=dataclasses.replace(
-                sc.params, actuators=Actuators(mode=args.actuators)))
+                sc.params, actuators=actuators(args, args.actuators, sc.params.actuators)))
         return sc, sc.name, {"source": "scenario file", "path": str(args.scenario),
                              "description": sc.description}
     v = vehicle(args)
@@ -92,7 +93,7 @@ def _simulate_scenario(args):
         else Reference()
     if args.ref_sin:
         ref = dataclasses.replace(ref, sin_amp=args.ref_sin[0], sin_omega=args.ref_sin[1])
-    params = Params(vehicle=v, actuators=Actuators(mode=args.actuators or "limited"),
+    params = Params(vehicle=v, actuators=servos(args, args.actuators or "limited"),
                     K=gain, ladrc=ctrl.ladrc, disturbance=dist, reference=ref,
                     anti_windup=ctrl.anti_windup,
                     **{"delta_ff": ctrl.delta_ff, "x_ref": ctrl.x_ref, **_law_offsets(args)})
@@ -145,8 +146,8 @@ def cmd_simulate(args) -> int:
     """
     sc, label, gain_info = _simulate_scenario(args)
     check_trim(sc.params)
-    mpc = (mpc_cli.options(args)
-           if not args.scenario and args.controller in mpc_cli.MPC_CONTROLLERS else None)
+    mpc = sc.mpc if args.scenario else (
+        mpc_cli.options(args) if args.controller in mpc_cli.MPC_CONTROLLERS else None)
     run = simulate_scenario(sc, label, gain_info, mpc=mpc, record_every=args.record_every,
                             out=args.out, cavity_memory=args.cavity_memory,
                             locate_switches=args.locate_switches,
@@ -157,7 +158,7 @@ def cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(jsonable(run.summary), indent=2))
     else:
-        print(human_summary(run.summary))
+        print(run.text)
     if run.written:
         print(f"wrote {args.out}: {', '.join(run.written)}",
               file=sys.stderr if args.json else sys.stdout)
@@ -202,8 +203,8 @@ def register(sub) -> None:
     vehicle_args(s)
     s.add_argument("--scenario", metavar="FILE",
                    help="a scenario TOML file (scenarios/*.toml); other options except "
-                        "--actuators, --out, --json, --record-every are then ignored (a note "
-                        "names those given)")
+                        "--actuators, the servo options, --out, --json, --record-every are "
+                        "then ignored (a note names those given)")
     s.add_argument("--controller", choices=CONTROLLERS + mpc_cli.MPC_CONTROLLERS,
                    default=None,
                    help="(default: ladrc; with --gain or --gain-file: pp, state feedback with "
@@ -230,6 +231,7 @@ def register(sub) -> None:
     s.add_argument("--gain-file", help="JSON file with K (a list, or an object with key K)")
     s.add_argument("--actuators", choices=ACTUATOR_MODES, default=None,
                    help="servo model (default limited, or the scenario file's)")
+    servo_args(s)
     s.add_argument("--z0", type=float, default=0.05, help="initial depth offset [m]")
     s.add_argument("--x0", type=float, nargs=4, metavar=("Z", "W", "Q", "THETA"),
                    help="initial plant state [m, m/s, rad/s, rad] (replaces --z0)")

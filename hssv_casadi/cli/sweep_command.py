@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import warnings
@@ -12,7 +13,7 @@ from ..base.errors import ParameterError
 from ..base.files import jsonable
 from ..jobs.sweep_job import sweep_and_write
 from ..sweeps.sweep_files import CONTROLLER_KINDS, load_config
-from .common import note, note_ignored, positive_int
+from .common import actuators, note, note_ignored, positive_int, servo_args, servo_given
 from .commands import help_of
 
 
@@ -24,6 +25,9 @@ def _config(args):
         study, sweep, workers = load_config(args.config, args.controller)
     for w in caught:
         note(str(w.message))
+    if servo_given(args):   # over the file's [base] servos; sampled limits still vary
+        sweep = dataclasses.replace(sweep, base=dataclasses.replace(
+            sweep.base, actuators=actuators(args, base=sweep.base.actuators)))
     if args.dask:
         note_ignored(args, ("workers",), "--dask runs the chunks on the cluster's workers")
     elif args.workers is not None:
@@ -88,6 +92,7 @@ def register(subparsers) -> None:
     """Add ``hssv sweep`` to the ``hssv`` command."""
     s = subparsers.add_parser("sweep", help=help_of("sweep"))
     s.add_argument("config", help="TOML file (examples in sweeps/)")
+    servo_args(s)
     s.add_argument("--out", required=True, help="folder: chunks/, results.npz, results.csv, "
                                                 "summary.json, figures; re-run to resume")
     s.add_argument("--controller", choices=tuple(CONTROLLER_KINDS), metavar="KIND",

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..base import vectors as layout, schema
-from ..model.params import CONVENTIONS, Params, Vehicle
+from ..model.params import CONVENTIONS, Actuators, Params, Vehicle
 
 #: Relative difference of V or sigma below which two operating points are the same.
 SAME_POINT_RTOL = 1.0e-9
@@ -43,6 +43,9 @@ class GainFile:
     #: about the trim), else None
     delta_ff: tuple | None = None
     x_ref: tuple | None = None
+    #: the servos the law was designed and certified for (``limits``: delta_max_deg,
+    #: rate_max_deg_s, servo_omega_rad_s), None when the file does not say
+    limits: dict | None = None
 
     def describe(self) -> str:
         """One line for summaries: the file, the design method and the operating point."""
@@ -59,12 +62,33 @@ class GainFile:
                          f"{d['convention']} convention")
         else:
             parts.append("operating point not recorded")
+        if self.limits:
+            lim = self.limits
+            parts.append(f"for servo limits {lim['delta_max_deg']:g} deg, "
+                         f"{lim['rate_max_deg_s']:g} deg/s")
         return "; ".join(parts)
 
     def as_dict(self) -> dict:
         """How the gain was made, for a run's provenance: the file, the design and its point."""
         return {"source": "file", "path": self.path, "designed_at": self.designed_at,
-                "method": self.method, "requested_poles": self.poles}
+                "method": self.method, "requested_poles": self.poles,
+                "designed_for_limits": self.limits}
+
+
+def servo_limits(actuators: Actuators) -> dict:
+    """The servos a law is designed for, as a gain file records them (``limits``):
+    {delta_max_deg, rate_max_deg_s, servo_omega_rad_s}."""
+    return {"delta_max_deg": math.degrees(actuators.delta_max),
+            "rate_max_deg_s": math.degrees(actuators.rate_max),
+            "servo_omega_rad_s": float(actuators.omega)}
+
+
+def limits_actuators(limits: dict, base: Actuators | None = None) -> Actuators:
+    """``base`` (default ``Actuators()``) with a gain file's recorded ``limits``."""
+    return dataclasses.replace(base if base is not None else Actuators(),
+                               delta_max=math.radians(limits["delta_max_deg"]),
+                               rate_max=math.radians(limits["rate_max_deg_s"]),
+                               omega=float(limits["servo_omega_rad_s"]))
 
 
 def operating_point(vehicle: Vehicle) -> dict:
@@ -101,6 +125,12 @@ GAIN_FIELDS = {
     "requested_poles": schema.OneOf((schema.Null(), schema.Array(tuple((n, 2) for n in
                                                                       range(1, 13)))),
                                     "a list of [re, im] pairs or null"),
+    "limits": schema.Table({"delta_max_deg": schema.Real(0.0, 90.0, lo_open=True),
+                            "rate_max_deg_s": schema.POSITIVE,
+                            "servo_omega_rad_s": schema.POSITIVE},
+                           required=("delta_max_deg", "rate_max_deg_s", "servo_omega_rad_s"),
+                           what="a table of delta_max_deg, rate_max_deg_s and servo_omega_rad_s "
+                                "(the servos the law was designed and certified for)"),
     "delta_ff": schema.Array(((_NU,),)),
     "x_ref": schema.Array(((_NX,), (_NF,))),
     "K_rows": schema.ListOf(schema.Text(), _NU, _NU),
@@ -149,7 +179,8 @@ def parse_gain(data, source: str) -> GainFile:
     return GainFile(K=K, path=source, designed_at=g.get("vehicle"), method=g.get("method"),
                     poles=None if poles is None else poles.tolist(),
                     delta_ff=None if "delta_ff" not in g else tuple(g["delta_ff"].tolist()),
-                    x_ref=None if "x_ref" not in g else tuple(g["x_ref"].tolist()))
+                    x_ref=None if "x_ref" not in g else tuple(g["x_ref"].tolist()),
+                    limits=None if "limits" not in g else dict(g["limits"]))
 
 
 def read_gain_file(path, vehicle: Vehicle | None = None) -> GainFile:

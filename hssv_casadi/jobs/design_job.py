@@ -18,8 +18,9 @@ from ..analysis.linear.trim import trim
 from ..base import validation
 from ..base.errors import ParameterError
 from ..base.files import atomic_write_json
+from ..control.gain_files import servo_limits
 from ..runtime.checks import check_budget
-from ..model.params import Params, Vehicle
+from ..model.params import Actuators, Params, Vehicle
 from ..runtime.batch import load_batch
 from ..studies import saturation_checks as sc
 
@@ -96,11 +97,13 @@ def saturation_design(veh: Vehicle, *, decay: float = 2.0, region_decay: float |
                       objective: str = "box", planing: str = "slab", y_max: float | None = None,
                       check_samples: int = 100, with_tradeoff: bool = False,
                       out_path: str | Path | None = None,
-                      certificate: str = "ellipsoid") -> dict:
+                      certificate: str = "ellipsoid", actuators=None) -> dict:
     """The state feedback on [x; delta] maximising the certified region with the servo
     limits (docs/saturation.md), its certificate and, with ``check_samples`` > 0, the counts
     of its check by simulation (JSON-ready); ``with_tradeoff`` adds the region against alpha.
-    With ``out_path`` the dict is written there as JSON. Errors name the CLI's options."""
+    With ``out_path`` the dict is written there as JSON. ``actuators``: the servos whose limits
+    the design certifies (default ``Actuators()``: 20 deg, 600 deg/s, 300 rad/s), recorded as
+    ``limits``. Errors name the CLI's options."""
     if check_samples < 0:
         raise ParameterError("--check-samples", check_samples, "an integer >= 0")
     if not decay > 0:
@@ -115,7 +118,9 @@ def saturation_design(veh: Vehicle, *, decay: float = 2.0, region_decay: float |
         raise ParameterError("--certificate", certificate, "with the defaults --objective box "
                              f"--planing slab (the {certificate} certificate is stretched "
                              "along z, w, theta and kept below the planing onset)")
-    base = Params(vehicle=veh)
+    if actuators is not None and not isinstance(actuators, Actuators):
+        raise ParameterError("actuators", actuators, "a hssv_casadi.Actuators or None")
+    base = Params(vehicle=veh, actuators=actuators if actuators is not None else Actuators())
     if certificate == "hull":
         h = synthesize_hull(base, alpha=decay, alpha_region=region_decay)
         r, cert = h.result, h.certificate
@@ -138,6 +143,7 @@ def saturation_design(veh: Vehicle, *, decay: float = 2.0, region_decay: float |
                   "objective": r.objective, "planing": r.planing}
     out = r.law()
     out["vehicle"] = {"V": veh.V, "sigma": veh.sigma, "convention": veh.convention}
+    out["limits"] = servo_limits(base.actuators)
     out["design"] = {**design, "pole_radius": r.pole_radius,
                      "linear_poles": [[complex(p).real, complex(p).imag] for p in r.loop.poles]}
     out["certificate"] = cert.as_dict()

@@ -32,15 +32,16 @@ class RoaRun:
 
 def roa_study_and_write(K, vehicle, *, y_max=None, samples: int = 100, grid: int = 17,
                         seed: int = 20221115, t_final: float = 4.0,
-                        out: str | Path | None = None) -> RoaRun:
+                        out: str | Path | None = None, actuators=None) -> RoaRun:
     """The ROA study of gain ``K`` (None: the pole-placement gain) at ``vehicle``, its check
     by ``samples`` simulated starts inside and on the boundary and a ``grid`` beyond (on the
     batch library, loaded only when it simulates); with ``out`` the figures, roa_summary.json
-    and roa.md written there."""
+    and roa.md written there. ``actuators``: the servos (default ``Actuators()``)."""
     simulate = samples > 0 or grid > 0
     model = load_batch() if simulate else None
     st = study(model, K=K, vehicle=vehicle, y_max=y_max, n_inside=samples,
-               n_boundary=samples, grid_n=grid, seed=seed, t_final=t_final, simulate=simulate)
+               n_boundary=samples, grid_n=grid, seed=seed, t_final=t_final, simulate=simulate,
+               actuators=actuators)
     s = summary(st)
     if not out:
         return RoaRun(study=st, summary=s)
@@ -69,11 +70,12 @@ def roa_limits_study_and_write(veh, *, gain_file=None, controller=None, objectiv
                                grid: int = 17, seed: int = 20221115, t_final=None,
                                out: str | Path | None = None,
                                hull: bool = False, sos: bool = False,
-                               sos_iterations: int | None = None) -> RoaLimitsRun:
-    """Certified regions with the 20 deg / 600 deg/s servo limits (docs/saturation.md) of the
-    gain file's law, one shipped design (``controller``) or all of them, each checked by
-    simulation; with ``out`` the figures, roa_limits.json and roa_limits.md written there.
-    Errors name the CLI's options."""
+                               sos_iterations: int | None = None,
+                               actuators=None) -> RoaLimitsRun:
+    """Certified regions with the servo limits of ``actuators`` (default ``Actuators()``:
+    20 deg, 600 deg/s; docs/saturation.md) of the gain file's law, one shipped design
+    (``controller``) or all of them, each checked by simulation; with ``out`` the figures,
+    roa_limits.json and roa_limits.md written there. Errors name the CLI's options."""
     t_final = sc.T_FINAL if t_final is None else float(t_final)
     if not t_final > 0:
         raise ParameterError("--t-final", t_final, "a horizon > 0 [s]")
@@ -85,13 +87,13 @@ def roa_limits_study_and_write(veh, *, gain_file=None, controller=None, objectiv
         raise ParameterError("--sos-iterations", sos_iterations,
                              f"an integer in [0, {MAX_ITERATIONS}]")
     if gain_file:
-        loops = [(gain_file, sc.gain_file_loop(gain_file, veh))]
+        loops = [(gain_file, sc.gain_file_loop(gain_file, veh, actuators))]
     elif controller:
         if controller not in sc.SHIPPED:
             raise ParameterError("--controller", controller, f"one of {sc.SHIPPED}")
-        loops = sc.shipped_loops(veh, (controller,))
+        loops = sc.shipped_loops(veh, (controller,), actuators)
     else:
-        loops = sc.shipped_loops(veh)
+        loops = sc.shipped_loops(veh, actuators=actuators)
     model = None
     if samples > 0 or grid > 0:
         model = load_batch()
@@ -114,7 +116,8 @@ def roa_limits_study_and_write(veh, *, gain_file=None, controller=None, objectiv
                                 "trim_deflections_deg": np.degrees(loops[0][1].trim_u).tolist(),
                                 "x_eq": loops[0][1].x_eq.tolist()},
             "limits": {"delta_max_deg": float(np.degrees(loops[0][1].params.actuators.delta_max)),
-                       "rate_max_deg_s": float(np.degrees(loops[0][1].params.actuators.rate_max))}}
+                       "rate_max_deg_s": float(np.degrees(loops[0][1].params.actuators.rate_max)),
+                       "servo_omega_rad_s": float(loops[0][1].params.actuators.omega)}}
     text = sat_report.text_table(studies)
     if not out:
         return RoaLimitsRun(studies=studies, data=data, text=text)

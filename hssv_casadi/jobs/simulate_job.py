@@ -31,6 +31,11 @@ class SimulateRun:
     diverged: SimulationDiverged | None = None
     written: list[str] = field(default_factory=list)
 
+    @property
+    def text(self) -> str:
+        """The summary for people (:func:`human_summary`)."""
+        return human_summary(self.summary)
+
 
 def mpc_command_table(res: SimResult):
     """Header and columns of the held decisions (one row a period) for ``mpc_commands.csv``."""

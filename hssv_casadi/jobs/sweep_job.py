@@ -13,6 +13,7 @@ from ..report.sweeps_section import mc_figure, mc_markdown, roa_figure
 from ..sweeps import run_sweep
 from ..sweeps.collect import SweepResult
 from ..sweeps.export import export_csv, export_npz
+from ..control.gain_files import servo_limits
 from ..studies.monte_carlo import mc_summary
 from ..studies.roa_maps import roa_summary
 from ..sweeps.sweep import Sweep
@@ -39,7 +40,10 @@ def sweep_and_write(study: str, sweep: Sweep, out: str | Path, *, title: str,
     export_npz(res, out / "results.npz")
     export_csv(res, out / "results.csv")
     written = ["chunks/", "results.npz", "results.csv"]
-    summary: dict = {"study": study, "n": len(res), "names": list(res.names)}
+    summary: dict = {"study": study, "n": len(res), "names": list(res.names),
+                     # the base's servos (a sampled limit varies per run: see "names")
+                     "servos": {"mode": sweep.base.actuators.mode,
+                                **servo_limits(sweep.base.actuators)}}
     if sweep.profile is not None:
         summary["profile"] = {"schedule": sweep.schedule or "unchanged",
                               **({"design": sweep.design} if sweep.schedule else {}),

@@ -211,7 +211,8 @@ class BatchResult:
         dt = self.dt
         out: dict = {"actuator_mode": mode,
                      "delta_max_deg": math.degrees(p[names.index("delta_max")]),
-                     "rate_max_deg_s": math.degrees(p[names.index("rate_max")])}
+                     "rate_max_deg_s": math.degrees(p[names.index("rate_max")]),
+                     "servo_omega_rad_s": float(p[names.index("omega_a")])}
         for name in layout.INPUTS:
             out[name] = {
                 "peak_deg": math.degrees(m[f"peak_{name}"]),

@@ -73,7 +73,7 @@ def summarize(res) -> dict:
     a = res.params.actuators
     step = res.dt * res.record_every
     out: dict = {"actuator_mode": a.mode, "delta_max_deg": math.degrees(a.delta_max),
-                 "rate_max_deg_s": math.degrees(a.rate_max)}
+                 "rate_max_deg_s": math.degrees(a.rate_max), "servo_omega_rad_s": a.omega}
     for name in layout.INPUTS:
         ang = res.signal(name)
         rate = res.signal(f"{name}_rate")

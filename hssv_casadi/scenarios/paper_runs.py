@@ -37,6 +37,9 @@ class Scenario:
     variant: str = ""
     profile: object = None
     """None, or the :class:`hssv_casadi.model.profiles.KnotTable` the run flies (docs/envelope.md)."""
+    mpc: object = None
+    """None, or the :class:`hssv_casadi.control.mpc.MpcOptions` of the MPC that flies the run
+    (then ``params`` is the plant, its K and LADRC unused; docs/mpc.md)."""
 
     def run_config(self, **options) -> RunConfig:
         """The scenario's run (x0, horizon, step, profile) as a

@@ -4,7 +4,8 @@ Format (every key optional except ``name``; angles in the file are in degrees, a
 
     name = "fig13_ladrc"
     description = "..."
-    controller = "ladrc"          # pp | pp-slow | lqr-rate | paper-k | ladrc | open-loop
+    controller = "ladrc"          # pp | pp-slow | lqr-rate | paper-k | ladrc | open-loop |
+                                  # sat-lmi | ladrc-aw | mpc | mpc-cascade
     x0 = [0.05, 0.0, 0.0, 0.0]    # [z m, w m/s, q rad/s, theta rad]
     t_final = 2.0                 # [s]
     dt = 1e-4                     # [s]
@@ -13,6 +14,8 @@ Format (every key optional except ``name``; angles in the file are in degrees, a
     [ladrc]        preset = "depth", b = ..., omega_c = ..., omega_o = ...
     [reference]    step, step_time, sin_amp, sin_omega
     [disturbance]  amplitude, start, width
+    [mpc]          horizon, period [s], solver, qp, depth [m] (controller = "mpc" or
+                   "mpc-cascade" only: `hssv simulate --mpc-*`; docs/mpc.md)
     [profile]      speed = "0:50,5:100", sigma = ..., depth = ... (T:VALUE knots or [[t, v], ...]),
                    schedule = "none" | "grid" (docs/envelope.md); the controller (pp, lqr-rate or
                    ladrc) is designed at the profile's first point (none) or on a (V, sigma) grid
@@ -34,14 +37,18 @@ from ..base import schema
 from ..base.files import repository_root
 from ..model.params import (ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Reference,
                             Vehicle)
+from ..control.mpc.mpc_loop import MpcOptions
+from ..control.mpc.mpc_solvers import QP_SOLVERS, SOLVERS
 from .paper_runs import DT, T_FINAL, X0, Scenario
 from ..control.scheduling import SCHEDULES, profile_run
 
 _R = schema.Real()
+#: The MPC controllers a scenario file names: name -> MpcOptions.cascade
+MPC_CASCADE = {"mpc": False, "mpc-cascade": True}
 #: The schema of a scenario file: every key, its type and range; unknown keys refused.
 SCENARIO = schema.Table({
     "name": schema.Text(max_chars=200), "description": schema.Text(),
-    "controller": schema.Text(controllers.CONTROLLERS),
+    "controller": schema.Text(controllers.CONTROLLERS + tuple(MPC_CASCADE)),
     "x0": schema.Array(((4,),)),
     "t_final": schema.POSITIVE, "dt": schema.POSITIVE,
     "vehicle": schema.Table({"V": _R, "sigma": _R,
@@ -53,6 +60,9 @@ SCENARIO = schema.Table({
                            "omega_c": _R, "omega_o": _R}),
     "reference": schema.Table({k: _R for k in ("step", "step_time", "sin_amp", "sin_omega")}),
     "disturbance": schema.Table({k: _R for k in ("amplitude", "start", "width")}),
+    "mpc": schema.Table({"horizon": schema.Integer(2, 200), "period": schema.POSITIVE,
+                         "solver": schema.Text(SOLVERS), "qp": schema.Text(QP_SOLVERS),
+                         "depth": _R}),
     "profile": schema.Table({"speed": schema.KNOTS, "sigma": schema.KNOTS, "depth": schema.KNOTS,
                              "schedule": schema.Text(SCHEDULES)}),
 }, required=("name",), what="a TOML document")
@@ -83,6 +93,20 @@ def _build(d: dict, raw: dict, source: str) -> Scenario:
     if lad_opts and ctrl_name != "ladrc":
         raise schema.refuse(source, "ladrc", lad_opts, "a [ladrc] table only with controller "
                                                        "= \"ladrc\"")
+    mpc = None
+    if ctrl_name in MPC_CASCADE:
+        if "profile" in d:
+            raise schema.refuse(source, "profile", d["profile"], "no [profile] with controller "
+                                f"= {ctrl_name!r} (the MPC along a profile: `hssv simulate "
+                                "--controller mpc --speed-profile ...`)")
+        m = dict(d.get("mpc", {}))
+        if "depth" in m:
+            m["z_ref"] = m.pop("depth")
+        mpc = MpcOptions(cascade=MPC_CASCADE[ctrl_name], **m)
+        ctrl_name = "open-loop"      # the MPC's loop replaces K and the LADRC (docs/mpc.md)
+    elif "mpc" in d:
+        raise schema.refuse(source, "mpc", d["mpc"], "an [mpc] table only with controller = "
+                                                     "\"mpc\" or \"mpc-cascade\"")
     ctrl = controllers.by_name(ctrl_name, vehicle, **lad_opts)
     reference = Reference(**d.get("reference", {}))
     disturbance = Disturbance(**d.get("disturbance", {}))
@@ -99,7 +123,7 @@ def _build(d: dict, raw: dict, source: str) -> Scenario:
                                 "[profile] (the scheduled LADRC is the default design)")
         params, table, x0 = profile_run(ctrl_name, prof, params, schedule, x0)
     return Scenario(name=d["name"], params=params, x0=x0, t_final=t_final, dt=dt,
-                    description=d.get("description", ctrl.description), profile=table)
+                    description=d.get("description", ctrl.description), profile=table, mpc=mpc)
 
 
 def load_scenario(path: str | Path) -> Scenario:

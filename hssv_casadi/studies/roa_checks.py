@@ -16,7 +16,6 @@ import numpy as np
 from ..base import vectors as layout
 from ..analysis.lure.lure import LureSystem
 from ..base.errors import ParameterError
-from ..model.params import Actuators
 from ..runtime.batch import BatchModel, load_batch
 from ..runtime.checks import DEFAULT_BOUNDS
 
@@ -87,7 +86,8 @@ def simulate_starts(lure: LureSystem, x0s, model=None, *, mode: str | None = Non
         model = load_batch(None if model is None else model.directory)
     mode = mode or lure.params.actuators.mode
     base = lure.params.actuators
-    params = dc.replace(lure.params, actuators=Actuators(mode=mode, omega=base.omega))
+    # the lure's own servos (bandwidth and limits) in the mode asked
+    params = dc.replace(lure.params, actuators=dc.replace(base, mode=mode))
     nx, nu = len(layout.PLANT_STATES), len(layout.INPUTS)
     names = model.cl_states
     x_eq4 = lure.x_eq[:nx]

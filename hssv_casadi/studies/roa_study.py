@@ -21,7 +21,7 @@ from ..analysis.lure.lure import INJECTIONS, LureSystem, lure_system
 from ..control.controllers import pole_placement_gain
 from ..base.errors import ParameterError
 from ..base.paper import PAPER_ROA
-from ..model.params import Params, Vehicle, check_positive
+from ..model.params import Actuators, Params, Vehicle, check_positive
 from ..runtime.batch import load_batch
 from .roa_checks import CONVERGED_TOL, simulate_starts
 
@@ -113,7 +113,7 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
           n_inside: int = ROA_CHECK_SAMPLES, n_boundary: int = ROA_CHECK_SAMPLES,
           grid_n: int = ROA_GRID, seed: int = 20221115,
           t_final: float = 4.0, simulate: bool = True,
-          progress: bool | None = None) -> RoaStudy:
+          progress: bool | None = None, actuators: Actuators | None = None) -> RoaStudy:
     """The whole ROA study: Lur'e forms, sectors, circle criterion, Riccati estimates, checks.
 
     Both injections, 4- and 6-state linear parts; the estimates are checked by simulation
@@ -143,6 +143,9 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
         Check the estimates by simulation.
     progress : bool, optional
         A bar on stderr (default: when stderr is a terminal).
+    actuators : Actuators, optional
+        The servos (bandwidth, angle and rate limits; default ``Actuators()``, 300 rad/s,
+        20 deg, 600 deg/s): the 6-state linear part's lag and the limited checks' limits.
 
     Returns
     -------
@@ -164,8 +167,12 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
     check_positive("t_final", t_final)
     if vehicle is not None and not isinstance(vehicle, Vehicle):
         raise ParameterError("vehicle", vehicle, "a hssv_casadi.Vehicle or None")
+    if actuators is not None and not isinstance(actuators, Actuators):
+        raise ParameterError("actuators", actuators, "a hssv_casadi.Actuators or None")
     vehicle = vehicle or Vehicle()
-    params = Params(vehicle=vehicle, K=pole_placement_gain(vehicle) if K is None else K)
+    # the servos' bandwidth and limits: the 6-state linear part's lag, the limited checks'
+    params = Params(vehicle=vehicle, K=pole_placement_gain(vehicle) if K is None else K,
+                    actuators=actuators or Actuators())
     if np.any(params.gain[:, 4:] != 0.0):
         raise ParameterError("K", "a 2x6 gain with actuator-angle columns",
                              "a 2x4 gain for the study (both linear parts); use "
@@ -174,7 +181,10 @@ def study(model=None, K=None, vehicle: Vehicle | None = None, *, y_max: float | 
     st = RoaStudy(K=K, vehicle=vehicle, settings={
         "y_max_requested": y_max, "n_inside": n_inside, "n_boundary": n_boundary,
         "grid_n": grid_n, "seed": seed, "t_final_s": t_final, "dt_s": 1e-4,
-        "converged_tol": dict(CONVERGED_TOL)})
+        "converged_tol": dict(CONVERGED_TOL),
+        "servos": {"omega_rad_s": params.actuators.omega,
+                   "delta_max_deg": math.degrees(params.actuators.delta_max),
+                   "rate_max_deg_s": math.degrees(params.actuators.rate_max)}})
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
     shown = sys.stderr.isatty() if progress is None else bool(progress)

@@ -9,6 +9,7 @@ A start inside a certified region that does not converge is a bug in the certifi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -25,7 +26,7 @@ from ..analysis.saturation.saturation_sos import DEFAULT_ITERATIONS, certify_sos
 from ..analysis.saturation.saturation_synthesis import synthesize, synthesize_anti_windup, tradeoff
 from ..base.errors import CertificateBug, CertificateError, ParameterError
 from ..control.gain_files import read_gain_file
-from ..model.params import Params
+from ..model.params import Actuators, Params, Vehicle
 from ..runtime.batch import BatchModel, load_batch
 from .contraction import contraction_test
 from .limited_runs import T_FINAL, simulate
@@ -290,12 +291,13 @@ __all__ += ["design_study", "DesignStudy", "law_dict"]
 SHIPPED = ("pp", "pp-slow", "lqr-rate", "ladrc")
 
 
-def shipped_loops(vehicle=None, names=SHIPPED) -> list:
-    """[(label, SaturatedLoop)] of the shipped designs flown about the trim."""
+def shipped_loops(vehicle=None, names=SHIPPED, actuators=None) -> list:
+    """[(label, SaturatedLoop)] of the shipped designs flown about the trim, with the servos
+    ``actuators`` (default ``Actuators()``: 20 deg, 600 deg/s, 300 rad/s)."""
     out = []
     for n in names:
         c = controllers.by_name(n, vehicle)
-        base = Params(vehicle=vehicle) if vehicle is not None else Params()
+        base = _base(vehicle, actuators)
         out.append((c.name, saturated_loop(c.params(base), name=c.name)))
     return out
 
@@ -313,12 +315,20 @@ def gain_file_law(path) -> dict:
     return law
 
 
-def gain_file_loop(path, vehicle=None):
-    """The loop of a gain file, flown about the trim; a delta_ff / x_ref in the file must be
-    the trim's (the certificate is about the trim)."""
+def _base(vehicle, actuators) -> Params:
+    """Params at ``vehicle`` (default the nominal one) with the servos ``actuators``."""
+    if actuators is not None and not isinstance(actuators, Actuators):
+        raise ParameterError("actuators", actuators, "a hssv_casadi.Actuators or None")
+    return Params(vehicle=vehicle if vehicle is not None else Vehicle(),
+                  actuators=actuators if actuators is not None else Actuators())
+
+
+def gain_file_loop(path, vehicle=None, actuators=None):
+    """The loop of a gain file, flown about the trim with the servos ``actuators``; a
+    delta_ff / x_ref in the file must be the trim's (the certificate is about the trim)."""
     law = gain_file_law(path)
-    base = Params(vehicle=vehicle) if vehicle is not None else Params()
-    loop = saturated_loop(Params(vehicle=base.vehicle, K=law["K"]), name=str(path))
+    base = _base(vehicle, actuators)
+    loop = saturated_loop(dataclasses.replace(base, K=law["K"]), name=str(path))
     for k in ("delta_ff", "x_ref"):
         if k in law:
             want = np.asarray(getattr(loop.params, k))

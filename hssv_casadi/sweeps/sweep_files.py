@@ -11,7 +11,8 @@ layer, hssv_casadi/schema.py, before any work; every unknown key is refused by n
                    actuators = "limited" | "ideal" | "no_lag";
                    K = [[...], [...]] (2x4 or 2x6; kind = "gain", or to replace a kind's K);
                    gain_file = "K.json" (a JSON list or an object with key K, relative to the
-                   TOML file; the same role as K);
+                   TOML file; the same role as K; with kind = "gain" the file is the whole
+                   law: its delta_ff, x_ref and recorded servo limits are flown too);
                    kind = "ladrc" only: preset = "depth" | "paper" | "paper-model-b",
                    b, omega_c, omega_o (each overrides the preset; also written
                    ladrc.preset, ladrc.b, ... or as a [controller.ladrc] table);
@@ -19,7 +20,11 @@ layer, hssv_casadi/schema.py, before any work; every unknown key is refused by n
                    period [s], solver (the options of `hssv simulate --mpc-*`); every
                    sample is flown by the MPC predicting with the base Params
                    (docs/batch.md "MPC sweeps")
-    [base]         "group.field" = value: fixed changes to the default Params
+    [base]         "group.field" = value: fixed changes to the default Params (SI); the servo
+                   limits also as "actuators.delta_max_deg" and "actuators.rate_max_deg_s"
+                   (degrees, as the scenario TOML's [actuators] and `hssv simulate
+                   --delta-max-deg/--rate-max-deg-s`); sampled limits in [samples.parameters]
+                   are SI ("actuators.rate_max" [rad/s])
     [samples]      kind = "grid" | "random" | "lhs"; n, seed (random, lhs)
     [profile]      speed, sigma, depth: "T:V,T:V,..." or [[t, v], ...] (docs/envelope.md);
                    every sample flies it with its controller unchanged; schedule = "none" |
@@ -37,12 +42,10 @@ import dataclasses
 import math
 from pathlib import Path
 
-import numpy as np
-
 from ..control import controllers
 from ..base import schema, validation
 from ..base.errors import ParameterError
-from ..control.gain_files import read_gain_file
+from ..control.gain_files import limits_actuators, read_gain_file
 from ..model.params import ACTUATOR_MODES, Actuators, Params
 from ..model.profiles import Profile
 from ..runtime.batch import ENGINES
@@ -83,6 +86,29 @@ def _check_keys(table: dict, where: str) -> None:
                                  f"one of {sorted(allowed)}")
 
 
+#: The [base] keys of the servos (SI, as Params has them) ...
+SERVO_BASE_KEYS = ("actuators.delta_max", "actuators.rate_max", "actuators.omega")
+#: ... and the same in the units of `hssv simulate --delta-max-deg/--rate-max-deg-s` and of
+#: the scenario TOML's [actuators]: alias -> (key, to SI)
+SERVO_ALIASES = {"actuators.delta_max_deg": ("actuators.delta_max", math.radians),
+                 "actuators.rate_max_deg_s": ("actuators.rate_max", math.radians)}
+
+
+def _servo_aliases(base: dict) -> dict:
+    """[base] with the degree aliases of the servo limits in SI (one of the two per key)."""
+    out = dict(base)
+    for alias, (key, to_si) in SERVO_ALIASES.items():
+        if alias in out:
+            if key in out:
+                raise ParameterError(f"[base] key {alias!r}", out[alias],
+                                     f"given once (also {key!r} = {out[key]!r})")
+            v = out.pop(alias)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                raise ParameterError(f"[base] key {alias!r}", v, "a number > 0")
+            out[key] = to_si(v)
+    return out
+
+
 def _apply_base(params: Params, base: dict) -> Params:
     for name, v in base.items():
         if name != "actuators.mode":
@@ -97,12 +123,12 @@ def _apply_base(params: Params, base: dict) -> Params:
     return with_fields(params, base)
 
 
-def _read_gain_file(path: Path, vehicle) -> np.ndarray:
-    """K from a gain file (:func:`hssv_casadi.control.gain_files.read_gain_file`: a JSON list, or what
-    ``hssv design --out`` writes); a gain designed at another operating point than the
+def _read_gain_file(path: Path, vehicle):
+    """The gain file (:func:`hssv_casadi.control.gain_files.read_gain_file`: a JSON list, or
+    what ``hssv design --out`` writes); a gain designed at another operating point than the
     sweep's base vehicle is used as it is, with the GainOperatingPointWarning of gains."""
     try:
-        return read_gain_file(path, vehicle).K
+        return read_gain_file(path, vehicle)
     except ParameterError as exc:
         raise ParameterError("[controller] gain_file", str(path),
                              f"a valid gain file ({exc})") from None
@@ -168,8 +194,9 @@ CONTROLLER_KINDS = {
 _LADRC_KEYS = ("preset", "b", "omega_c", "omega_o", "ladrc")
 
 
-def _controller(params: Params, ctl: dict, folder: Path) -> Params:
-    """The base Params with the [controller]'s K and LADRC (every key checked first)."""
+def _controller(params: Params, ctl: dict, folder: Path, servo_keys: bool = False) -> Params:
+    """The base Params with the [controller]'s K and LADRC (every key checked first);
+    ``servo_keys``: [base] sets the servos (then a gain file's recorded limits do not)."""
     kind = ctl.get("kind", "pp")
     if kind not in CONTROLLER_KINDS:
         raise ParameterError("[controller] kind", kind, f"one of {tuple(CONTROLLER_KINDS)}")
@@ -189,15 +216,25 @@ def _controller(params: Params, ctl: dict, folder: Path) -> Params:
     if "K" in ctl and "gain_file" in ctl:
         raise ParameterError("[controller] gain_file", ctl["gain_file"], "K or gain_file, "
                              "not both")
-    K = None
+    K = gf = None
     if "gain_file" in ctl:
-        K = _read_gain_file(folder / str(ctl["gain_file"]), params.vehicle)
+        gf = _read_gain_file(folder / str(ctl["gain_file"]), params.vehicle)
+        K = gf.K
     elif "K" in ctl:
         K = ctl["K"]
     if K is not None and kind in ("open-loop", "open_loop", "paper-k"):
         raise ParameterError("[controller] K", "given", f"no K with kind = {kind!r} (it is "
                              "the kind's own); use kind = 'gain'")
-    return CONTROLLER_KINDS[kind](params, ctl, K)
+    out = CONTROLLER_KINDS[kind](params, ctl, K)
+    if gf is not None and kind == "gain":
+        # a gain file is a complete law (docs/batch.md): its offsets about the trim and the
+        # servos it was designed for, as `hssv simulate --gain-file` and `hssv roa --limits`
+        # fly it; the [base] servo keys, when given, win over the file's limits
+        law = {k: getattr(gf, k) for k in ("delta_ff", "x_ref") if getattr(gf, k) is not None}
+        if gf.limits is not None and not servo_keys:
+            law["actuators"] = limits_actuators(gf.limits, out.actuators)
+        out = dataclasses.replace(out, **law)
+    return out
 
 
 def _sample_budget(spec: dict, kind: str, params: dict) -> None:
@@ -361,8 +398,10 @@ def _load(cfg: dict, path: Path, controller: str | None) -> tuple[str, Sweep, in
     mode = ctl.get("actuators", "limited")
     if mode not in ACTUATOR_MODES:
         raise ParameterError("[controller] actuators", mode, f"one of {ACTUATOR_MODES}")
+    base = _servo_aliases(base)
     params = _apply_base(Params(actuators=Actuators(mode=mode)), base)
-    params = _controller(params, ctl, path.parent)
+    params = _controller(params, ctl, path.parent,
+                         servo_keys=any(k in base for k in SERVO_BASE_KEYS))
     samples = _samples(samples_spec, params)
     kw = {k: sw[k] for k in ("t_final", "dt", "chunk_size", "threads", "engine", "settling",
                              "x0") if k in sw}

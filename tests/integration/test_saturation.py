@@ -202,14 +202,21 @@ def test_gain_file_operating_point(tmp_path, capsys):
     # a law written by hssv design records its operating point; analysed at another speed its
     # trim feed-forward is refused with both operating points named, and the JSON of an
     # analysis at the design point records the point it was made about
+    # (designed for 15 deg, 400 deg/s: the file records those limits and roa --limits
+    # certifies the law with them; tests/integration/test_cli_servo_options.py flies them)
     k = tmp_path / "K.json"
-    assert main(["design", "--saturation", "--check-samples", "0", "--out", str(k)]) == 0
+    assert main(["design", "--saturation", "--check-samples", "0", "--out", str(k),
+                 "--delta-max-deg", "15", "--rate-max-deg-s", "400"]) == 0
     capsys.readouterr()
+    assert json.loads(k.read_text())["limits"] == pytest.approx(
+        {"delta_max_deg": 15.0, "rate_max_deg_s": 400.0, "servo_omega_rad_s": 300.0})
     assert main(["roa", "--limits", "--gain-file", str(k), "--speed", "60", "--samples", "0",
                  "--grid", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "designed at V = 75 m/s" in err[0] and "V = 60 m/s" in err[0]
     assert main(["roa", "--limits", "--gain-file", str(k), "--samples", "0", "--grid", "0",
                  "--json"]) == 0
-    op = json.loads(capsys.readouterr().out)["operating_point"]
+    data = json.loads(capsys.readouterr().out)
+    assert data["limits"]["delta_max_deg"] == pytest.approx(15.0)
+    op = data["operating_point"]
     assert op["V_m_s"] == 75.0 and op["trim_deflections_deg"][1] == pytest.approx(5.691, abs=1e-3)

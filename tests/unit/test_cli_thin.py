@@ -28,8 +28,10 @@ ALLOWED: dict[str, tuple[set[str] | str, str]] = {
     "base.vectors": ("*", "vector names for parsing a gain"),
     "base.validation": ("*", "the one check of numbers and arrays, for the options"),
     "control.controllers": ("*", "the named controllers --controller builds"),
-    "control.gain_files": ({"read_gain_file", "parse_gain", "GAIN_FORM", "operating_point"},
-                           "reading --gain-file and --gain (one reader); its point"),
+    "control.gain_files": ({"read_gain_file", "parse_gain", "GAIN_FORM", "operating_point",
+                            "limits_actuators", "servo_limits"},
+                           "reading --gain-file and --gain (one reader); its point and the "
+                           "servo limits it records"),
     "base.schema": ({"parse_json"}, "parsing --gain's JSON text as a gain file is parsed"),
     "scenarios.scenario_files": ({"load_scenario"}, "reading --scenario FILE"),
     "scenarios.paper_runs": ({"Scenario"}, "the scenario the options describe"),
