@@ -229,7 +229,10 @@ def save_run(folder, result, summary: dict | None = None, *, controller=None, mo
     if summary is None:
         prov = provenance(result, model=model, controller=controller or "") \
             if result is not None else None
-        summary = run_summary(result, provenance_info=prov)
+        # what the run adds as statistics (the MPC's under "mpc": solves, failures, solve
+        # times) is kept; its per-period arrays (commands, solve times) are not
+        summary = run_summary(result, provenance_info=prov, extra=None if result is None else
+                              {k: v for k, v in result.extra.items() if isinstance(v, dict)})
     summary.pop(HASH_KEY, None)
     arrays = None
     if result is not None:

@@ -183,3 +183,14 @@ def test_a_vehicle_without_a_terminal_cost_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(scipy.linalg, "solve_discrete_are", broken)
     with pytest.raises(HssvError, match="LQR"):
         O.build_ocp(hc.Params(), N=5)
+
+
+def test_save_run_keeps_the_mpcs_statistics(tmp_path):
+    # save_run of an MPC result writes its statistics (extra["mpc"]) into summary.json, under
+    # the summary's hash; load_run gives them back
+    res = mpc.simulate_mpc(hc.Params(), mpc.MpcOptions(), t_final=0.02, x0=[0.1, 0, 0, 0])
+    hc.save_run(tmp_path / "run", res)
+    back = hc.load_run(tmp_path / "run").summary["mpc"]
+    assert back["solves"] == res.extra["mpc"]["solves"] == 4
+    assert back["solve_time_ms"] == pytest.approx(res.extra["mpc"]["solve_time_ms"], rel=1e-15)
+    assert back["failed_solves"] == res.extra["mpc"]["failed_solves"]
