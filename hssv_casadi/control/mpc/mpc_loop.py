@@ -30,10 +30,15 @@ from ...runtime.checks import (bound_vector, check_budget, check_run, check_serv
                                record_count, step_count)
 from . import mpc_ocp as O
 from .mpc_compiled import load_mpc_functions
+from .mpc_robust import certified_onset, multistage_solver
 from .mpc_solvers import (INTERRUPTED_STATUSES, QP_SOLVERS, SOLVERS, NlpSolver, RtiSolver,
                           cpu_and_clock, timing_stats)
 
 FUNCTIONS = ("compiled", "symbolic")
+#: The robust variants of the MPC (docs/mpc.md, "Robust MPC"): None (the nominal MPC),
+#: "tighten" (the transom bound from the onset's certified lower bound over the +-rel box),
+#: "multistage" (a scenario tree over vertices of the box, the tightened bound in each).
+ROBUST = (None, "tighten", "multistage")
 #: The cascade's limits are backed off further: its command c = v + K (x - x_ref) moves within
 #: a period (the inner loop runs at dt) while the OCP constrains it at the samples only.
 CASCADE_BACKOFF = 0.05
@@ -116,6 +121,16 @@ class MpcOptions:
     max_depth_error: float = 0.1
     """The depth error the OCP sees is clipped to +- this [m] (a reference governor: the
     horizon N Ts = 0.1 s cannot plan a large depth change; docs/mpc.md). inf: no clip."""
+    robust: str | None = None
+    """None: the nominal MPC. "tighten": the soft transom bound is ``robust_margin`` times
+    the certified lower bound of the planing onset over the box ``+-robust_rel`` of (m, L, n,
+    V, sigma, Cx0) around the prediction model's vehicle (interval arithmetic,
+    :mod:`hssv_casadi.analysis.lpv.onset_bound`). "multistage": a scenario-tree RTI over
+    vertices of that box (:mod:`.mpc_multistage`; the tightened bound in every scenario)."""
+    robust_rel: float = 0.10
+    """The relative half-width of the box of the robust variants."""
+    robust_margin: float = 0.9
+    """The tightened transom bound as a fraction of the onset's certified lower bound."""
 
     def __post_init__(self) -> None:
         O._check_int("mpc horizon", self.horizon, 2, 200)
@@ -143,6 +158,22 @@ class MpcOptions:
         z = self.z_ref
         if isinstance(z, bool) or not isinstance(z, (int, float)) or not math.isfinite(z):
             raise ParameterError("mpc z_ref", z, "a finite depth [m]")
+        if self.robust not in ROBUST:
+            raise ParameterError("mpc robust", self.robust, f"one of {ROBUST}")
+        if self.robust is not None:
+            r, mg = self.robust_rel, self.robust_margin
+            if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0.0 < r < 0.5:
+                raise ParameterError("mpc robust_rel", r, "a fraction in (0, 0.5)")
+            if isinstance(mg, bool) or not isinstance(mg, (int, float)) or not 0.0 < mg <= 1.0:
+                raise ParameterError("mpc robust_margin", mg, "a fraction in (0, 1]")
+            if self.transom_w_max is not None:
+                raise ParameterError("mpc transom_w_max", self.transom_w_max,
+                                     f"None with robust = {self.robust!r} (the robust MPC "
+                                     "sets the bound from the onset's certified bound)")
+        if self.robust == "multistage" and (self.solver != "rti" or self.qp == "hpipm"):
+            raise ParameterError("mpc robust", self.robust, "with solver 'rti' and qp 'piqp' "
+                                 "or 'osqp' (the scenario tree is a real-time iteration; its "
+                                 "QP is not an OCP of HPIPM's stage structure)")
 
 
 @dataclass
@@ -275,11 +306,20 @@ def make_controller(params: Params, options: MpcOptions | None = None,
                              "'limited' or 'ideal' (the MPC's prediction has the servo lag)")
     model = options.model or params
     K_in = controllers.lqr_rate(model.vehicle).K if options.cascade else np.zeros((2, 6))
+    w_soft = options.transom_w_max
+    if options.robust is not None:
+        w_soft = options.robust_margin * certified_onset(model.vehicle,
+                                                         options.robust_rel).lower
     ocp = O.build_ocp(model, N=options.horizon, Ts=options.period, K_in=K_in,
                       z_ref=options.z_ref, weights=options.weights,
                       backoff=CASCADE_BACKOFF if options.cascade else O.LIMIT_BACKOFF,
-                      w_soft=options.transom_w_max)
-    if options.solver == "rti":
+                      w_soft=w_soft)
+    if options.robust == "multistage":
+        jac = None
+        if options.functions == "compiled":
+            jac = load_mpc_functions(library_dir)["hssv_mpc_stage_jac"]
+        solver = multistage_solver(ocp, options, stage_jac=jac)
+    elif options.solver == "rti":
         jac = None
         if options.functions == "compiled":
             jac = load_mpc_functions(library_dir)["hssv_mpc_stage_jac"]
@@ -457,6 +497,16 @@ def run_periods(ctl: Controller, model, x, *, dt: float, n_periods: int, spp: in
     return _result(xs, sigs, lp, names, dt, r, cmds, times, ok_flags, statuses, ctl)
 
 
+def _robust_info(ctl) -> dict:
+    """The robust variant's entry of ``extra["mpc"]`` (nothing for the nominal MPC)."""
+    o = ctl.options
+    if o.robust is None:
+        return {}
+    return {"robust": {"variant": o.robust, "rel": o.robust_rel, "margin": o.robust_margin,
+                       "transom_w_max": float(ctl.ocp.w_soft),
+                       "scenarios": int(getattr(ctl.solver, "S", 1))}}
+
+
 def _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, statuses, ctl):
     """The SimResult of an MPC run from its periods' records."""
     X = np.concatenate(xs)
@@ -476,7 +526,7 @@ def _result(xs, sigs, lp, names, dt, record_every, cmds, times, ok_flags, status
            "trim_deg": [math.degrees(v) for v in ctl.ocp.c_trim],
            "offset_free": o.offset_free,
            "final_disturbance_estimate": [float(v) for v in ctl.d_hat],
-           **cpu_and_clock()}
+           **_robust_info(ctl), **cpu_and_clock()}
     commands = np.array(cmds, float).reshape(-1, 2)
     return SimResult(time=time, states=X, signals=S, state_names=tuple(names), params=lp, dt=dt,
                      record_every=record_every,
