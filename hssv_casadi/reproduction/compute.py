@@ -20,6 +20,7 @@ from ..runtime.batch import load_batch
 from .design_study import design_study
 from .envelope_study import run_all as envelope_all
 from .mpc_study import mpc_study
+from .robust_mpc_study import robust_mpc_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
 from ..studies.roa_study import WIDE_FRACTION
@@ -87,6 +88,8 @@ STUDIES = [
     ("mpc", lambda model, out, size: mpc_study(model, speeds=size.mpc_speeds,
                                                mc_runs=size.mpc_mc_runs,
                                                pulse_grid=size.mpc_pulse_grid)),
+    ("robust_mpc", lambda model, out, size: robust_mpc_study(
+        model, n_vehicles=size.robust_mpc_vehicles, t_final=size.robust_mpc_t_final)),
 ]
 
 

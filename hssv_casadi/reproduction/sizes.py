@@ -15,6 +15,7 @@ from ..studies.roa_study import ROA_CHECK_SAMPLES, ROA_GRID
 from .design_study import ROBUSTNESS_SAMPLES
 from .envelope_study import LMI_ITERATIONS, N_MC, N_MC_SAT_LMI
 from .mpc_study import MC_RUNS
+from .robust_mpc_study import MANOEUVRE_T, N_VEHICLES
 from .paper_scenarios import OFF_DESIGN_SPEEDS
 from .shipped_sweeps import SHIPPED_GRID, SHIPPED_MC
 
@@ -53,6 +54,10 @@ class StudySize:
         The designs whose rate-bounded LMI is bisected and proved along the profile.
     envelope_lmi_iterations : tuple of int
         Bisection steps of the gridded decays and of the proved one.
+    robust_mpc_vehicles : int
+        Vehicles of the robust MPC's manoeuvre (the onset's worst corner first).
+    robust_mpc_t_final : float
+        The manoeuvre's length [s] (a multiple of the MPC period).
     """
 
     name: str
@@ -69,6 +74,8 @@ class StudySize:
     mpc_pulse_grid: tuple = PULSE_GRID
     envelope_lmi_designs: tuple = DESIGNS
     envelope_lmi_iterations: tuple = LMI_ITERATIONS
+    robust_mpc_vehicles: int = N_VEHICLES
+    robust_mpc_t_final: float = MANOEUVRE_T
 
     def __post_init__(self) -> None:
         if self.name not in ("full", "quick"):
@@ -83,6 +90,12 @@ class StudySize:
             v = getattr(self, f)
             if isinstance(v, bool) or not isinstance(v, int) or v < 2:
                 raise ParameterError(f"StudySize.{f}", v, "an integer >= 2")
+        v = self.robust_mpc_vehicles
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ParameterError("StudySize.robust_mpc_vehicles", v, "an integer >= 1")
+        t = self.robust_mpc_t_final
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0.0 < t <= 10.0:
+            raise ParameterError("StudySize.robust_mpc_t_final", t, "a time in (0, 10] s")
 
 
 #: ``make reproduce``'s sizes: the numbers of report.md, docs/ and the README.
@@ -96,7 +109,7 @@ QUICK = StudySize(
     roa_samples=16, roa_grid=5, robustness_samples=100, sweep_grid=7, sweep_mc=40,
     envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6,
     mpc_pulse_grid=PULSE_GRID[::3], envelope_lmi_designs=DESIGNS[:1],
-    envelope_lmi_iterations=(2, 1))
+    envelope_lmi_iterations=(2, 1), robust_mpc_vehicles=2, robust_mpc_t_final=0.4)
 SIZES = {"full": FULL, "quick": QUICK}
 
 __all__ = ["StudySize", "FULL", "QUICK", "SIZES"]
