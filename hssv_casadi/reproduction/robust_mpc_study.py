@@ -74,8 +74,15 @@ def _run(ctl, vehicle: Vehicle, model, t_final: float) -> dict:
     s = res.summary if res is not None else {}
     w = res.states[:, 1] if res is not None else np.array([math.nan])
     times = res.extra["mpc_solve_seconds"] if res is not None else np.array([])
+    onset = vehicle.planing_onset_w
+    over = np.flatnonzero(np.abs(w) > onset)
+    first = float(res.time[over[0]]) if res is not None and over.size else None
+    before = w[:over[0]] if over.size else w
     return {"time_in_planing_s": float(s.get("time_in_planing_s", math.nan)),
             "diverged_at_s": diverged, "peak_abs_w": float(np.max(np.abs(w))),
+            "first_contact_s": first,
+            "peak_abs_w_before_contact": float(np.max(np.abs(before))) if before.size
+            else 0.0,
             "onset": float(vehicle.planing_onset_w),
             "failed_solves": int(res.extra["mpc"]["failed_solves"]) if res is not None else 0,
             "_solve_s": np.asarray(times, float)}

@@ -31,7 +31,18 @@ from ...base.errors import ParameterError
 from ...model.params import Vehicle
 from . import mpc_ocp as O
 from .mpc_ocp import N_THETA_CONST, NU, NV, NX, OcpData, stage_jacobian_function
-from .mpc_solvers import RtiSolver, Solve, _error_status, _finite
+from .mpc_solvers import RtiSolver, Solve
+
+
+def _finite(a) -> bool:
+    return bool(np.all(np.isfinite(a)))
+
+
+def _error_status(exc: Exception) -> str:
+    """A failed solve's status from an exception CasADi raised (its last line), as the
+    nominal RTI's."""
+    text = str(exc).strip().splitlines()
+    return "error: " + (text[-1][:200] if text else type(exc).__name__)
 
 
 @functools.lru_cache(maxsize=32)
