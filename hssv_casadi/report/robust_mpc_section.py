@@ -7,12 +7,11 @@ from ..reproduction.robust_mpc_study import MANOEUVRE_X0, RobustMpcStudy
 
 
 def _cell(r: dict) -> str:
-    d = r["diverged_at_s"]
     if r["first_contact_s"] is None:
-        return f"none, {r['peak_abs_w']:.3g} m/s, flies"
-    tail = f"diverges at {d:.3f} s" if d is not None else "flies"
-    return (f"{r['time_in_planing_s']:.3g} s from {r['first_contact_s']:.3f} s, "
-            f"{r['peak_abs_w_before_contact']:.3g} m/s, {tail}")
+        return f"none (peak \\|w\\| {r['peak_abs_w']:.3g} m/s)"
+    d = r["diverged_at_s"]
+    tail = f", diverges at {d:.3f} s" if d is not None else ", flies on"
+    return f"{r['time_in_planing_s']:.3g} s from {r['first_contact_s']:.3f} s{tail}"
 
 
 def section(st: RobustMpcStudy, out=None) -> tuple[str, dict]:
@@ -50,8 +49,8 @@ def section(st: RobustMpcStudy, out=None) -> tuple[str, dict]:
           f"**Manoeuvre**: a depth change from z = {MANOEUVRE_X0[0]:g} m to 0 "
           f"({st.t_final:g} s, limited servos), every MPC predicting with the nominal "
           f"vehicle, flown on the vehicles of the onset's worst corner. Cells: time in planing "
-          f"contact and its first instant, the peak |w| before it (the whole run's when "
-          f"there is none), whether it diverged.", "",
+          f"contact, its first instant and whether the run diverged; without contact, the "
+          f"peak |w| against the onset.", "",
           "| vehicle | onset [m/s] | " + " | ".join(names) + " |",
           "|---|---|" + "---|" * len(names)]
     for i, row in enumerate(st.runs[names[0]]):
