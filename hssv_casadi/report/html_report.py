@@ -360,6 +360,42 @@ def summary_html(summary: dict) -> str:
         "</table>")
 
 
+def robust_mpc_html(summary: dict) -> str:
+    """The robust MPC's table (summary["robust_mpc"], report/robust_mpc_section.py): the
+    onset's certified bounds and, per vehicle of the manoeuvre and variant, its planing
+    contact; "" without that section."""
+    r = summary.get("robust_mpc")
+    if not isinstance(r, dict) or not r.get("runs"):
+        return ""
+    names = list(r["runs"])
+    rows = []
+    for i, row in enumerate(r["runs"][names[0]]):
+        cells = []
+        for k in names:
+            x = r["runs"][k][i]
+            if x.get("first_contact_s") is None:
+                cells.append(f"<td>none (|w| {_num(x.get('peak_abs_w'), '.3g')} m/s)</td>")
+            else:
+                d = x.get("diverged_at_s")
+                cells.append(f"<td class=v-diverges>contact from "
+                             f"{_num(x['first_contact_s'], '.3f')} s"
+                             + (f", diverges at {_num(d, '.3f')} s" if d is not None else "")
+                             + "</td>")
+        rows.append(f"<tr><td>{_e(row['label'])}</td><td>{_num(row.get('onset'), '.3f')}</td>"
+                    + "".join(cells) + "</tr>")
+    t = r.get("solve_time_ms", {})
+    times = "; ".join(f"{_e(k)} p50 {_num(t.get(k, {}).get('p50'), '.3g')} ms, p95 "
+                      f"{_num(t.get(k, {}).get('p95'), '.3g')} ms" for k in names)
+    return (f"<p>The planing onset over the +-10 % box, proved by interval arithmetic: "
+            f"<b>{_num(r.get('onset_lower'))} to {_num(r.get('onset_upper'))} m/s</b>. "
+            "Transom bounds: " + ", ".join(f"{_e(k)} {_num(v)} m/s" for k, v in
+                                           r.get("transom_w_max", {}).items()) +
+            ". A 0.2 m depth change on the vehicles of the onset's worst corner, every MPC "
+            "predicting with the nominal vehicle:</p><table><tr><th>vehicle</th>"
+            "<th>onset [m/s]</th>" + "".join(f"<th>{_e(k)}</th>" for k in names) + "</tr>"
+            + "".join(rows) + f"</table><p class=note>Solve times: {times}.</p>")
+
+
 def _fig_html(fig, div_id: str) -> str:
     fig.update_layout(template="plotly_white", margin={"l": 60, "r": 20, "t": 70, "b": 50})
     return "<div class=fig>" + fig.to_html(full_html=False, include_plotlyjs=False,
@@ -410,6 +446,9 @@ def render(summary: dict, arrays: dict, title: str = "hssv_casadi: the paper's s
     timings = mpc_timings(summary, arrays)
     if timings:
         sections.append(("mpc", "MPC solve times", _fig_html(mpc_figure(timings), "mpc-times")))
+    robust = robust_mpc_html(summary)
+    if robust:
+        sections.append(("robust-mpc", "Robust MPC", robust))
     nav = "".join(f"<a href='#{sid}'>{_e(t)}</a>" for sid, t, _ in sections)
     body = "".join(f"<section id='{sid}'><h2>{_e(t)}</h2>{content}</section>"
                    for sid, t, content in sections)
