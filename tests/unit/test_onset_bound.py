@@ -78,7 +78,7 @@ def test_the_enclosure_contains_every_sampled_value(bound, rng):
 def test_a_box_with_unreal_cavities_is_refused():
     # +-30 % reaches sigma = 0.039 with L = 2.34 m: no real cavity radius at the transom
     # there (the K2 radicand < 0: docs/model.md §2)
-    with pytest.raises(ParameterError, match="cavity"):
+    with pytest.raises(ParameterError, match="onset box.*cavity"):
         onset_bound(Vehicle(), 0.30)
     with pytest.raises(ParameterError, match="rel"):
         onset_bound(Vehicle(), 1.5)

@@ -238,18 +238,24 @@ def onset_bound(base: Vehicle | None = None, rel: float = 0.10, *, names=BOX_PAR
     f = onset_function(base, names)
     prog = Program(f)
     point = ca.Function("onset_at", [f.sx_in(0)], [f(f.sx_in(0))[0]])
+    box = {n: (float(a), float(b)) for n, a, b in zip(names, lo, hi)}
     try:
-        for v in (lo, hi):  # every corner is a vehicle the model accepts
+        for v in (lo, hi):  # the two extreme corners are vehicles the model accepts
             dataclasses.replace(base, **dict(zip(names, map(float, v))))
+    except ParameterError as exc:
+        raise ParameterError("onset box", box, f"vehicles the model accepts on the whole box "
+                             f"(at a corner: {exc})") from None
+    try:
         # the whole box: the onset and its gradient
         (_, _), (glo, ghi) = prog.enclose(lo, hi)
         b_lo, g_lo, n_lo = _branch_and_bound(prog, point, lo, hi, 1.0, tol, max_boxes)
         b_hi, g_hi, n_hi = _branch_and_bound(prog, point, lo, hi, -1.0, tol, max_boxes)
     except NoEnclosure as exc:
-        raise ParameterError("onset box", {n: (float(a), float(b))
-                                           for n, a, b in zip(names, lo, hi)},
-                             f"vehicles whose cavity is real and holds the body on the whole "
+        raise ParameterError("onset box", box, f"vehicles whose cavity is real and holds the body on the whole "
                              f"box (interval arithmetic: {exc})") from None
+    if not b_lo > 0.0:
+        raise ParameterError("onset box", box, f"vehicles whose cavity holds the body on the "
+                             f"whole box (the onset's certified lower bound is {b_lo:.4g} m/s)")
     signs = {}
     for i, n in enumerate(names):
         a, b = float(glo[0, i]), float(ghi[0, i])
