@@ -16,7 +16,7 @@ import casadi as ca
 
 from ..base import vectors as layout
 from ..base.errors import ParameterError
-from . import cavity, closed_loop, vehicle
+from . import actuators, cavity, closed_loop, vehicle
 from .coefficients import derive, derived_size, unpack
 
 
@@ -260,3 +260,45 @@ def plant_rhs(params) -> ca.Function:
     u = ca.SX.sym("u", len(layout.INPUTS))
     return ca.Function("hssv_plant_rhs", [x, u], [f(x, u, params.to_vector())],
                        ["x", "u"], ["x_dot"])
+
+
+#: The plant FMU's extra outputs (hssv export-fmu, docs/fmu.md), in the order of the signals of
+#: ``hssv_fmu_plant_step``: names of :data:`~hssv_casadi.base.vectors.SIGNALS`.
+PLANT_SIGNALS: tuple[str, ...] = ("delta_c_rate", "delta_f_rate", "delta_c_rate_demand",
+                                  "delta_f_rate_demand", "planing_force", "immersion")
+#: The plant FMU's inputs: the servo commands [rad] and an extra acceleration on w' [m/s^2].
+PLANT_INPUTS: tuple[str, ...] = ("delta_c_cmd", "delta_f_cmd", "d_w")
+
+
+@lru_cache(maxsize=2)
+def fmu_plant_step(options: BuildOptions = DEFAULT_OPTIONS) -> ca.Function:
+    """``hssv_fmu_plant_step``: one RK4 step of the plant with its servos (angle and rate
+    limits as ``pd`` asks, the planing force, the memoryless immersion), the inputs held over
+    the step: (x[6] = [z, w, q, theta, delta_c, delta_f], u[3] = :data:`PLANT_INPUTS`, dt, pd)
+    -> (x_next[6], :data:`PLANT_SIGNALS` at the step's start).
+
+    The same expressions as the closed loop's plant and servo part (``vehicle.plant_rhs``,
+    ``actuators.servo_parts``), so that with the loop's command equal to the input (K = 0,
+    LADRC off, ``delta_ff`` = the command) the 6 states are the closed loop's, operation for
+    operation. The servos always lag (the plant FMU has no ``no_lag`` mode: its servo angles
+    are states).
+    """
+    order = options.ladrc_order
+    nx, nu = len(layout.PLANT_STATES), len(layout.INPUTS)
+    x6 = ca.SX.sym("x", nx + nu)
+    u = ca.SX.sym("u", len(PLANT_INPUTS))
+    dt = ca.SX.sym("dt")
+    pd = ca.SX.sym("pd", derived_size(order))
+    c = unpack(pd, order)
+
+    def rhs(xx, _t, _stage):
+        x, delta = xx[:nx], xx[nx:]
+        _, demand, rate = actuators.servo_parts(delta, u[:nu], c)
+        x_dot = vehicle.plant_rhs(x, delta, c, u[nu])
+        fp, h = vehicle.planing_signals(x, c)
+        return ca.vertcat(x_dot, rate), ca.vertcat(rate, demand, fp, h)
+
+    x_next, sig = rk4(rhs, x6, 0.0, dt)
+    x_next, sig = ca.cse([x_next, sig])
+    return ca.Function("hssv_fmu_plant_step", [x6, u, dt, pd], [x_next, sig],
+                       ["x", "u", "dt", "pd"], ["x_next", "signals"])

@@ -1,0 +1,551 @@
+"""FMUs of the plant and of the closed loop (hssv export-fmu, docs/fmu.md).
+
+FMI 2.0 co-simulation (:func:`write_fmu2`): the CasADi-generated C of the project's graphs
+(:mod:`hssv_casadi.model.functions`: the closed loop's RK4 steps ``hssv_step_pd*``, the same
+Functions ``make codegen`` writes, and the plant's ``hssv_fmu_plant_step``) inside the
+hand-written FMI 2.0 wrapper ``codegen/flight/fmi2/hssv_fmi2.c``, whose ``fmi2DoStep`` flies
+the project's fixed-step RK4 at the step ``dt`` from the grid time ``t0 + k dt`` as the
+compiled simulator does; modelDescription.xml with units; the binary built with gcc for
+linux64; the sources in ``sources/``; zipped.
+
+FMI 3.0 model exchange (:func:`write_fmu3_plant`): the plant with its servo limits as a
+CasADi :class:`casadi.DaeBuilder`, exported by ``DaeBuilder.export_fmu`` and built with gcc.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import casadi as ca
+import numpy as np
+
+from ..base import vectors as layout
+from ..base.errors import HssvError, ParameterError
+from ..base.files import atomic_write_bytes, repository_root
+from ..model import actuators, vehicle
+from ..model.coefficients import derive, unpack
+from ..model.functions import (DEFAULT_OPTIONS, PLANT_INPUTS, PLANT_SIGNALS, STEP_MODES, build,
+                               fmu_plant_step)
+from ..model.params import Params
+from ..runtime.checks import DEFAULT_BOUNDS, LESO_BOUND, check_run
+
+#: The FMU kinds: the plant with its servos, the closed loop with its controller.
+KINDS = ("plant", "closed-loop")
+#: The model identifiers (the binary's and the .fmu's names) of each kind.
+MODEL_IDENTIFIERS = {"plant": "hssv_plant", "closed-loop": "hssv_closed_loop"}
+#: The hand-written sources of the FMI 2.0 wrapper (the headers are the standard's).
+FMI2_DIR = repository_root() / "codegen" / "flight" / "fmi2"
+FMI2_SOURCES = ("hssv_fmi2.c", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: gcc flags. The generated C as the simulator's (make build: -ffp-contract=off keeps
+#: compiled == symbolic, no fused multiply-add; -ffinite-math-only as CFLAGS_GEN), without
+#: -march=native so that the binary runs on any x86-64; the wrapper without
+#: -ffinite-math-only (its divergence test must see NaN and Inf). Symbols hidden but the
+#: fmi2 functions, so that two FMUs in one process do not bind each other's hssv_derive.
+CFLAGS_GEN = ("-O2", "-fPIC", "-ffp-contract=off", "-ffinite-math-only", "-fvisibility=hidden",
+              "-DCASADI_SYMBOL_EXPORT=")
+CFLAGS_WRAPPER = ("-O2", "-fPIC", "-ffp-contract=off", "-fvisibility=hidden", "-std=c99",
+                  "-Wall", "-Wextra", "-Werror")
+#: The plant FMU's parameters: the vehicle's, the servos' (its limits_on switches the angle
+#: and rate limits; lag_on is fixed at 1, its servo angles are states).
+PLANT_PARAMS = tuple(n for n, _ in layout.VEHICLE_FIELDS) + (
+    "omega_a", "delta_max", "rate_max", "limits_on")
+#: The raw parameters that are 0/1 flags (refused otherwise by fmi2ExitInitializationMode).
+FLAGS = ("limits_on", "lag_on", "ladrc_on")
+#: The closed loop's signals renamed as FMU outputs (their names are states' names).
+SIGNAL_OUTPUT_NAMES = {"delta_c": "delta_c_applied", "delta_f": "delta_f_applied"}
+#: What a variable name of a raw parameter means, for the modelDescription.
+_UNITS = dict(layout.VEHICLE_FIELDS + layout.ACTUATOR_FIELDS + layout.LADRC_SCALAR_FIELDS
+              + layout.EXOGENOUS_FIELDS)
+_BASE = ("kg", "m", "s", "rad")
+
+
+class FmuBuildError(HssvError, RuntimeError):
+    """The C compiler or CasADi's FMU exporter failed (the message carries its output)."""
+
+
+def unit_exponents(unit: str) -> dict[str, int] | None:
+    """The SI base-unit exponents of a unit string of :mod:`hssv_casadi.base.vectors` ("m/s^2",
+    "kg/m^3", "rad/s", "N", "1/s"); None for "-" (dimensionless, no unit attribute).
+
+    >>> unit_exponents("kg/m^3")
+    {'kg': 1, 'm': -3}
+    """
+    if unit in ("-", ""):
+        return None
+    if unit == "N":
+        return {"kg": 1, "m": 1, "s": -2}
+    parts = unit.split("/")
+    out: dict[str, int] = {}
+    for i, part in enumerate(parts):
+        if part == "1":
+            continue
+        base, _, power = part.partition("^")
+        if base not in _BASE:
+            raise ValueError(f"internal: unit {unit!r}: {base!r} is not one of {_BASE}")
+        out[base] = out.get(base, 0) + (int(power) if power else 1) * (1 if i == 0 else -1)
+    return {k: v for k, v in out.items() if v}
+
+
+def unit_name(exps: dict[str, int] | None) -> str | None:
+    """A canonical unit name of exponents ("m/s^2", "rad/m", "s"); None when dimensionless."""
+    if not exps:
+        return None
+    num = [b if exps[b] == 1 else f"{b}^{exps[b]}" for b in _BASE if exps.get(b, 0) > 0]
+    den = [b if exps[b] == -1 else f"{b}^{-exps[b]}" for b in _BASE if exps.get(b, 0) < 0]
+    return ("".join(num) if len(num) == 1 else ".".join(num) or "1") + \
+        ("/" + (den[0] if len(den) == 1 else "(" + ".".join(den) + ")") if den else "")
+
+
+def _ratio(top: str, bottom: str) -> str | None:
+    """The unit of top per bottom (a gain's), as a canonical name."""
+    a, b = unit_exponents(top) or {}, unit_exponents(bottom) or {}
+    out = {k: a.get(k, 0) - b.get(k, 0) for k in _BASE}
+    return unit_name({k: v for k, v in out.items() if v})
+
+
+def param_unit(name: str, params: Params) -> str | None:
+    """The unit of the raw parameter ``name`` (None: dimensionless or a mixture)."""
+    if name in _UNITS:
+        return unit_name(unit_exponents(_UNITS[name]))
+    feedback_units = dict(zip(layout.FEEDBACK_STATES,
+                              layout.PLANT_STATE_UNITS + layout.INPUT_UNITS))
+    if name.startswith("K["):
+        return _ratio("rad", feedback_units[layout.FEEDBACK_STATES[int(name[4:-1])]])
+    if name.startswith("x_ref["):
+        return unit_name(unit_exponents(feedback_units[name[6:-1]]))
+    if name.startswith("delta_ff["):
+        return "rad"
+    return None   # c_y, g_u, aw: their units are the LADRC's Y's, a mixture in general
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One Real variable of an FMU: its value reference is its position in the list."""
+
+    name: str
+    causality: str        # output, input, parameter
+    variability: str      # continuous, fixed
+    start: float | None
+    unit: str | None
+    description: str
+    feedthrough: bool = False   # an output that depends on the inputs at the same time
+
+
+@dataclass(frozen=True)
+class Fmu2Spec:
+    """What one FMI 2.0 FMU holds: its kind, variables (value reference = index), the raw
+    parameter vector it starts from and the index of each exposed raw parameter."""
+
+    kind: str
+    variables: tuple[Variable, ...]
+    p_default: tuple[float, ...]
+    p_exposed: tuple[int, ...]
+    n_states: int
+    n_signals: int
+    n_inputs: int
+    signal_index: tuple[int, ...]
+    bounds: tuple[float, ...]
+    state_names: tuple[str, ...]
+    dt: float
+
+    def first(self, causality: str, prefix: str = "") -> int:
+        """The value reference of the first variable of ``causality`` named ``prefix``..."""
+        return next(i for i, v in enumerate(self.variables)
+                    if v.causality == causality and v.name.startswith(prefix))
+
+
+def _check_dt(params: Params, dt: float) -> float:
+    """The simulator's refusals of a step (RK4's stability for the fastest mode, the reference
+    sinusoid's phase step): the FMU steps at dt, so it refuses what simulate refuses."""
+    dt, _ = check_run(params.to_vector(), dt=dt, t_final=dt, t0=0.0,
+                      ladrc_order=params.ladrc.order)
+    return dt
+
+
+def _unit(u: str) -> str | None:
+    return unit_name(unit_exponents(u))
+
+
+def fmu2_spec(kind: str, params: Params, x0=None, dt: float = 1.0e-4) -> Fmu2Spec:
+    """The variables of the ``kind`` FMU (:data:`KINDS`) with the start values of ``params``
+    (vehicle, servos; for the closed loop the controller, reference and disturbance), the
+    initial state ``x0`` (plant: 6 states [z, w, q, theta, delta_c, delta_f] or the 4 plant
+    states, servos at zero; closed loop: 4 states or the full closed-loop state) and the RK4
+    step ``dt`` [s].
+
+    Raises
+    ------
+    ParameterError
+        An unknown kind, a no_lag plant (its servo angles are states), a bad x0 or dt.
+    """
+    if kind not in KINDS:
+        raise ParameterError("kind", kind, f"one of {KINDS}")
+    if not isinstance(params, Params):
+        raise ParameterError("params", type(params).__name__, "a hssv_casadi.Params")
+    if params.ladrc.order != DEFAULT_OPTIONS.ladrc_order:
+        raise ParameterError("Ladrc.order", params.ladrc.order,
+                             f"{DEFAULT_OPTIONS.ladrc_order} (the order the graphs are built for)")
+    dt = _check_dt(params, dt)
+    p = params.to_vector()
+    names = layout.param_names()
+    nf = len(layout.FEEDBACK_STATES)
+    if kind == "plant":
+        if params.actuators.mode == "no_lag":
+            raise ParameterError("Actuators.mode", "no_lag",
+                                 "'limited' or 'ideal' for the plant FMU (its servo angles "
+                                 "are states; no_lag has none)")
+        states = layout.FEEDBACK_STATES
+        sig_names = PLANT_SIGNALS
+        sig_index = tuple(range(len(PLANT_SIGNALS)))
+        exposed = tuple(names.index(n) for n in PLANT_PARAMS)
+    else:
+        states = layout.cl_states(params.ladrc.order)
+        sig_names = layout.SIGNALS
+        sig_index = tuple(range(len(layout.SIGNALS)))
+        exposed = tuple(range(len(names)))
+    n = len(states)
+    x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).ravel()
+    if x0.shape not in ((len(layout.PLANT_STATES),), (n,)) or not np.all(np.isfinite(x0)):
+        raise ParameterError("x0", x0.tolist(), f"{len(layout.PLANT_STATES)} or {n} finite "
+                                                f"numbers over {states}")
+    x0 = np.concatenate([x0, np.zeros(n - x0.size)])
+    out_units = layout.output_unit(params.ladrc.output_row) if params.ladrc.enabled else "-"
+    row = params.ladrc.output_row if params.ladrc.enabled else None
+    variables = []
+    for s in states:
+        variables.append(Variable(s, "output", "continuous", None,
+                                  _unit(layout.units(s, row)), f"state {s}"))
+    for s in sig_names:
+        variables.append(Variable(SIGNAL_OUTPUT_NAMES.get(s, s), "output", "continuous", None,
+                                  _unit(layout.units(s, row)),
+                                  f"signal {s} at the communication point",
+                                  feedthrough=kind == "plant" and "rate" in s))
+    if kind == "plant":
+        for u, unit, what in zip(PLANT_INPUTS, ("rad", "rad", "m/s^2"),
+                                 ("cavitator command", "fin command",
+                                  "extra acceleration on w'")):
+            variables.append(Variable(u, "input", "continuous", 0.0, _unit(unit),
+                                      f"{what}, held over a communication step"))
+    for s, v in zip(states, x0):
+        variables.append(Variable(f"x0_{s}", "parameter", "fixed", float(v),
+                                  _unit(layout.units(s, row)), f"initial {s}"))
+    for i in exposed:
+        variables.append(Variable(names[i], "parameter", "fixed", float(p[i]),
+                                  param_unit(names[i], params), f"raw parameter {names[i]} "
+                                  f"(docs/model.md; Params.to_vector order)"))
+    variables.append(Variable("dt", "parameter", "fixed", dt, "s",
+                              "the RK4 step; a communication step is a whole number of them"))
+    del out_units, nf
+    bounds = tuple(DEFAULT_BOUNDS.get(s, LESO_BOUND) for s in states)
+    return Fmu2Spec(kind, tuple(variables), tuple(float(v) for v in p), exposed, n,
+                    len(sig_names), len(PLANT_INPUTS) if kind == "plant" else 0, sig_index,
+                    bounds, tuple(states), dt)
+
+
+def _c_array(ctype: str, name: str, values) -> str:
+    vals = ", ".join(repr(float(v)) if ctype == "double" else str(int(v)) for v in values)
+    return f"static const {ctype} {name}[] = {{{vals or '0'}}};"
+
+
+def _config_h(spec: Fmu2Spec, guid: str, fns: list[ca.Function]) -> str:
+    names = layout.param_names()
+    starts = [0.0 if v.start is None else v.start for v in spec.variables]
+    flags = [names.index(n) for n in FLAGS]
+    lines = [
+        "/* Written by hssv_casadi/flight/fmu.py for this FMU: do not edit. */",
+        "#ifndef HSSV_FMU_CONFIG_H", "#define HSSV_FMU_CONFIG_H",
+        "#define HSSV_FMU_KIND_PLANT 1", "#define HSSV_FMU_KIND_CL 2",
+        f"#define HSSV_FMU_KIND {1 if spec.kind == 'plant' else 2}",
+        f'#define HSSV_FMU_GUID "{guid}"',
+        f"#define HSSV_FMU_NX {spec.n_states}",
+        f"#define HSSV_FMU_NSIG {spec.n_signals}",
+        f"#define HSSV_FMU_NSIG_ALL {max(spec.signal_index) + 1}",
+        f"#define HSSV_FMU_NU {spec.n_inputs}",
+        f"#define HSSV_FMU_NPX {len(spec.p_exposed)}",
+        f"#define HSSV_FMU_NFLAGS {len(flags)}",
+        f"#define HSSV_FMU_NR {len(spec.variables)}",
+        f"#define HSSV_NP {layout.N_PARAMS}",
+        f"#define HSSV_NPD {fns[0].size1_out(0)}",
+        f"#define HSSV_P_LIMITS_ON {names.index('limits_on')}",
+        f"#define HSSV_P_LAG_ON {names.index('lag_on')}",
+        "#define HSSV_FMU_VR_X 0",
+        f"#define HSSV_FMU_VR_SIG {spec.n_states}",
+        f"#define HSSV_FMU_VR_U {spec.n_states + spec.n_signals}",
+        f"#define HSSV_FMU_VR_X0 {spec.first('parameter', 'x0_')}",
+        f"#define HSSV_FMU_VR_PX {spec.first('parameter', 'x0_') + spec.n_states}",
+        f"#define HSSV_FMU_VR_DT {len(spec.variables) - 1}",
+        f"#define HSSV_FMU_SZ_ARG {max(f.sz_arg() for f in fns)}",
+        f"#define HSSV_FMU_SZ_RES {max(f.sz_res() for f in fns)}",
+        f"#define HSSV_FMU_SZ_IW {max(f.sz_iw() for f in fns) + 1}",
+        f"#define HSSV_FMU_SZ_W {max(f.sz_w() for f in fns) + 1}",
+        _c_array("double", "hssv_fmu_start", starts),
+        _c_array("double", "hssv_fmu_p_default", spec.p_default),
+        _c_array("int", "hssv_fmu_p_index", spec.p_exposed),
+        _c_array("int", "hssv_fmu_flag_index", flags),
+        _c_array("int", "hssv_fmu_sig_index", spec.signal_index),
+        _c_array("double", "hssv_fmu_bound", spec.bounds),
+        "static const char *const hssv_fmu_state_names[] = {"
+        + ", ".join(f'"{s}"' for s in spec.state_names) + "};",
+        "#endif", ""]
+    return "\n".join(lines)
+
+
+def _model_description(spec: Fmu2Spec, guid: str, model_id: str, description: str,
+                       sources: list[str], stop_time: float, step: float) -> str:
+    units = sorted({v.unit for v in spec.variables if v.unit})
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           f'<fmiModelDescription fmiVersion="2.0" modelName="{model_id}" guid="{guid}"',
+           f'  description={quoteattr(description)}',
+           f'  generationTool="hssv_casadi (CasADi {ca.__version__})"',
+           '  variableNamingConvention="flat" numberOfEventIndicators="0">',
+           f'  <CoSimulation modelIdentifier="{model_id}" '
+           'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" '
+           'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions='
+           '"false" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
+           'providesDirectionalDerivative="false">',
+           '    <SourceFiles>'] + \
+          [f'      <File name="{s}"/>' for s in sources if s.endswith(".c")] + \
+          ['    </SourceFiles>', '  </CoSimulation>', '  <UnitDefinitions>']
+    for u in units:
+        exps = _parse_canonical(u)
+        attrs = " ".join(f'{k}="{v}"' for k, v in exps.items())
+        out.append(f'    <Unit name="{u}"><BaseUnit {attrs}/></Unit>')
+    out += ['  </UnitDefinitions>',
+            f'  <DefaultExperiment startTime="0.0" stopTime="{stop_time!r}" '
+            f'stepSize="{step!r}"/>', '  <ModelVariables>']
+    for vr, v in enumerate(spec.variables):
+        attrs = [f'name={quoteattr(v.name)}', f'valueReference="{vr}"',
+                 f'description={quoteattr(v.description)}', f'causality="{v.causality}"',
+                 f'variability="{v.variability}"']
+        if v.causality == "parameter":
+            attrs.append('initial="exact"')
+        elif v.causality == "output":
+            attrs.append('initial="calculated"')
+        real = []
+        if v.start is not None:
+            real.append(f'start="{v.start!r}"')
+        if v.unit:
+            real.append(f'unit="{v.unit}"')
+        out.append(f'    <ScalarVariable {" ".join(attrs)}><Real {" ".join(real)}/>'
+                   '</ScalarVariable>')
+    inputs = [i + 1 for i, v in enumerate(spec.variables) if v.causality == "input"]
+    out += ['  </ModelVariables>', '  <ModelStructure>', '    <Outputs>']
+    for i, v in enumerate(spec.variables):
+        if v.causality == "output":
+            deps = " ".join(map(str, inputs)) if v.feedthrough else ""
+            out.append(f'      <Unknown index="{i + 1}" dependencies="{deps}"/>')
+    out += ['    </Outputs>', '    <InitialUnknowns>']
+    for i, v in enumerate(spec.variables):
+        if v.causality == "output":
+            out.append(f'      <Unknown index="{i + 1}"/>')
+    out += ['    </InitialUnknowns>', '  </ModelStructure>', '</fmiModelDescription>', '']
+    return "\n".join(out)
+
+
+def _parse_canonical(name: str) -> dict[str, int]:
+    """The exponents of a canonical unit name written by :func:`unit_name`."""
+    num, _, den = name.partition("/")
+    out: dict[str, int] = {}
+    for sign, part in ((1, num), (-1, den.strip("()"))):
+        for tok in filter(None, part.split(".")):
+            if tok == "1":
+                continue
+            base, _, power = tok.partition("^")
+            out[base] = sign * (int(power) if power else 1)
+    return out
+
+
+def _run(cmd: list[str], cwd: Path) -> None:
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise FmuBuildError(f"{' '.join(cmd)} failed ({r.returncode}): "
+                            f"{(r.stderr or r.stdout).strip()[:2000]}")
+
+
+def _generate_c(kind: str, tmp: Path) -> list[ca.Function]:
+    """The generated C of the kind's graphs into tmp/hssv_fmu_gen.{c,h}: hssv_derive, and the
+    closed loop's steps (the Functions make codegen writes: the same C) or the plant's."""
+    fns = build(DEFAULT_OPTIONS)
+    chosen = [fns["hssv_derive"]]
+    if kind == "plant":
+        chosen.append(fmu_plant_step(DEFAULT_OPTIONS))
+    else:
+        chosen += [fns["hssv_step_pd"]] + [fns[f"hssv_step_pd_{m}"] for m in STEP_MODES]
+    cwd = os.getcwd()
+    os.chdir(tmp)
+    try:
+        gen = ca.CodeGenerator("hssv_fmu_gen.c", {"with_header": True, "verbose": False})
+        for f in chosen:
+            gen.add(f)
+        gen.generate()
+    finally:
+        os.chdir(cwd)
+    return chosen
+
+
+def _guid(*texts: str) -> str:
+    h = hashlib.sha256("".join(texts).encode()).hexdigest()
+    return "{" + str(uuid.UUID(h[:32])) + "}"
+
+
+def _zip(entries: dict[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, entries[name])
+    return buf.getvalue()
+
+
+def _gcc() -> str:
+    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if not cc:
+        raise FmuBuildError("no C compiler (gcc) found: the FMU's binary is built with it")
+    return cc
+
+
+def write_fmu2(kind: str, params: Params, path, *, x0=None, dt: float = 1.0e-4,
+               stop_time: float = 2.0, step: float = 1.0e-3) -> Path:
+    """Write the FMI 2.0 co-simulation FMU of ``kind`` (:data:`KINDS`) to ``path``.
+
+    Parameters
+    ----------
+    kind : str
+        "plant" (the plant with its servos, inputs the commands and an extra acceleration)
+        or "closed-loop" (the loop of ``params``: plant, servos, controller, reference,
+        disturbance; no inputs).
+    params : Params
+        The start values of the FMU's parameters.
+    path : str or Path
+        The .fmu file to write (atomically).
+    x0 : sequence of float, optional
+        The initial state (start values of the ``x0_*`` parameters); default zero.
+    dt : float
+        The RK4 step [s] inside fmi2DoStep (the simulator's default 1e-4 s).
+    stop_time, step : float
+        The DefaultExperiment's stop time and communication step [s].
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    ParameterError
+        Bad input, before any work (:func:`fmu2_spec`).
+    FmuBuildError
+        gcc failed.
+    """
+    spec = fmu2_spec(kind, params, x0, dt)
+    model_id = MODEL_IDENTIFIERS[kind]
+    what = ("the HSSV plant with its servos (angle and rate limits) and the planing force"
+            if kind == "plant" else
+            "the HSSV closed loop: plant, servos, controller, reference, disturbance")
+    description = f"{what}; fixed-step RK4 at dt inside fmi2DoStep (hssv_casadi, docs/fmu.md)"
+    path = Path(path)
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir)
+        fns = _generate_c(kind, tmp)
+        gen_c = (tmp / "hssv_fmu_gen.c").read_text()
+        wrapper = {n: (FMI2_DIR / n).read_text() for n in FMI2_SOURCES}
+        sources = ["hssv_fmi2.c", "hssv_fmu_gen.c", "hssv_fmu_gen.h", "hssv_fmu_config.h",
+                   *FMI2_SOURCES[1:]]
+        guid = _guid(model_id, gen_c, *wrapper.values(),
+                     repr([(v.name, v.start, v.unit) for v in spec.variables]), repr(spec))
+        config = _config_h(spec, guid, fns)
+        (tmp / "hssv_fmu_config.h").write_text(config)
+        for n, text in wrapper.items():
+            (tmp / n).write_text(text)
+        cc = _gcc()
+        _run([cc, *CFLAGS_GEN, "-c", "hssv_fmu_gen.c", "-o", "gen.o"], tmp)
+        _run([cc, *CFLAGS_WRAPPER, "-I.", "-c", "hssv_fmi2.c", "-o", "fmi2.o"], tmp)
+        _run([cc, "-shared", "-o", f"{model_id}.so", "gen.o", "fmi2.o", "-lm"], tmp)
+        md = _model_description(spec, guid, model_id, description, sources, stop_time, step)
+        entries = {"modelDescription.xml": md.encode(),
+                   f"binaries/linux64/{model_id}.so": (tmp / f"{model_id}.so").read_bytes()}
+        for s in sources:
+            entries[f"sources/{s}"] = (tmp / s).read_bytes()
+        return atomic_write_bytes(path, _zip(entries))
+
+
+# ---- FMI 3.0 model exchange through CasADi's DaeBuilder ----------------------------------
+
+def plant_dae(params: Params) -> ca.DaeBuilder:
+    """The plant with its servos (angle and rate limits) and the planing force as a
+    :class:`casadi.DaeBuilder`: states [z, w, q, theta, delta_c, delta_f], inputs the servo
+    commands and an extra acceleration on w', parameters the vehicle's and the servos' raw
+    entries (start values of ``params``), outputs the planing force and the immersion. The
+    right-hand side is the expressions of ``hssv_fmu_plant_step`` (``vehicle.plant_rhs``,
+    ``actuators.servo_parts`` over the derived coefficients of :func:`derive`)."""
+    names = layout.param_names()
+    p_val = params.to_vector()
+    dae = ca.DaeBuilder("hssv_plant_me")
+    p_syms = []
+    for i, n in enumerate(names):
+        if n in PLANT_PARAMS:
+            s = dae.add("p_" + _c_name(n), "parameter", "tunable",
+                        {"start": float(p_val[i]), "description": f"raw parameter {n}"})
+        else:
+            s = ca.SX(float(p_val[i])) if n != "lag_on" else ca.SX(1.0)
+        p_syms.append(s)
+    p = ca.vertcat(*p_syms)
+    c = unpack(derive(p, DEFAULT_OPTIONS.ladrc_order), DEFAULT_OPTIONS.ladrc_order)
+    xs = [dae.add(s, "local", "continuous", {"start": 0.0}) for s in layout.FEEDBACK_STATES]
+    us = [dae.add(u, "input", "continuous", {"start": 0.0}) for u in PLANT_INPUTS]
+    x = ca.vertcat(*xs[:4])
+    delta = ca.vertcat(*xs[4:])
+    nu = len(layout.INPUTS)
+    _, demand, rate = actuators.servo_parts(delta, ca.vertcat(*us[:nu]), c)
+    x_dot = vehicle.plant_rhs(x, delta, c, us[nu])
+    fp, h = vehicle.planing_signals(x, c)
+    for s, e in zip(layout.FEEDBACK_STATES, ca.vertcat(x_dot, rate).nz):
+        dae.eq(dae.der(s), e)
+    del demand
+    dae.add("planing_force", "output", "continuous", {})
+    dae.eq(dae.var("planing_force"), fp)
+    dae.add("immersion", "output", "continuous", {})
+    dae.eq(dae.var("immersion"), h)
+    return dae
+
+
+def _c_name(n: str) -> str:
+    return n.replace("[", "_").replace("]", "").replace(",", "_")
+
+
+def write_fmu3_plant(params: Params, path) -> Path:
+    """Write the FMI 3.0 model-exchange FMU of the plant (:func:`plant_dae`) with CasADi's
+    ``DaeBuilder.export_fmu``, its binary built with gcc for x86_64-linux, to ``path``.
+
+    Parameters
+    ----------
+    params : Params
+        The start values of the vehicle's and the servos' parameters.
+    path : str or Path
+        The .fmu file to write (atomically).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    ParameterError
+        A no_lag plant.
+    FmuBuildError
+        CasADi's exporter or gcc failed.
+    """
+    raise NotImplementedError
