@@ -51,6 +51,11 @@ class LibraryError(HssvError, RuntimeError):
     """The compiled library is missing, stale or foreign."""
 
 
+class FmuBuildError(HssvError, RuntimeError):
+    """Building an FMU failed: the C compiler or CasADi's FMU exporter (the message carries
+    its output; docs/fmu.md)."""
+
+
 class SimulationDiverged(HssvError, RuntimeError):
     """A simulated state left its sane bound (or became NaN/Inf)."""
 

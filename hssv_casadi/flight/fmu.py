@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import io
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -30,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..base import vectors as layout
-from ..base.errors import HssvError, ParameterError
+from ..base.errors import FmuBuildError, ParameterError
 from ..base.files import atomic_write_bytes, repository_root
 from ..model import actuators, vehicle
 from ..model.coefficients import derive, unpack
@@ -67,10 +68,6 @@ SIGNAL_OUTPUT_NAMES = {"delta_c": "delta_c_applied", "delta_f": "delta_f_applied
 _UNITS = dict(layout.VEHICLE_FIELDS + layout.ACTUATOR_FIELDS + layout.LADRC_SCALAR_FIELDS
               + layout.EXOGENOUS_FIELDS)
 _BASE = ("kg", "m", "s", "rad")
-
-
-class FmuBuildError(HssvError, RuntimeError):
-    """The C compiler or CasADi's FMU exporter failed (the message carries its output)."""
 
 
 def unit_exponents(unit: str) -> dict[str, int] | None:
@@ -198,7 +195,6 @@ def fmu2_spec(kind: str, params: Params, x0=None, dt: float = 1.0e-4) -> Fmu2Spe
     dt = _check_dt(params, dt)
     p = params.to_vector()
     names = layout.param_names()
-    nf = len(layout.FEEDBACK_STATES)
     if kind == "plant":
         if params.actuators.mode == "no_lag":
             raise ParameterError("Actuators.mode", "no_lag",
@@ -219,7 +215,6 @@ def fmu2_spec(kind: str, params: Params, x0=None, dt: float = 1.0e-4) -> Fmu2Spe
         raise ParameterError("x0", x0.tolist(), f"{len(layout.PLANT_STATES)} or {n} finite "
                                                 f"numbers over {states}")
     x0 = np.concatenate([x0, np.zeros(n - x0.size)])
-    out_units = layout.output_unit(params.ladrc.output_row) if params.ladrc.enabled else "-"
     row = params.ladrc.output_row if params.ladrc.enabled else None
     variables = []
     for s in states:
@@ -245,7 +240,6 @@ def fmu2_spec(kind: str, params: Params, x0=None, dt: float = 1.0e-4) -> Fmu2Spe
                                   f"(docs/model.md; Params.to_vector order)"))
     variables.append(Variable("dt", "parameter", "fixed", dt, "s",
                               "the RK4 step; a communication step is a whole number of them"))
-    del out_units, nf
     bounds = tuple(DEFAULT_BOUNDS.get(s, LESO_BOUND) for s in states)
     return Fmu2Spec(kind, tuple(variables), tuple(float(v) for v in p), exposed, n,
                     len(sig_names), len(PLANT_INPUTS) if kind == "plant" else 0, sig_index,
@@ -350,6 +344,15 @@ def _model_description(spec: Fmu2Spec, guid: str, model_id: str, description: st
             out.append(f'      <Unknown index="{i + 1}"/>')
     out += ['    </InitialUnknowns>', '  </ModelStructure>', '</fmiModelDescription>', '']
     return "\n".join(out)
+
+
+def _unit_definitions(units, indent: str) -> str:
+    """The UnitDefinitions element of canonical unit names (:func:`unit_name`)."""
+    rows = [f"{indent}<UnitDefinitions>"]
+    for u in units:
+        attrs = " ".join(f'{k}="{v}"' for k, v in _parse_canonical(u).items())
+        rows.append(f'{indent}  <Unit name="{u}"><BaseUnit {attrs}/></Unit>')
+    return "\n".join(rows + [f"{indent}</UnitDefinitions>"])
 
 
 def _parse_canonical(name: str) -> dict[str, int]:
@@ -483,46 +486,93 @@ def write_fmu2(kind: str, params: Params, path, *, x0=None, dt: float = 1.0e-4,
 
 # ---- FMI 3.0 model exchange through CasADi's DaeBuilder ----------------------------------
 
+#: The FMI 3.0 model-exchange plant's identifier.
+ME_MODEL_IDENTIFIER = "hssv_plant_me"
+#: The FMI 3.0 headers (the standard's, 2-clause BSD), which CasADi's exporter includes.
+FMI3_DIR = repository_root() / "codegen" / "flight" / "fmi3"
+
+
+def plant_rhs_function(options=DEFAULT_OPTIONS) -> ca.Function:
+    """(x[6], u[3], p[N_PARAMS]) -> (x'[6], Fp [N], h' [-]): the plant with its servos of
+    ``hssv_fmu_plant_step``'s right-hand side (``vehicle.plant_rhs``, ``actuators.servo_parts``
+    over the coefficients :func:`derive` makes of the raw vector), for the DaeBuilder."""
+    order = options.ladrc_order
+    nx, nu = len(layout.PLANT_STATES), len(layout.INPUTS)
+    x6 = ca.SX.sym("x", nx + nu)
+    u = ca.SX.sym("u", len(PLANT_INPUTS))
+    p = ca.SX.sym("p", layout.N_PARAMS)
+    c = unpack(derive(p, order), order)
+    x, delta = x6[:nx], x6[nx:]
+    _, _, rate = actuators.servo_parts(delta, u[:nu], c)
+    x_dot = vehicle.plant_rhs(x, delta, c, u[nu])
+    fp, h = vehicle.planing_signals(x, c)
+    return ca.Function("hssv_plant_servo_rhs", [x6, u, p], [ca.vertcat(x_dot, rate), fp, h],
+                       ["x", "u", "p"], ["x_dot", "Fp", "h"])
+
+
 def plant_dae(params: Params) -> ca.DaeBuilder:
     """The plant with its servos (angle and rate limits) and the planing force as a
-    :class:`casadi.DaeBuilder`: states [z, w, q, theta, delta_c, delta_f], inputs the servo
-    commands and an extra acceleration on w', parameters the vehicle's and the servos' raw
-    entries (start values of ``params``), outputs the planing force and the immersion. The
-    right-hand side is the expressions of ``hssv_fmu_plant_step`` (``vehicle.plant_rhs``,
-    ``actuators.servo_parts`` over the derived coefficients of :func:`derive`)."""
+    :class:`casadi.DaeBuilder`: states [z, w, q, theta, delta_c, delta_f] (start values zero),
+    inputs :data:`~hssv_casadi.model.functions.PLANT_INPUTS`, tunable parameters
+    :data:`PLANT_PARAMS` (start values of ``params``; the rest of the raw vector, which the
+    plant does not read, as constants, with lag_on = 1), outputs the planing force and the
+    immersion.
+
+    Raises
+    ------
+    ParameterError
+        A no_lag plant (its servo angles are states).
+    """
+    if params.actuators.mode == "no_lag":
+        raise ParameterError("Actuators.mode", "no_lag", "'limited' or 'ideal' for the plant "
+                                                         "FMU (its servo angles are states)")
     names = layout.param_names()
     p_val = params.to_vector()
-    dae = ca.DaeBuilder("hssv_plant_me")
-    p_syms = []
+    dae = ca.DaeBuilder(ME_MODEL_IDENTIFIER)
+    p = []
     for i, n in enumerate(names):
         if n in PLANT_PARAMS:
-            s = dae.add("p_" + _c_name(n), "parameter", "tunable",
-                        {"start": float(p_val[i]), "description": f"raw parameter {n}"})
+            opts = {"start": float(p_val[i]), "description": f"raw parameter {n}"}
+            unit = param_unit(n, params)
+            if unit:
+                opts["unit"] = unit
+            p.append(dae.add(n, "parameter", "tunable", opts))
         else:
-            s = ca.SX(float(p_val[i])) if n != "lag_on" else ca.SX(1.0)
-        p_syms.append(s)
-    p = ca.vertcat(*p_syms)
-    c = unpack(derive(p, DEFAULT_OPTIONS.ladrc_order), DEFAULT_OPTIONS.ladrc_order)
-    xs = [dae.add(s, "local", "continuous", {"start": 0.0}) for s in layout.FEEDBACK_STATES]
-    us = [dae.add(u, "input", "continuous", {"start": 0.0}) for u in PLANT_INPUTS]
-    x = ca.vertcat(*xs[:4])
-    delta = ca.vertcat(*xs[4:])
-    nu = len(layout.INPUTS)
-    _, demand, rate = actuators.servo_parts(delta, ca.vertcat(*us[:nu]), c)
-    x_dot = vehicle.plant_rhs(x, delta, c, us[nu])
-    fp, h = vehicle.planing_signals(x, c)
-    for s, e in zip(layout.FEEDBACK_STATES, ca.vertcat(x_dot, rate).nz):
-        dae.eq(dae.der(s), e)
-    del demand
-    dae.add("planing_force", "output", "continuous", {})
-    dae.eq(dae.var("planing_force"), fp)
-    dae.add("immersion", "output", "continuous", {})
-    dae.eq(dae.var("immersion"), h)
+            p.append(ca.MX(1.0 if n == "lag_on" else float(p_val[i])))
+    units = dict(zip(layout.FEEDBACK_STATES, layout.PLANT_STATE_UNITS + layout.INPUT_UNITS))
+    xs = [dae.add(s, "local", "continuous", {"start": 0.0, "unit": _unit(units[s]),
+                                            "initial": "exact", "description": f"state {s}"})
+          for s in layout.FEEDBACK_STATES]
+    us = [dae.add(u, "input", "continuous", {"start": 0.0, "unit": _unit(un)})
+          for u, un in zip(PLANT_INPUTS, ("rad", "rad", "m/s^2"))]
+    x_dot, fp, h = plant_rhs_function()(ca.vertcat(*xs), ca.vertcat(*us), ca.vertcat(*p))
+    for i, x in enumerate(xs):
+        dae.eq(dae.der(x), x_dot[i])
+    dae.eq(dae.add("planing_force", "output", "continuous", {"unit": "kg.m/s^2"}), fp)
+    dae.eq(dae.add("immersion", "output", "continuous", {}), h)
     return dae
 
 
-def _c_name(n: str) -> str:
-    return n.replace("[", "_").replace("]", "").replace(",", "_")
+def _exact_starts(xml: str, dae: ca.DaeBuilder) -> str:
+    """modelDescription.xml with every start value written to 17 significant digits (CasADi
+    3.8.2's exporter writes 6, e.g. delta_max 0.349066 for 0.3490658503988659: an importer
+    that applies the start values would fly a limit 6e-7 rad off the one compiled in)."""
+    for name in dae.p() + dae.x() + dae.u():
+        pat = re.compile(r'(name="' + re.escape(name) + r'"[^>]*?start=")[^"]*(")')
+        xml, n = pat.subn(lambda m: m.group(1) + repr(float(dae.start(name)[0])) + m.group(2), xml)
+        if n != 1:
+            raise FmuBuildError(f"internal: the start of {name!r} in the exported "
+                                f"modelDescription.xml ({n} matches)")
+    # CasADi 3.8.2 names its helper variables __assign__der(z)__, which the "structured"
+    # convention it declares does not allow (FMPy's validate_fmu says so): the names are
+    # legal under "flat", which is what they are
+    if xml.count('variableNamingConvention="structured"') != 1:
+        raise FmuBuildError("internal: the exported modelDescription.xml's naming convention")
+    xml = xml.replace('variableNamingConvention="structured"', 'variableNamingConvention="flat"')
+    # CasADi writes the unit attributes but no UnitDefinitions, which FMI requires
+    units = sorted(set(re.findall(r'unit="([^"]+)"', xml)))
+    return xml.replace("<ModelVariables>", _unit_definitions(units, "    ")
+                       + "\n    <ModelVariables>", 1)
 
 
 def write_fmu3_plant(params: Params, path) -> Path:
@@ -548,4 +598,27 @@ def write_fmu3_plant(params: Params, path) -> Path:
     FmuBuildError
         CasADi's exporter or gcc failed.
     """
-    raise NotImplementedError
+    dae = plant_dae(params)
+    path = Path(path)
+    cc = _gcc()
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir)
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            files = dae.export_fmu({"no_warning": True, "with_serialization": False})
+        except RuntimeError as exc:
+            raise FmuBuildError(f"DaeBuilder.export_fmu failed: {exc}") from None
+        finally:
+            os.chdir(cwd)
+        files = dict(files)
+        sources = [f for f in files if f.endswith(".c")]
+        so = f"{ME_MODEL_IDENTIFIER}.so"
+        _run([cc, *CFLAGS_GEN, f"-I{FMI3_DIR}", "-shared", "-o",
+              so, *sources, "-lm"], tmp)
+        entries = {arc.removeprefix("./"): (tmp / local).read_bytes()
+                   for local, arc in files.items()}
+        entries["modelDescription.xml"] = _exact_starts(
+            entries["modelDescription.xml"].decode(), dae).encode()
+        entries[f"binaries/x86_64-linux/{so}"] = (tmp / so).read_bytes()
+        return atomic_write_bytes(path, _zip(entries))
