@@ -251,7 +251,7 @@ def _c_array(ctype: str, name: str, values) -> str:
     return f"static const {ctype} {name}[] = {{{vals or '0'}}};"
 
 
-def _config_h(spec: Fmu2Spec, guid: str, fns: list[ca.Function]) -> str:
+def _config_h(spec: Fmu2Spec, guid: str, fns: list[ca.Function], mode: str) -> str:
     names = layout.param_names()
     starts = [0.0 if v.start is None else v.start for v in spec.variables]
     flags = [names.index(n) for n in FLAGS]
@@ -272,6 +272,9 @@ def _config_h(spec: Fmu2Spec, guid: str, fns: list[ca.Function]) -> str:
         f"#define HSSV_NPD {fns[0].size1_out(0)}",
         f"#define HSSV_P_LIMITS_ON {names.index('limits_on')}",
         f"#define HSSV_P_LAG_ON {names.index('lag_on')}",
+        f"#define HSSV_FMU_MODE_STEP hssv_step_pd_{mode}",
+        f"#define HSSV_FMU_MODE_LIMITS_ON {int(STEP_MODES[mode][0])}",
+        f"#define HSSV_FMU_MODE_LAG_ON {int(STEP_MODES[mode][1])}",
         "#define HSSV_FMU_VR_X 0",
         f"#define HSSV_FMU_VR_SIG {spec.n_states}",
         f"#define HSSV_FMU_VR_U {spec.n_states + spec.n_signals}",
@@ -368,31 +371,81 @@ def _parse_canonical(name: str) -> dict[str, int]:
     return out
 
 
-def _run(cmd: list[str], cwd: Path) -> None:
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise FmuBuildError(f"{' '.join(cmd)} failed ({r.returncode}): "
-                            f"{(r.stderr or r.stdout).strip()[:2000]}")
+def _run_parallel(cmds: list[tuple[list[str], Path]]) -> None:
+    """Run the compiler commands (argv, cwd), as many at once as the machine has cores;
+    the first that fails raises, with its output."""
+    width = max(1, os.cpu_count() or 1)
+    running: list[tuple[list[str], subprocess.Popen]] = []
+    queue = list(cmds)
+    failed = None
+    while queue or running:
+        while queue and len(running) < width and failed is None:
+            cmd, cwd = queue.pop(0)
+            running.append((cmd, subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE,
+                                                  stderr=subprocess.STDOUT, text=True)))
+        if failed is not None:
+            queue.clear()
+        cmd, proc = running.pop(0)
+        out, _ = proc.communicate()
+        if proc.returncode != 0 and failed is None:
+            failed = FmuBuildError(f"{' '.join(cmd)} failed ({proc.returncode}): "
+                                   f"{(out or '').strip()[:2000]}")
+    if failed is not None:
+        raise failed
 
 
-def _generate_c(kind: str, tmp: Path) -> list[ca.Function]:
+def build_fmus(builds) -> list[Path]:
+    """Drive FMU builds (:func:`fmu2_build`, :func:`fmu3_plant_build`) together: each writes
+    its sources, then their compiler commands run in parallel, stage by stage (compile, then
+    link); the files written, in order.
+
+    Parameters
+    ----------
+    builds : iterable of generator
+        The builds, each started by :func:`fmu2_build` or :func:`fmu3_plant_build`.
+
+    Returns
+    -------
+    list of Path
+        The .fmu files written.
+    """
+    builds = list(builds)
+    done: dict[int, Path] = {}
+    stage = {}
+    try:
+        for i, b in enumerate(builds):   # every source written first (and checked)
+            stage[i] = next(b)
+        while stage:
+            _run_parallel([c for cmds in stage.values() for c in cmds])
+            nxt = {}
+            for i in stage:
+                try:
+                    nxt[i] = next(builds[i])
+                except StopIteration as stop:
+                    done[i] = stop.value
+            stage = nxt
+    finally:
+        for b in builds:
+            b.close()
+    return [done[i] for i in range(len(builds))]
+
+
+def _generate_c(kind: str, mode: str, tmp: Path) -> list[ca.Function]:
     """The generated C of the kind's graphs into tmp/hssv_fmu_gen.{c,h}: hssv_derive, and the
-    closed loop's steps (the Functions make codegen writes: the same C) or the plant's."""
+    closed loop's steps (the Functions make codegen writes: the same C) or the plant's;
+    ``mode`` the servo mode of the export (:data:`STEP_MODES`)."""
     fns = build(DEFAULT_OPTIONS)
     chosen = [fns["hssv_derive"]]
     if kind == "plant":
         chosen.append(fmu_plant_step(DEFAULT_OPTIONS))
     else:
-        chosen += [fns["hssv_step_pd"]] + [fns[f"hssv_step_pd_{m}"] for m in STEP_MODES]
-    cwd = os.getcwd()
-    os.chdir(tmp)
-    try:
-        gen = ca.CodeGenerator("hssv_fmu_gen.c", {"with_header": True, "verbose": False})
-        for f in chosen:
-            gen.add(f)
-        gen.generate()
-    finally:
-        os.chdir(cwd)
+        # the general step (any servo flags the FMU's user sets) and the one specialised for
+        # the export's servo mode (the simulator's pick for it)
+        chosen += [fns["hssv_step_pd"], fns[f"hssv_step_pd_{mode}"]]
+    gen = ca.CodeGenerator("hssv_fmu_gen.c", {"with_header": True, "verbose": False})
+    for f in chosen:
+        gen.add(f)
+    gen.generate(str(tmp) + os.sep)
     return chosen
 
 
@@ -452,30 +505,42 @@ def write_fmu2(kind: str, params: Params, path, *, x0=None, dt: float = 1.0e-4,
     FmuBuildError
         gcc failed.
     """
+    return build_fmus([fmu2_build(kind, params, path, x0=x0, dt=dt, stop_time=stop_time,
+                                  step=step)])[0]
+
+
+def fmu2_build(kind: str, params: Params, path, *, x0=None, dt: float = 1.0e-4,
+               stop_time: float = 2.0, step: float = 1.0e-3):
+    """:func:`write_fmu2` as a build for :func:`build_fmus` (a generator: it yields its
+    compiler commands stage by stage and returns the file written). The inputs are checked
+    when it is created, before any work."""
     spec = fmu2_spec(kind, params, x0, dt)
+    cc = _gcc()
+    return _fmu2_stages(spec, kind, params, Path(path), cc, stop_time, step)
+
+
+def _fmu2_stages(spec, kind, params, path, cc, stop_time, step):
     model_id = MODEL_IDENTIFIERS[kind]
     what = ("the HSSV plant with its servos (angle and rate limits) and the planing force"
             if kind == "plant" else
             "the HSSV closed loop: plant, servos, controller, reference, disturbance")
     description = f"{what}; fixed-step RK4 at dt inside fmi2DoStep (hssv_casadi, docs/fmu.md)"
-    path = Path(path)
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
-        fns = _generate_c(kind, tmp)
+        fns = _generate_c(kind, params.actuators.mode, tmp)
         gen_c = (tmp / "hssv_fmu_gen.c").read_text()
         wrapper = {n: (FMI2_DIR / n).read_text() for n in FMI2_SOURCES}
         sources = ["hssv_fmi2.c", "hssv_fmu_gen.c", "hssv_fmu_gen.h", "hssv_fmu_config.h",
                    *FMI2_SOURCES[1:]]
         guid = _guid(model_id, gen_c, *wrapper.values(),
                      repr([(v.name, v.start, v.unit) for v in spec.variables]), repr(spec))
-        config = _config_h(spec, guid, fns)
+        config = _config_h(spec, guid, fns, params.actuators.mode)
         (tmp / "hssv_fmu_config.h").write_text(config)
         for n, text in wrapper.items():
             (tmp / n).write_text(text)
-        cc = _gcc()
-        _run([cc, *CFLAGS_GEN, "-c", "hssv_fmu_gen.c", "-o", "gen.o"], tmp)
-        _run([cc, *CFLAGS_WRAPPER, "-I.", "-c", "hssv_fmi2.c", "-o", "fmi2.o"], tmp)
-        _run([cc, "-shared", "-o", f"{model_id}.so", "gen.o", "fmi2.o", "-lm"], tmp)
+        yield [([cc, *CFLAGS_GEN, "-c", "hssv_fmu_gen.c", "-o", "gen.o"], tmp),
+               ([cc, *CFLAGS_WRAPPER, "-I.", "-c", "hssv_fmi2.c", "-o", "fmi2.o"], tmp)]
+        yield [([cc, "-shared", "-o", f"{model_id}.so", "gen.o", "fmi2.o", "-lm"], tmp)]
         md = _model_description(spec, guid, model_id, description, sources, stop_time, step)
         entries = {"modelDescription.xml": md.encode(),
                    f"binaries/linux64/{model_id}.so": (tmp / f"{model_id}.so").read_bytes()}
@@ -598,13 +663,21 @@ def write_fmu3_plant(params: Params, path) -> Path:
     FmuBuildError
         CasADi's exporter or gcc failed.
     """
+    return build_fmus([fmu3_plant_build(params, path)])[0]
+
+
+def fmu3_plant_build(params: Params, path):
+    """:func:`write_fmu3_plant` as a build for :func:`build_fmus` (the model is built and
+    checked when it is created)."""
     dae = plant_dae(params)
-    path = Path(path)
-    cc = _gcc()
+    return _fmu3_stages(dae, Path(path), _gcc())
+
+
+def _fmu3_stages(dae, path, cc):
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
         cwd = os.getcwd()
-        os.chdir(tmp)
+        os.chdir(tmp)   # the exporter writes into the current folder
         try:
             files = dae.export_fmu({"no_warning": True, "with_serialization": False})
         except RuntimeError as exc:
@@ -613,9 +686,11 @@ def write_fmu3_plant(params: Params, path) -> Path:
             os.chdir(cwd)
         files = dict(files)
         sources = [f for f in files if f.endswith(".c")]
+        objects = [f"{Path(c).stem}.o" for c in sources]
         so = f"{ME_MODEL_IDENTIFIER}.so"
-        _run([cc, *CFLAGS_GEN, f"-I{FMI3_DIR}", "-shared", "-o",
-              so, *sources, "-lm"], tmp)
+        yield [([cc, *CFLAGS_GEN, f"-I{FMI3_DIR}", "-c", c, "-o", o], tmp)
+               for c, o in zip(sources, objects)]
+        yield [([cc, "-shared", "-o", so, *objects, "-lm"], tmp)]
         entries = {arc.removeprefix("./"): (tmp / local).read_bytes()
                    for local, arc in files.items()}
         entries["modelDescription.xml"] = _exact_starts(

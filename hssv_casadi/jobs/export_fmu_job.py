@@ -63,30 +63,24 @@ def export_fmus(out, scenario: Scenario, kinds=KINDS, versions=FMI_VERSIONS) -> 
         raise ParameterError("profile", "a speed/sigma/depth profile",
                              "none: an FMU's parameters are constant along its run")
     x0 = tuple(scenario.x0)
-    plan = []
+    out = Path(out)
+    plan = []   # each build checks its inputs when it is made, before anything is built
     if "2" in versions:
         for k in kinds:
-            xk = x0[:6] if k == "plant" else x0
-            # checked now (fmu2_spec refuses what simulate refuses), built below
-            fmu.fmu2_spec(k, scenario.params, xk, scenario.dt)
-            plan.append((k, "2", xk))
+            plan.append((k, "2", fmu.fmu2_build(
+                k, scenario.params, out / f"{fmu.MODEL_IDENTIFIERS[k]}.fmu",
+                x0=x0[:6] if k == "plant" else x0, dt=scenario.dt,
+                stop_time=scenario.t_final, step=DEFAULT_STEP)))
     if "3" in versions and "plant" in kinds:
-        fmu.plant_dae(scenario.params)
-        plan.append(("plant", "3", None))
-    out = Path(out)
+        plan.append(("plant", "3", fmu.fmu3_plant_build(
+            scenario.params, out / f"{fmu.ME_MODEL_IDENTIFIER}.fmu")))
     out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for k, v, xk in plan:
-        if v == "2":
-            path = fmu.write_fmu2(k, scenario.params, out / f"{fmu.MODEL_IDENTIFIERS[k]}.fmu",
-                                  x0=xk, dt=scenario.dt, stop_time=scenario.t_final,
-                                  step=DEFAULT_STEP)
-            what = ("the plant with its servos and the planing force; inputs delta_c_cmd, "
-                    "delta_f_cmd, d_w" if k == "plant" else
-                    f"the closed loop of {scenario.name or 'the scenario'}, "
-                    f"RK4 at dt = {scenario.dt:g} s")
-        else:
-            path = fmu.write_fmu3_plant(scenario.params, out / f"{fmu.ME_MODEL_IDENTIFIER}.fmu")
-            what = "the plant with its servos and the planing force (CasADi DaeBuilder)"
-        written.append((path, k, v, what))
-    return ExportFmuRun(tuple(written))
+    paths = fmu.build_fmus([b for _, _, b in plan])
+    what = {("plant", "2"): "the plant with its servos and the planing force; inputs "
+                            "delta_c_cmd, delta_f_cmd, d_w",
+            ("closed-loop", "2"): f"the closed loop of {scenario.name or 'the scenario'}, "
+                                  f"RK4 at dt = {scenario.dt:g} s",
+            ("plant", "3"): "the plant with its servos and the planing force (CasADi "
+                            "DaeBuilder)"}
+    return ExportFmuRun(tuple((path, k, v, what[k, v])
+                              for path, (k, v, _) in zip(paths, plan)))

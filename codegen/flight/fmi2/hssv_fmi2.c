@@ -67,12 +67,13 @@ static void set_start(inst_t *m) {
 
 #if HSSV_FMU_KIND == HSSV_FMU_KIND_CL
 /* The simulator's choice (scalar_loop.h hssv_step_for): the step specialised for the servo
- * mode of p, bitwise the general step's results. */
+ * mode of p when it is the mode the FMU was exported with (HSSV_FMU_MODE_STEP, its flags
+ * HSSV_FMU_MODE_LIMITS_ON, HSSV_FMU_MODE_LAG_ON), else the general step: bitwise the same
+ * results, the specialised one has fewer instructions. */
 static step_fn step_for(const double *p) {
     int limits_on = p[HSSV_P_LIMITS_ON] > 0.5, lag_on = p[HSSV_P_LAG_ON] > 0.5;
-    if (limits_on && lag_on) return hssv_step_pd_limited;
-    if (lag_on) return hssv_step_pd_ideal;
-    if (!limits_on) return hssv_step_pd_no_lag;
+    if (limits_on == HSSV_FMU_MODE_LIMITS_ON && lag_on == HSSV_FMU_MODE_LAG_ON)
+        return HSSV_FMU_MODE_STEP;
     return hssv_step_pd;
 }
 #endif
