@@ -154,3 +154,50 @@ def test_export_fmu_refuses_before_any_work(tmp_path, capsys):
         err = capsys.readouterr().err
         assert match in err and err.count("\n") == 1, err
     assert not (tmp_path / "x").exists()
+
+
+def test_plant_fmu_outputs_follow_a_new_input_and_reset_starts_afresh(fmus, tmp_path):
+    """Through FMPy's low-level FMU2Slave: an output that depends on an input (the rate
+    demand omega (clip(cmd) - delta)) is computed again after the input is set; a fixed
+    parameter set after initialization is refused; fmi2Reset flies the same run again."""
+    from ctypes import byref
+    from fmpy import calloc, extract, free, read_model_description
+    from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+    md = read_model_description(fmus["plant"])
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmus["plant"], str(tmp_path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="plant")
+    # FMPy's logger proxy keeps the last logger registered (simulate_fmu's of the tests above,
+    # gone with them): register a live one, as simulate_fmu does
+    log = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda env, name, status, cat, msg: log.append(msg.decode()))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(callbacks))
+    fmu.instantiate(callbacks=callbacks)
+    a = hc.Actuators()
+
+    def run():
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.setReal([vr["delta_f_cmd"]], [0.5])
+        for n in range(20):
+            fmu.doStep(currentCommunicationPoint=n * 1e-3, communicationStepSize=1e-3)
+        return fmu.getReal([vr[s] for s in layout.FEEDBACK_STATES])
+
+    first = run()
+    fmu.setReal([vr["delta_f_cmd"]], [0.1])
+    demand, delta_f = fmu.getReal([vr["delta_f_rate_demand"], vr["delta_f"]])
+    assert demand == a.omega * (0.1 - delta_f)      # one subtraction, one product: exact
+    with pytest.raises(Exception):
+        fmu.setReal([vr["V"]], [80.0])
+    assert "fixed parameter: set before initialization" in log[-1], log
+    fmu.reset()
+    assert run() == first
+    fmu.terminate()
+    fmu.freeInstance()

@@ -251,6 +251,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                        fmi2Real value[]) {
     inst_t *m = (inst_t *)c;
     size_t i;
+    /* an input set since the outputs were computed: the outputs that depend on it (the
+     * plant's servo rates) are computed again, with it */
+    if (m->state == ST_STEP && !m->next_valid && refresh_outputs(m) != fmi2OK) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
         if (vr[i] >= HSSV_FMU_NR) return fail(m, "no Real of value reference %.0f%.0f",
                                               (double)vr[i], 0.0);
