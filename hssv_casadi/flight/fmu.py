@@ -38,7 +38,7 @@ from ..model.coefficients import derive, unpack
 from ..model.functions import (DEFAULT_OPTIONS, PLANT_INPUTS, PLANT_SIGNALS, STEP_MODES, build,
                                fmu_plant_step)
 from ..model.params import Params
-from ..runtime.checks import DEFAULT_BOUNDS, LESO_BOUND, check_run
+from ..runtime.checks import bound_vector, check_run
 
 #: The FMU kinds: the plant with its servos, the closed loop with its controller.
 KINDS = ("plant", "closed-loop")
@@ -240,7 +240,7 @@ def fmu2_spec(kind: str, params: Params, x0=None, dt: float = 1.0e-4) -> Fmu2Spe
                                   f"(docs/model.md; Params.to_vector order)"))
     variables.append(Variable("dt", "parameter", "fixed", dt, "s",
                               "the RK4 step; a communication step is a whole number of them"))
-    bounds = tuple(DEFAULT_BOUNDS.get(s, LESO_BOUND) for s in states)
+    bounds = tuple(float(b) for b in bound_vector(states, None))   # the simulator's
     return Fmu2Spec(kind, tuple(variables), tuple(float(v) for v in p), exposed, n,
                     len(sig_names), len(PLANT_INPUTS) if kind == "plant" else 0, sig_index,
                     bounds, tuple(states), dt)

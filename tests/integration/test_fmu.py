@@ -156,6 +156,20 @@ def test_export_fmu_refuses_before_any_work(tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
+def test_plant_fmu_disturbance_input_is_the_simulators_pulse(fmus):
+    """The plant's d_w input held at 2 m/s^2 (and a cavitator command) is the simulator's
+    disturbance pulse of that amplitude over the whole run (the same value added to w' at
+    every stage) with the command as feed-forward: bit for bit."""
+    r = simulate_fmu(fmus["plant"], stop_time=0.1, output_interval=1e-3,
+                     start_values={"d_w": 2.0, "delta_c_cmd": -0.05})
+    ref = hc.simulate(hc.Params(delta_ff=(-0.05, 0.0), disturbance=hc.Disturbance(
+        amplitude=2.0, start=0.0, width=1.0)), x0=X0, t_final=0.1, record_every=10)
+    for s in layout.FEEDBACK_STATES:
+        np.testing.assert_array_equal(r[s], ref.state(s), err_msg=s)
+    calm = hc.simulate(hc.Params(delta_ff=(-0.05, 0.0)), x0=X0, t_final=0.1, record_every=10)
+    assert abs(r["w"][-1] - calm.w[-1]) > 0.1   # the push changes the run (the planing force answers it)
+
+
 def test_plant_fmu_outputs_follow_a_new_input_and_reset_starts_afresh(fmus, tmp_path):
     """Through FMPy's low-level FMU2Slave: an output that depends on an input (the rate
     demand omega (clip(cmd) - delta)) is computed again after the input is set; a fixed
