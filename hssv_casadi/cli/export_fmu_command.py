@@ -24,14 +24,15 @@ def register(subparsers) -> None:
     """Add ``hssv export-fmu`` to the ``hssv`` command."""
     p = subparsers.add_parser(
         "export-fmu", help="write the plant (with its servo limits) and the closed loop as "
-                           "FMUs: FMI 2.0 co-simulation, the plant also FMI 3.0 model "
-                           "exchange (docs/fmu.md)")
+                           "FMUs: FMI 2.0 co-simulation and FMI 3.0 model exchange "
+                           "(docs/fmu.md)")
     p.add_argument("--out", required=True, help="folder to write the .fmu files into")
     p.add_argument("--kind", choices=KINDS + ("all",), default="all",
                    help="which model: the plant (inputs the servo commands), the closed loop, "
                         "or both")
     p.add_argument("--fmi", choices=FMI_VERSIONS + ("all",), default="all",
-                   help="FMI 2.0 co-simulation, FMI 3.0 model exchange (the plant only), or both")
+                   help="FMI 2.0 co-simulation (RK4 at --dt inside), FMI 3.0 model exchange "
+                        "(the importer integrates), or both")
     p.add_argument("--scenario", help="a scenario TOML: its parameters, x0, dt and horizon")
     p.add_argument("--controller", choices=[c for c in CONTROLLERS], default=None,
                    help=f"the closed loop's controller (default {DEFAULT_CONTROLLER}; with "
@@ -90,8 +91,6 @@ def cmd_export_fmu(args) -> int:
     """
     kinds = KINDS if args.kind == "all" else (args.kind,)
     versions = FMI_VERSIONS if args.fmi == "all" else (args.fmi,)
-    if args.kind == "closed-loop" and args.fmi == "all":
-        versions = ("2",)   # FMI 3.0 model exchange is the plant's only
     run = export_fmus(args.out, _scenario(args), kinds, versions)
     for line in run.lines():
         print(line)

@@ -551,8 +551,9 @@ def _fmu2_stages(spec, kind, params, path, cc, stop_time, step):
 
 # ---- FMI 3.0 model exchange through CasADi's DaeBuilder ----------------------------------
 
-#: The FMI 3.0 model-exchange plant's identifier.
+#: The FMI 3.0 model-exchange plant's and closed loop's identifiers.
 ME_MODEL_IDENTIFIER = "hssv_plant_me"
+ME_CL_MODEL_IDENTIFIER = "hssv_closed_loop_me"
 #: The FMI 3.0 headers (the standard's, 2-clause BSD), which CasADi's exporter includes.
 FMI3_DIR = repository_root() / "codegen" / "flight" / "fmi3"
 
@@ -670,10 +671,58 @@ def fmu3_plant_build(params: Params, path):
     """:func:`write_fmu3_plant` as a build for :func:`build_fmus` (the model is built and
     checked when it is created)."""
     dae = plant_dae(params)
-    return _fmu3_stages(dae, Path(path), _gcc())
+    return _fmu3_stages(dae, ME_MODEL_IDENTIFIER, Path(path), _gcc())
 
 
-def _fmu3_stages(dae, path, cc):
+def closed_loop_dae(params: Params, x0=None) -> ca.DaeBuilder:
+    """The closed loop of ``params`` (plant, servos, state feedback, LESO/LADRC with its
+    anti-windup, reference and disturbance: ``hssv_cl_rhs``, the graph the simulator's RK4
+    steps) as a :class:`casadi.DaeBuilder`: the closed-loop states (start values ``x0``: 4
+    plant states or the full state; default zero), every raw parameter tunable (start values
+    of ``params``), the 14 signals as outputs (``delta_c_applied``, ``delta_f_applied`` for
+    the applied angles). Time enters through the reference and the pulse.
+
+    Raises
+    ------
+    ParameterError
+        A bad x0, a LADRC order the graphs are not built for.
+    """
+    if params.ladrc.order != DEFAULT_OPTIONS.ladrc_order:
+        raise ParameterError("Ladrc.order", params.ladrc.order,
+                             f"{DEFAULT_OPTIONS.ladrc_order} (the order the graphs are built for)")
+    spec = fmu2_spec("closed-loop", params, x0)    # the same variables, units and checks
+    by_name = {v.name: v for v in spec.variables}
+    dae = ca.DaeBuilder(ME_CL_MODEL_IDENTIFIER)
+    t = dae.add("time", "independent", "continuous", {})
+
+    def opts(v, **extra):
+        out = {"description": v.description, **extra}
+        if v.unit:
+            out["unit"] = v.unit
+        return out
+
+    p = ca.vertcat(*[dae.add(n, "parameter", "tunable", opts(by_name[n], start=by_name[n].start))
+                     for n in layout.param_names()])
+    xs = [dae.add(s, "local", "continuous",
+                  opts(by_name[s], start=by_name[f"x0_{s}"].start, initial="exact"))
+          for s in spec.state_names]
+    x_dot, sig = build(DEFAULT_OPTIONS)["hssv_cl_rhs"](ca.vertcat(*xs), ca.DM.zeros(3, 1), t, p)
+    for i, x in enumerate(xs):
+        dae.eq(dae.der(x), x_dot[i])
+    for i, s in enumerate(layout.SIGNALS):
+        name = SIGNAL_OUTPUT_NAMES.get(s, s)
+        dae.eq(dae.add(name, "output", "continuous", opts(by_name[name])), sig[i])
+    return dae
+
+
+def fmu3_closed_loop_build(params: Params, path, x0=None):
+    """The FMI 3.0 model-exchange FMU of :func:`closed_loop_dae` as a build for
+    :func:`build_fmus` (checked when it is created)."""
+    dae = closed_loop_dae(params, x0)
+    return _fmu3_stages(dae, ME_CL_MODEL_IDENTIFIER, Path(path), _gcc())
+
+
+def _fmu3_stages(dae, model_id, path, cc):
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
         cwd = os.getcwd()
@@ -687,7 +736,7 @@ def _fmu3_stages(dae, path, cc):
         files = dict(files)
         sources = [f for f in files if f.endswith(".c")]
         objects = [f"{Path(c).stem}.o" for c in sources]
-        so = f"{ME_MODEL_IDENTIFIER}.so"
+        so = f"{model_id}.so"
         yield [([cc, *CFLAGS_GEN, f"-I{FMI3_DIR}", "-c", c, "-o", o], tmp)
                for c, o in zip(sources, objects)]
         yield [([cc, "-shared", "-o", so, *objects, "-lm"], tmp)]

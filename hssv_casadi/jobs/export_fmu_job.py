@@ -1,5 +1,5 @@
 """``hssv export-fmu``'s work: the plant and the closed loop of a scenario written as FMUs
-(FMI 2.0 co-simulation; the plant also as FMI 3.0 model exchange), docs/fmu.md."""
+(FMI 2.0 co-simulation, FMI 3.0 model exchange), docs/fmu.md."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from ..base.errors import ParameterError
 from ..flight import fmu
 from ..scenarios.paper_runs import Scenario
 
-#: The FMI versions written: "2" co-simulation (both kinds), "3" model exchange (the plant).
+#: The FMI versions written: "2" co-simulation, "3" model exchange.
 FMI_VERSIONS = ("2", "3")
 #: The FMU kinds (:data:`hssv_casadi.flight.fmu.KINDS`).
 KINDS = fmu.KINDS
@@ -33,8 +33,9 @@ class ExportFmuRun:
 
 def export_fmus(out, scenario: Scenario, kinds=KINDS, versions=FMI_VERSIONS) -> ExportFmuRun:
     """Write the FMUs of ``scenario`` into the folder ``out``: for each kind of ``kinds``
-    ("plant", "closed-loop") and FMI version of ``versions`` ("2", "3"; FMI 3.0 model exchange
-    is the plant's only), ``hssv_plant.fmu``, ``hssv_closed_loop.fmu``, ``hssv_plant_me.fmu``.
+    ("plant", "closed-loop") and FMI version of ``versions`` ("2" co-simulation, "3" model
+    exchange): ``hssv_plant.fmu``, ``hssv_closed_loop.fmu``, ``hssv_plant_me.fmu``,
+    ``hssv_closed_loop_me.fmu``.
 
     The scenario's parameters are the FMUs' start values (the closed loop's controller,
     reference and disturbance; the plant's vehicle and servos), its x0 the initial state,
@@ -45,7 +46,7 @@ def export_fmus(out, scenario: Scenario, kinds=KINDS, versions=FMI_VERSIONS) -> 
     ------
     ParameterError
         An unknown kind or version, a scenario with a profile (an FMU's parameters are
-        constant), a bad x0 or dt, a no_lag plant, FMI 3 with no plant.
+        constant), a bad x0 or dt, a no_lag plant.
     """
     kinds, versions = tuple(kinds), tuple(versions)
     for k in kinds:
@@ -56,9 +57,6 @@ def export_fmus(out, scenario: Scenario, kinds=KINDS, versions=FMI_VERSIONS) -> 
             raise ParameterError("fmi", v, f"one of {FMI_VERSIONS}")
     if not kinds or not versions:
         raise ParameterError("kinds" if not kinds else "versions", [], "at least one")
-    if versions == ("3",) and "plant" not in kinds:
-        raise ParameterError("fmi", "3", "FMI 3.0 model exchange with the plant kind (the "
-                                         "closed loop is FMI 2.0 co-simulation only)")
     if scenario.profile is not None:
         raise ParameterError("profile", "a speed/sigma/depth profile",
                              "none: an FMU's parameters are constant along its run")
@@ -74,6 +72,9 @@ def export_fmus(out, scenario: Scenario, kinds=KINDS, versions=FMI_VERSIONS) -> 
     if "3" in versions and "plant" in kinds:
         plan.append(("plant", "3", fmu.fmu3_plant_build(
             scenario.params, out / f"{fmu.ME_MODEL_IDENTIFIER}.fmu")))
+    if "3" in versions and "closed-loop" in kinds:
+        plan.append(("closed-loop", "3", fmu.fmu3_closed_loop_build(
+            scenario.params, out / f"{fmu.ME_CL_MODEL_IDENTIFIER}.fmu", x0)))
     out.mkdir(parents=True, exist_ok=True)
     paths = fmu.build_fmus([b for _, _, b in plan])
     what = {("plant", "2"): "the plant with its servos and the planing force; inputs "
@@ -81,6 +82,8 @@ def export_fmus(out, scenario: Scenario, kinds=KINDS, versions=FMI_VERSIONS) -> 
             ("closed-loop", "2"): f"the closed loop of {scenario.name or 'the scenario'}, "
                                   f"RK4 at dt = {scenario.dt:g} s",
             ("plant", "3"): "the plant with its servos and the planing force (CasADi "
-                            "DaeBuilder)"}
+                            "DaeBuilder)",
+            ("closed-loop", "3"): f"the closed loop of {scenario.name or 'the scenario'} "
+                                  f"(CasADi DaeBuilder)"}
     return ExportFmuRun(tuple((path, k, v, what[k, v])
                               for path, (k, v, _) in zip(paths, plan)))

@@ -34,7 +34,7 @@ def fmus(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmu")
     assert main(["export-fmu", "--out", str(out)]) == 0
     return {"plant": str(out / "hssv_plant.fmu"), "cl": str(out / "hssv_closed_loop.fmu"),
-            "me": str(out / "hssv_plant_me.fmu")}
+            "me": str(out / "hssv_plant_me.fmu"), "cl_me": str(out / "hssv_closed_loop_me.fmu")}
 
 
 def test_fmpy_validates_every_fmu(fmus):
@@ -144,6 +144,21 @@ def test_me_plant_fmu_within_the_two_integrators_errors(fmus):
         tol = 2.0 * rk4 + 1e-9 * np.max(np.abs(a.state(s)))
         assert np.max(np.abs(r[s] - a.state(s))) <= tol, s
     assert np.max(np.abs(r["z"] - a.z)) < 2e-8   # metres: the 6e-7 m of the issue's prototype
+
+
+def test_me_closed_loop_fmu_within_the_two_integrators_errors(fmus):
+    """The closed loop as FMI 3.0 model exchange (the simulator's graph hssv_cl_rhs through
+    CasADi's exporter), CVode at rtol 1e-12, against the switch-located RK4: the tolerance of
+    the plant's test, for the same reasons."""
+    params = controllers.by_name("ladrc").params(hc.Params())
+    r = simulate_fmu(fmus["cl_me"], stop_time=0.5, output_interval=1e-3, relative_tolerance=1e-12,
+                     output=list(CL_STATES))
+    a = hc.simulate(params, x0=X0, t_final=0.5, record_every=10, locate_switches=True)
+    b = hc.simulate(params, x0=X0, t_final=0.5, dt=5e-5, record_every=20, locate_switches=True)
+    for s in CL_STATES:
+        tol = 2.0 * np.max(np.abs(a.state(s) - b.state(s))) + 1e-9 * np.max(np.abs(a.state(s)))
+        assert np.max(np.abs(r[s] - a.state(s))) <= tol, s
+    assert np.max(np.abs(r["z"] - a.z)) < 1e-10 and abs(r["z"][-1]) < 0.3 * X0[0]
 
 
 def test_export_fmu_refuses_before_any_work(tmp_path, capsys):
