@@ -37,7 +37,9 @@ from ..model import actuators, vehicle
 from ..model.coefficients import derive, unpack
 from ..model.functions import (DEFAULT_OPTIONS, PLANT_INPUTS, PLANT_SIGNALS, STEP_MODES, build,
                                fmu_plant_step)
-from ..model.params import Params
+from ..base.validation import MAX_MAGNITUDE, MIN_POSITIVE
+from ..model.coefficients import PD_INDEX
+from ..model.params import RAW_ENTRY_RULES, SIGMA_BELOW, Params
 from ..runtime.checks import bound_vector, check_run
 
 #: The FMU kinds: the plant with its servos, the closed loop with its controller.
@@ -60,8 +62,9 @@ CFLAGS_WRAPPER = ("-O2", "-fPIC", "-ffp-contract=off", "-fvisibility=hidden", "-
 #: and rate limits; lag_on is fixed at 1, its servo angles are states).
 PLANT_PARAMS = tuple(n for n, _ in layout.VEHICLE_FIELDS) + (
     "omega_a", "delta_max", "rate_max", "limits_on")
-#: The raw parameters that are 0/1 flags (refused otherwise by fmi2ExitInitializationMode).
-FLAGS = ("limits_on", "lag_on", "ladrc_on")
+#: The codes of the single-entry rules in the C (hssv_fmi2.c check_params), by rule of
+#: :data:`~hssv_casadi.model.params.RAW_ENTRY_RULES`; 0: any number within the magnitude.
+RULE_CODES = {"nonnegative": 1, "positive": 2, "flag": 3, "sign": 4, "nonzero": 5}
 #: The closed loop's signals renamed as FMU outputs (their names are states' names).
 SIGNAL_OUTPUT_NAMES = {"delta_c": "delta_c_applied", "delta_f": "delta_f_applied"}
 #: What a variable name of a raw parameter means, for the modelDescription.
@@ -254,7 +257,14 @@ def _c_array(ctype: str, name: str, values) -> str:
 def _config_h(spec: Fmu2Spec, guid: str, fns: list[ca.Function], mode: str) -> str:
     names = layout.param_names()
     starts = [0.0 if v.start is None else v.start for v in spec.variables]
-    flags = [names.index(n) for n in FLAGS]
+    rule = [0] * len(names)
+    for r, entries in RAW_ENTRY_RULES.items():
+        for n in entries:
+            rule[names.index(n)] = RULE_CODES[r]
+    # no_lag has no actuator states: the gains and the output row on them must be zero
+    no_lag_zero = [names.index(f"K[{i},{j}]") for i in range(len(layout.INPUTS))
+                   for j in range(len(layout.PLANT_STATES), len(layout.FEEDBACK_STATES))]
+    no_lag_zero += [names.index(f"c_y[{u}]") for u in layout.INPUTS]
     lines = [
         "/* Written by hssv_casadi/flight/fmu.py for this FMU: do not edit. */",
         "#ifndef HSSV_FMU_CONFIG_H", "#define HSSV_FMU_CONFIG_H",
@@ -266,7 +276,12 @@ def _config_h(spec: Fmu2Spec, guid: str, fns: list[ca.Function], mode: str) -> s
         f"#define HSSV_FMU_NSIG_ALL {max(spec.signal_index) + 1}",
         f"#define HSSV_FMU_NU {spec.n_inputs}",
         f"#define HSSV_FMU_NPX {len(spec.p_exposed)}",
-        f"#define HSSV_FMU_NFLAGS {len(flags)}",
+        f"#define HSSV_FMU_N_NOLAG_ZERO {len(no_lag_zero)}",
+        f"#define HSSV_MAX_MAGNITUDE {MAX_MAGNITUDE!r}",
+        f"#define HSSV_MIN_POSITIVE {MIN_POSITIVE!r}",
+        f"#define HSSV_SIGMA_BELOW {SIGMA_BELOW!r}",
+        f"#define HSSV_P_SIGMA {names.index('sigma')}",
+        f"#define HSSV_PD_GAP {PD_INDEX['gap']}",
         f"#define HSSV_FMU_NR {len(spec.variables)}",
         f"#define HSSV_NP {layout.N_PARAMS}",
         f"#define HSSV_NPD {fns[0].size1_out(0)}",
@@ -288,7 +303,10 @@ def _config_h(spec: Fmu2Spec, guid: str, fns: list[ca.Function], mode: str) -> s
         _c_array("double", "hssv_fmu_start", starts),
         _c_array("double", "hssv_fmu_p_default", spec.p_default),
         _c_array("int", "hssv_fmu_p_index", spec.p_exposed),
-        _c_array("int", "hssv_fmu_flag_index", flags),
+        _c_array("int", "hssv_fmu_p_rule", rule),
+        _c_array("int", "hssv_fmu_no_lag_zero", no_lag_zero),
+        "static const char *const hssv_fmu_p_names[] = {"
+        + ", ".join(f'"{n}"' for n in names) + "};",
         _c_array("int", "hssv_fmu_sig_index", spec.signal_index),
         _c_array("double", "hssv_fmu_bound", spec.bounds),
         "static const char *const hssv_fmu_state_names[] = {"

@@ -384,6 +384,15 @@ _NONNEGATIVE_RAW = ("g", "n", "r_step_time", "r_sin_omega", "d_start", "d_width"
 _POSITIVE_RAW = ("m", "L", "Rn", "R", "V", "sigma", "Cx0", "rho", "omega_a", "delta_max",
                  "rate_max", "omega_c", "omega_o")
 _FLAGS_RAW = ("limits_on", "lag_on", "ladrc_on")
+#: The single-entry rules of :func:`check_vectors`, by rule, for a checker with no Python to
+#: call: the FMUs' C (hssv_casadi.flight.fmu) refuses a raw vector an importer sets by these,
+#: :data:`SIGMA_BELOW`, the cavity's gap and the no_lag rule (tests/unit/test_fmu_spec.py
+#: checks that check_vectors refuses what each rule names).
+RAW_ENTRY_RULES: dict[str, tuple[str, ...]] = {
+    "nonnegative": _NONNEGATIVE_RAW, "positive": _POSITIVE_RAW, "flag": _FLAGS_RAW,
+    "sign": ("s",), "nonzero": ("b",)}
+#: sigma stays below this (exclusive): the cavity's half-length is positive there.
+SIGMA_BELOW = 0.64
 
 
 def check_vectors(p: np.ndarray, where: str = "params") -> None:
@@ -423,8 +432,9 @@ def check_vectors(p: np.ndarray, where: str = "params") -> None:
     if m.any():
         refuse(m, "b", "a number != 0")
     L, Rn, sigma, R = col["L"], col["Rn"], col["sigma"], col["R"]
-    if (sigma >= 0.64).any():
-        refuse(sigma >= 0.64, "sigma", "sigma < 0.64 (a positive cavity half-length)")
+    if (sigma >= SIGMA_BELOW).any():
+        refuse(sigma >= SIGMA_BELOW, "sigma", f"sigma < {SIGMA_BELOW:g} (a positive cavity "
+                                              f"half-length)")
     with np.errstate(all="ignore"):
         k1 = cavity.cavity_k1(L, Rn, sigma)
         if not (k1 > 0).all():

@@ -89,6 +89,26 @@ def test_closed_loop_fmu_refuses_a_step_off_its_grid(fmus):
     assert any("not a whole number of RK4 steps" in m for m in log), log
 
 
+@pytest.mark.parametrize("name, value, match", [
+    ("V", -75.0, "parameter V = -75 is not allowed: expected a number > 0"),
+    ("sigma", 0.7, "parameter sigma = 0.69999999999999996 is not allowed: expected sigma < 0.64"),
+    ("R", 0.5, "the body does not fit its cavity"),
+    ("limits_on", 0.5, "parameter limits_on = 0.5 is not allowed: expected 0 or 1"),
+])
+def test_closed_loop_fmu_refuses_the_parameters_simulate_refuses(fmus, name, value, match):
+    """A value an importer sets that the Python paths refuse (check_vectors) is refused at
+    fmi2ExitInitializationMode, named, before any step."""
+    p = controllers.by_name("ladrc").params(hc.Params()).to_vector()
+    p[layout.param_names().index(name)] = value
+    with pytest.raises(hc.ParameterError):
+        hc.model.params.check_vectors(p[None, :])
+    log = []
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode"):
+        simulate_fmu(fmus["cl"], stop_time=0.01, output_interval=1e-3, start_values={name: value},
+                     logger=lambda env, n, status, cat, msg: log.append(msg.decode()))
+    assert any(match in m for m in log), log
+
+
 def test_plant_fmu_is_the_simulators_plant_and_servos_with_both_limits(fmus):
     """The plant FMU under a fin command of +0.5 rad then -0.5 rad (beyond the 20 deg limit,
     and a jump the 600 deg/s rate limit slews) against the simulator's loop with K = 0, the

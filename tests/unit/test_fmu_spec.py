@@ -10,6 +10,7 @@ from hssv_casadi.base.errors import ParameterError
 from hssv_casadi.control import controllers
 from hssv_casadi.flight.fmu import PLANT_PARAMS, fmu2_spec, param_unit, unit_exponents, unit_name
 from hssv_casadi.model.functions import PLANT_INPUTS
+from hssv_casadi.model.params import RAW_ENTRY_RULES, check_vectors
 
 
 @pytest.mark.parametrize("unit, exps, name", [
@@ -64,3 +65,21 @@ def test_plant_spec_inputs_and_parameters():
 def test_spec_refuses_before_any_work(kind, params, x0, dt, match):
     with pytest.raises(ParameterError, match=match):
         fmu2_spec(kind, params, x0, dt)
+
+
+#: A value each rule refuses.
+BREAKS = {"nonnegative": -1.0, "positive": 0.0, "flag": 0.5, "sign": 0.5, "nonzero": 0.0}
+
+
+def test_the_rules_the_fmus_c_checks_are_check_vectors_own():
+    """The FMUs' C refuses a raw entry by RAW_ENTRY_RULES: each rule's entries are refused by
+    check_vectors (the Python paths' check) with a value that breaks the rule."""
+    names = layout.param_names()
+    base = controllers.by_name("ladrc").params(hc.Params()).to_vector()
+    check_vectors(base[None, :])
+    for rule, entries in RAW_ENTRY_RULES.items():
+        for n in entries:
+            p = base.copy()
+            p[names.index(n)] = BREAKS[rule]
+            with pytest.raises(ParameterError, match=n.replace("[", r"\[")):
+                check_vectors(p[None, :])

@@ -57,6 +57,46 @@ static fmi2Status fail(inst_t *m, const char *fmt, double a, double b) {
     return fmi2Error;
 }
 
+static fmi2Status fail_param(inst_t *m, int i, double v, const char *allowed) {
+    char msg[256];
+    snprintf(msg, sizeof msg, "parameter %s = %.17g is not allowed: expected %s",
+             hssv_fmu_p_names[i], v, allowed);
+    if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, fmi2Error,
+                                   "logStatusError", "%s", msg);
+    m->state = ST_ERROR;
+    return fmi2Error;
+}
+
+/* The raw parameters as hssv_casadi.model.params.check_vectors checks them (the rules of
+ * RAW_ENTRY_RULES, the magnitude window, sigma's bound, no_lag without actuator gains), so
+ * that an importer's value the Python paths refuse is refused here, naming the parameter. */
+static fmi2Status check_params(inst_t *m) {
+    int i;
+    for (i = 0; i < HSSV_NP; ++i) {
+        double v = m->p[i];
+        if (!(fabs(v) <= HSSV_MAX_MAGNITUDE))
+            return fail_param(m, i, v, "a finite number of magnitude <= 1e12");
+        switch (hssv_fmu_p_rule[i]) {
+        case 1: if (!(v >= 0.0)) return fail_param(m, i, v, "a number >= 0"); break;
+        case 2: if (!(v >= HSSV_MIN_POSITIVE)) return fail_param(m, i, v, "a number > 0"); break;
+        case 3: if (v != 0.0 && v != 1.0) return fail_param(m, i, v, "0 or 1"); break;
+        case 4: if (v != 1.0 && v != -1.0) return fail_param(m, i, v, "+1 or -1"); break;
+        case 5: if (!(fabs(v) >= HSSV_MIN_POSITIVE)) return fail_param(m, i, v, "a number != 0");
+                break;
+        default: break;
+        }
+    }
+    if (!(m->p[HSSV_P_SIGMA] < HSSV_SIGMA_BELOW))
+        return fail_param(m, HSSV_P_SIGMA, m->p[HSSV_P_SIGMA],
+                          "sigma < 0.64 (a positive cavity half-length)");
+    if (m->p[HSSV_P_LAG_ON] == 0.0)
+        for (i = 0; i < HSSV_FMU_N_NOLAG_ZERO; ++i)
+            if (m->p[hssv_fmu_no_lag_zero[i]] != 0.0)
+                return fail_param(m, hssv_fmu_no_lag_zero[i], m->p[hssv_fmu_no_lag_zero[i]],
+                                  "0 with lag_on = 0 (no_lag has no actuator states)");
+    return fmi2OK;
+}
+
 static void set_start(inst_t *m) {
     memcpy(m->r, hssv_fmu_start, sizeof m->r);
     memcpy(m->p, hssv_fmu_p_default, sizeof m->p);
@@ -190,7 +230,8 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 }
 
 /* The parameters and the initial state are read here: refused (fmi2Error, named in the log)
- * when not finite, a flag other than 0/1, or dt not positive, before any step. */
+ * as the Python paths refuse them (check_params), non-finite ones, a dt not above zero, before
+ * any step. */
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     inst_t *m = (inst_t *)c;
     const casadi_real *arg[HSSV_FMU_SZ_ARG];
@@ -203,12 +244,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
             return fail(m, "the variable of value reference %.0f is %g: a finite number", i,
                         m->r[i]);
     for (i = 0; i < HSSV_FMU_NPX; ++i) m->p[hssv_fmu_p_index[i]] = m->r[HSSV_FMU_VR_PX + i];
-    for (i = 0; i < HSSV_FMU_NFLAGS; ++i) {
-        double v = m->p[hssv_fmu_flag_index[i]];
-        if (v != 0.0 && v != 1.0)
-            return fail(m, "the flag of parameter index %.0f is %g: 0 or 1",
-                        hssv_fmu_flag_index[i], v);
-    }
+    if (check_params(m) != fmi2OK) return fmi2Error;
     m->dt = m->r[HSSV_FMU_VR_DT];
     if (!(m->dt > 0.0)) return fail(m, "dt = %g s: the RK4 step must be > 0%.0f", m->dt, 0.0);
     for (i = 0; i < HSSV_FMU_NX; ++i) m->x[i] = m->r[HSSV_FMU_VR_X0 + i];
@@ -220,8 +256,11 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
                                                           0.0, 0.0);
     for (i = 0; i < HSSV_NPD; ++i)
         if (!isfinite(m->pd[i]))
-            return fail(m, "the parameters give a non-finite coefficient (pd[%.0f] = %g)", i,
-                        m->pd[i]);
+            return fail(m, "the parameters give a non-finite coefficient (pd[%.0f] = %g): "
+                           "no cavity of real length and radius past the transom", i, m->pd[i]);
+    if (!(m->pd[HSSV_PD_GAP] > 0.0))
+        return fail(m, "the body does not fit its cavity (R >= Rc: gap %g)%.0f",
+                    m->pd[HSSV_PD_GAP], 0.0);
 #if HSSV_FMU_KIND == HSSV_FMU_KIND_CL
     m->step = step_for(m->p);
 #else
