@@ -597,10 +597,14 @@ def plant_rhs_function(options=DEFAULT_OPTIONS) -> ca.Function:
 def plant_dae(params: Params) -> ca.DaeBuilder:
     """The plant with its servos (angle and rate limits) and the planing force as a
     :class:`casadi.DaeBuilder`: states [z, w, q, theta, delta_c, delta_f] (start values zero),
-    inputs :data:`~hssv_casadi.model.functions.PLANT_INPUTS`, tunable parameters
-    :data:`PLANT_PARAMS` (start values of ``params``; the rest of the raw vector, which the
-    plant does not read, as constants, with lag_on = 1), outputs the planing force and the
-    immersion.
+    inputs :data:`~hssv_casadi.model.functions.PLANT_INPUTS`, the vehicle's and the servos'
+    raw entries :data:`PLANT_PARAMS` as named constants (the values of ``params``; the rest of
+    the raw vector, which the plant does not read, folded in, with lag_on = 1), outputs the
+    planing force and the immersion.
+
+    Constants, not tunable parameters: CasADi's FMI 3.0 wrapper checks nothing of a value an
+    importer sets, and a negative V or a body outside its cavity would fly without a word
+    (the FMI 2.0 FMUs refuse them, docs/fmu.md); another vehicle is another export.
 
     Raises
     ------
@@ -620,7 +624,7 @@ def plant_dae(params: Params) -> ca.DaeBuilder:
             unit = param_unit(n, params)
             if unit:
                 opts["unit"] = unit
-            p.append(dae.add(n, "parameter", "tunable", opts))
+            p.append(dae.add(n, "local", "constant", opts))
         else:
             p.append(ca.MX(1.0 if n == "lag_on" else float(p_val[i])))
     units = dict(zip(layout.FEEDBACK_STATES, layout.PLANT_STATE_UNITS + layout.INPUT_UNITS))
@@ -641,7 +645,7 @@ def _exact_starts(xml: str, dae: ca.DaeBuilder) -> str:
     """modelDescription.xml with every start value written to 17 significant digits (CasADi
     3.8.2's exporter writes 6, e.g. delta_max 0.349066 for 0.3490658503988659: an importer
     that applies the start values would fly a limit 6e-7 rad off the one compiled in)."""
-    for name in dae.p() + dae.x() + dae.u():
+    for name in dae.c() + dae.p() + dae.x() + dae.u():
         pat = re.compile(r'(name="' + re.escape(name) + r'"[^>]*?start=")[^"]*(")')
         xml, n = pat.subn(lambda m: m.group(1) + repr(float(dae.start(name)[0])) + m.group(2), xml)
         if n != 1:
@@ -696,9 +700,10 @@ def closed_loop_dae(params: Params, x0=None) -> ca.DaeBuilder:
     """The closed loop of ``params`` (plant, servos, state feedback, LESO/LADRC with its
     anti-windup, reference and disturbance: ``hssv_cl_rhs``, the graph the simulator's RK4
     steps) as a :class:`casadi.DaeBuilder`: the closed-loop states (start values ``x0``: 4
-    plant states or the full state; default zero), every raw parameter tunable (start values
-    of ``params``), the 14 signals as outputs (``delta_c_applied``, ``delta_f_applied`` for
-    the applied angles). Time enters through the reference and the pulse.
+    plant states or the full state; default zero), every raw parameter a named constant (the
+    values of ``params``), the 14 signals as outputs (``delta_c_applied``, ``delta_f_applied`` for
+    the applied angles). Time enters through the reference and the pulse. The raw parameters
+    are named constants, for the reason :func:`plant_dae` gives.
 
     Raises
     ------
@@ -719,7 +724,7 @@ def closed_loop_dae(params: Params, x0=None) -> ca.DaeBuilder:
             out["unit"] = v.unit
         return out
 
-    p = ca.vertcat(*[dae.add(n, "parameter", "tunable", opts(by_name[n], start=by_name[n].start))
+    p = ca.vertcat(*[dae.add(n, "local", "constant", opts(by_name[n], start=by_name[n].start))
                      for n in layout.param_names()])
     xs = [dae.add(s, "local", "continuous",
                   opts(by_name[s], start=by_name[f"x0_{s}"].start, initial="exact"))

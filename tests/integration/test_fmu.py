@@ -164,6 +164,9 @@ def test_me_plant_fmu_within_the_two_integrators_errors(fmus):
         tol = 2.0 * rk4 + 1e-9 * np.max(np.abs(a.state(s)))
         assert np.max(np.abs(r[s] - a.state(s))) <= tol, s
     assert np.max(np.abs(r["z"] - a.z)) < 2e-8   # metres: the 6e-7 m of the prototype
+    # its parameters are constants (CasADi's wrapper would check nothing of a value set)
+    with pytest.raises(Exception, match="could not be set: V"):
+        simulate_fmu(fmus["me"], stop_time=0.01, start_values={"V": -75.0})
 
 
 def test_me_closed_loop_fmu_within_the_two_integrators_errors(fmus):
