@@ -94,14 +94,21 @@ def test_closed_loop_fmu_refuses_a_step_off_its_grid(fmus):
     ("sigma", 0.7, "parameter sigma = 0.69999999999999996 is not allowed: expected sigma < 0.64"),
     ("R", 0.5, "the body does not fit its cavity"),
     ("limits_on", 0.5, "parameter limits_on = 0.5 is not allowed: expected 0 or 1"),
+    ("x0_w", 2e3, "the initial state x0_w = 2000 is beyond its bound 1000"),
 ])
 def test_closed_loop_fmu_refuses_the_parameters_simulate_refuses(fmus, name, value, match):
-    """A value an importer sets that the Python paths refuse (check_vectors) is refused at
-    fmi2ExitInitializationMode, named, before any step."""
-    p = controllers.by_name("ladrc").params(hc.Params()).to_vector()
-    p[layout.param_names().index(name)] = value
-    with pytest.raises(hc.ParameterError):
-        hc.model.params.check_vectors(p[None, :])
+    """A value an importer sets that the Python paths refuse (check_vectors; a start beyond
+    the bounds: diverged at t0) is refused at fmi2ExitInitializationMode, named, before any
+    step."""
+    params = controllers.by_name("ladrc").params(hc.Params())
+    if name.startswith("x0_"):   # simulate: diverged at t0
+        with pytest.raises(SimulationDiverged):
+            hc.simulate(params, x0=(0.0, value, 0.0, 0.0), t_final=0.01)
+    else:
+        p = params.to_vector()
+        p[layout.param_names().index(name)] = value
+        with pytest.raises(hc.ParameterError):
+            hc.model.params.check_vectors(p[None, :])
     log = []
     with pytest.raises(Exception, match="fmi2ExitInitializationMode"):
         simulate_fmu(fmus["cl"], stop_time=0.01, output_interval=1e-3, start_values={name: value},

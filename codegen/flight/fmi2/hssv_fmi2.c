@@ -247,7 +247,15 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (check_params(m) != fmi2OK) return fmi2Error;
     m->dt = m->r[HSSV_FMU_VR_DT];
     if (!(m->dt > 0.0)) return fail(m, "dt = %g s: the RK4 step must be > 0%.0f", m->dt, 0.0);
-    for (i = 0; i < HSSV_FMU_NX; ++i) m->x[i] = m->r[HSSV_FMU_VR_X0 + i];
+    for (i = 0; i < HSSV_FMU_NX; ++i) {
+        m->x[i] = m->r[HSSV_FMU_VR_X0 + i];
+        if (!(fabs(m->x[i]) <= hssv_fmu_bound[i])) {   /* the simulator: diverged at t0 */
+            char what[160];
+            snprintf(what, sizeof what, "the initial state x0_%s = %%g is beyond its bound "
+                     "%%g", hssv_fmu_state_names[i]);
+            return fail(m, what, m->x[i], hssv_fmu_bound[i]);
+        }
+    }
     for (i = 0; i < HSSV_FMU_SZ_ARG; ++i) arg[i] = 0;
     for (i = 0; i < HSSV_FMU_SZ_RES; ++i) res[i] = 0;
     arg[0] = m->p;
