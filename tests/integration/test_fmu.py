@@ -60,6 +60,10 @@ def test_closed_loop_fmu_is_the_compiled_simulator_bit_for_bit(fmus):
         np.testing.assert_array_equal(r[name], col, err_msg=name)
     # the LADRC holds the depth within the limits: a real loop, not zeros compared with zeros
     assert abs(r["z"][-1]) < 0.3 * X0[0] and np.max(np.abs(r["delta_f_applied"])) > 0.05
+    # the communication step does not move the RK4 grid: 5 ms steps give the same rows
+    coarse = simulate_fmu(fmus["cl"], stop_time=0.5, output_interval=5e-3)
+    for name in ("z", "zhat3", "planing_force"):
+        np.testing.assert_array_equal(coarse[name], ref[name][::5], err_msg=name)
 
 
 def test_closed_loop_fmu_flies_another_design_from_its_parameters(fmus):
