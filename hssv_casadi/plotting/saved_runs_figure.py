@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from .figures import DEG, plt
 
 #: Panels: (what, name, scale, axis label, limit attribute of Actuators or None).
@@ -12,11 +14,26 @@ PANELS = (("state", "z", 1.0, "z [m]", None), ("state", "theta", DEG, "theta [de
           ("signal", "delta_f_rate", DEG, "delta_f rate [deg/s]", "rate_max"))
 
 
+def _along(run, key: str, vehicle_field: str):
+    """(time, value) of a run's speed or cavitation number: its profile's knots (piecewise
+    linear, held outside, as the loops fly them: docs/envelope.md) or its constant value."""
+    r = run.result
+    knots = (run.summary.get("profile") or {}).get(key)
+    if knots:
+        k = np.asarray(knots, dtype=float)
+        return r.time, np.interp(r.time, k[:, 0], k[:, 1])
+    return r.time, np.full(r.time.shape, getattr(r.params.vehicle, vehicle_field))
+
+
 def runs_figure(saved: list, title: str = "Saved runs"):
     """Depth, pitch, both actuators' angles and rates of each :class:`~hssv_casadi.runtime.saved_runs.
     SavedRun` (a diverged run drawn up to where it left its bounds, its label saying so);
-    dashed: each run's own servo limits."""
-    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    dashed: each run's own servo limits. When a run flies a speed or sigma profile, a last row
+    draws V(t) and sigma(t) of every run."""
+    profiled = any(r.result is not None and (r.summary.get("profile") or {}).get(k)
+                   for r in saved for k in ("speed", "sigma"))
+    rows = 4 if profiled else 3
+    fig, axes = plt.subplots(rows, 2, figsize=(11, 3 * rows), sharex=True)
     limits_drawn: set = set()
     for k, run in enumerate(saved):
         r = run.result
@@ -26,6 +43,11 @@ def runs_figure(saved: list, title: str = "Saved runs"):
         if run.diverged_at_s is not None:
             label += f" (diverges at {run.diverged_at_s:.3f} s)"
         colour = f"C{k % 10}"
+        if profiled:
+            for ax, (key, field, ylabel) in zip(axes[3], (("speed", "V", "V [m/s]"),
+                                                         ("sigma", "sigma", "sigma [-]"))):
+                ax.plot(*_along(run, key, field), color=colour, label=label)
+                ax.set_ylabel(ylabel)
         for ax, (kind, name, scale, ylabel, lim) in zip(axes.ravel(), PANELS):
             y = r.state(name) if kind == "state" else r.signal(name)
             ax.plot(r.time, y * scale, color=colour, label=label)

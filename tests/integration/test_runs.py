@@ -136,3 +136,25 @@ def test_plot_command_draws_saved_runs(tmp_path, capsys):
     assert main(["plot", str(a), str(b), "--out", str(png)]) == 0
     assert png.stat().st_size > 10_000 and str(png) in capsys.readouterr().out
     assert main(["plot", str(tmp_path / "missing")]) == 2
+
+
+def test_plot_draws_speed_and_sigma_of_profile_runs(tmp_path, capsys):
+    # a run along a speed/sigma profile adds the V(t), sigma(t) row; its line follows the
+    # profile's knots (piecewise linear), a constant run's its vehicle
+    from hssv_casadi.plotting.saved_runs_figure import runs_figure
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["simulate", "--controller", "lqr-rate", "--t-final", "0.2", "--speed-profile",
+                 "0:60,0.2:80", "--sigma-profile", "0:0.03,0.2:0.028", "--out", str(a)]) == 0
+    assert main(["simulate", "--controller", "lqr-rate", "--t-final", "0.2", "--out",
+                 str(b)]) == 0
+    capsys.readouterr()
+    plain = runs_figure([hc.load_run(b)])
+    assert len(plain.axes) == 6
+    fig = runs_figure([hc.load_run(a), hc.load_run(b)])
+    assert len(fig.axes) == 8
+    v_axis, sigma_axis = fig.axes[6], fig.axes[7]
+    (t, v), (_, v_const) = (line.get_data() for line in v_axis.get_lines())
+    np.testing.assert_allclose(v, np.interp(t, [0.0, 0.2], [60.0, 80.0]), rtol=1e-12)
+    assert np.all(v_const == 75.0)
+    assert sigma_axis.get_lines()[0].get_data()[1][-1] == pytest.approx(0.028, rel=1e-12)
