@@ -1,0 +1,1 @@
+"""Flight code: a controller Function exported as self-contained C99 (docs/flight-code.md)."""
