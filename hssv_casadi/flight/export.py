@@ -64,7 +64,7 @@ class ExportResult:
     sha256: dict
 
 
-def _c_double(v: float) -> str:
+def c_double(v: float) -> str:
     """A double literal that reads back to the same double (17 significant digits)."""
     s = repr(float(v))
     if s in ("inf", "-inf", "nan"):
@@ -72,8 +72,9 @@ def _c_double(v: float) -> str:
     return s if any(ch in s for ch in ".e") else s + ".0"
 
 
-def _array(values) -> str:
-    vals = [_c_double(v) for v in np.ravel(values)] or ["0.0"]
+def c_array(values) -> str:
+    """A C initialiser ``{...}`` of ``values`` (flattened, row-major; one 0.0 if empty)."""
+    vals = [c_double(v) for v in np.ravel(values)] or ["0.0"]
     lines = [", ".join(vals[i:i + 4]) for i in range(0, len(vals), 4)]
     return "{\n    " + ",\n    ".join(lines) + "\n}"
 
@@ -173,7 +174,7 @@ extern "C" {{
 #define {U}NU 2
 #define {U}NX {n['nx']}
 #define {U}NP {n['np']}
-#define {U}PERIOD {_c_double(n['period'])}
+#define {U}PERIOD {c_double(n['period'])}
 #define {U}HAS_STATUS_OUTPUT {1 if status else 0}
 
 #define {U}OK 0
@@ -237,10 +238,10 @@ def _wrapper(P: str, U: str, n: dict, blocks, xhat0, status: bool) -> str:
         size = int(np.size(b.values))
         vals = np.ravel(b.values)
         if np.ndim(b.values) == 0:
-            defaults.append(f"    params->{b.name} = {_c_double(vals[0])};")
+            defaults.append(f"    params->{b.name} = {c_double(vals[0])};")
             pack.append(f"    pc[{off}] = params->{b.name};")
         else:
-            defaults.append(f"    {{ static const double v[{size}] = {_array(vals)};\n"
+            defaults.append(f"    {{ static const double v[{size}] = {c_array(vals)};\n"
                             f"      memcpy(params->{b.name}, v, sizeof v); }}")
             pack.append(f"    memcpy(pc + {off}, params->{b.name}, {size} * sizeof(double));")
         lo += [max(b.lo, -NO_BOUND)] * size
@@ -256,9 +257,9 @@ def _wrapper(P: str, U: str, n: dict, blocks, xhat0, status: bool) -> str:
 
 #define {U}MAGIC 0x48535356UL
 
-static const double {P}lo[{U}NP] = {_array(lo)};
-static const double {P}hi[{U}NP] = {_array(hi)};
-static const double {P}xhat0_default[{max(n['nx'], 1)}] = {_array(xhat0 if n['nx'] else [0.0])};
+static const double {P}lo[{U}NP] = {c_array(lo)};
+static const double {P}hi[{U}NP] = {c_array(hi)};
+static const double {P}xhat0_default[{max(n['nx'], 1)}] = {c_array(xhat0 if n['nx'] else [0.0])};
 
 /* finite: v - v is 0 for finite v, NaN for an infinity or a NaN (no libm call) */
 static int {P}finite(const double *v, int n) {{

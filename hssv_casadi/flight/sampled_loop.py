@@ -51,12 +51,15 @@ def plant_period_function(period: float, dt: float = PLANT_DT) -> ca.Function:
                                                                        ca.DM.zeros(nu, 1)))])
     step_x = ca.SX.sym("x", nf)
     one, _ = rk4(lambda xx, tt, stage: (rhs(xx, u, pd), None), step_x, 0.0, dt)
-    step = ca.Function("step", [step_x, u, pd], [one])
-    acc = xf
+    # one RK4 step generated once and called n times (MX), the coefficients derived once
+    step = ca.Function("hssv_plant_rk4", [step_x, u, pd], [one])
+    xm, um, pm = ca.MX.sym("x_f", nf), ca.MX.sym("u", nu), ca.MX.sym("p", layout.N_PARAMS)
+    derive_fn = ca.Function("hssv_plant_derive", [p], [derive(p, 2)])
+    pdm = derive_fn(pm)
+    acc = xm
     for _ in range(n):
-        acc = step(acc, u, pd)
-    inner = ca.Function("inner", [xf, u, pd], [acc])
-    return ca.Function("hssv_plant_period", [xf, u, p], [inner(xf, u, derive(p, 2))],
+        acc = step(acc, um, pdm)
+    return ca.Function("hssv_plant_period", [xm, um, pm], [acc],
                        ["x_f", "u", "p"], ["x_f_next"])
 
 

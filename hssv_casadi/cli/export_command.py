@@ -1,0 +1,36 @@
+"""``hssv export``: a design as a self-contained C99 library for a flight computer or a
+hardware-in-the-loop rig (docs/flight-code.md).
+
+Examples (shell)::
+
+    hssv export --controller ladrc --out build/flight/ladrc
+    hssv export --gains K.json --out build/flight/mine --prefix mine_
+"""
+
+from __future__ import annotations
+
+from ..control.controllers import CONTROLLERS
+from ..jobs.export_job import export_design
+from .common import vehicle, vehicle_args
+
+
+def register(subparsers) -> None:
+    """Add the ``export`` subcommand."""
+    e = subparsers.add_parser("export", help="write a design as C99 (hssv_controller.h/.c, "
+                                             "no allocation; docs/flight-code.md)")
+    e.add_argument("--controller", help=f"a shipped design: {', '.join(CONTROLLERS)}")
+    e.add_argument("--gains", metavar="FILE", help="a gain file (hssv design --out) instead")
+    e.add_argument("--out", required=True, metavar="DIR", help="the folder to write")
+    e.add_argument("--prefix", help="C prefix of every symbol (default hssv_<design>_)")
+    e.add_argument("--period", type=float, default=1.0e-3,
+                   help="controller period [s] the design is discretised at")
+    vehicle_args(e)
+    e.set_defaults(func=cmd_export)
+
+
+def cmd_export(args) -> int:
+    """Export the design and print what was written."""
+    summary = export_design(args.out, controller=args.controller, gains=args.gains,
+                            prefix=args.prefix, period=args.period, vehicle=vehicle(args))
+    print("\n".join(summary.lines()))
+    return 0

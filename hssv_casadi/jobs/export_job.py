@@ -1,0 +1,99 @@
+"""``hssv export``'s work: a shipped design, a gain file's state feedback or (once merged) the
+RTI MPC as the self-contained C library of docs/flight-code.md."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..base.errors import ParameterError
+from ..control import controllers as cc
+from ..control.gain_files import read_gain_file
+from ..flight.export import ExportResult, export_controller
+from ..flight.sampled_designs import DEFAULT_PERIOD, SampledDesign, sampled_design
+from ..model.params import Params, Vehicle
+
+#: The designs ``--controller`` exports: every shipped design of control/controllers.py.
+EXPORTABLE = cc.CONTROLLERS
+#: The MPC's names: exported by helper mpcc's ``export_mpc`` (hook below, not merged here).
+MPC_NAMES = ("mpc", "mpc-cascade")
+
+
+@dataclass(frozen=True)
+class ExportSummary:
+    """What ``hssv export`` wrote: the design, its Function, the folder and the sizes."""
+
+    design: str
+    function: str
+    description: str
+    result: ExportResult
+
+    def lines(self) -> list[str]:
+        """The lines the command prints."""
+        n = self.result.sizes
+        return [f"exported {self.design} ({self.function}) as prefix {self.result.prefix} "
+                f"into {self.result.out_dir}",
+                f"  y {n['ny']}, xhat {n['nx']}, parameters {n['np']}, period {n['period']:g} s;"
+                f" CasADi work: sz_arg {n['sz_arg']}, sz_res {n['sz_res']}, sz_iw {n['sz_iw']},"
+                f" sz_w {n['sz_w']}",
+                f"  files: {', '.join(sorted(self.result.sha256))}, export.json"]
+
+
+def default_prefix(name: str) -> str:
+    """``hssv_<name>_`` with the name's non-alphanumerics as ``_``."""
+    return "hssv_" + "".join(ch if ch.isalnum() else "_" for ch in name.lower()) + "_"
+
+
+def design_for(controller: str | None, gains: str | None, vehicle: Vehicle | None,
+               period: float) -> SampledDesign:
+    """The sampled design of ``--controller`` or ``--gains`` (exactly one)."""
+    if (controller is None) == (gains is None):
+        raise ParameterError("--controller / --gains", (controller, gains),
+                             "exactly one of them")
+    params = Params(vehicle=vehicle or Vehicle())
+    if gains is not None:
+        gf = read_gain_file(gains, params.vehicle)      # the one reader of gain files
+        ctrl = cc.Controller("gains", np.asarray(gf.K, float), description=gf.describe(),
+                             delta_ff=gf.delta_ff or (0.0, 0.0), x_ref=gf.x_ref or (0.0,) * 6)
+        return sampled_design(ctrl, params, period)
+    if controller in MPC_NAMES:
+        # Hook: the RTI MPC is exported by flight.mpc_export.export_mpc (helper mpcc) with the
+        # same API; wire it here once that branch is merged.
+        raise ParameterError("--controller", controller, "a design of this build: the MPC's "
+                             "export (export_mpc) is not merged into this branch")
+    if controller not in EXPORTABLE:
+        raise ParameterError("--controller", controller, f"one of {EXPORTABLE + MPC_NAMES}")
+    return sampled_design(cc.by_name(controller, params.vehicle), params, period)
+
+
+def export_design(out_dir, *, controller: str | None = None, gains: str | None = None,
+                  prefix: str | None = None, period: float = DEFAULT_PERIOD,
+                  vehicle: Vehicle | None = None) -> ExportSummary:
+    """Export one design as C into ``out_dir`` (docs/flight-code.md).
+
+    Parameters
+    ----------
+    out_dir : path
+        The folder to write.
+    controller, gains : str, optional
+        A shipped design's name (:data:`EXPORTABLE`) or a gain file; exactly one.
+    prefix : str, optional
+        The C prefix (default ``hssv_<design>_``).
+    period : float, optional
+        The controller period [s].
+    vehicle : Vehicle, optional
+        The operating point the design is made and discretised at.
+
+    Returns
+    -------
+    ExportSummary
+        The design, its Function and what was written.
+    """
+    d = design_for(controller, gains, vehicle, period)
+    name = controller or "gains"
+    res = export_controller(d.fn, d.blocks, Path(out_dir), prefix or default_prefix(name),
+                            xhat0=d.xhat0, period=d.period, description=d.description,
+                            y_names=d.y_names, xhat_names=d.xhat_names)
+    return ExportSummary(name, d.fn.name(), d.description, res)
