@@ -23,7 +23,7 @@ from .export import HEADER, SOURCE, c_array, c_double, generated_code
 from .sampled_loop import PLANT_DT, SampledRun, plant_period_function
 
 PLANT_PREFIX = "hssv_plant_"
-HARNESS_SOURCES = ("harness.c", "bench.c")
+HARNESS_SOURCES = ("harness.c", "bench.c", "api_check.c")
 #: The strict flags of the exported code (docs/flight-code.md); -ffp-contract=off: no fused
 #: multiply-add, so that the C performs the VM's operations (bit for bit on x86-64).
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-ffp-contract=off")
@@ -76,11 +76,14 @@ def write_harness(out_dir, design, params: Params, x0, *, n_periods: int, step: 
         raise ParameterError("design.measure", design.measure, "rows of the identity")
     U = prefix.upper()
     alias = "".join(f"#define h_{n} {prefix}{n}\n" for n in
-                    ("workspace", "init", "reset", "step", "status_name"))
+                    ("workspace", "params", "init", "reset", "step", "status_name",
+                     "set_params", "default_params"))
     cfg = (f"/* harness_config.h: the design {prefix} and the scenario (generated) */\n"
            f'#include "{HEADER}"\n#include "hssv_plant.h"\n{alias}'
-           f"#define H_NY {U}NY\n#define H_OK {U}OK\n#define H_PERIOD {U}PERIOD\n"
-           f"#define H_STEPS {n_periods}L\n#define H_REF_STEP {c_double(step)}\n"
+           f"#define H_NY {U}NY\n#define H_PERIOD {U}PERIOD\n"
+           + "".join(f"#define H_{k} {U}{k}\n" for k in
+                     ("OK", "ERR_ARG", "ERR_PARAM", "ERR_INPUT", "WORKSPACE_BYTES"))
+           + f"#define H_STEPS {n_periods}L\n#define H_REF_STEP {c_double(step)}\n"
            f"#define H_REF_TIME {c_double(step_time)}\n"
            f"static const double h_x0[6] = {c_array(x0)};\n"
            f"static const double h_xhat0[{max(xh.size, 1)}] = {c_array(xh if xh.size else [0.0])};\n"
@@ -93,16 +96,33 @@ def write_harness(out_dir, design, params: Params, x0, *, n_periods: int, step: 
     return out
 
 
-def build(out_dir, main: str = "harness.c", cc: str = "cc", flags=STRICT,
-          exe: str = "harness") -> Path:
-    """Compile the exported controller, the plant and ``main`` into ``out_dir/exe``."""
-    out = Path(out_dir)
-    cmd = [cc, *flags, "-I", str(out), str(out / SOURCE), str(out / "hssv_plant.c"),
-           str(out / main), "-lm", "-o", str(out / exe)]
+def _cc(cmd: list[str]) -> None:
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     if r.returncode != 0:
         raise LibraryError(f"{' '.join(cmd)} failed: {r.stderr.strip()[:2000]}")
-    return out / exe
+
+
+def compile_object(out_dir, source: str, cc: str = "cc", flags=STRICT,
+                   obj: str | None = None) -> Path:
+    """``out_dir/source`` compiled to ``obj`` (default the source's stem + ``.o``), with
+    ``-I out_dir``."""
+    out = Path(out_dir)
+    obj = out / (obj or Path(source).stem + ".o")
+    _cc([cc, *flags, "-I", str(out), "-c", str(out / source), "-o", str(obj)])
+    return obj
+
+
+def build(out_dir, mains=("harness.c",), cc: str = "cc", flags=STRICT) -> dict:
+    """Compile the exported controller and the plant once, and link each of ``mains``
+    (``harness.c``, ``bench.c``, ``api_check.c``) into an executable of its stem."""
+    out = Path(out_dir)
+    objs = [compile_object(out, SOURCE, cc, flags), compile_object(out, "hssv_plant.c", cc, flags)]
+    exes = {}
+    for main in mains:
+        exe = out / Path(main).stem
+        _cc([cc, *flags, "-I", str(out), *map(str, objs), str(out / main), "-lm", "-o", str(exe)])
+        exes[main] = exe
+    return exes
 
 
 def read_trajectory(path, n_periods: int) -> SampledRun:
