@@ -6,7 +6,6 @@ Python-hosted sampled loop does in CasADi's VM, and building for a Cortex-M7."""
 from __future__ import annotations
 
 import platform
-import shutil
 import subprocess
 
 import numpy as np
@@ -14,7 +13,7 @@ import pytest
 
 from hssv_casadi.cli import main
 from hssv_casadi.control import controllers as cc
-from hssv_casadi.flight import harness
+from hssv_casadi.flight import harness, target
 from hssv_casadi.flight.export import SOURCE, export_controller
 from hssv_casadi.flight.sampled_designs import sampled_design
 from hssv_casadi.flight.sampled_loop import fly_sampled
@@ -30,8 +29,6 @@ LIBM = {"sqrt", "pow", "fmin", "fmax", "fabs", "sin", "cos", "tan", "exp", "log"
         "sinh", "cosh", "atan", "atan2", "asin", "acos", "floor", "ceil", "erf", "log1p",
         "expm1", "cbrt", "hypot", "copysign", "fmod", "round", "trunc"}
 ALLOWED = LIBM | {"memcpy", "memset"}
-ARM_FLAGS = ("-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb", "-O2",
-             "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 
 
 def _prefix(name):
@@ -115,20 +112,18 @@ def test_two_designs_link_into_one_program(flights, tmp_path):
     assert subprocess.run([str(exe)], timeout=60).returncode == 0
 
 
-@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
+@pytest.mark.skipif(not target.have_arm_compiler(),
                     reason="arm-none-eabi-gcc not installed (apt-get install gcc-arm-none-eabi)")
-def test_it_builds_for_a_cortex_m7_with_no_static_ram(flights):
-    folder = flights["ladrc"][0]
-    obj = folder / "arm.o"
-    subprocess.run(["arm-none-eabi-gcc", *ARM_FLAGS, "-c", str(folder / SOURCE), "-o",
-                    str(obj)], check=True, capture_output=True, text=True)
-    size = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True,
-                          check=True).stdout.split("\n")[1].split()
-    text, data, bss = map(int, size[:3])
-    # all state lives in the caller's workspace: no static RAM at all; the code is flash
-    assert text > 1000 and data == 0 and bss == 0
-    undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], capture_output=True,
-                               text=True, check=True).stdout.split()
+@pytest.mark.parametrize("name", DESIGNS)
+def test_it_builds_for_a_cortex_m7_with_no_static_ram(flights, name):
+    folder = flights[name][0]
+    size = target.arm_size(folder, _prefix(name))
+    # all state lives in the caller's workspace: no static RAM at all; code and constants
+    # are flash; the workspace holds at least pc, xhat (3 copies) and the work vector w
+    assert size.static_ram == 0 and 1000 < size.flash < 100_000
+    assert size.workspace >= 8 * (113 + 3 * 6 + 59) and 0 < size.stack_step < 4096
+    undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(folder / "cortex_m7.o")],
+                               capture_output=True, text=True, check=True).stdout.split()
     assert {w for w in undefined if w != "U"} <= ALLOWED
 
 
