@@ -25,6 +25,18 @@ class ParameterError(HssvError, ValueError):
         super().__init__(f"{name} = {value!r} is not allowed: expected {allowed}")
 
 
+class UnobservableSuite(ParameterError):
+    """A sensor suite leaves a state the controller needs unobservable (the sampled pair
+    (Ad, C) of docs/estimation.md §1): ``states`` names them, ``suite`` is the suite's name."""
+
+    def __init__(self, suite: str, states: tuple, Ts: float) -> None:
+        self.states = tuple(states)
+        self.suite = suite
+        super().__init__("sensors", suite,
+                         f"a suite that observes every state the controller needs: at Ts = "
+                         f"{Ts:g} s it leaves {', '.join(self.states)} unobservable")
+
+
 class FileFormatError(ParameterError):
     """A file the project reads back (a run folder, a gain file, a scenario or sweep TOML, a
     manifest) is unreadable or does not match its schema (hssv_casadi/schema.py): ``file`` and
