@@ -209,3 +209,30 @@ def test_discretised_leso_converges_at_first_order():
     assert abs(local[-1] - 1.0) < 0.05, (local, errors)
     dist = np.abs(local - 1.0)
     assert np.all((dist[1:] / dist[:-1] > 0.35) & (dist[1:] / dist[:-1] < 0.65)), local
+
+
+def test_sampled_loop_plant_is_the_exact_discrete_model():
+    """The Python-hosted loop's held-command plant (the model's own RK4 step, Ts / dt = 10
+    steps) against the exact ZOH model the filters are designed on, tick by tick, on a run
+    that stays away from planing and the servo limits (where the model is affine): equal to
+    RK4's error, (omega dt)^5 / 5! = 2e-11 relative per step at omega = 300 rad/s, dt = 1e-4 s
+    (1e-9 over the run's 1,000 steps, asserted with a factor 10)."""
+    from hssv_casadi.control.estimation.sampled_loop import simulate_sampled
+    ctrl = output_feedback("lqr-rate", SUITE, "kf")
+    run = simulate_sampled(ctrl, x0=(0.002, 0.0, 0.0, 0.0), t_final=0.1, seed=3)
+    assert not run.diverged
+    assert np.max(np.abs(run.signal("planing_force"))) == 0.0
+    assert np.max(np.abs(run.signal("delta_f_rate_demand"))) < ctrl.limits[2]
+    pl = ctrl.plant
+    n = 10
+    xk = run.x[::n][:len(run.u)]
+    pred = xk[:-1] @ pl.Ad.T + run.u[:-1] @ pl.Bd.T + pl.cd
+    err = np.abs(pred - xk[1:]) / (1.0 + np.abs(xk[1:]))
+    assert np.max(err) < 1e-8, np.max(err)
+    # the measurement the controller read is the sensors' chain on the true state: within
+    # 6 sigma of the white noise and half a quantum of it (the biases are 1e-4 of sigma here)
+    white = np.array([c.white_sigma(ctrl.Ts) for c in SUITE.channels])
+    half_q = np.array([c.quantum / 2 for c in SUITE.channels])
+    dev = np.abs(run.y - (xk @ pl.C.T + pl.y0))
+    assert np.all(dev <= 6 * white + half_q), dev.max(axis=0)
+    assert np.all(dev.max(axis=0) > 0.5 * white)        # and the noise is there
