@@ -14,7 +14,8 @@ static h_workspace ws, ref, never;
 
 static void measure(const double *x, double *y) {
     int i;
-    for (i = 0; i < H_NY; ++i) y[i] = x[h_measured[i]] + 1e-3 * (double) (i + 1);
+    h_measure(x, y);
+    for (i = 0; i < H_NY; ++i) y[i] += 1e-3 * (double) (i + 1);
 }
 
 int main(void) {

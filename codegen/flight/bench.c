@@ -37,7 +37,7 @@ int main(int argc, char **argv) {
     s = h_init(&ws, NULL);
     if (s == H_OK) s = h_reset(&ws, h_xhat0);
     for (i = 0; i < 6; ++i) x[i] = h_x0[i];
-    for (i = 0; i < H_NY; ++i) y[i] = x[h_measured[i]];
+    h_measure(x, y);
     r[0] = r[1] = 0.0;
     if (s == H_OK) s = h_step(&ws, y, r, u);
     cold = now_ns() - t0;
@@ -47,7 +47,7 @@ int main(int argc, char **argv) {
         for (i = 0; i < 6; ++i) x[i] = h_x0[i];
         for (k = 0; k < H_STEPS; ++k) {
             double t = (double) k * H_PERIOD, a;
-            for (i = 0; i < H_NY; ++i) y[i] = x[h_measured[i]];
+            h_measure(x, y);
             r[0] = t >= H_REF_TIME - 1e-12 * H_PERIOD ? H_REF_STEP : 0.0;
             r[1] = 0.0;
             a = now_ns();

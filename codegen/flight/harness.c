@@ -40,7 +40,10 @@ int main(int argc, char **argv) {
     fprintf(out, "t,z,w,q,theta,delta_c,delta_f,u_c,u_f,status\n");
     for (k = 0; k < H_STEPS; ++k) {
         double t = (double) k * H_PERIOD;
-        for (i = 0; i < H_NY; ++i) y[i] = x[h_measured[i]];
+        if (h_measure(x, y) != 0) {
+            fclose(out);
+            return 4;
+        }
         r[0] = t >= H_REF_TIME - 1e-12 * H_PERIOD ? H_REF_STEP : 0.0;
         r[1] = 0.0;
         s = h_step(&ws, y, r, u);

@@ -5,12 +5,13 @@ Examples (shell)::
 
     hssv export --controller ladrc --out build/flight/ladrc
     hssv export --gains K.json --out build/flight/mine --prefix mine_
+    hssv export --controller lqr-rate --estimator ekf --sensors depth+pitch+q+accel --out ekf
 """
 
 from __future__ import annotations
 
 from ..control.controllers import CONTROLLERS
-from ..jobs.export_job import export_design
+from ..jobs.export_job import ESTIMATORS, export_design
 from .common import vehicle, vehicle_args
 
 
@@ -24,6 +25,11 @@ def register(subparsers) -> None:
     e.add_argument("--prefix", help="C prefix of every symbol (default hssv_<design>_)")
     e.add_argument("--period", type=float, default=1.0e-3,
                    help="controller period [s] the design is discretised at")
+    e.add_argument("--estimator", choices=ESTIMATORS, default="kf",
+                   help="the estimator (control/estimation: kf, tvkf, ekf; a LADRC design "
+                        "flies its leso); builtin: flight/sampled_designs.py's filter")
+    e.add_argument("--sensors", default="depth+pitch+q",
+                   help="the sensor suite the estimator reads (model/sensors.py SUITES)")
     vehicle_args(e)
     e.set_defaults(func=cmd_export)
 
@@ -31,6 +37,7 @@ def register(subparsers) -> None:
 def cmd_export(args) -> int:
     """Export the design and print what was written."""
     summary = export_design(args.out, controller=args.controller, gains=args.gains,
-                            prefix=args.prefix, period=args.period, vehicle=vehicle(args))
+                            prefix=args.prefix, period=args.period, vehicle=vehicle(args),
+                            estimator=args.estimator, sensors=args.sensors)
     print("\n".join(summary.lines()))
     return 0

@@ -23,6 +23,7 @@ from .export import HEADER, SOURCE, c_array, c_double, generated_code
 from .sampled_loop import PLANT_DT, SampledRun, plant_period_function
 
 PLANT_PREFIX = "hssv_plant_"
+MEASURE_PREFIX = "hssv_meas_"
 HARNESS_SOURCES = ("harness.c", "bench.c", "api_check.c")
 #: The strict flags of the exported code (docs/flight-code.md); -ffp-contract=off: no fused
 #: multiply-add, so that the C performs the VM's operations (bit for bit on x86-64).
@@ -30,15 +31,31 @@ STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-ffp-c
 COLUMNS = ("t", "z", "w", "q", "theta", "delta_c", "delta_f", "u_c", "u_f", "status")
 
 
+#: y = h(x_f) through the generated hssv_meas_eval, with its own static work vectors.
+MEASURE_HELPER = """static int h_measure(const double *x, double *y) {
+    static const double *arg[HSSV_PLANT_MEAS_SZ_ARG];
+    static double *res[HSSV_PLANT_MEAS_SZ_RES];
+    static int iw[HSSV_PLANT_MEAS_SZ_IW > 0 ? HSSV_PLANT_MEAS_SZ_IW : 1];
+    static double w[HSSV_PLANT_MEAS_SZ_W > 0 ? HSSV_PLANT_MEAS_SZ_W : 1];
+    arg[0] = x;
+    res[0] = y;
+    return hssv_meas_eval(arg, res, iw, w, 0);
+}
+"""
+
+
 def source_dir() -> Path:
     """The hand-written C of the harness (``codegen/flight/``)."""
     return files.repository_root() / "codegen" / "flight"
 
 
-def write_plant(out_dir, period: float, dt: float = PLANT_DT) -> dict:
-    """``hssv_plant.c`` / ``.h``: ``hssv_plant_eval`` (x_f[6], u[2], p) -> x_f one period on."""
+def write_plant(out_dir, period: float, measure, dt: float = PLANT_DT) -> dict:
+    """``hssv_plant.c`` / ``.h``: ``hssv_plant_eval`` (x_f[6], u[2], p) -> x_f one period on;
+    ``hssv_meas.c``: ``hssv_meas_eval`` (x_f[6]) -> y, the design's noise-free measurement."""
     fn = plant_period_function(period, dt)
     code, sizes = generated_code(fn, PLANT_PREFIX)
+    mcode, msizes = generated_code(measure, MEASURE_PREFIX)
+    sizes = {**sizes, **{"meas_" + k: v for k, v in msizes.items()}}
     out = Path(out_dir)
     files.atomic_write_text(out / "hssv_plant.c", (
         "/* hssv_plant.c: the plant and its servos over one controller period (RK4 at the\n"
@@ -47,10 +64,17 @@ def write_plant(out_dir, period: float, dt: float = PLANT_DT) -> dict:
         "#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n#endif\n"
         '#include "hssv_plant.h"\n' + code +
         "#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n"))
+    files.atomic_write_text(out / "hssv_meas.c", (
+        "/* hssv_meas.c: the design's noise-free measurement y = h(x_f) (generated) */\n"
+        "#if defined(__GNUC__)\n#pragma GCC diagnostic push\n"
+        "#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n#endif\n"
+        '#include "hssv_plant.h"\n' + mcode +
+        "#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n"))
     files.atomic_write_text(out / "hssv_plant.h", (
         "#ifndef HSSV_PLANT_H\n#define HSSV_PLANT_H\n"
         + "".join(f"#define HSSV_PLANT_{k.upper()} {v}\n" for k, v in sizes.items())
         + "int hssv_plant_eval(const double **arg, double **res, int *iw, double *w, int mem);\n"
+          "int hssv_meas_eval(const double **arg, double **res, int *iw, double *w, int mem);\n"
           "#endif\n"))
     return sizes
 
@@ -70,10 +94,7 @@ def write_harness(out_dir, design, params: Params, x0, *, n_periods: int, step: 
         raise ParameterError("xhat0", xh, f"{design.xhat0.size} finite numbers")
     if isinstance(n_periods, bool) or not isinstance(n_periods, int) or n_periods < 1:
         raise ParameterError("n_periods", n_periods, "an integer >= 1")
-    write_plant(out, design.period)
-    measured = [int(np.flatnonzero(row)[0]) for row in design.measure]
-    if not np.array_equal(design.measure, np.eye(6)[measured]):
-        raise ParameterError("design.measure", design.measure, "rows of the identity")
+    write_plant(out, design.period, design.measurement())
     U = prefix.upper()
     alias = "".join(f"#define h_{n} {prefix}{n}\n" for n in
                     ("workspace", "params", "init", "reset", "step", "status_name",
@@ -88,8 +109,7 @@ def write_harness(out_dir, design, params: Params, x0, *, n_periods: int, step: 
            f"static const double h_x0[6] = {c_array(x0)};\n"
            f"static const double h_xhat0[{max(xh.size, 1)}] = {c_array(xh if xh.size else [0.0])};\n"
            f"static const double h_p[{params.to_vector().size}] = {c_array(params.to_vector())};\n"
-           f"static const int h_measured[{len(measured)}] = "
-           f"{{{', '.join(map(str, measured))}}};\n")
+           + MEASURE_HELPER)
     files.atomic_write_text(out / "harness_config.h", cfg)
     for name in HARNESS_SOURCES:
         shutil.copyfile(source_dir() / name, out / name)
@@ -116,7 +136,7 @@ def build(out_dir, mains=("harness.c",), cc: str = "cc", flags=STRICT) -> dict:
     """Compile the exported controller and the plant once, and link each of ``mains``
     (``harness.c``, ``bench.c``, ``api_check.c``) into an executable of its stem."""
     out = Path(out_dir)
-    objs = [compile_object(out, SOURCE, cc, flags), compile_object(out, "hssv_plant.c", cc, flags)]
+    objs = [compile_object(out, src, cc, flags) for src in (SOURCE, "hssv_plant.c", "hssv_meas.c")]
     exes = {}
     for main in mains:
         exe = out / Path(main).stem

@@ -66,6 +66,15 @@ class SampledDesign:
     description: str = ""
     y_names: tuple = MEASURED
     xhat_names: tuple = field(default_factory=tuple)
+    measure_fn: ca.Function | None = None
+    """The noise-free measurement x_f -> y when it is not the selection ``measure``."""
+
+    def measurement(self) -> ca.Function:
+        """``hssv_measure``: x_f[6] -> y (``measure_fn``, or the selection rows ``measure``)."""
+        if self.measure_fn is not None:
+            return self.measure_fn
+        x = ca.SX.sym("x_f", 6)
+        return ca.Function("hssv_measure", [x], [ca.DM(self.measure) @ x], ["x_f"], ["y"])
 
     @property
     def pc(self) -> np.ndarray:

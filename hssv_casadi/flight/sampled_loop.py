@@ -81,17 +81,18 @@ def reference(k: int, period: float, step: float, step_time: float) -> np.ndarra
 
 def fly_sampled(design, params: Params, x0, n_periods: int, *, step: float = 0.0,
                 step_time: float = 0.0, dt: float = PLANT_DT, xhat0=None) -> SampledRun:
-    """The loop in CasADi's VM: at each sample y = C x_f, u, xhat <- controller, then the
+    """The loop in CasADi's VM: at each sample y = h(x_f), u, xhat <- controller, then the
     plant period with u held. The same sequence as the C harness (codegen/flight/harness.c).
     ``xhat0``: the controller's initial state (default the design's, ``design.xhat0``)."""
     plant = plant_period_function(design.period, dt)
+    measure = design.measurement()
     p = params.to_vector()
     pc = design.pc
     x = np.asarray(x0, float).copy()
     xh = np.array(design.xhat0 if xhat0 is None else xhat0, float)
     ts, xs, us, xhs = [], [], [], []
     for k in range(n_periods):
-        y = design.measure @ x
+        y = np.array(measure(x)).ravel()
         r = reference(k, design.period, step, step_time)
         u, xh_next = design.fn(y, r, xh, pc)
         u = np.array(u).ravel()

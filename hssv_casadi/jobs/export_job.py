@@ -1,5 +1,5 @@
-"""``hssv export``'s work: a shipped design, a gain file's state feedback or (once merged) the
-RTI MPC as the self-contained C library of docs/flight-code.md."""
+"""``hssv export``'s work: a shipped design or a gain file's state feedback with its estimator,
+or (once merged) the RTI MPC, as the self-contained C library of docs/flight-code.md."""
 
 from __future__ import annotations
 
@@ -12,11 +12,16 @@ from ..base.errors import ParameterError
 from ..control import controllers as cc
 from ..control.gain_files import read_gain_file
 from ..flight.export import ExportResult, export_controller
+from ..flight.output_feedback import DEFAULT_SUITE, KINDS, output_feedback_design
 from ..flight.sampled_designs import DEFAULT_PERIOD, SampledDesign, sampled_design
 from ..model.params import Params, Vehicle
 
 #: The designs ``--controller`` exports: every shipped design of control/controllers.py.
 EXPORTABLE = cc.CONTROLLERS
+#: The estimators ``--estimator`` offers: control/estimation's, and this branch's own sampled
+#: designs ("builtin": a constant-gain Kalman filter predicting with the nonlinear plant,
+#: measuring z, q, theta and the servo angles; flight/sampled_designs.py).
+ESTIMATORS = KINDS + ("builtin",)
 #: The MPC's names: exported by helper mpcc's ``export_mpc`` (hook below, not merged here).
 MPC_NAMES = ("mpc", "mpc-cascade")
 
@@ -47,17 +52,27 @@ def default_prefix(name: str) -> str:
 
 
 def design_for(controller: str | None, gains: str | None, vehicle: Vehicle | None,
-               period: float) -> SampledDesign:
-    """The sampled design of ``--controller`` or ``--gains`` (exactly one)."""
+               period: float, estimator: str = "kf", sensors: str = DEFAULT_SUITE
+               ) -> SampledDesign:
+    """The sampled design of ``--controller`` or ``--gains`` (exactly one) with its
+    estimator."""
     if (controller is None) == (gains is None):
         raise ParameterError("--controller / --gains", (controller, gains),
                              "exactly one of them")
+    if estimator not in ESTIMATORS:
+        raise ParameterError("--estimator", estimator, f"one of {ESTIMATORS}")
     params = Params(vehicle=vehicle or Vehicle())
+
+    def sampled(ctrl):
+        if estimator == "builtin":
+            return sampled_design(ctrl, params, period)
+        return output_feedback_design(ctrl, estimator, sensors, params, period)
+
     if gains is not None:
         gf = read_gain_file(gains, params.vehicle)      # the one reader of gain files
         ctrl = cc.Controller("gains", np.asarray(gf.K, float), description=gf.describe(),
                              delta_ff=gf.delta_ff or (0.0, 0.0), x_ref=gf.x_ref or (0.0,) * 6)
-        return sampled_design(ctrl, params, period)
+        return sampled(ctrl)
     if controller in MPC_NAMES:
         # Hook: the RTI MPC is exported by flight.mpc_export.export_mpc (helper mpcc) with the
         # same API; wire it here once that branch is merged.
@@ -65,12 +80,13 @@ def design_for(controller: str | None, gains: str | None, vehicle: Vehicle | Non
                              "export (export_mpc) is not merged into this branch")
     if controller not in EXPORTABLE:
         raise ParameterError("--controller", controller, f"one of {EXPORTABLE + MPC_NAMES}")
-    return sampled_design(cc.by_name(controller, params.vehicle), params, period)
+    return sampled(cc.by_name(controller, params.vehicle))
 
 
 def export_design(out_dir, *, controller: str | None = None, gains: str | None = None,
                   prefix: str | None = None, period: float = DEFAULT_PERIOD,
-                  vehicle: Vehicle | None = None) -> ExportSummary:
+                  vehicle: Vehicle | None = None, estimator: str = "kf",
+                  sensors: str = DEFAULT_SUITE) -> ExportSummary:
     """Export one design as C into ``out_dir`` (docs/flight-code.md).
 
     Parameters
@@ -85,13 +101,18 @@ def export_design(out_dir, *, controller: str | None = None, gains: str | None =
         The controller period [s].
     vehicle : Vehicle, optional
         The operating point the design is made and discretised at.
+    estimator : str, optional
+        One of :data:`ESTIMATORS` (default "kf": control/estimation's steady-state Kalman
+        filter; a LADRC design flies its LESO).
+    sensors : str, optional
+        The sensor suite the estimator reads (not for "builtin").
 
     Returns
     -------
     ExportSummary
         The design, its Function and what was written.
     """
-    d = design_for(controller, gains, vehicle, period)
+    d = design_for(controller, gains, vehicle, period, estimator, sensors)
     name = controller or "gains"
     res = export_controller(d.fn, d.blocks, Path(out_dir), prefix or default_prefix(name),
                             xhat0=d.xhat0, period=d.period, description=d.description,

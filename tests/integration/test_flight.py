@@ -5,6 +5,7 @@ Python-hosted sampled loop does in CasADi's VM, and building for a Cortex-M7."""
 
 from __future__ import annotations
 
+import json
 import platform
 import subprocess
 
@@ -12,16 +13,17 @@ import numpy as np
 import pytest
 
 from hssv_casadi.cli import main
-from hssv_casadi.control import controllers as cc
 from hssv_casadi.flight import harness, target
 from hssv_casadi.flight.export import SOURCE, export_controller
-from hssv_casadi.flight.sampled_designs import sampled_design
+from hssv_casadi.jobs.export_job import design_for
 from hssv_casadi.flight.sampled_loop import fly_sampled
 from hssv_casadi.model.params import Params
 
-#: One design of each kind: the state feedback with its Kalman filter (hssv_ctrl_sf) and the
-#: LADRC with its discrete LESO (hssv_ctrl_ladrc).
+#: Two designs, one from each source: pp with control/estimation's steady-state Kalman filter
+#: reading depth, pitch and q (hssv_ctrl_kf, the export's default), and the depth LADRC with
+#: this branch's filter and discrete LESO (hssv_ctrl_ladrc, --estimator builtin).
 DESIGNS = ("pp", "ladrc")
+ESTIMATOR = {"pp": "kf", "ladrc": "builtin"}
 #: A 0.3 s flight: a 5 cm depth step at 0.1 s from the zero state (both designs settle).
 N_PERIODS, STEP, STEP_TIME = 300, 0.05, 0.1
 #: What the exported object may call: libm, memcpy and memset (docs/flight-code.md §1).
@@ -41,7 +43,7 @@ def flights(tmp_path_factory):
     Python-hosted loop of the same scenario."""
     out = {}
     for name in DESIGNS:
-        d = sampled_design(cc.by_name(name))
+        d = design_for(name, None, None, 1e-3, ESTIMATOR[name])
         folder = tmp_path_factory.mktemp(name)
         export_controller(d.fn, d.blocks, folder, _prefix(name), xhat0=d.xhat0,
                           period=d.period, description=d.description)
@@ -52,13 +54,13 @@ def flights(tmp_path_factory):
         c_run = harness.run_harness(folder, N_PERIODS)
         py_run = fly_sampled(d, Params(), np.zeros(6), N_PERIODS, step=STEP,
                              step_time=STEP_TIME, xhat0=xhat0)
-        out[name] = (folder, exes, c_run, py_run)
+        out[name] = (folder, exes, c_run, py_run, d)
     return out
 
 
 @pytest.mark.parametrize("name", DESIGNS)
 def test_the_c_harness_flies_the_python_loop(flights, name):
-    _, _, c_run, py_run = flights[name]
+    _, _, c_run, py_run, _ = flights[name]
     # the trajectory moved (a depth step of 5 cm followed) and stayed bounded
     assert abs(c_run.x[-1, 0] - py_run.x[0, 0]) > 1e-3 and np.all(np.abs(c_run.x[:, 0]) < 1.0)
     # 1e-8: the issue's tolerance; on x86-64 with -ffp-contract=off the C performs the VM's
@@ -72,7 +74,7 @@ def test_the_c_harness_flies_the_python_loop(flights, name):
 
 @pytest.mark.parametrize("name", DESIGNS)
 def test_the_api_keeps_its_promises(flights, name):
-    folder, exes, _, _ = flights[name]
+    folder, exes, _, _, _ = flights[name]
     r = subprocess.run([str(exes["api_check.c"])], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout
 
@@ -99,7 +101,7 @@ def test_two_designs_link_into_one_program(flights, tmp_path):
     main_c.write_text(
         f'#include "{DESIGNS[0]}/hssv_controller.h"\n#include "{DESIGNS[1]}/hssv_controller.h"\n'
         f"static {a}workspace wa;\nstatic {b}workspace wb;\n"
-        "int main(void) {\n  double y[5] = {0}, r[2] = {0}, u[2];\n"
+        "int main(void) {\n  double y[8] = {0}, r[2] = {0}, u[2];\n"
         f"  if ({a}init(&wa, 0) || {b}init(&wb, 0)) return 1;\n"
         f"  if ({a}step(&wa, y, r, u) < 0 || {b}step(&wb, y, r, u) < 0) return 2;\n"
         "  return 0;\n}\n")
@@ -118,10 +120,12 @@ def test_two_designs_link_into_one_program(flights, tmp_path):
 def test_it_builds_for_a_cortex_m7_with_no_static_ram(flights, name):
     folder = flights[name][0]
     size = target.arm_size(folder, _prefix(name))
+    n = json.loads((folder / "export.json").read_text())["sizes"]
     # all state lives in the caller's workspace: no static RAM at all; code and constants
     # are flash; the workspace holds at least pc, xhat (3 copies) and the work vector w
     assert size.static_ram == 0 and 1000 < size.flash < 100_000
-    assert size.workspace >= 8 * (113 + 3 * 6 + 59) and 0 < size.stack_step < 4096
+    assert size.workspace >= 8 * (n["np"] + 3 * n["nx"] + n["sz_w"])
+    assert 0 < size.stack_step < 4096
     undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(folder / "cortex_m7.o")],
                                capture_output=True, text=True, check=True).stdout.split()
     assert {w for w in undefined if w != "U"} <= ALLOWED
