@@ -74,8 +74,11 @@ def design_for(controller: str | None, gains: str | None, vehicle: Vehicle | Non
                              delta_ff=gf.delta_ff or (0.0, 0.0), x_ref=gf.x_ref or (0.0,) * 6)
         return sampled(ctrl)
     if controller in MPC_NAMES:
-        # Hook: the RTI MPC is exported by flight.mpc_export.export_mpc (helper mpcc) with the
-        # same API; wire it here once that branch is merged.
+        # Hook (helper mpcc's branch, not merged here): the RTI MPC is exported with the same
+        # API by flight/mpc_export.py; once merged, export_design calls, instead of this,
+        #   export_mpc(out_dir, Params(vehicle=...), MpcOptions(period=period),
+        #              prefix=prefix or default_prefix("mpc"))
+        # (it refuses the cascade itself) and makes the ExportSummary from the dict it returns.
         raise ParameterError("--controller", controller, "a design of this build: the MPC's "
                              "export (export_mpc) is not merged into this branch")
     if controller not in EXPORTABLE:
