@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from hssv_casadi.cli import main
+from hssv_casadi.control import controllers as cc
 from hssv_casadi.flight import harness, target
 from hssv_casadi.flight.export import SOURCE, export_controller
 from hssv_casadi.jobs.export_job import design_for
@@ -136,6 +137,12 @@ def test_hssv_export_writes_the_folder_and_refuses_in_one_line(tmp_path, capsys)
     assert "hssv_lqr_rate_" in capsys.readouterr().out
     for f in ("hssv_controller.h", "hssv_controller.c", "README.md", "export.json"):
         assert (tmp_path / "e" / f).stat().st_size > 0
+    gains = tmp_path / "K.json"
+    gains.write_text(json.dumps(cc.lqr_rate().K.tolist()))
+    assert main(["export", "--gains", str(gains), "--estimator", "builtin", "--out",
+                 str(tmp_path / "g")]) == 0
+    assert "hssv_gains_" in capsys.readouterr().out
+    assert "double K[12];" in (tmp_path / "g" / "hssv_controller.h").read_text()
     assert main(["export", "--controller", "nope", "--out", str(tmp_path / "f")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "--controller" in err and not (tmp_path / "f").exists()
