@@ -21,7 +21,8 @@ CFLAGS_DRIVER := $(CFLAGS_COMMON)
 MODEL_SRC := $(shell find hssv_casadi -name '*.py' 2>/dev/null) codegen/generate.py
 # The batch engines: hand-written C in codegen/, the vector step translated at codegen time.
 BATCH_SRC := codegen/batch_driver.c codegen/batch_block.c codegen/batch_simd.h \
-             codegen/batch_common.h codegen/simd_translate.py codegen/scalar_loop.h
+             codegen/batch_common.h codegen/simd_translate.py codegen/scalar_loop.h \
+             codegen/hssv_sampled.h
 CFLAGS_BATCH := $(CFLAGS_DRIVER) -I$(GEN) -Icodegen
 
 .PHONY: all setup codegen build test test-fast reproduce figures bench fuzz docs clean distclean
@@ -41,7 +42,8 @@ setup: $(VENV)/.installed
 # the loader checks before it opens the library.
 CFLAGS_RECORD = "gen=$(CFLAGS_GEN)" "driver=$(CFLAGS_DRIVER)" "batch=$(CFLAGS_BATCH)"
 
-$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(BATCH_SRC) \
+$(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h \
+                      codegen/hssv_sampled.h $(BATCH_SRC) \
                       codegen/record_build.py Makefile $(VENV)/.installed
 	$(PY) codegen/generate.py --out $(GEN) --cflags "gen=$(CFLAGS_GEN)" \
 	    --cflags "driver=$(CFLAGS_DRIVER)" --cflags "batch=$(CFLAGS_BATCH)"
@@ -51,7 +53,8 @@ codegen: $(GEN)/manifest.json
 $(GEN)/hssv_gen.o: $(GEN)/manifest.json
 	$(CC) $(CFLAGS_GEN) -c $(GEN)/hssv_gen.c -o $@
 
-$(GEN)/sim_driver.o: codegen/sim_driver.c codegen/scalar_loop.h $(GEN)/manifest.json
+$(GEN)/sim_driver.o: codegen/sim_driver.c codegen/scalar_loop.h codegen/hssv_sampled.h \
+                     $(GEN)/manifest.json
 	$(CC) $(CFLAGS_DRIVER) -I$(GEN) -c codegen/sim_driver.c -o $@
 
 $(LIB): $(GEN)/hssv_gen.o $(GEN)/sim_driver.o

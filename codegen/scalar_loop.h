@@ -18,6 +18,7 @@
 
 #include "hssv_gen.h"
 #include "hssv_config.h"
+#include "hssv_sampled.h"
 
 /* The generated RK4 step specialised for the servo mode that the raw parameters p ask for:
  * bitwise the same results as hssv_step_pd, fewer instructions (the other modes' selects are
@@ -166,6 +167,8 @@ typedef struct {
 
 static inline int hssv_path_init(hssv_path_t *P, int nk, const double *kt, const double *kp) {
     P->nk = nk; P->kt = kt; P->kp = kp; P->seg_t = P->seg_d = 0;
+    P->cum = 0;
+    if (nk < 1) return 1;   /* (never: a table has a knot; tells gcc's bounds analysis) */
     P->cum = malloc(sizeof(double) * 2 * (size_t)nk);
     if (!P->cum) return 1;
     P->slope = P->cum + nk;
@@ -589,6 +592,7 @@ typedef struct {
     double tq2, zq2;
     hssv_work_t wk;
     hssv_loc_t B;
+    hssv_smp_t *smp;                    /* the sampled controller (docs/sensors.md), or 0 */
 } hssv_traj_t;
 
 enum { HSSV_TRAJ_OK = 0, HSSV_TRAJ_FAILED = 1, HSSV_TRAJ_NO_MEMORY = 2 };
@@ -604,6 +608,7 @@ static inline int hssv_traj_init(hssv_traj_t *T, const double *x0, double t0, do
     T->prof = nk > 0; T->mem = mem; T->loc = loc; T->t0 = t0; T->dt = dt; T->p = p;
     T->H.z = T->H.zd = 0;
     T->path.cum = 0;
+    T->smp = 0;
     if (loc && (mem || T->prof)) return HSSV_TRAJ_FAILED;
     if (T->prof) {
         if (hssv_coef_init(&T->C, nk, kt, kp, moving)) return HSSV_TRAJ_FAILED;
@@ -636,6 +641,16 @@ static inline int hssv_traj_init(hssv_traj_t *T, const double *x0, double t0, do
     return HSSV_TRAJ_OK;
 }
 
+/* After hssv_traj_init: fly the sampled controller S (configured with hssv_smp_init): the
+ * step with the command held (constant parameters; not with a profile, the memory or the
+ * located steps). HSSV_TRAJ_FAILED otherwise. */
+static inline int hssv_traj_sampled(hssv_traj_t *T, hssv_smp_t *S) {
+    if (T->prof || T->mem || T->loc) return HSSV_TRAJ_FAILED;
+    T->smp = S;
+    T->fn = hssv_held_for(hssv_mode_of(T->p));
+    return HSSV_TRAJ_OK;
+}
+
 static inline void hssv_traj_free(hssv_traj_t *T) {
     hssv_hist_free(&T->H);
     hssv_path_free(&T->path);
@@ -651,6 +666,7 @@ static inline int hssv_traj_begin(hssv_traj_t *T, const double *x0) {
         if (hssv_coef_full(&T->C, T->t0, T->pd0)) return 1;
     }
     T->zq_k = -2;
+    if (T->smp) hssv_smp_reset(T->smp);
     if (T->loc) return hssv_loc_begin(&T->B, x0, T->t0, T->dt);
     return 0;
 }
@@ -663,6 +679,13 @@ static inline int hssv_traj_step(hssv_traj_t *T, const double *x, long k, long n
     double t = t0 + (double)k * T->dt, dt = T->dt, zq[3];
     hssv_work_t *W = &T->wk;
     int n = 4;
+    if (T->smp) {   /* a controller tick: measure, control; the command held over the step */
+        hssv_smp_t *S = T->smp;
+        if (k % S->nsub == 0
+            && hssv_smp_tick(S, W->arg, W->res, W->iw, W->w, x, t, T->pd0, k / S->nsub))
+            return 1;
+        W->arg[4] = S->u;
+    }
     W->arg[0] = x; W->arg[1] = &t; W->arg[2] = &dt; W->arg[3] = T->pd0;
     if (T->prof) {
         if (hssv_coef_at(&T->C, t + 0.5 * dt, T->pdh)) return 1;

@@ -410,3 +410,68 @@ done:
     hssv_hist_free(&W.H);
     return status;
 }
+
+/* ---- the sampled controller (docs/sensors.md §4) -----------------------------------------
+ * hssv_run with a sampled controller: at every sc[1]-th step the noise-free measurement, the
+ * sensor suite's errors (hssv_sampled.h, keyed by (seed, run)), the controller-only function
+ * hssv_ctrl_linear with the law's parameters pc; the command held over the steps between
+ * (hssv_step_held). Constant parameters. One call (the sampler keeps state beyond x), polling
+ * hssv_run_stop. aux_out [rows * HSSV_SMP_AUX]: per recorded row the held measurement
+ * (HSSV_NY_MAX, padded), the command (2) and the controller's state (HSSV_NXH_MAX). Same
+ * statuses as hssv_run. */
+typedef struct {
+    rec_t R;
+    const hssv_smp_t *S;
+    double *aux_out;
+} rec_smp_t;
+
+static inline void rec_row_smp(void *ctx, long k, const double *x, const double *sig) {
+    rec_smp_t *C = (rec_smp_t *)ctx;
+    if (k % C->R.every) return;
+    rec_row(&C->R, k, x, sig);
+    hssv_smp_aux(C->S, C->aux_out + (k / C->R.every) * HSSV_SMP_AUX);
+}
+
+HSSV_EXPORT int hssv_smp_aux_width(void) { return HSSV_SMP_AUX; }
+HSSV_EXPORT int hssv_smp_sc_len(void) { return HSSV_SC_LEN; }
+
+HSSV_EXPORT int hssv_run_sampled(const double *x0, double t0, double dt, long n_steps,
+                                 long record_every, const double *p, const double *bound,
+                                 const double *sc, const double *pc, uint64_t seed,
+                                 uint64_t run, double *x_out, double *sig_out, double *aux_out,
+                                 long *fail_step, double *x_fail) {
+    hssv_traj_t T;
+    hssv_smp_t S;
+    double xe[HSSV_NX];
+    *fail_step = -1;
+    if (record_every < 1 || hssv_smp_init(&S, sc, pc, seed, run)) return HSSV_EVAL_FAILED;
+    rec_smp_t C = {{record_every, x_out, sig_out}, &S, aux_out};
+    int rc = hssv_traj_init(&T, x0, t0, dt, p, 0, 0, 0, 0, 0, 0);
+    if (rc == HSSV_TRAJ_OK) rc = hssv_traj_sampled(&T, &S);
+    if (rc == HSSV_TRAJ_OK)
+        rc = hssv_traj_loop(&T, x0, 0, n_steps, n_steps, n_steps % record_every == 0, bound,
+                            &hssv_run_stop, rec_row_smp, &C, fail_step, xe);
+    else
+        rc = 2;
+    hssv_traj_free(&T);
+    if (rc == 0) return HSSV_OK;
+    if (rc == 1) {
+        memcpy(x_fail, xe, sizeof xe);
+        return HSSV_DIVERGED;
+    }
+    return rc == 3 ? HSSV_STOPPED : HSSV_EVAL_FAILED;
+}
+
+/* The generator alone, for the tests: n blocks' normals (4 each) of counters
+ * (sample0 + i, channel, stream, 0) under the key (seed, run). */
+HSSV_EXPORT void hssv_noise_normals(uint64_t seed, uint64_t run, uint64_t sample0, long n,
+                                    uint64_t channel, uint64_t stream, double *out) {
+    const uint64_t key[2] = {seed, run};
+    for (long i = 0; i < n; ++i)
+        hssv_normals(key, sample0 + (uint64_t)i, channel, stream, 2, out + 4 * i);
+}
+
+/* Philox4x64-10 of one counter under one key, for the tests against numpy's Philox. */
+HSSV_EXPORT void hssv_philox_block(const uint64_t *ctr, const uint64_t *key, uint64_t *out) {
+    hssv_philox4x64(ctr, key, out);
+}

@@ -22,9 +22,10 @@ BATCH_LIB_NAME = "libhssv_batch.so"
 BATCH_STEP = "hssv_step_pd"
 #: Hand-written batch sources under codegen/, part of the batch build id.
 BATCH_SOURCES: tuple[str, ...] = ("batch_driver.c", "batch_block.c", "batch_simd.h",
-                                  "batch_common.h", "simd_translate.py", "scalar_loop.h")
+                                  "batch_common.h", "simd_translate.py", "scalar_loop.h",
+                                  "hssv_sampled.h")
 #: Hand-written sources of the single-trajectory C loop, part of its build id.
-DRIVER_SOURCES: tuple[str, ...] = ("sim_driver.c", "scalar_loop.h")
+DRIVER_SOURCES: tuple[str, ...] = ("sim_driver.c", "scalar_loop.h", "hssv_sampled.h")
 #: The generated files (besides the C) whose hashes the manifest records.
 GENERATED_FILES: tuple[str, ...] = ("hssv_gen.h", "hssv_config.h", "hssv_step_simd.h",
                                     "hssv_batch_config.h")
@@ -39,7 +40,13 @@ EXPORTED: tuple[str, ...] = (
     "hssv_cl_jac", "hssv_step_pd", "hssv_step_pd_limited", "hssv_step_pd_ideal",
     "hssv_step_pd_no_lag", "hssv_step", "hssv_sim", "hssv_step_prof", "hssv_step_mem",
     "hssv_step_prof_mem",
+    # the sampled loop (docs/sensors.md §4): the step with the command held, its servo modes,
+    # the noise-free measurement, the generic controller-only Function
+    "hssv_step_held", "hssv_step_held_limited", "hssv_step_held_ideal", "hssv_step_held_no_lag",
+    "hssv_meas", "hssv_ctrl_linear",
 )
+#: The sampled loop's Functions, for both C loops (the held step is also translated to vector C).
+HELD_STEP = "hssv_step_held"
 #: The profile step (coefficients at the three RK4 stage times), for both C loops.
 PROFILE_STEP = "hssv_step_prof"
 

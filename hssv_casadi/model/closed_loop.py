@@ -42,13 +42,15 @@ def disturbance(t: ca.SX, c: Coefficients) -> ca.SX:
 
 
 def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, phase=None,
-                z_delayed=None):
+                z_delayed=None, held_cmd=None):
     """(x_cl', signals) with signals in :data:`hssv_casadi.base.vectors.SIGNALS` order.
 
     ``phase``: optional symbols (sin(omega t), cos(omega t)) of the reference sinusoid; when
     given, time derivatives through them are taken by the chain rule. ``z_delayed``: the
     cavitator's depth one cavity delay earlier (the cavity's memory, docs/envelope.md §5), or
-    None (the memoryless immersion).
+    None (the memoryless immersion). ``held_cmd``: the servo command held by a sampled
+    controller (docs/sensors.md §4): it replaces the command law, the LADRC's u is zero and the
+    LESO states are frozen (the sampled controller's state lives outside the RK4).
     """
     nx, nu = len(layout.PLANT_STATES), len(layout.INPUTS)
     x = x_cl[:nx]
@@ -63,12 +65,16 @@ def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, ph
     r[1] = r[1] + v[2]
     d_w = disturbance(t, c) + v[0]
 
-    u_l = c.ladrc_on * ladrc.ladrc_law(zhat, r, c.K_o, order)
     y = ca.dot(c.c_y, xf)
-    # The command law: delta_cmd = delta_ff + K (x_f - x_ref) + g_u u (docs/model.md §6).
-    # With delta_ff = 0 and x_ref = 0 (the defaults) every operation is exact, so results are
-    # bit for bit those of the law K x_f + g_u u.
-    cmd = c.delta_ff + c.K @ (xf - c.x_ref) + c.g_u * u_l
+    if held_cmd is None:
+        u_l = c.ladrc_on * ladrc.ladrc_law(zhat, r, c.K_o, order)
+        # The command law: delta_cmd = delta_ff + K (x_f - x_ref) + g_u u (docs/model.md §6).
+        # With delta_ff = 0 and x_ref = 0 (the defaults) every operation is exact, so results
+        # are bit for bit those of the law K x_f + g_u u.
+        cmd = c.delta_ff + c.K @ (xf - c.x_ref) + c.g_u * u_l
+    else:
+        u_l = ca.SX(0.0)
+        cmd = held_cmd
     target, demand, rate = actuators.servo_parts(delta, cmd, c)
     applied = actuators.select(c.lag_on, delta, cmd)
 
@@ -81,6 +87,8 @@ def closed_loop(x_cl: ca.SX, v: ca.SX, t: ca.SX, c: Coefficients, order: int, ph
     aw_in = c.aw @ phi
     zhat_dot = ca.vertcat(zhat_dot[:order - 1], zhat_dot[order - 1] + aw_in[0],
                           zhat_dot[order] + aw_in[1])
+    if held_cmd is not None:    # the LESO frozen: the sampled controller is outside the RK4
+        zhat_dot = ca.SX.zeros(order + 1, 1)
     x_cl_dot = ca.vertcat(x_dot, delta_dot, zhat_dot)
 
     # Without lag the applied angle is the command; its rate is d(cmd)/dt, exactly.

@@ -16,7 +16,7 @@ import casadi as ca
 
 from ..base import vectors as layout
 from ..base.errors import ParameterError
-from . import cavity, closed_loop, vehicle
+from . import cavity, closed_loop, sampled_law, sensors, vehicle
 from .coefficients import derive, derived_size, unpack
 
 
@@ -62,7 +62,7 @@ STEP_MODES: dict[str, tuple[float, float]] = {
 
 
 def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None,
-              memory: bool = False) -> ca.Function:
+              memory: bool = False, held: bool = False) -> ca.Function:
     """One RK4 step (x_cl, t, dt, pd) -> (x_next, signals at t).
 
     ``stage_pd = (pd0, pd_half, pd1)``: the profile step (docs/envelope.md §1), whose derived
@@ -74,10 +74,18 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None,
     stages (one sincos per step instead of ten sin/cos calls). The rotation's sin/cos of
     a = omega dt/2 are Taylor polynomials, exact to rounding for |a| <= MAX_HALF_PHASE_STEP
     (the simulator refuses larger steps).
+
+    ``held``: the step of a sampled controller (docs/sensors.md §4), inputs (x_cl, t, dt, pd,
+    u): the servo command u held over the step, the LESO frozen.
     """
     sn, cs = ca.SX.sym("sin_wt"), ca.SX.sym("cos_wt")
     zd = ca.SX.sym("z_delayed")
-    if memory:
+    u_held = ca.SX.sym("u", len(layout.INPUTS))
+    if held:
+        cl_held = ca.Function(name + "_rhs", [xcl, t, sn, cs, pd, u_held],
+                              list(closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd, order,
+                                                           phase=(sn, cs), held_cmd=u_held)))
+    elif memory:
         cl_mem = ca.Function(name + "_rhs", [xcl, t, sn, cs, pd, zd],
                              list(closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd, order,
                                                           phase=(sn, cs), z_delayed=zd)))
@@ -102,6 +110,8 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None,
 
     def f_step(xx, tt, stage):
         ph = stage_phase[stage]
+        if held:
+            return cl_held(xx, tt, ph[0], ph[1], pds[stage], u_held)
         if memory:
             return cl_mem(xx, tt, ph[0], ph[1], pds[stage], zds[stage])
         return cl_phase(xx, tt, ph[0], ph[1], pds[stage])
@@ -110,6 +120,9 @@ def _rk4_step(name, xcl, t, dt, pd, cd, order, nv, stage_pd=None,
     # common subexpressions (e.g. the planing force of the first stage, used by the dynamics
     # and by the signals) evaluated once
     x_next, sig0 = ca.cse([x_next, sig0])
+    if held:
+        return ca.Function(name, [xcl, t, dt, pd, u_held], [x_next, sig0],
+                           ["x_cl", "t", "dt", "pd", "u"], ["x_next", "signals"])
     if memory and stage_pd is not None:
         return ca.Function(name, [xcl, t, dt, *stage_pd, *zds], [x_next, sig0],
                            ["x_cl", "t", "dt", "pd0", "pd_half", "pd1", "z_delayed0",
@@ -207,6 +220,17 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
     # ... and both: the memory along a profile (the delay follows the distance travelled)
     fns["hssv_step_prof_mem"] = _rk4_step("hssv_step_prof_mem", xcl, t, dt, pd, cd, order, nv,
                                           stage_pd=(pd, pd_half, pd1), memory=True)
+    # The sampled loop (docs/sensors.md §4): the step with the servo command held (and its
+    # servo modes), the noise-free measurement of every channel with the reference at a sample,
+    # and the generic controller-only Function.
+    fns["hssv_step_held"] = _rk4_step("hssv_step_held", xcl, t, dt, pd, cd, order, nv,
+                                      held=True)
+    for mode, (limits_on, lag_on) in STEP_MODES.items():
+        fixed = dataclasses.replace(cd, limits_on=limits_on, lag_on=lag_on)
+        name = f"hssv_step_held_{mode}"
+        fns[name] = _rk4_step(name, xcl, t, dt, pd, fixed, order, nv, held=True)
+    fns["hssv_meas"] = _measurement_function(xcl, t, pd, cd, order, nv)
+    fns["hssv_ctrl_linear"] = sampled_law.function()
     xn_p, s_p = step_pd(xcl, t, dt, pd_of_p)
     fns["hssv_step"] = ca.Function("hssv_step", [xcl, t, dt, p], [xn_p, s_p],
                                    ["x_cl", "t", "dt", "p"], ["x_next", "signals"])
@@ -228,6 +252,21 @@ def build(options: BuildOptions = DEFAULT_OPTIONS) -> dict[str, ca.Function]:
     fns["hssv_sim"] = ca.Function("hssv_sim", [x0m, t0m, dtm, pm], [xts[:ncl, :], sigs],
                                   ["x0", "t0", "dt", "p"], ["X", "signals"])
     return fns
+
+
+def _measurement_function(xcl, t, pd, cd, order, nv) -> ca.Function:
+    """``hssv_meas``: (x_cl, t, u, pd, imu_arm) -> (y of every channel of
+    :data:`~hssv_casadi.model.sensors.CHANNELS`, r = [r(t), r'(t)]), noise-free, with the
+    command u held (x' of the accelerometer with it and the disturbance at t)."""
+    u = ca.SX.sym("u", len(layout.INPUTS))
+    arm = ca.SX.sym("imu_arm")
+    nx = len(layout.PLANT_STATES)
+    x_cl_dot, _ = closed_loop.closed_loop(xcl, ca.DM.zeros(nv, 1), t, cd, order, held_cmd=u)
+    y = sensors.measurement(sensors.CHANNELS, xcl[:nx], xcl[nx:nx + 2], x_cl_dot[:nx],
+                            V=cd.V, g=cd.gravity[0], imu_arm=arm)
+    r = closed_loop.reference_derivatives(t, cd, 2)
+    return ca.Function("hssv_meas", [xcl, t, u, pd, arm], [y, ca.vertcat(*r)],
+                       ["x_cl", "t", "u", "pd", "imu_arm"], ["y", "r"])
 
 
 def plant_rhs(params) -> ca.Function:

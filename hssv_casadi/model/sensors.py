@@ -36,10 +36,11 @@ from ..base import schema
 from ..base.errors import ParameterError
 
 #: The channels a suite may hold, in the order a measurement vector lists them.
-CHANNELS: tuple[str, ...] = ("depth", "pitch", "q", "accel", "delta_c", "delta_f")
+CHANNELS: tuple[str, ...] = ("depth", "pitch", "q", "accel", "delta_c", "delta_f", "w")
 #: SI unit of each channel's value.
 CHANNEL_UNITS: dict[str, str] = {"depth": "m", "pitch": "rad", "q": "rad/s",
-                                 "accel": "m/s^2", "delta_c": "rad", "delta_f": "rad"}
+                                 "accel": "m/s^2", "delta_c": "rad", "delta_f": "rad",
+                                 "w": "m/s"}
 #: What each channel measures (docs/sensors.md §1).
 CHANNEL_MEANING: dict[str, str] = {
     "depth": "z, depth of the cavitator, positive down",
@@ -48,6 +49,8 @@ CHANNEL_MEANING: dict[str, str] = {
     "accel": "specific force along body z at the IMU, positive down: "
              "w' - V q + l_imu q' - g",
     "delta_c": "cavitator servo angle", "delta_f": "fin servo angle",
+    "w": "heave velocity of the cavitator: no sensor measures it; the channel exists for the "
+         "full-state reference suite (tests, the sampled loop's convergence to the continuous)",
 }
 
 #: Largest measurement vector and controller state of the compiled sampled loop.
@@ -157,9 +160,10 @@ class SensorSuite:
             raise ParameterError("SensorSuite.channels", self.channels,
                                  "a non-empty tuple of Channel")
         names = [c.name for c in chans]
-        if len(set(names)) != len(names) or names != sorted(names, key=CHANNELS.index):
+        if len(chans) > MAX_NY or len(set(names)) != len(names) \
+                or names != sorted(names, key=CHANNELS.index):
             raise ParameterError("SensorSuite.channels", names,
-                                 f"distinct channels in the order {CHANNELS}")
+                                 f"at most {MAX_NY} distinct channels in the order {CHANNELS}")
         object.__setattr__(self, "channels", chans)
         _real("SensorSuite.rate_hz", self.rate_hz, *RATE_RANGE)
         _real("SensorSuite.imu_arm", self.imu_arm, -100.0, 100.0)
@@ -250,6 +254,7 @@ DEFAULT_CHANNELS: dict[str, Channel] = {
                        source="ams AS5048A 14-bit encoder: quantisation only (assumption)"),
     "delta_f": Channel(name="delta_f", quantum=2.0 * math.pi / 16384.0,
                        source="ams AS5048A 14-bit encoder: quantisation only (assumption)"),
+    "w": Channel(name="w", source="not a sensor: the full-state reference suite only"),
 }
 
 
@@ -324,6 +329,8 @@ def measurement(names, x, delta, x_dot=None, *, V=None, g=None, imu_arm=0.0):
             rows.append(delta[0])
         elif n == "delta_f":
             rows.append(delta[1])
+        elif n == "w":
+            rows.append(x[1])
         else:
             raise ParameterError("measurement", n, f"one of {CHANNELS}")
     return ca.vertcat(*rows)

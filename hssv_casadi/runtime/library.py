@@ -21,6 +21,7 @@ from ..base import vectors as layout
 from ..base.errors import LibraryError, ParameterError, SimulationDiverged
 from ..base.files import repository_root
 from ..model.functions import BuildOptions, build
+from ..model import sampled_law
 from ..model.params import Params
 from ..model.profiles import as_knot_table, check_table
 from . import artifacts
@@ -28,6 +29,7 @@ from ..codegen import identity
 from .checks import bound_vector, check_cavity_memory, check_run, prepare_x0, record_count
 from .interrupt import call_interruptible
 from .results import SimResult
+from . import sampled
 
 REBUILD = "make build"
 _DEFAULT_DIR = repository_root() / "generated"
@@ -97,6 +99,15 @@ class CompiledModel:
         mem.restype = ctypes.c_int
         mem.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                         pd, pd, pd, pd, ctypes.POINTER(ctypes.c_long), pd]
+        sm = lib.hssv_run_sampled
+        sm.restype = ctypes.c_int
+        sm.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                       pd, pd, pd, pd, ctypes.c_uint64, ctypes.c_uint64, pd, pd, pd,
+                       ctypes.POINTER(ctypes.c_long), pd]
+        self.aux_width = int(lib.hssv_smp_aux_width())
+        if int(lib.hssv_smp_sc_len()) != sampled.SC_LEN:
+            raise LibraryError(f"{directory}: the sampled loop's configuration length differs "
+                               f"from this source's; rebuild with `{REBUILD}`")
         self.nx = int(lib.hssv_nx())
         self.ns = int(lib.hssv_ns())
 
@@ -149,7 +160,8 @@ class CompiledModel:
 
     def _run_whole(self, symbol: str, x0, middle: tuple, *, t0: float, dt: float,
                    n_steps: int, record_every: int, bound, tail: tuple = (),
-                   interruptible: bool = True) -> RawRun:
+                   interruptible: bool = True, mid_after_bound: tuple = (),
+                   before_fail: tuple = ()) -> RawRun:
         """One call of the loop ``symbol``, whose arguments are
         ``(x0, t0, dt, n_steps, record_every, *middle, bound, xs, signals, &fail, x_fail,
         *tail)``: the buffers, the status check and the Ctrl-C handling the profile, memory
@@ -161,7 +173,8 @@ class CompiledModel:
         xs, sig, x_fail, fail = self._buffers(n_steps, record_every)
         fn = getattr(self._lib, symbol)
         args = (_dptr(x0), float(t0), float(dt), int(n_steps), int(record_every), *middle,
-                _dptr(bound), _dptr(xs), _dptr(sig), ctypes.byref(fail), _dptr(x_fail), *tail)
+                _dptr(bound), *mid_after_bound, _dptr(xs), _dptr(sig), *before_fail,
+                ctypes.byref(fail), _dptr(x_fail), *tail)
         # one C call (the loop keeps state beyond x), stoppable by Ctrl-C: the loop polls
         # hssv_run_stop every few thousand steps (docs/reliability.md)
         status = (call_interruptible(self._lib, "hssv_run_stop", lambda: fn(*args))
@@ -226,6 +239,23 @@ class CompiledModel:
                                n_steps=n_steps, record_every=record_every, bound=bound,
                                interruptible=interruptible)
 
+    def run_raw_sampled(self, x0: np.ndarray, p: np.ndarray, sc: np.ndarray, pc: np.ndarray,
+                        seed: int, run: int, *, t0: float, dt: float, n_steps: int,
+                        record_every: int, bound: np.ndarray) -> tuple[RawRun, np.ndarray]:
+        """``hssv_run_sampled``: the loop with the sampled controller (docs/sensors.md §4);
+        inputs already validated. Returns the RawRun and the per-row records (held
+        measurement, command, controller state: ``aux_width`` columns)."""
+        p = np.ascontiguousarray(p, dtype=float)
+        sc = np.ascontiguousarray(sc, dtype=float)
+        pc = np.ascontiguousarray(pc, dtype=float)
+        aux = np.zeros((n_steps // record_every + 1, self.aux_width))
+        raw = self._run_whole("hssv_run_sampled", x0, (_dptr(p),), t0=t0, dt=dt,
+                              n_steps=n_steps, record_every=record_every, bound=bound,
+                              mid_after_bound=(_dptr(sc), _dptr(pc), ctypes.c_uint64(seed),
+                                               ctypes.c_uint64(run)),
+                              before_fail=(_dptr(aux),))
+        return raw, aux
+
     def simulate(self, params: Params, config: RunConfig | None = None,
                  **options) -> SimResult:
         """Simulate the closed loop on this library, with fixed-step RK4 in one C call.
@@ -282,6 +312,13 @@ class CompiledModel:
             if flag not in (True, False):
                 raise ParameterError(name, flag, "True or False")
         varying = table is not None and not table.constant
+        if cfg.sampled:
+            for name, on in (("profile", varying), ("locate_switches", locate_switches),
+                             ("cavity_memory", cavity_memory)):
+                if on:
+                    raise ParameterError(name, True if name != "profile" else "a varying "
+                                         "profile", "off with sensors and a sampled controller "
+                                         "(not built together)")
         if locate_switches and varying:
             raise ParameterError("locate_switches", True, "False with a varying profile (not "
                                                           "built together)")
@@ -302,6 +339,19 @@ class CompiledModel:
             else:
                 raw = self.run_raw_memory(xinit, p, **kw)
             extra["cavity_memory"] = {"delay_s": params.vehicle.L / params.vehicle.V}
+        elif cfg.sampled:
+            sc = sampled.sampler_config(cfg.sensors, cfg.controller, dt)
+            raw, aux = self.run_raw_sampled(xinit, p, sc, cfg.controller.pc, cfg.noise_seed,
+                                            cfg.noise_run, **kw)
+            ny, nxh = len(cfg.sensors.channels), cfg.controller.nxh
+            nymax = sampled_law.NY_MAX    # the record's padded widths (hssv_sampled.h)
+            cols = list(range(ny)) + list(range(nymax + 2, nymax + 2 + nxh))
+            extra["sampled"] = {"sensors": cfg.sensors.name or ",".join(
+                cfg.sensors.measurement_names()), "rate_hz": cfg.sensors.rate_hz,
+                "steps_per_sample": int(sc[1]), "controller": cfg.controller.kind,
+                "noise_seed": cfg.noise_seed, "noise_run": cfg.noise_run}
+            aux_names, aux_units = sampled.sampled_signal_names(cfg.sensors, cfg.controller)
+            extra["aux"] = (aux[:, cols], aux_names, aux_units)
         elif locate_switches:
             raw, extra["split_steps"] = self.run_raw_located(xinit, p, **kw)
         elif varying:
@@ -328,9 +378,13 @@ class CompiledModel:
                                      f"signals {', '.join(bad_sig) or 'states'} not finite",
                                      partial=partial)
         time = float(t0) + dt * record_every * np.arange(n_rows)
+        aux = {}
+        if "aux" in extra:     # the sampled loop's measurements and estimate, as signals
+            a, a_names, a_units = extra.pop("aux")
+            aux = dict(aux=a[:n_rows], aux_names=a_names, aux_units=a_units)
         result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
                            state_names=names, params=params, dt=dt, record_every=int(record_every),
-                           extra=extra)
+                           extra=extra, **aux)
         if raw.status != 0:
             t_fail = float(t0) + raw.fail_step * dt
             state = dict(zip(names, (float(v) for v in raw.x_fail)))

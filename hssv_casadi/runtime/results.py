@@ -36,6 +36,12 @@ class SimResult:
         Steps between two recorded rows.
     extra : dict
         What a run adds (e.g. the MPC's ``extra["mpc"]``).
+    aux : numpy.ndarray or None
+        (n, n_aux) a sampled run's extra signals (docs/sensors.md): the measurement the
+        controller read (``meas_<channel>``) and its state (``xhat_<name>``), held values at
+        the recorded times; None for a continuous run.
+    aux_names, aux_units : tuple of str
+        Their names and units.
     """
 
     time: np.ndarray
@@ -46,6 +52,9 @@ class SimResult:
     dt: float
     record_every: int
     extra: dict = field(default_factory=dict)
+    aux: np.ndarray | None = None
+    aux_names: tuple[str, ...] = ()
+    aux_units: tuple[str, ...] = ()
 
     def state(self, name: str) -> np.ndarray:
         """Column of a closed-loop state by name (e.g. ``"z"``, ``"zhat1"``), in its SI unit.
@@ -86,13 +95,22 @@ class SimResult:
         ParameterError
             ``name`` is not a signal.
         """
+        if name in self.aux_names:
+            return self.aux[:, self.aux_names.index(name)]
         return self.signals[:, layout.index(layout.SIGNALS, name)]
+
+    def unit(self, name: str) -> str:
+        """The unit of a state or signal of this result, by name (``meas_*``, ``xhat_*``
+        included)."""
+        if name in self.aux_names:
+            return self.aux_units[self.aux_names.index(name)]
+        return layout.units(name)
 
     def __getattr__(self, name: str) -> np.ndarray:
         # named arrays: res.z, res.w, res.delta_c_rate, res.planing_force, ...
         if name.startswith("_"):
             raise AttributeError(name)
-        if name in layout.SIGNALS:
+        if name in layout.SIGNALS or name in self.aux_names:
             return self.signal(name)
         if name in self.state_names:
             return self.state(name)
@@ -104,7 +122,7 @@ class SimResult:
         """The named arrays of this result: its closed-loop states, then the signals that
         are not states (``res.z``, ``res.delta_f_rate``, ...)."""
         return tuple(self.state_names) + tuple(s for s in layout.SIGNALS
-                                               if s not in self.state_names)
+                                               if s not in self.state_names) + self.aux_names
 
     def __repr__(self) -> str:
         t = self.time

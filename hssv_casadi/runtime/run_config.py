@@ -11,7 +11,9 @@ from dataclasses import dataclass
 from ..base import validation
 from ..base.errors import ParameterError
 from ..model.params import ACTUATOR_MODES, Params
+from ..model.sensors import SensorSuite
 from .checks import step_count
+from .sampled import SampledController
 
 #: The paper's start: 5 cm of depth offset, the rest at zero [z, w, q, theta].
 DEFAULT_X0 = (0.05, 0.0, 0.0, 0.0)
@@ -46,6 +48,16 @@ class RunConfig:
     servos : str or None
         Override of the loop's servo mode (one of ``ACTUATOR_MODES``); None keeps the
         ``Params``' own (``Params.actuators.mode``).
+    sensors : SensorSuite or None
+        What a sampled controller measures (docs/sensors.md); None (the default): ideal
+        sensors, no sensor model at all (the continuous loops, bit for bit).
+    controller : SampledController or None
+        The sampled controller (``hssv_ctrl_<kind>``, its parameters and rate), flown with
+        ``sensors``; None: the continuous controller of the ``Params``.
+    noise_seed : int
+        The sensor noise's seed (the Philox key's first word, docs/sensors.md §3).
+    noise_run : int
+        The run's index (the key's second word); a batch numbers its runs from it.
     """
 
     x0: tuple = DEFAULT_X0
@@ -58,6 +70,10 @@ class RunConfig:
     locate_switches: bool = False
     cavity_memory: bool = False
     servos: str | None = None
+    sensors: SensorSuite | None = None
+    controller: SampledController | None = None
+    noise_seed: int = 0
+    noise_run: int = 0
 
     def __post_init__(self) -> None:
         # the same checks, and messages, as every run path (runtime.checks); x0 and the
@@ -72,6 +88,29 @@ class RunConfig:
             raise ParameterError("servos", self.servos, f"None or one of {ACTUATOR_MODES}")
         if isinstance(self.x0, (str, bytes)):
             raise ParameterError("x0", self.x0, "a sequence of initial states")
+        if self.sensors is not None and not isinstance(self.sensors, SensorSuite):
+            raise ParameterError("sensors", self.sensors, "None or a SensorSuite")
+        if self.controller is not None and not isinstance(self.controller, SampledController):
+            raise ParameterError("controller", self.controller, "None or a SampledController")
+        if (self.sensors is None) != (self.controller is None):
+            raise ParameterError("sensors" if self.sensors is None else "controller", None,
+                                 "sensors and a sampled controller together (a sampled "
+                                 "controller reads the suite; the continuous controllers "
+                                 "read the true state)")
+        for name in ("noise_seed", "noise_run"):
+            validation.integer(name, getattr(self, name), lo=0, hi=2**63 - 1)
+
+    @property
+    def sampled(self) -> bool:
+        """True when the run flies a sampled controller on a sensor suite."""
+        return self.controller is not None
+
+    def refuse_sampled(self, where: str) -> None:
+        """Refuse the sampled-controller fields on a path that cannot fly them (by name)."""
+        if self.sensors is not None:
+            raise ParameterError("sensors", self.sensors.name or "a SensorSuite",
+                                 f"None: {where} does not fly sensors and a sampled "
+                                 f"controller yet")
 
     @classmethod
     def of(cls, config: "RunConfig | None" = None, **overrides) -> "RunConfig":
