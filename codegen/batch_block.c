@@ -63,6 +63,10 @@ static const vprof_fn vprof_by_mode[4] = {hssv_step_v_prof, hssv_step_v_prof_lim
                                           hssv_step_v_prof_ideal, hssv_step_v_prof_no_lag};
 static const vmem_fn vmem_by_mode[4] = {hssv_step_v_mem, hssv_step_v_mem_limited,
                                         hssv_step_v_mem_ideal, hssv_step_v_mem_no_lag};
+typedef void (*vheld_fn)(const vd *X, vd T, vd DT, const vd *PD, const vd *U, vd *XN, vd *SIG,
+                         hssv_vcache *cache);
+static const vheld_fn vheld_by_mode[4] = {hssv_step_v_held, hssv_step_v_held_limited,
+                                          hssv_step_v_held_ideal, hssv_step_v_held_no_lag};
 static const vprofmem_fn vprofmem_by_mode[4] = {
     hssv_step_v_prof_mem, hssv_step_v_prof_mem_limited, hssv_step_v_prof_mem_ideal,
     hssv_step_v_prof_mem_no_lag};
@@ -395,6 +399,55 @@ static inline void vstep(vstep_fn fn, vtraj_t *P, const vd *X, long k, double t0
         for (int c = 0; c < P->nchg; ++c) PD[P->chg[c]] = PD1[P->chg[c]];
 }
 
+/* ---- the sampled controller (docs/sensors.md §4), lane by lane ----------------------------
+ * Each lane has its own sampler (scalar_loop.h's hssv_smp_t, padding lanes repeat lane 0):
+ * at a lane's controller tick its state is taken out of the vectors and measured, corrupted
+ * and controlled with the single run's calls (the same bits); the block's step is the vector
+ * translation of the held step with the lanes' commands U. */
+typedef struct {
+    hssv_smp_t S[HSSV_W];
+    hssv_work_t wk;
+    const double *pd[HSSV_W];
+    vd U[2];
+} vsmp_t;
+
+static int vsmp_init(vsmp_t *M, const hssv_smp_in_t *in, int n_lanes, const double *pd) {
+    for (int i = 0; i < HSSV_W; ++i) {
+        const int l = i < n_lanes ? i : 0;
+        if (hssv_smp_init(&M->S[i], in->sc + (long)l * HSSV_SC_LEN, in->pc + (long)l * HSSV_NPC,
+                          in->seed, in->run[l]))
+            return 1;
+        M->pd[i] = pd + (long)l * HSSV_NPD;
+    }
+    return 0;
+}
+
+static void vsmp_reset(vsmp_t *M) {
+    for (int i = 0; i < HSSV_W; ++i) {
+        hssv_smp_reset(&M->S[i]);
+        M->U[0][i] = M->S[i].u[0];
+        M->U[1][i] = M->S[i].u[1];
+    }
+}
+
+static inline int vsmp_step(vsmp_t *M, vheld_fn fn, const vd *X, long k, double t0, double dt,
+                            const vd *PD, vd *XN, vd *SIG, hssv_vcache *cache) {
+    const double t = t0 + (double)k * dt;
+    for (int i = 0; i < HSSV_W; ++i) {
+        hssv_smp_t *S = &M->S[i];
+        if (k % S->nsub) continue;
+        double xl[HSSV_NX];
+        for (int j = 0; j < HSSV_NX; ++j) xl[j] = X[j][i];
+        if (hssv_smp_tick(S, M->wk.arg, M->wk.res, M->wk.iw, M->wk.w, xl, t, M->pd[i],
+                          k / S->nsub))
+            return 1;
+        M->U[0][i] = S->u[0];
+        M->U[1][i] = S->u[1];
+    }
+    fn(X, vb(t), vb(dt), PD, M->U, XN, SIG, cache);
+    return 0;
+}
+
 static void vtraj_free(vtraj_t *P) {
     free(P->look);
     P->look = 0;
@@ -537,7 +590,7 @@ static int vloc_row(vloc_t *L, vstep_fn fn, const vd *X, long k, double t0, doub
 
 int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
              hssv_profile_t prof, double t0, double dt, long n_steps, const double *bound,
-             int settle, double *xf, double *met) {
+             int settle, const hssv_smp_in_t *smp, double *xf, double *met) {
     vd X0[HSSV_NX], X[HSSV_NX], XN[HSSV_NX], XF[HSSV_NX], SIG[HSSV_NS], PD[HSSV_NPD];
     vd PDH[HSSV_NPD], PD1[HSSV_NPD];
     vtraj_t P = {.tab = prof, .n_lanes = n_lanes, .prof = prof.n_knots > 0,
@@ -584,6 +637,14 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
     hssv_vcache_init(cache, HSSV_STEP_V_MAX_NCACHE);
     if (!P.prof) P.mode = vmode_for(n_lanes, p, HSSV_NP);
     const vstep_fn hssv_step_sel = vstep_by_mode[P.mode];
+    /* the sampled controller (constant parameters; batch_driver.c refuses the other options) */
+    vsmp_t *Ms = 0;
+    vheld_fn held_sel = vheld_by_mode[P.mode];
+    if (smp) {
+        Ms = aligned_alloc(64, (sizeof(vsmp_t) + 63) / 64 * 64);
+        if (!Ms || vsmp_init(Ms, smp, n_lanes, pd)) { free(Ms); vtraj_free(&P); return 2; }
+        vsmp_reset(Ms);
+    }
     for (int i = 0; i < HSSV_W; ++i) {
         int l = i < n_lanes ? i : 0;   /* padding lanes repeat lane 0 */
         for (int j = 0; j < HSSV_NX; ++j) X0[j][i] = x0[l * HSSV_NX + j];
@@ -610,12 +671,19 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
 
     for (long k = 0; k <= n_steps && vany(alive); ++k) {
         if (hssv_stop_requested(k)) {
+            free(Ms);
             vtraj_free(&P);
             return 3;
         }
         if (loc) {
             if (vloc_row(&Lc, hssv_step_sel, X, k, t0, dt, n_steps, PD, alive, XN, SIG, cache))
                 return 2;
+        } else if (Ms) {
+            if (vsmp_step(Ms, held_sel, X, k, t0, dt, PD, XN, SIG, cache)) {
+                free(Ms);
+                vtraj_free(&P);
+                return 2;
+            }
         } else {
             vstep(hssv_step_sel, &P, X, k, t0, dt, PD, PDH, PD1, XN, SIG, cache);
         }
@@ -661,8 +729,10 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         for (int j = 0; j < HSSV_NX; ++j) X[j] = X0[j];
         vtraj_begin(&P, t0, PD, PDH, PD1);
         if (loc) vloc_begin(&Lc, hssv_step_sel, X0, t0, dt, PD, cache);
+        if (Ms) vsmp_reset(Ms);
         for (long k = 0; (double)k < max_rows; ++k) {
             if (hssv_stop_requested(k)) {
+                free(Ms);
                 vtraj_free(&P);
                 return 3;
             }
@@ -675,6 +745,12 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
                 if (vloc_row(&Lc, hssv_step_sel, X, k, t0, dt, n_steps, PD, live, XN, SIG,
                              cache))
                     return 2;
+            } else if (Ms) {
+                if (vsmp_step(Ms, held_sel, X, k, t0, dt, PD, XN, SIG, cache)) {
+                    free(Ms);
+                    vtraj_free(&P);
+                    return 2;
+                }
             } else {
                 vstep(hssv_step_sel, &P, X, k, t0, dt, PD, PDH, PD1, XN, SIG, cache);
             }
@@ -682,6 +758,7 @@ int BLOCKFN(int n_lanes, const double *x0, const double *pd, const double *p,
         }
     }
 
+    free(Ms);
     vtraj_free(&P);
     for (int i = 0; i < n_lanes; ++i) {
         double *m = met + (long)i * HSSV_NM;

@@ -21,6 +21,17 @@ enum {
     HSSV_NM
 };
 #define HSSV_EXPORT __attribute__((visibility("default")))
+#include <stdint.h>
+
+/* The sampled controller of a block's trajectories (docs/sensors.md), or none (a null
+ * pointer): per trajectory its sampler configuration sc [HSSV_SC_LEN], the law's parameters
+ * pc [HSSV_NPC] and its run index (the noise key's second word); the seed is shared. The
+ * pointers are at the block's first trajectory. */
+typedef struct {
+    const double *sc, *pc;
+    const uint64_t *run;
+    uint64_t seed;
+} hssv_smp_in_t;
 
 /* A profile (docs/envelope.md §1): n_knots > 0 rows of raw parameters a trajectory at the
  * shared times kt[n_knots]; trajectory i's table is kp + i * n_knots * NP. n_knots = 0: none. */
@@ -44,11 +55,14 @@ static inline int hssv_stop_requested(long k) {
  * Returns 0, 2 if a step failed, 3 if stopped. */
 typedef int (*hssv_block_fn)(int n_lanes, const double *x0, const double *pd, const double *p,
                               hssv_profile_t prof, double t0, double dt, long n_steps,
-                              const double *bound, int settle, double *xf, double *met);
+                              const double *bound, int settle, const hssv_smp_in_t *smp,
+                              double *xf, double *met);
 int hssv_block_w8(int n_lanes, const double *x0, const double *pd, const double *p,
                    hssv_profile_t prof, double t0, double dt, long n_steps,
-                   const double *bound, int settle, double *xf, double *met);
+                   const double *bound, int settle, const hssv_smp_in_t *smp, double *xf,
+                   double *met);
 int hssv_block_w4(int n_lanes, const double *x0, const double *pd, const double *p,
                    hssv_profile_t prof, double t0, double dt, long n_steps,
-                   const double *bound, int settle, double *xf, double *met);
+                   const double *bound, int settle, const hssv_smp_in_t *smp, double *xf,
+                   double *met);
 #endif

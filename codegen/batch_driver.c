@@ -80,11 +80,15 @@ static inline void settle_row(void *ctx, long k, const double *x, const double *
 /* One trajectory, scalar: the single run's loop (scalar_loop.h, hssv_traj_loop) with the
  * metrics hook instead of the records. */
 static int run_scalar(const double *x0, const double *p, hssv_profile_t tab, double t0,
-                      double dt, long n_steps, const double *bound, int settle, double *xf,
-                      double *m) {
+                      double dt, long n_steps, const double *bound, int settle,
+                      const hssv_smp_in_t *smp, double *xf, double *m) {
     hssv_traj_t T;
+    hssv_smp_t S;
     int rc = hssv_traj_init(&T, x0, t0, dt, p, tab.n_knots, tab.kt, tab.kp, 0, tab.memory,
                             tab.located);
+    if (!rc && smp)   /* the sampled controller (docs/sensors.md): the single run's sampler */
+        rc = hssv_smp_init(&S, smp->sc, smp->pc, smp->seed, smp->run[0])
+             || hssv_traj_sampled(&T, &S);
     if (rc) { hssv_traj_free(&T); return 2; }
     acc_t A = {.dmax = p[HSSV_P_DELTA_MAX], .rmax = p[HSSV_P_RATE_MAX]};
     long fail = -1;
@@ -133,6 +137,7 @@ typedef struct {
     double t0, dt;
     long n_steps;
     int settle, width, status;
+    const hssv_smp_in_t *smp;   /* the sampled controller, or 0 */
     double *xf, *met;
     pthread_mutex_t lock;
 } job_t;
@@ -153,9 +158,17 @@ static void *worker(void *arg) {
         }
         hssv_profile_t tab = J->prof;
         if (tab.n_knots > 0) tab.kp += i0 * (long)tab.n_knots * HSSV_NP;
+        hssv_smp_in_t smp_at, *smp = 0;
+        if (J->smp) {   /* the block's first trajectory's sampler inputs */
+            smp_at = *J->smp;
+            smp_at.sc += i0 * HSSV_SC_LEN;
+            smp_at.pc += i0 * HSSV_NPC;
+            smp_at.run += i0;
+            smp = &smp_at;
+        }
         if (J->width == 1) {
             int rc = run_scalar(J->x0 + i0 * HSSV_NX, J->p + i0 * HSSV_NP, tab, J->t0,
-                                J->dt, J->n_steps, J->bound + i0 * HSSV_NX, J->settle,
+                                J->dt, J->n_steps, J->bound + i0 * HSSV_NX, J->settle, smp,
                                 J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM);
             if (rc) {
                 J->status = rc;
@@ -164,7 +177,7 @@ static void *worker(void *arg) {
         } else {
             hssv_block_fn f = J->width == 8 ? hssv_block_w8 : hssv_block_w4;
             int rc = f((int)nl, J->x0 + i0 * HSSV_NX, pd, J->p + i0 * HSSV_NP, tab, J->t0,
-                       J->dt, J->n_steps, J->bound + i0 * HSSV_NX, J->settle,
+                       J->dt, J->n_steps, J->bound + i0 * HSSV_NX, J->settle, smp,
                        J->xf + i0 * HSSV_NX, J->met + i0 * HSSV_NM);
             if (rc) {
                 J->status = rc;
@@ -191,11 +204,11 @@ static void *worker(void *arg) {
  * §4), constant parameters and no memory; in the vector engines the full steps are vector
  * steps and a lane's split pieces scalar ones (batch_block.c).
  */
-HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, int n_knots,
-                           const double *knot_t, const double *knot_p, int memory,
-                           int located, double t0, double dt,
-                           long n_steps, const double *bound, int settle, int n_threads,
-                           int width, double *xf, double *met) {
+static int batch_impl(long n, const double *x0, const double *p, int n_knots,
+                      const double *knot_t, const double *knot_p, int memory, int located,
+                      double t0, double dt, long n_steps, const double *bound, int settle,
+                      int n_threads, int width, const hssv_smp_in_t *smp, double *xf,
+                      double *met) {
     int have = hssv_batch_simd_width();
     if (width == 0) width = have;
     if (width != 1 && width != 4 && width != 8) return -1;
@@ -203,12 +216,13 @@ HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, int n_knot
     if (n_threads < 1) n_threads = 1;
     if (n_threads > 64) n_threads = 64;
     if (n_knots < 0 || (located && (memory || n_knots > 0))) return -1;
+    if (smp && (memory || located || n_knots > 0)) return -1;
     job_t J = {.n = n, .next = 0, .block = width, .x0 = x0, .p = p, .bound = bound,
                .prof = {.n_knots = n_knots, .kt = knot_t, .kp = knot_p, .memory = memory,
                         .located = located},
                .t0 = t0,
                .dt = dt, .n_steps = n_steps, .settle = settle, .width = width, .status = 0,
-               .xf = xf, .met = met};
+               .smp = smp, .xf = xf, .met = met};
     pthread_mutex_init(&J.lock, 0);
     if (n_threads == 1) {
         worker(&J);
@@ -225,4 +239,31 @@ HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, int n_knot
     pthread_mutex_destroy(&J.lock);
     if (J.status == 3 || __atomic_load_n(&hssv_batch_stop, __ATOMIC_RELAXED)) return -3;
     return J.status ? -2 : width;
+}
+
+
+HSSV_EXPORT int hssv_batch(long n, const double *x0, const double *p, int n_knots,
+                           const double *knot_t, const double *knot_p, int memory,
+                           int located, double t0, double dt,
+                           long n_steps, const double *bound, int settle, int n_threads,
+                           int width, double *xf, double *met) {
+    return batch_impl(n, x0, p, n_knots, knot_t, knot_p, memory, located, t0, dt, n_steps,
+                      bound, settle, n_threads, width, 0, xf, met);
+}
+
+/*
+ * hssv_batch with a sampled controller a trajectory (docs/sensors.md §4): constant parameters,
+ * no profile, memory or located steps. sc [n*HSSV_SC_LEN] the sampler configurations,
+ * pc [n*HSSV_NPC] the laws' parameters, run [n] the trajectories' run indices (the noise
+ * key (seed, run[i]): a trajectory's noise does not depend on the batch it is in). Same
+ * outputs and statuses as hssv_batch; bitwise the single run hssv_run_sampled's rows.
+ */
+HSSV_EXPORT int hssv_batch_sampled(long n, const double *x0, const double *p, double t0,
+                                   double dt, long n_steps, const double *bound, int settle,
+                                   int n_threads, int width, const double *sc,
+                                   const double *pc, uint64_t seed, const uint64_t *run,
+                                   double *xf, double *met) {
+    const hssv_smp_in_t smp = {.sc = sc, .pc = pc, .run = run, .seed = seed};
+    return batch_impl(n, x0, p, 0, 0, 0, 0, 0, t0, dt, n_steps, bound, settle, n_threads,
+                      width, &smp, xf, met);
 }

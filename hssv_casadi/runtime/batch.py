@@ -34,6 +34,7 @@ from ..model.params import Params, check_vectors
 from ..model.profiles import KnotTable, Profile, as_knot_table
 from .checks import bound_vector, check_cavity_memory, check_run
 from .interrupt import call_interruptible
+from . import sampled
 from .library import open_batch_library
 from .single_run import simulate
 
@@ -82,6 +83,8 @@ class BatchResult:
     profiles: tuple | None = None   # one KnotTable a run when the runs flew a profile
     cavity_memory: bool = False     # the runs flew with the cavity's memory
     locate_switches: bool = False   # the runs took the switch-located steps
+    #: (sensors, controller, noise_seed, run indices) when the runs flew a sampled controller
+    sampled: tuple | None = None
 
     def __len__(self) -> int:
         return self.x_final.shape[0]
@@ -124,7 +127,10 @@ class BatchResult:
                         bounds=self.bounds[i] if isinstance(self.bounds, tuple) else self.bounds,
                         profile=None if self.profiles is None else self.profiles[i],
                         cavity_memory=self.cavity_memory,
-                        locate_switches=self.locate_switches)
+                        locate_switches=self.locate_switches,
+                        **({} if self.sampled is None else dict(
+                            sensors=self.sampled[0], controller=self.sampled[1],
+                            noise_seed=self.sampled[2], noise_run=int(self.sampled[3][i]))))
 
     def metric(self, name: str) -> np.ndarray:
         """A raw metric column by name (:data:`METRIC_FIELDS`), one value a run."""
@@ -245,6 +251,11 @@ class BatchModel:
         f.argtypes = [ctypes.c_long, pd, pd, ctypes.c_int, pd, pd, ctypes.c_int, ctypes.c_int,
                       ctypes.c_double, ctypes.c_double, ctypes.c_long, pd, ctypes.c_int,
                       ctypes.c_int, ctypes.c_int, pd, pd]
+        g = lib.hssv_batch_sampled
+        g.restype = ctypes.c_int
+        g.argtypes = [ctypes.c_long, pd, pd, ctypes.c_double, ctypes.c_double, ctypes.c_long,
+                      pd, ctypes.c_int, ctypes.c_int, ctypes.c_int, pd, pd, ctypes.c_uint64,
+                      ctypes.POINTER(ctypes.c_uint64), pd, pd]
         self.nx = int(lib.hssv_batch_nx())
         if int(lib.hssv_batch_nmetrics()) != len(METRIC_FIELDS):
             raise RuntimeError("internal: batch_common.h and METRIC_FIELDS disagree")
@@ -469,10 +480,33 @@ class BatchModel:
         if cavity_memory:   # one history a lane of each thread's block
             check_cavity_memory([t.vectors() for t in tables] if n_knots else list(p), dt,
                                 copies=int(threads) * max(width or self.simd_width, 1))
-        used = self._call_interruptible(
-            n, _dptr(xin), _dptr(p), n_knots, _dptr(knot_t), _dptr(knot_p), int(cavity_memory),
-            int(bool(locate_switches)), float(t0), dt, n_steps, _dptr(bound),
-            int(bool(settling)), int(threads), width, _dptr(xf), _dptr(met))
+        smp_info = None
+        if cfg.sampled:     # the single run's refusals (runtime.library), by name
+            for name, on in (("profile", bool(n_knots)), ("locate_switches", locate_switches),
+                             ("cavity_memory", cavity_memory)):
+                if on:
+                    raise ParameterError(name, True if name != "profile" else "a varying "
+                                         "profile", "off with sensors and a sampled controller "
+                                         "(not built together)")
+            sc = np.ascontiguousarray(np.tile(sampled.sampler_config(cfg.sensors,
+                                                                     cfg.controller, dt),
+                                              (n, 1)))
+            pcs = np.ascontiguousarray(np.tile(cfg.controller.pc, (n, 1)))
+            if cfg.noise_run + n - 1 > 2**63 - 1:
+                raise ParameterError("noise_run", cfg.noise_run, f"<= 2^63 - {n}")
+            runs = np.arange(n, dtype=np.uint64) + np.uint64(cfg.noise_run)
+            smp_info = (cfg.sensors, cfg.controller, cfg.noise_seed, runs)
+            args = (n, _dptr(xin), _dptr(p), float(t0), dt, n_steps, _dptr(bound),
+                    int(bool(settling)), int(threads), width, _dptr(sc), _dptr(pcs),
+                    ctypes.c_uint64(cfg.noise_seed),
+                    runs.ctypes.data_as(ctypes.POINTER(ctypes.c_uint64)), _dptr(xf), _dptr(met))
+            used = call_interruptible(self._lib, "hssv_batch_stop",
+                                      lambda: self._lib.hssv_batch_sampled(*args))
+        else:
+            used = self._call_interruptible(
+                n, _dptr(xin), _dptr(p), n_knots, _dptr(knot_t), _dptr(knot_p),
+                int(cavity_memory), int(bool(locate_switches)), float(t0), dt, n_steps,
+                _dptr(bound), int(bool(settling)), int(threads), width, _dptr(xf), _dptr(met))
         if used < 0:
             raise RuntimeError(f"hssv_batch failed with status {used}")
         if cavity_memory and np.isnan(met).any():
@@ -490,7 +524,7 @@ class BatchModel:
                            settling=bool(settling), params=objs, bounds=bounds,
                            profiles=None if tables is None else tuple(tables),
                            cavity_memory=bool(cavity_memory),
-                           locate_switches=bool(locate_switches))
+                           locate_switches=bool(locate_switches), sampled=smp_info)
 
     @staticmethod
     def _profile_tables(params, profile):
