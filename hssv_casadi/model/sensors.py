@@ -266,10 +266,11 @@ def suite(names, rate_hz: float = 1000.0, imu_arm: float = 0.0, **overrides) -> 
     names = list(names)
     for n in names:
         if n not in CHANNELS:
-            raise ParameterError("sensors", n, f"channels among {CHANNELS}")
+            raise ParameterError("channels", n, f"channels among {CHANNELS}")
     for n in overrides:
         if n not in names:
-            raise ParameterError("sensors", n, f"overrides only of the suite's channels {names}")
+            raise ParameterError(n, "overrides",
+                                 f"overrides only of the suite's channels {names}")
     ordered = sorted(set(names), key=CHANNELS.index)
     chans = tuple(replace(DEFAULT_CHANNELS[n], **overrides.get(n, {})) for n in ordered)
     return SensorSuite(channels=chans, rate_hz=rate_hz, imu_arm=imu_arm, name="+".join(ordered))

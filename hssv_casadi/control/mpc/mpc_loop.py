@@ -360,6 +360,7 @@ def simulate_mpc(params: Params, options: MpcOptions | None = None,
         if not off:
             raise ParameterError(name, getattr(cfg, name), "its default with the MPC loop "
                                  "(a profile: mpc_scheduled.simulate_mpc_profile)")
+    cfg.refuse_sampled("the MPC loop")     # the MPC fed by an estimate: not yet
     x0, t_final, dt = cfg.x0, cfg.t_final, cfg.dt
     record_every, bounds = cfg.record_every, cfg.bounds
     if model is None:
