@@ -12,8 +12,8 @@
  * Include it only in files compiled without -ffinite-math-only / -ffast-math.
  *
  * The configuration sc (HSSV_SC_LEN doubles, written by hssv_casadi/runtime/sampled.py):
- *   sc[0] ny, sc[1] the controller period in RK4 steps, sc[2] the IMU's arm [m],
- *   sc[3 .. 3 + NXH_MAX) the controller's initial state,
+ *   sc[0] ny, sc[1] the controller period in RK4 steps, sc[2] the IMU's arm [m], sc[3] nxh
+ *   (the controller state's entries recorded), sc[4 .. 4 + NXH_MAX) its initial state,
  *   then per measurement i < ny, HSSV_SC_CH doubles: channel id (index in sensors.CHANNELS),
  *   decimation, delay, white sigma, random-walk step, Gauss-Markov a, Gauss-Markov b,
  *   initial bias sigma, quantum, noisy (0: the channel adds no noise nor bias).
@@ -67,17 +67,17 @@ static inline void hssv_normals(const uint64_t key[2], uint64_t sample, uint64_t
 }
 
 /* ---- the sensor suite and the controller tick ---- */
-#define HSSV_SC_HEAD (3 + HSSV_NXH_MAX)
+#define HSSV_SC_HEAD (4 + HSSV_NXH_MAX)
 #define HSSV_SC_CH 10
 #define HSSV_SC_LEN (HSSV_SC_HEAD + HSSV_NY_MAX * HSSV_SC_CH)
 #define HSSV_SMP_RING (HSSV_MAX_DELAY + 1)
-/* the record of a sampled row: the held measurement (ny), the command (2), the state (NXH) */
-#define HSSV_SMP_AUX (HSSV_NY_MAX + 2 + HSSV_NXH_MAX)
+/* the record of a sampled row: the held measurement (ny), the controller state (nxh); at most */
+#define HSSV_SMP_AUX (HSSV_NY_MAX + HSSV_NXH_MAX)
 
 typedef struct {
     const double *sc, *pc;
     uint64_t key[2];
-    int ny;
+    int ny, nxh;
     long nsub;
     double arm;
     double brw[HSSV_NY_MAX], bgm[HSSV_NY_MAX];
@@ -91,8 +91,11 @@ typedef struct {
 static inline int hssv_smp_init(hssv_smp_t *S, const double *sc, const double *pc,
                                 uint64_t seed, uint64_t run) {
     S->sc = sc; S->pc = pc; S->key[0] = seed; S->key[1] = run;
-    if (!(sc[0] >= 1.0 && sc[0] <= HSSV_NY_MAX && sc[1] >= 1.0)) return 1;
+    if (!(sc[0] >= 1.0 && sc[0] <= HSSV_NY_MAX && sc[1] >= 1.0 && sc[3] >= 0.0
+          && sc[3] <= HSSV_NXH_MAX))
+        return 1;
     S->ny = (int)sc[0];
+    S->nxh = (int)sc[3];
     S->nsub = (long)sc[1];
     S->arm = sc[2];
     for (int i = 0; i < S->ny; ++i) {
@@ -119,7 +122,7 @@ static inline void hssv_smp_reset(hssv_smp_t *S) {
             S->bgm[i] = c[7] * n[0];
         }
     }
-    for (int j = 0; j < HSSV_NXH_MAX; ++j) S->xhat[j] = S->sc[3 + j];
+    for (int j = 0; j < HSSV_NXH_MAX; ++j) S->xhat[j] = S->sc[4 + j];
     S->u[0] = S->pc[HSSV_PC_U0];
     S->u[1] = S->pc[HSSV_PC_U0 + 1];
 }
@@ -161,12 +164,11 @@ static inline int hssv_smp_tick(hssv_smp_t *S, const casadi_real **arg, casadi_r
     return 0;
 }
 
-/* the row record: held measurement, command, controller state */
+/* the row record (ny + nxh doubles): held measurement, controller state (the command is the
+ * signals' delta_*_cmd) */
 static inline void hssv_smp_aux(const hssv_smp_t *S, double *out) {
-    memcpy(out, S->y, sizeof S->y);
-    out[HSSV_NY_MAX] = S->u[0];
-    out[HSSV_NY_MAX + 1] = S->u[1];
-    memcpy(out + HSSV_NY_MAX + 2, S->xhat, sizeof S->xhat);
+    memcpy(out, S->y, sizeof(double) * (size_t)S->ny);
+    memcpy(out + S->ny, S->xhat, sizeof(double) * (size_t)S->nxh);
 }
 
 /* the held step for the servo mode (hssv_mode_of) */

@@ -416,9 +416,9 @@ done:
  * sensor suite's errors (hssv_sampled.h, keyed by (seed, run)), the controller-only function
  * hssv_ctrl_linear with the law's parameters pc; the command held over the steps between
  * (hssv_step_held). Constant parameters. One call (the sampler keeps state beyond x), polling
- * hssv_run_stop. aux_out [rows * HSSV_SMP_AUX]: per recorded row the held measurement
- * (HSSV_NY_MAX, padded), the command (2) and the controller's state (HSSV_NXH_MAX). Same
- * statuses as hssv_run. */
+ * hssv_run_stop. aux_out [(n_steps / sc[1] + 1) * (ny + nxh)]: per controller tick (every
+ * sc[1]-th step, whatever record_every) the measurement read (ny = sc[0]) and the controller's
+ * state after it (nxh = sc[3]). Same statuses as hssv_run. */
 typedef struct {
     rec_t R;
     const hssv_smp_t *S;
@@ -427,9 +427,10 @@ typedef struct {
 
 static inline void rec_row_smp(void *ctx, long k, const double *x, const double *sig) {
     rec_smp_t *C = (rec_smp_t *)ctx;
+    const hssv_smp_t *S = C->S;
+    if (k % S->nsub == 0) hssv_smp_aux(S, C->aux_out + (k / S->nsub) * (S->ny + S->nxh));
     if (k % C->R.every) return;
     rec_row(&C->R, k, x, sig);
-    hssv_smp_aux(C->S, C->aux_out + (k / C->R.every) * HSSV_SMP_AUX);
 }
 
 HSSV_EXPORT int hssv_smp_aux_width(void) { return HSSV_SMP_AUX; }

@@ -21,7 +21,6 @@ from ..base import vectors as layout
 from ..base.errors import LibraryError, ParameterError, SimulationDiverged
 from ..base.files import repository_root
 from ..model.functions import BuildOptions, build
-from ..model import sampled_law
 from ..model.params import Params
 from ..model.profiles import as_knot_table, check_table
 from . import artifacts
@@ -104,7 +103,7 @@ class CompiledModel:
         sm.argtypes = [pd, ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long,
                        pd, pd, pd, pd, ctypes.c_uint64, ctypes.c_uint64, pd, pd, pd,
                        ctypes.POINTER(ctypes.c_long), pd]
-        self.aux_width = int(lib.hssv_smp_aux_width())
+
         if int(lib.hssv_smp_sc_len()) != sampled.SC_LEN:
             raise LibraryError(f"{directory}: the sampled loop's configuration length differs "
                                f"from this source's; rebuild with `{REBUILD}`")
@@ -243,17 +242,22 @@ class CompiledModel:
                         seed: int, run: int, *, t0: float, dt: float, n_steps: int,
                         record_every: int, bound: np.ndarray) -> tuple[RawRun, np.ndarray]:
         """``hssv_run_sampled``: the loop with the sampled controller (docs/sensors.md §4);
-        inputs already validated. Returns the RawRun and the per-row records (held
-        measurement, command, controller state: ``aux_width`` columns)."""
+        inputs already validated. Returns the RawRun and the per-tick records (the
+        measurement read and the controller state after the tick: ny + nxh columns, one row
+        every ``sc[1]`` steps)."""
         p = np.ascontiguousarray(p, dtype=float)
         sc = np.ascontiguousarray(sc, dtype=float)
         pc = np.ascontiguousarray(pc, dtype=float)
-        aux = np.zeros((n_steps // record_every + 1, self.aux_width))
+        aux = np.empty((n_steps // int(sc[1]) + 1, int(sc[0] + sc[3])))   # every tick written
         raw = self._run_whole("hssv_run_sampled", x0, (_dptr(p),), t0=t0, dt=dt,
                               n_steps=n_steps, record_every=record_every, bound=bound,
                               mid_after_bound=(_dptr(sc), _dptr(pc), ctypes.c_uint64(seed),
                                                ctypes.c_uint64(run)),
-                              before_fail=(_dptr(aux),))
+                              before_fail=(_dptr(aux),),
+                              # a run no longer than one of run_raw's slices is one plain
+                              # call (Ctrl-C seen after it, within the slices' bound); a
+                              # helper thread would cost more than the call
+                              interruptible=n_steps > SLICE_STEPS)
         return raw, aux
 
     def simulate(self, params: Params, config: RunConfig | None = None,
@@ -343,15 +347,12 @@ class CompiledModel:
             sc = sampled.sampler_config(cfg.sensors, cfg.controller, dt)
             raw, aux = self.run_raw_sampled(xinit, p, sc, cfg.controller.pc, cfg.noise_seed,
                                             cfg.noise_run, **kw)
-            ny, nxh = len(cfg.sensors.channels), cfg.controller.nxh
-            nymax = sampled_law.NY_MAX    # the record's padded widths (hssv_sampled.h)
-            cols = list(range(ny)) + list(range(nymax + 2, nymax + 2 + nxh))
             extra["sampled"] = {"sensors": cfg.sensors.name or ",".join(
                 cfg.sensors.measurement_names()), "rate_hz": cfg.sensors.rate_hz,
                 "steps_per_sample": int(sc[1]), "controller": cfg.controller.kind,
                 "noise_seed": cfg.noise_seed, "noise_run": cfg.noise_run}
             aux_names, aux_units = sampled.sampled_signal_names(cfg.sensors, cfg.controller)
-            extra["aux"] = (aux[:, cols], aux_names, aux_units)
+            extra["aux"] = (aux, aux_names, aux_units, int(sc[1]))
         elif locate_switches:
             raw, extra["split_steps"] = self.run_raw_located(xinit, p, **kw)
         elif varying:
@@ -380,8 +381,9 @@ class CompiledModel:
         time = float(t0) + dt * record_every * np.arange(n_rows)
         aux = {}
         if "aux" in extra:     # the sampled loop's measurements and estimate, as signals
-            a, a_names, a_units = extra.pop("aux")
-            aux = dict(aux=a[:n_rows], aux_names=a_names, aux_units=a_units)
+            a, a_names, a_units, every = extra.pop("aux")
+            n_ticks = ((n_rows - 1) * record_every) // every + 1 if n_rows else 0
+            aux = dict(aux=a[:n_ticks], aux_names=a_names, aux_units=a_units, aux_every=every)
         result = SimResult(time=time, states=raw.x[:n_rows], signals=raw.signals[:n_rows],
                            state_names=names, params=params, dt=dt, record_every=int(record_every),
                            extra=extra, **aux)

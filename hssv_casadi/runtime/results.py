@@ -37,11 +37,14 @@ class SimResult:
     extra : dict
         What a run adds (e.g. the MPC's ``extra["mpc"]``).
     aux : numpy.ndarray or None
-        (n, n_aux) a sampled run's extra signals (docs/sensors.md): the measurement the
-        controller read (``meas_<channel>``) and its state (``xhat_<name>``), held values at
-        the recorded times; None for a continuous run.
+        (n_ticks, n_aux) a sampled run's extra signals at its controller ticks (docs/sensors.md):
+        the measurement the controller read (``meas_<channel>``) and its state after the tick
+        (``xhat_<name>``); None for a continuous run. :meth:`signal` gives them held at the
+        recorded times, :meth:`samples` at the ticks.
     aux_names, aux_units : tuple of str
         Their names and units.
+    aux_every : int
+        RK4 steps between two ticks (tick j at ``time[0] + j aux_every dt``).
     """
 
     time: np.ndarray
@@ -55,6 +58,25 @@ class SimResult:
     aux: np.ndarray | None = None
     aux_names: tuple[str, ...] = ()
     aux_units: tuple[str, ...] = ()
+    aux_every: int = 1
+
+    def samples(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(tick times [s], values) of a sampled run's ``meas_*`` or ``xhat_*`` signal at its
+        controller ticks.
+
+        Parameters
+        ----------
+        name : str
+            One of ``aux_names``.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            The ticks' times and the signal's values there (its unit: :meth:`unit`).
+        """
+        j = layout.index(self.aux_names, name, "sampled signal")
+        t = self.time[0] + self.dt * self.aux_every * np.arange(self.aux.shape[0])
+        return t, self.aux[:, j]
 
     def state(self, name: str) -> np.ndarray:
         """Column of a closed-loop state by name (e.g. ``"z"``, ``"zhat1"``), in its SI unit.
@@ -95,8 +117,9 @@ class SimResult:
         ParameterError
             ``name`` is not a signal.
         """
-        if name in self.aux_names:
-            return self.aux[:, self.aux_names.index(name)]
+        if name in self.aux_names:   # held from tick to tick
+            rows = (np.arange(self.time.size) * self.record_every) // self.aux_every
+            return self.aux[rows, self.aux_names.index(name)]
         return self.signals[:, layout.index(layout.SIGNALS, name)]
 
     def unit(self, name: str) -> str:

@@ -22,7 +22,7 @@ from ..model.sensors import CHANNELS, SensorSuite
 #: Controller kinds the compiled loops fly (``hssv_ctrl_<kind>``).
 KINDS: tuple[str, ...] = ("linear",)
 #: Layout of sc (codegen/hssv_sampled.h).
-SC_HEAD = 3 + sampled_law.NXH_MAX
+SC_HEAD = 4 + sampled_law.NXH_MAX
 SC_CH = 10
 SC_LEN = SC_HEAD + sampled_law.NY_MAX * SC_CH
 #: Relative tolerance of "the controller period is a whole number of RK4 steps": the
@@ -137,8 +137,8 @@ def sampler_config(suite: SensorSuite, controller: SampledController, dt: float)
     nsub = controller_steps(suite.rate_hz, dt)
     sc = np.zeros(SC_LEN)
     ny = len(suite.channels)
-    sc[0], sc[1], sc[2] = ny, nsub, suite.imu_arm
-    sc[3:3 + controller.nxh] = controller.xhat0
+    sc[0], sc[1], sc[2], sc[3] = ny, nsub, suite.imu_arm, controller.nxh
+    sc[4:4 + controller.nxh] = controller.xhat0
     sc[SC_HEAD:SC_HEAD + ny * SC_CH] = channel_constants(suite, nsub * dt).ravel()
     return sc
 
