@@ -36,6 +36,15 @@ class SimResult:
         Steps between two recorded rows.
     extra : dict
         What a run adds (e.g. the MPC's ``extra["mpc"]``).
+    aux : numpy.ndarray or None
+        (n_ticks, n_aux) a sampled run's extra signals at its controller ticks (docs/sensors.md):
+        the measurement the controller read (``meas_<channel>``) and its state after the tick
+        (``xhat_<name>``); None for a continuous run. :meth:`signal` gives them held at the
+        recorded times, :meth:`samples` at the ticks.
+    aux_names, aux_units : tuple of str
+        Their names and units.
+    aux_every : int
+        RK4 steps between two ticks (tick j at ``time[0] + j aux_every dt``).
     """
 
     time: np.ndarray
@@ -46,6 +55,28 @@ class SimResult:
     dt: float
     record_every: int
     extra: dict = field(default_factory=dict)
+    aux: np.ndarray | None = None
+    aux_names: tuple[str, ...] = ()
+    aux_units: tuple[str, ...] = ()
+    aux_every: int = 1
+
+    def samples(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(tick times [s], values) of a sampled run's ``meas_*`` or ``xhat_*`` signal at its
+        controller ticks.
+
+        Parameters
+        ----------
+        name : str
+            One of ``aux_names``.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            The ticks' times and the signal's values there (its unit: :meth:`unit`).
+        """
+        j = layout.index(self.aux_names, name, "sampled signal")
+        t = self.time[0] + self.dt * self.aux_every * np.arange(self.aux.shape[0])
+        return t, self.aux[:, j]
 
     def state(self, name: str) -> np.ndarray:
         """Column of a closed-loop state by name (e.g. ``"z"``, ``"zhat1"``), in its SI unit.
@@ -86,13 +117,23 @@ class SimResult:
         ParameterError
             ``name`` is not a signal.
         """
+        if name in self.aux_names:   # held from tick to tick
+            rows = (np.arange(self.time.size) * self.record_every) // self.aux_every
+            return self.aux[rows, self.aux_names.index(name)]
         return self.signals[:, layout.index(layout.SIGNALS, name)]
+
+    def unit(self, name: str) -> str:
+        """The unit of a state or signal of this result, by name (``meas_*``, ``xhat_*``
+        included)."""
+        if name in self.aux_names:
+            return self.aux_units[self.aux_names.index(name)]
+        return layout.units(name)
 
     def __getattr__(self, name: str) -> np.ndarray:
         # named arrays: res.z, res.w, res.delta_c_rate, res.planing_force, ...
         if name.startswith("_"):
             raise AttributeError(name)
-        if name in layout.SIGNALS:
+        if name in layout.SIGNALS or name in self.aux_names:
             return self.signal(name)
         if name in self.state_names:
             return self.state(name)
@@ -104,7 +145,7 @@ class SimResult:
         """The named arrays of this result: its closed-loop states, then the signals that
         are not states (``res.z``, ``res.delta_f_rate``, ...)."""
         return tuple(self.state_names) + tuple(s for s in layout.SIGNALS
-                                               if s not in self.state_names)
+                                               if s not in self.state_names) + self.aux_names
 
     def __repr__(self) -> str:
         t = self.time
