@@ -18,7 +18,10 @@ from hssv_casadi.flight import harness, target
 from hssv_casadi.flight.export import SOURCE, export_controller
 from hssv_casadi.jobs.export_job import design_for
 from hssv_casadi.flight.sampled_loop import fly_sampled
-from hssv_casadi.model.params import Params
+from hssv_casadi.control.estimation.output_feedback import output_feedback
+from hssv_casadi.control.estimation.sampled_loop import simulate_sampled
+from hssv_casadi.model import sensors
+from hssv_casadi.model.params import Params, Reference
 
 #: Two designs, one from each source: pp with control/estimation's steady-state Kalman filter
 #: reading depth, pitch and q (hssv_ctrl_kf, the export's default), and the depth LADRC with
@@ -71,6 +74,26 @@ def test_the_c_harness_flies_the_python_loop(flights, name):
     assert np.array_equal(c_run.t, py_run.t)
     if platform.machine() in ("x86_64", "AMD64"):
         assert np.array_equal(c_run.x, py_run.x) and np.array_equal(c_run.u, py_run.u)
+
+
+def test_the_c_harness_flies_the_estimators_simulate_sampled(flights):
+    """The reference loop of control/estimation (its own plant path: the model's closed-loop
+    step with the law replaced by the held command; its sensor chain), with noise-free
+    sensors, against the exported kf flown in C."""
+    _, _, c_run, _, _ = flights["pp"]
+    quiet = {n: {"noise_density": 0.0, "bias_instability": 0.0, "random_walk": 0.0,
+                 "quantum": 0.0} for n in ("depth", "pitch", "q")}
+    sc = output_feedback("pp", sensors.SUITES["depth+pitch+q"], "kf", Ts=1e-3)
+    run = simulate_sampled(sc, Params(reference=Reference(step=STEP, step_time=STEP_TIME)),
+                           x0=np.zeros(6), t_final=N_PERIODS * 1e-3,
+                           suite=sensors.suite("depth+pitch+q", **quiet), xhat0=np.zeros(6))
+    x_samples = run.x[::10][:N_PERIODS]          # ten plant steps a period
+    # 1e-8 (the issue's); the same operations in the same order (K = 0 and no LADRC add
+    # exact zeros to the held command): bit for bit on x86-64
+    assert np.max(np.abs(x_samples - c_run.x)) <= 1e-8
+    assert np.max(np.abs(run.u - c_run.u)) <= 1e-8
+    if platform.machine() in ("x86_64", "AMD64"):
+        assert np.array_equal(x_samples, c_run.x) and np.array_equal(run.u, c_run.u)
 
 
 @pytest.mark.parametrize("name", DESIGNS)
