@@ -378,7 +378,8 @@ no exit: the object calls only libm, `memcpy` and `memset`.
 {rows}
 
 Every entry must be finite and within its range, else `{P}set_params` returns
-`{U}ERR_PARAM` and the previous parameters stay in force. Matrices are row-major.
+`{U}ERR_PARAM` and the previous parameters stay in force. A matrix block's order is in its
+description (row-major unless it says column-major).
 
 ## Build
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis.sampled.sampled_plant import measurement_function
+from ..base import vectors as layout
 from ..base.errors import ParameterError
 from ..control.estimation.output_feedback import KINDS, output_feedback, unpack
 from ..model.params import Params
@@ -55,10 +56,14 @@ def output_feedback_design(design, kind: str = "kf", suite: str = DEFAULT_SUITE,
     if not np.array_equal(np.concatenate([b.values for b in blocks]), sc.pc):
         raise RuntimeError("internal: the blocks do not rebuild the controller's pc")
     names = tuple(sc.plant.names)
+    xnames = tuple(f"{s}_hat" for s in layout.FEEDBACK_STATES)
+    extra = sc.xhat0.size - len(xnames)
+    xnames += (tuple(f"zhat_{i + 1}" for i in range(extra)) if sc.kind == "leso"
+               else tuple(f"P_tri[{i}]" for i in range(extra)))
     return SampledDesign(sc.design, sc.function, blocks, np.asarray(sc.xhat0, float), sc.Ts,
                          np.zeros((len(names), 6)),
                          f"{sc.design} with the {sc.kind} estimator reading {sc.suite.name} "
                          f"at Ts = {sc.Ts:g} s (control/estimation)",
-                         y_names=names,
+                         y_names=names, xhat_names=xnames,
                          measure_fn=measurement_function(params, names, sc.suite.imu_arm))
 
