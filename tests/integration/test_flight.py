@@ -103,9 +103,9 @@ def test_the_api_keeps_its_promises(flights, name):
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout
 
 
-@pytest.mark.parametrize("opt", ["-O0", "-O2"])
-def test_the_object_calls_only_libm_memcpy_memset(flights, opt):
-    folder = flights["ladrc"][0]
+@pytest.mark.parametrize("name, opt", [("pp", "-O2"), ("ladrc", "-O2"), ("ladrc", "-O0")])
+def test_the_object_calls_only_libm_memcpy_memset(flights, name, opt):
+    folder = flights[name][0]
     obj = folder / "hssv_controller.o"       # the fixture's build: STRICT has -O2
     if opt != "-O2":                         # at -O0 memcpy and memset are calls
         obj = harness.compile_object(folder, SOURCE, flags=(*harness.STRICT, opt),
@@ -113,7 +113,10 @@ def test_the_object_calls_only_libm_memcpy_memset(flights, opt):
     undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
                                check=True).stdout.split()
     names = {w for w in undefined if w != "U"}
-    assert names and names <= ALLOWED, names - ALLOWED
+    # (the kf at -O2 calls nothing at all: a matrix product, memcpy inlined)
+    assert names <= ALLOWED, names - ALLOWED
+    if opt == "-O0":                         # memcpy and memset are real calls here
+        assert {"memcpy", "memset"} <= names
 
 
 def test_two_designs_link_into_one_program(flights, tmp_path):
