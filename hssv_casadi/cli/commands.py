@@ -21,6 +21,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("sweep_command", "run a sweep (ROA map, Monte Carlo, custom) from a TOML file"),
     "plot": ("plot_command", "draw saved runs (folders of `hssv simulate --out`) side by side "
                              "into a PNG"),
+    "export": ("export_command", "write a design as C99 (hssv_controller.h/.c, no allocation; "
+                                 "docs/flight-code.md)"),
     "export-fmu": ("export_fmu_command", "write the plant (with its servo limits) and the closed "
                                          "loop as FMUs: FMI 2.0 co-simulation and FMI 3.0 model "
                                          "exchange (docs/fmu.md)"),

@@ -18,6 +18,8 @@ SMOKE = {
     "bench_mpc_robust.py": ["--smoke"],
     "bench_lmi.py": ["--smoke"],
     "bench_cli_start.py": ["--smoke"],
+    "bench_flight.py": ["--smoke"],
+    "bench_sensors.py": ["--smoke"],
     "study_mpc_envelope_mc.py": ["--smoke"],
     "fuzz_entry_points.py": ["--smoke"],
 }
