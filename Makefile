@@ -107,7 +107,7 @@ figures: reproduce
 # named at the end and make bench fails then. tests/integration/test_benchmarks.py runs each
 # script with --smoke (a tiny size, numbers unchecked) so that none can rot.
 BENCHES := benchmarks/bench_step.py benchmarks/bench_batch.py benchmarks/bench_work_precision.py \
-           benchmarks/bench_mpc.py benchmarks/bench_lmi.py
+           benchmarks/bench_mpc.py benchmarks/bench_lmi.py benchmarks/bench_falsify.py
 bench: build
 	@missed=""; for b in $(BENCHES); do echo "== $$b"; $(PY) $$b || missed="$$missed $$b"; done; \
 	if [ -n "$$missed" ]; then echo "make bench: missed a target or failed:$$missed"; exit 1; fi

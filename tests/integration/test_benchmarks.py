@@ -16,6 +16,7 @@ SMOKE = {
     "bench_work_precision.py": ["--smoke"],
     "bench_mpc.py": ["--smoke"],
     "bench_lmi.py": ["--smoke"],
+    "bench_falsify.py": ["--smoke"],
     "study_mpc_envelope_mc.py": ["--smoke"],
     "fuzz_entry_points.py": ["--smoke"],
 }
