@@ -10,8 +10,8 @@ import sys
 import matplotlib
 
 from ..base.errors import HssvError
-from . import (design_command as design, plot_command as plot, roa_command as roa,
-               run_commands as run, sweep_command as sweep)
+from . import (design_command as design, falsify_command as falsify, plot_command as plot,
+               roa_command as roa, run_commands as run, sweep_command as sweep)
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  "simulations of Bai & Song 2022, compiled with CasADi.",
                                  formatter_class=HelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in (run, roa, design, sweep, plot):
+    for module in (run, roa, design, sweep, plot, falsify):
         module.register(sub)
     for command in sub.choices.values():  # one formatter for every command's --help
         command.formatter_class = HelpFormatter
