@@ -28,6 +28,7 @@ from ..reproduction.sizes import FULL, StudySize
 from ..studies.roa_study import RoaStudy
 from ..studies.roa_maps import attracted
 from .report_data import MC_PEAK_COLUMNS, ReportData
+from . import falsification_section as falsification_report
 from . import mpc_section as mpc_report
 from .design_section import render as design_render
 from .envelope_section import envelope_section
@@ -146,7 +147,7 @@ def merged_actuator_rows(rows: list[tuple[str, str, str, str]]) -> list[str]:
 
 
 def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = None,
-                     mpc=None) -> tuple[str, dict]:
+                     mpc=None, falsification=None) -> tuple[str, dict]:
     """The headline: every design, ideal and limited actuators, r = 0 and the disturbance.
     ``data`` keeps each run's decimated time history for the interactive report."""
 
@@ -198,7 +199,7 @@ def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = Non
         "Designs, pulse disturbance, limited actuators"
         + (f" (diverging, not drawn: {', '.join(gone)})" if gone else "")),
         out / "designs_dist_limited.png")
-    robust_md, robust = _robustness(st.robustness, st.speeds, mpc)
+    robust_md, robust = _robustness(st.robustness, st.speeds, mpc, falsification)
     summaries["robustness"] = robust
     d = DISTURBANCE
     text = [
@@ -236,9 +237,10 @@ def headline_section(st: HeadlineStudy, out: Path, data: ReportData | None = Non
     return "\n".join(text), summaries
 
 
-def _robustness(rows, speeds, mpc=None) -> tuple[str, dict]:
+def _robustness(rows, speeds, mpc=None, falsification=None) -> tuple[str, dict]:
     """Largest pulse survived (limited servos) and the designs at off-design speeds, from the
-    computed :class:`~hssv_casadi.reproduction.paper_scenarios.RobustnessRow` s."""
+    computed :class:`~hssv_casadi.reproduction.paper_scenarios.RobustnessRow` s; with the
+    worst-case search's study, its worst vehicle and Monte Carlo fraction a design."""
 
     out = {}
     lines = ["Robustness (limited servos): the largest pulse on w' (grid of 5 m/s^2, same "
@@ -267,6 +269,8 @@ def _robustness(rows, speeds, mpc=None) -> tuple[str, dict]:
     if mpc is not None:
         lines += mpc_report.robustness_rows(mpc)
         out.update(mpc.robustness)
+    if falsification is not None:
+        lines = falsification_report.with_columns(lines, falsification)
     return "\n".join(lines), out
 
 
@@ -469,6 +473,7 @@ SECTIONS = [
     ("sweeps", _sweeps_section),
     ("envelope", envelope_section),
     ("mpc", mpc_report.section),
+    ("falsification", falsification_report.falsification_section),
 ]
 
 
@@ -526,7 +531,8 @@ def reproduce(out: str | Path, model=None, progress: bool | None = None,
     stages = Stages("reproduce: render", 2 + len(SECTIONS), show=shown)
     stages.start("headline")
     head_md, summary["headline"] = headline_section(studies["headline"], out, data,
-                                                    mpc=studies.get("mpc"))
+                                                    mpc=studies.get("mpc"),
+                                                    falsification=studies.get("falsification"))
     stages.end("headline")
     bodies = []
     for key, section in SECTIONS:

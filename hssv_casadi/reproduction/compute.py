@@ -19,6 +19,7 @@ from ..runtime import load_compiled
 from ..runtime.batch import load_batch
 from .design_study import design_study
 from .envelope_study import run_all as envelope_all
+from .falsification_study import falsification_study
 from .mpc_study import mpc_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
@@ -87,6 +88,10 @@ STUDIES = [
     ("mpc", lambda model, out, size: mpc_study(model, speeds=size.mpc_speeds,
                                                mc_runs=size.mpc_mc_runs,
                                                pulse_grid=size.mpc_pulse_grid)),
+    ("falsification", lambda model, out, size: falsification_study(
+        model, budget=size.falsify_budget, mc_plants=size.falsify_mc,
+        mpc_budget=size.falsify_mpc_budget, mpc_mc_plants=size.falsify_mpc_mc,
+        designs=size.falsify_designs)),
 ]
 
 

@@ -14,6 +14,8 @@ from ..studies.saturation_checks import HULL_CASES, SaturationSize
 from ..studies.roa_study import ROA_CHECK_SAMPLES, ROA_GRID
 from .design_study import ROBUSTNESS_SAMPLES
 from .envelope_study import LMI_ITERATIONS, N_MC, N_MC_SAT_LMI
+from .falsification_study import MC_PLANTS, MPC_MC_PLANTS, MPC_SEARCH_BUDGET, SEARCH_BUDGET
+from ..studies.falsification import DESIGNS as FALSIFY_DESIGNS
 from .mpc_study import MC_RUNS
 from .paper_scenarios import OFF_DESIGN_SPEEDS
 from .shipped_sweeps import SHIPPED_GRID, SHIPPED_MC
@@ -53,6 +55,12 @@ class StudySize:
         The designs whose rate-bounded LMI is bisected and proved along the profile.
     envelope_lmi_iterations : tuple of int
         Bisection steps of the gridded decays and of the proved one.
+    falsify_budget, falsify_mc : int
+        Runs of each batch design's worst-case search and plants of its Monte Carlo.
+    falsify_mpc_budget, falsify_mpc_mc : int
+        The same for the MPC (one simulate_mpc a run).
+    falsify_designs : tuple of str
+        The designs searched.
     """
 
     name: str
@@ -69,6 +77,11 @@ class StudySize:
     mpc_pulse_grid: tuple = PULSE_GRID
     envelope_lmi_designs: tuple = DESIGNS
     envelope_lmi_iterations: tuple = LMI_ITERATIONS
+    falsify_budget: int = SEARCH_BUDGET
+    falsify_mc: int = MC_PLANTS
+    falsify_mpc_budget: int = MPC_SEARCH_BUDGET
+    falsify_mpc_mc: int = MPC_MC_PLANTS
+    falsify_designs: tuple = FALSIFY_DESIGNS
 
     def __post_init__(self) -> None:
         if self.name not in ("full", "quick"):
@@ -78,8 +91,12 @@ class StudySize:
                                  f"some of {DESIGNS}")
         if not isinstance(self.saturation, SaturationSize):
             raise ParameterError("StudySize.saturation", self.saturation, "a SaturationSize")
+        if not set(self.falsify_designs) <= set(FALSIFY_DESIGNS) or not self.falsify_designs:
+            raise ParameterError("StudySize.falsify_designs", self.falsify_designs,
+                                 f"some of {FALSIFY_DESIGNS}")
         for f in ("roa_samples", "roa_grid", "robustness_samples", "sweep_grid", "sweep_mc",
-                  "envelope_mc", "envelope_mc_sat_lmi", "mpc_mc_runs"):
+                  "envelope_mc", "envelope_mc_sat_lmi", "mpc_mc_runs", "falsify_budget",
+                  "falsify_mc", "falsify_mpc_budget", "falsify_mpc_mc"):
             v = getattr(self, f)
             if isinstance(v, bool) or not isinstance(v, int) or v < 2:
                 raise ParameterError(f"StudySize.{f}", v, "an integer >= 2")
@@ -96,7 +113,8 @@ QUICK = StudySize(
     roa_samples=16, roa_grid=5, robustness_samples=100, sweep_grid=7, sweep_mc=40,
     envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6,
     mpc_pulse_grid=PULSE_GRID[::3], envelope_lmi_designs=DESIGNS[:1],
-    envelope_lmi_iterations=(2, 1))
+    envelope_lmi_iterations=(2, 1), falsify_budget=24, falsify_mc=24, falsify_mpc_budget=2,
+    falsify_mpc_mc=2, falsify_designs=("ladrc", "mpc"))
 SIZES = {"full": FULL, "quick": QUICK}
 
 __all__ = ["StudySize", "FULL", "QUICK", "SIZES"]

@@ -44,3 +44,11 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys)
     assert "| mpc | ideal = limited | pulse |" in report and "## Constrained nonlinear MPC" in report
     assert summary["mpc"]["monte_carlo"]["mpc"]["n"] == QUICK.mpc_mc_runs
     assert summary["study_size"] == "quick" and "**Study size: quick.**" in report
+    # the worst-case search: its section, and its columns in the headline's robustness table
+    assert "## Worst-case search over the +-10 % box" in report
+    assert "| worst vehicle found (+-10 % box, docs/falsification.md) | Monte Carlo diverged" \
+        in report
+    fz = summary["falsification"]
+    assert set(fz) == set(QUICK.falsify_designs)
+    assert fz["ladrc"]["monte_carlo"]["n"] == QUICK.falsify_mc
+    assert fz["ladrc"]["search"]["n_runs"] == QUICK.falsify_budget
