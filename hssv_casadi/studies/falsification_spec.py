@@ -21,7 +21,7 @@ The planing part is exact because the transom's immersion argument ``L|w|/(R V) 
 ``max|w| < w_onset = R' R V / L``, and its robustness in ``|w|`` units is a positive multiple
 of ``1 - max|w|/w_onset``. Each robustness is the STL quantitative semantics of its formula on
 the sampled signal (rows 0..n_steps of the RK4 loop), because the batch engine's peaks are
-maxima over the same rows; :func:`rtamt_robustness` evaluates the same formula on a
+maxima over the same rows; :func:`hssv_casadi.studies.falsification_rtamt.rtamt_robustness` evaluates the same formula on a
 trajectory with ``rtamt``, and the tests check the two agree.
 
 A run that left the engine's sane bounds (divergence, docs/batch.md) has no last sample; its
@@ -34,11 +34,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import rtamt
 
 from ..base import vectors as layout
 from ..base.errors import ParameterError
-from ..model.params import Params
 from ..runtime.batch import BatchResult
 from ..runtime.checks import DEFAULT_BOUNDS
 
@@ -218,35 +216,3 @@ def robustness(spec: Spec, met: RunMetrics) -> dict[str, np.ndarray]:
     cap = -(met.t_final - np.where(div, met.diverged_at_s, 0.0)) / met.t_final
     out["total"] = np.where(div, np.fmin(total, np.fmin(cap, -1e-12)), total)
     return out
-
-
-def signals(spec: Spec, sim, params: Params) -> dict[str, np.ndarray]:
-    """The spec's normalised signals of one trajectory (a :class:`SimResult`), by name."""
-    w = np.abs(sim.w)
-    out = {"time": np.asarray(sim.time, float),
-           "lw": np.log10(np.fmax(w, W_FLOOR) / spec.w_divergence),
-           "wn": w / params.vehicle.planing_onset_w,
-           "an": np.fmax(np.abs(sim.delta_c), np.abs(sim.delta_f)) / params.actuators.delta_max,
-           "rn": np.fmax(np.abs(sim.delta_c_rate), np.abs(sim.delta_f_rate))
-                 / params.actuators.rate_max}
-    r = float(sim.summary["final_depth_setpoint_m"])
-    out["en"] = np.abs(np.asarray(sim.z, float) - r) / spec.settle_tol
-    return out
-
-
-def rtamt_robustness(spec: Spec, sim, params: Params) -> float:
-    """The spec's robustness at t = 0 on one trajectory, computed by ``rtamt``'s discrete-time
-    offline monitor (the independent check of :func:`robustness`)."""
-    sig = signals(spec, sim, params)
-    t = sig["time"]
-    dt = float(t[1] - t[0])
-    mon = rtamt.StlDiscreteTimeOfflineSpecification()
-    for name in ("lw", "wn", "an", "rn", "en"):
-        mon.declare_var(name, "float")
-    mon.set_sampling_period(dt, "s", 0.01)
-    mon.spec = spec.formula(float(t[-1] - t[0]))
-    mon.parse()
-    # rtamt reads the time axis in units of the sampling period: k * dt exactly
-    trace = {"time": (np.arange(t.size) * dt).tolist()}
-    trace.update({k: v.tolist() for k, v in sig.items() if k != "time"})
-    return float(mon.evaluate(trace)[0][1])

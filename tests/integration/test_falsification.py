@@ -18,8 +18,8 @@ import hssv_casadi as hc
 from hssv_casadi.base.errors import ParameterError
 from hssv_casadi.control.mpc.mpc_loop import simulate_mpc
 from hssv_casadi.studies import falsification as fz
-from hssv_casadi.studies.falsification_spec import (metrics_from_batch, robustness,
-                                                    rtamt_robustness)
+from hssv_casadi.studies.falsification_rtamt import rtamt_robustness
+from hssv_casadi.studies.falsification_spec import metrics_from_batch, robustness
 from hssv_casadi.studies.monte_carlo import MC_PARAMETERS
 from hssv_casadi.sweeps.editing import apply_sample
 
