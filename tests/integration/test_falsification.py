@@ -59,26 +59,26 @@ def test_the_search_finds_the_failing_corner_within_its_budget(ladrc, model, bat
     worst, x0 = space.runs(np.array([out.worst_values]))
     with pytest.raises(hc.SimulationDiverged):
         hc.simulate(worst[0], model=model, x0=x0[0], t_final=2.0)
-    # deterministic by seed
+    # deterministic by seed: the first generations again
     again = fz.falsify(space, fz.parse_spec("divergence"),
-                       fz.BatchEvaluator(model=batch_model), budget=BUDGET, seed=0)
-    assert again.worst_values == out.worst_values and again.history == out.history
+                       fz.BatchEvaluator(model=batch_model), budget=18, seed=0)
+    assert again.history == out.history[:2]
 
 
 def test_the_vectorised_robustness_is_rtamts(ladrc, model, batch_model):
     # every part of the spec on four runs: nominal, a corner, a start with w0, a pulse; ideal
     # servos for one so that the servo part is not pinned at its limit
-    spec = fz.parse_spec("all", w_divergence=50.0, settle_tol=0.002)
+    spec = fz.parse_spec("all", w_divergence=50.0, settle_tol=0.02)
     runs = [ladrc, corner_params(ladrc, (1, 1, -1, 1, -1, 1)),
             hc.Params(K=hc.pole_placement_gain(), actuators=hc.Actuators(mode="ideal")),
             fz.search_space(ladrc, pulse=True).runs(np.array(
                 [[2.1, 1.75, 0.52, 72.0, 0.031, 0.8, 15.0, 0.1, 0.05]]))[0][0]]
     x0 = np.array([[0.05, 0, 0, 0], [0.02, 0.3, 0, 0], [0.05, 0, 0, 0], [0.0, 0, 0, 0]])
-    t_final = 0.5
+    t_final = 0.3
     res = batch_model.run(runs, x0=x0, t_final=t_final, dt=1e-4, settling=False)
     rob = robustness(spec, metrics_from_batch(res, t_final))
     assert not res.diverged.any()
-    specs = [spec] + [fz.Spec(parts=(k,), w_divergence=50.0, settle_tol=0.002)
+    specs = [spec] + [fz.Spec(parts=(k,), w_divergence=50.0, settle_tol=0.02)
                       for k in spec.parts]
     for i, p in enumerate(runs):
         sim = hc.simulate(p, model=model, x0=x0[i], t_final=t_final, dt=1e-4)

@@ -12,15 +12,15 @@ from hssv_casadi.cli import main
 
 def test_falsify_prints_and_writes_the_worst_run(tmp_path, capsys):
     out = tmp_path / "worst.json"
-    argv = ["falsify", "--controller", "ladrc", "--spec", "divergence", "--budget", "60",
+    argv = ["falsify", "--controller", "ladrc", "--spec", "divergence", "--budget", "27",
             "--seed", "0", "--json", "--out", str(out)]
     rc = main(argv)
     printed = json.loads(capsys.readouterr().out)
     assert printed == json.loads(out.read_text())
     # the LADRC fails at a corner of the box (tests/integration/test_falsification.py): seed 0
-    # finds one in its second generation
-    assert rc == 3 and printed["falsified"] and printed["first_failure_run"] <= 60
-    assert printed["n_runs"] == 60 and printed["worst"]["robustness"] < 0
+    # finds one in its second generation (of 9 runs)
+    assert rc == 3 and printed["falsified"] and printed["first_failure_run"] <= 27
+    assert printed["n_runs"] == 27 and printed["worst"]["robustness"] < 0
     assert set(printed["worst"]["settings"]) == {"vehicle.m", "vehicle.L", "vehicle.n",
                                                  "vehicle.V", "vehicle.sigma", "vehicle.Cx0"}
     assert all(abs(v) <= 10.0 + 1e-9 for v in printed["worst"]["deviation_percent"].values())
