@@ -38,6 +38,10 @@ def cmd_falsify(args) -> int:
         w = d["worst"]
         dev = ", ".join(f"{k.split('.')[-1]} {v:+.1f} %" for k, v in
                         w["deviation_percent"].items())
+        other = ", ".join(f"{k} {v:.4g}" for k, v in w["settings"].items()
+                          if k.startswith(("x0.", "disturbance.")))
+        if other:
+            dev += f"; {other} (SI)"
         verdict = (f"FALSIFIED after {d['first_failure_run']} runs" if d["falsified"]
                    else "not falsified")
         print(f"{d['design']}: {verdict} ({d['n_runs']} runs, {d['method']}, seed {d['seed']}); "

@@ -287,6 +287,7 @@ class FalsificationResult:
                                                        self.space.high)},
             "seed": self.seed, "budget": self.budget, "n_runs": self.n_runs,
             "falsified": self.falsified, "first_failure_run": self.first_failure_run,
+            "x0": list(self.space.x0),
             "worst": {"settings": self.space.as_dict(self.worst_values),
                       "deviation_percent": self.space.deviations(self.worst_values),
                       "robustness": self.worst_robustness, "parts": self.worst_parts,
