@@ -12,11 +12,11 @@ HEADLINE_NAMES = {"ladrc": "ladrc-depth", "ladrc-aw": "ladrc-depth-aw"}
 
 
 def _pct(x: float) -> str:
-    return f"{100 * x:.2g} %" if x else "0 %"
+    return f"{100 * x:.3g} %"
 
 
 def _ci(ci) -> str:
-    return f"[{100 * ci[0]:.2g}, {100 * ci[1]:.2g}] %"
+    return f"[{100 * ci[0]:.2g}, {100 * ci[1]:.3g}] %"
 
 
 def worst_cell(row) -> str:
@@ -24,7 +24,10 @@ def worst_cell(row) -> str:
     s = row.search
     dev = ", ".join(f"{k.split('.')[-1]} {v:+.0f}" for k, v in
                     s.space.deviations(s.worst_values).items())
-    verdict = (f"fails (robustness {s.worst_robustness:.3g}, after {s.first_failure_run} runs)"
+    runs = f"{s.first_failure_run} run{'s' if s.first_failure_run != 1 else ''}"
+    t_div = s.worst_summary.get("diverged_at_s")
+    how = f"diverges at {t_div:.3g} s, " if t_div is not None else ""
+    verdict = (f"fails ({how}robustness {s.worst_robustness:.3g}; first failure after {runs})"
                if s.falsified else f"none fails (least robustness {s.worst_robustness:.3g})")
     return f"{verdict}; {dev} %"
 
