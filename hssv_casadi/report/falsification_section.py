@@ -4,6 +4,11 @@ with its 95 % interval; and the columns the headline's robustness table gains fr
 
 from __future__ import annotations
 
+import html
+
+import numpy as np
+import plotly.graph_objects as go
+
 from ..base.files import jsonable
 from ..reproduction.falsification_study import FalsificationStudy
 
@@ -93,3 +98,54 @@ def with_columns(lines: list[str], st: FalsificationStudy) -> list[str]:
         worst, mc = cols.get(name, ("-", "-"))
         out[i] += f" {worst} | {mc} |"
     return out
+
+
+def falsification_table_html(fz: dict) -> str:
+    """The section's table for report.html, from ``summary["falsification"]``."""
+    rows = []
+    for design, d in fz.items():
+        w, mc = d["search"]["worst"], d["monte_carlo"]
+        dev = ", ".join(f"{k.split('.')[-1]} {v:+.0f}" for k, v in w["deviation_percent"].items())
+        t_div = w["run"].get("diverged_at_s")
+        verdict = ((f"fails" + (f" (diverges at {t_div:.3g} s)" if t_div is not None else "")
+                    + f", first after {d['search']['first_failure_run']} runs")
+                   if d["search"]["falsified"] else "none fails")
+        lo, hi = mc["diverged_ci95"]
+        rows.append(f"<tr><td><b>{html.escape(design)}</b></td><td>{html.escape(verdict)}</td>"
+                    f"<td>{w['robustness']:.3g}</td><td>{html.escape(dev)} %</td>"
+                    f"<td>{mc['diverged']}/{mc['n']} [{100 * lo:.2g}, {100 * hi:.3g}] %</td></tr>")
+    return ("<p class=note>CMA-ES over the +-10 % box of (m, L, n, V, sigma, Cx0), each "
+            "generation one batch call, minimising the robustness of no divergence and no "
+            "planing contact (&lt; 0: violated; docs/falsification.md); the Monte Carlo of the "
+            "same box with its Clopper-Pearson 95 % interval.</p>"
+            "<table><tr><th>design</th><th>worst vehicle</th><th>robustness</th>"
+            "<th>deviations m, L, n, V, sigma, Cx0</th><th>Monte Carlo diverged [95 % CI]</th>"
+            "</tr>" + "".join(rows) + "</table>")
+
+
+def falsification_figure(fz: dict):
+    """The least robustness so far against the runs made, one line a design, on
+    asinh(robustness) (a diverged run's is in the thousands, a safe one's below 4).
+
+    Parameters
+    ----------
+    fz : dict
+        ``summary["falsification"]``.
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+        The lines, the failure threshold (0) dashed.
+    """
+    fig = go.Figure()
+    for design, d in fz.items():
+        h = d["search"]["history"]
+        r = np.array([p["robustness"] for p in h])
+        fig.add_scatter(x=[p["runs"] for p in h], y=np.arcsinh(r), mode="lines+markers",
+                        name=design, customdata=r,
+                        hovertemplate="%{x} runs: robustness %{customdata:.4g}")
+    fig.add_hline(y=0.0, line_dash="dash")
+    fig.update_layout(title="Worst-case search: least robustness so far (below 0: a failing "
+                            "vehicle found)", xaxis_title="runs", xaxis_type="log",
+                      yaxis_title="asinh(least robustness)", height=440)
+    return fig

@@ -26,6 +26,7 @@ from plotly.subplots import make_subplots
 
 from ..base.files import atomic_write_text
 from . import report_data
+from .falsification_section import falsification_figure, falsification_table_html
 from .summary_section import claims_rows, design_verdicts
 
 DEG = 180.0 / math.pi
@@ -410,6 +411,11 @@ def render(summary: dict, arrays: dict, title: str = "hssv_casadi: the paper's s
     timings = mpc_timings(summary, arrays)
     if timings:
         sections.append(("mpc", "MPC solve times", _fig_html(mpc_figure(timings), "mpc-times")))
+    if summary.get("falsification"):
+        sections.append(("falsification", "Worst-case search",
+                         falsification_table_html(summary["falsification"])
+                         + _fig_html(falsification_figure(summary["falsification"]),
+                                     "falsification-history")))
     nav = "".join(f"<a href='#{sid}'>{_e(t)}</a>" for sid, t, _ in sections)
     body = "".join(f"<section id='{sid}'><h2>{_e(t)}</h2>{content}</section>"
                    for sid, t, content in sections)

@@ -52,3 +52,4 @@ def test_reproduce_writes_every_figure_and_the_headline(tmp_path, model, capsys)
     assert set(fz) == set(QUICK.falsify_designs)
     assert fz["ladrc"]["monte_carlo"]["n"] == QUICK.falsify_mc
     assert fz["ladrc"]["search"]["n_runs"] == QUICK.falsify_budget
+    assert "Worst-case search" in page and "falsification-history" in page
