@@ -98,10 +98,10 @@ def main() -> int:
     ap.add_argument("--mc-seeds", type=int, default=8)
     ap.add_argument("--json", help="write the numbers here")
     ap.add_argument("--smoke", action="store_true",
-                    help="a tiny size (1 seed, 60 runs, 100 plants), targets unchecked")
+                    help="a tiny size (1 seed, 30 runs, 50 plants), targets unchecked")
     a = ap.parse_args()
     if a.smoke:
-        a.seeds, a.budget, a.mc_plants, a.mc_seeds = 1, 60, 100, 1
+        a.seeds, a.budget, a.mc_plants, a.mc_seeds = 1, 30, 50, 1
     model = load_batch()
     base = fz.design_params("ladrc")
     space = fz.search_space(base)
