@@ -19,6 +19,7 @@ from ..runtime import load_compiled
 from ..runtime.batch import load_batch
 from .design_study import design_study
 from .envelope_study import run_all as envelope_all
+from .falsification_study import falsification_study
 from .mpc_study import mpc_study
 from .robust_mpc_study import robust_mpc_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
@@ -90,6 +91,10 @@ STUDIES = [
                                                pulse_grid=size.mpc_pulse_grid)),
     ("robust_mpc", lambda model, out, size: robust_mpc_study(
         model, n_vehicles=size.robust_mpc_vehicles, t_final=size.robust_mpc_t_final)),
+    ("falsification", lambda model, out, size: falsification_study(
+        model, budget=size.falsify_budget, mc_plants=size.falsify_mc,
+        mpc_budget=size.falsify_mpc_budget, mpc_mc_plants=size.falsify_mpc_mc,
+        designs=size.falsify_designs)),
 ]
 
 

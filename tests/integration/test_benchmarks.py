@@ -20,6 +20,7 @@ SMOKE = {
     "bench_cli_start.py": ["--smoke"],
     "bench_flight.py": ["--smoke"],
     "bench_sensors.py": ["--smoke"],
+    "bench_falsify.py": ["--smoke"],
     "study_mpc_envelope_mc.py": ["--smoke"],
     "fuzz_entry_points.py": ["--smoke"],
 }
