@@ -21,6 +21,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("sweep_command", "run a sweep (ROA map, Monte Carlo, custom) from a TOML file"),
     "plot": ("plot_command", "draw saved runs (folders of `hssv simulate --out`) side by side "
                              "into a PNG"),
+    "falsify": ("falsify_command", "worst-case search (CMA-ES on the batch engine) of a design "
+                                   "over the +-10 %% parameter box, the start and a pulse: the "
+                                   "least robustness of a temporal-logic spec"),
     "export": ("export_command", "write a design as C99 (hssv_controller.h/.c, no allocation; "
                                  "docs/flight-code.md)"),
     "export-fmu": ("export_fmu_command", "write the plant (with its servo limits) and the closed "

@@ -8,6 +8,7 @@ import sys
 from ..base.files import jsonable
 from ..control.controllers import CONTROLLERS
 from ..jobs.falsify_job import METHODS, falsify_and_write
+from .commands import help_of
 from .common import nonnegative_int, positive_int
 
 #: The designs --controller offers: the named controllers and the MPC.
@@ -54,10 +55,7 @@ def cmd_falsify(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``hssv falsify`` to the ``hssv`` command."""
-    f = subparsers.add_parser(
-        "falsify", help="worst-case search (CMA-ES on the batch engine) of a design over the "
-                        "+-10 %% parameter box, the start and a pulse: the least robustness "
-                        "of a temporal-logic spec")
+    f = subparsers.add_parser("falsify", help=help_of("falsify"))
     f.add_argument("--controller", choices=DESIGN_CHOICES, default="ladrc",
                    help="the design (named controllers with limited servos, or the MPC)")
     f.add_argument("--spec", default="default",
