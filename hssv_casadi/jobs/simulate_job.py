@@ -15,6 +15,8 @@ from ..control.scheduling import profile_run
 from ..base.files import atomic_write_csv
 from ..control.mpc.mpc_loop import MpcOptions, simulate_mpc
 from ..control.mpc.mpc_scheduled import make_scheduled_controller, simulate_mpc_profile
+from ..control.sampled import kalman_state_feedback
+from ..model.sensors import noise_seed_of, parse_sensors_table
 from ..plotting.figures import overview_figure, save
 from ..runtime import load_compiled
 from ..runtime.results import SimResult
@@ -45,15 +47,25 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
                       mpc: MpcOptions | None = None, record_every: int | None = None,
                       out: str | Path | None = None, cavity_memory: bool = False,
                       locate_switches: bool = False,
-                      profile_spec: dict | None = None) -> SimulateRun:
+                      profile_spec: dict | None = None,
+                      sensors_spec: dict | None = None) -> SimulateRun:
     """Run ``sc`` on the default compiled library (or, with ``mpc``, the MPC's loop over it),
     summarise it under ``label``, and with ``out`` write trajectory.npz/.csv, simulation.png
     (and mpc_commands.csv for the MPC) and summary.json there.
 
     ``record_every`` None records every step for the metrics and the npz, and the CSV every
     1 ms; given, every K-th step everywhere. ``sc.profile``, ``cavity_memory`` and
-    ``locate_switches``: docs/envelope.md (not with the MPC).
+    ``locate_switches``: docs/envelope.md (not with the MPC). ``sensors_spec``: a
+    ``[sensors]`` table (``{"channels": "depth,pitch,q", "rate_hz": 500, "noise_seed": 1}``,
+    checked as the scenario file's) replacing ``sc.sensors``; with sensors the controller's
+    state feedback is flown sampled on a steady-state Kalman filter (docs/sensors.md §6).
     """
+    if sensors_spec is not None:
+        sc = dataclasses.replace(sc, sensors=parse_sensors_table(sensors_spec, "--sensors"),
+                                 noise_seed=noise_seed_of(sensors_spec, "--sensors"))
+    if sc.sensors is not None and (mpc is not None or profile_spec is not None):
+        raise ParameterError("--sensors", sc.sensors.name, "not with an MPC controller or a "
+                             "profile yet (the sampled loop flies constant parameters)")
     if mpc is not None and profile_spec is not None:
         return _mpc_profile_scenario(sc, label, gain_info, mpc, dict(profile_spec),
                                      record_every=record_every, out=out,
@@ -87,12 +99,14 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
         if res is not None:
             params = res.params
     else:
+        sampled_opts, sampled_extra = _sampled(sc)
         try:
             res = model.simulate(params, sc.run_config(
                 record_every=1 if record_every is None else record_every,
-                cavity_memory=cavity_memory, locate_switches=locate_switches))
+                cavity_memory=cavity_memory, locate_switches=locate_switches, **sampled_opts))
         except SimulationDiverged as exc:
             diverged, res = exc, exc.partial
+        mpc_extra = sampled_extra
     lad = params.ladrc
     extra = {
         "controller": label, "description": sc.description, "K": params.gain.tolist(),
@@ -108,6 +122,24 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
     return _finish(res, diverged, model, sc.t_final, label, sc.description, gain_info, extra,
                    out=out, record_every=record_every, mpc_commands=bool(mpc_extra),
                    title=f"HSSV, {label}, {params.actuators.mode} actuators")
+
+
+def _sampled(sc: Scenario) -> tuple[dict, dict]:
+    """(run options, summary extra) of the scenario's sensors: its state feedback on a
+    steady-state Kalman filter of the suite (control.sampled); ({}, {}) without sensors."""
+    if sc.sensors is None:
+        return {}, {}
+    p = sc.params
+    if p.ladrc.enabled:
+        raise ParameterError("--sensors", sc.sensors.name, "a state-feedback controller (pp, "
+                             "pp-slow, lqr-rate, paper-k, sat-lmi): the LADRC's sampled form "
+                             "is the estimators' (--estimator)")
+    kf = kalman_state_feedback(p, p.gain, sc.sensors, delta_ff=p.delta_ff, x_ref=p.x_ref)
+    s = sc.sensors
+    return (dict(sensors=s, controller=kf, noise_seed=sc.noise_seed),
+            {"sensors": {"channels": list(s.measurement_names()), "rate_hz": s.rate_hz,
+                         "noise_seed": sc.noise_seed, "estimator": "steady-state Kalman filter",
+                         "sources": {c.name: c.source for c in s.channels}}})
 
 
 def _finish(res, diverged, model, t_final, label, description, gain_info, extra, *, out,

@@ -348,14 +348,15 @@ _CHANNEL_TABLE = schema.Table({
 })
 
 #: The ``[sensors]`` table of a scenario file: ``channels`` ("depth,pitch,q" or a list, or a
-#: key of :data:`SUITES`), ``rate_hz``, ``imu_arm``, ``ideal`` (drop every error), and one
-#: sub-table per channel overriding its default fields (``[sensors.q] noise_density = ...``).
+#: key of :data:`SUITES`), ``rate_hz``, ``imu_arm``, ``ideal`` (drop every error),
+#: ``noise_seed`` (read by the scenario, :func:`noise_seed_of`), and one sub-table per channel
+#: overriding its default fields (``[sensors.q] noise_density = ...``).
 SENSORS_TABLE = schema.Table(
     {"channels": schema.OneOf((schema.Text(max_chars=200),
                                schema.ListOf(schema.Text(CHANNELS), 1, MAX_NY)),
                               "a string \"depth,pitch,q\" or a list of channel names"),
      "rate_hz": schema.Real(*RATE_RANGE), "imu_arm": schema.Real(-100.0, 100.0),
-     "ideal": schema.Flag(),
+     "ideal": schema.Flag(), "noise_seed": schema.Integer(0, 2**63 - 1),
      **{n: _CHANNEL_TABLE for n in CHANNELS}},
     required=("channels",))
 
@@ -371,6 +372,11 @@ def parse_sensors_table(data, file: str = "<sensors>", field_name: str = "sensor
         s = suite(d["channels"], rate_hz=d.get("rate_hz", 1000.0),
                   imu_arm=d.get("imu_arm", 0.0), **overrides)
     return s.ideal() if d.get("ideal", False) else s
+
+
+def noise_seed_of(data, file: str = "<sensors>", field_name: str = "sensors") -> int:
+    """The ``noise_seed`` of a ``[sensors]`` table (0 when absent), checked."""
+    return schema.check(SENSORS_TABLE, data, file, field_name).get("noise_seed", 0)
 
 
 def channel_fields() -> tuple[str, ...]:

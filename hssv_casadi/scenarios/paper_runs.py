@@ -37,6 +37,11 @@ class Scenario:
     variant: str = ""
     profile: object = None
     """None, or the :class:`hssv_casadi.model.profiles.KnotTable` the run flies (docs/envelope.md)."""
+    sensors: object = None
+    """None (ideal sensors), or the :class:`hssv_casadi.model.sensors.SensorSuite` a sampled
+    controller reads (docs/sensors.md; ``hssv simulate`` designs its Kalman filter)."""
+    noise_seed: int = 0
+    """The sensor noise's seed."""
 
     def run_config(self, **options) -> RunConfig:
         """The scenario's run (x0, horizon, step, profile) as a

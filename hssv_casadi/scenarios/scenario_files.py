@@ -34,6 +34,7 @@ from ..base import schema
 from ..base.files import repository_root
 from ..model.params import (ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance, Params, Reference,
                             Vehicle)
+from ..model.sensors import SENSORS_TABLE, noise_seed_of, parse_sensors_table
 from .paper_runs import DT, T_FINAL, X0, Scenario
 from ..control.scheduling import SCHEDULES, profile_run
 
@@ -53,6 +54,7 @@ SCENARIO = schema.Table({
                            "omega_c": _R, "omega_o": _R}),
     "reference": schema.Table({k: _R for k in ("step", "step_time", "sin_amp", "sin_omega")}),
     "disturbance": schema.Table({k: _R for k in ("amplitude", "start", "width")}),
+    "sensors": SENSORS_TABLE,
     "profile": schema.Table({"speed": schema.KNOTS, "sigma": schema.KNOTS, "depth": schema.KNOTS,
                              "schedule": schema.Text(SCHEDULES)}),
 }, required=("name",), what="a TOML document")
@@ -98,8 +100,13 @@ def _build(d: dict, raw: dict, source: str) -> Scenario:
             raise schema.refuse(source, "ladrc", lad_opts, "no [ladrc] options with a "
                                 "[profile] (the scheduled LADRC is the default design)")
         params, table, x0 = profile_run(ctrl_name, prof, params, schedule, x0)
+    suite, seed = None, 0
+    if "sensors" in d:
+        suite = parse_sensors_table(raw["sensors"], source)
+        seed = noise_seed_of(raw["sensors"], source)
     return Scenario(name=d["name"], params=params, x0=x0, t_final=t_final, dt=dt,
-                    description=d.get("description", ctrl.description), profile=table)
+                    description=d.get("description", ctrl.description), profile=table,
+                    sensors=suite, noise_seed=seed)
 
 
 def load_scenario(path: str | Path) -> Scenario:

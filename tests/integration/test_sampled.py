@@ -159,3 +159,33 @@ def test_refusals_name_the_field(model, lqr, kf_setup):
     # a gyro alone leaves the depth unobservable: refused naming the state
     with pytest.raises(ParameterError, match="unobservable: z"):
         kalman_state_feedback(P, c.K, sensors.suite("q", rate_hz=500.0))
+
+
+def test_cli_and_scenario_table(tmp_path, capsys, model, lqr):
+    """``hssv simulate --sensors ... --sample-rate ... --noise-seed ...`` and a scenario file's
+    ``[sensors]`` table fly the same sampled run as the API (same final depth, bit for bit);
+    a bad table is one line naming the file and the field (exit 2)."""
+    import json
+
+    from hssv_casadi.cli import main
+
+    c, P = lqr
+    assert main(["simulate", "--controller", "lqr-rate", "--sensors", "depth,pitch,q",
+                 "--sample-rate", "500", "--noise-seed", "3", "--t-final", "0.2",
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["sensors"]["channels"] == ["depth", "pitch", "q"]
+    suite = sensors.suite("depth,pitch,q", rate_hz=500.0)
+    r = model.simulate(P, t_final=0.2, sensors=suite,
+                       controller=kalman_state_feedback(P, c.K, suite), noise_seed=3)
+    assert summary["final_depth_m"] == float(r.z[-1])
+    f = tmp_path / "s.toml"
+    f.write_text('name = "s"\ncontroller = "lqr-rate"\nt_final = 0.2\n'
+                 '[sensors]\nchannels = "depth,pitch,q"\nrate_hz = 500\nnoise_seed = 3\n')
+    assert main(["simulate", "--scenario", str(f), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["final_depth_m"] == float(r.z[-1])
+    f.write_text('name = "s"\ncontroller = "lqr-rate"\n[sensors]\nchannels = "depth"\n'
+                 '[sensors.depth]\nnoise_density = -1.0\n')
+    assert main(["simulate", "--scenario", str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "s.toml: sensors.depth.noise_density" in err[0]
