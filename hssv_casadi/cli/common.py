@@ -144,3 +144,31 @@ def check_trim(params: Params) -> None:
         text = f"no level-flight trim at this operating point ({exc})"
     if text:
         warn(text)
+
+
+def add_sensor_arguments(parser) -> None:
+    """--sensors, --sample-rate, --noise-seed (``hssv simulate`` and ``hssv sweep``)."""
+    parser.add_argument("--sensors", metavar="CH,CH,...",
+                        help="fly the controller's state feedback sampled on a steady-state "
+                             "Kalman filter of these channels (depth, pitch, q, accel, delta_c, "
+                             "delta_f; default noise from named datasheets, docs/sensors.md)")
+    parser.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
+                        help="controller and sensor rate with --sensors [Hz] (default 1000)")
+    parser.add_argument("--noise-seed", type=int, default=None, metavar="N",
+                        help="the sensor noise's seed with --sensors (default 0)")
+
+
+def sensors_spec(args) -> dict | None:
+    """The ``[sensors]`` table --sensors, --sample-rate and --noise-seed describe (checked by
+    the job as a scenario file's), or None without --sensors."""
+    if args.sensors is None:
+        for opt, v in (("--sample-rate", args.sample_rate), ("--noise-seed", args.noise_seed)):
+            if v is not None:
+                raise ParameterError(opt, v, "given with --sensors")
+        return None
+    spec = {"channels": args.sensors}
+    if args.sample_rate is not None:
+        spec["rate_hz"] = args.sample_rate
+    if args.noise_seed is not None:
+        spec["noise_seed"] = args.noise_seed
+    return spec

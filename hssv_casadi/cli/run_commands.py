@@ -21,8 +21,8 @@ from ..reproduction.sizes import SIZES
 from ..scenarios.scenario_files import load_scenario
 from ..scenarios.paper_runs import Scenario
 from . import mpc_options as mpc_cli
-from .common import (check_trim, note_ignored, read_gain_with_source, redesign_note, vehicle,
-                     vehicle_args)
+from .common import (add_sensor_arguments, check_trim, note_ignored, read_gain_with_source,
+                     redesign_note, sensors_spec, vehicle, vehicle_args)
 
 #: The options --scenario replaces with the scenario file's (each named in a note when given).
 SCENARIO_IGNORES = ("speed", "sigma", "convention", "controller", "ladrc_preset", "b",
@@ -129,22 +129,6 @@ def _simulate_scenario(args):
                     dt=args.dt, description=description), args.controller, gain_info
 
 
-def _sensors_spec(args) -> dict | None:
-    """The ``[sensors]`` table --sensors, --sample-rate and --noise-seed describe (checked by
-    the job as a scenario file's), or None without --sensors."""
-    if args.sensors is None:
-        for opt, v in (("--sample-rate", args.sample_rate), ("--noise-seed", args.noise_seed)):
-            if v is not None:
-                raise ParameterError(opt, v, "given with --sensors")
-        return None
-    spec = {"channels": args.sensors}
-    if args.sample_rate is not None:
-        spec["rate_hz"] = args.sample_rate
-    if args.noise_seed is not None:
-        spec["noise_seed"] = args.noise_seed
-    return spec
-
-
 def cmd_simulate(args) -> int:
     """``hssv simulate``: fly a scenario and print its summary; ``--out`` writes the run folder.
 
@@ -171,7 +155,7 @@ def cmd_simulate(args) -> int:
                                                       or args.depth_profile) else
                             {"speed": args.speed_profile, "sigma": args.sigma_profile,
                              "depth": args.depth_profile, "schedule": args.schedule},
-                            sensors_spec=_sensors_spec(args))
+                            sensors_spec=sensors_spec(args))
     if args.json or not args.out:
         print(json.dumps(jsonable(run.summary), indent=2))
     if run.written:
@@ -292,14 +276,7 @@ def register(sub) -> None:
                    help="with a profile: none = the controller designed at the profile's first "
                         "point, flown unchanged; grid = designed on a (V, sigma) grid and "
                         "interpolated along the profile (both with the trim feed-forward)")
-    s.add_argument("--sensors", metavar="CH,CH,...",
-                   help="fly the controller's state feedback sampled on a steady-state Kalman "
-                        "filter of these channels (depth, pitch, q, accel, delta_c, delta_f; "
-                        "default noise from named datasheets, docs/sensors.md)")
-    s.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
-                   help="controller and sensor rate with --sensors [Hz] (default 1000)")
-    s.add_argument("--noise-seed", type=int, default=None, metavar="N",
-                   help="the sensor noise's seed with --sensors (default 0)")
+    add_sensor_arguments(s)
     s.add_argument("--t-final", type=float, default=2.0, help="simulated horizon [s]")
     s.add_argument("--dt", type=float, default=1e-4, help="fixed RK4 step [s]")
     s.add_argument("--record-every", type=int, default=None, metavar="K",

@@ -12,7 +12,7 @@ from ..base.errors import ParameterError
 from ..base.files import jsonable
 from ..jobs.sweep_job import sweep_and_write
 from ..sweeps.sweep_files import CONTROLLER_KINDS, load_config
-from .common import note, note_ignored, positive_int
+from .common import add_sensor_arguments, note, note_ignored, positive_int, sensors_spec
 
 
 def _config(args):
@@ -20,7 +20,8 @@ def _config(args):
     file's operating-point warning becomes a note."""
     with warnings.catch_warnings(record=True) as caught:  # a gain file's operating point
         warnings.simplefilter("always")
-        study, sweep, workers = load_config(args.config, args.controller)
+        study, sweep, workers = load_config(args.config, args.controller,
+                                            sensors=sensors_spec(args))
     for w in caught:
         note(str(w.message))
     if args.dask:
@@ -97,6 +98,7 @@ def register(subparsers) -> None:
                    help="local worker processes (overrides the file)")
     s.add_argument("--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at "
                                                      "ADDRESS (tcp://host:8786)")
+    add_sensor_arguments(s)
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--json", action="store_true", help="print the summary as JSON (the "
                                                        "summary lines then go to stderr)")

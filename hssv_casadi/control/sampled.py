@@ -87,7 +87,7 @@ def static_state_feedback(K, suite: SensorSuite, delta_ff=(0.0, 0.0),
 
 
 def design_model(params: Params, Ts: float, imu_arm: float = 0.0):
-    """(Ad, Bd, Qd, C, y0, x_trim, u_trim) of the 6-state [x; delta] model at level-flight trim
+    """(Ad, Bd, Qd, C, y0, x_trim, u_trim, A) of the 6-state [x; delta] model at level-flight trim
     (servo lag ω/(s + ω) in the model; ``C`` measures all channels of
     :data:`~hssv_casadi.model.sensors.CHANNELS`), ZOH-discretised at ``Ts``; Qd by Van Loan
     from :data:`PROCESS_NOISE`."""
@@ -121,11 +121,34 @@ def design_model(params: Params, Ts: float, imu_arm: float = 0.0):
     C[3, 2] -= V0
     g = params.vehicle.g
     y0 = np.array([0.0, 0.0, 0.0, -g, u_trim[0], u_trim[1], 0.0])
-    return Ad, Bd, Qd, C, y0, np.concatenate([x_trim, u_trim]), u_trim
+    return Ad, Bd, Qd, C, y0, np.concatenate([x_trim, u_trim]), u_trim, A
+
+
+def unobservable_state(A, C, tol: float = 1e-9) -> str | None:
+    """The feedback state most involved in an undetectable mode of (A, C), or None: PBH, the
+    rank of [lambda I - A; C] at each eigenvalue with Re(lambda) >= 0 (the modes a filter
+    needs to see; a stable unobservable mode, e.g. the second servo's lag seen through the
+    depth alone, decays by itself and the Riccati equation has its solution), relative to the
+    scale of A. The continuous-time test: the powers of a discretised A at a fast rate are too
+    close to I for the rank of the discrete observability matrix to be read in double
+    precision."""
+    A = np.asarray(A, dtype=float)
+    C = np.asarray(C, dtype=float)
+    n = A.shape[0]
+    scale = max(1.0, np.linalg.norm(A, 2))
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -tol * scale:
+            continue
+        M = np.vstack([lam * np.eye(n) - A, C.astype(complex)])
+        _, sv, vh = np.linalg.svd(M)
+        if sv[-1] <= tol * scale:
+            return layout.FEEDBACK_STATES[int(np.argmax(np.abs(vh[-1])))]
+    return None
 
 
 def kalman_state_feedback(params: Params, K, suite: SensorSuite, *,
-                          delta_ff=(0.0, 0.0), x_ref=(0.0,) * 6) -> SampledController:
+                          delta_ff=(0.0, 0.0), x_ref=(0.0,) * 6,
+                          x0_estimate=(0.0,) * 6) -> SampledController:
     """A steady-state Kalman filter (current-estimator form) with the state feedback
     ``u = delta_ff + K (xhat_full - x_ref)`` on its estimate, at the suite's rate.
 
@@ -143,6 +166,9 @@ def kalman_state_feedback(params: Params, K, suite: SensorSuite, *,
         The measurements; refused if it leaves a state K needs unobservable (naming it).
     delta_ff, x_ref : sequence of float
         The law's feed-forward and set point.
+    x0_estimate : sequence of float
+        The filter's a priori [x; delta] at the first tick (default: at rest, servos at zero,
+        the loops' start; the filter state is its deviation from trim).
 
     Returns
     -------
@@ -152,17 +178,14 @@ def kalman_state_feedback(params: Params, K, suite: SensorSuite, *,
     """
     K6 = _K6(K)
     Ts = suite.Ts
-    Ad, Bd, Qd, Call, y0all, xf_trim, u_trim = design_model(params, Ts, suite.imu_arm)
+    Ad, Bd, Qd, Call, y0all, xf_trim, u_trim, Acont = design_model(params, Ts, suite.imu_arm)
     rows = [CHANNELS.index(n) for n in suite.measurement_names()]
     C, y0 = Call[rows], y0all[rows]
-    # the accelerometer's row depends on u through w' (the servo states: none directly)
-    obs = np.vstack([C @ np.linalg.matrix_power(Ad, k) for k in range(6)])
-    sv = np.linalg.svd(obs, compute_uv=False)
-    if sv[-1] <= 1e-10 * sv[0]:
-        _, _, vh = np.linalg.svd(obs)
-        weak = layout.FEEDBACK_STATES[int(np.argmax(np.abs(vh[-1])))]
+    weak = unobservable_state(Acont, C)
+    if weak is not None:
         raise ParameterError("sensors", suite.name or ",".join(suite.measurement_names()),
-                             f"a suite that observes every state (unobservable: {weak})")
+                             f"a suite that observes every unstable or marginal mode "
+                             f"(unobservable: {weak})")
     R = suite.noise_covariance(Ts) + R_FLOOR * np.eye(len(rows))
     P = sla.solve_discrete_are(Ad.T, C.T, Qd, R)
     M = P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
@@ -175,7 +198,10 @@ def kalman_state_feedback(params: Params, K, suite: SensorSuite, *,
     pc = sampled_law.pack(ny=len(rows), nxh=6, u0=u0, y0=y0, Ac=Ac, By=By, Bu=Bd, Cu=Cu,
                           Dy=Dy, cx=cx)
     units = layout.PLANT_STATE_UNITS + layout.INPUT_UNITS
-    return SampledController(pc=pc, rate_hz=suite.rate_hz, nxh=6,
+    e0 = np.asarray(x0_estimate, dtype=float) - xf_trim
+    if e0.shape != (6,) or not np.all(np.isfinite(e0)):
+        raise ParameterError("x0_estimate", x0_estimate, "6 finite numbers [x; delta]")
+    return SampledController(pc=pc, rate_hz=suite.rate_hz, nxh=6, xhat0=tuple(e0),
                              state_names=tuple(f"e_{s}" for s in layout.FEEDBACK_STATES),
                              state_units=units,
                              description="steady-state Kalman filter + state feedback")

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import hashlib
 import math
 import os
 import sys
@@ -106,6 +107,14 @@ class Sweep:
     """None, or the :class:`hssv_casadi.control.mpc.MpcOptions` every sample is flown by (instead of
     ``base``'s K and LADRC; predicting with ``base``): each chunk then runs the MPC loop on
     the compiled plant, a sample at a time (:mod:`hssv_casadi.sweeps.mpc_chunks`)."""
+    sensors: object = None
+    """None (ideal sensors), or the :class:`hssv_casadi.model.sensors.SensorSuite` every sample's
+    sampled ``controller`` reads (docs/sensors.md); sample i's noise is keyed by
+    (``noise_seed``, i), so a chunk on any worker gives the numbers of the whole sweep."""
+    controller: object = None
+    """The :class:`hssv_casadi.runtime.sampled.SampledController` flown with ``sensors``."""
+    noise_seed: int = 0
+    """The sensor noise's seed."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.base, Params):
@@ -123,6 +132,11 @@ class Sweep:
         self._check_schedule()
         if self.mpc is not None:
             self._check_mpc()
+        if self.sensors is not None and (self.mpc is not None or self.profile is not None):
+            raise ParameterError("Sweep.sensors", self.sensors, "None with an MPC or a profile "
+                                 "(the sampled loop flies constant parameters)")
+        # sensors with their controller, the seed: RunConfig's checks
+        RunConfig(sensors=self.sensors, controller=self.controller, noise_seed=self.noise_seed)
         check_count("Sweep.chunk_size", self.chunk_size)
         check_count("Sweep.threads", self.threads)
         validation.positive("Sweep.t_final", self.t_final)
@@ -341,7 +355,9 @@ class Sweep:
         """Every sample's run as a :class:`~hssv_casadi.runtime.run_config.RunConfig` (the
         base x0, horizon, step, bounds and profile; a sample's own x0 and tables override)."""
         return RunConfig(x0=tuple(self.x0), t_final=self.t_final, dt=self.dt,
-                         bounds=self.bounds or None, profile=self.profile)
+                         bounds=self.bounds or None, profile=self.profile,
+                         sensors=self.sensors, controller=self.controller,
+                         noise_seed=self.noise_seed)
 
     def sample_values(self) -> np.ndarray:
         """(n, n_names) sample values (deterministic, independent of the workers)."""
@@ -362,6 +378,10 @@ class Sweep:
             **({"schedule": self.schedule, "design": self.design}
                if self.schedule is not None else {}),
             **({"mpc": repr(self.mpc)} if self.mpc is not None else {}),
+            **({"sensors": repr(self.sensors), "noise_seed": self.noise_seed,
+                "controller_pc_sha256": hashlib.sha256(
+                    np.asarray(self.controller.pc).tobytes()).hexdigest()}
+               if self.sensors is not None else {}),
         })
 
 
@@ -418,8 +438,11 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
         out.update({f"col_{k}": v for k, v in cols.items()})
         return out
     tables = sw.knot_tables(task.names, task.values)
+    # a sampled sweep: sample i's noise is run i's (its global index), whichever chunk it is in
+    cfg = sw.run_config if sw.sensors is None else \
+        RunConfig.of(sw.run_config, noise_run=task.index * sw.chunk_size)
     res = model.run(params if sw.profile is not None else np.vstack(params), np.vstack(xs),
-                    sw.run_config, threads=sw.threads, engine=sw.engine, settling=sw.settling,
+                    cfg, threads=sw.threads, engine=sw.engine, settling=sw.settling,
                     profile=sw.profile if tables is None else tables)
     out = {"chunk": np.array(task.index), "values": task.values, "x0": res.x0,
            "x_final": res.x_final, "raw": res.raw}

@@ -47,6 +47,8 @@ from ..model.params import ACTUATOR_MODES, Actuators, Params
 from ..model.profiles import Profile
 from ..runtime.batch import ENGINES
 from ..control.scheduling import SCHEDULES
+from ..control.sampled import kalman_state_feedback
+from ..model.sensors import SENSORS_TABLE, noise_seed_of, parse_sensors_table
 from .editing import with_fields
 from .names import check_name, relative_range
 from .mpc_chunks import MPC_KINDS, mpc_options
@@ -301,6 +303,7 @@ SWEEP = schema.Table({
                              "parameters": schema.Table({}, other=RANGE)}),
     "profile": schema.Table({"speed": schema.KNOTS, "sigma": schema.KNOTS,
                              "depth": schema.KNOTS, "schedule": schema.Text(SCHEDULES)}),
+    "sensors": SENSORS_TABLE,
 }, what="a TOML document")
 
 
@@ -325,14 +328,19 @@ def _schedule(value, kind: str, ctl: dict) -> tuple[str, str]:
     return value, SCHEDULED_KINDS[kind]
 
 
-def load_config(path: str | Path, controller: str | None = None) -> tuple[str, Sweep, int]:
+def load_config(path: str | Path, controller: str | None = None,
+                sensors: dict | None = None) -> tuple[str, Sweep, int]:
     """(study, Sweep, workers) from a TOML file; every key checked before any work.
     ``controller``: a kind of :data:`CONTROLLER_KINDS` replacing the file's ``[controller]
     kind`` (``hssv sweep --controller``; the table's other keys still apply, and are refused
-    where that kind has no use for them)."""
+    where that kind has no use for them). ``sensors``: a ``[sensors]`` table replacing the
+    file's (``hssv sweep --sensors``)."""
     path = Path(path)
     cfg = schema.load_toml(path, "sweep config (TOML)")
     schema.check(SWEEP, cfg, path)            # every key's type and range, before any work
+    if sensors is not None:
+        schema.check(SENSORS_TABLE, sensors, "--sensors", "sensors")
+        cfg = {**cfg, "sensors": sensors}
     with schema.in_file(path):
         return _load(cfg, path, controller)
 
@@ -375,6 +383,16 @@ def _load(cfg: dict, path: Path, controller: str | None) -> tuple[str, Sweep, in
         if "schedule" in prof:
             kw["schedule"], kw["design"] = _schedule(prof.pop("schedule"), kind, ctl)
         kw["profile"] = Profile.from_dict(prof, "[profile]")
+    if "sensors" in cfg:   # the base's state feedback on a steady-state Kalman filter
+        if params.ladrc.enabled or kind in MPC_KINDS:
+            raise ParameterError("[sensors]", cfg["sensors"].get("channels"), "a "
+                                 "state-feedback [controller] kind (the LADRC's and the MPC's "
+                                 "sampled forms are the estimators')")
+        suite = parse_sensors_table(cfg["sensors"], str(path))
+        kw["sensors"] = suite
+        kw["controller"] = kalman_state_feedback(params, params.gain, suite,
+                                                 delta_ff=params.delta_ff, x_ref=params.x_ref)
+        kw["noise_seed"] = noise_seed_of(cfg["sensors"], str(path))
     workers = sw.get("workers", 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError("[sweep] workers", workers, "an integer >= 1")

@@ -189,3 +189,26 @@ def test_cli_and_scenario_table(tmp_path, capsys, model, lqr):
     assert main(["simulate", "--scenario", str(f)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "s.toml: sensors.depth.noise_density" in err[0]
+
+
+def test_sweep_with_sensors_is_reproducible_across_chunks(tmp_path, batch_model, kf_setup):
+    """A sampled sweep: sample i's noise is keyed by its global index, so chunks of 2 and one
+    chunk of 6 give the same bits, and those of the batch run of the same samples."""
+    from hssv_casadi.model.profiles import Profile
+    from hssv_casadi.sweeps import Grid, Sweep, run_sweep
+
+    P, suite, kf = kf_setup
+    zs = [0.02, 0.04, 0.06, 0.08, 0.10, 0.12]
+    res = []
+    for chunk in (2, 6):
+        sw = Sweep(base=P, samples=Grid({"x0.z": zs}), t_final=0.1, chunk_size=chunk,
+                   sensors=suite, controller=kf, noise_seed=9, settling=False)
+        res.append(run_sweep(sw, tmp_path / f"c{chunk}", progress=False))
+    assert res[0].x_final.tobytes() == res[1].x_final.tobytes()
+    x0 = np.array([[z, 0.0, 0.0, 0.0] for z in zs])
+    b = batch_model.run(P, x0, t_final=0.1, sensors=suite, controller=kf, noise_seed=9,
+                        settling=False)
+    assert res[0].x_final.tobytes() == b.x_final.tobytes()
+    with pytest.raises(ParameterError, match="Sweep.sensors"):
+        Sweep(base=P, samples=Grid({"x0.z": zs}), sensors=suite, controller=kf,
+              profile=Profile(speed="0:75,1:80"))
