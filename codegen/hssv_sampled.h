@@ -135,12 +135,13 @@ static inline void hssv_smp_channel(hssv_smp_t *S, int i, long kc) {
     if (kc % dec) return;                       /* no sample: the value is held */
     const long m = kc / dec;
     double v = S->yall[id];
-    if (c[9] != 0.0) {
+    if (c[9] != 0.0) {   /* n0 white, n1 Gauss-Markov, n2 random walk: the second pair only
+                          * for a random walk */
         double n[4];
-        hssv_normals(S->key, (uint64_t)m, (uint64_t)id, 0, c[6] != 0.0 ? 2 : 1, n);
+        hssv_normals(S->key, (uint64_t)m, (uint64_t)id, 0, c[4] != 0.0 ? 2 : 1, n);
         v = v + S->brw[i] + S->bgm[i] + c[3] * n[0];
-        S->brw[i] = S->brw[i] + c[4] * n[1];
-        if (c[6] != 0.0) S->bgm[i] = c[5] * S->bgm[i] + c[6] * n[2];
+        if (c[4] != 0.0) S->brw[i] = S->brw[i] + c[4] * n[2];
+        if (c[6] != 0.0) S->bgm[i] = c[5] * S->bgm[i] + c[6] * n[1];
     }
     if (c[8] > 0.0) v = c[8] * rint(v / c[8]);
     S->ring[i][m % HSSV_SMP_RING] = v;

@@ -125,7 +125,8 @@ def normals(seed: int, run: int, sample, channel, stream: int = STREAM_SAMPLE) -
     Returns
     -------
     numpy.ndarray
-        float (..., 4): white noise, bias random walk, Gauss-Markov bias, spare.
+        float (..., 4): white noise, Gauss-Markov bias, bias random walk, spare (the
+        compiled loop computes the second Box-Muller pair only for a random walk).
     """
     key = key_of(seed, run)
     s = np.asarray(sample, dtype=np.uint64)

@@ -179,12 +179,13 @@ def measure(consts: np.ndarray, seed: int, run: int, y_true: np.ndarray) -> np.n
             if k % dec == 0:
                 m = k // dec
                 v = float(y_true[k, cid])
-                if noisy != 0.0:
+                if noisy != 0.0:   # n0 white, n1 Gauss-Markov, n2 random walk
                     n0, n1, n2 = float(nrm[m, 0]), float(nrm[m, 1]), float(nrm[m, 2])
                     v = v + brw + bgm + sigma * n0
-                    brw = brw + rw * n1
+                    if rw != 0.0:
+                        brw = brw + rw * n2
                     if b != 0.0:
-                        bgm = a * bgm + b * n2
+                        bgm = a * bgm + b * n1
                 if q > 0.0:
                     v = q * float(np.rint(v / q))
                 ring.append(v)
