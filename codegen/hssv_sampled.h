@@ -71,8 +71,6 @@ static inline void hssv_normals(const uint64_t key[2], uint64_t sample, uint64_t
 #define HSSV_SC_CH 10
 #define HSSV_SC_LEN (HSSV_SC_HEAD + HSSV_NY_MAX * HSSV_SC_CH)
 #define HSSV_SMP_RING (HSSV_MAX_DELAY + 1)
-/* the record of a sampled row: the held measurement (ny), the controller state (nxh); at most */
-#define HSSV_SMP_AUX (HSSV_NY_MAX + HSSV_NXH_MAX)
 
 typedef struct {
     const double *sc, *pc;

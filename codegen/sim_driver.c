@@ -433,7 +433,6 @@ static inline void rec_row_smp(void *ctx, long k, const double *x, const double 
     rec_row(&C->R, k, x, sig);
 }
 
-HSSV_EXPORT int hssv_smp_aux_width(void) { return HSSV_SMP_AUX; }
 HSSV_EXPORT int hssv_smp_sc_len(void) { return HSSV_SC_LEN; }
 
 HSSV_EXPORT int hssv_run_sampled(const double *x0, double t0, double dt, long n_steps,

@@ -59,6 +59,24 @@ SIGNAL_UNITS: tuple[str, ...] = ("rad", "rad", "rad/s", "rad/s", "rad/s", "rad/s
                                  "N", "-", "rad", "-", "-", "m/s^2")
 
 
+#: Prefixes of a sampled run's extra signals (docs/sensors.md): the measurement a channel gave
+#: the controller, and the controller's state.
+MEASUREMENT_PREFIX = "meas_"
+ESTIMATE_PREFIX = "xhat_"
+
+
+def sampled_signals(channels, channel_units, states, state_units):
+    """(names, units) of a sampled run's extra signals: ``meas_<channel>`` per measured
+    channel, then ``xhat_<state>`` per controller state, with their units.
+
+    >>> sampled_signals(("depth",), ("m",), ("e_w",), ("m/s",))
+    (('meas_depth', 'xhat_e_w'), ('m', 'm/s'))
+    """
+    names = tuple(MEASUREMENT_PREFIX + c for c in channels) + \
+        tuple(ESTIMATE_PREFIX + s for s in states)
+    return names, tuple(channel_units) + tuple(state_units)
+
+
 def leso_states(order: int) -> tuple[str, ...]:
     """Names of the LESO states for a LADRC of relative order ``order`` (p + 1 states)."""
     return tuple(f"zhat{i + 1}" for i in range(order + 1))

@@ -13,8 +13,8 @@ padded), ``u`` the two servo commands [rad]. The form covers a static output fee
 (Dy only), an observer-based state feedback with a steady-state Kalman filter in current-
 estimator form (``Cu = K (I - M C)``, ``Dy = K M``, ``Ac = A (I - M C)``, ``By = A M``,
 ``Bu = B``; ``cx = B (u0 - u_trim)`` when the filter runs in deviations from a trim that is
-not the law's own offset) and a discretised LESO + LADRC. Every matrix is in ``pc``, padded to the fixed
-maximum sizes, so a new design or suite needs no recompile.
+not the law's own offset) and a discretised LESO + LADRC. Every matrix is in ``pc``, padded
+to the fixed maximum sizes, so a new design or suite needs no recompile.
 """
 
 from __future__ import annotations

@@ -235,7 +235,8 @@ _G0 = 9.80665
 #: 0.00625 deg/s; velocity random walk 0.008 m/s/sqrt(h), in-run bias stability 3.2 micro-g,
 #: 16-bit LSB 0.25 mg. Servo angles: ams AS5048A 14-bit magnetic encoder (2 pi / 16384).
 DEFAULT_CHANNELS: dict[str, Channel] = {
-    "depth": Channel(name="depth", noise_density=3.0e-4, quantum=20.0 / (1025.0 * 9.81),   # 0.2 mbar of sea water
+    # the depth quantum: 0.2 mbar = 20 Pa of sea water (1025 kg/m^3) [m]
+    "depth": Channel(name="depth", noise_density=3.0e-4, quantum=20.0 / (1025.0 * 9.81),
                      source="Keller 33X (10 bar): 0.002 % FS resolution = 2.0 mm quantum; "
                             "assumption: white noise 0.3 mm/sqrt(Hz) (9.5 mm rms at 1 kHz, "
                             "the issue's 1 cm; flow noise at 75 m/s dominates the transducer's)"),

@@ -383,6 +383,10 @@ class BatchModel:
             the vector engines the one full step every located step takes is the vector
             step, and a lane that crosses a switch takes its split pieces with the scalar
             step (docs/batch.md).
+        sensors, controller, noise_seed, noise_run : optional
+            (RunConfig fields) A sampled controller on a sensor suite (docs/sensors.md):
+            run i's noise is keyed by (noise_seed, noise_run + i), so a chunk started at its
+            global index reproduces the whole batch's runs; constant parameters only.
 
         Returns
         -------

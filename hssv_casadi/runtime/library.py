@@ -272,7 +272,8 @@ class CompiledModel:
             Vehicle, actuators, controller, reference and disturbance of the run.
         config : RunConfig, optional
             What the run does (x0, t_final, dt, t0, record_every, bounds, profile,
-            locate_switches, cavity_memory, servos), as in :func:`hssv_casadi.simulate`.
+            locate_switches, cavity_memory, servos, sensors, controller, noise_seed,
+            noise_run), as in :func:`hssv_casadi.simulate`.
         **options
             Fields of :class:`~hssv_casadi.runtime.run_config.RunConfig` overriding
             ``config``'s.

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..base import vectors as layout
 from ..base.errors import ParameterError
 from ..model import noise, sampled_law
 from ..model.sensors import CHANNELS, SensorSuite
@@ -197,6 +198,5 @@ def measure(consts: np.ndarray, seed: int, run: int, y_true: np.ndarray) -> np.n
 def sampled_signal_names(suite: SensorSuite, controller: SampledController):
     """(names, units) of a sampled run's extra signals: ``meas_<channel>`` per measurement,
     then ``xhat_<name>`` per controller state."""
-    names = tuple(f"meas_{n}" for n in suite.measurement_names()) + \
-        tuple(f"xhat_{n}" for n in controller.state_names)
-    return names, tuple(suite.units()) + tuple(controller.state_units)
+    return layout.sampled_signals(suite.measurement_names(), suite.units(),
+                                  controller.state_names, controller.state_units)

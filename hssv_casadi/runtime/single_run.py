@@ -61,6 +61,14 @@ def simulate(params: Params, config: RunConfig | None = None, *, model=None,
             default (the memoryless immersion of docs/model.md §4).
         servos : str or None, optional
             Override of the servo mode (``Params.actuators.mode``); None keeps it.
+        sensors : SensorSuite or None, optional
+            What a sampled ``controller`` measures (docs/sensors.md); None (the default):
+            ideal sensors, today's continuous loop bit for bit.
+        controller : SampledController or None, optional
+            The sampled controller flown on ``sensors`` (its command held between its
+            samples); constant parameters only (no varying profile, memory or located steps).
+        noise_seed, noise_run : int, optional
+            The sensor noise's key (seed, run index).
 
     Returns
     -------
