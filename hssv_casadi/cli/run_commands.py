@@ -19,8 +19,9 @@ from ..model.params import ACTUATOR_MODES, Disturbance, Params, Reference
 from ..scenarios.scenario_files import load_scenario
 from ..scenarios.paper_runs import Scenario
 from . import mpc_options as mpc_cli
-from .common import (actuators, check_trim, note_ignored, read_gain_with_source, redesign_note,
-                     servo_args, servo_given, servos, vehicle, vehicle_args)
+from .common import (actuators, add_sensor_arguments, check_trim, note_ignored,
+                     read_gain_with_source, redesign_note, sensors_spec, servo_args,
+                     servo_given, servos, vehicle, vehicle_args)
 from .commands import help_of
 
 #: The options --scenario replaces with the scenario file's (each named in a note when given).
@@ -154,7 +155,8 @@ def cmd_simulate(args) -> int:
                             profile_spec=None if not (args.speed_profile or args.sigma_profile
                                                       or args.depth_profile) else
                             {"speed": args.speed_profile, "sigma": args.sigma_profile,
-                             "depth": args.depth_profile, "schedule": args.schedule})
+                             "depth": args.depth_profile, "schedule": args.schedule},
+                            sensors_spec=sensors_spec(args))
     if args.json:
         print(json.dumps(jsonable(run.summary), indent=2))
     else:
@@ -253,6 +255,7 @@ def register(sub) -> None:
                    help="with a profile: none = the controller designed at the profile's first "
                         "point, flown unchanged; grid = designed on a (V, sigma) grid and "
                         "interpolated along the profile (both with the trim feed-forward)")
+    add_sensor_arguments(s)
     s.add_argument("--t-final", type=float, default=2.0, help="simulated horizon [s]")
     s.add_argument("--dt", type=float, default=1e-4, help="fixed RK4 step [s]")
     s.add_argument("--record-every", type=int, default=None, metavar="K",

@@ -13,7 +13,8 @@ from ..base.errors import ParameterError
 from ..base.files import jsonable
 from ..jobs.sweep_job import sweep_and_write
 from ..sweeps.sweep_files import CONTROLLER_KINDS, load_config
-from .common import actuators, note, note_ignored, positive_int, servo_args, servo_given
+from .common import (actuators, add_sensor_arguments, note, note_ignored, positive_int,
+                     sensors_spec, servo_args, servo_given)
 from .commands import help_of
 
 
@@ -22,7 +23,8 @@ def _config(args):
     file's operating-point warning becomes a note."""
     with warnings.catch_warnings(record=True) as caught:  # a gain file's operating point
         warnings.simplefilter("always")
-        study, sweep, workers = load_config(args.config, args.controller)
+        study, sweep, workers = load_config(args.config, args.controller,
+                                            sensors=sensors_spec(args))
     for w in caught:
         note(str(w.message))
     if servo_given(args):   # over the file's [base] servos; sampled limits still vary
@@ -102,6 +104,7 @@ def register(subparsers) -> None:
                    help="local worker processes (overrides the file)")
     s.add_argument("--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at "
                                                      "ADDRESS (tcp://host:8786)")
+    add_sensor_arguments(s)
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--json", action="store_true", help="print the summary as JSON (the "
                                                        "summary lines then go to stderr)")

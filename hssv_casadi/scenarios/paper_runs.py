@@ -40,6 +40,11 @@ class Scenario:
     mpc: object = None
     """None, or the :class:`hssv_casadi.control.mpc.MpcOptions` of the MPC that flies the run
     (then ``params`` is the plant, its K and LADRC unused; docs/mpc.md)."""
+    sensors: object = None
+    """None (ideal sensors), or the :class:`hssv_casadi.model.sensors.SensorSuite` a sampled
+    controller reads (docs/sensors.md; ``hssv simulate`` designs its Kalman filter)."""
+    noise_seed: int = 0
+    """The sensor noise's seed."""
 
     def run_config(self, **options) -> RunConfig:
         """The scenario's run (x0, horizon, step, profile) as a

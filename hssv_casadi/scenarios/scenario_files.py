@@ -39,6 +39,7 @@ from ..model.params import (ACTUATOR_MODES, CONVENTIONS, Actuators, Disturbance,
                             Vehicle)
 from ..control.mpc.mpc_loop import MpcOptions
 from ..control.mpc.mpc_solvers import QP_SOLVERS, SOLVERS
+from ..model.sensors import SENSORS_TABLE, noise_seed_of, parse_sensors_table
 from .paper_runs import DT, T_FINAL, X0, Scenario
 from ..control.scheduling import SCHEDULES, profile_run
 
@@ -63,6 +64,7 @@ SCENARIO = schema.Table({
     "mpc": schema.Table({"horizon": schema.Integer(2, 200), "period": schema.POSITIVE,
                          "solver": schema.Text(SOLVERS), "qp": schema.Text(QP_SOLVERS),
                          "depth": _R}),
+    "sensors": SENSORS_TABLE,
     "profile": schema.Table({"speed": schema.KNOTS, "sigma": schema.KNOTS, "depth": schema.KNOTS,
                              "schedule": schema.Text(SCHEDULES)}),
 }, required=("name",), what="a TOML document")
@@ -122,8 +124,13 @@ def _build(d: dict, raw: dict, source: str) -> Scenario:
             raise schema.refuse(source, "ladrc", lad_opts, "no [ladrc] options with a "
                                 "[profile] (the scheduled LADRC is the default design)")
         params, table, x0 = profile_run(ctrl_name, prof, params, schedule, x0)
+    suite, seed = None, 0
+    if "sensors" in d:
+        suite = parse_sensors_table(raw["sensors"], source)
+        seed = noise_seed_of(raw["sensors"], source)
     return Scenario(name=d["name"], params=params, x0=x0, t_final=t_final, dt=dt,
-                    description=d.get("description", ctrl.description), profile=table, mpc=mpc)
+                    description=d.get("description", ctrl.description), profile=table, mpc=mpc,
+                    sensors=suite, noise_seed=seed)
 
 
 def load_scenario(path: str | Path) -> Scenario:
