@@ -107,7 +107,7 @@ def falsification_table_html(fz: dict) -> str:
         w, mc = d["search"]["worst"], d["monte_carlo"]
         dev = ", ".join(f"{k.split('.')[-1]} {v:+.0f}" for k, v in w["deviation_percent"].items())
         t_div = w["run"].get("diverged_at_s")
-        verdict = ((f"fails" + (f" (diverges at {t_div:.3g} s)" if t_div is not None else "")
+        verdict = (("fails" + (f" (diverges at {t_div:.3g} s)" if t_div is not None else "")
                     + f", first after {d['search']['first_failure_run']} runs")
                    if d["search"]["falsified"] else "none fails")
         lo, hi = mc["diverged_ci95"]

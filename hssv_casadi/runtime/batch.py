@@ -289,7 +289,6 @@ class BatchModel:
                                                    "servo mode is a field of Params)")
 
     def _params_matrix(self, params) -> np.ndarray:
-        names = layout.param_names()
         what = (f"a hssv_casadi.Params, a sequence of them, or an (n, {layout.N_PARAMS}) "
                 f"array of raw vectors (layout.param_names())")
         if isinstance(params, Params):
