@@ -236,3 +236,22 @@ def test_sampled_loop_plant_is_the_exact_discrete_model():
     dev = np.abs(run.y - (xk @ pl.C.T + pl.y0))
     assert np.all(dev <= 6 * white + half_q), dev.max(axis=0)
     assert np.all(dev.max(axis=0) > 0.5 * white)        # and the noise is there
+
+
+def test_sensor_chain_is_the_sensors_python_twin():
+    """The Python-hosted loop's incremental sensor chain equals, bit for bit, the sensors'
+    twin of the C sensor model (runtime.sampled.measure) on the same noise-free values, with
+    noise, both biases, quantisation, a delay and a decimation."""
+    from hssv_casadi.control.estimation.sampled_loop import SensorChain
+    from hssv_casadi.runtime import sampled
+    suite = sensors.suite("depth,pitch,q,accel", rate_hz=500.0,
+                          depth={"delay": 2, "decimation": 3},
+                          pitch={"random_walk": 1e-3, "quantum": 1e-4},
+                          q={"bias_instability": 1e-3, "bias_time": 0.05, "delay": 1})
+    n = 60
+    rng = np.random.default_rng(4)
+    y_true = rng.normal(size=(n, len(sensors.CHANNELS))) * 0.1
+    twin = sampled.measure(sampled.channel_constants(suite, suite.Ts), 5, 7, y_true)
+    chain = SensorChain(suite, suite.Ts, 5, 7, n)
+    mine = np.array([chain.read(k, y_true[k]) for k in range(n)])
+    assert mine.tobytes() == twin.tobytes()

@@ -25,7 +25,7 @@ from ...analysis.sampled.loop_analysis import loop_noise
 from ...analysis.sampled.sampled_certificate import SampledCertificate
 from ...base.errors import CertificateBug
 from ...model.params import Params
-from .output_feedback import SampledController
+from .output_feedback import OutputFeedback
 from .sampled_loop import simulate_sampled
 
 
@@ -58,7 +58,7 @@ class SampledCheck:
         return self
 
 
-def check_sampled(cert: SampledCertificate, ctrl: SampledController,
+def check_sampled(cert: SampledCertificate, ctrl: OutputFeedback,
                   params: Params | None = None, *, n_starts: int = 4, t_final: float = 2.0,
                   seed: int = 0) -> SampledCheck:
     """Fly ``n_starts`` starts on 0.99 x the boundary of ``cert`` (module docstring)."""

@@ -45,7 +45,9 @@ from ...model.actuators import clip
 from ...model.functions import build
 from ...model.leso_ladrc import leso_matrices
 from ...model.params import Params
+from ...model import sampled_law
 from ...model.sensors import SensorSuite, measurement
+from ...runtime import sampled as runtime_sampled
 from .. import controllers
 
 KINDS = ("kf", "tvkf", "ekf", "leso")
@@ -303,7 +305,7 @@ def controller_function(kind: str, names: tuple, substeps: int = 1) -> ca.Functi
 
 
 @dataclass(frozen=True)
-class SampledController:
+class OutputFeedback:
     """A design's sampled output-feedback controller.
 
     Attributes
@@ -357,6 +359,37 @@ class SampledController:
         return np.array(u).ravel(), np.array(xn).ravel()
 
 
+def compiled(ctrl: OutputFeedback) -> runtime_sampled.SampledController:
+    """The controller as the compiled loops fly it: ``hssv_ctrl_linear`` with the pc of its
+    affine form (:func:`hssv_casadi.model.sampled_law.pack`: y0 = 0, Bu = 0, cx = the affine
+    term), its rate and initial state.
+
+    Raises
+    ------
+    ParameterError
+        The law is not affine (tvkf, ekf, a LESO with anti-windup), or its state does not fit
+        the compiled law (more than :data:`hssv_casadi.model.sampled_law.NXH_MAX` entries:
+        the LADRC's 6 + 3).
+    """
+    lin = ctrl.linear
+    if lin is None:
+        raise ParameterError("estimator", ctrl.kind,
+                             "an affine law for hssv_ctrl_linear (kf, or leso without "
+                             "anti-windup); tvkf, ekf and the anti-windup are nonlinear")
+    if lin.nxc > sampled_law.NXH_MAX or ctrl.plant.ny > sampled_law.NY_MAX:
+        raise ParameterError(f"{ctrl.design} controller state", lin.nxc,
+                             f"at most {sampled_law.NXH_MAX} entries (hssv_ctrl_linear's "
+                             f"NXH_MAX)")
+    pc = sampled_law.pack(ny=ctrl.plant.ny, nxh=lin.nxc, u0=lin.u0, Ac=lin.Ac, By=lin.By,
+                          Br=lin.Br, Cu=lin.Cu, Dy=lin.Dy, Dr=lin.Dr, cx=lin.c)
+    names = tuple(f"{n}_pred" for n in layout.FEEDBACK_STATES) + \
+        tuple(f"zhat{i + 1}" for i in range(lin.nxc - NX))
+    return runtime_sampled.SampledController(
+        pc=pc, rate_hz=1.0 / ctrl.Ts, nxh=lin.nxc, kind="linear", xhat0=tuple(ctrl.xhat0),
+        state_names=names, state_units=("-",) * lin.nxc,
+        description=f"{ctrl.design}, {ctrl.kind}, {'+'.join(ctrl.plant.names)}")
+
+
 def linear_law_of(function: ca.Function, pc: np.ndarray) -> LinearLaw:
     """The affine map of a controller Function that is affine in (y, r, xhat): its exact
     CasADi Jacobians at 0 and its value there."""
@@ -372,7 +405,7 @@ def linear_law_of(function: ca.Function, pc: np.ndarray) -> LinearLaw:
 
 def output_feedback(design, suite: SensorSuite, kind: str = "kf", params: Params | None = None,
                     Ts: float | None = None, *, process_noise=PROCESS_NOISE,
-                    substeps: int | None = None) -> SampledController:
+                    substeps: int | None = None) -> OutputFeedback:
     """The sampled output-feedback controller of ``design`` reading ``suite``.
 
     Parameters
@@ -397,7 +430,7 @@ def output_feedback(design, suite: SensorSuite, kind: str = "kf", params: Params
 
     Returns
     -------
-    SampledController
+    OutputFeedback
 
     Raises
     ------
@@ -446,5 +479,5 @@ def output_feedback(design, suite: SensorSuite, kind: str = "kf", params: Params
     affine = kind == "kf" or (kind == "leso" and not np.any(law.aw))
     lin = linear_law_of(fn, pc) if affine else None
     a = params.actuators
-    return SampledController(kind, ctrl.name, fn, pc, xhat0, plant, kf, law, suite, lin,
+    return OutputFeedback(kind, ctrl.name, fn, pc, xhat0, plant, kf, law, suite, lin,
                              (a.omega, a.delta_max, a.rate_max))

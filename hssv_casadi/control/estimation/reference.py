@@ -6,14 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .output_feedback import SampledController, leso_zoh, untri, tri
+from .output_feedback import OutputFeedback, leso_zoh, untri, tri
 
 
 def _sat(v, lim):
     return np.minimum(np.maximum(v, -lim), lim)
 
 
-def reference_step(ctrl: SampledController, y, r, xhat) -> tuple[np.ndarray, np.ndarray]:
+def reference_step(ctrl: OutputFeedback, y, r, xhat) -> tuple[np.ndarray, np.ndarray]:
     """(u, xhat_next) of ``ctrl`` by direct numpy (kinds kf, tvkf, leso)."""
     pl, law = ctrl.plant, ctrl.law
     y, r, xhat = (np.asarray(v, dtype=float) for v in (y, r, xhat))

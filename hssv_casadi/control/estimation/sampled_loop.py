@@ -30,7 +30,7 @@ from ...model import noise
 from ...model.functions import build
 from ...model.params import Ladrc, Params
 from ...model.sensors import CHANNELS, SensorSuite, measurement
-from .output_feedback import SampledController
+from .output_feedback import OutputFeedback
 
 #: Relative tolerance on Ts / dt being a whole number of plant steps.
 PERIOD_RTOL = 1e-9
@@ -163,7 +163,7 @@ def _reference(params: Params, t: float) -> np.ndarray:
     return np.array([val, r.sin_amp * om * math.cos(om * t)])
 
 
-def simulate_sampled(controller: SampledController, params: Params | None = None, *,
+def simulate_sampled(controller: OutputFeedback, params: Params | None = None, *,
                      x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0, dt: float = 1e-4,
                      seed: int = 0, run: int = 0, suite: SensorSuite | None = None,
                      xhat0=None) -> SampledRun:
@@ -171,7 +171,7 @@ def simulate_sampled(controller: SampledController, params: Params | None = None
 
     Parameters
     ----------
-    controller : SampledController
+    controller : OutputFeedback
         From :func:`~hssv_casadi.control.estimation.output_feedback.output_feedback`.
     params : Params, optional
         The vehicle, servos, reference and disturbance flown (default ``Params()``; its law is
