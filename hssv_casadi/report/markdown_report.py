@@ -29,6 +29,7 @@ from ..studies.roa_study import RoaStudy
 from ..studies.roa_maps import attracted
 from .report_data import MC_PEAK_COLUMNS, ReportData
 from . import mpc_section as mpc_report
+from . import sensor_section as sensor_report
 from .design_section import render as design_render
 from .envelope_section import envelope_section
 from .html_report import write_report
@@ -469,6 +470,7 @@ SECTIONS = [
     ("sweeps", _sweeps_section),
     ("envelope", envelope_section),
     ("mpc", mpc_report.section),
+    ("sensors", sensor_report.section),
 ]
 
 

@@ -20,6 +20,7 @@ from ..runtime.batch import load_batch
 from .design_study import design_study
 from .envelope_study import run_all as envelope_all
 from .mpc_study import mpc_study
+from .sensor_study import sensor_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
 from ..studies.roa_study import WIDE_FRACTION
@@ -87,6 +88,10 @@ STUDIES = [
     ("mpc", lambda model, out, size: mpc_study(model, speeds=size.mpc_speeds,
                                                mc_runs=size.mpc_mc_runs,
                                                pulse_grid=size.mpc_pulse_grid)),
+    ("sensors", lambda model, out, size: sensor_study(
+        model, designs=size.sensor_designs, suites=size.sensor_suites, rates=size.sensor_rates,
+        levels=size.sensor_levels, run_cases=size.sensor_run_cases,
+        cert_cases=size.sensor_cert_cases)),
 ]
 
 

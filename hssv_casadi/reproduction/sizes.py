@@ -16,6 +16,7 @@ from .design_study import ROBUSTNESS_SAMPLES
 from .envelope_study import LMI_ITERATIONS, N_MC, N_MC_SAT_LMI
 from .mpc_study import MC_RUNS
 from .paper_scenarios import OFF_DESIGN_SPEEDS
+from . import sensor_study as sensor
 from .shipped_sweeps import SHIPPED_GRID, SHIPPED_MC
 
 
@@ -53,6 +54,12 @@ class StudySize:
         The designs whose rate-bounded LMI is bisected and proved along the profile.
     envelope_lmi_iterations : tuple of int
         Bisection steps of the gridded decays and of the proved one.
+    sensor_designs, sensor_suites, sensor_rates, sensor_levels : tuple
+        The sensor study's grid (docs/estimation.md §7).
+    sensor_run_cases : tuple or None
+        Its nonlinear runs, (design, suite, rate) each; None: the whole grid at noise level 1.
+    sensor_cert_cases : tuple
+        Its certificates, (design, suite, rate) each.
     """
 
     name: str
@@ -69,6 +76,12 @@ class StudySize:
     mpc_pulse_grid: tuple = PULSE_GRID
     envelope_lmi_designs: tuple = DESIGNS
     envelope_lmi_iterations: tuple = LMI_ITERATIONS
+    sensor_designs: tuple = sensor.DESIGNS
+    sensor_suites: tuple = sensor.SUITES
+    sensor_rates: tuple = sensor.RATES
+    sensor_levels: tuple = sensor.NOISE_LEVELS
+    sensor_run_cases: tuple | None = None
+    sensor_cert_cases: tuple = sensor.CERT_CASES
 
     def __post_init__(self) -> None:
         if self.name not in ("full", "quick"):
@@ -96,7 +109,9 @@ QUICK = StudySize(
     roa_samples=16, roa_grid=5, robustness_samples=100, sweep_grid=7, sweep_mc=40,
     envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6,
     mpc_pulse_grid=PULSE_GRID[::3], envelope_lmi_designs=DESIGNS[:1],
-    envelope_lmi_iterations=(2, 1))
+    envelope_lmi_iterations=(2, 1), sensor_designs=("lqr-rate",),
+    sensor_suites=("depth", "depth+pitch+q"), sensor_rates=(1000.0,), sensor_levels=(1.0,),
+    sensor_run_cases=(("lqr-rate", "depth+pitch+q", 1000.0),), sensor_cert_cases=())
 SIZES = {"full": FULL, "quick": QUICK}
 
 __all__ = ["StudySize", "FULL", "QUICK", "SIZES"]
