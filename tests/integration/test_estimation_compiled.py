@@ -42,3 +42,24 @@ def test_a_law_that_does_not_fit_the_compiled_controller_is_refused():
         compiled(output_feedback("ladrc", suite, "leso"))
     with pytest.raises(ParameterError, match="affine"):
         compiled(output_feedback("lqr-rate", suite, "tvkf"))
+
+
+def test_mpc_fed_by_the_estimate(model):
+    """The RTI MPC fed by the Kalman estimate (depth + pitch + gyro at the MPC's 200 Hz), its
+    transom bound tightened by 2 sigma_w: the bound is w_max - 2 sigma_w of the DARE; the run
+    (0.4 s from the 5 cm offset, noise, both limits) stays off the cavity wall; the estimate
+    of w fed to the MPC is within 5 sigma_w of the true w at every period (Gaussian: 6e-7 a
+    period to leave it) once the filter has converged (after 0.1 s, 20 periods)."""
+    from hssv_casadi.control.estimation.mpc_estimated import simulate_mpc_estimated
+    run = simulate_mpc_estimated(hc.Params(), sensors.SUITES["depth+pitch+q"], k_sigma=2.0,
+                                 t_final=0.4, seed=4, model=model)
+    sw = run.kalman.std("w")
+    assert run.w_max_tightened == pytest.approx(run.w_max - 2 * sw, rel=1e-15)
+    assert run.w_max == pytest.approx(0.9 * hc.Params().vehicle.planing_onset_w)
+    res = run.result
+    assert np.max(np.abs(res.signal("planing_force"))) == 0.0
+    spp = 50
+    w_true = res.state("w")[::spp][:len(run.estimates)]
+    err = np.abs(run.estimates[:, 1] - w_true)
+    assert np.all(err[20:] <= 5 * sw), (err.max(), sw)
+    assert np.max(err) > 0.0

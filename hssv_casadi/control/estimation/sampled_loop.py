@@ -58,7 +58,7 @@ def held_steps(n: int) -> ca.Function:
 
 
 @lru_cache(maxsize=4)
-def _truth_function(imu_arm: float) -> ca.Function:
+def truth_function(imu_arm: float) -> ca.Function:
     """(x_cl, t, p) -> every channel's noise-free value (CHANNELS order), from x' of the loop
     (the held law: x' includes the planing force and the disturbance pulse)."""
     fns = build()
@@ -218,7 +218,7 @@ def simulate_sampled(controller: OutputFeedback, params: Params | None = None, *
     p = held.to_vector()
     i_ff = layout.param_names().index(f"delta_ff[{layout.INPUTS[0]}]")
     F = held_steps(n)
-    truth = _truth_function(float(suite.imu_arm))
+    truth = truth_function(float(suite.imu_arm))
     chain = SensorChain(suite, Ts, seed, run, n_ticks)
     xhat = controller.xhat0.copy() if xhat0 is None else np.asarray(xhat0, dtype=float)
     x_cl = np.concatenate([x0, np.zeros(3)])

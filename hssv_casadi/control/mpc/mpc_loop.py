@@ -390,7 +390,7 @@ def simulate_mpc(params: Params, options: MpcOptions | None = None,
 
 def run_periods(ctl: Controller, model, x, *, dt: float, n_periods: int, spp: int,
                 record_every: int, plant, plan=None, before=None,
-                what: str = "under MPC") -> SimResult:
+                what: str = "under MPC", observe=None) -> SimResult:
     """The MPC's loop over the compiled plant, shared by :func:`simulate_mpc` and
     :func:`hssv_casadi.control.mpc.mpc_scheduled.simulate_mpc_profile`: at each period ``before(t)`` (if
     given), the governed state, the disturbance estimate, one solve (from ``plan``, or a first
@@ -404,6 +404,10 @@ def run_periods(ctl: Controller, model, x, *, dt: float, n_periods: int, spp: in
     watch is checked after every solve, so an interrupt a solver caught and turned into a
     status of its own (IPOPT, fatrop) still ends the run with a KeyboardInterrupt, within one
     solve, and is never counted as a failed solve.
+
+    ``observe(x, t, v_prev)`` (optional): the state the MPC is fed at t from the loop's true
+    state x and the command of the period before (None at the first): an estimator from the
+    measurements (docs/estimation.md §8); default the true state.
 
     Raises SimulationDiverged (``partial`` the run so far) when the plant leaves its bounds."""
     lp = ctl.loop_params
@@ -425,7 +429,9 @@ def run_periods(ctl: Controller, model, x, *, dt: float, n_periods: int, spp: in
         for j in range(n_periods):
             if before is not None:
                 before(t)
-            x6, z_off = ctl.governed(x[:O.NX])
+            fed = x[:O.NX] if observe is None else \
+                observe(x, t, cmds[j - 1].copy() if j else None)
+            x6, z_off = ctl.governed(fed)
             ctl.estimate(x6, x1_pred)
             if plan is None:
                 plan = ctl.first_plan(x6)
