@@ -17,6 +17,7 @@ def fin_rate_figure(study, title: str = "Noise-driven fin-rate RMS of the sample
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
     for k, d in enumerate(study.designs):
         ax = axes[k // cols][k % cols]
+        drawn = False
         for s in study.suites:
             xs, ys = [], []
             for r in study.rates:
@@ -25,9 +26,14 @@ def fin_rate_figure(study, title: str = "Noise-driven fin-rate RMS of the sample
                     xs.append(r)
                     ys.append(lin["fin_rate_rms_deg_s"])
             ax.plot(xs, ys, "o-", label=s)
+            drawn = drawn or bool(xs)
         ax.axhline(study.rate_max_deg_s / 3, color="k", ls="--", lw=0.8)
         ax.set_xscale("log")
-        ax.set_yscale("log")
+        if drawn:
+            ax.set_yscale("log")
+        else:
+            ax.text(0.5, 0.5, "unstable at every suite and rate", ha="center",
+                    transform=ax.transAxes, fontsize=8)
         ax.set_title(d, fontsize=9)
         ax.set_xlabel("controller rate [Hz]")
         ax.set_ylabel("fin rate RMS [deg/s]")

@@ -22,3 +22,14 @@ def test_sensor_study_finds_what_each_design_needs(model, tmp_path):
     assert (tmp_path / FIGURE).is_file()
     assert "depth+pitch+q at 1000 Hz" in md
     assert summary["needs"]["lqr-rate"] == ["depth+pitch+q", 1000.0]
+
+
+def test_the_figure_draws_a_design_unstable_everywhere(model, tmp_path):
+    """paper-k's sampled loop is unstable at every cell: its panel says so (no log axis of
+    nothing)."""
+    st = sensor_study(model, designs=("paper-k",), suites=("depth",), rates=(1000.0,),
+                      levels=(1.0,), run_cases=(), cert_cases=())
+    assert not st.linear[("paper-k", "depth", 1000.0, 1.0)]["stable"]
+    assert st.needs["paper-k"] is None
+    md, _ = section(st, tmp_path)
+    assert "no suite of the grid" in md and (tmp_path / FIGURE).is_file()
