@@ -28,8 +28,8 @@ def fin_rate_figure(study, title: str = "Noise-driven fin-rate RMS of the sample
             ax.plot(xs, ys, "o-", label=s)
             drawn = drawn or bool(xs)
         ax.axhline(study.rate_max_deg_s / 3, color="k", ls="--", lw=0.8)
-        ax.set_xscale("log")
         if drawn:
+            ax.set_xscale("log")
             ax.set_yscale("log")
         else:
             ax.text(0.5, 0.5, "unstable at every suite and rate", ha="center",
