@@ -171,7 +171,7 @@ def cmd_simulate(args) -> int:
                                                       or args.depth_profile) else
                             {"speed": args.speed_profile, "sigma": args.sigma_profile,
                              "depth": args.depth_profile, "schedule": args.schedule},
-                            sensors_spec=_sensors_spec(args))
+                            sensors_spec=_sensors_spec(args), estimator=args.estimator)
     if args.json or not args.out:
         print(json.dumps(jsonable(run.summary), indent=2))
     if run.written:
@@ -300,6 +300,11 @@ def register(sub) -> None:
                    help="controller and sensor rate with --sensors [Hz] (default 1000)")
     s.add_argument("--noise-seed", type=int, default=None, metavar="N",
                    help="the sensor noise's seed with --sensors (default 0)")
+    s.add_argument("--estimator", choices=("kf", "tvkf", "ekf", "leso"), default=None,
+                   help="with --sensors: the design's sampled output feedback of "
+                        "docs/estimation.md: kf (steady-state Kalman filter, the compiled "
+                        "loop), tvkf / ekf (time-varying / extended Kalman filter) and leso "
+                        "(the LADRC's discretised LESO) in the Python-hosted sampled loop")
     s.add_argument("--t-final", type=float, default=2.0, help="simulated horizon [s]")
     s.add_argument("--dt", type=float, default=1e-4, help="fixed RK4 step [s]")
     s.add_argument("--record-every", type=int, default=None, metavar="K",

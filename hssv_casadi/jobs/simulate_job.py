@@ -15,6 +15,9 @@ from ..control.scheduling import profile_run
 from ..base.files import atomic_write_csv
 from ..control.mpc.mpc_loop import MpcOptions, simulate_mpc
 from ..control.mpc.mpc_scheduled import make_scheduled_controller, simulate_mpc_profile
+from ..control.controllers import Controller
+from ..control.estimation.output_feedback import compiled, output_feedback
+from ..control.estimation.sampled_loop import simulate_sampled
 from ..control.sampled import kalman_state_feedback
 from ..model.sensors import noise_seed_of, parse_sensors_table
 from ..plotting.figures import overview_figure, save
@@ -48,7 +51,8 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
                       out: str | Path | None = None, cavity_memory: bool = False,
                       locate_switches: bool = False,
                       profile_spec: dict | None = None,
-                      sensors_spec: dict | None = None) -> SimulateRun:
+                      sensors_spec: dict | None = None,
+                      estimator: str | None = None) -> SimulateRun:
     """Run ``sc`` on the default compiled library (or, with ``mpc``, the MPC's loop over it),
     summarise it under ``label``, and with ``out`` write trajectory.npz/.csv, simulation.png
     (and mpc_commands.csv for the MPC) and summary.json there.
@@ -59,7 +63,13 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
     ``[sensors]`` table (``{"channels": "depth,pitch,q", "rate_hz": 500, "noise_seed": 1}``,
     checked as the scenario file's) replacing ``sc.sensors``; with sensors the controller's
     state feedback is flown sampled on a steady-state Kalman filter (docs/sensors.md §6).
+    ``estimator`` ("kf", "tvkf", "ekf", "leso"; with sensors): the design's sampled
+    output-feedback controller of docs/estimation.md instead, the kf in the compiled loop,
+    the others (and the LADRC's leso) in the Python-hosted sampled loop.
     """
+    if estimator is not None and sensors_spec is None and sc.sensors is None:
+        raise ParameterError("--estimator", estimator, "with --sensors (the estimator reads "
+                             "the suite)")
     if sensors_spec is not None:
         sc = dataclasses.replace(sc, sensors=parse_sensors_table(sensors_spec, "--sensors"),
                                  noise_seed=noise_seed_of(sensors_spec, "--sensors"))
@@ -99,11 +109,19 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
         if res is not None:
             params = res.params
     else:
-        sampled_opts, sampled_extra = _sampled(sc)
+        sampled_opts, sampled_extra = _sampled(sc, label, estimator)
+        hosted = sampled_opts.pop("hosted", None)
         try:
-            res = model.simulate(params, sc.run_config(
-                record_every=1 if record_every is None else record_every,
-                cavity_memory=cavity_memory, locate_switches=locate_switches, **sampled_opts))
+            if hosted is not None:
+                if cavity_memory or locate_switches:
+                    raise ParameterError("--estimator", estimator, "without --cavity-memory "
+                                         "and --locate-switches (the Python-hosted loop)")
+                res, diverged = _hosted_run(hosted, sc)
+            else:
+                res = model.simulate(params, sc.run_config(
+                    record_every=1 if record_every is None else record_every,
+                    cavity_memory=cavity_memory, locate_switches=locate_switches,
+                    **sampled_opts))
         except SimulationDiverged as exc:
             diverged, res = exc, exc.partial
         mpc_extra = sampled_extra
@@ -124,11 +142,45 @@ def simulate_scenario(sc: Scenario, label: str, gain_info: dict | None, *,
                    title=f"HSSV, {label}, {params.actuators.mode} actuators")
 
 
-def _sampled(sc: Scenario) -> tuple[dict, dict]:
+def _hosted_run(ctrl, sc: Scenario):
+    """(SimResult, SimulationDiverged or None) of the Python-hosted sampled loop."""
+    cfg = sc.run_config()
+    run = simulate_sampled(ctrl, sc.params, x0=tuple(cfg.x0)[:6] if len(cfg.x0) >= 6
+                           else tuple(cfg.x0), t_final=cfg.t_final, dt=cfg.dt,
+                           seed=sc.noise_seed)
+    res = run.to_result(sc.params, cfg.dt)
+    if run.diverged:
+        state = dict(zip(res.state_names, (float(v) for v in res.states[-1])))
+        return None, SimulationDiverged(float(run.t[-1]), state, "the sampled loop left its "
+                                        "bounds", partial=res)
+    return res, None
+
+
+def _estimated(sc: Scenario, label: str, estimator: str) -> tuple[dict, dict]:
+    """(run options, summary extra) of the design's sampled output feedback (estimation)."""
+    p = sc.params
+    design = Controller(label, p.gain, p.ladrc, sc.description, tuple(p.delta_ff),
+                        tuple(p.x_ref), tuple(map(tuple, p.anti_windup)))
+    ctrl = output_feedback(design, sc.sensors, estimator, p)
+    s = sc.sensors
+    extra = {"sensors": {"channels": list(s.measurement_names()), "rate_hz": s.rate_hz,
+                         "noise_seed": sc.noise_seed, "estimator": ctrl.kind,
+                         "controller_function": ctrl.function.name(),
+                         "sigma_w_m_s": ctrl.kalman.std("w"),
+                         "sources": {c.name: c.source for c in s.channels}}}
+    if ctrl.kind == "kf":
+        return dict(sensors=s, controller=compiled(ctrl), noise_seed=sc.noise_seed), extra
+    return {"hosted": ctrl}, extra
+
+
+def _sampled(sc: Scenario, label: str = "", estimator: str | None = None) -> tuple[dict, dict]:
     """(run options, summary extra) of the scenario's sensors: its state feedback on a
-    steady-state Kalman filter of the suite (control.sampled); ({}, {}) without sensors."""
+    steady-state Kalman filter of the suite (control.sampled), or with ``estimator`` the
+    design's sampled output feedback (docs/estimation.md); ({}, {}) without sensors."""
     if sc.sensors is None:
         return {}, {}
+    if estimator is not None:
+        return _estimated(sc, label, estimator)
     p = sc.params
     if p.ladrc.enabled:
         raise ParameterError("--sensors", sc.sensors.name, "a state-feedback controller (pp, "

@@ -63,3 +63,23 @@ def test_mpc_fed_by_the_estimate(model):
     err = np.abs(run.estimates[:, 1] - w_true)
     assert np.all(err[20:] <= 5 * sw), (err.max(), sw)
     assert np.max(err) > 0.0
+
+
+def test_cli_estimator_flies_and_refuses(capsys):
+    """hssv simulate --sensors ... --estimator: the LADRC's leso flies in the Python-hosted
+    loop (the summary names the Function); an unobservable suite and --estimator without
+    --sensors are one line on stderr and exit 2."""
+    import json
+    from hssv_casadi.cli import main
+    assert main(["simulate", "--controller", "ladrc", "--sensors", "depth,pitch,q",
+                 "--sample-rate", "500", "--estimator", "leso", "--t-final", "0.1",
+                 "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["sensors"]["controller_function"] == "hssv_ctrl_leso"
+    assert main(["simulate", "--controller", "lqr-rate", "--sensors", "pitch", "--estimator",
+                 "kf", "--t-final", "0.1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "leaves z unobservable" in err[0]
+    assert main(["simulate", "--controller", "lqr-rate", "--estimator", "kf",
+                 "--t-final", "0.1"]) == 2
+    assert "--estimator" in capsys.readouterr().err

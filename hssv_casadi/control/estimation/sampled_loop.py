@@ -30,6 +30,7 @@ from ...model import noise
 from ...model.functions import build
 from ...model.params import Ladrc, Params
 from ...model.sensors import CHANNELS, SensorSuite, measurement
+from ...runtime.results import SimResult
 from .output_feedback import OutputFeedback
 
 #: Relative tolerance on Ts / dt being a whole number of plant steps.
@@ -154,6 +155,18 @@ class SampledRun:
     def signal(self, name: str) -> np.ndarray:
         """One signal of :data:`~hssv_casadi.base.vectors.SIGNALS` by name."""
         return self.signals[:, layout.index(layout.SIGNALS, name, "signal")]
+
+    def to_result(self, params: Params, dt: float) -> SimResult:
+        """The run as a :class:`~hssv_casadi.runtime.results.SimResult` of the loop's states
+        (plant, servos; the LESO columns of the continuous loop zero: the controller's state
+        is the sampled one), every plant step recorded; the signals of the last row repeat
+        the row before (a step's signals are at its start)."""
+        n = self.x.shape[0]
+        names = layout.cl_states(params.ladrc.order)
+        states = np.zeros((n, len(names)))
+        states[:, :6] = self.x
+        sig = np.vstack([self.signals, self.signals[-1:]])[:n]
+        return SimResult(self.t.copy(), states, sig, names, params, float(dt), 1)
 
 
 def _reference(params: Params, t: float) -> np.ndarray:
