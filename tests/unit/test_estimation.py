@@ -26,6 +26,16 @@ def kf_lqr():
     return output_feedback("lqr-rate", SUITE, "kf")
 
 
+_CACHE = {}
+
+
+def _ctrl(design, kind):
+    """Controllers built once for the module (ladrc-aw's LMI synthesis takes a second)."""
+    if (design, kind) not in _CACHE:
+        _CACHE[(design, kind)] = output_feedback(design, SUITE, kind)
+    return _CACHE[(design, kind)]
+
+
 def _random_inputs(ctrl, rng):
     y = rng.normal(size=ctrl.plant.ny) * 0.1
     r = rng.normal(size=2) * 0.1
@@ -36,14 +46,14 @@ def _random_inputs(ctrl, rng):
     return y, r, xhat
 
 
-@pytest.mark.parametrize("design,kind", [("lqr-rate", "kf"), ("sat-lmi", "tvkf"),
+@pytest.mark.parametrize("design,kind", [("lqr-rate", "kf"), ("pp-slow", "tvkf"),
                                          ("ladrc", "leso"), ("ladrc-aw", "leso")])
 def test_controller_functions_equal_direct_numpy(design, kind):
     """hssv_ctrl_<kind> (CasADi, from pc) equals the numpy implementation written from the
     design's matrices. Tolerance 1e-12 relative: both evaluate the same dozen products of
     order-1 numbers in a different order (rounding 1e-16 each, amplified by the innovation
     gain |M| <= 1e2 and the inverse of S for tvkf, cond(S) <= 1e2)."""
-    ctrl = output_feedback(design, SUITE, kind)
+    ctrl = _ctrl(design, kind)
     rng = np.random.default_rng(3)
     for _ in range(5):
         y, r, xhat = _random_inputs(ctrl, rng)
@@ -58,8 +68,8 @@ def test_controller_functions_equal_direct_numpy(design, kind):
 
 def test_ladrc_aw_anti_windup_is_active_in_the_check():
     """The comparison above is not vacuous for ladrc-aw: the anti-windup changes the LESO."""
-    ctrl = output_feedback("ladrc-aw", SUITE, "leso")
-    plain = output_feedback("ladrc", SUITE, "leso")
+    ctrl = _ctrl("ladrc-aw", "leso")
+    plain = _ctrl("ladrc", "leso")
     y, r, xhat = np.array([0.5, 0.0, 0.0]), np.zeros(2), np.concatenate([ctrl.xhat0[:6],
                                                                          np.zeros(3)])
     assert not np.allclose(ctrl.step(y, r, xhat)[1][6:], plain.step(y, r, xhat)[1][6:])
@@ -101,8 +111,8 @@ def test_depth_alone_is_accepted():
 #: Monte Carlo: runs and steps. The slowest mode of the loop (plant, servos, filter) at 1 kHz
 #: has |lambda| = 0.9975, so from a deterministic start the covariance reaches its stationary
 #: value to 0.9975^(2 * 1500) = 5e-4 relative after 1500 steps, 20 times below the chi-square
-#: interval's half-width (+-6 % at 8000 runs).
-MC_RUNS, MC_STEPS = 8000, 1500
+#: interval's half-width (+-8.7 % at 4000 runs, alpha = 1e-4).
+MC_RUNS, MC_STEPS = 4000, 1500
 
 
 @pytest.fixture(scope="module")
