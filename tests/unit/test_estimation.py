@@ -158,7 +158,7 @@ def test_loop_noise_equals_its_monte_carlo(kf_lqr, monte_carlo):
     """The discrete Lyapunov equation's command and fin angle variances equal the Monte
     Carlo's within the chi-square interval (alpha = 1e-4 each); the eigenvalues of the
     augmented loop are the state feedback's and the filter's (the separation principle)."""
-    ln = loop_noise(kf_lqr.plant, kf_lqr.linear, Params().actuators.omega)
+    ln = loop_noise(kf_lqr.plant, kf_lqr.linear, Params().actuators.omega, Qd=kf_lqr.plant.Qd)
     assert max(np.abs(ln.eigenvalues)) ** (2 * MC_STEPS) < 1e-3
     _, u, x = monte_carlo
     lo, hi = _chi2_interval(MC_RUNS, 1e-4)

@@ -104,9 +104,11 @@ def closed_loop(plant: SampledPlant, law: LinearLaw):
 
 def loop_noise(plant: SampledPlant, law: LinearLaw, omega: float, Qd=None, R=None) \
         -> LoopNoise:
-    """The stationary noise statistics of the loop (the plant's Qd and R unless given);
-    ``omega`` the servo bandwidth [rad/s]. An unstable loop gives inf RMS."""
-    Qd = plant.Qd if Qd is None else np.asarray(Qd, dtype=float)
+    """The stationary noise statistics of the loop driven by the measurement noise R (the
+    plant's unless given) and the true process noise ``Qd`` (default **none**: the plant flown
+    has no random disturbance; the plant's Qd is the filter's tuning, not a property of the
+    vehicle); ``omega`` the servo bandwidth [rad/s]. An unstable loop gives inf RMS."""
+    Qd = np.zeros((6, 6)) if Qd is None else np.asarray(Qd, dtype=float)
     R = plant.R if R is None else np.asarray(R, dtype=float)
     Acl, Bw, Bv = closed_loop(plant, law)
     lam = np.linalg.eigvals(Acl)
