@@ -71,8 +71,6 @@ static inline void hssv_normals(const uint64_t key[2], uint64_t sample, uint64_t
 #define HSSV_SC_CH 10
 #define HSSV_SC_LEN (HSSV_SC_HEAD + HSSV_NY_MAX * HSSV_SC_CH)
 #define HSSV_SMP_RING (HSSV_MAX_DELAY + 1)
-/* the record of a sampled row: the held measurement (ny), the controller state (nxh); at most */
-#define HSSV_SMP_AUX (HSSV_NY_MAX + HSSV_NXH_MAX)
 
 typedef struct {
     const double *sc, *pc;
@@ -135,12 +133,13 @@ static inline void hssv_smp_channel(hssv_smp_t *S, int i, long kc) {
     if (kc % dec) return;                       /* no sample: the value is held */
     const long m = kc / dec;
     double v = S->yall[id];
-    if (c[9] != 0.0) {
+    if (c[9] != 0.0) {   /* n0 white, n1 Gauss-Markov, n2 random walk: the second pair only
+                          * for a random walk */
         double n[4];
-        hssv_normals(S->key, (uint64_t)m, (uint64_t)id, 0, c[6] != 0.0 ? 2 : 1, n);
+        hssv_normals(S->key, (uint64_t)m, (uint64_t)id, 0, c[4] != 0.0 ? 2 : 1, n);
         v = v + S->brw[i] + S->bgm[i] + c[3] * n[0];
-        S->brw[i] = S->brw[i] + c[4] * n[1];
-        if (c[6] != 0.0) S->bgm[i] = c[5] * S->bgm[i] + c[6] * n[2];
+        if (c[4] != 0.0) S->brw[i] = S->brw[i] + c[4] * n[2];
+        if (c[6] != 0.0) S->bgm[i] = c[5] * S->bgm[i] + c[6] * n[1];
     }
     if (c[8] > 0.0) v = c[8] * rint(v / c[8]);
     S->ring[i][m % HSSV_SMP_RING] = v;

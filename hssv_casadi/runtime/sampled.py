@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..base import vectors as layout
 from ..base.errors import ParameterError
 from ..model import noise, sampled_law
 from ..model.sensors import CHANNELS, SensorSuite
@@ -179,12 +180,13 @@ def measure(consts: np.ndarray, seed: int, run: int, y_true: np.ndarray) -> np.n
             if k % dec == 0:
                 m = k // dec
                 v = float(y_true[k, cid])
-                if noisy != 0.0:
+                if noisy != 0.0:   # n0 white, n1 Gauss-Markov, n2 random walk
                     n0, n1, n2 = float(nrm[m, 0]), float(nrm[m, 1]), float(nrm[m, 2])
                     v = v + brw + bgm + sigma * n0
-                    brw = brw + rw * n1
+                    if rw != 0.0:
+                        brw = brw + rw * n2
                     if b != 0.0:
-                        bgm = a * bgm + b * n2
+                        bgm = a * bgm + b * n1
                 if q > 0.0:
                     v = q * float(np.rint(v / q))
                 ring.append(v)
@@ -196,6 +198,5 @@ def measure(consts: np.ndarray, seed: int, run: int, y_true: np.ndarray) -> np.n
 def sampled_signal_names(suite: SensorSuite, controller: SampledController):
     """(names, units) of a sampled run's extra signals: ``meas_<channel>`` per measurement,
     then ``xhat_<name>`` per controller state."""
-    names = tuple(f"meas_{n}" for n in suite.measurement_names()) + \
-        tuple(f"xhat_{n}" for n in controller.state_names)
-    return names, tuple(suite.units()) + tuple(controller.state_units)
+    return layout.sampled_signals(suite.measurement_names(), suite.units(),
+                                  controller.state_names, controller.state_units)

@@ -109,12 +109,13 @@ class SensorChain:
             if k % s["dec"] == 0:
                 m = k // s["dec"]
                 v = float(truth[s["cid"]])
-                if s["noisy"]:
+                if s["noisy"]:      # n0 white, n1 Gauss-Markov, n2 random walk
                     n0, n1, n2 = (float(s["nrm"][m, j]) for j in range(3))
                     v = v + s["brw"] + s["bgm"] + s["sigma"] * n0
-                    s["brw"] = s["brw"] + s["rw"] * n1
+                    if s["rw"] != 0.0:
+                        s["brw"] = s["brw"] + s["rw"] * n2
                     if s["b"] != 0.0:
-                        s["bgm"] = s["a"] * s["bgm"] + s["b"] * n2
+                        s["bgm"] = s["a"] * s["bgm"] + s["b"] * n1
                 if s["q"] > 0.0:
                     v = s["q"] * float(np.rint(v / s["q"]))
                 s["ring"].append(v)
