@@ -76,5 +76,5 @@ def section(st: SensorStudy, out) -> tuple[str, dict]:
                          f"{c['z_full_state_m']:.3g} | {c['shrinkage']:.2f} |")
         summary["certificates"][f"{d}|{s}|{r:g}"] = c
     lines += ["", "The MPC fed by the estimate (its transom bound tightened by the estimate's "
-              "covariance) is not part of this study yet (docs/estimation.md §7).", ""]
+              "covariance) is not part of this study yet (docs/estimation.md §8).", ""]
     return "\n".join(lines), summary
