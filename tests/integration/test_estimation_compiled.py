@@ -83,3 +83,23 @@ def test_cli_estimator_flies_and_refuses(capsys):
     assert main(["simulate", "--controller", "lqr-rate", "--estimator", "kf",
                  "--t-final", "0.1"]) == 2
     assert "--estimator" in capsys.readouterr().err
+
+
+def test_sampled_certificate_is_checked_by_simulation_with_noise():
+    """pp-slow with its kf on depth + pitch + gyro at 200 Hz: the certificate with both servo
+    limits of the sampled output-feedback loop (estimation error in the state) passes its
+    numpy re-check (level 1: every inclusion holds at the solver's ellipsoid) and its
+    simulation check: 2 starts on 0.99 x its boundary, flown with noise, planing and both
+    limits, stay off the wall and end within the certificate's decay plus 5 noise sigmas."""
+    from hssv_casadi.analysis.sampled.sampled_certificate import certify_sampled
+    from hssv_casadi.control.estimation.certificate_check import check_sampled
+    P = hc.Params()
+    a = P.actuators
+    ctrl = output_feedback("pp-slow", sensors.SUITES["depth+pitch+q"].with_rate(200.0), "kf")
+    cert = certify_sampled(ctrl.plant, ctrl.linear, omega=a.omega, delta_max=a.delta_max,
+                           rate_max=a.rate_max, w_onset=P.vehicle.planing_onset_w)
+    assert cert.residuals["decrease_max_eig_scaled"] < 0
+    ic = cert.intercepts()
+    assert 0.05 < ic["z"] < 0.41          # below the full-state certificate's 0.409 m
+    chk = check_sampled(cert, ctrl, P, n_starts=2, t_final=1.0, seed=2).require()
+    assert chk.planing_contacts == 0 and chk.worst_ratio <= 1.0

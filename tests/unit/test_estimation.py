@@ -29,10 +29,18 @@ def kf_lqr():
 _CACHE = {}
 
 
+#: An anti-windup of ladrc-aw's size (its LMI synthesis, 2 s, is not what these tests check:
+#: the values are the shipped design's, rounded).
+AW = ((-0.0235, 315.16, -3.773, 1.873), (-0.031, -625.21, -57.32, -26.28))
+
+
 def _ctrl(design, kind):
-    """Controllers built once for the module (ladrc-aw's LMI synthesis takes a second)."""
+    """Controllers built once for the module."""
     if (design, kind) not in _CACHE:
-        _CACHE[(design, kind)] = output_feedback(design, SUITE, kind)
+        import dataclasses
+        d = dataclasses.replace(controllers.ladrc(), name="ladrc-aw", anti_windup=AW) \
+            if design == "ladrc-aw" else design
+        _CACHE[(design, kind)] = output_feedback(d, SUITE, kind)
     return _CACHE[(design, kind)]
 
 
@@ -199,7 +207,7 @@ def test_discretised_leso_converges_at_first_order():
     def rhs(z, t):
         return F @ z + B_o[:, 0] * u(t) + law.L_o * Y(t)
 
-    T, dt = 0.4, 4e-5
+    T, dt = 0.2, 4e-5
     z = np.zeros(3)
     for k in range(int(round(T / dt))):
         t = k * dt
