@@ -190,7 +190,7 @@ def test_discretised_leso_converges_at_first_order():
     dynamics are sampled exactly, so the only error is the hold of the inputs, first order
     in Ts: e(Ts) = a Ts + b Ts^2 + ..., so the local slope log2(e(Ts) / e(Ts / 2)) is
     1 + O(Ts) and its distance to 1 halves with Ts. Measured over Ts = 4, 2, 1, 0.5 ms:
-    local slopes 0.90, 0.95, 0.98 (distances 0.10, 0.045, 0.023). Asserted: the finest local
+    local slopes 0.92, 0.96, 0.98 (distances 0.081, 0.039, 0.019). Asserted: the finest local
     slope within 0.05 of 1, and each distance 0.35 .. 0.65 of the previous (1/2 up to the
     next order's O(Ts) share)."""
     law = law_of(controllers.ladrc())
