@@ -273,3 +273,23 @@ def test_sensor_chain_is_the_sensors_python_twin():
     chain = SensorChain(suite, suite.Ts, 5, 7, n)
     mine = np.array([chain.read(k, y_true[k]) for k in range(n)])
     assert mine.tobytes() == twin.tobytes()
+
+
+def test_ekf_is_the_tvkf_where_the_model_is_affine():
+    """Away from planing and the servo limits the model is affine and the depth, pitch and
+    gyro channels linear, so the EKF (RK4 over Ts in 4 sub-steps of the CasADi graph, its exact
+    Jacobian) is the time-varying Kalman filter on the exact ZOH, up to RK4's error: the
+    command equal to rounding (the correction uses the same P and H = C), the prediction and
+    covariance to (omega h)^5 / 5! per sub-step, 2e-8 at omega = 300 rad/s, h = 0.25 ms,
+    4 sub-steps: asserted 1e-6 relative (a factor 10 over the sum)."""
+    ekf, tv = _ctrl("lqr-rate", "ekf"), _ctrl("lqr-rate", "tvkf")
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        y, r, xhat = _random_inputs(tv, rng)
+        xhat[:6] *= 0.1                    # small: no planing (|w| far below the onset)
+        y *= 0.1
+        u_e, x_e = ekf.step(y, r, xhat)
+        u_t, x_t = tv.step(y, r, xhat)
+        assert np.allclose(u_e, u_t, rtol=1e-12, atol=1e-14)
+        assert np.all(np.abs(x_e - x_t) <= 1e-6 * (np.abs(x_t) + np.max(np.abs(x_t[6:]))))
+        assert not np.array_equal(x_e, x_t)          # two computations, not one
