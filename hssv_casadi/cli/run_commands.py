@@ -156,7 +156,7 @@ def cmd_simulate(args) -> int:
                                                       or args.depth_profile) else
                             {"speed": args.speed_profile, "sigma": args.sigma_profile,
                              "depth": args.depth_profile, "schedule": args.schedule},
-                            sensors_spec=sensors_spec(args))
+                            sensors_spec=sensors_spec(args), estimator=args.estimator)
     if args.json:
         print(json.dumps(jsonable(run.summary), indent=2))
     else:
@@ -256,6 +256,11 @@ def register(sub) -> None:
                         "point, flown unchanged; grid = designed on a (V, sigma) grid and "
                         "interpolated along the profile (both with the trim feed-forward)")
     add_sensor_arguments(s)
+    s.add_argument("--estimator", choices=("kf", "tvkf", "ekf", "leso"), default=None,
+                   help="with --sensors: the design's sampled output feedback of "
+                        "docs/estimation.md: kf (steady-state Kalman filter, the compiled "
+                        "loop), tvkf / ekf (time-varying / extended Kalman filter) and leso "
+                        "(the LADRC's discretised LESO) in the Python-hosted sampled loop")
     s.add_argument("--t-final", type=float, default=2.0, help="simulated horizon [s]")
     s.add_argument("--dt", type=float, default=1e-4, help="fixed RK4 step [s]")
     s.add_argument("--record-every", type=int, default=None, metavar="K",

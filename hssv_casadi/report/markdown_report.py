@@ -31,6 +31,7 @@ from .report_data import MC_PEAK_COLUMNS, ReportData
 from . import falsification_section as falsification_report
 from . import mpc_section as mpc_report
 from . import robust_mpc_section as robust_mpc_report
+from . import sensor_section as sensor_report
 from .design_section import render as design_render
 from .envelope_section import envelope_section
 from .html_report import write_report
@@ -476,6 +477,7 @@ SECTIONS = [
     ("mpc", mpc_report.section),
     ("robust_mpc", robust_mpc_report.section),
     ("falsification", falsification_report.falsification_section),
+    ("sensors", sensor_report.section),
 ]
 
 

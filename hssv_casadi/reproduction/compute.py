@@ -22,6 +22,7 @@ from .envelope_study import run_all as envelope_all
 from .falsification_study import falsification_study
 from .mpc_study import mpc_study
 from .robust_mpc_study import robust_mpc_study
+from .sensor_study import sensor_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
 from ..studies.roa_study import WIDE_FRACTION
@@ -95,6 +96,10 @@ STUDIES = [
         model, budget=size.falsify_budget, mc_plants=size.falsify_mc,
         mpc_budget=size.falsify_mpc_budget, mpc_mc_plants=size.falsify_mpc_mc,
         designs=size.falsify_designs)),
+    ("sensors", lambda model, out, size: sensor_study(
+        model, designs=size.sensor_designs, suites=size.sensor_suites, rates=size.sensor_rates,
+        levels=size.sensor_levels, run_cases=size.sensor_run_cases,
+        cert_cases=size.sensor_cert_cases)),
 ]
 
 

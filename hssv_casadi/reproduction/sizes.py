@@ -19,6 +19,7 @@ from ..studies.falsification import DESIGNS as FALSIFY_DESIGNS
 from .mpc_study import MC_RUNS
 from .robust_mpc_study import MANOEUVRE_T, N_VEHICLES
 from .paper_scenarios import OFF_DESIGN_SPEEDS
+from . import sensor_study as sensor
 from .shipped_sweeps import SHIPPED_GRID, SHIPPED_MC
 
 
@@ -66,6 +67,12 @@ class StudySize:
         The same for the MPC (one simulate_mpc a run).
     falsify_designs : tuple of str
         The designs searched.
+    sensor_designs, sensor_suites, sensor_rates, sensor_levels : tuple
+        The sensor study's grid (docs/estimation.md §7).
+    sensor_run_cases : tuple or None
+        Its nonlinear runs, (design, suite, rate) each; None: the whole grid at noise level 1.
+    sensor_cert_cases : tuple
+        Its certificates, (design, suite, rate) each.
     """
 
     name: str
@@ -89,6 +96,12 @@ class StudySize:
     falsify_mpc_budget: int = MPC_SEARCH_BUDGET
     falsify_mpc_mc: int = MPC_MC_PLANTS
     falsify_designs: tuple = FALSIFY_DESIGNS
+    sensor_designs: tuple = sensor.DESIGNS
+    sensor_suites: tuple = sensor.SUITES
+    sensor_rates: tuple = sensor.RATES
+    sensor_levels: tuple = sensor.NOISE_LEVELS
+    sensor_run_cases: tuple | None = None
+    sensor_cert_cases: tuple = sensor.CERT_CASES
 
     def __post_init__(self) -> None:
         if self.name not in ("full", "quick"):
@@ -128,7 +141,9 @@ QUICK = StudySize(
     mpc_pulse_grid=PULSE_GRID[::3], envelope_lmi_designs=DESIGNS[:1],
     envelope_lmi_iterations=(2, 1), robust_mpc_vehicles=2, robust_mpc_t_final=0.4,
     falsify_budget=24, falsify_mc=24, falsify_mpc_budget=2, falsify_mpc_mc=2,
-    falsify_designs=("ladrc", "mpc"))
+    falsify_designs=("ladrc", "mpc"), sensor_designs=("lqr-rate",),
+    sensor_suites=("depth", "depth+pitch+q"), sensor_rates=(1000.0,), sensor_levels=(1.0,),
+    sensor_run_cases=(("lqr-rate", "depth+pitch+q", 1000.0),), sensor_cert_cases=())
 SIZES = {"full": FULL, "quick": QUICK}
 
 __all__ = ["StudySize", "FULL", "QUICK", "SIZES"]

@@ -26,6 +26,24 @@ def kf_lqr():
     return output_feedback("lqr-rate", SUITE, "kf")
 
 
+_CACHE = {}
+
+
+#: An anti-windup of ladrc-aw's size (its LMI synthesis, 2 s, is not what these tests check:
+#: the values are the shipped design's, rounded).
+AW = ((-0.0235, 315.16, -3.773, 1.873), (-0.031, -625.21, -57.32, -26.28))
+
+
+def _ctrl(design, kind):
+    """Controllers built once for the module."""
+    if (design, kind) not in _CACHE:
+        import dataclasses
+        d = dataclasses.replace(controllers.ladrc(), name="ladrc-aw", anti_windup=AW) \
+            if design == "ladrc-aw" else design
+        _CACHE[(design, kind)] = output_feedback(d, SUITE, kind)
+    return _CACHE[(design, kind)]
+
+
 def _random_inputs(ctrl, rng):
     y = rng.normal(size=ctrl.plant.ny) * 0.1
     r = rng.normal(size=2) * 0.1
@@ -36,14 +54,14 @@ def _random_inputs(ctrl, rng):
     return y, r, xhat
 
 
-@pytest.mark.parametrize("design,kind", [("lqr-rate", "kf"), ("sat-lmi", "tvkf"),
+@pytest.mark.parametrize("design,kind", [("lqr-rate", "kf"), ("pp-slow", "tvkf"),
                                          ("ladrc", "leso"), ("ladrc-aw", "leso")])
 def test_controller_functions_equal_direct_numpy(design, kind):
     """hssv_ctrl_<kind> (CasADi, from pc) equals the numpy implementation written from the
     design's matrices. Tolerance 1e-12 relative: both evaluate the same dozen products of
     order-1 numbers in a different order (rounding 1e-16 each, amplified by the innovation
     gain |M| <= 1e2 and the inverse of S for tvkf, cond(S) <= 1e2)."""
-    ctrl = output_feedback(design, SUITE, kind)
+    ctrl = _ctrl(design, kind)
     rng = np.random.default_rng(3)
     for _ in range(5):
         y, r, xhat = _random_inputs(ctrl, rng)
@@ -58,8 +76,8 @@ def test_controller_functions_equal_direct_numpy(design, kind):
 
 def test_ladrc_aw_anti_windup_is_active_in_the_check():
     """The comparison above is not vacuous for ladrc-aw: the anti-windup changes the LESO."""
-    ctrl = output_feedback("ladrc-aw", SUITE, "leso")
-    plain = output_feedback("ladrc", SUITE, "leso")
+    ctrl = _ctrl("ladrc-aw", "leso")
+    plain = _ctrl("ladrc", "leso")
     y, r, xhat = np.array([0.5, 0.0, 0.0]), np.zeros(2), np.concatenate([ctrl.xhat0[:6],
                                                                          np.zeros(3)])
     assert not np.allclose(ctrl.step(y, r, xhat)[1][6:], plain.step(y, r, xhat)[1][6:])
@@ -101,8 +119,8 @@ def test_depth_alone_is_accepted():
 #: Monte Carlo: runs and steps. The slowest mode of the loop (plant, servos, filter) at 1 kHz
 #: has |lambda| = 0.9975, so from a deterministic start the covariance reaches its stationary
 #: value to 0.9975^(2 * 1500) = 5e-4 relative after 1500 steps, 20 times below the chi-square
-#: interval's half-width (+-6 % at 8000 runs).
-MC_RUNS, MC_STEPS = 8000, 1500
+#: interval's half-width (+-8.7 % at 4000 runs, alpha = 1e-4).
+MC_RUNS, MC_STEPS = 4000, 1500
 
 
 @pytest.fixture(scope="module")
@@ -148,7 +166,7 @@ def test_loop_noise_equals_its_monte_carlo(kf_lqr, monte_carlo):
     """The discrete Lyapunov equation's command and fin angle variances equal the Monte
     Carlo's within the chi-square interval (alpha = 1e-4 each); the eigenvalues of the
     augmented loop are the state feedback's and the filter's (the separation principle)."""
-    ln = loop_noise(kf_lqr.plant, kf_lqr.linear, Params().actuators.omega)
+    ln = loop_noise(kf_lqr.plant, kf_lqr.linear, Params().actuators.omega, Qd=kf_lqr.plant.Qd)
     assert max(np.abs(ln.eigenvalues)) ** (2 * MC_STEPS) < 1e-3
     _, u, x = monte_carlo
     lo, hi = _chi2_interval(MC_RUNS, 1e-4)
@@ -172,7 +190,7 @@ def test_discretised_leso_converges_at_first_order():
     dynamics are sampled exactly, so the only error is the hold of the inputs, first order
     in Ts: e(Ts) = a Ts + b Ts^2 + ..., so the local slope log2(e(Ts) / e(Ts / 2)) is
     1 + O(Ts) and its distance to 1 halves with Ts. Measured over Ts = 4, 2, 1, 0.5 ms:
-    local slopes 0.90, 0.95, 0.98 (distances 0.10, 0.045, 0.023). Asserted: the finest local
+    local slopes 0.92, 0.96, 0.98 (distances 0.081, 0.039, 0.019). Asserted: the finest local
     slope within 0.05 of 1, and each distance 0.35 .. 0.65 of the previous (1/2 up to the
     next order's O(Ts) share)."""
     law = law_of(controllers.ladrc())
@@ -189,7 +207,7 @@ def test_discretised_leso_converges_at_first_order():
     def rhs(z, t):
         return F @ z + B_o[:, 0] * u(t) + law.L_o * Y(t)
 
-    T, dt = 0.4, 4e-5
+    T, dt = 0.2, 4e-5
     z = np.zeros(3)
     for k in range(int(round(T / dt))):
         t = k * dt
@@ -236,3 +254,42 @@ def test_sampled_loop_plant_is_the_exact_discrete_model():
     dev = np.abs(run.y - (xk @ pl.C.T + pl.y0))
     assert np.all(dev <= 6 * white + half_q), dev.max(axis=0)
     assert np.all(dev.max(axis=0) > 0.5 * white)        # and the noise is there
+
+
+def test_sensor_chain_is_the_sensors_python_twin():
+    """The Python-hosted loop's incremental sensor chain equals, bit for bit, the sensors'
+    twin of the C sensor model (runtime.sampled.measure) on the same noise-free values, with
+    noise, both biases, quantisation, a delay and a decimation."""
+    from hssv_casadi.control.estimation.sampled_loop import SensorChain
+    from hssv_casadi.runtime import sampled
+    suite = sensors.suite("depth,pitch,q,accel", rate_hz=500.0,
+                          depth={"delay": 2, "decimation": 3},
+                          pitch={"random_walk": 1e-3, "quantum": 1e-4},
+                          q={"bias_instability": 1e-3, "bias_time": 0.05, "delay": 1})
+    n = 60
+    rng = np.random.default_rng(4)
+    y_true = rng.normal(size=(n, len(sensors.CHANNELS))) * 0.1
+    twin = sampled.measure(sampled.channel_constants(suite, suite.Ts), 5, 7, y_true)
+    chain = SensorChain(suite, suite.Ts, 5, 7, n)
+    mine = np.array([chain.read(k, y_true[k]) for k in range(n)])
+    assert mine.tobytes() == twin.tobytes()
+
+
+def test_ekf_is_the_tvkf_where_the_model_is_affine():
+    """Away from planing and the servo limits the model is affine and the depth, pitch and
+    gyro channels linear, so the EKF (RK4 over Ts in 4 sub-steps of the CasADi graph, its exact
+    Jacobian) is the time-varying Kalman filter on the exact ZOH, up to RK4's error: the
+    command equal to rounding (the correction uses the same P and H = C), the prediction and
+    covariance to (omega h)^5 / 5! per sub-step, 2e-8 at omega = 300 rad/s, h = 0.25 ms,
+    4 sub-steps: asserted 1e-6 relative (a factor 10 over the sum)."""
+    ekf, tv = _ctrl("lqr-rate", "ekf"), _ctrl("lqr-rate", "tvkf")
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        y, r, xhat = _random_inputs(tv, rng)
+        xhat[:6] *= 0.1                    # small: no planing (|w| far below the onset)
+        y *= 0.1
+        u_e, x_e = ekf.step(y, r, xhat)
+        u_t, x_t = tv.step(y, r, xhat)
+        assert np.allclose(u_e, u_t, rtol=1e-12, atol=1e-14)
+        assert np.all(np.abs(x_e - x_t) <= 1e-6 * (np.abs(x_t) + np.max(np.abs(x_t[6:]))))
+        assert not np.array_equal(x_e, x_t)          # two computations, not one

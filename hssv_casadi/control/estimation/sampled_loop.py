@@ -30,7 +30,8 @@ from ...model import noise
 from ...model.functions import build
 from ...model.params import Ladrc, Params
 from ...model.sensors import CHANNELS, SensorSuite, measurement
-from .output_feedback import SampledController
+from ...runtime.results import SimResult
+from .output_feedback import OutputFeedback
 
 #: Relative tolerance on Ts / dt being a whole number of plant steps.
 PERIOD_RTOL = 1e-9
@@ -58,7 +59,7 @@ def held_steps(n: int) -> ca.Function:
 
 
 @lru_cache(maxsize=4)
-def _truth_function(imu_arm: float) -> ca.Function:
+def truth_function(imu_arm: float) -> ca.Function:
     """(x_cl, t, p) -> every channel's noise-free value (CHANNELS order), from x' of the loop
     (the held law: x' includes the planing force and the disturbance pulse)."""
     fns = build()
@@ -108,12 +109,13 @@ class SensorChain:
             if k % s["dec"] == 0:
                 m = k // s["dec"]
                 v = float(truth[s["cid"]])
-                if s["noisy"]:
+                if s["noisy"]:      # n0 white, n1 Gauss-Markov, n2 random walk
                     n0, n1, n2 = (float(s["nrm"][m, j]) for j in range(3))
                     v = v + s["brw"] + s["bgm"] + s["sigma"] * n0
-                    s["brw"] = s["brw"] + s["rw"] * n1
+                    if s["rw"] != 0.0:
+                        s["brw"] = s["brw"] + s["rw"] * n2
                     if s["b"] != 0.0:
-                        s["bgm"] = s["a"] * s["bgm"] + s["b"] * n2
+                        s["bgm"] = s["a"] * s["bgm"] + s["b"] * n1
                 if s["q"] > 0.0:
                     v = s["q"] * float(np.rint(v / s["q"]))
                 s["ring"].append(v)
@@ -155,6 +157,18 @@ class SampledRun:
         """One signal of :data:`~hssv_casadi.base.vectors.SIGNALS` by name."""
         return self.signals[:, layout.index(layout.SIGNALS, name, "signal")]
 
+    def to_result(self, params: Params, dt: float) -> SimResult:
+        """The run as a :class:`~hssv_casadi.runtime.results.SimResult` of the loop's states
+        (plant, servos; the LESO columns of the continuous loop zero: the controller's state
+        is the sampled one), every plant step recorded; the signals of the last row repeat
+        the row before (a step's signals are at its start)."""
+        n = self.x.shape[0]
+        names = layout.cl_states(params.ladrc.order)
+        states = np.zeros((n, len(names)))
+        states[:, :6] = self.x
+        sig = np.vstack([self.signals, self.signals[-1:]])[:n]
+        return SimResult(self.t.copy(), states, sig, names, params, float(dt), 1)
+
 
 def _reference(params: Params, t: float) -> np.ndarray:
     r = params.reference
@@ -163,7 +177,7 @@ def _reference(params: Params, t: float) -> np.ndarray:
     return np.array([val, r.sin_amp * om * math.cos(om * t)])
 
 
-def simulate_sampled(controller: SampledController, params: Params | None = None, *,
+def simulate_sampled(controller: OutputFeedback, params: Params | None = None, *,
                      x0=(0.05, 0.0, 0.0, 0.0), t_final: float = 2.0, dt: float = 1e-4,
                      seed: int = 0, run: int = 0, suite: SensorSuite | None = None,
                      xhat0=None) -> SampledRun:
@@ -171,7 +185,7 @@ def simulate_sampled(controller: SampledController, params: Params | None = None
 
     Parameters
     ----------
-    controller : SampledController
+    controller : OutputFeedback
         From :func:`~hssv_casadi.control.estimation.output_feedback.output_feedback`.
     params : Params, optional
         The vehicle, servos, reference and disturbance flown (default ``Params()``; its law is
@@ -218,7 +232,7 @@ def simulate_sampled(controller: SampledController, params: Params | None = None
     p = held.to_vector()
     i_ff = layout.param_names().index(f"delta_ff[{layout.INPUTS[0]}]")
     F = held_steps(n)
-    truth = _truth_function(float(suite.imu_arm))
+    truth = truth_function(float(suite.imu_arm))
     chain = SensorChain(suite, Ts, seed, run, n_ticks)
     xhat = controller.xhat0.copy() if xhat0 is None else np.asarray(xhat0, dtype=float)
     x_cl = np.concatenate([x0, np.zeros(3)])
