@@ -23,14 +23,17 @@ response equals the original's (to rounding) and its eigenvalues are the poles t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ...base import vectors as layout
 from ...base.errors import ParameterError
 from ...model.params import Params
 from .linearize import linearize
+
+if TYPE_CHECKING:   # python-control: imported where a StateSpace is made or read
+    import control
 
 #: Rank tolerance factor (see the module docstring).
 TOL_FACTOR = 10.0
@@ -143,6 +146,8 @@ def kalman_reduce(A, B, C, D=None) -> tuple[tuple[np.ndarray, ...], dict]:
 def minimal_realization(sys: control.StateSpace) -> Reduction:
     """The minimal realisation of a ``control.StateSpace`` (continuous time), keeping its
     input and output names; see the module docstring for the tolerances."""
+    import control   # deferred: python-control is 1 s of a start (docs/architecture.md)
+
     if not isinstance(sys, control.StateSpace):
         raise ParameterError("sys", type(sys).__name__, "a control.StateSpace")
     (Am, Bm, Cm, Dm), info = kalman_reduce(sys.A, sys.B, sys.C, sys.D)
@@ -205,6 +210,8 @@ def plant_transfer(params: Params, inputs="delta_f", outputs="z", x=None, u=None
     full = linearize(params, x, u)
     sub = full[[layout.PLANT_STATES.index(o) for o in outs],
                [layout.INPUTS.index(i) for i in ins]]
+    import control   # deferred: python-control is 1 s of a start (docs/architecture.md)
+
     sub = control.ss(sub.A, sub.B, sub.C, sub.D, inputs=ins, outputs=outs,
                      states=list(layout.PLANT_STATES), name="hssv_plant")
     return minimal_realization(sub)
