@@ -8,6 +8,7 @@ GEN    := generated
 LIB    := $(GEN)/libhssv.so
 BLIB   := $(GEN)/libhssv_batch.so
 MLIB   := $(GEN)/libhssv_mpc.so
+FLIB   := $(GEN)/libhssv_mpc_flight.so
 OUT    ?= results
 
 CC      ?= gcc
@@ -39,7 +40,8 @@ setup: $(VENV)/.installed
 # The manifest records the hashes of every input of the libraries and these flags; after
 # linking, codegen/record_build.py writes <lib>.build.json (the library's own SHA-256), which
 # the loader checks before it opens the library.
-CFLAGS_RECORD = "gen=$(CFLAGS_GEN)" "driver=$(CFLAGS_DRIVER)" "batch=$(CFLAGS_BATCH)"
+CFLAGS_RECORD = "gen=$(CFLAGS_GEN)" "driver=$(CFLAGS_DRIVER)" "batch=$(CFLAGS_BATCH)" \
+                "flight=$(CFLAGS_FLIGHT)"
 
 $(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(BATCH_SRC) \
                       codegen/record_build.py Makefile $(VENV)/.installed
@@ -86,7 +88,32 @@ $(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
 	$(PY) codegen/record_build.py $@.tmp $(notdir $@) mpc_manifest.json:build_id $(CFLAGS_RECORD)
 	mv $@.tmp $@
 
-build: $(LIB) $(BLIB) $(MLIB)
+# The MPC as flight code (hssv_casadi/flight/mpc_export.py, docs/mpc.md "The MPC in C"): the
+# exported folder of the default MPC in generated/flight_mpc/ (C99, pedantic: the flight
+# code's own flags; no -ffinite-math-only, its checks test for NaN), and its C closed loop
+# against the generated plant, many runs a call on threads (codegen/flight/mpc_closed_loop.c).
+FLIGHT_SRC := codegen/flight/mpc_controller.c codegen/flight/mpc_controller.h \
+              codegen/flight/mpc_closed_loop.c
+CFLAGS_FLIGHT := -std=c99 -O3 -march=native -fPIC -fno-semantic-interposition -ffp-contract=off \
+                 -Wall -Wextra -Werror -pedantic
+
+$(GEN)/mpc_flight_manifest.json: $(MODEL_SRC) $(FLIGHT_SRC) $(VENV)/.installed
+	$(PY) -m hssv_casadi.flight.mpc_export $(GEN)
+
+$(GEN)/mpc_flight.o: $(GEN)/mpc_flight_manifest.json
+	$(CC) $(CFLAGS_FLIGHT) -I$(GEN)/flight_mpc -c $(GEN)/flight_mpc/hssv_controller.c -o $@
+
+$(GEN)/mpc_closed_loop.o: $(GEN)/mpc_flight_manifest.json $(GEN)/manifest.json \
+                          codegen/scalar_loop.h
+	$(CC) $(CFLAGS_DRIVER) -I$(GEN) -I$(GEN)/flight_mpc -Icodegen \
+	    -c codegen/flight/mpc_closed_loop.c -o $@
+
+$(FLIB): $(GEN)/hssv_gen.o $(GEN)/mpc_flight.o $(GEN)/mpc_closed_loop.o
+	$(CC) -shared -o $@.tmp $^ -lm -lpthread
+	$(PY) codegen/record_build.py $@.tmp $(notdir $@) mpc_flight_manifest.json:build_id $(CFLAGS_RECORD)
+	mv $@.tmp $@
+
+build: $(LIB) $(BLIB) $(MLIB) $(FLIB)
 
 # Every tier (tests/unit, tests/integration, tests/system; docs/architecture.md "Tests").
 # Two workers (pytest-xdist), a file's tests on one of them (--dist loadfile: they share its

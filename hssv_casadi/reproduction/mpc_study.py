@@ -17,10 +17,11 @@ import numpy as np
 from ..control import controllers as C
 from ..scenarios import paper_runs as scenarios
 from .paper_scenarios import OFF_DESIGN_SPEEDS
-from ..base.errors import SimulationDiverged
+from ..base.errors import ParameterError, SimulationDiverged
 from ..control.mpc.mpc_loop import MpcOptions, make_controller, simulate_mpc
 from ..control.mpc.mpc_solvers import cpu_and_clock, timing_stats
 from ..model.params import Actuators, Disturbance, Params, Vehicle
+from ..flight import mpc_c_loop
 from ..runtime import load_compiled
 from ..sweeps.editing import apply_sample
 from ..studies.monte_carlo import MC_PARAMETERS, monte_carlo_sweep
@@ -223,16 +224,61 @@ def mc_stats(runs: list[dict]) -> dict:
     return out
 
 
+#: The Monte Carlo's MPC engines: "c" the flight MPC in C on threads (the exported RTI with
+#: qrqp, hssv_casadi.flight.mpc_c_loop; bitwise the Python RTI with qrqp), "python" the
+#: Python loop (RTI with PIQP, in processes): the reference.
+MC_ENGINES = ("c", "python")
+#: Runs a call of the C engine (its recorded rows are held for one call: ~3.7 MB a run).
+MC_C_CHUNK = 25
+
+
+def _summary_of_result(r) -> dict:
+    """_summary_of for a SimResult or the SimulationDiverged a run gave."""
+    if isinstance(r, SimulationDiverged):
+        s = dict(r.partial.summary) if r.partial is not None else {}
+        s["diverged_at_s"] = r.time_s
+        if r.partial is not None:
+            s["mpc"] = r.partial.extra["mpc"]
+    else:
+        s = dict(r.summary)
+        s["diverged_at_s"] = None
+        s["mpc"] = r.extra["mpc"]
+    s["_solve_ms"] = s.get("mpc", {}).get("solve_time_ms", {})
+    return s
+
+
+def mc_runs_c(plants, model, threads: int = 2, variant: str = "mpc") -> list[dict]:
+    """The MPC's Monte Carlo runs in C (the run summaries of :func:`_mc_chunk`'s, in the order
+    of ``plants``): the nominal-model MPC flown on each plant, many runs a call."""
+    if variant != "mpc":
+        raise ParameterError("variant", variant, "'mpc' (the C engine flies the pure MPC)")
+    opts = dataclasses.replace(VARIANTS[variant], model=Params())
+    out = []
+    for i in range(0, len(plants), MC_C_CHUNK):
+        ch = [dataclasses.replace(Params(), vehicle=p.vehicle) for p in plants[i:i + MC_C_CHUNK]]
+        res = mpc_c_loop.run_many(ch, [(0.05, 0.0, 0.0, 0.0)] * len(ch), opts, threads=threads,
+                                  model=model, t_final=2.0, dt=1e-4)
+        out += [_summary_of_result(r) for r in res]
+    return out
+
+
 def monte_carlo(model, n: int | None = None, workers: int | None = None,
-                variant: str = "mpc"):
+                variant: str = "mpc", engine: str = "c"):
     """The MPC and the shipped designs on the same ``n`` perturbed vehicles (the MPC's model
-    and the designs' gains stay nominal). Returns {design: mc_stats}."""
+    and the designs' gains stay nominal). ``engine``: the MPC's runs in C on ``workers``
+    threads ("c", pure MPC) or in the Python loop in ``workers`` processes ("python").
+    Returns {design: mc_stats}."""
+    if engine not in MC_ENGINES:
+        raise ParameterError("engine", engine, f"one of {MC_ENGINES}")
     plants = mc_samples(n)
     out = {}
     for c in shipped_designs():
         out[c.name] = mc_stats([run_design(c, p, (0.05, 0.0, 0.0, 0.0), model)
                                 for p in plants])
     workers = workers or min(2, os.cpu_count() or 1)
+    if engine == "c" and variant == "mpc":
+        out[variant] = mc_stats(mc_runs_c(plants, model, workers, variant))
+        return out
     chunks = [ch for ch in (plants[i::workers * 4] for i in range(workers * 4)) if ch]
     runs: list[dict] = []
     if workers > 1:

@@ -23,6 +23,11 @@ QP_SOLVERS = ("piqp", "osqp", "hpipm")
 NLP_SOLVERS = ("fatrop", "ipopt")
 SOLVERS = ("rti",) + NLP_SOLVERS
 DEFAULT_QP = "piqp"
+#: QP solvers the RTI accepts beyond :data:`QP_SOLVERS` (not loop options): ``qrqp``, CasADi's
+#: own active-set solver, which CasADi generates as C without any library or allocation: the
+#: flight code's QP (:mod:`hssv_casadi.flight.mpc_export`); here it runs in the VM, the
+#: reference the generated C is compared with.
+CODEGEN_QP_SOLVERS = ("qrqp",)
 #: Solver statuses that say the solve was stopped from outside (an interrupt), not that it
 #: failed: the loop raises KeyboardInterrupt on them instead of counting a failed solve.
 INTERRUPTED_STATUSES = ("User_Requested_Stop", "interrupted")
@@ -70,8 +75,8 @@ class RtiSolver:
         [p, K_in, Ts], so V and sigma), the cost Hessian, the linear cost and the path rows'
         bounds are inputs of the step instead of the OCP's numbers (:meth:`set_problem`; the
         MPC along a profile, :mod:`hssv_casadi.control.mpc.mpc_scheduled`); same QP structure."""
-        if qp not in QP_SOLVERS:
-            raise ParameterError("mpc qp solver", qp, f"one of {QP_SOLVERS}")
+        if qp not in QP_SOLVERS + CODEGEN_QP_SOLVERS:
+            raise ParameterError("mpc qp solver", qp, f"one of {QP_SOLVERS + CODEGEN_QP_SOLVERS}")
         if stage_jac is None:
             stage_jac = stage_jacobian_function(ocp.extra.get("substeps"))
         self.ocp = ocp
@@ -194,6 +199,8 @@ class RtiSolver:
             opts["nx"] = [NX] * (N + 1)
             opts["nu"] = [NU] * N + [0]
             opts["ng"] = [NG_PATH] * N + [0]
+        elif qp == "qrqp":
+            opts.update({"print_iter": False, "print_header": False, "print_info": False})
         opts.update(qp_options or {})
         self._qp = ca.conic("hssv_mpc_qp", qp, {"h": Hsp, "a": Asp}, opts)
         H_in = ca.MX.sym("H", Hsp)
@@ -214,6 +221,10 @@ class RtiSolver:
         self._step = ca.Function("hssv_mpc_rti_step", ins,
                                  [w, sol["lam_x"], sol["lam_a"], viol, guess, x1_pred],
                                  names, ["w", "lam_x", "lam_a", "violation", "guess", "x1_pred"])
+        #: the step's graph, for the flight code's generator (hssv_casadi.flight.mpc_export)
+        self.graph = {"inputs": ins, "names": names, "shift": do_shift, "A": A, "lba": lba,
+                      "uba": uba, "lbw": lbw, "ubw": ubw, "g": cost, "guess": guess,
+                      "theta": theta, "qp": self._qp, "stage_jac": stage_jac}
         self._problem = ()
         if parametric:
             self.set_problem(ocp.theta[:N_THETA_CONST], ocp.H,
