@@ -46,7 +46,8 @@ CFLAGS_RECORD = "gen=$(CFLAGS_GEN)" "driver=$(CFLAGS_DRIVER)" "batch=$(CFLAGS_BA
 $(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(BATCH_SRC) \
                       codegen/record_build.py Makefile $(VENV)/.installed
 	$(PY) codegen/generate.py --out $(GEN) --cflags "gen=$(CFLAGS_GEN)" \
-	    --cflags "driver=$(CFLAGS_DRIVER)" --cflags "batch=$(CFLAGS_BATCH)"
+	    --cflags "driver=$(CFLAGS_DRIVER)" --cflags "batch=$(CFLAGS_BATCH)" \
+	    --cflags "flight=$(CFLAGS_FLIGHT)"
 
 codegen: $(GEN)/manifest.json
 
@@ -134,7 +135,7 @@ figures: reproduce
 # named at the end and make bench fails then. tests/integration/test_benchmarks.py runs each
 # script with --smoke (a tiny size, numbers unchecked) so that none can rot.
 BENCHES := benchmarks/bench_step.py benchmarks/bench_batch.py benchmarks/bench_work_precision.py \
-           benchmarks/bench_mpc.py benchmarks/bench_lmi.py
+           benchmarks/bench_mpc.py benchmarks/bench_mpc_c.py benchmarks/bench_lmi.py
 bench: build
 	@missed=""; for b in $(BENCHES); do echo "== $$b"; $(PY) $$b || missed="$$missed $$b"; done; \
 	if [ -n "$$missed" ]; then echo "make bench: missed a target or failed:$$missed"; exit 1; fi

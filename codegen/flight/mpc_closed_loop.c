@@ -57,6 +57,13 @@ static double now_s(void) {
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* the calling thread's CPU time (a solve's own work, without the other jobs of the host) */
+static double cpu_s(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 /* One closed loop. out_info[6]: [n_rows, fail_step (global, -1: none), t_fail, d_hat0, d_hat1,
  * periods flown]; x_fail[NX]. Returns 0 (ran to the end), 1 diverged, 2 an evaluation failed,
  * 3 stopped, 4 a controller error (cmd_status holds it). */
@@ -73,12 +80,14 @@ static int run_one(hssv_mpc_workspace *ws, const hssv_mpc_params *mp, const doub
     info[0] = 0; info[1] = -1; info[2] = NAN; info[5] = 0;
     if (hssv_mpc_init(ws, mp) != HSSV_MPC_OK) return 4;
     for (j = 0; j < n_periods; ++j) {
-        double t = (double)(j * spp) * dt, t0;
+        double t = (double)(j * spp) * dt, t0, c0;
         if (__atomic_load_n(&hssv_mpc_flight_stop, __ATOMIC_RELAXED)) return 3;
         memcpy(y, x, sizeof y);
         t0 = now_s();
+        c0 = cpu_s();
         st = hssv_mpc_step(ws, y, r, u);
-        solve_s[j] = now_s() - t0;
+        solve_s[2 * j + 1] = cpu_s() - c0;
+        solve_s[2 * j] = now_s() - t0;
         cmd_status[j] = st;
         if (st < 0) { info[5] = (double)j; return 4; }
         cmds[2 * j] = u[0];
@@ -149,7 +158,7 @@ static void *worker(void *arg) {
                            J->bound + i * HSSV_NX, J->z_ref[i], J->dt, J->n_periods, J->spp,
                            J->every, J->i_ff, J->i_xref, J->x_out + i * J->rows * HSSV_NX,
                            J->sig_out + i * J->rows * HSSV_NS, J->cmds + i * 2 * J->n_periods,
-                           J->cmd_status + i * J->n_periods, J->solve_s + i * J->n_periods,
+                           J->cmd_status + i * J->n_periods, J->solve_s + i * 2 * J->n_periods,
                            J->info + i * 6, J->x_fail + i * HSSV_NX);
         if (J->rc[i] == 3) { J->stopped = 1; break; }
     }
@@ -204,16 +213,19 @@ HSSV_EXPORT int hssv_mpc_flight_batch(long n, const double *x0, const double *p,
 }
 
 /* One solve on a given state (for the benchmark: per-solve timing inside C). ws_buf of
- * hssv_mpc_flight_workspace_bytes(); reset: 1 to cold-start first. Returns the status. */
+ * hssv_mpc_flight_workspace_bytes(); reset: 1 to cold-start first; seconds[2]: wall, thread
+ * CPU. Returns the status. */
 HSSV_EXPORT int hssv_mpc_flight_step(void *ws_buf, int reset, const double *y, double z_ref,
                                      double *u, double *seconds, int *qp_rc) {
     hssv_mpc_workspace *ws = (hssv_mpc_workspace *)ws_buf;
-    double r[2] = {z_ref, 0.0}, t0;
+    double r[2] = {z_ref, 0.0}, t0, c0;
     int st;
     if (reset && hssv_mpc_init(ws, 0) != HSSV_MPC_OK) return HSSV_MPC_ERR_ARG;
     t0 = now_s();
+    c0 = cpu_s();
     st = hssv_mpc_step(ws, y, r, u);
-    *seconds = now_s() - t0;
+    seconds[1] = cpu_s() - c0;
+    seconds[0] = now_s() - t0;
     *qp_rc = ws->qp_rc;
     return st;
 }

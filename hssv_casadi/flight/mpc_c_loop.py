@@ -187,7 +187,7 @@ class FlightMpc:
         out = {"x": np.zeros((n, rows, self.nx)), "sig": np.zeros((n, rows, self.ns)),
                "cmds": np.zeros((n, n_periods, 2)),
                "status": np.zeros((n, n_periods), np.intc),
-               "solve_s": np.zeros((n, n_periods)), "info": np.zeros((n, 6)),
+               "solve_s": np.zeros((n, n_periods, 2)), "info": np.zeros((n, 6)),
                "x_fail": np.zeros((n, self.nx)), "rc": np.zeros(n, np.intc)}
         args = [np.ascontiguousarray(a, float) for a in (x0, p, bound, z_ref)]
         D = lambda a: a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))   # noqa: E731
@@ -210,17 +210,19 @@ class FlightMpc:
         return (ctypes.c_double * (self.workspace_bytes // 8 + 1))()
 
     def step(self, ws, y, z_ref: float, reset: bool = False) -> tuple:
-        """One ``hssv_mpc_step`` (timed inside C): (status, u, seconds, qp return code)."""
+        """One ``hssv_mpc_step`` (timed inside C): (status, u, wall seconds, QP return code);
+        its thread CPU seconds in :attr:`last_cpu_s`."""
         y = np.ascontiguousarray(y, float)
         u = np.zeros(2)
-        sec = ctypes.c_double(0.0)
+        sec = np.zeros(2)
         qrc = ctypes.c_int(0)
         st = self._lib.hssv_mpc_flight_step(
             ctypes.cast(ws, ctypes.c_void_p), int(bool(reset)),
             y.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), float(z_ref),
-            u.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(sec),
-            ctypes.byref(qrc))
-        return int(st), u, float(sec.value), int(qrc.value)
+            u.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+            sec.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(qrc))
+        self.last_cpu_s = float(sec[1])
+        return int(st), u, float(sec[0]), int(qrc.value)
 
 
 @lru_cache(maxsize=4)
@@ -334,7 +336,7 @@ def _run_result(out: dict, i: int, ctl, names, dt, every, spp):
                            f"{STATUS_NAMES.get(int(out['status'][i][n_periods]), '?')})")
     st = out["status"][i][:n_periods]
     ok = (st == OK) | (st == CAPPED)
-    times = out["solve_s"][i][:n_periods]
+    times = out["solve_s"][i][:n_periods, 0]
     statuses = [(j * spp * dt, f"{STATUS_NAMES[int(s)].lower()} (C)")
                 for j, s in enumerate(st) if s == FALLBACK][:L.MAX_FAILURES_KEPT]
     ctl.d_hat = np.array(info[3:5], float)
@@ -343,6 +345,7 @@ def _run_result(out: dict, i: int, ctl, names, dt, every, spp):
     res.extra["mpc"].update({"qp": "qrqp", "functions": "flight C",
                              "capped_solves": int(np.count_nonzero(st == CAPPED)),
                              "qp_max_iter": X.QP_MAX_ITER})
+    res.extra["mpc_solve_cpu_seconds"] = np.array(out["solve_s"][i][:n_periods, 1])
     if rc == 1:
         state = dict(zip(names, (float(v) for v in out["x_fail"][i])))
         return SimulationDiverged(float(info[2]), state, "the compiled plant left its bounds "

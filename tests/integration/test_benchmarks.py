@@ -15,6 +15,7 @@ SMOKE = {
     "bench_batch.py": ["--smoke"],
     "bench_work_precision.py": ["--smoke"],
     "bench_mpc.py": ["--smoke"],
+    "bench_mpc_c.py": ["--smoke"],
     "bench_lmi.py": ["--smoke"],
     "study_mpc_envelope_mc.py": ["--smoke"],
     "fuzz_entry_points.py": ["--smoke"],
