@@ -88,8 +88,8 @@ static int run_one(hssv_mpc_workspace *ws, const hssv_mpc_params *mp, const doub
         st = hssv_mpc_step(ws, y, r, u);
         solve_s[2 * j + 1] = cpu_s() - c0;
         solve_s[2 * j] = now_s() - t0;
-        cmd_status[j] = st;
-        if (st < 0) { info[5] = (double)j; return 4; }
+        if (st < 0) { cmd_status[j] = st; info[5] = (double)j; return 4; }
+        cmd_status[j] = st | (ws->retried << 8);   /* bit 8: the QP was solved twice */
         cmds[2 * j] = u[0];
         cmds[2 * j + 1] = u[1];
         /* the inner loop's set point (the cascade's; K = 0 here) and the held command */

@@ -141,6 +141,26 @@ static void project(const hssv_mpc_workspace *ws, const double *xs, double *v) {
     }
 }
 
+/* one QP from the prepared data and the multipliers lam_x, lam_a, and its check
+ * (RtiSolver._result): 1 when accepted; *rc the QP's return code (0 solved, -1 at the cap,
+ * 4 no search direction, 1 bad bounds). */
+static int solve_qp(hssv_mpc_workspace *ws, const double *lam_x, const double *lam_a, int *rc) {
+    ws->arg[0] = hssv_mpc_H_NZ; ws->arg[1] = ws->g; ws->arg[2] = ws->A; ws->arg[3] = ws->lba;
+    ws->arg[4] = ws->uba; ws->arg[5] = ws->lbw; ws->arg[6] = ws->ubw; ws->arg[7] = ws->guess;
+    ws->arg[8] = lam_x; ws->arg[9] = lam_a; ws->arg[10] = 0; ws->arg[11] = 0;
+    ws->res[0] = ws->w; ws->res[1] = &ws->cost; ws->res[2] = ws->lao; ws->res[3] = ws->lxo;
+    *rc = hssv_mpc_rti_qp(ws->arg, ws->res, ws->iw, ws->work, 0);
+    if (*rc != 0 && *rc != -1) return 0;   /* solved, or stopped at the cap (QP_MAX_ITER) */
+    ws->arg[0] = ws->A; ws->arg[1] = ws->lba; ws->arg[2] = ws->uba; ws->arg[3] = ws->lbw;
+    ws->arg[4] = ws->ubw; ws->arg[5] = ws->w; ws->arg[6] = ws->xs; ws->arg[7] = ws->x_t;
+    ws->arg[8] = ws->d_hat;
+    ws->res[0] = &ws->violation; ws->res[1] = ws->x1n;
+    if (hssv_mpc_rti_post(ws->arg, ws->res, ws->iw, ws->work, 0)) return 0;
+    /* accepted when finite and within the QP's own constraints */
+    return isfinite(ws->violation) && ws->violation <= ws->params.qp_tol &&
+           finite_all(ws->w, NW);
+}
+
 int hssv_mpc_step(hssv_mpc_workspace *ws, const double y[HSSV_MPC_NY],
                   const double r[HSSV_MPC_NR], double u[HSSV_MPC_NU]) {
     const hssv_mpc_params *p;
@@ -183,24 +203,18 @@ int hssv_mpc_step(hssv_mpc_workspace *ws, const double y[HSSV_MPC_NY],
         memcpy(u, ws->last_u, sizeof ws->last_u);
         return HSSV_MPC_ERR_EVAL;
     }
-    /* the QP, warm-started by the guess and the last accepted multipliers */
-    ws->arg[0] = hssv_mpc_H_NZ; ws->arg[1] = ws->g; ws->arg[2] = ws->A; ws->arg[3] = ws->lba;
-    ws->arg[4] = ws->uba; ws->arg[5] = ws->lbw; ws->arg[6] = ws->ubw; ws->arg[7] = ws->guess;
-    ws->arg[8] = ws->lam_x; ws->arg[9] = ws->lam_a; ws->arg[10] = 0; ws->arg[11] = 0;
-    ws->res[0] = ws->w; ws->res[1] = &ws->cost; ws->res[2] = ws->lao; ws->res[3] = ws->lxo;
-    rc = hssv_mpc_rti_qp(ws->arg, ws->res, ws->iw, ws->work, 0);
-    ws->qp_rc = rc;
-    ok = 0;
-    if (rc == 0 || rc == -1) {   /* solved, or stopped at the cap (-1: QP_MAX_ITER) */
-        ws->arg[0] = ws->A; ws->arg[1] = ws->lba; ws->arg[2] = ws->uba; ws->arg[3] = ws->lbw;
-        ws->arg[4] = ws->ubw; ws->arg[5] = ws->w; ws->arg[6] = ws->xs; ws->arg[7] = ws->x_t;
-        ws->arg[8] = ws->d_hat;
-        ws->res[0] = &ws->violation; ws->res[1] = ws->x1n;
-        if (hssv_mpc_rti_post(ws->arg, ws->res, ws->iw, ws->work, 0) == 0) {
-            /* RtiSolver._result: accepted when finite and within the QP's own constraints */
-            ok = isfinite(ws->violation) && ws->violation <= p->qp_tol && finite_all(ws->w, NW);
-        }
+    /* the QP, warm-started by the guess and the last accepted multipliers; a QP not
+     * accepted is solved once more from zero multipliers (a cold active set: qrqp's warm
+     * start can stop without a search direction at a degenerate vertex) */
+    ws->retried = 0;
+    ok = solve_qp(ws, ws->lam_x, ws->lam_a, &rc);
+    if (!ok) {
+        memset(ws->lam0_x, 0, sizeof ws->lam0_x);
+        memset(ws->lam0_a, 0, sizeof ws->lam0_a);
+        ws->retried = 1;
+        ok = solve_qp(ws, ws->lam0_x, ws->lam0_a, &rc);
     }
+    ws->qp_rc = rc;
     if (ok) {
         memcpy(ws->lam_x, ws->lxo, sizeof ws->lam_x);
         memcpy(ws->lam_a, ws->lao, sizeof ws->lam_a);

@@ -59,11 +59,13 @@ typedef struct {
     double last_u[2], z_off;
     long steps;
     int qp_rc;                                 /* the last QP's return code (0 solved)      */
+    int retried;                               /* 1: the last step solved its QP twice      */
     double violation;                          /* the last QP solution's violation          */
     /* the step's work arrays */
     double xs[6], guess[HSSV_MPC_NX], A[HSSV_MPC_NNZ_A], lba[HSSV_MPC_NG], uba[HSSV_MPC_NG];
     double lbw[HSSV_MPC_NX], ubw[HSSV_MPC_NX], g[HSSV_MPC_NX], w[HSSV_MPC_NX];
     double lxo[HSSV_MPC_NX], lao[HSSV_MPC_NG], cost, x1n[6];
+    double lam0_x[HSSV_MPC_NX], lam0_a[HSSV_MPC_NG];   /* zero multipliers of the retry  */
     const double *arg[HSSV_MPC_SZ_ARG];
     double *res[HSSV_MPC_SZ_RES];
     long long iw[HSSV_MPC_SZ_IW];

@@ -334,7 +334,8 @@ def _run_result(out: dict, i: int, ctl, names, dt, every, spp):
     if rc not in (0, 1):
         raise RuntimeError(f"the C MPC loop failed (code {rc}, controller status "
                            f"{STATUS_NAMES.get(int(out['status'][i][n_periods]), '?')})")
-    st = out["status"][i][:n_periods]
+    st = out["status"][i][:n_periods] & 0xFF
+    retried = (out["status"][i][:n_periods] >> 8) & 1
     ok = (st == OK) | (st == CAPPED)
     times = out["solve_s"][i][:n_periods, 0]
     statuses = [(j * spp * dt, f"{STATUS_NAMES[int(s)].lower()} (C)")
@@ -344,6 +345,7 @@ def _run_result(out: dict, i: int, ctl, names, dt, every, spp):
                     dt, every, out["cmds"][i][:n_periods], times, ok, statuses, ctl)
     res.extra["mpc"].update({"qp": "qrqp", "functions": "flight C",
                              "capped_solves": int(np.count_nonzero(st == CAPPED)),
+                             "retried_solves": int(np.count_nonzero(retried)),
                              "qp_max_iter": X.QP_MAX_ITER})
     res.extra["mpc_solve_cpu_seconds"] = np.array(out["solve_s"][i][:n_periods, 1])
     if rc == 1:

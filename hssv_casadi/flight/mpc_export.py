@@ -77,9 +77,33 @@ def qrqp_options(max_iter: int = QP_MAX_ITER) -> dict:
             "print_info": False}
 
 
+class FlightRtiSolver(RtiSolver):
+    """The Python RTI with qrqp as the flight code runs it (the generated C's reference, bit
+    for bit): a QP not accepted is solved once more from zero multipliers (qrqp's warm start
+    can stop without a search direction at a degenerate vertex: 11 of the Monte Carlo's
+    80 000 solves, which PIQP solved); a failed retry keeps the multipliers of before."""
+
+    def _solve(self, x0, w_prev, shift: bool):
+        first = super()._solve(x0, w_prev, shift)
+        if first.ok:
+            first.retried = False
+            return first
+        old = self._lam_x, self._lam_a
+        self._lam_x = ca.DM.zeros(old[0].numel())
+        self._lam_a = ca.DM.zeros(old[1].numel())
+        again = super()._solve(x0, w_prev, shift)
+        if not again.ok:
+            self._lam_x, self._lam_a = old
+        again.seconds += first.seconds
+        again.retried = True
+        return again
+
+
 def rti_solver(ocp: O.OcpData, max_iter: int = QP_MAX_ITER, stage_jac=None) -> RtiSolver:
-    """The Python RTI with qrqp capped at ``max_iter`` (the reference of the generated C)."""
-    return RtiSolver(ocp, qp="qrqp", stage_jac=stage_jac, qp_options=qrqp_options(max_iter))
+    """The Python RTI with qrqp capped at ``max_iter`` and the flight code's retry (the
+    reference of the generated C)."""
+    return FlightRtiSolver(ocp, qp="qrqp", stage_jac=stage_jac,
+                           qp_options=qrqp_options(max_iter))
 
 
 def rti_parts(ocp: O.OcpData, prefix: str = DEFAULT_PREFIX,
@@ -194,14 +218,18 @@ def ocp_fingerprint(ctl) -> str:
     return h.hexdigest()
 
 
+def _check_exportable(options: MpcOptions) -> None:
+    if options.cascade:
+        raise ParameterError("mpc cascade", True, "False: the exported MPC is the pure MPC "
+                             "(the cascade's inner loop runs at the plant's dt, not held)")
+    if options.solver != "rti":
+        raise ParameterError("mpc solver", options.solver, "'rti' (the exported MPC)")
+
+
 def render(ctl, prefix: str = DEFAULT_PREFIX, max_iter: int = QP_MAX_ITER) -> dict:
     """The folder's files as text: {file name: text}, and the parts' description."""
     prefix = _check_prefix(prefix)
-    if ctl.options.cascade:
-        raise ParameterError("mpc cascade", True, "False: the exported MPC is the pure MPC "
-                             "(the cascade's inner loop runs at the plant's dt, not held)")
-    if ctl.options.solver != "rti":
-        raise ParameterError("mpc solver", ctl.options.solver, "'rti' (the exported MPC)")
+    _check_exportable(ctl.options)
     parts = rti_parts(ctl.ocp, prefix, max_iter)
     ocp = parts.ocp
     prm = default_params(ctl)
@@ -299,7 +327,10 @@ def export_mpc(out_dir, params: Params | None = None, options: MpcOptions | None
     """
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or not 1 <= max_iter <= 10000:
         raise ParameterError("max_iter", max_iter, "an integer from 1 to 10000")
-    ctl = make_controller(params or Params(), _symbolic(options or MpcOptions()))
+    options = _symbolic(options or MpcOptions())
+    _check_prefix(prefix)
+    _check_exportable(options)
+    ctl = make_controller(params or Params(), options)
     out = render(ctl, prefix, max_iter)
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)

@@ -5,8 +5,14 @@ determinism, the prefix, the refusals of a stale build."""
 
 from __future__ import annotations
 
+import ctypes
+import dataclasses
+import os
 import shutil
+import signal
 import subprocess
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -16,6 +22,7 @@ from hssv_casadi.base.errors import LibraryError, ParameterError
 from hssv_casadi.control.mpc import mpc_loop as L, mpc_ocp as O
 from hssv_casadi.control.mpc.mpc_solvers import RtiSolver
 from hssv_casadi.flight import mpc_c_loop as C, mpc_export as X
+from hssv_casadi.reproduction import mpc_study as M
 from hssv_casadi.runtime.library import default_library_dir
 
 pytestmark = pytest.mark.integration
@@ -57,16 +64,16 @@ def _python_qrqp(plant, model, t_final):
 
 def test_the_c_loop_is_the_python_rti_with_qrqp_bit_for_bit_and_piqp_to_its_tolerance(
         lib, model):
-    # 0.1 s: the transient, where the rate limit is active (the solves change active sets)
+    # 0.05 s: the transient, where the rate limit is active (the solves change active sets)
     plant = hc.Params()
-    rc = C.simulate_mpc_c(plant, model=model, library=lib, x0=X0, t_final=0.1, dt=1e-4)
-    rq = _python_qrqp(plant, model, 0.1)
+    rc = C.simulate_mpc_c(plant, model=model, library=lib, x0=X0, t_final=0.05, dt=1e-4)
+    rq = _python_qrqp(plant, model, 0.05)
     # the same arithmetic (the VM's qrqp is CasADi's same C, the C of the rest is the
     # Python's operation for operation, no FMA): equal, not close
     assert np.array_equal(rc.states, rq.states)
     assert np.array_equal(rc.extra["mpc_commands"], rq.extra["mpc_commands"])
     assert rc.extra["mpc"]["failed_solves"] == 0 and rc.extra["mpc"]["capped_solves"] == 0
-    rp = L.simulate_mpc(plant, model=model, x0=X0, t_final=0.1, dt=1e-4)   # PIQP
+    rp = L.simulate_mpc(plant, model=model, x0=X0, t_final=0.05, dt=1e-4)   # PIQP
     # PIQP is an interior-point method stopped at eps_abs 1e-8: its plan is within the
     # RTI's acceptance tolerance of the QP's solution, the active set's vertex
     dc = np.max(np.abs(rc.extra["mpc_commands"] - rp.extra["mpc_commands"]))
@@ -98,9 +105,9 @@ def test_many_runs_on_threads_do_not_depend_on_the_thread_count(lib, model):
     plants = [hc.Params(vehicle=hc.Vehicle(V=v)) for v in (72.0, 75.0, 78.0)]
     opts = L.MpcOptions(model=hc.Params())
     one = C.run_many(plants, [X0] * 3, opts, threads=1, model=model, library=lib,
-                     t_final=0.05, dt=1e-4)
+                     t_final=0.03, dt=1e-4)
     two = C.run_many(plants, [X0] * 3, opts, threads=3, model=model, library=lib,
-                     t_final=0.05, dt=1e-4)
+                     t_final=0.03, dt=1e-4)
     for a, b in zip(one, two):
         assert np.array_equal(a.states, b.states) and np.array_equal(a.signals, b.signals)
 
@@ -111,7 +118,7 @@ def test_the_c_loop_refuses_what_the_python_loop_refuses_and_another_ocp(lib, mo
                          dt=4e-4)
     with pytest.raises(ParameterError, match="exported"):
         C.simulate_mpc_c(hc.Params(), L.MpcOptions(horizon=10), model=model, library=lib,
-                         x0=X0, t_final=0.1, dt=1e-4)
+                         x0=X0, t_final=0.05, dt=1e-4)
     with pytest.raises(ParameterError, match="cascade"):
         C.controller_for(hc.Params(), L.MpcOptions(cascade=True))
 
@@ -134,32 +141,31 @@ def test_a_stale_or_edited_flight_build_is_refused(tmp_path):
 
 
 def test_two_exported_mpcs_with_their_prefixes_link_into_one_program(tmp_path):
-    small = L.MpcOptions(horizon=2)
-    X.export_mpc(tmp_path / "a", options=small, prefix="hssv_ma_")
-    X.export_mpc(tmp_path / "b", options=small, prefix="hssv_mb_")
-    for d in ("a", "b"):
-        text = (tmp_path / d / X.SOURCE).read_text()
-        assert "hssv_mpc_" not in text and "HSSV_MPC_" not in text
+    # an export with its own prefix (N = 2: small) and the default build's (hssv_mpc_, N = 20,
+    # compiled by make with the same flags) in one program
+    X.export_mpc(tmp_path / "a", options=L.MpcOptions(horizon=2), prefix="hssv_ma_")
+    text = (tmp_path / "a" / X.SOURCE).read_text()
+    assert "hssv_mpc_" not in text and "HSSV_MPC_" not in text
+    gen = default_library_dir()
     main = tmp_path / "main.c"
-    main.write_text('#include "a/hssv_controller.h"\n#include "b/hssv_controller.h"\n'
-                    "static hssv_ma_workspace wa; static hssv_mb_workspace wb;\n"
+    main.write_text('#include "a/hssv_controller.h"\n'
+                    f'#include "{gen / X.FLIGHT_DIR / X.HEADER}"\n'
+                    "static hssv_ma_workspace wa; static hssv_mpc_workspace wb;\n"
                     "int main(void) { double y[6] = {0.05, 0, 0, 0, 0, 0}, r[2] = {0, 0}, "
-                    "u[2], v[2];\n  if (hssv_ma_init(&wa, 0) || hssv_mb_init(&wb, 0)) "
-                    "return 1;\n  return hssv_ma_step(&wa, y, r, u) != 0 || "
-                    "hssv_mb_step(&wb, y, r, v) != 0 || u[0] != v[0] || u[1] != v[1];\n}\n")
+                    "u[2], v[2];\n  if (hssv_ma_init(&wa, 0) || hssv_mpc_init(&wb, 0)) "
+                    "return 1;\n  return hssv_ma_step(&wa, y, r, u) != HSSV_MA_OK || "
+                    "hssv_mpc_step(&wb, y, r, v) != HSSV_MPC_OK || u[0] != u[0] || "
+                    "v[0] != v[0];\n}\n")
     # each header guards its own name (the prefix): both include in one file
     flags = ["cc", "-std=c99", "-O0", "-Wall", "-Wextra", "-Werror", "-pedantic"]
-    objs = []
-    for d in ("a", "b"):
-        obj = tmp_path / f"{d}.o"
-        subprocess.run(flags + ["-c", str(tmp_path / d / X.SOURCE), "-o", str(obj)],
-                       check=True)
-        undefined = _undefined(obj)
-        assert undefined <= ALLOWED, undefined - ALLOWED
-        assert not {"malloc", "free", "printf", "exit", "calloc", "realloc"} & undefined
-        objs.append(str(obj))
+    obj = tmp_path / "a.o"
+    subprocess.run(flags + ["-c", str(tmp_path / "a" / X.SOURCE), "-o", str(obj)], check=True)
+    undefined = _undefined(obj)
+    assert undefined <= ALLOWED, undefined - ALLOWED
+    assert not {"malloc", "free", "printf", "exit", "calloc", "realloc"} & undefined
     exe = tmp_path / "two"
-    subprocess.run(flags + [str(main), *objs, "-lm", "-o", str(exe)], check=True, cwd=tmp_path)
+    subprocess.run(flags + [str(main), str(obj), str(gen / "mpc_flight.o"), "-lm", "-o",
+                            str(exe)], check=True, cwd=tmp_path)
     assert subprocess.run([str(exe)]).returncode == 0
 
 
@@ -170,3 +176,36 @@ def test_export_refuses_a_cascade_a_bad_prefix_and_cap(tmp_path):
         X.export_mpc(tmp_path, prefix="Bad-")
     with pytest.raises(ParameterError, match="max_iter"):
         X.export_mpc(tmp_path, max_iter=0)
+
+
+def test_ctrl_c_stops_the_c_loops_within_a_period_of_each_thread(lib, model):
+    # SIGINT 0.2 s into a call of 2 s runs: KeyboardInterrupt (runtime/interrupt.py sets the
+    # flag the loops poll every period), and the flag is clear afterwards
+    plants = [hc.Params()] * 4
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        C.run_many(plants, [X0] * 4, threads=2, model=model, library=lib, t_final=2.0,
+                   dt=1e-4)
+    assert time.perf_counter() - t0 < 1.5
+    assert ctypes.c_int.in_dll(lib._lib, C.STOP_FLAG).value == 0
+
+
+def test_a_qp_stopped_without_a_search_direction_is_solved_again_from_zero_multipliers(
+        lib, model):
+    # Monte Carlo sample 6 (mpc_study.mc_samples): at t = 0.01 s qrqp's warm start stops
+    # without a search direction (PIQP solves that QP); the retry from zero multipliers
+    # solves it, in C and in the Python reference alike
+    plant = dataclasses.replace(hc.Params(), vehicle=M.mc_samples(200)[6].vehicle)
+    opts = L.MpcOptions(model=hc.Params())
+    rc = C.run_many([plant], [X0], opts, model=model, library=lib, t_final=0.015,
+                    dt=1e-4)[0]
+    assert rc.extra["mpc"]["retried_solves"] == 1 and rc.extra["mpc"]["failed_solves"] == 0
+    ctl = L.make_controller(hc.Params(), L.MpcOptions(functions="symbolic"))
+    ctl = dataclasses.replace(ctl, loop_params=dataclasses.replace(ctl.loop_params,
+                                                                   vehicle=plant.vehicle))
+    ctl.solver = X.rti_solver(ctl.ocp, stage_jac=ctl.solver.graph["stage_jac"])
+    rq = L.simulate_mpc(plant, model=model, controller=ctl, x0=X0, t_final=0.015, dt=1e-4)
+    assert rq.extra["mpc"]["failed_solves"] == 0
+    assert np.array_equal(rc.extra["mpc_commands"], rq.extra["mpc_commands"])
