@@ -84,11 +84,11 @@ def _refuse(path: Path, why: str) -> LibraryError:
 
 @lru_cache(maxsize=2)
 def _default_controller_facts() -> tuple[str, str]:
-    ctl = make_controller(Params(), X._symbolic(MpcOptions()))
+    ctl = controller_for(Params(), MpcOptions())
     parts = X.rti_parts(ctl.ocp, X.DEFAULT_PREFIX, X.QP_MAX_ITER)
     fns = (parts.prep, parts.qp, parts.post)
     return (codegen_info.graph_hash({f.name(): f for f in fns}, [f.name() for f in fns]),
-            X.ocp_fingerprint(ctl))
+            _fingerprint(ctl))
 
 
 def check_manifest(directory: Path) -> dict:
@@ -273,7 +273,7 @@ def controller_for(params: Params, options: MpcOptions | None = None):
                              "'limited' or 'ideal' (the MPC's prediction has the servo lag)")
     opts = X._symbolic(options)
     model = options.model or params
-    key = (repr(model), repr(opts))
+    key = (repr(model), repr(dataclasses.replace(opts, model=None)))
     if key not in _CONTROLLERS:
         if len(_CONTROLLERS) > 8:
             _CONTROLLERS.clear()

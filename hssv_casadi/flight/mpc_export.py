@@ -28,6 +28,8 @@ import json
 import math
 import os
 import re
+import shutil
+import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +40,7 @@ import numpy as np
 from ..base.errors import ParameterError
 from ..base.files import atomic_write_text
 from ..codegen import identity as codegen_info
-from ..control.mpc import mpc_ocp as O
+from ..control.mpc import mpc_compiled, mpc_ocp as O
 from ..control.mpc.mpc_loop import MpcOptions, make_controller
 from ..control.mpc.mpc_solvers import RtiSolver
 from ..model.params import Params
@@ -101,7 +103,10 @@ class FlightRtiSolver(RtiSolver):
 
 def rti_solver(ocp: O.OcpData, max_iter: int = QP_MAX_ITER, stage_jac=None) -> RtiSolver:
     """The Python RTI with qrqp capped at ``max_iter`` and the flight code's retry (the
-    reference of the generated C)."""
+    reference of the generated C); ``stage_jac`` default: the symbolic stage Jacobian."""
+    if stage_jac is None:
+        stage_jac = mpc_compiled.functions(ocp.extra.get("substeps", O.SUBSTEPS))[
+            "hssv_mpc_stage_jac"]
     return FlightRtiSolver(ocp, qp="qrqp", stage_jac=stage_jac,
                            qp_options=qrqp_options(max_iter))
 
@@ -340,6 +345,53 @@ def export_mpc(out_dir, params: Params | None = None, options: MpcOptions | None
         paths[name] = str(d / name)
     return {"files": paths, "values": out["values"], "params": out["params"],
             "functions": out["functions"], "graph_sha256": out["graph_sha256"]}
+
+
+#: The Cortex-M7 with a double-precision FPU (the issue's hardware target).
+CORTEX_M7_FLAGS = ("-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb")
+
+
+def arm_sizes(folder, cc: str = "arm-none-eabi-gcc", size: str = "arm-none-eabi-size",
+              opt: str = "-O2") -> dict | None:
+    """Flash and RAM of an exported folder on a Cortex-M7 (``arm-none-eabi-size`` of the unit
+    and of a caller's static workspace), or None when the cross compiler is not installed.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        A folder :func:`export_mpc` wrote.
+    cc, size : str, optional
+        The cross compiler and its ``size``.
+    opt : str, optional
+        The optimisation flag.
+
+    Returns
+    -------
+    dict or None
+        ``flash_bytes`` (text + data of the unit), ``static_ram_bytes`` (data + bss of the
+        unit), ``workspace_bytes`` (the caller-owned workspace), the flags used.
+    """
+    if shutil.which(cc) is None or shutil.which(size) is None:
+        return None
+    d = Path(folder)
+    text = (d / HEADER).read_text()
+    m = re.search(r"typedef struct \{[^}]*\} (\w+)_params;", text)
+    prefix = (m.group(1) + "_") if m else DEFAULT_PREFIX
+    flags = ["-std=c99", opt, *CORTEX_M7_FLAGS, "-Wall", "-Wextra", "-Werror", "-pedantic"]
+    with tempfile.TemporaryDirectory() as tmp:
+        ws = Path(tmp) / "ws.c"
+        ws.write_text(f'#include "{(d / HEADER).resolve()}"\n{prefix}workspace the_ws;\n')
+        out = {}
+        for name, src in (("unit", d / SOURCE), ("ws", ws)):
+            obj = Path(tmp) / f"{name}.o"
+            subprocess.run([cc, *flags, "-c", str(src), "-o", str(obj)], check=True,
+                           capture_output=True)
+            row = subprocess.run([size, str(obj)], check=True, capture_output=True,
+                                 text=True).stdout.splitlines()[1].split()
+            out[name] = [int(v) for v in row[:3]]
+    return {"flash_bytes": out["unit"][0] + out["unit"][1],
+            "static_ram_bytes": out["unit"][1] + out["unit"][2],
+            "workspace_bytes": out["ws"][1] + out["ws"][2], "flags": [opt, *CORTEX_M7_FLAGS]}
 
 
 def _symbolic(options: MpcOptions) -> MpcOptions:
