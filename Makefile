@@ -49,7 +49,7 @@ $(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h $(
 	    --cflags "driver=$(CFLAGS_DRIVER)" --cflags "batch=$(CFLAGS_BATCH)" \
 	    --cflags "flight=$(CFLAGS_FLIGHT)"
 
-codegen: $(GEN)/manifest.json
+codegen: $(GEN)/manifest.json $(GEN)/mpc_flight_manifest.json
 
 $(GEN)/hssv_gen.o: $(GEN)/manifest.json
 	$(CC) $(CFLAGS_GEN) -c $(GEN)/hssv_gen.c -o $@
