@@ -8,6 +8,7 @@ GEN    := generated
 LIB    := $(GEN)/libhssv.so
 BLIB   := $(GEN)/libhssv_batch.so
 MLIB   := $(GEN)/libhssv_mpc.so
+FLIB   := $(GEN)/libhssv_mpc_flight.so
 OUT    ?= results
 
 CC      ?= gcc
@@ -40,15 +41,17 @@ setup: $(VENV)/.installed
 # The manifest records the hashes of every input of the libraries and these flags; after
 # linking, codegen/record_build.py writes <lib>.build.json (the library's own SHA-256), which
 # the loader checks before it opens the library.
-CFLAGS_RECORD = "gen=$(CFLAGS_GEN)" "driver=$(CFLAGS_DRIVER)" "batch=$(CFLAGS_BATCH)"
+CFLAGS_RECORD = "gen=$(CFLAGS_GEN)" "driver=$(CFLAGS_DRIVER)" "batch=$(CFLAGS_BATCH)" \
+                "flight=$(CFLAGS_FLIGHT)"
 
 $(GEN)/manifest.json: $(MODEL_SRC) codegen/sim_driver.c codegen/scalar_loop.h \
                       codegen/hssv_sampled.h $(BATCH_SRC) \
                       codegen/record_build.py Makefile $(VENV)/.installed
 	$(PY) codegen/generate.py --out $(GEN) --cflags "gen=$(CFLAGS_GEN)" \
-	    --cflags "driver=$(CFLAGS_DRIVER)" --cflags "batch=$(CFLAGS_BATCH)"
+	    --cflags "driver=$(CFLAGS_DRIVER)" --cflags "batch=$(CFLAGS_BATCH)" \
+	    --cflags "flight=$(CFLAGS_FLIGHT)"
 
-codegen: $(GEN)/manifest.json
+codegen: $(GEN)/manifest.json $(GEN)/mpc_flight_manifest.json
 
 $(GEN)/hssv_gen.o: $(GEN)/manifest.json
 	$(CC) $(CFLAGS_GEN) -c $(GEN)/hssv_gen.c -o $@
@@ -89,7 +92,32 @@ $(MLIB): $(GEN)/hssv_mpc_gen.o $(GEN)/hssv_mpc_id.o
 	$(PY) codegen/record_build.py $@.tmp $(notdir $@) mpc_manifest.json:build_id $(CFLAGS_RECORD)
 	mv $@.tmp $@
 
-build: $(LIB) $(BLIB) $(MLIB)
+# The MPC as flight code (hssv_casadi/flight/mpc_export.py, docs/mpc.md "The MPC in C"): the
+# exported folder of the default MPC in generated/flight_mpc/ (C99, pedantic: the flight
+# code's own flags; no -ffinite-math-only, its checks test for NaN), and its C closed loop
+# against the generated plant, many runs a call on threads (codegen/flight/mpc_closed_loop.c).
+FLIGHT_SRC := codegen/flight/mpc_controller.c codegen/flight/mpc_controller.h \
+              codegen/flight/mpc_closed_loop.c
+CFLAGS_FLIGHT := -std=c99 -O3 -march=native -fPIC -fno-semantic-interposition -ffp-contract=off \
+                 -Wall -Wextra -Werror -pedantic
+
+$(GEN)/mpc_flight_manifest.json: $(MODEL_SRC) $(FLIGHT_SRC) $(VENV)/.installed
+	$(PY) -m hssv_casadi.flight.mpc_export $(GEN)
+
+$(GEN)/mpc_flight.o: $(GEN)/mpc_flight_manifest.json
+	$(CC) $(CFLAGS_FLIGHT) -I$(GEN)/flight_mpc -c $(GEN)/flight_mpc/hssv_controller.c -o $@
+
+$(GEN)/mpc_closed_loop.o: $(GEN)/mpc_flight_manifest.json $(GEN)/manifest.json \
+                          codegen/scalar_loop.h
+	$(CC) $(CFLAGS_DRIVER) -I$(GEN) -I$(GEN)/flight_mpc -Icodegen \
+	    -c codegen/flight/mpc_closed_loop.c -o $@
+
+$(FLIB): $(GEN)/hssv_gen.o $(GEN)/mpc_flight.o $(GEN)/mpc_closed_loop.o
+	$(CC) -shared -o $@.tmp $^ -lm -lpthread
+	$(PY) codegen/record_build.py $@.tmp $(notdir $@) mpc_flight_manifest.json:build_id $(CFLAGS_RECORD)
+	mv $@.tmp $@
+
+build: $(LIB) $(BLIB) $(MLIB) $(FLIB)
 
 # Every tier (tests/unit, tests/integration, tests/system; docs/architecture.md "Tests").
 # Two workers (pytest-xdist), a file's tests on one of them (--dist loadfile: they share its
@@ -112,7 +140,7 @@ figures: reproduce
 BENCHES := benchmarks/bench_step.py benchmarks/bench_batch.py benchmarks/bench_work_precision.py \
            benchmarks/bench_mpc.py benchmarks/bench_lmi.py benchmarks/bench_mpc_robust.py \
            benchmarks/bench_cli_start.py benchmarks/bench_flight.py benchmarks/bench_sensors.py \
-           benchmarks/bench_falsify.py
+           benchmarks/bench_falsify.py benchmarks/bench_mpc_c.py
 bench: build
 	@missed=""; for b in $(BENCHES); do echo "== $$b"; $(PY) $$b || missed="$$missed $$b"; done; \
 	if [ -n "$$missed" ]; then echo "make bench: missed a target or failed:$$missed"; exit 1; fi

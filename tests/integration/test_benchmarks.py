@@ -16,6 +16,7 @@ SMOKE = {
     "bench_work_precision.py": ["--smoke"],
     "bench_mpc.py": ["--smoke"],
     "bench_mpc_robust.py": ["--smoke"],
+    "bench_mpc_c.py": ["--smoke"],
     "bench_lmi.py": ["--smoke"],
     "bench_cli_start.py": ["--smoke"],
     "bench_flight.py": ["--smoke"],
