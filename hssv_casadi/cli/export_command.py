@@ -23,8 +23,9 @@ def register(subparsers) -> None:
     e.add_argument("--gains", metavar="FILE", help="a gain file (hssv design --out) instead")
     e.add_argument("--out", required=True, metavar="DIR", help="the folder to write")
     e.add_argument("--prefix", help="C prefix of every symbol (default hssv_<design>_)")
-    e.add_argument("--period", type=float, default=1.0e-3,
-                   help="controller period [s] the design is discretised at")
+    e.add_argument("--period", type=float, default=None,
+                   help="controller period [s] the design is discretised at (default 1 ms; "
+                        "the MPC: its OCP's 5 ms)")
     e.add_argument("--estimator", choices=ESTIMATORS, default="kf",
                    help="the estimator (control/estimation: kf, tvkf, ekf; a LADRC design "
                         "flies its leso); builtin: flight/sampled_designs.py's filter")

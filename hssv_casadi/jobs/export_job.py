@@ -11,7 +11,9 @@ import numpy as np
 from ..base.errors import ParameterError
 from ..control import controllers as cc
 from ..control.gain_files import read_gain_file
+from ..control.mpc.mpc_loop import MpcOptions
 from ..flight.export import ExportResult, export_controller
+from ..flight.mpc_export import export_mpc
 from ..flight.output_feedback import DEFAULT_SUITE, KINDS, output_feedback_design
 from ..flight.sampled_designs import DEFAULT_PERIOD, SampledDesign, sampled_design
 from ..model.params import Params, Vehicle
@@ -46,6 +48,23 @@ class ExportSummary:
                 f"  files: {', '.join(sorted(self.result.sha256))}, export.json"]
 
 
+@dataclass(frozen=True)
+class MpcExportSummary:
+    """What ``hssv export --controller mpc`` wrote (flight/mpc_export.py's dict)."""
+
+    design: str
+    result: dict
+
+    def lines(self) -> list[str]:
+        """The lines the command prints."""
+        v = self.result["values"]
+        return [f"exported {self.design} (the RTI MPC, qrqp inside) into "
+                f"{Path(next(iter(self.result['files'].values()))).parent}",
+                "  " + ", ".join(f"{k} {v[k]}" for k in sorted(v)
+                                 if isinstance(v[k], (int, float)))[:300],
+                f"  files: {', '.join(sorted(Path(f).name for f in self.result['files']))}"]
+
+
 def default_prefix(name: str) -> str:
     """``hssv_<name>_`` with the name's non-alphanumerics as ``_``."""
     return "hssv_" + "".join(ch if ch.isalnum() else "_" for ch in name.lower()) + "_"
@@ -73,21 +92,16 @@ def design_for(controller: str | None, gains: str | None, vehicle: Vehicle | Non
         ctrl = cc.Controller("gains", np.asarray(gf.K, float), description=gf.describe(),
                              delta_ff=gf.delta_ff or (0.0, 0.0), x_ref=gf.x_ref or (0.0,) * 6)
         return sampled(ctrl)
-    if controller in MPC_NAMES:
-        # Hook (helper mpcc's branch, not merged here): the RTI MPC is exported with the same
-        # API by flight/mpc_export.py; once merged, export_design calls, instead of this,
-        #   export_mpc(out_dir, Params(vehicle=...), MpcOptions(period=period),
-        #              prefix=prefix or default_prefix("mpc"))
-        # (it refuses the cascade itself) and makes the ExportSummary from the dict it returns.
-        raise ParameterError("--controller", controller, "a design of this build: the MPC's "
-                             "export (export_mpc) is not merged into this branch")
+    if controller in MPC_NAMES:   # exported by export_design through flight/mpc_export.py
+        raise ParameterError("--controller", controller, "a sampled design (the MPC is "
+                             "exported by export_design)")
     if controller not in EXPORTABLE:
         raise ParameterError("--controller", controller, f"one of {EXPORTABLE + MPC_NAMES}")
     return sampled(cc.by_name(controller, params.vehicle))
 
 
 def export_design(out_dir, *, controller: str | None = None, gains: str | None = None,
-                  prefix: str | None = None, period: float = DEFAULT_PERIOD,
+                  prefix: str | None = None, period: float | None = None,
                   vehicle: Vehicle | None = None, estimator: str = "kf",
                   sensors: str = DEFAULT_SUITE) -> ExportSummary:
     """Export one design as C into ``out_dir`` (docs/flight-code.md).
@@ -101,7 +115,8 @@ def export_design(out_dir, *, controller: str | None = None, gains: str | None =
     prefix : str, optional
         The C prefix (default ``hssv_<design>_``).
     period : float, optional
-        The controller period [s].
+        The controller period [s] (default: 1 ms for the sampled designs, the OCP's 5 ms for
+        the MPC).
     vehicle : Vehicle, optional
         The operating point the design is made and discretised at.
     estimator : str, optional
@@ -115,7 +130,17 @@ def export_design(out_dir, *, controller: str | None = None, gains: str | None =
     ExportSummary
         The design, its Function and what was written.
     """
-    d = design_for(controller, gains, vehicle, period, estimator, sensors)
+    if controller in MPC_NAMES and gains is None:
+        # the RTI MPC with the same API (flight/mpc_export.py; docs/mpc.md §9): the full
+        # state [x; delta] is its measurement, its period the OCP's; the cascade is refused
+        # there, by name
+        options = MpcOptions(cascade=controller == "mpc-cascade",
+                             **({} if period is None else {"period": period}))
+        out = export_mpc(out_dir, Params(vehicle=vehicle or Vehicle()), options,
+                         prefix=prefix or default_prefix(controller))
+        return MpcExportSummary(controller, out)
+    d = design_for(controller, gains, vehicle, DEFAULT_PERIOD if period is None else period,
+                   estimator, sensors)
     name = controller or "gains"
     res = export_controller(d.fn, d.blocks, Path(out_dir), prefix or default_prefix(name),
                             xhat0=d.xhat0, period=d.period, description=d.description,

@@ -209,3 +209,18 @@ def test_a_qp_stopped_without_a_search_direction_is_solved_again_from_zero_multi
     rq = L.simulate_mpc(plant, model=model, controller=ctl, x0=X0, t_final=0.015, dt=1e-4)
     assert rq.extra["mpc"]["failed_solves"] == 0
     assert np.array_equal(rc.extra["mpc_commands"], rq.extra["mpc_commands"])
+
+
+def test_hssv_export_controller_mpc_writes_the_flight_mpc(tmp_path, capsys):
+    # `hssv export --controller mpc` is export_mpc (docs/mpc.md §9): the same three files with
+    # the command's prefix; the cascade is refused by name, one line, exit 2
+    from hssv_casadi.cli import main
+
+    assert main(["export", "--controller", "mpc", "--out", str(tmp_path / "m"),
+                 "--prefix", "veh1_"]) == 0
+    assert "the RTI MPC, qrqp inside" in capsys.readouterr().out
+    header = (tmp_path / "m" / "hssv_controller.h").read_text()
+    assert "veh1_step" in header and "VEH1_WORKSPACE_BYTES" in header
+    assert main(["export", "--controller", "mpc-cascade", "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cascade" in err[0]
