@@ -24,10 +24,10 @@ What the proof rests on, in order:
    inverse of Mn cancels), and the interval matrix of the exact ranges already contains
    unstable matrices (measured: a vertex with a pole at +53.8 1/s for lqr-rate), so the
    correlations must be kept: hence the structure of 2.
-4. **The polytope.** On each L cell [La, Lb], F(L) = F_lin(L) + E(L), F_lin linear between
-   F(La) and F(Lb), |E| <= the enclosed remainder. Then A(theta) for every vehicle with L in
-   the cell is a convex combination of the 32 matrices A(F(Le) g_v) (Le an end, g_v a corner
-   of the g box: F_lin(L) g is bilinear in (L, g)) plus a remainder Delta with
+4. **The polytope.** On each L cell [La, Lb], F(L) = F_lin(L) + E(L), F_lin linear in
+   phi = L^-2 between F(La) and F(Lb), |E| <= the enclosed remainder. Then A(theta) for every vehicle with L in
+   the cell is a convex combination of the matrices A(F(Le) g_v) (Le an end, g_v one of the
+   points of :func:`g_corners`: F_lin g is bilinear in (phi, g)) plus a remainder Delta with
    |Delta| <= sum_k |D_k| (E g_max)_k entrywise (D_k = dA/da_k, constant by 1.).
 5. **Equilibria.** Every vehicle's equilibrium x*(theta) = x0 - A^-1 r, r = A x0 + c (x0 the
    nominal equilibrium), is bounded with the certificate's own P (:mod:`.robust_lmi`): r is
@@ -51,7 +51,7 @@ import casadi as ca
 import numpy as np
 
 from ...base import vectors as layout
-from ...base.errors import NoEnclosure, ParameterError
+from ...base.errors import NoEnclosure, NotStabilising, ParameterError
 from ...model import closed_loop as cl_model
 from ...model.coefficients import PD_INDEX, derived_size, unpack
 from ...model.functions import build
@@ -151,6 +151,27 @@ def g_range(box: ParameterBox) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def g_corners(box: ParameterBox) -> np.ndarray:
+    """Points whose convex hull holds g(theta) for every theta of the box.
+
+    g is multilinear in (C', V, nu, n, mu) with C' = Cx0 (1 + sigma) (g is linear in it, and
+    C' spans an interval), nu = V^2 (relaxed to its own interval, the curve (V, V^2) inside
+    the rectangle) and mu = 1/m: g1 = C' V n mu, g2 = V, g3 = C' nu n mu, g4 = C' nu mu. A
+    multilinear function on a box is the multilinear interpolation of its corner values,
+    whose weights are >= 0 and sum to 1: so g(theta) is a convex combination of its values at
+    the 32 corners (duplicates removed). Tighter than the box of g's ranges (16 corners),
+    which forgets that g3 = g1 V and g4 = g3/n; with it no common certificate of the linear
+    part existed for +-10 % (measured)."""
+    m, _, n, V, s, cx = box.lo
+    M, _, N, VV, S, CX = box.hi
+    rng = {"c": (cx * (1 + s), CX * (1 + S)), "V": (V, VV), "nu": (V * V, VV * VV),
+           "n": (n, N), "mu": (1.0 / M, 1.0 / m)}
+    out = []
+    for c, v, nu, nn, mu in itertools.product(*rng.values()):
+        out.append([c * v * nn * mu, v, c * nu * nn * mu, c * nu * mu])
+    return np.unique(np.array(out), axis=0)
+
+
 @dataclass(frozen=True)
 class RobustLoopData:
     """The loop over a box (module docstring).
@@ -183,6 +204,25 @@ class RobustLoopData:
     residual_remainder: np.ndarray
     onset_bounds: np.ndarray
     L_edges: np.ndarray
+    maps: tuple = ()
+
+    def equilibria(self, thetas) -> np.ndarray:
+        """Each vehicle's equilibrium x*(theta) (rows), from the graph's affine maps:
+        A(a(theta)) x = -c(a(theta)) (exact up to rounding; not an enclosure)."""
+        A0, D, c0, Dc, fa = self.maps
+        th = np.atleast_2d(np.asarray(thetas, float))
+        out = []
+        for t in th:
+            a = np.array(fa(t)[0]).ravel()
+            A = A0 + np.einsum("k,kij->ij", a, D)
+            out.append(np.linalg.solve(A, -(c0 + Dc @ a)))
+        return np.array(out)
+
+    def linear_part(self, theta) -> np.ndarray:
+        """A(a(theta)) of one vehicle (the graph's affine map)."""
+        A0, D, _, _, fa = self.maps
+        a = np.array(fa(np.asarray(theta, float))[0]).ravel()
+        return A0 + np.einsum("k,kij->ij", a, D)
 
     def summary(self) -> dict:
         """JSON-ready: the box, the proved bounds, the polytope's size, the remainders."""
@@ -297,6 +337,14 @@ def _enclose_L(fl: ca.Function, edges_lo, edges_hi):
     return lo.reshape(-1, 4, N_COEF_ALL), hi.reshape(-1, 4, N_COEF_ALL)
 
 
+def _phi_t(L, La, Lb) -> float:
+    """The interpolation weight of L in [La, Lb] in the variable phi = L^-2 (monotone, so an
+    interval of L maps to the interval of its ends' weights). F is 5x closer to linear in
+    L^-2 than in L over the +-10 % range (measured: interpolation error x g 7.1 against 33.9;
+    1/L 11.2, L^-3 14.1)."""
+    return (L ** -2 - La ** -2) / (Lb ** -2 - La ** -2)
+
+
 def _interval_matmul_point(lo, hi, M):
     """[lo, hi] @ M for a point matrix M: (lo', hi') (mid-radius, exact in exact arithmetic;
     widened by a relative 1e-12 for its rounding)."""
@@ -311,7 +359,8 @@ def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CE
     """The polytope, remainders and proved bounds of ``loop``'s law flown on every vehicle
     of ``box`` (module docstring). The law (K, LESO, delta_ff, x_ref) is the loop's, fixed.
 
-    Raises NoEnclosure (a step of the proof fails: the box is too wide for it), ParameterError.
+    Raises NotStabilising (a vertex of the box is not stabilised), NoEnclosure (a step of the
+    proof fails: the box is too wide for it), ParameterError.
     """
     if not isinstance(box, ParameterBox):
         raise ParameterError("box", box, "a ParameterBox")
@@ -331,9 +380,17 @@ def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CE
         if err.max() > STRUCTURE_TOL:
             raise NoEnclosure(f"the coefficients are not F(L) g at the vehicle {t.tolist()} "
                               f"(relative error {err.max():.3g})")
+    # a vehicle of the box that the law does not stabilise: refused before any enclosure
+    for t in box.vertices():
+        a = np.array(fa(t)[0]).ravel()
+        re = float(np.linalg.eigvals(A0 + np.einsum("k,kij->ij", a, D)).real.max())
+        if re >= 0:
+            raise NotStabilising(f"the law of {loop.name or 'the loop'} does not stabilise the "
+                                 f"vehicle at the box's vertex "
+                                 f"{dict(zip(BOX_PARAMETERS, t.tolist()))}: a pole with real "
+                                 f"part {re:.6g} 1/s")
     glo, ghi = g_range(box)
-    gverts = np.array([np.where(np.array(s) == 1, ghi, glo)
-                       for s in itertools.product((0, 1), repeat=4)])
+    gverts = g_corners(box)
     Llo, Lhi = box.lo[1], box.hi[1]
     edges = np.linspace(Llo, Lhi, l_cells + 1) if Lhi > Llo else np.array([Llo, Lhi])
     verts, cell_of, rems = [], [], []
@@ -354,7 +411,7 @@ def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CE
             for j in range(sub_cells):
                 Flo, Fhi = _interval_matmul_point(lo[j, :, :N_COEF].T, hi[j, :, :N_COEF].T,
                                                   Ginv)
-                t0, t1 = (sub[j] - La) / (Lb - La), (sub[j + 1] - La) / (Lb - La)
+                t0, t1 = _phi_t(sub[j], La, Lb), _phi_t(sub[j + 1], La, Lb)
                 i0, i1 = Fa + t0 * (Fb - Fa), Fa + t1 * (Fb - Fa)
                 ilo, ihi = np.minimum(i0, i1), np.maximum(i0, i1)
                 E = np.maximum(E, np.maximum(np.abs(Fhi - ilo), np.abs(ihi - Flo)))
@@ -398,7 +455,7 @@ def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CE
                           cell_of_vertex=np.array(cell_of), remainder=np.array(rems), u0=u0,
                           y_max=float(y_max), residual_vertices=np.array(r_verts),
                           residual_remainder=np.array(r_rem), onset_bounds=onset,
-                          L_edges=edges)
+                          L_edges=edges, maps=(A0, D, c0, Dc, fa))
 
 
 def _onset_bounds(fa: ca.Function, box: ParameterBox) -> np.ndarray:
@@ -419,5 +476,5 @@ def _onset_bounds(fa: ca.Function, box: ParameterBox) -> np.ndarray:
     return np.array([float(ol.min()), float(oh.max())])
 
 
-__all__ = ["BOX_PARAMETERS", "ParameterBox", "RobustLoopData", "loop_over_box", "g_of",
+__all__ = ["BOX_PARAMETERS", "ParameterBox", "RobustLoopData", "loop_over_box", "g_of", "g_corners",
            "g_range", "nominal"]

@@ -13,14 +13,15 @@ P^-1, Q_v the remainder's bound below):
     [ *                                   *                       -2 S2                 ]
 
 is affine in A_v, so it holds on the convex hull; the remainder Delta (|Delta_ij| <= R_ij)
-adds Delta W + W Delta^T <= sum_j tau_j r_j^2 Pi + tau_j^-1 (W e_j)(W e_j)^T =: Q_v (Young's
-inequality column by column, r_j^2 = sum_i R_ij^2, Pi the projector on the rows that have a
-remainder, tau_j > 0 variables; the second term by a Schur complement). A norm bound
-2 ||Delta|| lambda_max(W) I was tried first: it is infeasible even for a +-2 % box, W being
-far from isotropic. Planing is the slab: |w - w*| <=
+adds Delta W + W Delta^T <= sum_ij R_ij (tau_ij e_i e_i^T + tau_ij^-1 (W e_j)(W e_j)^T) =: Q_v
+(Young's inequality entry by entry, tau_ij > 0 variables; the second term by a Schur
+complement). Tried first and measured worse: a norm bound 2 ||Delta|| lambda_max(W) I
+(infeasible even for a +-2 % box, W being far from isotropic); Young row by row with
+Cauchy-Schwarz over the columns (no common Lyapunov function of the linear part at +-10 %,
+where entry by entry finds one). Planing is the slab: |w - w*| <=
 (lowest onset over the box) - |w*| where Fp = 0 exactly, so psi is absent. The equilibria's
-shift from the nominal one is bounded a posteriori with the same P (robust_box, 5.) and taken
-off the angle margins and the slab before the level is set. Everything is re-checked in numpy.
+shift from the nominal one is taken off the angle margins and the slab (the one step not
+proved: :func:`equilibrium_shift`). Everything is re-checked in numpy.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ class RobustCertificate:
     state_names, x_eq_nominal, P : the ellipsoid (about each vehicle's own equilibrium)
     alpha : decay-rate floor of the region [1/s]
     alpha_linear : proved decay rate of the linear part over the box [1/s]
-    shift_P : bound of ||x*(theta) - x0||_P over the box (x0 the nominal equilibrium)
+    equilibrium_bound : the bound of the equilibria's shift used and how it was obtained
     u0_effective, y_effective : the margins the inclusions were checked against
     level, residuals, status, solver, solve_time_s, objective, objective_value : as
         SaturationCertificate's
@@ -70,7 +71,7 @@ class RobustCertificate:
     T2: np.ndarray
     alpha: float
     alpha_linear: float
-    shift_P: float
+    equilibrium_bound: dict
     u0_effective: np.ndarray
     y_effective: float
     level: float
@@ -112,7 +113,7 @@ class RobustCertificate:
                 "intercepts": self.intercepts(),
                 "intercepts_display": sat.display_intercepts(self.intercepts()),
                 "alpha": self.alpha, "alpha_linear": self.alpha_linear,
-                "shift_P": self.shift_P, "u0_effective_deg": np.degrees(self.u0_effective).tolist(),
+                "equilibrium_bound": self.equilibrium_bound, "u0_effective_deg": np.degrees(self.u0_effective).tolist(),
                 "y_effective_m_s": self.y_effective, "level": self.level,
                 "residuals": self.residuals, "status": self.status, "solver": self.solver,
                 "solve_time_s": self.solve_time_s, "objective": self.objective,
@@ -122,31 +123,52 @@ class RobustCertificate:
                 "T1": np.diag(self.T1).tolist(), "T2": np.diag(self.T2).tolist()}
 
 
+#: Remainder entries below this fraction of the largest are rounded up to it (a larger bound
+#: is sound; it keeps the multipliers' block tau / R conditioned).
+REMAINDER_FLOOR = 1e-3
+
+
+def remainder_entries(data: RobustLoopData) -> list:
+    """Per L cell, the remainder's entries in scaled coordinates: (rows i, columns j, R_ij)."""
+    D = sat.state_scales(data.loop.state_names)
+    out = []
+    for R in data.remainder:
+        Rs = (1.0 / D)[:, None] * R * D[None, :]
+        ij = np.argwhere(Rs > 0)
+        r = Rs[Rs > 0]
+        r = np.maximum(r, REMAINDER_FLOOR * r.max()) if r.size else r
+        out.append((ij[:, 0], ij[:, 1], r))
+    return out
+
+
 def _scaled(data: RobustLoopData):
-    """Scaled loop, scaled vertices, and per L cell (columns j with a remainder, r_j^2 =
-    sum_i R_ij^2, the projector on the rows with one)."""
+    """Scaled loop, scaled vertices, the remainder entries per L cell."""
     sl = sat.scaled_loop(data.loop)
     D = sl.D
     Di = 1.0 / D
     As = [Di[:, None] * V * D[None, :] for V in data.vertices]
-    rems = []
-    for R in data.remainder:
-        Rs = Di[:, None] * R * D[None, :]
-        cols = np.flatnonzero(np.any(Rs > 0, axis=0))
-        rows = np.flatnonzero(np.any(Rs > 0, axis=1))
-        Pi = np.zeros((len(D), len(D)))
-        Pi[rows, rows] = 1.0
-        rems.append((cols, np.sum(Rs[:, cols] ** 2, axis=0), Pi))
-    return sl, As, rems
+    return sl, As, remainder_entries(data)
 
 
-def _remainder_bound(W, tau, rem):
-    """Delta W + W Delta^T <= sum_j tau_j r_j^2 Pi + tau_j^-1 (W e_j)(W e_j)^T for every
-    |Delta| <= R (Young's inequality column by column): (the linear part, the columns
-    W e_j of the Schur complement)."""
-    cols, r2, Pi = rem
-    lin = sum(tau[k] * r2[k] for k in range(len(cols))) * Pi if len(cols) else 0 * Pi
-    return lin, [W[:, j:j + 1] for j in cols]
+def _young(X, tau, ent, n, side: str):
+    """The bound of Delta X + X Delta^T (side "W": Delta W + W Delta^T; side "P": with
+    X = P, P Delta + Delta^T P) over |Delta_ij| <= R_ij, entry by entry (Young's inequality):
+    W side: sum R_ij (tau_ij e_i e_i^T + tau_ij^-1 (W e_j)(W e_j)^T); P side:
+    sum R_ij (tau_ij e_j e_j^T + tau_ij^-1 (P e_i)(P e_i)^T). Returns (the linear part, the
+    Schur columns, the diagonal of the Schur block tau_ij / R_ij)."""
+    rows, cols, r = ent
+    k = len(r)
+    lin_idx = rows if side == "W" else cols
+    sch_idx = cols if side == "W" else rows
+    E = np.zeros((k, n))
+    E[np.arange(k), lin_idx] = 1.0
+    if isinstance(tau, np.ndarray):
+        lin = (E.T * (tau * r)) @ E
+        cols_ = X[:, sch_idx]
+    else:
+        lin = E.T @ cp.diag(cp.multiply(tau, r)) @ E
+        cols_ = X[:, sch_idx]
+    return lin, cols_, k
 
 
 def _problem(data: RobustLoopData, *, alpha, u0, y_max, objective, directions, margin,
@@ -169,28 +191,33 @@ def _problem(data: RobustLoopData, *, alpha, u0, y_max, objective, directions, m
     taus = []
     for v, Av in enumerate(As):
         AW = Av @ W + (sl.B_cmd @ YK if synthesis else 0)
-        rem = rems[int(data.cell_of_vertex[v])]
-        tau = cp.Variable(max(len(rem[0]), 1), pos=True)
+        ent = rems[int(data.cell_of_vertex[v])]
+        k = len(ent[2])
+        tau = cp.Variable(max(k, 1), pos=True)
         taus.append(tau)
-        lin, wcols = _remainder_bound(W, tau, rem)
-        k = len(wcols)
-        top = AW + AW.T + 2 * alpha * W + lin
-        Wc = cp.hstack(wcols) if k else np.zeros((n, 0))
-        rows = [[top, o1, o2, Wc],
-                [o1.T, -2 * S1, -np.diag(om) @ S1, np.zeros((nu, k))],
-                [o2.T, (-np.diag(om) @ S1).T, -2 * S2, np.zeros((nu, k))]]
+        top = AW + AW.T + 2 * alpha * W
         if k:
-            rows.append([Wc.T, np.zeros((k, nu)), np.zeros((k, nu)), -cp.diag(tau[:k])])
+            lin, Wc, _ = _young(W, tau[:k], ent, n, "W")
+            top = top + lin
+            blk = -cp.diag(cp.multiply(tau[:k], 1.0 / ent[2]))
+            M = cp.bmat([[top, o1, o2, Wc],
+                         [o1.T, -2 * S1, -np.diag(om) @ S1, np.zeros((nu, k))],
+                         [o2.T, (-np.diag(om) @ S1).T, -2 * S2, np.zeros((nu, k))],
+                         [Wc.T, np.zeros((k, nu)), np.zeros((k, nu)), blk]])
         else:
-            rows = [r[:3] for r in rows]
-        M = cp.bmat(rows)
-        cons.append((M + M.T) / 2 << -margin * np.eye(n + 2 * nu + k))
+            M = cp.bmat([[top, o1, o2], [o1.T, -2 * S1, -np.diag(om) @ S1],
+                         [o2.T, (-np.diag(om) @ S1).T, -2 * S2]])
+        cons.append((M + M.T) / 2 << -margin * np.eye(M.shape[0]))
         if alpha_linear is not None and alpha_linear > alpha:
             tl = cp.Variable(max(k, 1), pos=True)
-            lin2, _ = _remainder_bound(W, tl, rem)
-            ML = cp.bmat([[AW + AW.T + 2 * alpha_linear * W + lin2, Wc],
-                          [Wc.T, -cp.diag(tl[:k])]]) if k else AW + AW.T + 2 * alpha_linear * W
-            cons.append((ML + ML.T) / 2 << -margin * np.eye(n + k))
+            top2 = AW + AW.T + 2 * alpha_linear * W
+            if k:
+                lin2, Wc2, _ = _young(W, tl[:k], ent, n, "W")
+                ML = cp.bmat([[top2 + lin2, Wc2],
+                              [Wc2.T, -cp.diag(cp.multiply(tl[:k], 1.0 / ent[2]))]])
+            else:
+                ML = top2
+            cons.append((ML + ML.T) / 2 << -margin * np.eye(ML.shape[0]))
         if synthesis and pole_radius is not None:
             cons.append(cp.bmat([[-pole_radius * W, AW], [AW.T, -pole_radius * W]]) << 0)
     for i in range(nu):
@@ -249,14 +276,16 @@ def _check(data: RobustLoopData, sol, alpha: float) -> dict:
     Wih = np.linalg.inv(np.linalg.cholesky(Ws))     # L^-1, W = L L^T
     worst, a_lin = -np.inf, np.inf
     for v, Av in enumerate(As):
-        rem = rems[int(data.cell_of_vertex[v])]
-        tau = np.asarray(sol["tau"][v], float)
+        ent = rems[int(data.cell_of_vertex[v])]
+        k = len(ent[2])
+        tau = np.asarray(sol["tau"][v], float)[:k]
         if not np.all(tau > 0):
             raise LmiSolverFailure("the solver's remainder multipliers are not positive")
-        lin, wcols = _remainder_bound(Ws, tau, rem)
         AW = Av @ Ws
-        # the Schur complement of the solver's form, built as the bound it stands for
-        bound = lin + sum((w @ w.T) / tau[k] for k, w in enumerate(wcols))
+        bound = np.zeros((n, n))
+        if k:   # the bound the solver's Schur form stands for, built in numpy
+            lin, Wc, _ = _young(Ws, tau, ent, n, "W")
+            bound = lin + (Wc * (ent[2] / tau)) @ Wc.T
         top = AW + AW.T + 2 * alpha * Ws + bound
         M = np.block([[top, o1, o2], [o1.T, -2 * S1, -np.diag(om) @ S1],
                       [o2.T, (-np.diag(om) @ S1).T, -2 * S2]])
@@ -272,50 +301,157 @@ def _check(data: RobustLoopData, sol, alpha: float) -> dict:
     return {"decrease_max_eig_scaled": worst, "alpha_linear": a_lin, "n_vertices": len(As)}
 
 
-def _finish(data, sol, res, alpha, status, solver, dt, objective, dirs, name) -> RobustCertificate:
+def _finish(data, sol, res, alpha, status, solver, dt, objective, dirs, name, u0_eff, y_eff,
+            shift) -> RobustCertificate:
     loop = data.loop
     D = sat.state_scales(loop.state_names)
-    Ws = sol["Ws"]
-    Ps = np.linalg.inv(Ws)
+    Ps = np.linalg.inv(sol["Ws"])
     Ps = (Ps + Ps.T) / 2
     P = Ps / D[:, None] / D[None, :]
     G1 = (sol["Y1"] * D[None, :]) @ P
     G2 = (sol["Y2"] * D[None, :]) @ P
     T1, T2 = np.diag(1.0 / sol["s1"]), np.diag(1.0 / sol["s2"])
-    # the equilibria's shift: ||x* - x0||_P <= max ||r||_P / alpha_linear (robust_box, 5.)
-    Di = 1.0 / D
-    rmax = 0.0
-    for ci in range(len(data.remainder)):
-        vs = np.flatnonzero(data.cell_of_vertex == ci)
-        rv = max(float(np.sqrt(max((Di * data.residual_vertices[v]) @ Ps
-                                   @ (Di * data.residual_vertices[v]), 0.0))) for v in vs)
-        b = Di * data.residual_remainder[ci]
-        rmax = max(rmax, rv + float(np.sqrt(b @ np.abs(Ps) @ b)))
-    shift = rmax / res["alpha_linear"]
     Pi = np.linalg.inv(P)
-    names = list(loop.state_names)
-    si = [names.index(s) for s in ("delta_c", "delta_f")]
-    wi = names.index("w")
-    u0_eff = data.u0 - shift * np.sqrt(np.diag(Pi)[si])
-    y_eff = data.y_max - shift * math.sqrt(Pi[wi, wi])
-    if np.any(u0_eff <= 0) or y_eff <= 0:
-        raise LmiInfeasible(f"no robust region for {name or 'the loop'}: the vehicles' "
-                            f"equilibria may move by more than the margins (angle margins left "
-                            f"{np.degrees(u0_eff).tolist()} deg, slab {y_eff:.4g} m/s)")
+    wi = list(loop.state_names).index("w")
     ang = np.array([G1[i] @ Pi @ G1[i] for i in range(G1.shape[0])]) / u0_eff ** 2
     rate = np.array([G2[i] @ Pi @ G2[i] for i in range(G2.shape[0])]) / loop.rate_max ** 2
     wv = float(Pi[wi, wi]) / y_eff ** 2
     level = min(1.0, 1.0 / max(float(ang.max()), float(rate.max()), wv))
     res = dict(res, angle_inclusion_use=ang.tolist(), rate_inclusion_use=rate.tolist(),
-               w_inclusion_use=wv, level=level, residual_P_max=rmax)
+               w_inclusion_use=wv, level=level)
     return RobustCertificate(
         state_names=loop.state_names, x_eq_nominal=np.array(loop.x_eq), P=P / level, G1=G1,
-        G2=G2, T1=T1, T2=T2, alpha=alpha, alpha_linear=res["alpha_linear"], shift_P=shift,
-        u0_effective=u0_eff, y_effective=float(y_eff), level=level, residuals=res,
+        G2=G2, T1=T1, T2=T2, alpha=alpha, alpha_linear=res["alpha_linear"],
+        equilibrium_bound=shift, u0_effective=np.asarray(u0_eff, float),
+        y_effective=float(y_eff), level=level, residuals=res,
         status=status, solver=solver, solve_time_s=dt, objective=objective,
-        objective_value=(float(np.linalg.slogdet(P / level)[1] * -1) if sol["eta"] is None
+        objective_value=(float(-np.linalg.slogdet(P / level)[1]) if sol["eta"] is None
                          else sol["eta"] * math.sqrt(level)),
         box=data.summary(), name=name, directions=dict(dirs))
+
+
+#: Decay rates tried by the equilibrium-shift bound, as fractions of the slowest vertex's
+#: stability margin (the bound is ~ 1/alpha, a larger alpha constrains P more).
+SHIFT_ALPHA_FRACTIONS = (0.2, 0.45, 0.7)
+#: Outputs whose shift is bounded: the servo angles and w.
+SHIFT_STATES = ("delta_c", "delta_f", "w")
+
+
+def equilibrium_shift_proved(data: RobustLoopData, solver: str | None = None) -> dict:
+    """Proved bounds on |x*(theta) - x0| for the servo angles and w over the box (x0 the
+    nominal equilibrium, x* = x0 + s with A s = -r, r = A x0 + c).
+
+    For any P > 0 with A^T P + P A <= -2 alpha P for every A of the set, 0 = 2 s^T P (A s + r)
+    <= -2 alpha ||s||_P^2 + 2 ||s||_P ||r||_P, so ||s||_P <= ||r||_P / alpha and
+    |e_k^T s| <= sqrt(e_k^T P^-1 e_k) ||r||_P / alpha. r is affine in a: a convex combination
+    of the vertices' r_v plus a remainder |y| <= b (robust_box), ||r||_P <= max ||r_v||_P +
+    sqrt(b^T |P| b). P is chosen by an SDP (scaled coordinates): the decay at every vertex,
+    the remainder of A by Young's inequality entry by entry (:func:`_young`), P >= I, least
+    trace (a bound minimising the product directly was numerically fragile: Clarabel
+    failed, SCS 'inaccurate' after 80 s); for a few alpha, the smallest bounds kept. The bounds are evaluated in
+    numpy from the solution (alpha re-derived there), never taken from the solver."""
+    loop = data.loop
+    n = loop.n
+    D = sat.state_scales(loop.state_names)
+    Di = 1.0 / D
+    names = list(loop.state_names)
+    ks = [names.index(k) for k in SHIFT_STATES]
+    As = [Di[:, None] * V * D[None, :] for V in data.vertices]
+    rr = remainder_entries(data)
+    rv = [Di * r for r in data.residual_vertices]
+    margin0 = min(-float(np.linalg.eigvals(V).real.max()) for V in data.vertices)
+    weights = np.concatenate([1.0 / data.u0 ** 2, [1.0 / data.y_max ** 2]])
+    best = None
+    for frac in SHIFT_ALPHA_FRACTIONS:
+        alpha = frac * margin0
+        P = cp.Variable((n, n), symmetric=True)
+        cons = [P >> np.eye(n)]
+        taus = []
+        for v, Av in enumerate(As):
+            ent = rr[int(data.cell_of_vertex[v])]
+            k = len(ent[2])
+            tau = cp.Variable(max(k, 1), pos=True)
+            taus.append(tau)
+            top = P @ Av + Av.T @ P + 2 * alpha * P
+            if k:
+                lin, Pe, _ = _young(P, tau[:k], ent, n, "P")
+                M = cp.bmat([[top + lin, Pe],
+                             [Pe.T, -cp.diag(cp.multiply(tau[:k], 1.0 / ent[2]))]])
+            else:
+                M = top
+            cons.append((M + M.T) / 2 << -LMI_MARGIN * np.eye(M.shape[0]))
+        prob = cp.Problem(cp.Minimize(cp.trace(P)), cons)
+        try:
+            s, status, _ = sat.solve_problem(prob, solver)
+        except LmiSolverFailure:
+            continue
+        if status.startswith("infeasible") or P.value is None:
+            continue
+        Pv = (P.value + P.value.T) / 2
+        if not np.linalg.eigvalsh(Pv).min() > 0:
+            continue
+        # numpy: the decay rate the solution proves, then the bounds
+        Lc = np.linalg.cholesky(Pv)
+        Li = np.linalg.inv(Lc)
+        a_chk = np.inf
+        for v, Av in enumerate(As):
+            ent = rr[int(data.cell_of_vertex[v])]
+            k = len(ent[2])
+            tau = np.asarray(taus[v].value, float)[:k]
+            if k and not np.all(tau > 0):
+                a_chk = -np.inf
+                break
+            N = Pv @ Av + Av.T @ Pv
+            if k:
+                lin, Pe, _ = _young(Pv, tau, ent, n, "P")
+                N = N + lin + (Pe * (ent[2] / tau)) @ Pe.T
+            a_chk = min(a_chk, -0.5 * float(np.linalg.eigvalsh(Li @ N @ Li.T).max()))
+        if not a_chk > 0:
+            continue
+        Pi = np.linalg.inv(Pv)
+        rmax = 0.0
+        for ci in range(len(data.remainder)):
+            vs = np.flatnonzero(data.cell_of_vertex == ci)
+            b = Di * data.residual_remainder[ci]
+            rmax = max(rmax, max(math.sqrt(max(float(rv[v] @ Pv @ rv[v]), 0.0)) for v in vs)
+                       + math.sqrt(float(b @ np.abs(Pv) @ b)))
+        bounds = {name: float(D[kk] * math.sqrt(Pi[kk, kk]) * rmax / a_chk)
+                  for name, kk in zip(SHIFT_STATES, ks)}
+        score = sum(w * bounds[k] ** 2 for w, k in zip(weights, SHIFT_STATES))
+        if best is None or score < best[0]:
+            best = (score, {"bounds": bounds, "alpha": a_chk, "alpha_target": alpha,
+                            "residual_P_max": rmax})
+    if best is None:
+        raise LmiInfeasible(f"no bound on the equilibria of {loop.name or 'the loop'} over the "
+                            f"box (no common decay certificate of the linear part)")
+    return best[1]
+
+
+#: The sampled equilibrium shift: the box's vertices and this many seeded interior vehicles,
+#: times this safety factor (docs/robust.md §4: the one step not proved).
+SHIFT_SAMPLES = 64
+SHIFT_SAFETY = 1.5
+
+
+def equilibrium_shift(data: RobustLoopData, seed: int = 0) -> dict:
+    """The largest |x*(theta) - x0| of the servo angles and w over the box's 64 vertices and
+    SHIFT_SAMPLES seeded interior vehicles, times SHIFT_SAFETY. **Not a proof** (the proved
+    bound, :func:`equilibrium_shift_proved`, is 10^3 - 10^4 times the true shift at +-10 %:
+    measured 26.8 rad against 0.0034 rad for lqr-rate's delta_c); the certificate says so
+    (``equilibrium_bound``) and the simulation check flies the vertices."""
+    box = data.box
+    rng = np.random.default_rng(seed)
+    th = np.vstack([box.vertices(), box.lo + (box.hi - box.lo) * rng.random(
+        (SHIFT_SAMPLES, len(box.lo)))])
+    xs = data.equilibria(th)
+    names = list(data.loop.state_names)
+    x0 = np.asarray(data.loop.x_eq, float)
+    bounds = {k: float(SHIFT_SAFETY * np.max(np.abs(xs[:, names.index(k)]
+                                                     - x0[names.index(k)])))
+              for k in SHIFT_STATES}
+    return {"bounds": bounds, "method": f"sampled: {len(box.vertices())} vertices + "
+            f"{SHIFT_SAMPLES} seeded interior vehicles (seed {seed}), x{SHIFT_SAFETY:g}; "
+            "not proved"}
 
 
 def check_vertices_stable(data: RobustLoopData, alpha: float = 0.0) -> None:
@@ -374,7 +510,14 @@ def robust_certify(loop: SaturatedLoop, box: ParameterBox, *, objective: str = "
         raise ParameterError("alpha", alpha, "a decay rate >= 0 [1/s]")
     data = data if data is not None else loop_over_box(loop, box)
     check_vertices_stable(data, alpha)
-    u0, ym = data.u0, data.y_max
+    shift = equilibrium_shift(data)
+    b = shift["bounds"]
+    u0 = data.u0 - np.array([b["delta_c"], b["delta_f"]])
+    ym = data.y_max - b["w"]
+    if np.any(u0 <= 0) or ym <= 0:
+        raise LmiInfeasible(f"no robust region for {loop.name or 'the loop'}: the vehicles' "
+                            f"equilibria move by more than the margins (angle margins left "
+                            f"{np.degrees(u0).tolist()} deg, slab {ym:.4g} m/s)")
     margin, err, total = LMI_MARGIN, None, 0.0
     for _ in range(sat.MARGIN_RETRIES):
         prob, extract, dirs = _problem(data, alpha=alpha, u0=u0, y_max=ym, objective=objective,
@@ -387,7 +530,8 @@ def robust_certify(loop: SaturatedLoop, box: ParameterBox, *, objective: str = "
         try:
             sol = extract()
             res = _check(data, sol, alpha)
-            return _finish(data, sol, res, alpha, status, s, total, objective, dirs, loop.name)
+            return _finish(data, sol, res, alpha, status, s, total, objective, dirs, loop.name,
+                           u0, ym, shift)
         except LmiSolverFailure as exc:
             err = exc
             margin *= 100.0
