@@ -354,8 +354,14 @@ def _interval_matmul_point(lo, hi, M):
     return m2 - r2, m2 + r2
 
 
+#: The outer sets of g offered: the box of g's exact ranges (16 corners; the default: the
+#: robust LMI on it solves in seconds) or the multilinear hull (:func:`g_corners`, 32 close
+#: points, tighter, but Clarabel fails on the LMI with them: measured on +-2 % boxes).
+G_HULLS = ("box", "multilinear")
+
+
 def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CELLS,
-                  sub_cells: int = SUB_CELLS) -> RobustLoopData:
+                  sub_cells: int = SUB_CELLS, g_hull: str = "box") -> RobustLoopData:
     """The polytope, remainders and proved bounds of ``loop``'s law flown on every vehicle
     of ``box`` (module docstring). The law (K, LESO, delta_ff, x_ref) is the loop's, fixed.
 
@@ -389,8 +395,19 @@ def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CE
                                  f"vehicle at the box's vertex "
                                  f"{dict(zip(BOX_PARAMETERS, t.tolist()))}: a pole with real "
                                  f"part {re:.6g} 1/s")
+    if g_hull not in G_HULLS:
+        raise ParameterError("g_hull", g_hull, f"one of {G_HULLS}")
     glo, ghi = g_range(box)
-    gverts = g_corners(box)
+    # a coordinate of g with a width of rounding only (a point box in those parameters) is
+    # taken at its middle, its half-width added to the remainder (near-identical vertices make
+    # the SDP degenerate: Clarabel fails on them)
+    flat = (ghi - glo) <= 1e-9 * np.abs(ghi)
+    g_half = np.where(flat, 0.5 * (ghi - glo), 0.0)
+    gl2 = np.where(flat, 0.5 * (glo + ghi), glo)
+    gh2 = np.where(flat, 0.5 * (glo + ghi), ghi)
+    gverts = g_corners(box) if g_hull == "multilinear" else np.unique(np.array(
+        [np.where(np.array(s) == 1, gh2, gl2) for s in itertools.product((0, 1), repeat=4)]),
+        axis=0)
     Llo, Lhi = box.lo[1], box.hi[1]
     edges = np.linspace(Llo, Lhi, l_cells + 1) if Lhi > Llo else np.array([Llo, Lhi])
     verts, cell_of, rems = [], [], []
@@ -419,7 +436,8 @@ def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CE
             E = np.zeros((N_COEF, 4))
         for Flo, Fhi in ends:
             E = E + 0.5 * (Fhi - Flo)
-        da = E @ ghi                                    # g >= 0
+        Fabs = np.maximum(np.abs(Fa), np.abs(Fb)) + E
+        da = E @ ghi + (Fabs @ g_half if g_hull == "box" else 0.0)   # g >= 0
         rem = np.einsum("k,kij->ij", da, np.abs(D[:N_COEF]))
         rems.append(rem)
         for F in (Fa, Fb):

@@ -13,12 +13,12 @@ P^-1, Q_v the remainder's bound below):
     [ *                                   *                       -2 S2                 ]
 
 is affine in A_v, so it holds on the convex hull; the remainder Delta (|Delta_ij| <= R_ij)
-adds Delta W + W Delta^T <= sum_ij R_ij (tau_ij e_i e_i^T + tau_ij^-1 (W e_j)(W e_j)^T) =: Q_v
-(Young's inequality entry by entry, tau_ij > 0 variables; the second term by a Schur
-complement). Tried first and measured worse: a norm bound 2 ||Delta|| lambda_max(W) I
-(infeasible even for a +-2 % box, W being far from isotropic); Young row by row with
-Cauchy-Schwarz over the columns (no common Lyapunov function of the linear part at +-10 %,
-where entry by entry finds one). Planing is the slab: |w - w*| <=
+adds Delta W + W Delta^T <= sum_j t_j r_j^2 Pi + t_j^-1 (W e_j)(W e_j)^T =: Q_v (Young's
+inequality column by column, r_j^2 = sum_i R_ij^2, Pi the projector on the rows with a
+remainder, t_j > 0 variables; the second term by a Schur complement). Measured: a norm bound
+2 ||Delta|| lambda_max(W) I is infeasible even for a +-2 % box (W is far from isotropic);
+Young entry by entry (9 Schur columns instead of 4) made Clarabel fail on every box tried
+(SCS then 'inaccurate' after 200 s, solutions refused by the numpy check). Planing is the slab: |w - w*| <=
 (lowest onset over the box) - |w*| where Fp = 0 exactly, so psi is absent. The equilibria's
 shift from the nominal one is taken off the angle margins and the slab (the one step not
 proved: :func:`equilibrium_shift`). Everything is re-checked in numpy.
@@ -124,7 +124,7 @@ class RobustCertificate:
 
 
 #: Remainder entries below this fraction of the largest are rounded up to it (a larger bound
-#: is sound; it keeps the multipliers' block tau / R conditioned).
+#: is sound; it keeps the LMI's scale range moderate).
 REMAINDER_FLOOR = 1e-3
 
 
@@ -141,21 +141,49 @@ def remainder_entries(data: RobustLoopData) -> list:
     return out
 
 
+def remainder_columns(data: RobustLoopData) -> list:
+    """Per L cell, in scaled coordinates: (columns j with a remainder, r_j^2 = sum_i R_ij^2,
+    the projector on the rows that have one)."""
+    D = sat.state_scales(data.loop.state_names)
+    out = []
+    for R in data.remainder:
+        Rs = (1.0 / D)[:, None] * R * D[None, :]
+        cols = np.flatnonzero(np.any(Rs > 0, axis=0))
+        rows = np.flatnonzero(np.any(Rs > 0, axis=1))
+        Pi = np.zeros((len(D), len(D)))
+        Pi[rows, rows] = 1.0
+        out.append((cols, np.sum(Rs[:, cols] ** 2, axis=0), Pi))
+    return out
+
+
+def _young_columns(W, t, rem):
+    """Delta W + W Delta^T <= sum_j t_j r_j^2 Pi + t_j^-1 (W e_j)(W e_j)^T for every
+    |Delta| <= R (Young's inequality column by column, Cauchy-Schwarz over the rows):
+    (the linear part, the Schur columns W e_j)."""
+    cols, r2, Pi = rem
+    if isinstance(t, np.ndarray):
+        lin = float(np.sum(t * r2)) * Pi
+    else:
+        lin = cp.sum(cp.multiply(t, r2)) * Pi
+    return lin, W[:, cols]
+
+
 def _scaled(data: RobustLoopData):
-    """Scaled loop, scaled vertices, the remainder entries per L cell."""
+    """Scaled loop, scaled vertices, the remainder's columns per L cell."""
     sl = sat.scaled_loop(data.loop)
     D = sl.D
     Di = 1.0 / D
     As = [Di[:, None] * V * D[None, :] for V in data.vertices]
-    return sl, As, remainder_entries(data)
+    return sl, As, remainder_columns(data)
 
 
 def _young(X, tau, ent, n, side: str):
     """The bound of Delta X + X Delta^T (side "W": Delta W + W Delta^T; side "P": with
     X = P, P Delta + Delta^T P) over |Delta_ij| <= R_ij, entry by entry (Young's inequality):
     W side: sum R_ij (tau_ij e_i e_i^T + tau_ij^-1 (W e_j)(W e_j)^T); P side:
-    sum R_ij (tau_ij e_j e_j^T + tau_ij^-1 (P e_i)(P e_i)^T). Returns (the linear part, the
-    Schur columns, the diagonal of the Schur block tau_ij / R_ij)."""
+    sum R_ij (tau_ij e_j e_j^T + tau_ij^-1 (P e_i)(P e_i)^T). With t_ij = tau_ij / R_ij as the
+    variable (conditioning: R_ij spans 1e-9 .. 10): the linear part sum R_ij^2 t_ij e e^T, the
+    Schur block -diag(t). Returns (the linear part, the Schur columns, their count)."""
     rows, cols, r = ent
     k = len(r)
     lin_idx = rows if side == "W" else cols
@@ -163,12 +191,10 @@ def _young(X, tau, ent, n, side: str):
     E = np.zeros((k, n))
     E[np.arange(k), lin_idx] = 1.0
     if isinstance(tau, np.ndarray):
-        lin = (E.T * (tau * r)) @ E
-        cols_ = X[:, sch_idx]
+        lin = (E.T * (tau * r ** 2)) @ E
     else:
-        lin = E.T @ cp.diag(cp.multiply(tau, r)) @ E
-        cols_ = X[:, sch_idx]
-    return lin, cols_, k
+        lin = E.T @ cp.diag(cp.multiply(tau, r ** 2)) @ E
+    return lin, X[:, sch_idx], k
 
 
 def _problem(data: RobustLoopData, *, alpha, u0, y_max, objective, directions, margin,
@@ -192,14 +218,14 @@ def _problem(data: RobustLoopData, *, alpha, u0, y_max, objective, directions, m
     for v, Av in enumerate(As):
         AW = Av @ W + (sl.B_cmd @ YK if synthesis else 0)
         ent = rems[int(data.cell_of_vertex[v])]
-        k = len(ent[2])
+        k = len(ent[0])
         tau = cp.Variable(max(k, 1), pos=True)
         taus.append(tau)
         top = AW + AW.T + 2 * alpha * W
         if k:
-            lin, Wc, _ = _young(W, tau[:k], ent, n, "W")
+            lin, Wc = _young_columns(W, tau[:k], ent)
             top = top + lin
-            blk = -cp.diag(cp.multiply(tau[:k], 1.0 / ent[2]))
+            blk = -cp.diag(tau[:k])
             M = cp.bmat([[top, o1, o2, Wc],
                          [o1.T, -2 * S1, -np.diag(om) @ S1, np.zeros((nu, k))],
                          [o2.T, (-np.diag(om) @ S1).T, -2 * S2, np.zeros((nu, k))],
@@ -212,9 +238,9 @@ def _problem(data: RobustLoopData, *, alpha, u0, y_max, objective, directions, m
             tl = cp.Variable(max(k, 1), pos=True)
             top2 = AW + AW.T + 2 * alpha_linear * W
             if k:
-                lin2, Wc2, _ = _young(W, tl[:k], ent, n, "W")
+                lin2, Wc2 = _young_columns(W, tl[:k], ent)
                 ML = cp.bmat([[top2 + lin2, Wc2],
-                              [Wc2.T, -cp.diag(cp.multiply(tl[:k], 1.0 / ent[2]))]])
+                              [Wc2.T, -cp.diag(tl[:k])]])
             else:
                 ML = top2
             cons.append((ML + ML.T) / 2 << -margin * np.eye(ML.shape[0]))
@@ -277,15 +303,15 @@ def _check(data: RobustLoopData, sol, alpha: float) -> dict:
     worst, a_lin = -np.inf, np.inf
     for v, Av in enumerate(As):
         ent = rems[int(data.cell_of_vertex[v])]
-        k = len(ent[2])
-        tau = np.asarray(sol["tau"][v], float)[:k]
+        k = len(ent[0])
+        tau = np.atleast_1d(np.asarray(sol["tau"][v], float))[:k]
         if not np.all(tau > 0):
             raise LmiSolverFailure("the solver's remainder multipliers are not positive")
         AW = Av @ Ws
         bound = np.zeros((n, n))
         if k:   # the bound the solver's Schur form stands for, built in numpy
-            lin, Wc, _ = _young(Ws, tau, ent, n, "W")
-            bound = lin + (Wc * (ent[2] / tau)) @ Wc.T
+            lin, Wc = _young_columns(Ws, tau, ent)
+            bound = lin + (Wc / tau) @ Wc.T
         top = AW + AW.T + 2 * alpha * Ws + bound
         M = np.block([[top, o1, o2], [o1.T, -2 * S1, -np.diag(om) @ S1],
                       [o2.T, (-np.diag(om) @ S1).T, -2 * S2]])
@@ -376,7 +402,7 @@ def equilibrium_shift_proved(data: RobustLoopData, solver: str | None = None) ->
             if k:
                 lin, Pe, _ = _young(P, tau[:k], ent, n, "P")
                 M = cp.bmat([[top + lin, Pe],
-                             [Pe.T, -cp.diag(cp.multiply(tau[:k], 1.0 / ent[2]))]])
+                             [Pe.T, -cp.diag(tau[:k])]])
             else:
                 M = top
             cons.append((M + M.T) / 2 << -LMI_MARGIN * np.eye(M.shape[0]))
@@ -404,7 +430,7 @@ def equilibrium_shift_proved(data: RobustLoopData, solver: str | None = None) ->
             N = Pv @ Av + Av.T @ Pv
             if k:
                 lin, Pe, _ = _young(Pv, tau, ent, n, "P")
-                N = N + lin + (Pe * (ent[2] / tau)) @ Pe.T
+                N = N + lin + (Pe / tau) @ Pe.T
             a_chk = min(a_chk, -0.5 * float(np.linalg.eigvalsh(Li @ N @ Li.T).max()))
         if not a_chk > 0:
             continue
