@@ -10,7 +10,7 @@ import sys
 from ..analysis.saturation.saturation_lmi import OBJECTIVES, PLANING_MODES
 from ..base.errors import ParameterError
 from ..base.files import jsonable
-from ..jobs.roa_job import roa_limits_study_and_write, roa_study_and_write
+from ..jobs.roa_job import roa_limits_study_and_write, roa_robust, roa_study_and_write
 from ..model.params import Params
 from .common import check_trim, nonnegative_int, read_gain, redesign_note, vehicle, vehicle_args
 
@@ -39,8 +39,10 @@ def cmd_roa(args) -> int:
     if args.limits:
         return cmd_roa_limits(args)
     if args.controller or args.objective or args.planing or args.hull or args.sos \
-            or args.sos_iterations is not None:
-        raise ParameterError("--controller/--objective/--planing/--hull/--sos/--sos-iterations",
+            or args.sos_iterations is not None or args.robust or args.rel is not None \
+            or args.box is not None:
+        raise ParameterError("--controller/--objective/--planing/--hull/--sos/--sos-iterations"
+                             "/--robust/--rel/--box",
                              "given",
                              "only with --limits (the servo-limit certificates)")
     if args.t_final is None:
@@ -110,6 +112,16 @@ def _register_limits(r) -> None:
     g.add_argument("--sos", action="store_true",
                    help="also a quartic region by sum of squares along z, w, theta (about a "
                         "minute a design; docs/saturation.md §8)")
+    g.add_argument("--robust", action="store_true",
+                   help="the region certified for every vehicle of a box of (m, L, n, V, "
+                        "sigma, Cx0) at once, checked on the worst vehicles (docs/robust.md)")
+    g.add_argument("--rel", type=float, default=None,
+                   help="with --robust: the box +-REL about the vehicle (default 0.10)")
+    g.add_argument("--box", default=None,
+                   help="with --robust: a TOML box file (rel = ..., m = [low, high], ...)")
+    g.add_argument("--robust-samples", type=nonnegative_int, default=4,
+                   help="with --robust: starts on 0.99 x the boundary per worst vehicle "
+                        "(0: no simulation check)")
     g.add_argument("--sos-iterations", type=nonnegative_int, default=None,
                    help="alternations of the sector auxiliaries after the first quartic "
                         "certificate (default 3; 0 is about four times faster)")
@@ -137,6 +149,10 @@ def cmd_roa_limits(args) -> int:
     """
     if args.gain is not None:
         raise ParameterError("--gain", args.gain, "--gain-file with --limits")
+    if args.robust:
+        return cmd_roa_robust(args)
+    if args.rel is not None or args.box is not None:
+        raise ParameterError("--rel/--box", "given", "only with --robust")
     if args.samples < 0 or args.grid < 0:
         raise ParameterError("--samples/--grid", (args.samples, args.grid), "integers >= 0")
     notes = io.StringIO()   # said once the study ran: a refused command prints one line
@@ -160,6 +176,33 @@ def cmd_roa_limits(args) -> int:
     bad = [s.name for s in studies for c in s.checks.values() if not c.passed]
     if bad:
         print(f"hssv: certificate bug: certified starts did not converge for {bad}",
+              file=sys.stderr)
+        return 3
+    return 0
+
+
+def cmd_roa_robust(args) -> int:
+    """``hssv roa --limits --robust``: regions certified for every vehicle of a box.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        0, or 3 when a start on 0.99 x a robust region's boundary did not converge.
+    """
+    if args.gain_file or args.hull or args.sos or args.planing not in (None, "slab"):
+        raise ParameterError("--gain-file/--hull/--sos/--planing", "given",
+                             "not with --robust (shipped designs, slab planing)")
+    run = roa_robust(vehicle(args), controller=args.controller, rel=args.rel,
+                     box_file=args.box, objective=args.objective, decay=args.decay,
+                     samples=args.robust_samples, seed=args.seed)
+    print(json.dumps(jsonable(run.data), indent=2) if args.json else run.text)
+    if not run.passed:
+        print("hssv: certificate bug: robust-certified starts did not converge",
               file=sys.stderr)
         return 3
     return 0

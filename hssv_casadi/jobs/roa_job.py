@@ -10,12 +10,15 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.saturation import robust_box as rb
 from ..analysis.saturation.saturation_sos import MAX_ITERATIONS
 from ..base.errors import ParameterError
 from ..base.files import atomic_write_json, atomic_write_text
 from ..report import saturation_section as sat_report
 from ..report.roa_section import markdown, summary, write_figures
+from ..model.params import Params
 from ..runtime.batch import load_batch
+from ..studies import robust_checks as rc
 from ..studies import saturation_checks as sc
 from ..studies.roa_study import RoaStudy, study
 
@@ -124,3 +127,53 @@ def roa_limits_study_and_write(veh, *, gain_file=None, controller=None, objectiv
     atomic_write_text(d / "roa_limits.md", sat_report.markdown(studies, figs))
     return RoaLimitsRun(studies=studies, data=data, text=text, figures=figs,
                         markdown_path=d / "roa_limits.md", summary_path=d / "roa_limits.json")
+
+
+# --- hssv roa --limits --robust (docs/robust.md) ----------------------------------------------
+@dataclass(frozen=True)
+class RoaRobustRun:
+    """What ``hssv roa --limits --robust`` computed: one study a design (JSON-ready), the
+    text table, and whether every simulated start converged."""
+
+    data: dict
+    text: str
+    passed: bool
+
+
+def roa_robust(veh, *, controller=None, rel=None, box_file=None, objective=None,
+               decay: float = 0.0, samples: int = 4, seed: int = 20221115) -> RoaRobustRun:
+    """The regions certified for every vehicle of the box (``rel`` about ``veh``, or the TOML
+    ``box_file``), per shipped design (or one), each checked on the worst vehicles by
+    ``samples`` starts a vehicle. Errors name the CLI's options."""
+    if rel is not None and box_file is not None:
+        raise ParameterError("--rel", rel, "not with --box")
+    if controller is not None and controller not in sc.SHIPPED:
+        raise ParameterError("--controller", controller, f"one of {sc.SHIPPED}")
+    if box_file is not None:      # read and checked before any work
+        rb.read_box_file(box_file, Params(vehicle=veh))
+    loops = sc.shipped_loops(veh, (controller,)) if controller else sc.shipped_loops(veh)
+    model = load_batch() if samples > 0 else None
+    rows, lines, passed = [], [], True
+    for name, loop in loops:
+        if box_file is not None:
+            box = rb.read_box_file(box_file, loop.params)
+        else:
+            r = 0.10 if rel is None else rel
+            if isinstance(r, bool) or not (isinstance(r, (int, float)) and 0 <= r < 0.5):
+                raise ParameterError("--rel", r, "a fraction in [0, 0.5)")
+            box = rb.ParameterBox.relative(loop.params, float(r))
+        st = rc.robust_study(name, loop, box, objective=objective or "logdet", alpha=decay,
+                             n_per_vehicle=samples, seed=seed, model=model)
+        rows.append(st)
+        if st["robust"] is None:
+            lines.append(f"{name}: no robust region ({st['reason'][:160]})")
+        else:
+            ic = st["robust"]["intercepts_display"]
+            chk = st.get("check", {})
+            passed &= bool(chk.get("all_converged", True))
+            lines.append(f"{name}: z {ic['z']:.4g} m, w {ic['w']:.4g} m/s, theta "
+                         f"{ic['theta_deg']:.4g} deg (nominal x "
+                         + ", ".join(f"{v:.2f}" for v in st["ratio_to_nominal"].values())
+                         + f"); starts converged {chk.get('converged', 0)}/"
+                         f"{chk.get('n_starts', 0)}")
+    return RoaRobustRun(data={"designs": rows}, text="\n".join(lines), passed=passed)

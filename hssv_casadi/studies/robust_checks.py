@@ -16,10 +16,11 @@ import numpy as np
 
 from ..analysis.linear.trim import trim
 from ..analysis.saturation.robust_box import ParameterBox
-from ..analysis.saturation.robust_lmi import RobustCertificate
+from ..analysis.saturation import saturation_lmi as sat
+from ..analysis.saturation.robust_lmi import RobustCertificate, robust_certify
 from ..analysis.saturation.saturated_loop import SaturatedLoop, saturated_loop
 from ..base import vectors as layout
-from ..base.errors import CertificateBug, ParameterError
+from ..base.errors import CertificateBug, CertificateError, NoEnclosure, ParameterError
 from ..runtime.batch import BatchModel, load_batch
 from ..runtime.checks import DEFAULT_BOUNDS
 from .limited_runs import DT, SERVO_TOL, T_FINAL
@@ -130,4 +131,29 @@ def check(cert: RobustCertificate, loop: SaturatedLoop, box: ParameterBox, vehic
                        vehicle_of_start=np.array(which), outcome=out, seed=seed)
 
 
-__all__ = ["RobustCheck", "check", "worst_vehicles", "BOUNDARY_SCALE"]
+def robust_study(name: str, loop: SaturatedLoop, box: ParameterBox, *,
+                 objective: str = "logdet", alpha: float = 0.0, n_per_vehicle: int = 4,
+                 seed: int = 0, model=None) -> dict:
+    """One design: the nominal certificate (slab), the robust one over ``box`` (or why there
+    is none), and the simulation check on the worst vehicles. JSON-ready."""
+    nominal = sat.certify(loop, objective=objective, alpha=alpha)
+    out = {"name": name, "box": box.as_dict(), "nominal": {
+        "intercepts": nominal.intercepts(),
+        "intercepts_display": sat.display_intercepts(nominal.intercepts())}}
+    try:
+        cert = robust_certify(loop, box, objective=objective, alpha=alpha)
+    except (CertificateError, NoEnclosure) as exc:
+        out["robust"] = None
+        out["reason"] = f"{type(exc).__name__}: {exc}"
+        return out
+    out["robust"] = cert.as_dict()
+    ic, nc = cert.intercepts(), nominal.intercepts()
+    out["ratio_to_nominal"] = {k: ic[k] / nc[k] for k in ("z", "w", "theta")}
+    if n_per_vehicle > 0:
+        wv = worst_vehicles(loop, box)
+        out["check"] = check(cert, loop, box, wv, n_per_vehicle=n_per_vehicle, seed=seed,
+                             model=model).counts()
+    return out
+
+
+__all__ = ["RobustCheck", "check", "worst_vehicles", "robust_study", "BOUNDARY_SCALE"]

@@ -52,3 +52,16 @@ def test_starts_on_the_boundary_converge_on_the_worst_vehicles(lqr):
     assert not np.allclose(worst, tp)
     res = rc.check(cert, loop, box, worst, n_per_vehicle=3).require()
     assert res.counts()["converged"] == 12
+
+
+def test_cli_refuses_a_bad_box_file_naming_the_field(tmp_path, capsys):
+    from hssv_casadi.cli import main
+    bad = tmp_path / "box.toml"
+    bad.write_text('rel = 0.01\nm = [1.9, "2.1"]\n')
+    assert main(["roa", "--limits", "--robust", "--box", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "m[1]" in err and "2.1" in err and "Traceback" not in err
+    bad.write_text("L = [1.9, 1.7]\n")
+    assert main(["roa", "--limits", "--robust", "--box", str(bad)]) == 2
+    assert "low <= high" in capsys.readouterr().err
+    assert main(["roa", "--rel", "0.1"]) == 2          # --rel without --limits --robust

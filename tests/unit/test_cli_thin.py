@@ -140,7 +140,7 @@ def test_each_command_makes_one_library_call():
              for cmd, c in work_calls(p.read_text(), p).items()}
     assert {k.split(":")[1] for k in calls} == {
         "cmd_simulate", "cmd_linearize", "cmd_reproduce", "cmd_roa", "cmd_roa_limits",
-        "cmd_design", "cmd_design_saturation", "cmd_sweep", "cmd_plot"}, calls  # every command of hssv is seen
+        "cmd_roa_robust", "cmd_design", "cmd_design_saturation", "cmd_sweep", "cmd_plot"}, calls  # every command of hssv is seen
     bad = {k: v for k, v in calls.items() if len(v) != 1}
     assert not bad, f"commands that do not make exactly one work call: {bad}"
 

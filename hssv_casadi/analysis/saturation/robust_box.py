@@ -50,6 +50,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from ...base import schema
 from ...base import vectors as layout
 from ...base.errors import NoEnclosure, NotStabilising, ParameterError
 from ...model import closed_loop as cl_model
@@ -127,6 +128,29 @@ class ParameterBox:
         """JSON-ready: {parameter: [low, high]} and rel."""
         return {"bounds": {k: [float(a), float(b)] for k, a, b in
                            zip(BOX_PARAMETERS, self.lo, self.hi)}, "rel": self.rel}
+
+
+#: The schema of a box file (TOML): ``rel`` (the relative half-width of every parameter not
+#: listed, default 0) and, per parameter, ``[low, high]`` in SI units.
+BOX_FILE = schema.Table({"rel": schema.Real(0.0, 0.5, hi_open=True),
+                         **{k: schema.Array(((2,),), schema.Real(0.0, lo_open=True))
+                            for k in BOX_PARAMETERS}}, what="a TOML document")
+
+
+def read_box_file(path, params: Params) -> ParameterBox:
+    """The box of a TOML file (:data:`BOX_FILE`), about ``params``' vehicle; every value
+    checked before any work, a refusal names the file, the key and the value."""
+    data = schema.check(BOX_FILE, schema.load_toml(path, "box file"), path)
+    rel = data.get("rel", 0.0)
+    nom = nominal(params)
+    lo, hi = nom * (1 - rel), nom * (1 + rel)
+    for i, k in enumerate(BOX_PARAMETERS):
+        if k in data:
+            a, b = (float(x) for x in data[k])
+            if not a <= b:
+                raise schema.refuse(path, k, data[k].tolist(), "[low, high] with low <= high")
+            lo[i], hi[i] = a, b
+    return ParameterBox(lo, hi, rel if not any(k in data for k in BOX_PARAMETERS) else None)
 
 
 def nominal(params: Params) -> np.ndarray:
@@ -494,5 +518,5 @@ def _onset_bounds(fa: ca.Function, box: ParameterBox) -> np.ndarray:
     return np.array([float(ol.min()), float(oh.max())])
 
 
-__all__ = ["BOX_PARAMETERS", "ParameterBox", "RobustLoopData", "loop_over_box", "g_of", "g_corners",
+__all__ = ["BOX_PARAMETERS", "BOX_FILE", "read_box_file", "ParameterBox", "RobustLoopData", "loop_over_box", "g_of", "g_corners",
            "g_range", "nominal"]
