@@ -34,6 +34,7 @@ from .envelope_section import envelope_section
 from .html_report import write_report
 from .roa_section import roa_section
 from .saturation_section import saturation_section
+from . import robust_section
 from .summary_section import summary_markdown
 from .sweeps_section import sweeps_section
 
@@ -463,6 +464,7 @@ SECTIONS = [
     ("pole_placement", pole_placement_figures),
     ("roa", _roa_section),
     ("saturation", _saturation_section),
+    ("robust", robust_section.section),
     ("b_study", b_study_section),
     ("leso", leso_section),
     ("ladrc_figures", ladrc_figures_section),

@@ -20,6 +20,7 @@ from ..runtime.batch import load_batch
 from .design_study import design_study
 from .envelope_study import run_all as envelope_all
 from .mpc_study import mpc_study
+from .robust_study import robust_certificate_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
 from ..studies.roa_study import WIDE_FRACTION
@@ -76,6 +77,8 @@ STUDIES = [
                                                n_boundary=size.roa_samples,
                                                grid_n=size.roa_grid)),
     ("saturation", lambda model, out, size: saturation_study(model, size.saturation)),
+    ("robust", lambda model, out, size: robust_certificate_study(
+        model, rels=size.robust_rels, n_per_vehicle=size.robust_starts)),
     ("b_study", lambda model, out, size: b_study(model)),
     ("leso", lambda model, out, size: leso_study(model)),
     ("ladrc_figures", lambda model, out, size: ladrc_figures_study(model)),

@@ -15,6 +15,7 @@ from ..studies.roa_study import ROA_CHECK_SAMPLES, ROA_GRID
 from .design_study import ROBUSTNESS_SAMPLES
 from .envelope_study import LMI_ITERATIONS, N_MC, N_MC_SAT_LMI
 from .mpc_study import MC_RUNS
+from .robust_study import RELS, STARTS_PER_VEHICLE
 from .paper_scenarios import OFF_DESIGN_SPEEDS
 from .shipped_sweeps import SHIPPED_GRID, SHIPPED_MC
 
@@ -53,6 +54,10 @@ class StudySize:
         The designs whose rate-bounded LMI is bisected and proved along the profile.
     envelope_lmi_iterations : tuple of int
         Bisection steps of the gridded decays and of the proved one.
+    robust_rels : tuple of float
+        The box sizes of the robust-certificate study (docs/robust.md).
+    robust_starts : int
+        Starts on 0.99 x the robust region's boundary per worst vehicle.
     """
 
     name: str
@@ -69,6 +74,8 @@ class StudySize:
     mpc_pulse_grid: tuple = PULSE_GRID
     envelope_lmi_designs: tuple = DESIGNS
     envelope_lmi_iterations: tuple = LMI_ITERATIONS
+    robust_rels: tuple = RELS
+    robust_starts: int = STARTS_PER_VEHICLE
 
     def __post_init__(self) -> None:
         if self.name not in ("full", "quick"):
@@ -96,7 +103,7 @@ QUICK = StudySize(
     roa_samples=16, roa_grid=5, robustness_samples=100, sweep_grid=7, sweep_mc=40,
     envelope_mc=4, envelope_mc_sat_lmi=2, mpc_mc_runs=6,
     mpc_pulse_grid=PULSE_GRID[::3], envelope_lmi_designs=DESIGNS[:1],
-    envelope_lmi_iterations=(2, 1))
+    envelope_lmi_iterations=(2, 1), robust_rels=(0.10,), robust_starts=1)
 SIZES = {"full": FULL, "quick": QUICK}
 
 __all__ = ["StudySize", "FULL", "QUICK", "SIZES"]
