@@ -385,7 +385,8 @@ G_HULLS = ("box", "multilinear")
 
 
 def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CELLS,
-                  sub_cells: int = SUB_CELLS, g_hull: str = "box") -> RobustLoopData:
+                  sub_cells: int = SUB_CELLS, g_hull: str = "box",
+                  require_stable: bool = True) -> RobustLoopData:
     """The polytope, remainders and proved bounds of ``loop``'s law flown on every vehicle
     of ``box`` (module docstring). The law (K, LESO, delta_ff, x_ref) is the loop's, fixed.
 
@@ -411,7 +412,8 @@ def loop_over_box(loop: SaturatedLoop, box: ParameterBox, *, l_cells: int = L_CE
             raise NoEnclosure(f"the coefficients are not F(L) g at the vehicle {t.tolist()} "
                               f"(relative error {err.max():.3g})")
     # a vehicle of the box that the law does not stabilise: refused before any enclosure
-    for t in box.vertices():
+    # (``require_stable=False``: the open loop of a synthesis)
+    for t in (box.vertices() if require_stable else ()):
         a = np.array(fa(t)[0]).ravel()
         re = float(np.linalg.eigvals(A0 + np.einsum("k,kij->ij", a, D)).real.max())
         if re >= 0:

@@ -603,7 +603,7 @@ def robust_synthesize(base: Params | None = None, rel: float = 0.10, *, box=None
     open_loop = dataclasses.replace(base, K=np.zeros((2, 6)), ladrc=Ladrc())
     loop0 = saturated_loop(open_loop, name="open loop (robust synthesis)")
     box = box if box is not None else ParameterBox.relative(base, rel)
-    data0 = loop_over_box(loop0, box)
+    data0 = loop_over_box(loop0, box, require_stable=False)
     ref = margins_from
     if ref is None:
         r = synthesize(base, alpha=2.0, objective="box")
