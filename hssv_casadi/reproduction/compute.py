@@ -23,6 +23,7 @@ from .falsification_study import falsification_study
 from .mpc_study import mpc_study
 from .robust_mpc_study import robust_mpc_study
 from .sensor_study import sensor_study
+from .robust_study import robust_certificate_study
 from .paper_scenarios import (b_study, headline_study, ladrc_figures_study, leso_study,
                               pole_placement_study)
 from ..studies.roa_study import WIDE_FRACTION
@@ -79,6 +80,8 @@ STUDIES = [
                                                n_boundary=size.roa_samples,
                                                grid_n=size.roa_grid)),
     ("saturation", lambda model, out, size: saturation_study(model, size.saturation)),
+    ("robust", lambda model, out, size: robust_certificate_study(
+        model, rels=size.robust_rels, n_per_vehicle=size.robust_starts)),
     ("b_study", lambda model, out, size: b_study(model)),
     ("leso", lambda model, out, size: leso_study(model)),
     ("ladrc_figures", lambda model, out, size: ladrc_figures_study(model)),

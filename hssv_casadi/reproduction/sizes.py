@@ -18,6 +18,7 @@ from .falsification_study import MC_PLANTS, MPC_MC_PLANTS, MPC_SEARCH_BUDGET, SE
 from ..studies.falsification import DESIGNS as FALSIFY_DESIGNS
 from .mpc_study import MC_RUNS
 from .robust_mpc_study import MANOEUVRE_T, N_VEHICLES
+from .robust_study import RELS, STARTS_PER_VEHICLE
 from .paper_scenarios import OFF_DESIGN_SPEEDS
 from . import sensor_study as sensor
 from .shipped_sweeps import SHIPPED_GRID, SHIPPED_MC
@@ -73,6 +74,10 @@ class StudySize:
         Its nonlinear runs, (design, suite, rate) each; None: the whole grid at noise level 1.
     sensor_cert_cases : tuple
         Its certificates, (design, suite, rate) each.
+    robust_rels : tuple of float
+        The box sizes of the robust-certificate study (docs/robust.md).
+    robust_starts : int
+        Starts on 0.99 x the robust region's boundary per worst vehicle.
     """
 
     name: str
@@ -102,6 +107,8 @@ class StudySize:
     sensor_levels: tuple = sensor.NOISE_LEVELS
     sensor_run_cases: tuple | None = None
     sensor_cert_cases: tuple = sensor.CERT_CASES
+    robust_rels: tuple = RELS
+    robust_starts: int = STARTS_PER_VEHICLE
 
     def __post_init__(self) -> None:
         if self.name not in ("full", "quick"):
@@ -143,7 +150,8 @@ QUICK = StudySize(
     falsify_budget=24, falsify_mc=24, falsify_mpc_budget=2, falsify_mpc_mc=2,
     falsify_designs=("ladrc", "mpc"), sensor_designs=("lqr-rate",),
     sensor_suites=("depth", "depth+pitch+q"), sensor_rates=(1000.0,), sensor_levels=(1.0,),
-    sensor_run_cases=(("lqr-rate", "depth+pitch+q", 1000.0),), sensor_cert_cases=())
+    sensor_run_cases=(("lqr-rate", "depth+pitch+q", 1000.0),), sensor_cert_cases=(),
+    robust_rels=(0.10,), robust_starts=1)
 SIZES = {"full": FULL, "quick": QUICK}
 
 __all__ = ["StudySize", "FULL", "QUICK", "SIZES"]
