@@ -31,6 +31,7 @@ from ...model.functions import build
 from ...model.params import Ladrc, Params
 from ...model.sensors import CHANNELS, SensorSuite, measurement
 from ...runtime.results import SimResult
+from ...runtime.sampled import channel_constants
 from .output_feedback import OutputFeedback
 
 #: Relative tolerance on Ts / dt being a whole number of plant steps.
@@ -80,16 +81,11 @@ class SensorChain:
 
     def __init__(self, suite: SensorSuite, Ts: float, seed: int, run: int, n_ticks: int):
         self.rows = []
-        for c in suite.channels:
-            tc = c.decimation * Ts
-            sigma = c.noise_density * math.sqrt(1.0 / tc)
-            rw = c.random_walk * math.sqrt(tc)
-            if c.bias_instability > 0.0:
-                a = math.exp(-tc / c.bias_time)
-                b = c.bias_instability * math.sqrt(1.0 - a * a)
-            else:
-                a = b = 0.0
-            noisy = c.noise_density > 0.0 or c.random_walk > 0.0 or c.bias_instability > 0.0
+        # the per-sample constants of the compiled sensor model (one conversion from the
+        # datasheet units: runtime.sampled.channel_constants)
+        for c, row in zip(suite.channels, channel_constants(suite, Ts)):
+            _, _, _, sigma, rw, a, b, _, _, noisy_f = (float(v) for v in row)
+            noisy = noisy_f > 0.5
             cid = CHANNELS.index(c.name)
             bgm = 0.0
             if noisy and c.bias_instability != 0.0:
