@@ -179,18 +179,25 @@ def test_export_refuses_a_cascade_a_bad_prefix_and_cap(tmp_path):
 
 
 def test_ctrl_c_stops_the_c_loops_within_a_period_of_each_thread(lib, model):
-    # SIGINT 0.2 s into a call of 32 runs of 2 s (about 2.5 s of work on 2 quiet cores: 4
-    # runs took 0.4 s, so a fast machine finished them before the signal came):
-    # KeyboardInterrupt (runtime/interrupt.py sets the flag the loops poll every period), well
-    # before the work would end, and the flag is clear afterwards
+    # SIGINT 0.2 s into a call of 32 runs of 2 s (about 2.5 s of work on 2 quiet cores, so
+    # the signal comes inside the call on any machine): KeyboardInterrupt (runtime/interrupt.py
+    # sets the flag the loops poll every period), well before the work would end, and the
+    # flag is clear afterwards
+    # (Python's own SIGINT handler for the test: a process started in the background by a
+    # shell without job control inherits SIGINT ignored, and `make test &` must not fail
+    # here for a reason that is not the code's; tests/conftest.py says the same for children)
     plants = [hc.Params()] * 32
-    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
-    t0 = time.perf_counter()
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        C.run_many(plants, [X0] * 32, threads=2, model=model, library=lib, t_final=2.0,
-                   dt=1e-4)
-    assert time.perf_counter() - t0 < 1.5
+    saved = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            C.run_many(plants, [X0] * 32, threads=2, model=model, library=lib, t_final=2.0,
+                       dt=1e-4)
+        assert time.perf_counter() - t0 < 1.5
+    finally:
+        signal.signal(signal.SIGINT, saved)
     assert ctypes.c_int.in_dll(lib._lib, C.STOP_FLAG).value == 0
 
 
