@@ -17,8 +17,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from ..analysis.linear.linearize import plant_jacobians
 from ..analysis.linear.trim import trim
+from ..analysis.sampled.discretize import van_loan_noise, zoh
+from ..analysis.sampled.sampled_plant import continuous_model
 from ..base import vectors as layout
 from ..base.errors import ParameterError
 from ..model import sampled_law
@@ -94,25 +95,11 @@ def design_model(params: Params, Ts: float, imu_arm: float = 0.0):
     tr = trim(params)
     u_trim = np.array([tr.delta_c, tr.delta_f])
     x_trim = np.zeros(4)
-    A4, B4 = plant_jacobians(params, x_trim, u_trim)
-    om = params.actuators.omega
-    A = np.zeros((6, 6))
-    A[:4, :4], A[:4, 4:] = A4, B4
-    A[4:, 4:] = -om * np.eye(2)
-    B = np.zeros((6, 2))
-    B[4:, :] = om * np.eye(2)
-    n = 6
-    M = np.zeros((n + 2, n + 2))
-    M[:n, :n], M[:n, n:] = A, B
-    E = sla.expm(M * Ts)
-    Ad, Bd = E[:n, :n], E[:n, n:]
-    # Van Loan: Qd = int_0^Ts e^{As} Qc e^{A's} ds
-    Qc = np.diag(PROCESS_NOISE)
-    V = np.zeros((2 * n, 2 * n))
-    V[:n, :n], V[:n, n:], V[n:, n:] = -A, Qc, A.T
-    F = sla.expm(V * Ts)
-    Qd = F[n:, n:].T @ F[:n, n:]
-    Qd = 0.5 * (Qd + Qd.T)
+    # the plant and servo lag linearised at the trim, sampled exactly (the one construction
+    # and the one ZOH / Van Loan of analysis/sampled: docs/estimation.md)
+    A, B, _ = continuous_model(params, x_trim, u_trim)
+    Ad, Bd, _ = zoh(A, B, Ts)
+    Qd = van_loan_noise(A, np.eye(6), np.diag(PROCESS_NOISE), Ts)
     # rows of C: depth, pitch, q, accel, delta_c, delta_f, w (accel: w' - V q - g, linearised)
     V0 = params.vehicle.V
     C = np.zeros((7, 6))
