@@ -31,7 +31,7 @@ from ...base.errors import ParameterError
 from ...model.params import Vehicle
 from . import mpc_ocp as O
 from .mpc_ocp import N_THETA_CONST, NU, NV, NX, OcpData, stage_jacobian_function
-from .mpc_solvers import RtiSolver, Solve
+from .mpc_solvers import RtiSolver, Solve, constraint_matrix, row_bounds
 
 
 def _finite(a) -> bool:
@@ -72,54 +72,12 @@ def default_scenarios(vehicle: Vehicle, rel: float = 0.10) -> tuple[Vehicle, ...
 
 def _stage_rows(ocp: OcpData, Am, Bm, dm, x_t):
     """The linearised constraint rows of one scenario's QP (gap rows then path rows a stage,
-    as :class:`RtiSolver` assembles them): (A (sparse MX), lba, uba)."""
-    N = ocp.N
-    stride = NX + NU
-    nw = ocp.nw
-    ngp = ocp.ng_path
-    ng = N * (NX + ngp)
-    rows, cols, src = [], [], []
-    for k in range(N):
-        r0 = k * (NX + ngp)
-        cx, cu, cn = k * stride, k * stride + NX, (k + 1) * stride
-        for i in range(NX):
-            for j in range(NX):
-                rows.append(r0 + i), cols.append(cx + j), src.append(("A", (k * NX + j) * NX + i))
-            for j in range(NV):
-                rows.append(r0 + i), cols.append(cu + j), src.append(("B", (k * NV + j) * NX + i))
-            rows.append(r0 + i), cols.append(cn + i), src.append(("c", -1.0))
-        for i in range(ngp):
-            for j in range(NX + NU):
-                if ocp.G_path[i, j] != 0.0:
-                    rows.append(r0 + NX + i), cols.append(cx + j)
-                    src.append(("c", float(ocp.G_path[i, j])))
-    consts = [v for kind, v in src if kind == "c"]
-    nA, nB = NX * NX * N, NX * NV * N
-    pool_index, ci = [], 0
-    for kind, val in src:
-        if kind == "A":
-            pool_index.append(val)
-        elif kind == "B":
-            pool_index.append(nA + val)
-        else:
-            pool_index.append(nA + nB + ci)
-            ci += 1
-    ids = scipy.sparse.csc_matrix((np.arange(1, len(src) + 1, dtype=float), (rows, cols)),
-                                  shape=(ng, nw))
-    ids.sort_indices()
-    order = ids.data.astype(np.int64) - 1
-    sp = ca.Sparsity(ng, nw, ids.indptr.tolist(), ids.indices.tolist())
-    pool = ca.vertcat(ca.vec(Am), ca.vec(Bm), ca.DM(consts))
-    A = ca.MX(sp, pool[[int(pool_index[o]) for o in order]])
+    as :class:`RtiSolver` assembles them: :func:`constraint_matrix`, :func:`row_bounds`):
+    (A (sparse MX), lba, uba)."""
     shift_g = ca.mtimes(ca.DM(ocp.path_map), x_t)
     d_pool = ca.vertcat(ca.vec(dm), ca.DM(ocp.lbg0) + shift_g, ca.DM(ocp.ubg0) + shift_g)
-    lo_idx, hi_idx = [], []
-    for k in range(N):
-        lo_idx += [k * NX + i for i in range(NX)]
-        hi_idx += [k * NX + i for i in range(NX)]
-        lo_idx += [N * NX + i for i in range(ngp)]
-        hi_idx += [N * NX + ngp + i for i in range(ngp)]
-    return A, d_pool[lo_idx], d_pool[hi_idx]
+    lba, uba = row_bounds(ocp, d_pool)
+    return constraint_matrix(ocp, Am, Bm), lba, uba
 
 
 class MultistageRtiSolver(RtiSolver):

@@ -54,6 +54,65 @@ def _error_status(exc: Exception) -> str:
     return "error: " + (text[-1][:200] if text else type(exc).__name__)
 
 
+def constraint_matrix(ocp: OcpData, Am, Bm) -> ca.MX:
+    """The linearised constraint rows of the RTI's QP, a stage at a time: the gap rows
+    ``A_k x_k + B_k v_k - x_{k+1}`` then the path rows ``G_path [x_k; u_k]``, as a sparse MX.
+
+    ``Am`` = [A_0 ... A_{N-1}] (6 x 6N) and ``Bm`` likewise, column-major nonzeros: A_k[i, j]
+    at (k*6 + j)*6 + i."""
+    N = ocp.N
+    stride = NX + NU
+    ngp = ocp.ng_path
+    ng, nw = N * (NX + ngp), ocp.nw
+    rows, cols, src = [], [], []     # src: ("A", flat) | ("B", flat) | ("c", value)
+    for k in range(N):
+        r0 = k * (NX + ngp)
+        cx, cu, cn = k * stride, k * stride + NX, (k + 1) * stride
+        for i in range(NX):
+            for j in range(NX):
+                rows.append(r0 + i), cols.append(cx + j), src.append(("A", (k * NX + j) * NX + i))
+            for j in range(NV):
+                rows.append(r0 + i), cols.append(cu + j), src.append(("B", (k * NV + j) * NX + i))
+            rows.append(r0 + i), cols.append(cn + i), src.append(("c", -1.0))
+        for i in range(ngp):
+            for j in range(NX + NU):
+                if ocp.G_path[i, j] != 0.0:
+                    rows.append(r0 + NX + i), cols.append(cx + j)
+                    src.append(("c", float(ocp.G_path[i, j])))
+    consts = [val for kind, val in src if kind == "c"]
+    nA, nB = NX * NX * N, NX * NV * N
+    pool_index = []
+    ci = 0
+    for kind, val in src:
+        if kind == "A":
+            pool_index.append(val)
+        elif kind == "B":
+            pool_index.append(nA + val)
+        else:
+            pool_index.append(nA + nB + ci)
+            ci += 1
+    ids = scipy.sparse.csc_matrix((np.arange(1, len(src) + 1, dtype=float), (rows, cols)),
+                                  shape=(ng, nw))
+    ids.sort_indices()
+    order = ids.data.astype(np.int64) - 1
+    Asp = ca.Sparsity(ng, nw, ids.indptr.tolist(), ids.indices.tolist())
+    pool = ca.vertcat(ca.vec(Am), ca.vec(Bm), ca.DM(consts))
+    return ca.MX(Asp, pool[[int(pool_index[o]) for o in order]])
+
+
+def row_bounds(ocp: OcpData, d_pool):
+    """(lba, uba) of :func:`constraint_matrix`'s rows from ``d_pool`` = [vec(d) (6N);
+    lbg_path; ubg_path]: a gap row's both bounds are d_k, a path row's its own."""
+    N, ngp = ocp.N, ocp.ng_path
+    lo_idx, hi_idx = [], []
+    for k in range(N):
+        lo_idx += [k * NX + i for i in range(NX)]
+        hi_idx += [k * NX + i for i in range(NX)]
+        lo_idx += [N * NX + i for i in range(ngp)]
+        hi_idx += [N * NX + ngp + i for i in range(ngp)]
+    return d_pool[lo_idx], d_pool[hi_idx]
+
+
 class RtiSolver:
     """The real-time iteration: linearise the RK4 stage map at the guess (the compiled or the
     symbolic ``hssv_mpc_stage_jac``), solve the QP with the exact (Gauss-Newton) cost Hessian,
@@ -117,44 +176,7 @@ class RtiSolver:
         _, Am, Bm, dm = jac_map(xs, vs, theta)
         # Am = [A_0 ... A_{N-1}] (6 x 6N), column-major nonzeros: A_k[i, j] at
         # (k*6 + j)*6 + i; likewise B and d
-        rows, cols, src = [], [], []     # src: ("A", flat) | ("B", flat) | ("c", value)
-        consts = []
-        for k in range(N):
-            r0 = k * (NX + NG_PATH)
-            cx, cu, cn = k * stride, k * stride + NX, (k + 1) * stride
-            for i in range(NX):
-                for j in range(NX):
-                    rows.append(r0 + i), cols.append(cx + j), src.append(("A", (k * NX + j) * NX + i))
-                for j in range(NV):
-                    rows.append(r0 + i), cols.append(cu + j), src.append(("B", (k * NV + j) * NX + i))
-                rows.append(r0 + i), cols.append(cn + i), src.append(("c", -1.0))
-            for i in range(NG_PATH):
-                for j in range(NX + NU):
-                    if ocp.G_path[i, j] != 0.0:
-                        rows.append(r0 + NX + i), cols.append(cx + j)
-                        src.append(("c", float(ocp.G_path[i, j])))
-        for kind, val in src:
-            if kind == "c":
-                consts.append(val)
-        nA, nB = NX * NX * N, NX * NV * N
-        pool_index = []
-        ci = 0
-        for kind, val in src:
-            if kind == "A":
-                pool_index.append(val)
-            elif kind == "B":
-                pool_index.append(nA + val)
-            else:
-                pool_index.append(nA + nB + ci)
-                ci += 1
-        ids = scipy.sparse.csc_matrix((np.arange(1, len(src) + 1, dtype=float), (rows, cols)),
-                                      shape=(ng, nw))
-        ids.sort_indices()
-        order = ids.data.astype(np.int64) - 1
-        Asp = ca.Sparsity(ng, nw, ids.indptr.tolist(), ids.indices.tolist())
-        pool = ca.vertcat(ca.vec(Am), ca.vec(Bm), ca.DM(consts))
-        A_nz = pool[[int(pool_index[o]) for o in order]]
-        A = ca.MX(Asp, A_nz)
+        A = constraint_matrix(ocp, Am, Bm)
         # bounds of the rows: gap rows = d_k, path rows constant
         shift_g = ca.mtimes(ca.DM(ocp.path_map), x_t)
         if parametric:
@@ -162,14 +184,7 @@ class RtiSolver:
         else:
             d_pool = ca.vertcat(ca.vec(dm), ca.DM(ocp.lbg0) + shift_g,
                                 ca.DM(ocp.ubg0) + shift_g)
-        lo_idx, hi_idx = [], []
-        for k in range(N):
-            lo_idx += [k * NX + i for i in range(NX)]
-            hi_idx += [k * NX + i for i in range(NX)]
-            lo_idx += [N * NX + i for i in range(NG_PATH)]
-            hi_idx += [N * NX + NG_PATH + i for i in range(NG_PATH)]
-        lba = d_pool[lo_idx]
-        uba = d_pool[hi_idx]
+        lba, uba = row_bounds(ocp, d_pool)
         lbw = ca.vertcat(x0, ca.DM(ocp.lbw[NX:]))
         ubw = ca.vertcat(x0, ca.DM(ocp.ubw[NX:]))
         Hs = scipy.sparse.csc_matrix(ocp.H)
@@ -202,7 +217,7 @@ class RtiSolver:
         elif qp == "qrqp":
             opts.update({"print_iter": False, "print_header": False, "print_info": False})
         opts.update(qp_options or {})
-        self._qp = ca.conic("hssv_mpc_qp", qp, {"h": Hsp, "a": Asp}, opts)
+        self._qp = ca.conic("hssv_mpc_qp", qp, {"h": Hsp, "a": A.sparsity()}, opts)
         H_in = ca.MX.sym("H", Hsp)
         cost = g_in if parametric else \
             ca.DM(ocp.c0) + ca.mtimes(ca.DM(ocp.cost_map), ca.vertcat(x_t, v_t))
