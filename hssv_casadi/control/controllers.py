@@ -66,6 +66,13 @@ class Controller:
     x_ref: tuple = (0.0,) * 6
     anti_windup: tuple = ((0.0,) * 4, (0.0,) * 4)
 
+    @classmethod
+    def of_params(cls, params: Params, name: str = "", description: str = "") -> "Controller":
+        """The law ``params`` flies (K, LADRC, delta_ff, x_ref, the LESO's anti-windup) as a
+        Controller: the inverse of :meth:`params`."""
+        return cls(name, params.gain, params.ladrc, description, tuple(params.delta_ff),
+                   tuple(params.x_ref), tuple(map(tuple, params.anti_windup)))
+
     def params(self, base: Params | None = None) -> Params:
         """``base`` (default ``Params()``) with this law (K, LADRC, delta_ff, x_ref, the
         LESO's anti-windup)."""

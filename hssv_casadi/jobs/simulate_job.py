@@ -19,7 +19,6 @@ from ..control.mpc.mpc_scheduled import make_scheduled_controller, simulate_mpc_
 from ..control.controllers import Controller
 from ..control.estimation.output_feedback import compiled, output_feedback
 from ..control.estimation.sampled_loop import simulate_sampled
-from ..control.sampled import kalman_state_feedback
 from ..model.sensors import noise_seed_of, parse_sensors_table
 from ..runtime import load_compiled
 from ..runtime.results import SimResult
@@ -164,9 +163,8 @@ def _hosted_run(ctrl, sc: Scenario):
 def _estimated(sc: Scenario, label: str, estimator: str) -> tuple[dict, dict]:
     """(run options, summary extra) of the design's sampled output feedback (estimation)."""
     p = sc.params
-    design = Controller(label, p.gain, p.ladrc, sc.description, tuple(p.delta_ff),
-                        tuple(p.x_ref), tuple(map(tuple, p.anti_windup)))
-    ctrl = output_feedback(design, sc.sensors, estimator, p)
+    ctrl = output_feedback(Controller.of_params(p, label, sc.description), sc.sensors,
+                           estimator, p)
     s = sc.sensors
     extra = {"sensors": {"channels": list(s.measurement_names()), "rate_hz": s.rate_hz,
                          "noise_seed": sc.noise_seed, "estimator": ctrl.kind,
@@ -179,24 +177,13 @@ def _estimated(sc: Scenario, label: str, estimator: str) -> tuple[dict, dict]:
 
 
 def _sampled(sc: Scenario, label: str = "", estimator: str | None = None) -> tuple[dict, dict]:
-    """(run options, summary extra) of the scenario's sensors: its state feedback on a
-    steady-state Kalman filter of the suite (control.sampled), or with ``estimator`` the
-    design's sampled output feedback (docs/estimation.md); ({}, {}) without sensors."""
+    """(run options, summary extra) of the scenario's sensors: the design's sampled output
+    feedback (docs/estimation.md) with ``estimator``, by default "kf" (the steady-state
+    Kalman filter of control/estimation, the one design of it every path flies); ({}, {})
+    without sensors."""
     if sc.sensors is None:
         return {}, {}
-    if estimator is not None:
-        return _estimated(sc, label, estimator)
-    p = sc.params
-    if p.ladrc.enabled:
-        raise ParameterError("--sensors", sc.sensors.name, "a state-feedback controller (pp, "
-                             "pp-slow, lqr-rate, paper-k, sat-lmi): the LADRC's sampled form "
-                             "is the estimators' (--estimator)")
-    kf = kalman_state_feedback(p, p.gain, sc.sensors, delta_ff=p.delta_ff, x_ref=p.x_ref)
-    s = sc.sensors
-    return (dict(sensors=s, controller=kf, noise_seed=sc.noise_seed),
-            {"sensors": {"channels": list(s.measurement_names()), "rate_hz": s.rate_hz,
-                         "noise_seed": sc.noise_seed, "estimator": "steady-state Kalman filter",
-                         "sources": {c.name: c.source for c in s.channels}}})
+    return _estimated(sc, label, "kf" if estimator is None else estimator)
 
 
 def _finish(res, diverged, model, t_final, label, description, gain_info, extra, *, out,

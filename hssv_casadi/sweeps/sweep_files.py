@@ -50,7 +50,7 @@ from ..model.params import ACTUATOR_MODES, Actuators, Params
 from ..model.profiles import Profile
 from ..runtime.batch import ENGINES
 from ..control.scheduling import SCHEDULES
-from ..control.sampled import kalman_state_feedback
+from ..control.estimation.output_feedback import compiled, output_feedback
 from ..model.sensors import SENSORS_TABLE, noise_seed_of, parse_sensors_table
 from .editing import with_fields
 from .names import check_name, relative_range
@@ -422,15 +422,16 @@ def _load(cfg: dict, path: Path, controller: str | None) -> tuple[str, Sweep, in
         if "schedule" in prof:
             kw["schedule"], kw["design"] = _schedule(prof.pop("schedule"), kind, ctl)
         kw["profile"] = Profile.from_dict(prof, "[profile]")
-    if "sensors" in cfg:   # the base's state feedback on a steady-state Kalman filter
+    if "sensors" in cfg:   # the base's law on the steady-state Kalman filter `hssv simulate
+        # --sensors` flies (control/estimation's kf, compiled: docs/estimation.md)
         if params.ladrc.enabled or kind in MPC_KINDS:
             raise ParameterError("[sensors]", cfg["sensors"].get("channels"), "a "
                                  "state-feedback [controller] kind (the LADRC's and the MPC's "
                                  "sampled forms are the estimators')")
         suite = parse_sensors_table(cfg["sensors"], str(path))
         kw["sensors"] = suite
-        kw["controller"] = kalman_state_feedback(params, params.gain, suite,
-                                                 delta_ff=params.delta_ff, x_ref=params.x_ref)
+        kw["controller"] = compiled(output_feedback(
+            controllers.Controller.of_params(params, kind), suite, "kf", params))
         kw["noise_seed"] = noise_seed_of(cfg["sensors"], str(path))
     workers = sw.get("workers", 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:

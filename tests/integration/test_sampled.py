@@ -176,9 +176,18 @@ def test_cli_and_scenario_table(tmp_path, capsys, model, lqr):
     summary = json.loads(capsys.readouterr().out)
     assert summary["sensors"]["channels"] == ["depth", "pitch", "q"]
     suite = sensors.suite("depth,pitch,q", rate_hz=500.0)
-    r = model.simulate(P, t_final=0.2, sensors=suite,
-                       controller=kalman_state_feedback(P, c.K, suite), noise_seed=3)
+    # the CLI flies control/estimation's steady-state Kalman filter, compiled (the one filter
+    # of `--sensors` with or without `--estimator kf`, and of a sweep's [sensors])
+    from hssv_casadi.control.controllers import Controller
+    from hssv_casadi.control.estimation.output_feedback import compiled, output_feedback
+
+    kf = compiled(output_feedback(Controller.of_params(P), suite, "kf", P))
+    r = model.simulate(P, t_final=0.2, sensors=suite, controller=kf, noise_seed=3)
     assert summary["final_depth_m"] == float(r.z[-1])
+    assert main(["simulate", "--controller", "lqr-rate", "--sensors", "depth,pitch,q",
+                 "--sample-rate", "500", "--noise-seed", "3", "--t-final", "0.2",
+                 "--estimator", "kf", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["final_depth_m"] == float(r.z[-1])
     f = tmp_path / "s.toml"
     f.write_text('name = "s"\ncontroller = "lqr-rate"\nt_final = 0.2\n'
                  '[sensors]\nchannels = "depth,pitch,q"\nrate_hz = 500\nnoise_seed = 3\n')
